@@ -1,0 +1,9 @@
+"""stlc: Signal Temporal Logic specs, checked against signal schemas and compiled to
+robustness kernels for numpy and torch."""
+
+from stlc.ast import SpecFile
+from stlc.diagnostics import Diagnostic, StlError
+from stlc.parser import parse, parse_formula
+
+__all__ = ["Diagnostic", "SpecFile", "StlError", "parse", "parse_formula"]
+__version__ = "0.1.0"

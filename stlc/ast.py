@@ -1,0 +1,388 @@
+"""The STL abstract syntax tree.
+
+What goes in: nothing; the parser (`stlc.parser`) builds these nodes from `.stl` text.
+What comes out: frozen, slotted dataclasses with tuple children. Every node carries a
+`span` pointing at the source text it came from; spans are excluded from equality and
+hashing, so `parse(fmt(f)) == f` holds while diagnostics still point at what the user typed.
+
+Formulas and arithmetic expressions share one tree: the grammar has a single precedence
+ladder and the checker (`stlc.checker`) decides, per node, whether it denotes a number or a
+formula. A bare identifier is a `Name`; whether it is a signal, a `const` or a `let` is a
+question for the checker, not the parser.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal, TypeAlias
+
+
+@dataclass(frozen=True, slots=True)
+class Span:
+    """A half-open range of characters in one source text, with 1-based line/column."""
+
+    start: int
+    end: int
+    line: int
+    column: int
+    end_line: int
+    end_column: int
+
+    def cover(self, other: Span) -> Span:
+        """The smallest span containing both `self` and `other`."""
+        first = self if self.start <= other.start else other
+        last = self if self.end >= other.end else other
+        return Span(first.start, last.end, first.line, first.column, last.end_line, last.end_column)
+
+
+NO_SPAN = Span(0, 0, 0, 0, 0, 0)
+"""Span of nodes built by code rather than parsed from text."""
+
+
+def _span() -> Span:
+    return field(default=NO_SPAN, compare=False, hash=False, repr=False)
+
+
+# --------------------------------------------------------------------------------------------
+# Leaves and arithmetic
+# --------------------------------------------------------------------------------------------
+
+Unit: TypeAlias = Literal["deg", "rad"]
+
+
+@dataclass(frozen=True, slots=True)
+class Num:
+    """A numeric literal as written, e.g. `12 deg`: `value=12.0, unit="deg"`."""
+
+    value: float
+    unit: Unit | None = None
+    span: Span = _span()
+
+    @property
+    def si(self) -> float:
+        """The value in base units (radians for angles)."""
+        return math.radians(self.value) if self.unit == "deg" else self.value
+
+
+@dataclass(frozen=True, slots=True)
+class Name:
+    """An identifier: a signal, a `const` or a `let`, resolved by the checker."""
+
+    id: str
+    span: Span = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class BoolConst:
+    """`true` or `false`."""
+
+    value: bool
+    span: Span = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class Neg:
+    """Unary minus."""
+
+    operand: Node
+    span: Span = _span()
+
+
+ArithOp: TypeAlias = Literal["+", "-", "*", "/"]
+
+
+@dataclass(frozen=True, slots=True)
+class BinOp:
+    """`left op right` for op in + - * /."""
+
+    op: ArithOp
+    left: Node
+    right: Node
+    span: Span = _span()
+
+
+Func: TypeAlias = Literal["abs", "min", "max"]
+
+
+@dataclass(frozen=True, slots=True)
+class Call:
+    """`abs(e)`, `min(e, ...)`, `max(e, ...)`."""
+
+    func: Func
+    args: tuple[Node, ...]
+    span: Span = _span()
+
+
+CmpOp: TypeAlias = Literal["<", "<=", ">", ">="]
+
+
+@dataclass(frozen=True, slots=True)
+class Compare:
+    """A predicate `left op right`; robustness `right - left` for < <=, `left - right` else."""
+
+    op: CmpOp
+    left: Node
+    right: Node
+    span: Span = _span()
+
+
+# --------------------------------------------------------------------------------------------
+# Boolean connectives
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class Not:
+    operand: Node
+    span: Span = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class And:
+    left: Node
+    right: Node
+    span: Span = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class Or:
+    left: Node
+    right: Node
+    span: Span = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class Implies:
+    left: Node
+    right: Node
+    span: Span = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class Iff:
+    left: Node
+    right: Node
+    span: Span = _span()
+
+
+# --------------------------------------------------------------------------------------------
+# Temporal operators
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class Interval:
+    """`[lo, hi]`, inclusive on both ends; `hi` may be `math.inf`.
+
+    `seconds` is true when the bounds were written with an `s` suffix (`[0s, 2.5s]`); the
+    checker converts them to steps with the schema's `dt`. Bounds are kept as written (they
+    may be non-integers or negative here; the checker rejects what is invalid).
+    """
+
+    lo: float
+    hi: float
+    seconds: bool = False
+    span: Span = _span()
+
+    @property
+    def bounded(self) -> bool:
+        return not math.isinf(self.hi)
+
+
+UNBOUNDED = Interval(0, math.inf)
+"""What a temporal operator written without an interval means: `[0, inf]`."""
+
+
+@dataclass(frozen=True, slots=True)
+class Always:
+    """`always[I] f` / `G[I] f`."""
+
+    interval: Interval | None
+    operand: Node
+    span: Span = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class Eventually:
+    """`eventually[I] f` / `F[I] f`."""
+
+    interval: Interval | None
+    operand: Node
+    span: Span = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class Historically:
+    """Past-time always: `historically[I] f` / `H[I] f`."""
+
+    interval: Interval | None
+    operand: Node
+    span: Span = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class Once:
+    """Past-time eventually: `once[I] f` / `O[I] f`."""
+
+    interval: Interval | None
+    operand: Node
+    span: Span = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class Next:
+    """`next f` / `X f`: the value of `f` one step later."""
+
+    operand: Node
+    span: Span = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class Until:
+    """`left until[I] right` / `left U[I] right`."""
+
+    interval: Interval | None
+    left: Node
+    right: Node
+    span: Span = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class Release:
+    """`left release[I] right` / `left R[I] right`, the dual of until."""
+
+    interval: Interval | None
+    left: Node
+    right: Node
+    span: Span = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class Since:
+    """Past-time until: `left since[I] right` / `left S[I] right`."""
+
+    interval: Interval | None
+    left: Node
+    right: Node
+    span: Span = _span()
+
+
+Node: TypeAlias = (
+    Num
+    | Name
+    | BoolConst
+    | Neg
+    | BinOp
+    | Call
+    | Compare
+    | Not
+    | And
+    | Or
+    | Implies
+    | Iff
+    | Always
+    | Eventually
+    | Historically
+    | Once
+    | Next
+    | Until
+    | Release
+    | Since
+)
+"""Any expression or formula node."""
+
+UnaryTemporal: TypeAlias = Always | Eventually | Historically | Once
+BinaryTemporal: TypeAlias = Until | Release | Since
+
+
+# --------------------------------------------------------------------------------------------
+# Declarations and files
+# --------------------------------------------------------------------------------------------
+
+SignalType: TypeAlias = Literal["float", "bool"]
+
+
+@dataclass(frozen=True, slots=True)
+class SchemaRef:
+    """`schema cartpole`: the file's signals come from `specs/cartpole.schema.toml`."""
+
+    name: str
+    span: Span = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class SignalDecl:
+    """`signal x: float`."""
+
+    name: str
+    type: SignalType
+    span: Span = _span()
+    name_span: Span = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class ConstDecl:
+    """`const limit = 0.1`: a named number (may use other consts)."""
+
+    name: str
+    value: Node
+    span: Span = _span()
+    name_span: Span = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class LetDecl:
+    """`let upright = abs(theta) < 12 deg`: a named expression or formula, inlined on use."""
+
+    name: str
+    value: Node
+    span: Span = _span()
+    name_span: Span = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class SpecDecl:
+    """`spec balance = always (...)`: a named formula, the unit that gets compiled."""
+
+    name: str
+    formula: Node
+    span: Span = _span()
+    name_span: Span = _span()
+
+
+Decl: TypeAlias = SchemaRef | SignalDecl | ConstDecl | LetDecl | SpecDecl
+
+
+@dataclass(frozen=True, slots=True)
+class SpecFile:
+    """A parsed `.stl` file: its declarations in source order."""
+
+    decls: tuple[Decl, ...]
+    span: Span = _span()
+
+    @property
+    def specs(self) -> tuple[SpecDecl, ...]:
+        return tuple(d for d in self.decls if isinstance(d, SpecDecl))
+
+
+def children(node: Node) -> tuple[Node, ...]:
+    """The direct sub-nodes of `node`, in source order."""
+    match node:
+        case Num() | Name() | BoolConst():
+            return ()
+        case Neg(operand=o) | Not(operand=o) | Next(operand=o):
+            return (o,)
+        case Always(operand=o) | Eventually(operand=o) | Historically(operand=o) | Once(operand=o):
+            return (o,)
+        case BinOp(left=a, right=b) | Compare(left=a, right=b):
+            return (a, b)
+        case And(left=a, right=b) | Or(left=a, right=b) | Implies(left=a, right=b):
+            return (a, b)
+        case Iff(left=a, right=b) | Until(left=a, right=b) | Release(left=a, right=b):
+            return (a, b)
+        case Since(left=a, right=b):
+            return (a, b)
+        case Call(args=args):
+            return args
+    raise AssertionError(f"unhandled node {type(node).__name__}")

@@ -1,0 +1,227 @@
+"""Signal schemas: which signals an environment offers, their types, units, bounds and `dt`.
+
+What goes in: a TOML file (`specs/<name>.schema.toml`) or plain Python data.
+What comes out: a frozen `Schema`, the single source of truth that both the checker (which
+names exist, with which type) and `mbrl` (which observation entry each signal reads) use.
+
+File format (every key but `name` and the signals' `name` is optional)::
+
+    name = "cartpole"
+    env = "CartPole-v0"        # the environment this schema describes
+    dt = 0.02                  # seconds per step; enables `[0s, 2.5s]` intervals
+
+    [[signals]]                # one table per signal, in schema (= trace column) order
+    name = "x"
+    type = "float"             # "float" (default) or "bool"
+    unit = "m"
+    bounds = [-4.8, 4.8]
+    source = "obs[0]"          # where an adapter reads it: obs[i] or <dict key>[i]
+    description = "cart position"
+
+Unknown keys are rejected, so a typo cannot silently drop information.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import tomllib
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from stlc.ast import Span
+from stlc.diagnostics import Diagnostic, Source, StlError
+
+IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
+SOURCE = re.compile(r"(?P<key>[A-Za-z_][A-Za-z0-9_]*)\[(?P<index>\d+)\]\Z")
+
+_SCHEMA_KEYS = {"name", "env", "dt", "description", "signals"}
+_SIGNAL_KEYS = {"name", "type", "unit", "bounds", "source", "description"}
+
+
+@dataclass(frozen=True, slots=True)
+class Signal:
+    name: str
+    type: str = "float"
+    unit: str = ""
+    bounds: tuple[float, float] | None = None
+    source: str | None = None
+    description: str = ""
+
+    @property
+    def source_key(self) -> tuple[str, int] | None:
+        """`("obs", 0)` for `source = "obs[0]"`; None when the schema gives no source."""
+        if self.source is None:
+            return None
+        m = SOURCE.match(self.source)
+        assert m is not None  # validated on construction by `Schema.from_data`
+        return m["key"], int(m["index"])
+
+
+@dataclass(frozen=True, slots=True)
+class Schema:
+    """An environment's signals, in order; `index(name)` is the trace column of a signal."""
+
+    name: str
+    signals: tuple[Signal, ...]
+    dt: float | None = None
+    env: str = ""
+    description: str = ""
+    path: str = ""
+    _by_name: dict[str, int] = field(default_factory=dict, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        self._by_name.update({s.name: i for i, s in enumerate(self.signals)})
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(s.name for s in self.signals)
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._by_name
+
+    def __getitem__(self, name: str) -> Signal:
+        return self.signals[self._by_name[name]]
+
+    def index(self, name: str) -> int:
+        return self._by_name[name]
+
+    @classmethod
+    def from_signals(
+        cls, name: str, signals: Iterable[tuple[str, str]] | Mapping[str, str],
+        dt: float | None = None,
+    ) -> Schema:
+        """A schema from `(name, type)` pairs, e.g. `Schema.from_signals("s", {"x": "float"})`."""
+        items = signals.items() if isinstance(signals, Mapping) else signals
+        return cls.from_data({"name": name, "dt": dt,
+                              "signals": [{"name": n, "type": t} for n, t in items]})
+
+    @classmethod
+    def from_data(cls, data: Mapping[str, Any], path: str = "") -> Schema:
+        """Validate plain data (as read from TOML) into a schema; all problems in one error."""
+        errors: list[str] = []
+        for key in sorted(set(data) - _SCHEMA_KEYS):
+            errors.append(f"unknown key `{key}` (expected one of {_keys(_SCHEMA_KEYS)})")
+        name = data.get("name")
+        if not isinstance(name, str) or not IDENTIFIER.match(name):
+            errors.append("`name` must be an identifier such as `cartpole`")
+            name = "<unnamed>"
+        dt = data.get("dt")
+        if dt is not None and (
+            isinstance(dt, bool) or not isinstance(dt, int | float) or not dt > 0
+            or not math.isfinite(dt)
+        ):
+            errors.append(f"`dt` must be a positive number of seconds, not {dt!r}")
+            dt = None
+        raw_signals = data.get("signals", [])
+        if not isinstance(raw_signals, list):
+            errors.append("`signals` must be an array of tables (`[[signals]]`)")
+            raw_signals = []
+        signals: list[Signal] = []
+        seen: set[str] = set()
+        for i, raw in enumerate(raw_signals):
+            where = f"signal {i + 1}"
+            if not isinstance(raw, dict):
+                errors.append(f"{where}: must be a table")
+                continue
+            for key in sorted(set(raw) - _SIGNAL_KEYS):
+                errors.append(f"{where}: unknown key `{key}` (expected one of "
+                              f"{_keys(_SIGNAL_KEYS)})")
+            sname = raw.get("name")
+            if not isinstance(sname, str) or not IDENTIFIER.match(sname):
+                errors.append(f"{where}: `name` must be an identifier, not {sname!r}")
+                continue
+            where = f"signal `{sname}`"
+            if sname in seen:
+                errors.append(f"{where}: declared twice")
+            seen.add(sname)
+            stype = raw.get("type", "float")
+            if stype not in ("float", "bool"):
+                errors.append(f"{where}: `type` must be \"float\" or \"bool\", not {stype!r}")
+            bounds = raw.get("bounds")
+            if bounds is not None:
+                if (not isinstance(bounds, list) or len(bounds) != 2
+                        or not all(isinstance(b, int | float) and not isinstance(b, bool)
+                                   for b in bounds)
+                        or not bounds[0] <= bounds[1]):
+                    errors.append(f"{where}: `bounds` must be `[low, high]` with low <= high")
+                    bounds = None
+                else:
+                    bounds = (float(bounds[0]), float(bounds[1]))
+            source = raw.get("source")
+            if source is not None and (not isinstance(source, str) or not SOURCE.match(source)):
+                errors.append(f"{where}: `source` must look like `obs[0]` or "
+                              f"`desired_goal[2]`, not {source!r}")
+                source = None
+            signals.append(Signal(
+                sname, str(stype), str(raw.get("unit", "")), bounds, source,
+                str(raw.get("description", "")),
+            ))
+        if not signals and not errors:
+            errors.append("a schema needs at least one `[[signals]]` table")
+        if errors:
+            raise StlError([
+                Diagnostic("E0401", f"invalid schema: {e}", path=path,
+                           help="see docs/schemas.md for the schema format")
+                for e in errors
+            ])
+        return cls(name, tuple(signals), None if dt is None else float(dt),
+                   str(data.get("env", "")), str(data.get("description", "")), path)
+
+    @classmethod
+    def load(cls, path: str | Path) -> Schema:
+        """Read a schema file, reporting TOML and content errors as diagnostics."""
+        p = Path(path)
+        try:
+            text = p.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            raise StlError([Diagnostic("E0402", f"cannot read schema: {exc}", path=str(p))]) \
+                from None
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            m = re.search(r"line (\d+), column (\d+)", str(exc))
+            line, col = (int(m[1]), int(m[2])) if m else (0, 0)
+            span = Span(0, 0, line, col, line, col + 1)
+            raise StlError(
+                [Diagnostic("E0401", f"invalid schema: {str(exc).split(' (at')[0].lower()}",
+                            span, path=str(p), help="the schema must be valid TOML")],
+                [Source(str(p), text)],
+            ) from None
+        return cls.from_data(data, str(p))
+
+
+def _keys(keys: set[str]) -> str:
+    return ", ".join(f"`{k}`" for k in sorted(keys))
+
+
+def shipped_specs_dir() -> Path:
+    """The folder of shipped schemas and specs (`specs/` in a checkout, `stlc.specs` installed)."""
+    try:
+        root = resources.files("stlc.specs")
+        path = Path(str(root))
+        if path.is_dir():
+            return path
+    except ModuleNotFoundError:  # pragma: no cover - odd installs only
+        pass
+    return Path(__file__).resolve().parent.parent / "specs"
+
+
+def find_schema(name: str, search: Iterable[Path] = ()) -> Path | None:
+    """Where `schema <name>` points: `<dir>/<name>.schema.toml` in `search`, then the shipped."""
+    for folder in (*search, shipped_specs_dir()):
+        candidate = Path(folder) / f"{name}.schema.toml"
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def available_schemas(search: Iterable[Path] = ()) -> list[str]:
+    names: set[str] = set()
+    for folder in (*search, shipped_specs_dir()):
+        names.update(p.name.removesuffix(".schema.toml")
+                     for p in Path(folder).glob("*.schema.toml"))
+    return sorted(names)
