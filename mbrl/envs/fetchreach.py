@@ -1,0 +1,48 @@
+"""FetchReach (Kapoor et al., Sec. IV-E): gymnasium-robotics' `FetchReach-v4` on mujoco.
+
+What goes in: `FetchReach-v4` (gymnasium-robotics 1.4.2, mujoco pinned to 3.11.0 by the `envs`
+extra; 3.12+ breaks `set_joint_qpos`). 50 steps of dt = 20 substeps x 2 ms = 0.04 s; Box(4)
+actions, of which the fourth (gripper) is ignored because FetchReach blocks the gripper.
+What comes out: an adapter whose state is the paper's 16 numbers, `observation` (10: gripper
+position, the two finger joints, the gripper displacement per step, the finger velocities per
+step) + `achieved_goal` (3, the gripper position again) + `desired_goal` (3). The planner
+searches only the three effective dimensions (dx, dy, dz), and the env receives a zero fourth;
+success is the env's `info["is_success"]` (distance < 0.05 m) at the last step.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from mbrl.envs.base import TaskAdapter
+
+INSTALL_HINT = "pip install 'stlc[envs]'  (gymnasium-robotics==1.4.2, mujoco==3.11.0)"
+
+
+class FetchReachAdapter(TaskAdapter):
+    name = "fetchreach"
+    env_id = "FetchReach-v4"
+    state_keys = (("observation", 10), ("achieved_goal", 3), ("desired_goal", 3))
+
+    def _make_env(self) -> Any:
+        try:
+            import gymnasium_robotics  # noqa: F401  (registers the Fetch envs on import)
+        except ImportError as exc:
+            raise ImportError(f"the `fetchreach` task needs gymnasium-robotics: "
+                              f"{INSTALL_HINT}") from exc
+        return super()._make_env()
+
+    def _action_box(self) -> tuple[np.ndarray, np.ndarray]:
+        low, high = super()._action_box()
+        return low[:3], high[:3]  # the gripper dimension does nothing in FetchReach
+
+    def env_action(self, action: np.ndarray) -> np.ndarray:
+        moved = super().env_action(np.asarray(action, dtype=np.float32).reshape(-1)[:3])
+        return np.concatenate([moved, np.zeros(1, dtype=np.float32)])
+
+    def success(self, info: dict[str, Any], states: np.ndarray) -> bool:
+        """The env's own success at the last step: gripper within 0.05 m of the goal."""
+        del states
+        return bool(info.get("is_success", 0.0) > 0.5)
