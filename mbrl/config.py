@@ -1,0 +1,248 @@
+"""Experiment configuration: one dataclass per stage, a docstring under every field (CleanRL).
+
+What goes in: a task's TOML file (`mbrl/configs/<task>.toml`, the paper's Table I values as
+defaults) or a user's own file with the same sections, then command-line overrides.
+What comes out: a `RunConfig` whose sections go to `collect`, `train_model`, the planner and
+`evaluate`. The field docstrings are read from this source (and `mbrl.model.TrainConfig`'s) to
+become the `--help` of every flag, so the documentation cannot drift from the code.
+
+File format::
+
+    task = "cartpole"
+    [collect]   # CollectConfig fields
+    [train]     # mbrl.model.TrainConfig fields
+    [plan]      # PlanConfig fields
+    [evaluate]  # EvalConfig fields
+
+Unknown sections or keys, and values of the wrong type, are errors (`ConfigError`) naming the
+file and the key, with close matches.
+"""
+
+from __future__ import annotations
+
+import ast
+import difflib
+import inspect
+import itertools
+import textwrap
+import tomllib
+import typing
+from dataclasses import asdict, dataclass, field, fields, replace
+from functools import cache
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from mbrl.model import TrainConfig
+
+
+class ConfigError(Exception):
+    """A config file or override that does not fit the config dataclasses."""
+
+
+@dataclass
+class CollectConfig:
+    """Algorithm 1: the random controller that produces the training data."""
+
+    n_traj: int = 2000
+    """number of random-controller trajectories (Table I: N_traj)"""
+    collect_seed: int = 0
+    """seed of the actions; trajectory i is reset with collect_seed + i"""
+    action_repeat: int = 1
+    """hold each uniform random action for this many steps (1 = the paper's controller)"""
+    max_steps: int = 0
+    """cut each trajectory after this many steps (0 = the env's own time limit)"""
+
+
+@dataclass
+class PlanConfig:
+    """Algorithm 2: receding-horizon MPC over the learned model."""
+
+    horizon: int = 10
+    """planning horizon H in steps (Table I: H)"""
+    iterations: int = 5
+    """optimiser generations per control step (Table I: N_iter)"""
+    samples: int = 1000
+    """action sequences sampled per generation (Table I: N_samples)"""
+    optimizer: str = "cma"
+    """optimiser behind the planner: cma (pycma) or another name mbrl.optim knows"""
+    history: bool = False
+    """score the executed history followed by the prediction, not the prediction alone"""
+    spec: str = ""
+    """which spec of specs/<task>.stl to optimise ("" = the file's only spec)"""
+    plan_seed: int = 0
+    """seed of the optimiser (each episode adds its own seed)"""
+
+
+@dataclass
+class EvalConfig:
+    """Evaluation: K closed-loop episodes on distinct seeds."""
+
+    episodes: int = 30
+    """number of evaluation episodes K (the paper: 30)"""
+    eval_seed: int = 1000
+    """episode k is reset with eval_seed + k (far from the collection seeds)"""
+    workers: int = 1
+    """episodes run in parallel in this many local processes (1 = in this process)"""
+    episode_steps: int = 0
+    """cut each episode after this many steps (0 = the env's own time limit)"""
+
+
+SECTIONS: dict[str, type[Any]] = {
+    "collect": CollectConfig, "train": TrainConfig, "plan": PlanConfig, "evaluate": EvalConfig,
+}
+
+
+@dataclass
+class RunConfig:
+    """Everything one `mbrl run` needs."""
+
+    task: str
+    collect: CollectConfig = field(default_factory=CollectConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+    plan: PlanConfig = field(default_factory=PlanConfig)
+    evaluate: EvalConfig = field(default_factory=EvalConfig)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    def to_toml(self) -> str:
+        """The resolved config as TOML (written into every run directory)."""
+        lines = [f'task = "{self.task}"']
+        for section in SECTIONS:
+            lines.append(f"\n[{section}]")
+            for key, value in asdict(getattr(self, section)).items():
+                lines.append(f"{key} = {_toml_value(value)}")
+        return "\n".join(lines) + "\n"
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    return repr(value)
+
+
+@cache
+def field_docs(cls: type[Any]) -> dict[str, str]:
+    """The docstring under each field of a dataclass, read from its source."""
+    tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
+    body = tree.body[0].body  # type: ignore[attr-defined]
+    docs: dict[str, str] = {}
+    for node, after in itertools.pairwise(body):
+        if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name)
+                and isinstance(after, ast.Expr) and isinstance(after.value, ast.Constant)
+                and isinstance(after.value.value, str)):
+            docs[node.target.id] = " ".join(after.value.value.split())
+    return docs
+
+
+def field_types(cls: type[Any]) -> dict[str, Any]:
+    hints = typing.get_type_hints(cls)
+    return {f.name: hints[f.name] for f in fields(cls)}
+
+
+def coerce(value: Any, kind: Any, where: str) -> Any:
+    """Check (and widen int -> float) one value against a field type."""
+    origin = typing.get_origin(kind)
+    if origin is list:
+        (item,) = typing.get_args(kind)
+        if not isinstance(value, list):
+            raise ConfigError(f"{where}: expected a list, got {value!r}")
+        return [coerce(v, item, where) for v in value]
+    if kind is float and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if kind is int and isinstance(value, bool):
+        raise ConfigError(f"{where}: expected an integer, got {value!r}")
+    if not isinstance(value, kind):
+        raise ConfigError(f"{where}: expected {kind.__name__}, got {value!r}")
+    return value
+
+
+def _suggest(name: str, known: list[str]) -> str:
+    close = difflib.get_close_matches(name, known, n=1)
+    return f"; did you mean `{close[0]}`?" if close else \
+        f"; expected one of {', '.join(f'`{k}`' for k in known)}"
+
+
+def from_data(data: dict[str, Any], where: str, base: RunConfig | None = None) -> RunConfig:
+    """Apply TOML-shaped data onto `base` (or the defaults), checking every key and type."""
+    task = data.get("task", base.task if base else None)
+    if not isinstance(task, str):
+        raise ConfigError(f"{where}: `task` must be a task name such as \"cartpole\"")
+    config = base or RunConfig(task)
+    config = replace(config, task=task)
+    for key, value in data.items():
+        if key == "task":
+            continue
+        if key not in SECTIONS:
+            raise ConfigError(f"{where}: unknown section `{key}`{_suggest(key, [*SECTIONS])}")
+        if not isinstance(value, dict):
+            raise ConfigError(f"{where}: `{key}` must be a table (`[{key}]`)")
+        cls = SECTIONS[key]
+        types = field_types(cls)
+        changes = {}
+        for name, v in value.items():
+            if name not in types:
+                raise ConfigError(f"{where}: unknown key `{key}.{name}`"
+                                  + _suggest(name, list(types)))
+            changes[name] = coerce(v, types[name], f"{where}: `{key}.{name}`")
+        config = replace(config, **{key: replace(getattr(config, key), **changes)})
+    return config
+
+
+def default_config_path(task: str) -> Path | None:
+    candidate = Path(str(resources.files("mbrl") / "configs" / f"{task}.toml"))
+    return candidate if candidate.is_file() else None
+
+
+def load_config(task: str | None = None, path: str | Path | None = None) -> RunConfig:
+    """The task's shipped defaults, then the user's file on top (either may be absent)."""
+    config: RunConfig | None = None
+    if path is not None:
+        data = _read(Path(path))
+        task = task or data.get("task")
+        if not isinstance(task, str):
+            raise ConfigError(f"{path}: name the task (`task = \"cartpole\"`) or pass it")
+    if task is None:
+        raise ConfigError("no task given")
+    shipped = default_config_path(task)
+    config = from_data(_read(shipped), str(shipped)) if shipped else RunConfig(task)
+    if path is not None:
+        config = from_data(data, str(path), config)
+        config = replace(config, task=task)
+    return config
+
+
+def _read(path: Path) -> dict[str, Any]:
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ConfigError(f"cannot read config `{path}`: {exc.strerror}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: invalid TOML: {exc}") from None
+
+
+def flag_fields() -> list[tuple[str, str, Any, str]]:
+    """`(section, field, type, doc)` for every config field; each becomes `--field-name`."""
+    out = []
+    for section, cls in SECTIONS.items():
+        docs = field_docs(cls)
+        for name, kind in field_types(cls).items():
+            out.append((section, name, kind, docs.get(name, "")))
+    names = [n for _, n, _, _ in out]
+    assert len(names) == len(set(names)), "config field names must be unique across sections"
+    return out
+
+
+def apply_overrides(config: RunConfig, overrides: dict[str, Any]) -> RunConfig:
+    """`{field: value}` for flag values the user gave (None = not given)."""
+    for section, name, _, _ in flag_fields():
+        value = overrides.get(name)
+        if value is not None:
+            config = replace(config, **{section: replace(getattr(config, section),
+                                                         **{name: value})})
+    return config
