@@ -1,0 +1,347 @@
+"""Ask/tell black-box optimisers over boxes in R^D; they know nothing about models or specs.
+
+What goes in: a start point `x0` (D,), a step size `sigma0`, a population size, optional box
+bounds and a seed. Then, per generation, `ask()` hands out a `(popsize, D)` float64 tensor of
+candidates inside the bounds and `tell(candidates, costs)` takes one cost per candidate
+(**lower is better**, as in pycma; the planner passes minus the robustness).
+What comes out: the distribution's `mean` (D,), clipped into the bounds, which the planner shifts
+to warm-start the next control step.
+
+Backends (`make_optimizer(name, ...)`):
+
+- ``"cma"``: pycma's `CMAEvolutionStrategy` (the user's named dependency), configured to be cheap:
+  no boundary handler (its per-solution transforms tripled the cost; we clip ourselves), no log
+  files, no printing, fitness passed as a list. Its remaining cost is pycma's per-solution
+  bookkeeping in `ask`/`tell` (see docs/planner.md for the measurements).
+- ``"torch-cma"``: the standard (mu/mu_w, lambda)-CMA-ES of Hansen's tutorial (arXiv:1604.00772,
+  Table 1 defaults, positive weights only): cumulative step-size adaptation, rank-one plus rank-mu
+  covariance update, all samples drawn in one batched matmul.
+- ``"cem"``: the cross-entropy method with a diagonal Gaussian (elite fraction, smoothed update),
+  a cheap baseline.
+
+Bounds: candidates are sampled from the Gaussian and *clipped* for evaluation; the update uses
+the unclipped samples, so the search distribution stays a proper Gaussian (pycma's
+genotype/phenotype split). `tell` therefore needs the very tensor the last `ask` returned.
+The iteration count is the caller's: nothing here stops early (pycma's `stop()` would fire on
+flat fitness, which is common for robustness near a saturated margin).
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import warnings
+from collections.abc import Callable, Mapping
+from typing import Any
+
+import numpy as np
+import torch
+from torch import Tensor
+
+Costs = Tensor | np.ndarray | list[float]
+
+
+class BoxOptimizer:
+    """Common part of every backend: bounds, clipping and the ask/tell bookkeeping.
+
+    A subclass implements `_sample() -> (popsize, D) float64 genotypes` and
+    `_update(genotypes, costs)`, and keeps `_mean` (D,) float64 up to date.
+    """
+
+    def __init__(
+        self,
+        x0: np.ndarray | Tensor | list[float],
+        sigma0: float,
+        popsize: int,
+        *,
+        lower: np.ndarray | Tensor | list[float] | float | None = None,
+        upper: np.ndarray | Tensor | list[float] | float | None = None,
+        seed: int = 0,
+    ) -> None:
+        x = torch.as_tensor(x0, dtype=torch.float64).flatten().clone()
+        if x.numel() == 0:
+            raise ValueError("x0 must have at least one coordinate")
+        if not sigma0 > 0:
+            raise ValueError(f"sigma0 must be positive, got {sigma0}")
+        if popsize < 2:
+            raise ValueError(f"popsize must be at least 2, got {popsize}")
+        self.dim = x.numel()
+        self.popsize = int(popsize)
+        self.sigma0 = float(sigma0)
+        self.seed = int(seed)
+        self.lower = _bound(lower, self.dim, -math.inf)
+        self.upper = _bound(upper, self.dim, math.inf)
+        if bool((self.lower >= self.upper).any()):
+            raise ValueError("every lower bound must be below its upper bound")
+        self._mean = x
+        self._asked: Tensor | None = None
+        self._genotypes: Tensor | None = None
+        self.generation = 0
+
+    @property
+    def mean(self) -> np.ndarray:
+        """The search distribution's mean (D,), clipped into the bounds."""
+        return self._clip(self._mean).numpy()
+
+    def ask(self) -> Tensor:
+        """`popsize` candidates (popsize, D) float64, each inside the bounds."""
+        genotypes = self._sample()
+        self._genotypes = genotypes
+        self._asked = self._clip(genotypes)
+        return self._asked
+
+    def tell(self, solutions: Tensor, costs: Costs) -> None:
+        """Update from the costs (lower is better) of the candidates the last `ask` returned."""
+        if self._asked is None or self._genotypes is None or solutions is not self._asked:
+            raise ValueError("tell() needs the tensor returned by the last ask(), once")
+        c = torch.as_tensor(np.asarray(costs, dtype=np.float64) if isinstance(costs, list)
+                            else costs).to(torch.float64).flatten().cpu()
+        if c.numel() != self.popsize:
+            raise ValueError(f"expected {self.popsize} costs, got {c.numel()}")
+        # A NaN cost (a rollout that blew up) ranks last instead of poisoning the update.
+        c = torch.nan_to_num(c, nan=math.inf)
+        self._update(self._genotypes, c)
+        self._asked = self._genotypes = None
+        self.generation += 1
+
+    def _clip(self, x: Tensor) -> Tensor:
+        return torch.clamp(x, self.lower, self.upper)
+
+    def _sample(self) -> Tensor:
+        raise NotImplementedError
+
+    def _update(self, genotypes: Tensor, costs: Tensor) -> None:
+        raise NotImplementedError
+
+
+def _bound(value: Any, dim: int, default: float) -> Tensor:
+    if value is None:
+        return torch.full((dim,), default, dtype=torch.float64)
+    b = torch.as_tensor(value, dtype=torch.float64).flatten()
+    if b.numel() == 1:
+        return b.expand(dim).clone()
+    if b.numel() != dim:
+        raise ValueError(f"bounds have {b.numel()} entries, expected 1 or {dim}")
+    return b.clone()
+
+
+class PyCMA(BoxOptimizer):
+    """pycma's `CMAEvolutionStrategy` behind the ask/tell interface.
+
+    `options` are pycma options merged over the cheap defaults below (e.g.
+    ``{"CMA_diagonal": True}``). pycma draws from numpy's global legacy RNG; we swap in our own
+    state around every call, so runs are reproducible and other numpy users are undisturbed.
+    """
+
+    # Why each default: the boundary handler re-maps every solution in Python (3x the cost at
+    # 1000 samples; we clip ourselves); verb_log=0 writes no `outcmaes/` files; the rest silence
+    # output. The seed is NaN ("leave numpy's RNG alone") because we manage the state ourselves.
+    CHEAP_OPTIONS: Mapping[str, Any] = {
+        "BoundaryHandler": None,
+        "verb_log": 0,
+        "verb_disp": 0,
+        "verbose": -9,
+        "seed": math.nan,
+    }
+
+    def __init__(
+        self,
+        x0: np.ndarray | Tensor | list[float],
+        sigma0: float,
+        popsize: int,
+        *,
+        lower: np.ndarray | Tensor | list[float] | float | None = None,
+        upper: np.ndarray | Tensor | list[float] | float | None = None,
+        seed: int = 0,
+        options: Mapping[str, Any] | None = None,
+    ) -> None:
+        import cma  # type: ignore[import-untyped]
+
+        super().__init__(x0, sigma0, popsize, lower=lower, upper=upper, seed=seed)
+        opts = {**self.CHEAP_OPTIONS, "popsize": self.popsize, **(options or {})}
+        self._rng_state = np.random.RandomState(self.seed).get_state()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            self._es = self._with_own_rng(
+                lambda: cma.CMAEvolutionStrategy(self._mean.numpy().copy(), self.sigma0, opts))
+        self._pycma_solutions: list[np.ndarray] = []
+
+    def _with_own_rng(self, call: Callable[[], Any]) -> Any:
+        outside = np.random.get_state()
+        np.random.set_state(self._rng_state)
+        try:
+            return call()
+        finally:
+            self._rng_state = np.random.get_state()
+            np.random.set_state(outside)
+
+    def _sample(self) -> Tensor:
+        self._pycma_solutions = self._with_own_rng(self._es.ask)
+        return torch.from_numpy(np.asarray(self._pycma_solutions))
+
+    def _update(self, genotypes: Tensor, costs: Tensor) -> None:
+        # pycma finds each genotype in its archive by content, so we hand back its own arrays.
+        fitness = costs.clamp(max=1e300).tolist()  # pycma warns on inf
+        self._with_own_rng(lambda: self._es.tell(self._pycma_solutions, fitness))
+        self._mean = torch.from_numpy(np.asarray(self._es.mean, dtype=np.float64).copy())
+
+
+class TorchCMA(BoxOptimizer):
+    """(mu/mu_w, lambda)-CMA-ES, vectorised in torch (float64, CPU: D is small).
+
+    Parameters follow Hansen's tutorial (arXiv:1604.00772, Table 1) with mu = lambda // 2 positive
+    log-weights. One eigendecomposition of C per generation.
+    """
+
+    def __init__(
+        self,
+        x0: np.ndarray | Tensor | list[float],
+        sigma0: float,
+        popsize: int,
+        *,
+        lower: np.ndarray | Tensor | list[float] | float | None = None,
+        upper: np.ndarray | Tensor | list[float] | float | None = None,
+        seed: int = 0,
+    ) -> None:
+        super().__init__(x0, sigma0, popsize, lower=lower, upper=upper, seed=seed)
+        n, lam = self.dim, self.popsize
+        mu = lam // 2
+        w = math.log((lam + 1) / 2) - torch.log(torch.arange(1, mu + 1, dtype=torch.float64))
+        self.weights = w / w.sum()
+        mueff = float(1 / (self.weights**2).sum())
+        self.mu, self.mueff = mu, mueff
+        self.c_sigma = (mueff + 2) / (n + mueff + 5)
+        self.d_sigma = 1 + 2 * max(0.0, math.sqrt((mueff - 1) / (n + 1)) - 1) + self.c_sigma
+        self.c_c = (4 + mueff / n) / (n + 4 + 2 * mueff / n)
+        self.c_1 = 2 / ((n + 1.3) ** 2 + mueff)
+        self.c_mu = min(1 - self.c_1, 2 * (mueff - 2 + 1 / mueff) / ((n + 2) ** 2 + mueff))
+        self.chi_n = math.sqrt(n) * (1 - 1 / (4 * n) + 1 / (21 * n**2))
+        self.sigma = self.sigma0
+        self.p_sigma = torch.zeros(n, dtype=torch.float64)
+        self.p_c = torch.zeros(n, dtype=torch.float64)
+        self.C = torch.eye(n, dtype=torch.float64)
+        self._B = torch.eye(n, dtype=torch.float64)  # C = B diag(D^2) B^T
+        self._D = torch.ones(n, dtype=torch.float64)
+        self._generator = torch.Generator().manual_seed(self.seed)
+        self._z: Tensor | None = None
+
+    def _sample(self) -> Tensor:
+        z = torch.randn(self.popsize, self.dim, dtype=torch.float64, generator=self._generator)
+        self._z = z
+        return self._mean + self.sigma * (z * self._D) @ self._B.T
+
+    def _update(self, genotypes: Tensor, costs: Tensor) -> None:
+        assert self._z is not None
+        n = self.dim
+        order = torch.argsort(costs, stable=True)[: self.mu]
+        z_sel = self._z[order]  # (mu, n), standard normal coordinates of the best
+        y_sel = (z_sel * self._D) @ self._B.T  # (mu, n), steps in x-space / sigma
+        y_w = self.weights @ y_sel
+        self._mean = self._mean + self.sigma * y_w
+
+        # Cumulative step-size adaptation on C^{-1/2} y_w = B z_w.
+        z_w = self.weights @ z_sel
+        cs = self.c_sigma
+        self.p_sigma = (1 - cs) * self.p_sigma + math.sqrt(cs * (2 - cs) * self.mueff) * (
+            self._B @ z_w)
+        norm_ps = float(self.p_sigma.norm())
+        g = self.generation + 1
+        h_sigma = norm_ps / math.sqrt(1 - (1 - cs) ** (2 * g)) < (1.4 + 2 / (n + 1)) * self.chi_n
+        cc = self.c_c
+        self.p_c = (1 - cc) * self.p_c + h_sigma * math.sqrt(cc * (2 - cc) * self.mueff) * y_w
+
+        # Rank-one plus rank-mu update; (1 - h) term keeps C's scale when p_c is stalled.
+        c1, cmu = self.c_1, self.c_mu
+        delta_h = (1 - h_sigma) * cc * (2 - cc)
+        rank_mu = (y_sel * self.weights[:, None]).T @ y_sel
+        self.C = ((1 - c1 - cmu + c1 * delta_h) * self.C
+                  + c1 * torch.outer(self.p_c, self.p_c) + cmu * rank_mu)
+        self.sigma *= math.exp((cs / self.d_sigma) * (norm_ps / self.chi_n - 1))
+
+        self.C = (self.C + self.C.T) / 2
+        eigenvalues, self._B = torch.linalg.eigh(self.C)
+        # Floor the spectrum so a collapsed direction cannot make sampling degenerate.
+        floor = float(eigenvalues.max()) * 1e-14
+        self._D = eigenvalues.clamp(min=floor).sqrt()
+
+
+class CEM(BoxOptimizer):
+    """Cross-entropy method: diagonal Gaussian refitted to the elite fraction each generation.
+
+    `alpha` is the weight kept on the old mean/std (mbrl-lib's smoothing); std starts at sigma0.
+    """
+
+    def __init__(
+        self,
+        x0: np.ndarray | Tensor | list[float],
+        sigma0: float,
+        popsize: int,
+        *,
+        lower: np.ndarray | Tensor | list[float] | float | None = None,
+        upper: np.ndarray | Tensor | list[float] | float | None = None,
+        seed: int = 0,
+        elite_fraction: float = 0.1,
+        alpha: float = 0.1,
+    ) -> None:
+        super().__init__(x0, sigma0, popsize, lower=lower, upper=upper, seed=seed)
+        if not 0 < elite_fraction <= 1:
+            raise ValueError(f"elite_fraction must be in (0, 1], got {elite_fraction}")
+        self.n_elite = max(2, round(elite_fraction * self.popsize))
+        self.alpha = alpha
+        self.std = torch.full((self.dim,), self.sigma0, dtype=torch.float64)
+        self._generator = torch.Generator().manual_seed(self.seed)
+
+    def _sample(self) -> Tensor:
+        z = torch.randn(self.popsize, self.dim, dtype=torch.float64, generator=self._generator)
+        return self._mean + self.std * z
+
+    def _update(self, genotypes: Tensor, costs: Tensor) -> None:
+        elite = genotypes[torch.argsort(costs, stable=True)[: self.n_elite]]
+        a = self.alpha
+        self._mean = a * self._mean + (1 - a) * elite.mean(0)
+        self.std = a * self.std + (1 - a) * elite.std(0)
+
+
+OPTIMIZERS: dict[str, type[BoxOptimizer]] = {"cma": PyCMA, "torch-cma": TorchCMA, "cem": CEM}
+
+
+def check_optimizer_name(name: str) -> None:
+    """Raise `ValueError` (with a close match) unless `name` is in `OPTIMIZERS`."""
+    if name not in OPTIMIZERS:
+        close = difflib.get_close_matches(name, OPTIMIZERS, n=1)
+        hint = f"; did you mean `{close[0]}`?" if close else ""
+        raise ValueError(f"unknown optimizer `{name}` (known: {', '.join(OPTIMIZERS)}){hint}")
+
+
+def make_optimizer(
+    name: str,
+    x0: np.ndarray | Tensor | list[float],
+    sigma0: float,
+    popsize: int,
+    *,
+    lower: np.ndarray | Tensor | list[float] | float | None = None,
+    upper: np.ndarray | Tensor | list[float] | float | None = None,
+    seed: int = 0,
+    options: Mapping[str, Any] | None = None,
+) -> BoxOptimizer:
+    """Build the backend called `name`; `options` go to its constructor (pycma: its options)."""
+    check_optimizer_name(name)
+    kwargs: dict[str, Any] = dict(options or {})
+    if name == "cma":
+        kwargs = {"options": kwargs}
+    return OPTIMIZERS[name](x0, sigma0, popsize, lower=lower, upper=upper, seed=seed, **kwargs)
+
+
+def minimize(
+    fun: Callable[[Tensor], Tensor | np.ndarray], optimizer: BoxOptimizer, iterations: int
+) -> tuple[np.ndarray, float]:
+    """Run `iterations` generations of `fun` (a batch (N, D) -> costs (N,)); best seen (x, f)."""
+    best_x, best_f = optimizer.mean, math.inf
+    for _ in range(iterations):
+        x = optimizer.ask()
+        f = torch.as_tensor(fun(x), dtype=torch.float64)
+        i = int(torch.argmin(f))
+        if float(f[i]) < best_f:
+            best_x, best_f = x[i].numpy().copy(), float(f[i])
+        optimizer.tell(x, f)
+    return best_x, best_f

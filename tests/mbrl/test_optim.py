@@ -1,0 +1,134 @@
+"""The ask/tell optimisers on test functions: reached values, pycma agreement, bounds, seeds."""
+
+import statistics
+
+import numpy as np
+import pytest
+import torch
+
+from mbrl.optim import OPTIMIZERS, PyCMA, TorchCMA, make_optimizer, minimize
+
+
+def sphere(x: torch.Tensor) -> torch.Tensor:
+    return (x**2).sum(1)
+
+
+def rosenbrock(x: torch.Tensor) -> torch.Tensor:
+    return (100 * (x[:, 1:] - x[:, :-1] ** 2) ** 2 + (1 - x[:, :-1]) ** 2).sum(1)
+
+
+def generations_to(fun, name: str, x0, popsize: int, target: float, budget: int, seed: int):
+    opt = make_optimizer(name, x0, 0.5, popsize, seed=seed)
+    for g in range(1, budget + 1):
+        x = opt.ask()
+        f = fun(x)
+        if float(f.min()) < target:
+            return g
+        opt.tell(x, f)
+    return budget + 1
+
+
+@pytest.mark.parametrize("name", ["cma", "torch-cma"])
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_cma_backends_reach_the_same_values_on_the_same_budgets(name: str, seed: int) -> None:
+    _, f_sphere = minimize(sphere, make_optimizer(name, np.ones(10), 0.5, 10, seed=seed), 200)
+    assert f_sphere < 1e-10
+    _, f_rosen = minimize(rosenbrock, make_optimizer(name, np.zeros(5), 0.5, 8, seed=seed), 400)
+    assert f_rosen < 1e-12
+
+
+@pytest.mark.parametrize(("fun", "dim", "popsize", "budget"),
+                         [(sphere, 10, 10, 400), (rosenbrock, 5, 8, 800)])
+def test_torch_cma_converges_about_as_fast_as_pycma(fun, dim: int, popsize: int, budget: int):
+    # Over the same seeds, the generations needed to reach 1e-8 differ by at most 1.5x
+    # (pycma's active CMA is a little faster on Rosenbrock).
+    counts = {
+        name: statistics.median(generations_to(fun, name, np.full(dim, 0.0 if fun is rosenbrock
+                                                                   else 1.0), popsize, 1e-8,
+                                               budget, seed) for seed in (1, 2, 3, 4, 5))
+        for name in ("cma", "torch-cma")
+    }
+    assert counts["cma"] <= budget and counts["torch-cma"] <= budget
+    assert 1 / 1.5 <= counts["torch-cma"] / counts["cma"] <= 1.5, counts
+
+
+def test_cem_solves_the_sphere_with_a_large_population() -> None:
+    _, f = minimize(sphere, make_optimizer("cem", np.ones(10), 0.5, 200, seed=1), 60)
+    assert f < 1e-10
+
+
+@pytest.mark.parametrize("name", sorted(OPTIMIZERS))
+def test_candidates_and_mean_respect_the_bounds(name: str) -> None:
+    # The minimiser (3, 3, 3) lies outside the box, so the search pushes against the bound.
+    lower, upper = np.array([-1.0, -2.0, 0.0]), np.array([1.0, 0.5, 0.25])
+    opt = make_optimizer(name, np.zeros(3) + 0.1, 2.0, 50, lower=lower, upper=upper, seed=4)
+    for _ in range(30):
+        x = opt.ask()
+        assert x.shape == (50, 3) and x.dtype == torch.float64
+        assert bool((x >= torch.as_tensor(lower)).all() and (x <= torch.as_tensor(upper)).all())
+        opt.tell(x, ((x - 3) ** 2).sum(1))
+    assert np.all(opt.mean >= lower) and np.all(opt.mean <= upper)
+    np.testing.assert_allclose(opt.mean, upper, atol=0.05)
+
+
+@pytest.mark.parametrize("name", sorted(OPTIMIZERS))
+def test_a_seed_fixes_the_samples(name: str) -> None:
+    def run(seed: int) -> list[torch.Tensor]:
+        opt = make_optimizer(name, np.zeros(4), 0.5, 12, seed=seed)
+        out = []
+        for _ in range(3):
+            x = opt.ask()
+            out.append(x.clone())
+            np.random.rand(7)  # other users of numpy's global RNG must not matter
+            opt.tell(x, sphere(x))
+        return out
+
+    a, b, c = run(5), run(5), run(6)
+    assert all(torch.equal(x, y) for x, y in zip(a, b, strict=True))
+    assert not torch.equal(a[0], c[0])
+
+
+def test_pycma_leaves_numpys_global_rng_alone() -> None:
+    np.random.seed(123)
+    expected = np.random.rand(3)
+    np.random.seed(123)
+    opt = PyCMA(np.zeros(3), 0.5, 10, seed=1)
+    x = opt.ask()
+    opt.tell(x, sphere(x))
+    np.testing.assert_array_equal(np.random.rand(3), expected)
+
+
+def test_pycma_never_stops_on_flat_fitness() -> None:
+    # pycma's stop() would fire on constant fitness; our loop ignores it and keeps sampling.
+    opt = PyCMA(np.zeros(3), 0.5, 10, seed=1)
+    for _ in range(20):
+        x = opt.ask()
+        opt.tell(x, torch.zeros(10))
+    assert opt.generation == 20
+
+
+def test_nan_costs_rank_last() -> None:
+    opt = TorchCMA(np.zeros(2), 0.5, 20, seed=1)
+    for _ in range(40):
+        x = opt.ask()
+        f = sphere(x - 1)
+        f[::3] = float("nan")
+        opt.tell(x, f)
+    np.testing.assert_allclose(opt.mean, [1.0, 1.0], atol=1e-3)
+
+
+def test_tell_needs_the_last_asked_tensor_and_one_cost_each() -> None:
+    opt = make_optimizer("torch-cma", np.zeros(2), 0.5, 6)
+    x = opt.ask()
+    with pytest.raises(ValueError, match="last ask"):
+        opt.tell(x.clone(), sphere(x))
+    with pytest.raises(ValueError, match="expected 6 costs"):
+        opt.tell(x, sphere(x)[:5])
+    opt.tell(x, sphere(x).numpy())
+    with pytest.raises(ValueError, match="last ask"):
+        opt.tell(x, sphere(x))
+
+
+def test_unknown_backend_names_a_close_match() -> None:
+    with pytest.raises(ValueError, match="did you mean `torch-cma`"):
+        make_optimizer("torch_cma", np.zeros(2), 0.5, 6)
