@@ -1,20 +1,28 @@
 """Parse `.stl` text into a `stlc.ast.SpecFile`.
 
 What goes in: source text (or bytes) and the name to report it under.
-What comes out: a `SpecFile` whose nodes all carry spans, or a `StlError` holding
-diagnostics; never a Lark exception or a Python traceback.
+What comes out: a `SpecFile` whose nodes all carry spans, or a `StlError` holding one
+diagnostic for the first syntax error; never a Lark exception or a Python traceback.
+`comments(text)` gives the `# ...` comments, which the tree does not hold (`stlc fmt` keeps
+them).
 
-The tree is built by the LALR parser's own reduce callbacks (`transformer=`), so building it
-does not recurse; a depth limit keeps the later recursive passes safe on hostile input.
+LALR builds the parse tree without recursion and `Transformer_NonRecursive` turns it into the
+AST, so hostile nesting cannot overflow the stack here; a depth limit (`MAX_DEPTH`) keeps the
+later recursive passes safe. Syntax errors go through `explain_syntax_error`, a table of the
+classic mistakes (`&&`, `==`, `G[0,5)`, a missing operand, an unbalanced parenthesis, ...)
+matched on the offending token, its neighbours and what the parser expected there.
 """
 
 from __future__ import annotations
 
 import math
+import unicodedata
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from functools import cache
 from importlib import resources
 from pathlib import Path
-from typing import Any, TypeVar, cast
+from typing import Any, Literal, TypeVar, cast
 
 from lark import Lark, Token, Transformer_NonRecursive, v_args
 from lark.exceptions import (
@@ -33,7 +41,7 @@ MAX_SOURCE_BYTES = 1 << 20
 """Largest `.stl` file accepted (1 MiB): specs are small, and this bounds parse time."""
 
 MAX_DEPTH = 200
-"""Deepest nesting of a formula or expression accepted."""
+"""Deepest nesting of a formula or expression accepted (parentheses alone do not count)."""
 
 RESERVED = frozenset({
     "schema", "signal", "const", "let", "spec", "true", "false", "inf",
@@ -41,15 +49,22 @@ RESERVED = frozenset({
     "always", "eventually", "historically", "once", "next",
     "U", "R", "S", "G", "F", "H", "O", "X", "abs", "min", "max", "deg", "rad",
 })
-"""Words that cannot name a signal, const, let or spec."""
+"""Words that cannot name a signal, const, let or spec (the grammar's NAME refuses them)."""
+
+
+@dataclass(frozen=True, slots=True)
+class Comment:
+    """A `# ...` comment: its text (with the `#`, without the newline) and where it is."""
+
+    text: str
+    span: Span
 
 
 @cache
 def _lark() -> Lark:
-    text = grammar_text()
     return Lark(
-        text, parser="lalr", lexer="contextual", propagate_positions=True,
-        maybe_placeholders=False,
+        grammar_text(), parser="lalr", lexer="basic", start=["start", "formula"],
+        propagate_positions=True, maybe_placeholders=False,
     )
 
 
@@ -65,9 +80,24 @@ def grammar_text() -> str:
 N = TypeVar("N")
 
 
-class _TooDeep(Exception):
-    def __init__(self, span: Span):
+class _Located(Exception):
+    """A problem found while building the AST, raised out of the transformer."""
+
+    def __init__(self, span: Span, detail: str = ""):
         self.span = span
+        self.detail = detail
+
+
+class _TooDeep(_Located):
+    pass
+
+
+class _Chained(_Located):
+    pass
+
+
+class _HugeNumber(_Located):
+    pass
 
 
 def _tok_span(tok: Token) -> Span:
@@ -82,6 +112,13 @@ def _meta_span(meta: Any) -> Span:
         return ast.NO_SPAN
     return Span(meta.start_pos, meta.end_pos, meta.line, meta.column, meta.end_line,
                 meta.end_column)
+
+
+def _number(tok: Token, text: str | None = None) -> float:
+    value = float(text if text is not None else str(tok))
+    if math.isinf(value):
+        raise _HugeNumber(_tok_span(tok), str(tok))
+    return value
 
 
 @v_args(meta=True, inline=True)
@@ -101,9 +138,10 @@ class _Builder(Transformer_NonRecursive[Token, Any]):
 
     # declarations ---------------------------------------------------------------------------
     def start(self, meta: Any, *decls: ast.Decl) -> ast.SpecFile:
-        self.depth.clear()
         return ast.SpecFile(tuple(decls), _meta_span(meta))
 
+    def formula(self, meta: Any, node: ast.Node) -> ast.Node:
+        return node
     def schema_ref(self, meta: Any, name: Token) -> ast.SchemaRef:
         return ast.SchemaRef(str(name), _meta_span(meta))
 
@@ -182,13 +220,13 @@ class _Builder(Transformer_NonRecursive[Token, Any]):
         return _number(tok), False
 
     def seconds_bound(self, meta: Any, tok: Token) -> tuple[float, bool]:
-        return _number(tok[:-1]), True
+        return _number(tok, tok[:-1]), True
 
     def negative_bound(self, meta: Any, tok: Token) -> tuple[float, bool]:
         return -_number(tok), False
 
     def negative_seconds_bound(self, meta: Any, tok: Token) -> tuple[float, bool]:
-        return -_number(tok[:-1]), True
+        return -_number(tok, tok[:-1]), True
 
     def inf_bound(self, meta: Any) -> tuple[float, bool]:
         return math.inf, False
@@ -198,7 +236,8 @@ class _Builder(Transformer_NonRecursive[Token, Any]):
         return self._node(ast.Compare(cast(ast.CmpOp, str(op)), a, b, _meta_span(meta)), a, b)
 
     def chained_compare(self, meta: Any, *args: Any) -> ast.Node:
-        raise _Chained(_meta_span(meta), [str(a) for a in args[1::2]])
+        # The grammar accepts chains only to say what is wrong with them.
+        raise _Chained(_tok_span(args[3]))
 
     def _binop(self, op: str, meta: Any, a: ast.Node, b: ast.Node) -> ast.Node:
         return self._node(ast.BinOp(cast(ast.ArithOp, op), a, b, _meta_span(meta)), a, b)
@@ -217,7 +256,7 @@ class _Builder(Transformer_NonRecursive[Token, Any]):
 
     def neg(self, meta: Any, a: ast.Node) -> ast.Node:
         span = _meta_span(meta)
-        if isinstance(a, ast.Num) and a.value >= 0 and not str(a.value).startswith("-"):
+        if isinstance(a, ast.Num) and math.copysign(1.0, a.value) > 0:
             # `-1.5` is one literal; folding keeps `parse(fmt(f)) == f` for negative numbers.
             return self._node(ast.Num(-a.value, a.unit, span))
         return self._node(ast.Neg(a, span), a)
@@ -241,14 +280,6 @@ class _Builder(Transformer_NonRecursive[Token, Any]):
         )
 
 
-class _Chained(Exception):
-    def __init__(self, span: Span, ops: list[str]):
-        self.span = span
-        self.ops = ops
-
-
-def _number(text: str) -> float:
-    return float(text)
 
 
 # --------------------------------------------------------------------------------------------
@@ -257,19 +288,14 @@ def _number(text: str) -> float:
 
 
 def decode(data: bytes, path: str) -> str:
-    """Decode a source file's bytes, or raise a located diagnostic."""
+    """Decode a source file's bytes (UTF-8, an optional BOM dropped), or raise a diagnostic."""
     if len(data) > MAX_SOURCE_BYTES:
-        raise StlError([Diagnostic(
-            "E0009", f"file is too large ({len(data):,} bytes)", path=path,
-            help=f"a spec file may be at most {MAX_SOURCE_BYTES:,} bytes",
-        )])
+        raise StlError([_too_large(len(data), path)])
     try:
-        return data.decode("utf-8")
+        return data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
-        good = data[: exc.start].decode("utf-8")
-        line = good.count("\n") + 1
-        column = len(good) - (good.rfind("\n") + 1) + 1
-        span = Span(len(good), len(good) + 1, line, column, line, column + 1)
+        good = data[: exc.start].decode("utf-8-sig")
+        span = _point(good, len(good))
         raise StlError([Diagnostic(
             "E0008", f"file is not valid UTF-8 (byte 0x{data[exc.start]:02x} at offset "
             f"{exc.start})", span, label="not UTF-8", path=path,
@@ -277,144 +303,581 @@ def decode(data: bytes, path: str) -> str:
         )], [Source(path, good)]) from None
 
 
-def parse(text: str | bytes, path: str = "<input>") -> ast.SpecFile:
-    """Parse a whole `.stl` file. Raises `StlError` with diagnostics on bad input."""
+def _too_large(size: int, path: str) -> Diagnostic:
+    return Diagnostic(
+        "E0009", f"file is too large ({size:,} bytes)", path=path,
+        help=f"a spec file may be at most {MAX_SOURCE_BYTES:,} bytes; split it into several "
+             "files",
+    )
+
+
+def _source_text(text: str | bytes, path: str) -> str:
     if isinstance(text, bytes):
-        text = decode(text, path)
-    elif len(text.encode("utf-8", "surrogatepass")) > MAX_SOURCE_BYTES:
-        raise StlError([Diagnostic(
-            "E0009", "file is too large", path=path,
-            help=f"a spec file may be at most {MAX_SOURCE_BYTES:,} bytes",
-        )])
+        return decode(text, path)
+    if len(text) > MAX_SOURCE_BYTES or len(text.encode("utf-8", "surrogatepass")) > \
+            MAX_SOURCE_BYTES:
+        raise StlError([_too_large(len(text.encode("utf-8", "surrogatepass")), path)])
+    return text
+
+
+def _run(text: str, path: str, start: Literal["start", "formula"]) -> Any:
     source = Source(path, text)
     try:
-        tree = _lark().parse(text)
+        tree = _lark().parse(text, start=start)
     except UnexpectedInput as exc:
-        raise StlError([_syntax_error(exc, text).at(path)], [source]) from None
+        raise StlError([explain_syntax_error(exc, text).at(path)], [source]) from None
     try:
         try:
-            built = _Builder().transform(tree)
+            return _Builder().transform(tree)
         except VisitError as exc:
             raise exc.orig_exc from None
     except _TooDeep as exc:
         raise StlError([Diagnostic(
-            "E0007", "expression is nested too deeply", exc.span, label="here", path=path,
+            "E0007", "formula is nested too deeply", _first_char(text, exc.span),
+            label=f"more than {MAX_DEPTH} levels deep from here", path=path,
             help=f"at most {MAX_DEPTH} levels of nesting are supported; name parts with `let`",
         )], [source]) from None
     except _Chained as exc:
         raise StlError([Diagnostic(
-            "E0006", "comparisons cannot be chained", exc.span, label="chained comparison",
-            path=path, help="write `a < b < c` as `a < b and b < c`",
+            "E0006", "comparisons cannot be chained", exc.span,
+            label="a second comparison", path=path,
+            help="write `a < b < c` as `a < b and b < c`",
         )], [source]) from None
-    return cast(ast.SpecFile, built)
+    except _HugeNumber as exc:
+        shown = exc.detail if len(exc.detail) <= 24 else exc.detail[:20] + "..."
+        raise StlError([Diagnostic(
+            "E0001", f"number `{shown}` is too large", exc.span,
+            label="larger than a 64-bit float", path=path,
+            help="for an unbounded interval write `inf`; otherwise use a smaller number",
+        )], [source]) from None
+
+
+def parse(text: str | bytes, path: str = "<input>") -> ast.SpecFile:
+    """Parse a whole `.stl` file. Raises `StlError` with a diagnostic on bad input.
+
+    An empty file parses to `SpecFile(())`; that it holds no spec is the checker's error.
+    """
+    return cast(ast.SpecFile, _run(_source_text(text, path), path, "start"))
 
 
 def parse_formula(text: str, path: str = "<input>") -> ast.Node:
-    """Parse a single formula, e.g. `always (x < 1)`."""
-    file = parse(f"spec _ = {text}", path)
-    spec = file.decls[0]
-    assert isinstance(spec, ast.SpecDecl)
-    return spec.formula
+    """Parse a single formula or expression, e.g. `always (x < 1)`."""
+    return cast(ast.Node, _run(_source_text(text, path), path, "formula"))
+
+
+def comments(text: str) -> tuple[Comment, ...]:
+    """The `# ...` comments of a text that parses, in source order."""
+    return tuple(
+        Comment(str(tok), _tok_span(tok))
+        for tok in _lark().lex(text, dont_ignore=True) if tok.type == "COMMENT"
+    )
+
+
+def tokens(text: str) -> Iterator[Token]:
+    """The tokens of `text` (comments and spaces skipped), up to the first that cannot lex."""
+    try:
+        yield from _lark().lex(text)
+    except UnexpectedCharacters:
+        return
 
 
 # --------------------------------------------------------------------------------------------
 # Syntax errors: the classic mistakes get their own words
 # --------------------------------------------------------------------------------------------
 
-_TERMINAL_WORDS = {
-    "NAME": "a name", "NUMBER": "a number", "SECONDS": "a time in seconds", "CMP": "a comparison",
-    "LPAR": "`(`", "RPAR": "`)`", "LSQB": "`[`", "RSQB": "`]`", "COMMA": "`,`", "COLON": "`:`",
-    "EQUAL": "`=`", "PLUS": "`+`", "MINUS": "`-`", "STAR": "`*`", "SLASH": "`/`",
-    "FUNC": "`abs`, `min` or `max`", "UNIT": "a unit", "$END": "end of file",
-    "_AND": "`and`", "_OR": "`or`", "_NOT": "`not`", "_IMPLIES": "`implies`", "_IFF": "`iff`",
-    "_UNTIL": "`until`", "_RELEASE": "`release`", "_SINCE": "`since`", "_ALWAYS": "`always`",
-    "_EVENTUALLY": "`eventually`", "_HISTORICALLY": "`historically`", "_ONCE": "`once`",
-    "_NEXT": "`next`", "_TRUE": "`true`", "_FALSE": "`false`", "_INF": "`inf`",
-    "_SCHEMA": "`schema`", "_SIGNAL": "`signal`", "_CONST": "`const`", "_LET": "`let`",
-    "_SPEC": "`spec`",
+_OPERAND_START = frozenset({
+    "NAME", "NUMBER", "LPAR", "FUNC", "_TRUE", "_FALSE", "MINUS",
+    "_NOT", "_ALWAYS", "_EVENTUALLY", "_HISTORICALLY", "_ONCE", "_NEXT",
+})
+_PREFIX = frozenset({"_NOT", "_ALWAYS", "_EVENTUALLY", "_HISTORICALLY", "_ONCE", "_NEXT"})
+_BINARY = frozenset({
+    "_AND", "_OR", "_IMPLIES", "_IFF", "_UNTIL", "_RELEASE", "_SINCE",
+    "CMP", "PLUS", "MINUS", "STAR", "SLASH",
+})
+_TEMPORAL = frozenset({
+    "_ALWAYS", "_EVENTUALLY", "_HISTORICALLY", "_ONCE", "_UNTIL", "_RELEASE", "_SINCE",
+})
+_DECL = frozenset({"_SCHEMA", "_SIGNAL", "_CONST", "_LET", "_SPEC"})
+_UNIT_LIKE = frozenset({"degree", "degrees", "degs", "radian", "radians", "rads"})
+
+_OTHER_LANGUAGES = {
+    # character: (what to write instead, why)
+    "^": ("`x * x`", "there is no power operator"),
+    "%": ("an explicit formula", "there is no remainder operator"),
+    "~": ("`not` or `!`", "negation is spelled `not` or `!`"),
+    "∧": ("`and` or `&`", "conjunction is spelled `and` or `&`"),
+    "∨": ("`or` or `|`", "disjunction is spelled `or` or `|`"),
+    "¬": ("`not` or `!`", "negation is spelled `not` or `!`"),
+    "→": ("`implies` or `->`", "implication is spelled `implies` or `->`"),
+    "⇒": ("`implies` or `->`", "implication is spelled `implies` or `->`"),
+    "↔": ("`iff` or `<->`", "equivalence is spelled `iff` or `<->`"),
+    "⇔": ("`iff` or `<->`", "equivalence is spelled `iff` or `<->`"),
+    "≤": ("`<=`", "write `<=`"),
+    "≥": ("`>=`", "write `>=`"),
+    "≠": ("`not (abs(a - b) <= eps)`", "there is no inequality operator"),
+    "□": ("`always` or `G`", "always is spelled `always` or `G`"),
+    "◇": ("`eventually` or `F`", "eventually is spelled `eventually` or `F`"),
+    "◊": ("`eventually` or `F`", "eventually is spelled `eventually` or `F`"),
+    "−": ("`-`", "minus is the ASCII `-`"),
+    "×": ("`*`", "multiplication is `*`"),
+    "÷": ("`/`", "division is `/`"),
+    "∞": ("`inf`", "infinity is spelled `inf`"),
+}
+
+_WORDS = {
+    "NAME": "a name", "NUMBER": "a number", "SECONDS": "a time in seconds",
+    "CMP": "a comparison", "LPAR": "`(`", "RPAR": "`)`", "LSQB": "`[`", "RSQB": "`]`",
+    "COMMA": "`,`", "COLON": "`:`", "EQUAL": "`=`", "PLUS": "`+`", "MINUS": "`-`",
+    "STAR": "`*`", "SLASH": "`/`", "FUNC": "`abs`, `min` or `max`", "UNIT": "a unit",
+    "$END": "the end of the file", "_AND": "`and`", "_OR": "`or`", "_NOT": "`not`",
+    "_IMPLIES": "`implies`", "_IFF": "`iff`", "_UNTIL": "`until`", "_RELEASE": "`release`",
+    "_SINCE": "`since`", "_ALWAYS": "`always`", "_EVENTUALLY": "`eventually`",
+    "_HISTORICALLY": "`historically`", "_ONCE": "`once`", "_NEXT": "`next`",
+    "_TRUE": "`true`", "_FALSE": "`false`", "_INF": "`inf`", "_SCHEMA": "`schema`",
+    "_SIGNAL": "`signal`", "_CONST": "`const`", "_LET": "`let`", "_SPEC": "`spec`",
 }
 
 
-def _describe_expected(expected: set[str]) -> str:
-    words = sorted({_TERMINAL_WORDS.get(t, t.lower()) for t in expected})
-    if len(words) > 6:
-        return "a formula, an expression or a declaration"
-    return ", ".join(words[:-1]) + (" or " if len(words) > 1 else "") + words[-1]
-
-
 def _point(text: str, pos: int, length: int = 1) -> Span:
+    """A span of `length` characters at offset `pos` (clamped into the text)."""
     pos = max(0, min(pos, len(text)))
     line = text.count("\n", 0, pos) + 1
     column = pos - (text.rfind("\n", 0, pos) + 1) + 1
     return Span(pos, pos + length, line, column, line, column + length)
 
 
-def _syntax_error(exc: UnexpectedInput, text: str) -> Diagnostic:
+def _first_char(text: str, span: Span) -> Span:
+    return _point(text, span.start) if span.line else span
+
+
+def _after(text: str, tok: Token) -> Span:
+    """A one-character span just after `tok`, where something is missing."""
+    return _point(text, cast(int, tok.end_pos))
+
+
+@dataclass(frozen=True)
+class _Failure:
+    """Where the parse stopped: the offending token (None at the end of the file), the tokens
+    before it, the one after it, and the terminals the parser would have accepted."""
+
+    text: str
+    tok: Token | None
+    before: tuple[Token, ...]
+    after: Token | None
+    expected: frozenset[str]
+
+    @property
+    def prev(self) -> Token | None:
+        return self.before[-1] if self.before else None
+
+    @property
+    def kind(self) -> str:
+        return self.tok.type if self.tok is not None else "$END"
+
+    def adjacent(self, a: Token | None, b: Token | None) -> bool:
+        return a is not None and b is not None and a.end_pos == b.start_pos
+
+    def span(self) -> Span:
+        if self.tok is not None:
+            return _tok_span(self.tok)
+        return _point(self.text, len(self.text.rstrip()))
+
+    def operand_position(self) -> bool:
+        return "NUMBER" in self.expected and "SECONDS" not in self.expected
+
+    def unclosed(self, opener: str = "LPAR", closer: str = "RPAR") -> Token | None:
+        """The innermost bracket opened before the failure and not closed."""
+        stack: list[Token] = []
+        for t in self.before:
+            if t.type == opener:
+                stack.append(t)
+            elif t.type == closer and stack:
+                stack.pop()
+        return stack[-1] if stack else None
+
+    def declaration(self) -> tuple[Token, Token | None] | None:
+        """The keyword (and name) of the declaration the failure is in."""
+        for i in range(len(self.before) - 1, -1, -1):
+            if self.before[i].type in _DECL:
+                name = self.before[i + 1] if i + 1 < len(self.before) else None
+                return self.before[i], name
+        return None
+
+
+def _show(tok: Token | None) -> str:
+    return "the end of the file" if tok is None else f"`{tok}`"
+
+
+def _describe(expected: frozenset[str]) -> str:
+    words = sorted({_WORDS.get(t, "a symbol") for t in expected})
+    if len(words) > 5:
+        return "an operator or a new declaration" if "_AND" in expected else \
+            "a formula or an expression"
+    if len(words) == 1:
+        return words[0]
+    return ", ".join(words[:-1]) + " or " + words[-1]
+
+
+def _failure(exc: UnexpectedToken | UnexpectedEOF, text: str) -> _Failure:
+    tok = getattr(exc, "token", None)
+    if tok is not None and tok.type == "$END":
+        tok = None
+    toks = list(tokens(text))
+    if tok is None:
+        before, after = tuple(toks), None
+    else:
+        start = cast(int, tok.start_pos)
+        before = tuple(t for t in toks if cast(int, t.end_pos) <= start)
+        after = next((t for t in toks if cast(int, t.start_pos) >= cast(int, tok.end_pos)), None)
+    return _Failure(text, tok, before, after, frozenset(exc.expected or ()))
+
+
+def explain_syntax_error(exc: UnexpectedInput, text: str) -> Diagnostic:
+    """Turn a Lark parse failure on `text` into one human diagnostic."""
     if isinstance(exc, UnexpectedCharacters):
-        pos = cast(int, exc.pos_in_stream)
-        ch = text[pos]
-        nxt = text[pos + 1 : pos + 2]
-        span = _point(text, pos)
-        if ch == "=" and nxt == "=":
-            return Diagnostic("E0002", "`==` is not an STL comparison", _point(text, pos, 2),
-                              label="not allowed here",
-                              help="compare with `<=`, `>=`, `<` or `>`; equality of real "
-                                   "signals is written `abs(a - b) <= eps`")
-        if ch == "=":
-            return Diagnostic("E0002", "`=` is not a comparison", span, label="not allowed here",
-                              help="compare with `<=`, `>=`, `<` or `>`")
-        if ch == "!" and nxt == "=":
-            return Diagnostic("E0002", "`!=` is not an STL comparison", _point(text, pos, 2),
-                              label="not allowed here",
-                              help="write `not (abs(a - b) <= eps)` or compare with `<`/`>`")
-        return Diagnostic("E0001", f"unexpected character `{ch}`", span,
-                          label="not part of the language",
-                          help="see docs/language.md for the symbols STL specs may use")
-    if isinstance(exc, UnexpectedEOF | UnexpectedToken):
-        tok = getattr(exc, "token", None)
-        expected = set(getattr(exc, "expected", set()) or getattr(exc, "accepts", set()) or ())
-        if tok is None or tok.type == "$END":
-            span = _point(text, len(text.rstrip()), 1)
-            if "RPAR" in expected:
-                return Diagnostic("E0003", "unclosed parenthesis", span, label="expected `)`",
-                                  help="every `(` needs a matching `)`")
-            return Diagnostic("E0004", "unexpected end of file", span,
-                              label=f"expected {_describe_expected(expected)}",
-                              help="a formula or declaration is incomplete here")
-        span = _tok_span(tok)
-        value = str(tok)
-        prev = text[: span.start].rstrip()
-        if value == "&" and prev.endswith("&"):
-            return Diagnostic("E0002", "`&&` is not an STL operator",
-                              _point(text, span.start - 1, 2),
-                              label="use `and` or `&`", help="write `a and b` or `a & b`")
-        if value == "|" and prev.endswith("|"):
-            return Diagnostic("E0002", "`||` is not an STL operator",
-                              _point(text, span.start - 1, 2),
-                              label="use `or` or `|`", help="write `a or b` or `a | b`")
-        if value == "=" and "EQUAL" not in expected:
-            if text[span.end : span.end + 1] == "=":
-                return Diagnostic("E0002", "`==` is not an STL comparison",
-                                  _point(text, span.start, 2), label="not allowed here",
-                                  help="compare with `<=`, `>=`, `<` or `>`; equality of real "
-                                       "signals is written `abs(a - b) <= eps`")
-            return Diagnostic("E0002", "`=` is not a comparison", span, label="not allowed here",
-                              help="compare with `<=`, `>=`, `<` or `>`")
-        if value == ")" and "RSQB" in expected:
-            return Diagnostic("E0005", "an interval must end with `]`", span,
-                              label="expected `]`",
-                              help="intervals are closed on both ends: write `[0, 5]`")
-        if value == ")" and "RPAR" not in expected:
-            return Diagnostic("E0003", "unmatched `)`", span, label="no `(` to close",
-                              help="remove it, or add the `(` it closes")
-        if tok.type == "NAME" and value in ("in", "=>", "eq"):
-            pass
-        missing_operand = expected & {"NAME", "NUMBER", "LPAR"}
-        if missing_operand and tok.type not in ("NAME", "NUMBER", "LPAR", "FUNC"):
-            return Diagnostic("E0004", f"expected an operand before `{value}`", span,
-                              label="operand missing",
-                              help="an operator is missing its argument here")
-        return Diagnostic("E0001", f"unexpected `{value}`", span,
-                          label=f"expected {_describe_expected(expected)}",
-                          help="see docs/language.md for the grammar")
-    return Diagnostic("E0001", "syntax error", _point(text, getattr(exc, "pos_in_stream", 0) or 0))
+        return _bad_character(text, cast(int, exc.pos_in_stream))
+    if isinstance(exc, UnexpectedToken | UnexpectedEOF):
+        failure = _failure(exc, text)
+        for rule in _RULES:
+            found = rule(failure)
+            if found is not None:
+                return found
+        return _generic(failure)
+    return Diagnostic("E0001", "syntax error", _point(text, 0))  # pragma: no cover
+
+
+def _bad_character(text: str, pos: int) -> Diagnostic:
+    ch = text[pos] if pos < len(text) else ""
+    span = _point(text, pos)
+    if ch in _OTHER_LANGUAGES:
+        instead, why = _OTHER_LANGUAGES[ch]
+        return Diagnostic("E0002", f"`{ch}` is not an STL operator", span,
+                          label="not part of the language", help=f"{why}: write {instead}")
+    if ch == ";":
+        return Diagnostic("E0001", "unexpected `;`", span, label="not needed",
+                          help="declarations need no separator; remove the `;`")
+    if ch in "\"'":
+        return Diagnostic("E0001", "STL has no strings", span, label="unexpected quote",
+                          help="names are written without quotes: `spec reach = ...`")
+    if ch == ".":
+        return Diagnostic("E0001", "unexpected `.`", span, label="not part of a number or name",
+                          help="numbers are written `0.5` or `.5`; names cannot contain `.`")
+    if not ch.isprintable() or unicodedata.category(ch).startswith("Z"):
+        return Diagnostic("E0001", f"unexpected character U+{ord(ch):04X}", span,
+                          label="invisible character",
+                          help="remove it; spec files are plain text")
+    if ch.isalpha() or ch.isdigit():
+        return Diagnostic("E0001", f"`{ch}` cannot be part of a name", span,
+                          label="not ASCII",
+                          help="names use ASCII letters, digits and `_` (write `theta`, not `θ`)")
+    return Diagnostic("E0001", f"unexpected character `{ch}`", span,
+                      label="not part of the language",
+                      help="see docs/language.md for the symbols a spec may use")
+
+
+# Each rule looks at a failure and either explains it or passes (returns None); the first
+# that explains it wins, so the specific mistakes come before the general ones.
+
+_Rule = Callable[[_Failure], Diagnostic | None]
+_RULES: list[_Rule] = []
+
+
+def _rule(fn: _Rule) -> _Rule:
+    _RULES.append(fn)
+    return fn
+
+
+def _diag(code: str, message: str, span: Span, label: str, help: str) -> Diagnostic:
+    return Diagnostic(code, message, span, label=label, help=help)
+
+
+@_rule
+def _doubled_operator(f: _Failure) -> Diagnostic | None:
+    """`&&`, `||`, `**`, `==`, `=>`, `=<`, `!=`: operators from other languages."""
+    tok, prev, nxt = f.tok, f.prev, f.after
+    if tok is None:
+        return None
+    pair = str(tok) + (str(nxt) if f.adjacent(tok, nxt) else "")
+    back = (str(prev) if f.adjacent(prev, tok) else "") + str(tok)
+    if back in ("&&", "||", "**") and prev is not None:
+        span = _tok_span(prev).cover(_tok_span(tok))
+        if back == "**":
+            return _diag("E0002", "`**` is not an STL operator", span, "no power operator",
+                         "there is no power operator: write `x * x`")
+        single, word = ("&", "and") if back == "&&" else ("|", "or")
+        return _diag("E0002", f"`{back}` is not an STL operator", span,
+                     f"use `{word}` or `{single}`", f"write `a {word} b` or `a {single} b`")
+    if tok.type == "EQUAL" and "EQUAL" not in f.expected and "COLON" not in f.expected:
+        if back == "==" and prev is not None:
+            return _equality(_tok_span(prev).cover(_tok_span(tok)))
+        if pair == "==" and nxt is not None:
+            return _equality(_tok_span(tok).cover(_tok_span(nxt)))
+        if pair in ("=>", "=<") and nxt is not None:
+            right = "`->` (or `implies`)" if pair == "=>" else "`<=`"
+            return _diag("E0002", f"`{pair}` is not an STL operator",
+                         _tok_span(tok).cover(_tok_span(nxt)), "not an operator",
+                         f"write {right}")
+        return _diag("E0002", "`=` is not a comparison", _tok_span(tok), "not allowed here",
+                     "`=` only names things in declarations; compare with `<=`, `>=`, `<` "
+                     "or `>`")
+    if str(tok) == "!" and pair == "!=" and nxt is not None:
+        return _diag("E0002", "`!=` is not an STL comparison",
+                     _tok_span(tok).cover(_tok_span(nxt)), "not allowed here",
+                     "write `not (abs(a - b) <= eps)`, or compare with `<` or `>`")
+    return None
+
+
+def _alternatives(word: str) -> str:
+    lower = word.lower()
+    if lower != word and lower not in RESERVED:
+        return f"`{lower}` or `{word}_`"
+    return f"`{word}_` or `my_{word}`"
+
+
+def _equality(span: Span) -> Diagnostic:
+    return _diag("E0002", "`==` is not an STL comparison", span, "not allowed here",
+                 "compare with `<=`, `>=`, `<` or `>`; equality of real signals is written "
+                 "`abs(a - b) <= eps`")
+
+
+@_rule
+def _declaration(f: _Failure) -> Diagnostic | None:
+    """A declaration missing its keyword, name, `=`, `:` or type; a reserved word as a name."""
+    tok, prev = f.tok, f.prev
+    if ("_SPEC" in f.expected and tok is not None and tok.type == "NAME"
+            and f.after is not None and f.after.type in ("EQUAL", "COLON")):
+        if f.after.type == "COLON":
+            fix = f"write `signal {tok}: float` (or `bool`)"
+        else:
+            fix = (f"write `spec {tok} = ...` for a spec, `let {tok} = ...` for a named "
+                   f"formula, or `const {tok} = ...` for a number")
+        return _diag("E0011", f"`{tok}` is missing a declaration keyword", _tok_span(tok),
+                     "expected `spec`, `let`, `const` or `signal` before this", fix)
+    if f.expected == {"NAME"}:
+        if prev is not None and prev.type == "COLON":
+            label = "expected `float` or `bool`"
+            if tok is None or tok.type in _DECL:
+                return _diag("E0011", "a signal declaration needs a type", _after(f.text, prev),
+                             label, "write `signal x: float` or `signal x: bool`")
+            return _diag("E0011", f"expected a signal type, found {_show(tok)}", f.span(), label,
+                         "write `signal x: float` or `signal x: bool`")
+        keyword = str(prev) if prev is not None else "the keyword"
+        if tok is not None and str(tok) in RESERVED:
+            return _diag("E0010", f"`{tok}` is a reserved word", _tok_span(tok),
+                         "cannot be used as a name",
+                         f"choose another name, e.g. {_alternatives(str(tok))}; reserved "
+                         "words are listed in docs/language.md")
+        if tok is None or tok.type in _DECL:
+            where = _after(f.text, prev) if prev is not None else f.span()
+            return _diag("E0011", f"expected a name after `{keyword}`", where, "name missing",
+                         f"write `{keyword} NAME ...`")
+        return _diag("E0011", f"expected a name after `{keyword}`, found {_show(tok)}", f.span(),
+                     "not a name", "names start with a letter or `_` and continue with "
+                     "letters, digits and `_`")
+    if f.expected == {"EQUAL"} or f.expected == {"COLON"}:
+        sign = "=" if f.expected == {"EQUAL"} else ":"
+        decl = f.declaration()
+        head = f"`{decl[0]} {decl[1]}`" if decl and decl[1] is not None else "the declaration"
+        example = "signal x: float" if sign == ":" else "spec name = formula"
+        if tok is not None and tok.type == "EQUAL" and sign == ":":
+            return _diag("E0011", "a signal declaration takes `:` and a type", _tok_span(tok),
+                         "expected `:`", "write `signal x: float`; signals have no value")
+        if tok is None or tok.type in _DECL:
+            where = _after(f.text, prev) if prev is not None else f.span()
+            return _diag("E0011", f"expected `{sign}` after {head}", where, f"expected `{sign}`",
+                         f"write `{example}`")
+        return _diag("E0011", f"expected `{sign}` after {head}, found {_show(tok)}", f.span(),
+                     f"expected `{sign}` before this", f"write `{example}`")
+    if "_SPEC" in f.expected and not f.before and tok is not None:
+        return _diag("E0011", f"expected a declaration, found {_show(tok)}", f.span(),
+                     "not a declaration",
+                     "a file holds declarations: `schema`, `signal`, `const`, `let` and `spec`")
+    return None
+
+
+@_rule
+def _interval(f: _Failure) -> Diagnostic | None:
+    """Malformed intervals: `G[0,5)`, `[0 5]`, `[a, 5]`, `[0, 5, 6]`, `G(0, 5]`."""
+    tok = f.tok
+    bound_position = "SECONDS" in f.expected
+    tail_position = bool(f.expected) and f.expected <= {"COMMA", "RSQB"}
+    opener = f.unclosed("LSQB", "RSQB")
+    example = "write intervals as `[lo, hi]`, e.g. `[0, 5]`, `[2, inf]` or `[0s, 2.5s]`"
+    if bound_position:
+        if tok is None or tok.type in _DECL:
+            return _unclosed_interval(f, opener, example)
+        if tok.type in ("RSQB", "COMMA"):
+            return _diag("E0005", "an interval bound is missing", _tok_span(tok),
+                         "expected a number before this", example)
+        if tok.type == "NAME":
+            return _diag("E0005", "interval bounds must be numbers", _tok_span(tok),
+                         "not a number", "use a number of steps, `inf`, or seconds such as "
+                         "`2.5s`; names and expressions are not allowed in intervals")
+        return _diag("E0005", f"expected an interval bound, found {_show(tok)}", f.span(),
+                     "expected a number", example)
+    if tail_position:
+        commas = 0
+        for t in reversed(f.before):
+            if t.type == "LSQB":
+                break
+            commas += t.type == "COMMA"
+        if tok is None or tok.type in _DECL:
+            return _unclosed_interval(f, opener, example)
+        if tok.type == "RPAR":
+            return _diag("E0005", "an interval must end with `]`", _tok_span(tok),
+                         "expected `]`", "intervals are closed on both ends: write `[0, 5]`")
+        if commas == 0 and tok.type == "RSQB":
+            return _diag("E0005", "an interval needs two bounds", _tok_span(tok),
+                         "expected `, hi` before this", example)
+        if commas == 0:
+            return _diag("E0005", "expected `,` between the interval's bounds", f.span(),
+                         "expected `,` before this", example)
+        if tok.type == "COMMA":
+            return _diag("E0005", "an interval has exactly two bounds", _tok_span(tok),
+                         "expected `]`", example)
+        return _diag("E0005", f"expected `]`, found {_show(tok)}", f.span(), "expected `]`",
+                     example)
+    if tok is not None and tok.type == "LSQB" and f.operand_position():
+        return _diag("E0005", "an interval must follow a temporal operator", _tok_span(tok),
+                     "no operator before this interval",
+                     "write `always[0, 5] f`, `eventually[0, 5] f` or `f until[0, 5] g`")
+    b = f.before
+    if (tok is not None and tok.type == "COMMA" and len(b) >= 3 and b[-3].type in _TEMPORAL
+            and b[-2].type == "LPAR" and f.unclosed() is b[-2]):
+        return _diag("E0005", "intervals are written with square brackets",
+                     _tok_span(b[-2]), "expected `[`", example)
+    return None
+
+
+def _unclosed_interval(f: _Failure, opener: Token | None, example: str) -> Diagnostic:
+    span = _tok_span(opener) if opener is not None else f.span()
+    return _diag("E0005", "unclosed interval", span, "this `[` is never closed", example)
+
+
+@_rule
+def _parenthesis(f: _Failure) -> Diagnostic | None:
+    """Unbalanced parentheses, both ways, and `()`."""
+    tok, prev = f.tok, f.prev
+    if tok is not None and tok.type == "RPAR" and "RPAR" not in f.expected:
+        if prev is not None and prev.type == "LPAR":
+            return _diag("E0004", "empty parentheses", _tok_span(prev).cover(_tok_span(tok)),
+                         "expected a formula or expression inside",
+                         "put a formula or expression between `(` and `)`, or remove them")
+        if f.operand_position() and prev is not None and (prev.type in _BINARY | _PREFIX):
+            return _missing_right(f, prev)
+        if f.unclosed() is None:
+            return _diag("E0003", "unmatched `)`", _tok_span(tok), "no `(` to close",
+                         "remove it, or add the `(` it closes")
+    if (tok is None or tok.type in _DECL) and "RPAR" in f.expected:
+        opener = f.unclosed()
+        if opener is not None:
+            return _diag("E0003", "unclosed `(`", _tok_span(opener), "this `(` is never closed",
+                         "add the `)` that closes it")
+    if (tok is None or tok.type in _DECL) and prev is not None and prev.type in ("LPAR",
+                                                                                  "COMMA"):
+        opener = f.unclosed()
+        if opener is not None:
+            return _diag("E0003", "unclosed `(`", _tok_span(opener), "this `(` is never closed",
+                         "complete the expression and add the `)` that closes it")
+    return None
+
+
+def _missing_right(f: _Failure, op: Token) -> Diagnostic:
+    if op.type in _PREFIX or op.type == "RSQB":
+        return _diag("E0004", f"`{op}` is missing its operand", _tok_span(op),
+                     "expected a formula after this",
+                     f"write `{op} f` for some formula `f`")
+    return _diag("E0004", f"`{op}` is missing its right operand", _tok_span(op),
+                 "expected an operand after this",
+                 "an operator needs a formula or expression on each side")
+
+
+@_rule
+def _missing_operand(f: _Failure) -> Diagnostic | None:
+    """`x > 1 and`, `and x`, `x +`, `always`, `spec a =`: an operator without its argument."""
+    if not f.operand_position():
+        return None
+    tok, prev = f.tok, f.prev
+    if tok is not None and tok.type not in _DECL and tok.type not in _BINARY | {"RSQB", "COMMA",
+                                                                                  "COLON"}:
+        return None
+    if prev is None:
+        return None
+    if tok is None or tok.type in _DECL:
+        if prev.type == "EQUAL":
+            decl = f.declaration()
+            what = "a formula" if decl and decl[0].type == "_SPEC" else "an expression"
+            head = f"`{decl[0]} {decl[1]}`" if decl and decl[1] is not None else "it"
+            return _diag("E0004", f"expected {what} after `=`", _tok_span(prev),
+                         f"{head} has no value", f"write {what} after `=`")
+        if prev.type == "RSQB":
+            op = _interval_owner(f)
+            return _missing_right(f, op if op is not None else prev)
+        if prev.type in _BINARY | _PREFIX:
+            return _missing_right(f, prev)
+        return None
+    # An operator where an operand should start.
+    if prev.type in _BINARY | _PREFIX:
+        return _diag("E0004", f"expected an operand after `{prev}`, found `{tok}`",
+                     _tok_span(tok), "expected a formula or expression before this",
+                     "an operator is missing its argument here")
+    if prev.type == "RSQB":
+        op = _interval_owner(f)
+        name = f"`{op}`" if op is not None else "the temporal operator"
+        return _diag("E0004", f"expected an operand after {name}[...], found `{tok}`",
+                     _tok_span(tok), "expected a formula before this",
+                     "a temporal operator is followed by its interval, then its formula")
+    if tok.type in _BINARY:
+        return _diag("E0004", f"`{tok}` is missing its left operand", _tok_span(tok),
+                     "nothing on its left", "an operator needs a formula or expression on "
+                     "each side")
+    return None
+
+
+def _interval_owner(f: _Failure) -> Token | None:
+    """The temporal operator whose interval ends at the last token before the failure."""
+    for i in range(len(f.before) - 1, -1, -1):
+        if f.before[i].type == "LSQB":
+            return f.before[i - 1] if i > 0 and f.before[i - 1].type in _TEMPORAL else None
+    return None
+
+
+@_rule
+def _misplaced_token(f: _Failure) -> Diagnostic | None:
+    """Tokens valid elsewhere: `inf`, `2s` or `deg` in a formula, `abs` without `(`,
+    `sqrt(x)`, `12 degrees`."""
+    tok, prev = f.tok, f.prev
+    if tok is None:
+        return None
+    if tok.type == "_INF":
+        return _diag("E0001", "`inf` can only be an interval bound", _tok_span(tok),
+                     "not a number", "compare with a large number instead, or drop the bound")
+    if tok.type == "SECONDS":
+        return _diag("E0001", f"`{tok}` is a time, allowed only in an interval",
+                     _tok_span(tok), "seconds outside an interval",
+                     "write times in intervals, e.g. `eventually[0s, 2.5s] f`; elsewhere "
+                     "use a plain number")
+    if tok.type == "UNIT":
+        return _diag("E0001", f"`{tok}` must follow a number", _tok_span(tok),
+                     "unit without a number", f"write a literal such as `12 {tok}`")
+    if prev is not None and prev.type == "FUNC" and f.expected == {"LPAR"}:
+        return _diag("E0001", f"`{prev}` must be followed by `(`", f.span(),
+                     "expected `(`", f"write `{prev}(x)`")
+    if prev is not None and prev.type == "NAME" and tok.type == "LPAR" and f.adjacent(prev, tok):
+        return _diag("E0001", f"unknown function `{prev}`", _tok_span(prev), "not a function",
+                     "the functions are `abs`, `min` and `max`")
+    if (prev is not None and prev.type == "NUMBER" and tok.type == "NAME"
+            and str(tok) in _UNIT_LIKE):
+        return _diag("E0001", f"`{tok}` is not a unit", _tok_span(tok), "unknown unit",
+                     "the units are `deg` and `rad`: write `12 deg`")
+    if tok.type in _OPERAND_START and ("_AND" in f.expected or "RPAR" in f.expected):
+        return _diag("E0001", f"unexpected {_show(tok)} after a complete formula",
+                     _tok_span(tok), "expected an operator before this",
+                     "an operator such as `and` may be missing; a new declaration starts "
+                     "with `spec`, `let`, `const`, `signal` or `schema`")
+    return None
+
+
+def _generic(f: _Failure) -> Diagnostic:
+    return _diag("E0001", f"unexpected {_show(f.tok)}", f.span(),
+                 f"expected {_describe(f.expected)}", "see docs/language.md for the grammar")
