@@ -1,0 +1,116 @@
+"""The torch op table: what each IR op kind means on `torch.Tensor`s.
+
+What goes in: tensors of shape `(..., T)` on any device (float32 or float64; dtype and device
+are kept), or Python floats for constant operands of pointwise ops.
+What comes out: tensors of the same shape, dtype and device, differentiable with autograd.
+No op reads a value back to the host, so a kernel runs without device synchronisation.
+
+min/max use `torch.minimum`/`torch.maximum` (NaN propagates; at a tie the gradient is split
+evenly between the arguments, a valid subgradient), `torch.cummin`/`cummax` (the gradient goes
+to the position holding the extremum). With `smooth=tau` they become log-sum-exp soft versions.
+"""
+
+# codegen: begin ops
+
+import math
+from typing import Any
+
+import torch
+
+
+class TorchOps:
+    """Op table over torch tensors; `smooth` is the soft min/max temperature, or None."""
+
+    name = "torch"
+
+    def __init__(self, smooth: float | None = None) -> None:
+        self.smooth = smooth
+
+    def asarray(self, x: Any) -> Any:
+        t = torch.as_tensor(x)
+        return t if t.is_floating_point() else t.to(torch.get_default_dtype())
+
+    def full(self, ref: Any, value: float, n: int | None = None) -> Any:
+        shape = ref.shape if n is None else (*ref.shape[:-1], n)
+        return torch.full(shape, value, dtype=ref.dtype, device=ref.device)
+
+    def _pair(self, x: Any, y: Any) -> tuple[Any, Any]:
+        # torch.minimum and friends take tensors only; a constant becomes a filled tensor on
+        # the other operand's device (a fill kernel, not a host-to-device copy).
+        if isinstance(x, float):
+            x = torch.full_like(y, x)
+        if isinstance(y, float):
+            y = torch.full_like(x, y)
+        return x, y
+
+    def neg(self, x: Any) -> Any:
+        return -x
+
+    def abs(self, x: Any) -> Any:
+        return torch.abs(x)
+
+    def add(self, x: Any, y: Any) -> Any:
+        return x + y
+
+    def sub(self, x: Any, y: Any) -> Any:
+        return x - y
+
+    def mul(self, x: Any, y: Any) -> Any:
+        return x * y
+
+    def div(self, x: Any, y: Any) -> Any:
+        return x / y
+
+    def truth(self, x: Any) -> Any:
+        inf = torch.full_like(x, math.inf)
+        out = torch.where(x != 0, inf, -inf)
+        return torch.where(torch.isnan(x), x, out)
+
+    def min(self, x: Any, y: Any) -> Any:
+        x, y = self._pair(x, y)
+        if self.smooth is None:
+            return torch.minimum(x, y)
+        t = self.smooth
+        return -t * torch.logaddexp(x / -t, y / -t)
+
+    def max(self, x: Any, y: Any) -> Any:
+        x, y = self._pair(x, y)
+        if self.smooth is None:
+            return torch.maximum(x, y)
+        t = self.smooth
+        return t * torch.logaddexp(x / t, y / t)
+
+    def cummin(self, x: Any) -> Any:
+        if self.smooth is None:
+            return torch.cummin(x, dim=-1).values
+        t = self.smooth
+        return -t * torch.logcumsumexp(x / -t, dim=-1)
+
+    def cummax(self, x: Any) -> Any:
+        if self.smooth is None:
+            return torch.cummax(x, dim=-1).values
+        t = self.smooth
+        return t * torch.logcumsumexp(x / t, dim=-1)
+
+    def amin(self, x: Any) -> Any:
+        if self.smooth is None:
+            return torch.amin(x, dim=-1)
+        t = self.smooth
+        return -t * torch.logsumexp(x / -t, dim=-1)
+
+    def amax(self, x: Any) -> Any:
+        if self.smooth is None:
+            return torch.amax(x, dim=-1)
+        t = self.smooth
+        return t * torch.logsumexp(x / t, dim=-1)
+
+    def flip(self, x: Any) -> Any:
+        return torch.flip(x, dims=(-1,))
+
+    def cat(self, xs: list[Any]) -> Any:
+        return torch.cat(xs, dim=-1)
+
+    def stack(self, xs: list[Any]) -> Any:
+        return torch.stack(xs, dim=-1)
+
+# codegen: end ops
