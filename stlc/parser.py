@@ -580,6 +580,10 @@ def _bad_character(text: str, pos: int) -> Diagnostic:
 
 _Rule = Callable[[_Failure], Diagnostic | None]
 _RULES: list[_Rule] = []
+_EXAMPLES = {
+    "schema": "schema cartpole", "signal": "signal x: float", "const": "const limit = 0.1",
+    "let": "let upright = abs(theta) < 12 deg", "spec": "spec reach = eventually (x > 0.4)",
+}
 
 
 def _rule(fn: _Rule) -> _Rule:
@@ -589,6 +593,62 @@ def _rule(fn: _Rule) -> _Rule:
 
 def _diag(code: str, message: str, span: Span, label: str, help: str) -> Diagnostic:
     return Diagnostic(code, message, span, label=label, help=help)
+
+
+@_rule
+def _declaration(f: _Failure) -> Diagnostic | None:
+    """A declaration missing its keyword, name, `=`, `:` or type; a reserved word as a name."""
+    tok, prev = f.tok, f.prev
+    if ("_SPEC" in f.expected and tok is not None and tok.type == "NAME"
+            and f.after is not None and f.after.type in ("EQUAL", "COLON")):
+        if f.after.type == "COLON":
+            fix = f"write `signal {tok}: float` (or `bool`)"
+        else:
+            fix = (f"write `spec {tok} = ...` for a spec, `let {tok} = ...` for a named "
+                   f"formula, or `const {tok} = ...` for a number")
+        return _diag("E0011", f"`{tok}` is missing a declaration keyword", _tok_span(tok),
+                     "expected `spec`, `let`, `const` or `signal` before this", fix)
+    if f.expected == {"NAME"}:
+        if prev is not None and prev.type == "COLON":
+            label = "expected `float` or `bool`"
+            if tok is None or tok.type in _DECL:
+                return _diag("E0011", "a signal declaration needs a type", _after(f.text, prev),
+                             label, "write `signal x: float` or `signal x: bool`")
+            return _diag("E0011", f"expected a signal type, found {_show(tok)}", f.span(), label,
+                         "write `signal x: float` or `signal x: bool`")
+        keyword = str(prev) if prev is not None else "the keyword"
+        if tok is not None and str(tok) in RESERVED:
+            return _diag("E0010", f"`{tok}` is a reserved word", _tok_span(tok),
+                         "cannot be used as a name",
+                         f"choose another name, e.g. {_alternatives(str(tok))}; reserved "
+                         "words are listed in docs/language.md")
+        example = _EXAMPLES.get(keyword, "spec name = formula")
+        if tok is None or tok.type in _DECL:
+            where = _after(f.text, prev) if prev is not None else f.span()
+            return _diag("E0011", f"expected a name after `{keyword}`", where, "name missing",
+                         f"write e.g. `{example}`")
+        return _diag("E0011", f"expected a name after `{keyword}`, found {_show(tok)}", f.span(),
+                     "not a name", f"write e.g. `{example}`; names start with a letter or `_` "
+                     "and continue with letters, digits and `_`")
+    if f.expected == {"EQUAL"} or f.expected == {"COLON"}:
+        sign = "=" if f.expected == {"EQUAL"} else ":"
+        decl = f.declaration()
+        head = f"`{decl[0]} {decl[1]}`" if decl and decl[1] is not None else "the declaration"
+        example = "signal x: float" if sign == ":" else "spec name = formula"
+        if tok is not None and tok.type == "EQUAL" and sign == ":":
+            return _diag("E0011", "a signal declaration takes `:` and a type", _tok_span(tok),
+                         "expected `:`", "write `signal x: float`; signals have no value")
+        if tok is None or tok.type in _DECL:
+            where = _after(f.text, prev) if prev is not None else f.span()
+            return _diag("E0011", f"expected `{sign}` after {head}", where, f"expected `{sign}`",
+                         f"write `{example}`")
+        return _diag("E0011", f"expected `{sign}` after {head}, found {_show(tok)}", f.span(),
+                     f"expected `{sign}` before this", f"write `{example}`")
+    if "_SPEC" in f.expected and not f.before and tok is not None:
+        return _diag("E0011", f"expected a declaration, found {_show(tok)}", f.span(),
+                     "not a declaration",
+                     "a file holds declarations: `schema`, `signal`, `const`, `let` and `spec`")
+    return None
 
 
 @_rule
@@ -638,61 +698,6 @@ def _equality(span: Span) -> Diagnostic:
     return _diag("E0002", "`==` is not an STL comparison", span, "not allowed here",
                  "compare with `<=`, `>=`, `<` or `>`; equality of real signals is written "
                  "`abs(a - b) <= eps`")
-
-
-@_rule
-def _declaration(f: _Failure) -> Diagnostic | None:
-    """A declaration missing its keyword, name, `=`, `:` or type; a reserved word as a name."""
-    tok, prev = f.tok, f.prev
-    if ("_SPEC" in f.expected and tok is not None and tok.type == "NAME"
-            and f.after is not None and f.after.type in ("EQUAL", "COLON")):
-        if f.after.type == "COLON":
-            fix = f"write `signal {tok}: float` (or `bool`)"
-        else:
-            fix = (f"write `spec {tok} = ...` for a spec, `let {tok} = ...` for a named "
-                   f"formula, or `const {tok} = ...` for a number")
-        return _diag("E0011", f"`{tok}` is missing a declaration keyword", _tok_span(tok),
-                     "expected `spec`, `let`, `const` or `signal` before this", fix)
-    if f.expected == {"NAME"}:
-        if prev is not None and prev.type == "COLON":
-            label = "expected `float` or `bool`"
-            if tok is None or tok.type in _DECL:
-                return _diag("E0011", "a signal declaration needs a type", _after(f.text, prev),
-                             label, "write `signal x: float` or `signal x: bool`")
-            return _diag("E0011", f"expected a signal type, found {_show(tok)}", f.span(), label,
-                         "write `signal x: float` or `signal x: bool`")
-        keyword = str(prev) if prev is not None else "the keyword"
-        if tok is not None and str(tok) in RESERVED:
-            return _diag("E0010", f"`{tok}` is a reserved word", _tok_span(tok),
-                         "cannot be used as a name",
-                         f"choose another name, e.g. {_alternatives(str(tok))}; reserved "
-                         "words are listed in docs/language.md")
-        if tok is None or tok.type in _DECL:
-            where = _after(f.text, prev) if prev is not None else f.span()
-            return _diag("E0011", f"expected a name after `{keyword}`", where, "name missing",
-                         f"write `{keyword} NAME ...`")
-        return _diag("E0011", f"expected a name after `{keyword}`, found {_show(tok)}", f.span(),
-                     "not a name", "names start with a letter or `_` and continue with "
-                     "letters, digits and `_`")
-    if f.expected == {"EQUAL"} or f.expected == {"COLON"}:
-        sign = "=" if f.expected == {"EQUAL"} else ":"
-        decl = f.declaration()
-        head = f"`{decl[0]} {decl[1]}`" if decl and decl[1] is not None else "the declaration"
-        example = "signal x: float" if sign == ":" else "spec name = formula"
-        if tok is not None and tok.type == "EQUAL" and sign == ":":
-            return _diag("E0011", "a signal declaration takes `:` and a type", _tok_span(tok),
-                         "expected `:`", "write `signal x: float`; signals have no value")
-        if tok is None or tok.type in _DECL:
-            where = _after(f.text, prev) if prev is not None else f.span()
-            return _diag("E0011", f"expected `{sign}` after {head}", where, f"expected `{sign}`",
-                         f"write `{example}`")
-        return _diag("E0011", f"expected `{sign}` after {head}, found {_show(tok)}", f.span(),
-                     f"expected `{sign}` before this", f"write `{example}`")
-    if "_SPEC" in f.expected and not f.before and tok is not None:
-        return _diag("E0011", f"expected a declaration, found {_show(tok)}", f.span(),
-                     "not a declaration",
-                     "a file holds declarations: `schema`, `signal`, `const`, `let` and `spec`")
-    return None
 
 
 @_rule
