@@ -1,0 +1,92 @@
+"""Smoke tests of the kernel benchmark (benchmarks/): the peer adapters and a --quick run.
+
+The peer adapters are checked against closed forms written here with plain numpy, and against
+each other where their semantics differ only by the strict/non-strict until (rtamt on
+`f U (f and g)` must equal stlcg++ on `f U g`).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from stlc.parser import parse_formula
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from benchmarks import peers  # noqa: E402
+
+PEERS = {p.name: p for p in peers.PEERS}
+MODULES = {"rtamt": "rtamt", "argus": "argus", "stlcg++": "stlcgpp"}
+
+
+def needs(name: str) -> pytest.MarkDecorator:
+    found = importlib.util.find_spec(MODULES[name]) is not None
+    return pytest.mark.skipif(not found, reason=f"{MODULES[name]} is not installed")
+
+
+def evaluate(peer: str, text: str, names: list[str], trace: np.ndarray) -> np.ndarray:
+    run = PEERS[peer].prepare(parse_formula(text), names, trace, memory_cap=2.0**30)
+    return run.values(run.run())
+
+
+def window_min(x: np.ndarray, w: int) -> np.ndarray:
+    """min of x over [t, min(t + w, T - 1)], windows clipped at the end."""
+    padded = np.concatenate([x, np.full(x.shape[:-1] + (w,), np.inf)], axis=-1)
+    return np.lib.stride_tricks.sliding_window_view(padded, w + 1, axis=-1).min(axis=-1)
+
+
+@pytest.mark.parametrize("peer", [pytest.param(n, marks=needs(n)) for n in PEERS])
+def test_peer_computes_the_cartpole_spec(peer: str) -> None:
+    rng = np.random.default_rng(0)
+    trace = rng.standard_normal((5, 11, 2)) * [0.05, 0.1]
+    got = evaluate(peer, "always (abs(x) < 0.1 and abs(theta) < 0.2094)", ["x", "theta"], trace)
+    want = np.minimum(0.1 - np.abs(trace[..., 0]), 0.2094 - np.abs(trace[..., 1])).min(axis=1)
+    tol = 1e-6 if PEERS[peer].semantics.dtype == np.float32 else 1e-12
+    np.testing.assert_allclose(got[:, 0], want, atol=tol)
+
+
+@pytest.mark.parametrize("peer", [pytest.param(n, marks=needs(n)) for n in ("rtamt", "stlcg++")])
+def test_peer_bounded_always_matches_a_sliding_min(peer: str) -> None:
+    rng = np.random.default_rng(1)
+    trace = rng.standard_normal((2, 60, 1))
+    got = evaluate(peer, "G[0,7](x < 0.5)", ["x"], trace)
+    want = window_min(0.5 - trace[..., 0], 7)
+    if PEERS[peer].semantics.clips_bounded_always:
+        np.testing.assert_allclose(got, want, atol=1e-12)
+    else:  # stlcg++ pads the end with -1e9 instead of clipping: only full windows agree
+        np.testing.assert_allclose(got[:, :-7], want[:, :-7], atol=1e-6)
+        assert (got[:, -7:] <= -1e8).all()
+
+
+@needs("rtamt")
+@needs("stlcg++")
+def test_nonstrict_until_is_strict_until_of_f_and_g() -> None:
+    rng = np.random.default_rng(2)
+    trace = rng.standard_normal((3, 50, 2))
+    strict = evaluate("rtamt", "(x > 0) U[0,6] ((x > 0) and (y > 0.5))", ["x", "y"], trace)
+    nonstrict = evaluate("stlcg++", "(x > 0) U[0,6] (y > 0.5)", ["x", "y"], trace)
+    np.testing.assert_allclose(nonstrict[:, :-6], strict[:, :-6], atol=1e-6)
+    plain = evaluate("rtamt", "(x > 0) U[0,6] (y > 0.5)", ["x", "y"], trace)
+    assert not np.allclose(plain, strict), "the data must tell the two untils apart"
+
+
+def test_stlcg_refuses_a_workload_its_masks_cannot_hold() -> None:
+    trace = np.zeros((1, 100_000, 2))
+    with pytest.raises(peers.NotRunnable, match="needs ≥ 37 GiB"):
+        PEERS["stlcg++"].prepare(parse_formula("G[0,100](x < 0.5)"), ["x", "y"], trace,
+                                 memory_cap=4 * 2.0**30)
+
+
+def test_rtamt_text_is_fully_parenthesised() -> None:
+    text = peers.rtamt_text(parse_formula("(x > 0) U[0,20] (y > 0.5) and F(G(abs(x) < 1))"))
+    assert text == ("(((x > 0.0) until[0:20] (y > 0.5)) and "
+                    "(eventually(always(abs(x) < 1.0))))")
+
+
+def test_an_operator_a_peer_lacks_is_reported_not_raised_raw() -> None:
+    with pytest.raises(peers.Unsupported):
+        peers.rtamt_text(parse_formula("H[0,3](x < 1)"))
