@@ -1,0 +1,114 @@
+"""`stlc check FILE... [--schema NAME|PATH] [--format text|json]`.
+
+What goes in: `.stl` paths, optionally a schema to check them against (a shipped name such as
+`cartpole`, or a `.schema.toml` path).
+What comes out: on stdout, one `path: ok (...)` line per clean file (text), or one JSON list of
+every diagnostic of the run (`--format json`); on stderr, the diagnostics rendered as text.
+Exit status: 0 every file is clean, 1 some file has errors, 2 usage or I/O (a file or the
+`--schema` cannot be read), the larger when both happen.
+"""
+
+from __future__ import annotations
+
+import argparse
+import difflib
+from pathlib import Path
+
+from stlc.checker import load
+from stlc.cli import EXIT_ERRORS, EXIT_OK, EXIT_USAGE, IOStreams
+from stlc.diagnostics import Diagnostic, Source, StlError, render_json, render_text, use_colour
+from stlc.program import Program
+from stlc.schema import Schema, available_schemas, find_schema
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("files", nargs="+", metavar="FILE", help="`.stl` files to check")
+    parser.add_argument(
+        "--schema", metavar="NAME|PATH",
+        help="check against this schema: a shipped name (`cartpole`) or a `.schema.toml` path; "
+             "a file that names a schema itself must name this one")
+    parser.add_argument("--format", choices=("text", "json"), default="text",
+                        help="`json` prints every diagnostic as one JSON list on stdout")
+
+
+def run(args: argparse.Namespace, io: IOStreams) -> int:
+    diagnostics: list[Diagnostic] = []
+    sources: list[Source] = []
+    status = EXIT_OK
+    colour = use_colour(io.err)
+
+    def report(error: StlError) -> None:
+        diagnostics.extend(error.diagnostics)
+        sources.extend(error.sources)
+        if args.format == "text":
+            io.err.write(render_text(error.diagnostics, error.sources, colour=colour))
+
+    schema: Schema | None = None
+    if args.schema is not None:
+        try:
+            schema = _schema_argument(args.schema)
+        except _UsageError as exc:
+            io.err.write(f"error: {exc}\n")
+            return EXIT_USAGE
+        except StlError as exc:
+            report(exc)
+            if args.format == "json":
+                io.out.write(render_json(diagnostics) + "\n")
+            unreadable = any(d.code == "E0402" for d in exc.diagnostics)
+            return EXIT_USAGE if unreadable else EXIT_ERRORS
+
+    for path in args.files:
+        try:
+            program = load(path, schema)
+        except OSError as exc:
+            io.err.write(f"error: cannot read `{path}`: {exc.strerror or exc}\n")
+            status = max(status, EXIT_USAGE)
+            continue
+        except StlError as exc:
+            report(exc)
+            if args.format == "text":
+                n = len(exc.diagnostics)
+                io.err.write(f"{path}: {n} error{'s' if n != 1 else ''}\n\n")
+            status = max(status, EXIT_ERRORS)
+            continue
+        if args.format == "text":
+            io.out.write(f"{path}: ok ({_summary(program)})\n")
+
+    if args.format == "json":
+        io.out.write(render_json(diagnostics) + "\n")
+    elif diagnostics:
+        codes = sorted({d.code for d in diagnostics})
+        if len(codes) == 1:
+            io.err.write(f"for more information about this error, try `stlc explain {codes[0]}`\n")
+        else:
+            io.err.write("for more information about an error, try `stlc explain CODE` "
+                         f"({', '.join(codes)})\n")
+    return status
+
+
+class _UsageError(Exception):
+    pass
+
+
+def _schema_argument(value: str) -> Schema:
+    """`--schema`: a path when it looks like one, else a schema name."""
+    if "/" in value or "\\" in value or value.endswith(".toml"):
+        if not Path(value).is_file():
+            raise _UsageError(f"no schema file `{value}`")
+        return Schema.load(value)
+    found = find_schema(value, (Path("."),))
+    if found is None:
+        names = available_schemas((Path("."),))
+        close = difflib.get_close_matches(value, names, n=1)
+        hint = f"; did you mean `{close[0]}`?" if close else ""
+        raise _UsageError(f"unknown schema `{value}`{hint} (available: {', '.join(names)})")
+    return Schema.load(found)
+
+
+def _summary(program: Program) -> str:
+    n = len(program.specs)
+    specs = f"{n} spec{'s' if n != 1 else ''}"
+    if program.schema.path:
+        return f"{specs}, schema {program.schema.name}"
+    k = len(program.schema.signals)
+    return f"{specs}, {k} inline signal{'s' if k != 1 else ''}"
