@@ -246,3 +246,30 @@ def apply_overrides(config: RunConfig, overrides: dict[str, Any]) -> RunConfig:
             config = replace(config, **{section: replace(getattr(config, section),
                                                          **{name: value})})
     return config
+
+
+_POSITIVE = ("n_traj", "action_repeat", "batch_size", "max_epochs", "horizon", "iterations",
+             "episodes", "workers")
+_NON_NEGATIVE = ("max_steps", "patience", "episode_steps", "weight_decay")
+
+
+def validate(config: RunConfig) -> RunConfig:
+    """Range checks the types cannot express; every problem in one `ConfigError`."""
+    problems = []
+    for section in SECTIONS:
+        for key, value in asdict(getattr(config, section)).items():
+            if key in _POSITIVE and value < 1:
+                problems.append(f"`{section}.{key}` must be at least 1, not {value}")
+            if key in _NON_NEGATIVE and value < 0:
+                problems.append(f"`{section}.{key}` must not be negative, not {value}")
+    if config.plan.samples < 2:
+        problems.append(f"`plan.samples` must be at least 2, not {config.plan.samples}")
+    if not 0 < config.train.val_fraction < 1:
+        problems.append("`train.val_fraction` must be between 0 and 1")
+    if not config.train.lr > 0:
+        problems.append("`train.lr` must be positive")
+    if any(h < 1 for h in config.train.hidden):
+        problems.append("`train.hidden` widths must be at least 1")
+    if problems:
+        raise ConfigError("; ".join(problems))
+    return config

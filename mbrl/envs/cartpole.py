@@ -9,6 +9,7 @@ from (a = 0.3 and a = 1 are the same push).
 from __future__ import annotations
 
 import math
+import warnings
 from typing import Any
 
 import numpy as np
@@ -22,6 +23,13 @@ X_LIMIT = 2.4
 class CartPoleAdapter(TaskAdapter):
     name = "cartpole"
     env_id = "CartPole-v0"
+
+    def _make_env(self) -> Any:
+        import gymnasium  # noqa: F401  (first: its import installs a filter that beats ours)
+
+        with warnings.catch_warnings():  # v0 is the paper's env (200 steps), on purpose
+            warnings.filterwarnings("ignore", message=".*CartPole-v0 is out of date.*")
+            return super()._make_env()
 
     def _action_box(self) -> tuple[np.ndarray, np.ndarray]:
         return np.array([-1.0]), np.array([1.0])

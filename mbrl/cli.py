@@ -1,0 +1,282 @@
+"""The `mbrl` command line: collect data, train the model, evaluate MPC, or all three.
+
+    mbrl collect  TASK [--out runs/TASK/dataset.npz]
+    mbrl train    TASK [--data runs/TASK/dataset.npz] [--out runs/TASK/model.pt]
+    mbrl evaluate TASK [--model runs/TASK/model.pt] [--out runs/TASK/eval]
+    mbrl run      TASK [--run-dir runs/TASK]
+
+Every command reads the task's config (`mbrl/configs/TASK.toml`, the paper's Table I), then
+`--config FILE` on top, then flags (one per config field; `mbrl run --help` lists them with
+their documentation). Nothing that exists is replaced unless `--overwrite` is given; `run`
+refuses a non-empty run directory. Exit codes: 0 ok, 1 the spec or schema has errors, 2 usage
+or I/O (a missing or existing file, a bad config), 101 a bug in mbrl.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+import traceback
+import typing
+from collections.abc import Sequence
+from dataclasses import asdict
+from pathlib import Path
+from typing import IO, Any
+
+from mbrl.config import (
+    ConfigError,
+    RunConfig,
+    apply_overrides,
+    flag_fields,
+    load_config,
+    validate,
+)
+
+EXIT_OK, EXIT_ERRORS, EXIT_USAGE, EXIT_BUG = 0, 1, 2, 101
+
+COMMANDS: dict[str, tuple[str, tuple[str, ...]]] = {
+    "collect": ("collect random-controller transitions (Algorithm 1) into a .npz", ("collect",)),
+    "train": ("train the dynamics model on a dataset", ("train",)),
+    "evaluate": ("run MPC with a trained model for K seeded episodes", ("plan", "evaluate")),
+    "run": ("collect, train and evaluate into one run directory",
+            ("collect", "train", "plan", "evaluate")),
+}
+
+
+class UsageError(Exception):
+    """A problem with what the user asked for (exit 2)."""
+
+
+def _add_config_flags(parser: argparse.ArgumentParser, sections: Sequence[str]) -> None:
+    for section, name, kind, doc in flag_fields():
+        if section not in sections:
+            continue
+        flag = "--" + name.replace("_", "-")
+        if kind is bool:
+            parser.add_argument(flag, dest=name, action=argparse.BooleanOptionalAction,
+                                default=None, help=doc)
+        elif typing.get_origin(kind) is list:
+            (item,) = typing.get_args(kind)
+            parser.add_argument(flag, dest=name, type=item, nargs="+", default=None,
+                                metavar="N", help=doc)
+        else:
+            parser.add_argument(flag, dest=name, type=kind, default=None,
+                                metavar=kind.__name__.upper(), help=doc)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="mbrl", description="Model-based RL from STL specs: learned dynamics + MPC.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for command, (help_text, sections) in COMMANDS.items():
+        p = sub.add_parser(command, help=help_text, description=help_text,
+                           formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+        p.add_argument("task", help="task name, e.g. cartpole or mountaincar")
+        p.add_argument("--config", type=Path, help="TOML file with [collect]/[train]/[plan]/"
+                       "[evaluate] sections, applied on top of the task's defaults")
+        p.add_argument("--overwrite", action="store_true",
+                       help="replace existing outputs instead of refusing")
+        p.add_argument("--quiet", action="store_true", help="no progress bars")
+        if command == "collect":
+            p.add_argument("--out", type=Path, help="dataset file [runs/TASK/dataset.npz]")
+        if command == "train":
+            p.add_argument("--data", type=Path, help="dataset [runs/TASK/dataset.npz]")
+            p.add_argument("--out", type=Path, help="checkpoint [runs/TASK/model.pt]")
+        if command == "evaluate":
+            p.add_argument("--model", type=Path, help="checkpoint [runs/TASK/model.pt]")
+            p.add_argument("--out", type=Path, help="results folder [runs/TASK/eval]")
+        if command == "run":
+            p.add_argument("--run-dir", type=Path, help="output folder [runs/TASK]")
+        _add_config_flags(p, sections)
+    return parser
+
+
+def resolve_config(args: argparse.Namespace) -> RunConfig:
+    from mbrl.envs import get_adapter
+
+    config = load_config(args.task, args.config)
+    config = validate(apply_overrides(config, vars(args)))
+    get_adapter(config.task)  # unknown tasks fail here, with suggestions
+    return config
+
+
+# -- the stages ----------------------------------------------------------------------------------
+def do_collect(config: RunConfig, out: Path, *, overwrite: bool, progress: bool,
+               io: IO[str]) -> Path:
+    from mbrl.data import collect, save_dataset
+    from mbrl.envs import get_adapter
+
+    if out.exists() and not overwrite:
+        raise UsageError(f"`{out}` already exists; pass --overwrite to replace it")
+    c = config.collect
+    dataset = collect(get_adapter(config.task), c.n_traj, c.collect_seed,
+                      action_repeat=c.action_repeat, max_steps=c.max_steps or None,
+                      progress=progress)
+    save_dataset(dataset, out, overwrite=overwrite)
+    io.write(f"collected {len(dataset)} transitions from {c.n_traj} trajectories "
+             f"in {dataset.metadata['collect_seconds']:.1f} s -> {out}\n")
+    return out
+
+
+def do_train(config: RunConfig, data: Path, out: Path, *, overwrite: bool, progress: bool,
+             io: IO[str]) -> Path:
+    from mbrl.data import atomic_write, load_dataset
+    from mbrl.envs import get_adapter
+    from mbrl.model import save_checkpoint, train_model
+    from mbrl.plots import plot_losses
+
+    if out.exists() and not overwrite:
+        raise UsageError(f"`{out}` already exists; pass --overwrite to replace it")
+    adapter = get_adapter(config.task)
+    dataset = load_dataset(data)
+    if dataset.metadata.get("task") != config.task:
+        raise UsageError(f"`{data}` holds data for task `{dataset.metadata.get('task')}`, "
+                         f"not `{config.task}`")
+    result = train_model(dataset, config.train, model_action=adapter.model_action,
+                         model_inputs=list(adapter.model_inputs), progress=progress)
+    history = result.history()
+    meta = {"task": config.task, "dataset": str(data), "transitions": len(dataset),
+            "n_traj": dataset.metadata.get("n_traj"),
+            "action_repeat": dataset.metadata.get("action_repeat"),
+            "train": asdict(config.train), "state_labels": list(adapter.state_labels),
+            "best_epoch": result.best_epoch,
+            "best_val_loss": result.val_loss[result.best_epoch], "val_rmse": result.val_rmse}
+    save_checkpoint(result.model, out, metadata=meta, overwrite=overwrite)
+    losses = out.with_name(out.stem + "_losses.json")
+    atomic_write(losses, lambda tmp: tmp.write_text(json.dumps(history, indent=1)),
+                 overwrite=True)
+    plot_losses([(config.task, history)], out.with_name(out.stem + "_losses.png"),
+                title=f"{config.task}: dynamics model loss")
+    io.write(f"trained {len(result.val_loss)} epochs (best {result.best_epoch + 1}, val MSE "
+             f"{result.val_loss[result.best_epoch]:.2e}) in {result.seconds:.1f} s -> {out}\n")
+    return out
+
+
+def do_evaluate(config: RunConfig, model: Path, out: Path, *, overwrite: bool, progress: bool,
+                io: IO[str]) -> dict[str, Any]:
+    from mbrl.data import atomic_write
+    from mbrl.envs import get_adapter
+    from mbrl.evaluate import (
+        compile_kernel,
+        evaluate,
+        markdown_table,
+        results_json,
+        save_trajectories,
+    )
+    from mbrl.model import load_checkpoint
+    from mbrl.plots import plot_episodes
+
+    results_path = out / "results.json"
+    if results_path.exists() and not overwrite:
+        raise UsageError(f"`{results_path}` already exists; pass --overwrite or another --out")
+    if not model.is_file():
+        raise UsageError(f"no model at `{model}`; run `mbrl train {config.task}` first")
+    adapter = get_adapter(config.task)
+    kernel = compile_kernel(adapter, config.plan.spec, "numpy")  # spec errors before any work
+    _, meta = load_checkpoint(model)
+    if meta.get("task") != config.task:
+        raise UsageError(f"`{model}` is a model of task `{meta.get('task')}`, "
+                         f"not `{config.task}`")
+    e = config.evaluate
+    started = time.perf_counter()
+    results = evaluate(config.task, model, config.plan, episodes=e.episodes,
+                       eval_seed=e.eval_seed, workers=e.workers, max_steps=e.episode_steps,
+                       progress=progress)
+    report = results_json(config.task, config.to_dict(), results)
+    report["model"] = {"path": str(model), "n_traj": meta.get("n_traj"),
+                       "action_repeat": meta.get("action_repeat"),
+                       "val_rmse": meta.get("val_rmse")}
+    report["wall_seconds"] = round(time.perf_counter() - started, 2)
+    cfg = {"n_traj": meta.get("n_traj"), "iterations": config.plan.iterations,
+           "samples": config.plan.samples, "horizon": config.plan.horizon}
+    table = markdown_table([("ours", cfg, report["summary"])], config.task)
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write(results_path, lambda tmp: tmp.write_text(json.dumps(report, indent=1)),
+                 overwrite=overwrite)
+    (out / "results.md").write_text(f"# {config.task}\n\n{table}", encoding="utf-8")
+    save_trajectories(results, out / "trajectories.npz")
+    plot_episodes(adapter, kernel, [r.states for r in results], out / "episodes.png")
+    io.write(table)
+    return report
+
+
+def _run_dir(args: argparse.Namespace, task: str) -> Path:
+    run_dir: Path = args.run_dir or Path("runs") / task
+    if run_dir.exists() and any(run_dir.iterdir()) and not args.overwrite:
+        raise UsageError(f"run directory `{run_dir}` is not empty; pass another --run-dir "
+                         "or --overwrite")
+    return run_dir
+
+
+def dispatch(args: argparse.Namespace, io: IO[str]) -> int:
+    from mbrl.data import atomic_write
+
+    config = resolve_config(args)
+    progress = not args.quiet
+    task_dir = Path("runs") / config.task
+    if args.command == "collect":
+        do_collect(config, args.out or task_dir / "dataset.npz", overwrite=args.overwrite,
+                   progress=progress, io=io)
+    elif args.command == "train":
+        do_train(config, args.data or task_dir / "dataset.npz", args.out or task_dir / "model.pt",
+                 overwrite=args.overwrite, progress=progress, io=io)
+    elif args.command == "evaluate":
+        do_evaluate(config, args.model or task_dir / "model.pt", args.out or task_dir / "eval",
+                    overwrite=args.overwrite, progress=progress, io=io)
+    else:
+        run_dir = _run_dir(args, config.task)
+        run_dir.mkdir(parents=True, exist_ok=True)
+        atomic_write(run_dir / "config.toml", lambda t: t.write_text(config.to_toml()),
+                     overwrite=True)
+        data = do_collect(config, run_dir / "dataset.npz", overwrite=args.overwrite,
+                          progress=progress, io=io)
+        model = do_train(config, data, run_dir / "model.pt", overwrite=args.overwrite,
+                         progress=progress, io=io)
+        do_evaluate(config, model, run_dir / "eval", overwrite=args.overwrite,
+                    progress=progress, io=io)
+        io.write(f"results in {run_dir}/\n")
+    return EXIT_OK
+
+
+def main(argv: Sequence[str] | None = None, out: IO[str] | None = None,
+         err: IO[str] | None = None) -> int:
+    from mbrl.data import DatasetError
+    from mbrl.envs import UnknownTaskError
+    from mbrl.evaluate import SpecNotFoundError
+    from stlc.diagnostics import StlError, render_text, use_colour
+
+    out = out or sys.stdout
+    err = err or sys.stderr
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:
+        return int(exc.code) if isinstance(exc.code, int) else EXIT_USAGE
+    if not args.command:
+        parser.print_help(err)
+        return EXIT_USAGE
+    try:
+        return dispatch(args, out)
+    except StlError as exc:
+        err.write(render_text(exc.diagnostics, exc.sources, colour=use_colour(err)))
+        return EXIT_ERRORS
+    except (UsageError, ConfigError, DatasetError, UnknownTaskError, SpecNotFoundError) as exc:
+        err.write(f"mbrl: error: {exc}\n")
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        err.write("mbrl: interrupted\n")
+        return 130
+    except Exception:  # a bug in mbrl: say so, with the trace for the report
+        err.write("mbrl: internal error (a bug in mbrl, please report it):\n")
+        err.write(traceback.format_exc())
+        return EXIT_BUG
+
+
+def entry() -> None:
+    raise SystemExit(main())
+
+
+if __name__ == "__main__":
+    entry()

@@ -1,0 +1,294 @@
+"""Closed-loop evaluation: K episodes of MPC on the real env, each on its own seed.
+
+What goes in: a task adapter, a trained `DynamicsModel` checkpoint, a `PlanConfig` and an
+`EvalConfig` (episode k is reset with `eval_seed + k` and plans with seed `plan_seed + k`).
+What comes out: one `EpisodeResult` per episode (executed states, vanilla reward, the numpy
+kernel's robustness of the executed trajectory at t = 0, the env's own success, wall time), a
+summary (mean ± std, success and satisfaction counts) and its JSON and markdown forms, the
+markdown beside the paper's Table I row.
+
+Episodes are independent, so `evaluate(..., workers=n)` runs them in a local process pool
+(`spawn`, one torch thread each); the results are identical to the sequential run because each
+episode depends only on its seed. The objective the planner maximises is the task's compiled
+torch kernel over the predicted trace's signals (`adapter.signals`).
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing
+import os
+import sys
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from functools import cache
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from mbrl.config import PlanConfig
+from mbrl.envs import TaskAdapter, get_adapter
+
+# Table I of the paper, for the side-by-side row.
+PAPER: dict[str, dict[str, Any]] = {
+    "cartpole": {"n_traj": 2000, "iterations": 5, "samples": 1000, "horizon": 10,
+                 "robustness": "0.069 ± 8e-3", "reward": "200.0 ± 0"},
+    "mountaincar": {"n_traj": 2000, "iterations": 2, "samples": 1000, "horizon": 50,
+                    "robustness": "0.047 ± 1e-3", "reward": "89.06 ± 4.57"},
+    "fetchreach": {"n_traj": 2000, "iterations": 7, "samples": 500, "horizon": 10,
+                   "robustness": "0.067 ± 6e-3", "reward": "–"},
+    "acc": {"n_traj": 400, "iterations": 7, "samples": 500, "horizon": 2,
+            "robustness": "7.679 ± 5.47", "reward": "–"},
+    "parking": {"n_traj": 400, "iterations": 5, "samples": 5, "horizon": 5,
+                "robustness": "1.69e-2 ± 3.8e-3", "reward": "–"},
+}
+
+
+class SpecNotFoundError(LookupError):
+    """The plan names a spec the task's `.stl` file does not hold."""
+
+
+class Planner(Protocol):
+    def reset(self) -> None: ...
+    def act(self, state: np.ndarray, history: np.ndarray | None = None) -> np.ndarray: ...
+
+
+class Kernel(Protocol):
+    def __call__(self, trace: Any) -> Any: ...
+
+
+@dataclass
+class EpisodeResult:
+    seed: int
+    steps: int
+    reward: float
+    robustness: float
+    success: bool | None
+    seconds: float
+    states: np.ndarray = field(repr=False)
+    """(T + 1, S) executed states, the initial one first"""
+    actions: np.ndarray = field(repr=False)
+    """(T, A) executed planner actions"""
+
+    @property
+    def satisfied(self) -> bool:
+        return self.robustness > 0
+
+    def row(self) -> dict[str, Any]:
+        return {"seed": self.seed, "steps": self.steps, "reward": self.reward,
+                "robustness": self.robustness, "satisfied": self.satisfied,
+                "success": self.success, "seconds": round(self.seconds, 3),
+                "seconds_per_step": round(self.seconds / max(self.steps, 1), 4)}
+
+
+def load_spec(adapter: TaskAdapter, spec_name: str = "") -> Any:
+    """The task's spec (`specs/<task>.stl`), checked against the adapter's schema."""
+    import stlc
+
+    # `stlc.load` is the public name; older checkouts expose it only as `stlc.checker.load`
+    load = getattr(stlc, "load", None)
+    if load is None:
+        from stlc.checker import load
+    program = load(adapter.spec_path)
+    try:
+        return program.spec(spec_name or None)
+    except KeyError as exc:
+        raise SpecNotFoundError(f"{adapter.spec_path}: {exc.args[0]}") from None
+
+
+def compile_kernel(adapter: TaskAdapter, spec_name: str = "", backend: str = "numpy") -> Kernel:
+    import stlc
+
+    kernel: Kernel = stlc.compile(load_spec(adapter, spec_name), backend=backend)
+    return kernel
+
+
+def make_planner(adapter: TaskAdapter, model: Any, plan: PlanConfig, seed: int,
+                 objective: Callable[[Any], Any] | None = None) -> Planner:
+    """The paper's MPC: the model fed the applied action, scored by the compiled torch spec."""
+    from mbrl.planner import MPCPlanner
+
+    if objective is None:
+        kernel = compile_kernel(adapter, plan.spec, backend="torch")
+
+        def objective(trace: Any) -> Any:
+            return kernel(adapter.signals(trace))
+
+    def dynamics(states: Any, actions: Any) -> Any:
+        return model.predict(states, adapter.model_action(actions))
+
+    planner: Planner = MPCPlanner(dynamics, objective, adapter.action_low, adapter.action_high,
+                                  plan.horizon, plan.iterations, plan.samples,
+                                  optimizer=plan.optimizer, seed=plan.plan_seed + seed,
+                                  include_history=plan.history)
+    return planner
+
+
+def run_episode(adapter: TaskAdapter, planner: Planner, kernel: Kernel, seed: int, *,
+                max_steps: int = 0, history: bool = False,
+                on_step: Callable[[], None] | None = None) -> EpisodeResult:
+    """One closed-loop episode from `env.reset(seed=seed)` until the env ends it."""
+    env = adapter.make_env(seed)
+    started = time.perf_counter()
+    try:
+        obs, info = env.reset(seed=seed)
+        planner.reset()
+        states = [adapter.state_from_obs(obs)]
+        actions: list[np.ndarray] = []
+        reward = 0.0
+        while not max_steps or len(actions) < max_steps:
+            past = np.stack(states[:-1]) if history and len(states) > 1 else None
+            action = np.asarray(planner.act(states[-1], past), dtype=np.float32)
+            obs, r, terminated, truncated, info = env.step(adapter.env_action(action))
+            reward += float(r)
+            states.append(adapter.state_from_obs(obs))
+            actions.append(action)
+            if on_step is not None:
+                on_step()
+            if terminated or truncated:
+                break
+    finally:
+        env.close()
+    seconds = time.perf_counter() - started
+    trajectory = np.stack(states)
+    rho = float(kernel(adapter.signals(trajectory.astype(np.float64))))
+    return EpisodeResult(seed, len(actions), reward, rho, adapter.success(info, trajectory),
+                         seconds, trajectory, np.stack(actions).reshape(len(actions), -1))
+
+
+@dataclass(frozen=True)
+class EpisodeJob:
+    """Everything a worker process needs for one episode (picklable)."""
+
+    task: str
+    checkpoint: str
+    plan: PlanConfig
+    seed: int
+    offset: int
+    max_steps: int
+
+
+@cache
+def _worker_state(task: str, checkpoint: str, spec: str) -> tuple[TaskAdapter, Any, Kernel]:
+    from mbrl.model import load_checkpoint
+
+    adapter = get_adapter(task)
+    model, _ = load_checkpoint(checkpoint)
+    return adapter, model, compile_kernel(adapter, spec, "numpy")
+
+
+def run_job(job: EpisodeJob) -> EpisodeResult:
+    adapter, model, kernel = _worker_state(job.task, job.checkpoint, job.plan.spec)
+    planner = make_planner(adapter, model, job.plan, job.offset)
+    return run_episode(adapter, planner, kernel, job.seed, max_steps=job.max_steps,
+                       history=job.plan.history)
+
+
+def _init_worker() -> None:
+    import torch
+
+    torch.set_num_threads(1)
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+
+def evaluate(task: str, checkpoint: str | Path, plan: PlanConfig, *, episodes: int,
+             eval_seed: int, workers: int = 1, max_steps: int = 0,
+             progress: bool = True) -> list[EpisodeResult]:
+    """K episodes (sequential, or in a `spawn` process pool when `workers > 1`)."""
+    from tqdm import tqdm
+
+    jobs = [EpisodeJob(task, str(checkpoint), plan, eval_seed + k, k, max_steps)
+            for k in range(episodes)]
+    bar = tqdm(total=episodes, desc=f"evaluate {task}", unit="ep", disable=not progress,
+               file=sys.stderr)
+    results: list[EpisodeResult] = []
+    try:
+        if workers <= 1:
+            for job in jobs:
+                results.append(run_job(job))
+                bar.update()
+                bar.set_postfix(last=f"rho={results[-1].robustness:.3g}")
+        else:
+            context = multiprocessing.get_context("spawn")
+            with ProcessPoolExecutor(workers, mp_context=context,
+                                     initializer=_init_worker) as pool:
+                for result in pool.map(run_job, jobs):
+                    results.append(result)
+                    bar.update()
+    finally:
+        bar.close()
+    return results
+
+
+def _mean_std(values: Sequence[float]) -> tuple[float, float]:
+    arr = np.asarray(values, dtype=np.float64)
+    return float(arr.mean()), float(arr.std()) if len(arr) > 1 else 0.0
+
+
+def summarise(results: Sequence[EpisodeResult]) -> dict[str, Any]:
+    rho = _mean_std([r.robustness for r in results])
+    reward = _mean_std([r.reward for r in results])
+    seconds = _mean_std([r.seconds for r in results])
+    successes = [r.success for r in results if r.success is not None]
+    steps = sum(r.steps for r in results)
+    return {
+        "episodes": len(results),
+        "robustness_mean": rho[0], "robustness_std": rho[1],
+        "robustness_min": float(min(r.robustness for r in results)),
+        "satisfied": sum(r.satisfied for r in results),
+        "reward_mean": reward[0], "reward_std": reward[1],
+        "success": sum(bool(s) for s in successes) if successes else None,
+        "seconds_per_episode_mean": seconds[0], "seconds_per_episode_std": seconds[1],
+        "seconds_per_step": sum(r.seconds for r in results) / max(steps, 1),
+    }
+
+
+def _fmt(x: float) -> str:
+    if x == 0 or not math.isfinite(x):
+        return f"{x:g}"
+    return f"{x:.3g}" if 1e-3 <= abs(x) < 1e4 else f"{x:.2e}"
+
+
+def markdown_table(rows: Sequence[tuple[str, dict[str, Any], dict[str, Any]]],
+                   task: str | None = None) -> str:
+    """`rows` = (label, config-ish dict with n_traj/iterations/samples/horizon, summary)."""
+    head = ("| run | N_traj | N_iter | N_samples | H | robustness ρ | ρ > 0 | vanilla reward "
+            "| success | s / episode |\n|---|---|---|---|---|---|---|---|---|---|")
+    lines = [head]
+    for label, cfg, s in rows:
+        n = s["episodes"]
+        success = "–" if s["success"] is None else f"{s['success']}/{n}"
+        lines.append(
+            f"| {label} | {cfg['n_traj']} | {cfg['iterations']} | {cfg['samples']} "
+            f"| {cfg['horizon']} | {_fmt(s['robustness_mean'])} ± {_fmt(s['robustness_std'])} "
+            f"| {s['satisfied']}/{n} | {_fmt(s['reward_mean'])} ± {_fmt(s['reward_std'])} "
+            f"| {success} | {s['seconds_per_episode_mean']:.1f} |")
+    if task in PAPER:
+        p = PAPER[task]
+        lines.append(f"| paper (Table I, 30 runs) | {p['n_traj']} | {p['iterations']} "
+                     f"| {p['samples']} | {p['horizon']} | {p['robustness']} | – "
+                     f"| {p['reward']} | – | – |")
+    return "\n".join(lines) + "\n"
+
+
+def results_json(task: str, config: dict[str, Any],
+                 results: Sequence[EpisodeResult]) -> dict[str, Any]:
+    return {"task": task, "config": config, "summary": summarise(results),
+            "episodes": [r.row() for r in results], "paper": PAPER.get(task)}
+
+
+def save_trajectories(results: Sequence[EpisodeResult], path: Path) -> None:
+    """The executed states and actions of every episode, for plots (`ep<k>_states`...)."""
+    arrays: dict[str, np.ndarray] = {}
+    for k, r in enumerate(results):
+        arrays[f"ep{k}_states"] = r.states
+        arrays[f"ep{k}_actions"] = r.actions
+    with open(path, "wb") as fh:
+        np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]
+
+
+__all__ = ["PAPER", "EpisodeResult", "evaluate", "make_planner", "markdown_table",
+           "run_episode", "summarise"]

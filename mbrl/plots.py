@@ -1,0 +1,87 @@
+"""Figures: model loss curves and closed-loop episodes (matplotlib, written to files, no display).
+
+What goes in: a training history (`TrainResult.history()` / `losses.json`), or evaluation
+episodes with the task adapter and its numpy kernel.
+What comes out: PNG files. `plot_losses` is the paper's loss figure (train and validation MSE
+per epoch, log scale, one or more runs); `plot_episodes` draws every schema signal over time and
+the robustness of the executed trajectory so far (kernel at t = 0 on each prefix).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+def _pyplot() -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg")  # files only: never needs a display
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_losses(histories: Sequence[tuple[str, dict[str, Any]]], path: str | Path,
+                title: str = "dynamics model loss") -> Path:
+    """`histories` = (label, {"train_loss": [...], "val_loss": [...], "best_epoch": k})."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(5, 3.4), dpi=120)
+    for i, (label, h) in enumerate(histories):
+        colour = f"C{i}"
+        epochs = np.arange(1, len(h["train_loss"]) + 1)
+        ax.plot(epochs, h["train_loss"], color=colour, lw=1.2, label=f"{label} train")
+        ax.plot(epochs, h["val_loss"], color=colour, lw=1.2, ls="--", label=f"{label} val")
+        best = h.get("best_epoch")
+        if best is not None and 0 <= best < len(epochs):
+            ax.plot(best + 1, h["val_loss"][best], "o", color=colour, ms=4)
+    ax.set_yscale("log")
+    ax.set_xlabel("epoch")
+    ax.set_ylabel("MSE (normalised delta)")
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def robustness_so_far(kernel: Any, signals: np.ndarray) -> np.ndarray:
+    """`kernel` at t = 0 on every prefix `signals[:t+1]`, `(T,)`."""
+    return np.array([float(kernel(signals[: t + 1])) for t in range(len(signals))])
+
+
+def plot_episodes(adapter: Any, kernel: Any, episodes: Sequence[np.ndarray], path: str | Path,
+                  title: str = "", max_episodes: int = 5) -> Path:
+    """Signals over time and robustness so far for the first `max_episodes` trajectories."""
+    plt = _pyplot()
+    names = list(adapter.schema.names)
+    shown = names[:6]
+    n = len(shown) + 1
+    fig, axes = plt.subplots(n, 1, figsize=(6, 1.5 * n + 0.6), dpi=110, sharex=True)
+    dt = adapter.dt or 1.0
+    for k, states in enumerate(episodes[:max_episodes]):
+        sig = adapter.signals(np.asarray(states, dtype=np.float64))
+        t = np.arange(len(sig)) * dt
+        for ax, name in zip(axes[:-1], shown, strict=False):
+            ax.plot(t, sig[:, names.index(name)], color=f"C{k}", lw=1)
+        axes[-1].plot(t, robustness_so_far(kernel, sig), color=f"C{k}", lw=1)
+    for ax, name in zip(axes[:-1], shown, strict=False):
+        unit = adapter.schema[name].unit
+        ax.set_ylabel(f"{name}" + (f" [{unit}]" if unit else ""), fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[-1].axhline(0, color="k", lw=0.8)
+    axes[-1].set_ylabel("ρ so far", fontsize=8)
+    axes[-1].set_xlabel("time [s]" if adapter.dt else "step")
+    axes[-1].grid(alpha=0.3)
+    fig.suptitle(title or f"{adapter.name}: closed-loop episodes", fontsize=10)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path)
+    plt.close(fig)
+    return path
