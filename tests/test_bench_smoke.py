@@ -2,12 +2,14 @@
 
 The peer adapters are checked against closed forms written here with plain numpy, and against
 each other where their semantics differ only by the strict/non-strict until (rtamt on
-`f U (f and g)` must equal stlcg++ on `f U g`).
+`f U (f and g)` must equal stlcg++ on `f U g`). The --quick run must print a row for every
+library and find stlc's values equal to every peer's wherever the semantics agree.
 """
 
 from __future__ import annotations
 
 import importlib.util
+import json
 import sys
 from pathlib import Path
 
@@ -17,7 +19,7 @@ import pytest
 from stlc.parser import parse_formula
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from benchmarks import peers  # noqa: E402
+from benchmarks import bench_kernels, peers
 
 PEERS = {p.name: p for p in peers.PEERS}
 MODULES = {"rtamt": "rtamt", "argus": "argus", "stlcg++": "stlcgpp"}
@@ -35,7 +37,7 @@ def evaluate(peer: str, text: str, names: list[str], trace: np.ndarray) -> np.nd
 
 def window_min(x: np.ndarray, w: int) -> np.ndarray:
     """min of x over [t, min(t + w, T - 1)], windows clipped at the end."""
-    padded = np.concatenate([x, np.full(x.shape[:-1] + (w,), np.inf)], axis=-1)
+    padded = np.concatenate([x, np.full((*x.shape[:-1], w), np.inf)], axis=-1)
     return np.lib.stride_tricks.sliding_window_view(padded, w + 1, axis=-1).min(axis=-1)
 
 
@@ -90,3 +92,49 @@ def test_rtamt_text_is_fully_parenthesised() -> None:
 def test_an_operator_a_peer_lacks_is_reported_not_raised_raw() -> None:
     with pytest.raises(peers.Unsupported):
         peers.rtamt_text(parse_formula("H[0,3](x < 1)"))
+
+
+def test_quick_benchmark_prints_every_library_and_stlc_agrees_with_the_peers(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str],
+) -> None:
+    out = tmp_path / "bench.json"
+    assert bench_kernels.main(["--quick", "--json", str(out)]) == 0
+    table = capsys.readouterr().out
+    for library in bench_kernels.LIBRARIES:
+        assert f"\n| {library} | " in table, f"no row for {library}"
+    cells = json.loads(out.read_text())["cells"]
+    works = {c["workload"] for c in cells}
+    assert works == {"W1", "W2 w=10", "W2 w=100", "W2 w=1000", "W3", "W4", "W1 backward"}
+    status = {(c["workload"], c["library"]): c["match"]["status"] for c in cells}
+    forward = works - {"W1 backward"}
+    timed = {(c["workload"], c["library"]) for c in cells if c["median_s"] is not None}
+    assert {(w, "stlc-numpy") for w in forward} | {(w, "stlc-torch") for w in works} <= timed
+    for work in forward:
+        assert status[work, "stlc-torch"] == "ok", work
+    # Where the semantics agree (after the strict/non-strict until rewrite and the clipped-
+    # window restriction), the peers must reproduce stlc's values exactly.
+    agree = {"rtamt": forward, "stlcg++": works, "argus": {"W1", "W4"}}
+    for peer, where in agree.items():
+        if importlib.util.find_spec(MODULES[peer]) is None:
+            continue
+        for work in where:
+            assert status[work, peer] == "ok", (work, peer)
+
+
+def test_the_value_check_reports_a_disagreement() -> None:
+    want = np.array([[0.5, -1.0, np.inf]])
+    assert bench_kernels.compare(want.copy(), want, np.float64).status == "ok"
+    got = want + np.array([[0.0, 1e-4, 0.0]])
+    match = bench_kernels.compare(got, want, np.float64)
+    assert match.status == "MISMATCH" and "1 of 3" in match.detail
+    assert bench_kernels.compare(got, want, np.float32).status == "MISMATCH"
+    assert bench_kernels.compare(-want, want, np.float64).status == "MISMATCH"  # inf sign
+
+
+def test_nonstrict_rewrite_and_horizon() -> None:
+    f = parse_formula("G[0,5]((x > 0) U[0,20] (y > 0.5))")
+    assert bench_kernels.bounded_horizon(f) == 25
+    assert bench_kernels.nonstrict_until(f) == parse_formula(
+        "G[0,5]((x > 0) U[0,20] ((x > 0) and (y > 0.5)))")
+    assert bench_kernels.drop_upper_bounds(f) == parse_formula(
+        "G[0,inf]((x > 0) U[0,inf] (y > 0.5))")

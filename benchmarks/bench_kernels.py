@@ -1,0 +1,665 @@
+"""Benchmark of stlc's robustness kernels against rtamt, argus and stlcg++ (issue 3).
+
+What goes in: command-line options (`--quick` for tiny sizes, `--json OUT`, `--rounds N`).
+What comes out: a markdown report on stdout: machine and versions, then a table of every
+library x workload with its median time and ratio to the floor (a bare numpy `min` over the
+same trace array), and a check that every library's values match stlc's, comparing like with
+like (see benchmarks/README.md). `--json` writes every measured cell.
+
+Workloads (same seeded data for every library):
+
+- W1  MPC batch: B=1000, T=11, the shipped cartpole spec G(|x| < 0.1 and |theta| < 12 deg),
+      robustness at t = 0.
+- W2  long trace: T=1e6, G[0,w](x < 0.5) and F[0,w/2](y > 0.2), the whole robustness
+      signal, for w = 10, 100, 1000 (w = 100 is the issue's formula).
+- W3  until: T=1e5, (x > 0) U[0,20] (y > 0.5), whole signal.
+- W4  ACC batch: B=500, T=3, the shipped acc spec F(G(d_rel > 15 and d_rel < 50)), at t = 0.
+- W1 backward: torch gradient of the summed W1 robustness w.r.t. the trace.
+
+Run:  nice -n 10 .venv/bin/python benchmarks/bench_kernels.py --rounds 2 --json bench.json
+"""
+
+from __future__ import annotations
+
+import os
+
+# Every library runs single-threaded, so the numbers do not depend on what the other users of
+# a shared machine are doing with the second core. Must precede the numpy/torch imports.
+for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+    os.environ[_var] = "1"
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import math  # noqa: E402
+import platform  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from collections.abc import Callable, Sequence  # noqa: E402
+from dataclasses import asdict, dataclass, field  # noqa: E402
+from pathlib import Path  # noqa: E402
+from typing import Any  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+if __package__ in (None, ""):  # run as a script: make `benchmarks.peers` importable
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+import stlc  # noqa: E402
+from benchmarks import peers  # noqa: E402
+from stlc import ast  # noqa: E402
+from stlc.program import Spec  # noqa: E402
+from stlc.schema import Schema, shipped_specs_dir  # noqa: E402
+
+THREADS = 1
+SEED = 20240607
+LIBRARIES = ("floor", "stlc-numpy", "stlc-torch", *(p.name for p in peers.PEERS))
+
+
+# --------------------------------------------------------------------------------------------
+# Workloads
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Workload:
+    key: str
+    title: str
+    spec: Spec
+    batch: int
+    steps: int
+    whole_signal: bool
+    """True: the answer is the robustness signal (B, T); False: robustness at t = 0 (B,)."""
+    make_trace: Callable[[np.random.Generator, int, int], np.ndarray]
+    """(rng, B, T) -> trace (B, T, S) in schema order, float64."""
+    backward: bool = False
+    """Time the torch gradient of the summed robustness instead of the forward pass."""
+
+
+def _cartpole_states(rng: np.random.Generator, b: int, t: int) -> np.ndarray:
+    # Spreads chosen so that roughly half the traces satisfy the spec.
+    scale = np.array([0.04, 0.3, 0.05, 0.5])
+    return rng.standard_normal((b, t, 4)) * scale
+
+
+def _acc_states(rng: np.random.Generator, b: int, t: int) -> np.ndarray:
+    trace = rng.standard_normal((b, t, 6))
+    trace[..., 3] = rng.uniform(5.0, 60.0, (b, t))  # d_rel, around the [15, 50] band
+    return trace
+
+
+def _long_waves(rng: np.random.Generator, b: int, t: int) -> np.ndarray:
+    # Slow waves plus noise: the windowed min/max move along the trace instead of sitting at
+    # the global extreme, so the value check sees varied numbers.
+    steps = np.arange(t)
+    x = 0.5 + 0.4 * np.sin(steps / 157.0) + 0.1 * rng.standard_normal((b, t))
+    y = 0.2 + 0.4 * np.cos(steps / 211.0) + 0.1 * rng.standard_normal((b, t))
+    return np.stack([x, y], axis=-1)
+
+
+def _until_waves(rng: np.random.Generator, b: int, t: int) -> np.ndarray:
+    steps = np.arange(t)
+    x = np.sin(steps / 7.0) + 0.3 * rng.standard_normal((b, t))
+    y = np.cos(steps / 11.0) + 0.3 * rng.standard_normal((b, t))
+    return np.stack([x, y], axis=-1)
+
+
+def resolve(node: ast.Node) -> ast.Node:
+    """The resolved form the checker hands the compiler (docs/architecture.md), for the
+    workloads' formulas: base-unit numbers, integer-step intervals, `[0, inf]` made explicit.
+
+    Stands in for `stlc.checker.check` until the checker is on main.
+    """
+    def steps(iv: ast.Interval | None) -> ast.Interval:
+        iv = ast.UNBOUNDED if iv is None else iv
+        return ast.Interval(int(iv.lo), iv.hi if math.isinf(iv.hi) else int(iv.hi))
+
+    match node:
+        case ast.Num():
+            return ast.Num(node.si)
+        case ast.Name():
+            return node
+        case ast.Call(func=func, args=args):
+            return ast.Call(func, tuple(resolve(a) for a in args))
+        case ast.Compare(op=op, left=a, right=b):
+            return ast.Compare(op, resolve(a), resolve(b))
+        case ast.Not(operand=o):
+            return ast.Not(resolve(o))
+        case ast.And(left=a, right=b):
+            return ast.And(resolve(a), resolve(b))
+        case ast.Or(left=a, right=b):
+            return ast.Or(resolve(a), resolve(b))
+        case ast.Always(interval=iv, operand=o):
+            return ast.Always(steps(iv), resolve(o))
+        case ast.Eventually(interval=iv, operand=o):
+            return ast.Eventually(steps(iv), resolve(o))
+        case ast.Until(interval=iv, left=a, right=b):
+            return ast.Until(steps(iv), resolve(a), resolve(b))
+    raise TypeError(f"the benchmark's resolver does not handle `{type(node).__name__}`")
+
+
+def shipped_spec(task: str, name: str) -> Spec:
+    path = shipped_specs_dir() / f"{task}.stl"
+    (decl,) = [d for d in stlc.parse(path.read_text(), str(path)).specs if d.name == name]
+    schema = Schema.load(shipped_specs_dir() / f"{task}.schema.toml")
+    return Spec(name, resolve(decl.formula), schema)
+
+
+def inline_spec(name: str, text: str, signals: Sequence[str]) -> Spec:
+    schema = Schema.from_signals(name, {s: "float" for s in signals})
+    return Spec(name, resolve(stlc.parse_formula(text)), schema)
+
+
+def workloads(quick: bool) -> list[Workload]:
+    """The issue's workloads; `quick` shrinks every size so the whole run takes seconds."""
+    b1, b4, t2, t3 = (16, 8, 2_500, 400) if quick else (1000, 500, 1_000_000, 100_000)
+    balance = shipped_spec("cartpole", "balance")
+    out = [Workload("W1", "MPC batch, G(|x|<0.1 and |theta|<12deg) at t=0", balance,
+                    b1, 11, False, _cartpole_states)]
+    for w in (10, 100, 1000):
+        spec = inline_spec(f"w2_{w}", f"G[0,{w}](x < 0.5) and F[0,{w // 2}](y > 0.2)",
+                           ("x", "y"))
+        out.append(Workload(f"W2 w={w}", f"long trace, G[0,{w}] and F[0,{w // 2}], signal",
+                            spec, 1, t2, True, _long_waves))
+    out.append(Workload("W3", "until, (x>0) U[0,20] (y>0.5), signal",
+                        inline_spec("w3", "(x > 0) U[0,20] (y > 0.5)", ("x", "y")),
+                        1, t3, True, _until_waves))
+    out.append(Workload("W4", "ACC batch, F(G(d_rel>15 and d_rel<50)) at t=0",
+                        shipped_spec("acc", "follow"), b4, 3, False, _acc_states))
+    out.append(Workload("W1 backward", "torch gradient of W1", balance, b1, 11, False,
+                        _cartpole_states, backward=True))
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# Timing
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass
+class Timing:
+    median_s: float
+    samples: int
+    """Timed samples after the warm-up; 0 means the warm-up call itself is the only run."""
+    number: int
+    """Calls per sample (the sample time is divided by it)."""
+
+
+@dataclass(frozen=True)
+class Budget:
+    min_sample_s: float
+    """Each sample loops the call until it lasts at least this long (timer resolution)."""
+    repeats: int
+    """Timed samples per cell, when the budget allows."""
+    budget_s: float
+    """At most this much time per cell after the warm-up; slow peers get fewer samples."""
+
+
+FULL = Budget(min_sample_s=0.05, repeats=7, budget_s=30.0)
+QUICK = Budget(min_sample_s=0.002, repeats=3, budget_s=1.0)
+
+
+def measure(call: Callable[[], Any], budget: Budget) -> Timing:
+    """Median seconds per call: one warm-up call, then timeit-style looped samples."""
+    start = time.perf_counter()
+    call()
+    warm = time.perf_counter() - start
+    number = max(1, min(100_000, math.ceil(budget.min_sample_s / max(warm, 1e-9))))
+    samples = min(budget.repeats, int(budget.budget_s // (warm * number)))
+    if samples == 0:
+        return Timing(warm, 0, 1)
+    times = []
+    for _ in range(samples):
+        start = time.perf_counter()
+        for _ in range(number):
+            call()
+        times.append((time.perf_counter() - start) / number)
+    return Timing(float(np.median(times)), samples, number)
+
+
+def measure_backward(forward: Callable[[], Any], budget: Budget) -> Timing:
+    """Median seconds of `.backward()` alone: each sample's graphs are built untimed first."""
+    start = time.perf_counter()
+    forward().backward()
+    warm = time.perf_counter() - start
+    number = max(1, min(10_000, math.ceil(budget.min_sample_s / max(warm, 1e-9))))
+    samples = max(1, min(budget.repeats, int(budget.budget_s // (warm * number))))
+    times = []
+    for _ in range(samples):
+        outs = [forward() for _ in range(number)]
+        start = time.perf_counter()
+        for out in outs:
+            out.backward()
+        times.append((time.perf_counter() - start) / number)
+    return Timing(float(np.median(times)), samples, number)
+
+
+# --------------------------------------------------------------------------------------------
+# Comparing values like with like
+# --------------------------------------------------------------------------------------------
+
+
+def nonstrict_until(node: ast.Node) -> ast.Node:
+    """`f U g` rewritten so stlc's strict until computes the non-strict one.
+
+    Non-strict: max over t' of min(g(t'), min f over [t, t']). That is the strict until of
+    `f` and `f and g`, so a peer with non-strict until is compared with stlc on this formula.
+    """
+    match node:
+        case ast.Until(interval=iv, left=f, right=g):
+            f2, g2 = nonstrict_until(f), nonstrict_until(g)
+            return ast.Until(iv, f2, ast.And(f2, g2))
+        case ast.Not(operand=o):
+            return ast.Not(nonstrict_until(o))
+        case ast.Always(interval=iv, operand=o):
+            return ast.Always(iv, nonstrict_until(o))
+        case ast.Eventually(interval=iv, operand=o):
+            return ast.Eventually(iv, nonstrict_until(o))
+        case ast.And(left=a, right=b):
+            return ast.And(nonstrict_until(a), nonstrict_until(b))
+        case ast.Or(left=a, right=b):
+            return ast.Or(nonstrict_until(a), nonstrict_until(b))
+        case ast.Implies(left=a, right=b):
+            return ast.Implies(nonstrict_until(a), nonstrict_until(b))
+    return node
+
+
+def drop_upper_bounds(node: ast.Node) -> ast.Node:
+    """The formula with every interval `[a, b]` widened to `[a, inf]`."""
+    def widen(iv: ast.Interval | None) -> ast.Interval | None:
+        return None if iv is None else ast.Interval(iv.lo, math.inf)
+
+    match node:
+        case ast.Until(interval=iv, left=f, right=g):
+            return ast.Until(widen(iv), drop_upper_bounds(f), drop_upper_bounds(g))
+        case ast.Always(interval=iv, operand=o):
+            return ast.Always(widen(iv), drop_upper_bounds(o))
+        case ast.Eventually(interval=iv, operand=o):
+            return ast.Eventually(widen(iv), drop_upper_bounds(o))
+        case ast.Not(operand=o):
+            return ast.Not(drop_upper_bounds(o))
+        case ast.And(left=a, right=b):
+            return ast.And(drop_upper_bounds(a), drop_upper_bounds(b))
+        case ast.Or(left=a, right=b):
+            return ast.Or(drop_upper_bounds(a), drop_upper_bounds(b))
+        case ast.Implies(left=a, right=b):
+            return ast.Implies(drop_upper_bounds(a), drop_upper_bounds(b))
+    return node
+
+
+def bounded_horizon(node: ast.Node) -> int:
+    """Steps past t that the formula's bounded windows reach (0 when none is bounded)."""
+    own = 0
+    if (isinstance(node, ast.Always | ast.Eventually | ast.Until) and node.interval is not None
+            and not math.isinf(node.interval.hi)):
+        own = int(node.interval.hi)
+    return own + max((bounded_horizon(c) for c in ast.children(node)), default=0)
+
+
+@dataclass
+class Match:
+    status: str
+    """"ok", "MISMATCH", "reference" or "n/a"."""
+    detail: str = ""
+
+
+def compare(got: np.ndarray, want: np.ndarray, dtype: type[np.floating[Any]]) -> Match:
+    """Elementwise agreement, to the tolerance of the coarser precision (infinities exact)."""
+    tol = 1e-5 if dtype == np.float32 else 1e-9
+    if got.shape != want.shape:
+        return Match("MISMATCH", f"shape {got.shape} != {want.shape}")
+    close = np.isclose(got, want, rtol=tol, atol=tol)
+    finite = np.isfinite(got) & np.isfinite(want)
+    delta = float(np.max(np.abs(got - want)[finite], initial=0.0))
+    if close.all():
+        return Match("ok", f"{close.size} values, max |Δ| {delta:.1e}")
+    bad = np.argwhere(~close)[0]
+    return Match("MISMATCH", f"{(~close).sum()} of {close.size} values differ (max |Δ| "
+                 f"{delta:.3g}; first at index {tuple(int(i) for i in bad)}: "
+                 f"{got[tuple(bad)]:.6g} vs stlc {want[tuple(bad)]:.6g})")
+
+
+# --------------------------------------------------------------------------------------------
+# One cell: a library on a workload
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass
+class Cell:
+    workload: str
+    library: str
+    median_s: float | None = None
+    samples: int = 0
+    number: int = 0
+    ratio_floor: float | None = None
+    ratio_forward: float | None = None
+    """Backward cells: backward time over the same library's W1 forward time."""
+    match: Match = field(default_factory=lambda: Match("n/a"))
+    note: str = ""
+    """Why the cell has no time ("n/a: ..."), or how the comparison was restricted."""
+
+
+def stlc_cell(work: Workload, trace: np.ndarray, backend: str, budget: Budget,
+              reference: np.ndarray | None) -> tuple[Cell, np.ndarray]:
+    """Time stlc on `work`; return the cell and stlc's whole signal (B, T) as float64."""
+    kernel = stlc.compile(work.spec, backend=backend)
+    cell = Cell(work.key, f"stlc-{backend}")
+    if backend == "torch":
+        import torch
+
+        data: Any = torch.from_numpy(trace)
+        as_numpy: Callable[[Any], np.ndarray] = lambda r: r.detach().cpu().numpy()  # noqa: E731
+    else:
+        data, as_numpy = trace, np.asarray
+    if work.backward:
+        def forward() -> Any:
+            return kernel(data.detach().requires_grad_(True)).sum()
+        timing = measure_backward(forward, budget)
+    else:
+        call = kernel.signal if work.whole_signal else kernel
+        timing = measure(lambda: call(data), budget)
+    cell.median_s, cell.samples, cell.number = timing.median_s, timing.samples, timing.number
+    signal = np.asarray(as_numpy(kernel.signal(data)), dtype=np.float64)
+    if reference is None:
+        cell.match = Match("reference")
+    else:
+        cell.match = compare(signal, reference, np.float64)
+    return cell, signal
+
+
+def peer_cell(peer: peers.Peer, work: Workload, trace: np.ndarray, budget: Budget,
+              memory_cap: float) -> tuple[Cell, np.ndarray | None]:
+    """Time `peer` on `work`; return the cell and the peer's (B, T) values (None if n/a)."""
+    cell = Cell(work.key, peer.name)
+    missing = peers.import_error(peer)
+    if missing is not None:
+        cell.note = f"n/a: {missing}"
+        return cell, None
+    try:
+        prepared = peer.prepare(work.spec.formula, work.spec.schema.names, trace,
+                                memory_cap=memory_cap)
+        timing = measure(prepared.run, budget)
+        values = prepared.values(prepared.run())
+    except peers.Unsupported as exc:
+        cell.note = f"n/a: unsupported: {exc}"
+        return cell, None
+    except peers.NotRunnable as exc:
+        cell.note = f"n/a: {exc}"
+        return cell, None
+    except MemoryError:
+        cell.note = "n/a: out of memory"
+        return cell, None
+    cell.median_s, cell.samples, cell.number = timing.median_s, timing.samples, timing.number
+    return cell, values
+
+
+def check_peer(cell: Cell, peer: peers.Peer, work: Workload, values: np.ndarray,
+               stlc_signal: Callable[[ast.Node], np.ndarray]) -> None:
+    """Compare a peer's values with stlc's on the same semantics and the comparable steps."""
+    formula = work.spec.formula
+    notes = []
+    if not peer.semantics.strict_until and nonstrict_until(formula) != formula:
+        formula = nonstrict_until(formula)
+        notes.append("non-strict until: checked against stlc on `f U (f and g)`")
+    want = stlc_signal(formula)
+    got = values
+    if not work.whole_signal:
+        got, want = got[:, :1], want[:, :1]
+    elif not peer.semantics.clips_bounded_always and bounded_horizon(formula) > 0:
+        keep = work.steps - bounded_horizon(formula)
+        got, want = got[:, :keep], want[:, :keep]
+        notes.append(f"pads windows past the end: checked on t < T-{bounded_horizon(formula)}")
+    cell.match = compare(got, want, peer.semantics.dtype)
+    if cell.match.status == "MISMATCH" and drop_upper_bounds(formula) != formula:
+        # One bug explains argus 0.1.4 completely; say so when the data shows it.
+        explained = stlc_signal(drop_upper_bounds(formula))
+        if not work.whole_signal:
+            explained = explained[:, :1]
+        if compare(got, explained[:, :got.shape[1]], peer.semantics.dtype).status == "ok":
+            notes.append("its values equal stlc's for the same formula with every upper "
+                         "bound set to inf: the peer ignores bounded windows")
+    cell.note = "; ".join(notes)
+
+
+def stlcg_backward_cell(work: Workload, trace: np.ndarray, budget: Budget,
+                        stlc_grad: np.ndarray) -> Cell:
+    """stlcg++'s gradient of W1 (vmap over the batch), timed and checked against stlc's."""
+    import torch
+
+    cell = Cell(work.key, "stlcg++")
+    batched = peers.Stlcg.batched(work.spec.formula, work.spec.schema.names)
+    data = torch.from_numpy(trace.astype(np.float32))
+
+    def forward() -> Any:
+        return batched(data.detach().requires_grad_(True)).sum()
+
+    timing = measure_backward(forward, budget)
+    cell.median_s, cell.samples, cell.number = timing.median_s, timing.samples, timing.number
+    x = data.detach().requires_grad_(True)
+    batched(x).sum().backward()
+    assert x.grad is not None
+    cell.match = compare(x.grad.numpy().astype(np.float64), stlc_grad, np.float32)
+    cell.note = "gradient w.r.t. the trace checked against stlc-torch's"
+    return cell
+
+
+def stlc_gradient(work: Workload, trace: np.ndarray) -> np.ndarray:
+    import torch
+
+    x = torch.from_numpy(trace).requires_grad_(True)
+    stlc.compile(work.spec, backend="torch")(x).sum().backward()
+    assert x.grad is not None
+    return x.grad.numpy()
+
+
+def run_workload(work: Workload, budget: Budget, memory_cap: float,
+                 forward_times: dict[str, float]) -> list[Cell]:
+    rng = np.random.default_rng([SEED, zlib_crc(work.key.removesuffix(" backward"))])
+    trace = work.make_trace(rng, work.batch, work.steps)
+    floor = Cell(work.key, "floor", match=Match("n/a"), note="np.min over the trace array")
+    timing = measure(lambda: np.min(trace), budget)
+    floor.median_s, floor.samples, floor.number = timing.median_s, timing.samples, timing.number
+    cells = [floor]
+
+    numpy_kernel = stlc.compile(work.spec, backend="numpy")
+    signals: dict[ast.Node, np.ndarray] = {}
+
+    def stlc_signal(formula: ast.Node) -> np.ndarray:
+        # stlc-numpy on the formula (or its non-strict rewrite), the value check's reference.
+        if formula not in signals:
+            spec = Spec(work.spec.name, formula, work.spec.schema)
+            kernel = numpy_kernel if formula == work.spec.formula else stlc.compile(spec)
+            signals[formula] = np.asarray(kernel.signal(trace), dtype=np.float64)
+        return signals[formula]
+
+    if work.backward:
+        grad = stlc_gradient(work, trace)
+        cell, _ = stlc_cell(work, trace, "torch", budget, None)
+        cell.match = Match("reference", "gradient")
+        cells.append(cell)
+        cells.append(stlcg_backward_cell(work, trace, budget, grad))
+        for c in cells[1:]:
+            forward = forward_times.get(c.library)
+            c.ratio_forward = None if forward is None or c.median_s is None else (
+                c.median_s / forward)
+        for name in ("stlc-numpy", "rtamt", "argus"):
+            cells.append(Cell(work.key, name, note="n/a: not differentiable"))
+    else:
+        reference = stlc_signal(work.spec.formula)
+        for backend in ("numpy", "torch"):
+            cell, _ = stlc_cell(work, trace, backend, budget,
+                                None if backend == "numpy" else reference)
+            cells.append(cell)
+        for peer in peers.PEERS:
+            cell, values = peer_cell(peer, work, trace, budget, memory_cap)
+            if values is not None:
+                check_peer(cell, peer, work, values, stlc_signal)
+            cells.append(cell)
+    for c in cells:
+        if c.median_s is not None and floor.median_s:
+            c.ratio_floor = c.median_s / floor.median_s
+    order = {name: i for i, name in enumerate(LIBRARIES)}
+    return sorted(cells, key=lambda c: order[c.library])
+
+
+def zlib_crc(text: str) -> int:
+    """A stable per-workload seed component (`hash` is salted per process)."""
+    import zlib
+
+    return zlib.crc32(text.encode())
+
+
+# --------------------------------------------------------------------------------------------
+# Report
+# --------------------------------------------------------------------------------------------
+
+
+def format_seconds(s: float) -> str:
+    for unit, scale in (("s", 1.0), ("ms", 1e-3), ("µs", 1e-6)):
+        if s >= scale:
+            return f"{s / scale:.3g} {unit}"
+    return f"{s / 1e-9:.3g} ns"
+
+
+def format_ratio(r: float) -> str:
+    return f"{r:,.0f}" if r >= 100 else f"{r:.3g}"
+
+
+def _cell_text(c: Cell) -> str:
+    if c.median_s is None:
+        return c.note or "n/a"
+    runs = " (1 run)" if c.samples == 0 else ""
+    ratio = "" if c.library == "floor" or c.ratio_floor is None else (
+        f" ({format_ratio(c.ratio_floor)}×)")
+    flag = " **MISMATCH**" if c.match.status == "MISMATCH" else ""
+    return f"{format_seconds(c.median_s)}{ratio}{runs}{flag}"
+
+
+def _values_summary(library: str, cells: list[Cell]) -> str:
+    if library == "stlc-numpy":
+        return "reference"
+    statuses = {c.match.status for c in cells}
+    bad = [c.workload for c in cells if c.match.status == "MISMATCH"]
+    if bad:
+        return "MISMATCH on " + ", ".join(bad)
+    return "ok" if "ok" in statuses else "n/a"
+
+
+def markdown(cells: list[Cell], keys: list[str]) -> str:
+    """The library x workload table, then one detail row per cell."""
+    lines = ["| library | " + " | ".join(keys) + " | values match stlc |",
+             "|---" * (len(keys) + 2) + "|"]
+    for lib in LIBRARIES:
+        mine = {c.workload: c for c in cells if c.library == lib}
+        row = [_cell_text(mine[k]) if k in mine else "" for k in keys]
+        summary = "—" if lib == "floor" else _values_summary(lib, list(mine.values()))
+        lines.append(f"| {lib} | " + " | ".join(row) + f" | {summary} |")
+    lines += ["", "| workload | library | median | × floor | × forward | samples × calls | "
+              "values | note |", "|---|---|---|---|---|---|---|---|"]
+    for c in cells:
+        if c.library == "floor":
+            continue
+        median = "—" if c.median_s is None else format_seconds(c.median_s)
+        floor = "—" if c.ratio_floor is None else format_ratio(c.ratio_floor)
+        fwd = "—" if c.ratio_forward is None else f"{c.ratio_forward:.3g}"
+        runs = "—" if c.median_s is None else (
+            "1 (warm-up only)" if c.samples == 0 else f"{c.samples} × {c.number}")
+        match = c.match.status + (f": {c.match.detail}" if c.match.detail else "")
+        lines.append(f"| {c.workload} | {c.library} | {median} | {floor} | {fwd} | {runs} | "
+                     f"{match} | {c.note} |")
+    return "\n".join(lines)
+
+
+def machine() -> dict[str, str]:
+    import torch
+
+    cpu = platform.processor() or "unknown CPU"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    versions = {"python": platform.python_version(), "numpy": np.__version__,
+                "torch": torch.__version__}
+    from importlib.metadata import PackageNotFoundError, version
+
+    for dist in ("rtamt", "argus-temporal-logic", "stlcgpp"):
+        try:
+            versions[dist] = version(dist)
+        except PackageNotFoundError:
+            versions[dist] = "not installed"
+    return {"cpu": cpu, "cores": str(os.cpu_count()), "threads": str(THREADS),
+            "platform": platform.platform(),
+            "versions": ", ".join(f"{k} {v}" for k, v in versions.items())}
+
+
+def best_of(rounds: list[list[Cell]]) -> list[Cell]:
+    """Per cell, the round with the smallest median (ratios recomputed by that round)."""
+    best = list(rounds[0])
+    for cells in rounds[1:]:
+        for i, c in enumerate(cells):
+            if c.median_s is not None and (best[i].median_s is None
+                                           or c.median_s < best[i].median_s):
+                best[i] = c
+    floors = {c.workload: c.median_s for c in best if c.library == "floor"}
+    for c in best:
+        floor = floors.get(c.workload)
+        c.ratio_floor = None if c.median_s is None or not floor else c.median_s / floor
+    return best
+
+
+def run(quick: bool, rounds: int, memory_cap: float) -> tuple[list[Cell], list[str]]:
+    import torch
+
+    torch.set_num_threads(THREADS)
+    budget = QUICK if quick else FULL
+    works = workloads(quick)
+    all_rounds = []
+    for _ in range(rounds):
+        cells: list[Cell] = []
+        forward: dict[str, float] = {}
+        for work in works:
+            got = run_workload(work, budget, memory_cap, forward)
+            if work.key == "W1":
+                forward = {c.library: c.median_s for c in got if c.median_s is not None}
+            cells += got
+        all_rounds.append(cells)
+    cells = best_of(all_rounds)
+    forward = {c.library: c.median_s for c in cells if c.workload == "W1" and c.median_s}
+    for c in cells:
+        if c.workload == "W1 backward" and c.median_s is not None and c.library in forward:
+            c.ratio_forward = c.median_s / forward[c.library]
+    return cells, [w.key for w in works]
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true", help="tiny sizes (seconds; for tests)")
+    parser.add_argument("--json", type=Path, help="write every cell to this JSON file")
+    parser.add_argument("--rounds", type=int, default=1,
+                        help="run everything this many times and keep each cell's best median")
+    parser.add_argument("--peer-memory-gib", type=float, default=4.0,
+                        help="refuse a peer workload whose tensors would exceed this")
+    args = parser.parse_args(argv)
+    cells, keys = run(args.quick, max(1, args.rounds), args.peer_memory_gib * 2.0**30)
+    info = machine()
+    budget = QUICK if args.quick else FULL
+    print(f"# stlc kernel benchmark{' (--quick sizes)' if args.quick else ''}\n")
+    print(f"- machine: {info['cpu']}, {info['cores']} cores; {info['platform']}")
+    print(f"- {info['versions']}")
+    print(f"- threads pinned to {THREADS} (OMP/MKL/OPENBLAS_NUM_THREADS, torch.set_num_threads)")
+    print(f"- median of up to {budget.repeats} samples after a warm-up, each sample ≥ "
+          f"{budget.min_sample_s * 1e3:g} ms; ≤ {budget.budget_s:g} s per cell"
+          + (f"; best of {args.rounds} rounds" if args.rounds > 1 else ""))
+    print("- cell: median (ratio to floor = np.min over the same trace array)\n")
+    print(markdown(cells, keys))
+    if args.json is not None:
+        args.json.write_text(json.dumps(
+            {"quick": args.quick, "rounds": args.rounds, "machine": info,
+             "budget": asdict(budget), "cells": [asdict(c) for c in cells]}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
