@@ -1,0 +1,58 @@
+"""The robustness wrapper: a valid gymnasium env whose info/reward follow the spec."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+from mbrl.envs import available_tasks
+from mbrl.wrappers import RobustnessWrapper
+
+
+@pytest.mark.parametrize("task", available_tasks())
+def test_wrapped_env_passes_check_env(task: str) -> None:
+    from gymnasium.utils.env_checker import check_env
+
+    try:
+        env = RobustnessWrapper.for_task(task, reward="delta")
+    except ImportError as exc:  # an optional env dependency is missing
+        pytest.skip(str(exc))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        check_env(env, skip_render_check=True)
+    env.close()
+
+
+@pytest.mark.parametrize("mode", ["env", "robustness", "delta"])
+def test_rewards_follow_the_spec(mode: str) -> None:
+    env = RobustnessWrapper.for_task("cartpole", reward=mode)
+    obs, info = env.reset(seed=0)
+    rows = [obs]
+    rewards, env_rewards, rhos = [], [], [info["robustness"]]
+    rng = np.random.default_rng(0)
+    while True:
+        obs, r, terminated, truncated, info = env.step(int(rng.integers(2)))
+        rows.append(obs)
+        rewards.append(float(r))
+        env_rewards.append(info["env_reward"])
+        rhos.append(info["robustness"])
+        if terminated or truncated:
+            break
+    traj = np.stack(rows).astype(np.float64)
+    # the spec is always(|x| < 0.1 and |theta| < 12 deg): its robustness so far is a running min
+    margin = np.minimum(0.1 - np.abs(traj[:, 0]), np.deg2rad(12) - np.abs(traj[:, 2]))
+    np.testing.assert_allclose(rhos, np.minimum.accumulate(margin), rtol=1e-6)
+    if mode == "env":
+        assert rewards == env_rewards
+    elif mode == "robustness":
+        np.testing.assert_allclose(rewards, rhos[1:])
+    else:
+        assert sum(rewards) == pytest.approx(rhos[-1] - rhos[0])
+    env.close()
+
+
+def test_bad_mode_is_rejected() -> None:
+    with pytest.raises(ValueError, match="reward must be one of"):
+        RobustnessWrapper.for_task("cartpole", reward="sum")
