@@ -19,9 +19,11 @@ Backends (`make_optimizer(name, ...)`):
 - ``"cem"``: the cross-entropy method with a diagonal Gaussian (elite fraction, smoothed update),
   a cheap baseline.
 
-Bounds: candidates are sampled from the Gaussian and *clipped* for evaluation; the update uses
-the unclipped samples, so the search distribution stays a proper Gaussian (pycma's
-genotype/phenotype split). `tell` therefore needs the very tensor the last `ask` returned.
+Bounds: candidates are sampled from the Gaussian and *clipped* into the box (projection repair);
+every backend updates from the clipped candidates, the ones that were evaluated, so the mean
+stays inside the box even where the objective is flat beyond a bound (a saturated action).
+Telling the unclipped samples instead let pycma's mean drift to 2.4-3.2 in a [-1, 1] box within
+five generations. `tell` needs the very tensor the last `ask` returned.
 The iteration count is the caller's: nothing here stops early (pycma's `stop()` would fire on
 flat fitness, which is common for robustness near a saturated margin).
 """
@@ -44,8 +46,9 @@ Costs = Tensor | np.ndarray | list[float]
 class BoxOptimizer:
     """Common part of every backend: bounds, clipping and the ask/tell bookkeeping.
 
-    A subclass implements `_sample() -> (popsize, D) float64 genotypes` and
-    `_update(genotypes, costs)`, and keeps `_mean` (D,) float64 up to date.
+    A subclass implements `_sample() -> (popsize, D) float64 samples` and
+    `_update(candidates, costs)` (the clipped samples, as evaluated), and keeps `_mean` (D,)
+    float64 up to date.
     """
 
     def __init__(
@@ -75,7 +78,6 @@ class BoxOptimizer:
             raise ValueError("every lower bound must be below its upper bound")
         self._mean = x
         self._asked: Tensor | None = None
-        self._genotypes: Tensor | None = None
         self.generation = 0
 
     @property
@@ -85,14 +87,12 @@ class BoxOptimizer:
 
     def ask(self) -> Tensor:
         """`popsize` candidates (popsize, D) float64, each inside the bounds."""
-        genotypes = self._sample()
-        self._genotypes = genotypes
-        self._asked = self._clip(genotypes)
+        self._asked = self._clip(self._sample())
         return self._asked
 
     def tell(self, solutions: Tensor, costs: Costs) -> None:
         """Update from the costs (lower is better) of the candidates the last `ask` returned."""
-        if self._asked is None or self._genotypes is None or solutions is not self._asked:
+        if self._asked is None or solutions is not self._asked:
             raise ValueError("tell() needs the tensor returned by the last ask(), once")
         c = torch.as_tensor(np.asarray(costs, dtype=np.float64) if isinstance(costs, list)
                             else costs).to(torch.float64).flatten().cpu()
@@ -100,8 +100,8 @@ class BoxOptimizer:
             raise ValueError(f"expected {self.popsize} costs, got {c.numel()}")
         # A NaN cost (a rollout that blew up) ranks last instead of poisoning the update.
         c = torch.nan_to_num(c, nan=math.inf)
-        self._update(self._genotypes, c)
-        self._asked = self._genotypes = None
+        self._update(self._asked, c)
+        self._asked = None
         self.generation += 1
 
     def _clip(self, x: Tensor) -> Tensor:
@@ -110,7 +110,7 @@ class BoxOptimizer:
     def _sample(self) -> Tensor:
         raise NotImplementedError
 
-    def _update(self, genotypes: Tensor, costs: Tensor) -> None:
+    def _update(self, candidates: Tensor, costs: Tensor) -> None:
         raise NotImplementedError
 
 
@@ -165,6 +165,7 @@ class PyCMA(BoxOptimizer):
             self._es = self._with_own_rng(
                 lambda: cma.CMAEvolutionStrategy(self._mean.numpy().copy(), self.sigma0, opts))
         self._pycma_solutions: list[np.ndarray] = []
+        self._sampled = torch.empty(0)
 
     def _with_own_rng(self, call: Callable[[], Any]) -> Any:
         outside = np.random.get_state()
@@ -177,12 +178,18 @@ class PyCMA(BoxOptimizer):
 
     def _sample(self) -> Tensor:
         self._pycma_solutions = self._with_own_rng(self._es.ask)
-        return torch.from_numpy(np.asarray(self._pycma_solutions))
+        self._sampled = torch.from_numpy(np.asarray(self._pycma_solutions))
+        return self._sampled
 
-    def _update(self, genotypes: Tensor, costs: Tensor) -> None:
-        # pycma finds each genotype in its archive by content, so we hand back its own arrays.
+    def _update(self, candidates: Tensor, costs: Tensor) -> None:
+        # pycma finds a solution in its archive by content: unclipped rows go back as its own
+        # arrays (a cheap hit), only clipped ones as new arrays. check_points=False skips its
+        # per-solution Mahalanobis repair of those, which doubled the cost of `tell`.
+        solutions = list(self._pycma_solutions)
+        for i in torch.nonzero((candidates != self._sampled).any(1)).flatten().tolist():
+            solutions[i] = candidates[i].numpy()
         fitness = costs.clamp(max=1e300).tolist()  # pycma warns on inf
-        self._with_own_rng(lambda: self._es.tell(self._pycma_solutions, fitness))
+        self._with_own_rng(lambda: self._es.tell(solutions, fitness, check_points=False))
         self._mean = torch.from_numpy(np.asarray(self._es.mean, dtype=np.float64).copy())
 
 
@@ -223,19 +230,25 @@ class TorchCMA(BoxOptimizer):
         self._B = torch.eye(n, dtype=torch.float64)  # C = B diag(D^2) B^T
         self._D = torch.ones(n, dtype=torch.float64)
         self._generator = torch.Generator().manual_seed(self.seed)
-        self._z: Tensor | None = None
+        # Longest step (in C's metric) a clipped candidate may contribute (Hansen's tutorial,
+        # "repair"): projection can stretch a step far along a direction C deems unlikely.
+        self._max_mahalanobis = math.sqrt(n) + 2 * n / (n + 2)
+        self._sampled = torch.empty(0)
 
     def _sample(self) -> Tensor:
         z = torch.randn(self.popsize, self.dim, dtype=torch.float64, generator=self._generator)
-        self._z = z
-        return self._mean + self.sigma * (z * self._D) @ self._B.T
+        self._sampled = self._mean + self.sigma * (z * self._D) @ self._B.T
+        return self._sampled
 
-    def _update(self, genotypes: Tensor, costs: Tensor) -> None:
-        assert self._z is not None
+    def _update(self, candidates: Tensor, costs: Tensor) -> None:
         n = self.dim
         order = torch.argsort(costs, stable=True)[: self.mu]
-        z_sel = self._z[order]  # (mu, n), standard normal coordinates of the best
-        y_sel = (z_sel * self._D) @ self._B.T  # (mu, n), steps in x-space / sigma
+        y_sel = (candidates[order] - self._mean) / self.sigma  # (mu, n) steps / sigma
+        z_sel = (y_sel @ self._B) / self._D  # the same in C's eigenbasis, whitened
+        clipped = (candidates[order] != self._sampled[order]).any(1, keepdim=True)
+        length = z_sel.norm(dim=1, keepdim=True).clamp(min=1e-300)
+        shrink = torch.where(clipped, (self._max_mahalanobis / length).clamp(max=1.0), 1.0)
+        y_sel, z_sel = y_sel * shrink, z_sel * shrink
         y_w = self.weights @ y_sel
         self._mean = self._mean + self.sigma * y_w
 
@@ -295,8 +308,8 @@ class CEM(BoxOptimizer):
         z = torch.randn(self.popsize, self.dim, dtype=torch.float64, generator=self._generator)
         return self._mean + self.std * z
 
-    def _update(self, genotypes: Tensor, costs: Tensor) -> None:
-        elite = genotypes[torch.argsort(costs, stable=True)[: self.n_elite]]
+    def _update(self, candidates: Tensor, costs: Tensor) -> None:
+        elite = candidates[torch.argsort(costs, stable=True)[: self.n_elite]]
         a = self.alpha
         self._mean = a * self._mean + (1 - a) * elite.mean(0)
         self.std = a * self.std + (1 - a) * elite.std(0)

@@ -1,0 +1,179 @@
+"""Receding-horizon MPC over a learned model, scored by an STL robustness kernel (Algorithm 2).
+
+What goes in:
+- `dynamics(states (N, S), actions (N, A)) -> next states (N, S)`: a batched, pure model step
+  (gymnasium's `FuncEnv.transition` shape), called once per horizon step for a whole generation.
+- `objective(trace (N, T, S)) -> (N,)`: robustness, higher is better; normally a compiled torch
+  STL kernel over the predicted states. T = H + 1 (the current state, then H predictions), or
+  K + H + 1 with `include_history=True`, the K executed states passed to `act` prepended, so
+  `eventually`/`always` are judged over the whole episode rather than the look-ahead only.
+- the action box, horizon H, generations per step, samples per generation, optimiser name.
+
+What comes out: `act(state, history) -> (A,)` float64, the first action of the best plan seen
+(best robustness over every sample of every generation). `last_plan` keeps that plan, its
+predicted trace and the best robustness per generation, for plots.
+
+Each step the optimiser searches action sequences in the normalised box [-1, 1]^(H*A) (so one
+step size fits every action dimension and pycma needs no per-coordinate transform) and starts
+from the previous step's final mean shifted by one step, its last action repeated.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from mbrl.optim import check_optimizer_name, make_optimizer
+
+Dynamics = Callable[[Tensor, Tensor], Tensor]
+Objective = Callable[[Tensor], Tensor]
+
+
+@dataclass(frozen=True)
+class PlanInfo:
+    """Diagnostics of the last `act` call."""
+
+    actions: np.ndarray
+    """(H, A) the best plan, in env action units; `actions[0]` was returned."""
+    trajectory: np.ndarray
+    """(T, S) the trace the objective scored for that plan (history, current state, predictions)."""
+    robustness: float
+    """The objective's value of that trace."""
+    best_per_generation: tuple[float, ...]
+    """The best robustness in each generation (convergence plots)."""
+
+
+class MPCPlanner:
+    """Sampling-based MPC: `iterations` generations of `samples` plans per control step.
+
+    `optimizer` is a name from `mbrl.optim.OPTIMIZERS` (``"cma"`` = pycma, ``"torch-cma"``,
+    ``"cem"``); `optimizer_options` go to its constructor. `init_std` is the initial step size
+    in the normalised action box (0.5 = a quarter of its width, pycma's usual advice).
+    The optimiser of control step k is seeded with ``seed * 1_000_003 + k``, so an episode is
+    reproducible for a fixed seed and `reset()` restarts the sequence.
+    """
+
+    def __init__(
+        self,
+        dynamics: Dynamics,
+        objective: Objective,
+        action_low: float | Sequence[float] | np.ndarray,
+        action_high: float | Sequence[float] | np.ndarray,
+        horizon: int,
+        iterations: int,
+        samples: int,
+        optimizer: str = "cma",
+        seed: int = 0,
+        include_history: bool = False,
+        *,
+        init_std: float = 0.5,
+        optimizer_options: Mapping[str, Any] | None = None,
+        device: str | torch.device = "cpu",
+        dtype: torch.dtype = torch.float32,
+    ) -> None:
+        low = np.atleast_1d(np.asarray(action_low, dtype=np.float64))
+        high = np.atleast_1d(np.asarray(action_high, dtype=np.float64))
+        if low.shape != high.shape or low.ndim != 1:
+            raise ValueError(f"action bounds disagree: low {low.shape}, high {high.shape}")
+        if not np.all(np.isfinite(low) & np.isfinite(high) & (low < high)):
+            raise ValueError("action bounds must be finite with low < high")
+        for name, value in (("horizon", horizon), ("iterations", iterations)):
+            if value < 1:
+                raise ValueError(f"{name} must be at least 1, got {value}")
+        if samples < 2:
+            raise ValueError(f"samples must be at least 2, got {samples}")
+        self.dynamics, self.objective = dynamics, objective
+        self.action_low, self.action_high = low, high
+        self.action_dim = low.size
+        self.horizon, self.iterations, self.samples = int(horizon), int(iterations), int(samples)
+        self.optimizer, self.optimizer_options = optimizer, dict(optimizer_options or {})
+        self.seed, self.include_history, self.init_std = int(seed), include_history, init_std
+        self.device, self.dtype = torch.device(device), dtype
+        self._scale = torch.as_tensor((high - low) / 2, dtype=dtype, device=self.device)
+        self._centre = torch.as_tensor((high + low) / 2, dtype=dtype, device=self.device)
+        check_optimizer_name(optimizer)  # fail at construction, not at the first step
+        self.last_plan: PlanInfo | None = None
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the warm start and restart the seed sequence (call at each episode start)."""
+        self._warm = np.zeros(self.horizon * self.action_dim)  # the box centre
+        self._step = 0
+        self.last_plan = None
+
+    @torch.inference_mode()
+    def act(self, state: np.ndarray, history: np.ndarray | None = None) -> np.ndarray:
+        """Plan from `state` (S,) and return the first action (A,) of the best plan.
+
+        `history` (K, S): the executed states before `state`, oldest first (not `state` itself);
+        used only with `include_history=True`.
+        """
+        s0 = torch.as_tensor(np.asarray(state), dtype=self.dtype, device=self.device).flatten()
+        prefix = self._prefix(history, s0.numel())
+        H, A, N = self.horizon, self.action_dim, self.samples
+        opt = make_optimizer(
+            self.optimizer, self._warm, self.init_std, N, lower=-1.0, upper=1.0,
+            seed=self.seed * 1_000_003 + self._step, options=self.optimizer_options,
+        )
+        best_score, best_u, best_trace = -np.inf, np.zeros(H * A), None
+        per_generation = []
+        for _ in range(self.iterations):
+            u = opt.ask()
+            actions = self._to_actions(u.to(self.device, self.dtype).view(N, H, A))
+            trace = self._rollout(s0, actions, prefix)
+            score = self.objective(trace)
+            if score.shape != (N,):
+                raise ValueError(f"objective returned shape {tuple(score.shape)}, expected ({N},)")
+            # A diverging rollout (NaN/inf) must lose, not win or crash the optimiser.
+            score = torch.nan_to_num(score.to(torch.float64), nan=-1e30, posinf=-1e30, neginf=-1e30)
+            i = int(torch.argmax(score))
+            per_generation.append(float(score[i]))
+            if per_generation[-1] > best_score:
+                best_score, best_u, best_trace = per_generation[-1], u[i].numpy().copy(), trace[i]
+            opt.tell(u, -score.cpu())
+        self._warm = self._shifted(opt.mean)
+        self._step += 1
+        assert best_trace is not None
+        plan = self._to_actions(torch.as_tensor(best_u, dtype=self.dtype).view(H, A))
+        plan_np: np.ndarray = plan.cpu().numpy().astype(np.float64)
+        self.last_plan = PlanInfo(plan_np, best_trace.cpu().numpy(), best_score,
+                                  tuple(per_generation))
+        return np.array(plan_np[0])
+
+    def _prefix(self, history: np.ndarray | None, state_dim: int) -> Tensor | None:
+        if not self.include_history or history is None or len(history) == 0:
+            return None
+        h = torch.as_tensor(np.asarray(history), dtype=self.dtype, device=self.device)
+        if h.ndim != 2 or h.shape[1] != state_dim:
+            raise ValueError(f"history must be (K, {state_dim}), got {tuple(h.shape)}")
+        return h
+
+    def _to_actions(self, u: Tensor) -> Tensor:
+        return self._centre + self._scale * u.to(self._scale.device)
+
+    def _rollout(self, s0: Tensor, actions: Tensor, prefix: Tensor | None) -> Tensor:
+        """(N, K + H + 1, S): prefix, current state, then one batched model call per step."""
+        N, H, _ = actions.shape
+        K = 0 if prefix is None else prefix.shape[0]
+        trace = torch.empty(N, K + H + 1, s0.numel(), dtype=self.dtype, device=self.device)
+        if prefix is not None:
+            trace[:, :K] = prefix
+        state = s0.expand(N, -1)
+        trace[:, K] = state
+        for t in range(H):
+            state = self.dynamics(state, actions[:, t])
+            if state.shape != (N, s0.numel()):
+                raise ValueError(
+                    f"dynamics returned shape {tuple(state.shape)}, expected ({N}, {s0.numel()})")
+            trace[:, K + t + 1] = state
+        return trace
+
+    def _shifted(self, mean: np.ndarray) -> np.ndarray:
+        plan = mean.reshape(self.horizon, self.action_dim)
+        shifted: np.ndarray = np.concatenate([plan[1:], plan[-1:]]).ravel()
+        return shifted
