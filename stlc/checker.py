@@ -82,7 +82,8 @@ def read_source(path: str | Path) -> bytes:
     shown = f"{size:,} bytes" if size > MAX_SOURCE_BYTES else f"over {MAX_SOURCE_BYTES:,} bytes"
     raise StlError([Diagnostic(
         "E0009", f"file is too large ({shown})", path=str(path),
-        help=f"a spec file may be at most {MAX_SOURCE_BYTES:,} bytes",
+        help=f"a spec file may be at most {MAX_SOURCE_BYTES:,} bytes; split it into several "
+             "files",
     )])
 
 
