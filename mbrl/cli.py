@@ -171,10 +171,10 @@ def do_evaluate(config: RunConfig, model: Path, out: Path, *, overwrite: bool, p
     results_path = out / "results.json"
     if results_path.exists() and not overwrite:
         raise UsageError(f"`{results_path}` already exists; pass --overwrite or another --out")
-    if not model.is_file():
-        raise UsageError(f"no model at `{model}`; run `mbrl train {config.task}` first")
     adapter = get_adapter(config.task)
     kernel = compile_kernel(adapter, config.plan.spec, "numpy")  # spec errors before any work
+    if not model.is_file():
+        raise UsageError(f"no model at `{model}`; run `mbrl train {config.task}` first")
     _, meta = load_checkpoint(model)
     if meta.get("task") != config.task:
         raise UsageError(f"`{model}` is a model of task `{meta.get('task')}`, "

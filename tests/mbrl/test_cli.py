@@ -1,0 +1,108 @@
+"""The real `mbrl` entry point with tiny budgets (CleanRL's test_classic_control pattern)."""
+
+from __future__ import annotations
+
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mbrl.cli import build_parser, main
+
+TINY = ["--n-traj", "8", "--hidden", "16", "16", "--max-epochs", "2", "--horizon", "3",
+        "--iterations", "2", "--samples", "8", "--episodes", "2", "--episode-steps", "6",
+        "--quiet"]
+
+
+def run(*argv: str) -> tuple[int, str, str]:
+    out, err = io.StringIO(), io.StringIO()
+    code = main(list(argv), out, err)
+    return code, out.getvalue(), err.getvalue()
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    run_dir = tmp_path_factory.mktemp("run") / "cartpole"
+    code, out, err = run("run", "cartpole", "--run-dir", str(run_dir), *TINY)
+    assert code == 0, err
+    assert "| ours | 8 | 2 | 8 | 3 |" in out
+    return run_dir
+
+
+def test_run_writes_every_artefact(tiny_run: Path) -> None:
+    for name in ("config.toml", "dataset.npz", "model.pt", "model_losses.json",
+                 "model_losses.png", "eval/results.json", "eval/results.md",
+                 "eval/trajectories.npz", "eval/episodes.png"):
+        assert (tiny_run / name).is_file(), name
+    report = json.loads((tiny_run / "eval/results.json").read_text())
+    assert report["summary"]["episodes"] == 2
+    assert [e["seed"] for e in report["episodes"]] == [1000, 1001]
+    assert all(1 <= e["steps"] <= 6 for e in report["episodes"])
+    assert report["config"]["plan"]["horizon"] == 3
+    assert "horizon = 3" in (tiny_run / "config.toml").read_text()
+
+
+def test_run_refuses_a_used_directory(tiny_run: Path) -> None:
+    before = (tiny_run / "dataset.npz").stat().st_mtime_ns
+    code, _, err = run("run", "cartpole", "--run-dir", str(tiny_run), *TINY)
+    assert code == 2 and "not empty" in err
+    assert (tiny_run / "dataset.npz").stat().st_mtime_ns == before
+
+
+def test_stages_one_by_one_and_no_overwrite(tiny_run: Path, tmp_path: Path) -> None:
+    data = tmp_path / "d.npz"
+    assert run("collect", "cartpole", "--out", str(data), "--n-traj", "3", "--quiet")[0] == 0
+    code, _, err = run("collect", "cartpole", "--out", str(data), "--n-traj", "3", "--quiet")
+    assert code == 2 and "already exists" in err
+    model = tmp_path / "m.pt"
+    assert run("train", "cartpole", "--data", str(data), "--out", str(model),
+               "--hidden", "8", "--max-epochs", "1", "--quiet")[0] == 0
+    code, out, _ = run("evaluate", "cartpole", "--model", str(model), "--out",
+                       str(tmp_path / "ev"), "--horizon", "2", "--samples", "4",
+                       "--iterations", "1", "--episodes", "1", "--episode-steps", "3",
+                       "--quiet")
+    assert code == 0 and "paper (Table I, 30 runs)" in out
+    code, _, err = run("evaluate", "mountaincar", "--model", str(model), "--out",
+                       str(tmp_path / "ev2"), "--quiet")
+    assert code == 2 and "model of task `cartpole`" in err
+
+
+def test_evaluation_is_seeded(tiny_run: Path, tmp_path: Path) -> None:
+    args = ["evaluate", "cartpole", "--model", str(tiny_run / "model.pt"), *TINY[7:]]
+    assert run(*args, "--out", str(tmp_path / "a"))[0] == 0
+    assert run(*args, "--out", str(tmp_path / "b"), "--workers", "2")[0] == 0
+    a = np.load(tmp_path / "a/trajectories.npz")
+    b = np.load(tmp_path / "b/trajectories.npz")
+    assert sorted(a.files) == sorted(b.files)
+    for key in a.files:  # the process pool gives the same episodes as the sequential run
+        np.testing.assert_array_equal(a[key], b[key])
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["run", "cartpol"], "did you mean `cartpole`"),
+    (["run", "cartpole", "--horizon", "0"], "`plan.horizon` must be at least 1"),
+    (["train", "cartpole", "--data", "/nonexistent/d.npz", "--out", "/tmp/x.pt"],
+     "no dataset"),
+    (["evaluate", "cartpole", "--model", "/nonexistent.pt", "--spec", "nope"], "nope"),
+])
+def test_user_errors_are_messages_not_tracebacks(argv: list[str], message: str) -> None:
+    code, _, err = run(*argv, "--quiet")
+    assert code == 2, err
+    assert message in err and "Traceback" not in err
+
+
+def test_bad_config_file(tmp_path: Path) -> None:
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('task = "cartpole"\n[plan]\nhorizn = 3\n')
+    code, _, err = run("run", "cartpole", "--config", str(cfg))
+    assert code == 2 and "did you mean `horizon`" in err
+
+
+def test_help_documents_every_flag() -> None:
+    parser = build_parser()
+    sub = parser._subparsers._group_actions[0].choices["run"]  # type: ignore[union-attr]
+    text = sub.format_help()
+    assert "planning horizon H in steps" in text
+    assert "--action-repeat" in text and "--no-history" in text
