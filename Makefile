@@ -17,6 +17,7 @@ $(STAMP): pyproject.toml
 
 demo: $(STAMP)
 	$(BIN)/stlc check specs/*.stl
+	$(BIN)/python -m mbrl.demo
 
 test: $(STAMP)
 	$(BIN)/ruff check stlc mbrl tests benchmarks
