@@ -85,3 +85,64 @@ def plot_episodes(adapter: Any, kernel: Any, episodes: Sequence[np.ndarray], pat
     fig.savefig(path)
     plt.close(fig)
     return path
+
+
+def report(task: str, runs: Sequence[tuple[str, Path]], out: Path) -> str:
+    """A results table for `runs` (label, eval folder) and their figures under `out`.
+
+    Each eval folder is what `mbrl evaluate --out` wrote; its model's loss history is read from
+    the checkpoint's `<stem>_losses.json` beside the model. Returns the markdown table.
+    """
+    import json
+
+    from mbrl.envs import get_adapter
+    from mbrl.evaluate import compile_kernel, markdown_table
+
+    adapter = get_adapter(task)
+    kernel = compile_kernel(adapter)
+    out.mkdir(parents=True, exist_ok=True)
+    rows = []
+    histories: dict[str, tuple[str, dict[str, Any]]] = {}
+    for label, folder in runs:
+        data = json.loads((folder / "results.json").read_text())
+        plan = data["config"]["plan"]
+        cfg = {"n_traj": data["model"]["n_traj"], "iterations": plan["iterations"],
+               "samples": plan["samples"], "horizon": plan["horizon"]}
+        rows.append((label, cfg, data["summary"]))
+        model = Path(data["model"]["path"])
+        losses = model.with_name(model.stem + "_losses.json")
+        if losses.is_file() and str(losses) not in histories:
+            histories[str(losses)] = (f"N_traj={cfg['n_traj']}", json.loads(losses.read_text()))
+        with np.load(folder / "trajectories.npz") as tr:
+            episodes = [tr[f"ep{k}_states"] for k in range(data["summary"]["episodes"])]
+        slug = "".join(c if c.isalnum() else "_" for c in label).strip("_")
+        plot_episodes(adapter, kernel, episodes, out / f"episodes_{slug}.png",
+                      title=f"{task}: {label}")
+    if histories:
+        plot_losses(list(histories.values()), out / "losses.png",
+                    title=f"{task}: dynamics model loss")
+    return markdown_table(rows, task)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    import argparse
+
+    parser = argparse.ArgumentParser(
+        prog="python -m mbrl.plots",
+        description="results table and figures for evaluation folders of one task")
+    parser.add_argument("task")
+    parser.add_argument("runs", nargs="+", metavar="LABEL=EVAL_DIR")
+    parser.add_argument("--out", type=Path, required=True, help="figure folder")
+    args = parser.parse_args(argv)
+    pairs = []
+    for item in args.runs:
+        label, sep, folder = item.partition("=")
+        if not sep:
+            parser.error(f"expected LABEL=EVAL_DIR, not {item!r}")
+        pairs.append((label, Path(folder)))
+    print(report(args.task, pairs, args.out), end="")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
