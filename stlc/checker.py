@@ -374,7 +374,9 @@ class _Checker:
                         continue
                     inline[name] = decl
                     if self.named is not None and name in self.named:
-                        continue  # the schema's own signal (E0405 if the types disagree)
+                        if self.named[name].type != decl.type:
+                            self.contested.add(name)  # E0405: which type the uses meant is moot
+                        continue  # the schema's own signal
                     # Not in the named schema (E0404): bound anyway, so its uses stay quiet.
                     valid = self.named is None and decl.type in ("float", "bool")
                     self.bind(name, decl.name_span, _SignalBinding(
@@ -506,6 +508,8 @@ class _Checker:
         return typed
 
     def within_limits(self, name: str, span: Span, typed: _Typed, what: str) -> bool:
+        if not typed.clean:
+            return True  # its size says nothing: the parts in error were not inlined
         if typed.depth > MAX_DEPTH:
             self.error("E0105", f"{what} `{name}` is nested too deeply once its `let`s are "
                        f"inlined ({typed.depth} levels)", span, label="too deep",
