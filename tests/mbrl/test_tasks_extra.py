@@ -190,3 +190,28 @@ def test_fetchreach_layout_dt_and_success() -> None:
     assert adapter.success(info, np.stack([state, s2])) is False
     # success is the env's own distance test
     assert adapter.success({"is_success": np.float32(1.0)}, np.stack([state, s2])) is True
+
+
+# -- a tiny run of each task through the real CLI ------------------------------------------------
+@pytest.mark.parametrize("task", ["acc", "parking", "fetchreach"])
+def test_tiny_run_through_the_cli(task: str, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    import io
+    import json
+
+    from mbrl.cli import main
+
+    if task == "fetchreach":
+        pytest.importorskip("gymnasium_robotics")
+    out, err = io.StringIO(), io.StringIO()
+    run_dir = tmp_path / task
+    code = main(["run", task, "--run-dir", str(run_dir), "--n-traj", "3", "--max-steps", "20",
+                 "--hidden", "16", "--max-epochs", "2", "--horizon", "2", "--iterations", "1",
+                 "--samples", "4", "--episodes", "1", "--episode-steps", "4", "--quiet"],
+                out, err)
+    assert code == 0, err.getvalue()
+    report = json.loads((run_dir / "eval/results.json").read_text())
+    (episode,) = report["episodes"]
+    assert 1 <= episode["steps"] <= 4
+    assert np.isfinite(episode["robustness"])
+    assert episode["success"] in (True, False)
+    assert "paper (Table I, 30 runs)" in out.getvalue()
