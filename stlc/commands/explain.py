@@ -28,7 +28,10 @@ def run(args: argparse.Namespace, io: IOStreams) -> int:
     page = error_page(code)
     if page is None:
         codes = known_codes()
-        close = difflib.get_close_matches(code, codes, n=3)
+        # A transposed pair of digits (E0110 for E0101) is the likeliest slip; then similarity.
+        swapped = [c for c in codes if sorted(c) == sorted(code)]
+        close = (swapped + [c for c in difflib.get_close_matches(code, codes, n=3)
+                            if c not in swapped])[:3]
         io.err.write(f"error: unknown error code `{args.code}`\n")
         if close:
             io.err.write(f"help: did you mean {' or '.join(f'`{c}`' for c in close)}?\n")
