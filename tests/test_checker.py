@@ -335,3 +335,25 @@ def test_load_refuses_huge_files_without_reading_them(tmp_path: Path) -> None:
         load(big)
     (d,) = info.value.diagnostics
     assert d.code == "E0009" and "10,485,760 bytes" in d.message
+
+
+def _schema_row(schema: Schema) -> str:
+    signals = ", ".join(f"`{s.name}`" + (f" ({s.unit})" if s.unit else "")
+                        for s in schema.signals)
+    dt = "—" if schema.dt is None else f"{schema.dt:g}"
+    return f"| `{schema.name}` | `{schema.env}` | {dt} | {signals} |"
+
+
+def test_docs_table_of_shipped_schemas_matches_the_files() -> None:
+    doc = (Path(__file__).resolve().parent.parent / "docs" / "schemas.md").read_text()
+    for path in sorted(SPECS_DIR.glob("*.schema.toml")):
+        row = _schema_row(Schema.load(path))
+        assert row in doc, f"docs/schemas.md is stale; its row for {path.name} should be\n{row}"
+
+
+def test_docs_python_example() -> None:
+    schema = Schema.from_signals("mine", {"x": "float", "door": "bool"}, dt=0.1)
+    program = check(parse("spec s = always[0s, 1s] (door -> x > 0)"), schema)
+    formula = program.spec("s").formula
+    assert isinstance(formula, ast.Always)
+    assert repr(formula.interval) == "Interval(lo=0, hi=10, seconds=False)"
