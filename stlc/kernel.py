@@ -62,9 +62,7 @@ class Plan:
 
     instrs: tuple[Instr, ...]
     result: int
-
-    def is_const(self, index: int) -> bool:
-        return self.instrs[index].kind == "const"
+    at_zero: bool
 
 
 def schedule(root: Op, *, at_zero: bool) -> Plan:
@@ -98,7 +96,7 @@ def schedule(root: Op, *, at_zero: bool) -> Plan:
         return out
 
     result = value_at_zero(root) if at_zero else signal_of(root)
-    return Plan(tuple(instrs), result)
+    return Plan(tuple(instrs), result, at_zero)
 
 
 def make_ops(backend: Backend, smooth: float | None = None) -> Any:
@@ -132,7 +130,8 @@ def run(ops: Any, plan: Plan, column: Any, ref: Any) -> Any:
         elif kind in ir.POINTWISE:
             v[ins.dest] = getattr(ops, kind)(*args)
         else:
-            args = [ops.full(ref, a) if isinstance(a, float) else a for a in args]
+            # Constants are Python floats (numpy scalars subclass float: test the type exactly).
+            args = [ops.full(ref, a) if type(a) is float else a for a in args]
             if kind == "first":
                 v[ins.dest] = args[0][..., 0]
             elif kind in ("headmin", "headmax"):
@@ -141,8 +140,9 @@ def run(ops: Any, plan: Plan, column: Any, ref: Any) -> Any:
                 impl: Any = window.TEMPORAL[kind]
                 v[ins.dest] = impl(ops, *args, *ins.params)
     out = v[plan.result]
-    if isinstance(out, float):  # a formula that reads no signal, e.g. `always true`
+    if type(out) is float:  # a formula that reads no signal, e.g. `always true`
         out = ops.full(ref, out)
+        return out[..., 0] if plan.at_zero else out
     return out
 
 

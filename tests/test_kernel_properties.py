@@ -1,0 +1,164 @@
+"""Property tests: random formulas and traces -> numpy == torch == the naive reference.
+
+The reference (`tests/reference.py`) is docs/semantics.md as loops over the AST; the kernels
+go through the IR and the O(T) window algorithms, so agreement checks the lowering and the
+algorithms together. Also: batch shapes and dtypes, NaN propagation, dualities, the smooth
+semantics' limit, and torch gradients (gradcheck in float64).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import torch
+from formula_strategies import SCHEMA, as_mapping, formulas, traces
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from reference import evaluate
+
+import stlc
+from stlc import ast
+from stlc.program import Spec
+
+FAST = settings(max_examples=150, deadline=None,
+                suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+
+
+def spec(formula: ast.Node) -> Spec:
+    return Spec("prop", formula, SCHEMA)
+
+
+def close(got: np.ndarray, want: np.ndarray, tol: float = 1e-9) -> None:
+    np.testing.assert_allclose(got, want, rtol=tol, atol=tol)
+
+
+@FAST
+@given(formulas(), traces())
+def test_numpy_torch_and_reference_agree(formula: ast.Node, trace: np.ndarray) -> None:
+    want = np.array(evaluate(formula, as_mapping(trace), trace.shape[0]))
+    k_np, k_torch = stlc.compile(spec(formula)), stlc.compile(spec(formula), "torch")
+    close(k_np.signal(trace), want)
+    close(k_torch.signal(torch.from_numpy(trace)).numpy(), want)
+    close(np.asarray(k_np(trace)), want[0])
+    close(k_torch(torch.from_numpy(trace)).numpy(), want[0])
+
+
+@FAST
+@given(formulas(), st.sampled_from([1, 4, 9]), st.data())
+def test_batches_and_dtypes(formula: ast.Node, steps: int, data: st.DataObject) -> None:
+    batch = np.stack([data.draw(traces(steps)) for _ in range(6)]).reshape(2, 3, steps, 3)
+    k_np, k_torch = stlc.compile(spec(formula)), stlc.compile(spec(formula), "torch")
+    one = np.stack([k_np.signal(tr) for tr in batch.reshape(6, steps, 3)]).reshape(2, 3, steps)
+    got = k_np.signal(batch)
+    assert got.shape == (2, 3, steps) and got.dtype == np.float64
+    close(got, one)
+    assert k_np(batch).shape == (2, 3)
+    close(k_np(batch), one[..., 0])
+    f32 = k_np.signal(batch.astype(np.float32))
+    assert f32.dtype == np.float32
+    close(f32, one, tol=1e-4)
+    t32 = k_torch.signal(torch.from_numpy(batch.astype(np.float32)))
+    assert t32.dtype == torch.float32 and t32.shape == (2, 3, steps)
+    close(t32.numpy(), one, tol=1e-4)
+    # A mapping of signals gives the same as the array in schema order.
+    mapping = {n: batch[..., i] for i, n in enumerate(SCHEMA.names)}
+    close(k_np.signal(mapping), one)
+
+
+@settings(FAST, max_examples=60)
+@given(formulas(), traces(), st.data())
+def test_nan_propagates(formula: ast.Node, trace: np.ndarray, data: st.DataObject) -> None:
+    """Every value whose definition reads a NaN is NaN; no other value changes."""
+    steps = trace.shape[0]
+    at = data.draw(st.integers(0, steps - 1))
+    column = data.draw(st.integers(0, 2))
+    trace = trace.copy()
+    trace[at, column] = math.nan
+    want = np.array(evaluate(formula, as_mapping(trace), steps))
+    for backend in ("numpy", "torch"):
+        got = np.asarray(stlc.compile(spec(formula), backend).signal(
+            torch.from_numpy(trace) if backend == "torch" else trace))
+        assert np.isnan(got[np.isnan(want)]).all()
+        keep = ~np.isnan(got)
+        close(got[keep], want[keep])
+
+
+def both(a: ast.Node, b: ast.Node, trace: np.ndarray, tol: float = 1e-12) -> None:
+    close(stlc.compile(spec(a)).signal(trace), stlc.compile(spec(b)).signal(trace), tol)
+
+
+@FAST
+@given(formulas(max_leaves=3), formulas(max_leaves=3),
+       st.sampled_from([ast.Interval(0, math.inf), ast.Interval(0, 4), ast.Interval(2, 7),
+                        ast.Interval(30, 31)]),
+       traces())
+def test_dualities(f: ast.Node, g: ast.Node, i: ast.Interval, trace: np.ndarray) -> None:
+    n = ast.Not
+    both(n(ast.Always(i, f)), ast.Eventually(i, n(f)), trace)
+    both(n(ast.Historically(i, f)), ast.Once(i, n(f)), trace)
+    both(n(ast.Until(i, f, g)), ast.Release(i, n(f), n(g)), trace)
+    both(ast.Implies(f, g), ast.Or(n(f), g), trace)
+    both(ast.Eventually(ast.Interval(1, 1), f), ast.Next(f), trace)
+    # `not next f` and `next not f` differ only at the last step (+inf against -inf).
+    weak = stlc.compile(spec(n(ast.Next(f)))).signal(trace)
+    strong = stlc.compile(spec(ast.Next(n(f)))).signal(trace)
+    close(weak[:-1], strong[:-1])
+    assert weak[-1] == math.inf and strong[-1] == -math.inf
+    # Since is until on the reversed trace, read backwards (when f and g can be mirrored).
+    try:
+        mirror_f, mirror_g = _mirror(f), _mirror(g)
+    except _NoMirror:
+        return
+    since = stlc.compile(spec(ast.Since(i, f, g))).signal(trace)
+    mirrored = stlc.compile(spec(ast.Until(i, mirror_f, mirror_g))).signal(trace[::-1].copy())
+    close(since, mirrored[::-1])
+
+
+def _mirror(node: ast.Node) -> ast.Node:
+    """Swap future and past operators; `next` and `release` have no past twin here."""
+    swap: dict[type, type] = {ast.Always: ast.Historically, ast.Historically: ast.Always,
+                              ast.Eventually: ast.Once, ast.Once: ast.Eventually,
+                              ast.Until: ast.Since, ast.Since: ast.Until}
+    match node:
+        case ast.Always() | ast.Historically() | ast.Eventually() | ast.Once():
+            return swap[type(node)](node.interval, _mirror(node.operand))
+        case ast.Until() | ast.Since():
+            return swap[type(node)](node.interval, _mirror(node.left), _mirror(node.right))
+        case ast.Not(operand=o):
+            return ast.Not(_mirror(o))
+        case ast.And() | ast.Or() | ast.Implies() | ast.Iff():
+            return type(node)(_mirror(node.left), _mirror(node.right))
+        case ast.Next() | ast.Release():
+            raise _NoMirror
+    return node
+
+
+class _NoMirror(Exception):
+    pass
+
+
+@FAST
+@given(formulas(), traces(ties=False))
+def test_smooth_tends_to_exact(formula: ast.Node, trace: np.ndarray) -> None:
+    exact = stlc.compile(spec(formula)).signal(trace)
+    for backend in ("numpy", "torch"):
+        soft = np.asarray(stlc.compile(spec(formula), backend, smooth=1e-4).signal(
+            torch.from_numpy(trace) if backend == "torch" else trace))
+        finite = np.isfinite(exact)
+        assert (soft[~finite] == exact[~finite]).all()
+        np.testing.assert_allclose(soft[finite], exact[finite], atol=0.02)
+
+
+@settings(FAST, max_examples=40)
+@given(formulas(bools=False, max_leaves=4, smooth_only=True),
+       traces(ties=False), st.booleans())
+def test_gradcheck(formula: ast.Node, trace: np.ndarray, smooth: bool) -> None:
+    kernel = stlc.compile(spec(formula), "torch", smooth=0.5 if smooth else None)
+    x = torch.from_numpy(trace).clone().requires_grad_(True)
+
+    def finite_signal(t: torch.Tensor) -> torch.Tensor:
+        return torch.nan_to_num(kernel.signal(t), posinf=0.0, neginf=0.0)
+
+    # Random continuous data has no ties, so the exact kernel is differentiable here.
+    assert torch.autograd.gradcheck(finite_signal, (x,), eps=1e-6, atol=1e-5)
