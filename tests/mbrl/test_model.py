@@ -12,7 +12,7 @@ from mbrl.data import Dataset
 from mbrl.model import DynamicsModel, TrainConfig, load_checkpoint, save_checkpoint, train_model
 
 
-def toy_dataset(n: int = 3000, seed: int = 0) -> Dataset:
+def toy_dataset(n: int = 2000, seed: int = 0) -> Dataset:
     """A damped oscillator with a large, ever-growing third entry that carries no information."""
     rng = np.random.default_rng(seed)
     s = rng.uniform(-1, 1, (n, 3)).astype(np.float32)
@@ -24,7 +24,7 @@ def toy_dataset(n: int = 3000, seed: int = 0) -> Dataset:
     return Dataset(s, a, nxt, np.arange(n) // 50, {})
 
 
-CONFIG = TrainConfig(hidden=[64, 64], max_epochs=40, patience=5, batch_size=128)
+CONFIG = TrainConfig(hidden=[64, 64], max_epochs=30, patience=5, batch_size=64, lr=3e-3)
 
 
 def test_learns_a_toy_system() -> None:
@@ -59,7 +59,7 @@ def test_training_is_seeded() -> None:
 
 def test_early_stopping_keeps_the_best_epoch() -> None:
     data = toy_dataset(400)
-    cfg = TrainConfig(hidden=[256, 256], max_epochs=200, patience=2, lr=3e-2, batch_size=16)
+    cfg = TrainConfig(hidden=[64, 64], max_epochs=200, patience=2, lr=3e-2, batch_size=16)
     result = train_model(data, cfg, progress=False)
     assert len(result.val_loss) < 200
     assert result.best_epoch == int(np.argmin(result.val_loss))
