@@ -749,16 +749,18 @@ class _Checker:
         if interval is None:
             return ast.UNBOUNDED
         lo, hi, span = interval.lo, interval.hi, interval.span
+        lo_span, hi_span = self.bound_spans(interval)
         s = "s" if interval.seconds else ""
         written = f"[{_num(lo)}{s}, {_num(hi)}{s if math.isfinite(hi) else ''}]"
         if math.isinf(lo):
-            self.error("E0306", f"interval `{written}` starts at infinity", span,
+            self.error("E0306", f"interval `{written}` starts at infinity", lo_span,
                        label="lower bound is `inf`",
                        help=f"the lower bound must be a finite number: e.g. `[0, {_num(hi)}]`")
             return interval
         if lo < 0 or hi < 0:
             fixed = f"[{_num(max(lo, 0))}{s}, {_num(max(hi, 0))}{s if math.isfinite(hi) else ''}]"
-            self.error("E0302", f"interval `{written}` has a negative bound", span,
+            self.error("E0302", f"interval `{written}` has a negative bound",
+                       lo_span if lo < 0 else hi_span,
                        label="bounds count steps from now and cannot be negative",
                        help=f"use `{fixed}`; past-time operators (`once`, `historically`, "
                             "`since`) look backwards with non-negative bounds")
@@ -769,18 +771,38 @@ class _Checker:
                        help=f"write the smaller bound first: `[{_num(hi)}{s}, {_num(lo)}{s}]`")
             return interval
         if interval.seconds:
-            return self.seconds(interval, written)
-        bad = [b for b in (lo, hi) if math.isfinite(b) and not b.is_integer()]
-        for b in bad:
+            return self.seconds(interval, written, (lo_span, hi_span))
+        bad = [(b, where) for b, where in ((lo, lo_span), (hi, hi_span))
+               if math.isfinite(b) and not b.is_integer()]
+        for b, where in bad:
             self.error("E0303", f"interval bound `{_num(b)}` is not a whole number of steps",
-                       span, label="steps must be integers",
+                       where, label="steps must be integers",
                        help=f"use `{math.floor(b)}` or `{math.ceil(b)}`, or write seconds "
                             f"(`{_num(b)}s`) when the schema gives `dt`")
         if bad:
             return interval
         return ast.Interval(int(lo), int(hi) if math.isfinite(hi) else math.inf, False, span)
 
-    def seconds(self, interval: ast.Interval, written: str) -> ast.Interval:
+    def bound_spans(self, interval: ast.Interval) -> tuple[Span, Span]:
+        """The spans of the two bounds, found in the source; the interval's own without it."""
+        span = interval.span
+        text = self.source.text[span.start : span.end] if self.source and span.line else ""
+        if "\n" in text or text.count(",") != 1 or (text[:1], text[-1:]) != ("[", "]"):
+            return span, span
+
+        def part(start: int, end: int) -> Span:
+            while start < end and text[start].isspace():
+                start += 1
+            while end > start and text[end - 1].isspace():
+                end -= 1
+            return Span(span.start + start, span.start + end, span.line, span.column + start,
+                        span.line, span.column + end)
+
+        comma = text.index(",")
+        return part(1, comma), part(comma + 1, len(text) - 1)
+
+    def seconds(self, interval: ast.Interval, written: str,
+                spans: tuple[Span, Span]) -> ast.Interval:
         assert self.schema is not None
         dt = self.schema.dt
         if dt is None:
@@ -799,7 +821,7 @@ class _Checker:
             return interval
         step = Fraction(repr(dt))
         bounds: list[float] = []
-        for b in (interval.lo, interval.hi):
+        for b, where in zip((interval.lo, interval.hi), spans, strict=True):
             if math.isinf(b):
                 bounds.append(math.inf)
                 continue
@@ -808,7 +830,7 @@ class _Checker:
                 below, above = math.floor(steps), math.ceil(steps)
                 self.error(
                     "E0305", f"`{_num(b)}s` is not a whole number of steps of "
-                    f"`dt = {_num(dt)}s`", interval.span,
+                    f"`dt = {_num(dt)}s`", where,
                     label=f"{_num(b)}s is {_decimal(steps)} steps",
                     help=f"use `{_decimal(below * step)}s` ({_steps(below)}) or "
                          f"`{_decimal(above * step)}s` ({_steps(above)})")
