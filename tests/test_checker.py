@@ -251,6 +251,10 @@ def test_spans_point_at_the_smallest_offending_node() -> None:
     assert d.help == "did you mean `theta`?"
     (d,) = errors("schema cartpole\nspec s = G (x < 12 deg)")
     assert (d.span.column, d.span.end_column) == (17, 23)  # `12 deg`, not the comparison
+    (d,) = errors("schema cartpole\nspec s = G[0s, 0.03s] (x < 1)")
+    assert (d.code, d.span.column, d.span.end_column) == ("E0305", 16, 21)  # `0.03s`
+    (d,) = errors("schema cartpole\nspec s = G[ 1 , -3 ] (x < 1)")
+    assert (d.code, d.span.column, d.span.end_column) == ("E0302", 17, 19)  # `-3`
     (d,) = errors("schema cartpol\nspec s = G (x < 1)")
     assert (d.span.line, d.span.column, d.span.end_column) == (1, 8, 15)
     assert "did you mean `cartpole`?" in d.help
