@@ -147,6 +147,9 @@ def atomic_write(path: Path, write: Any, *, overwrite: bool = False, suffix: str
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix or ".tmp", dir=path.parent)
     os.close(fd)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; the result should look like any file
     try:
         write(Path(tmp))
         os.replace(tmp, path)
