@@ -12,7 +12,7 @@ $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
 	$(BIN)/pip install -q torch==2.13.0
-	$(BIN)/pip install -q -e '.[torch,mbrl,envs,test,dev]'
+	$(BIN)/pip install -q -e '.[torch,mbrl,envs,test,dev,bench]'
 	touch $(STAMP)
 
 demo: $(STAMP)
