@@ -106,3 +106,14 @@ def test_help_documents_every_flag() -> None:
     text = sub.format_help()
     assert "planning horizon H in steps" in text
     assert "--action-repeat" in text and "--no-history" in text
+
+
+def test_report_table_and_figures(tiny_run: Path, tmp_path: Path,
+                                  capsys: pytest.CaptureFixture[str]) -> None:
+    from mbrl.plots import main as plots_main
+
+    assert plots_main(["cartpole", f"tiny run={tiny_run / 'eval'}", "--out", str(tmp_path)]) == 0
+    table = capsys.readouterr().out
+    assert "| tiny run | 8 | 2 | 8 | 3 |" in table and "paper (Table I" in table
+    assert (tmp_path / "episodes_tiny_run.png").is_file()
+    assert (tmp_path / "losses.png").is_file()
