@@ -583,8 +583,6 @@ class _Checker:
                 return self.name(node)
             case ast.Neg(operand=operand):
                 a = self.number(operand, "the operand of `-`")
-                if isinstance(a.node, ast.Num):
-                    return replace(a, node=ast.Num(-a.node.value, None, node.span))
                 return _built(number, ast.Neg(a.node, node.span), a, dim=a.dim)
             case ast.BinOp(op=op, left=left, right=right):
                 a = self.number(left, f"the left side of `{op}`")
@@ -748,7 +746,8 @@ class _Checker:
         """The interval in integer steps; an unwritten interval is `[0, inf]`."""
         if interval is None:
             return ast.UNBOUNDED
-        lo, hi, span = interval.lo, interval.hi, interval.span
+        # float(): trees built by code may hold ints (`ast.UNBOUNDED` is `Interval(0, inf)`).
+        lo, hi, span = float(interval.lo), float(interval.hi), interval.span
         lo_span, hi_span = self.bound_spans(interval)
         s = "s" if interval.seconds else ""
         written = f"[{_num(lo)}{s}, {_num(hi)}{s if math.isfinite(hi) else ''}]"
@@ -821,7 +820,7 @@ class _Checker:
             return interval
         step = Fraction(repr(dt))
         bounds: list[float] = []
-        for b, where in zip((interval.lo, interval.hi), spans, strict=True):
+        for b, where in zip((float(interval.lo), float(interval.hi)), spans, strict=True):
             if math.isinf(b):
                 bounds.append(math.inf)
                 continue

@@ -102,7 +102,8 @@ def test_lets_and_consts_are_inlined_and_units_converted() -> None:
     assert formula.interval == ast.Interval(0, 10)
     assert formula.operand == ast.And(
         ast.Compare("<", ast.Call("abs", (ast.Name("x"),)), ast.Num(0.1)),
-        ast.Compare("<", ast.Call("abs", (ast.Name("theta"),)), ast.Num(math.radians(6))),
+        ast.Compare("<", ast.Call("abs", (ast.Name("theta"),)),
+                    ast.Neg(ast.Num(math.radians(-6)))),
     )
     assert_resolved(program)
 
@@ -361,3 +362,108 @@ def test_docs_python_example() -> None:
     formula = program.spec("s").formula
     assert isinstance(formula, ast.Always)
     assert repr(formula.interval) == "Interval(lo=0, hi=10, seconds=False)"
+
+
+# --------------------------------------------------------------------------------------------
+# Any tree: a resolved program or diagnostics, never another exception
+# --------------------------------------------------------------------------------------------
+
+_PAGES = {p.stem for p in (Path(__file__).resolve().parent.parent / "docs" / "errors").glob(
+    "*.md")}
+_NAMES = st.sampled_from(["x", "theta", "door", "c", "half", "p", "q", "nope", "s0", "G"])
+_BOUND = st.one_of(st.integers(-2, 6).map(float), st.sampled_from([0.5, 2.5, 0.02, 0.03]),
+                   st.just(math.inf))
+_INTERVALS = st.one_of(st.none(), st.builds(ast.Interval, _BOUND, _BOUND, st.booleans()))
+
+
+def _trees() -> st.SearchStrategy[ast.Node]:
+    leaves = st.one_of(
+        st.builds(ast.Num, st.floats(-10, 10, allow_nan=False),
+                  st.sampled_from([None, None, "deg", "rad"])),
+        st.builds(ast.Name, _NAMES),
+        st.builds(ast.BoolConst, st.booleans()),
+    )
+
+    def extend(kids: st.SearchStrategy[ast.Node]) -> st.SearchStrategy[ast.Node]:
+        two = st.tuples(kids, kids)
+        return st.one_of(
+            st.builds(ast.Neg, kids), st.builds(ast.Not, kids), st.builds(ast.Next, kids),
+            st.builds(ast.BinOp, st.sampled_from(["+", "-", "*", "/"]), kids, kids),
+            st.builds(ast.Compare, st.sampled_from(["<", "<=", ">", ">="]), kids, kids),
+            st.builds(ast.Call, st.sampled_from(["abs", "min", "max"]),
+                      st.lists(kids, min_size=0, max_size=3).map(tuple)),
+            *(two.map(lambda ab, c=c: c(*ab)) for c in (ast.And, ast.Or, ast.Implies,
+                                                         ast.Iff)),
+            *(st.builds(c, _INTERVALS, kids) for c in (ast.Always, ast.Eventually,
+                                                       ast.Historically, ast.Once)),
+            *(st.builds(c, _INTERVALS, kids, kids) for c in (ast.Until, ast.Release,
+                                                             ast.Since)),
+        )
+
+    return st.recursive(leaves, extend, max_leaves=12)
+
+
+_FILES = st.builds(
+    lambda schema, signals, consts, lets, specs: ast.SpecFile(tuple(
+        [*schema, *signals, *consts, *lets, *specs])),
+    st.sampled_from([(), (ast.SchemaRef("cartpole"),), (ast.SchemaRef("nosuch"),)]),
+    st.lists(st.builds(ast.SignalDecl, _NAMES, st.sampled_from(["float", "bool", "int"])),
+             max_size=3),
+    st.lists(st.builds(ast.ConstDecl, _NAMES, _trees()), max_size=2),
+    st.lists(st.builds(ast.LetDecl, _NAMES, _trees()), max_size=2),
+    st.lists(st.builds(ast.SpecDecl, _NAMES, _trees()), max_size=2),
+)
+
+
+@given(_FILES)
+def test_any_tree_is_resolved_or_diagnosed(file: ast.SpecFile) -> None:
+    try:
+        program = check(file, search=(SPECS_DIR,))
+    except StlError as exc:
+        assert exc.diagnostics
+        assert {d.code for d in exc.diagnostics} <= _PAGES
+        return
+    assert_resolved(program)
+    assert list(program.specs) == [d.name for d in file.specs]
+
+
+def _well_typed() -> st.SearchStrategy[ast.Node]:
+    signals = st.sampled_from(["x", "x_dot", "theta", "theta_dot"]).map(ast.Name)
+    numbers = st.recursive(
+        st.one_of(signals, st.builds(ast.Num, st.floats(-5, 5, allow_nan=False))),
+        lambda kids: st.one_of(
+            st.builds(ast.Neg, kids),
+            st.builds(ast.BinOp, st.sampled_from(["+", "-", "*", "/"]), kids, kids),
+            st.builds(lambda a: ast.Call("abs", (a,)), kids),
+            st.builds(ast.Call, st.sampled_from(["min", "max"]),
+                      st.lists(kids, min_size=2, max_size=3).map(tuple)),
+        ), max_leaves=4)
+    steps = st.builds(lambda lo, width: ast.Interval(lo, lo + width),
+                      st.integers(0, 5), st.one_of(st.integers(0, 5), st.just(math.inf)))
+    def in_seconds(k: int) -> float:  # what a user writes: `1.38s`, not 69 * 0.02
+        return float(Decimal(k) * Decimal("0.02"))
+
+    seconds = st.builds(lambda lo, width: ast.Interval(in_seconds(lo), in_seconds(lo + width),
+                                                       True),
+                        st.integers(0, 200), st.integers(0, 200))
+    intervals = st.one_of(st.none(), steps, seconds)
+    atoms = st.one_of(st.builds(ast.BoolConst, st.booleans()),
+                      st.builds(ast.Compare, st.sampled_from(["<", "<=", ">", ">="]),
+                                numbers, numbers))
+    return st.recursive(atoms, lambda kids: st.one_of(
+        st.builds(ast.Not, kids), st.builds(ast.Next, kids),
+        *(st.builds(c, kids, kids) for c in (ast.And, ast.Or, ast.Implies, ast.Iff)),
+        *(st.builds(c, intervals, kids) for c in (ast.Always, ast.Eventually,
+                                                  ast.Historically, ast.Once)),
+        *(st.builds(c, intervals, kids, kids) for c in (ast.Until, ast.Release, ast.Since)),
+    ), max_leaves=8)
+
+
+@given(_well_typed())
+def test_well_typed_trees_check_and_resolve(formula: ast.Node) -> None:
+    file = ast.SpecFile((ast.SchemaRef("cartpole"), ast.SpecDecl("s", formula)))
+    program = check(file, search=(SPECS_DIR,))
+    assert_resolved(program)
+    # Resolution changes only intervals: without any, the tree comes back as it went in.
+    if not any(isinstance(n, ast.UnaryTemporal | ast.BinaryTemporal) for n in walk(formula)):
+        assert program.spec().formula == formula
