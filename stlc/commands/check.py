@@ -3,9 +3,12 @@
 What goes in: `.stl` paths, optionally a schema to check them against (a shipped name such as
 `cartpole`, or a `.schema.toml` path).
 What comes out: on stdout, one `path: ok (...)` line per clean file (text), or one JSON list of
-every diagnostic of the run (`--format json`); on stderr, the diagnostics rendered as text.
+every diagnostic of the run (`--format json`, see `stlc.diagnostics.to_json`); on stderr, the
+diagnostics rendered as text (colour on a terminal unless `NO_COLOR`), a `path: N errors` line
+per failing file and a pointer to `stlc explain`. A file that cannot be read at all is not a
+diagnostic: it gets an `error: cannot read ...` line on stderr in either format.
 Exit status: 0 every file is clean, 1 some file has errors, 2 usage or I/O (a file or the
-`--schema` cannot be read), the larger when both happen.
+`--schema` cannot be read), the larger when both happen; every file is checked either way.
 """
 
 from __future__ import annotations
