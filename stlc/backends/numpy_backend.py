@@ -68,27 +68,51 @@ class NumpyOps:
         t = self.smooth
         return t * np.logaddexp(np.divide(x, t), np.divide(y, t))
 
+    def _scan(self, x: Any, ufunc: Any) -> Any:
+        # ufunc.accumulate runs one dependent scalar loop per row (~10 ns a step, ~150 ns a
+        # row); a loop over the columns does one elementwise op over all rows per step (~1 us
+        # a call, ~1 ns a row). Van Herk blocks are many short rows: the loop wins there.
+        n = x.shape[-1]
+        rows = x.size // max(n, 1)
+        if rows * (150 + 10 * n) < n * (1000 + rows):
+            return ufunc.accumulate(x, axis=-1)
+        out = np.array(x, copy=True)
+        for j in range(1, n):
+            ufunc(out[..., j - 1], x[..., j], out=out[..., j])
+        return out
+
+    def _reduce(self, x: Any, ufunc: Any) -> Any:
+        # The same trade-off as `_scan`, for a reduction over the last axis.
+        n = x.shape[-1]
+        rows = x.size // max(n, 1)
+        if rows * (150 + n) < n * (1000 + rows):
+            return ufunc.reduce(x, axis=-1)
+        out = x[..., 0]
+        for j in range(1, n):
+            out = ufunc(out, x[..., j])
+        return out
+
     def cummin(self, x: Any) -> Any:
         if self.smooth is None:
-            return np.minimum.accumulate(x, axis=-1)
+            return self._scan(x, np.minimum)
         t = self.smooth
-        return -t * np.logaddexp.accumulate(x / -t, axis=-1)
+        return -t * self._scan(x / -t, np.logaddexp)
 
     def cummax(self, x: Any) -> Any:
         if self.smooth is None:
-            return np.maximum.accumulate(x, axis=-1)
+            return self._scan(x, np.maximum)
         t = self.smooth
-        return t * np.logaddexp.accumulate(x / t, axis=-1)
+        return t * self._scan(x / t, np.logaddexp)
 
     def amin(self, x: Any) -> Any:
         if self.smooth is None:
-            return np.min(x, axis=-1)
+            return self._reduce(x, np.minimum)
         t = self.smooth
         return -t * np.logaddexp.reduce(x / -t, axis=-1)
 
     def amax(self, x: Any) -> Any:
         if self.smooth is None:
-            return np.max(x, axis=-1)
+            return self._reduce(x, np.maximum)
         t = self.smooth
         return t * np.logaddexp.reduce(x / t, axis=-1)
 

@@ -1,30 +1,33 @@
-"""Window primitives and the IR interpreter, written once for every backend.
+"""Window primitives, written once for every backend.
 
 What goes in: an op table `ops` (`stlc.backends.numpy_backend.NumpyOps` or
-`stlc.backends.torch_backend.TorchOps`), IR nodes, and signals of shape `(..., T)`.
-What comes out: signals of shape `(..., T)`, computed in O(T) work per signal, independent of
-the window width, with O(B*T) memory.
+`stlc.backends.torch_backend.TorchOps`) and signals of shape `(..., T)`.
+What comes out: signals of shape `(..., T)`: sliding min/max over `[t, t + w]` and the strict
+until over `[t, t + w]`, both clipped at the end of the trace; shift and reversal.
 
-The algorithms (docs/semantics.md states what they compute):
+Both windows use doubling over the binary expansion of the window length L = w + 1: level k
+holds the combination of the 2^k steps from each t (one elementwise op on the level below,
+shifted by 2^(k-1)), and the pieces of L's binary expansion, laid end to end, tile each window
+exactly once. That is log2(L) + popcount(L) elementwise passes over O(B*T) memory, with no
+T x T or T x W intermediate. Padding with the identity (+inf for min, -inf for max) clips
+the windows at the end of the trace. The tiling is disjoint, so the soft (log-sum-exp)
+min/max are exact to their definition too, and every value reads only its own window.
 
-* `winmin`/`winmax` over `[t, t + w]`, clipped at the end of the trace: van Herk / Gil-Werman.
-  Pad the signal to whole blocks of L = w + 1 steps; then the window of a step at offset i of
-  block k is the suffix of block k from i (a cumulative min over the reversed block) joined
-  with the prefix of block k + 1 up to offset i - 1 (a cumulative min). The two parts are
-  disjoint, which keeps the soft (log-sum-exp) variant exact to its definition too.
-* `until` over `[t, t + w]` (strict, as in the paper): one step s is the map
-  x -> max(g(s), min(f(s), x)); the until at t is the composition of the maps of the window
-  applied to -inf. These maps compose associatively into maps of the same form,
-  (F1, G1) . (F2, G2) = (min(F1, F2), max(G1, min(F1, G2))), so the van Herk split applies
-  unchanged: the suffix composite of block k (a backward scan, `until_scan`) joined with the
-  prefix composite of block k + 1 (a cumulative max of min(g, exclusive cumulative min of f)).
-* `until_scan`, the composite from t to the end of the axis, is a sequential recurrence; it is
-  run in chunks of `CHUNK` steps, a Python loop over the offset in the chunk vectorised over
-  all chunks, and the chunks' own composites are joined by the same function, recursively.
-  That is O(T) work in O(CHUNK * log_CHUNK(T)) vectorised steps.
+For until, a step s is the map x -> max(g(s), min(f(s), x)), and the until at t is the
+composite of its window's maps applied to -inf. Such maps compose into maps of the same form,
+(F1, G1) then (F2, G2) = (min(F1, F2), max(G1, min(F1, G2))), so the same doubling applies
+with three ops a level instead of one: bounded until costs no more than two sliding windows,
+never the O(T * W^2) triple loop of the definition.
+
+Why doubling and not van Herk/Gil-Werman's O(T) blocks: those need a cumulative min inside
+each block, and numpy's `ufunc.accumulate` (and torch's CPU `cummin`) run a dependent scalar
+loop, 40-50x slower per element than an elementwise op; van Herk built on them measured 1.5-3x
+slower than this at w = 10..1000 on T = 1e6 (commit a27a90e has that version). Unbounded
+windows (w >= T - 1) are one cumulative op, `ops.cummin`/`ops.cummax` on the reversed axis.
 
 This file is also copied verbatim into the modules `stlc compile` writes (between the
-`codegen:` markers), so it imports nothing and names only what an op table provides.
+`codegen:` markers), so it imports nothing but the standard library and names only what an
+op table provides.
 """
 
 # codegen: begin window
@@ -32,17 +35,7 @@ This file is also copied verbatim into the modules `stlc compile` writes (betwee
 import math
 from typing import Any
 
-CHUNK = 32
 INF = math.inf
-
-
-def pad_blocks(ops: Any, x: Any, length: int, n_blocks: int, fill: float) -> Any:
-    """`x (..., T)` padded with `fill` to `(..., n_blocks, length)`."""
-    steps = x.shape[-1]
-    extra = n_blocks * length - steps
-    if extra > 0:
-        x = ops.cat([x, ops.full(x, fill, extra)])
-    return x.reshape((*x.shape[:-1], n_blocks, length))
 
 
 def suffix_scan(ops: Any, x: Any, cumulate: Any) -> Any:
@@ -50,33 +43,31 @@ def suffix_scan(ops: Any, x: Any, cumulate: Any) -> Any:
     return ops.flip(cumulate(ops.flip(x)))
 
 
-def join_blocks(ops: Any, suffix: Any, prefix_next: Any, combine: Any, steps: int) -> Any:
-    """Window values from block suffixes and the next blocks' prefixes (see module doc).
-
-    `suffix[..., k, i]` covers offsets i..L-1 of block k; `prefix_next[..., k, j]` covers
-    offsets 0..j of block k + 1. The window of offset i >= 1 is suffix[i] joined with
-    prefix_next[i - 1]; offset 0 is a whole block, suffix[0] alone.
-    """
-    head = suffix[..., :-1, :1]
-    tail = combine(suffix[..., :-1, 1:], prefix_next[..., 1:, :-1])
-    joined = ops.cat([head, tail])
-    return joined.reshape((*joined.shape[:-2], -1))[..., :steps]
-
-
 def sliding(ops: Any, x: Any, w: float, kind: str) -> Any:
     """min (`kind="min"`) or max of `x` over `[t, min(t + w, T - 1)]`; `w` may be inf."""
     steps = x.shape[-1]
     combine = ops.min if kind == "min" else ops.max
-    cumulate = ops.cummin if kind == "min" else ops.cummax
     if w == 0:
         return x
     if w >= steps - 1:
-        return suffix_scan(ops, x, cumulate)
+        return suffix_scan(ops, x, ops.cummin if kind == "min" else ops.cummax)
     length = int(w) + 1
-    n_blocks = -(-steps // length) + 1
-    blocks = pad_blocks(ops, x, length, n_blocks, INF if kind == "min" else -INF)
-    return join_blocks(ops, suffix_scan(ops, blocks, cumulate), cumulate(blocks), combine,
-                       steps)
+    # Padding with the identity makes every window [t, t + w] whole; it clips them.
+    level = ops.cat([x, ops.full(x, INF if kind == "min" else -INF, length - 1)])
+    out = None
+    offset = 0
+    span = 1
+    while True:
+        # `level[..., i]` combines the `span` steps from i. Pieces of the binary expansion
+        # of `length`, laid end to end, tile each window exactly once.
+        if length & span:
+            piece = level[..., offset: offset + steps]
+            out = piece if out is None else combine(out, piece)
+            offset += span
+        if 2 * span > length:
+            return out
+        level = combine(level[..., :-span], level[..., span:])
+        span *= 2
 
 
 def winmin(ops: Any, x: Any, w: float) -> Any:
@@ -87,54 +78,35 @@ def winmax(ops: Any, x: Any, w: float) -> Any:
     return sliding(ops, x, w, "max")
 
 
-def exclusive_cummin(ops: Any, f: Any) -> Any:
-    """min of f over [0, j - 1] along the last axis (+inf at j = 0)."""
-    head = ops.full(f, INF, 1)
-    return ops.cat([head, ops.cummin(f)[..., :-1]])
-
-
-def until_scan(ops: Any, f: Any, g: Any) -> Any:
-    """Strict until from every step to the end of the last axis (`until` with w = inf)."""
-    steps = f.shape[-1]
-    if steps <= CHUNK:
-        x = g[..., steps - 1]
-        out = [x]
-        for j in range(steps - 2, -1, -1):
-            x = ops.max(g[..., j], ops.min(f[..., j], x))
-            out.append(x)
-        return ops.stack(out[::-1])
-    n_blocks = -(-steps // CHUNK)
-    fb = pad_blocks(ops, f, CHUNK, n_blocks, INF)
-    gb = pad_blocks(ops, g, CHUNK, n_blocks, -INF)
-    inner = until_scan(ops, fb, gb)
-    f_suffix = suffix_scan(ops, fb, ops.cummin)
-    # What enters block k from the right: the composite of blocks k+1.. applied to -inf.
-    across = until_scan(ops, f_suffix[..., 0], inner[..., 0])
-    carry = ops.cat([across[..., 1:], ops.full(across, -INF, 1)])
-    out = ops.max(inner, ops.min(f_suffix, carry[..., None]))
-    return out.reshape((*out.shape[:-2], -1))[..., :steps]
-
-
 def until(ops: Any, f: Any, g: Any, w: float) -> Any:
     """max over t' in [t, min(t + w, T - 1)] of min(g(t'), min of f over [t, t' - 1])."""
     steps = g.shape[-1]
     if w == 0:
         return g
-    if w >= steps - 1:
-        return until_scan(ops, f, g)
-    length = int(w) + 1
-    n_blocks = -(-steps // length) + 1
-    fb = pad_blocks(ops, f, length, n_blocks, INF)
-    gb = pad_blocks(ops, g, length, n_blocks, -INF)
-    suffix_f = suffix_scan(ops, fb, ops.cummin)
-    suffix_g = until_scan(ops, fb, gb)
-    prefix_g = ops.cummax(ops.min(gb, exclusive_cummin(ops, fb)))
-    # The suffix composite (F, G) of block k applied to the prefix value of block k + 1.
-    head = suffix_g[..., :-1, :1]
-    tail = ops.max(suffix_g[..., :-1, 1:],
-                   ops.min(suffix_f[..., :-1, 1:], prefix_g[..., 1:, :-1]))
-    joined = ops.cat([head, tail])
-    return joined.reshape((*joined.shape[:-2], -1))[..., :steps]
+    length = steps if w >= steps - 1 else int(w) + 1
+    # A step s is the map x -> max(g(s), min(f(s), x)); a run of steps composes to a map of
+    # the same form (F, G), and padding steps (f = +inf, g = -inf) are the identity.
+    f_level = ops.cat([f, ops.full(f, INF, length - 1)])
+    g_level = ops.cat([g, ops.full(g, -INF, length - 1)])
+    out_f = out_g = None
+    offset = 0
+    span = 1
+    while True:
+        if length & span:
+            piece_f = f_level[..., offset: offset + steps]
+            piece_g = g_level[..., offset: offset + steps]
+            if out_g is None:
+                out_f, out_g = piece_f, piece_g
+            else:  # (F1, G1) then (F2, G2) is (min(F1, F2), max(G1, min(F1, G2)))
+                out_g = ops.max(out_g, ops.min(out_f, piece_g))
+                out_f = ops.min(out_f, piece_f)
+            offset += span
+        if 2 * span > length:
+            return out_g
+        f_head, g_head = f_level[..., :-span], g_level[..., :-span]
+        g_level = ops.max(g_head, ops.min(f_head, g_level[..., span:]))
+        f_level = ops.min(f_head, f_level[..., span:])
+        span *= 2
 
 
 def shift(ops: Any, x: Any, k: int, fill: float) -> Any:
