@@ -70,6 +70,9 @@ class PlanConfig:
     """score the executed history followed by the prediction, not the prediction alone"""
     spec: str = ""
     """which spec of specs/<task>.stl to optimise ("" = the file's only spec)"""
+    smooth: float = 0.0
+    """soft min/max temperature of the planner's objective (0 = the exact robustness, as in the
+    paper; evaluation always scores the exact one)"""
     plan_seed: int = 0
     """seed of the optimiser (each episode adds its own seed)"""
 
@@ -250,7 +253,7 @@ def apply_overrides(config: RunConfig, overrides: dict[str, Any]) -> RunConfig:
 
 _POSITIVE = ("n_traj", "action_repeat", "batch_size", "max_epochs", "horizon", "iterations",
              "episodes", "workers")
-_NON_NEGATIVE = ("max_steps", "patience", "episode_steps", "weight_decay")
+_NON_NEGATIVE = ("max_steps", "patience", "episode_steps", "weight_decay", "smooth")
 
 
 def validate(config: RunConfig) -> RunConfig:

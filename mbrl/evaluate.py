@@ -99,10 +99,12 @@ def load_spec(adapter: TaskAdapter, spec_name: str = "") -> Any:
         raise SpecNotFoundError(f"{adapter.spec_path}: {exc.args[0]}") from None
 
 
-def compile_kernel(adapter: TaskAdapter, spec_name: str = "", backend: str = "numpy") -> Kernel:
+def compile_kernel(adapter: TaskAdapter, spec_name: str = "", backend: str = "numpy",
+                   smooth: float = 0.0) -> Kernel:
     import stlc
 
-    kernel: Kernel = stlc.compile(load_spec(adapter, spec_name), backend=backend)
+    kernel: Kernel = stlc.compile(load_spec(adapter, spec_name), backend=backend,  # type: ignore[arg-type]
+                                  smooth=smooth or None)
     return kernel
 
 
@@ -112,7 +114,7 @@ def make_planner(adapter: TaskAdapter, model: Any, plan: PlanConfig, seed: int,
     from mbrl.planner import MPCPlanner
 
     if objective is None:
-        kernel = compile_kernel(adapter, plan.spec, backend="torch")
+        kernel = compile_kernel(adapter, plan.spec, backend="torch", smooth=plan.smooth)
 
         def objective(trace: Any) -> Any:
             return kernel(adapter.signals(trace))
