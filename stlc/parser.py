@@ -439,8 +439,10 @@ _WORDS = {
 
 
 def _point(text: str, pos: int, length: int = 1) -> Span:
-    """A span of `length` characters at offset `pos` (clamped into the text)."""
+    """A span of `length` characters at offset `pos`, clamped into the text (at its end, an
+    empty span: the renderer still draws one caret there)."""
     pos = max(0, min(pos, len(text)))
+    length = min(length, len(text) - pos)
     line = text.count("\n", 0, pos) + 1
     column = pos - (text.rfind("\n", 0, pos) + 1) + 1
     return Span(pos, pos + length, line, column, line, column + length)
@@ -511,8 +513,13 @@ def _show(tok: Token | None) -> str:
 def _describe(expected: frozenset[str]) -> str:
     words = sorted({_WORDS.get(t, "a symbol") for t in expected})
     if len(words) > 5:
-        return "an operator or a new declaration" if "_AND" in expected else \
-            "a formula or an expression"
+        if "NUMBER" in expected:
+            return "a formula or an expression"
+        if "_AND" in expected:
+            return "an operator or a new declaration" if "_SPEC" in expected else "an operator"
+        if expected <= _DECL | {"$END"}:
+            return "a declaration"
+        return "something else"
     if len(words) == 1:
         return words[0]
     return ", ".join(words[:-1]) + " or " + words[-1]
@@ -644,7 +651,7 @@ def _declaration(f: _Failure) -> Diagnostic | None:
                          f"write `{example}`")
         return _diag("E0011", f"expected `{sign}` after {head}, found {_show(tok)}", f.span(),
                      f"expected `{sign}` before this", f"write `{example}`")
-    if "_SPEC" in f.expected and not f.before and tok is not None:
+    if "_SPEC" in f.expected and f.expected <= _DECL | {"$END"} and tok is not None:
         return _diag("E0011", f"expected a declaration, found {_show(tok)}", f.span(),
                      "not a declaration",
                      "a file holds declarations: `schema`, `signal`, `const`, `let` and `spec`")
@@ -828,8 +835,8 @@ def _missing_operand(f: _Failure) -> Diagnostic | None:
                      "an operator is missing its argument here")
     if prev.type == "RSQB":
         op = _interval_owner(f)
-        name = f"`{op}`" if op is not None else "the temporal operator"
-        return _diag("E0004", f"expected an operand after {name}[...], found `{tok}`",
+        name = f"`{f.text[op.start_pos:prev.end_pos]}`" if op is not None else "the interval"
+        return _diag("E0004", f"expected an operand after {name}, found `{tok}`",
                      _tok_span(tok), "expected a formula before this",
                      "a temporal operator is followed by its interval, then its formula")
     if tok.type in _BINARY:
@@ -852,6 +859,10 @@ def _misplaced_token(f: _Failure) -> Diagnostic | None:
     """Tokens valid elsewhere: `inf`, `2s` or `deg` in a formula, `abs` without `(`,
     `sqrt(x)`, `12 degrees`."""
     tok, prev = f.tok, f.prev
+    if prev is not None and prev.type == "FUNC" and f.expected == {"LPAR"}:
+        return _diag("E0001", f"`{prev}` must be followed by `(`",
+                     f.span() if tok is not None else _after(f.text, prev),
+                     "expected `(`", f"write `{prev}(x)`")
     if tok is None:
         return None
     if tok.type == "_INF":
@@ -865,9 +876,6 @@ def _misplaced_token(f: _Failure) -> Diagnostic | None:
     if tok.type == "UNIT":
         return _diag("E0001", f"`{tok}` must follow a number", _tok_span(tok),
                      "unit without a number", f"write a literal such as `12 {tok}`")
-    if prev is not None and prev.type == "FUNC" and f.expected == {"LPAR"}:
-        return _diag("E0001", f"`{prev}` must be followed by `(`", f.span(),
-                     "expected `(`", f"write `{prev}(x)`")
     if prev is not None and prev.type == "NAME" and tok.type == "LPAR" and f.adjacent(prev, tok):
         return _diag("E0001", f"unknown function `{prev}`", _tok_span(prev), "not a function",
                      "the functions are `abs`, `min` and `max`")
