@@ -651,7 +651,10 @@ def _declaration(f: _Failure) -> Diagnostic | None:
                          f"write `{example}`")
         return _diag("E0011", f"expected `{sign}` after {head}, found {_show(tok)}", f.span(),
                      f"expected `{sign}` before this", f"write `{example}`")
-    if "_SPEC" in f.expected and f.expected <= _DECL | {"$END"} and tok is not None:
+    # LALR reduces on a `)` that may close a group elsewhere, so the parser can stop at a
+    # declaration boundary on one; unbalanced closers are the parenthesis rule's business.
+    if ("_SPEC" in f.expected and f.expected <= _DECL | {"$END"} and tok is not None
+            and tok.type not in ("RPAR", "RSQB")):
         return _diag("E0011", f"expected a declaration, found {_show(tok)}", f.span(),
                      "not a declaration",
                      "a file holds declarations: `schema`, `signal`, `const`, `let` and `spec`")
