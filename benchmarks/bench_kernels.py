@@ -569,6 +569,42 @@ def markdown(cells: list[Cell], keys: list[str]) -> str:
     return "\n".join(lines)
 
 
+FLAT_SPREAD = 1.5
+"""W2 counts as flat in window width when its slowest median is within this of its fastest."""
+
+
+def targets(cells: list[Cell]) -> str:
+    """Issue 3's targets beside what stlc measured, one row per target and backend."""
+    by = {(c.workload, c.library): c for c in cells}
+    lines = ["| target | stlc-numpy | stlc-torch |", "|---|---|---|"]
+
+    def ratio(work: str, lib: str, limit: float, attr: str = "ratio_floor") -> str:
+        c = by.get((work, lib))
+        value = None if c is None else getattr(c, attr)
+        if value is None:
+            return "n/a"
+        return f"{format_ratio(value)}× {'met' if value <= limit else '**missed**'}"
+
+    def flat(lib: str) -> str:
+        times = [by[k].median_s for k in by if k[0].startswith("W2") and k[1] == lib]
+        if not times or None in times:
+            return "n/a"
+        spread = max(t for t in times if t) / min(t for t in times if t)
+        return f"spread {spread:.2f}× {'met' if spread <= FLAT_SPREAD else '**missed**'}"
+
+    rows = [("W1 ≤ 3× floor", "W1", 3.0), ("W4 ≤ 3× floor", "W4", 3.0)]
+    rows += [(f"{k} ≤ 15× floor", k, 15.0) for k in ("W2 w=10", "W2 w=100", "W2 w=1000")]
+    rows += [("W3 ≤ 30× floor", "W3", 30.0)]
+    for label, work, limit in rows:
+        lines.append(f"| {label} | {ratio(work, 'stlc-numpy', limit)} | "
+                     f"{ratio(work, 'stlc-torch', limit)} |")
+    lines.append(f"| W2 flat in window width (slowest/fastest ≤ {FLAT_SPREAD}) | "
+                 f"{flat('stlc-numpy')} | {flat('stlc-torch')} |")
+    lines.append(f"| backward ≤ 2× forward (W1) | n/a | "
+                 f"{ratio('W1 backward', 'stlc-torch', 2.0, 'ratio_forward')} |")
+    return "\n".join(lines)
+
+
 def machine() -> dict[str, str]:
     import torch
 
@@ -609,7 +645,8 @@ def best_of(rounds: list[list[Cell]]) -> list[Cell]:
     return best
 
 
-def run(quick: bool, rounds: int, memory_cap: float) -> tuple[list[Cell], list[str]]:
+def run(quick: bool, rounds: int, memory_cap: float, progress: bool = False,
+        ) -> tuple[list[Cell], list[str]]:
     import torch
 
     torch.set_num_threads(THREADS)
@@ -621,6 +658,10 @@ def run(quick: bool, rounds: int, memory_cap: float) -> tuple[list[Cell], list[s
         forward: dict[str, float] = {}
         for work in works:
             got = run_workload(work, budget, memory_cap, forward)
+            if progress:
+                print(f"{work.key}: " + ", ".join(
+                    f"{c.library} {format_seconds(c.median_s) if c.median_s else c.note}"
+                    for c in got), file=sys.stderr, flush=True)
             if work.key == "W1":
                 forward = {c.library: c.median_s for c in got if c.median_s is not None}
             cells += got
@@ -641,19 +682,27 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="run everything this many times and keep each cell's best median")
     parser.add_argument("--peer-memory-gib", type=float, default=4.0,
                         help="refuse a peer workload whose tensors would exceed this")
+    parser.add_argument("--progress", action="store_true",
+                        help="print each workload's times to stderr as it finishes")
     args = parser.parse_args(argv)
-    cells, keys = run(args.quick, max(1, args.rounds), args.peer_memory_gib * 2.0**30)
+    load_before = os.getloadavg()[0]
+    cells, keys = run(args.quick, max(1, args.rounds), args.peer_memory_gib * 2.0**30,
+                      progress=args.progress)
     info = machine()
     budget = QUICK if args.quick else FULL
     print(f"# stlc kernel benchmark{' (--quick sizes)' if args.quick else ''}\n")
     print(f"- machine: {info['cpu']}, {info['cores']} cores; {info['platform']}")
     print(f"- {info['versions']}")
+    print(f"- 1-minute load average {load_before:.1f} at the start, "
+          f"{os.getloadavg()[0]:.1f} at the end (other users of the machine)")
     print(f"- threads pinned to {THREADS} (OMP/MKL/OPENBLAS_NUM_THREADS, torch.set_num_threads)")
     print(f"- median of up to {budget.repeats} samples after a warm-up, each sample ≥ "
           f"{budget.min_sample_s * 1e3:g} ms; ≤ {budget.budget_s:g} s per cell"
           + (f"; best of {args.rounds} rounds" if args.rounds > 1 else ""))
     print("- cell: median (ratio to floor = np.min over the same trace array)\n")
     print(markdown(cells, keys))
+    print("\n## Targets (issue 3)\n")
+    print(targets(cells))
     if args.json is not None:
         args.json.write_text(json.dumps(
             {"quick": args.quick, "rounds": args.rounds, "machine": info,
