@@ -401,27 +401,27 @@ _DECL = frozenset({"_SCHEMA", "_SIGNAL", "_CONST", "_LET", "_SPEC"})
 _UNIT_LIKE = frozenset({"degree", "degrees", "degs", "radian", "radians", "rads"})
 
 _OTHER_LANGUAGES = {
-    # character: (what to write instead, why)
-    "^": ("`x * x`", "there is no power operator"),
-    "%": ("an explicit formula", "there is no remainder operator"),
-    "~": ("`not` or `!`", "negation is spelled `not` or `!`"),
-    "∧": ("`and` or `&`", "conjunction is spelled `and` or `&`"),
-    "∨": ("`or` or `|`", "disjunction is spelled `or` or `|`"),
-    "¬": ("`not` or `!`", "negation is spelled `not` or `!`"),
-    "→": ("`implies` or `->`", "implication is spelled `implies` or `->`"),
-    "⇒": ("`implies` or `->`", "implication is spelled `implies` or `->`"),
-    "↔": ("`iff` or `<->`", "equivalence is spelled `iff` or `<->`"),
-    "⇔": ("`iff` or `<->`", "equivalence is spelled `iff` or `<->`"),
-    "≤": ("`<=`", "write `<=`"),
-    "≥": ("`>=`", "write `>=`"),
-    "≠": ("`not (abs(a - b) <= eps)`", "there is no inequality operator"),
-    "□": ("`always` or `G`", "always is spelled `always` or `G`"),
-    "◇": ("`eventually` or `F`", "eventually is spelled `eventually` or `F`"),
-    "◊": ("`eventually` or `F`", "eventually is spelled `eventually` or `F`"),
-    "−": ("`-`", "minus is the ASCII `-`"),
-    "×": ("`*`", "multiplication is `*`"),
-    "÷": ("`/`", "division is `/`"),
-    "∞": ("`inf`", "infinity is spelled `inf`"),
+    # character: the help that says what to write instead
+    "^": "there is no power operator: write `x * x`",
+    "%": "there is no remainder operator",
+    "~": "negation is written `not` (or `!`)",
+    "∧": "write `and` (or `&`)",
+    "∨": "write `or` (or `|`)",
+    "¬": "write `not` (or `!`)",
+    "→": "write `implies` (or `->`)",
+    "⇒": "write `implies` (or `->`)",
+    "↔": "write `iff` (or `<->`)",
+    "⇔": "write `iff` (or `<->`)",
+    "≤": "write `<=`",
+    "≥": "write `>=`",
+    "≠": "there is no inequality operator: write `not (abs(a - b) <= eps)`",
+    "□": "write `always` (or `G`)",
+    "◇": "write `eventually` (or `F`)",
+    "◊": "write `eventually` (or `F`)",
+    "−": "minus is the ASCII `-`",
+    "×": "write `*`",
+    "÷": "write `/`",
+    "∞": "write `inf`",
 }
 
 _WORDS = {
@@ -557,9 +557,8 @@ def _bad_character(text: str, pos: int) -> Diagnostic:
     ch = text[pos] if pos < len(text) else ""
     span = _point(text, pos)
     if ch in _OTHER_LANGUAGES:
-        instead, why = _OTHER_LANGUAGES[ch]
         return Diagnostic("E0002", f"`{ch}` is not an STL operator", span,
-                          label="not part of the language", help=f"{why}: write {instead}")
+                          label="not part of the language", help=_OTHER_LANGUAGES[ch])
     if ch == ";":
         return Diagnostic("E0001", "unexpected `;`", span, label="not needed",
                           help="declarations need no separator; remove the `;`")
