@@ -605,6 +605,22 @@ def targets(cells: list[Cell]) -> str:
     return "\n".join(lines)
 
 
+def stlc_revision() -> str:
+    """The git commit the measured stlc came from, flagged when stlc/ has local edits."""
+    import subprocess
+
+    root = Path(stlc.__file__).resolve().parent.parent
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, text=True,
+                              capture_output=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "-uno", "--", "stlc"], cwd=root,
+                               text=True, capture_output=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return f"stlc {stlc.__version__} (not a git checkout)"
+    return f"stlc {stlc.__version__} at {head}" + (" with uncommitted edits in stlc/" if dirty
+                                                 else "")
+
+
 def machine() -> dict[str, str]:
     import torch
 
@@ -626,6 +642,7 @@ def machine() -> dict[str, str]:
         except PackageNotFoundError:
             versions[dist] = "not installed"
     return {"cpu": cpu, "cores": str(os.cpu_count()), "threads": str(THREADS),
+            "stlc": stlc_revision(),
             "platform": platform.platform(),
             "versions": ", ".join(f"{k} {v}" for k, v in versions.items())}
 
@@ -692,7 +709,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     budget = QUICK if args.quick else FULL
     print(f"# stlc kernel benchmark{' (--quick sizes)' if args.quick else ''}\n")
     print(f"- machine: {info['cpu']}, {info['cores']} cores; {info['platform']}")
-    print(f"- {info['versions']}")
+    print(f"- {info['stlc']}; {info['versions']}")
     print(f"- 1-minute load average {load_before:.1f} at the start, "
           f"{os.getloadavg()[0]:.1f} at the end (other users of the machine)")
     print(f"- threads pinned to {THREADS} (OMP/MKL/OPENBLAS_NUM_THREADS, torch.set_num_threads)")
