@@ -9,11 +9,14 @@ from __future__ import annotations
 
 import math
 import re
+from pathlib import Path
 
 import pytest
 
 from stlc import ast
+from stlc.checker import check
 from stlc.diagnostics import StlError, render_text
+from stlc.fmt import format_source
 from stlc.parser import (
     MAX_DEPTH,
     MAX_SOURCE_BYTES,
@@ -23,6 +26,7 @@ from stlc.parser import (
     parse,
     parse_formula,
 )
+from stlc.schema import shipped_specs_dir
 
 
 def _num(v: float) -> str:
@@ -453,3 +457,48 @@ def test_very_long_lines() -> None:
     assert d.code in ("E0004", "E0007")
     (d,) = _error("spec a = x > " + "9" * 400_000).diagnostics
     assert d.code == "E0001" and len(d.message) < 80
+
+
+# --------------------------------------------------------------------------------------------
+# The language reference: its examples are real
+# --------------------------------------------------------------------------------------------
+
+LANGUAGE_DOC = Path(__file__).resolve().parent.parent / "docs" / "language.md"
+
+
+def _stl_blocks(text: str) -> list[str]:
+    return re.findall(r"^```stl\n(.*?)^```", text, re.MULTILINE | re.DOTALL)
+
+
+def test_language_reference_examples_parse_format_and_check() -> None:
+    blocks = _stl_blocks(LANGUAGE_DOC.read_text(encoding="utf-8"))
+    assert len(blocks) >= 6
+    for block in blocks:
+        file = parse(block, "language.md")
+        assert parse(format_source(block)) == file
+        program = check(file, search=(shipped_specs_dir(),))
+        assert program.specs
+
+
+def test_language_reference_canonical_form_example_is_what_fmt_prints() -> None:
+    text = LANGUAGE_DOC.read_text(encoding="utf-8")
+    section = text[text.index("## Canonical form"):text.index("## Limits")]
+    before, after = _stl_blocks(section)
+    assert format_source(before) == after
+
+
+def test_language_reference_lists_every_reserved_word() -> None:
+    text = LANGUAGE_DOC.read_text(encoding="utf-8")
+    section = text[text.index("## Reserved words"):text.index("## Comments")]
+    listed = set(re.findall(r"`([A-Za-z]+)`", section.split("Longer names")[0]))
+    assert listed == RESERVED
+
+
+def test_language_reference_precedence_table_examples() -> None:
+    text = LANGUAGE_DOC.read_text(encoding="utf-8")
+    section = text[text.index("| written | means |"):text.index("When in doubt")]
+    rows = re.findall(r"^\| `(.*?)` \| `(.*?)` \|$", section, re.MULTILINE)
+    assert len(rows) >= 8
+    for written, means in rows:
+        written, means = written.replace("\\|", "|"), means.replace("\\|", "|")
+        assert parse_formula(written) == parse_formula(means), written
