@@ -28,7 +28,6 @@ table and rendered to Python source by `stlc.codegen`, so both paths compute the
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, Literal, TypeAlias
 
@@ -166,43 +165,14 @@ class Kernel:
         smooth = "" if self.smooth is None else f", smooth={self.smooth}"
         return f"Kernel({self.spec.name!r}, backend={self.backend!r}{smooth})"
 
-    def _columns(self, trace: Any) -> tuple[Any, Any]:
-        """(column getter, a reference signal) for a trace, validating its shape."""
-        ops = self.ops
-        if isinstance(trace, Mapping):
-            missing = [name for _, name in self.reads if name not in trace]
-            if missing:
-                raise ValueError(f"spec `{self.spec.name}` reads signals missing from the trace: "
-                                 + ", ".join(f"`{m}`" for m in missing))
-            arrays = {name: ops.asarray(trace[name]) for _, name in self.reads}
-            if not arrays:
-                if not trace:
-                    raise ValueError("the trace mapping is empty")
-                arrays = {"": ops.asarray(next(iter(trace.values())))}
-            shapes = {tuple(a.shape) for a in arrays.values()}
-            if len(shapes) != 1:
-                raise ValueError("trace signals differ in shape: " + ", ".join(
-                    f"`{n}` {tuple(a.shape)}" for n, a in arrays.items()))
-            shape = shapes.pop()
-            if len(shape) < 1 or shape[-1] < 1:
-                raise ValueError(f"a trace signal needs shape (..., T) with T >= 1, not {shape}")
-            ref = next(iter(arrays.values()))
-            return (lambda index, name: arrays[name]), ref
-        array = ops.asarray(trace)
-        if array.ndim < 2 or array.shape[-1] != len(self.names) or array.shape[-2] < 1:
-            raise ValueError(
-                f"a trace array needs shape (..., T, {len(self.names)}) with T >= 1 (columns "
-                + ", ".join(f"`{n}`" for n in self.names) + f"), not {tuple(array.shape)}")
-        return (lambda index, name: array[..., index]), array[..., 0]
-
     def signal(self, trace: Any) -> Any:
         """Robustness at every step, shape `(..., T)`."""
-        column, ref = self._columns(trace)
+        column, ref = window.trace_columns(self.ops, trace, self.names, self.reads)
         return run(self.ops, self.signal_plan, column, ref)
 
     def __call__(self, trace: Any) -> Any:
         """Robustness at t = 0, shape `(...)`."""
-        column, ref = self._columns(trace)
+        column, ref = window.trace_columns(self.ops, trace, self.names, self.reads)
         return run(self.ops, self.value_plan, column, ref)
 
 

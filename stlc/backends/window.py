@@ -128,6 +128,38 @@ def head(ops: Any, x: Any, w: float, kind: str) -> Any:
     return ops.amin(part) if kind == "min" else ops.amax(part)
 
 
+def trace_columns(ops: Any, trace: Any, names: tuple[str, ...],
+                  reads: tuple[tuple[int, str], ...]) -> tuple[Any, Any]:
+    """(column getter, a reference signal `(..., T)`) for a trace, checking its shape.
+
+    `trace` is an array `(..., T, len(names))` or a mapping with at least the `reads` names.
+    """
+    if hasattr(trace, "keys"):
+        missing = [name for _, name in reads if name not in trace]
+        if missing:
+            raise ValueError("signals missing from the trace: "
+                             + ", ".join(f"`{m}`" for m in missing))
+        arrays = {name: ops.asarray(trace[name]) for _, name in reads}
+        if not arrays:
+            if not len(trace):
+                raise ValueError("the trace mapping is empty")
+            arrays = {"": ops.asarray(next(iter(trace.values())))}
+        shapes = {tuple(a.shape) for a in arrays.values()}
+        if len(shapes) != 1:
+            raise ValueError("trace signals differ in shape: " + ", ".join(
+                f"`{n}` {tuple(a.shape)}" for n, a in arrays.items()))
+        shape = shapes.pop()
+        if len(shape) < 1 or shape[-1] < 1:
+            raise ValueError(f"a trace signal needs shape (..., T) with T >= 1, not {shape}")
+        return (lambda index, name: arrays[name]), next(iter(arrays.values()))
+    array = ops.asarray(trace)
+    if array.ndim < 2 or array.shape[-1] != len(names) or array.shape[-2] < 1:
+        raise ValueError(
+            f"a trace array needs shape (..., T, {len(names)}) with T >= 1 (columns "
+            + ", ".join(f"`{n}`" for n in names) + f"), not {tuple(array.shape)}")
+    return (lambda index, name: array[..., index]), array[..., 0]
+
+
 TEMPORAL = {"winmin": winmin, "winmax": winmax, "until": until, "shift": shift, "rev": rev}
 
 # codegen: end window

@@ -1,0 +1,108 @@
+"""`stlc compile FILE [--spec NAME] [--backend numpy|torch] [--smooth TAU] [-o OUT] [--force]`.
+
+What goes in: a `.stl` file and the spec to compile (`--spec` may be left out when the file
+holds one spec).
+What comes out: a standalone Python module (`stlc.codegen`) depending only on numpy or torch,
+on stdout or in `-o OUT`. An existing OUT is never overwritten without `--force`; the module
+is written to a temporary file beside OUT and renamed over it, so OUT is never half-written.
+Exit status: 0 written, 1 the spec file has errors, 2 usage or I/O.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+from pathlib import Path
+
+from stlc.checker import load
+from stlc.cli import EXIT_ERRORS, EXIT_OK, EXIT_USAGE, IOStreams
+from stlc.codegen import generate
+from stlc.diagnostics import StlError, render_text, use_colour
+from stlc.program import Program, Spec
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("file", metavar="FILE", help="the `.stl` file")
+    parser.add_argument("--spec", metavar="NAME",
+                        help="the spec to compile (needed when the file holds several)")
+    parser.add_argument("--backend", choices=("numpy", "torch"), default="numpy",
+                        help="what the generated module computes with (default: numpy)")
+    parser.add_argument("--smooth", type=float, metavar="TAU",
+                        help="log-sum-exp soft min/max at this temperature (an approximation)")
+    parser.add_argument("-o", "--output", metavar="OUT",
+                        help="write the module here instead of stdout")
+    parser.add_argument("--force", action="store_true", help="overwrite an existing OUT")
+
+
+def load_program(path: str, io: IOStreams) -> Program | int:
+    """The checked program, or the exit status after reporting why there is none."""
+    try:
+        return load(path)
+    except OSError as exc:
+        io.err.write(f"error: cannot read `{path}`: {exc.strerror or exc}\n")
+        return EXIT_USAGE
+    except StlError as exc:
+        io.err.write(render_text(exc.diagnostics, exc.sources, colour=use_colour(io.err)))
+        return EXIT_ERRORS
+
+
+def pick_specs(program: Program, name: str | None, path: str, io: IOStreams,
+               *, all_when_several: bool) -> list[Spec] | int:
+    """`--spec NAME`'s spec, the only spec, or (if allowed) all of them; else report."""
+    names = ", ".join(f"`{n}`" for n in program.specs)
+    if name is not None:
+        if name not in program.specs:
+            io.err.write(f"error: `{path}` has no spec `{name}` (it has {names or 'none'})\n")
+            return EXIT_USAGE
+        return [program.specs[name]]
+    if not program.specs:
+        io.err.write(f"error: `{path}` holds no spec\n")
+        return EXIT_USAGE
+    if len(program.specs) > 1 and not all_when_several:
+        io.err.write(f"error: `{path}` holds several specs ({names}); pick one with --spec\n")
+        return EXIT_USAGE
+    return list(program.specs.values())
+
+
+def write_atomically(path: Path, text: str, *, force: bool) -> None:
+    """Write `text` to a temporary file beside `path`, then rename it over `path`."""
+    if path.exists() and not force:
+        raise FileExistsError(f"`{path}` exists; pass --force to overwrite it")
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+        if not force and path.exists():  # appeared while we wrote
+            raise FileExistsError(f"`{path}` exists; pass --force to overwrite it")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def run(args: argparse.Namespace, io: IOStreams) -> int:
+    if args.smooth is not None and not 0 < args.smooth < float("inf"):
+        io.err.write(f"error: --smooth must be a positive temperature, not {args.smooth}\n")
+        return EXIT_USAGE
+    program = load_program(args.file, io)
+    if isinstance(program, int):
+        return program
+    specs = pick_specs(program, args.spec, args.file, io, all_when_several=False)
+    if isinstance(specs, int):
+        return specs
+    text = generate(specs[0], args.backend, smooth=args.smooth)
+    if args.output is None:
+        io.out.write(text)
+        return EXIT_OK
+    out = Path(args.output)
+    try:
+        write_atomically(out, text, force=args.force)
+    except FileExistsError as exc:
+        io.err.write(f"error: {exc}\n")
+        return EXIT_USAGE
+    except OSError as exc:
+        io.err.write(f"error: cannot write `{out}`: {exc.strerror or exc}\n")
+        return EXIT_USAGE
+    io.err.write(f"wrote {out} (spec `{specs[0].name}`, {args.backend})\n")
+    return EXIT_OK
