@@ -35,7 +35,7 @@ import platform  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 from collections.abc import Callable, Sequence  # noqa: E402
-from dataclasses import asdict, dataclass, field  # noqa: E402
+from dataclasses import asdict, dataclass, field, replace  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
@@ -192,6 +192,13 @@ class Budget:
     """Timed samples per cell, when the budget allows."""
     budget_s: float
     """At most this much time per cell after the warm-up; slow peers get fewer samples."""
+    clock: str = "cpu"
+    """"cpu": this process's CPU time (`time.process_time`), which time spent waiting for a
+    core on a shared machine does not inflate; "wall": `time.perf_counter`."""
+
+    @property
+    def now(self) -> Callable[[], float]:
+        return time.process_time if self.clock == "cpu" else time.perf_counter
 
 
 FULL = Budget(min_sample_s=0.05, repeats=7, budget_s=30.0)
@@ -200,36 +207,38 @@ QUICK = Budget(min_sample_s=0.002, repeats=3, budget_s=1.0)
 
 def measure(call: Callable[[], Any], budget: Budget) -> Timing:
     """Median seconds per call: one warm-up call, then timeit-style looped samples."""
-    start = time.perf_counter()
+    now = budget.now
+    start = now()
     call()
-    warm = time.perf_counter() - start
+    warm = now() - start
     number = max(1, min(100_000, math.ceil(budget.min_sample_s / max(warm, 1e-9))))
     samples = min(budget.repeats, int(budget.budget_s // (warm * number)))
     if samples == 0:
         return Timing(warm, 0, 1)
     times = []
     for _ in range(samples):
-        start = time.perf_counter()
+        start = now()
         for _ in range(number):
             call()
-        times.append((time.perf_counter() - start) / number)
+        times.append((now() - start) / number)
     return Timing(float(np.median(times)), samples, number)
 
 
 def measure_backward(forward: Callable[[], Any], budget: Budget) -> Timing:
     """Median seconds of `.backward()` alone: each sample's graphs are built untimed first."""
-    start = time.perf_counter()
+    now = budget.now
+    start = now()
     forward().backward()
-    warm = time.perf_counter() - start
+    warm = now() - start
     number = max(1, min(10_000, math.ceil(budget.min_sample_s / max(warm, 1e-9))))
     samples = max(1, min(budget.repeats, int(budget.budget_s // (warm * number))))
     times = []
     for _ in range(samples):
         outs = [forward() for _ in range(number)]
-        start = time.perf_counter()
+        start = now()
         for out in outs:
             out.backward()
-        times.append((time.perf_counter() - start) / number)
+        times.append((now() - start) / number)
     return Timing(float(np.median(times)), samples, number)
 
 
@@ -516,7 +525,8 @@ def zlib_crc(text: str) -> int:
 def format_seconds(s: float) -> str:
     for unit, scale in (("s", 1.0), ("ms", 1e-3), ("µs", 1e-6)):
         if s >= scale:
-            return f"{s / scale:.3g} {unit}"
+            v = s / scale
+            return f"{v:.0f} {unit}" if v >= 100 else f"{v:.3g} {unit}"
     return f"{s / 1e-9:.3g} ns"
 
 
@@ -663,11 +673,11 @@ def best_of(rounds: list[list[Cell]]) -> list[Cell]:
 
 
 def run(quick: bool, rounds: int, memory_cap: float, progress: bool = False,
-        ) -> tuple[list[Cell], list[str]]:
+        clock: str = "cpu") -> tuple[list[Cell], list[str]]:
     import torch
 
     torch.set_num_threads(THREADS)
-    budget = QUICK if quick else FULL
+    budget = replace(QUICK if quick else FULL, clock=clock)
     works = workloads(quick)
     all_rounds = []
     for _ in range(rounds):
@@ -699,14 +709,17 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="run everything this many times and keep each cell's best median")
     parser.add_argument("--peer-memory-gib", type=float, default=4.0,
                         help="refuse a peer workload whose tensors would exceed this")
+    parser.add_argument("--clock", choices=("cpu", "wall"), default="cpu",
+                        help="cpu: process CPU time, robust on a shared machine (default); "
+                             "wall: elapsed time")
     parser.add_argument("--progress", action="store_true",
                         help="print each workload's times to stderr as it finishes")
     args = parser.parse_args(argv)
     load_before = os.getloadavg()[0]
     cells, keys = run(args.quick, max(1, args.rounds), args.peer_memory_gib * 2.0**30,
-                      progress=args.progress)
+                      progress=args.progress, clock=args.clock)
     info = machine()
-    budget = QUICK if args.quick else FULL
+    budget = replace(QUICK if args.quick else FULL, clock=args.clock)
     print(f"# stlc kernel benchmark{' (--quick sizes)' if args.quick else ''}\n")
     print(f"- machine: {info['cpu']}, {info['cores']} cores; {info['platform']}")
     print(f"- {info['stlc']}; {info['versions']}")
@@ -715,7 +728,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(f"- threads pinned to {THREADS} (OMP/MKL/OPENBLAS_NUM_THREADS, torch.set_num_threads)")
     print(f"- median of up to {budget.repeats} samples after a warm-up, each sample ≥ "
           f"{budget.min_sample_s * 1e3:g} ms; ≤ {budget.budget_s:g} s per cell"
-          + (f"; best of {args.rounds} rounds" if args.rounds > 1 else ""))
+          + (f"; best of {args.rounds} rounds" if args.rounds > 1 else "")
+          + ("; clock: process CPU time (time.process_time)" if args.clock == "cpu"
+             else "; clock: wall time (time.perf_counter)"))
     print("- cell: median (ratio to floor = np.min over the same trace array)\n")
     print(markdown(cells, keys))
     print("\n## Targets (issue 3)\n")
