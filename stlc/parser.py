@@ -121,6 +121,16 @@ def _number(tok: Token, text: str | None = None) -> float:
     return value
 
 
+def _operator_span(node: Any, kids: tuple[Any, ...]) -> Span:
+    """Where `node`'s own operator starts: between its operands for a binary node (so a long
+    `a and b and ...` chain is blamed at the `and` that goes too deep), else its start."""
+    span: Span = node.span
+    if len(kids) == 2 and kids[0].span.line and kids[1].span.line:
+        return Span(kids[0].span.end, kids[1].span.start, kids[0].span.end_line,
+                    kids[0].span.end_column, kids[1].span.line, kids[1].span.column)
+    return span
+
+
 @v_args(meta=True, inline=True)
 class _Builder(Transformer_NonRecursive[Token, Any]):
     """Reduce callbacks: each grammar alias becomes one AST node."""
@@ -132,7 +142,7 @@ class _Builder(Transformer_NonRecursive[Token, Any]):
     def _node(self, node: N, *kids: Any) -> N:
         depth = 1 + max((self.depth.get(id(k), 0) for k in kids), default=0)
         if depth > MAX_DEPTH:
-            raise _TooDeep(cast(Any, node).span)
+            raise _TooDeep(_operator_span(cast(Any, node), kids))
         self.depth[id(node)] = depth
         return node
 
@@ -333,7 +343,7 @@ def _run(text: str, path: str, start: Literal["start", "formula"]) -> Any:
             raise exc.orig_exc from None
     except _TooDeep as exc:
         raise StlError([Diagnostic(
-            "E0007", "formula is nested too deeply", _first_char(text, exc.span),
+            "E0007", "formula is nested too deeply", _first_token(text, exc.span),
             label=f"more than {MAX_DEPTH} levels deep from here", path=path,
             help=f"at most {MAX_DEPTH} levels of nesting are supported; name parts with `let`",
         )], [source]) from None
@@ -448,8 +458,14 @@ def _point(text: str, pos: int, length: int = 1) -> Span:
     return Span(pos, pos + length, line, column, line, column + length)
 
 
-def _first_char(text: str, span: Span) -> Span:
-    return _point(text, span.start) if span.line else span
+def _first_token(text: str, span: Span) -> Span:
+    """The first token inside `span` (skipping spaces, comments and parentheses)."""
+    if not span.line:
+        return span
+    for tok in tokens(text[span.start:max(span.end, span.start + 1)]):
+        if tok.type not in ("LPAR", "RPAR"):
+            return _point(text, span.start + cast(int, tok.start_pos), len(tok))
+    return _point(text, span.start)
 
 
 def _after(text: str, tok: Token) -> Span:
