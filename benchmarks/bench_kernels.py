@@ -151,7 +151,7 @@ def inline_spec(name: str, text: str, signals: Sequence[str]) -> Spec:
 
 def workloads(quick: bool) -> list[Workload]:
     """The issue's workloads; `quick` shrinks every size so the whole run takes seconds."""
-    b1, b4, t2, t3 = (16, 8, 2_500, 400) if quick else (1000, 500, 1_000_000, 100_000)
+    b1, b4, t2, t3 = (16, 8, 1_500, 300) if quick else (1000, 500, 1_000_000, 100_000)
     balance = shipped_spec("cartpole", "balance")
     out = [Workload("W1", "MPC batch, G(|x|<0.1 and |theta|<12deg) at t=0", balance,
                     b1, 11, False, _cartpole_states)]
@@ -202,7 +202,7 @@ class Budget:
 
 
 FULL = Budget(min_sample_s=0.05, repeats=7, budget_s=30.0)
-QUICK = Budget(min_sample_s=0.002, repeats=3, budget_s=1.0)
+QUICK = Budget(min_sample_s=0.001, repeats=3, budget_s=0.2)
 
 
 def measure(call: Callable[[], Any], budget: Budget) -> Timing:
