@@ -545,13 +545,16 @@ def _failure(exc: UnexpectedToken | UnexpectedEOF, text: str) -> _Failure:
     tok = getattr(exc, "token", None)
     if tok is not None and tok.type == "$END":
         tok = None
-    toks = list(tokens(text))
-    if tok is None:
-        before, after = tuple(toks), None
-    else:
-        start = cast(int, tok.start_pos)
-        before = tuple(t for t in toks if cast(int, t.end_pos) <= start)
-        after = next((t for t in toks if cast(int, t.start_pos) >= cast(int, tok.end_pos)), None)
+    # Lex only as far as the token after the failure: the rest of a large file is irrelevant.
+    before_list: list[Token] = []
+    after: Token | None = None
+    for t in tokens(text):
+        if tok is not None and cast(int, t.start_pos) >= cast(int, tok.end_pos):
+            after = t
+            break
+        if tok is None or cast(int, t.end_pos) <= cast(int, tok.start_pos):
+            before_list.append(t)
+    before = tuple(before_list)
     return _Failure(text, tok, before, after, frozenset(exc.expected or ()))
 
 

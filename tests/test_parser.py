@@ -414,6 +414,14 @@ def test_ten_thousand_prefix_operators_are_too_deep(op: str) -> None:
     assert d.code == "E0007" and str(MAX_DEPTH) in d.help
 
 
+def test_a_long_chain_is_blamed_at_the_operator_that_goes_too_deep() -> None:
+    text = "spec a = " + " and ".join(["x > 0"] * (MAX_DEPTH + 5))
+    (d,) = _error(text).diagnostics
+    assert d.code == "E0007" and text[d.span.start:d.span.end] == "and"
+    # `x > 0` is two levels (a comparison over leaves), so the 199th `and` is level 201.
+    assert text[:d.span.start].count(" and ") == MAX_DEPTH - 2
+
+
 def test_depth_limit_is_exact() -> None:
     parse_formula("not " * (MAX_DEPTH - 1) + "x")
     with pytest.raises(StlError):
