@@ -48,7 +48,7 @@ import stlc  # noqa: E402
 from benchmarks import peers  # noqa: E402
 from stlc import ast  # noqa: E402
 from stlc.program import Spec  # noqa: E402
-from stlc.schema import Schema, shipped_specs_dir  # noqa: E402
+from stlc.schema import shipped_specs_dir  # noqa: E402
 
 THREADS = 1
 SEED = 20240607
@@ -103,50 +103,13 @@ def _until_waves(rng: np.random.Generator, b: int, t: int) -> np.ndarray:
     return np.stack([x, y], axis=-1)
 
 
-def resolve(node: ast.Node) -> ast.Node:
-    """The resolved form the checker hands the compiler (docs/architecture.md), for the
-    workloads' formulas: base-unit numbers, integer-step intervals, `[0, inf]` made explicit.
-
-    Stands in for `stlc.checker.check` until the checker is on main.
-    """
-    def steps(iv: ast.Interval | None) -> ast.Interval:
-        iv = ast.UNBOUNDED if iv is None else iv
-        return ast.Interval(int(iv.lo), iv.hi if math.isinf(iv.hi) else int(iv.hi))
-
-    match node:
-        case ast.Num():
-            return ast.Num(node.si)
-        case ast.Name():
-            return node
-        case ast.Call(func=func, args=args):
-            return ast.Call(func, tuple(resolve(a) for a in args))
-        case ast.Compare(op=op, left=a, right=b):
-            return ast.Compare(op, resolve(a), resolve(b))
-        case ast.Not(operand=o):
-            return ast.Not(resolve(o))
-        case ast.And(left=a, right=b):
-            return ast.And(resolve(a), resolve(b))
-        case ast.Or(left=a, right=b):
-            return ast.Or(resolve(a), resolve(b))
-        case ast.Always(interval=iv, operand=o):
-            return ast.Always(steps(iv), resolve(o))
-        case ast.Eventually(interval=iv, operand=o):
-            return ast.Eventually(steps(iv), resolve(o))
-        case ast.Until(interval=iv, left=a, right=b):
-            return ast.Until(steps(iv), resolve(a), resolve(b))
-    raise TypeError(f"the benchmark's resolver does not handle `{type(node).__name__}`")
-
-
 def shipped_spec(task: str, name: str) -> Spec:
-    path = shipped_specs_dir() / f"{task}.stl"
-    (decl,) = [d for d in stlc.parse(path.read_text(), str(path)).specs if d.name == name]
-    schema = Schema.load(shipped_specs_dir() / f"{task}.schema.toml")
-    return Spec(name, resolve(decl.formula), schema)
+    return stlc.load(shipped_specs_dir() / f"{task}.stl").spec(name)
 
 
 def inline_spec(name: str, text: str, signals: Sequence[str]) -> Spec:
-    schema = Schema.from_signals(name, {s: "float" for s in signals})
-    return Spec(name, resolve(stlc.parse_formula(text)), schema)
+    source = "".join(f"signal {s}: float\n" for s in signals) + f"spec {name} = {text}\n"
+    return stlc.check(stlc.parse(source, f"<{name}>")).spec(name)
 
 
 def workloads(quick: bool) -> list[Workload]:
