@@ -324,9 +324,9 @@ def _too_large(size: int, path: str) -> Diagnostic:
 def _source_text(text: str | bytes, path: str) -> str:
     if isinstance(text, bytes):
         return decode(text, path)
-    if len(text) > MAX_SOURCE_BYTES or len(text.encode("utf-8", "surrogatepass")) > \
-            MAX_SOURCE_BYTES:
-        raise StlError([_too_large(len(text.encode("utf-8", "surrogatepass")), path)])
+    size = len(text.encode("utf-8", "surrogatepass"))
+    if size > MAX_SOURCE_BYTES:
+        raise StlError([_too_large(size, path)])
     return text
 
 
@@ -905,7 +905,7 @@ def _misplaced_token(f: _Failure) -> Diagnostic | None:
         return _diag("E0001", f"`{tok}` is not a unit", _tok_span(tok), "unknown unit",
                      "the units are `deg` and `rad`: write `12 deg`")
     if tok.type in _OPERAND_START and ("_AND" in f.expected or "RPAR" in f.expected):
-        return _diag("E0001", f"unexpected {_show(tok)} after a complete formula",
+        return _diag("E0001", f"unexpected `{tok}` after a complete formula",
                      _tok_span(tok), "expected an operator before this",
                      "an operator such as `and` may be missing; a new declaration starts "
                      "with `spec`, `let`, `const`, `signal` or `schema`")
@@ -913,5 +913,6 @@ def _misplaced_token(f: _Failure) -> Diagnostic | None:
 
 
 def _generic(f: _Failure) -> Diagnostic:
-    return _diag("E0001", f"unexpected {_show(f.tok)}", f.span(),
+    what = "end of file" if f.tok is None else _show(f.tok)
+    return _diag("E0001", f"unexpected {what}", f.span(),
                  f"expected {_describe(f.expected)}", "see docs/language.md for the grammar")
