@@ -17,6 +17,7 @@ $(STAMP): pyproject.toml
 
 demo: $(STAMP)
 	$(BIN)/stlc check specs/*.stl
+	$(BIN)/stlc eval specs/cartpole.stl --trace specs/traces/cartpole_demo.csv
 	$(BIN)/python -m mbrl.demo
 
 test: $(STAMP)
