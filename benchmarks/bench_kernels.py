@@ -664,6 +664,49 @@ def run(quick: bool, rounds: int, memory_cap: float, progress: bool = False,
     return cells, [w.key for w in works]
 
 
+def profile(key: str, quick: bool, calls: int = 5) -> str:
+    """cProfile of stlc-numpy and stlc-torch on one workload: where a kernel call's time goes.
+
+    Uses the public API only (`stlc.compile`, `kernel(...)`), so it survives changes to the
+    kernel's internals; the CPU-time profile lists the op-table and window functions.
+    """
+    import cProfile
+    import io
+    import pstats
+
+    import torch
+
+    torch.set_num_threads(THREADS)
+    (work,) = [w for w in workloads(quick) if w.key == key]
+    rng = np.random.default_rng([SEED, zlib_crc(work.key.removesuffix(" backward"))])
+    trace = work.make_trace(rng, work.batch, work.steps)
+    out = io.StringIO()
+    for backend in ("numpy", "torch"):
+        kernel = stlc.compile(work.spec, backend=backend)
+        data: Any = torch.from_numpy(trace) if backend == "torch" else trace
+
+        def call(kernel: Any = kernel, data: Any = data) -> None:
+            if work.backward:
+                kernel(data.detach().requires_grad_(True)).sum().backward()
+            elif work.whole_signal:
+                kernel.signal(data)
+            else:
+                kernel(data)
+
+        if work.backward and backend == "numpy":
+            continue
+        call()
+        profiler = cProfile.Profile(time.process_time)
+        profiler.enable()
+        for _ in range(calls):
+            call()
+        profiler.disable()
+        out.write(f"## {key}, stlc-{backend}: {calls} calls, CPU time\n\n")
+        stats = pstats.Stats(profiler, stream=out)
+        stats.strip_dirs().sort_stats("tottime").print_stats(12)
+    return out.getvalue()
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="tiny sizes (seconds; for tests)")
@@ -677,7 +720,16 @@ def main(argv: Sequence[str] | None = None) -> int:
                              "wall: elapsed time")
     parser.add_argument("--progress", action="store_true",
                         help="print each workload's times to stderr as it finishes")
+    parser.add_argument("--profile", metavar="WORKLOAD",
+                        help="instead of the benchmark, profile stlc on one workload, e.g. W1")
     args = parser.parse_args(argv)
+    if args.profile is not None:
+        keys = [w.key for w in workloads(args.quick)]
+        if args.profile not in keys:
+            parser.error(f"--profile: unknown workload {args.profile!r}; one of "
+                         + ", ".join(repr(k) for k in keys))
+        print(profile(args.profile, args.quick))
+        return 0
     load_before = os.getloadavg()[0]
     cells, keys = run(args.quick, max(1, args.rounds), args.peer_memory_gib * 2.0**30,
                       progress=args.progress, clock=args.clock)
