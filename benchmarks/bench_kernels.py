@@ -664,7 +664,7 @@ def run(quick: bool, rounds: int, memory_cap: float, progress: bool = False,
     return cells, [w.key for w in works]
 
 
-def profile(key: str, quick: bool, calls: int = 5) -> str:
+def profile(key: str, quick: bool, seconds: float = 1.0) -> str:
     """cProfile of stlc-numpy and stlc-torch on one workload: where a kernel call's time goes.
 
     Uses the public API only (`stlc.compile`, `kernel(...)`), so it survives changes to the
@@ -695,7 +695,9 @@ def profile(key: str, quick: bool, calls: int = 5) -> str:
 
         if work.backward and backend == "numpy":
             continue
+        start = time.process_time()
         call()
+        calls = max(1, min(100_000, int(seconds / max(time.process_time() - start, 1e-6))))
         profiler = cProfile.Profile(time.process_time)
         profiler.enable()
         for _ in range(calls):
