@@ -70,6 +70,9 @@ class PlanConfig:
     """score the executed history followed by the prediction, not the prediction alone"""
     spec: str = ""
     """which spec of specs/<task>.stl to optimise ("" = the file's only spec)"""
+    score_current: bool = True
+    """score the current state with the H predictions (the paper); --no-score-current scores the
+    predictions alone, so a margin the current state has already lost cannot flatten the fitness"""
     smooth: float = 0.0
     """soft min/max temperature of the planner's objective (0 = the exact robustness, as in the
     paper; evaluation always scores the exact one)"""
@@ -265,6 +268,9 @@ def validate(config: RunConfig) -> RunConfig:
                 problems.append(f"`{section}.{key}` must be at least 1, not {value}")
             if key in _NON_NEGATIVE and value < 0:
                 problems.append(f"`{section}.{key}` must not be negative, not {value}")
+    if config.plan.history and not config.plan.score_current:
+        problems.append("`plan.history` needs `plan.score_current` (the history ends at the "
+                        "current state)")
     if config.plan.samples < 2:
         problems.append(f"`plan.samples` must be at least 2, not {config.plan.samples}")
     if not 0 < config.train.val_fraction < 1:
@@ -273,6 +279,12 @@ def validate(config: RunConfig) -> RunConfig:
         problems.append("`train.lr` must be positive")
     if any(h < 1 for h in config.train.hidden):
         problems.append("`train.hidden` widths must be at least 1")
+    from mbrl.optim import check_optimizer_name
+
+    try:
+        check_optimizer_name(config.plan.optimizer)
+    except ValueError as exc:
+        problems.append(f"`plan.optimizer`: {exc}")
     if problems:
         raise ConfigError("; ".join(problems))
     return config

@@ -116,8 +116,12 @@ def make_planner(adapter: TaskAdapter, model: Any, plan: PlanConfig, seed: int,
     if objective is None:
         kernel = compile_kernel(adapter, plan.spec, backend="torch", smooth=plan.smooth)
 
+        # trace[:, 0] is the current state: already fixed, so with `score_current=False` the
+        # fitness ranks plans by what they can still change
+        first = 0 if plan.score_current else 1
+
         def objective(trace: Any) -> Any:
-            return kernel(adapter.signals(trace))
+            return kernel(adapter.signals(trace[:, first:]))
 
     def dynamics(states: Any, actions: Any) -> Any:
         return model.predict(states, adapter.model_action(actions))

@@ -83,6 +83,8 @@ def test_evaluation_is_seeded(tiny_run: Path, tmp_path: Path) -> None:
 @pytest.mark.parametrize(("argv", "message"), [
     (["run", "cartpol"], "did you mean `cartpole`"),
     (["run", "cartpole", "--horizon", "0"], "`plan.horizon` must be at least 1"),
+    (["run", "cartpole", "--optimizer", "cmaa"], "did you mean `cma`"),
+    (["run", "cartpole", "--history", "--no-score-current"], "`plan.history` needs"),
     (["train", "cartpole", "--data", "/nonexistent/d.npz", "--out", "/tmp/x.pt"],
      "no dataset"),
     (["evaluate", "cartpole", "--model", "/nonexistent.pt", "--spec", "nope"], "nope"),
