@@ -376,11 +376,15 @@ def parse_formula(text: str, path: str = "<input>") -> ast.Node:
 
 
 def comments(text: str) -> tuple[Comment, ...]:
-    """The `# ...` comments of a text that parses, in source order."""
-    return tuple(
-        Comment(str(tok), _tok_span(tok))
-        for tok in _lark().lex(text, dont_ignore=True) if tok.type == "COMMENT"
-    )
+    """The `# ...` comments of `text` in source order (up to a character that cannot lex)."""
+    found: list[Comment] = []
+    try:
+        for tok in _lark().lex(text, dont_ignore=True):
+            if tok.type == "COMMENT":
+                found.append(Comment(str(tok), _tok_span(tok)))
+    except UnexpectedCharacters:
+        pass
+    return tuple(found)
 
 
 def tokens(text: str) -> Iterator[Token]:

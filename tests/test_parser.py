@@ -246,6 +246,10 @@ def test_multiline_formulas_and_comments() -> None:
     assert [c.span.line for c in comments(text)] == [1, 2, 4, 5]
 
 
+def test_comments_of_text_that_does_not_lex() -> None:
+    assert [c.text for c in comments("# one\nspec a = $ # two\n# three")] == ["# one"]
+
+
 def test_empty_and_comment_only_files_parse() -> None:
     assert parse("") == ast.SpecFile(())
     assert parse("  \n# nothing here\n\n") == ast.SpecFile(())
