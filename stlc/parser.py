@@ -664,6 +664,11 @@ def _declaration(f: _Failure) -> Diagnostic | None:
         decl = f.declaration()
         head = f"`{decl[0]} {decl[1]}`" if decl and decl[1] is not None else "the declaration"
         example = "signal x: float" if sign == ":" else "spec name = formula"
+        if (tok is not None and tok.type == "COLON" and sign == "=" and f.after is not None
+                and f.after.type == "EQUAL" and f.adjacent(tok, f.after)):
+            return _diag("E0011", "declarations use `=`, not `:=`",
+                         _tok_span(tok).cover(_tok_span(f.after)), "write `=`",
+                         f"write `{example}`")
         if tok is not None and tok.type == "EQUAL" and sign == ":":
             return _diag("E0011", "a signal declaration takes `:` and a type", _tok_span(tok),
                          "expected `:`", "write `signal x: float`; signals have no value")
@@ -908,6 +913,13 @@ def _misplaced_token(f: _Failure) -> Diagnostic | None:
             and str(tok) in _UNIT_LIKE):
         return _diag("E0001", f"`{tok}` is not a unit", _tok_span(tok), "unknown unit",
                      "the units are `deg` and `rad`: write `12 deg`")
+    for word in (tok, prev):
+        # `x > 1 AND y`, `Always x`: a keyword in the wrong case reads as a name.
+        if (word is not None and word.type == "NAME" and str(word) not in RESERVED
+                and str(word).lower() in RESERVED and len(str(word)) > 1
+                and ("_AND" in f.expected or "RPAR" in f.expected)):
+            return _diag("E0001", f"`{word}` is not a keyword", _tok_span(word),
+                         "keywords are lowercase", f"write `{str(word).lower()}`")
     if tok.type in _OPERAND_START and ("_AND" in f.expected or "RPAR" in f.expected):
         return _diag("E0001", f"unexpected `{tok}` after a complete formula",
                      _tok_span(tok), "expected an operator before this",
