@@ -577,8 +577,11 @@ def explain_syntax_error(exc: UnexpectedInput, text: str) -> Diagnostic:
 
 
 def _bad_character(text: str, pos: int) -> Diagnostic:
-    ch = text[pos] if pos < len(text) else ""
     span = _point(text, pos)
+    if pos >= len(text):  # pragma: no cover - the lexer fails only on a character
+        return Diagnostic("E0001", "unexpected end of file", span, label="here",
+                          help="see docs/language.md for the grammar")
+    ch = text[pos]
     if ch in _OTHER_LANGUAGES:
         return Diagnostic("E0002", f"`{ch}` is not an STL operator", span,
                           label="not part of the language", help=_OTHER_LANGUAGES[ch])
