@@ -116,6 +116,10 @@ class NumpyOps:
         t = self.smooth
         return t * np.logaddexp.reduce(x / t, axis=-1)
 
+    def unbind(self, x: Any) -> list[Any]:
+        """The columns of `x (..., S)`, each `(...)`."""
+        return [x[..., i] for i in range(x.shape[-1])]
+
     def flip(self, x: Any) -> Any:
         return x[..., ::-1]
 

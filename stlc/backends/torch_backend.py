@@ -104,6 +104,10 @@ class TorchOps:
         t = self.smooth
         return t * torch.logsumexp(x / t, dim=-1)
 
+    def unbind(self, x: Any) -> list[Any]:
+        """The columns of `x (..., S)`, each `(...)`."""
+        return list(torch.unbind(x, dim=-1))
+
     def flip(self, x: Any) -> Any:
         return torch.flip(x, dims=(-1,))
 

@@ -157,7 +157,8 @@ def trace_columns(ops: Any, trace: Any, names: tuple[str, ...],
         raise ValueError(
             f"a trace array needs shape (..., T, {len(names)}) with T >= 1 (columns "
             + ", ".join(f"`{n}`" for n in names) + f"), not {tuple(array.shape)}")
-    return (lambda index, name: array[..., index]), array[..., 0]
+    columns = ops.unbind(array)  # one autograd node for all columns, not one per column
+    return (lambda index, name: columns[index]), columns[0]
 
 
 TEMPORAL = {"winmin": winmin, "winmax": winmax, "until": until, "shift": shift, "rev": rev}
