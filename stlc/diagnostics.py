@@ -115,6 +115,7 @@ def render_text(
                 width = max(1, d.span.end_column - d.span.column)
             else:
                 width = max(1, len(line) - start)
+            line, start, width = _window(line, start, width)
             out.append(f"{pad}{style('blue', '-->')} {location}")
             out.append(f"{pad} {style('blue', '|')}")
             out.append(f"{style('blue', line_no)} {style('blue', '|')} {line}")
@@ -135,6 +136,22 @@ def render_text(
                 out.append(f"  = {style('help', 'help')}: {d.help}")
         out.append("")
     return "\n".join(out)
+
+
+MAX_SHOWN = 120
+"""Longest source excerpt shown under a diagnostic; longer lines are cut around the span."""
+
+
+def _window(line: str, start: int, width: int) -> tuple[str, int, int]:
+    """Cut a long source line to at most about `MAX_SHOWN` characters around the span."""
+    if len(line) <= MAX_SHOWN:
+        return line, start, width
+    width = min(width, MAX_SHOWN // 2)
+    left = max(0, start - MAX_SHOWN // 4)
+    right = min(len(line), left + MAX_SHOWN)
+    prefix = "..." if left > 0 else ""
+    suffix = "..." if right < len(line) else ""
+    return prefix + line[left:right] + suffix, start - left + len(prefix), width
 
 
 def to_json(d: Diagnostic) -> dict[str, Any]:

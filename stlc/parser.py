@@ -37,8 +37,9 @@ from stlc import ast
 from stlc.ast import Span
 from stlc.diagnostics import Diagnostic, Source, StlError
 
-MAX_SOURCE_BYTES = 1 << 20
-"""Largest `.stl` file accepted (1 MiB): specs are small, and this bounds parse time."""
+MAX_SOURCE_BYTES = 1 << 18
+"""Largest `.stl` file accepted (256 KiB): specs are small, and this bounds parse time (the
+pure-Python LALR parser reads roughly 100 KB/s, so the limit keeps the worst case near 2 s)."""
 
 MAX_DEPTH = 200
 """Deepest nesting of a formula or expression accepted (parentheses alone do not count)."""

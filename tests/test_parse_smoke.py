@@ -35,3 +35,19 @@ def test_syntax_error_is_a_diagnostic_not_a_traceback() -> None:
         parse("spec a = x && y", "a.stl")
     (d,) = info.value.diagnostics
     assert (d.code, d.path, d.span.line, d.span.column) == ("E0002", "a.stl", 1, 12)
+
+
+def test_a_long_source_line_is_cut_around_the_caret() -> None:
+    from stlc.diagnostics import render_text
+
+    text = "spec a = " + "x + " * 5000 + "y &&& z"
+    with pytest.raises(StlError) as info:
+        parse(text, "long.stl")
+    rendered = render_text(info.value.diagnostics, info.value.sources)
+    lines = rendered.splitlines()
+    at = next(i for i, ln in enumerate(lines) if ln.startswith("1 |"))
+    source_line, caret_line = lines[at], lines[at + 1]
+    assert len(source_line) < 200
+    assert "&&" in source_line
+    caret_col = caret_line.index("^")
+    assert source_line[caret_col : caret_col + 2] == "&&"

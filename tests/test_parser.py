@@ -470,7 +470,7 @@ def test_very_long_lines() -> None:
         ">", ast.Name(long_name), ast.Num(0.0))
     (d,) = _error("spec a = " + "x + " * 20_000).diagnostics
     assert d.code in ("E0004", "E0007")
-    (d,) = _error("spec a = x > " + "9" * 400_000).diagnostics
+    (d,) = _error("spec a = x > " + "9" * 200_000).diagnostics
     assert d.code == "E0001" and len(d.message) < 80
 
 
