@@ -101,6 +101,10 @@ class _HugeNumber(_Located):
     pass
 
 
+class _MixedUnits(_Located):
+    pass
+
+
 def _tok_span(tok: Token) -> Span:
     return Span(
         cast(int, tok.start_pos), cast(int, tok.end_pos), cast(int, tok.line),
@@ -223,8 +227,11 @@ class _Builder(Transformer_NonRecursive[Token, Any]):
         return self._binary_temporal(ast.Since, meta, args)
 
     def interval(self, meta: Any, lo: tuple[float, bool], hi: tuple[float, bool]) -> ast.Interval:
-        # An `inf` bound carries no unit; the interval is in seconds if any bound is.
+        # `inf` and `0` mean the same in steps and seconds, so they may go unit-less beside a
+        # seconds bound; any other mix (`[1, 2s]`) is ambiguous and refused.
         seconds = lo[1] or hi[1]
+        if seconds and any(not b[1] and b[0] not in (0.0, math.inf) for b in (lo, hi)):
+            raise _MixedUnits(_meta_span(meta))
         return ast.Interval(lo[0], hi[0], seconds, _meta_span(meta))
 
     def steps_bound(self, meta: Any, tok: Token) -> tuple[float, bool]:
@@ -353,6 +360,12 @@ def _run(text: str, path: str, start: Literal["start", "formula"]) -> Any:
             "E0006", "comparisons cannot be chained", exc.span,
             label="a second comparison", path=path,
             help="write `a < b < c` as `a < b and b < c`",
+        )], [source]) from None
+    except _MixedUnits as exc:
+        raise StlError([Diagnostic(
+            "E0012", "interval mixes steps and seconds", exc.span,
+            label="one bound in seconds, one in steps", path=path,
+            help="give both bounds in seconds (`[1s, 2s]`) or both in steps (`[1, 2]`)",
         )], [source]) from None
     except _HugeNumber as exc:
         shown = exc.detail if len(exc.detail) <= 24 else exc.detail[:20] + "..."
