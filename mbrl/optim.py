@@ -11,13 +11,17 @@ Backends (`make_optimizer(name, ...)`):
 
 - ``"cma"``: pycma's `CMAEvolutionStrategy` (the user's named dependency), configured to be cheap:
   no boundary handler (its per-solution transforms tripled the cost; we clip ourselves), no log
-  files, no printing, fitness passed as a list. Its remaining cost is pycma's per-solution
-  bookkeeping in `ask`/`tell` (see docs/planner.md for the measurements).
-- ``"torch-cma"``: the standard (mu/mu_w, lambda)-CMA-ES of Hansen's tutorial (arXiv:1604.00772,
+  files, no printing, `ask_geno` instead of `ask`, fitness as a list, no per-solution repair in
+  `tell`. What remains is pycma's per-solution bookkeeping (docs/planner.md has the numbers).
+- ``"cma-vec"``: the standard (mu/mu_w, lambda)-CMA-ES of Hansen's tutorial (arXiv:1604.00772,
   Table 1 defaults, positive weights only): cumulative step-size adaptation, rank-one plus rank-mu
-  covariance update, all samples drawn in one batched matmul.
+  covariance update, every generation sampled and updated with a handful of array operations.
 - ``"cem"``: the cross-entropy method with a diagonal Gaussian (elite fraction, smoothed update),
   a cheap baseline.
+
+The arithmetic is numpy float64 on the CPU (D and the population are small); keep numpy's BLAS at
+one thread (`OPENBLAS_NUM_THREADS=1`) while torch runs the model on all cores: on a loaded box the
+same updates as torch ops, which join torch's thread pool, took 40x longer with 2 threads.
 
 Bounds: candidates are sampled from the Gaussian and *clipped* into the box (projection repair);
 every backend updates from the clipped candidates, the ones that were evaluated, so the mean
@@ -40,6 +44,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
+Vector = np.ndarray | Tensor | list[float]
 Costs = Tensor | np.ndarray | list[float]
 
 
@@ -48,33 +53,33 @@ class BoxOptimizer:
 
     A subclass implements `_sample() -> (popsize, D) float64 samples` and
     `_update(candidates, costs)` (the clipped samples, as evaluated), and keeps `_mean` (D,)
-    float64 up to date.
+    float64 up to date; all three are numpy arrays.
     """
 
     def __init__(
         self,
-        x0: np.ndarray | Tensor | list[float],
+        x0: Vector,
         sigma0: float,
         popsize: int,
         *,
-        lower: np.ndarray | Tensor | list[float] | float | None = None,
-        upper: np.ndarray | Tensor | list[float] | float | None = None,
+        lower: Vector | float | None = None,
+        upper: Vector | float | None = None,
         seed: int = 0,
     ) -> None:
-        x = torch.as_tensor(x0, dtype=torch.float64).flatten().clone()
-        if x.numel() == 0:
+        x = _array(x0).ravel().copy()
+        if x.size == 0:
             raise ValueError("x0 must have at least one coordinate")
         if not sigma0 > 0:
             raise ValueError(f"sigma0 must be positive, got {sigma0}")
         if popsize < 2:
             raise ValueError(f"popsize must be at least 2, got {popsize}")
-        self.dim = x.numel()
+        self.dim = x.size
         self.popsize = int(popsize)
         self.sigma0 = float(sigma0)
         self.seed = int(seed)
         self.lower = _bound(lower, self.dim, -math.inf)
         self.upper = _bound(upper, self.dim, math.inf)
-        if bool((self.lower >= self.upper).any()):
+        if np.any(self.lower >= self.upper):
             raise ValueError("every lower bound must be below its upper bound")
         self._mean = x
         self._asked: Tensor | None = None
@@ -83,46 +88,52 @@ class BoxOptimizer:
     @property
     def mean(self) -> np.ndarray:
         """The search distribution's mean (D,), clipped into the bounds."""
-        return self._clip(self._mean).numpy()
+        return self._clip(self._mean)
 
     def ask(self) -> Tensor:
         """`popsize` candidates (popsize, D) float64, each inside the bounds."""
-        self._asked = self._clip(self._sample())
+        self._asked = torch.from_numpy(self._clip(self._sample()))
         return self._asked
 
     def tell(self, solutions: Tensor, costs: Costs) -> None:
         """Update from the costs (lower is better) of the candidates the last `ask` returned."""
         if self._asked is None or solutions is not self._asked:
             raise ValueError("tell() needs the tensor returned by the last ask(), once")
-        c = torch.as_tensor(np.asarray(costs, dtype=np.float64) if isinstance(costs, list)
-                            else costs).to(torch.float64).flatten().cpu()
-        if c.numel() != self.popsize:
-            raise ValueError(f"expected {self.popsize} costs, got {c.numel()}")
+        c = _array(costs).ravel()
+        if c.size != self.popsize:
+            raise ValueError(f"expected {self.popsize} costs, got {c.size}")
         # A NaN cost (a rollout that blew up) ranks last instead of poisoning the update.
-        c = torch.nan_to_num(c, nan=math.inf)
-        self._update(self._asked, c)
+        c = np.where(np.isnan(c), math.inf, c)
+        self._update(self._asked.numpy(), c)
         self._asked = None
         self.generation += 1
 
-    def _clip(self, x: Tensor) -> Tensor:
-        return torch.clamp(x, self.lower, self.upper)
+    def _clip(self, x: np.ndarray) -> np.ndarray:
+        clipped: np.ndarray = np.clip(x, self.lower, self.upper)
+        return clipped
 
-    def _sample(self) -> Tensor:
+    def _sample(self) -> np.ndarray:
         raise NotImplementedError
 
-    def _update(self, candidates: Tensor, costs: Tensor) -> None:
+    def _update(self, candidates: np.ndarray, costs: np.ndarray) -> None:
         raise NotImplementedError
 
 
-def _bound(value: Any, dim: int, default: float) -> Tensor:
+def _array(value: Any) -> np.ndarray:
+    if isinstance(value, Tensor):
+        value = value.detach().cpu().numpy()
+    return np.asarray(value, dtype=np.float64)
+
+
+def _bound(value: Any, dim: int, default: float) -> np.ndarray:
     if value is None:
-        return torch.full((dim,), default, dtype=torch.float64)
-    b = torch.as_tensor(value, dtype=torch.float64).flatten()
-    if b.numel() == 1:
-        return b.expand(dim).clone()
-    if b.numel() != dim:
-        raise ValueError(f"bounds have {b.numel()} entries, expected 1 or {dim}")
-    return b.clone()
+        return np.full(dim, default)
+    b = _array(value).ravel()
+    if b.size == 1:
+        return np.full(dim, b[0])
+    if b.size != dim:
+        raise ValueError(f"bounds have {b.size} entries, expected 1 or {dim}")
+    return b.copy()
 
 
 class PyCMA(BoxOptimizer):
@@ -146,12 +157,12 @@ class PyCMA(BoxOptimizer):
 
     def __init__(
         self,
-        x0: np.ndarray | Tensor | list[float],
+        x0: Vector,
         sigma0: float,
         popsize: int,
         *,
-        lower: np.ndarray | Tensor | list[float] | float | None = None,
-        upper: np.ndarray | Tensor | list[float] | float | None = None,
+        lower: Vector | float | None = None,
+        upper: Vector | float | None = None,
         seed: int = 0,
         options: Mapping[str, Any] | None = None,
     ) -> None:
@@ -163,9 +174,16 @@ class PyCMA(BoxOptimizer):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             self._es = self._with_own_rng(
-                lambda: cma.CMAEvolutionStrategy(self._mean.numpy().copy(), self.sigma0, opts))
+                lambda: cma.CMAEvolutionStrategy(self._mean.copy(), self.sigma0, opts))
+        # With no bounds, scaling or integer variables pycma's phenotype is its genotype, so
+        # `ask_geno` returns the same samples as `ask` without the per-solution copy and archive
+        # insert (a quarter of the cost at 1000 samples); `tell` then meets every solution as
+        # new, which with check_points=False costs one copy each.
+        es = self._es
+        self._geno_is_pheno = bool(es.gp.isidentity and not es.boundary_handler.has_bounds()
+                                   and not len(es.opts["integer_variables"] or ()))
         self._pycma_solutions: list[np.ndarray] = []
-        self._sampled = torch.empty(0)
+        self._sampled = np.empty(0)
 
     def _with_own_rng(self, call: Callable[[], Any]) -> Any:
         outside = np.random.get_state()
@@ -176,25 +194,32 @@ class PyCMA(BoxOptimizer):
             self._rng_state = np.random.get_state()
             np.random.set_state(outside)
 
-    def _sample(self) -> Tensor:
-        self._pycma_solutions = self._with_own_rng(self._es.ask)
-        self._sampled = torch.from_numpy(np.asarray(self._pycma_solutions))
+    def _sample(self) -> np.ndarray:
+        ask = self._es.ask_geno if self._geno_is_pheno else self._es.ask
+        self._pycma_solutions = self._with_own_rng(ask)
+        self._sampled = np.asarray(self._pycma_solutions)
         return self._sampled
 
-    def _update(self, candidates: Tensor, costs: Tensor) -> None:
-        # pycma finds a solution in its archive by content: unclipped rows go back as its own
-        # arrays (a cheap hit), only clipped ones as new arrays. check_points=False skips its
-        # per-solution Mahalanobis repair of those, which doubled the cost of `tell`.
-        solutions = list(self._pycma_solutions)
-        for i in torch.nonzero((candidates != self._sampled).any(1)).flatten().tolist():
-            solutions[i] = candidates[i].numpy()
-        fitness = costs.clamp(max=1e300).tolist()  # pycma warns on inf
-        self._with_own_rng(lambda: self._es.tell(solutions, fitness, check_points=False))
-        self._mean = torch.from_numpy(np.asarray(self._es.mean, dtype=np.float64).copy())
+    def _update(self, candidates: np.ndarray, costs: np.ndarray) -> None:
+        # Otherwise pycma finds a solution in its archive by content: unclipped rows go back as
+        # its own arrays (a hit), only clipped ones as new arrays. check_points=False skips its
+        # per-solution Mahalanobis repair of new ones, which doubled the cost of `tell`.
+        if self._geno_is_pheno:
+            solutions = list(candidates)
+        else:
+            solutions = list(self._pycma_solutions)
+            for i in np.flatnonzero((candidates != self._sampled).any(1)):
+                solutions[i] = candidates[i]
+        fitness = np.minimum(costs, 1e300).tolist()  # pycma warns on inf
+        with warnings.catch_warnings():
+            # `ask_geno` does not start pycma's timer; its first `tell` says so, then starts it.
+            warnings.filterwarnings("ignore", message='.*"timer" attribute not found')
+            self._with_own_rng(lambda: self._es.tell(solutions, fitness, check_points=False))
+        self._mean = np.array(self._es.mean, dtype=np.float64)
 
 
-class TorchCMA(BoxOptimizer):
-    """(mu/mu_w, lambda)-CMA-ES, vectorised in torch (float64, CPU: D is small).
+class VectorisedCMA(BoxOptimizer):
+    """(mu/mu_w, lambda)-CMA-ES with whole-population array operations.
 
     Parameters follow Hansen's tutorial (arXiv:1604.00772, Table 1) with mu = lambda // 2 positive
     log-weights. One eigendecomposition of C per generation.
@@ -202,18 +227,18 @@ class TorchCMA(BoxOptimizer):
 
     def __init__(
         self,
-        x0: np.ndarray | Tensor | list[float],
+        x0: Vector,
         sigma0: float,
         popsize: int,
         *,
-        lower: np.ndarray | Tensor | list[float] | float | None = None,
-        upper: np.ndarray | Tensor | list[float] | float | None = None,
+        lower: Vector | float | None = None,
+        upper: Vector | float | None = None,
         seed: int = 0,
     ) -> None:
         super().__init__(x0, sigma0, popsize, lower=lower, upper=upper, seed=seed)
         n, lam = self.dim, self.popsize
         mu = lam // 2
-        w = math.log((lam + 1) / 2) - torch.log(torch.arange(1, mu + 1, dtype=torch.float64))
+        w = math.log((lam + 1) / 2) - np.log(np.arange(1, mu + 1))
         self.weights = w / w.sum()
         mueff = float(1 / (self.weights**2).sum())
         self.mu, self.mueff = mu, mueff
@@ -224,30 +249,30 @@ class TorchCMA(BoxOptimizer):
         self.c_mu = min(1 - self.c_1, 2 * (mueff - 2 + 1 / mueff) / ((n + 2) ** 2 + mueff))
         self.chi_n = math.sqrt(n) * (1 - 1 / (4 * n) + 1 / (21 * n**2))
         self.sigma = self.sigma0
-        self.p_sigma = torch.zeros(n, dtype=torch.float64)
-        self.p_c = torch.zeros(n, dtype=torch.float64)
-        self.C = torch.eye(n, dtype=torch.float64)
-        self._B = torch.eye(n, dtype=torch.float64)  # C = B diag(D^2) B^T
-        self._D = torch.ones(n, dtype=torch.float64)
-        self._generator = torch.Generator().manual_seed(self.seed)
+        self.p_sigma = np.zeros(n)
+        self.p_c = np.zeros(n)
+        self.C = np.eye(n)
+        self._B = np.eye(n)  # C = B diag(D^2) B^T
+        self._D = np.ones(n)
+        self._rng = np.random.default_rng(self.seed)
         # Longest step (in C's metric) a clipped candidate may contribute (Hansen's tutorial,
         # "repair"): projection can stretch a step far along a direction C deems unlikely.
         self._max_mahalanobis = math.sqrt(n) + 2 * n / (n + 2)
-        self._sampled = torch.empty(0)
+        self._sampled = np.empty(0)
 
-    def _sample(self) -> Tensor:
-        z = torch.randn(self.popsize, self.dim, dtype=torch.float64, generator=self._generator)
+    def _sample(self) -> np.ndarray:
+        z = self._rng.standard_normal((self.popsize, self.dim))
         self._sampled = self._mean + self.sigma * (z * self._D) @ self._B.T
         return self._sampled
 
-    def _update(self, candidates: Tensor, costs: Tensor) -> None:
+    def _update(self, candidates: np.ndarray, costs: np.ndarray) -> None:
         n = self.dim
-        order = torch.argsort(costs, stable=True)[: self.mu]
+        order = np.argsort(costs, kind="stable")[: self.mu]
         y_sel = (candidates[order] - self._mean) / self.sigma  # (mu, n) steps / sigma
         z_sel = (y_sel @ self._B) / self._D  # the same in C's eigenbasis, whitened
-        clipped = (candidates[order] != self._sampled[order]).any(1, keepdim=True)
-        length = z_sel.norm(dim=1, keepdim=True).clamp(min=1e-300)
-        shrink = torch.where(clipped, (self._max_mahalanobis / length).clamp(max=1.0), 1.0)
+        clipped = (candidates[order] != self._sampled[order]).any(1, keepdims=True)
+        length = np.maximum(np.linalg.norm(z_sel, axis=1, keepdims=True), 1e-300)
+        shrink = np.where(clipped, np.minimum(self._max_mahalanobis / length, 1.0), 1.0)
         y_sel, z_sel = y_sel * shrink, z_sel * shrink
         y_w = self.weights @ y_sel
         self._mean = self._mean + self.sigma * y_w
@@ -257,25 +282,24 @@ class TorchCMA(BoxOptimizer):
         cs = self.c_sigma
         self.p_sigma = (1 - cs) * self.p_sigma + math.sqrt(cs * (2 - cs) * self.mueff) * (
             self._B @ z_w)
-        norm_ps = float(self.p_sigma.norm())
+        norm_ps = float(np.linalg.norm(self.p_sigma))
         g = self.generation + 1
         h_sigma = norm_ps / math.sqrt(1 - (1 - cs) ** (2 * g)) < (1.4 + 2 / (n + 1)) * self.chi_n
         cc = self.c_c
         self.p_c = (1 - cc) * self.p_c + h_sigma * math.sqrt(cc * (2 - cc) * self.mueff) * y_w
 
-        # Rank-one plus rank-mu update; (1 - h) term keeps C's scale when p_c is stalled.
+        # Rank-one plus rank-mu update; the (1 - h) term keeps C's scale when p_c is stalled.
         c1, cmu = self.c_1, self.c_mu
         delta_h = (1 - h_sigma) * cc * (2 - cc)
         rank_mu = (y_sel * self.weights[:, None]).T @ y_sel
         self.C = ((1 - c1 - cmu + c1 * delta_h) * self.C
-                  + c1 * torch.outer(self.p_c, self.p_c) + cmu * rank_mu)
+                  + c1 * np.outer(self.p_c, self.p_c) + cmu * rank_mu)
         self.sigma *= math.exp((cs / self.d_sigma) * (norm_ps / self.chi_n - 1))
 
         self.C = (self.C + self.C.T) / 2
-        eigenvalues, self._B = torch.linalg.eigh(self.C)
+        eigenvalues, self._B = np.linalg.eigh(self.C)
         # Floor the spectrum so a collapsed direction cannot make sampling degenerate.
-        floor = float(eigenvalues.max()) * 1e-14
-        self._D = eigenvalues.clamp(min=floor).sqrt()
+        self._D = np.sqrt(np.maximum(eigenvalues, eigenvalues.max() * 1e-14))
 
 
 class CEM(BoxOptimizer):
@@ -286,12 +310,12 @@ class CEM(BoxOptimizer):
 
     def __init__(
         self,
-        x0: np.ndarray | Tensor | list[float],
+        x0: Vector,
         sigma0: float,
         popsize: int,
         *,
-        lower: np.ndarray | Tensor | list[float] | float | None = None,
-        upper: np.ndarray | Tensor | list[float] | float | None = None,
+        lower: Vector | float | None = None,
+        upper: Vector | float | None = None,
         seed: int = 0,
         elite_fraction: float = 0.1,
         alpha: float = 0.1,
@@ -301,21 +325,22 @@ class CEM(BoxOptimizer):
             raise ValueError(f"elite_fraction must be in (0, 1], got {elite_fraction}")
         self.n_elite = max(2, round(elite_fraction * self.popsize))
         self.alpha = alpha
-        self.std = torch.full((self.dim,), self.sigma0, dtype=torch.float64)
-        self._generator = torch.Generator().manual_seed(self.seed)
+        self.std = np.full(self.dim, self.sigma0)
+        self._rng = np.random.default_rng(self.seed)
 
-    def _sample(self) -> Tensor:
-        z = torch.randn(self.popsize, self.dim, dtype=torch.float64, generator=self._generator)
-        return self._mean + self.std * z
+    def _sample(self) -> np.ndarray:
+        z = self._rng.standard_normal((self.popsize, self.dim))
+        sample: np.ndarray = self._mean + self.std * z
+        return sample
 
-    def _update(self, candidates: Tensor, costs: Tensor) -> None:
-        elite = candidates[torch.argsort(costs, stable=True)[: self.n_elite]]
+    def _update(self, candidates: np.ndarray, costs: np.ndarray) -> None:
+        elite = candidates[np.argsort(costs, kind="stable")[: self.n_elite]]
         a = self.alpha
         self._mean = a * self._mean + (1 - a) * elite.mean(0)
-        self.std = a * self.std + (1 - a) * elite.std(0)
+        self.std = a * self.std + (1 - a) * elite.std(0, ddof=1)
 
 
-OPTIMIZERS: dict[str, type[BoxOptimizer]] = {"cma": PyCMA, "torch-cma": TorchCMA, "cem": CEM}
+OPTIMIZERS: dict[str, type[BoxOptimizer]] = {"cma": PyCMA, "cma-vec": VectorisedCMA, "cem": CEM}
 
 
 def check_optimizer_name(name: str) -> None:
@@ -328,12 +353,12 @@ def check_optimizer_name(name: str) -> None:
 
 def make_optimizer(
     name: str,
-    x0: np.ndarray | Tensor | list[float],
+    x0: Vector,
     sigma0: float,
     popsize: int,
     *,
-    lower: np.ndarray | Tensor | list[float] | float | None = None,
-    upper: np.ndarray | Tensor | list[float] | float | None = None,
+    lower: Vector | float | None = None,
+    upper: Vector | float | None = None,
     seed: int = 0,
     options: Mapping[str, Any] | None = None,
 ) -> BoxOptimizer:
@@ -352,9 +377,9 @@ def minimize(
     best_x, best_f = optimizer.mean, math.inf
     for _ in range(iterations):
         x = optimizer.ask()
-        f = torch.as_tensor(fun(x), dtype=torch.float64)
-        i = int(torch.argmin(f))
-        if float(f[i]) < best_f:
+        f = _array(fun(x)).ravel()
+        i = int(np.argmin(f))
+        if f[i] < best_f:
             best_x, best_f = x[i].numpy().copy(), float(f[i])
         optimizer.tell(x, f)
     return best_x, best_f

@@ -51,7 +51,7 @@ class PlanInfo:
 class MPCPlanner:
     """Sampling-based MPC: `iterations` generations of `samples` plans per control step.
 
-    `optimizer` is a name from `mbrl.optim.OPTIMIZERS` (``"cma"`` = pycma, ``"torch-cma"``,
+    `optimizer` is a name from `mbrl.optim.OPTIMIZERS` (``"cma"`` = pycma, ``"cma-vec"``,
     ``"cem"``); `optimizer_options` go to its constructor. `init_std` is the initial step size
     in the normalised action box (0.5 = a quarter of its width, pycma's usual advice).
     The optimiser of control step k is seeded with ``seed * 1_000_003 + k``, so an episode is

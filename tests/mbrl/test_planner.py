@@ -26,7 +26,7 @@ def track_target(trace: torch.Tensor) -> torch.Tensor:
     return -(trace[..., 0] - TARGET).abs().mean(dim=-1)
 
 
-def planner(optimizer: str = "torch-cma", **kwargs) -> MPCPlanner:
+def planner(optimizer: str = "cma-vec", **kwargs) -> MPCPlanner:
     defaults = dict(horizon=8, iterations=4, samples=64, optimizer=optimizer, seed=3)
     return MPCPlanner(integrator, reach_target, -1.0, 1.0, **{**defaults, **kwargs})
 
@@ -82,7 +82,7 @@ def test_actions_span_each_dimensions_own_box() -> None:
 
     low, high = np.array([-1.0, 2.0]), np.array([1.0, 5.0])
     mpc = MPCPlanner(dynamics, reach_target, low, high, horizon=4, iterations=2, samples=200,
-                     init_std=2.0, optimizer="torch-cma")
+                     init_std=2.0, optimizer="cma-vec")
     a = mpc.act(np.zeros(2))
     actions = torch.cat(seen).numpy()
     assert np.all(actions >= low - 1e-6) and np.all(actions <= high + 1e-6)
@@ -170,7 +170,7 @@ def test_a_diverging_model_does_not_win() -> None:
         return torch.where(a < 0, torch.full_like(out, float("nan")), out)
 
     mpc = MPCPlanner(exploding, reach_target, -1.0, 1.0, horizon=4, iterations=3, samples=50,
-                     optimizer="torch-cma")
+                     optimizer="cma-vec")
     assert mpc.act(np.array([2.0]))[0] >= 0  # the target is behind, but negative actions blow up
 
 
