@@ -107,8 +107,8 @@ def until(f: Op, g: Op, w: float) -> Op:
         return g
     if f.kind == "const" and f.value == INF:
         return window("winmax", g, w)  # the inner min is always +inf
-    if f.kind == "const" and f.value == -INF:
-        return g  # only t' = t, with its empty inner min, can count
+    # (f = -inf would leave only t' = t, but folding that away would drop the NaNs of g
+    # later in the window, which the definition reads: kept as an until.)
     return Op.make("until", (f, g), (w,))
 
 

@@ -70,39 +70,64 @@ class TorchOps:
         x, y = self._pair(x, y)
         if self.smooth is None:
             return torch.minimum(x, y)
-        t = self.smooth
-        return -t * torch.logaddexp(x / -t, y / -t)
+        return -self._soft_pair(-x, -y)
 
     def max(self, x: Any, y: Any) -> Any:
         x, y = self._pair(x, y)
         if self.smooth is None:
             return torch.maximum(x, y)
-        t = self.smooth
-        return t * torch.logaddexp(x / t, y / t)
+        return self._soft_pair(x, y)
 
     def cummin(self, x: Any) -> Any:
         if self.smooth is None:
             return torch.cummin(x, dim=-1).values
-        t = self.smooth
-        return -t * torch.logcumsumexp(x / -t, dim=-1)
+        return -self._soft_scan(-x)
 
     def cummax(self, x: Any) -> Any:
         if self.smooth is None:
             return torch.cummax(x, dim=-1).values
-        t = self.smooth
-        return t * torch.logcumsumexp(x / t, dim=-1)
+        return self._soft_scan(x)
 
     def amin(self, x: Any) -> Any:
         if self.smooth is None:
             return torch.amin(x, dim=-1)
-        t = self.smooth
-        return -t * torch.logsumexp(x / -t, dim=-1)
+        return -self._soft_scan(-x)[..., -1]
 
     def amax(self, x: Any) -> Any:
         if self.smooth is None:
             return torch.amax(x, dim=-1)
+        return self._soft_scan(x)[..., -1]
+
+    # Soft max, tau * log(sum exp(x / tau)), is fine on finite values, but at +-inf its
+    # backward forms exp(inf - inf) = NaN, which poisons the gradient of every other input
+    # even where the output is masked. So infinities (and NaN) are decided by masks, and the
+    # log-sum-exp only ever sees finite stand-ins: the values are those of the definition and
+    # the gradient is finite wherever the output is.
+
+    def _soft_pair(self, x: Any, y: Any) -> Any:
         t = self.smooth
-        return t * torch.logsumexp(x / t, dim=-1)
+        assert t is not None
+        hard = torch.maximum(x, y)
+        finite = torch.isfinite(hard)
+        xs = torch.where(finite, x, 0.0)
+        ys = torch.where(finite, y, 0.0)
+        soft = t * torch.logaddexp(xs / t, ys / t)
+        return torch.where(finite, soft, hard)
+
+    def _soft_scan(self, x: Any) -> Any:
+        """Soft cumulative max along the last axis."""
+        t = self.smooth
+        assert t is not None
+        low = -torch.finfo(x.dtype).max * min(1.0, t) / 8
+        seen_nan = torch.cummax(torch.isnan(x).to(x.dtype), dim=-1).values > 0
+        seen_top = torch.cummax((x == math.inf).to(x.dtype), dim=-1).values > 0
+        all_bottom = torch.cummin((x == -math.inf).to(x.dtype), dim=-1).values > 0
+        stand_in = torch.where(x == math.inf, torch.zeros_like(x), torch.full_like(x, low))
+        xs = torch.where(torch.isfinite(x), x, stand_in)
+        soft = t * torch.logcumsumexp(xs / t, dim=-1)
+        soft = torch.where(all_bottom, -math.inf, soft)
+        soft = torch.where(seen_top, math.inf, soft)
+        return torch.where(seen_nan, math.nan, soft)
 
     def unbind(self, x: Any) -> list[Any]:
         """The columns of `x (..., S)`, each `(...)`."""

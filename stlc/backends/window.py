@@ -7,11 +7,13 @@ until over `[t, t + w]`, both clipped at the end of the trace; shift and reversa
 
 Both windows use doubling over the binary expansion of the window length L = w + 1: level k
 holds the combination of the 2^k steps from each t (one elementwise op on the level below,
-shifted by 2^(k-1)), and the pieces of L's binary expansion, laid end to end, tile each window
-exactly once. That is log2(L) + popcount(L) elementwise passes over O(B*T) memory, with no
-T x T or T x W intermediate. Padding with the identity (+inf for min, -inf for max) clips
-the windows at the end of the trace. The tiling is disjoint, so the soft (log-sum-exp)
-min/max are exact to their definition too, and every value reads only its own window.
+shifted by 2^(k-1)). For exact min/max two overlapping runs of the largest power of two
+p <= L cover each window (min is idempotent): log2(L) + 1 elementwise passes. For the soft
+versions, and for until, the pieces of L's binary expansion, laid end to end, tile each
+window exactly once: log2(L) + popcount(L) passes. Memory is O(B*T), with no T x T or T x W
+intermediate. Padding with the identity (+inf for min, -inf for max) clips
+the windows at the end of the trace. Every value reads only its own window, and the
+disjoint tiling keeps the soft (log-sum-exp) min/max exact to their definition.
 
 For until, a step s is the map x -> max(g(s), min(f(s), x)), and the until at t is the
 composite of its window's maps applied to -inf. Such maps compose into maps of the same form,
@@ -54,6 +56,17 @@ def sliding(ops: Any, x: Any, w: float, kind: str) -> Any:
     length = int(w) + 1
     # Padding with the identity makes every window [t, t + w] whole; it clips them.
     level = ops.cat([x, ops.full(x, INF if kind == "min" else -INF, length - 1)])
+    if ops.smooth is None:
+        # Exact min and max are idempotent, so two overlapping runs of the largest power of
+        # two p <= L cover the window: log2(L) + 1 ops. (Soft min/max would count the
+        # overlap twice; they take the disjoint tiling below.)
+        span = 1
+        while 2 * span <= length:
+            level = combine(level[..., :-span], level[..., span:])
+            span *= 2
+        if span == length:
+            return level[..., :steps]
+        return combine(level[..., :steps], level[..., length - span: length - span + steps])
     out = None
     offset = 0
     span = 1
