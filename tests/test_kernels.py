@@ -205,11 +205,11 @@ def test_every_shipped_spec_compiles_and_matches_reference(path: object) -> None
 def test_smooth_gradients_stay_finite_next_to_infinities() -> None:
     # Empty windows (+-inf) and `true` inside soft min/max must not turn gradients into NaN.
     f = ast.And(ast.Eventually(iv(2, 4), X_POS),
-                ast.Or(ast.Next(Y_POS), ast.Always(None, ast.BoolConst(True))))
-    kernel = stlc.compile(Spec("t", ast.Always(iv(0, 3), f), SCHEMA), "torch", smooth=0.5)
-    trace = torch.randn(4, 5, 3, dtype=torch.float64, requires_grad=True)
+                ast.Or(ast.Next(Y_POS), ast.Historically(iv(1, 2), ast.BoolConst(False))))
+    kernel = stlc.compile(Spec("t", f, SCHEMA), "torch", smooth=0.5)
+    trace = torch.randn(4, 8, 3, dtype=torch.float64, requires_grad=True)
     out = kernel.signal(trace)
-    assert torch.isinf(out).any()  # the windows run off the end of the trace
+    assert torch.isinf(out).any() and torch.isfinite(out).any()  # windows run off the end
     torch.nan_to_num(out, posinf=0.0, neginf=0.0).sum().backward()
     assert trace.grad is not None and torch.isfinite(trace.grad).all()
     assert trace.grad.abs().sum() > 0
