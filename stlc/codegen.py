@@ -17,13 +17,76 @@ from __future__ import annotations
 
 import math
 import re
+from dataclasses import dataclass
 from importlib import resources
+from typing import Literal, TypeAlias
 
 from stlc import ir
-from stlc.kernel import BACKENDS, Backend, Plan, schedule
+from stlc.ir import Op
 from stlc.lower import lower_spec
 from stlc.program import Spec
 from stlc.schema import IDENTIFIER
+
+Backend: TypeAlias = Literal["numpy", "torch"]
+BACKENDS: tuple[Backend, ...] = ("numpy", "torch")
+
+
+@dataclass(frozen=True, slots=True)
+class Instr:
+    """`v[dest] = kind(v[args]..., *params)`; `signal` reads a column, `const` is a number.
+
+    Beyond the IR kinds, `first` is x[..., 0] and `headmin`/`headmax` reduce x[..., :w + 1]:
+    the value at t = 0 of a window over x, without computing the window at every step.
+    """
+
+    dest: int
+    kind: str
+    args: tuple[int, ...]
+    params: tuple[ir.Param, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class Plan:
+    """A straight-line program: `instrs` in order; the answer is in `v[result]`."""
+
+    instrs: tuple[Instr, ...]
+    result: int
+    at_zero: bool
+
+
+def schedule(root: Op, *, at_zero: bool) -> Plan:
+    """The instructions computing `root`'s whole signal, or (`at_zero`) only its t = 0 value."""
+    instrs: list[Instr] = []
+    full: dict[int, int] = {}
+    first: dict[int, int] = {}
+
+    def emit(kind: str, args: tuple[int, ...], params: tuple[ir.Param, ...]) -> int:
+        instrs.append(Instr(len(instrs), kind, args, params))
+        return len(instrs) - 1
+
+    def signal_of(node: Op) -> int:
+        if id(node) not in full:
+            args = tuple(signal_of(a) for a in node.args)
+            full[id(node)] = emit(node.kind, args, node.arg)
+        return full[id(node)]
+
+    def value_at_zero(node: Op) -> int:
+        if id(node) in first:
+            return first[id(node)]
+        if node.kind == "const":
+            out = signal_of(node)
+        elif node.kind in ir.POINTWISE:
+            out = emit(node.kind, tuple(value_at_zero(a) for a in node.args), node.arg)
+        elif node.kind in ("winmin", "winmax"):
+            out = emit("head" + node.kind[3:], (signal_of(node.args[0]),), node.arg)
+        else:
+            out = emit("first", (signal_of(node),), ())
+        first[id(node)] = out
+        return out
+
+    result = value_at_zero(root) if at_zero else signal_of(root)
+    return Plan(tuple(instrs), result, at_zero)
+
 
 _FLOAT = re.compile(r"-?(\d+\.\d*|\d+)(e[-+]?\d+)?\Z")
 _MODULES = {"numpy": ("numpy_backend.py", "NumpyOps"), "torch": ("torch_backend.py", "TorchOps")}
@@ -100,6 +163,20 @@ def _render(plan: Plan, name: str, doc: str) -> list[str]:
     return lines
 
 
+def kernel_functions(root: Op) -> str:
+    """`robustness(trace)` and `robustness_signal(trace)` computing `root`, as Python source.
+
+    They use the names `OPS` (an op table), `SIGNALS`, `READS`, `math` and the window
+    primitives (`stlc.backends.window.PRIMITIVES`), which the caller provides.
+    """
+    return "\n\n\n".join([
+        "\n".join(_render(schedule(root, at_zero=True), "robustness",
+                          "Robustness at t = 0, shape (...).")),
+        "\n".join(_render(schedule(root, at_zero=False), "robustness_signal",
+                          "Robustness at every step, shape (..., T).")),
+    ]) + "\n"
+
+
 def generate(spec: Spec, backend: Backend = "numpy", *, smooth: float | None = None) -> str:
     """The source of a standalone module computing `spec`'s robustness with `backend`."""
     if backend not in BACKENDS:
@@ -154,9 +231,6 @@ def generate(spec: Spec, backend: Backend = "numpy", *, smooth: float | None = N
             f"SMOOTH = {smooth_text}",
             f"OPS = {ops_class}(SMOOTH)",
         ]),
-        "\n".join(_render(schedule(root, at_zero=True), "robustness",
-                          "Robustness at t = 0, shape (...).")),
-        "\n".join(_render(schedule(root, at_zero=False), "robustness_signal",
-                          "Robustness at every step, shape (..., T).")),
+        kernel_functions(root).rstrip("\n"),
     ]
     return "\n\n\n".join(parts) + "\n"

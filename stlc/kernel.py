@@ -8,9 +8,9 @@ the spec does not read are ignored). float32 and float64 are kept; other dtypes 
 (numpy) or torch's default dtype. torch kernels run on the input's device and are
 differentiable. Semantics: docs/semantics.md.
 
-The spec is lowered once (`stlc.lower`) to the IR and scheduled here into a straight-line
-`Plan`: one instruction per IR node. The same plan is run by `Kernel` through a backend's op
-table and rendered to Python source by `stlc.codegen`, so both paths compute the same thing.
+The spec is lowered once (`stlc.lower`) to the IR, scheduled into straight-line code, one
+line per IR node (`stlc.codegen.kernel_functions`), and that code is compiled here against a
+backend's op table: the very text `stlc compile` writes out, minus the copied op table.
 
     >>> import numpy as np, stlc
     >>> from stlc.ast import Always, Compare, Name, Num
@@ -27,75 +27,17 @@ table and rendered to Python source by `stlc.codegen`, so both paths compute the
 
 from __future__ import annotations
 
+import builtins
 import math
-from dataclasses import dataclass
-from typing import Any, Literal, TypeAlias
+from typing import Any
 
 from stlc import ir
 from stlc.backends import window
-from stlc.ir import Op
+from stlc.codegen import BACKENDS, Backend, kernel_functions
 from stlc.lower import lower_spec
 from stlc.program import Spec
 
-Backend: TypeAlias = Literal["numpy", "torch"]
-BACKENDS: tuple[Backend, ...] = ("numpy", "torch")
-
-
-@dataclass(frozen=True, slots=True)
-class Instr:
-    """`v[dest] = kind(v[args]..., *params)`; `signal` reads a column, `const` is a number.
-
-    Beyond the IR kinds, `first` is x[..., 0] and `headmin`/`headmax` reduce x[..., :w + 1]:
-    the value at t = 0 of a window over x, without computing the window at every step.
-    """
-
-    dest: int
-    kind: str
-    args: tuple[int, ...]
-    params: tuple[ir.Param, ...]
-
-
-@dataclass(frozen=True, slots=True)
-class Plan:
-    """A straight-line program: `instrs` in order; the answer is in `v[result]`."""
-
-    instrs: tuple[Instr, ...]
-    result: int
-    at_zero: bool
-
-
-def schedule(root: Op, *, at_zero: bool) -> Plan:
-    """The instructions computing `root`'s whole signal, or (`at_zero`) only its t = 0 value."""
-    instrs: list[Instr] = []
-    full: dict[int, int] = {}
-    first: dict[int, int] = {}
-
-    def emit(kind: str, args: tuple[int, ...], params: tuple[ir.Param, ...]) -> int:
-        instrs.append(Instr(len(instrs), kind, args, params))
-        return len(instrs) - 1
-
-    def signal_of(node: Op) -> int:
-        if id(node) not in full:
-            args = tuple(signal_of(a) for a in node.args)
-            full[id(node)] = emit(node.kind, args, node.arg)
-        return full[id(node)]
-
-    def value_at_zero(node: Op) -> int:
-        if id(node) in first:
-            return first[id(node)]
-        if node.kind == "const":
-            out = signal_of(node)
-        elif node.kind in ir.POINTWISE:
-            out = emit(node.kind, tuple(value_at_zero(a) for a in node.args), node.arg)
-        elif node.kind in ("winmin", "winmax"):
-            out = emit("head" + node.kind[3:], (signal_of(node.args[0]),), node.arg)
-        else:
-            out = emit("first", (signal_of(node),), ())
-        first[id(node)] = out
-        return out
-
-    result = value_at_zero(root) if at_zero else signal_of(root)
-    return Plan(tuple(instrs), result, at_zero)
+__all__ = ["BACKENDS", "Backend", "Kernel", "compile", "make_ops"]
 
 
 def make_ops(backend: Backend, smooth: float | None = None) -> Any:
@@ -116,35 +58,6 @@ def make_ops(backend: Backend, smooth: float | None = None) -> Any:
                      + ", ".join(repr(b) for b in BACKENDS))
 
 
-def run(ops: Any, plan: Plan, column: Any, ref: Any) -> Any:
-    """Execute `plan`; `column(index, name)` gives a signal `(..., T)`, `ref` any such array."""
-    v: list[Any] = [None] * len(plan.instrs)
-    for ins in plan.instrs:
-        args = [v[a] for a in ins.args]
-        kind = ins.kind
-        if kind == "signal":
-            v[ins.dest] = column(ins.params[0], ins.params[1])
-        elif kind == "const":
-            v[ins.dest] = float(ins.params[0])
-        elif kind in ir.POINTWISE:
-            v[ins.dest] = getattr(ops, kind)(*args)
-        else:
-            # Constants are Python floats (numpy scalars subclass float: test the type exactly).
-            args = [ops.full(ref, a) if type(a) is float else a for a in args]
-            if kind == "first":
-                v[ins.dest] = args[0][..., 0]
-            elif kind in ("headmin", "headmax"):
-                v[ins.dest] = window.head(ops, args[0], float(ins.params[0]), kind[4:])
-            else:
-                impl: Any = window.TEMPORAL[kind]
-                v[ins.dest] = impl(ops, *args, *ins.params)
-    out = v[plan.result]
-    if type(out) is float:  # a formula that reads no signal, e.g. `always true`
-        out = ops.full(ref, out)
-        return out[..., 0] if plan.at_zero else out
-    return out
-
-
 class Kernel:
     """A spec's robustness, compiled for one backend. See the module docstring."""
 
@@ -158,8 +71,14 @@ class Kernel:
         self.names = spec.schema.names
         self.reads = tuple(sorted({(int(n.arg[0]), str(n.arg[1])) for n in ir.nodes(self.ir)
                                    if n.kind == "signal"}))
-        self.signal_plan = schedule(self.ir, at_zero=False)
-        self.value_plan = schedule(self.ir, at_zero=True)
+        # The kernel runs the same straight-line code `stlc compile` writes out, over the
+        # in-process op table and window primitives.
+        self.source = kernel_functions(self.ir)
+        namespace: dict[str, Any] = {"OPS": self.ops, "SIGNALS": self.names,
+                                     "READS": self.reads, "math": math, "Any": Any,
+                                     **window.PRIMITIVES}
+        exec(builtins.compile(self.source, f"<stlc kernel {spec.name}>", "exec"), namespace)
+        self._value, self._signal = namespace["robustness"], namespace["robustness_signal"]
 
     def __repr__(self) -> str:
         smooth = "" if self.smooth is None else f", smooth={self.smooth}"
@@ -167,13 +86,11 @@ class Kernel:
 
     def signal(self, trace: Any) -> Any:
         """Robustness at every step, shape `(..., T)`."""
-        column, ref = window.trace_columns(self.ops, trace, self.names, self.reads)
-        return run(self.ops, self.signal_plan, column, ref)
+        return self._signal(trace)
 
     def __call__(self, trace: Any) -> Any:
         """Robustness at t = 0, shape `(...)`."""
-        column, ref = window.trace_columns(self.ops, trace, self.names, self.reads)
-        return run(self.ops, self.value_plan, column, ref)
+        return self._value(trace)
 
 
 def compile(spec: Spec, backend: Backend = "numpy", *, smooth: float | None = None) -> Kernel:

@@ -131,7 +131,9 @@ class TorchOps:
 
     def unbind(self, x: Any) -> list[Any]:
         """The columns of `x (..., S)`, each `(...)`."""
-        return list(torch.unbind(x, dim=-1))
+        # Unbinding the leading axis of a moved view makes the backward stack contiguous
+        # blocks (a memcpy each) instead of interleaving S columns element by element.
+        return list(torch.unbind(torch.movedim(x, -1, 0), dim=0))
 
     def flip(self, x: Any) -> Any:
         return torch.flip(x, dims=(-1,))

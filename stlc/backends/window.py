@@ -174,6 +174,7 @@ def trace_columns(ops: Any, trace: Any, names: tuple[str, ...],
     return (lambda index, name: columns[index]), columns[0]
 
 
-TEMPORAL = {"winmin": winmin, "winmax": winmax, "until": until, "shift": shift, "rev": rev}
+PRIMITIVES = {"winmin": winmin, "winmax": winmax, "until": until, "shift": shift, "rev": rev,
+              "head": head, "trace_columns": trace_columns}
 
 # codegen: end window
