@@ -54,8 +54,8 @@ class MPCPlanner:
     `optimizer` is a name from `mbrl.optim.OPTIMIZERS` (``"cma"`` = pycma, ``"cma-vec"``,
     ``"cem"``); `optimizer_options` go to its constructor. `init_std` is the initial step size
     in the normalised action box (0.5 = a quarter of its width, pycma's usual advice).
-    The optimiser of control step k is seeded with ``seed * 1_000_003 + k``, so an episode is
-    reproducible for a fixed seed and `reset()` restarts the sequence.
+    The optimiser of control step k is seeded from ``SeedSequence([seed, k])``, so an episode is
+    reproducible for a fixed seed (>= 0) and `reset()` restarts the sequence.
     """
 
     def __init__(
@@ -87,6 +87,8 @@ class MPCPlanner:
                 raise ValueError(f"{name} must be at least 1, got {value}")
         if samples < 2:
             raise ValueError(f"samples must be at least 2, got {samples}")
+        if seed < 0:
+            raise ValueError(f"seed must be non-negative, got {seed}")
         self.dynamics, self.objective = dynamics, objective
         self.action_low, self.action_high = low, high
         self.action_dim = low.size
@@ -118,7 +120,7 @@ class MPCPlanner:
         H, A, N = self.horizon, self.action_dim, self.samples
         opt = make_optimizer(
             self.optimizer, self._warm, self.init_std, N, lower=-1.0, upper=1.0,
-            seed=self.seed * 1_000_003 + self._step, options=self.optimizer_options,
+            seed=self._step_seed(), options=self.optimizer_options,
         )
         best_score, best_u, best_trace = -np.inf, np.zeros(H * A), None
         per_generation = []
@@ -134,7 +136,8 @@ class MPCPlanner:
             i = int(torch.argmax(score))
             per_generation.append(float(score[i]))
             if per_generation[-1] > best_score:
-                best_score, best_u, best_trace = per_generation[-1], u[i].numpy().copy(), trace[i]
+                best_score, best_u = per_generation[-1], u[i].numpy().copy()
+                best_trace = trace[i].clone()  # not a view that keeps all N traces alive
             opt.tell(u, -score.cpu())
         self._warm = self._shifted(opt.mean)
         self._step += 1
@@ -144,6 +147,10 @@ class MPCPlanner:
         self.last_plan = PlanInfo(plan_np, best_trace.cpu().numpy(), best_score,
                                   tuple(per_generation))
         return np.array(plan_np[0])
+
+    def _step_seed(self) -> int:
+        # Independent, reproducible streams per (seed, step); fits numpy's 32-bit legacy seeds.
+        return int(np.random.SeedSequence([self.seed, self._step]).generate_state(1)[0])
 
     def _prefix(self, history: np.ndarray | None, state_dim: int) -> Tensor | None:
         if not self.include_history or history is None or len(history) == 0:
