@@ -68,6 +68,11 @@ def arith(kind: ir.Kind, x: Op, y: Op) -> Op:
                   "div": lambda: a / b if b != 0 else math.nan}[kind]()
         if not math.isnan(folded):
             return ir.const(folded)
+    # x - 0.0, x * 1 and x / 1 are x exactly in IEEE arithmetic, NaN and -0.0 included
+    # (unlike x + 0.0 or x - -0.0, which turn -0.0 into 0.0).
+    neutral = {"sub": "0.0", "mul": "1.0", "div": "1.0"}.get(kind)
+    if y.kind == "const" and repr(y.value) == neutral:
+        return x
     return Op.make(kind, (x, y))
 
 
