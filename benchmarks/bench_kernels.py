@@ -47,6 +47,7 @@ if __package__ in (None, ""):  # run as a script: make `benchmarks.peers` import
 import stlc  # noqa: E402
 from benchmarks import peers  # noqa: E402
 from stlc import ast  # noqa: E402
+from stlc.kernel import Backend  # noqa: E402
 from stlc.program import Spec  # noqa: E402
 from stlc.schema import shipped_specs_dir  # noqa: E402
 
@@ -78,7 +79,7 @@ class Workload:
 def _cartpole_states(rng: np.random.Generator, b: int, t: int) -> np.ndarray:
     # Spreads chosen so that roughly half the traces satisfy the spec.
     scale = np.array([0.04, 0.3, 0.05, 0.5])
-    return rng.standard_normal((b, t, 4)) * scale
+    return np.asarray(rng.standard_normal((b, t, 4)) * scale)
 
 
 def _acc_states(rng: np.random.Generator, b: int, t: int) -> np.ndarray:
@@ -310,7 +311,7 @@ class Cell:
     """Why the cell has no time ("n/a: ..."), or how the comparison was restricted."""
 
 
-def stlc_cell(work: Workload, trace: np.ndarray, backend: str, budget: Budget,
+def stlc_cell(work: Workload, trace: np.ndarray, backend: Backend, budget: Budget,
               reference: np.ndarray | None) -> tuple[Cell, np.ndarray]:
     """Time stlc on `work`; return the cell and stlc's whole signal (B, T) as float64."""
     kernel = stlc.compile(work.spec, backend=backend)
@@ -621,12 +622,12 @@ def machine() -> dict[str, str]:
 
 
 def best_of(rounds: list[list[Cell]]) -> list[Cell]:
-    """Per cell, the round with the smallest median (ratios recomputed by that round)."""
+    """Per cell, the round with the smallest median; ratios recomputed from the best cells."""
     best = list(rounds[0])
     for cells in rounds[1:]:
         for i, c in enumerate(cells):
-            if c.median_s is not None and (best[i].median_s is None
-                                           or c.median_s < best[i].median_s):
+            held = best[i].median_s
+            if c.median_s is not None and (held is None or c.median_s < held):
                 best[i] = c
     floors = {c.workload: c.median_s for c in best if c.library == "floor"}
     for c in best:

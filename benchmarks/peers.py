@@ -207,8 +207,9 @@ def argus_expr(node: ast.Node) -> Any:
             if isinstance(node, ast.Until):
                 return argus.Until(argus_expr(node.left), argus_expr(node.right),
                                    interval=window)
-            op = argus.Always if isinstance(node, ast.Always) else argus.Eventually
-            return op(argus_expr(node.operand), interval=window)
+            if isinstance(node, ast.Always):
+                return argus.Always(argus_expr(node.operand), interval=window)
+            return argus.Eventually(argus_expr(node.operand), interval=window)
     raise Unsupported(f"argus adapter does not translate `{type(node).__name__}`")
 
 
