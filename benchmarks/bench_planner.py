@@ -13,7 +13,8 @@ milliseconds per control step of
 - `pytorch-mppi`: `pytorch_mppi.MPPI` with the same samples, horizon and generations (one
   `command` per generation, the spec scored as its terminal cost over the whole trace);
 
-and each one's overhead share, `1 - rollout / step`, and its ratio to pytorch-mppi. A second
+and each one's own work (the same method timed with a free model: optimiser, spec, glue), its
+share of the step, and the step's ratio to pytorch-mppi. A second
 table times one control step's optimiser work alone (no model) for each way of driving pycma,
 which is where the settings in `mbrl.optim.PyCMA` come from.
 
@@ -84,6 +85,11 @@ def build_task(model_path: str | None) -> tuple[Callable[..., torch.Tensor],
     return dynamics, objective, described
 
 
+def free_dynamics(states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+    """A model that costs (almost) nothing: the same shapes, one elementwise op."""
+    return states + 0.01 * actions
+
+
 def rollout_only(dynamics: Callable[..., torch.Tensor], objective: Callable | None, H: int,
                  iterations: int, samples: int) -> Step:
     generator = torch.Generator().manual_seed(0)
@@ -142,6 +148,24 @@ def mppi_step(dynamics: Callable[..., torch.Tensor], objective: Callable, H: int
         return action
 
     return step
+
+
+def methods_on(model: Callable[..., torch.Tensor], objective: Callable, H: int,
+               iterations: int, samples: int) -> dict[str, Step]:
+    """Every method timed in the main table, on `model`."""
+    import cma  # type: ignore[import-untyped]
+
+    return {
+        "rollout": rollout_only(model, None, H, iterations, samples),
+        "rollout + spec": rollout_only(model, objective, H, iterations, samples),
+        "planner[cma] (pycma)": planner_step(model, objective, H, iterations, samples, "cma"),
+        "planner[cma+BoundTransform]": planner_step(
+            model, objective, H, iterations, samples, "cma",
+            {"BoundaryHandler": cma.BoundTransform, "bounds": [-1, 1]}),
+        "planner[cma-vec]": planner_step(model, objective, H, iterations, samples, "cma-vec"),
+        "planner[cem]": planner_step(model, objective, H, iterations, samples, "cem"),
+        "pytorch-mppi": mppi_step(model, objective, H, iterations, samples),
+    }
 
 
 def optimiser_variants(H: int, iterations: int, samples: int) -> dict[str, Step]:
@@ -230,32 +254,25 @@ def main(argv: list[str] | None = None) -> int:
           f"{platform.processor() or platform.machine()}, {os.cpu_count()} cpus; "
           f"median of {args.steps} control steps\n")
     results: dict[str, Any] = {"model": described, "threads": args.threads, "configs": {}}
-    import cma  # type: ignore[import-untyped]
-
     for config in args.configs.split(","):
         H, iterations, samples = (int(v) for v in config.split("x"))
-        methods: dict[str, Step] = {
-            "rollout": rollout_only(dynamics, None, H, iterations, samples),
-            "rollout + spec": rollout_only(dynamics, objective, H, iterations, samples),
-            "planner[cma] (pycma)": planner_step(dynamics, objective, H, iterations, samples,
-                                                 "cma"),
-            "planner[cma+BoundTransform]": planner_step(
-                dynamics, objective, H, iterations, samples, "cma",
-                {"BoundaryHandler": cma.BoundTransform, "bounds": [-1, 1]}),
-            "planner[cma-vec]": planner_step(dynamics, objective, H, iterations, samples,
-                                               "cma-vec"),
-            "planner[cem]": planner_step(dynamics, objective, H, iterations, samples, "cem"),
-            "pytorch-mppi": mppi_step(dynamics, objective, H, iterations, samples),
-        }
-        times = time_interleaved(methods, states, args.warmup)
-        medians = {name: statistics.median(t) for name, t in times.items()}
+        # The same methods with the model replaced by a free one time each method's own work
+        # (optimiser, spec, glue) directly, instead of as a small difference of two noisy
+        # numbers on a shared machine.
+        real = methods_on(dynamics, objective, H, iterations, samples)
+        free = methods_on(free_dynamics, objective, H, iterations, samples)
+        times = time_interleaved({**real, **{f"free:{k}": v for k, v in free.items()}},
+                                 states, args.warmup)
+        medians = {name: statistics.median(times[name]) for name in real}
+        own = {name: statistics.median(times[f"free:{name}"]) for name in real}
         floor, mppi = medians["rollout"], medians["pytorch-mppi"]
         print(f"## H={H}, {iterations} iterations x {samples} samples\n")
-        print("| method | ms / step (median) | overhead (1 - rollout/step) | / pytorch-mppi |")
-        print("|---|---:|---:|---:|")
+        print("| method | ms / step | own work, ms (free model) | own share | / pytorch-mppi |")
+        print("|---|---:|---:|---:|---:|")
         for name, ms in medians.items():
-            print(f"| {name} | {ms:.1f} | {1 - floor / ms:.0%} | {ms / mppi:.2f} |")
-        print()
+            share = "" if name == "rollout" else f"{own[name] / ms:.0%}"
+            print(f"| {name} | {ms:.1f} | {own[name]:.1f} | {share} | {ms / mppi:.2f} |")
+        print(f"\nrollout floor {floor:.1f} ms; own share = own work / ms per step.\n")
         variants = time_interleaved(optimiser_variants(H, iterations, samples), states,
                                     args.warmup)
         optimiser_ms = {name: statistics.median(t) for name, t in variants.items()}
@@ -264,7 +281,7 @@ def main(argv: list[str] | None = None) -> int:
         for name, ms in optimiser_ms.items():
             print(f"| {name} | {ms:.1f} |")
         print()
-        results["configs"][config] = {"step": medians, "optimiser": optimiser_ms}
+        results["configs"][config] = {"step": medians, "own": own, "optimiser": optimiser_ms}
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=2) + "\n")
     return 0
