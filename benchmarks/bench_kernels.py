@@ -425,7 +425,8 @@ def stlc_gradient(work: Workload, trace: np.ndarray) -> np.ndarray:
 
 
 def run_workload(work: Workload, budget: Budget, memory_cap: float,
-                 forward_times: dict[str, float]) -> list[Cell]:
+                 forward_times: dict[str, float],
+                 libraries: Sequence[str] = LIBRARIES) -> list[Cell]:
     rng = np.random.default_rng([SEED, zlib_crc(work.key.removesuffix(" backward"))])
     trace = work.make_trace(rng, work.batch, work.steps)
     floor = Cell(work.key, "floor", match=Match("n/a"), note="np.min over the trace array")
@@ -446,23 +447,30 @@ def run_workload(work: Workload, budget: Budget, memory_cap: float,
 
     if work.backward:
         grad = stlc_gradient(work, trace)
-        cell, _ = stlc_cell(work, trace, "torch", budget, None)
-        cell.match = Match("reference", "gradient")
-        cells.append(cell)
-        cells.append(stlcg_backward_cell(work, trace, budget, grad))
+        if "stlc-torch" in libraries:
+            cell, _ = stlc_cell(work, trace, "torch", budget, None)
+            cell.match = Match("reference", "gradient")
+            cells.append(cell)
+        stlcg = next(p for p in peers.PEERS if p.name == "stlcg++")
+        if stlcg.name in libraries and peers.import_error(stlcg) is None:
+            cells.append(stlcg_backward_cell(work, trace, budget, grad))
         for c in cells[1:]:
             forward = forward_times.get(c.library)
             c.ratio_forward = None if forward is None or c.median_s is None else (
                 c.median_s / forward)
-        for name in ("stlc-numpy", "rtamt", "argus"):
-            cells.append(Cell(work.key, name, note="n/a: not differentiable"))
+        cells += [Cell(work.key, name, note="n/a: not differentiable")
+                  for name in ("stlc-numpy", "rtamt", "argus") if name in libraries]
     else:
         reference = stlc_signal(work.spec.formula)
         for backend in ("numpy", "torch"):
+            if f"stlc-{backend}" not in libraries:
+                continue
             cell, _ = stlc_cell(work, trace, backend, budget,
                                 None if backend == "numpy" else reference)
             cells.append(cell)
         for peer in peers.PEERS:
+            if peer.name not in libraries:
+                continue
             cell, values = peer_cell(peer, work, trace, budget, memory_cap)
             if values is not None:
                 check_peer(cell, peer, work, values, stlc_signal)
@@ -522,7 +530,7 @@ def markdown(cells: list[Cell], keys: list[str]) -> str:
     """The library x workload table, then one detail row per cell."""
     lines = ["| library | " + " | ".join(keys) + " | values match stlc |",
              "|---" * (len(keys) + 2) + "|"]
-    for lib in LIBRARIES:
+    for lib in [name for name in LIBRARIES if any(c.library == name for c in cells)]:
         mine = {c.workload: c for c in cells if c.library == lib}
         row = [_cell_text(mine[k]) if k in mine else "" for k in keys]
         summary = "—" if lib == "floor" else _values_summary(lib, list(mine.values()))
@@ -637,18 +645,20 @@ def best_of(rounds: list[list[Cell]]) -> list[Cell]:
 
 
 def run(quick: bool, rounds: int, memory_cap: float, progress: bool = False,
-        clock: str = "cpu") -> tuple[list[Cell], list[str]]:
+        clock: str = "cpu", only: Sequence[str] = (), libraries: Sequence[str] = LIBRARIES,
+        ) -> tuple[list[Cell], list[str]]:
     import torch
 
     torch.set_num_threads(THREADS)
     budget = replace(QUICK if quick else FULL, clock=clock)
-    works = workloads(quick)
+    works = [w for w in workloads(quick)
+             if not only or any(w.key.startswith(prefix) for prefix in only)]
     all_rounds = []
     for _ in range(rounds):
         cells: list[Cell] = []
         forward: dict[str, float] = {}
         for work in works:
-            got = run_workload(work, budget, memory_cap, forward)
+            got = run_workload(work, budget, memory_cap, forward, libraries)
             if progress:
                 print(f"{work.key}: " + ", ".join(
                     f"{c.library} {format_seconds(c.median_s) if c.median_s else c.note}"
@@ -723,6 +733,12 @@ def main(argv: Sequence[str] | None = None) -> int:
                              "wall: elapsed time")
     parser.add_argument("--progress", action="store_true",
                         help="print each workload's times to stderr as it finishes")
+    parser.add_argument("--only", action="append", metavar="PREFIX",
+                        help="run only workloads whose key starts with PREFIX (repeatable), "
+                             "e.g. --only W2")
+    parser.add_argument("--libraries", metavar="A,B",
+                        help="comma-separated subset of " + ", ".join(LIBRARIES[1:])
+                             + " (the floor always runs)")
     parser.add_argument("--profile", metavar="WORKLOAD",
                         help="instead of the benchmark, profile stlc on one workload, e.g. W1")
     args = parser.parse_args(argv)
@@ -734,8 +750,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(profile(args.profile, args.quick))
         return 0
     load_before = os.getloadavg()[0]
+    libraries = LIBRARIES if args.libraries is None else ("floor", *args.libraries.split(","))
+    unknown = sorted(set(libraries) - set(LIBRARIES))
+    if unknown:
+        parser.error(f"--libraries: unknown {', '.join(unknown)}; choose from "
+                     + ", ".join(LIBRARIES[1:]))
     cells, keys = run(args.quick, max(1, args.rounds), args.peer_memory_gib * 2.0**30,
-                      progress=args.progress, clock=args.clock)
+                      progress=args.progress, clock=args.clock, only=args.only or (),
+                      libraries=libraries)
+    if not cells:
+        parser.error("--only matched no workload")
     info = machine()
     budget = replace(QUICK if args.quick else FULL, clock=args.clock)
     print(f"# stlc kernel benchmark{' (--quick sizes)' if args.quick else ''}\n")
