@@ -23,8 +23,9 @@ from __future__ import annotations
 
 import os
 
-# Every library runs single-threaded, so the numbers do not depend on what the other users of
-# a shared machine are doing with the second core. Must precede the numpy/torch imports.
+# Every library runs on one thread, so they are compared core for core and a second core
+# (busy with other users on the shared machine) cannot help one of them. Must precede the
+# numpy/torch imports, which read these once.
 for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
     os.environ[_var] = "1"
 
@@ -774,6 +775,11 @@ def main(argv: Sequence[str] | None = None) -> int:
           + ("; clock: process CPU time (time.process_time)" if args.clock == "cpu"
              else "; clock: wall time (time.perf_counter)"))
     print("- cell: median (ratio to floor = np.min over the same trace array)\n")
+    print("| workload | B | T | what |\n|---|---|---|---|")
+    for work in workloads(args.quick):
+        if work.key in keys:
+            print(f"| {work.key} | {work.batch} | {work.steps:,} | {work.title} |")
+    print()
     print(markdown(cells, keys))
     print("\n## Targets (issue 3)\n")
     print(targets(cells))
