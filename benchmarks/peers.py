@@ -19,7 +19,9 @@ like (see benchmarks/README.md):
   clipped at the trace end, as stlc.
 - argus (`argus-temporal-logic`, Rust): continuous time; fed piecewise-constant signals
   sampled at t = 0, 1, ... (1 step = 1 s), which matches discrete time. Its until is the
-  non-strict one (`f` must also hold at the step where `g` is taken).
+  non-strict one (`f` must also hold at the step where `g` is taken). Version 0.1.4 also
+  ignores the upper bound of every bounded interval; that is a bug, not a semantic choice, so
+  it is not modelled here and the benchmark reports it as a MISMATCH.
 - stlcg++ (`stlcgpp`, torch): non-strict until; a *bounded* `always` pads the trace end with
   -1e9 instead of clipping the window, so only steps whose windows fit inside the trace are
   comparable. It builds T x T (until: W x T x T) masks, so `prepare` refuses workloads whose
