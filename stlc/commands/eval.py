@@ -40,7 +40,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--spec", metavar="NAME", help="evaluate only this spec")
     parser.add_argument("--signal", action="store_true",
                         help="print the robustness at every step, not only at t = 0")
-    parser.add_argument("--format", choices=("text", "json"), default="text")
+    parser.add_argument("--format", choices=("text", "json"), default="text",
+                        help="`json`: one object with each spec's robustness (infinities as "
+                             "the strings \"+inf\" and \"-inf\")")
 
 
 def encode(value: float) -> float | str:
