@@ -98,7 +98,7 @@ class AccEnv(AbstractEnv):
             "screen_width": 800,
             "screen_height": 150,
             "centering_position": [0.3, 0.5],
-            "scaling": 4.0,
+            "scaling": 7.0,
         })
         return config
 
