@@ -19,10 +19,11 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-# Smaller than the paper (2000 trajectories, 5 x 1000 samples, H = 10): a few hundred random
-# trajectories already give a good CartPole model, and H = 10 fails (docs/results.md).
-DEMO_FLAGS = ("--n-traj", "300", "--max-epochs", "40", "--horizon", "60",
-              "--iterations", "3", "--samples", "300")
+# Smaller than the paper (2000 trajectories, a 2 x 200 model, H = 10): a few hundred random
+# trajectories and a 2 x 64 model suffice, and H = 10 fails while H = 60 with 5 x 1000 samples
+# keeps robustness > 0 (docs/results.md); the small model is what makes that search cheap.
+DEMO_FLAGS = ("--n-traj", "300", "--hidden", "64", "64", "--horizon", "60",
+              "--iterations", "5", "--samples", "1000")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
