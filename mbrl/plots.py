@@ -112,10 +112,18 @@ def report(task: str, runs: Sequence[tuple[str, Path]], out: Path) -> str:
         model = Path(data["model"]["path"])
         losses = model.with_name(model.stem + "_losses.json")
         if losses.is_file() and str(losses) not in histories:
-            histories[str(losses)] = (f"N_traj={cfg['n_traj']}", json.loads(losses.read_text()))
+            from mbrl.model import load_checkpoint
+
+            meta = load_checkpoint(model)[1] if model.is_file() else {}
+            name = f"N_traj={cfg['n_traj']}"
+            if (meta.get("action_repeat") or 1) > 1:
+                name += f", repeat {meta['action_repeat']}"
+            if "train" in meta:
+                name += ", " + "×".join(str(h) for h in meta["train"]["hidden"])
+            histories[str(losses)] = (name, json.loads(losses.read_text()))
         with np.load(folder / "trajectories.npz") as tr:
             episodes = [tr[f"ep{k}_states"] for k in range(data["summary"]["episodes"])]
-        slug = "".join(c if c.isalnum() else "_" for c in label).strip("_")
+        slug = "".join(c if c.isascii() and c.isalnum() else "_" for c in label).strip("_")
         plot_episodes(adapter, kernel, episodes, out / f"episodes_{slug}.png",
                       title=f"{task}: {label}")
     if histories:
@@ -136,7 +144,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     pairs = []
     for item in args.runs:
-        label, sep, folder = item.partition("=")
+        label, sep, folder = item.rpartition("=")  # labels may hold "=", paths rarely do
         if not sep:
             parser.error(f"expected LABEL=EVAL_DIR, not {item!r}")
         pairs.append((label, Path(folder)))
