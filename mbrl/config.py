@@ -236,7 +236,7 @@ def flag_fields() -> list[tuple[str, str, Any, str]]:
     """`(section, field, type, doc)` for every config field; each becomes `--field-name`."""
     out = []
     for section, cls in SECTIONS.items():
-        docs = field_docs(cls)
+        docs = field_docs(cls)  # type: ignore[arg-type]  # classes are hashable
         for name, kind in field_types(cls).items():
             out.append((section, name, kind, docs.get(name, "")))
     names = [n for _, n, _, _ in out]

@@ -89,9 +89,11 @@ def load_spec(adapter: TaskAdapter, spec_name: str = "") -> Any:
     import stlc
 
     # `stlc.load` is the public name; older checkouts expose it only as `stlc.checker.load`
-    load = getattr(stlc, "load", None)
+    load: Callable[[Path], Any] | None = getattr(stlc, "load", None)
     if load is None:
-        from stlc.checker import load
+        from stlc.checker import load as checker_load
+
+        load = checker_load
     program = load(adapter.spec_path)
     try:
         return program.spec(spec_name or None)

@@ -68,6 +68,12 @@ _ACTIVATIONS: dict[str, Callable[[], nn.Module]] = {
 class DynamicsModel(nn.Module):
     """`predict(s, a) = s + unnormalise(mlp(normalise([s[inputs], a])))`."""
 
+    input_index: torch.Tensor
+    in_mean: torch.Tensor
+    in_std: torch.Tensor
+    out_mean: torch.Tensor
+    out_std: torch.Tensor
+
     def __init__(self, state_dim: int, action_dim: int, hidden: Sequence[int] = (200, 200),
                  activation: str = "relu", model_inputs: Sequence[bool] | None = None) -> None:
         super().__init__()
@@ -173,7 +179,7 @@ def train_model(dataset: Dataset, config: TrainConfig, *,
             batch = perm[start:start + config.batch_size]
             loss = torch.mean((model(x_train[batch]) - y_train[batch]) ** 2)
             optimiser.zero_grad(set_to_none=True)
-            loss.backward()
+            loss.backward()  # type: ignore[no-untyped-call]
             optimiser.step()
             total += loss.item() * len(batch)
         model.eval()
