@@ -5,8 +5,9 @@ trajectories.npz).
 What comes out: one markdown row per folder. FetchReach: the gripper's final distance to the goal
 (success needs < 0.05 m at the last step) and its closest approach. Parking: the closest
 approach to the goal box (max of |xg - x|, |yg - y| in metres; the spec needs < 2 m), the final
-one, and how many episodes the env ended early. ACC: the smallest gap over the episode, and the
-final gap (the spec's band is 15..50 m).
+one, and how many episodes the env ended early. ACC: the smallest gap over the episode, the
+final gap (the spec's band is 15..50 m), and for each crash its initial gap and fastest closing
+speed.
 
     python benchmarks/episode_stats.py fetchreach runs/extra/fetch-paper/eval
 """
@@ -56,8 +57,13 @@ def row(task: str, folder: Path) -> str:
         gaps = [sig(s, "d_rel") for s in states]
         smallest = np.array([g.min() for g in gaps])
         final = np.array([g[-1] for g in gaps])
+        limit = adapter.time_limit or 0
+        # an episode that ends before the time limit ended in a crash
+        crashes = ", ".join(
+            f"{g[0]:.0f} m / {sig(s, 'v_rel').min():.1f} m/s"
+            for s, g in zip(states, gaps, strict=True) if len(s) - 1 < limit) or "none"
         return (f"| {folder} | {smallest.min():.1f} | {np.median(smallest):.1f} | "
-                f"{np.median(final):.1f} | {final.min():.1f}..{final.max():.1f} |")
+                f"{np.median(final):.1f} | {final.min():.1f}..{final.max():.1f} | {crashes} |")
     raise SystemExit(f"no diagnostics for task `{task}`")
 
 
@@ -67,7 +73,8 @@ HEADERS = {
     "parking": "| eval | closest to the box, median [m] | closest, worst [m] | final, median [m] "
                "| ended early |\n|---|---:|---:|---:|---:|",
     "acc": "| eval | smallest gap [m] | smallest gap, median [m] | final gap, median [m] "
-           "| final gap range [m] |\n|---|---:|---:|---:|---:|",
+           "| final gap range [m] | crashes: initial gap / fastest closing (min v_rel) |\n"
+           "|---|---:|---:|---:|---:|---|",
 }
 
 
