@@ -50,19 +50,23 @@ class UsageError(Exception):
 
 
 def _add_config_flags(parser: argparse.ArgumentParser, sections: Sequence[str]) -> None:
+    groups = {section: parser.add_argument_group(
+        f"[{section}] settings", "defaults: mbrl/configs/TASK.toml, then --config")
+        for section in sections}
     for section, name, kind, doc in flag_fields():
         if section not in sections:
             continue
+        group = groups[section]
         flag = "--" + name.replace("_", "-")
         if kind is bool:
-            parser.add_argument(flag, dest=name, action=argparse.BooleanOptionalAction,
+            group.add_argument(flag, dest=name, action=argparse.BooleanOptionalAction,
                                 default=None, help=doc)
         elif typing.get_origin(kind) is list:
             (item,) = typing.get_args(kind)
-            parser.add_argument(flag, dest=name, type=item, nargs="+", default=None,
+            group.add_argument(flag, dest=name, type=item, nargs="+", default=None,
                                 metavar="N", help=doc)
         else:
-            parser.add_argument(flag, dest=name, type=kind, default=None,
+            group.add_argument(flag, dest=name, type=kind, default=None,
                                 metavar=kind.__name__.upper(), help=doc)
 
 
@@ -71,8 +75,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="mbrl", description="Model-based RL from STL specs: learned dynamics + MPC.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for command, (help_text, sections) in COMMANDS.items():
-        p = sub.add_parser(command, help=help_text, description=help_text,
-                           formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+        p = sub.add_parser(command, help=help_text, description=help_text)
         p.add_argument("task", help="task name, e.g. cartpole or mountaincar")
         p.add_argument("--config", type=Path, help="TOML file with [collect]/[train]/[plan]/"
                        "[evaluate] sections, applied on top of the task's defaults")
