@@ -10,7 +10,7 @@ to warm-start the next control step.
 Backends (`make_optimizer(name, ...)`):
 
 - ``"cma"``: pycma's `CMAEvolutionStrategy` (the user's named dependency), configured to be cheap:
-  no boundary handler (its per-solution transforms tripled the cost; we clip ourselves), no log
+  no boundary handler (its per-solution transforms doubled the cost; we clip ourselves), no log
   files, no printing, `ask_geno` instead of `ask`, fitness as a list, no per-solution repair in
   `tell`. What remains is pycma's per-solution bookkeeping (docs/planner.md has the numbers).
 - ``"cma-vec"``: the standard (mu/mu_w, lambda)-CMA-ES of Hansen's tutorial (arXiv:1604.00772,
@@ -20,14 +20,14 @@ Backends (`make_optimizer(name, ...)`):
   a cheap baseline.
 
 The arithmetic is numpy float64 on the CPU (D and the population are small); keep numpy's BLAS at
-one thread (`OPENBLAS_NUM_THREADS=1`) while torch runs the model on all cores: on a loaded box the
-same updates as torch ops, which join torch's thread pool, took 40x longer with 2 threads.
+one thread (`OPENBLAS_NUM_THREADS=1`) so it never competes with the model's torch threads. (The
+same updates as torch ops joined torch's thread pool and were many times slower on a loaded box.)
 
 Bounds: candidates are sampled from the Gaussian and *clipped* into the box (projection repair);
 every backend updates from the clipped candidates, the ones that were evaluated, so the mean
 stays inside the box even where the objective is flat beyond a bound (a saturated action).
-Telling the unclipped samples instead let pycma's mean drift to 2.4-3.2 in a [-1, 1] box within
-five generations. `tell` needs the very tensor the last `ask` returned.
+Telling the unclipped samples instead lets the mean drift out of the box. `tell` needs the very
+tensor the last `ask` returned.
 The iteration count is the caller's: nothing here stops early (pycma's `stop()` would fire on
 flat fitness, which is common for robustness near a saturated margin).
 """
@@ -144,8 +144,9 @@ class PyCMA(BoxOptimizer):
     state around every call, so runs are reproducible and other numpy users are undisturbed.
     """
 
-    # Why each default: the boundary handler re-maps every solution in Python (3x the cost at
-    # 1000 samples; we clip ourselves); verb_log=0 writes no `outcmaes/` files; the rest silence
+    # Why each default: the boundary handler re-maps every solution in Python (2x the cost at
+    # 1000 samples, bench_planner; we clip ourselves); verb_log=0 writes no `outcmaes/` files;
+    # the rest silence
     # output. The seed is NaN ("leave numpy's RNG alone") because we manage the state ourselves.
     CHEAP_OPTIONS: Mapping[str, Any] = {
         "BoundaryHandler": None,
@@ -177,8 +178,8 @@ class PyCMA(BoxOptimizer):
                 lambda: cma.CMAEvolutionStrategy(self._mean.copy(), self.sigma0, opts))
         # With no bounds, scaling or integer variables pycma's phenotype is its genotype, so
         # `ask_geno` returns the same samples as `ask` without the per-solution copy and archive
-        # insert (a quarter of the cost at 1000 samples); `tell` then meets every solution as
-        # new, which with check_points=False costs one copy each.
+        # insert (a third of the remaining cost at 1000 samples, bench_planner); `tell` then
+        # meets every solution as new, which with check_points=False costs one copy each.
         es = self._es
         self._geno_is_pheno = bool(es.gp.isidentity and not es.boundary_handler.has_bounds()
                                    and not len(es.opts["integer_variables"] or ()))
@@ -203,7 +204,7 @@ class PyCMA(BoxOptimizer):
     def _update(self, candidates: np.ndarray, costs: np.ndarray) -> None:
         # Otherwise pycma finds a solution in its archive by content: unclipped rows go back as
         # its own arrays (a hit), only clipped ones as new arrays. check_points=False skips its
-        # per-solution Mahalanobis repair of new ones, which doubled the cost of `tell`.
+        # per-solution Mahalanobis repair of new ones (10-25% of the step, bench_planner).
         if self._geno_is_pheno:
             solutions = list(candidates)
         else:
