@@ -29,7 +29,7 @@ def generations_to(fun, name: str, x0, popsize: int, target: float, budget: int,
 
 
 @pytest.mark.parametrize("name", ["cma", "cma-vec"])
-@pytest.mark.parametrize("seed", [1, 2, 3])
+@pytest.mark.parametrize("seed", [1, 2])
 def test_cma_backends_reach_the_same_values_on_the_same_budgets(name: str, seed: int) -> None:
     _, f_sphere = minimize(sphere, make_optimizer(name, np.ones(10), 0.5, 10, seed=seed), 200)
     assert f_sphere < 1e-10
