@@ -211,7 +211,7 @@ class PyCMA(BoxOptimizer):
             solutions = list(self._pycma_solutions)
             for i in np.flatnonzero((candidates != self._sampled).any(1)):
                 solutions[i] = candidates[i]
-        fitness = np.minimum(costs, 1e300).tolist()  # pycma warns on inf
+        fitness = np.clip(costs, -1e300, 1e300).tolist()  # pycma warns on infinities
         with warnings.catch_warnings():
             # `ask_geno` does not start pycma's timer; its first `tell` says so, then starts it.
             warnings.filterwarnings("ignore", message='.*"timer" attribute not found')

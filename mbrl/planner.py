@@ -20,6 +20,7 @@ from the previous step's final mean shifted by one step, its last action repeate
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -131,8 +132,10 @@ class MPCPlanner:
             score = self.objective(trace)
             if score.shape != (N,):
                 raise ValueError(f"objective returned shape {tuple(score.shape)}, expected ({N},)")
-            # A diverging rollout (NaN/inf) must lose, not win or crash the optimiser.
-            score = torch.nan_to_num(score.to(torch.float64), nan=-1e30, posinf=-1e30, neginf=-1e30)
+            # A diverging rollout (NaN) must lose; +-inf are real robustness values (a satisfied
+            # or violated bool spec) and keep their order.
+            score = score.to(torch.float64)
+            score = torch.where(torch.isnan(score), -math.inf, score)
             i = int(torch.argmax(score))
             per_generation.append(float(score[i]))
             if per_generation[-1] > best_score:

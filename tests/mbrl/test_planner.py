@@ -174,6 +174,19 @@ def test_a_diverging_model_does_not_win() -> None:
     assert mpc.act(np.array([2.0]))[0] >= 0  # the target is behind, but negative actions blow up
 
 
+@pytest.mark.parametrize("optimizer", sorted(OPTIMIZERS))
+def test_infinite_robustness_keeps_its_order(optimizer: str) -> None:
+    # A bool spec's robustness is +inf where it holds and -inf where it fails.
+    def pushes_right(trace: torch.Tensor) -> torch.Tensor:
+        moved = trace[:, 1, 0] - trace[:, 0, 0]
+        return torch.where(moved > 0.05, torch.inf, -torch.inf)
+
+    mpc = MPCPlanner(integrator, pushes_right, -1.0, 1.0, horizon=3, iterations=2, samples=20,
+                     optimizer=optimizer)
+    assert mpc.act(np.array([0.0]))[0] > 0.5
+    assert mpc.last_plan is not None and mpc.last_plan.robustness == np.inf
+
+
 def test_bad_arguments_are_rejected_early() -> None:
     with pytest.raises(ValueError, match="did you mean `cma`"):
         planner("cmaa")
