@@ -237,20 +237,26 @@ def _mean_std(values: Sequence[float]) -> tuple[float, float]:
 
 
 def summarise(results: Sequence[EpisodeResult]) -> dict[str, Any]:
-    rho = _mean_std([r.robustness for r in results])
-    reward = _mean_std([r.reward for r in results])
-    seconds = _mean_std([r.seconds for r in results])
-    successes = [r.success for r in results if r.success is not None]
-    steps = sum(r.steps for r in results)
+    return summarise_rows([r.row() for r in results])
+
+
+def summarise_rows(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """The summary of episode rows (`EpisodeResult.row()`, or `results.json`'s `episodes`)."""
+    rho = _mean_std([r["robustness"] for r in rows])
+    reward = _mean_std([r["reward"] for r in rows])
+    seconds = _mean_std([r["seconds"] for r in rows])
+    successes = [r["success"] for r in rows if r["success"] is not None]
+    steps = sum(r["steps"] for r in rows)
     return {
-        "episodes": len(results),
+        "episodes": len(rows),
         "robustness_mean": rho[0], "robustness_std": rho[1],
-        "robustness_min": float(min(r.robustness for r in results)),
-        "satisfied": sum(r.satisfied for r in results),
+        "robustness_min": float(min(r["robustness"] for r in rows)),
+        "satisfied": sum(r["robustness"] > 0 for r in rows),
         "reward_mean": reward[0], "reward_std": reward[1],
+        "reward_min": float(min(r["reward"] for r in rows)),
         "success": sum(bool(s) for s in successes) if successes else None,
         "seconds_per_episode_mean": seconds[0], "seconds_per_episode_std": seconds[1],
-        "seconds_per_step": sum(r.seconds for r in results) / max(steps, 1),
+        "seconds_per_step": sum(r["seconds"] for r in rows) / max(steps, 1),
     }
 
 

@@ -87,8 +87,8 @@ def plot_episodes(adapter: Any, kernel: Any, episodes: Sequence[np.ndarray], pat
     return path
 
 
-def report(task: str, runs: Sequence[tuple[str, Path]], out: Path) -> str:
-    """A results table for `runs` (label, eval folder) and their figures under `out`.
+def report(task: str, runs: Sequence[tuple[str, Sequence[Path]]], out: Path) -> str:
+    """A results table for `runs` (label, eval folders) and their figures under `out`.
 
     Each eval folder is what `mbrl evaluate --out` wrote; its model's loss history is read from
     the checkpoint's `<stem>_losses.json` beside the model. Returns the markdown table.
@@ -96,19 +96,27 @@ def report(task: str, runs: Sequence[tuple[str, Path]], out: Path) -> str:
     import json
 
     from mbrl.envs import get_adapter
-    from mbrl.evaluate import compile_kernel, markdown_table
+    from mbrl.evaluate import compile_kernel, markdown_table, summarise_rows
 
     adapter = get_adapter(task)
     kernel = compile_kernel(adapter)
     out.mkdir(parents=True, exist_ok=True)
     rows = []
     histories: dict[str, tuple[str, dict[str, Any]]] = {}
-    for label, folder in runs:
-        data = json.loads((folder / "results.json").read_text())
+    for label, folders in runs:
+        # several folders under one label are pooled (the same settings on more seeds)
+        parts = [json.loads((f / "results.json").read_text()) for f in folders]
+        data = parts[0]
         plan = data["config"]["plan"]
         cfg = {"n_traj": data["model"]["n_traj"], "iterations": plan["iterations"],
                "samples": plan["samples"], "horizon": plan["horizon"]}
-        rows.append((label, cfg, data["summary"]))
+        for other in parts[1:]:
+            o_plan = other["config"]["plan"]
+            if ({k: o_plan[k] for k in ("iterations", "samples", "horizon")}
+                    != {k: cfg[k] for k in ("iterations", "samples", "horizon")}
+                    or other["model"]["path"] != data["model"]["path"]):
+                raise ValueError(f"`{label}`: pooled folders differ in model or plan settings")
+        rows.append((label, cfg, summarise_rows([e for p in parts for e in p["episodes"]])))
         model = Path(data["model"]["path"])
         losses = model.with_name(model.stem + "_losses.json")
         if losses.is_file() and str(losses) not in histories:
@@ -121,8 +129,10 @@ def report(task: str, runs: Sequence[tuple[str, Path]], out: Path) -> str:
             if "train" in meta:
                 name += ", " + "×".join(str(h) for h in meta["train"]["hidden"])
             histories[str(losses)] = (name, json.loads(losses.read_text()))
-        with np.load(folder / "trajectories.npz") as tr:
-            episodes = [tr[f"ep{k}_states"] for k in range(data["summary"]["episodes"])]
+        episodes = []
+        for folder, part in zip(folders, parts, strict=True):
+            with np.load(folder / "trajectories.npz") as tr:
+                episodes += [tr[f"ep{k}_states"] for k in range(part["summary"]["episodes"])]
         slug = "".join(c if c.isascii() and c.isalnum() else "_" for c in label).strip("_")
         plot_episodes(adapter, kernel, episodes, out / f"episodes_{slug}.png",
                       title=f"{task}: {label}")
@@ -139,7 +149,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         prog="python -m mbrl.plots",
         description="results table and figures for evaluation folders of one task")
     parser.add_argument("task")
-    parser.add_argument("runs", nargs="+", metavar="LABEL=EVAL_DIR")
+    parser.add_argument("runs", nargs="+", metavar="LABEL=EVAL_DIR[,EVAL_DIR...]",
+                        help="one table row per label; several folders are pooled")
     parser.add_argument("--out", type=Path, required=True, help="figure folder")
     args = parser.parse_args(argv)
     pairs = []
@@ -147,7 +158,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         label, sep, folder = item.rpartition("=")  # labels may hold "=", paths rarely do
         if not sep:
             parser.error(f"expected LABEL=EVAL_DIR, not {item!r}")
-        pairs.append((label, Path(folder)))
+        pairs.append((label, [Path(f) for f in folder.split(",")]))
     print(report(args.task, pairs, args.out), end="")
     return 0
 
