@@ -35,8 +35,9 @@ BACKENDS: tuple[Backend, ...] = ("numpy", "torch")
 class Instr:
     """`v[dest] = kind(v[args]..., *params)`; `signal` reads a column, `const` is a number.
 
-    Beyond the IR kinds, `first` is x[..., 0] and `headmin`/`headmax` reduce x[..., :w + 1]:
-    the value at t = 0 of a window over x, without computing the window at every step.
+    Beyond the IR kinds, `first` is x[..., 0], `last` x[..., -1], and `headmin`/`headmax`
+    reduce x[..., :w + 1]: the value at t = 0 of a window over x, without computing the window
+    at every step.
     """
 
     dest: int
@@ -54,11 +55,24 @@ class Plan:
     at_zero: bool
 
 
-def schedule(root: Op, *, at_zero: bool) -> Plan:
-    """The instructions computing `root`'s whole signal, or (`at_zero`) only its t = 0 value."""
+def schedule(root: Op, *, at_zero: bool, exact: bool = True) -> Plan:
+    """The instructions computing `root`'s whole signal, or (`at_zero`) only its t = 0 value.
+
+    At t = 0 a window is a reduction, and (`exact`, i.e. not smooth) reductions are pushed
+    towards the trace columns by identities that hold exactly in IEEE arithmetic, NaN and
+    +-inf included (docs/semantics.md, "Cost"): the min over a window of `c - e` is
+    `c - (max of e)` (rounding is monotone), of `e + c` is `(min of e) + c`, of `-e` is
+    `-(max of e)`; and `eventually always x` at t = 0 is `max(x(T - 1), min of x)`. Each
+    replaces a pass over a whole `(..., T)` signal by one over `(...)` values. The min of
+    `min(a, b)` is also `min(min of a, min of b)`, but that is not used: a reduction over a
+    short time axis costs numpy T - 1 calls (`NumpyOps._reduce`), more than the pointwise
+    `min` it would save (measured on the W1 benchmark: 7.4x the floor against 6.2x).
+    """
     instrs: list[Instr] = []
     full: dict[int, int] = {}
     first: dict[int, int] = {}
+    heads: dict[tuple[int, str, float], int] = {}
+    lasts: dict[int, int] = {}
 
     def emit(kind: str, args: tuple[int, ...], params: tuple[ir.Param, ...]) -> int:
         instrs.append(Instr(len(instrs), kind, args, params))
@@ -78,10 +92,54 @@ def schedule(root: Op, *, at_zero: bool) -> Plan:
         elif node.kind in ir.POINTWISE:
             out = emit(node.kind, tuple(value_at_zero(a) for a in node.args), node.arg)
         elif node.kind in ("winmin", "winmax"):
-            out = emit("head" + node.kind[3:], (signal_of(node.args[0]),), node.arg)
+            out = head(node.kind[3:], node.args[0], float(node.arg[0]))
         else:
             out = emit("first", (signal_of(node),), ())
         first[id(node)] = out
+        return out
+
+    def value_at_last(node: Op) -> int:
+        """x(T - 1), sliced from x's whole signal (which its reduction computes anyway)."""
+        if id(node) not in lasts:
+            lasts[id(node)] = emit("last", (signal_of(node),), ())
+        return lasts[id(node)]
+
+    def head(kind: str, node: Op, w: float) -> int:
+        """min or max (`kind`) of `node` over t in [0, min(w, T - 1)] (never empty)."""
+        key = (id(node), kind, w)
+        if key in heads:
+            return heads[key]
+        other = "max" if kind == "min" else "min"
+        a = node.args
+        consts = [x.kind == "const" for x in a]
+        if not exact:
+            out = emit("head" + kind, (signal_of(node),), (w,))
+        elif node.kind == "const":
+            out = signal_of(node)
+        elif node.kind == "neg":
+            out = emit("neg", (head(other, a[0], w),), ())
+        elif node.kind == "sub" and consts == [True, False]:
+            out = emit("sub", (signal_of(a[0]), head(other, a[1], w)), ())
+        elif node.kind in ("sub", "add") and consts == [False, True]:
+            out = emit(node.kind, (head(kind, a[0], w), signal_of(a[1])), ())
+        elif node.kind == "add" and consts == [True, False]:
+            out = emit("add", (signal_of(a[0]), head(kind, a[1], w)), ())
+        elif node.kind == "win" + kind:
+            out = head(kind, a[0], w + float(node.arg[0]))
+        elif kind == "max" and node.kind == "winmin" and w == math.inf \
+                and float(node.arg[0]) == math.inf:
+            # max over t of min over [t, T - 1]: the suffix minimum grows with t, so the
+            # largest is the last, x(T - 1); the min of x brings in any NaN the definition
+            # reads (it is NaN exactly when some x(t) is, and otherwise <= x(T - 1)).
+            low = head("min", a[0], math.inf)
+            out = emit("max", (value_at_last(a[0]), low), ())
+        elif kind == "min" and node.kind == "winmax" and w == math.inf \
+                and float(node.arg[0]) == math.inf:
+            high = head("max", a[0], math.inf)
+            out = emit("min", (value_at_last(a[0]), high), ())
+        else:
+            out = emit("head" + kind, (signal_of(node),), (w,))
+        heads[key] = out
         return out
 
     result = value_at_zero(root) if at_zero else signal_of(root)
@@ -148,6 +206,8 @@ def _render(plan: Plan, name: str, doc: str) -> list[str]:
             expr = f"OPS.{ins.kind}({', '.join(args)})"
         elif ins.kind == "first":
             expr = f"{args[0]}[..., 0]"
+        elif ins.kind == "last":
+            expr = f"{args[0]}[..., -1]"
         elif ins.kind in ("headmin", "headmax"):
             expr = f"head(OPS, {args[0]}, {params[0]}, {ins.kind[4:]!r})"
         elif ins.kind in ("winmin", "winmax", "until", "shift", "rev"):
@@ -163,14 +223,14 @@ def _render(plan: Plan, name: str, doc: str) -> list[str]:
     return lines
 
 
-def kernel_functions(root: Op) -> str:
+def kernel_functions(root: Op, *, exact: bool = True) -> str:
     """`robustness(trace)` and `robustness_signal(trace)` computing `root`, as Python source.
 
     They use the names `OPS` (an op table), `SIGNALS`, `READS`, `math` and the window
     primitives (`stlc.backends.window.PRIMITIVES`), which the caller provides.
     """
     return "\n\n\n".join([
-        "\n".join(_render(schedule(root, at_zero=True), "robustness",
+        "\n".join(_render(schedule(root, at_zero=True, exact=exact), "robustness",
                           "Robustness at t = 0, shape (...).")),
         "\n".join(_render(schedule(root, at_zero=False), "robustness_signal",
                           "Robustness at every step, shape (..., T).")),
@@ -231,6 +291,6 @@ def generate(spec: Spec, backend: Backend = "numpy", *, smooth: float | None = N
             f"SMOOTH = {smooth_text}",
             f"OPS = {ops_class}(SMOOTH)",
         ]),
-        kernel_functions(root).rstrip("\n"),
+        kernel_functions(root, exact=smooth is None).rstrip("\n"),
     ]
     return "\n\n\n".join(parts) + "\n"

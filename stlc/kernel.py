@@ -73,7 +73,7 @@ class Kernel:
                                    if n.kind == "signal"}))
         # The kernel runs the same straight-line code `stlc compile` writes out, over the
         # in-process op table and window primitives.
-        self.source = kernel_functions(self.ir)
+        self.source = kernel_functions(self.ir, exact=smooth is None)
         namespace: dict[str, Any] = {"OPS": self.ops, "SIGNALS": self.names,
                                      "READS": self.reads, "math": math, "Any": Any,
                                      **window.PRIMITIVES}

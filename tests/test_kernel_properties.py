@@ -77,11 +77,17 @@ def test_nan_propagates(formula: ast.Node, trace: np.ndarray, data: st.DataObjec
     trace[at, column] = math.nan
     want = np.array(evaluate(formula, as_mapping(trace), steps))
     for backend in ("numpy", "torch"):
-        got = np.asarray(stlc.compile(spec(formula), backend).signal(
-            torch.from_numpy(trace) if backend == "torch" else trace))
+        kernel = stlc.compile(spec(formula), backend)
+        arg = torch.from_numpy(trace) if backend == "torch" else trace
+        got = np.asarray(kernel.signal(arg))
         assert np.isnan(got[np.isnan(want)]).all()
         keep = ~np.isnan(got)
         close(got[keep], want[keep])
+        # The t = 0 plan is rewritten (reductions pushed to the columns): same contract.
+        first = float(np.asarray(kernel(arg)))
+        assert math.isnan(first) or not math.isnan(want[0])
+        if not math.isnan(first):
+            close(np.array(first), want[0])
 
 
 def both(a: ast.Node, b: ast.Node, trace: np.ndarray, tol: float = 1e-12) -> None:

@@ -96,6 +96,44 @@ def test_long_windows_match_reference(formula: ast.Node, steps: int) -> None:
     np.testing.assert_allclose(signal(formula, x, y, backend="torch"), want)
 
 
+NUM = ast.Num
+
+
+@pytest.mark.parametrize("backend", ["numpy", "torch"])
+@pytest.mark.parametrize("formula", [
+    ast.Eventually(None, ast.Always(None, X_POS)),
+    ast.Always(None, ast.Eventually(None, X_POS)),
+    ast.Always(None, ast.Compare("<", ast.Call("abs", (ast.Name("x"),)), NUM(0.5))),
+    ast.Always(iv(0, 2), ast.Compare("<", ast.Name("x"), ast.Name("y"))),
+    ast.Eventually(iv(0, 3), ast.Not(ast.Compare("<", NUM(1.0), ast.Name("x")))),
+    ast.Always(None, ast.And(ast.Compare(">", ast.BinOp("+", ast.Name("x"), NUM(2.0)),
+                                         NUM(1.0)),
+                             ast.Compare("<", ast.BinOp("+", NUM(3.0), ast.Name("y")),
+                                         NUM(0.0)))),
+    ast.Eventually(None, ast.Always(None, ast.Or(X_POS, Y_POS))),
+    ast.Always(iv(0, 1), ast.Always(iv(0, 2), X_POS)),
+], ids=str)
+@pytest.mark.parametrize("x", [
+    [3.0, -1.0, 2.0, 5.0, 0.0], [INF, 1.0, -INF, 2.0, 0.5], [1.0, math.nan, 2.0, 0.0, 4.0],
+    [INF, INF, INF, INF, INF], [-INF] * 5, [2.0, 1.0, 0.0, -1.0, math.nan], [7.0],
+], ids=str)
+def test_value_at_zero_rewrites_are_exact(formula: ast.Node, x: list[float],
+                                          backend: str) -> None:
+    """The t = 0 plan (reductions pushed through min/max, +-c, -, and `F G x` read as
+    max(x(T - 1), min x)) gives the definition's value, bit for bit, at +-inf and NaN too."""
+    y = [v * -0.5 + 1.0 for v in x]
+    want = evaluate(formula, {"x": x, "y": y, "b": [0.0] * len(x)}, len(x))[0]
+    trace = np.array([x, y, [0.0] * len(x)], dtype=np.float64).T
+    kernel = stlc.compile(Spec("t", formula, SCHEMA), backend)  # type: ignore[arg-type]
+    got = float(np.asarray(kernel(torch.from_numpy(trace) if backend == "torch" else trace)))
+    if math.isnan(want):
+        assert math.isnan(got)
+    else:
+        assert got == want
+    assert got == float(np.asarray(kernel.signal(
+        torch.from_numpy(trace) if backend == "torch" else trace))[0]) or math.isnan(got)
+
+
 def test_shared_subformulas_are_one_node() -> None:
     g = ast.Always(iv(0, 5), X_POS)
     root = lower(ast.And(g, ast.Or(g, ast.Eventually(None, g))), SCHEMA)

@@ -88,14 +88,17 @@ class TorchOps:
             return torch.cummax(x, dim=-1).values
         return self._soft_scan(x)
 
+    # `torch.min(dim)` rather than `amin`: its backward scatters the gradient to the one
+    # arg-min (a valid subgradient), where amin's builds equality masks and counts ties.
+
     def amin(self, x: Any) -> Any:
         if self.smooth is None:
-            return torch.amin(x, dim=-1)
+            return torch.min(x, dim=-1).values
         return -self._soft_scan(-x)[..., -1]
 
     def amax(self, x: Any) -> Any:
         if self.smooth is None:
-            return torch.amax(x, dim=-1)
+            return torch.max(x, dim=-1).values
         return self._soft_scan(x)[..., -1]
 
     # Soft max, tau * log(sum exp(x / tau)), is fine on finite values, but at +-inf its
