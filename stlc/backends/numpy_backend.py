@@ -92,6 +92,36 @@ class NumpyOps:
             out = ufunc(out, x[..., j])
         return out
 
+    def sliding(self, x: Any, length: int, kind: str) -> Any:
+        """Exact min/max of x over [t, min(t + length - 1, T - 1)], 2 <= length < T.
+
+        The doubling of `stlc.backends.window.sliding` without its padding copy and with no
+        fresh array per level: levels shrink instead of being padded (level k is valid for
+        the T - 2^k + 1 whole runs), ping-pong between two buffers through `out=`, and the
+        last length - 1 steps, whose windows are clipped, are a suffix scan of the trace's
+        tail. Same values as the padded version, fewer passes over memory.
+        """
+        ufunc = np.minimum if kind == "min" else np.maximum
+        steps = x.shape[-1]
+        whole = steps - length + 1
+        out = np.empty(x.shape, dtype=x.dtype)
+        buffers = (np.empty(x.shape, dtype=x.dtype), out)
+        # The last level lands in `out` when it is the answer (length a power of two), else
+        # in the other buffer, so no step reads and writes the same memory.
+        levels = length.bit_length() - 1
+        turn = ((1 if length & (length - 1) == 0 else 0) - (levels - 1)) % 2
+        level, span = x, 1
+        while 2 * span <= length:
+            n = level.shape[-1] - span
+            level = ufunc(level[..., :n], level[..., span: span + n],
+                          out=buffers[turn][..., :n])
+            turn, span = 1 - turn, 2 * span
+        if span != length:
+            ufunc(level[..., :whole], level[..., length - span: length - span + whole],
+                  out=out[..., :whole])
+        out[..., whole:] = self._scan(x[..., whole:][..., ::-1], ufunc)[..., ::-1]
+        return out
+
     def cummin(self, x: Any) -> Any:
         if self.smooth is None:
             return self._scan(x, np.minimum)

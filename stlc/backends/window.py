@@ -54,6 +54,8 @@ def sliding(ops: Any, x: Any, w: float, kind: str) -> Any:
     if w >= steps - 1:
         return suffix_scan(ops, x, ops.cummin if kind == "min" else ops.cummax)
     length = int(w) + 1
+    if ops.smooth is None and hasattr(ops, "sliding"):
+        return ops.sliding(x, length, kind)  # the op table's own pass-saving version
     # Padding with the identity makes every window [t, t + w] whole; it clips them.
     level = ops.cat([x, ops.full(x, INF if kind == "min" else -INF, length - 1)])
     if ops.smooth is None:
