@@ -93,6 +93,9 @@ def build_parser() -> argparse.ArgumentParser:
         if command == "run":
             p.add_argument("--run-dir", type=Path, help="output folder [runs/TASK]")
         _add_config_flags(p, sections)
+    from mbrl.reproduce import add_reproduce_parser  # `mbrl reproduce`: every task, one table
+
+    add_reproduce_parser(sub, _add_config_flags)
     return parser
 
 
@@ -158,7 +161,7 @@ def do_train(config: RunConfig, data: Path, out: Path, *, overwrite: bool, progr
 
 
 def do_evaluate(config: RunConfig, model: Path, out: Path, *, overwrite: bool, progress: bool,
-                io: IO[str]) -> dict[str, Any]:
+                io: IO[str], mapper: Any = None) -> dict[str, Any]:
     from mbrl.data import atomic_write
     from mbrl.envs import get_adapter
     from mbrl.evaluate import (
@@ -186,7 +189,7 @@ def do_evaluate(config: RunConfig, model: Path, out: Path, *, overwrite: bool, p
     started = time.perf_counter()
     results = evaluate(config.task, model, config.plan, episodes=e.episodes,
                        eval_seed=e.eval_seed, workers=e.workers, max_steps=e.episode_steps,
-                       progress=progress)
+                       progress=progress, mapper=mapper)
     report = results_json(config.task, config.to_dict(), results)
     report["model"] = {"path": str(model), "n_traj": meta.get("n_traj"),
                        "action_repeat": meta.get("action_repeat"),
@@ -216,6 +219,10 @@ def _run_dir(args: argparse.Namespace, task: str) -> Path:
 def dispatch(args: argparse.Namespace, io: IO[str]) -> int:
     from mbrl.data import atomic_write
 
+    if args.command == "reproduce":
+        from mbrl.reproduce import reproduce_command
+
+        return reproduce_command(args, io)
     config = resolve_config(args)
     progress = not args.quiet
     task_dir = Path("runs") / config.task

@@ -20,7 +20,7 @@ import multiprocessing
 import os
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from functools import cache
@@ -195,6 +195,11 @@ def run_job(job: EpisodeJob) -> EpisodeResult:
                        history=job.plan.history)
 
 
+EpisodeMapper = Callable[[Callable[[EpisodeJob], EpisodeResult], Sequence[EpisodeJob]],
+                         Iterable[EpisodeResult]]
+"""runs `run_job` over the jobs somewhere else (a cluster), yielding results in job order"""
+
+
 def _init_worker() -> None:
     import torch
 
@@ -204,8 +209,9 @@ def _init_worker() -> None:
 
 def evaluate(task: str, checkpoint: str | Path, plan: PlanConfig, *, episodes: int,
              eval_seed: int, workers: int = 1, max_steps: int = 0,
-             progress: bool = True) -> list[EpisodeResult]:
-    """K episodes (sequential, or in a `spawn` process pool when `workers > 1`)."""
+             progress: bool = True, mapper: EpisodeMapper | None = None) -> list[EpisodeResult]:
+    """K episodes (sequential, or in a `spawn` process pool when `workers > 1`; `mapper`,
+    e.g. `mbrl.reproduce`'s Ray runner, replaces both and must yield results in job order)."""
     from tqdm import tqdm
 
     jobs = [EpisodeJob(task, str(checkpoint), plan, eval_seed + k, k, max_steps)
@@ -214,7 +220,11 @@ def evaluate(task: str, checkpoint: str | Path, plan: PlanConfig, *, episodes: i
                file=sys.stderr)
     results: list[EpisodeResult] = []
     try:
-        if workers <= 1:
+        if mapper is not None:
+            for result in mapper(run_job, jobs):
+                results.append(result)
+                bar.update()
+        elif workers <= 1:
             for job in jobs:
                 results.append(run_job(job))
                 bar.update()

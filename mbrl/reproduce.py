@@ -1,0 +1,381 @@
+"""`mbrl reproduce`: every task collect -> train -> evaluate, then one table beside Table I.
+
+What goes in: a list of tasks, which settings (`paper` = each task's `mbrl/configs/<task>.toml`,
+the paper's Table I; `cheap` = the cheapest settings the team measured, `CHEAP` below), one or
+more training-data scales (`--traj-scale 0.1` = "10x fewer training trajectories"), and the
+usual config flags on top of every run (tiny budgets for tests, `--episodes`, `--workers`).
+What comes out, under `--out` (default `runs/reproduce`):
+
+    <task>/<setting>[_x<scale>]/   config.toml, dataset.npz, model.pt, eval/, stages.json
+    summary.json                   one row per (task, setting, scale) + the paper's Table I rows
+    summary.md                     the same as a markdown table, with the command and date
+
+and, with `--write-docs`, that table replaces only the block between `<!-- reproduce:begin -->`
+and `<!-- reproduce:end -->` in `docs/results.md` (or `--docs FILE`).
+
+The stages are the CLI's own (`mbrl.cli.do_collect`, `do_train`, `do_evaluate`), so a row here
+is exactly what `mbrl run` would give with the same flags. `stages.json` records each finished
+stage's inputs (the config sections it depends on) and wall time; `--resume` skips a stage whose
+output exists and whose record matches, and refuses one whose record differs. An existing,
+non-empty out dir is refused unless `--resume` or `--force` (redo everything) is given.
+
+Episodes run in the local process pool of `mbrl.evaluate` (`--workers N`), or as Ray tasks
+with `--ray-address ADDR` (`local` starts a private Ray instance); each episode depends only on
+its seed, so the results are identical whatever runs them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import shlex
+import time
+import typing
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, replace
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import IO, Any
+
+from mbrl.cli import UsageError, do_collect, do_evaluate, do_train
+from mbrl.config import RunConfig, apply_overrides, flag_fields, from_data, load_config, validate
+from mbrl.evaluate import PAPER, EpisodeJob, EpisodeMapper, EpisodeResult
+
+TASKS: tuple[str, ...] = tuple(PAPER)  # the paper's order: cartpole ... parking
+
+# The cheapest settings the team measured to reach each task's target (or, where none did, the
+# best found), as TOML-shaped overrides of the task's Table I config. Source: docs/results.md,
+# each task's section (and the "Measured" notes in mbrl/configs/<task>.toml).
+CHEAP: dict[str, dict[str, dict[str, Any]]] = {
+    # "A 2x64 model plans as well as 2x200 ... so it is the cheap setting" (H=60, 5x1000);
+    # the CartPole target (30/30) was not reached by any setting.
+    "cartpole": {"train": {"hidden": [64, 64]},
+                 "plan": {"horizon": 60, "iterations": 5, "samples": 1000}},
+    # "cheap: action repeat 20, H=100, 2x200": 100 held-action trajectories, 30/30
+    "mountaincar": {"collect": {"n_traj": 100, "action_repeat": 20},
+                    "plan": {"horizon": 100, "iterations": 2, "samples": 200}},
+    # "cheaper": 3 x 100 samples, 30/30 success
+    "fetchreach": {"plan": {"iterations": 3, "samples": 100}},
+    # "H 20, 3 x 100": 30/30 without a crash
+    "acc": {"plan": {"horizon": 20, "iterations": 3, "samples": 100}},
+    # "H 10, 5 x 50": 30/30 spec satisfied
+    "parking": {"plan": {"horizon": 10, "iterations": 5, "samples": 50}},
+}
+
+# Tasks whose `success` means "no crash" (docs/results.md, ACC: crash rate = 1 - success).
+CRASH_TASKS = frozenset({"acc"})
+
+SETTINGS = ("paper", "cheap")
+RAY_MISSING = ("`--ray-address` needs Ray, which is not installed; install it with:\n"
+               "    pip install 'stlc[ray]'")
+BEGIN, END = "<!-- reproduce:begin -->", "<!-- reproduce:end -->"
+
+
+# -- the command line ----------------------------------------------------------------------------
+def add_reproduce_parser(sub: Any, add_config_flags: Callable[..., None]) -> None:
+    """Register `mbrl reproduce` on the `mbrl` subparsers (called by `mbrl.cli.build_parser`)."""
+    help_text = "run every task (collect, train, evaluate) and write the results table"
+    p = sub.add_parser("reproduce", help=help_text, description=help_text)
+    p.add_argument("--tasks", default=",".join(TASKS),
+                   help=f"comma-separated tasks [{','.join(TASKS)}]")
+    p.add_argument("--settings", choices=("paper", "cheap", "both"), default="paper",
+                   help="paper = Table I (mbrl/configs/TASK.toml); cheap = the cheapest "
+                   "settings measured (docs/results.md); both [paper]")
+    p.add_argument("--traj-scale", default="1.0", metavar="S[,S...]",
+                   help="multiply every N_traj by S (0.1 = 10x fewer training trajectories); "
+                   "several scales give one row each [1.0]")
+    p.add_argument("--ray-address", metavar="ADDR",
+                   help="run episodes as Ray tasks on this cluster (`local`: a private "
+                   "instance); needs `pip install 'stlc[ray]'`")
+    p.add_argument("--out", type=Path, default=Path("runs/reproduce"),
+                   help="output folder [runs/reproduce]")
+    p.add_argument("--resume", action="store_true",
+                   help="continue an existing out dir: skip stages already done with the "
+                   "same settings")
+    p.add_argument("--force", action="store_true",
+                   help="redo every stage in an existing out dir, replacing its outputs")
+    p.add_argument("--write-docs", action="store_true",
+                   help="replace the reproduce block of --docs with the table")
+    p.add_argument("--docs", type=Path, default=Path("docs/results.md"),
+                   help="markdown file holding the reproduce markers [docs/results.md]")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    add_config_flags(p, ("collect", "train", "plan", "evaluate"))
+
+
+@dataclass(frozen=True)
+class Run:
+    """One row of the table: a task at one setting and one data scale."""
+
+    task: str
+    setting: str
+    scale: float
+    config: RunConfig
+
+    @property
+    def name(self) -> str:
+        return self.setting if self.scale == 1 else f"{self.setting}_x{self.scale:g}"
+
+    @property
+    def label(self) -> str:
+        return self.setting if self.scale == 1 else f"{self.setting}, N_traj × {self.scale:g}"
+
+
+def _parse_scales(text: str) -> list[float]:
+    try:
+        scales = [float(s) for s in text.split(",") if s.strip()]
+    except ValueError:
+        raise UsageError(f"--traj-scale: expected numbers such as 1.0,0.1, not `{text}`") from None
+    if not scales or any(not (math.isfinite(s) and s > 0) for s in scales):
+        raise UsageError(f"--traj-scale: scales must be positive, not `{text}`")
+    return scales
+
+
+def _parse_tasks(text: str) -> list[str]:
+    from mbrl.envs import get_adapter
+
+    tasks = [t.strip() for t in text.split(",") if t.strip()]
+    if not tasks:
+        raise UsageError("--tasks: name at least one task")
+    for task in tasks:
+        get_adapter(task)  # unknown or unavailable tasks fail here, with suggestions
+    return list(dict.fromkeys(tasks))
+
+
+def plan_runs(args: argparse.Namespace) -> list[Run]:
+    """Every (task, setting, scale) with its resolved config; all config errors before any work."""
+    settings = SETTINGS if args.settings == "both" else (args.settings,)
+    runs = []
+    for task in _parse_tasks(args.tasks):
+        for setting in settings:
+            base = load_config(task)
+            if setting == "cheap":
+                base = from_data(CHEAP.get(task, {}), f"mbrl.reproduce.CHEAP[{task!r}]", base)
+            for scale in _parse_scales(args.traj_scale):
+                config = apply_overrides(base, vars(args))
+                n_traj = max(1, round(config.collect.n_traj * scale))
+                config = replace(config, collect=replace(config.collect, n_traj=n_traj))
+                runs.append(Run(task, setting, scale, validate(config)))
+    return runs
+
+
+def command_line(args: argparse.Namespace) -> str:
+    """The canonical `mbrl reproduce ...` for these arguments (for summary.md and the docs)."""
+    words = ["mbrl", "reproduce", "--tasks", args.tasks, "--settings", args.settings]
+    if args.traj_scale != "1.0":
+        words += ["--traj-scale", args.traj_scale]
+    for _, name, kind, _ in flag_fields():
+        value = getattr(args, name, None)
+        if value is None:
+            continue
+        flag = "--" + name.replace("_", "-")
+        if kind is bool:
+            words.append(flag if value else "--no-" + flag[2:])
+        elif typing.get_origin(kind) is list:
+            words += [flag, *map(str, value)]
+        else:
+            words += [flag, str(value)]
+    if args.out != Path("runs/reproduce"):
+        words += ["--out", str(args.out)]
+    return shlex.join(words)
+
+
+# -- running -------------------------------------------------------------------------------------
+def _stage_keys(config: RunConfig) -> dict[str, dict[str, Any]]:
+    """What each stage's output depends on (workers excluded: they never change a result)."""
+    d = config.to_dict()
+    evaluate = {k: v for k, v in d["evaluate"].items() if k != "workers"}
+    collect = {"task": config.task, "collect": d["collect"]}
+    train = {**collect, "train": d["train"]}
+    return {"collect": collect, "train": train,
+            "evaluate": {**train, "plan": d["plan"], "evaluate": evaluate}}
+
+
+def _load_record(path: Path) -> dict[str, Any]:
+    if not path.is_file():
+        return {}
+    try:
+        record: dict[str, Any] = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as exc:
+        raise UsageError(f"`{path}` is unreadable ({exc}); pass --force to redo the run") from None
+    return record
+
+
+def run_one(run: Run, run_dir: Path, *, resume: bool, force: bool, progress: bool,
+            mapper: EpisodeMapper | None, io: IO[str]) -> dict[str, Any]:
+    """collect -> train -> evaluate into `run_dir`, skipping stages already done; the row."""
+    from mbrl.data import atomic_write
+
+    record_path = run_dir / "stages.json"
+    record = {} if force else _load_record(record_path)
+    keys = _stage_keys(run.config)
+    outputs = {"collect": run_dir / "dataset.npz", "train": run_dir / "model.pt",
+               "evaluate": run_dir / "eval" / "results.json"}
+    run_dir.mkdir(parents=True, exist_ok=True)
+    atomic_write(run_dir / "config.toml", lambda t: t.write_text(run.config.to_toml()),
+                 overwrite=True)
+    redo = force
+    for stage in ("collect", "train", "evaluate"):
+        done = record.get(stage)
+        exists = outputs[stage].exists()
+        if not redo and exists and done and done.get("config") == keys[stage]:
+            io.write(f"{run.task}/{run.name}: {stage} done before, skipped\n")
+            continue
+        if exists and not redo and resume:
+            raise UsageError(f"`{outputs[stage]}` was made with other settings than this "
+                             f"command's; pass --force to redo it, or another --out")
+        redo = True  # everything after a redone stage depends on it
+        started = time.perf_counter()
+        if stage == "collect":
+            do_collect(run.config, outputs[stage], overwrite=True, progress=progress, io=io)
+        elif stage == "train":
+            do_train(run.config, outputs["collect"], outputs[stage], overwrite=True,
+                     progress=progress, io=io)
+        else:
+            do_evaluate(run.config, outputs["train"], run_dir / "eval", overwrite=True,
+                        progress=progress, io=io, mapper=mapper)
+        record[stage] = {"config": keys[stage],
+                         "seconds": round(time.perf_counter() - started, 2)}
+        atomic_write(record_path, lambda t: t.write_text(json.dumps(record, indent=1)),
+                     overwrite=True)
+    report = json.loads(outputs["evaluate"].read_text(encoding="utf-8"))
+    return summary_row(run, report, {s: record[s]["seconds"] for s in outputs}, run_dir)
+
+
+def summary_row(run: Run, report: dict[str, Any], seconds: dict[str, float],
+                run_dir: Path) -> dict[str, Any]:
+    s = report["summary"]
+    n = s["episodes"]
+    success = s["success"]
+    c = run.config
+    return {
+        "task": run.task, "setting": run.setting, "traj_scale": run.scale, "label": run.label,
+        "run_dir": str(run_dir),
+        "n_traj": c.collect.n_traj, "action_repeat": c.collect.action_repeat,
+        "hidden": list(c.train.hidden), "iterations": c.plan.iterations,
+        "samples": c.plan.samples, "horizon": c.plan.horizon, "episodes": n,
+        "robustness_mean": s["robustness_mean"], "robustness_std": s["robustness_std"],
+        "satisfied": s["satisfied"],
+        "reward_mean": s["reward_mean"], "reward_std": s["reward_std"],
+        "success": success, "success_rate": None if success is None else success / n,
+        "crash_rate": 1 - success / n if run.task in CRASH_TASKS and success is not None
+        else None,
+        "seconds": {**seconds, "total": round(sum(seconds.values()), 2)},
+        "seconds_per_episode": s["seconds_per_episode_mean"],
+    }
+
+
+def ray_mapper(address: str) -> EpisodeMapper:
+    """Episodes as Ray tasks (one CPU each), yielded in job order. Needs the `ray` extra."""
+    try:
+        import ray  # type: ignore[import-not-found]  # optional extra
+    except ImportError:
+        raise UsageError(RAY_MISSING) from None
+    ray.init(address=None if address == "local" else address, ignore_reinit_error=True)
+    remote = ray.remote(num_cpus=1)(_ray_episode)
+
+    def mapper(run_job: Callable[[EpisodeJob], EpisodeResult],
+               jobs: Sequence[EpisodeJob]) -> Iterator[EpisodeResult]:
+        del run_job  # the Ray task calls the same `mbrl.evaluate.run_job` on the worker
+        refs = [remote.remote(job) for job in jobs]  # submit all, then collect in order
+        for ref in refs:
+            yield ray.get(ref)
+
+    return mapper
+
+
+def _ray_episode(job: EpisodeJob) -> EpisodeResult:
+    import torch
+
+    from mbrl.evaluate import run_job
+
+    torch.set_num_threads(1)  # one CPU per task, as the local pool's workers
+    return run_job(job)
+
+
+# -- the outputs ---------------------------------------------------------------------------------
+def _fmt(x: float) -> str:
+    if x == 0 or not math.isfinite(x):
+        return f"{x:g}"
+    return f"{x:.3g}" if 1e-3 <= abs(x) < 1e4 else f"{x:.2e}"
+
+
+def markdown(rows: Sequence[dict[str, Any]], command: str, date: str) -> str:
+    """The table: our rows per task, then that task's Table I row."""
+    lines = [f"Made by `{command}` on {date} (UTC).", "",
+             "| task | run | N_traj | N_iter | N_samples | H | robustness ρ | ρ > 0 "
+             "| vanilla reward | success | crash rate | wall time [s] |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    tasks = list(dict.fromkeys(r["task"] for r in rows))
+    for task in tasks:
+        for r in (r for r in rows if r["task"] == task):
+            n = r["episodes"]
+            success = "–" if r["success"] is None else f"{r['success']}/{n}"
+            crash = "–" if r["crash_rate"] is None else f"{r['crash_rate']:.0%}"
+            lines.append(
+                f"| {task} | {r['label']} | {r['n_traj']} | {r['iterations']} | {r['samples']} "
+                f"| {r['horizon']} | {_fmt(r['robustness_mean'])} ± {_fmt(r['robustness_std'])} "
+                f"| {r['satisfied']}/{n} | {_fmt(r['reward_mean'])} ± {_fmt(r['reward_std'])} "
+                f"| {success} | {crash} | {r['seconds']['total']:.0f} |")
+        p = PAPER.get(task)
+        if p:
+            lines.append(f"| {task} | paper (Table I, 30 runs) | {p['n_traj']} "
+                         f"| {p['iterations']} | {p['samples']} | {p['horizon']} "
+                         f"| {p['robustness']} | – | {p['reward']} | – | – | – |")
+    return "\n".join(lines) + "\n"
+
+
+def replace_block(text: str, block: str, where: str) -> str:
+    """`text` with only what lies between the reproduce markers replaced by `block`."""
+    if text.count(BEGIN) != 1 or text.count(END) != 1 or text.index(BEGIN) > text.index(END):
+        raise UsageError(f"`{where}` must hold `{BEGIN}` once, followed by `{END}` once")
+    head, rest = text.split(BEGIN)
+    _, tail = rest.split(END)
+    return f"{head}{BEGIN}\n{block}{END}{tail}"
+
+
+def reproduce_command(args: argparse.Namespace, io: IO[str]) -> int:
+    """`mbrl reproduce`: see the module docstring. Returns the exit code (0)."""
+    from mbrl.data import atomic_write
+
+    if args.resume and args.force:
+        raise UsageError("--resume and --force exclude each other")
+    runs = plan_runs(args)
+    if args.write_docs:  # a bad docs file fails now, not after hours of episodes
+        replace_block(_read_docs(args.docs), "", str(args.docs))
+    out: Path = args.out
+    if out.exists() and any(out.iterdir()) and not (args.resume or args.force):
+        raise UsageError(f"`{out}` is not empty; pass --resume to continue it, --force to "
+                         "redo it, or another --out")
+    mapper = ray_mapper(args.ray_address) if args.ray_address else None
+    rows = [run_one(run, out / run.task / run.name, resume=args.resume, force=args.force,
+                    progress=not args.quiet, mapper=mapper, io=io) for run in runs]
+    command = command_line(args)
+    date = datetime.now(UTC).strftime("%Y-%m-%d %H:%M")
+    summary = {"command": command, "date": date, "rows": rows,
+               "paper": {r["task"]: PAPER.get(r["task"]) for r in rows},
+               "cheap": {r["task"]: CHEAP.get(r["task"]) for r in rows
+                         if r["setting"] == "cheap"}}
+    table = markdown(rows, command, date)
+    atomic_write(out / "summary.json", lambda t: t.write_text(json.dumps(summary, indent=1)),
+                 overwrite=True)
+    atomic_write(out / "summary.md", lambda t: t.write_text(table, encoding="utf-8"),
+                 overwrite=True)
+    io.write(table)
+    if args.write_docs:
+        text = replace_block(_read_docs(args.docs), table, str(args.docs))
+        atomic_write(args.docs, lambda t: t.write_text(text, encoding="utf-8"), overwrite=True)
+        io.write(f"table written into {args.docs}\n")
+    io.write(f"summary in {out}/summary.json and summary.md\n")
+    return 0
+
+
+def _read_docs(path: Path) -> str:
+    try:
+        return path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise UsageError(f"cannot read `{path}`: {exc.strerror}") from None
+
+
+__all__ = ["CHEAP", "TASKS", "add_reproduce_parser", "markdown", "plan_runs", "ray_mapper",
+           "replace_block", "reproduce_command"]
