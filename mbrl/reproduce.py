@@ -70,6 +70,7 @@ SETTINGS = ("paper", "cheap")
 RAY_MISSING = ("`--ray-address` needs Ray, which is not installed; install it with:\n"
                "    pip install 'stlc[ray]'")
 BEGIN, END = "<!-- reproduce:begin -->", "<!-- reproduce:end -->"
+DOCS_HEADING = "## All tasks in one table (`mbrl reproduce`)\n\n"
 
 
 # -- the command line ----------------------------------------------------------------------------
@@ -363,7 +364,7 @@ def reproduce_command(args: argparse.Namespace, io: IO[str]) -> int:
                  overwrite=True)
     io.write(table)
     if args.write_docs:
-        text = replace_block(_read_docs(args.docs), table, str(args.docs))
+        text = replace_block(_read_docs(args.docs), DOCS_HEADING + table, str(args.docs))
         atomic_write(args.docs, lambda t: t.write_text(text, encoding="utf-8"), overwrite=True)
         io.write(f"table written into {args.docs}\n")
     io.write(f"summary in {out}/summary.json and summary.md\n")

@@ -1,0 +1,142 @@
+"""`mbrl reproduce` through the real entry point, with tiny budgets (two cheap tasks)."""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import shutil
+import sys
+from pathlib import Path
+
+import pytest
+
+from mbrl.cli import main
+from mbrl.reproduce import BEGIN, CHEAP, END, RAY_MISSING, TASKS
+
+TINY = ["--n-traj", "8", "--hidden", "16", "16", "--max-epochs", "2", "--horizon", "3",
+        "--iterations", "2", "--samples", "8", "--episodes", "2", "--episode-steps", "6",
+        "--quiet"]
+RESULTS_MD = Path(__file__).resolve().parents[2] / "docs" / "results.md"
+
+
+def run(*argv: str) -> tuple[int, str, str]:
+    out, err = io.StringIO(), io.StringIO()
+    code = main(["reproduce", *argv], out, err)
+    return code, out.getvalue(), err.getvalue()
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, str]:
+    """One reproduce of cartpole and acc at two data scales, written into a copy of the docs."""
+    root = tmp_path_factory.mktemp("reproduce")
+    docs = root / "results.md"
+    shutil.copy(RESULTS_MD, docs)
+    out = root / "out"
+    code, stdout, err = run("--tasks", "cartpole,acc", "--traj-scale", "1,0.5", "--out", str(out),
+                            "--write-docs", "--docs", str(docs), *TINY)
+    assert code == 0, err
+    return out, docs, stdout
+
+
+def test_summary_structure_and_values(tiny: tuple[Path, Path, str]) -> None:
+    out, _, _ = tiny
+    summary = json.loads((out / "summary.json").read_text())
+    rows = summary["rows"]
+    assert [(r["task"], r["setting"], r["traj_scale"]) for r in rows] == [
+        ("cartpole", "paper", 1.0), ("cartpole", "paper", 0.5),
+        ("acc", "paper", 1.0), ("acc", "paper", 0.5)]
+    assert [r["n_traj"] for r in rows] == [8, 4, 8, 4]  # --traj-scale scales the N_traj given
+    for r in rows:
+        results = json.loads((Path(r["run_dir"]) / "eval" / "results.json").read_text())
+        s = results["summary"]
+        assert r["episodes"] == s["episodes"] == 2
+        assert r["robustness_mean"] == s["robustness_mean"] and math.isfinite(s["robustness_mean"])
+        assert r["robustness_std"] >= 0 and 0 <= r["satisfied"] <= 2
+        assert r["satisfied"] == sum(e["robustness"] > 0 for e in results["episodes"])
+        assert (r["horizon"], r["iterations"], r["samples"]) == (3, 2, 8)
+        assert set(r["seconds"]) == {"collect", "train", "evaluate", "total"}
+        assert all(v >= 0 for v in r["seconds"].values())
+        assert math.isclose(r["seconds"]["total"], sum(r["seconds"][k] for k in
+                                                       ("collect", "train", "evaluate")),
+                            abs_tol=0.02)
+    acc = rows[2]
+    assert acc["crash_rate"] == 1 - acc["success"] / 2  # ACC: success = no crash
+    assert rows[0]["crash_rate"] is None
+    assert summary["paper"]["acc"]["horizon"] == 2  # Table I beside our rows
+    assert "--tasks cartpole,acc" in summary["command"]
+    assert "--traj-scale 1,0.5" in summary["command"]
+    table = (out / "summary.md").read_text()
+    assert table.count("| paper (Table I, 30 runs) |") == 2
+    assert "| acc | paper, N_traj × 0.5 | 4 | 2 | 8 | 3 |" in table
+
+
+def test_write_docs_replaces_only_the_block(tiny: tuple[Path, Path, str]) -> None:
+    out, docs, _ = tiny
+    before, after = RESULTS_MD.read_text(), docs.read_text()
+    head, tail = before.split(BEGIN)[0], before.split(END)[1]
+    assert after.startswith(head + BEGIN) and after.endswith(END + tail)
+    block = after.split(BEGIN)[1].split(END)[0]
+    assert (out / "summary.md").read_text() in block
+    assert "Made by `mbrl reproduce --tasks cartpole,acc" in block
+
+
+def test_used_out_dir_is_refused_then_resumed(tiny: tuple[Path, Path, str]) -> None:
+    out, _, _ = tiny
+    model = out / "cartpole" / "paper" / "model.pt"
+    stamp = model.stat().st_mtime_ns
+    args = ["--tasks", "cartpole,acc", "--traj-scale", "1,0.5", "--out", str(out), *TINY]
+    code, _, err = run(*args)
+    assert code == 2 and "not empty" in err and "--resume" in err
+    code, stdout, err = run(*args, "--resume")
+    assert code == 0, err
+    assert stdout.count("done before, skipped") == 12  # 4 runs x 3 stages
+    assert model.stat().st_mtime_ns == stamp
+    code, _, err = run(*args, "--resume", "--horizon", "4")  # other settings: refused, untouched
+    assert code == 2 and "other settings" in err and "--force" in err
+    assert model.stat().st_mtime_ns == stamp
+    code, _, err = run(*args, "--force", "--tasks", "cartpole", "--traj-scale", "1")
+    assert code == 0, err
+    assert model.stat().st_mtime_ns != stamp  # --force redoes every stage
+
+
+def test_workers_do_not_change_results(tmp_path: Path) -> None:
+    rhos = []
+    for workers in ("1", "2"):
+        out = tmp_path / workers
+        code, _, err = run("--tasks", "cartpole", "--out", str(out), *TINY, "--episodes", "3",
+                           "--workers", workers)
+        assert code == 0, err
+        report = json.loads((out / "cartpole/paper/eval/results.json").read_text())
+        rhos.append([(e["seed"], e["robustness"], e["reward"]) for e in report["episodes"]])
+    assert rhos[0] == rhos[1] and len(rhos[0]) == 3
+
+
+def test_missing_ray_names_the_install_line(tmp_path: Path,
+                                            monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setitem(sys.modules, "ray", None)  # `import ray` raises ImportError
+    code, _, err = run("--tasks", "cartpole", "--out", str(tmp_path / "r"), "--ray-address",
+                       "local", *TINY)
+    assert code == 2 and "pip install 'stlc[ray]'" in err and RAY_MISSING in err
+    assert not (tmp_path / "r").exists()  # refused before any work
+
+
+def test_bad_input_is_a_usage_error(tmp_path: Path) -> None:
+    code, _, err = run("--tasks", "cartpol", "--out", str(tmp_path / "a"), *TINY)
+    assert code == 2 and "cartpole" in err  # a suggestion, not a traceback
+    code, _, err = run("--tasks", "cartpole", "--traj-scale", "0", "--out", str(tmp_path / "b"))
+    assert code == 2 and "positive" in err
+    docs = tmp_path / "no-markers.md"
+    docs.write_text("# nothing to replace\n")
+    code, _, err = run("--tasks", "cartpole", "--out", str(tmp_path / "c"), "--write-docs",
+                       "--docs", str(docs), *TINY)
+    assert code == 2 and BEGIN in err and not (tmp_path / "c").exists()
+
+
+def test_cheap_settings_are_valid_configs() -> None:
+    from mbrl.config import from_data, load_config, validate
+
+    assert set(CHEAP) == set(TASKS)
+    for task, overrides in CHEAP.items():
+        config = validate(from_data(overrides, task, load_config(task)))
+        assert config.to_dict() != load_config(task).to_dict()  # each one changes something
