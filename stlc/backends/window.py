@@ -21,10 +21,17 @@ composite of its window's maps applied to -inf. Such maps compose into maps of t
 with three ops a level instead of one: bounded until costs no more than two sliding windows,
 never the O(T * W^2) triple loop of the definition.
 
+An op table may supply its own exact `sliding(x, length, kind)`: numpy's runs the same
+doubling on shrinking, unpadded levels in two reused buffers (no padding copy, no array per
+level); torch keeps this padded version, whose ops autograd can record.
+
 Why doubling and not van Herk/Gil-Werman's O(T) blocks: those need a cumulative min inside
 each block, and numpy's `ufunc.accumulate` (and torch's CPU `cummin`) run a dependent scalar
 loop, 40-50x slower per element than an elementwise op; van Herk built on them measured 1.5-3x
-slower than this at w = 10..1000 on T = 1e6 (commit a27a90e has that version). Unbounded
+slower than this at w = 10..1000 on T = 1e6 (commit a27a90e has that version). Re-measured
+on a block-transposed layout (n_blocks, L).T, as an `accumulate(axis=0)` over rows: still
+3.5-5.5 ms a pass at T = 1e6 against ~0.5-1 ms for an elementwise pass; numpy runs it as
+the same dependent loop. Unbounded
 windows (w >= T - 1) are one cumulative op, `ops.cummin`/`ops.cummax` on the reversed axis.
 
 This file is also copied verbatim into the modules `stlc compile` writes (between the
