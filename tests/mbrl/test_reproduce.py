@@ -140,3 +140,43 @@ def test_cheap_settings_are_valid_configs() -> None:
     for task, overrides in CHEAP.items():
         config = validate(from_data(overrides, task, load_config(task)))
         assert config.to_dict() != load_config(task).to_dict()  # each one changes something
+
+
+class StandInRay:
+    """The slice of Ray's API `mbrl.reproduce.ray_mapper` uses, run in this process."""
+
+    def __init__(self) -> None:
+        self.address: object = "not called"
+        self.submitted = 0
+
+    def init(self, address: str | None = None, ignore_reinit_error: bool = False) -> None:
+        self.address = address
+
+    def remote(self, num_cpus: int) -> object:
+        assert num_cpus == 1
+
+        def decorate(fn: object) -> object:
+            def submit(job: object) -> tuple[str, object]:
+                self.submitted += 1
+                return ("ref", fn(job))  # type: ignore[operator]
+            return type("RemoteFunction", (), {"remote": staticmethod(submit)})
+
+        return decorate
+
+    def get(self, ref: tuple[str, object]) -> object:
+        return ref[1]
+
+
+def test_ray_path_gives_the_pool_results(tmp_path: Path,
+                                         monkeypatch: pytest.MonkeyPatch) -> None:
+    args = ["--tasks", "cartpole", *TINY, "--episodes", "3"]
+    assert run(*args, "--out", str(tmp_path / "pool"))[0] == 0
+    ray = StandInRay()
+    monkeypatch.setitem(sys.modules, "ray", ray)
+    code, _, err = run(*args, "--out", str(tmp_path / "ray"), "--ray-address", "local")
+    assert code == 0, err
+    assert ray.address is None and ray.submitted == 3  # `local` = a private instance
+    pool, via_ray = (json.loads((tmp_path / w / "cartpole/paper/eval/results.json").read_text())
+                     for w in ("pool", "ray"))
+    assert [(e["seed"], e["robustness"]) for e in pool["episodes"]] == \
+        [(e["seed"], e["robustness"]) for e in via_ray["episodes"]]
