@@ -100,16 +100,16 @@ def test_used_out_dir_is_refused_then_resumed(tiny: tuple[Path, Path, str]) -> N
     assert model.stat().st_mtime_ns != stamp  # --force redoes every stage
 
 
-def test_workers_do_not_change_results(tmp_path: Path) -> None:
-    rhos = []
-    for workers in ("1", "2"):
-        out = tmp_path / workers
-        code, _, err = run("--tasks", "cartpole", "--out", str(out), *TINY, "--episodes", "3",
-                           "--workers", workers)
-        assert code == 0, err
-        report = json.loads((out / "cartpole/paper/eval/results.json").read_text())
-        rhos.append([(e["seed"], e["robustness"], e["reward"]) for e in report["episodes"]])
-    assert rhos[0] == rhos[1] and len(rhos[0]) == 3
+def episodes(out: Path) -> list[tuple[int, float, float]]:
+    report = json.loads((out / "cartpole/paper/eval/results.json").read_text())
+    return [(e["seed"], e["robustness"], e["reward"]) for e in report["episodes"]]
+
+
+def test_workers_do_not_change_results(tiny: tuple[Path, Path, str], tmp_path: Path) -> None:
+    # the fixture ran one worker; the same tiny run in a pool of two gives the same episodes
+    code, _, err = run("--tasks", "cartpole", "--out", str(tmp_path), *TINY, "--workers", "2")
+    assert code == 0, err
+    assert episodes(tmp_path) == episodes(tiny[0]) and len(episodes(tmp_path)) == 2
 
 
 def test_missing_ray_names_the_install_line(tmp_path: Path,
@@ -167,16 +167,12 @@ class StandInRay:
         return ref[1]
 
 
-def test_ray_path_gives_the_pool_results(tmp_path: Path,
-                                         monkeypatch: pytest.MonkeyPatch) -> None:
-    args = ["--tasks", "cartpole", *TINY, "--episodes", "3"]
-    assert run(*args, "--out", str(tmp_path / "pool"))[0] == 0
+def test_ray_path_gives_the_local_results(tiny: tuple[Path, Path, str], tmp_path: Path,
+                                          monkeypatch: pytest.MonkeyPatch) -> None:
     ray = StandInRay()
     monkeypatch.setitem(sys.modules, "ray", ray)
-    code, _, err = run(*args, "--out", str(tmp_path / "ray"), "--ray-address", "local")
+    code, _, err = run("--tasks", "cartpole", "--out", str(tmp_path), *TINY,
+                       "--ray-address", "local")
     assert code == 0, err
-    assert ray.address is None and ray.submitted == 3  # `local` = a private instance
-    pool, via_ray = (json.loads((tmp_path / w / "cartpole/paper/eval/results.json").read_text())
-                     for w in ("pool", "ray"))
-    assert [(e["seed"], e["robustness"]) for e in pool["episodes"]] == \
-        [(e["seed"], e["robustness"]) for e in via_ray["episodes"]]
+    assert ray.address is None and ray.submitted == 2  # `local` = a private instance
+    assert episodes(tmp_path) == episodes(tiny[0])
