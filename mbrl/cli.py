@@ -4,6 +4,7 @@
     mbrl train    TASK [--data runs/TASK/dataset.npz] [--out runs/TASK/model.pt]
     mbrl evaluate TASK [--model runs/TASK/model.pt] [--out runs/TASK/eval]
     mbrl run      TASK [--run-dir runs/TASK]
+    mbrl reproduce [--tasks T,...] [--settings paper|cheap|both] [--out runs/reproduce]
 
 Every command reads the task's config (`mbrl/configs/TASK.toml`, the paper's Table I), then
 `--config FILE` on top, then flags (one per config field; `mbrl run --help` lists them with
