@@ -78,6 +78,36 @@ class TorchOps:
             return torch.maximum(x, y)
         return self._soft_pair(x, y)
 
+    def sliding(self, x: Any, length: int, kind: str) -> Any:
+        """Exact min/max of x over [t, min(t + length - 1, T - 1)], 2 <= length < T, or None.
+
+        Without autograd, the same unpadded two-buffer doubling as the numpy op table's
+        (no padding copy, no tensor per level); None under autograd, whose graph cannot hold
+        `out=` writes, so the caller takes the padded version.
+        """
+        if x.requires_grad and torch.is_grad_enabled():
+            return None
+        combine = torch.minimum if kind == "min" else torch.maximum
+        steps = x.shape[-1]
+        whole = steps - length + 1
+        out = torch.empty_like(x, memory_format=torch.contiguous_format)
+        buffers = (torch.empty_like(out), out)
+        levels = length.bit_length() - 1
+        turn = ((1 if length & (length - 1) == 0 else 0) - (levels - 1)) % 2
+        level, span = x, 1
+        while 2 * span <= length:
+            n = level.shape[-1] - span
+            dest = buffers[turn][..., :n]
+            combine(level[..., :n], level[..., span: span + n], out=dest)
+            level, turn, span = dest, 1 - turn, 2 * span
+        if span != length:
+            combine(level[..., :whole], level[..., length - span: length - span + whole],
+                    out=out[..., :whole])
+        tail = torch.flip(x[..., whole:], dims=(-1,))
+        scan = torch.cummin(tail, dim=-1) if kind == "min" else torch.cummax(tail, dim=-1)
+        out[..., whole:] = torch.flip(scan.values, dims=(-1,))
+        return out
+
     def cummin(self, x: Any) -> Any:
         if self.smooth is None:
             return torch.cummin(x, dim=-1).values

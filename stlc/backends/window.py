@@ -23,7 +23,8 @@ never the O(T * W^2) triple loop of the definition.
 
 An op table may supply its own exact `sliding(x, length, kind)`: numpy's runs the same
 doubling on shrinking, unpadded levels in two reused buffers (no padding copy, no array per
-level); torch keeps this padded version, whose ops autograd can record.
+level), and so does torch's when autograd is off (it returns None under autograd, whose
+graph cannot record `out=` writes, and the padded version below runs).
 
 Why doubling and not van Herk/Gil-Werman's O(T) blocks: those need a cumulative min inside
 each block, and numpy's `ufunc.accumulate` (and torch's CPU `cummin`) run a dependent scalar
@@ -62,7 +63,9 @@ def sliding(ops: Any, x: Any, w: float, kind: str) -> Any:
         return suffix_scan(ops, x, ops.cummin if kind == "min" else ops.cummax)
     length = int(w) + 1
     if ops.smooth is None and hasattr(ops, "sliding"):
-        return ops.sliding(x, length, kind)  # the op table's own pass-saving version
+        own = ops.sliding(x, length, kind)  # the op table's own pass-saving version
+        if own is not None:
+            return own
     # Padding with the identity makes every window [t, t + w] whole; it clips them.
     level = ops.cat([x, ops.full(x, INF if kind == "min" else -INF, length - 1)])
     if ops.smooth is None:
