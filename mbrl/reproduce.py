@@ -202,30 +202,51 @@ def _load_record(path: Path) -> dict[str, Any]:
     return record
 
 
-def run_one(run: Run, run_dir: Path, *, resume: bool, force: bool, progress: bool,
+STAGES = ("collect", "train", "evaluate")
+
+
+def _outputs(run_dir: Path) -> dict[str, Path]:
+    return {"collect": run_dir / "dataset.npz", "train": run_dir / "model.pt",
+            "evaluate": run_dir / "eval" / "results.json"}
+
+
+def stages_to_run(run: Run, run_dir: Path, *, force: bool) -> list[str]:
+    """The stages to (re)do: from the first one not done with these settings to the end.
+
+    Raises `UsageError` where one of those would replace an output made with other settings
+    (only `--force` replaces outputs), so a refused command has changed nothing."""
+    if force:
+        return list(STAGES)
+    record = _load_record(run_dir / "stages.json")
+    keys, outputs = _stage_keys(run.config), _outputs(run_dir)
+    for i, stage in enumerate(STAGES):
+        done = record.get(stage)
+        if outputs[stage].exists() and done and done.get("config") == keys[stage]:
+            continue
+        for later in STAGES[i:]:  # every later stage depends on this one: all are redone
+            if outputs[later].exists():
+                raise UsageError(f"`{outputs[later]}` was made with other settings than this "
+                                 "command's (or not finished); pass --force to redo it, or "
+                                 "another --out")
+        return list(STAGES[i:])
+    return []
+
+
+def run_one(run: Run, run_dir: Path, todo: Sequence[str], *, progress: bool,
             mapper: EpisodeMapper | None, io: IO[str]) -> dict[str, Any]:
-    """collect -> train -> evaluate into `run_dir`, skipping stages already done; the row."""
+    """The `todo` stages (`stages_to_run`) into `run_dir`; the run's summary row."""
     from mbrl.data import atomic_write
 
     record_path = run_dir / "stages.json"
-    record = {} if force else _load_record(record_path)
-    keys = _stage_keys(run.config)
-    outputs = {"collect": run_dir / "dataset.npz", "train": run_dir / "model.pt",
-               "evaluate": run_dir / "eval" / "results.json"}
+    record = _load_record(record_path) if todo != list(STAGES) else {}
+    keys, outputs = _stage_keys(run.config), _outputs(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     atomic_write(run_dir / "config.toml", lambda t: t.write_text(run.config.to_toml()),
                  overwrite=True)
-    redo = force
-    for stage in ("collect", "train", "evaluate"):
-        done = record.get(stage)
-        exists = outputs[stage].exists()
-        if not redo and exists and done and done.get("config") == keys[stage]:
+    for stage in STAGES:
+        if stage not in todo:
             io.write(f"{run.task}/{run.name}: {stage} done before, skipped\n")
             continue
-        if exists and not redo and resume:
-            raise UsageError(f"`{outputs[stage]}` was made with other settings than this "
-                             f"command's; pass --force to redo it, or another --out")
-        redo = True  # everything after a redone stage depends on it
         started = time.perf_counter()
         if stage == "collect":
             do_collect(run.config, outputs[stage], overwrite=True, progress=progress, io=io)
@@ -240,7 +261,7 @@ def run_one(run: Run, run_dir: Path, *, resume: bool, force: bool, progress: boo
         atomic_write(record_path, lambda t: t.write_text(json.dumps(record, indent=1)),
                      overwrite=True)
     report = json.loads(outputs["evaluate"].read_text(encoding="utf-8"))
-    return summary_row(run, report, {s: record[s]["seconds"] for s in outputs}, run_dir)
+    return summary_row(run, report, {s: record[s]["seconds"] for s in STAGES}, run_dir)
 
 
 def summary_row(run: Run, report: dict[str, Any], seconds: dict[str, float],
@@ -348,9 +369,11 @@ def reproduce_command(args: argparse.Namespace, io: IO[str]) -> int:
     if out.exists() and any(out.iterdir()) and not (args.resume or args.force):
         raise UsageError(f"`{out}` is not empty; pass --resume to continue it, --force to "
                          "redo it, or another --out")
+    # every refusal before any work: a refused command changes nothing
+    todo = [stages_to_run(run, out / run.task / run.name, force=args.force) for run in runs]
     mapper = ray_mapper(args.ray_address) if args.ray_address else None
-    rows = [run_one(run, out / run.task / run.name, resume=args.resume, force=args.force,
-                    progress=not args.quiet, mapper=mapper, io=io) for run in runs]
+    rows = [run_one(run, out / run.task / run.name, stages, progress=not args.quiet,
+                    mapper=mapper, io=io) for run, stages in zip(runs, todo, strict=True)]
     command = command_line(args)
     date = datetime.now(UTC).strftime("%Y-%m-%d %H:%M")
     summary = {"command": command, "date": date, "rows": rows,

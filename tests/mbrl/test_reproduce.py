@@ -95,6 +95,7 @@ def test_used_out_dir_is_refused_then_resumed(tiny: tuple[Path, Path, str]) -> N
     code, _, err = run(*args, "--resume", "--horizon", "4")  # other settings: refused, untouched
     assert code == 2 and "other settings" in err and "--force" in err
     assert model.stat().st_mtime_ns == stamp
+    assert "horizon = 3" in (out / "cartpole/paper/config.toml").read_text()
     code, _, err = run(*args, "--force", "--tasks", "cartpole", "--traj-scale", "1")
     assert code == 0, err
     assert model.stat().st_mtime_ns != stamp  # --force redoes every stage
