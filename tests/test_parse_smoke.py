@@ -51,3 +51,9 @@ def test_a_long_source_line_is_cut_around_the_caret() -> None:
     assert "&&" in source_line
     caret_col = caret_line.index("^")
     assert source_line[caret_col : caret_col + 2] == "&&"
+
+
+def test_shipped_specs_are_in_canonical_form() -> None:
+    from stlc.cli import main
+
+    assert main(["fmt", "--check", *map(str, SPECS)]) == 0
