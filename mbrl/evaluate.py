@@ -85,18 +85,16 @@ class EpisodeResult:
 
 
 def load_spec(adapter: TaskAdapter, spec_name: str = "") -> Any:
-    """The task's spec (`specs/<task>.stl`), checked against the adapter's schema."""
+    """The task's spec (`specs/<task>.stl`), checked against the adapter's schema.
+
+    `spec_name` picks one of several specs in the file; by default the adapter's `spec_name`,
+    else the file's only spec.
+    """
     import stlc
 
-    # `stlc.load` is the public name; older checkouts expose it only as `stlc.checker.load`
-    load: Callable[[Path], Any] | None = getattr(stlc, "load", None)
-    if load is None:
-        from stlc.checker import load as checker_load
-
-        load = checker_load
-    program = load(adapter.spec_path)
+    program = stlc.load(adapter.spec_path)
     try:
-        return program.spec(spec_name or None)
+        return program.spec(spec_name or adapter.spec_name or None)
     except KeyError as exc:
         raise SpecNotFoundError(f"{adapter.spec_path}: {exc.args[0]}") from None
 

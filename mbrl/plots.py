@@ -99,7 +99,7 @@ def report(task: str, runs: Sequence[tuple[str, Sequence[Path]]], out: Path) -> 
     from mbrl.evaluate import compile_kernel, markdown_table, summarise_rows
 
     adapter = get_adapter(task)
-    kernel = compile_kernel(adapter)
+    kernels: dict[str, Any] = {}  # one per spec the runs optimised (a task file may hold several)
     out.mkdir(parents=True, exist_ok=True)
     rows = []
     histories: dict[str, tuple[str, dict[str, Any]]] = {}
@@ -134,7 +134,10 @@ def report(task: str, runs: Sequence[tuple[str, Sequence[Path]]], out: Path) -> 
             with np.load(folder / "trajectories.npz") as tr:
                 episodes += [tr[f"ep{k}_states"] for k in range(part["summary"]["episodes"])]
         slug = "".join(c if c.isascii() and c.isalnum() else "_" for c in label).strip("_")
-        plot_episodes(adapter, kernel, episodes, out / f"episodes_{slug}.png",
+        spec = str(data["config"]["plan"].get("spec", ""))
+        if spec not in kernels:
+            kernels[spec] = compile_kernel(adapter, spec)
+        plot_episodes(adapter, kernels[spec], episodes, out / f"episodes_{slug}.png",
                       title=f"{task}: {label}")
     if histories:
         plot_losses(list(histories.values()), out / "losses.png",

@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 import stlc.commands.check as check_command
+from stlc import parse
 from stlc.cli import IOStreams, main
 from stlc.schema import shipped_specs_dir
 
@@ -48,9 +49,12 @@ def test_every_shipped_spec_passes(monkeypatch: pytest.MonkeyPatch) -> None:
     paths = [p.relative_to(ROOT).as_posix() for p in SPECS]
     status, out, err = run("check", *paths)
     assert (status, err) == (0, "")
-    assert out.splitlines() == [
-        f"{p}: ok (1 spec, schema {Path(p).stem})" for p in paths
-    ]
+
+    def summary(path: str) -> str:
+        n = len(parse(Path(path).read_text()).specs)
+        return f"{path}: ok ({n} spec{'s' if n > 1 else ''}, schema {Path(path).stem})"
+
+    assert out.splitlines() == [summary(p) for p in paths]
 
 
 def test_clean_inline_file_summary(tmp_path: Path) -> None:

@@ -23,6 +23,7 @@ INSTALL_HINT = "pip install 'stlc[envs]'  (gymnasium-robotics==1.4.2, mujoco==3.
 
 class FetchReachAdapter(TaskAdapter):
     name = "fetchreach"
+    spec_name = "reach"  # the paper's spec; specs/fetchreach.stl also holds a refined one
     env_id = "FetchReach-v4"
     state_keys = (("observation", 10), ("achieved_goal", 3), ("desired_goal", 3))
 

@@ -99,6 +99,7 @@ class ParkingAdapter(TaskAdapter):
     """Park in the goal slot; success is highway-env's `is_success` (position and heading)."""
 
     name = "parking"
+    spec_name = "park"  # the paper's spec; specs/parking.stl also holds a refined one
     env_id = ENV_ID
     state_keys = (("observation", 6), ("desired_goal", 6))
     # A goal slot never moves: its velocity entries are always exactly zero.
