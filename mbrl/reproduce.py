@@ -48,10 +48,11 @@ TASKS: tuple[str, ...] = tuple(PAPER)  # the paper's order: cartpole ... parking
 # best found), as TOML-shaped overrides of the task's Table I config. Source: docs/results.md,
 # each task's section (and the "Measured" notes in mbrl/configs/<task>.toml).
 CHEAP: dict[str, dict[str, dict[str, Any]]] = {
-    # "A 2x64 model plans as well as 2x200 ... so it is the cheap setting" (H=60, 5x1000);
+    # "cma-vec with 5x3000 samples (2x64, H = 60) ... 27/30 ... the best setting found";
     # the CartPole target (30/30) was not reached by any setting.
     "cartpole": {"train": {"hidden": [64, 64]},
-                 "plan": {"horizon": 60, "iterations": 5, "samples": 1000}},
+                 "plan": {"horizon": 60, "iterations": 5, "samples": 3000,
+                          "optimizer": "cma-vec"}},
     # "cheap: action repeat 20, H=100, 2x200": 100 held-action trajectories, 30/30
     "mountaincar": {"collect": {"n_traj": 100, "action_repeat": 20},
                     "plan": {"horizon": 100, "iterations": 2, "samples": 200}},
