@@ -1,4 +1,4 @@
-"""A task's `.stl` file may hold the paper's spec and refined ones; the adapter names its default."""
+"""A task's `.stl` may hold the paper's spec and refined ones; the adapter names its default."""
 
 import pytest
 
