@@ -88,21 +88,45 @@ class _Located(Exception):
         self.span = span
         self.detail = detail
 
+    def diagnostic(self, text: str, path: str) -> Diagnostic:
+        raise NotImplementedError
+
 
 class _TooDeep(_Located):
-    pass
+    def diagnostic(self, text: str, path: str) -> Diagnostic:
+        return Diagnostic(
+            "E0007", "formula is nested too deeply", _first_token(text, self.span),
+            label=f"more than {MAX_DEPTH} levels deep from here", path=path,
+            help=f"at most {MAX_DEPTH} levels of nesting are supported; name parts with `let`",
+        )
 
 
 class _Chained(_Located):
-    pass
+    def diagnostic(self, text: str, path: str) -> Diagnostic:
+        return Diagnostic(
+            "E0006", "comparisons cannot be chained", self.span,
+            label="a second comparison", path=path,
+            help="write `a < b < c` as `a < b and b < c`",
+        )
 
 
 class _HugeNumber(_Located):
-    pass
+    def diagnostic(self, text: str, path: str) -> Diagnostic:
+        shown = self.detail if len(self.detail) <= 24 else self.detail[:20] + "..."
+        return Diagnostic(
+            "E0001", f"number `{shown}` is too large", self.span,
+            label="larger than a 64-bit float", path=path,
+            help="for an unbounded interval write `inf`; otherwise use a smaller number",
+        )
 
 
 class _MixedUnits(_Located):
-    pass
+    def diagnostic(self, text: str, path: str) -> Diagnostic:
+        return Diagnostic(
+            "E0012", "interval mixes steps and seconds", self.span,
+            label="one bound in seconds, one in steps", path=path,
+            help="give both bounds in seconds (`[1s, 2s]`) or both in steps (`[1, 2]`)",
+        )
 
 
 def _tok_span(tok: Token) -> Span:
@@ -349,31 +373,8 @@ def _run(text: str, path: str, start: Literal["start", "formula"]) -> Any:
             return _Builder().transform(tree)
         except VisitError as exc:
             raise exc.orig_exc from None
-    except _TooDeep as exc:
-        raise StlError([Diagnostic(
-            "E0007", "formula is nested too deeply", _first_token(text, exc.span),
-            label=f"more than {MAX_DEPTH} levels deep from here", path=path,
-            help=f"at most {MAX_DEPTH} levels of nesting are supported; name parts with `let`",
-        )], [source]) from None
-    except _Chained as exc:
-        raise StlError([Diagnostic(
-            "E0006", "comparisons cannot be chained", exc.span,
-            label="a second comparison", path=path,
-            help="write `a < b < c` as `a < b and b < c`",
-        )], [source]) from None
-    except _MixedUnits as exc:
-        raise StlError([Diagnostic(
-            "E0012", "interval mixes steps and seconds", exc.span,
-            label="one bound in seconds, one in steps", path=path,
-            help="give both bounds in seconds (`[1s, 2s]`) or both in steps (`[1, 2]`)",
-        )], [source]) from None
-    except _HugeNumber as exc:
-        shown = exc.detail if len(exc.detail) <= 24 else exc.detail[:20] + "..."
-        raise StlError([Diagnostic(
-            "E0001", f"number `{shown}` is too large", exc.span,
-            label="larger than a 64-bit float", path=path,
-            help="for an unbounded interval write `inf`; otherwise use a smaller number",
-        )], [source]) from None
+    except _Located as exc:
+        raise StlError([exc.diagnostic(text, path)], [source]) from None
 
 
 def parse(text: str | bytes, path: str = "<input>") -> ast.SpecFile:
