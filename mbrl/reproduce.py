@@ -54,7 +54,9 @@ CHEAP: dict[str, dict[str, dict[str, Any]]] = {
                  "plan": {"horizon": 60, "iterations": 5, "samples": 3000,
                           "optimizer": "cma-vec"}},
     # "cheap: action repeat 20, H=100, 2x200": 100 held-action trajectories, 30/30
+    # (trained with the model defaults, not the paper config's 4-epoch budget for 2.0 M steps)
     "mountaincar": {"collect": {"n_traj": 100, "action_repeat": 20},
+                    "train": {"batch_size": 256, "max_epochs": 100, "patience": 10},
                     "plan": {"horizon": 100, "iterations": 2, "samples": 200}},
     # "cheaper": 3 x 100 samples, 30/30 success
     "fetchreach": {"plan": {"iterations": 3, "samples": 100}},
