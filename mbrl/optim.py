@@ -215,6 +215,10 @@ class PyCMA(BoxOptimizer):
         with warnings.catch_warnings():
             # `ask_geno` does not start pycma's timer; its first `tell` says so, then starts it.
             warnings.filterwarnings("ignore", message='.*"timer" attribute not found')
+            # Below 6 samples pycma mirrors: it injects a solution and finds it again at `tell`
+            # by content. One we clipped is not found; pycma then (after warning) treats it as
+            # an ordinary sample, which is what it is.
+            warnings.filterwarnings("ignore", message="orphanated injected solution")
             self._with_own_rng(lambda: self._es.tell(solutions, fitness, check_points=False))
         self._mean = np.array(self._es.mean, dtype=np.float64)
 
