@@ -29,6 +29,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import shlex
 import time
 import typing
@@ -103,6 +104,9 @@ def add_reproduce_parser(sub: Any, add_config_flags: Callable[..., None]) -> Non
                    help="replace the reproduce block of --docs with the table")
     p.add_argument("--docs", type=Path, default=Path("docs/results.md"),
                    help="markdown file holding the reproduce markers [docs/results.md]")
+    p.add_argument("--figures", type=Path, default=None,
+                   help="folder for each task's figures (model losses, robustness over the "
+                   "episodes) [figures/reproduce beside --docs with --write-docs, else OUT/figures]")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     add_config_flags(p, ("collect", "train", "plan", "evaluate"))
 
@@ -181,6 +185,8 @@ def command_line(args: argparse.Namespace) -> str:
             words += [flag, str(value)]
     if args.out != Path("runs/reproduce"):
         words += ["--out", str(args.out)]
+    if getattr(args, "figures", None) is not None:
+        words += ["--figures", str(args.figures)]
     return shlex.join(words)
 
 
@@ -350,6 +356,31 @@ def markdown(rows: Sequence[dict[str, Any]], command: str, date: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+def make_figures(rows: Sequence[dict[str, Any]], folder: Path) -> dict[str, list[Path]]:
+    """Per task, under `folder/<task>/`: the model loss curves of its rows and the robustness so
+    far over the first episodes of each row (`mbrl.plots.report`). Returns the files made."""
+    from mbrl.plots import report
+
+    made: dict[str, list[Path]] = {}
+    for task in dict.fromkeys(r["task"] for r in rows):
+        mine = [r for r in rows if r["task"] == task]
+        out = folder / task
+        report(task, [(r["label"], [Path(r["run_dir"]) / "eval"]) for r in mine], out)
+        made[task] = sorted(out.glob("*.png"))
+    return made
+
+
+def figure_lines(made: dict[str, list[Path]], base: Path) -> str:
+    """Markdown links to the figures, relative to `base` (the docs file's folder)."""
+    lines = []
+    for task, files in made.items():
+        links = ", ".join(f"[{f.stem}]({Path(os.path.relpath(f, base)).as_posix()})"
+                          for f in files)
+        lines.append(f"- {task}: {links}")
+    return "Figures (model losses; robustness so far over the first episodes of each row):\n\n" \
+        + "\n".join(lines) + "\n"
+
+
 def replace_block(text: str, block: str, where: str) -> str:
     """`text` with only what lies between the reproduce markers replaced by `block`."""
     if text.count(BEGIN) != 1 or text.count(END) != 1 or text.index(BEGIN) > text.index(END):
@@ -383,7 +414,13 @@ def reproduce_command(args: argparse.Namespace, io: IO[str]) -> int:
                "paper": {r["task"]: PAPER.get(r["task"]) for r in rows},
                "cheap": {r["task"]: CHEAP.get(r["task"]) for r in rows
                          if r["setting"] == "cheap"}}
+    figures: Path = args.figures or (args.docs.parent / "figures" / "reproduce"
+                                     if args.write_docs else out / "figures")
+    made = make_figures(rows, figures)
     table = markdown(rows, command, date)
+    if made:
+        base = args.docs.parent if args.write_docs else out
+        table += "\n" + figure_lines(made, base)
     atomic_write(out / "summary.json", lambda t: t.write_text(json.dumps(summary, indent=1)),
                  overwrite=True)
     atomic_write(out / "summary.md", lambda t: t.write_text(table, encoding="utf-8"),

@@ -177,3 +177,16 @@ def test_ray_path_gives_the_local_results(tiny: tuple[Path, Path, str], tmp_path
     assert code == 0, err
     assert ray.address is None and ray.submitted == 2  # `local` = a private instance
     assert episodes(tmp_path) == episodes(tiny[0])
+
+
+def test_figures_per_task_are_made_and_linked(tiny: tuple[Path, Path, str]) -> None:
+    _, docs, _ = tiny
+    figures = docs.parent / "figures" / "reproduce"
+    text = docs.read_text()
+    block = text[text.index(BEGIN):text.index(END)]
+    for task in ("cartpole", "acc"):
+        files = sorted(p.name for p in (figures / task).glob("*.png"))
+        assert "losses.png" in files and any(f.startswith("episodes_") for f in files)
+        for name in files:  # each figure is linked from the block, relative to the docs file
+            assert f"(figures/reproduce/{task}/{name})" in block
+            assert (figures / task / name).stat().st_size > 1000
