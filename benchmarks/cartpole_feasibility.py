@@ -27,6 +27,8 @@ The model-based planner (docs/results.md, CartPole) is judged against these boun
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import sys
 import time
 import warnings
@@ -109,8 +111,9 @@ def solve_milp(s0, a, b, force, time_limit):
     c[-1] = -1.0
     integrality = np.r_[np.ones(n), 0]
     bounds = Bounds(np.r_[np.zeros(n), -np.inf], np.r_[np.ones(n), np.inf])
-    res = milp(c, constraints=LinearConstraint(mp, -np.inf, ubp), integrality=integrality,
-               bounds=bounds, options={"time_limit": time_limit, "disp": False})
+    with contextlib.redirect_stdout(io.StringIO()):  # HiGHS prints progress notes itself
+        res = milp(c, constraints=LinearConstraint(mp, -np.inf, ubp), integrality=integrality,
+                   bounds=bounds, options={"time_limit": time_limit, "disp": False})
     dual = getattr(res, "mip_dual_bound", None)
     return -dual if dual is not None and np.isfinite(dual) else float("nan")
 
@@ -216,6 +219,8 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", default="1000-1029", help="e.g. 1000-1029 or 1004,1009,1017")
     p.add_argument("--time-limit", type=float, default=10.0, help="MILP seconds per seed")
+    p.add_argument("--lp-only", action="store_true",
+                   help="only the LP bound (fast: for the mean over many starts)")
     args = p.parse_args(argv)
     warnings.filterwarnings("ignore", message=".*out of date")
     env = gym.make("CartPole-v0")
@@ -224,18 +229,27 @@ def main(argv: list[str] | None = None) -> int:
     print("| seed | x0 | x_dot0 | theta0 | theta_dot0 | lp bound | nonlinear | milp bound (+-10 N) "
           "| s |")
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+    rows: list[tuple[float, float, float]] = []
     for seed in parse_seeds(args.seeds):
         s0, _ = env.reset(seed=seed)
         s0 = np.asarray(s0, dtype=np.float64)
         started = time.perf_counter()
         lp, forces = solve_lp(s0, a, b, force)
-        nl = solve_nonlinear(env.unwrapped, s0, tracked(env.unwrapped, s0, forces, a, b, force),
-                             force)
-        up = solve_milp(s0, a, b, force, args.time_limit)
+        nl = up = float("nan")
+        if not args.lp_only:
+            nl = solve_nonlinear(env.unwrapped, s0,
+                                 tracked(env.unwrapped, s0, forces, a, b, force), force)
+            up = solve_milp(s0, a, b, force, args.time_limit)
+        rows.append((lp, nl, up))
         print(f"| {seed} | {s0[0]:+.4f} | {s0[1]:+.4f} | {s0[2]:+.4f} | {s0[3]:+.4f} "
               f"| {lp:.4f} | {nl:.4f} | {up:.4f} "
               f"| {time.perf_counter() - started:.0f} |", flush=True)
     env.close()
+    cols = np.array(rows)
+    print(f"\n{len(rows)} starts; mean of the bounds: lp {np.mean(cols[:, 0]):.4f}, "
+          f"nonlinear {np.mean(cols[:, 1]):.4f}, milp {np.mean(cols[:, 2]):.4f}; "
+          f"starts with lp < 0: {int(np.sum(cols[:, 0] < 0))}, "
+          f"with milp bound < 0: {int(np.sum(cols[:, 2] < 0))}")
     return 0
 
 
