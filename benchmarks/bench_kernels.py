@@ -54,7 +54,7 @@ from stlc.schema import shipped_specs_dir  # noqa: E402
 
 THREADS = 1
 SEED = 20240607
-LIBRARIES = ("floor", "stlc-numpy", "stlc-torch", *(p.name for p in peers.PEERS))
+LIBRARIES = ("floor", "stlc-numpy", "stlc-torch", "stlc-numba", *(p.name for p in peers.PEERS))
 
 
 # --------------------------------------------------------------------------------------------
@@ -337,6 +337,10 @@ def stlc_cell(work: Workload, trace: np.ndarray, backend: Backend, budget: Budge
         cell.match = Match("reference")
     else:
         cell.match = compare(signal, reference, np.float64)
+        if cell.match.status == "ok" and not work.whole_signal:
+            # the t = 0 value has its own plan (numba: a fused loop): checked too
+            at_zero = np.asarray(as_numpy(kernel(data)), dtype=np.float64)
+            cell.match = compare(at_zero[..., None], reference[..., :1], np.float64)
     return cell, signal
 
 
@@ -463,7 +467,7 @@ def run_workload(work: Workload, budget: Budget, memory_cap: float,
                   for name in ("stlc-numpy", "rtamt", "argus") if name in libraries]
     else:
         reference = stlc_signal(work.spec.formula)
-        for backend in ("numpy", "torch"):
+        for backend in ("numpy", "torch", "numba"):
             if f"stlc-{backend}" not in libraries:
                 continue
             cell, _ = stlc_cell(work, trace, backend, budget,
@@ -559,7 +563,7 @@ FLAT_SPREAD = 1.5
 def targets(cells: list[Cell]) -> str:
     """Issue 3's targets beside what stlc measured, one row per target and backend."""
     by = {(c.workload, c.library): c for c in cells}
-    lines = ["| target | stlc-numpy | stlc-torch |", "|---|---|---|"]
+    lines = ["| target | stlc-numpy | stlc-torch | stlc-numba |", "|---|---|---|---|"]
 
     def ratio(work: str, lib: str, limit: float, attr: str = "ratio_floor") -> str:
         c = by.get((work, lib))
@@ -580,11 +584,12 @@ def targets(cells: list[Cell]) -> str:
     rows += [("W3 ≤ 30× floor", "W3", 30.0)]
     for label, work, limit in rows:
         lines.append(f"| {label} | {ratio(work, 'stlc-numpy', limit)} | "
-                     f"{ratio(work, 'stlc-torch', limit)} |")
+                     f"{ratio(work, 'stlc-torch', limit)} | "
+                     f"{ratio(work, 'stlc-numba', limit)} |")
     lines.append(f"| W2 flat in window width (slowest/fastest ≤ {FLAT_SPREAD}) | "
-                 f"{flat('stlc-numpy')} | {flat('stlc-torch')} |")
+                 f"{flat('stlc-numpy')} | {flat('stlc-torch')} | {flat('stlc-numba')} |")
     lines.append(f"| backward ≤ 2× forward (W1) | n/a | "
-                 f"{ratio('W1 backward', 'stlc-torch', 2.0, 'ratio_forward')} |")
+                 f"{ratio('W1 backward', 'stlc-torch', 2.0, 'ratio_forward')} | n/a |")
     return "\n".join(lines)
 
 

@@ -29,15 +29,20 @@ from __future__ import annotations
 
 import builtins
 import math
-from typing import Any
+from typing import Any, Literal, TypeAlias
 
 from stlc import ir
 from stlc.backends import window
-from stlc.codegen import BACKENDS, Backend, kernel_functions
+from stlc.codegen import kernel_functions, schedule
 from stlc.lower import lower_spec
 from stlc.program import Spec
 
 __all__ = ["BACKENDS", "Backend", "Kernel", "compile", "make_ops"]
+
+Backend: TypeAlias = Literal["numpy", "torch", "numba"]
+# `numba` is numpy's semantics with compiled hot paths (stlc.backends.numba_backend); the
+# modules `stlc compile` writes use numpy or torch only (stlc.codegen.BACKENDS).
+BACKENDS: tuple[Backend, ...] = ("numpy", "torch", "numba")
 
 
 def make_ops(backend: Backend, smooth: float | None = None) -> Any:
@@ -54,6 +59,9 @@ def make_ops(backend: Backend, smooth: float | None = None) -> Any:
             raise ModuleNotFoundError(
                 "the torch backend needs torch: pip install 'stlc[torch]'") from exc
         return TorchOps(smooth)
+    if backend == "numba":
+        from stlc.backends.numba_backend import NumbaOps
+        return NumbaOps(smooth)
     raise ValueError(f"unknown backend {backend!r}; expected one of "
                      + ", ".join(repr(b) for b in BACKENDS))
 
@@ -79,6 +87,12 @@ class Kernel:
                                      **window.PRIMITIVES}
         exec(builtins.compile(self.source, f"<stlc kernel {spec.name}>", "exec"), namespace)
         self._value, self._signal = namespace["robustness"], namespace["robustness_signal"]
+        if backend == "numba" and smooth is None:
+            from stlc.backends.numba_backend import FusedValue, fused_source
+
+            fused = fused_source(schedule(self.ir, at_zero=True), len(self.names))
+            if fused is not None:  # otherwise the numpy plan, with compiled windows
+                self._value = FusedValue(*fused, len(self.names), self._value)
 
     def __repr__(self) -> str:
         smooth = "" if self.smooth is None else f", smooth={self.smooth}"
@@ -94,8 +108,9 @@ class Kernel:
 
 
 def compile(spec: Spec, backend: Backend = "numpy", *, smooth: float | None = None) -> Kernel:
-    """Compile `spec` to a robustness kernel for `backend` ("numpy" or "torch").
+    """Compile `spec` to a robustness kernel for `backend` ("numpy", "torch" or "numba").
 
+    "numba" computes numpy's values with compiled loops (needs numba; compiles on first use).
     `smooth=tau` replaces every min/max by a log-sum-exp soft version with temperature `tau`,
     an approximation for gradient-based optimisation (docs/semantics.md).
     """

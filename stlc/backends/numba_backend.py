@@ -1,0 +1,233 @@
+"""The `numba` backend: numpy semantics, with the hot paths compiled by numba.
+
+What goes in: the same plans (`stlc.codegen.schedule`) and traces as the numpy backend.
+What comes out: the same values, from fewer passes over memory where it counts:
+
+* **Fused value at t = 0.** When a spec's t = 0 plan is pointwise work on the trace columns,
+  reductions over a time prefix (`always`/`eventually` at t = 0, incl. `eventually always`)
+  and pointwise work on those reductions (the shape of every box constraint and reach spec a
+  planner scores), the whole plan becomes one compiled loop: each trace is read once, every
+  step's robustness is computed in registers, and the reductions run as it goes. No `(B, T)`
+  intermediate is ever written. This is what an MPC planner calls per generation.
+
+Everything else (whole-signal plans; t = 0 plans with until, shifts, reversal, or windows inside
+a reduction) runs the numpy op table unchanged. (A van Herk/Gil-Werman window compiled per row,
+also with four blocks interleaved, measured 1.9-4.4 ms at T = 1e6 against 1-4.5 ms for numpy's
+doubling on this loaded 2-core machine: no clear gain, so it was not kept.)
+
+NaN propagates exactly as in numpy (`np.minimum`/`np.maximum` semantics: a NaN operand gives
+NaN); division by zero gives inf/NaN as in numpy (`error_model="numpy"`). Arithmetic stays in
+the trace's dtype: constants are passed in as an array of that dtype, so float32 traces are
+computed in float32 as numpy does.
+
+numba compiles each spec's loop on first use per dtype (a fraction of a second); it is an
+optional dependency (`pip install 'stlc[numba]'`), and `stlc compile` modules never use it.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from stlc import ir
+from stlc.backends.numpy_backend import NumpyOps
+from stlc.codegen import Plan
+
+numba: Any
+try:  # optional: the backend reports a clear error when it is missing
+    import numba
+except ModuleNotFoundError:  # pragma: no cover - exercised only without numba
+    numba = None
+
+NUMBA_MISSING = "the numba backend needs numba: pip install 'stlc[numba]'"
+
+_JIT = {"nogil": True, "error_model": "numpy", "cache": False}
+
+
+def _require() -> Any:
+    if numba is None:
+        raise ModuleNotFoundError(NUMBA_MISSING)
+    return numba
+
+
+# --------------------------------------------------------------------------------------------
+# Scalar helpers (compiled lazily, shared by every fused kernel)
+# --------------------------------------------------------------------------------------------
+
+_HELPERS: dict[str, Any] = {}
+
+
+def _helpers() -> dict[str, Any]:
+    if _HELPERS:
+        return _HELPERS
+    nb = _require()
+
+    def mn(a: Any, b: Any) -> Any:  # np.minimum: NaN if either is NaN (`|`: no branch)
+        return a if ((a <= b) | (a != a)) else b
+
+    def mx(a: Any, b: Any) -> Any:
+        return a if ((a >= b) | (a != a)) else b
+
+    def truth(a: Any, pos: Any, negative: Any) -> Any:
+        if a != a:
+            return a
+        return pos if a != 0 else negative
+
+    inline = nb.njit(inline="always", **_JIT)
+    _HELPERS.update(_mn=inline(mn), _mx=inline(mx), _truth=inline(truth))
+    return _HELPERS
+
+
+# --------------------------------------------------------------------------------------------
+# The fused t = 0 loop
+# --------------------------------------------------------------------------------------------
+
+_BINARY = {"add": "{} + {}", "sub": "{} - {}", "mul": "{} * {}", "div": "{} / {}",
+           "min": "_mn({}, {})", "max": "_mx({}, {})"}
+_UNARY = {"neg": "-{}", "abs": "abs({})", "truth": "_truth({}, PINF, NINF)"}
+
+
+LANES = 4  # traces per pass of the loop: independent min/max chains the CPU overlaps
+
+
+def fused_source(plan: Plan, n_signals: int) -> tuple[str, list[float]] | None:
+    """Python source of `fused(tr, k, out)` computing `plan` (at t = 0) in one loop, and the
+    constants `k` it reads (after +inf, -inf and NaN); None where the plan does not fit.
+
+    Each instruction has a level: `C` a constant, `T` a value at every step (computed inside
+    the time loop), `B` a value per trace (a reduction over steps, or pointwise work on such
+    values, computed after the loop). A plan fits when every temporal instruction is a
+    reduction (`headmin`, `headmax`), `first` or `last` of a `T` value. The loop runs
+    `LANES` traces side by side (their reductions are independent dependency chains), then
+    the remainder one at a time. Statements are built as templates: `@` is the lane's suffix
+    and `ROW` its trace index.
+    """
+    if not plan.at_zero:
+        return None
+    level: dict[int, str] = {}
+    name: dict[int, str] = {}
+    consts: list[float] = []
+    before: list[str] = []  # per trace, before the time loop: reduction accumulators
+    inside: list[str] = []  # per step
+    after: list[str] = []  # per trace, after the loop
+    for ins in plan.instrs:
+        d = ins.dest
+        if ins.kind == "const":
+            value = float(ins.params[0])
+            if math.isnan(value):
+                return None
+            level[d], name[d] = "C", f"c{len(consts)}"
+            consts.append(value)
+            continue
+        if ins.kind == "signal":
+            column = ins.params[0]
+            if not isinstance(column, int) or not 0 <= column < n_signals:
+                return None
+            level[d], name[d] = "T", f"v{d}@"
+            inside.append(f"v{d}@ = tr[ROW, t, {column}]")
+            continue
+        arg_levels = [level[a] for a in ins.args]
+        args = [name[a] for a in ins.args]
+        if ins.kind in ir.POINTWISE:
+            if "T" in arg_levels and "B" in arg_levels:
+                return None
+            lv = "T" if "T" in arg_levels else "B"
+            template = _BINARY.get(ins.kind) or _UNARY[ins.kind]
+            level[d], name[d] = lv, f"v{d}@"
+            (inside if lv == "T" else after).append(f"v{d}@ = {template.format(*args)}")
+            continue
+        if ins.kind in ("headmin", "headmax", "first", "last"):
+            if arg_levels != ["T"]:
+                return None
+            level[d], name[d] = "B", f"v{d}@"
+            src = args[0]
+            if ins.kind in ("first", "last"):
+                before.append(f"v{d}@ = NAN")
+                when = "t == 0" if ins.kind == "first" else "t == last"
+                inside.append(f"if {when}:\n    v{d}@ = {src}")
+            else:
+                w = float(ins.params[0])
+                op = "_mn" if ins.kind == "headmin" else "_mx"
+                before.append(f"v{d}@ = {'PINF' if ins.kind == 'headmin' else 'NINF'}")
+                update = f"v{d}@ = {op}(v{d}@, {src})"
+                if math.isinf(w):
+                    inside.append(update)
+                else:
+                    if w != int(w) or w < 0:
+                        return None
+                    inside.append(f"if t <= {int(w)}:\n    {update}")
+            continue
+        return None  # windows, until, shift, rev: the numpy path
+    result = plan.result
+    if level.get(result) != "B":
+        return None  # a constant or (never at t = 0) a per-step value: the numpy path
+
+    def block(lanes: int, indent: str) -> list[str]:
+        def each(templates: list[str], pad: str) -> list[str]:
+            out = []
+            for template in templates:
+                for lane in range(lanes):
+                    row = f"b + {lane}" if lane else "b"
+                    text = template.replace("@", f"_{lane}").replace("ROW", row)
+                    out += [pad + part for part in text.split("\n")]
+            return out
+
+        lines = each(before, indent)
+        lines.append(f"{indent}for t in range(steps):")
+        lines += each(inside, indent + "    ")
+        lines += each(after, indent)
+        lines += [f"{indent}out[b{f' + {lane}' if lane else ''}] = "
+                  f"{name[result].replace('@', f'_{lane}')}" for lane in range(lanes)]
+        return lines
+
+    lines = ["def fused(tr, k, out):",
+             "    PINF = k[0]", "    NINF = k[1]", "    NAN = k[2]"]
+    lines += [f"    c{i} = k[{i + 3}]" for i in range(len(consts))]
+    lines += ["    steps = tr.shape[1]", "    last = steps - 1", "    rows = tr.shape[0]",
+              "    b = 0", f"    while b + {LANES} <= rows:"]
+    lines += block(LANES, "        ")
+    lines += [f"        b += {LANES}", "    while b < rows:"]
+    lines += block(1, "        ")
+    lines.append("        b += 1")
+    return "\n".join(lines) + "\n", consts
+
+
+class FusedValue:
+    """The fused t = 0 kernel of a plan, with the numpy kernel for whatever it does not take
+    (mappings, other dtypes, shapes the generic path should diagnose)."""
+
+    def __init__(self, source: str, consts: list[float], n_signals: int, generic: Any) -> None:
+        nb = _require()
+        namespace: dict[str, Any] = dict(_helpers())
+        exec(compile(source, "<stlc fused kernel>", "exec"), namespace)
+        self.source = source
+        self._fn = nb.njit(**_JIT)(namespace["fused"])
+        self._k = {dt: np.array([math.inf, -math.inf, math.nan, *consts], dtype=dt)
+                   for dt in (np.float32, np.float64)}
+        self._s = n_signals
+        self._generic = generic
+
+    def __call__(self, trace: Any) -> Any:
+        if (not isinstance(trace, np.ndarray) or trace.ndim < 2 or trace.shape[-1] != self._s
+                or trace.shape[-2] < 1 or trace.dtype not in (np.float32, np.float64)):
+            return self._generic(trace)
+        lead = trace.shape[:-2]
+        tr = trace.reshape(-1, *trace.shape[-2:])
+        out = np.empty(tr.shape[0], dtype=trace.dtype)
+        self._fn(tr, self._k[trace.dtype.type], out)
+        return out.reshape(lead) if lead else out[0]
+
+
+class NumbaOps(NumpyOps):
+    """The numpy op table, for every plan the fused loop does not take."""
+
+    name = "numba"
+
+    def __init__(self, smooth: float | None = None) -> None:
+        _require()
+        super().__init__(smooth)
+
+
+__all__ = ["LANES", "NUMBA_MISSING", "FusedValue", "NumbaOps", "fused_source"]

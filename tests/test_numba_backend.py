@@ -1,0 +1,122 @@
+"""The numba backend computes the numpy backend's values.
+
+Random formulas of the shapes its fused t = 0 loop takes (pointwise work under `always` /
+`eventually` prefixes, `eventually always`, boolean combinations of those) and of every other
+shape (which run numpy's plan), on random traces with ties, NaN, float32,
+batch shapes that do and do not fill the loop's lanes, and mappings.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from formula_strategies import SCHEMA, formulas, traces
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import stlc
+from stlc import ast
+from stlc.backends import numba_backend
+from stlc.codegen import schedule
+from stlc.program import Spec
+
+pytest.importorskip("numba")
+
+# each fused formula is one numba compile (~0.5 s): fewer examples than the numpy/torch tests
+FEW = settings(max_examples=25, deadline=None,
+               suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+
+
+def spec(formula: ast.Node) -> Spec:
+    return Spec("prop", formula, SCHEMA)
+
+
+def same(got: np.ndarray, want: np.ndarray) -> None:
+    np.testing.assert_array_equal(np.asarray(got), np.asarray(want))  # NaN == NaN here
+
+
+expr = st.one_of(
+    st.sampled_from([ast.Name("x"), ast.Name("y")]),
+    st.builds(lambda a: ast.Call("abs", (a,)), st.sampled_from([ast.Name("x"), ast.Name("y")])),
+    st.builds(lambda c: ast.BinOp("-", ast.Name("x"), ast.Num(c)), st.sampled_from([0.5, -1.0])),
+    st.builds(lambda c: ast.BinOp("/", ast.Name("y"), ast.Num(c)), st.sampled_from([0.0, 2.0])),
+)
+compare = st.builds(ast.Compare, st.sampled_from(["<", "<=", ">", ">="]), expr,
+                    st.one_of(expr, st.builds(ast.Num, st.sampled_from([-0.5, 0.0, 0.25, 1.0]))))
+state = st.recursive(
+    st.one_of(compare, compare, st.just(ast.Name("b")), st.builds(ast.BoolConst, st.booleans())),
+    lambda f: st.one_of(st.builds(ast.Not, f), st.builds(ast.And, f, f), st.builds(ast.Or, f, f),
+                        st.builds(ast.Implies, f, f)),
+    max_leaves=4)
+prefix = st.one_of(st.none(), st.builds(lambda w: ast.Interval(0, w), st.integers(0, 12)),
+                   st.just(ast.Interval(0, math.inf)))
+reduction = st.one_of(
+    st.builds(ast.Always, prefix, state), st.builds(ast.Eventually, prefix, state),
+    st.builds(lambda f: ast.Eventually(None, ast.Always(None, f)), state),
+    st.builds(lambda f: ast.Always(None, ast.Eventually(None, f)), state))
+fusable = st.recursive(reduction, lambda f: st.one_of(
+    st.builds(ast.Not, f), st.builds(ast.And, f, f), st.builds(ast.Or, f, f)), max_leaves=3)
+
+
+def fused(kernel: stlc.Kernel) -> bool:
+    return isinstance(kernel._value, numba_backend.FusedValue)
+
+
+@FEW
+@given(fusable, st.sampled_from([1, 2, 5, 13]), st.sampled_from([1, 3, 4, 9]), st.data())
+def test_fused_value_equals_numpy(formula: ast.Node, steps: int, rows: int,
+                                  data: st.DataObject) -> None:
+    k_np, k_nb = stlc.compile(spec(formula)), stlc.compile(spec(formula), "numba")
+    batch = np.stack([data.draw(traces(steps)) for _ in range(rows)])
+    if data.draw(st.booleans()):  # a NaN somewhere
+        batch[data.draw(st.integers(0, rows - 1)), data.draw(st.integers(0, steps - 1)),
+              data.draw(st.integers(0, 2))] = math.nan
+    same(k_nb(batch), k_np(batch))
+    same(k_nb(batch[0]), k_np(batch[0]))  # one trace: a scalar, as numpy gives
+    f32 = batch.astype(np.float32)
+    got = k_nb(f32)
+    assert got.dtype == np.float32
+    same(got, k_np(f32))
+    assert fused(k_nb) or schedule(k_nb.ir, at_zero=True).result in {
+        i.dest for i in schedule(k_nb.ir, at_zero=True).instrs if i.kind == "const"}
+
+
+@FEW
+@given(formulas(), traces(), st.data())
+def test_any_formula_equals_numpy(formula: ast.Node, trace: np.ndarray,
+                                  data: st.DataObject) -> None:
+    k_np, k_nb = stlc.compile(spec(formula)), stlc.compile(spec(formula), "numba")
+    if data.draw(st.booleans()):
+        trace = trace.copy()
+        trace[data.draw(st.integers(0, trace.shape[0] - 1)), data.draw(st.integers(0, 2))] = \
+            math.nan
+    batch = np.stack([trace, trace[::-1].copy(), -trace])
+    np.testing.assert_allclose(k_nb.signal(batch), k_np.signal(batch), rtol=0, atol=0)
+    same(k_nb(batch), k_np(batch))
+    mapping = {n: batch[..., i] for i, n in enumerate(SCHEMA.names)}
+    same(k_nb(mapping), k_np(batch))  # mappings take the numpy plan
+
+
+def test_shipped_box_and_reach_specs_take_the_fused_loop() -> None:
+    from stlc.checker import load
+
+    for name in ("cartpole", "acc", "fetchreach", "mountaincar"):
+        program = load(f"specs/{name}.stl")
+        for s in program.specs.values():
+            assert fused(stlc.compile(s, "numba")), (name, s.name)
+
+
+def test_generated_loop_reads_only_plan_numbers() -> None:
+    """The loop source holds column indices and template text only; constants travel in `k`."""
+    formula = ast.Always(None, ast.Compare("<", ast.Name("x"), ast.Num(0.123456789)))
+    source, consts = numba_backend.fused_source(
+        schedule(stlc.compile(spec(formula)).ir, at_zero=True), 3)
+    assert consts == [0.123456789] and "0.123456789" not in source
+
+
+def test_missing_numba_is_a_clear_error(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(numba_backend, "numba", None)
+    with pytest.raises(ModuleNotFoundError, match=r"pip install 'stlc\[numba\]'"):
+        stlc.compile(spec(ast.BoolConst(True)), "numba")
