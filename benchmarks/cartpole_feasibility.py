@@ -28,10 +28,11 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import io
+import os
 import sys
 import time
 import warnings
+from collections.abc import Iterator
 
 import gymnasium as gym
 import numpy as np
@@ -99,6 +100,19 @@ def solve_lp(s0, a, b, force):
     return -res.fun, res.x[:n]
 
 
+@contextlib.contextmanager
+def quiet_stdout() -> Iterator[None]:
+    sys.stdout.flush()
+    saved, devnull = os.dup(1), os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, 1)
+    try:
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
+
+
 def solve_milp(s0, a, b, force, time_limit):
     """F_t = force * (2 p_t - 1) with p_t binary; the proven upper bound on r."""
     m, ub = bound_problem(s0, a, b)
@@ -111,7 +125,7 @@ def solve_milp(s0, a, b, force, time_limit):
     c[-1] = -1.0
     integrality = np.r_[np.ones(n), 0]
     bounds = Bounds(np.r_[np.zeros(n), -np.inf], np.r_[np.ones(n), np.inf])
-    with contextlib.redirect_stdout(io.StringIO()):  # HiGHS prints progress notes itself
+    with quiet_stdout():  # HiGHS's C++ prints notes of its own to fd 1
         res = milp(c, constraints=LinearConstraint(mp, -np.inf, ubp), integrality=integrality,
                    bounds=bounds, options={"time_limit": time_limit, "disp": False})
     dual = getattr(res, "mip_dual_bound", None)
