@@ -464,7 +464,7 @@ def run_workload(work: Workload, budget: Budget, memory_cap: float,
             c.ratio_forward = None if forward is None or c.median_s is None else (
                 c.median_s / forward)
         cells += [Cell(work.key, name, note="n/a: not differentiable")
-                  for name in ("stlc-numpy", "rtamt", "argus") if name in libraries]
+                  for name in ("stlc-numpy", "stlc-numba", "rtamt", "argus") if name in libraries]
     else:
         reference = stlc_signal(work.spec.formula)
         for backend in ("numpy", "torch", "numba"):
