@@ -87,6 +87,12 @@ class Kernel:
                                      **window.PRIMITIVES}
         exec(builtins.compile(self.source, f"<stlc kernel {spec.name}>", "exec"), namespace)
         self._value, self._signal = namespace["robustness"], namespace["robustness_signal"]
+        if backend == "torch" and smooth is None:
+            from stlc.backends.torch_reverse import ReverseValue, fits
+
+            plan = schedule(self.ir, at_zero=True)
+            if fits(plan):  # one autograd node with a hand-written backward
+                self._value = ReverseValue(plan, len(self.names), self._value)
         if backend == "numba" and smooth is None:
             from stlc.backends.numba_backend import FusedValue, fused_source
 

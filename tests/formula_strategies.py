@@ -93,3 +93,36 @@ def traces(draw: st.DrawFn, steps: int | None = None, *, ties: bool = True) -> n
 
 def as_mapping(trace: np.ndarray) -> dict[str, list[float]]:
     return {name: trace[:, i].tolist() for i, name in enumerate(SCHEMA.names)}
+
+
+def reduction_formulas() -> st.SearchStrategy[ast.Node]:
+    """Formulas whose t = 0 plan is pointwise work under time-prefix reductions: `always` /
+    `eventually` over [0, w] or everything, `eventually always`, `always eventually`, and
+    boolean combinations of those (the plans the numba loop and torch's reverse pass take)."""
+    names = st.sampled_from([ast.Name("x"), ast.Name("y")])
+    expr = st.one_of(
+        names,
+        st.builds(lambda a: ast.Call("abs", (a,)), names),
+        st.builds(lambda c: ast.BinOp("-", ast.Name("x"), ast.Num(c)),
+                  st.sampled_from([0.5, -1.0])),
+        st.builds(lambda c: ast.BinOp("/", ast.Name("y"), ast.Num(c)),
+                  st.sampled_from([0.0, 2.0])),
+        st.builds(lambda a, b: ast.BinOp("*", a, b), names, names),
+    )
+    threshold = st.builds(ast.Num, st.sampled_from([-0.5, 0.0, 0.25, 1.0]))
+    compare = st.builds(ast.Compare, st.sampled_from(["<", "<=", ">", ">="]), expr,
+                        st.one_of(expr, threshold))
+    state = st.recursive(
+        st.one_of(compare, compare, st.just(ast.Name("b")),
+                  st.builds(ast.BoolConst, st.booleans())),
+        lambda f: st.one_of(st.builds(ast.Not, f), st.builds(ast.And, f, f),
+                            st.builds(ast.Or, f, f), st.builds(ast.Implies, f, f)),
+        max_leaves=4)
+    prefix = st.one_of(st.none(), st.builds(lambda w: ast.Interval(0, w), st.integers(0, 12)),
+                       st.just(ast.Interval(0, math.inf)))
+    reduction = st.one_of(
+        st.builds(ast.Always, prefix, state), st.builds(ast.Eventually, prefix, state),
+        st.builds(lambda f: ast.Eventually(None, ast.Always(None, f)), state),
+        st.builds(lambda f: ast.Always(None, ast.Eventually(None, f)), state))
+    return st.recursive(reduction, lambda f: st.one_of(
+        st.builds(ast.Not, f), st.builds(ast.And, f, f), st.builds(ast.Or, f, f)), max_leaves=3)

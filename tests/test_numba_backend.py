@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 import pytest
-from formula_strategies import SCHEMA, formulas, traces
+from formula_strategies import SCHEMA, formulas, reduction_formulas, traces
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -37,35 +37,13 @@ def same(got: np.ndarray, want: np.ndarray) -> None:
     np.testing.assert_array_equal(np.asarray(got), np.asarray(want))  # NaN == NaN here
 
 
-expr = st.one_of(
-    st.sampled_from([ast.Name("x"), ast.Name("y")]),
-    st.builds(lambda a: ast.Call("abs", (a,)), st.sampled_from([ast.Name("x"), ast.Name("y")])),
-    st.builds(lambda c: ast.BinOp("-", ast.Name("x"), ast.Num(c)), st.sampled_from([0.5, -1.0])),
-    st.builds(lambda c: ast.BinOp("/", ast.Name("y"), ast.Num(c)), st.sampled_from([0.0, 2.0])),
-)
-compare = st.builds(ast.Compare, st.sampled_from(["<", "<=", ">", ">="]), expr,
-                    st.one_of(expr, st.builds(ast.Num, st.sampled_from([-0.5, 0.0, 0.25, 1.0]))))
-state = st.recursive(
-    st.one_of(compare, compare, st.just(ast.Name("b")), st.builds(ast.BoolConst, st.booleans())),
-    lambda f: st.one_of(st.builds(ast.Not, f), st.builds(ast.And, f, f), st.builds(ast.Or, f, f),
-                        st.builds(ast.Implies, f, f)),
-    max_leaves=4)
-prefix = st.one_of(st.none(), st.builds(lambda w: ast.Interval(0, w), st.integers(0, 12)),
-                   st.just(ast.Interval(0, math.inf)))
-reduction = st.one_of(
-    st.builds(ast.Always, prefix, state), st.builds(ast.Eventually, prefix, state),
-    st.builds(lambda f: ast.Eventually(None, ast.Always(None, f)), state),
-    st.builds(lambda f: ast.Always(None, ast.Eventually(None, f)), state))
-fusable = st.recursive(reduction, lambda f: st.one_of(
-    st.builds(ast.Not, f), st.builds(ast.And, f, f), st.builds(ast.Or, f, f)), max_leaves=3)
-
-
 def fused(kernel: stlc.Kernel) -> bool:
     return isinstance(kernel._value, numba_backend.FusedValue)
 
 
 @FEW
-@given(fusable, st.sampled_from([1, 2, 5, 13]), st.sampled_from([1, 3, 4, 9]), st.data())
+@given(reduction_formulas(), st.sampled_from([1, 2, 5, 13]), st.sampled_from([1, 3, 4, 9]),
+       st.data())
 def test_fused_value_equals_numpy(formula: ast.Node, steps: int, rows: int,
                                   data: st.DataObject) -> None:
     k_np, k_nb = stlc.compile(spec(formula)), stlc.compile(spec(formula), "numba")

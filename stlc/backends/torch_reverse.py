@@ -1,0 +1,307 @@
+"""A hand-written reverse pass for torch kernels' t = 0 value: one autograd node per call.
+
+What goes in: a spec's t = 0 plan (`stlc.codegen.schedule(..., at_zero=True)`) made only of
+trace columns, constants, pointwise ops, reductions over a time prefix (`headmin`/`headmax`)
+and `first`/`last` (the plans of box and reach specs, the ones MPC planners differentiate), and
+a trace tensor `(..., T, S)`.
+What comes out: the same values as the generic torch kernel, and under autograd the same
+gradients (to rounding: a value read twice may sum its gradients in another order) when no
+local derivative is infinite or NaN: every op's backward is
+the formula torch's own autograd uses (`minimum`/`maximum` split the gradient evenly at a tie
+and give it to both sides at a NaN; `abs` multiplies by `sign`; `torch.min(dim)` scatters to
+its one index; `truth` passes it only where the input is NaN, as
+`torch.where(isnan(x), x, ...)` does). Where the two differ: autograd also multiplies
+the zero gradient of each step a reduction did not pick by that step's local derivative, so
+a NaN sample there gets 0 * NaN = NaN, where this pass, which never visits those steps,
+leaves 0; and with an infinite local derivative (`y / 0`), 0 * inf = NaN turns up in
+different places, because autograd sums a shared node's gradients before going on and this
+pass takes one reduction at a time.
+
+Why: the generic kernel records one autograd node per op (column unbind, `abs`, `rsub`,
+`minimum`, the reduction, ...); for the small tensors of a planner's batch the autograd engine's
+per-node cost, not the arithmetic, dominated the backward (W1: 5.9x the forward,
+docs/benchmarks.md). Here the forward runs with autograd off and keeps only the per-trace values
+and the reductions' picks; the backward (`backward_source`, written out once per plan) works on
+the picked steps alone.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import torch
+
+from stlc import ir
+from stlc.codegen import Plan
+
+
+def fits(plan: Plan) -> bool:
+    """Whether `plan` has only the instructions the reverse pass below knows, each on values
+    of one level (per step, or per trace after a reduction)."""
+    if not plan.at_zero:
+        return False
+    level: dict[int, str] = {}
+    for ins in plan.instrs:
+        if ins.kind == "const":
+            level[ins.dest] = "C"
+        elif ins.kind == "signal":
+            level[ins.dest] = "T"
+        elif ins.kind in ir.POINTWISE:
+            levels = {level[a] for a in ins.args} - {"C"}
+            if len(levels) != 1:
+                return False  # a constant op (folded away by lowering) or mixed levels
+            level[ins.dest] = levels.pop()
+        elif ins.kind in ("headmin", "headmax", "first", "last"):
+            if level[ins.args[0]] != "T":
+                return False
+            level[ins.dest] = "B"
+        else:
+            return False
+    return level.get(plan.result) == "B"
+
+
+class ReverseValue:
+    """`kernel(trace)` for a plan that `fits`; other inputs go to the generic kernel."""
+
+    def __init__(self, plan: Plan, n_signals: int, generic: Any) -> None:
+        assert fits(plan)
+        self.plan = plan
+        self._s = n_signals
+        self._generic = generic
+        self._consts = {i.dest: float(i.params[0]) for i in plan.instrs if i.kind == "const"}
+        level: dict[int, str] = {}
+        for ins in plan.instrs:
+            if ins.kind == "const":
+                level[ins.dest] = "C"
+            elif ins.kind == "signal":
+                level[ins.dest] = "T"
+            elif ins.kind in ir.POINTWISE:
+                level[ins.dest] = ({level[a] for a in ins.args} - {"C"}).pop()
+            else:
+                level[ins.dest] = "B"
+        self._level = level
+        by_dest = {i.dest: i for i in plan.instrs}
+        # per reduction: the per-step instructions it reads, in plan order
+        self._below: dict[int, list[Any]] = {}
+        for ins in plan.instrs:
+            if ins.kind in ("headmin", "headmax", "first", "last"):
+                need: set[int] = set()
+                stack = [ins.args[0]]
+                while stack:
+                    i = stack.pop()
+                    if i in need or level[i] != "T":
+                        continue
+                    need.add(i)
+                    stack.extend(by_dest[i].args)
+                self._below[ins.dest] = [i for i in plan.instrs if i.dest in need]
+        self._upper = [i for i in plan.instrs if level[i.dest] == "B"]
+        self.backward_source = backward_source(self)
+        namespace: dict[str, Any] = {"torch": torch, "_apply": _apply, "math": math}
+        exec(compile(self.backward_source, "<stlc reverse pass>", "exec"), namespace)
+        self._backward = namespace["backward"]
+
+    def _pick_kind(self, head: Any) -> str:
+        """How a reduction's pick is held: an index tensor, or the fixed step 0 / -1."""
+        return {"first": "0", "last": "-1"}.get(head.kind, "index")
+
+    def __call__(self, trace: Any) -> Any:
+        if (not isinstance(trace, torch.Tensor) or not trace.is_floating_point()
+                or trace.ndim < 2 or trace.shape[-1] != self._s or trace.shape[-2] < 1):
+            return self._generic(trace)
+        if trace.requires_grad and torch.is_grad_enabled():
+            return _PlanFunction.apply(trace, self)  # type: ignore[no-untyped-call]
+        return self._generic(trace)  # no graph to build: the generic kernel is as fast or faster
+
+    # -- forward ------------------------------------------------------------------------------
+    def forward(self, trace: torch.Tensor) -> tuple[torch.Tensor, tuple[dict[int, Any],
+                                                                        dict[int, Any]]]:
+        """The value at t = 0, the per-trace values and each reduction's pick (the arg-min or
+        arg-max step): all the backward needs. Per-step values are not kept."""
+        v: dict[int, Any] = {}
+        picks: dict[int, Any] = {}
+        for ins in self.plan.instrs:
+            d, k, a = ins.dest, ins.kind, ins.args
+            if k == "const":
+                v[d] = self._consts[d]
+            elif k == "signal":
+                v[d] = trace[..., int(ins.params[0])]
+            elif k in ir.POINTWISE:
+                v[d] = _apply(k, *(v[i] for i in a))
+            elif k in ("headmin", "headmax"):
+                x = v[a[0]]
+                w = float(ins.params[0])
+                part = x if w >= x.shape[-1] - 1 else x[..., : int(w) + 1]
+                best = torch.min(part, dim=-1) if k == "headmin" else torch.max(part, dim=-1)
+                v[d], picks[d] = best.values, best.indices
+            elif k in ("first", "last"):
+                v[d] = v[a[0]][..., 0 if k == "first" else -1]
+            else:  # pragma: no cover - `fits` refused it
+                raise AssertionError(k)
+        upper = {i.dest: v[i.dest] for i in self._upper}
+        return v[self.plan.result], (upper, picks)
+
+    # -- backward -----------------------------------------------------------------------------
+    def backward(self, trace: torch.Tensor, saved: tuple[dict[int, Any], dict[int, Any]],
+                 g: torch.Tensor) -> torch.Tensor:
+        """The gradient w.r.t. the trace (see `backward_source`)."""
+        upper, picks = saved
+        return self._backward(trace, upper, picks, g)  # type: ignore[no-any-return]
+
+
+def backward_source(rv: ReverseValue) -> str:
+    """Straight-line Python for `backward(trace, U, P, g)`: the gradient w.r.t. the trace.
+
+    A reduction passes its gradient to one step per trace (its pick), so below it everything
+    is recomputed and differentiated at that step only: one gather of the trace's rows at the
+    pick, O(B) ops on those rows, one scatter-add back. Above the reductions the saved
+    per-trace values `U` are differentiated densely. Written out once per plan, so a call runs
+    no interpreter loop over instructions; only plan indices and `_number` literals reach the
+    text.
+    """
+    from stlc.codegen import _number
+
+    lines = ["def backward(trace, U, P, g):", "    out = torch.zeros_like(trace)"]
+    consts = rv._consts
+
+    def const(i: int) -> str:
+        return _number(consts[i])
+
+    def reverse(instrs: list[Any], value: Any, grad_name: Any, defined: set[int],
+                seed: dict[int, str], on_signal: Any) -> None:
+        """Emit the reverse pass over `instrs`, whose gradients start from `seed`."""
+        for i, text in seed.items():
+            lines.append(f"    {grad_name(i)} = {text}")
+            defined.add(i)
+
+        def give(i: int, text: str) -> None:
+            if i in consts:
+                return
+            name = grad_name(i)
+            lines.append(f"    {name} = {name} + {text}" if i in defined
+                         else f"    {name} = {text}")
+            defined.add(i)
+
+        for ins in reversed(instrs):
+            if ins.dest not in defined:
+                continue
+            gd, k, a = grad_name(ins.dest), ins.kind, ins.args
+            arg = [const(i) if i in consts else value(i) for i in a]
+            if k == "signal":
+                on_signal(int(ins.params[0]), gd)
+            elif k == "neg":
+                give(a[0], f"-{gd}")
+            elif k == "abs":
+                give(a[0], f"{gd} * torch.sgn({arg[0]})")
+            elif k == "add":
+                give(a[0], gd)
+                give(a[1], gd)
+            elif k == "sub":
+                give(a[0], gd)
+                give(a[1], f"-{gd}")
+            elif k == "mul":
+                give(a[0], f"{gd} * {arg[1]}")
+                give(a[1], f"{gd} * {arg[0]}")
+            elif k == "div":
+                give(a[0], f"{gd} / {arg[1]}")
+                give(a[1], f"-{gd} * {arg[0]} / ({arg[1]} * {arg[1]})")
+            elif k in ("min", "max"):
+                x, y = arg
+                lose_x, lose_y = (f"{x} > {y}", f"{x} < {y}") if k == "min" else (
+                    f"{x} < {y}", f"{x} > {y}")
+                # torch's formulas: the loser gets 0, a tie half each, a NaN both in full
+                lines.append(f"    h = torch.where({x} == {y}, {gd} / 2, {gd})")
+                give(a[0], f"h.masked_fill({lose_x}, 0)")
+                give(a[1], f"h.masked_fill({lose_y}, 0)")
+            elif k == "truth":
+                give(a[0], f"torch.where(torch.isnan({arg[0]}), {gd}, torch.zeros_like({gd}))")
+            elif k in ("headmin", "headmax", "first", "last"):
+                heads.append(ins)
+            else:  # pragma: no cover - `fits` refused it
+                raise AssertionError(k)
+
+    heads: list[Any] = []
+    upper_defined: set[int] = set()
+    reverse(rv._upper, lambda i: f"U[{i}]", lambda i: f"g{i}", upper_defined,
+            {rv.plan.result: "g"}, None)
+    for n, head in enumerate(heads):
+        pick = rv._pick_kind(head)
+        if pick == "index":
+            lines += [f"    p = P[{head.dest}]",
+                      "    ix = p[..., None, None].expand(*p.shape, 1, trace.shape[-1])",
+                      "    rows = trace.gather(-2, ix).squeeze(-2)"]
+        else:
+            lines.append(f"    rows = trace[..., {pick}, :]")
+        below = rv._below[head.dest]
+        for ins in below:  # the per-step values at the picked step only
+            if ins.kind == "signal":
+                lines.append(f"    r{ins.dest} = rows[..., {int(ins.params[0])}]")
+            else:
+                args = ", ".join(const(i) if i in consts else f"r{i}" for i in ins.args)
+                lines.append(f"    r{ins.dest} = _apply({ins.kind!r}, {args})")
+        columns: dict[int, str] = {}
+
+        def on_signal(column: int, gd: str, columns: dict[int, str] = columns) -> None:
+            columns[column] = f"{columns[column]} + {gd}" if column in columns else gd
+
+        reverse(below, lambda i: f"r{i}", lambda i, n=n: f"b{n}_{i}", set(),
+                {head.args[0]: f"g{head.dest}"}, on_signal)
+        stack = ", ".join(columns.get(c, "zero") for c in range(rv._s))
+        if len(columns) < rv._s:
+            lines.append("    zero = torch.zeros_like(rows[..., 0])")
+        lines.append(f"    gr = torch.stack([{stack}], dim=-1)")
+        if pick == "index":
+            lines.append("    out.scatter_add_(-2, ix, gr.unsqueeze(-2))")
+        else:
+            lines.append(f"    out[..., {pick}, :] += gr")
+    lines.append("    return out")
+    return "\n".join(lines) + "\n"
+
+
+def _apply(kind: str, *a: Any) -> Any:
+    """A pointwise op on tensors (or one float constant), as the torch op table computes it."""
+    if kind == "neg":
+        return -a[0]
+    if kind == "abs":
+        return torch.abs(a[0])
+    if kind == "add":
+        return a[0] + a[1]
+    if kind == "sub":
+        return a[0] - a[1]
+    if kind == "mul":
+        return a[0] * a[1]
+    if kind == "div":
+        return a[0] / a[1]
+    if kind in ("min", "max"):
+        x, y = _pair(a[0], a[1])
+        return torch.minimum(x, y) if kind == "min" else torch.maximum(x, y)
+    if kind == "truth":
+        x = a[0]
+        inf = torch.full_like(x, math.inf)
+        return torch.where(torch.isnan(x), x, torch.where(x != 0, inf, -inf))
+    raise AssertionError(kind)  # pragma: no cover
+
+
+def _pair(x: Any, y: Any) -> tuple[Any, Any]:
+    if isinstance(x, float):
+        x = torch.full_like(y, x)
+    if isinstance(y, float):
+        y = torch.full_like(x, y)
+    return x, y
+
+
+class _PlanFunction(torch.autograd.Function):
+    @staticmethod
+    def forward(ctx: Any, trace: torch.Tensor, runner: ReverseValue) -> torch.Tensor:
+        value, saved = runner.forward(trace)
+        ctx.runner, ctx.saved = runner, saved
+        ctx.save_for_backward(trace)
+        return value
+
+    @staticmethod
+    def backward(ctx: Any, g: torch.Tensor) -> tuple[torch.Tensor, None]:
+        (trace,) = ctx.saved_tensors
+        return ctx.runner.backward(trace, ctx.saved, g), None
+
+
+__all__ = ["ReverseValue", "fits"]
