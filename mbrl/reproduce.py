@@ -106,7 +106,8 @@ def add_reproduce_parser(sub: Any, add_config_flags: Callable[..., None]) -> Non
                    help="markdown file holding the reproduce markers [docs/results.md]")
     p.add_argument("--figures", type=Path, default=None,
                    help="folder for each task's figures (model losses, robustness over the "
-                   "episodes) [figures/reproduce beside --docs with --write-docs, else OUT/figures]")
+                   "episodes) [figures/reproduce beside --docs with --write-docs, else "
+                   "OUT/figures]")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     add_config_flags(p, ("collect", "train", "plan", "evaluate"))
 
