@@ -54,11 +54,11 @@ def main(argv: list[str] | None = None) -> int:
         if t < len(actions):
             obs, *_ = env.step(adapter.env_action(actions[t]))
     env.close()
-    dt = adapter.dt or 1.0
+    dt = adapter.dt
     fig, axes = plt.subplots(1, len(frames), figsize=(3.2 * len(frames), 2.6), dpi=110)
     for ax, (t, frame) in zip(np.atleast_1d(axes), frames, strict=True):
         ax.imshow(frame)
-        ax.set_title(f"t = {t * dt:.1f} s", fontsize=9)
+        ax.set_title(f"t = {t * dt:.1f} s" if dt else f"step {t}", fontsize=9)
         ax.axis("off")
     fig.suptitle(f"{args.task}: episode seed {seed}", fontsize=10)
     fig.tight_layout()
