@@ -146,6 +146,39 @@ def schedule(root: Op, *, at_zero: bool, exact: bool = True) -> Plan:
     return Plan(tuple(instrs), result, at_zero)
 
 
+def reduction_levels(plan: Plan) -> dict[int, str] | None:
+    """Each instruction's level when `plan` is a t = 0 plan of pointwise work under time-prefix
+    reductions (the plans of box and reach specs), else None.
+
+    Levels: `C` a constant, `T` a value at every step, `B` a value per trace (a `headmin`,
+    `headmax`, `first` or `last` of a `T` value, or pointwise work on such values). The plan
+    fits when every instruction is one of those, no op mixes `T` and `B` operands, and the
+    result is `B`. The compiled t = 0 paths (`stlc.backends.numba_backend`,
+    `stlc.backends.torch_reverse`) take exactly these plans.
+    """
+    if not plan.at_zero:
+        return None
+    level: dict[int, str] = {}
+    for ins in plan.instrs:
+        if ins.kind == "const":
+            level[ins.dest] = "C"
+        elif ins.kind == "signal":
+            level[ins.dest] = "T"
+        elif ins.kind in ir.POINTWISE:
+            levels = {level[a] for a in ins.args} - {"C"}
+            if len(levels) != 1:
+                return None  # constants only (a NaN lowering kept), or T and B mixed
+            level[ins.dest] = levels.pop()
+        elif ins.kind in ("headmin", "headmax", "first", "last"):
+            w = float(ins.params[0]) if ins.params else math.inf
+            if level[ins.args[0]] != "T" or not (math.isinf(w) or w == int(w) >= 0):
+                return None
+            level[ins.dest] = "B"
+        else:
+            return None  # windows over whole signals, until, shift, rev
+    return level if level.get(plan.result) == "B" else None
+
+
 _FLOAT = re.compile(r"-?(\d+\.\d*|\d+)(e[-+]?\d+)?\Z")
 _MODULES = {"numpy": ("numpy_backend.py", "NumpyOps"), "torch": ("torch_backend.py", "TorchOps")}
 

@@ -33,7 +33,7 @@ import numpy as np
 
 from stlc import ir
 from stlc.backends.numpy_backend import NumpyOps
-from stlc.codegen import Plan
+from stlc.codegen import Plan, reduction_levels
 
 numba: Any
 try:  # optional: the backend reports a clear error when it is missing
@@ -96,52 +96,37 @@ def fused_source(plan: Plan, n_signals: int) -> tuple[str, list[float]] | None:
     """Python source of `fused(tr, k, out)` computing `plan` (at t = 0) in one loop, and the
     constants `k` it reads (after +inf, -inf and NaN); None where the plan does not fit.
 
-    Each instruction has a level: `C` a constant, `T` a value at every step (computed inside
-    the time loop), `B` a value per trace (a reduction over steps, or pointwise work on such
-    values, computed after the loop). A plan fits when every temporal instruction is a
-    reduction (`headmin`, `headmax`), `first` or `last` of a `T` value. The loop runs
+    The plans taken are those `stlc.codegen.reduction_levels` admits: `T` values are computed
+    inside the time loop, reductions run as it goes, `B` values come after it. The loop runs
     `LANES` traces side by side (their reductions are independent dependency chains), then
     the remainder one at a time. Statements are built as templates: `@` is the lane's suffix
     and `ROW` its trace index.
     """
-    if not plan.at_zero:
+    level = reduction_levels(plan)
+    if level is None:
         return None
-    level: dict[int, str] = {}
     name: dict[int, str] = {}
     consts: list[float] = []
     before: list[str] = []  # per trace, before the time loop: reduction accumulators
     inside: list[str] = []  # per step
     after: list[str] = []  # per trace, after the loop
     for ins in plan.instrs:
-        d = ins.dest
+        d, args = ins.dest, [name.get(a, "") for a in ins.args]
         if ins.kind == "const":
-            value = float(ins.params[0])
-            if math.isnan(value):
-                return None
-            level[d], name[d] = "C", f"c{len(consts)}"
-            consts.append(value)
-            continue
-        if ins.kind == "signal":
+            name[d] = f"c{len(consts)}"
+            consts.append(float(ins.params[0]))
+        elif ins.kind == "signal":
             column = ins.params[0]
             if not isinstance(column, int) or not 0 <= column < n_signals:
                 return None
-            level[d], name[d] = "T", f"v{d}@"
+            name[d] = f"v{d}@"
             inside.append(f"v{d}@ = tr[ROW, t, {column}]")
-            continue
-        arg_levels = [level[a] for a in ins.args]
-        args = [name[a] for a in ins.args]
-        if ins.kind in ir.POINTWISE:
-            if "T" in arg_levels and "B" in arg_levels:
-                return None
-            lv = "T" if "T" in arg_levels else "B"
+        elif ins.kind in ir.POINTWISE:
             template = _BINARY.get(ins.kind) or _UNARY[ins.kind]
-            level[d], name[d] = lv, f"v{d}@"
-            (inside if lv == "T" else after).append(f"v{d}@ = {template.format(*args)}")
-            continue
-        if ins.kind in ("headmin", "headmax", "first", "last"):
-            if arg_levels != ["T"]:
-                return None
-            level[d], name[d] = "B", f"v{d}@"
+            name[d] = f"v{d}@"
+            (inside if level[d] == "T" else after).append(f"v{d}@ = {template.format(*args)}")
+        else:  # headmin, headmax, first, last (reduction_levels admits nothing else)
+            name[d] = f"v{d}@"
             src = args[0]
             if ins.kind in ("first", "last"):
                 before.append(f"v{d}@ = NAN")
@@ -152,17 +137,8 @@ def fused_source(plan: Plan, n_signals: int) -> tuple[str, list[float]] | None:
                 op = "_mn" if ins.kind == "headmin" else "_mx"
                 before.append(f"v{d}@ = {'PINF' if ins.kind == 'headmin' else 'NINF'}")
                 update = f"v{d}@ = {op}(v{d}@, {src})"
-                if math.isinf(w):
-                    inside.append(update)
-                else:
-                    if w != int(w) or w < 0:
-                        return None
-                    inside.append(f"if t <= {int(w)}:\n    {update}")
-            continue
-        return None  # windows, until, shift, rev: the numpy path
+                inside.append(update if math.isinf(w) else f"if t <= {int(w)}:\n    {update}")
     result = plan.result
-    if level.get(result) != "B":
-        return None  # a constant or (never at t = 0) a per-step value: the numpy path
 
     def block(lanes: int, indent: str) -> list[str]:
         def each(templates: list[str], pad: str) -> list[str]:

@@ -33,54 +33,24 @@ from typing import Any
 import torch
 
 from stlc import ir
-from stlc.codegen import Plan
+from stlc.codegen import Plan, reduction_levels
 
 
 def fits(plan: Plan) -> bool:
-    """Whether `plan` has only the instructions the reverse pass below knows, each on values
-    of one level (per step, or per trace after a reduction)."""
-    if not plan.at_zero:
-        return False
-    level: dict[int, str] = {}
-    for ins in plan.instrs:
-        if ins.kind == "const":
-            level[ins.dest] = "C"
-        elif ins.kind == "signal":
-            level[ins.dest] = "T"
-        elif ins.kind in ir.POINTWISE:
-            levels = {level[a] for a in ins.args} - {"C"}
-            if len(levels) != 1:
-                return False  # a constant op (folded away by lowering) or mixed levels
-            level[ins.dest] = levels.pop()
-        elif ins.kind in ("headmin", "headmax", "first", "last"):
-            if level[ins.args[0]] != "T":
-                return False
-            level[ins.dest] = "B"
-        else:
-            return False
-    return level.get(plan.result) == "B"
+    """Whether the reverse pass takes `plan` (`stlc.codegen.reduction_levels` admits it)."""
+    return reduction_levels(plan) is not None
 
 
 class ReverseValue:
     """`kernel(trace)` for a plan that `fits`; other inputs go to the generic kernel."""
 
     def __init__(self, plan: Plan, n_signals: int, generic: Any) -> None:
-        assert fits(plan)
         self.plan = plan
         self._s = n_signals
         self._generic = generic
         self._consts = {i.dest: float(i.params[0]) for i in plan.instrs if i.kind == "const"}
-        level: dict[int, str] = {}
-        for ins in plan.instrs:
-            if ins.kind == "const":
-                level[ins.dest] = "C"
-            elif ins.kind == "signal":
-                level[ins.dest] = "T"
-            elif ins.kind in ir.POINTWISE:
-                level[ins.dest] = ({level[a] for a in ins.args} - {"C"}).pop()
-            else:
-                level[ins.dest] = "B"
-        self._level = level
+        level = reduction_levels(plan)
+        assert level is not None
         by_dest = {i.dest: i for i in plan.instrs}
         # per reduction: the per-step instructions it reads, in plan order
         self._below: dict[int, list[Any]] = {}
