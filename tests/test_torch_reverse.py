@@ -7,6 +7,7 @@ import dataclasses
 import math
 
 import numpy as np
+import pytest
 import torch
 from formula_strategies import SCHEMA, reduction_formulas, traces
 from hypothesis import HealthCheck, given, settings
@@ -17,7 +18,8 @@ from stlc import ast
 from stlc.backends.torch_reverse import ReverseValue
 from stlc.program import Spec
 
-FAST = settings(max_examples=120, deadline=None,
+# a numba-compiled reverse pass costs a compile per formula: fewer examples than elsewhere
+FAST = settings(max_examples=60, deadline=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 
 
@@ -50,6 +52,8 @@ def value_and_grad(fn: object, batch: np.ndarray,
 def test_values_and_gradients_equal_autograd(formula: ast.Node, steps: int, rows: int,
                                              dtype: torch.dtype, data: st.DataObject) -> None:
     kernel = stlc.compile(spec(formula), "torch")
+    if isinstance(kernel._value, ReverseValue) and data.draw(st.booleans()):
+        kernel._value._cpu = None  # the tensor-op reverse pass (any device), not numba's loop
     batch = np.stack([data.draw(traces(steps)) for _ in range(rows)])
     if data.draw(st.booleans()):
         batch[data.draw(st.integers(0, rows - 1)), data.draw(st.integers(0, steps - 1)),
@@ -76,6 +80,18 @@ def test_values_and_gradients_equal_autograd(formula: ast.Node, steps: int, rows
     with torch.no_grad():  # and without autograd, the same values
         torch.testing.assert_close(kernel(torch.from_numpy(batch)),
                                    generic(torch.from_numpy(batch)), equal_nan=True)
+
+
+def test_cpu_loop_is_used_when_numba_is_installed() -> None:
+    pytest.importorskip("numba")
+    kernel = stlc.compile(spec(ast.Always(None, ast.Compare("<", ast.Name("x"), ast.Num(1.0)))),
+                          "torch")
+    assert isinstance(kernel._value, ReverseValue) and kernel._value._cpu is not None
+    x = torch.tensor([[[0.5, 0.0, 1.0], [0.25, 0.0, 0.0]]], dtype=torch.float64,
+                     requires_grad=True)
+    kernel(x).sum().backward()
+    assert x.grad is not None
+    assert x.grad.tolist() == [[[-1.0, 0.0, 0.0], [0.0, 0.0, 0.0]]]  # d(1 - x)/dx at the arg-min
 
 
 def test_shipped_box_and_reach_specs_take_the_reverse_pass() -> None:

@@ -70,6 +70,7 @@ class ReverseValue:
         namespace: dict[str, Any] = {"torch": torch, "_apply": _apply, "math": math}
         exec(compile(self.backward_source, "<stlc reverse pass>", "exec"), namespace)
         self._backward = namespace["backward"]
+        self._cpu = _cpu_backward(self)  # None without numba
 
     def _pick_kind(self, head: Any) -> str:
         """How a reduction's pick is held: an index tensor, or the fixed step 0 / -1."""
@@ -114,13 +115,16 @@ class ReverseValue:
     # -- backward -----------------------------------------------------------------------------
     def backward(self, trace: torch.Tensor, saved: tuple[dict[int, Any], dict[int, Any]],
                  g: torch.Tensor) -> torch.Tensor:
-        """The gradient w.r.t. the trace (see `backward_source`)."""
+        """The gradient w.r.t. the trace (see `backward_source`): one compiled loop for a CPU
+        trace when numba is installed, tensor ops otherwise."""
         upper, picks = saved
+        if self._cpu is not None and trace.device.type == "cpu":
+            return self._cpu(trace, upper, picks, g)  # type: ignore[no-any-return]
         return self._backward(trace, upper, picks, g)  # type: ignore[no-any-return]
 
 
-def backward_source(rv: ReverseValue) -> str:
-    """Straight-line Python for `backward(trace, U, P, g)`: the gradient w.r.t. the trace.
+def backward_source(rv: ReverseValue, *, scalar: bool = False) -> str:
+    """Straight-line Python computing the gradient w.r.t. the trace.
 
     A reduction passes its gradient to one step per trace (its pick), so below it everything
     is recomputed and differentiated at that step only: one gather of the trace's rows at the
@@ -128,32 +132,50 @@ def backward_source(rv: ReverseValue) -> str:
     per-trace values `U` are differentiated densely. Written out once per plan, so a call runs
     no interpreter loop over instructions; only plan indices and `_number` literals reach the
     text.
+
+    Two forms of the same walk: tensor ops, `backward(trace, U, P, g)` returning the gradient
+    (any device); or (`scalar`) a loop over traces for numba, `backward(tr, g, out, U..., P...)`
+    on flat numpy arrays, writing into `out` (CPU tensors, when numba is installed).
     """
     from stlc.codegen import _number
 
-    lines = ["def backward(trace, U, P, g):", "    out = torch.zeros_like(trace)"]
     consts = rv._consts
+    heads = [i for i in rv._upper if i.kind in ("headmin", "headmax", "first", "last")]
+    upper_values = [i.dest for i in rv._upper]
+    if scalar:
+        arrays = [f"U{d}" for d in upper_values] + [f"P{h.dest}" for h in heads
+                                                  if rv._pick_kind(h) == "index"]
+        lines = [f"def backward(tr, g, out, {', '.join(arrays)}):",
+                 "    PINF = math.inf", "    NINF = -math.inf",
+                 "    for b in range(tr.shape[0]):"]
+        pad = "        "
+    else:
+        lines = ["def backward(trace, U, P, g):", "    out = torch.zeros_like(trace)"]
+        pad = "    "
+
+    def emit(text: str) -> None:
+        lines.append(pad + text)
 
     def const(i: int) -> str:
         return _number(consts[i])
 
-    def reverse(instrs: list[Any], value: Any, grad_name: Any, defined: set[int],
-                seed: dict[int, str], on_signal: Any) -> None:
+    def reverse(instrs: list[Any], value: Any, grad_name: Any, seed: dict[int, str],
+                on_signal: Any) -> set[int]:
         """Emit the reverse pass over `instrs`, whose gradients start from `seed`."""
+        defined: set[int] = set()
         for i, text in seed.items():
-            lines.append(f"    {grad_name(i)} = {text}")
+            emit(f"{grad_name(i)} = {text}")
             defined.add(i)
 
         def give(i: int, text: str) -> None:
             if i in consts:
                 return
             name = grad_name(i)
-            lines.append(f"    {name} = {name} + {text}" if i in defined
-                         else f"    {name} = {text}")
+            emit(f"{name} = {name} + {text}" if i in defined else f"{name} = {text}")
             defined.add(i)
 
         for ins in reversed(instrs):
-            if ins.dest not in defined:
+            if ins.dest not in defined or ins.kind in ("headmin", "headmax", "first", "last"):
                 continue
             gd, k, a = grad_name(ins.dest), ins.kind, ins.args
             arg = [const(i) if i in consts else value(i) for i in a]
@@ -162,7 +184,7 @@ def backward_source(rv: ReverseValue) -> str:
             elif k == "neg":
                 give(a[0], f"-{gd}")
             elif k == "abs":
-                give(a[0], f"{gd} * torch.sgn({arg[0]})")
+                give(a[0], f"{gd} * {'_sgn' if scalar else 'torch.sgn'}({arg[0]})")
             elif k == "add":
                 give(a[0], gd)
                 give(a[1], gd)
@@ -180,52 +202,115 @@ def backward_source(rv: ReverseValue) -> str:
                 lose_x, lose_y = (f"{x} > {y}", f"{x} < {y}") if k == "min" else (
                     f"{x} < {y}", f"{x} > {y}")
                 # torch's formulas: the loser gets 0, a tie half each, a NaN both in full
-                lines.append(f"    h = torch.where({x} == {y}, {gd} / 2, {gd})")
-                give(a[0], f"h.masked_fill({lose_x}, 0)")
-                give(a[1], f"h.masked_fill({lose_y}, 0)")
+                if scalar:
+                    emit(f"h = {gd} / 2 if {x} == {y} else {gd}")
+                    give(a[0], f"(0.0 if {lose_x} else h)")
+                    give(a[1], f"(0.0 if {lose_y} else h)")
+                else:
+                    emit(f"h = torch.where({x} == {y}, {gd} / 2, {gd})")
+                    give(a[0], f"h.masked_fill({lose_x}, 0)")
+                    give(a[1], f"h.masked_fill({lose_y}, 0)")
             elif k == "truth":
-                give(a[0], f"torch.where(torch.isnan({arg[0]}), {gd}, torch.zeros_like({gd}))")
-            elif k in ("headmin", "headmax", "first", "last"):
-                heads.append(ins)
+                give(a[0], f"({gd} if {arg[0]} != {arg[0]} else 0.0)" if scalar else
+                     f"torch.where(torch.isnan({arg[0]}), {gd}, torch.zeros_like({gd}))")
             else:  # pragma: no cover - `fits` refused it
                 raise AssertionError(k)
+        return defined
 
-    heads: list[Any] = []
-    upper_defined: set[int] = set()
-    reverse(rv._upper, lambda i: f"U[{i}]", lambda i: f"g{i}", upper_defined,
-            {rv.plan.result: "g"}, None)
+    if scalar:
+        defined = reverse(rv._upper, lambda i: f"U{i}[b]", lambda i: f"g{i}",
+                          {rv.plan.result: "g[b]"}, None)
+    else:
+        defined = reverse(rv._upper, lambda i: f"U[{i}]", lambda i: f"g{i}",
+                          {rv.plan.result: "g"}, None)
     for n, head in enumerate(heads):
+        if head.dest not in defined:
+            continue
         pick = rv._pick_kind(head)
-        if pick == "index":
-            lines += [f"    p = P[{head.dest}]",
-                      "    ix = p[..., None, None].expand(*p.shape, 1, trace.shape[-1])",
-                      "    rows = trace.gather(-2, ix).squeeze(-2)"]
-        else:
-            lines.append(f"    rows = trace[..., {pick}, :]")
         below = rv._below[head.dest]
+        columns: dict[int, str] = {}
+        if scalar:
+            emit(f"p = P{head.dest}[b]" if pick == "index"
+                 else ("p = 0" if pick == "0" else "p = tr.shape[1] - 1"))
+        elif pick == "index":
+            emit(f"p = P[{head.dest}]")
+            emit("ix = p[..., None, None].expand(*p.shape, 1, trace.shape[-1])")
+            emit("rows = trace.gather(-2, ix).squeeze(-2)")
+        else:
+            emit(f"rows = trace[..., {pick}, :]")
         for ins in below:  # the per-step values at the picked step only
             if ins.kind == "signal":
-                lines.append(f"    r{ins.dest} = rows[..., {int(ins.params[0])}]")
+                column = int(ins.params[0])
+                emit(f"r{ins.dest} = tr[b, p, {column}]" if scalar
+                     else f"r{ins.dest} = rows[..., {column}]")
+                continue
+            args = [const(i) if i in consts else f"r{i}" for i in ins.args]
+            if scalar:
+                template = _SCALAR.get(ins.kind)
+                assert template is not None
+                emit(f"r{ins.dest} = {template.format(*args)}")
             else:
-                args = ", ".join(const(i) if i in consts else f"r{i}" for i in ins.args)
-                lines.append(f"    r{ins.dest} = _apply({ins.kind!r}, {args})")
-        columns: dict[int, str] = {}
+                emit(f"r{ins.dest} = _apply({ins.kind!r}, {', '.join(args)})")
 
         def on_signal(column: int, gd: str, columns: dict[int, str] = columns) -> None:
-            columns[column] = f"{columns[column]} + {gd}" if column in columns else gd
+            if scalar:
+                emit(f"out[b, p, {column}] += {gd}")
+            else:
+                columns[column] = f"{columns[column]} + {gd}" if column in columns else gd
 
-        reverse(below, lambda i: f"r{i}", lambda i, n=n: f"b{n}_{i}", set(),
+        reverse(below, lambda i: f"r{i}", lambda i, n=n: f"b{n}_{i}",
                 {head.args[0]: f"g{head.dest}"}, on_signal)
+        if scalar:
+            continue
         stack = ", ".join(columns.get(c, "zero") for c in range(rv._s))
         if len(columns) < rv._s:
-            lines.append("    zero = torch.zeros_like(rows[..., 0])")
-        lines.append(f"    gr = torch.stack([{stack}], dim=-1)")
+            emit("zero = torch.zeros_like(rows[..., 0])")
+        emit(f"gr = torch.stack([{stack}], dim=-1)")
         if pick == "index":
-            lines.append("    out.scatter_add_(-2, ix, gr.unsqueeze(-2))")
+            emit("out.scatter_add_(-2, ix, gr.unsqueeze(-2))")
         else:
-            lines.append(f"    out[..., {pick}, :] += gr")
-    lines.append("    return out")
+            emit(f"out[..., {pick}, :] += gr")
+    if not scalar:
+        lines.append("    return out")
     return "\n".join(lines) + "\n"
+
+
+def _cpu_backward(rv: ReverseValue) -> Any:
+    """The scalar reverse pass compiled by numba (on first use), wrapped for CPU tensors; None
+    when numba is not installed."""
+    from stlc.backends import numba_backend
+
+    if numba_backend.numba is None:
+        return None
+    source = backward_source(rv, scalar=True)
+
+    def sgn(x: Any) -> Any:  # torch.sgn: 0 at NaN and at 0
+        return 1.0 if x > 0 else (-1.0 if x < 0 else 0.0)
+
+    inline = numba_backend.numba.njit(inline="always", **numba_backend._JIT)
+    namespace: dict[str, Any] = {**numba_backend._helpers(), "_sgn": inline(sgn), "math": math}
+    exec(compile(source, "<stlc reverse pass, scalar>", "exec"), namespace)
+    kernel = numba_backend.numba.njit(**numba_backend._JIT)(namespace["backward"])
+    uppers = [i.dest for i in rv._upper]
+    picked = [h.dest for h in rv._upper if h.kind in ("headmin", "headmax")]
+
+    def run(trace: torch.Tensor, upper: dict[int, Any], picks: dict[int, Any],
+            g: torch.Tensor) -> torch.Tensor:
+        steps, signals = trace.shape[-2:]
+        tr = trace.detach().reshape(-1, steps, signals).numpy()
+        grad = torch.zeros(tr.shape, dtype=trace.dtype)
+        flat = [upper[d].detach().reshape(-1).numpy() for d in uppers]
+        flat += [picks[d].reshape(-1).numpy() for d in picked]
+        kernel(tr, g.detach().reshape(-1).numpy(), grad.numpy(), *flat)
+        return grad.reshape(trace.shape)
+
+    run.source = source  # type: ignore[attr-defined]
+    return run
+
+
+_SCALAR = {"neg": "-{}", "abs": "abs({})", "add": "{} + {}", "sub": "{} - {}",
+           "mul": "{} * {}", "div": "{} / {}", "min": "_mn({}, {})", "max": "_mx({}, {})",
+           "truth": "_truth({}, PINF, NINF)"}
 
 
 def _apply(kind: str, *a: Any) -> Any:
