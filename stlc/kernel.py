@@ -33,7 +33,7 @@ from typing import Any, Literal, TypeAlias
 
 from stlc import ir
 from stlc.backends import window
-from stlc.codegen import kernel_functions, schedule
+from stlc.codegen import kernel_functions, reduction_levels, schedule
 from stlc.lower import lower_spec
 from stlc.program import Spec
 
@@ -88,10 +88,10 @@ class Kernel:
         exec(builtins.compile(self.source, f"<stlc kernel {spec.name}>", "exec"), namespace)
         self._value, self._signal = namespace["robustness"], namespace["robustness_signal"]
         if backend == "torch" and smooth is None:
-            from stlc.backends.torch_reverse import ReverseValue, fits
+            from stlc.backends.torch_reverse import ReverseValue
 
             plan = schedule(self.ir, at_zero=True)
-            if fits(plan):  # one autograd node with a hand-written backward
+            if reduction_levels(plan) is not None:  # one autograd node, a hand-written backward
                 self._value = ReverseValue(plan, len(self.names), self._value)
         if backend == "numba" and smooth is None:
             from stlc.backends.numba_backend import FusedValue, fused_source

@@ -33,16 +33,15 @@ from typing import Any
 import torch
 
 from stlc import ir
+from stlc.backends.torch_backend import TorchOps
 from stlc.codegen import Plan, reduction_levels
 
-
-def fits(plan: Plan) -> bool:
-    """Whether the reverse pass takes `plan` (`stlc.codegen.reduction_levels` admits it)."""
-    return reduction_levels(plan) is not None
+_OPS = TorchOps()  # the exact op table: the forward computes what the generic kernel does
 
 
 class ReverseValue:
-    """`kernel(trace)` for a plan that `fits`; other inputs go to the generic kernel."""
+    """`kernel(trace)` for a plan `stlc.codegen.reduction_levels` admits; other inputs go to
+    the generic kernel."""
 
     def __init__(self, plan: Plan, n_signals: int, generic: Any) -> None:
         self.plan = plan
@@ -67,7 +66,7 @@ class ReverseValue:
                 self._below[ins.dest] = [i for i in plan.instrs if i.dest in need]
         self._upper = [i for i in plan.instrs if level[i.dest] == "B"]
         self.backward_source = backward_source(self)
-        namespace: dict[str, Any] = {"torch": torch, "_apply": _apply, "math": math}
+        namespace: dict[str, Any] = {"torch": torch, "OPS": _OPS, "math": math}
         exec(compile(self.backward_source, "<stlc reverse pass>", "exec"), namespace)
         self._backward = namespace["backward"]
         self._cpu = _cpu_backward(self)  # None without numba
@@ -98,7 +97,7 @@ class ReverseValue:
             elif k == "signal":
                 v[d] = trace[..., int(ins.params[0])]
             elif k in ir.POINTWISE:
-                v[d] = _apply(k, *(v[i] for i in a))
+                v[d] = getattr(_OPS, k)(*(v[i] for i in a))
             elif k in ("headmin", "headmax"):
                 x = v[a[0]]
                 w = float(ins.params[0])
@@ -107,7 +106,7 @@ class ReverseValue:
                 v[d], picks[d] = best.values, best.indices
             elif k in ("first", "last"):
                 v[d] = v[a[0]][..., 0 if k == "first" else -1]
-            else:  # pragma: no cover - `fits` refused it
+            else:  # pragma: no cover - reduction_levels refused it
                 raise AssertionError(k)
         upper = {i.dest: v[i.dest] for i in self._upper}
         return v[self.plan.result], (upper, picks)
@@ -213,7 +212,7 @@ def backward_source(rv: ReverseValue, *, scalar: bool = False) -> str:
             elif k == "truth":
                 give(a[0], f"({gd} if {arg[0]} != {arg[0]} else 0.0)" if scalar else
                      f"torch.where(torch.isnan({arg[0]}), {gd}, torch.zeros_like({gd}))")
-            else:  # pragma: no cover - `fits` refused it
+            else:  # pragma: no cover - reduction_levels refused it
                 raise AssertionError(k)
         return defined
 
@@ -246,11 +245,9 @@ def backward_source(rv: ReverseValue, *, scalar: bool = False) -> str:
                 continue
             args = [const(i) if i in consts else f"r{i}" for i in ins.args]
             if scalar:
-                template = _SCALAR.get(ins.kind)
-                assert template is not None
-                emit(f"r{ins.dest} = {template.format(*args)}")
+                emit(f"r{ins.dest} = {_scalar_template(ins.kind).format(*args)}")
             else:
-                emit(f"r{ins.dest} = _apply({ins.kind!r}, {', '.join(args)})")
+                emit(f"r{ins.dest} = OPS.{ins.kind}({', '.join(args)})")
 
         def on_signal(column: int, gd: str, columns: dict[int, str] = columns) -> None:
             if scalar:
@@ -308,41 +305,11 @@ def _cpu_backward(rv: ReverseValue) -> Any:
     return run
 
 
-_SCALAR = {"neg": "-{}", "abs": "abs({})", "add": "{} + {}", "sub": "{} - {}",
-           "mul": "{} * {}", "div": "{} / {}", "min": "_mn({}, {})", "max": "_mx({}, {})",
-           "truth": "_truth({}, PINF, NINF)"}
+def _scalar_template(kind: str) -> str:
+    """A pointwise op on scalars, as the numba loops write it."""
+    from stlc.backends.numba_backend import _BINARY, _UNARY
 
-
-def _apply(kind: str, *a: Any) -> Any:
-    """A pointwise op on tensors (or one float constant), as the torch op table computes it."""
-    if kind == "neg":
-        return -a[0]
-    if kind == "abs":
-        return torch.abs(a[0])
-    if kind == "add":
-        return a[0] + a[1]
-    if kind == "sub":
-        return a[0] - a[1]
-    if kind == "mul":
-        return a[0] * a[1]
-    if kind == "div":
-        return a[0] / a[1]
-    if kind in ("min", "max"):
-        x, y = _pair(a[0], a[1])
-        return torch.minimum(x, y) if kind == "min" else torch.maximum(x, y)
-    if kind == "truth":
-        x = a[0]
-        inf = torch.full_like(x, math.inf)
-        return torch.where(torch.isnan(x), x, torch.where(x != 0, inf, -inf))
-    raise AssertionError(kind)  # pragma: no cover
-
-
-def _pair(x: Any, y: Any) -> tuple[Any, Any]:
-    if isinstance(x, float):
-        x = torch.full_like(y, x)
-    if isinstance(y, float):
-        y = torch.full_like(x, y)
-    return x, y
+    return _BINARY.get(kind) or _UNARY[kind]
 
 
 class _PlanFunction(torch.autograd.Function):
@@ -359,4 +326,4 @@ class _PlanFunction(torch.autograd.Function):
         return ctx.runner.backward(trace, ctx.saved, g), None
 
 
-__all__ = ["ReverseValue", "fits"]
+__all__ = ["ReverseValue", "backward_source"]
