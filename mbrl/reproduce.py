@@ -16,8 +16,10 @@ and `<!-- reproduce:end -->` in `docs/results.md` (or `--docs FILE`).
 The stages are the CLI's own (`mbrl.cli.do_collect`, `do_train`, `do_evaluate`), so a row here
 is exactly what `mbrl run` would give with the same flags. `stages.json` records each finished
 stage's inputs (the config sections it depends on) and wall time; `--resume` skips a stage whose
-output exists and whose record matches, and refuses one whose record differs. An existing,
-non-empty out dir is refused unless `--resume` or `--force` (redo everything) is given.
+output exists and whose record matches, and refuses one whose record differs; `--redo STAGE`
+redoes that stage and the ones after it (new evaluate settings on the same data and model).
+An existing, non-empty out dir is refused unless `--resume`, `--redo` or `--force` (redo
+everything) is given.
 
 Episodes run in the local process pool of `mbrl.evaluate` (`--workers N`), or as Ray tasks
 with `--ray-address ADDR` (`local` starts a private Ray instance); each episode depends only on
@@ -100,6 +102,10 @@ def add_reproduce_parser(sub: Any, add_config_flags: Callable[..., None]) -> Non
                    "same settings")
     p.add_argument("--force", action="store_true",
                    help="redo every stage in an existing out dir, replacing its outputs")
+    p.add_argument("--redo", choices=STAGES, metavar="STAGE",
+                   help="as --resume, but redo this stage and the ones after it, replacing "
+                   "their outputs (e.g. `--redo evaluate` with other evaluate settings keeps "
+                   "the data and the model)")
     p.add_argument("--write-docs", action="store_true",
                    help="replace the reproduce block of --docs with the table")
     p.add_argument("--docs", type=Path, default=Path("docs/results.md"),
@@ -220,23 +226,28 @@ def _outputs(run_dir: Path) -> dict[str, Path]:
             "evaluate": run_dir / "eval" / "results.json"}
 
 
-def stages_to_run(run: Run, run_dir: Path, *, force: bool) -> list[str]:
-    """The stages to (re)do: from the first one not done with these settings to the end.
+def stages_to_run(run: Run, run_dir: Path, *, force: bool,
+                  redo: str | None = None) -> list[str]:
+    """The stages to (re)do: from the first one not done with these settings (or `redo`,
+    whichever comes first) to the end.
 
     Raises `UsageError` where one of those would replace an output made with other settings
-    (only `--force` replaces outputs), so a refused command has changed nothing."""
+    that neither `--force` nor `--redo` released, so a refused command has changed nothing."""
     if force:
         return list(STAGES)
+    released = STAGES.index(redo) if redo else len(STAGES)
     record = _load_record(run_dir / "stages.json")
     keys, outputs = _stage_keys(run.config), _outputs(run_dir)
     for i, stage in enumerate(STAGES):
         done = record.get(stage)
-        if outputs[stage].exists() and done and done.get("config") == keys[stage]:
+        if i < released and outputs[stage].exists() and done \
+                and done.get("config") == keys[stage]:
             continue
-        for later in STAGES[i:]:  # every later stage depends on this one: all are redone
-            if outputs[later].exists():
+        for j, later in enumerate(STAGES[i:], i):  # every later stage depends on this one
+            if j < released and outputs[later].exists():
                 raise UsageError(f"`{outputs[later]}` was made with other settings than this "
-                                 "command's (or not finished); pass --force to redo it, or "
+                                 f"command's (or not finished); pass --redo {later} to redo "
+                                 "it and what follows, --force to redo everything, or "
                                  "another --out")
         return list(STAGES[i:])
     return []
@@ -395,17 +406,18 @@ def reproduce_command(args: argparse.Namespace, io: IO[str]) -> int:
     """`mbrl reproduce`: see the module docstring. Returns the exit code (0)."""
     from mbrl.data import atomic_write
 
-    if args.resume and args.force:
-        raise UsageError("--resume and --force exclude each other")
+    if args.force and (args.resume or args.redo):
+        raise UsageError("--force excludes --resume and --redo")
     runs = plan_runs(args)
     if args.write_docs:  # a bad docs file fails now, not after hours of episodes
         replace_block(_read_docs(args.docs), "", str(args.docs))
     out: Path = args.out
-    if out.exists() and any(out.iterdir()) and not (args.resume or args.force):
+    if out.exists() and any(out.iterdir()) and not (args.resume or args.force or args.redo):
         raise UsageError(f"`{out}` is not empty; pass --resume to continue it, --force to "
                          "redo it, or another --out")
     # every refusal before any work: a refused command changes nothing
-    todo = [stages_to_run(run, out / run.task / run.name, force=args.force) for run in runs]
+    todo = [stages_to_run(run, out / run.task / run.name, force=args.force, redo=args.redo)
+            for run in runs]
     mapper = ray_mapper(args.ray_address) if args.ray_address else None
     rows = [run_one(run, out / run.task / run.name, stages, progress=not args.quiet,
                     mapper=mapper, io=io) for run, stages in zip(runs, todo, strict=True)]

@@ -96,6 +96,18 @@ def test_used_out_dir_is_refused_then_resumed(tiny: tuple[Path, Path, str]) -> N
     assert code == 2 and "other settings" in err and "--force" in err
     assert model.stat().st_mtime_ns == stamp
     assert "horizon = 3" in (out / "cartpole/paper/config.toml").read_text()
+    # new evaluate settings: --redo evaluate keeps the data and the model, replaces the eval
+    results = out / "cartpole/paper/eval/results.json"
+    code, _, err = run(*args, "--resume", "--episodes", "1")
+    assert code == 2 and "--redo evaluate" in err
+    code, stdout, err = run(*args, "--redo", "evaluate", "--episodes", "1", "--tasks", "cartpole",
+                            "--traj-scale", "1")
+    assert code == 0, err
+    assert model.stat().st_mtime_ns == stamp
+    assert json.loads(results.read_text())["summary"]["episodes"] == 1
+    assert stdout.count("done before, skipped") == 2  # collect and train
+    code, _, err = run(*args, "--redo", "evaluate", "--hidden", "8", "8")  # train: refused
+    assert code == 2 and "other settings" in err
     code, _, err = run(*args, "--force", "--tasks", "cartpole", "--traj-scale", "1")
     assert code == 0, err
     assert model.stat().st_mtime_ns != stamp  # --force redoes every stage
