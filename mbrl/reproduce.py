@@ -346,6 +346,12 @@ def _fmt(x: float) -> str:
 def markdown(rows: Sequence[dict[str, Any]], command: str, date: str) -> str:
     """The table: our rows per task, then that task's Table I row."""
     lines = [f"Made by `{command}` on {date} (UTC).", "",
+             "Rows: `paper` = Table I's settings (`mbrl/configs/TASK.toml`); `cheap` = the "
+             "cheapest settings measured in the sections below (`CHEAP` in "
+             "`mbrl/reproduce.py`); `N_traj × S` = the same with S times the training "
+             "trajectories. ρ > 0 counts episodes whose executed trajectory satisfies the spec; "
+             "success is the env's own (ACC: no crash); wall time covers collect, train and "
+             "evaluate.", "",
              "| task | run | N_traj | N_iter | N_samples | H | robustness ρ | ρ > 0 "
              "| vanilla reward | success | crash rate | wall time [s] |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
