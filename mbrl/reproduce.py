@@ -314,7 +314,11 @@ def ray_mapper(address: str) -> EpisodeMapper:
         import ray  # type: ignore[import-not-found]  # optional extra
     except ImportError:
         raise UsageError(RAY_MISSING) from None
-    ray.init(address=None if address == "local" else address, ignore_reinit_error=True)
+    try:
+        ray.init(address=None if address == "local" else address, ignore_reinit_error=True)
+    except Exception as exc:  # a cluster that is not there, or a local one that did not start
+        where = "a local Ray instance" if address == "local" else f"the Ray cluster at {address}"
+        raise UsageError(f"could not start or reach {where}: {exc}") from None
     remote = ray.remote(num_cpus=1)(_ray_episode)
 
     def mapper(run_job: Callable[[EpisodeJob], EpisodeResult],

@@ -191,6 +191,22 @@ def test_ray_path_gives_the_local_results(tiny: tuple[Path, Path, str], tmp_path
     assert episodes(tmp_path) == episodes(tiny[0])
 
 
+def test_ray_that_does_not_start_is_a_clear_error(tmp_path: Path,
+                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    ray = StandInRay()
+
+    def init(address: str | None = None, ignore_reinit_error: bool = False) -> None:
+        raise ConnectionError("no cluster at ray://nowhere:10001")
+
+    ray.init = init  # type: ignore[method-assign]
+    monkeypatch.setitem(sys.modules, "ray", ray)
+    code, _, err = run("--tasks", "cartpole", "--out", str(tmp_path / "r"), *TINY,
+                       "--ray-address", "ray://nowhere:10001")
+    assert code == 2 and "internal error" not in err
+    assert "could not start or reach the Ray cluster at ray://nowhere:10001" in err
+    assert ray.submitted == 0
+
+
 def test_figures_per_task_are_made_and_linked(tiny: tuple[Path, Path, str]) -> None:
     _, docs, _ = tiny
     figures = docs.parent / "figures" / "reproduce"
