@@ -171,8 +171,10 @@ QUICK = Budget(min_sample_s=0.001, repeats=3, budget_s=0.2)
 
 
 def measure(call: Callable[[], Any], budget: Budget) -> Timing:
-    """Median seconds per call: one warm-up call, then timeit-style looped samples."""
+    """Median seconds per call: a warm-up call (first-use costs such as a JIT compile), one
+    timed call to size the samples, then timeit-style looped samples."""
     now = budget.now
+    call()
     start = now()
     call()
     warm = now() - start
@@ -192,6 +194,7 @@ def measure(call: Callable[[], Any], budget: Budget) -> Timing:
 def measure_backward(forward: Callable[[], Any], budget: Budget) -> Timing:
     """Median seconds of `.backward()` alone: each sample's graphs are built untimed first."""
     now = budget.now
+    forward().backward()  # first-use costs (a JIT compile of the reverse pass)
     start = now()
     forward().backward()
     warm = now() - start
