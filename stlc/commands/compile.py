@@ -47,6 +47,15 @@ def load_program(path: str, io: IOStreams) -> Program | int:
         return EXIT_ERRORS
 
 
+def load_specs(path: str, name: str | None, io: IOStreams,
+               *, all_when_several: bool) -> list[Spec] | int:
+    """`load_program` then `pick_specs`: the specs to work on, or the exit status."""
+    program = load_program(path, io)
+    if isinstance(program, int):
+        return program
+    return pick_specs(program, name, path, io, all_when_several=all_when_several)
+
+
 def pick_specs(program: Program, name: str | None, path: str, io: IOStreams,
                *, all_when_several: bool) -> list[Spec] | int:
     """`--spec NAME`'s spec, the only spec, or (if allowed) all of them; else report."""
@@ -85,10 +94,7 @@ def run(args: argparse.Namespace, io: IOStreams) -> int:
     if args.smooth is not None and not 0 < args.smooth < float("inf"):
         io.err.write(f"error: --smooth must be a positive temperature, not {args.smooth}\n")
         return EXIT_USAGE
-    program = load_program(args.file, io)
-    if isinstance(program, int):
-        return program
-    specs = pick_specs(program, args.spec, args.file, io, all_when_several=False)
+    specs = load_specs(args.file, args.spec, io, all_when_several=False)
     if isinstance(specs, int):
         return specs
     text = generate(specs[0], args.backend, smooth=args.smooth)

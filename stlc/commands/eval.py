@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from stlc.cli import EXIT_ERRORS, EXIT_OK, EXIT_USAGE, IOStreams
-from stlc.commands.compile import load_program, pick_specs
+from stlc.commands.compile import load_specs
 from stlc.diagnostics import StlError, render_text, use_colour
 from stlc.kernel import Kernel
 from stlc.traces import read_trace
@@ -57,16 +57,13 @@ def _text(value: float) -> str:
 
 
 def run(args: argparse.Namespace, io: IOStreams) -> int:
-    program = load_program(args.file, io)
-    if isinstance(program, int):
-        return program
-    specs = pick_specs(program, args.spec, args.file, io, all_when_several=True)
+    specs = load_specs(args.file, args.spec, io, all_when_several=True)
     if isinstance(specs, int):
         return specs
     kernels = [Kernel(spec) for spec in specs]
     needed = {name for k in kernels for _, name in k.reads}
     try:
-        trace = read_trace(args.trace, program.schema, needed)
+        trace = read_trace(args.trace, specs[0].schema, needed)  # one schema per file
     except OSError as exc:
         io.err.write(f"error: cannot read `{args.trace}`: {exc.strerror or exc}\n")
         return EXIT_USAGE
