@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 import pytest
 import torch
+from cli_run import run_cli
 from formula_strategies import SCHEMA, formulas, traces
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -114,12 +115,6 @@ def test_numbers_are_literals_or_refused() -> None:
     for bad in (math.nan, "1", True, None, [1.0]):
         with pytest.raises(CodegenError):
             _number(bad)
-
-
-def run_cli(*argv: str) -> tuple[int, str, str]:
-    out, err = io.StringIO(), io.StringIO()
-    code = main(list(argv), IOStreams(out, err))
-    return code, out.getvalue(), err.getvalue()
 
 
 def test_compile_cli(tmp_path: Path) -> None:

@@ -10,7 +10,6 @@ review the diff:
 
 from __future__ import annotations
 
-import io
 import json
 import math
 import os
@@ -19,28 +18,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_run import run_cli
 
 import stlc
 from stlc.checker import load
-from stlc.cli import IOStreams, main
 
 ROOT = Path(__file__).resolve().parent.parent
 GOLDEN = ROOT / "tests" / "golden_eval"
 CASES = sorted(p for p in GOLDEN.iterdir() if re.match(r"E\d{4}-", p.name)
                and p.suffix != ".out")
 UPDATE = os.environ.get("STLC_UPDATE_GOLDEN") == "1"
-
-
-def run_cli(*argv: str) -> tuple[int, str, str]:
-    out, err = io.StringIO(), io.StringIO()
-    code = main(list(argv), IOStreams(out, err))
-    return code, out.getvalue(), err.getvalue()
-
-
-@pytest.fixture
-def at_root(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.chdir(ROOT)
-    monkeypatch.setenv("NO_COLOR", "1")
 
 
 @pytest.mark.parametrize("case", CASES, ids=lambda p: p.name)

@@ -7,18 +7,17 @@ normal form the parser builds (a minus sign applied to a literal is part of the 
 from __future__ import annotations
 
 import contextlib
-import io
 import math
 import os
 from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+from cli_run import run_cli
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from stlc import ast
-from stlc.cli import IOStreams, main
 from stlc.diagnostics import StlError
 from stlc.fmt import format_file, format_node, format_number, format_source
 from stlc.parser import RESERVED, comments, parse, parse_formula
@@ -306,9 +305,7 @@ def test_format_file_without_comments_and_edge_files() -> None:
 
 
 def _fmt(*argv: str) -> tuple[int, str, str]:
-    out, err = io.StringIO(), io.StringIO()
-    status = main(["fmt", *argv], IOStreams(out, err))
-    return status, out.getvalue(), err.getvalue()
+    return run_cli("fmt", *argv)
 
 
 def test_fmt_prints_canonical_form(tmp_path: Path) -> None:

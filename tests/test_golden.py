@@ -17,16 +17,15 @@ the page's code, the fixed one checks clean.
 
 from __future__ import annotations
 
-import io
 import os
 import re
 from pathlib import Path
 
 import pytest
+from cli_run import run_cli
 
 from stlc import StlError, parse
 from stlc.checker import check
-from stlc.cli import IOStreams, main
 
 ROOT = Path(__file__).resolve().parent.parent
 GOLDEN = ROOT / "tests" / "golden"
@@ -38,24 +37,12 @@ EMITTED = re.compile(r"^(?:error|warning)\[(E\d{4})\]", re.MULTILINE)
 UPDATE = os.environ.get("STLC_UPDATE_GOLDEN") == "1"
 
 
-def run_check(relative: str) -> tuple[int, str, str]:
-    out, err = io.StringIO(), io.StringIO()
-    status = main(["check", relative], IOStreams(out, err))
-    return status, out.getvalue(), err.getvalue()
-
-
-@pytest.fixture
-def at_root(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.chdir(ROOT)
-    monkeypatch.setenv("NO_COLOR", "1")
-
-
 @pytest.mark.parametrize("case", CASES, ids=lambda p: p.stem)
 def test_golden_output(case: Path, at_root: None) -> None:
     m = NAME.match(case.name)
     assert m, f"{case.name}: golden inputs are named <CODE>-<slug>.stl (lowercase slug)"
     relative = case.relative_to(ROOT).as_posix()
-    status, out, err = run_check(relative)
+    status, out, err = run_cli("check", relative)
     expected = case.with_suffix(".out")
     if UPDATE:
         expected.write_text(err, encoding="utf-8")
