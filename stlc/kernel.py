@@ -87,17 +87,18 @@ class Kernel:
                                      **window.PRIMITIVES}
         exec(builtins.compile(self.source, f"<stlc kernel {spec.name}>", "exec"), namespace)
         self._value, self._signal = namespace["robustness"], namespace["robustness_signal"]
-        if backend == "torch" and smooth is None:
+        # torch and numba have faster paths for box/reach-shaped t = 0 plans; every other plan
+        # keeps the code above.
+        plan = schedule(self.ir, at_zero=True) if smooth is None and backend != "numpy" else None
+        if backend == "torch" and plan is not None and reduction_levels(plan) is not None:
             from stlc.backends.torch_reverse import ReverseValue
 
-            plan = schedule(self.ir, at_zero=True)
-            if reduction_levels(plan) is not None:  # one autograd node, a hand-written backward
-                self._value = ReverseValue(plan, len(self.names), self._value)
-        if backend == "numba" and smooth is None:
+            self._value = ReverseValue(plan, len(self.names), self._value)  # own backward
+        if backend == "numba" and plan is not None:
             from stlc.backends.numba_backend import FusedValue, fused_source
 
-            fused = fused_source(schedule(self.ir, at_zero=True), len(self.names))
-            if fused is not None:  # otherwise the numpy plan, with compiled windows
+            fused = fused_source(plan, len(self.names))
+            if fused is not None:  # one compiled loop
                 self._value = FusedValue(*fused, len(self.names), self._value)
 
     def __repr__(self) -> str:
