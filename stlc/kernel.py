@@ -96,10 +96,14 @@ class Kernel:
             self._value = ReverseValue(plan, len(self.names), self._value)  # own backward
         if backend == "numba" and plan is not None:
             from stlc.backends.numba_backend import FusedValue, fused_source
+            from stlc.backends.numba_signal import FusedSignal, signal_source
 
             fused = fused_source(plan, len(self.names))
             if fused is not None:  # one compiled loop
                 self._value = FusedValue(*fused, len(self.names), self._value)
+            whole = signal_source(schedule(self.ir, at_zero=False), len(self.names))
+            if whole is not None:  # windows over pointwise work: tiles, one compiled loop
+                self._signal = FusedSignal(*whole, len(self.names), self._signal)
 
     def __repr__(self) -> str:
         smooth = "" if self.smooth is None else f", smooth={self.smooth}"

@@ -95,10 +95,9 @@ def as_mapping(trace: np.ndarray) -> dict[str, list[float]]:
     return {name: trace[:, i].tolist() for i, name in enumerate(SCHEMA.names)}
 
 
-def reduction_formulas() -> st.SearchStrategy[ast.Node]:
-    """Formulas whose t = 0 plan is pointwise work under time-prefix reductions: `always` /
-    `eventually` over [0, w] or everything, `eventually always`, `always eventually`, and
-    boolean combinations of those (the plans the numba loop and torch's reverse pass take)."""
+def states() -> st.SearchStrategy[ast.Node]:
+    """Formulas with no temporal operator: comparisons of simple expressions on x and y, the
+    bool b and constants, under not/and/or/implies."""
     names = st.sampled_from([ast.Name("x"), ast.Name("y")])
     expr = st.one_of(
         names,
@@ -112,12 +111,19 @@ def reduction_formulas() -> st.SearchStrategy[ast.Node]:
     threshold = st.builds(ast.Num, st.sampled_from([-0.5, 0.0, 0.25, 1.0]))
     compare = st.builds(ast.Compare, st.sampled_from(["<", "<=", ">", ">="]), expr,
                         st.one_of(expr, threshold))
-    state = st.recursive(
+    return st.recursive(
         st.one_of(compare, compare, st.just(ast.Name("b")),
                   st.builds(ast.BoolConst, st.booleans())),
         lambda f: st.one_of(st.builds(ast.Not, f), st.builds(ast.And, f, f),
                             st.builds(ast.Or, f, f), st.builds(ast.Implies, f, f)),
         max_leaves=4)
+
+
+def reduction_formulas() -> st.SearchStrategy[ast.Node]:
+    """Formulas whose t = 0 plan is pointwise work under time-prefix reductions: `always` /
+    `eventually` over [0, w] or everything, `eventually always`, `always eventually`, and
+    boolean combinations of those (the plans the numba loop and torch's reverse pass take)."""
+    state = states()
     prefix = st.one_of(st.none(), st.builds(lambda w: ast.Interval(0, w), st.integers(0, 12)),
                        st.just(ast.Interval(0, math.inf)))
     reduction = st.one_of(
@@ -126,3 +132,21 @@ def reduction_formulas() -> st.SearchStrategy[ast.Node]:
         st.builds(lambda f: ast.Always(None, ast.Eventually(None, f)), state))
     return st.recursive(reduction, lambda f: st.one_of(
         st.builds(ast.Not, f), st.builds(ast.And, f, f), st.builds(ast.Or, f, f)), max_leaves=3)
+
+
+def window_formulas() -> st.SearchStrategy[ast.Node]:
+    """Formulas whose whole signal is windows over states, combined pointwise: `always` /
+    `eventually` over [a, b] (a > 0 too, and past the end of short traces), [a, inf] or
+    everything, of a state; states themselves; not/and/or/implies of those (the plans the
+    numba backend's tiled signal loop takes)."""
+    state = states()
+    interval = st.one_of(
+        st.none(),
+        st.builds(lambda lo, w: ast.Interval(lo, lo + w), st.integers(0, 4), st.integers(0, 12)),
+        st.builds(lambda lo, w: ast.Interval(lo, lo + w), st.integers(20, 60), st.integers(0, 9)),
+        st.builds(lambda lo: ast.Interval(lo, math.inf), st.integers(0, 3)))
+    window = st.one_of(st.builds(ast.Always, interval, state),
+                       st.builds(ast.Eventually, interval, state))
+    return st.recursive(st.one_of(window, window, state), lambda f: st.one_of(
+        st.builds(ast.Not, f), st.builds(ast.And, f, f), st.builds(ast.Or, f, f),
+        st.builds(ast.Implies, f, f)), max_leaves=4)

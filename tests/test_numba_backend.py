@@ -12,13 +12,13 @@ import math
 
 import numpy as np
 import pytest
-from formula_strategies import SCHEMA, formulas, reduction_formulas, traces
+from formula_strategies import SCHEMA, formulas, reduction_formulas, traces, window_formulas
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import stlc
 from stlc import ast
-from stlc.backends import numba_backend
+from stlc.backends import numba_backend, numba_signal
 from stlc.codegen import schedule
 from stlc.program import Spec
 
@@ -75,6 +75,50 @@ def test_any_formula_equals_numpy(formula: ast.Node, trace: np.ndarray,
     same(k_nb(batch), k_np(batch))
     mapping = {n: batch[..., i] for i, n in enumerate(SCHEMA.names)}
     same(k_nb(mapping), k_np(batch))  # mappings take the numpy plan
+
+
+def tiled(kernel: stlc.Kernel) -> bool:
+    return isinstance(kernel._signal, numba_signal.FusedSignal)
+
+
+@settings(FEW, max_examples=15)  # two compiles an example (float64, float32): ~2.5 s each
+@given(window_formulas(), st.sampled_from([1, 2, 7, 40, 97, 250]), st.sampled_from([1, 3]),
+       st.sampled_from([1, 16, 1000]), st.data())
+def test_tiled_signal_equals_numpy(formula: ast.Node, steps: int, rows: int, tile: int,
+                                   data: st.DataObject) -> None:
+    """Windows over states, combined pointwise: the tiled loop, across tile boundaries (small
+    tiles), lanes and windows that run past the end, with ties, NaN and float32."""
+    k_np, k_nb = stlc.compile(spec(formula)), stlc.compile(spec(formula), "numba")
+    assert tiled(k_nb)
+    k_nb._signal.tile = tile
+    batch = np.stack([data.draw(traces(steps)) for _ in range(rows)])
+    for _ in range(data.draw(st.integers(0, 3))):  # NaN here and there
+        batch[data.draw(st.integers(0, rows - 1)), data.draw(st.integers(0, steps - 1)),
+              data.draw(st.integers(0, 2))] = math.nan
+    same(k_nb.signal(batch), k_np.signal(batch))
+    same(k_nb.signal(batch[0]), k_np.signal(batch[0]))
+    f32 = batch.astype(np.float32)
+    got = k_nb.signal(f32)
+    assert got.dtype == np.float32
+    same(got, k_np.signal(f32))
+    flipped = batch[:, ::-1]  # not contiguous: copied first
+    same(k_nb.signal(flipped), k_np.signal(flipped))
+
+
+def test_tiled_signal_takes_window_specs_and_leaves_the_rest() -> None:
+    def compiled(text: str) -> stlc.Kernel:
+        source = "signal x: float\nsignal y: float\nspec s = " + text + "\n"
+        return stlc.compile(stlc.check(stlc.parse(source, "<test>")).spec("s"), "numba")
+
+    taken = ["always[0,100] (x < 0.5) and eventually[0,50] (y > 0.2)",
+             "eventually[5,20] (x > 0) or x > 3", "always (abs(x) < 1)", "x < y",
+             "next (x > 0)", "always[3,3] (y > x)"]
+    left = ["eventually[0,5] always[0,2] (x > 0)", "(x > 0) until[0,20] (y > 0.5)",
+            "historically[0,3] (x > 0)"]
+    assert all(tiled(compiled(t)) for t in taken)
+    assert not any(tiled(compiled(t)) for t in left)
+    kernel = compiled("always[0,3] (x < 0.125)")
+    assert "0.125" not in kernel._signal.source  # constants travel in `k`, not in the code
 
 
 def test_shipped_box_and_reach_specs_take_the_fused_loop() -> None:

@@ -43,10 +43,10 @@ except ModuleNotFoundError:  # pragma: no cover - exercised only without numba
 
 NUMBA_MISSING = "the numba backend needs numba: pip install 'stlc[numba]'"
 
-_JIT = {"nogil": True, "error_model": "numpy", "cache": False}
+JIT = {"nogil": True, "error_model": "numpy", "cache": False}
 
 
-def _require() -> Any:
+def require() -> Any:
     if numba is None:
         raise ModuleNotFoundError(NUMBA_MISSING)
     return numba
@@ -59,10 +59,10 @@ def _require() -> Any:
 _HELPERS: dict[str, Any] = {}
 
 
-def _helpers() -> dict[str, Any]:
+def helpers() -> dict[str, Any]:
     if _HELPERS:
         return _HELPERS
-    nb = _require()
+    nb = require()
 
     def mn(a: Any, b: Any) -> Any:  # np.minimum: NaN if either is NaN (`|`: no branch)
         return a if ((a <= b) | (a != a)) else b
@@ -75,7 +75,7 @@ def _helpers() -> dict[str, Any]:
             return a
         return pos if a != 0 else negative
 
-    inline = nb.njit(inline="always", **_JIT)
+    inline = nb.njit(inline="always", **JIT)
     _HELPERS.update(_mn=inline(mn), _mx=inline(mx), _truth=inline(truth))
     return _HELPERS
 
@@ -84,9 +84,9 @@ def _helpers() -> dict[str, Any]:
 # The fused t = 0 loop
 # --------------------------------------------------------------------------------------------
 
-_BINARY = {"add": "{} + {}", "sub": "{} - {}", "mul": "{} * {}", "div": "{} / {}",
+BINARY = {"add": "{} + {}", "sub": "{} - {}", "mul": "{} * {}", "div": "{} / {}",
            "min": "_mn({}, {})", "max": "_mx({}, {})"}
-_UNARY = {"neg": "-{}", "abs": "abs({})", "truth": "_truth({}, PINF, NINF)"}
+UNARY = {"neg": "-{}", "abs": "abs({})", "truth": "_truth({}, PINF, NINF)"}
 
 
 LANES = 4  # traces per pass of the loop: independent min/max chains the CPU overlaps
@@ -122,7 +122,7 @@ def fused_source(plan: Plan, n_signals: int) -> tuple[str, list[float]] | None:
             name[d] = f"v{d}@"
             inside.append(f"v{d}@ = tr[ROW, t, {column}]")
         elif ins.kind in ir.POINTWISE:
-            template = _BINARY.get(ins.kind) or _UNARY[ins.kind]
+            template = BINARY.get(ins.kind) or UNARY[ins.kind]
             name[d] = f"v{d}@"
             (inside if level[d] == "T" else after).append(f"v{d}@ = {template.format(*args)}")
         else:  # headmin, headmax, first, last (reduction_levels admits nothing else)
@@ -175,11 +175,11 @@ class FusedValue:
     (mappings, other dtypes, shapes the generic path should diagnose)."""
 
     def __init__(self, source: str, consts: list[float], n_signals: int, generic: Any) -> None:
-        nb = _require()
-        namespace: dict[str, Any] = dict(_helpers())
+        nb = require()
+        namespace: dict[str, Any] = dict(helpers())
         exec(compile(source, "<stlc fused kernel>", "exec"), namespace)
         self.source = source
-        self._fn = nb.njit(**_JIT)(namespace["fused"])
+        self._fn = nb.njit(**JIT)(namespace["fused"])
         self._k = {dt: np.array([math.inf, -math.inf, math.nan, *consts], dtype=dt)
                    for dt in (np.float32, np.float64)}
         self._s = n_signals
@@ -202,8 +202,9 @@ class NumbaOps(NumpyOps):
     name = "numba"
 
     def __init__(self, smooth: float | None = None) -> None:
-        _require()
+        require()
         super().__init__(smooth)
 
 
-__all__ = ["LANES", "NUMBA_MISSING", "FusedValue", "NumbaOps", "fused_source"]
+__all__ = ["BINARY", "JIT", "LANES", "NUMBA_MISSING", "UNARY", "FusedValue", "NumbaOps",
+           "fused_source", "helpers", "require"]

@@ -284,10 +284,10 @@ def _cpu_backward(rv: ReverseValue) -> Any:
     def sgn(x: Any) -> Any:  # torch.sgn: 0 at NaN and at 0
         return 1.0 if x > 0 else (-1.0 if x < 0 else 0.0)
 
-    inline = numba_backend.numba.njit(inline="always", **numba_backend._JIT)
-    namespace: dict[str, Any] = {**numba_backend._helpers(), "_sgn": inline(sgn), "math": math}
+    inline = numba_backend.numba.njit(inline="always", **numba_backend.JIT)
+    namespace: dict[str, Any] = {**numba_backend.helpers(), "_sgn": inline(sgn), "math": math}
     exec(compile(source, "<stlc reverse pass, scalar>", "exec"), namespace)
-    kernel = numba_backend.numba.njit(**numba_backend._JIT)(namespace["backward"])
+    kernel = numba_backend.numba.njit(**numba_backend.JIT)(namespace["backward"])
     uppers = [i.dest for i in rv._upper]
     picked = [h.dest for h in rv._upper if h.kind in ("headmin", "headmax")]
 
@@ -307,9 +307,9 @@ def _cpu_backward(rv: ReverseValue) -> Any:
 
 def _scalar_template(kind: str) -> str:
     """A pointwise op on scalars, as the numba loops write it."""
-    from stlc.backends.numba_backend import _BINARY, _UNARY
+    from stlc.backends.numba_backend import BINARY, UNARY
 
-    return _BINARY.get(kind) or _UNARY[kind]
+    return BINARY.get(kind) or UNARY[kind]
 
 
 class _PlanFunction(torch.autograd.Function):
