@@ -10,8 +10,8 @@ What comes out: the robustness signal `(B, T)`, equal to the numpy backend's.
 How. Time is cut into tiles of `C` steps. For each tile, one loop over the trace rows computes
 every window's operand over the tile and the window's reach beyond it; each window then runs
 van Herk/Gil-Werman over that buffer (running min/max forward and backward inside blocks of
-the window's length L, then one min/max of the two per step: O(1) a step whatever L is, four
-blocks side by side so that four dependency chains overlap); and one loop over the tile's
+the window's length L, then one min/max of the two per step: O(1) a step whatever L is, two
+blocks side by side so that two dependency chains overlap); and one loop over the tile's
 steps does the root's pointwise work and writes the output. Nothing T long is written but the
 output. The tile buffers are kept between calls: fresh pages cost more than the computation
 (a fresh 8 MB array faults in at ~7 us a page on the team's machine, ~15 ms, against ~3 ms for
@@ -53,7 +53,8 @@ def _window_kernel(pick: Any) -> Any:
     """`window(x, n, L, out, g)`: out[t] = pick over x[t .. min(t + L - 1, n - 1)], t < n.
 
     `g` is scratch (the running pick from each block's start). Blocks of L steps from 0; the
-    first 4 * Q whole blocks run as four lanes of Q blocks each, side by side.
+    first 2 * Q whole blocks run as two lanes of Q blocks each, side by side (two dependency
+    chains; four lanes measured the same at L >= 51 and 1.5x slower at L = 11).
     """
     nb = require()
     U = nb.uint64
@@ -74,56 +75,42 @@ def _window_kernel(pick: Any) -> Any:
                 out[t] = pick(a, g[t + L - 1])
 
     def window(x: Any, n: int, L: int, out: Any, g: Any) -> None:
-        Q = (n // L) // 4
+        Q = (n // L) // 2
         M = Q * L
         o1 = U(M)
-        o2 = U(2 * M)
-        o3 = U(3 * M)
         one = U(1)
         for b in range(Q):  # forward runs: g = pick from the block's start
             i = U(b * L)
             a0 = x[i]
             a1 = x[o1 + i]
-            a2 = x[o2 + i]
-            a3 = x[o3 + i]
             for _ in range(L):
                 a0 = pick(a0, x[i])
                 a1 = pick(a1, x[o1 + i])
-                a2 = pick(a2, x[o2 + i])
-                a3 = pick(a3, x[o3 + i])
                 g[i] = a0
                 g[o1 + i] = a1
-                g[o2 + i] = a2
-                g[o3 + i] = a3
                 i += one
-        for s in range(4 * M, n, L):
+        for s in range(2 * M, n, L):
             block_prefix(x, g, s, min(s + L, n))
         # backward runs, each step finished at once: pick(run to the block's end, g at the
         # window's last step, which lies in the next block). Steps t < whole have whole windows.
         whole = n - L + 1
-        q = Q if (n - 4 * M >= L - 1 or Q == 0) else Q - 1
+        q = Q if (n - 2 * M >= L - 1 or Q == 0) else Q - 1
         d = U(L - 1)
         for bb in range(q):
             i = U((q - 1 - bb) * L + L - 1)
             a0 = x[i]
             a1 = x[o1 + i]
-            a2 = x[o2 + i]
-            a3 = x[o3 + i]
             for _ in range(L):
                 a0 = pick(a0, x[i])
                 a1 = pick(a1, x[o1 + i])
-                a2 = pick(a2, x[o2 + i])
-                a3 = pick(a3, x[o3 + i])
                 out[i] = pick(a0, g[i + d])
                 out[o1 + i] = pick(a1, g[o1 + i + d])
-                out[o2 + i] = pick(a2, g[o2 + i + d])
-                out[o3 + i] = pick(a3, g[o3 + i + d])
                 i -= one
         if q < Q:  # each lane's last block reaches past the lanes: one at a time
-            for lane in range(4):
+            for lane in range(2):
                 s = lane * M + q * L
                 block_suffix(x, g, out, s, s + L, whole, L)
-        for s in range(4 * M, whole, L):
+        for s in range(2 * M, whole, L):
             block_suffix(x, g, out, s, min(s + L, n), whole, L)
         a = x[n - 1]  # the last L - 1 steps: windows clipped at the end, one running pick
         for k in range(n - max(whole, 0)):
