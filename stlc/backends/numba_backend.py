@@ -10,10 +10,11 @@ What comes out: the same values, from fewer passes over memory where it counts:
   step's robustness is computed in registers, and the reductions run as it goes. No `(B, T)`
   intermediate is ever written. This is what an MPC planner calls per generation.
 
-Everything else (whole-signal plans; t = 0 plans with until, shifts, reversal, or windows inside
-a reduction) runs the numpy op table unchanged. (A van Herk/Gil-Werman window compiled per row,
-also with four blocks interleaved, measured 1.9-4.4 ms at T = 1e6 against 1-4.5 ms for numpy's
-doubling on this loaded 2-core machine: no clear gain, so it was not kept.)
+* **Fused whole signal** (`stlc.backends.numba_signal`): windows over pointwise work on the
+  columns, combined pointwise, tile by tile in one loop with van Herk/Gil-Werman windows.
+
+Everything else (t = 0 plans with until, shifts, reversal, or windows inside a reduction; whole
+signals with until, past operators or nested windows) runs the numpy op table unchanged.
 
 NaN propagates exactly as in numpy (`np.minimum`/`np.maximum` semantics: a NaN operand gives
 NaN); division by zero gives inf/NaN as in numpy (`error_model="numpy"`). Arithmetic stays in

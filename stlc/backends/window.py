@@ -34,6 +34,8 @@ on a block-transposed layout (n_blocks, L).T, as an `accumulate(axis=0)` over ro
 3.5-5.5 ms a pass at T = 1e6 against ~0.5-1 ms for an elementwise pass; numpy runs it as
 the same dependent loop. Unbounded
 windows (w >= T - 1) are one cumulative op, `ops.cummin`/`ops.cummax` on the reversed axis.
+Compiled, van Herk does win: the numba backend's whole-signal loop runs it
+(`stlc/backends/numba_signal.py`, ~0.7 ms a window at T = 1e6 whatever w).
 
 This file is also copied verbatim into the modules `stlc compile` writes (between the
 `codegen:` markers), so it imports nothing but the standard library and names only what an
