@@ -121,6 +121,21 @@ def test_tiled_signal_takes_window_specs_and_leaves_the_rest() -> None:
     assert "0.125" not in kernel._signal.source  # constants travel in `k`, not in the code
 
 
+def test_tiled_signal_keeps_small_tile_buffers_only(monkeypatch: pytest.MonkeyPatch) -> None:
+    source = "signal x: float\nsignal y: float\nspec a = always[0,3] (x < 0.5)\n" \
+             "spec b = always (x < 0.5)\n"
+    program = stlc.check(stlc.parse(source, "<test>"))
+    bounded, unbounded = (stlc.compile(program.spec(n), "numba") for n in "ab")
+    monkeypatch.setattr(numba_signal, "KEEP_BYTES", 8 * 64)
+    trace = np.linspace(0.0, 1.0, 2 * 200).reshape(200, 2)
+    bounded._signal.tile = 16
+    for _ in range(3):  # one buffer set, taken and given back each call
+        same(bounded.signal(trace), stlc.compile(program.spec("a")).signal(trace))
+        same(unbounded.signal(trace), stlc.compile(program.spec("b")).signal(trace))
+    assert [len(v) for v in bounded._signal._spare.values()] == [1]
+    assert not unbounded._signal._spare  # T long (200 steps > 64): freed after each call
+
+
 def test_shipped_box_and_reach_specs_take_the_fused_loop() -> None:
     from stlc.checker import load
 

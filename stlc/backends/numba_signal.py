@@ -40,6 +40,8 @@ from stlc.codegen import Plan
 
 TILE = 65536
 """Steps per tile (measured on W2 at T = 1e6: 4096-step tiles were 20-40 % slower)."""
+KEEP_BYTES = 4 << 20
+"""Tile buffers up to this size (each) are kept for the next call; larger ones are freed."""
 
 
 # --------------------------------------------------------------------------------------------
@@ -294,6 +296,8 @@ class FusedSignal:
         return [np.empty(size, dtype=dtype) for _ in range(1 + 2 * len(self._windows))]
 
     def _keep(self, dtype: Any, size: int, buffers: list[np.ndarray]) -> None:
+        if buffers[0].nbytes > KEEP_BYTES:
+            return  # an unbounded window's single tile is T long: not held between calls
         if (dtype, size) not in self._spare and len(self._spare) >= 4:
             self._spare.clear()  # a new trace length: drop the old sizes' sets
         self._spare.setdefault((dtype, size), []).append(buffers)
@@ -309,7 +313,7 @@ class FusedSignal:
         longest = int(lengths.max()) if len(lengths) else 1
         tile = max(self.tile, 4 * longest)
         tile = steps if tile >= steps else tile
-        size = tile + longest
+        size = min(tile + longest, steps)  # a tile and its windows' reach, never past T
         dtype = trace.dtype.type
         buffers = self._buffers(dtype, size)
         out = np.empty((tr.shape[0], steps), dtype=trace.dtype)
@@ -320,4 +324,4 @@ class FusedSignal:
         return out.reshape(*trace.shape[:-2], steps)
 
 
-__all__ = ["TILE", "FusedSignal", "Window", "signal_source"]
+__all__ = ["KEEP_BYTES", "TILE", "FusedSignal", "Window", "signal_source"]
