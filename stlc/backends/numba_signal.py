@@ -39,7 +39,7 @@ from stlc.backends.numba_backend import BINARY, JIT, UNARY, helpers, require
 from stlc.codegen import Plan
 
 TILE = 65536
-"""Steps per tile (measured on W2 at T = 1e6: 4096-step tiles were 20-40 % slower)."""
+"""Steps per tile (measured on W2 at T = 1e6: 4096-step tiles were 15-35 % slower)."""
 KEEP_BYTES = 4 << 20
 """Tile buffers up to this size (each) are kept for the next call; larger ones are freed."""
 
