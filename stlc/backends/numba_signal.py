@@ -77,6 +77,13 @@ def _window_kernel(pick: Any) -> Any:
                 out[t] = pick(a, g[t + L - 1])
 
     def window(x: Any, n: int, L: int, out: Any, g: Any) -> None:
+        if n <= L:  # every window runs to the end: one running pick from the end
+            a = x[n - 1]
+            for k in range(n):
+                t = n - 1 - k
+                a = pick(a, x[t])
+                out[t] = a
+            return
         Q = (n // L) // 2
         M = Q * L
         o1 = U(M)
