@@ -87,8 +87,8 @@ class Kernel:
                                      **window.PRIMITIVES}
         exec(builtins.compile(self.source, f"<stlc kernel {spec.name}>", "exec"), namespace)
         self._value, self._signal = namespace["robustness"], namespace["robustness_signal"]
-        # torch and numba have faster paths for box/reach-shaped t = 0 plans; every other plan
-        # keeps the code above.
+        # torch and numba have faster paths for box/reach-shaped t = 0 plans, numba also for
+        # whole signals of windows over pointwise work; every other plan keeps the code above.
         plan = schedule(self.ir, at_zero=True) if smooth is None and backend != "numpy" else None
         if backend == "torch" and plan is not None and reduction_levels(plan) is not None:
             from stlc.backends.torch_reverse import ReverseValue
