@@ -102,8 +102,8 @@ class Kernel:
             if fused is not None:  # one compiled loop
                 self._value = FusedValue(*fused, len(self.names), self._value)
             whole = signal_source(schedule(self.ir, at_zero=False), len(self.names))
-            if whole is not None:  # windows over pointwise work: tiles, one compiled loop
-                self._signal = FusedSignal(*whole, len(self.names), self._signal)
+            if whole is not None:  # windows (of windows) over pointwise work: tiles, one loop
+                self._signal = FusedSignal(whole, len(self.names), self._signal)
 
     def __repr__(self) -> str:
         smooth = "" if self.smooth is None else f", smooth={self.smooth}"

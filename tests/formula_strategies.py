@@ -135,18 +135,17 @@ def reduction_formulas() -> st.SearchStrategy[ast.Node]:
 
 
 def window_formulas() -> st.SearchStrategy[ast.Node]:
-    """Formulas whose whole signal is windows over states, combined pointwise: `always` /
-    `eventually` over [a, b] (a > 0 too, and past the end of short traces), [a, inf] or
-    everything, of a state; states themselves; not/and/or/implies of those (the plans the
-    numba backend's tiled signal loop takes)."""
-    state = states()
+    """Formulas built from states by `always` / `eventually` over [a, b] (a > 0 too, and past
+    the end of short traces), [a, inf] or everything, `next`, and not/and/or/implies, windows
+    nested in windows included (the plans the numba backend's tiled signal loop takes)."""
     interval = st.one_of(
         st.none(),
         st.builds(lambda lo, w: ast.Interval(lo, lo + w), st.integers(0, 4), st.integers(0, 12)),
         st.builds(lambda lo, w: ast.Interval(lo, lo + w), st.integers(20, 60), st.integers(0, 9)),
         st.builds(lambda lo: ast.Interval(lo, math.inf), st.integers(0, 3)))
-    window = st.one_of(st.builds(ast.Always, interval, state),
-                       st.builds(ast.Eventually, interval, state))
-    return st.recursive(st.one_of(window, window, state), lambda f: st.one_of(
+    return st.recursive(states(), lambda f: st.one_of(
+        st.builds(ast.Always, interval, f), st.builds(ast.Eventually, interval, f),
+        st.builds(ast.Always, interval, f), st.builds(ast.Eventually, interval, f),
+        st.builds(ast.Next, f),
         st.builds(ast.Not, f), st.builds(ast.And, f, f), st.builds(ast.Or, f, f),
         st.builds(ast.Implies, f, f)), max_leaves=4)

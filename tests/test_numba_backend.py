@@ -86,8 +86,9 @@ def tiled(kernel: stlc.Kernel) -> bool:
        st.sampled_from([1, 16, 1000]), st.data())
 def test_tiled_signal_equals_numpy(formula: ast.Node, steps: int, rows: int, tile: int,
                                    data: st.DataObject) -> None:
-    """Windows over states, combined pointwise: the tiled loop, across tile boundaries (small
-    tiles), lanes and windows that run past the end, with ties, NaN and float32."""
+    """Windows (of windows) over states, combined pointwise: the tiled loop, across tile
+    boundaries (small tiles), lanes and windows that run past the end, with ties, NaN and
+    float32."""
     k_np, k_nb = stlc.compile(spec(formula)), stlc.compile(spec(formula), "numba")
     assert tiled(k_nb)
     k_nb._signal.tile = tile
@@ -112,9 +113,10 @@ def test_tiled_signal_takes_window_specs_and_leaves_the_rest() -> None:
 
     taken = ["always[0,100] (x < 0.5) and eventually[0,50] (y > 0.2)",
              "eventually[5,20] (x > 0) or x > 3", "always (abs(x) < 1)", "x < y",
-             "next (x > 0)", "always[3,3] (y > x)"]
-    left = ["eventually[0,5] always[0,2] (x > 0)", "(x > 0) until[0,20] (y > 0.5)",
-            "historically[0,3] (x > 0)"]
+             "next (x > 0)", "always[3,3] (y > x)", "eventually[0,5] always[0,2] (x > 0)",
+             "eventually always (x > 0)", "always[0,4] (x > 0 and next (y > 0))"]
+    left = ["(x > 0) until[0,20] (y > 0.5)", "historically[0,3] (x > 0)",
+            "always[0,3] (x > 0) since (y > 0)"]
     assert all(tiled(compiled(t)) for t in taken)
     assert not any(tiled(compiled(t)) for t in left)
     kernel = compiled("always[0,3] (x < 0.125)")

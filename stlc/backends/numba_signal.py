@@ -159,21 +159,41 @@ class Window:  # hashable: equal windows are computed once
     offset: int
 
 
-def signal_source(plan: Plan, n_signals: int) -> tuple[str, list[float], list[Window]] | None:
-    """Python source of `fused_signal(tr, k, out, Ls, C, G, P0, R0, P1, R1, ...)` computing
-    the whole-signal `plan`, its constants (read from `k` after +inf, -inf and NaN), and its
-    windows (`Ls[j]` is window j's length, clipped to T); None where the plan does not fit.
+@dataclass(frozen=True, slots=True)
+class SignalLoop:
+    """What `signal_source` makes of a plan: the loop's source and what its caller passes."""
+
+    source: str
+    """`fused_signal(tr, k, out, Ls, LO, EXT, C, G, P0, R0, P1, R1, ...)`."""
+    consts: list[float]
+    """Read from `k` after +inf, -inf and NaN."""
+    windows: list[Window]
+    """Window j's length is `Ls[j]`; its values for the tile's steps [LO[j], n + EXT[j]) (from
+    the tile's start; n is the tile's length) are in R{j}."""
+    reads: list[tuple[int, ...]]
+    """The windows window j's operand reads."""
+    root_reads: tuple[int, ...]
+    """The windows the result reads."""
+    depth: list[int]
+    """1 + the deepest window each window's operand reads (1: it reads none)."""
+
+
+def signal_source(plan: Plan, n_signals: int) -> SignalLoop | None:
+    """The tiled loop computing the whole-signal `plan`; None where the plan does not fit.
 
     Levels: 0 is pointwise work on the columns (computed where it is read, from the trace
-    row), a window is a `winmin`/`winmax` of a level-0 value, optionally under a `shift` that
-    fills with the window's identity; 1 is pointwise work on windows. Nothing else is taken.
+    row); 2 is a window: a `winmin`/`winmax`, or a `shift` (a one-step window at an offset,
+    its fill the kind's identity; on a window of that kind, the window moved), of any value
+    here; 1 is pointwise work reading windows. Until, reversal (past operators) and shifts
+    with a finite fill are not taken.
     """
     if plan.at_zero:
         return None
-    level: dict[int, int] = {}  # dest -> 0 | 1 | 2 (2: a window)
+    level: dict[int, int] = {}  # dest -> 0 | 1 | 2
     expr: dict[int, str] = {}  # levels 0 and 1: the statement defining v{dest}
+    direct: dict[int, set[int]] = {}  # levels 0 and 1: the windows its statement reads
     window_of: dict[int, Window] = {}  # level 2
-    slot: dict[Window, int] = {}  # the windows something reads, numbered as they are first read
+    slot: dict[Window, int] = {}  # the windows something reads, numbered as first read
     consts: list[float] = []
 
     def read(a: int) -> str:
@@ -184,114 +204,182 @@ def signal_source(plan: Plan, n_signals: int) -> tuple[str, list[float], list[Wi
     for ins in plan.instrs:
         d = ins.dest
         if ins.kind == "const":
-            level[d] = 0
-            expr[d] = f"v{d} = k[{3 + len(consts)}]"
+            level[d], direct[d] = 0, set()
+            expr[d] = f"v{d} = c{len(consts)}"
             consts.append(float(ins.params[0]))
         elif ins.kind == "signal":
             column = ins.params[0]
             if not isinstance(column, int) or not 0 <= column < n_signals:
                 return None
-            level[d] = 0
+            level[d], direct[d] = 0, set()
             expr[d] = f"v{d} = flat[r + U({column})]"
         elif ins.kind in ir.POINTWISE:
             level[d] = 0 if all(level[a] == 0 for a in ins.args) else 1
+            names = [read(a) for a in ins.args]
+            direct[d] = {int(x[1:]) for x in names if x[0] == "w"}
             template = BINARY.get(ins.kind) or UNARY[ins.kind]
-            expr[d] = f"v{d} = {template.format(*(read(a) for a in ins.args))}"
-        elif ins.kind in ("winmin", "winmax") and level[ins.args[0]] == 0:
+            expr[d] = f"v{d} = {template.format(*names)}"
+        elif ins.kind in ("winmin", "winmax"):
             level[d] = 2
             window_of[d] = Window(ins.kind[3:], ins.args[0], float(ins.params[0]), 0)
-        elif (ins.kind == "shift" and level[ins.args[0]] in (0, 2)
-              and isinstance(ins.params[0], int) and ins.params[0] >= 1
+        elif (ins.kind == "shift" and isinstance(ins.params[0], int) and ins.params[0] >= 1
               and abs(float(ins.params[1])) == math.inf):
-            # x(t + k), `fill` past the end: a window of one step at offset k whose kind has
-            # `fill` as its identity; a window under a shift moves by k (its identity must be
-            # the fill: what `always`/`eventually` over [a, b] lower to).
+            # x(t + k), `fill` past the end: one step at offset k of the kind whose identity
+            # is `fill`; a window of that kind under the shift just moves by k (what
+            # `always`/`eventually` over [a, b] lower to).
             kind = "min" if float(ins.params[1]) > 0 else "max"
-            inner = window_of.get(ins.args[0], Window(kind, ins.args[0], 0.0, 0))
-            if inner.kind != kind:
-                return None
+            inner = window_of.get(ins.args[0])
             level[d] = 2
-            window_of[d] = Window(kind, inner.operand, inner.w, inner.offset + ins.params[0])
+            if inner is not None and inner.kind == kind:
+                window_of[d] = Window(kind, inner.operand, inner.w, inner.offset + ins.params[0])
+            else:
+                window_of[d] = Window(kind, ins.args[0], 0.0, ins.params[0])
         else:
             return None
     result = plan.result
-    if level[result] == 2:
-        read(result)
+    top = read(result) if level[result] == 2 else f"v{result}"
+    # Every window something reads has a slot; so does every window a window's operand reads.
+    operand: dict[int, str] = {}
+    while len(operand) < len(slot):
+        for w, j in list(slot.items()):
+            if j not in operand:
+                operand[j] = read(w.operand)
     windows = sorted(slot, key=slot.__getitem__)
 
-    def closure(dests: set[int]) -> list[int]:
-        """The level-0 and level-1 instructions computing `dests`, in plan order (windows,
-        level 2, are read from their tile buffers)."""
-        need, stack = set(), list(dests)
+    def closure(value: str) -> tuple[list[str], list[int]]:
+        """The statements computing `value` (`v{dest}` or `w{j}`), in plan order, and the
+        windows they read."""
+        if value[0] == "w":
+            return [], [int(value[1:])]
+        need: set[int] = set()
+        stack = [int(value[1:])]
         while stack:
             d = stack.pop()
             if d not in need and level[d] != 2:
                 need.add(d)
                 stack.extend(plan.instrs[d].args)
-        return sorted(need)
+        wins = sorted({j for d in need for j in direct[d]})
+        return [expr[d] for d in sorted(need)], wins
+
+    reads = [tuple(closure(operand[j])[1]) for j in range(len(windows))]
+    root_lines, root_reads = closure(top)
+    readers: dict[int, set[int]] = {j: set() for j in range(len(windows))}
+    for j, ks in enumerate(reads):
+        for k in ks:
+            readers[k].add(j)
+    for k in root_reads:
+        readers[k].add(-1)
+    # Windows with the same readers and offset need the operand over the same steps: one loop
+    # over the trace rows computes all their operands. Groups in order of depth.
+    depth: dict[int, int] = {}
+
+    def depth_of(j: int) -> int:  # 1 + the deepest window j's operand reads
+        if j not in depth:
+            depth[j] = 1 + max((depth_of(k) for k in reads[j]), default=0)
+        return depth[j]
+
+    for j in range(len(windows)):
+        depth_of(j)
+    groups: dict[tuple[frozenset[int], int], list[int]] = {}
+    for j, w in enumerate(windows):
+        groups.setdefault((frozenset(readers[j]), w.offset), []).append(j)
+    order = sorted(groups.values(), key=lambda g: max(depth[j] for j in g))
+
+    def fetch(wins: list[int], pad: str) -> list[str]:
+        # windows the result reads start at the tile's first step (LO = 0)
+        return [f"{pad}w{j} = R{j}[rel]" if j in root_reads else
+                f"{pad}w{j} = R{j}[rel - lo{j}]" for j in wins]
 
     bufs = "".join(f", P{j}, R{j}" for j in range(len(windows)))
-    lines = [f"def fused_signal(tr, k, out, Ls, C, G{bufs}):",
+    lines = [f"def fused_signal(tr, k, out, Ls, LO, EXT, C, G{bufs}):",
              "    PINF = k[0]", "    NINF = k[1]", "    NAN = k[2]",
              "    rows = tr.shape[0]", "    T = tr.shape[1]",
              f"    S = U({n_signals})  # a literal stride: 1.5x faster reads",
+             *(f"    c{i} = k[{3 + i}]" for i in range(len(consts))),  # hoisted: no reloads
+             *(f"    lo{j} = U(LO[{j}])" for j in range(len(windows))),
              "    for b in range(rows):", "        flat = tr[b].reshape(-1)", "        o = out[b]",
              "        for s in range(0, T, C):", "            e = min(s + C, T)",
-             "            n = e - s"]
+             "            n = e - s", "            rem = T - s", "            us = U(s)"]
     pad = " " * 12
-    for offset in sorted({w.offset for w in windows}):
-        group = [j for j, w in enumerate(windows) if w.offset == offset]
-        reach = f"Ls[{group[0]}]" if len(group) == 1 else \
-            "max(" + ", ".join(f"Ls[{j}]" for j in group) + ")"
-        lines += [f"{pad}lo = s + {offset}", f"{pad}if lo < T:",
-                  f"{pad}    m = min(e + {offset} + {reach} - 1, T) - lo"]
+    for group in order:
+        first = group[0]
+        offset = windows[first].offset
+        fills = [f"R{j}[i] = {'PINF' if windows[j].kind == 'min' else 'NINF'}" for j in group]
+        lines += [f"{pad}cnt = min(n + EXT[{first}], rem) - LO[{first}]",
+                  f"{pad}q0 = LO[{first}] + {offset}",
+                  f"{pad}if cnt > 0 and q0 < rem:"]
+        lines += [f"{pad}    m{j} = min(cnt + Ls[{j}] - 1, rem - q0)" for j in group]
+        reach = f"m{first}" if len(group) == 1 else "max(" + ", ".join(f"m{j}" for j in group) + ")"
+        lines += [f"{pad}    m = {reach}"]
         lines += [f"{pad}    bad{j} = False" for j in group]
-        lines += [f"{pad}    for i in range(U(0), U(m)):", f"{pad}        r = (U(lo) + i) * S"]
-        lines += [f"{pad}        {expr[d]}" for d in closure({windows[j].operand for j in group})]
+        lines += [f"{pad}    for u in range(U(0), U(m)):", f"{pad}        rel = U(q0) + u",
+                  f"{pad}        r = (us + rel) * S"]
+        statements: list[str] = []
+        wins: set[int] = set()
         for j in group:
-            v = f"v{windows[j].operand}"
-            lines += [f"{pad}        P{j}[i] = {v}", f"{pad}        bad{j} |= {v} != {v}"]
+            more, used = closure(operand[j])
+            statements += [x for x in more if x not in statements]
+            wins.update(used)
+        lines += fetch(sorted(wins), pad + "        ")
+        statements.sort(key=lambda x: int(x[1:].split()[0]))  # plan order: "v{dest} = ..."
+        lines += [f"{pad}        {x}" for x in statements]
+        for j in group:
+            v = operand[j]
+            lines += [f"{pad}        P{j}[u] = {v}", f"{pad}        bad{j} |= {v} != {v}"]
         for j in group:
             kind = windows[j].kind.upper()
-            lines += [f"{pad}    m{j} = min(e + {offset} + Ls[{j}] - 1, T) - lo",
-                      f"{pad}    if bad{j}:",
-                      f"{pad}        VH_{kind}_NAN(P{j}, m{j}, Ls[{j}], R{j}, G)",
-                      f"{pad}    else:",
-                      f"{pad}        VH_{kind}(P{j}, m{j}, Ls[{j}], R{j}, G)"]
-        fills = [f"R{j}[i] = {'PINF' if windows[j].kind == 'min' else 'NINF'}" for j in group]
-        lines += [f"{pad}    for i in range(min(n, T - lo), n):"]
+            call = f"(P{j}, m{j}, Ls[{j}], R{j}, G)"
+            lines += [f"{pad}    if bad{j}:", f"{pad}        VH_{kind}_NAN{call}",
+                      f"{pad}    else:", f"{pad}        VH_{kind}{call}"]
+        lines += [f"{pad}    for i in range(max(min(cnt, rem - q0), 0), cnt):"]
         lines += [f"{pad}        {fill}" for fill in fills]
-        lines += [f"{pad}else:", f"{pad}    for i in range(n):"]
+        lines += [f"{pad}elif cnt > 0:", f"{pad}    for i in range(cnt):"]
         lines += [f"{pad}        {fill}" for fill in fills]
-    lines += [f"{pad}us = U(s)", f"{pad}for i in range(U(0), U(n)):",
+    lines += [f"{pad}for i in range(U(0), U(n)):", f"{pad}    rel = i",
               f"{pad}    r = (us + i) * S"]
-    lines += [f"{pad}    w{j} = R{j}[i]" for j in range(len(windows))]
-    if level[result] == 2:
-        lines.append(f"{pad}    o[us + i] = w{slot[window_of[result]]}")
-    else:
-        lines += [f"{pad}    {expr[d]}" for d in closure({result})]
-        lines.append(f"{pad}    o[us + i] = v{result}")
-    return "\n".join(lines) + "\n", consts, windows
+    lines += fetch(root_reads, pad + "    ")
+    lines += [f"{pad}    {x}" for x in root_lines]
+    lines.append(f"{pad}    o[us + i] = {top}")
+    return SignalLoop("\n".join(lines) + "\n", consts, windows, reads, tuple(root_reads),
+                      [depth[j] for j in range(len(windows))])
 
 
 class FusedSignal:
     """The fused whole-signal kernel of a plan, with the numpy kernel for whatever it does not
     take (mappings, other dtypes, shapes the generic path should diagnose)."""
 
-    def __init__(self, source: str, consts: list[float], windows: list[Window],
-                 n_signals: int, generic: Any, *, tile: int = TILE) -> None:
+    def __init__(self, loop: SignalLoop, n_signals: int, generic: Any, *,
+                 tile: int = TILE) -> None:
         nb = require()
         namespace: dict[str, Any] = {**helpers(), **_windows(), "U": nb.uint64}
-        exec(compile(source, "<stlc fused signal>", "exec"), namespace)
-        self.source = source
+        exec(compile(loop.source, "<stlc fused signal>", "exec"), namespace)
+        self.loop = loop
+        self.source = loop.source
         self._fn = nb.njit(**JIT)(namespace["fused_signal"])
-        self._k = {dt: np.array([math.inf, -math.inf, math.nan, *consts], dtype=dt)
+        self._k = {dt: np.array([math.inf, -math.inf, math.nan, *loop.consts], dtype=dt)
                    for dt in (np.float32, np.float64)}
-        self._windows = windows
+        self._windows = loop.windows
+        # users before the windows they read, for the ranges each window is needed over
+        self._outer_first = sorted(range(len(loop.windows)), key=lambda j: -loop.depth[j])
         self._s = n_signals
         self._generic = generic
         self.tile = tile  # steps per tile (tests set it small)
         self._spare: dict[tuple[Any, int], list[list[np.ndarray]]] = {}
+
+    def ranges(self, lengths: list[int], steps: int) -> tuple[list[int], list[int]]:
+        """Per window, the tile steps it is needed over, [LO, n + EXT) from the tile's start:
+        the result needs its windows over [0, n); window j needed over [lo, n + ext) needs
+        its operand, so the windows that reads, over [lo + offset, n + ext + offset + L - 1)."""
+        count = len(self._windows)
+        lo, ext = [steps] * count, [0] * count
+        for j in self.loop.root_reads:
+            lo[j] = 0
+        for j in self._outer_first:
+            w = self._windows[j]
+            for k in self.loop.reads[j]:
+                lo[k] = min(lo[k], lo[j] + w.offset)
+                ext[k] = min(max(ext[k], ext[j] + w.offset + lengths[j] - 1), steps)
+        return lo, ext
 
     def _buffers(self, dtype: Any, size: int) -> list[np.ndarray]:
         stack = self._spare.get((dtype, size))
@@ -315,20 +403,21 @@ class FusedSignal:
             return self._generic(trace)
         steps = trace.shape[-2]
         tr = np.ascontiguousarray(trace.reshape(-1, steps, self._s))
-        lengths = np.array([steps if w.w >= steps - 1 else int(w.w) + 1 for w in self._windows],
-                           dtype=np.int64)
-        longest = int(lengths.max()) if len(lengths) else 1
-        tile = max(self.tile, 4 * longest)
+        lengths = [steps if w.w >= steps - 1 else int(w.w) + 1 for w in self._windows]
+        lo, ext = self.ranges(lengths, steps)
+        reach = max((e + n for e, n in zip(ext, lengths, strict=True)), default=1)
+        tile = max(self.tile, 4 * reach)
         tile = steps if tile >= steps else tile
-        size = min(tile + longest, steps)  # a tile and its windows' reach, never past T
+        size = min(tile + reach, steps)  # a tile and its windows' reach, never past T
         dtype = trace.dtype.type
         buffers = self._buffers(dtype, size)
         out = np.empty((tr.shape[0], steps), dtype=trace.dtype)
         try:
-            self._fn(tr, self._k[dtype], out, lengths, tile, *buffers)
+            self._fn(tr, self._k[dtype], out, np.array(lengths, dtype=np.int64),
+                     np.array(lo, dtype=np.int64), np.array(ext, dtype=np.int64), tile, *buffers)
         finally:
             self._keep(dtype, size, buffers)
         return out.reshape(*trace.shape[:-2], steps)
 
 
-__all__ = ["KEEP_BYTES", "TILE", "FusedSignal", "Window", "signal_source"]
+__all__ = ["KEEP_BYTES", "TILE", "FusedSignal", "SignalLoop", "Window", "signal_source"]
