@@ -138,13 +138,14 @@ def test_tiled_signal_keeps_small_tile_buffers_only(monkeypatch: pytest.MonkeyPa
     assert not unbounded._signal._spare  # T long (200 steps > 64): freed after each call
 
 
-def test_shipped_box_and_reach_specs_take_the_fused_loop() -> None:
+def test_shipped_specs_take_the_fused_loops() -> None:
     from stlc.checker import load
 
-    for name in ("cartpole", "acc", "fetchreach", "mountaincar"):
+    for name in ("cartpole", "acc", "fetchreach", "mountaincar", "parking"):
         program = load(f"specs/{name}.stl")
         for s in program.specs.values():
-            assert fused(stlc.compile(s, "numba")), (name, s.name)
+            kernel = stlc.compile(s, "numba")
+            assert fused(kernel) and tiled(kernel), (name, s.name)
 
 
 def test_generated_loop_reads_only_plan_numbers() -> None:

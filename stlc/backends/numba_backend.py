@@ -10,11 +10,12 @@ What comes out: the same values, from fewer passes over memory where it counts:
   step's robustness is computed in registers, and the reductions run as it goes. No `(B, T)`
   intermediate is ever written. This is what an MPC planner calls per generation.
 
-* **Fused whole signal** (`stlc.backends.numba_signal`): windows over pointwise work on the
-  columns, combined pointwise, tile by tile in one loop with van Herk/Gil-Werman windows.
+* **Fused whole signal** (`stlc.backends.numba_signal`): windows (of windows) over pointwise
+  work on the columns, combined pointwise, tile by tile in one loop with van Herk/Gil-Werman
+  windows.
 
 Everything else (t = 0 plans with until, shifts, reversal, or windows inside a reduction; whole
-signals with until, past operators or nested windows) runs the numpy op table unchanged.
+signals with until or past operators) runs the numpy op table unchanged.
 
 NaN propagates exactly as in numpy (`np.minimum`/`np.maximum` semantics: a NaN operand gives
 NaN); division by zero gives inf/NaN as in numpy (`error_model="numpy"`). Arithmetic stays in

@@ -1,21 +1,26 @@
 """Whole robustness signals of window specs, tile by tile in one compiled loop (`numba`).
 
-What goes in: a whole-signal plan (`stlc.codegen.schedule(..., at_zero=False)`) whose windows
-are bounded or unbounded `always`/`eventually` (`winmin`/`winmax`, also under a `shift`, as
-an `[a, b]` interval lowers) over pointwise work on the trace columns, combined by pointwise
-work: the shape of `G[0,100](x < 0.5) and F[0,50](y > 0.2)` and of most task specs. Traces
-`(B, T, S)`, float32 or float64.
+What goes in: a whole-signal plan (`stlc.codegen.schedule(..., at_zero=False)`) made of
+pointwise work and windows: bounded or unbounded `always`/`eventually` (`winmin`/`winmax`,
+also under a `shift`, as an `[a, b]` interval lowers), `next` and point intervals (a shift:
+a one-step window at an offset), over pointwise work on the trace columns or over other
+windows: the shape of `G[0,100](x < 0.5) and F[0,50](y > 0.2)`, of `eventually always` and of
+every shipped task spec. Not until, not the past operators. Traces `(B, T, S)`, float32 or
+float64.
 What comes out: the robustness signal `(B, T)`, equal to the numpy backend's.
 
-How. Time is cut into tiles of `C` steps. For each tile, one loop over the trace rows computes
-every window's operand over the tile and the window's reach beyond it; each window then runs
-van Herk/Gil-Werman over that buffer (running min/max forward and backward inside blocks of
-the window's length L, then one min/max of the two per step: O(1) a step whatever L is, two
-blocks side by side so that two dependency chains overlap); and one loop over the tile's
-steps does the root's pointwise work and writes the output. Nothing T long is written but the
-output. The tile buffers are kept between calls: fresh pages cost more than the computation
-(a fresh 8 MB array faults in at ~7 us a page on the team's machine, ~15 ms, against ~3 ms for
-the whole W2 kernel).
+How. Time is cut into tiles of `C` steps. Each window is computed over the steps of the tile
+its readers need (the result needs its windows over the tile; a window needed over steps
+[lo, hi) needs its operand, and so the windows that reads, over [lo + a, hi + a + L - 1)
+for offset a and length L; `FusedSignal.ranges`), inner windows first: one loop over the
+trace rows computes the operands of the windows that share readers and offset, each window
+then runs van Herk/Gil-Werman over its buffer (running min/max forward and backward inside
+blocks of the window's length L, then one min/max of the two per step: O(1) a step whatever
+L is, two blocks side by side so that two dependency chains overlap); and one loop over the
+tile's steps does the result's pointwise work and writes the output. Nothing T long is
+written but the output. The tile buffers are kept between calls: fresh pages cost more than
+the computation (a fresh 8 MB array faults in at ~7 us a page on the team's machine, ~15 ms,
+against ~3 ms for the whole W2 kernel).
 
 Why it is numpy's values: a window over [t, t + w] clipped at T - 1 reads the operand only up
 to min(t + w, T - 1), and the tile's buffer holds the operand exactly there (it ends at T
@@ -23,7 +28,7 @@ where the trace does); min and max are exact, so the order they are taken in can
 NaN: the chains use a plain `<` (one instruction, no NaN check); a tile whose operand holds a
 NaN runs the NaN-propagating variant instead, so a NaN spreads to exactly the windows that
 read it, as in numpy. Indices are unsigned where it matters: numba then drops its
-negative-index checks and LLVM vectorises the pointwise loops.
+negative-index checks, which otherwise keep LLVM from vectorising.
 """
 
 from __future__ import annotations
