@@ -94,6 +94,13 @@ UNARY = {"neg": "-{}", "abs": "abs({})", "truth": "_truth({}, PINF, NINF)"}
 LANES = 4  # traces per pass of the loop: independent min/max chains the CPU overlaps
 
 
+def column_index(ins: Any, n_signals: int) -> int | None:
+    """The trace column a `signal` instruction reads, or None unless it is an int in range:
+    the only plan value, besides template text, that generated loops spell out."""
+    column = ins.params[0]
+    return column if isinstance(column, int) and 0 <= column < n_signals else None
+
+
 def fused_source(plan: Plan, n_signals: int) -> tuple[str, list[float]] | None:
     """Python source of `fused(tr, k, out)` computing `plan` (at t = 0) in one loop, and the
     constants `k` it reads (after +inf, -inf and NaN); None where the plan does not fit.
@@ -118,8 +125,8 @@ def fused_source(plan: Plan, n_signals: int) -> tuple[str, list[float]] | None:
             name[d] = f"c{len(consts)}"
             consts.append(float(ins.params[0]))
         elif ins.kind == "signal":
-            column = ins.params[0]
-            if not isinstance(column, int) or not 0 <= column < n_signals:
+            column = column_index(ins, n_signals)
+            if column is None:
                 return None
             name[d] = f"v{d}@"
             inside.append(f"v{d}@ = tr[ROW, t, {column}]")
@@ -209,4 +216,4 @@ class NumbaOps(NumpyOps):
 
 
 __all__ = ["BINARY", "JIT", "LANES", "NUMBA_MISSING", "UNARY", "FusedValue", "NumbaOps",
-           "fused_source", "helpers", "require"]
+           "column_index", "fused_source", "helpers", "require"]

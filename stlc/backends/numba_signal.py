@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 
 from stlc import ir
-from stlc.backends.numba_backend import BINARY, JIT, UNARY, helpers, require
+from stlc.backends.numba_backend import BINARY, JIT, UNARY, column_index, helpers, require
 from stlc.codegen import Plan
 
 TILE = 65536
@@ -213,8 +213,8 @@ def signal_source(plan: Plan, n_signals: int) -> SignalLoop | None:
             expr[d] = f"v{d} = c{len(consts)}"
             consts.append(float(ins.params[0]))
         elif ins.kind == "signal":
-            column = ins.params[0]
-            if not isinstance(column, int) or not 0 <= column < n_signals:
+            column = column_index(ins, n_signals)
+            if column is None:
                 return None
             level[d], direct[d] = 0, set()
             expr[d] = f"v{d} = flat[r + U({column})]"
