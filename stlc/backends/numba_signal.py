@@ -363,7 +363,6 @@ class FusedSignal:
         self._fn = nb.njit(**JIT)(namespace["fused_signal"])
         self._k = {dt: np.array([math.inf, -math.inf, math.nan, *loop.consts], dtype=dt)
                    for dt in (np.float32, np.float64)}
-        self._windows = loop.windows
         # users before the windows they read, for the ranges each window is needed over
         self._outer_first = sorted(range(len(loop.windows)), key=lambda j: -loop.depth[j])
         self._s = n_signals
@@ -375,12 +374,12 @@ class FusedSignal:
         """Per window, the tile steps it is needed over, [LO, n + EXT) from the tile's start:
         the result needs its windows over [0, n); window j needed over [lo, n + ext) needs
         its operand, so the windows that reads, over [lo + offset, n + ext + offset + L - 1)."""
-        count = len(self._windows)
+        count = len(self.loop.windows)
         lo, ext = [steps] * count, [0] * count
         for j in self.loop.root_reads:
             lo[j] = 0
         for j in self._outer_first:
-            w = self._windows[j]
+            w = self.loop.windows[j]
             for k in self.loop.reads[j]:
                 lo[k] = min(lo[k], lo[j] + w.offset)
                 ext[k] = min(max(ext[k], ext[j] + w.offset + lengths[j] - 1), steps)
@@ -393,7 +392,7 @@ class FusedSignal:
                 return stack.pop()
             except IndexError:  # another thread took the last set
                 pass
-        return [np.empty(size, dtype=dtype) for _ in range(1 + 2 * len(self._windows))]
+        return [np.empty(size, dtype=dtype) for _ in range(1 + 2 * len(self.loop.windows))]
 
     def _keep(self, dtype: Any, size: int, buffers: list[np.ndarray]) -> None:
         if buffers[0].nbytes > KEEP_BYTES:
@@ -408,7 +407,7 @@ class FusedSignal:
             return self._generic(trace)
         steps = trace.shape[-2]
         tr = np.ascontiguousarray(trace.reshape(-1, steps, self._s))
-        lengths = [steps if w.w >= steps - 1 else int(w.w) + 1 for w in self._windows]
+        lengths = [steps if w.w >= steps - 1 else int(w.w) + 1 for w in self.loop.windows]
         lo, ext = self.ranges(lengths, steps)
         reach = max((e + n for e, n in zip(ext, lengths, strict=True)), default=1)
         tile = max(self.tile, 4 * reach)
