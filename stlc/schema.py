@@ -199,15 +199,16 @@ def _keys(keys: set[str]) -> str:
 
 
 def shipped_specs_dir() -> Path:
-    """The folder of shipped schemas and specs (`specs/` in a checkout, `stlc.specs` installed)."""
-    try:
-        root = resources.files("stlc.specs")
-        path = Path(str(root))
-        if path.is_dir():
-            return path
-    except ModuleNotFoundError:  # pragma: no cover - odd installs only
-        pass
-    return Path(__file__).resolve().parent.parent / "specs"
+    """The folder of shipped schemas and specs: the package `stlc.specs` (`specs/` here).
+
+    `stlc.specs` is a regular package (it has an `__init__.py`), so `importlib.resources`
+    gives its one folder on disk in a wheel install, an editable install and a checkout alike.
+    """
+    root = resources.files("stlc.specs")
+    if isinstance(root, Path) and root.is_dir():
+        return root
+    raise RuntimeError(f"stlc's shipped specs are not a folder on disk ({root!r}); "
+                       "install stlc from a wheel or a checkout, not a zip")
 
 
 def find_schema(name: str, search: Iterable[Path] = ()) -> Path | None:
