@@ -40,16 +40,16 @@ def _highway_acc_like() -> Any:
 def _parking_stock() -> Any:
     import highway_env  # noqa: F401
 
-    from mbrl.envs.parking import PAPER_CONFIG, PAPER_MAX_EPISODE_STEPS
+    from mbrl.registration import PARKING_MAX_EPISODE_STEPS, PARKING_PAPER_CONFIG
 
-    return gym.make("parking-v0", config=dict(PAPER_CONFIG),
-                    max_episode_steps=PAPER_MAX_EPISODE_STEPS)
+    return gym.make("parking-v0", config=dict(PARKING_PAPER_CONFIG),
+                    max_episode_steps=PARKING_MAX_EPISODE_STEPS)
 
 
 def _parking_fast() -> Any:
-    from mbrl.envs.parking import ENV_ID
+    from mbrl.registration import PARKING_ID
 
-    return gym.make(ENV_ID)
+    return gym.make(PARKING_ID)
 
 
 def _fetch() -> Any:

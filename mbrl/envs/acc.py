@@ -18,7 +18,6 @@ from __future__ import annotations
 
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 from highway_env.envs.common.abstract import AbstractEnv
@@ -29,8 +28,7 @@ from highway_env.vehicle.graphics import VehicleGraphics
 from highway_env.vehicle.kinematics import Vehicle
 
 from mbrl.envs.base import TaskAdapter
-
-ENV_ID = "stlc/ACC-v0"
+from mbrl.registration import ACC_ID as ENV_ID  # registered on `import mbrl`
 
 # Lead-car behaviour, one constant-acceleration segment at a time:
 # (name, probability, acceleration range [m/s^2], duration range [s]). The speed change per
@@ -183,15 +181,6 @@ class AccEnv(AbstractEnv):
         return bool(self.time >= self.config["duration"] - 1e-9)
 
 
-def register() -> None:
-    """Register `stlc/ACC-v0` with gymnasium (idempotent)."""
-    if ENV_ID not in gym.registry:
-        # The env truncates itself after `duration`; the limit makes the length visible to
-        # callers (`env.spec.max_episode_steps`) and agrees with the default 20 s at 10 Hz.
-        gym.register(id=ENV_ID, entry_point="mbrl.envs.acc:AccEnv", max_episode_steps=200)
-
-
-register()
 
 
 class AccAdapter(TaskAdapter):

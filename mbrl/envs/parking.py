@@ -9,7 +9,8 @@ What comes out: the env `stlc/Parking-v0` and the adapter `ParkingAdapter`. The 
 `stlc/Parking-v0` is `parking-v0` with two changes, neither of which changes a number:
 - the paper-era configuration. Since highway-env 1.6 `duration` counts seconds (`time` grows by
   1 / policy_frequency = 0.2 s per step) and walls were added; the paper (2022) ran 100 steps
-  without walls, so `config={"duration": 20, "add_walls": False}` and `max_episode_steps=100`;
+  without walls, so `config={"duration": 20, "add_walls": False}` and `max_episode_steps=100`
+  (registered in `mbrl/registration.py`, the one home of the ids and their settings);
 - `KinematicsGoalObservation` built with numpy instead of a one-row pandas DataFrame. The env
   computes that observation five times per step (observation, reward, termination, info), so
   pandas dominated the step time. `FastKinematicsGoalObservation` computes the same float64
@@ -23,18 +24,13 @@ from collections import OrderedDict
 from collections.abc import Callable
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 from highway_env.envs.common.observation import KinematicsGoalObservation
 from highway_env.envs.parking_env import ParkingEnv
 from highway_env.vehicle.kinematics import Vehicle
 
 from mbrl.envs.base import TaskAdapter
-
-ENV_ID = "stlc/Parking-v0"
-PAPER_CONFIG: dict[str, Any] = {"duration": 20, "add_walls": False}
-PAPER_MAX_EPISODE_STEPS = 100
-
+from mbrl.registration import PARKING_ID as ENV_ID  # registered on `import mbrl`
 
 # Each feature as `to_dict` computes it (`Vehicle.to_dict` / `RoadObject.to_dict`): velocity is
 # `speed * direction`, and a goal `Landmark` has zero velocity.
@@ -84,15 +80,6 @@ class FastParkingEnv(ParkingEnv):
             self, **self.PARKING_OBS["observation"])
 
 
-def register() -> None:
-    """Register `stlc/Parking-v0` (paper-era config, numpy observation) with gymnasium."""
-    if ENV_ID not in gym.registry:
-        gym.register(id=ENV_ID, entry_point="mbrl.envs.parking:FastParkingEnv",
-                     kwargs={"config": dict(PAPER_CONFIG)},
-                     max_episode_steps=PAPER_MAX_EPISODE_STEPS)
-
-
-register()
 
 
 class ParkingAdapter(TaskAdapter):

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from mbrl.envs import get_adapter
+from mbrl.registration import PARKING_PAPER_CONFIG
 
 highway_env = pytest.importorskip("highway_env")
 
@@ -111,7 +112,7 @@ def test_numpy_parking_observation_equals_the_stock_one() -> None:
 
     import mbrl.envs.parking as parking
 
-    stock = gym.make("parking-v0", config=dict(parking.PAPER_CONFIG), max_episode_steps=100)
+    stock = gym.make("parking-v0", config=dict(PARKING_PAPER_CONFIG), max_episode_steps=100)
     fast = gym.make(parking.ENV_ID)
     assert type(fast.unwrapped.observation_type).__name__ == "FastKinematicsGoalObservation"
     rng = np.random.default_rng(0)
