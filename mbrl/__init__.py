@@ -7,9 +7,11 @@ and the env modules load only when used.
 
 from __future__ import annotations
 
-import importlib.util
-
-if importlib.util.find_spec("gymnasium") is not None:
+try:
+    import gymnasium  # noqa: F401  (the ids are registered with it)
+except ImportError:  # the `mbrl` extra is not installed: nothing to register with
+    pass
+else:
     from mbrl.registration import register_envs
 
     register_envs()

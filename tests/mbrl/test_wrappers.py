@@ -56,3 +56,31 @@ def test_rewards_follow_the_spec(mode: str) -> None:
 def test_bad_mode_is_rejected() -> None:
     with pytest.raises(ValueError, match="reward must be one of"):
         RobustnessWrapper.for_task("cartpole", reward="sum")
+
+
+def test_the_wrapper_docstring_example_runs() -> None:
+    import doctest
+
+    import mbrl.wrappers.robustness as module
+
+    result = doctest.testmod(module, verbose=False)
+    assert result.attempted >= 4 and result.failed == 0
+
+
+def test_wrappers_without_gymnasium_name_the_pip_line() -> None:
+    import subprocess
+    import sys
+
+    code = ("import sys; sys.modules['gymnasium'] = None\n"
+            "try:\n    import mbrl.wrappers\n"
+            "except ImportError as exc:\n    print(type(exc).__name__, exc)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    assert out.strip() == ("MissingExtraError `mbrl.wrappers` needs `gymnasium`, which is not "
+                           "installed: pip install 'stlc[mbrl]'")
+
+
+def test_robustness_before_reset_is_a_clear_error() -> None:
+    env = RobustnessWrapper.for_task("cartpole")
+    with pytest.raises(RuntimeError, match="reset"):
+        env.robustness()
