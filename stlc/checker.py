@@ -25,9 +25,9 @@ from dataclasses import dataclass, replace
 from decimal import Decimal
 from fractions import Fraction
 from pathlib import Path
-from typing import Literal, assert_never
+from typing import BinaryIO, Literal, assert_never
 
-from stlc import ast
+from stlc import ast, ir
 from stlc.ast import NO_SPAN, Span
 from stlc.diagnostics import Diagnostic, Source, StlError
 from stlc.parser import MAX_DEPTH, MAX_SOURCE_BYTES, RESERVED, decode, parse
@@ -37,6 +37,11 @@ from stlc.schema import IDENTIFIER, Schema, Signal, available_schemas, find_sche
 MAX_NODES = 100_000
 """Largest resolved spec accepted (nodes, counting each inlined `let` copy): `let`s that use
 each other twice per level double in size, and the kernels walk the whole tree."""
+
+MAX_STEPS = 2**53
+"""Largest finite interval bound, in steps: every count up to it is exact as a float (the IR's
+window widths) and as a 64-bit integer (the compiled loops' shifts), even summed over nested
+windows. About 2.9 million years at 100 Hz; anything longer is written `inf`."""
 
 _ANGLE_UNITS = {"rad": "rad", "radian": "rad", "radians": "rad",
                 "deg": "deg", "degree": "deg", "degrees": "deg", "°": "deg"}
@@ -75,13 +80,21 @@ def read_source(path: str | Path) -> bytes:
     exhaust memory. Raises `OSError` when the file cannot be read.
     """
     with open(path, "rb") as f:
-        data = f.read(MAX_SOURCE_BYTES + 1)
-        if len(data) <= MAX_SOURCE_BYTES:
-            return data
-        size = os.fstat(f.fileno()).st_size
+        return read_stream(f, str(path))
+
+
+def read_stream(stream: BinaryIO, name: str) -> bytes:
+    """`read_source` for an open binary stream (standard input), reported as `name`."""
+    data = stream.read(MAX_SOURCE_BYTES + 1)
+    if len(data) <= MAX_SOURCE_BYTES:
+        return data
+    try:
+        size = os.fstat(stream.fileno()).st_size
+    except (OSError, AttributeError, ValueError):  # a pipe, or an in-memory stream
+        size = 0
     shown = f"{size:,} bytes" if size > MAX_SOURCE_BYTES else f"over {MAX_SOURCE_BYTES:,} bytes"
     raise StlError([Diagnostic(
-        "E0009", f"file is too large ({shown})", path=str(path),
+        "E0009", f"file is too large ({shown})", path=name,
         help=f"a spec file may be at most {MAX_SOURCE_BYTES:,} bytes; split it into several "
              "files",
     )])
@@ -93,10 +106,16 @@ def load(path: str | Path, schema: Schema | None = None) -> Program:
     Every problem with the file's content is raised as one `StlError` whose `sources` hold
     the text; a file that cannot be read at all raises `OSError`.
     """
-    shown = str(path)
-    text = decode(read_source(path), shown)
-    source = Source(shown, text)
-    return check(parse(text, shown), schema, source=source, search=(Path(path).parent,))
+    return load_bytes(read_source(path), str(path), schema, search=(Path(path).parent,))
+
+
+def load_bytes(data: bytes, path: str, schema: Schema | None = None, *,
+               search: Sequence[Path] = ()) -> Program:
+    """Parse and check a file's bytes read elsewhere (`stlc check -` reads standard input),
+    reported as `path`; `schema NAME` is looked up in `search`, then the shipped specs."""
+    text = decode(data, path)
+    source = Source(path, text)
+    return check(parse(text, path), schema, source=source, search=search)
 
 
 # --------------------------------------------------------------------------------------------
@@ -780,7 +799,21 @@ class _Checker:
                             f"(`{_num(b)}s`) when the schema gives `dt`")
         if bad:
             return interval
+        huge = [(b, where) for b, where in ((lo, lo_span), (hi, hi_span))
+                if math.isfinite(b) and b > MAX_STEPS]
+        for b, where in huge:
+            self.too_many_steps(f"`{self.snippet(where) or _num(b)}`", where, None)
+        if huge:
+            return interval
         return ast.Interval(int(lo), int(hi) if math.isfinite(hi) else math.inf, False, span)
+
+    def too_many_steps(self, bound: str, where: Span, steps: Fraction | None) -> None:
+        label = ("more than 2**53 steps" if steps is None
+                 else f"about {float(steps):.3g} steps" if steps < 1e300
+                 else "over 1e300 steps")
+        self.error("E0307", f"interval bound {bound} is too large", where, label=label,
+                   help=f"a bound may be at most {MAX_STEPS:,} steps (2**53); for a window "
+                        "that runs to the end of the trace write `inf`")
 
     def bound_spans(self, interval: ast.Interval) -> tuple[Span, Span]:
         """The spans of the two bounds, found in the source; the interval's own without it."""
@@ -825,6 +858,11 @@ class _Checker:
                 bounds.append(math.inf)
                 continue
             steps = Fraction(repr(b)) / step
+            if steps > MAX_STEPS:
+                written_bound = self.snippet(where) or f"{_num(b)}s"
+                self.too_many_steps(f"`{written_bound}` (with `dt = {_num(dt)}s`)", where, steps)
+                bounds.append(math.nan)
+                continue
             if steps.denominator != 1:
                 below, above = math.floor(steps), math.ceil(steps)
                 self.error(
@@ -905,30 +943,26 @@ def _scale(a: _Dim | None, b: _Dim | None) -> _Dim | None:
     return None
 
 
+_ARITH: dict[str, ir.Kind] = {"+": "add", "-": "sub", "*": "mul", "/": "div"}
+
+
 def _fold(node: ast.Node) -> float:
-    """The value of a resolved constant expression (only numbers and arithmetic)."""
+    """The value of a resolved constant expression (only numbers and arithmetic), folded as
+    the kernels compute it (`stlc.ir.fold`: IEEE, NaN propagating through `min`/`max`)."""
     match node:
         case ast.Num(value=v):
             return v
         case ast.Neg(operand=o):
-            return -_fold(o)
+            return ir.fold("neg", _fold(o))
         case ast.BinOp(op=op, left=left, right=right):
-            a, b = _fold(left), _fold(right)
-            if op == "+":
-                return a + b
-            if op == "-":
-                return a - b
-            if op == "*":
-                return a * b
-            if b == 0:
-                return math.nan if a == 0 else math.copysign(math.inf, a)
-            return a / b
+            return ir.fold(_ARITH[op], _fold(left), _fold(right))
         case ast.Call(func="abs", args=(arg,)):
-            return abs(_fold(arg))
-        case ast.Call(func="min", args=args):
-            return min(_fold(a) for a in args)
-        case ast.Call(func="max", args=args):
-            return max(_fold(a) for a in args)
+            return ir.fold("abs", _fold(arg))
+        case ast.Call(func="min" | "max" as func, args=(first, *rest)):
+            value = _fold(first)
+            for arg in rest:
+                value = ir.fold(func, value, _fold(arg))
+            return value
     raise AssertionError(f"not a constant expression: {type(node).__name__}")
 
 

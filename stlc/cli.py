@@ -3,6 +3,11 @@
 Each subcommand lives in `stlc/commands/<name>.py`, which defines `add_arguments(parser)` and
 `run(args, io) -> int`. Exit codes: 0 ok, 1 the input has errors, 2 usage or I/O, 101 a bug in
 stlc (with a request to report it, never a bare traceback).
+
+Conventions shared by every subcommand (docs/cli.md): `-V`/`--version`; `--color
+auto|always|never` before or after the subcommand (the choice lands in `IOStreams.color`;
+`auto` follows `FORCE_COLOR`, then `NO_COLOR`, then whether stderr is a terminal); a file
+argument `-` reads standard input (`IOStreams.stdin`).
 """
 
 from __future__ import annotations
@@ -13,9 +18,10 @@ import sys
 import traceback
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import IO
+from typing import IO, BinaryIO
 
 from stlc import __version__
+from stlc.diagnostics import ColourChoice, use_colour
 
 COMMANDS: tuple[tuple[str, str], ...] = (
     ("check", "type-check .stl files against their signal schemas"),
@@ -30,10 +36,18 @@ EXIT_OK, EXIT_ERRORS, EXIT_USAGE, EXIT_BUG = 0, 1, 2, 101
 
 @dataclass
 class IOStreams:
-    """Where a command writes; tests pass `io.StringIO`s."""
+    """Where a command reads and writes; tests pass `io.StringIO`s (and an `io.BytesIO`)."""
 
     out: IO[str] = field(default_factory=lambda: sys.stdout)
     err: IO[str] = field(default_factory=lambda: sys.stderr)
+    stdin: BinaryIO = field(default_factory=lambda: sys.stdin.buffer)
+    """What a file argument `-` reads."""
+    color: ColourChoice = "auto"
+    """The `--color` choice; `main` sets it."""
+
+    def colour(self) -> bool:
+        """Whether diagnostics on `err` are coloured (see `stlc.diagnostics.use_colour`)."""
+        return use_colour(self.err, self.color)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -43,10 +57,21 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(EXIT_USAGE)
 
 
+def _global_options(parser: argparse.ArgumentParser, *, top: bool) -> None:
+    # Given before the subcommand the top parser sets the default; a subparser's copy has
+    # no default of its own (SUPPRESS), so `stlc --color never check` is not undone.
+    parser.add_argument(
+        "--color", "--colour", choices=("auto", "always", "never"),
+        default="auto" if top else argparse.SUPPRESS,
+        help="colour diagnostics: `auto` (default) on a terminal unless NO_COLOR is set, "
+             "or whenever FORCE_COLOR is")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="stlc", description="Signal Temporal Logic specs: check, format, "
                      "compile and evaluate.")
-    parser.add_argument("--version", action="version", version=f"stlc {__version__}")
+    parser.add_argument("-V", "--version", action="version", version=f"stlc {__version__}")
+    _global_options(parser, top=True)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name, help_text in COMMANDS:
         try:
@@ -57,6 +82,7 @@ def build_parser() -> argparse.ArgumentParser:
             continue
         p = sub.add_parser(name, help=help_text, description=help_text)
         module.add_arguments(p)
+        _global_options(p, top=False)
         p.set_defaults(_run=module.run)
     return parser
 
@@ -71,6 +97,7 @@ def main(argv: Sequence[str] | None = None, io: IOStreams | None = None) -> int:
     if not getattr(args, "_run", None):
         parser.print_help(io.err)
         return EXIT_USAGE
+    io.color = args.color
     try:
         return int(args._run(args, io))
     except KeyboardInterrupt:

@@ -195,13 +195,13 @@ def _name(name: object) -> str:
 
 
 def _number(value: object) -> str:
-    """A float or int literal; infinities as `math.inf`, NaN refused."""
+    """A float or int literal; infinities as `math.inf`, NaN (`x < 0 / 0`) as `math.nan`."""
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise CodegenError(f"refusing to emit a non-number: {value!r}")
     if isinstance(value, int):
         return str(int(value))
     if math.isnan(value):
-        raise CodegenError("refusing to emit NaN")
+        return "math.nan"
     if math.isinf(value):
         return "math.inf" if value > 0 else "-math.inf"
     text = repr(float(value))

@@ -3,7 +3,14 @@
 What goes in: `Diagnostic` values produced by the parser, the checker, the schema loader and
 the trace reader, plus the `Source` they point into.
 What comes out: rustc-style text (`error[E0101]: ...`, `--> file:line:col`, the source line,
-a caret span with a label, `help: ...`) or JSON for tools.
+a caret span with a label, `help: ...`), JSON for tools, or GitHub Actions annotations.
+
+Line numbers count `\\n` only: whoever reads a source normalises its line endings first
+(`normalize_newlines`), so a lone `\\r`, `\\f`, `\\v`, `\\x85` or U+2028 never starts a line
+here when the parser and the checker did not count one. Everything the text renderer prints
+from user data (names inside messages, labels, paths, the quoted source line) goes through
+`printable` first, so a name holding an ANSI escape or a newline cannot recolour the
+terminal or forge a second diagnostic.
 
 Conventions for messages: lowercase, no trailing period, names in backticks, the smallest
 span, one diagnostic per cause, a concrete `help`.
@@ -20,6 +27,49 @@ from typing import IO, Any, Literal
 from stlc.ast import NO_SPAN, Span
 
 Severity = Literal["error", "warning"]
+ColourChoice = Literal["auto", "always", "never"]
+
+
+def normalize_newlines(text: str) -> str:
+    """`text` with `\\r\\n` and lone `\\r` turned into `\\n`, the one line end spans count."""
+    return text.replace("\r\n", "\n").replace("\r", "\n") if "\r" in text else text
+
+
+_ESCAPES = {"\n": "\\n", "\r": "\\r", "\t": "\\t"}
+
+
+def printable(text: str) -> str:
+    """`text` safe to print on a terminal: every non-printable character escaped.
+
+    Control characters (ANSI `ESC` included), line and paragraph separators, format
+    characters and unpaired surrogates become `\\n`, `\\t`, `\\x1b`, `\\u2028`, ...; printable
+    text, spaces and non-ASCII letters are kept. A backslash is kept as it is, so names
+    read back unchanged when nothing needed escaping.
+
+    >>> printable("x\\nerror[E9999]: fake")
+    'x\\\\nerror[E9999]: fake'
+    >>> printable("\\x1b[31mred")
+    '\\\\x1b[31mred'
+    """
+    if text.isprintable():
+        return text
+    return "".join(c if c.isprintable() else _escape(c) for c in text)
+
+
+def _escape(c: str) -> str:
+    if c in _ESCAPES:
+        return _ESCAPES[c]
+    n = ord(c)
+    return f"\\x{n:02x}" if n < 0x100 else f"\\u{n:04x}" if n < 0x10000 else f"\\U{n:08x}"
+
+
+def _shown_line(line: str) -> str:
+    """A quoted source line with every non-printable character one space wide (so the
+    carets under it stay aligned, as columns count characters)."""
+    if line.isprintable():
+        return line
+    return "".join(c if c.isprintable() else " " if c.isspace() or c == "\t" else "\ufffd"
+                   for c in line)
 
 
 @dataclass(frozen=True, slots=True)
@@ -29,8 +79,13 @@ class Source:
     path: str
     text: str
 
+    def __post_init__(self) -> None:
+        # spans count `\n` only (see the module docstring), so the text they index must too
+        object.__setattr__(self, "text", normalize_newlines(self.text))
+
     def line_text(self, line: int) -> str:
-        lines = self.text.splitlines()
+        """Line `line` (1-based) of the text, split on `\\n` only, as spans count lines."""
+        lines = self.text.split("\n")
         return lines[line - 1] if 0 < line <= len(lines) else ""
 
 
@@ -82,12 +137,24 @@ class _Style:
         return f"{self.codes[kind]}{text}{self.codes['reset']}"
 
 
-def use_colour(stream: IO[str]) -> bool:
-    """Colour only on a terminal, and never when `NO_COLOR` is set (https://no-color.org)."""
+def use_colour(stream: IO[str], choice: ColourChoice = "auto") -> bool:
+    """Whether to colour what goes to `stream`: the `--color` choice, else the environment.
+
+    `always` and `never` win. With `auto`: on when `FORCE_COLOR` is set to anything but the
+    empty string (https://force-color.org), else off when `NO_COLOR` is (https://no-color.org),
+    else on exactly when `stream` is a terminal.
+    """
+    if choice != "auto":
+        return choice == "always"
+    if os.environ.get("FORCE_COLOR"):
+        return True
     if os.environ.get("NO_COLOR"):
         return False
     isatty = getattr(stream, "isatty", None)
-    return bool(isatty and isatty())
+    try:
+        return bool(isatty and isatty())
+    except ValueError:  # a closed stream
+        return False
 
 
 def render_text(
@@ -98,18 +165,20 @@ def render_text(
     style = _Style(colour)
     out: list[str] = []
     for d in diagnostics:
+        message, help_text = printable(d.message), printable(d.help)
+        notes = [printable(n) for n in d.notes]
         out.append(
-            style(d.severity, f"{d.severity}[{d.code}]") + style("bold", f": {d.message}")
+            style(d.severity, f"{d.severity}[{printable(d.code)}]")
+            + style("bold", f": {message}")
         )
         src = by_path.get(d.path)
-        if d.span.line > 0:
-            location = f"{d.path or '<input>'}:{d.span.line}:{d.span.column}"
-        else:
-            location = d.path or "<input>"
+        shown_path = printable(d.path) or "<input>"
+        located = d.span.line > 0
+        location = f"{shown_path}:{d.span.line}:{d.span.column}" if located else shown_path
         if src is not None and d.span.line > 0:
             line_no = str(d.span.line)
             pad = " " * len(line_no)
-            line = src.line_text(d.span.line).expandtabs(1)
+            line = _shown_line(src.line_text(d.span.line))
             start = d.span.column - 1
             if d.span.end_line == d.span.line:
                 width = max(1, d.span.end_column - d.span.column)
@@ -120,20 +189,20 @@ def render_text(
             out.append(f"{pad} {style('blue', '|')}")
             out.append(f"{style('blue', line_no)} {style('blue', '|')} {line}")
             carets = " " * start + "^" * width
-            label = f" {d.label}" if d.label else ""
+            label = f" {printable(d.label)}" if d.label else ""
             out.append(f"{pad} {style('blue', '|')} {style(d.severity, carets + label)}")
-            if d.help or d.notes:
+            if help_text or notes:
                 out.append(f"{pad} {style('blue', '|')}")
-            for note in d.notes:
+            for note in notes:
                 out.append(f"{pad} {style('blue', '=')} note: {note}")
-            if d.help:
-                out.append(f"{pad} {style('blue', '=')} {style('help', 'help')}: {d.help}")
+            if help_text:
+                out.append(f"{pad} {style('blue', '=')} {style('help', 'help')}: {help_text}")
         else:
             out.append(f" {style('blue', '-->')} {location}")
-            for note in d.notes:
+            for note in notes:
                 out.append(f"  = note: {note}")
-            if d.help:
-                out.append(f"  = {style('help', 'help')}: {d.help}")
+            if help_text:
+                out.append(f"  = {style('help', 'help')}: {help_text}")
         out.append("")
     return "\n".join(out)
 
@@ -174,3 +243,49 @@ def to_json(d: Diagnostic) -> dict[str, Any]:
 
 def render_json(diagnostics: Iterable[Diagnostic]) -> str:
     return json.dumps([to_json(d) for d in diagnostics], indent=2)
+
+
+def render_github(diagnostics: Iterable[Diagnostic]) -> str:
+    """Diagnostics as GitHub Actions workflow commands, one line each (`--format github`):
+
+    `::error file=F,line=L,col=C,endLine=L2,endColumn=C2,title=E0101::message`
+
+    Positions are 1-based, `endColumn` is just past the span as in the text output; the
+    location keys a diagnostic has no span (or path) for are left out. The message is
+    followed by the label and the help on lines of their own. Non-printable characters are
+    escaped (`printable`), then `%`, CR and LF as the workflow-command format requires, and
+    `,` and `:` too inside the properties, so a name from a file cannot end the annotation
+    or start another command.
+
+    >>> from stlc.ast import Span
+    >>> print(render_github([Diagnostic("E0101", "unknown signal `y`", Span(9, 10, 2, 10, 2, 11),
+    ...                                 path="a.stl")]), end="")
+    ::error file=a.stl,line=2,col=10,endLine=2,endColumn=11,title=E0101::unknown signal `y`
+    """
+    lines = []
+    for d in diagnostics:
+        props: list[tuple[str, object]] = []
+        if d.path:
+            props.append(("file", d.path))
+        if d.span.line > 0:
+            props += [("line", d.span.line), ("col", d.span.column),
+                      ("endLine", d.span.end_line), ("endColumn", d.span.end_column)]
+        props.append(("title", d.code))
+        body = [d.message]
+        if d.label:
+            body.append(f"{d.label}")
+        body += [f"note: {n}" for n in d.notes]
+        if d.help:
+            body.append(f"help: {d.help}")
+        kind = "warning" if d.severity == "warning" else "error"
+        shown = ",".join(f"{k}={_github_property(str(v))}" for k, v in props)
+        lines.append(f"::{kind} {shown}::" + "%0A".join(_github_data(b) for b in body) + "\n")
+    return "".join(lines)
+
+
+def _github_data(text: str) -> str:
+    return printable(text).replace("%", "%25").replace("\r", "%0D").replace("\n", "%0A")
+
+
+def _github_property(text: str) -> str:
+    return _github_data(text).replace(":", "%3A").replace(",", "%2C")

@@ -21,7 +21,7 @@ import math
 from collections.abc import Sequence
 
 from stlc import ast
-from stlc.parser import Comment, comments, parse
+from stlc.parser import Comment, Text, comments, parse, source_text
 
 # Precedence levels, loosest first; a child printed below the level its position needs is
 # parenthesised. Mirrors the rule layers of grammar/stl.lark.
@@ -170,11 +170,10 @@ def format_file(file: ast.SpecFile, comments: Sequence[Comment] = ()) -> str:
     return "\n".join(out) + "\n" if out else ""
 
 
-def format_source(text: str | bytes, path: str = "<input>") -> str:
+def format_source(text: Text, path: str = "<input>") -> str:
     """Parse `text` and print it in canonical form, keeping its comments.
 
     Raises `StlError` when `text` does not parse.
     """
-    file = parse(text, path)
-    source = text if isinstance(text, str) else text.decode("utf-8-sig")
-    return format_file(file, comments(source))
+    source = source_text(text, path)
+    return format_file(parse(source, path), comments(source))

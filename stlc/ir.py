@@ -81,8 +81,44 @@ def signal(index: int, name: str) -> Op:
 
 
 def const(value: float) -> Op:
-    assert not math.isnan(value), "NaN constants never come from a checked spec"
+    """A constant signal; NaN included (`x < 0 / 0` is NaN at every step, as the kernels would
+    compute it from the unfolded division)."""
     return Op.make("const", (), (float(value),))
+
+
+def fold(kind: Kind, *values: float) -> float:
+    """The value of pointwise op `kind` on constants, exactly as the numpy kernels compute it
+    on float64: IEEE arithmetic (`1 / 0` is inf, `-1 / 0` -inf, `0 / 0` NaN, `1 / -0.0` -inf),
+    and `min`/`max` NaN as soon as one argument is NaN, whatever the order (`np.minimum`, not
+    Python's `min`, which keeps its first argument when comparisons with NaN are false).
+
+    >>> fold("div", 1.0, 0.0), fold("div", 1.0, -0.0), fold("min", 1.0, fold("div", 0.0, 0.0))
+    (inf, -inf, nan)
+    """
+    match kind, values:
+        case "neg", (x,):
+            return -x
+        case "abs", (x,):
+            return abs(x)
+        case "add", (x, y):
+            return x + y
+        case "sub", (x, y):
+            return x - y
+        case "mul", (x, y):
+            return x * y
+        case "div", (x, y):
+            if y == 0:
+                if x == 0 or math.isnan(x):
+                    return math.nan
+                return math.copysign(math.inf, x) * math.copysign(1.0, y)
+            return x / y
+        case "min" | "max", (x, y):
+            if math.isnan(x) or math.isnan(y):
+                return math.nan
+            if kind == "min":
+                return x if x < y else y  # np.minimum's choice: y on a tie (0.0 vs -0.0)
+            return x if x > y else y
+    raise ValueError(f"cannot fold {kind!r} on {len(values)} constants")
 
 
 def nodes(root: Op) -> Iterator[Op]:

@@ -49,7 +49,7 @@ def neg(x: Op) -> Op:
     if x.kind == "neg":
         return x.args[0]
     if x.kind == "const":
-        return ir.const(-x.value)
+        return ir.const(ir.fold("neg", x.value))
     return Op.make("neg", (x,))
 
 
@@ -63,11 +63,9 @@ def rev(x: Op) -> Op:
 
 def arith(kind: ir.Kind, x: Op, y: Op) -> Op:
     if x.kind == "const" and y.kind == "const":
-        a, b = x.value, y.value
-        folded = {"add": lambda: a + b, "sub": lambda: a - b, "mul": lambda: a * b,
-                  "div": lambda: a / b if b != 0 else math.nan}[kind]()
-        if not math.isnan(folded):
-            return ir.const(folded)
+        # IEEE, as the kernels would compute it (`1 / 0` is inf, `0 / 0` NaN): the backends
+        # receive constants as Python floats, which raise on a division by zero.
+        return ir.const(ir.fold(kind, x.value, y.value))
     # x - 0.0, x * 1 and x / 1 are x exactly in IEEE arithmetic, NaN and -0.0 included
     # (unlike x + 0.0 or x - -0.0, which turn -0.0 into 0.0).
     neutral = {"sub": "0.0", "mul": "1.0", "div": "1.0"}.get(kind)
@@ -82,7 +80,7 @@ def lattice(kind: ir.Kind, x: Op, y: Op) -> Op:
     if x is y:
         return x
     if x.kind == "const" and y.kind == "const":
-        return ir.const(min(x.value, y.value) if kind == "min" else max(x.value, y.value))
+        return ir.const(ir.fold(kind, x.value, y.value))  # NaN whatever the order
     if x.kind == "const" and x.value == identity:
         return y
     if y.kind == "const" and y.value == identity:
@@ -181,7 +179,8 @@ class _Lowerer:
                 return arith(kind, self.expr(a), self.expr(b))
             case ast.Call(func="abs", args=(a,)):
                 x = self.expr(a)
-                return ir.const(abs(x.value)) if x.kind == "const" else Op.make("abs", (x,))
+                return (ir.const(ir.fold("abs", x.value)) if x.kind == "const"
+                        else Op.make("abs", (x,)))
             case ast.Call(func="min" | "max" as func, args=args) if args:
                 ops = [self.expr(a) for a in args]
                 out = ops[0]

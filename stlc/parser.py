@@ -35,11 +35,14 @@ from lark.exceptions import (
 
 from stlc import ast
 from stlc.ast import Span
-from stlc.diagnostics import Diagnostic, Source, StlError
+from stlc.diagnostics import Diagnostic, Source, StlError, normalize_newlines
 
-MAX_SOURCE_BYTES = 1 << 18
-"""Largest `.stl` file accepted (256 KiB): specs are small, and this bounds parse time (the
-pure-Python LALR parser reads roughly 100 KB/s, so the limit keeps the worst case near 2 s)."""
+MAX_SOURCE_BYTES = 1 << 16
+"""Largest `.stl` file accepted (64 KiB): specs are small (the shipped ones are under 4 KiB),
+and this bounds the time to parse and check one file. The pure-Python LALR parser and the
+checker spend up to ~35 us of CPU per byte on the worst inputs found (nested parentheses, long
+`and` chains): 2.4 s at this limit, 8 s at the former 256 KiB. `benchmarks/parse_worst_case.py`
+measures it; docs/language.md has the figures."""
 
 MAX_DEPTH = 200
 """Deepest nesting of a formula or expression accepted (parentheses alone do not count)."""
@@ -329,14 +332,17 @@ class _Builder(Transformer_NonRecursive[Token, Any]):
 # --------------------------------------------------------------------------------------------
 
 
-def decode(data: bytes, path: str) -> str:
-    """Decode a source file's bytes (UTF-8, an optional BOM dropped), or raise a diagnostic."""
+def decode(data: bytes | bytearray | memoryview, path: str) -> str:
+    """Decode a source file's bytes (UTF-8, an optional BOM dropped) into the text the parser
+    reads, with its line endings normalised (`\\r\\n` and a lone `\\r` become `\\n`), or
+    raise a diagnostic."""
+    data = bytes(data)
     if len(data) > MAX_SOURCE_BYTES:
         raise StlError([_too_large(len(data), path)])
     try:
-        return data.decode("utf-8-sig")
+        return normalize_newlines(data.decode("utf-8-sig"))
     except UnicodeDecodeError as exc:
-        good = data[: exc.start].decode("utf-8-sig")
+        good = normalize_newlines(data[: exc.start].decode("utf-8-sig"))
         span = _point(good, len(good))
         raise StlError([Diagnostic(
             "E0008", f"file is not valid UTF-8 (byte 0x{data[exc.start]:02x} at offset "
@@ -353,13 +359,24 @@ def _too_large(size: int, path: str) -> Diagnostic:
     )
 
 
-def _source_text(text: str | bytes, path: str) -> str:
-    if isinstance(text, bytes):
+Text = str | bytes | bytearray | memoryview
+"""What the entry points read: text, or the UTF-8 bytes of a file in any bytes-like form."""
+
+
+def source_text(text: Text, path: str = "<input>") -> str:
+    """The text the parser reads from `text`: bytes decoded (`decode`), the size capped
+    (E0009) and line endings normalised. Positions in diagnostics index this text.
+
+    Anything but text or a bytes-like object raises `TypeError`."""
+    if isinstance(text, bytes | bytearray | memoryview):
         return decode(text, path)
+    if not isinstance(text, str):
+        raise TypeError(f"stlc parses text (str) or UTF-8 bytes (bytes, bytearray, "
+                        f"memoryview), not {type(text).__name__}")
     size = len(text.encode("utf-8", "surrogatepass"))
     if size > MAX_SOURCE_BYTES:
         raise StlError([_too_large(size, path)])
-    return text
+    return normalize_newlines(text)
 
 
 def _run(text: str, path: str, start: Literal["start", "formula"]) -> Any:
@@ -377,17 +394,19 @@ def _run(text: str, path: str, start: Literal["start", "formula"]) -> Any:
         raise StlError([exc.diagnostic(text, path)], [source]) from None
 
 
-def parse(text: str | bytes, path: str = "<input>") -> ast.SpecFile:
+def parse(text: Text, path: str = "<input>") -> ast.SpecFile:
     """Parse a whole `.stl` file. Raises `StlError` with a diagnostic on bad input.
 
-    An empty file parses to `SpecFile(())`; that it holds no spec is the checker's error.
+    `text` is a `str` or the file's bytes (`bytes`, `bytearray`, `memoryview`: UTF-8, an
+    optional BOM). An empty file parses to `SpecFile(())`; that it holds no spec is the
+    checker's error.
     """
-    return cast(ast.SpecFile, _run(_source_text(text, path), path, "start"))
+    return cast(ast.SpecFile, _run(source_text(text, path), path, "start"))
 
 
-def parse_formula(text: str, path: str = "<input>") -> ast.Node:
+def parse_formula(text: Text, path: str = "<input>") -> ast.Node:
     """Parse a single formula or expression, e.g. `always (x < 1)`."""
-    return cast(ast.Node, _run(_source_text(text, path), path, "formula"))
+    return cast(ast.Node, _run(source_text(text, path), path, "formula"))
 
 
 def comments(text: str) -> tuple[Comment, ...]:

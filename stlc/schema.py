@@ -18,7 +18,10 @@ File format (every key but `name` and the signals' `name` is optional)::
     source = "obs[0]"          # where an adapter reads it: obs[i] or <dict key>[i]
     description = "cart position"
 
-Unknown keys are rejected, so a typo cannot silently drop information.
+Unknown keys are rejected, so a typo cannot silently drop information. A schema file may be
+at most `MAX_SCHEMA_BYTES` long (read no further than that, so a device or a huge file cannot
+hang the loader) and TOML nested too deeply for the reader is reported as E0401, like every
+other malformed schema.
 """
 
 from __future__ import annotations
@@ -33,10 +36,14 @@ from pathlib import Path
 from typing import Any
 
 from stlc.ast import Span
-from stlc.diagnostics import Diagnostic, Source, StlError
+from stlc.diagnostics import Diagnostic, Source, StlError, normalize_newlines
 
 IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 SOURCE = re.compile(r"(?P<key>[A-Za-z_][A-Za-z0-9_]*)\[(?P<index>\d+)\]\Z")
+
+MAX_SCHEMA_BYTES = 1 << 20
+"""Largest schema file accepted (1 MiB, some 10 000 signals; reading it takes well under a
+second). The shipped schemas are under 2 KiB."""
 
 _SCHEMA_KEYS = {"name", "env", "dt", "description", "signals"}
 _SIGNAL_KEYS = {"name", "type", "unit", "bounds", "source", "description"}
@@ -114,8 +121,11 @@ class Schema:
             isinstance(dt, bool) or not isinstance(dt, int | float) or not dt > 0
             or not math.isfinite(dt)
         ):
-            errors.append(f"`dt` must be a positive number of seconds, not {dt!r}")
+            errors.append(f"`dt` must be a positive number of seconds, not {_shown(dt)}")
             dt = None
+        for key in ("env", "description"):
+            if key in data and not isinstance(data[key], str):
+                errors.append(f"`{key}` must be a string, not {_kind(data[key])}")
         raw_signals = data.get("signals", [])
         if not isinstance(raw_signals, list):
             errors.append("`signals` must be an array of tables (`[[signals]]`)")
@@ -132,15 +142,19 @@ class Schema:
                               f"{_keys(_SIGNAL_KEYS)})")
             sname = raw.get("name")
             if not isinstance(sname, str) or not IDENTIFIER.match(sname):
-                errors.append(f"{where}: `name` must be an identifier, not {sname!r}")
+                errors.append(f"{where}: `name` must be an identifier, not {_shown(sname)}")
                 continue
             where = f"signal `{sname}`"
             if sname in seen:
                 errors.append(f"{where}: declared twice")
             seen.add(sname)
+            for key in ("unit", "description"):
+                if key in raw and not isinstance(raw[key], str):
+                    errors.append(f"{where}: `{key}` must be a string, not {_kind(raw[key])}")
             stype = raw.get("type", "float")
             if stype not in ("float", "bool"):
-                errors.append(f"{where}: `type` must be \"float\" or \"bool\", not {stype!r}")
+                errors.append(f"{where}: `type` must be \"float\" or \"bool\", not "
+                              f"{_shown(stype)}")
             bounds = raw.get("bounds")
             if bounds is not None:
                 if (not isinstance(bounds, list) or len(bounds) != 2
@@ -154,11 +168,11 @@ class Schema:
             source = raw.get("source")
             if source is not None and (not isinstance(source, str) or not SOURCE.match(source)):
                 errors.append(f"{where}: `source` must look like `obs[0]` or "
-                              f"`desired_goal[2]`, not {source!r}")
+                              f"`desired_goal[2]`, not {_shown(source)}")
                 source = None
             signals.append(Signal(
-                sname, str(stype), str(raw.get("unit", "")), bounds, source,
-                str(raw.get("description", "")),
+                sname, str(stype), _text(raw.get("unit")), bounds, source,
+                _text(raw.get("description")),
             ))
         if not signals and not errors:
             errors.append("a schema needs at least one `[[signals]]` table")
@@ -169,19 +183,30 @@ class Schema:
                 for e in errors
             ])
         return cls(name, tuple(signals), None if dt is None else float(dt),
-                   str(data.get("env", "")), str(data.get("description", "")), path)
+                   _text(data.get("env")), _text(data.get("description")), path)
 
     @classmethod
     def load(cls, path: str | Path) -> Schema:
         """Read a schema file, reporting TOML and content errors as diagnostics."""
         p = Path(path)
         try:
-            text = p.read_text(encoding="utf-8")
+            with open(p, "rb") as f:
+                raw = f.read(MAX_SCHEMA_BYTES + 1)
+            text = normalize_newlines(raw.decode("utf-8"))
         except (OSError, UnicodeDecodeError) as exc:
             raise StlError([Diagnostic("E0402", f"cannot read schema: {exc}", path=str(p))]) \
                 from None
+        if len(raw) > MAX_SCHEMA_BYTES:
+            raise StlError([Diagnostic(
+                "E0401", f"invalid schema: the file is larger than {MAX_SCHEMA_BYTES:,} bytes",
+                path=str(p), help="a schema lists signals; it is never this large")])
         try:
             data = tomllib.loads(text)
+        except RecursionError:
+            raise StlError([Diagnostic(
+                "E0401", "invalid schema: arrays or tables are nested too deeply to read",
+                path=str(p), help="a schema needs two levels: `[[signals]]` tables holding "
+                                  "strings, numbers and `bounds = [low, high]`")]) from None
         except tomllib.TOMLDecodeError as exc:
             m = re.search(r"line (\d+), column (\d+)", str(exc))
             line, col = (int(m[1]), int(m[2])) if m else (0, 0)
@@ -192,6 +217,26 @@ class Schema:
                 [Source(str(p), text)],
             ) from None
         return cls.from_data(data, str(p))
+
+
+def _text(value: object) -> str:
+    return value if isinstance(value, str) else ""
+
+
+def _kind(value: object) -> str:
+    """What a TOML value is, for messages (never its text: it may be huge or deeply nested)."""
+    return {bool: "a boolean", int: "an integer", float: "a number", list: "an array",
+            dict: "a table"}.get(type(value), type(value).__name__)
+
+
+def _shown(value: object) -> str:
+    """A short rendering of a TOML value for messages: strings and numbers quoted, anything
+    nested named by its kind, so a deep array never reaches `repr`'s recursion."""
+    if isinstance(value, str):
+        return repr(value) if len(value) <= 40 else repr(value[:37]) + "..."
+    if isinstance(value, bool | int | float) or value is None:
+        return repr(value)
+    return _kind(value)
 
 
 def _keys(keys: set[str]) -> str:

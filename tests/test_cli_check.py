@@ -172,7 +172,7 @@ def test_internal_errors_exit_101(tmp_path: Path, monkeypatch: pytest.MonkeyPatc
     def broken(*args: object) -> None:
         raise RuntimeError("boom")
 
-    monkeypatch.setattr(check_command, "load", broken)
+    monkeypatch.setattr(check_command, "load_bytes", broken)
     out, err = io.StringIO(), io.StringIO()
     assert main(["check", write(tmp_path, "a.stl", "")], IOStreams(out, err)) == 101
     assert "internal error in stlc" in err.getvalue()

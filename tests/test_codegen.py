@@ -112,7 +112,8 @@ def test_numbers_are_literals_or_refused() -> None:
     for value in (0.1, -0.0, 1e-300, 1.7976931348623157e308, 3, -5.5e-07):
         assert float(eval(_number(value), {"math": math})) == value
     assert _number(math.inf) == "math.inf" and _number(-math.inf) == "-math.inf"
-    for bad in (math.nan, "1", True, None, [1.0]):
+    assert _number(math.nan) == "math.nan"  # `x < 0 / 0` folds to a NaN constant
+    for bad in ("1", True, None, [1.0]):
         with pytest.raises(CodegenError):
             _number(bad)
 

@@ -465,12 +465,13 @@ def test_nul_bytes() -> None:
 
 
 def test_very_long_lines() -> None:
-    long_name = "x" * 200_000
+    # as long as the 64 KiB size limit allows
+    long_name = "x" * 60_000
     assert parse(f"spec a = {long_name} > 0").specs[0].formula == ast.Compare(
         ">", ast.Name(long_name), ast.Num(0.0))
-    (d,) = _error("spec a = " + "x + " * 20_000).diagnostics
+    (d,) = _error("spec a = " + "x + " * 15_000).diagnostics
     assert d.code in ("E0004", "E0007")
-    (d,) = _error("spec a = x > " + "9" * 200_000).diagnostics
+    (d,) = _error("spec a = x > " + "9" * 60_000).diagnostics
     assert d.code == "E0001" and len(d.message) < 80
 
 

@@ -1,12 +1,15 @@
-"""`stlc check FILE... [--schema NAME|PATH] [--format text|json]`.
+"""`stlc check FILE... [--schema NAME|PATH] [--format text|json|github] [--stdin-filename NAME]`.
 
-What goes in: `.stl` paths, optionally a schema to check them against (a shipped name such as
-`cartpole`, or a `.schema.toml` path).
-What comes out: on stdout, one `path: ok (...)` line per clean file (text), or one JSON list of
-every diagnostic of the run (`--format json`, see `stlc.diagnostics.to_json`); on stderr, the
-diagnostics rendered as text (colour on a terminal unless `NO_COLOR`), a `path: N errors` line
-per failing file and a pointer to `stlc explain`. A file that cannot be read at all is not a
-diagnostic: it gets an `error: cannot read ...` line on stderr in either format.
+What goes in: `.stl` paths (`-` reads standard input, reported as `--stdin-filename NAME`, or
+`<stdin>`; its `schema NAME` is looked up beside NAME, or in the working folder), optionally a
+schema to check them against (a shipped name such as `cartpole`, or a `.schema.toml` path).
+What comes out: on stdout, one `path: ok (...)` line per clean file (text), one JSON list of
+every diagnostic of the run (`--format json`, see `stlc.diagnostics.to_json`), or one GitHub
+Actions annotation per diagnostic (`--format github`, `stlc.diagnostics.render_github`); on
+stderr, with `text`, the diagnostics rendered as text (colour as `--color` says), a
+`path: N errors` line per failing file and a pointer to `stlc explain`. A file that cannot be
+read at all is not a diagnostic: it gets an `error: cannot read ...` line on stderr in every
+format.
 Exit status: 0 every file is clean, 1 some file has errors, 2 usage or I/O (a file or the
 `--schema` cannot be read), the larger when both happen; every file is checked either way.
 """
@@ -17,34 +20,67 @@ import argparse
 import difflib
 from pathlib import Path
 
-from stlc.checker import load
+from stlc.checker import load_bytes, read_stream
 from stlc.cli import EXIT_ERRORS, EXIT_OK, EXIT_USAGE, IOStreams
-from stlc.diagnostics import Diagnostic, Source, StlError, render_json, render_text, use_colour
+from stlc.diagnostics import (
+    Diagnostic,
+    Source,
+    StlError,
+    printable,
+    render_github,
+    render_json,
+    render_text,
+)
 from stlc.program import Program
 from stlc.schema import Schema, available_schemas, find_schema
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("files", nargs="+", metavar="FILE", help="`.stl` files to check")
+    parser.add_argument("files", nargs="+", metavar="FILE",
+                        help="`.stl` files to check; `-` reads standard input")
     parser.add_argument(
         "--schema", metavar="NAME|PATH",
         help="check against this schema: a shipped name (`cartpole`) or a `.schema.toml` path; "
              "a file that names a schema itself must name this one")
-    parser.add_argument("--format", choices=("text", "json"), default="text",
-                        help="`json` prints every diagnostic as one JSON list on stdout")
+    parser.add_argument("--format", choices=("text", "json", "github"), default="text",
+                        help="`json` prints every diagnostic as one JSON list on stdout; "
+                             "`github` prints GitHub Actions annotations (`::error ...`)")
+    parser.add_argument("--stdin-filename", metavar="NAME",
+                        help="the name to report standard input (`-`) under; its "
+                             "`schema NAME` is looked up beside it")
+
+
+def read_input(path: str, stdin_name: str | None, io: IOStreams) -> tuple[bytes, str]:
+    """The bytes of a file argument (`-`: standard input) and the name to report it under.
+
+    Raises `OSError` when it cannot be read and `StlError` (E0009) when it is too large."""
+    if path == "-":
+        name = stdin_name or "<stdin>"
+        return read_stream(io.stdin, name), name
+    with open(path, "rb") as f:
+        return read_stream(f, path), path
 
 
 def run(args: argparse.Namespace, io: IOStreams) -> int:
     diagnostics: list[Diagnostic] = []
     sources: list[Source] = []
     status = EXIT_OK
-    colour = use_colour(io.err)
+    colour = io.colour()
+    if args.files.count("-") > 1:
+        io.err.write("error: standard input (`-`) can be read only once\n")
+        return EXIT_USAGE
 
     def report(error: StlError) -> None:
         diagnostics.extend(error.diagnostics)
         sources.extend(error.sources)
         if args.format == "text":
             io.err.write(render_text(error.diagnostics, error.sources, colour=colour))
+
+    def finish(found: list[Diagnostic]) -> None:
+        if args.format == "json":
+            io.out.write(render_json(found) + "\n")
+        elif args.format == "github":
+            io.out.write(render_github(found))
 
     schema: Schema | None = None
     if args.schema is not None:
@@ -55,30 +91,32 @@ def run(args: argparse.Namespace, io: IOStreams) -> int:
             return EXIT_USAGE
         except StlError as exc:
             report(exc)
-            if args.format == "json":
-                io.out.write(render_json(diagnostics) + "\n")
+            finish(diagnostics)
             unreadable = any(d.code == "E0402" for d in exc.diagnostics)
             return EXIT_USAGE if unreadable else EXIT_ERRORS
 
     for path in args.files:
+        shown = printable(args.stdin_filename or "<stdin>") if path == "-" else printable(path)
         try:
-            program = load(path, schema)
+            data, name = read_input(path, args.stdin_filename, io)
+            search = (Path(name).parent if path != "-" or args.stdin_filename else Path("."),)
+            program = load_bytes(data, name, schema, search=search)
         except OSError as exc:
-            io.err.write(f"error: cannot read `{path}`: {exc.strerror or exc}\n")
+            io.err.write(f"error: cannot read `{shown}`: {exc.strerror or exc}\n")
             status = max(status, EXIT_USAGE)
             continue
         except StlError as exc:
             report(exc)
             if args.format == "text":
                 n = len(exc.diagnostics)
-                io.err.write(f"{path}: {n} error{'s' if n != 1 else ''}\n\n")
+                io.err.write(f"{shown}: {n} error{'s' if n != 1 else ''}\n\n")
             status = max(status, EXIT_ERRORS)
             continue
         if args.format == "text":
-            io.out.write(f"{path}: ok ({_summary(program)})\n")
+            io.out.write(f"{shown}: ok ({_summary(program)})\n")
 
-    if args.format == "json":
-        io.out.write(render_json(diagnostics) + "\n")
+    if args.format != "text":
+        finish(diagnostics)
     elif diagnostics:
         codes = sorted({d.code for d in diagnostics})
         if len(codes) == 1:
@@ -97,14 +135,15 @@ def _schema_argument(value: str) -> Schema:
     """`--schema`: a path when it looks like one, else a schema name."""
     if "/" in value or "\\" in value or value.endswith(".toml"):
         if not Path(value).is_file():
-            raise _UsageError(f"no schema file `{value}`")
+            raise _UsageError(f"no schema file `{printable(value)}`")
         return Schema.load(value)
     found = find_schema(value, (Path("."),))
     if found is None:
         names = available_schemas((Path("."),))
         close = difflib.get_close_matches(value, names, n=1)
         hint = f"; did you mean `{close[0]}`?" if close else ""
-        raise _UsageError(f"unknown schema `{value}`{hint} (available: {', '.join(names)})")
+        raise _UsageError(f"unknown schema `{printable(value)}`{hint} "
+                          f"(available: {', '.join(names)})")
     return Schema.load(found)
 
 

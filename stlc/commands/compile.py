@@ -3,22 +3,24 @@
 What goes in: a `.stl` file and the spec to compile (`--spec` may be left out when the file
 holds one spec).
 What comes out: a standalone Python module (`stlc.codegen`) depending only on numpy or torch,
-on stdout or in `-o OUT`. An existing OUT is never overwritten without `--force`; the module
-is written to a temporary file beside OUT and renamed over it, so OUT is never half-written.
+on stdout or in `-o OUT`. OUT is published with `stlc.files.publish_text`: written to a hidden
+temporary file beside it and then linked or renamed into place, so it is never half-written;
+it gets the mode `0666` less the umask, as any new file. Without `--force` nothing that exists
+is replaced (a dangling symbolic link included; of two concurrent runs exactly one wins), and
+even with `--force` only a regular file is: a device, a FIFO, a folder or a symbolic link at
+OUT is refused.
 Exit status: 0 written, 1 the spec file has errors, 2 usage or I/O.
 """
 
 from __future__ import annotations
 
 import argparse
-import os
-import tempfile
-from pathlib import Path
 
 from stlc.checker import load
 from stlc.cli import EXIT_ERRORS, EXIT_OK, EXIT_USAGE, IOStreams
 from stlc.codegen import generate
-from stlc.diagnostics import StlError, render_text, use_colour
+from stlc.diagnostics import StlError, printable, render_text
+from stlc.files import OutputError, publish_text
 from stlc.program import Program, Spec
 
 
@@ -40,10 +42,10 @@ def load_program(path: str, io: IOStreams) -> Program | int:
     try:
         return load(path)
     except OSError as exc:
-        io.err.write(f"error: cannot read `{path}`: {exc.strerror or exc}\n")
+        io.err.write(f"error: cannot read `{printable(path)}`: {exc.strerror or exc}\n")
         return EXIT_USAGE
     except StlError as exc:
-        io.err.write(render_text(exc.diagnostics, exc.sources, colour=use_colour(io.err)))
+        io.err.write(render_text(exc.diagnostics, exc.sources, colour=io.colour()))
         return EXIT_ERRORS
 
 
@@ -62,32 +64,18 @@ def pick_specs(program: Program, name: str | None, path: str, io: IOStreams,
     names = ", ".join(f"`{n}`" for n in program.specs)
     if name is not None:
         if name not in program.specs:
-            io.err.write(f"error: `{path}` has no spec `{name}` (it has {names or 'none'})\n")
+            io.err.write(f"error: `{printable(path)}` has no spec `{printable(name)}` "
+                         f"(it has {names or 'none'})\n")
             return EXIT_USAGE
         return [program.specs[name]]
     if not program.specs:
-        io.err.write(f"error: `{path}` holds no spec\n")
+        io.err.write(f"error: `{printable(path)}` holds no spec\n")
         return EXIT_USAGE
     if len(program.specs) > 1 and not all_when_several:
-        io.err.write(f"error: `{path}` holds several specs ({names}); pick one with --spec\n")
+        io.err.write(f"error: `{printable(path)}` holds several specs ({names}); "
+                     "pick one with --spec\n")
         return EXIT_USAGE
     return list(program.specs.values())
-
-
-def write_atomically(path: Path, text: str, *, force: bool) -> None:
-    """Write `text` to a temporary file beside `path`, then rename it over `path`."""
-    if path.exists() and not force:
-        raise FileExistsError(f"`{path}` exists; pass --force to overwrite it")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        if not force and path.exists():  # appeared while we wrote
-            raise FileExistsError(f"`{path}` exists; pass --force to overwrite it")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def run(args: argparse.Namespace, io: IOStreams) -> int:
@@ -101,14 +89,11 @@ def run(args: argparse.Namespace, io: IOStreams) -> int:
     if args.output is None:
         io.out.write(text)
         return EXIT_OK
-    out = Path(args.output)
     try:
-        write_atomically(out, text, force=args.force)
-    except FileExistsError as exc:
-        io.err.write(f"error: {exc}\n")
+        out = publish_text(args.output, text, overwrite=args.force,
+                           hint="pass --force to overwrite it")
+    except OutputError as exc:
+        io.err.write(f"error: {printable(str(exc))}\n")
         return EXIT_USAGE
-    except OSError as exc:
-        io.err.write(f"error: cannot write `{out}`: {exc.strerror or exc}\n")
-        return EXIT_USAGE
-    io.err.write(f"wrote {out} (spec `{specs[0].name}`, {args.backend})\n")
+    io.err.write(f"wrote {printable(str(out))} (spec `{specs[0].name}`, {args.backend})\n")
     return EXIT_OK
