@@ -1,40 +1,77 @@
 """Recorded traces for `stlc eval`: CSV and `.npz` files to checked columns.
 
-What goes in: a path and the `Schema` the trace should follow, plus the signals the specs to
-evaluate read.
+What goes in: a path (or, for CSV, an open binary stream such as standard input) and the
+`Schema` the trace should follow, plus the signals the specs to evaluate read.
 What comes out: a `Trace` (`columns: dict[str, np.ndarray]`, each float64 of shape `(T,)`,
-T >= 1), or `StlError` with one located diagnostic per problem (E0501-E0509, at most
-`MAX_ERRORS` of them); a file that cannot be read at all raises `OSError`.
+T >= 1), or `StlError` with one located diagnostic per problem (E0501-E0510, at most
+`MAX_ERRORS` of them); a file that cannot be read at all raises `OSError` with the operating
+system's reason (a folder, a FIFO or a device is refused as such, without reading from it).
 
-Formats:
+Formats (docs/traces.md says the same for users):
 
-* CSV: a header line of signal names, then one line per step of comma-separated numbers.
-  Blank lines and lines starting with `#` are skipped (a comment may say how the trace was
-  made). Bool signals take `0`/`1` or `true`/`false`.
-* `.npz` (`numpy.savez`): one 1-D numeric array per signal, all of one length.
+* CSV, read with the standard `csv` module: a header line of signal names (quoted or not),
+  then one line per step of comma-separated numbers. Lines end in `\\n`, `\\r\\n` or `\\r`;
+  nothing else breaks a line. Blank lines and lines starting with `#` are skipped (a comment
+  may say how the trace was made). Numbers are what CSV writers emit: `0.25`, `-1e-3`, `+2`,
+  `.5`, with ASCII spaces around them allowed; digit separators (`1_000`), non-ASCII digits
+  and other spaces are refused. Bool signals take `0`/`1` or `true`/`false`. Two extra columns
+  are understood: a `time` column (seconds, evenly spaced by the schema's `dt`; without a `dt`
+  it counts steps), and a leading column with an empty name holding consecutive integers (the
+  index pandas writes by default). At most `MAX_CSV_BYTES`.
+* `.npz` (`numpy.savez` or `savez_compressed`): one 1-D numeric array per signal, all of one
+  length. Each member's header is checked against the member's size before its data is read,
+  and all the arrays together may hold at most `MAX_NPZ_BYTES`, so no archive can make the
+  reader allocate more than that (a zip bomb is refused from its directory).
 
 Every signal a spec reads must be present (E0501), every column must be a schema signal
 (E0502), and every value must be a finite number (E0504, E0506): a NaN or inf in a recorded
 trace is almost always a logging bug, and robustness computed from it would not mean much.
+Names and values read from a file are shown with non-printable characters escaped
+(`x\\n`, `\\x1b[31m`), so a file cannot write to the terminal through a diagnostic.
 """
 
 from __future__ import annotations
 
+import csv
 import difflib
+import errno
 import math
+import os
+import re
+import stat
+import struct
+import unicodedata
 import zipfile
+import zlib
 from collections.abc import Collection
 from dataclasses import dataclass
 from pathlib import Path
+from typing import IO, BinaryIO
 
 import numpy as np
 
 from stlc.ast import Span
-from stlc.diagnostics import Diagnostic, Source, StlError
+from stlc.diagnostics import Diagnostic, Source, StlError, normalize_newlines, printable
 from stlc.schema import Schema
 
 MAX_ERRORS = 20
+MAX_CSV_BYTES = 64 << 20
+"""Largest CSV trace read (64 MiB, some ten million values); at most one byte more is read."""
+MAX_NPZ_BYTES = 256 << 20
+"""Most array data (uncompressed, all members together) a `.npz` trace may hold: 256 MiB."""
+MAX_NPZ_MEMBERS = 1024
+"""Most arrays a `.npz` trace may hold (one per signal)."""
+_MAX_DIRECTORY_BYTES = 1 << 20  # bounds what zipfile reads before we see a single member
+TIME_COLUMN = "time"
+DT_TOLERANCE = 1e-3
+"""How far (as a fraction of `dt`) a `time` value may be from `time[0] + k * dt`."""
+
 _BOOLS = {"0": 0.0, "1": 1.0, "true": 1.0, "false": 0.0, "0.0": 0.0, "1.0": 1.0}
+_NUMBER = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+_NON_FINITE = re.compile(r"[+-]?(?:inf|infinity|nan)", re.IGNORECASE)
+_BLANKS = " \t"
+_NO_SPAN = Span(0, 0, 0, 0, 0, 0)
+_NPY = ".npy"
 
 
 @dataclass(frozen=True, slots=True)
@@ -45,24 +82,102 @@ class Trace:
 
 
 def read_trace(path: str | Path, schema: Schema, needed: Collection[str] = ()) -> Trace:
-    """Read a CSV or `.npz` trace over `schema`; `needed` signals must be present."""
+    """Read a CSV or `.npz` trace over `schema`; `needed` signals must be present.
+
+    The file is opened once; anything but a regular file is refused with `OSError` before a
+    byte is read, so a FIFO cannot block and a device cannot stream forever.
+    """
     p = Path(path)
     suffix = p.suffix.lower()
-    if suffix == ".npz":
-        return _read_npz(p, schema, needed)
-    if suffix in (".csv", ".txt"):
-        data = p.read_bytes()
-        try:
-            text = data.decode("utf-8-sig")
-        except UnicodeDecodeError as exc:
-            raise StlError([Diagnostic(
-                "E0509", f"trace is not UTF-8 text (byte {exc.start})", path=str(p),
-                help="save the CSV as UTF-8")]) from None
-        return _read_csv(str(p), text, schema, needed)
-    raise StlError([Diagnostic(
-        "E0509", f"unknown trace format `{p.suffix or p.name}`", path=str(p),
-        help="give a `.csv` file (a header of signal names, a row per step) or a `.npz` "
-             "file (one 1-D array per signal)")])
+    if suffix not in (".npz", ".csv", ".txt"):
+        raise StlError([Diagnostic(
+            "E0509", f"unknown trace format `{printable(p.suffix or p.name)}`", path=str(p),
+            help="give a `.csv` file (a header of signal names, a row per step) or a `.npz` "
+                 "file (one 1-D array per signal)")])
+    with _open_regular(p) as f:
+        if suffix == ".npz":
+            return _read_npz(f, str(p), schema, needed)
+        return read_csv(f, str(p), schema, needed)
+
+
+def read_csv(stream: BinaryIO, name: str, schema: Schema,
+             needed: Collection[str] = ()) -> Trace:
+    """Read a CSV trace from an open binary stream (`name` is what diagnostics call it).
+
+    Reads at most `MAX_CSV_BYTES` + 1 bytes, so an endless stream is refused, not exhausted.
+    """
+    data = _read_at_most(stream, MAX_CSV_BYTES + 1)
+    if len(data) > MAX_CSV_BYTES:
+        raise StlError([Diagnostic(
+            "E0509", f"the trace is larger than {MAX_CSV_BYTES:,} bytes", path=name,
+            help=f"a CSV trace may be at most {MAX_CSV_BYTES >> 20} MiB; save long traces as "
+                 "`.npz` (numpy.savez), or split them")])
+    if data.startswith((b"PK\x03\x04", b"\x93NUMPY")):
+        raise StlError([Diagnostic(
+            "E0509", "the trace is a numpy file, not CSV text", path=name,
+            help="give `.npz` traces as a file whose name ends in `.npz`")])
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise StlError([Diagnostic(
+            "E0509", f"trace is not UTF-8 text (byte {exc.start})", path=name,
+            help="save the CSV as UTF-8")]) from None
+    return _read_csv_text(name, text, schema, needed)
+
+
+# --------------------------------------------------------------------------------------------
+# Files
+# --------------------------------------------------------------------------------------------
+
+
+class NotRegularFileError(OSError):
+    """The trace path names a FIFO, a device or a socket; `strerror` says which."""
+
+
+def _open_regular(path: Path) -> BinaryIO:
+    # stat first, so a device or FIFO is never opened (opening one can block or act); then
+    # open without blocking and check again, in case the path changed in between
+    _refuse_special(path, os.stat(path).st_mode)
+    nonblock = getattr(os, "O_NONBLOCK", 0)
+    fd = os.open(path, os.O_RDONLY | nonblock | getattr(os, "O_BINARY", 0))
+    try:
+        _refuse_special(path, os.fstat(fd).st_mode)
+        if nonblock:
+            os.set_blocking(fd, True)
+        return os.fdopen(fd, "rb")
+    except BaseException:
+        os.close(fd)
+        raise
+
+
+def _refuse_special(path: Path, mode: int) -> None:
+    if stat.S_ISREG(mode):
+        return
+    if stat.S_ISDIR(mode):
+        raise IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR), str(path))
+    kind = ("a FIFO (named pipe)" if stat.S_ISFIFO(mode) else
+            "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode) else
+            "a socket" if stat.S_ISSOCK(mode) else "not a regular file")
+    raise NotRegularFileError(
+        None, f"it is {kind}, not a regular file (pipe its content to `--trace -` instead)",
+        str(path))
+
+
+def _read_at_most(stream: IO[bytes], limit: int) -> bytes:
+    chunks: list[bytes] = []
+    left = limit
+    while left > 0:
+        chunk = stream.read(min(left, 1 << 20))
+        if not chunk:
+            break
+        chunks.append(chunk)
+        left -= len(chunk)
+    return b"".join(chunks)
+
+
+# --------------------------------------------------------------------------------------------
+# Diagnostics shared by both formats
+# --------------------------------------------------------------------------------------------
 
 
 class _Errors:
@@ -73,8 +188,8 @@ class _Errors:
     def add(self, code: str, message: str, span: Span | None = None, label: str = "",
             help: str = "") -> None:
         if len(self.items) < MAX_ERRORS:
-            self.items.append(Diagnostic(code, message, span or Span(0, 0, 0, 0, 0, 0), label,
-                                         help, path=self.path))
+            self.items.append(Diagnostic(code, message, span or _NO_SPAN, label, help,
+                                         path=self.path))
 
     def full(self) -> bool:
         return len(self.items) >= MAX_ERRORS
@@ -85,19 +200,28 @@ class _Errors:
 
 
 def _check_names(errors: _Errors, names: list[str], spans: list[Span | None], schema: Schema,
-                 needed: Collection[str], header_span: Span | None, what: str) -> None:
+                 needed: Collection[str], header_span: Span | None, what: str,
+                 extra: Collection[str] = (), first_hint: str = "") -> None:
+    """Duplicates (E0507), names that are no signal (E0502), needed signals missing (E0501).
+
+    `extra` names are accepted without being signals; `first_hint` is added to the help of
+    an unknown first column that resembles no signal.
+    """
     seen: set[str] = set()
-    for name, span in zip(names, spans, strict=True):
+    for position, (name, span) in enumerate(zip(names, spans, strict=True)):
+        shown = printable(name)
         if name in seen:
-            errors.add("E0507", f"{what} `{name}` appears twice", span, "again here",
+            errors.add("E0507", f"{what} `{shown}` appears twice", span, "again here",
                        "each signal is one column; remove or rename the duplicate")
         seen.add(name)
-        if name not in schema:
+        if name not in schema and name not in extra:
             close = difflib.get_close_matches(name, schema.names, n=1)
             hint = f"did you mean `{close[0]}`? " if close else ""
-            errors.add("E0502", f"{what} `{name}` is not a signal of schema `{schema.name}`",
+            tail = first_hint if position == 0 and not close else ""
+            errors.add("E0502", f"{what} `{shown}` is not a signal of schema `{schema.name}`",
                        span, "unknown signal",
-                       f"{hint}the signals are " + ", ".join(f"`{n}`" for n in schema.names))
+                       f"{hint}the signals are " + ", ".join(f"`{n}`" for n in schema.names)
+                       + tail)
     missing = [n for n in schema.names if n in needed and n not in seen]
     if missing:
         listed = ", ".join(f"`{n}`" for n in missing)
@@ -106,141 +230,384 @@ def _check_names(errors: _Errors, names: list[str], spans: list[Span | None], sc
                    f"add {'them' if len(missing) > 1 else 'it'} to the trace")
 
 
-def _read_csv(path: str, text: str, schema: Schema, needed: Collection[str]) -> Trace:
-    errors = _Errors(path)
-    source = (Source(path, text),)
-    lines: list[tuple[int, int, str]] = []  # (line number, offset of line start, text)
+# --------------------------------------------------------------------------------------------
+# CSV
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class _Line:
+    number: int
+    start: int  # offset of the line's first character in the normalised text
+    text: str
+
+    @property
+    def span(self) -> Span:
+        return Span(self.start, self.start + len(self.text), self.number, 1, self.number,
+                    len(self.text) + 1)
+
+    def field_spans(self) -> list[Span]:
+        """Where each comma-separated field is, quotes respected, blanks around it left out."""
+        bounds: list[tuple[int, int]] = []
+        begin, quoted = 0, False
+        for i, ch in enumerate(self.text):
+            if ch == '"':
+                quoted = not quoted  # a doubled quote toggles twice
+            elif ch == "," and not quoted:
+                bounds.append((begin, i))
+                begin = i + 1
+        bounds.append((begin, len(self.text)))
+        spans: list[Span] = []
+        for a, b in bounds:
+            field = self.text[a:b]
+            c0 = a + len(field) - len(field.lstrip(_BLANKS))
+            width = max(len(field.strip(_BLANKS)), 1)
+            spans.append(Span(self.start + c0, self.start + c0 + width, self.number, c0 + 1,
+                              self.number, c0 + 1 + width))
+        return spans
+
+    def field_span(self, index: int) -> Span:
+        spans = self.field_spans()
+        return spans[index] if index < len(spans) else self.span
+
+
+def _split_lines(text: str) -> list[_Line]:
+    """The lines that hold data: `\\r\\n` and lone `\\r` end lines as `\\n` does, nothing else."""
+    lines: list[_Line] = []
     offset = 0
-    for number, raw in enumerate(text.splitlines(keepends=True), start=1):
-        line = raw.rstrip("\r\n")
-        if line.strip() and not line.lstrip().startswith("#"):
-            lines.append((number, offset, line))
-        offset += len(raw)
+    for number, line in enumerate(text.split("\n"), start=1):
+        body = line.strip(_BLANKS)
+        if body and not body.startswith("#"):
+            lines.append(_Line(number, offset, line))
+        offset += len(line) + 1
+    return lines
+
+
+def _fields(errors: _Errors, line: _Line, what: str) -> list[str] | None:
+    try:
+        record = next(csv.reader((line.text,), strict=True, skipinitialspace=True))
+    except csv.Error as exc:
+        errors.add("E0509", f"{what} is not valid CSV: {printable(str(exc))}", line.span,
+                   "here", 'quote a field as a whole (`"x"`) and double a quote inside it')
+        return None
+    return [field.strip(_BLANKS) for field in record]
+
+
+def _read_csv_text(path: str, text: str, schema: Schema, needed: Collection[str]) -> Trace:
+    errors = _Errors(path)
+    text = normalize_newlines(text)
+    source = (Source(path, text),)  # the renderer escapes what it quotes of it
+    lines = _split_lines(text)
     if not lines:
         errors.add("E0505", "the trace is empty: no header and no rows", None, "",
                    "a CSV trace is a header of signal names, then one row of numbers per step")
         errors.raise_any()
 
-    def fields(number: int, start: int, line: str) -> list[tuple[str, Span]]:
-        out: list[tuple[str, Span]] = []
-        col = 0
-        for part in line.split(","):
-            stripped = part.strip()
-            lead = len(part) - len(part.lstrip())
-            c0 = col + lead
-            width = max(len(stripped), 1)
-            out.append((stripped, Span(start + c0, start + c0 + width, number, c0 + 1, number,
-                                       c0 + 1 + width)))
-            col += len(part) + 1
-        return out
-
-    h_number, h_start, h_line = lines[0]
-    header = fields(h_number, h_start, h_line)
-    header_span = Span(h_start, h_start + len(h_line), h_number, 1, h_number, len(h_line) + 1)
-    names = [name for name, _ in header]
-    bad_header = [(n, s) for n, s in header if not n or any(c.isspace() for c in n)]
-    for name, span in bad_header:
-        errors.add("E0504", "empty column name in the header" if not name else
-                   f"column name `{name}` has spaces in it", span, "here",
-                   "the first line names the signals, e.g. `x,theta`")
-    _check_names(errors, names, [s for _, s in header], schema, needed, header_span, "column")
+    head = lines[0]
+    names = _fields(errors, head, "the header")
+    errors.raise_any(source)
+    assert names is not None
+    header_spans: list[Span | None] = list(head.field_spans())
+    if len(header_spans) != len(names):  # cannot happen with valid quoting; stay located
+        header_spans = [head.span] * len(names)
+    index_col = 0 if len(names) > 1 and names[0] == "" else None
+    time_col = names.index(TIME_COLUMN) if TIME_COLUMN in names and \
+        TIME_COLUMN not in schema else None
+    signal_cols = [c for c in range(len(names)) if c != index_col]
+    for c in signal_cols:
+        name, span = names[c], header_spans[c]
+        if not name:
+            errors.add("E0504", "empty column name in the header", span, "here",
+                       "the first line names the signals, e.g. `x,theta` (only a leading "
+                       "index column may have no name)")
+        elif any(ch.isspace() for ch in name):
+            errors.add("E0504", f"column name `{printable(name)}` has spaces in it", span,
+                       "here", "the first line names the signals, e.g. `x,theta`")
+    named = [c for c in signal_cols if names[c] and not any(ch.isspace() for ch in names[c])]
+    _check_names(errors, [names[c] for c in named], [header_spans[c] for c in named], schema,
+                 needed, head.span, "column", extra=(TIME_COLUMN,) if time_col is not None
+                 else (), first_hint="; a time column must be named `time`, or have no name "
+                 "if it is a step index" if named and named[0] == 0 else "")
     errors.raise_any(source)
 
     rows = lines[1:]
     if not rows:
-        errors.add("E0505", "the trace is empty: a header but no rows", header_span,
+        errors.add("E0505", "the trace is empty: a header but no rows", head.span,
                    "only a header", "add one row of values per step after the header")
         errors.raise_any(source)
-    kinds = [schema[n].type for n in names]
+    kinds = ["float" if c in (index_col, time_col) else schema[names[c]].type
+             for c in range(len(names))]
+    shown = ["the index column" if c == index_col else f"column `{TIME_COLUMN}`"
+             if c == time_col else f"signal `{printable(names[c])}`" for c in range(len(names))]
     values = np.empty((len(rows), len(names)), dtype=np.float64)
-    for r, (number, start, line) in enumerate(rows, start=1):
-        row = fields(number, start, line)
-        if len(row) != len(names):
-            span = Span(start, start + len(line), number, 1, number, len(line) + 1)
+    for r, line in enumerate(rows, start=1):
+        row = _fields(errors, line, f"row {r}")
+        if row is None:
+            pass
+        elif len(row) != len(names):
             errors.add("E0503", f"row {r} has {len(row)} value{'s' if len(row) != 1 else ''}, "
-                       f"but the header names {len(names)} columns", span,
+                       f"but the header names {len(names)} columns", line.span,
                        f"{len(row)} here", "every row needs one value per header column")
         else:
-            for c, (field, span) in enumerate(row):
-                values[r - 1, c] = _parse(errors, field, span, names[c], kinds[c], r)
+            for c, field in enumerate(row):
+                value = _parse(field, kinds[c])
+                if isinstance(value, float):
+                    values[r - 1, c] = value
+                else:
+                    code, message, label, help = value
+                    errors.add(code, f"row {r}: " + message.format(
+                        field=printable(field), name=shown[c]), line.field_span(c), label, help)
         if errors.full():
             break
     errors.raise_any(source)
-    return Trace(path, {n: values[:, i].copy() for i, n in enumerate(names)}, len(rows))
+    if index_col is not None:
+        _check_steps(errors, values[:, index_col], rows, index_col, "the index column",
+                     "stlc eval reads every row as one step: write the frame with "
+                     "`df.reset_index(drop=True).to_csv(...)`, or with `index=False`; a "
+                     "first column of seconds must be named `time`")
+    if time_col is not None:
+        if schema.dt is None:
+            _check_steps(errors, values[:, time_col], rows, time_col, "`time`",
+                         f"schema `{schema.name}` has no `dt`, so `time` counts steps; give "
+                         "the schema a `dt` to read `time` in seconds, or drop the column")
+        else:
+            _check_times(errors, values[:, time_col], rows, time_col, schema.dt)
+    errors.raise_any(source)
+    return Trace(path, {names[c]: values[:, c].copy() for c in signal_cols if c != time_col},
+                 len(rows))
 
 
-def _parse(errors: _Errors, field: str, span: Span, name: str, kind: str, row: int) -> float:
+_Problem = tuple[str, str, str, str]  # code, message ({field}, {name}), label, help
+
+
+def _parse(field: str, kind: str) -> float | _Problem:
     if kind == "bool":
         value = _BOOLS.get(field.lower())
         if value is None:
-            errors.add("E0504", f"row {row}: `{field}` is not a bool for signal `{name}`",
-                       span, "not 0, 1, true or false", "bool signals take 0/1 or true/false")
-            return 0.0
+            return ("E0504", "`{field}` is not a bool for {name}",
+                    "not 0, 1, true or false", "bool signals take 0/1 or true/false")
         return value
-    try:
-        value = float(field)
-    except ValueError:
-        message = f"row {row}: `{field}` is not a number (signal `{name}`)" if field else \
-            f"row {row}: the value of signal `{name}` is empty"
-        errors.add("E0504", message, span, "not a number" if field else "empty value",
-                   "values are decimal numbers such as `0.25` or `-1e-3`")
-        return 0.0
-    if not math.isfinite(value):
-        errors.add("E0506", f"row {row}: signal `{name}` is {field}", span, "not finite",
-                   "stlc eval needs finite values; fix or drop the step that logged it")
-    return value
+    if _NUMBER.fullmatch(field):
+        number = float(field)
+        if math.isfinite(number):
+            return number
+    elif not _NON_FINITE.fullmatch(field):
+        if not field:
+            return ("E0504", "the value of {name} is empty", "empty value",
+                    "values are decimal numbers such as `0.25` or `-1e-3`")
+        return ("E0504", "`{field}` is not a number ({name})", "not a number",
+                _number_help(field))
+    return ("E0506", "{name} is {field}", "not finite",
+            "stlc eval needs finite values; fix or drop the step that logged it")
 
 
-def _read_npz(p: Path, schema: Schema, needed: Collection[str]) -> Trace:
-    path = str(p)
+def _number_help(field: str) -> str:
+    odd = next((c for c in field if not c.isascii()), None)
+    if odd is not None:
+        name = unicodedata.name(odd, "").lower() or "a character without a name"
+        return (f"numbers are written with ASCII digits, `.`, `e`, `+` and `-`, and only ASCII "
+                f"spaces around them; this value holds U+{ord(odd):04X} ({name})")
+    if "_" in field:
+        return "write numbers without digit separators (`1000`, not `1_000`)"
+    return "values are decimal numbers such as `0.25` or `-1e-3`"
+
+
+def _check_steps(errors: _Errors, column: np.ndarray, rows: list[_Line], col: int,
+                 shown: str, help: str) -> None:
+    """`column` must count steps: consecutive integers from its first value."""
+    expected = column[0] + np.arange(column.size)
+    whole = column == np.round(column)
+    off = np.flatnonzero((column != expected) | ~whole)
+    if off.size:
+        k = int(off[0])
+        if not whole[k]:
+            message, label = f"{shown} is {column[k]:.12g}, not a whole number of steps", \
+                "not a step number"
+        else:
+            message, label = (f"{shown} is {column[k]:.12g} where {expected[k]:.12g} was "
+                              f"expected (consecutive steps from {column[0]:.12g})",
+                              f"expected {expected[k]:.12g}")
+        errors.add("E0510", f"row {k + 1}: {message}", rows[k].field_span(col), label,
+                   "rows must be consecutive steps (none missing, repeated or out of order); "
+                   + help)
+
+
+def _check_times(errors: _Errors, column: np.ndarray, rows: list[_Line], col: int,
+                 dt: float) -> None:
+    """`column` must be `column[0] + k * dt` within `DT_TOLERANCE * dt`."""
+    expected = column[0] + dt * np.arange(column.size)
+    tolerance = DT_TOLERANCE * dt + 4 * np.spacing(np.abs(expected))
+    off = np.flatnonzero(np.abs(column - expected) > tolerance)
+    if off.size:
+        k = int(off[0])
+        errors.add("E0510", f"row {k + 1}: `time` is {column[k]:.12g}, but steps of dt = "
+                   f"{dt:g} s from {column[0]:.12g} put this row at {expected[k]:.12g}",
+                   rows[k].field_span(col), f"expected {expected[k]:.12g}",
+                   "rows must be evenly spaced by the schema's `dt` (a step is missing, "
+                   "repeated or out of order, or the trace was logged at another rate); drop "
+                   "the `time` column to evaluate the rows as they are")
+
+
+# --------------------------------------------------------------------------------------------
+# .npz
+# --------------------------------------------------------------------------------------------
+
+_NPZ_HELP = "write it with numpy.savez(path, x=..., theta=...)"
+
+
+def _read_npz(f: BinaryIO, path: str, schema: Schema, needed: Collection[str]) -> Trace:
     errors = _Errors(path)
-    if not zipfile.is_zipfile(p):  # np.load would try it as a pickle and say so
-        if not p.is_file():
-            raise FileNotFoundError(2, "No such file or directory", path)
-        raise StlError([Diagnostic("E0509", "not a .npz archive (no zip header)", path=path,
-                                   help="write it with numpy.savez(path, x=..., theta=...)")])
-    try:
-        with np.load(p, allow_pickle=False) as archive:
-            arrays = {name: archive[name] for name in archive.files}
-    except (zipfile.BadZipFile, ValueError, EOFError) as exc:
-        raise StlError([Diagnostic("E0509", f"not a readable .npz file: {exc}", path=path,
-                                   help="write it with numpy.savez(path, x=..., theta=...)")]) \
-            from None
-    names = list(arrays)
+    archive, members = _members(f, path)
+    names = [info.filename[:-len(_NPY)] for info in members]
     _check_names(errors, names, [None] * len(names), schema, needed, None, "array")
     errors.raise_any()
     columns: dict[str, np.ndarray] = {}
-    for name, a in arrays.items():
-        if a.ndim != 1:
-            errors.add("E0508", f"array `{name}` has shape {a.shape}; a signal is one "
-                       "dimension (one value per step)", help="save each signal as its own "
-                       "1-D array")
-            continue
-        if a.dtype.kind not in "biuf":
-            errors.add("E0504", f"array `{name}` holds {a.dtype} values, not numbers",
-                       help="save signals as float or int arrays")
-            continue
-        values = a.astype(np.float64)
-        if schema[name].type == "bool" and not np.isin(values, (0.0, 1.0)).all():
-            step = int(np.flatnonzero(~np.isin(values, (0.0, 1.0)))[0])
-            errors.add("E0504", f"array `{name}` is a bool signal but holds "
-                       f"{float(values[step])!r} at step {step}", help="bool signals take 0 or 1")
-            continue
-        bad = np.flatnonzero(~np.isfinite(values))
-        if bad.size:
-            errors.add("E0506", f"array `{name}` is {float(values[bad[0]])!r} at step {int(bad[0])}"
-                       + (f" (and {bad.size - 1} more steps)" if bad.size > 1 else ""),
-                       help="stlc eval needs finite values; fix or drop those steps")
-            continue
-        columns[name] = values
+    for name, info in zip(names, members, strict=True):
+        values = _read_member(errors, archive, info, printable(name), schema[name].type)
+        if values is not None:
+            columns[name] = values
     errors.raise_any()
     lengths = {n: a.shape[0] for n, a in columns.items()}
     if len(set(lengths.values())) > 1:
         errors.add("E0503", "arrays differ in length: " + ", ".join(
-            f"`{n}` has {k}" for n, k in lengths.items()),
+            f"`{printable(n)}` has {k}" for n, k in lengths.items()),
             help="every signal needs one value per step")
     elif not columns or next(iter(lengths.values())) == 0:
         errors.add("E0505", "the trace is empty: no steps",
                    help="save at least one step per signal")
     errors.raise_any()
     return Trace(path, columns, next(iter(lengths.values())))
+
+
+def _members(f: BinaryIO, path: str) -> tuple[zipfile.ZipFile, list[zipfile.ZipInfo]]:
+    """The archive's members, each a plain `.npy`, with the sizes their headers claim bounded.
+
+    Nothing is decompressed here: the zip directory is sized from its end record before
+    `zipfile` reads it, and every refusal names the member.
+    """
+    def refuse(message: str, help: str = _NPZ_HELP) -> StlError:
+        return StlError([Diagnostic("E0509", message, path=path, help=help)])
+
+    if not zipfile.is_zipfile(f):  # np.load would try it as a pickle and say so
+        f.seek(0)
+        if f.read(6) == b"\x93NUMPY":
+            raise refuse("a single .npy array, not a .npz archive",
+                         "save the signals with numpy.savez(path, x=..., theta=...)")
+        raise refuse("not a .npz archive (no zip header)")
+    entries, directory = _directory_size(f)
+    if entries > MAX_NPZ_MEMBERS or directory > _MAX_DIRECTORY_BYTES:
+        raise refuse(f"the archive lists more than {MAX_NPZ_MEMBERS} members",
+                     "a trace holds one array per signal")
+    try:
+        archive = zipfile.ZipFile(f)
+        members = archive.infolist()
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, ValueError) as exc:
+        raise refuse(f"not a readable .npz file: {printable(str(exc))}") from None
+    if len(members) > MAX_NPZ_MEMBERS:
+        raise refuse(f"the archive holds more than {MAX_NPZ_MEMBERS} members",
+                     "a trace holds one array per signal")
+    problems: list[Diagnostic] = []
+    for info in members:
+        shown = printable(info.filename)
+        if not info.filename.endswith(_NPY) or info.is_dir():
+            problems.append(Diagnostic(
+                "E0509", f"archive member `{shown}` is not a .npy array", path=path,
+                help="a .npz trace holds only the `NAME.npy` arrays numpy.savez writes"))
+        elif info.flag_bits & 0x1:
+            problems.append(Diagnostic(
+                "E0509", f"archive member `{shown}` is encrypted", path=path,
+                help="save the trace without a password, with numpy.savez"))
+        elif info.compress_type not in (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED):
+            problems.append(Diagnostic(
+                "E0509", f"archive member `{shown}` is compressed with method "
+                f"{info.compress_type}", path=path,
+                help="numpy.savez and numpy.savez_compressed write stored or deflated members"))
+    total = sum(info.file_size for info in members)
+    if total > MAX_NPZ_BYTES:
+        problems.append(Diagnostic(
+            "E0509", f"the arrays would take {total:,} bytes, more than the {MAX_NPZ_BYTES:,} "
+            "a trace may hold", path=path,
+            help=f"a .npz trace may hold at most {MAX_NPZ_BYTES >> 20} MiB of arrays; split "
+                 "it, or evaluate it with the Python API (stlc.compile)"))
+    if problems:
+        raise StlError(problems[:MAX_ERRORS])
+    return archive, members
+
+
+def _directory_size(f: BinaryIO) -> tuple[int, int]:
+    """(members, bytes) of the zip directory as its end record states them, found as
+    `zipfile` finds it; a zip64 end record (over 65 535 members or 4 GiB) counts as too many."""
+    f.seek(0, os.SEEK_END)
+    size = f.tell()
+    tail_size = min(size, 22 + 0xFFFF)
+    f.seek(size - tail_size)
+    tail = f.read(tail_size)
+    at = len(tail) - 22
+    if not (tail[at:at + 4] == b"PK\x05\x06" and tail[-2:] == b"\0\0"):
+        at = tail.rfind(b"PK\x05\x06")
+    if at < 0 or len(tail) - at < 22 or (at >= 20 and tail[at - 20:at - 16] == b"PK\x06\x07"):
+        return (MAX_NPZ_MEMBERS + 1, 0)
+    *_, entries, directory, _offset, _comment = struct.unpack("<4s4H2LH", tail[at:at + 22])
+    return int(entries), int(directory)
+
+
+def _read_member(errors: _Errors, archive: zipfile.ZipFile, info: zipfile.ZipInfo, name: str,
+                 kind: str) -> np.ndarray | None:
+    """One signal's values as float64, after checking its header against the member's size."""
+    fmt = np.lib.format
+    try:
+        with archive.open(info) as member:
+            version = fmt.read_magic(member)
+            if version == (1, 0):
+                shape, _, dtype = fmt.read_array_header_1_0(member)
+            elif version == (2, 0):
+                shape, _, dtype = fmt.read_array_header_2_0(member)
+            else:
+                errors.add("E0509", f"array `{name}` is in .npy format {version[0]}.{version[1]}"
+                           ", which stlc does not read", help=_NPZ_HELP)
+                return None
+            if len(shape) != 1:
+                errors.add("E0508", f"array `{name}` has shape {shape}; a signal is one "
+                           "dimension (one value per step)",
+                           help="save each signal as its own 1-D array")
+                return None
+            if dtype.hasobject or dtype.kind not in "biuf":
+                errors.add("E0504", f"array `{name}` holds {printable(str(dtype))} values, not "
+                           "numbers", help="save signals as float or int arrays")
+                return None
+            data_size = info.file_size - member.tell()
+            claimed = math.prod(shape) * dtype.itemsize
+            if claimed != data_size:
+                errors.add("E0509", f"array `{name}` claims {shape[0]:,} values "
+                           f"({claimed:,} bytes) but its member holds {max(data_size, 0):,} "
+                           "bytes", help=_NPZ_HELP)
+                return None
+            raw = _read_at_most(member, data_size)
+            if len(raw) != data_size or member.read(1):  # reading to the end checks the CRC
+                raise zipfile.BadZipFile("the member is shorter than its header says")
+    except (zipfile.BadZipFile, zlib.error, EOFError, ValueError, NotImplementedError,
+            RuntimeError) as exc:
+        errors.add("E0509", f"cannot read array `{name}`: {printable(str(exc))}", help=_NPZ_HELP)
+        return None
+    except OSError as exc:
+        if exc.errno is not None:
+            raise
+        errors.add("E0509", f"cannot read array `{name}`: {printable(str(exc))}", help=_NPZ_HELP)
+        return None
+    values: np.ndarray
+    if dtype.kind == "b":
+        values = (np.frombuffer(raw, dtype=np.uint8) != 0).astype(np.float64)
+    else:
+        values = np.frombuffer(raw, dtype=dtype).astype(np.float64)
+    if kind == "bool" and not np.isin(values, (0.0, 1.0)).all():
+        step = int(np.flatnonzero(~np.isin(values, (0.0, 1.0)))[0])
+        errors.add("E0504", f"array `{name}` is a bool signal but holds "
+                   f"{float(values[step])!r} at step {step}", help="bool signals take 0 or 1")
+        return None
+    bad = np.flatnonzero(~np.isfinite(values))
+    if bad.size:
+        errors.add("E0506", f"array `{name}` is {float(values[bad[0]])!r} at step {int(bad[0])}"
+                   + (f" (and {bad.size - 1} more steps)" if bad.size > 1 else ""),
+                   help="stlc eval needs finite values; fix or drop those steps")
+        return None
+    return values
