@@ -1,19 +1,25 @@
-"""`stlc eval FILE --trace TRACE [--spec NAME] [--signal] [--format text|json]`.
+"""`stlc eval FILE --trace TRACE [--spec NAME] [--signal] [--format text|json|github]`.
 
-What goes in: a `.stl` file and a recorded trace (CSV or `.npz`, see `stlc.traces`). Without
-`--spec`, every spec in the file is evaluated.
+What goes in: a `.stl` file and a recorded trace (CSV or `.npz`, see `stlc.traces` and
+docs/traces.md); `--trace -` reads a CSV trace from standard input. Without `--spec`, every
+spec in the file is evaluated.
 What comes out, on stdout:
 
 * text: one `NAME: ROBUSTNESS` line per spec; with `--signal`, instead a CSV table with a
   `step` column and one column per spec, a row per step.
 * json: one object, `{"file": ..., "trace": ..., "steps": T, "specs": {NAME: {"robustness":
   R, "signal": [...]}}}` (`signal` only with `--signal`). Finite values are JSON numbers
-  (Python's shortest round-trip repr); +inf and -inf, which JSON cannot spell, are the strings
-  `"+inf"` and `"-inf"`, and `float("+inf")` reads them back. NaN never appears: traces with
-  NaN are rejected (E0506).
+  (Python's shortest round-trip repr); +inf, -inf and NaN, which JSON cannot spell, are the
+  strings `"+inf"`, `"-inf"` and `"nan"`, and `float(...)` reads each back. A trace never
+  holds NaN (E0506), but spec arithmetic can make one (`0 / 0`, `inf - inf`).
+  When the spec file or the trace has errors, stdout is instead the JSON list of their
+  diagnostics, the same objects `stlc check --format json` prints (`stlc.diagnostics.to_json`).
+* github: results as text; diagnostics as GitHub Actions annotations on stdout.
 
-Diagnostics go to stderr. Exit status: 0 evaluated, 1 the spec file or the trace has errors,
-2 usage or I/O (a file cannot be read, an unknown `--spec`).
+Diagnostics go to stderr as text (with `--format text`). Floating-point warnings of the
+kernels (division by zero in the spec) are not printed: the values say what happened.
+Exit status: 0 evaluated, 1 the spec file or the trace has errors, 2 usage or I/O (a file
+cannot be read or is not a regular file, an unknown `--spec`).
 """
 
 from __future__ import annotations
@@ -25,28 +31,35 @@ from typing import Any
 
 import numpy as np
 
+from stlc.checker import load
 from stlc.cli import EXIT_ERRORS, EXIT_OK, EXIT_USAGE, IOStreams
-from stlc.commands.compile import load_specs
-from stlc.diagnostics import StlError, render_text, use_colour
+from stlc.commands.compile import pick_specs
+from stlc.diagnostics import StlError, printable, render_github, render_json, render_text
 from stlc.kernel import Kernel
-from stlc.traces import read_trace
+from stlc.program import Spec
+from stlc.traces import Trace, read_csv, read_trace
+
+STDIN_NAME = "<stdin>"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("file", metavar="FILE", help="the `.stl` file")
     parser.add_argument("--trace", required=True, metavar="TRACE",
                         help="a `.csv` (header of signal names, a row per step) or `.npz` "
-                             "(one 1-D array per signal) trace")
+                             "(one 1-D array per signal) trace; `-` reads CSV from stdin")
     parser.add_argument("--spec", metavar="NAME", help="evaluate only this spec")
     parser.add_argument("--signal", action="store_true",
                         help="print the robustness at every step, not only at t = 0")
-    parser.add_argument("--format", choices=("text", "json"), default="text",
-                        help="`json`: one object with each spec's robustness (infinities as "
-                             "the strings \"+inf\" and \"-inf\")")
+    parser.add_argument("--format", choices=("text", "json", "github"), default="text",
+                        help="`json`: one object with each spec's robustness (infinities and "
+                             "NaN as the strings \"+inf\", \"-inf\" and \"nan\"), or the list "
+                             "of diagnostics; `github`: diagnostics as Actions annotations")
 
 
 def encode(value: float) -> float | str:
-    """A robustness value as JSON data: a number, or "+inf" / "-inf"."""
+    """A robustness value as JSON data: a number, or "+inf" / "-inf" / "nan"."""
+    if math.isnan(value):
+        return "nan"
     if math.isinf(value):
         return "+inf" if value > 0 else "-inf"
     return value
@@ -57,23 +70,37 @@ def _text(value: float) -> str:
 
 
 def run(args: argparse.Namespace, io: IOStreams) -> int:
-    specs = load_specs(args.file, args.spec, io, all_when_several=True)
+    def report(error: StlError, counted: str | None) -> int:
+        if args.format == "json":
+            io.out.write(render_json(error.diagnostics) + "\n")
+        elif args.format == "github":
+            io.out.write(render_github(error.diagnostics))
+        else:
+            io.err.write(render_text(error.diagnostics, error.sources, colour=io.colour()))
+            if counted is not None:
+                n = len(error.diagnostics)
+                io.err.write(f"{printable(counted)}: {n} error{'s' if n != 1 else ''}\n")
+        return EXIT_ERRORS
+
+    try:
+        program = load(args.file)
+    except OSError as exc:
+        return _cannot_read(io, args.file, exc)
+    except StlError as exc:
+        return report(exc, None)
+    specs = pick_specs(program, args.spec, args.file, io, all_when_several=True)
     if isinstance(specs, int):
         return specs
     kernels = [Kernel(spec) for spec in specs]
-    needed = {name for k in kernels for _, name in k.reads}
     try:
-        trace = read_trace(args.trace, specs[0].schema, needed)  # one schema per file
+        trace = _read(args.trace, specs, {name for k in kernels for _, name in k.reads}, io)
     except OSError as exc:
-        io.err.write(f"error: cannot read `{args.trace}`: {exc.strerror or exc}\n")
-        return EXIT_USAGE
+        return _cannot_read(io, args.trace, exc)
     except StlError as exc:
-        io.err.write(render_text(exc.diagnostics, exc.sources, colour=use_colour(io.err)))
-        n = len(exc.diagnostics)
-        io.err.write(f"{args.trace}: {n} error{'s' if n != 1 else ''}\n")
-        return EXIT_ERRORS
-    signals = {k.spec.name: np.asarray(k.signal(trace.columns), dtype=np.float64)
-               for k in kernels}
+        return report(exc, STDIN_NAME if args.trace == "-" else args.trace)
+    with np.errstate(all="ignore"):  # 0 / 0 in a spec is NaN, as documented, not a warning
+        signals = {k.spec.name: np.asarray(k.signal(trace.columns), dtype=np.float64)
+                   for k in kernels}
     if args.format == "json":
         result: dict[str, Any] = {}
         for name, sig in signals.items():
@@ -82,7 +109,7 @@ def run(args: argparse.Namespace, io: IOStreams) -> int:
                 entry["signal"] = [encode(float(v)) for v in sig]
             result[name] = entry
         io.out.write(json.dumps({"file": args.file, "trace": args.trace, "steps": trace.steps,
-                                 "specs": result}, indent=2) + "\n")
+                                 "specs": result}, indent=2, allow_nan=False) + "\n")
     elif args.signal:
         io.out.write(",".join(["step", *signals]) + "\n")
         for t in range(trace.steps):
@@ -92,3 +119,15 @@ def run(args: argparse.Namespace, io: IOStreams) -> int:
         for name, sig in signals.items():
             io.out.write(f"{name}: {_text(float(sig[0]))}\n")
     return EXIT_OK
+
+
+def _read(path: str, specs: list[Spec], needed: set[str], io: IOStreams) -> Trace:
+    schema = specs[0].schema  # one schema per file
+    if path == "-":
+        return read_csv(io.stdin, STDIN_NAME, schema, needed)
+    return read_trace(path, schema, needed)
+
+
+def _cannot_read(io: IOStreams, path: str, exc: OSError) -> int:
+    io.err.write(f"error: cannot read `{printable(path)}`: {exc.strerror or exc}\n")
+    return EXIT_USAGE
