@@ -21,7 +21,7 @@ import sys
 import time
 import traceback
 import typing
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict
 from pathlib import Path
 from typing import IO, Any
@@ -110,37 +110,52 @@ def resolve_config(args: argparse.Namespace) -> RunConfig:
 
 
 # -- the stages ----------------------------------------------------------------------------------
+# Each stage has one marker, the file whose presence means "done": dataset.npz (collect),
+# model.pt (train), eval/results.json (evaluate). It is published last (`mbrl.outputs`), so a
+# kill never leaves a marker beside missing or half-written files; files without their marker
+# are leftovers of an unfinished run and are replaced, not refused.
+def _refuse_existing(marker: Path, overwrite: bool, hint: str = "pass --overwrite to replace "
+                     "it") -> None:
+    """Fail before any work when the marker exists (and at publication, in a race)."""
+    from stlc.files import refuse_special
+
+    refuse_special(marker)
+    if marker.exists() and not overwrite:
+        raise UsageError(f"`{marker}` already exists; {hint}")
+
+
 def do_collect(config: RunConfig, out: Path, *, overwrite: bool, progress: bool,
                io: IO[str]) -> Path:
     from mbrl.data import collect, save_dataset
     from mbrl.envs import get_adapter
 
-    if out.exists() and not overwrite:
-        raise UsageError(f"`{out}` already exists; pass --overwrite to replace it")
+    _refuse_existing(out, overwrite)
     c = config.collect
     dataset = collect(get_adapter(config.task), c.n_traj, c.collect_seed,
                       action_repeat=c.action_repeat, max_steps=c.max_steps or None,
                       progress=progress)
-    save_dataset(dataset, out, overwrite=overwrite)
+    save_dataset(dataset, out, overwrite=overwrite)  # no-clobber: one of two racers wins
     io.write(f"collected {len(dataset)} transitions from {c.n_traj} trajectories "
              f"in {dataset.metadata['collect_seconds']:.1f} s -> {out}\n")
     return out
 
 
+def _json_writer(data: Any) -> Callable[[Path], object]:
+    text = json.dumps(data, indent=1)
+    return lambda tmp: tmp.write_text(text, encoding="utf-8")
+
+
 def do_train(config: RunConfig, data: Path, out: Path, *, overwrite: bool, progress: bool,
              io: IO[str]) -> Path:
-    from mbrl.data import atomic_write, load_dataset
+    from mbrl.data import load_dataset
     from mbrl.envs import get_adapter
-    from mbrl.model import save_checkpoint, train_model
-    from mbrl.plots import plot_losses
+    from mbrl.model import checkpoint_writer, train_model
+    from mbrl.outputs import publish_stage
+    from mbrl.plots import draw_losses, write_png
 
-    if out.exists() and not overwrite:
-        raise UsageError(f"`{out}` already exists; pass --overwrite to replace it")
+    _refuse_existing(out, overwrite)
     adapter = get_adapter(config.task)
-    dataset = load_dataset(data)
-    if dataset.metadata.get("task") != config.task:
-        raise UsageError(f"`{data}` holds data for task `{dataset.metadata.get('task')}`, "
-                         f"not `{config.task}`")
+    dataset = load_dataset(data, adapter)
     result = train_model(dataset, config.train, model_action=adapter.model_action,
                          model_inputs=list(adapter.model_inputs), progress=progress)
     history = result.history()
@@ -150,12 +165,13 @@ def do_train(config: RunConfig, data: Path, out: Path, *, overwrite: bool, progr
             "train": asdict(config.train), "state_labels": list(adapter.state_labels),
             "best_epoch": result.best_epoch,
             "best_val_loss": result.val_loss[result.best_epoch], "val_rmse": result.val_rmse}
-    save_checkpoint(result.model, out, metadata=meta, overwrite=overwrite)
-    losses = out.with_name(out.stem + "_losses.json")
-    atomic_write(losses, lambda tmp: tmp.write_text(json.dumps(history, indent=1)),
-                 overwrite=True)
-    plot_losses([(config.task, history)], out.with_name(out.stem + "_losses.png"),
-                title=f"{config.task}: dynamics model loss")
+    publish_stage(
+        out, checkpoint_writer(result.model, meta),
+        [(out.with_name(out.stem + "_losses.json"), _json_writer(history)),
+         (out.with_name(out.stem + "_losses.png"),
+          lambda tmp: write_png(draw_losses([(config.task, history)],
+                                            f"{config.task}: dynamics model loss"), tmp))],
+        overwrite=overwrite)
     io.write(f"trained {len(result.val_loss)} epochs (best {result.best_epoch + 1}, val MSE "
              f"{result.val_loss[result.best_epoch]:.2e}) in {result.seconds:.1f} s -> {out}\n")
     return out
@@ -163,24 +179,23 @@ def do_train(config: RunConfig, data: Path, out: Path, *, overwrite: bool, progr
 
 def do_evaluate(config: RunConfig, model: Path, out: Path, *, overwrite: bool, progress: bool,
                 io: IO[str], mapper: Any = None) -> dict[str, Any]:
-    from mbrl.data import atomic_write
     from mbrl.envs import get_adapter
     from mbrl.evaluate import (
         compile_kernel,
         evaluate,
         markdown_table,
         results_json,
-        save_trajectories,
+        write_trajectories,
     )
     from mbrl.model import load_checkpoint
-    from mbrl.plots import plot_episodes
+    from mbrl.outputs import publish_stage
+    from mbrl.plots import draw_episodes, write_png
 
     results_path = out / "results.json"
-    if results_path.exists() and not overwrite:
-        raise UsageError(f"`{results_path}` already exists; pass --overwrite or another --out")
+    _refuse_existing(results_path, overwrite, "pass --overwrite or another --out")
     adapter = get_adapter(config.task)
     kernel = compile_kernel(adapter, config.plan.spec, "numpy")  # spec errors before any work
-    if not model.is_file():
+    if not model.exists():
         raise UsageError(f"no model at `{model}`; run `mbrl train {config.task}` first")
     _, meta = load_checkpoint(model)
     if meta.get("task") != config.task:
@@ -199,27 +214,76 @@ def do_evaluate(config: RunConfig, model: Path, out: Path, *, overwrite: bool, p
     cfg = {"n_traj": meta.get("n_traj"), "iterations": config.plan.iterations,
            "samples": config.plan.samples, "horizon": config.plan.horizon}
     table = markdown_table([("ours", cfg, report["summary"])], config.task)
-    out.mkdir(parents=True, exist_ok=True)
-    atomic_write(results_path, lambda tmp: tmp.write_text(json.dumps(report, indent=1)),
-                 overwrite=overwrite)
-    (out / "results.md").write_text(f"# {config.task}\n\n{table}", encoding="utf-8")
-    save_trajectories(results, out / "trajectories.npz")
-    plot_episodes(adapter, kernel, [r.states for r in results], out / "episodes.png")
+    markdown = f"# {config.task}\n\n{table}"
+    publish_stage(
+        results_path, _json_writer(report),
+        [(out / "results.md", lambda tmp: tmp.write_text(markdown, encoding="utf-8")),
+         (out / "trajectories.npz", lambda tmp: write_trajectories(results, tmp)),
+         (out / "episodes.png",
+          lambda tmp: write_png(draw_episodes(adapter, kernel, [r.states for r in results]),
+                                tmp))],
+        overwrite=overwrite, hint="pass --overwrite or another --out")
     io.write(table)
     return report
 
 
-def _run_dir(args: argparse.Namespace, task: str) -> Path:
-    run_dir: Path = args.run_dir or Path("runs") / task
-    if run_dir.exists() and any(run_dir.iterdir()) and not args.overwrite:
-        raise UsageError(f"run directory `{run_dir}` is not empty; pass another --run-dir "
-                         "or --overwrite")
-    return run_dir
+RUN_MARKERS = ("eval/results.json", "model.pt", "dataset.npz")
+"""the stage markers of a run directory, last stage first (the order they are retired in)"""
+
+
+def _run_stages(run_dir: Path, config: RunConfig, overwrite: bool) -> list[str]:
+    """The stages `mbrl run` does in `run_dir`: all of them in a new (or empty) folder or with
+    --overwrite; in the folder of an unfinished run with the same settings, those whose marker
+    is missing (a killed run is resumed). Anything else is refused before any work."""
+    config_file = run_dir / "config.toml"
+    if overwrite or not run_dir.exists() or not any(run_dir.iterdir()):
+        return ["collect", "train", "evaluate"]
+    hint = "pass another --run-dir, or --overwrite to redo it"
+    if (run_dir / "eval" / "results.json").exists():
+        raise UsageError(f"run directory `{run_dir}` is not empty: it holds a finished run; "
+                         + hint)
+    try:
+        same = config_file.read_text(encoding="utf-8") == config.to_toml()
+    except (OSError, UnicodeDecodeError):
+        raise UsageError(f"run directory `{run_dir}` is not empty and holds no mbrl run "
+                         f"(`config.toml`); {hint}") from None
+    if not same:
+        raise UsageError(f"run directory `{run_dir}` is not empty: it holds an unfinished run "
+                         f"with other settings (`{config_file}`); {hint}")
+    done = {"collect": (run_dir / "dataset.npz").exists(),
+            "train": (run_dir / "model.pt").exists()}
+    return [s for s in ("collect", "train", "evaluate") if not done.get(s)]
+
+
+def do_run(config: RunConfig, run_dir: Path, *, overwrite: bool, progress: bool,
+           io: IO[str]) -> None:
+    from stlc.files import publish_text
+
+    todo = _run_stages(run_dir, config, overwrite)
+    if overwrite:  # later stages first: no marker may outlive what it was made from
+        for name in RUN_MARKERS:
+            marker = run_dir / name
+            if marker.is_file() or marker.is_symlink():
+                marker.unlink()
+    publish_text(run_dir / "config.toml", config.to_toml(), overwrite=True)
+    data, model = run_dir / "dataset.npz", run_dir / "model.pt"
+    for stage in ("collect", "train"):
+        if stage not in todo:
+            io.write(f"{stage}: done before with these settings, kept "
+                     f"{data if stage == 'collect' else model}\n")
+    if "collect" in todo:
+        do_collect(config, data, overwrite=overwrite, progress=progress, io=io)
+    if "train" in todo:
+        do_train(config, data, model, overwrite=overwrite, progress=progress, io=io)
+    do_evaluate(config, model, run_dir / "eval", overwrite=overwrite, progress=progress, io=io)
+    io.write(f"results in {run_dir}/\n")
 
 
 def dispatch(args: argparse.Namespace, io: IO[str]) -> int:
-    from mbrl.data import atomic_write
+    from mbrl.extras import MBRL_MODULES, require
 
+    for module in MBRL_MODULES:  # before any work (and before anything imports them)
+        require(module, extra="mbrl", by=f"`mbrl {args.command}`")
     if args.command == "reproduce":
         from mbrl.reproduce import reproduce_command
 
@@ -237,17 +301,8 @@ def dispatch(args: argparse.Namespace, io: IO[str]) -> int:
         do_evaluate(config, args.model or task_dir / "model.pt", args.out or task_dir / "eval",
                     overwrite=args.overwrite, progress=progress, io=io)
     else:
-        run_dir = _run_dir(args, config.task)
-        run_dir.mkdir(parents=True, exist_ok=True)
-        atomic_write(run_dir / "config.toml", lambda t: t.write_text(config.to_toml()),
-                     overwrite=True)
-        data = do_collect(config, run_dir / "dataset.npz", overwrite=args.overwrite,
-                          progress=progress, io=io)
-        model = do_train(config, data, run_dir / "model.pt", overwrite=args.overwrite,
-                         progress=progress, io=io)
-        do_evaluate(config, model, run_dir / "eval", overwrite=args.overwrite,
-                    progress=progress, io=io)
-        io.write(f"results in {run_dir}/\n")
+        do_run(config, args.run_dir or task_dir, overwrite=args.overwrite, progress=progress,
+               io=io)
     return EXIT_OK
 
 
@@ -255,8 +310,11 @@ def main(argv: Sequence[str] | None = None, out: IO[str] | None = None,
          err: IO[str] | None = None) -> int:
     from mbrl.data import DatasetError
     from mbrl.envs import UnknownTaskError
+    from mbrl.errors import CheckpointError, TrainingError
     from mbrl.evaluate import SpecNotFoundError
+    from mbrl.extras import missing_extra
     from stlc.diagnostics import StlError, render_text, use_colour
+    from stlc.files import OutputError
 
     out = out or sys.stdout
     err = err or sys.stderr
@@ -273,13 +331,19 @@ def main(argv: Sequence[str] | None = None, out: IO[str] | None = None,
     except StlError as exc:
         err.write(render_text(exc.diagnostics, exc.sources, colour=use_colour(err)))
         return EXIT_ERRORS
-    except (UsageError, ConfigError, DatasetError, UnknownTaskError, SpecNotFoundError) as exc:
+    except (UsageError, ConfigError, DatasetError, CheckpointError, TrainingError, OutputError,
+            UnknownTaskError, SpecNotFoundError) as exc:
         err.write(f"mbrl: error: {exc}\n")
         return EXIT_USAGE
     except KeyboardInterrupt:
         err.write("mbrl: interrupted\n")
         return 130
-    except Exception:  # a bug in mbrl: say so, with the trace for the report
+    except Exception as exc:
+        missing = missing_extra(exc, by=f"`mbrl {args.command}`")
+        if missing is not None:  # MissingExtraError, or an extra imported deep below
+            err.write(f"mbrl: error: {missing}\n")
+            return EXIT_USAGE
+        # a bug in mbrl: say so, with the trace for the report
         err.write("mbrl: internal error (a bug in mbrl, please report it):\n")
         err.write(traceback.format_exc())
         return EXIT_BUG

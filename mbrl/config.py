@@ -3,19 +3,22 @@
 What goes in: a task's TOML file (`mbrl/configs/<task>.toml`, the paper's Table I values as
 defaults) or a user's own file with the same sections, then command-line overrides.
 What comes out: a `RunConfig` whose sections go to `collect`, `train_model`, the planner and
-`evaluate`. The field docstrings are read from this source (and `mbrl.model.TrainConfig`'s) to
-become the `--help` of every flag, so the documentation cannot drift from the code.
+`evaluate`. The field docstrings are read from this source to become the `--help` of every
+flag, so the documentation cannot drift from the code. Nothing here imports torch, so
+`mbrl --help` works without the `mbrl` extra.
 
 File format::
 
     task = "cartpole"
     [collect]   # CollectConfig fields
-    [train]     # mbrl.model.TrainConfig fields
+    [train]     # TrainConfig fields (the dynamics model, `mbrl.model`)
     [plan]      # PlanConfig fields
     [evaluate]  # EvalConfig fields
 
-Unknown sections or keys, and values of the wrong type, are errors (`ConfigError`) naming the
-file and the key, with close matches.
+Unknown sections or keys, values of the wrong type or out of range (non-finite numbers,
+negative seeds, unknown activations), a `task` other than the command's, and a file that is not
+UTF-8 TOML (or nested too deeply, or over 1 MiB) are errors (`ConfigError`) naming the file and
+the key, with close matches.
 """
 
 from __future__ import annotations
@@ -24,6 +27,9 @@ import ast
 import difflib
 import inspect
 import itertools
+import math
+import os
+import stat
 import textwrap
 import tomllib
 import typing
@@ -33,11 +39,36 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from mbrl.model import TrainConfig
-
 
 class ConfigError(Exception):
     """A config file or override that does not fit the config dataclasses."""
+
+
+ACTIVATIONS = ("relu", "tanh", "silu")
+"""the hidden activations `mbrl.model.DynamicsModel` knows"""
+
+@dataclass
+class TrainConfig:
+    """How the dynamics model is built and trained."""
+
+    hidden: list[int] = field(default_factory=lambda: [200, 200])
+    """hidden layer widths of the MLP (the paper: two layers of 200)"""
+    activation: str = "relu"
+    """hidden activation: relu, tanh or silu"""
+    lr: float = 1e-3
+    """Adam learning rate"""
+    weight_decay: float = 0.0
+    """Adam weight decay"""
+    batch_size: int = 256
+    """mini-batch size"""
+    max_epochs: int = 100
+    """upper bound on passes over the training split"""
+    patience: int = 10
+    """stop after this many epochs without a better validation loss"""
+    val_fraction: float = 0.1
+    """share of the transitions held out for validation"""
+    train_seed: int = 0
+    """seed of the split, the initial weights and the batch order"""
 
 
 @dataclass
@@ -206,11 +237,21 @@ def default_config_path(task: str) -> Path | None:
 
 
 def load_config(task: str | None = None, path: str | Path | None = None) -> RunConfig:
-    """The task's shipped defaults, then the user's file on top (either may be absent)."""
+    """The task's shipped defaults, then the user's file on top (either may be absent).
+
+    A file whose `task` names another task than `task` is an error (`ConfigError`), not
+    silently applied to the wrong task or ignored.
+    """
     config: RunConfig | None = None
     if path is not None:
         data = _read(Path(path))
-        task = task or data.get("task")
+        named = data.get("task")
+        if named is not None and not isinstance(named, str):
+            raise ConfigError(f"{path}: `task` must be a task name such as \"cartpole\"")
+        if task is not None and named is not None and named != task:
+            raise ConfigError(f"{path}: the file is for task `{named}`, but the command names "
+                              f"`{task}`; remove `task` from the file or run it for `{named}`")
+        task = task or named
         if not isinstance(task, str):
             raise ConfigError(f"{path}: name the task (`task = \"cartpole\"`) or pass it")
     if task is None:
@@ -223,13 +264,32 @@ def load_config(task: str | None = None, path: str | Path | None = None) -> RunC
     return config
 
 
+MAX_CONFIG_BYTES = 1 << 20
+"""a config file is a few hundred bytes; anything above 1 MiB is not one"""
+
+
 def _read(path: Path) -> dict[str, Any]:
+    """The TOML table of `path`; every way a file can be unreadable is a `ConfigError`."""
     try:
-        return tomllib.loads(path.read_text(encoding="utf-8"))
+        if not stat.S_ISREG(os.stat(path).st_mode):  # a FIFO or a device would block or run on
+            raise ConfigError(f"cannot read config `{path}`: not a regular file")
+        with open(path, "rb") as fh:
+            raw = fh.read(MAX_CONFIG_BYTES + 1)
     except OSError as exc:
-        raise ConfigError(f"cannot read config `{path}`: {exc.strerror}") from None
+        raise ConfigError(f"cannot read config `{path}`: {exc.strerror or exc}") from None
+    if len(raw) > MAX_CONFIG_BYTES:
+        raise ConfigError(f"{path}: larger than {MAX_CONFIG_BYTES >> 20} MiB; not a config file")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: not UTF-8 text (byte 0x{raw[exc.start]:02x} at offset "
+                          f"{exc.start})") from None
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: invalid TOML: {exc}") from None
+    except RecursionError:
+        raise ConfigError(f"{path}: invalid TOML: nested too deeply") from None
 
 
 def flag_fields() -> list[tuple[str, str, Any, str]]:
@@ -256,7 +316,8 @@ def apply_overrides(config: RunConfig, overrides: dict[str, Any]) -> RunConfig:
 
 _POSITIVE = ("n_traj", "action_repeat", "batch_size", "max_epochs", "horizon", "iterations",
              "episodes", "workers")
-_NON_NEGATIVE = ("max_steps", "patience", "episode_steps", "weight_decay", "smooth")
+_NON_NEGATIVE = ("max_steps", "patience", "episode_steps", "weight_decay", "smooth",
+                 "collect_seed", "train_seed", "plan_seed", "eval_seed")
 
 
 def validate(config: RunConfig) -> RunConfig:
@@ -264,6 +325,9 @@ def validate(config: RunConfig) -> RunConfig:
     problems = []
     for section in SECTIONS:
         for key, value in asdict(getattr(config, section)).items():
+            if isinstance(value, float) and not math.isfinite(value):
+                problems.append(f"`{section}.{key}` must be a finite number, not {value}")
+                continue
             if key in _POSITIVE and value < 1:
                 problems.append(f"`{section}.{key}` must be at least 1, not {value}")
             if key in _NON_NEGATIVE and value < 0:
@@ -279,6 +343,9 @@ def validate(config: RunConfig) -> RunConfig:
         problems.append("`train.lr` must be positive")
     if any(h < 1 for h in config.train.hidden):
         problems.append("`train.hidden` widths must be at least 1")
+    if config.train.activation not in ACTIVATIONS:
+        problems.append(f"`train.activation`: unknown activation `{config.train.activation}`"
+                        + _suggest(config.train.activation, list(ACTIVATIONS)))
     from mbrl.optim import check_optimizer_name
 
     try:

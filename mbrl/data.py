@@ -16,16 +16,23 @@ The random controller draws each action uniformly from the box. With `action_rep
 holds each draw for `k` consecutive steps (a uniform action changes every step and its effect
 averages out: in MountainCar independent uniform actions never get past x ~ 0.2, held ones climb
 the hill, so the model sees the states near the goal that the planner needs).
+
+`load_dataset(path, adapter)` trusts nothing in the file: it opens the zip once, refuses
+encrypted or non-`.npy` members and headers whose shape does not fit the member's size (before
+allocating anything), and checks every array against the others and against the task adapter
+(2-D real `states`/`actions`/`next_states` with the adapter's widths, finite values, at least
+two rows, a JSON-object `metadata` of that task). Any failure is one `DatasetError` naming the
+file and what is wrong. `save_dataset` publishes with `stlc.files.publish`: atomic, and never
+over an existing file unless asked (of two concurrent writers exactly one wins).
 """
 
 from __future__ import annotations
 
 import json
-import os
 import platform
-import sys
-import tempfile
 import time
+import zipfile
+import zlib
 from dataclasses import dataclass, field
 from importlib import metadata as importlib_metadata
 from pathlib import Path
@@ -34,6 +41,8 @@ from typing import Any
 import numpy as np
 
 from mbrl.envs.base import TaskAdapter
+from mbrl.progress import bar
+from stlc.files import publish
 
 FORMAT_VERSION = 1
 _ARRAYS = ("states", "actions", "next_states", "episode")
@@ -42,7 +51,7 @@ _PACKAGES = ("stlc", "numpy", "torch", "gymnasium", "mujoco", "gymnasium-robotic
 
 
 class DatasetError(Exception):
-    """A dataset file that is missing, malformed, or would be overwritten."""
+    """A dataset file that is missing, unreadable, malformed, or not for the task."""
 
 
 @dataclass
@@ -81,8 +90,6 @@ def collect(
     progress: bool = True,
 ) -> Dataset:
     """Run `n_traj` episodes of the uniform random controller and return their transitions."""
-    from tqdm import tqdm
-
     if n_traj < 1:
         raise ValueError("n_traj must be at least 1")
     if action_repeat < 1:
@@ -95,8 +102,8 @@ def collect(
     episode: list[int] = []
     started = time.perf_counter()
     try:
-        for i in tqdm(range(n_traj), desc=f"collect {adapter.name}", unit="traj",
-                      disable=not progress, file=sys.stderr):
+        for i in bar(range(n_traj), desc=f"collect {adapter.name}", unit="traj",
+                     enabled=progress):
             obs, _ = env.reset(seed=seed + i)
             state = adapter.state_from_obs(obs)
             step = 0
@@ -139,57 +146,132 @@ def collect(
     )
 
 
-def atomic_write(path: Path, write: Any, *, overwrite: bool = False, suffix: str = "") -> None:
-    """Call `write(tmp_path)`, then rename onto `path`: a crash never leaves a half file there."""
-    path = Path(path)
-    if path.exists() and not overwrite:
-        raise DatasetError(f"`{path}` already exists; pass --overwrite to replace it")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix or ".tmp", dir=path.parent)
-    os.close(fd)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; the result should look like any file
-    try:
-        write(Path(tmp))
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+def _write_npz(dataset: Dataset, tmp: Path) -> None:
+    with open(tmp, "wb") as fh:  # a file object stops numpy from appending `.npz`
+        np.savez(fh, states=dataset.states, actions=dataset.actions,
+                 next_states=dataset.next_states, episode=dataset.episode,
+                 metadata=np.array(json.dumps(dataset.metadata)))
 
 
 def save_dataset(dataset: Dataset, path: str | Path, *, overwrite: bool = False) -> Path:
-    """Write `dataset` to `path` (`.npz`); refuses to replace an existing file unless asked."""
+    """Write `dataset` to `path` (`.npz`), atomically; refuses an existing file unless asked
+    (`stlc.files.OutputError`)."""
     path = Path(path)
-
-    def write(tmp: Path) -> None:
-        with open(tmp, "wb") as fh:  # a file object stops numpy from appending `.npz`
-            np.savez(fh, states=dataset.states, actions=dataset.actions,
-                     next_states=dataset.next_states, episode=dataset.episode,
-                     metadata=np.array(json.dumps(dataset.metadata)))
-
-    atomic_write(path, write, overwrite=overwrite, suffix=".npz")
+    publish(path, lambda tmp: _write_npz(dataset, tmp), overwrite=overwrite)
     return path
 
 
-def load_dataset(path: str | Path) -> Dataset:
-    """Read a dataset written by `save_dataset`, checking its arrays agree with each other."""
-    path = Path(path)
-    if not path.is_file():
-        raise DatasetError(f"no dataset at `{path}`; run `mbrl collect` first")
+MAX_METADATA_CHARS = 1 << 20
+"""the metadata is a few hundred characters of JSON; more is not a dataset of ours"""
+
+
+def _read_member(archive: zipfile.ZipFile, name: str, where: str) -> np.ndarray:
+    """One `.npy` member, its header checked against its size before anything is allocated."""
     try:
-        with np.load(path, allow_pickle=False) as data:
-            missing = [k for k in (*_ARRAYS, "metadata") if k not in data.files]
+        info = archive.getinfo(f"{name}.npy")
+    except KeyError:
+        raise DatasetError(f"{where}: `{name}` is not an `.npy` array") from None
+    if info.flag_bits & 0x1:
+        raise DatasetError(f"{where}: `{name}` is encrypted")
+    with archive.open(info) as fh:
+        version = np.lib.format.read_magic(fh)
+        if version == (1, 0):
+            shape, fortran, dtype = np.lib.format.read_array_header_1_0(fh)
+        elif version in ((2, 0), (3, 0)):
+            shape, fortran, dtype = np.lib.format.read_array_header_2_0(fh)
+        else:
+            raise DatasetError(f"{where}: `{name}` has an unknown `.npy` version {version}")
+        if dtype.hasobject:
+            raise DatasetError(f"{where}: `{name}` holds Python objects, not numbers")
+        count = int(np.prod(shape, dtype=object))
+        if count * dtype.itemsize > info.file_size - fh.tell():
+            raise DatasetError(f"{where}: `{name}` is truncated (its header promises more "
+                               "data than the member holds)")
+        data = fh.read(count * dtype.itemsize)
+    if len(data) != count * dtype.itemsize:
+        raise DatasetError(f"{where}: `{name}` is truncated")
+    array = np.frombuffer(data, dtype=dtype, count=count)
+    return array.reshape(shape, order="F" if fortran else "C").copy()
+
+
+def _real_matrix(arrays: dict[str, np.ndarray], name: str, width: int | None, what: str,
+                 where: str) -> np.ndarray:
+    a = arrays[name]
+    if a.ndim != 2:
+        raise DatasetError(f"{where}: `{name}` must be 2-D (rows x {what}), not "
+                           f"{a.ndim}-D {a.shape}")
+    if not (np.issubdtype(a.dtype, np.floating) or np.issubdtype(a.dtype, np.integer)) \
+            or a.dtype == np.bool_:
+        raise DatasetError(f"{where}: `{name}` must hold real numbers, not {a.dtype}")
+    if width is not None and a.shape[1] != width:
+        raise DatasetError(f"{where}: `{name}` has {a.shape[1]} columns, but the task has "
+                           f"{width} {what}")
+    with np.errstate(all="ignore"):
+        finite = np.isfinite(a)
+    if not finite.all():
+        row, col = (int(i) for i in np.argwhere(~finite)[0])
+        raise DatasetError(f"{where}: `{name}` holds {a[row, col]} at row {row}, column {col}; "
+                           "a dataset must be finite")
+    return a.astype(np.float32)
+
+
+def load_dataset(path: str | Path, adapter: TaskAdapter | None = None) -> Dataset:
+    """Read a dataset written by `save_dataset`, checking its arrays agree with each other
+    and, given `adapter`, with the task (`DatasetError` otherwise)."""
+    path = Path(path)
+    where = f"`{path}`"
+    if not path.exists():
+        raise DatasetError(f"no dataset at {where}; run `mbrl collect` first")
+    if not path.is_file():
+        raise DatasetError(f"{where} is not a regular file")
+    try:
+        with zipfile.ZipFile(path) as archive:
+            names = {n.removesuffix(".npy") for n in archive.namelist()}
+            missing = [k for k in (*_ARRAYS, "metadata") if k not in names]
             if missing:
-                raise DatasetError(f"`{path}` is not an mbrl dataset: missing "
+                raise DatasetError(f"{where} is not an mbrl dataset: missing "
                                    + ", ".join(f"`{k}`" for k in missing))
-            arrays = {k: data[k] for k in _ARRAYS}
-            meta = json.loads(str(data["metadata"]))
-    except (OSError, ValueError) as exc:
-        raise DatasetError(f"cannot read dataset `{path}`: {exc}") from None
-    n = arrays["states"].shape[0]
-    if any(arrays[k].shape[0] != n for k in _ARRAYS) \
-            or arrays["states"].shape != arrays["next_states"].shape:
-        raise DatasetError(f"`{path}`: arrays disagree in length or width")
-    return Dataset(arrays["states"], arrays["actions"], arrays["next_states"],
-                   arrays["episode"], meta)
+            arrays = {k: _read_member(archive, k, where) for k in (*_ARRAYS, "metadata")}
+    except DatasetError:
+        raise
+    except zipfile.BadZipFile:
+        raise DatasetError(f"{where} is not an `.npz` dataset (empty, truncated or not a zip "
+                           "file)") from None
+    except OSError as exc:
+        raise DatasetError(f"cannot read {where}: {exc.strerror or exc}") from None
+    except (ValueError, EOFError, RuntimeError, NotImplementedError, zlib.error) as exc:
+        # numpy's header parser and zipfile's decompressors on a damaged member
+        why = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise DatasetError(f"{where} is damaged: {why}") from None
+    meta_array = arrays["metadata"]
+    if meta_array.shape != () or meta_array.dtype.kind != "U" \
+            or len(str(meta_array)) > MAX_METADATA_CHARS:
+        raise DatasetError(f"{where}: `metadata` must be one JSON string")
+    try:
+        meta = json.loads(str(meta_array))
+    except ValueError:
+        meta = None
+    if not isinstance(meta, dict):
+        raise DatasetError(f"{where}: `metadata` is not a JSON object")
+    task = adapter.name if adapter is not None else None
+    if task is not None and meta.get("task") != task:
+        raise DatasetError(f"{where} holds data for task `{meta.get('task')}`, not `{task}`")
+    state_dim = adapter.state_dim if adapter is not None else None
+    action_dim = adapter.action_dim if adapter is not None else None
+    states = _real_matrix(arrays, "states", state_dim, "state entries", where)
+    actions = _real_matrix(arrays, "actions", action_dim, "action entries", where)
+    next_states = _real_matrix(arrays, "next_states", states.shape[1], "state entries", where)
+    episode = arrays["episode"]
+    if episode.ndim != 1 or not np.issubdtype(episode.dtype, np.integer):
+        raise DatasetError(f"{where}: `episode` must be a 1-D array of integers")
+    n = len(states)
+    if any(len(a) != n for a in (actions, next_states, episode)):
+        raise DatasetError(f"{where}: arrays disagree in length (states {n}, actions "
+                           f"{len(actions)}, next_states {len(next_states)}, episode "
+                           f"{len(episode)})")
+    if n < 2:
+        raise DatasetError(f"{where} holds {n} transition{'s' if n != 1 else ''}; training "
+                           "needs at least 2 (one to fit, one to validate)")
+    if episode.min() < 0:
+        raise DatasetError(f"{where}: `episode` numbers must not be negative")
+    return Dataset(states, actions, next_states, episode.astype(np.int64), meta)

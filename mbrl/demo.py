@@ -32,8 +32,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--episodes", type=int, default=3, help="evaluation episodes")
     args = parser.parse_args(argv)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    import torch
+    from mbrl.extras import MissingExtraError, require
 
+    try:
+        torch = require("torch", extra="mbrl", by="`make demo`")
+    except MissingExtraError as exc:
+        print(f"mbrl demo: error: {exc}", file=sys.stderr)
+        return 2
     torch.set_num_threads(1)  # tiny batches: threads cost more than they give
     from mbrl.cli import main as mbrl_main
 

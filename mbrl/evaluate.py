@@ -18,7 +18,6 @@ from __future__ import annotations
 import math
 import multiprocessing
 import os
-import sys
 import time
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor
@@ -186,11 +185,11 @@ def _worker_state(task: str, checkpoint: str, spec: str) -> tuple[TaskAdapter, A
     return adapter, model, compile_kernel(adapter, spec, "numpy")
 
 
-def run_job(job: EpisodeJob) -> EpisodeResult:
+def run_job(job: EpisodeJob, on_step: Callable[[], None] | None = None) -> EpisodeResult:
     adapter, model, kernel = _worker_state(job.task, job.checkpoint, job.plan.spec)
     planner = make_planner(adapter, model, job.plan, job.offset)
     return run_episode(adapter, planner, kernel, job.seed, max_steps=job.max_steps,
-                       history=job.plan.history)
+                       history=job.plan.history, on_step=on_step)
 
 
 EpisodeMapper = Callable[[Callable[[EpisodeJob], EpisodeResult], Sequence[EpisodeJob]],
@@ -209,33 +208,54 @@ def evaluate(task: str, checkpoint: str | Path, plan: PlanConfig, *, episodes: i
              eval_seed: int, workers: int = 1, max_steps: int = 0,
              progress: bool = True, mapper: EpisodeMapper | None = None) -> list[EpisodeResult]:
     """K episodes (sequential, or in a `spawn` process pool when `workers > 1`; `mapper`,
-    e.g. `mbrl.reproduce`'s Ray runner, replaces both and must yield results in job order)."""
-    from tqdm import tqdm
+    e.g. `mbrl.reproduce`'s Ray runner, replaces both and must yield results in job order).
+
+    The progress bar counts control steps (an episode of CartPole is 200 plans): in this
+    process it ticks after every step, from a pool or a mapper by whole episodes.
+    """
+    from mbrl.progress import bar
 
     jobs = [EpisodeJob(task, str(checkpoint), plan, eval_seed + k, k, max_steps)
             for k in range(episodes)]
-    bar = tqdm(total=episodes, desc=f"evaluate {task}", unit="ep", disable=not progress,
-               file=sys.stderr)
+    limit = None  # steps per episode, when known: the bar's total
+    if progress:
+        known = [n for n in (max_steps, get_adapter(task).time_limit) if n]
+        limit = min(known) if known else None
+    steps = bar(total=episodes * limit if limit else None, desc=f"evaluate {task}",
+                unit="step", enabled=progress)
     results: list[EpisodeResult] = []
+
+    def finished(result: EpisodeResult, ticked: int) -> None:
+        results.append(result)
+        steps.update(result.steps - ticked)
+        if limit and steps.total is not None:  # an episode that ended early needs no more
+            steps.total -= limit - result.steps
+            steps.refresh()
+        steps.set_postfix(episodes=f"{len(results)}/{episodes}",
+                          last=f"rho={result.robustness:.3g}")
+
     try:
         if mapper is not None:
             for result in mapper(run_job, jobs):
-                results.append(result)
-                bar.update()
+                finished(result, 0)
         elif workers <= 1:
             for job in jobs:
-                results.append(run_job(job))
-                bar.update()
-                bar.set_postfix(last=f"rho={results[-1].robustness:.3g}")
+                ticked = [0]
+
+                def tick(ticked: list[int] = ticked) -> None:
+                    ticked[0] += 1
+                    steps.update()
+
+                result = run_job(job, on_step=tick)
+                finished(result, ticked[0])
         else:
             context = multiprocessing.get_context("spawn")
             with ProcessPoolExecutor(workers, mp_context=context,
                                      initializer=_init_worker) as pool:
                 for result in pool.map(run_job, jobs):
-                    results.append(result)
-                    bar.update()
+                    finished(result, 0)
     finally:
-        bar.close()
+        steps.close()
     return results
 
 
@@ -302,14 +322,23 @@ def results_json(task: str, config: dict[str, Any],
             "episodes": [r.row() for r in results], "paper": PAPER.get(task)}
 
 
-def save_trajectories(results: Sequence[EpisodeResult], path: Path) -> None:
-    """The executed states and actions of every episode, for plots (`ep<k>_states`...)."""
+def write_trajectories(results: Sequence[EpisodeResult], path: Path) -> None:
+    """The executed states and actions of every episode (`ep<k>_states`...) into exactly
+    `path` (for `mbrl.outputs.publish_stage`)."""
     arrays: dict[str, np.ndarray] = {}
     for k, r in enumerate(results):
         arrays[f"ep{k}_states"] = r.states
         arrays[f"ep{k}_actions"] = r.actions
-    with open(path, "wb") as fh:
+    with open(path, "wb") as fh:  # a file object stops numpy from appending `.npz`
         np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]
+
+
+def save_trajectories(results: Sequence[EpisodeResult], path: Path, *,
+                      overwrite: bool = True) -> Path:
+    """`write_trajectories` published atomically at `path` (for plots)."""
+    from stlc.files import publish
+
+    return publish(path, lambda tmp: write_trajectories(results, tmp), overwrite=overwrite)
 
 
 __all__ = ["PAPER", "EpisodeResult", "evaluate", "make_planner", "markdown_table",

@@ -7,6 +7,12 @@ the next state `(N, S)` in raw units, a loss history (per-epoch train and valida
 normalised units), and a checkpoint file (weights, normalisers, config) that loads with
 `torch.load(weights_only=True)`.
 
+Training that never reaches a finite validation loss (a learning rate that blows up, data
+that is not finite) raises `TrainingError` instead of saving a model of NaNs. A checkpoint is
+read only with weights-only loading and checked against its own architecture (keys, shapes,
+finite values) before any layer is built; anything else, a file carrying code included, is a
+`CheckpointError` naming the file.
+
 As in the paper: targets are `s' - s`; inputs and targets are standardised with the training
 split's mean and std; the loss is the MSE; Adam on random mini-batches; the rest of the data is
 a validation split. We stop early when the validation loss has not improved for `patience`
@@ -19,10 +25,11 @@ from __future__ import annotations
 import copy
 import json
 import math
-import sys
+import pickle
 import time
+import warnings
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -30,39 +37,20 @@ import numpy as np
 import torch
 from torch import nn
 
-from mbrl.data import Dataset, atomic_write
+from mbrl.config import ACTIVATIONS, TrainConfig
+from mbrl.data import Dataset
+from mbrl.errors import CheckpointError, TrainingError
+from mbrl.progress import bar
+from stlc.files import publish
 
 CHECKPOINT_VERSION = 1
 _STD_FLOOR = 1e-6  # a constant input (a goal that never moves) must not divide by zero
 
 
-@dataclass
-class TrainConfig:
-    """How the dynamics model is built and trained."""
-
-    hidden: list[int] = field(default_factory=lambda: [200, 200])
-    """hidden layer widths of the MLP (the paper: two layers of 200)"""
-    activation: str = "relu"
-    """hidden activation: relu, tanh or silu"""
-    lr: float = 1e-3
-    """Adam learning rate"""
-    weight_decay: float = 0.0
-    """Adam weight decay"""
-    batch_size: int = 256
-    """mini-batch size"""
-    max_epochs: int = 100
-    """upper bound on passes over the training split"""
-    patience: int = 10
-    """stop after this many epochs without a better validation loss"""
-    val_fraction: float = 0.1
-    """share of the transitions held out for validation"""
-    train_seed: int = 0
-    """seed of the split, the initial weights and the batch order"""
-
-
 _ACTIVATIONS: dict[str, Callable[[], nn.Module]] = {
     "relu": nn.ReLU, "tanh": nn.Tanh, "silu": nn.SiLU,
 }
+assert tuple(_ACTIVATIONS) == ACTIVATIONS, "mbrl.config.ACTIVATIONS must list these"
 
 
 class DynamicsModel(nn.Module):
@@ -141,9 +129,10 @@ def train_model(dataset: Dataset, config: TrainConfig, *,
                 model_action: Callable[[np.ndarray], np.ndarray] = lambda a: a,
                 model_inputs: Sequence[bool] | None = None,
                 progress: bool = True) -> TrainResult:
-    """Fit a `DynamicsModel` to `dataset` (Adam on the MSE of normalised deltas)."""
-    from tqdm import tqdm
+    """Fit a `DynamicsModel` to `dataset` (Adam on the MSE of normalised deltas).
 
+    Raises `TrainingError` when no epoch reaches a finite validation loss.
+    """
     if len(dataset) < 2:
         raise ValueError("the dataset needs at least two transitions")
     started = time.perf_counter()
@@ -169,9 +158,8 @@ def train_model(dataset: Dataset, config: TrainConfig, *,
     train_curve: list[float] = []
     val_curve: list[float] = []
     best, best_epoch, best_state = math.inf, -1, copy.deepcopy(model.state_dict())
-    bar = tqdm(range(config.max_epochs), desc="train", unit="epoch", disable=not progress,
-               file=sys.stderr)
-    for epoch in bar:
+    epochs = bar(range(config.max_epochs), desc="train", unit="epoch", enabled=progress)
+    for epoch in epochs:
         model.train()
         perm = torch.randperm(len(x_train), generator=generator)
         total = 0.0
@@ -187,12 +175,17 @@ def train_model(dataset: Dataset, config: TrainConfig, *,
             val = float(torch.mean((model(x_val) - y_val) ** 2))
         train_curve.append(total / len(x_train))
         val_curve.append(val)
-        bar.set_postfix(train=f"{train_curve[-1]:.2e}", val=f"{val:.2e}")
+        epochs.set_postfix(train=f"{train_curve[-1]:.2e}", val=f"{val:.2e}")
         if val < best:
             best, best_epoch, best_state = val, epoch, copy.deepcopy(model.state_dict())
         elif epoch - best_epoch >= config.patience:
             break
-    bar.close()
+    epochs.close()
+    if best_epoch < 0:
+        raise TrainingError(
+            f"training diverged: no epoch of {len(val_curve)} reached a finite validation loss "
+            f"(last: {val_curve[-1]:g}); lower `train.lr` (now {config.lr:g}) or check that "
+            "the data are finite")
     model.load_state_dict(best_state)
     model.eval()
     with torch.no_grad():
@@ -203,10 +196,10 @@ def train_model(dataset: Dataset, config: TrainConfig, *,
                        time.perf_counter() - started, [float(r) for r in rmse])
 
 
-def save_checkpoint(model: DynamicsModel, path: str | Path, *, metadata: dict[str, Any],
-                    overwrite: bool = False) -> Path:
-    """Weights + normalisers (buffers) + the architecture, in plain types for weights_only."""
-    path = Path(path)
+def checkpoint_writer(model: DynamicsModel,
+                      metadata: dict[str, Any]) -> Callable[[Path], None]:
+    """`write(path)` saving weights + normalisers (buffers) + the architecture, in plain types
+    for weights_only (for `stlc.files.publish` and `mbrl.outputs.publish_stage`)."""
     payload = {
         "version": CHECKPOINT_VERSION,
         "state_dict": model.state_dict(),
@@ -215,23 +208,156 @@ def save_checkpoint(model: DynamicsModel, path: str | Path, *, metadata: dict[st
         # JSON keeps the metadata to types `weights_only` accepts, whatever the caller put in
         "metadata": json.dumps(metadata),
     }
-    atomic_write(path, lambda tmp: torch.save(payload, tmp), overwrite=overwrite, suffix=".pt")
+    return lambda path: torch.save(payload, path)
+
+
+def save_checkpoint(model: DynamicsModel, path: str | Path, *, metadata: dict[str, Any],
+                    overwrite: bool = False) -> Path:
+    """Write the checkpoint atomically (`stlc.files.publish`): without `overwrite` an existing
+    file is never replaced (`OutputError`), and of two concurrent writers exactly one wins."""
+    path = Path(path)
+    publish(path, checkpoint_writer(model, metadata), overwrite=overwrite)
     return path
 
 
+_CODE_MARKERS = ("Unsupported global", "unsupported GLOBAL", "call reduce")
+"""phrases of torch's weights-only refusals that mean the pickle names a callable (code)"""
+_CODE_OPCODES = frozenset({"GLOBAL", "STACK_GLOBAL", "INST", "OBJ", "REDUCE", "NEWOBJ",
+                           "NEWOBJ_EX"})
+
+
+def _raw_pickle_has_code(path: Path, limit: int = 1 << 24) -> bool:
+    """Whether `path` is a bare pickle (not torch's zip) whose opcodes import or call
+    something; read with `pickletools.genops`, which decodes and never executes."""
+    import pickletools
+
+    try:
+        with open(path, "rb") as fh:
+            raw = fh.read(limit)
+        return any(op.name in _CODE_OPCODES for op, _, _ in pickletools.genops(raw))
+    except Exception:  # not a pickle at all (random bytes): no code found
+        return False
+
+
+def _read_payload(path: Path) -> Any:
+    try:
+        if not path.is_file():
+            raise CheckpointError(f"no model at `{path}`" if not path.exists()
+                                  else f"`{path}` is not a regular file")
+        with warnings.catch_warnings():  # torch warns about pickle protocols of odd files
+            warnings.simplefilter("ignore")
+            return torch.load(path, map_location="cpu", weights_only=True)
+    except CheckpointError:
+        raise
+    except pickle.UnpicklingError as exc:
+        # torch's own message advises turning the check off; we never pass that on
+        if any(word in str(exc) for word in _CODE_MARKERS) or _raw_pickle_has_code(path):
+            raise CheckpointError(f"`{path}`: refused: the file contains code (a pickled "
+                                  "object), not just weights") from None
+        raise CheckpointError(f"`{path}`: not a model checkpoint (not a PyTorch file, or "
+                              "damaged)") from None
+    except OSError as exc:
+        raise CheckpointError(f"cannot read `{path}`: {exc.strerror or exc}") from None
+    except Exception:  # torch.load on a damaged file: EOFError, RuntimeError (zip), ...
+        raise CheckpointError(f"`{path}`: not a model checkpoint (empty, truncated or "
+                              "damaged)") from None
+
+
+def _expected_shapes(arch: dict[str, Any], n_selected: int) -> dict[str, tuple[int, ...]]:
+    """The state_dict shapes of `DynamicsModel(**arch)` feeding `n_selected` state inputs."""
+    state_dim, action_dim, hidden = arch["state_dim"], arch["action_dim"], arch["hidden"]
+    n_in = n_selected + action_dim
+    shapes: dict[str, tuple[int, ...]] = {}
+    width = n_in
+    for i, h in enumerate([*hidden, state_dim]):
+        shapes[f"net.{2 * i}.weight"] = (h, width)
+        shapes[f"net.{2 * i}.bias"] = (h,)
+        width = h
+    shapes.update({"input_index": (n_selected,), "in_mean": (n_in,), "in_std": (n_in,),
+                   "out_mean": (state_dim,), "out_std": (state_dim,)})
+    return shapes
+
+
+def _is_count(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and value >= 1
+
+
+def _check_payload(payload: Any, where: str) -> tuple[dict[str, Any], dict[str, torch.Tensor],
+                                                      list[bool], dict[str, Any]]:
+    """(architecture, state_dict, model_inputs mask, metadata), or `CheckpointError`."""
+    def bad(why: str) -> CheckpointError:
+        return CheckpointError(f"{where}: not a dynamics model checkpoint: {why}")
+
+    if not isinstance(payload, dict):
+        raise bad(f"it holds a {type(payload).__name__}, not a table")
+    missing = [k for k in ("version", "state_dict", "architecture", "metadata")
+               if k not in payload]
+    if missing:
+        raise bad("missing " + ", ".join(f"`{k}`" for k in missing))
+    if payload["version"] != CHECKPOINT_VERSION:
+        raise bad(f"format version {payload['version']!r}; this mbrl reads "
+                  f"{CHECKPOINT_VERSION}")
+    arch, state = payload["architecture"], payload["state_dict"]
+    if not isinstance(arch, dict) or not isinstance(state, dict) \
+            or not all(isinstance(v, torch.Tensor) for v in state.values()):
+        raise bad("`architecture` and `state_dict` must be tables (of tensors)")
+    if not (_is_count(arch.get("state_dim")) and _is_count(arch.get("action_dim"))
+            and isinstance(arch.get("hidden"), list)
+            and all(_is_count(h) for h in arch["hidden"])):
+        raise bad("`architecture` needs positive integers `state_dim`, `action_dim` and a "
+                  "list `hidden`")
+    if arch.get("activation") not in ACTIVATIONS:
+        raise bad(f"unknown activation `{arch.get('activation')}` (known: "
+                  f"{', '.join(ACTIVATIONS)})")
+    index = state.get("input_index")
+    if index is None or index.ndim != 1 or index.dtype != torch.int64:
+        raise bad("`input_index` must be a 1-D integer tensor")
+    selected = sorted(set(index.tolist()))
+    if selected != index.tolist() or not all(0 <= i < arch["state_dim"] for i in selected):
+        raise bad(f"`input_index` must list distinct state entries 0..{arch['state_dim'] - 1} "
+                  "in order")
+    expected = _expected_shapes(arch, len(selected))
+    if set(state) != set(expected):
+        gone, extra = sorted(set(expected) - set(state)), sorted(set(state) - set(expected))
+        raise bad("; ".join(([f"missing {', '.join(gone)}"] if gone else [])
+                            + ([f"unexpected {', '.join(extra)}"] if extra else [])))
+    for key, shape in expected.items():
+        if tuple(state[key].shape) != shape:
+            raise bad(f"`{key}` has shape {tuple(state[key].shape)}, the architecture needs "
+                      f"{shape}")
+        if key != "input_index" and not (state[key].is_floating_point()
+                                         and bool(torch.isfinite(state[key]).all())):
+            raise bad(f"`{key}` holds values that are not finite numbers")
+    if not (bool((state["in_std"] > 0).all()) and bool((state["out_std"] > 0).all())):
+        raise bad("the normalisers' standard deviations must be positive")
+    try:
+        metadata = json.loads(payload["metadata"])
+    except (TypeError, ValueError):
+        raise bad("`metadata` is not a JSON string") from None
+    if not isinstance(metadata, dict):
+        raise bad("`metadata` is not a JSON object")
+    mask = [i in set(selected) for i in range(arch["state_dim"])]
+    return arch, state, mask, metadata
+
+
 def load_checkpoint(path: str | Path) -> tuple[DynamicsModel, dict[str, Any]]:
-    """The model (in eval mode) and the metadata saved with it."""
-    payload = torch.load(Path(path), map_location="cpu", weights_only=True)
-    arch = payload["architecture"]
-    n_inputs = arch["state_dim"]
-    index = payload["state_dict"]["input_index"]
-    mask = [i in set(index.tolist()) for i in range(n_inputs)]
+    """The model (in eval mode) and the metadata saved with it.
+
+    Read with `torch.load(weights_only=True)` only; a file that is not a checkpoint written by
+    `save_checkpoint` (or one that carries code) raises `CheckpointError`.
+    """
+    path = Path(path)
+    arch, state, mask, metadata = _check_payload(_read_payload(path), f"`{path}`")
     model = DynamicsModel(arch["state_dim"], arch["action_dim"], arch["hidden"],
                           arch["activation"], mask)
-    model.load_state_dict(payload["state_dict"])
+    model.load_state_dict(state)
     model.eval()
-    return model, json.loads(payload["metadata"])
+    return model, metadata
 
 
 def config_dict(config: TrainConfig) -> dict[str, Any]:
     return asdict(config)
+
+
+__all__ = ["CheckpointError", "DynamicsModel", "TrainConfig", "TrainResult", "TrainingError",
+           "checkpoint_writer", "load_checkpoint", "save_checkpoint", "train_model"]

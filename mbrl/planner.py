@@ -138,13 +138,16 @@ class MPCPlanner:
             score = torch.where(torch.isnan(score), -math.inf, score)
             i = int(torch.argmax(score))
             per_generation.append(float(score[i]))
-            if per_generation[-1] > best_score:
+            # the first generation always sets a plan, even when every score is -inf (a
+            # violated bool spec) or NaN (a diverging model): there is always an action
+            if best_trace is None or per_generation[-1] > best_score:
                 best_score, best_u = per_generation[-1], u[i].numpy().copy()
                 best_trace = trace[i].clone()  # not a view that keeps all N traces alive
             opt.tell(u, -score.cpu())
         self._warm = self._shifted(opt.mean)
         self._step += 1
-        assert best_trace is not None
+        if best_trace is None:  # unreachable: iterations >= 1 is checked in __init__
+            raise RuntimeError("the planner ran no generation")
         plan = self._to_actions(torch.as_tensor(best_u, dtype=self.dtype).view(H, A))
         plan_np: np.ndarray = plan.cpu().numpy().astype(np.float64)
         self.last_plan = PlanInfo(plan_np, best_trace.cpu().numpy(), best_score,

@@ -4,16 +4,22 @@ What goes in: a training history (`TrainResult.history()` / `losses.json`), or e
 episodes with the task adapter and its numpy kernel.
 What comes out: PNG files. `plot_losses` is the paper's loss figure (train and validation MSE
 per epoch, log scale, one or more runs); `plot_episodes` draws every schema signal over time and
-the robustness of the executed trajectory so far (kernel at t = 0 on each prefix).
+the robustness of the executed trajectory so far (kernel at t = 0 on each prefix). Each file is
+published atomically (`stlc.files.publish`): a kill never leaves half a PNG. `draw_losses` /
+`draw_episodes` return the figure and `write_png` writes one to an exact path, for callers that
+publish several files together (`mbrl.outputs.publish_stage`).
 """
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from stlc.files import publish
 
 
 def _pyplot() -> Any:
@@ -25,9 +31,30 @@ def _pyplot() -> Any:
     return plt
 
 
+def write_png(fig: Any, path: str | Path) -> None:
+    """Write `fig` as PNG to exactly `path` (no suffix added), then free it."""
+    try:
+        fig.savefig(path, format="png")
+    finally:
+        _pyplot().close(fig)
+
+
+def _publish_png(fig: Any, path: str | Path, overwrite: bool) -> Path:
+    try:
+        return publish(Path(path), lambda tmp: write_png(fig, tmp), overwrite=overwrite)
+    finally:
+        _pyplot().close(fig)
+
+
 def plot_losses(histories: Sequence[tuple[str, dict[str, Any]]], path: str | Path,
-                title: str = "dynamics model loss") -> Path:
+                title: str = "dynamics model loss", *, overwrite: bool = True) -> Path:
     """`histories` = (label, {"train_loss": [...], "val_loss": [...], "best_epoch": k})."""
+    return _publish_png(draw_losses(histories, title), path, overwrite)
+
+
+def draw_losses(histories: Sequence[tuple[str, dict[str, Any]]],
+                title: str = "dynamics model loss") -> Any:
+    """The loss figure of `plot_losses` (a matplotlib Figure)."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(5, 3.4), dpi=120)
     for i, (label, h) in enumerate(histories):
@@ -45,10 +72,7 @@ def plot_losses(histories: Sequence[tuple[str, dict[str, Any]]], path: str | Pat
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return fig
 
 
 def robustness_so_far(kernel: Any, signals: np.ndarray) -> np.ndarray:
@@ -57,8 +81,15 @@ def robustness_so_far(kernel: Any, signals: np.ndarray) -> np.ndarray:
 
 
 def plot_episodes(adapter: Any, kernel: Any, episodes: Sequence[np.ndarray], path: str | Path,
-                  title: str = "", max_episodes: int = 5) -> Path:
+                  title: str = "", max_episodes: int = 5, *, overwrite: bool = True) -> Path:
     """Signals over time and robustness so far for the first `max_episodes` trajectories."""
+    return _publish_png(draw_episodes(adapter, kernel, episodes, title, max_episodes), path,
+                        overwrite)
+
+
+def draw_episodes(adapter: Any, kernel: Any, episodes: Sequence[np.ndarray], title: str = "",
+                  max_episodes: int = 5) -> Any:
+    """The episode figure of `plot_episodes` (a matplotlib Figure)."""
     plt = _pyplot()
     names = list(adapter.schema.names)
     shown = names[:6]
@@ -81,10 +112,7 @@ def plot_episodes(adapter: Any, kernel: Any, episodes: Sequence[np.ndarray], pat
     axes[-1].grid(alpha=0.3)
     fig.suptitle(title or f"{adapter.name}: closed-loop episodes", fontsize=10)
     fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return fig
 
 
 def report(task: str, runs: Sequence[tuple[str, Sequence[Path]]], out: Path) -> str:
@@ -162,7 +190,24 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not sep:
             parser.error(f"expected LABEL=EVAL_DIR, not {item!r}")
         pairs.append((label, [Path(f) for f in folder.split(",")]))
-    print(report(args.task, pairs, args.out), end="")
+    from mbrl.envs import UnknownTaskError
+    from mbrl.errors import CheckpointError
+    from mbrl.extras import missing_extra
+    from stlc.files import OutputError
+
+    try:
+        print(report(args.task, pairs, args.out), end="")
+    except (OSError, ValueError, KeyError, UnknownTaskError, CheckpointError,
+            OutputError) as exc:  # a folder that is not what `mbrl evaluate` wrote
+        why = f"missing {exc}" if isinstance(exc, KeyError) else str(exc)
+        print(f"mbrl.plots: error: {why}", file=sys.stderr)
+        return 2
+    except ImportError as exc:
+        missing = missing_extra(exc, by="`python -m mbrl.plots`")
+        if missing is None:
+            raise
+        print(f"mbrl.plots: error: {missing}", file=sys.stderr)
+        return 2
     return 0
 
 

@@ -44,6 +44,8 @@ from typing import IO, Any
 from mbrl.cli import UsageError, do_collect, do_evaluate, do_train
 from mbrl.config import RunConfig, apply_overrides, flag_fields, from_data, load_config, validate
 from mbrl.evaluate import PAPER, EpisodeJob, EpisodeMapper, EpisodeResult
+from mbrl.extras import MissingExtraError, require
+from stlc.files import publish_text
 
 TASKS: tuple[str, ...] = tuple(PAPER)  # the paper's order: cartpole ... parking
 
@@ -73,8 +75,7 @@ CHEAP: dict[str, dict[str, dict[str, Any]]] = {
 CRASH_TASKS = frozenset({"acc"})
 
 SETTINGS = ("paper", "cheap")
-RAY_MISSING = ("`--ray-address` needs Ray, which is not installed; install it with:\n"
-               "    pip install 'stlc[ray]'")
+RAY_MISSING = str(MissingExtraError("ray", "ray", "`--ray-address`"))
 BEGIN, END = "<!-- reproduce:begin -->", "<!-- reproduce:end -->"
 DOCS_HEADING = "## All tasks in one table (`mbrl reproduce`)\n\n"
 
@@ -229,10 +230,13 @@ def _outputs(run_dir: Path) -> dict[str, Path]:
 def stages_to_run(run: Run, run_dir: Path, *, force: bool,
                   redo: str | None = None) -> list[str]:
     """The stages to (re)do: from the first one not done with these settings (or `redo`,
-    whichever comes first) to the end.
+    whichever comes first) to the end. A stage is done when its output exists and
+    `stages.json` records it with these settings; the record is written after the output, so
+    an output without a record is a leftover of a killed run and is simply redone.
 
-    Raises `UsageError` where one of those would replace an output made with other settings
-    that neither `--force` nor `--redo` released, so a refused command has changed nothing."""
+    Raises `UsageError` where one of those would replace an output recorded with other
+    settings that neither `--force` nor `--redo` released, so a refused command has changed
+    nothing."""
     if force:
         return list(STAGES)
     released = STAGES.index(redo) if redo else len(STAGES)
@@ -244,11 +248,12 @@ def stages_to_run(run: Run, run_dir: Path, *, force: bool,
                 and done.get("config") == keys[stage]:
             continue
         for j, later in enumerate(STAGES[i:], i):  # every later stage depends on this one
-            if j < released and outputs[later].exists():
+            made = record.get(later)
+            if j < released and outputs[later].exists() and made \
+                    and made.get("config") != keys[later]:
                 raise UsageError(f"`{outputs[later]}` was made with other settings than this "
-                                 f"command's (or not finished); pass --redo {later} to redo "
-                                 "it and what follows, --force to redo everything, or "
-                                 "another --out")
+                                 f"command's; pass --redo {later} to redo it and what "
+                                 "follows, --force to redo everything, or another --out")
         return list(STAGES[i:])
     return []
 
@@ -256,14 +261,11 @@ def stages_to_run(run: Run, run_dir: Path, *, force: bool,
 def run_one(run: Run, run_dir: Path, todo: Sequence[str], *, progress: bool,
             mapper: EpisodeMapper | None, io: IO[str]) -> dict[str, Any]:
     """The `todo` stages (`stages_to_run`) into `run_dir`; the run's summary row."""
-    from mbrl.data import atomic_write
-
     record_path = run_dir / "stages.json"
     record = _load_record(record_path) if todo != list(STAGES) else {}
     keys, outputs = _stage_keys(run.config), _outputs(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
-    atomic_write(run_dir / "config.toml", lambda t: t.write_text(run.config.to_toml()),
-                 overwrite=True)
+    publish_text(run_dir / "config.toml", run.config.to_toml(), overwrite=True)
     for stage in STAGES:
         if stage not in todo:
             io.write(f"{run.task}/{run.name}: {stage} done before, skipped\n")
@@ -279,8 +281,7 @@ def run_one(run: Run, run_dir: Path, todo: Sequence[str], *, progress: bool,
                         progress=progress, io=io, mapper=mapper)
         record[stage] = {"config": keys[stage],
                          "seconds": round(time.perf_counter() - started, 2)}
-        atomic_write(record_path, lambda t: t.write_text(json.dumps(record, indent=1)),
-                     overwrite=True)
+        publish_text(record_path, json.dumps(record, indent=1), overwrite=True)
     report = json.loads(outputs["evaluate"].read_text(encoding="utf-8"))
     return summary_row(run, report, {s: record[s]["seconds"] for s in STAGES}, run_dir)
 
@@ -310,10 +311,7 @@ def summary_row(run: Run, report: dict[str, Any], seconds: dict[str, float],
 
 def ray_mapper(address: str) -> EpisodeMapper:
     """Episodes as Ray tasks (one CPU each), yielded in job order. Needs the `ray` extra."""
-    try:
-        import ray  # type: ignore[import-not-found]  # optional extra
-    except ImportError:
-        raise UsageError(RAY_MISSING) from None
+    ray: Any = require("ray", extra="ray", by="`--ray-address`")
     try:
         ray.init(address=None if address == "local" else address, ignore_reinit_error=True)
     except Exception as exc:  # a cluster that is not there, or a local one that did not start
@@ -414,8 +412,6 @@ def replace_block(text: str, block: str, where: str) -> str:
 
 def reproduce_command(args: argparse.Namespace, io: IO[str]) -> int:
     """`mbrl reproduce`: see the module docstring. Returns the exit code (0)."""
-    from mbrl.data import atomic_write
-
     if args.force and (args.resume or args.redo):
         raise UsageError("--force excludes --resume and --redo")
     runs = plan_runs(args)
@@ -444,14 +440,12 @@ def reproduce_command(args: argparse.Namespace, io: IO[str]) -> int:
     if made:
         base = args.docs.parent if args.write_docs else out
         table += "\n" + figure_lines(made, base)
-    atomic_write(out / "summary.json", lambda t: t.write_text(json.dumps(summary, indent=1)),
-                 overwrite=True)
-    atomic_write(out / "summary.md", lambda t: t.write_text(table, encoding="utf-8"),
-                 overwrite=True)
+    publish_text(out / "summary.md", table, overwrite=True)
+    publish_text(out / "summary.json", json.dumps(summary, indent=1), overwrite=True)  # last
     io.write(table)
     if args.write_docs:
         text = replace_block(_read_docs(args.docs), DOCS_HEADING + table, str(args.docs))
-        atomic_write(args.docs, lambda t: t.write_text(text, encoding="utf-8"), overwrite=True)
+        publish_text(args.docs, text, overwrite=True)
         io.write(f"table written into {args.docs}\n")
     io.write(f"summary in {out}/summary.json and summary.md\n")
     return 0
@@ -462,6 +456,8 @@ def _read_docs(path: Path) -> str:
         return path.read_text(encoding="utf-8")
     except OSError as exc:
         raise UsageError(f"cannot read `{path}`: {exc.strerror}") from None
+    except UnicodeDecodeError:
+        raise UsageError(f"cannot read `{path}`: not UTF-8 text") from None
 
 
 __all__ = ["CHEAP", "TASKS", "add_reproduce_parser", "markdown", "plan_runs", "ray_mapper",

@@ -3,7 +3,10 @@
 What goes in: a task name such as `"cartpole"`.
 What comes out: `get_adapter(name)` -> a `TaskAdapter` instance; `available_tasks()` lists the
 names. Unknown names raise `UnknownTaskError` with close matches, as gymnasium's registry does.
-A new task registers itself by adding one line to `TASKS` (or calling `register`).
+A new task registers itself by adding one line to `TASKS` (or calling `register`). A task
+whose optional dependencies are missing (`acc`/`parking`: highway-env, `fetchreach`:
+gymnasium-robotics and mujoco, every task: gymnasium) raises `mbrl.extras.MissingExtraError`
+with the `pip install` line.
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ import importlib
 import importlib.util
 
 from mbrl.envs.base import TaskAdapter
+from mbrl.extras import missing_extra
 
 TASKS: dict[str, str] = {
     "cartpole": "mbrl.envs.cartpole:CartPoleAdapter",
@@ -50,8 +54,14 @@ def get_adapter(name: str) -> TaskAdapter:
                 else f"; known tasks: {', '.join(f'`{k}`' for k in known)}")
         raise UnknownTaskError(f"unknown task `{name}`{hint}")
     module_name, cls_name = TASKS[name].split(":")
-    cls = getattr(importlib.import_module(module_name), cls_name)
-    adapter = cls()
+    try:
+        cls = getattr(importlib.import_module(module_name), cls_name)
+        adapter = cls()
+    except ModuleNotFoundError as exc:  # an optional dependency of this task's env
+        missing = missing_extra(exc, by=f"the `{name}` task")
+        if missing is None:
+            raise
+        raise missing from None
     assert isinstance(adapter, TaskAdapter)
     return adapter
 

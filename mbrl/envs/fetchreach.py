@@ -17,8 +17,7 @@ from typing import Any
 import numpy as np
 
 from mbrl.envs.base import TaskAdapter
-
-INSTALL_HINT = "pip install 'stlc[envs]'  (gymnasium-robotics==1.4.2, mujoco==3.11.0)"
+from mbrl.extras import require
 
 
 class FetchReachAdapter(TaskAdapter):
@@ -28,11 +27,9 @@ class FetchReachAdapter(TaskAdapter):
     state_keys = (("observation", 10), ("achieved_goal", 3), ("desired_goal", 3))
 
     def _make_env(self) -> Any:
-        try:
-            import gymnasium_robotics  # noqa: F401  (registers the Fetch envs on import)
-        except ImportError as exc:
-            raise ImportError(f"the `fetchreach` task needs gymnasium-robotics: "
-                              f"{INSTALL_HINT}") from exc
+        # gymnasium-robotics registers the Fetch envs on import; mujoco simulates them
+        require("mujoco", extra="envs", by="the `fetchreach` task")
+        require("gymnasium_robotics", extra="envs", by="the `fetchreach` task")
         return super()._make_env()
 
     def _action_box(self) -> tuple[np.ndarray, np.ndarray]:

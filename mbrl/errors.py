@@ -1,0 +1,19 @@
+"""The errors of the model stage that a command reports as one line and exit status 2.
+
+They live here, not in `mbrl.model`, so that the command line can catch them without importing
+torch (`mbrl --help` and a missing `mbrl` extra never load it). `mbrl.model` raises them and
+re-exports them.
+"""
+
+from __future__ import annotations
+
+
+class TrainingError(Exception):
+    """Training produced no usable model (no epoch with a finite validation loss)."""
+
+
+class CheckpointError(Exception):
+    """A checkpoint file that is missing, unreadable, refused, or not a dynamics model."""
+
+
+__all__ = ["CheckpointError", "TrainingError"]

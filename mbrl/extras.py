@@ -1,0 +1,76 @@
+"""Optional dependencies: a missing one is a one-line message with the exact `pip install` line.
+
+What goes in: the name of a module that an optional extra of `stlc` provides, and that extra.
+What comes out: the imported module, or `MissingExtraError` (an `ImportError`) whose message
+says what needs the module and how to install it, e.g.
+
+    the `acc` task needs `highway_env`, which is not installed: pip install 'stlc[envs]'
+
+The command lines catch `MissingExtraError` and exit with status 2, so a missing extra is never
+a traceback or an "internal error". `EXTRAS` maps each optional top-level module to its extra,
+so `missing_extra` can turn a `ModuleNotFoundError` raised anywhere below a command (a module
+that imports an extra at its top) into the same message.
+
+    >>> torch = require("torch", extra="mbrl", by="`mbrl train`")  # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import importlib
+from types import ModuleType
+
+EXTRAS: dict[str, str] = {
+    "torch": "mbrl",
+    "cma": "mbrl",
+    "gymnasium": "mbrl",
+    "tqdm": "mbrl",
+    "matplotlib": "mbrl",
+    "highway_env": "envs",
+    "pygame": "envs",
+    "gymnasium_robotics": "envs",
+    "mujoco": "envs",
+    "numba": "numba",
+    "ray": "ray",
+}
+"""optional top-level module -> the extra of `stlc` (pyproject.toml) that installs it"""
+
+MBRL_MODULES = ("torch", "cma", "gymnasium", "tqdm", "matplotlib")
+"""what every `mbrl` command needs: the `mbrl` extra"""
+
+
+class MissingExtraError(ImportError):
+    """An optional dependency is not installed; the message holds the `pip install` line."""
+
+    def __init__(self, module: str, extra: str, by: str = "this") -> None:
+        self.module, self.extra = module, extra
+        self.pip = f"pip install 'stlc[{extra}]'"
+        super().__init__(f"{by} needs `{module}`, which is not installed: {self.pip}",
+                         name=module)
+
+
+def require(module: str, *, extra: str, by: str = "this") -> ModuleType:
+    """Import `module` and return it, or raise `MissingExtraError` naming `extra`.
+
+    `by` says what needs it in the message ("the `acc` task", "`mbrl train`"). A module that is
+    installed but fails to import for another reason keeps its own error.
+    """
+    try:
+        return importlib.import_module(module)
+    except ModuleNotFoundError as exc:
+        missing = (exc.name or module).split(".")[0]
+        if missing != module.split(".")[0] and missing not in EXTRAS:
+            raise  # the module is there but broken: not a missing extra
+        raise MissingExtraError(missing, EXTRAS.get(missing, extra), by) from None
+
+
+def missing_extra(exc: BaseException, by: str = "this") -> MissingExtraError | None:
+    """The `MissingExtraError` for a `ModuleNotFoundError` of an optional module, else None."""
+    if isinstance(exc, MissingExtraError):
+        return exc
+    if not isinstance(exc, ModuleNotFoundError) or not exc.name:
+        return None
+    top = exc.name.split(".")[0]
+    return MissingExtraError(top, EXTRAS[top], by) if top in EXTRAS else None
+
+
+__all__ = ["EXTRAS", "MBRL_MODULES", "MissingExtraError", "missing_extra", "require"]
