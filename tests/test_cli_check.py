@@ -33,6 +33,7 @@ def run(*argv: str, err: io.StringIO | None = None) -> tuple[int, str, str]:
 @pytest.fixture(autouse=True)
 def no_colour(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("NO_COLOR", "1")
+    monkeypatch.delenv("FORCE_COLOR", raising=False)  # it would win over NO_COLOR
 
 
 def write(tmp_path: Path, name: str, text: str | bytes) -> str:

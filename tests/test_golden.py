@@ -37,6 +37,12 @@ EMITTED = re.compile(r"^(?:error|warning)\[(E\d{4})\]", re.MULTILINE)
 UPDATE = os.environ.get("STLC_UPDATE_GOLDEN") == "1"
 
 
+@pytest.fixture(autouse=True)
+def no_forced_colour(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A CI runner's FORCE_COLOR would win over the `NO_COLOR=1` the goldens are made with."""
+    monkeypatch.delenv("FORCE_COLOR", raising=False)
+
+
 @pytest.mark.parametrize("case", CASES, ids=lambda p: p.stem)
 def test_golden_output(case: Path, at_root: None) -> None:
     m = NAME.match(case.name)
