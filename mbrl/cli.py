@@ -149,6 +149,7 @@ def do_train(config: RunConfig, data: Path, out: Path, *, overwrite: bool, progr
              io: IO[str]) -> Path:
     from mbrl.data import load_dataset
     from mbrl.envs import get_adapter
+    from mbrl.errors import TrainingError
     from mbrl.model import checkpoint_writer, train_model
     from mbrl.outputs import publish_stage
     from mbrl.plots import draw_losses, write_png
@@ -156,8 +157,11 @@ def do_train(config: RunConfig, data: Path, out: Path, *, overwrite: bool, progr
     _refuse_existing(out, overwrite)
     adapter = get_adapter(config.task)
     dataset = load_dataset(data, adapter)
-    result = train_model(dataset, config.train, model_action=adapter.model_action,
-                         model_inputs=list(adapter.model_inputs), progress=progress)
+    try:
+        result = train_model(dataset, config.train, model_action=adapter.model_action,
+                             model_inputs=list(adapter.model_inputs), progress=progress)
+    except TrainingError as exc:
+        raise TrainingError(f"`{data}`: {exc}") from None
     history = result.history()
     meta = {"task": config.task, "dataset": str(data), "transitions": len(dataset),
             "n_traj": dataset.metadata.get("n_traj"),

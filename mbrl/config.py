@@ -344,8 +344,10 @@ def validate(config: RunConfig) -> RunConfig:
     if any(h < 1 for h in config.train.hidden):
         problems.append("`train.hidden` widths must be at least 1")
     if config.train.activation not in ACTIVATIONS:
-        problems.append(f"`train.activation`: unknown activation `{config.train.activation}`"
-                        + _suggest(config.train.activation, list(ACTIVATIONS)))
+        close = difflib.get_close_matches(config.train.activation, ACTIVATIONS, n=1)
+        problems.append(f"`train.activation`: unknown activation `{config.train.activation}` "
+                        f"(known: {', '.join(ACTIVATIONS)})"
+                        + (f"; did you mean `{close[0]}`?" if close else ""))
     from mbrl.optim import check_optimizer_name
 
     try:

@@ -2,14 +2,29 @@
 
 from __future__ import annotations
 
+import io
+import json
+import math
+import pickle
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
+from mbrl_cli import run_mbrl
 
 from mbrl.data import Dataset
-from mbrl.model import DynamicsModel, TrainConfig, load_checkpoint, save_checkpoint, train_model
+from mbrl.model import (
+    CheckpointError,
+    DynamicsModel,
+    TrainConfig,
+    TrainingError,
+    load_checkpoint,
+    save_checkpoint,
+    train_model,
+)
+from stlc.files import OutputError
 
 
 def toy_dataset(n: int = 2000, seed: int = 0) -> Dataset:
@@ -77,5 +92,132 @@ def test_checkpoint_round_trip(tmp_path: Path) -> None:
     s, a = torch.randn(5, 3), torch.randn(5, 1)
     torch.testing.assert_close(back.predict(s, a), model.predict(s, a))
     torch.load(path, weights_only=True)
-    with pytest.raises(Exception, match="exists"):
+    with pytest.raises(OutputError, match="exists"):
         save_checkpoint(model, path, metadata={})
+
+
+# -- training that diverges, and hostile checkpoints ------------------------------------------
+def test_training_without_a_finite_validation_loss_fails() -> None:
+    data = toy_dataset(200)
+    data.states[3, 0] = np.nan  # load_dataset refuses this; train_model must not save it either
+    with pytest.raises(TrainingError, match="no epoch of 2 reached a finite validation loss"):
+        train_model(data, TrainConfig(hidden=[8], max_epochs=2), progress=False)
+    with pytest.raises(TrainingError, match=r"lower `train\.lr`"):
+        train_model(toy_dataset(200), TrainConfig(hidden=[8], max_epochs=2, lr=1e30),
+                    progress=False)
+
+
+def test_diverging_training_is_exit_2_and_writes_nothing(tmp_path: Path) -> None:
+    data = tmp_path / "d.npz"
+    assert run_mbrl("collect", "cartpole", "--out", str(data), "--n-traj", "3", "--quiet")[0] == 0
+    code, _, err = run_mbrl("train", "cartpole", "--data", str(data), "--out",
+                            str(tmp_path / "m.pt"), "--hidden", "8", "--max-epochs", "2",
+                            "--lr", "1e30", "--quiet")
+    assert code == 2 and "diverged" in err and str(data) in err and "Traceback" not in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["d.npz"]
+
+
+class _Code:
+    """Unpickling this runs `open(path, "w")`: a stand-in for any code in a pickle."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = str(path)
+
+    def __reduce__(self) -> tuple[object, tuple[str, str]]:
+        return (open, (self.path, "w"))
+
+
+def _payload(model: DynamicsModel, **changes: object) -> dict[str, object]:
+    payload: dict[str, object] = {
+        "version": 1, "state_dict": model.state_dict(),
+        "architecture": {"state_dim": 4, "action_dim": 1, "hidden": [8], "activation": "relu"},
+        "metadata": json.dumps({"task": "cartpole"})}
+    payload.update(changes)
+    return {k: v for k, v in payload.items() if v is not None}
+
+
+def _save(payload: object) -> Callable[[Path], Path]:
+    def make(path: Path) -> Path:
+        torch.save(payload, path)
+        return path
+    return make
+
+
+def _raw(data: bytes) -> Callable[[Path], Path]:
+    def make(path: Path) -> Path:
+        path.write_bytes(data)
+        return path
+    return make
+
+
+MODEL = DynamicsModel(4, 1, [8])
+GOOD = io.BytesIO()
+torch.save(_payload(MODEL), GOOD)
+NAN_STATE = {**MODEL.state_dict(), "net.0.bias": torch.full((8,), math.nan)}
+WIDE = DynamicsModel(4, 1, [16]).state_dict()
+
+HOSTILE: dict[str, tuple[Callable[[Path], Path], str]] = {
+    "empty": (_raw(b""), "not a model checkpoint (empty, truncated or damaged)"),
+    "truncated": (_raw(GOOD.getvalue()[: len(GOOD.getvalue()) // 2]), "truncated"),
+    "random": (_raw(np.random.default_rng(0).bytes(4000)), "not a model checkpoint"),
+    "not a table": (_save([1, 2, 3]), "it holds a list, not a table"),
+    "missing keys": (_save(_payload(MODEL, architecture=None)), "missing `architecture`"),
+    "version": (_save(_payload(MODEL, version=99)), "format version 99"),
+    "shape mismatch": (_save(_payload(MODEL, state_dict=WIDE)),
+                       "`net.0.weight` has shape (16, 5), the architecture needs (8, 5)"),
+    "unknown activation": (_save(_payload(MODEL, architecture={
+        "state_dim": 4, "action_dim": 1, "hidden": [8], "activation": "gelu"})),
+        "unknown activation `gelu`"),
+    "absurd width": (_save(_payload(MODEL, architecture={
+        "state_dim": 4, "action_dim": 1, "hidden": [10**12], "activation": "relu"})),
+        "has shape (8, 5), the architecture needs (1000000000000, 5)"),
+    "missing tensor": (_save(_payload(MODEL, state_dict={
+        k: v for k, v in MODEL.state_dict().items() if k != "out_std"})), "missing out_std"),
+    "NaN weights": (_save(_payload(MODEL, state_dict=NAN_STATE)), "not finite numbers"),
+    "metadata": (_save(_payload(MODEL, metadata="[1]")), "`metadata` is not a JSON object"),
+    "other task": (_save(_payload(MODEL, metadata='{"task": "acc"}')),
+                   "is a model of task `acc`, not `cartpole`"),
+}
+
+
+@pytest.mark.parametrize("case", HOSTILE)
+def test_hostile_checkpoint_is_a_one_line_error(case: str, tmp_path: Path) -> None:
+    make, message = HOSTILE[case]
+    model = make(tmp_path / "m.pt")
+    code, _, err = run_mbrl("evaluate", "cartpole", "--model", str(model), "--out",
+                            str(tmp_path / "ev"), "--episodes", "1", "--horizon", "2",
+                            "--samples", "4", "--iterations", "1", "--episode-steps", "2",
+                            "--quiet")
+    assert code == 2, err
+    assert message in err and str(model) in err, err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert not (tmp_path / "ev").exists()
+
+
+@pytest.mark.parametrize("form", ["torch.save", "pickle"])
+def test_code_in_a_checkpoint_is_refused_plainly(form: str, tmp_path: Path) -> None:
+    ran = tmp_path / "code-ran"
+    model = tmp_path / "m.pt"
+    payload = _payload(MODEL, metadata=_Code(ran))
+    if form == "torch.save":
+        torch.save(payload, model)
+    else:
+        model.write_bytes(pickle.dumps(payload, protocol=4))
+    code, _, err = run_mbrl("evaluate", "cartpole", "--model", str(model), "--out",
+                            str(tmp_path / "ev"), "--quiet")
+    assert code == 2
+    assert err == (f"mbrl: error: `{model}`: refused: the file contains code (a pickled "
+                   "object), not just weights\n")
+    assert "weights_only" not in err and not ran.exists()  # no advice to turn the check off
+    with pytest.raises(CheckpointError, match="contains code"):
+        load_checkpoint(model)
+
+
+def test_checkpoints_never_clobber(tmp_path: Path) -> None:
+    path = save_checkpoint(MODEL, tmp_path / "m.pt", metadata={})
+    with pytest.raises(OutputError, match="already exists"):
+        save_checkpoint(MODEL, path, metadata={"x": 1})
+    assert load_checkpoint(path)[1] == {}
+    save_checkpoint(MODEL, path, metadata={"x": 1}, overwrite=True)
+    assert load_checkpoint(path)[1] == {"x": 1}
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.pt"]

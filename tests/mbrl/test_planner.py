@@ -1,5 +1,7 @@
 """The MPC planner on a toy linear system with hand-written objectives."""
 
+import math
+
 import numpy as np
 import pytest
 import torch
@@ -196,3 +198,17 @@ def test_bad_arguments_are_rejected_early() -> None:
         MPCPlanner(integrator, lambda t: t.sum(-1), -1.0, 1.0, 4, 1, 10).act(np.zeros(1))
     with pytest.raises(ValueError, match="dynamics returned shape"):
         MPCPlanner(lambda s, a: s[:1], reach_target, -1.0, 1.0, 4, 1, 10).act(np.zeros(1))
+
+
+@pytest.mark.parametrize("optimizer", sorted(OPTIMIZERS))
+@pytest.mark.parametrize("score", [math.nan, -math.inf])
+def test_every_plan_scoring_nan_or_minus_inf_still_acts(optimizer: str, score: float) -> None:
+    # NaN: a diverging model; -inf: a bool spec every plan violates. Both once failed an assert.
+    def flat(trace: torch.Tensor) -> torch.Tensor:
+        return torch.full(trace.shape[:1], score)
+
+    mpc = MPCPlanner(integrator, flat, -1.0, 1.0, horizon=3, iterations=2, samples=8,
+                     optimizer=optimizer, seed=0)
+    action = mpc.act(np.array([0.0]))
+    assert action.shape == (1,) and -1 <= action[0] <= 1
+    assert mpc.last_plan is not None and mpc.last_plan.robustness == -math.inf
