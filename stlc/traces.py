@@ -35,6 +35,7 @@ from __future__ import annotations
 import csv
 import difflib
 import errno
+import itertools
 import math
 import os
 import re
@@ -46,7 +47,7 @@ import zlib
 from collections.abc import Collection
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, BinaryIO
+from typing import IO, BinaryIO, NamedTuple
 
 import numpy as np
 
@@ -235,8 +236,7 @@ def _check_names(errors: _Errors, names: list[str], spans: list[Span | None], sc
 # --------------------------------------------------------------------------------------------
 
 
-@dataclass(frozen=True, slots=True)
-class _Line:
+class _Line(NamedTuple):
     number: int
     start: int  # offset of the line's first character in the normalised text
     text: str
@@ -273,14 +273,11 @@ class _Line:
 
 def _split_lines(text: str) -> list[_Line]:
     """The lines that hold data: `\\r\\n` and lone `\\r` end lines as `\\n` does, nothing else."""
-    lines: list[_Line] = []
-    offset = 0
-    for number, line in enumerate(text.split("\n"), start=1):
-        body = line.strip(_BLANKS)
-        if body and not body.startswith("#"):
-            lines.append(_Line(number, offset, line))
-        offset += len(line) + 1
-    return lines
+    raw = text.split("\n")
+    starts = itertools.accumulate((len(line) + 1 for line in raw), initial=0)
+    return [_Line(number, start, line)
+            for number, (start, line) in enumerate(zip(starts, raw, strict=False), start=1)
+            if (body := line.lstrip(_BLANKS)) and body[0] != "#"]
 
 
 def _fields(errors: _Errors, line: _Line, what: str) -> list[str] | None:
@@ -339,24 +336,26 @@ def _read_csv_text(path: str, text: str, schema: Schema, needed: Collection[str]
              for c in range(len(names))]
     shown = ["the index column" if c == index_col else f"column `{TIME_COLUMN}`"
              if c == time_col else f"signal `{printable(names[c])}`" for c in range(len(names))]
+    records = _records(errors, rows, len(names))
+    errors.raise_any(source)
     values = np.empty((len(rows), len(names)), dtype=np.float64)
-    for r, line in enumerate(rows, start=1):
-        row = _fields(errors, line, f"row {r}")
-        if row is None:
-            pass
-        elif len(row) != len(names):
-            errors.add("E0503", f"row {r} has {len(row)} value{'s' if len(row) != 1 else ''}, "
-                       f"but the header names {len(names)} columns", line.span,
-                       f"{len(row)} here", "every row needs one value per header column")
+    slow: list[int] = []  # columns with a value the fast conversion refuses: find each one
+    for c, column in enumerate(zip(*records, strict=True)):
+        converted = _convert(column, kinds[c])
+        if converted is None:
+            slow.append(c)
         else:
-            for c, field in enumerate(row):
-                value = _parse(field, kinds[c])
-                if isinstance(value, float):
-                    values[r - 1, c] = value
-                else:
-                    code, message, label, help = value
-                    errors.add(code, f"row {r}: " + message.format(
-                        field=printable(field), name=shown[c]), line.field_span(c), label, help)
+            values[:, c] = converted
+    for r, (line, record) in enumerate(zip(rows, records, strict=True) if slow else (), start=1):
+        for c in slow:
+            value = _parse(record[c].strip(_BLANKS), kinds[c])
+            if isinstance(value, float):
+                values[r - 1, c] = value
+            else:
+                code, message, label, help = value
+                errors.add(code, f"row {r}: " + message.format(
+                    field=printable(record[c].strip(_BLANKS)), name=shown[c]),
+                    line.field_span(c), label, help)
         if errors.full():
             break
     errors.raise_any(source)
@@ -375,6 +374,55 @@ def _read_csv_text(path: str, text: str, schema: Schema, needed: Collection[str]
     errors.raise_any(source)
     return Trace(path, {names[c]: values[:, c].copy() for c in signal_cols if c != time_col},
                  len(rows))
+
+
+def _records(errors: _Errors, rows: list[_Line], width: int) -> list[list[str]]:
+    """Each row's fields (E0509 for bad quoting, E0503 for a row of another width).
+
+    One `csv.reader` reads every row; only when it fails, or a quoted field swallowed a line
+    end, is each row read alone to say which."""
+    try:
+        records = list(csv.reader([line.text for line in rows], strict=True,
+                                  skipinitialspace=True))
+    except csv.Error:
+        records = []
+    if len(records) != len(rows):
+        records = [_fields(errors, line, f"row {r}") or []
+                   for r, line in enumerate(rows, start=1)]
+        if errors.items:
+            return records
+    for r, (line, record) in enumerate(zip(rows, records, strict=True), start=1):
+        if len(record) != width:
+            errors.add("E0503", f"row {r} has {len(record)} value"
+                       f"{'s' if len(record) != 1 else ''}, but the header names {width} "
+                       "columns", line.span, f"{len(record)} here",
+                       "every row needs one value per header column")
+            if errors.full():
+                break
+    return records
+
+
+_NOT_IN_NUMBERS = re.compile(r"[^0-9eE+\-. \t\n]")
+
+
+def _convert(column: tuple[str, ...], kind: str) -> np.ndarray | None:
+    """A whole column at once, or None when some value needs `_parse` to say what is wrong.
+
+    With only digits, `.`, `e`, `E`, signs and blanks in it, `float` takes exactly the
+    values `_NUMBER` describes (or raises), so the check is one scan of the column.
+    """
+    if kind == "bool":
+        table = {v: _BOOLS.get(v.strip(_BLANKS).lower()) for v in set(column)}
+        if None in table.values():
+            return None
+        return np.fromiter((table[v] for v in column), dtype=np.float64, count=len(column))
+    if _NOT_IN_NUMBERS.search("\n".join(column)):
+        return None
+    try:
+        values = np.fromiter(map(float, column), dtype=np.float64, count=len(column))
+    except ValueError:
+        return None
+    return values if np.isfinite(values).all() else None
 
 
 _Problem = tuple[str, str, str, str]  # code, message ({field}, {name}), label, help
