@@ -15,6 +15,7 @@ from importlib.resources.abc import Traversable
 from pathlib import Path
 
 from stlc.cli import EXIT_OK, EXIT_USAGE, IOStreams
+from stlc.diagnostics import printable
 
 CODE = re.compile(r"E\d{4}\Z")
 
@@ -32,7 +33,7 @@ def run(args: argparse.Namespace, io: IOStreams) -> int:
         swapped = [c for c in codes if sorted(c) == sorted(code)]
         close = (swapped + [c for c in difflib.get_close_matches(code, codes, n=3)
                             if c not in swapped])[:3]
-        io.err.write(f"error: unknown error code `{args.code}`\n")
+        io.err.write(f"error: unknown error code `{printable(str(args.code))}`\n")
         if close:
             io.err.write(f"help: did you mean {' or '.join(f'`{c}`' for c in close)}?\n")
         else:
