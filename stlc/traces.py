@@ -544,8 +544,8 @@ def _members(f: BinaryIO, path: str) -> tuple[zipfile.ZipFile, list[zipfile.ZipI
         raise refuse("not a .npz archive (no zip header)")
     entries, directory = _directory_size(f)
     if entries > MAX_NPZ_MEMBERS or directory > _MAX_DIRECTORY_BYTES:
-        raise refuse(f"the archive lists more than {MAX_NPZ_MEMBERS} members",
-                     "a trace holds one array per signal")
+        raise refuse(f"the archive's directory lists more than {MAX_NPZ_MEMBERS} members "
+                     "or is over 1 MiB", "a trace holds one array per signal")
     try:
         archive = zipfile.ZipFile(f)
         members = archive.infolist()

@@ -236,3 +236,23 @@ def _write(tmp_path: Path, text: str) -> Path:
     path = tmp_path / "t.csv"
     path.write_text(text, encoding="utf-8")
     return path
+
+
+def test_a_quote_left_open_is_located_not_joined_to_the_next_row(tmp_path: Path) -> None:
+    (d,) = errors(tmp_path, 'x,ok\n0.5,1\n"0.5,1\n0.25,0\n').diagnostics
+    assert (d.code, d.span.line) == ("E0509", 3)
+
+
+@pytest.mark.parametrize("column, bad", [(0, "abc"), (0, "1e999"), (1, "2"), (0, "")])
+def test_one_bad_value_in_a_long_column_is_found_and_located(tmp_path: Path, column: int,
+                                                              bad: str) -> None:
+    rows = [["0.5", "1"] for _ in range(1000)]
+    rows[699][column] = bad
+    (d,) = errors(tmp_path, "x,ok\n" + "".join(",".join(r) + "\n" for r in rows)).diagnostics
+    assert d.code in ("E0504", "E0506") and (d.span.line, d.span.column) == (701, 1 + 4 * column)
+    assert d.message.startswith("row 700: ")
+
+
+def test_errors_are_reported_in_row_order_across_columns(tmp_path: Path) -> None:
+    error = errors(tmp_path, "x,ok\n0,2\nabc,1\n0,yes\n")
+    assert [(d.span.line, d.span.column) for d in error.diagnostics] == [(2, 3), (3, 1), (4, 3)]
