@@ -1,18 +1,25 @@
 # Two entry points, each doing its own set-up in .venv:
 #   make demo   -- the main job
-#   make test   -- the test suite (what CI runs)
+#   make test   -- the test suite (what CI runs), then the install check (tests/install/)
+#
+# Every install takes the exact versions of constraints.txt. torch is pinned there to 2.13.0,
+# and pip takes whatever 2.13.0 build its index offers: the CPU build where one lies in pip's
+# find-links (as on the machines this project is developed on), PyPI's default elsewhere (the
+# CUDA build on Linux). For the CPU build anywhere: make test TORCH_INDEX=https://download.pytorch.org/whl/cpu
 PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+PIP := $(BIN)/pip install -q -c constraints.txt
+TORCH_INDEX ?=
 
-.PHONY: demo test lint clean
+.PHONY: demo test install-check lint constraints clean
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml constraints.txt
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
-	$(BIN)/pip install -q torch==2.13.0
-	$(BIN)/pip install -q -e '.[torch,mbrl,envs,test,dev,bench]'
+	$(if $(TORCH_INDEX),$(PIP) torch --index-url $(TORCH_INDEX))
+	$(PIP) -e '.[mbrl,envs,test,dev,bench,examples]'
 	touch $(STAMP)
 
 demo: $(STAMP)
@@ -21,9 +28,20 @@ demo: $(STAMP)
 	$(BIN)/python -m mbrl.demo
 
 test: $(STAMP)
-	$(BIN)/ruff check stlc mbrl tests benchmarks
+	$(BIN)/ruff check stlc mbrl tests benchmarks examples
 	$(BIN)/mypy
 	$(BIN)/python -m pytest -n 2 -q
+	$(MAKE) --no-print-directory install-check
+
+# What a stranger gets from `pip install`: the wheel in a clean virtualenv, used from a folder
+# outside the checkout (tests/install/check_wheel.py says what it checks).
+install-check: $(STAMP)
+	$(BIN)/python tests/install/check_wheel.py
+
+constraints: $(STAMP)
+	{ sed -n '1,3p' constraints.txt; $(BIN)/pip freeze --exclude-editable | grep -v '^stlc' \
+	  | sed 's/^torch==\([0-9.]*\)+cpu$$/torch==\1/'; } > constraints.txt.new
+	mv constraints.txt.new constraints.txt
 
 clean:
 	rm -rf $(VENV) build *.egg-info
