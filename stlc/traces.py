@@ -463,9 +463,10 @@ def _number_help(field: str) -> str:
 def _check_steps(errors: _Errors, column: np.ndarray, rows: list[_Line], col: int,
                  shown: str, help: str) -> None:
     """`column` must count steps: consecutive integers from its first value."""
-    expected = column[0] + np.arange(column.size)
-    whole = column == np.round(column)
-    off = np.flatnonzero((column != expected) | ~whole)
+    with np.errstate(all="ignore"):  # near the largest double, `expected` may overflow
+        expected = column[0] + np.arange(column.size)
+        whole = column == np.round(column)
+        off = np.flatnonzero((column != expected) | ~whole)
     if off.size:
         k = int(off[0])
         if not whole[k]:
@@ -483,9 +484,10 @@ def _check_steps(errors: _Errors, column: np.ndarray, rows: list[_Line], col: in
 def _check_times(errors: _Errors, column: np.ndarray, rows: list[_Line], col: int,
                  dt: float) -> None:
     """`column` must be `column[0] + k * dt` within `DT_TOLERANCE * dt`."""
-    expected = column[0] + dt * np.arange(column.size)
-    tolerance = DT_TOLERANCE * dt + 4 * np.spacing(np.abs(expected))
-    off = np.flatnonzero(np.abs(column - expected) > tolerance)
+    with np.errstate(all="ignore"):  # near the largest double, `expected` may overflow
+        expected = column[0] + dt * np.arange(column.size)
+        tolerance = DT_TOLERANCE * dt + 4 * np.finfo(np.float64).eps * np.abs(expected)
+        off = np.flatnonzero(~(np.abs(column - expected) <= tolerance))
     if off.size:
         k = int(off[0])
         errors.add("E0510", f"row {k + 1}: `time` is {column[k]:.12g}, but steps of dt = "

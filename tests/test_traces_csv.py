@@ -7,6 +7,7 @@ docs/traces.md is the contract; each rule there has a case here. Every file is w
 from __future__ import annotations
 
 import io
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -256,3 +257,11 @@ def test_one_bad_value_in_a_long_column_is_found_and_located(tmp_path: Path, col
 def test_errors_are_reported_in_row_order_across_columns(tmp_path: Path) -> None:
     error = errors(tmp_path, "x,ok\n0,2\nabc,1\n0,yes\n")
     assert [(d.span.line, d.span.column) for d in error.diagnostics] == [(2, 3), (3, 1), (4, 3)]
+
+
+@pytest.mark.parametrize("schema", [SCHEMA, TIMED], ids=["steps", "dt"])
+def test_time_near_the_largest_double_warns_nothing(tmp_path: Path, schema: Schema) -> None:
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        error = errors(tmp_path, "time,x,ok\n1.7976931348623157e308,0,1\n1.7e308,0,1\n", schema)
+    assert codes(error) == ["E0510"]
