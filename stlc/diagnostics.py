@@ -117,9 +117,9 @@ class StlError(Exception):
     def __init__(self, diagnostics: Sequence[Diagnostic], sources: Sequence[Source] = ()):
         self.diagnostics = tuple(diagnostics)
         self.sources = tuple(sources)
-        super().__init__(
-            "\n".join(f"{d.path or '<input>'}:{d.span.line}:{d.span.column}: "
-                      f"error[{d.code}]: {d.message}" for d in self.diagnostics)
+        super().__init__(  # one line per diagnostic, whatever the names hold
+            "\n".join(f"{printable(d.path) or '<input>'}:{d.span.line}:{d.span.column}: "
+                      f"error[{d.code}]: {printable(d.message)}" for d in self.diagnostics)
         )
 
 

@@ -341,3 +341,8 @@ def test_bytes_like_inputs_are_capped_too() -> None:
     with pytest.raises(StlError) as info:
         parse(big)
     assert info.value.diagnostics[0].code == "E0009"
+
+
+def test_stl_error_text_is_one_line_per_diagnostic() -> None:
+    error = StlError([Diagnostic("E0101", "unknown name `a\nb\x1b`", path="x\n.stl")])
+    assert str(error) == "x\\n.stl:0:0: error[E0101]: unknown name `a\\nb\\x1b`"
