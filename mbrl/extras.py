@@ -34,8 +34,8 @@ EXTRAS: dict[str, str] = {
 }
 """optional top-level module -> the extra of `stlc` (pyproject.toml) that installs it"""
 
-MBRL_MODULES = ("torch", "cma", "gymnasium", "tqdm", "matplotlib")
-"""what every `mbrl` command needs: the `mbrl` extra"""
+MBRL_MODULES = ("torch", "gymnasium", "tqdm", "matplotlib", "cma")
+"""what every `mbrl` command needs: the `mbrl` extra (cma last: it warns without matplotlib)"""
 
 
 class MissingExtraError(ImportError):
