@@ -18,7 +18,7 @@ import sys
 import traceback
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import IO, BinaryIO
+from typing import IO, BinaryIO, cast
 
 from stlc import __version__
 from stlc.diagnostics import ColourChoice, use_colour
@@ -34,14 +34,34 @@ COMMANDS: tuple[tuple[str, str], ...] = (
 EXIT_OK, EXIT_ERRORS, EXIT_USAGE, EXIT_BUG = 0, 1, 2, 101
 
 
+class _ProcessStdin:
+    """`sys.stdin.buffer`, found when first read rather than when `IOStreams` is made."""
+
+    def _stream(self) -> BinaryIO:
+        stream = getattr(sys.stdin, "buffer", None)
+        if stream is None:
+            raise OSError(0, "there is no standard input")
+        return cast(BinaryIO, stream)
+
+    def read(self, n: int = -1) -> bytes:
+        return self._stream().read(n)
+
+    def fileno(self) -> int:
+        return self._stream().fileno()
+
+    def __getattr__(self, name: str) -> object:
+        return getattr(self._stream(), name)
+
+
 @dataclass
 class IOStreams:
     """Where a command reads and writes; tests pass `io.StringIO`s (and an `io.BytesIO`)."""
 
     out: IO[str] = field(default_factory=lambda: sys.stdout)
     err: IO[str] = field(default_factory=lambda: sys.stderr)
-    stdin: BinaryIO = field(default_factory=lambda: sys.stdin.buffer)
-    """What a file argument `-` reads."""
+    stdin: BinaryIO = field(default_factory=lambda: cast(BinaryIO, _ProcessStdin()))
+    """What a file argument `-` reads: by default the process's standard input, looked up
+    only when read (an embedder's `sys.stdin` may be None, or text without a buffer)."""
     color: ColourChoice = "auto"
     """The `--color` choice; `main` sets it."""
 

@@ -306,3 +306,11 @@ def test_fmt_rewrite_refuses_special_files(tmp_path: Path) -> None:
 def test_fmt_refuses_a_folder_as_input(tmp_path: Path) -> None:
     status, _, err = run("fmt", str(tmp_path))
     assert status == 2 and "cannot read" in err
+
+
+def test_no_standard_input_is_an_io_error(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr("sys.stdin", None)
+    out, err = io.StringIO(), io.StringIO()
+    assert main(["check", "-"], IOStreams(out, err)) == 2
+    assert "cannot read `<stdin>`" in err.getvalue()
+    assert main(["check", "--help"], IOStreams(out, err)) == 0  # nothing else needs it
