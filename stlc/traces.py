@@ -503,6 +503,11 @@ def _check_times(errors: _Errors, column: np.ndarray, rows: list[_Line], col: in
 # --------------------------------------------------------------------------------------------
 
 _NPZ_HELP = "write it with numpy.savez(path, x=..., theta=...)"
+# What zipfile and numpy.lib.format raise on malformed archives and headers (a hostile file
+# reaches each of these); an OSError with an errno is the operating system's and propagates
+_MALFORMED = (zipfile.BadZipFile, zipfile.LargeZipFile, zlib.error, EOFError, ValueError,
+              NotImplementedError, RuntimeError, struct.error, OverflowError, IndexError,
+              KeyError)
 
 
 def _read_npz(f: BinaryIO, path: str, schema: Schema, needed: Collection[str]) -> Trace:
@@ -544,14 +549,18 @@ def _members(f: BinaryIO, path: str) -> tuple[zipfile.ZipFile, list[zipfile.ZipI
             raise refuse("a single .npy array, not a .npz archive",
                          "save the signals with numpy.savez(path, x=..., theta=...)")
         raise refuse("not a .npz archive (no zip header)")
-    entries, directory = _directory_size(f)
+    entries, directory, size = _directory_size(f)
     if entries > MAX_NPZ_MEMBERS or directory > _MAX_DIRECTORY_BYTES:
         raise refuse(f"the archive's directory lists more than {MAX_NPZ_MEMBERS} members "
                      "or is over 1 MiB", "a trace holds one array per signal")
     try:
         archive = zipfile.ZipFile(f)
         members = archive.infolist()
-    except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, ValueError) as exc:
+    except _MALFORMED as exc:
+        raise refuse(f"not a readable .npz file: {printable(str(exc))}") from None
+    except OSError as exc:
+        if exc.errno is not None:
+            raise
         raise refuse(f"not a readable .npz file: {printable(str(exc))}") from None
     if len(members) > MAX_NPZ_MEMBERS:
         raise refuse(f"the archive holds more than {MAX_NPZ_MEMBERS} members",
@@ -563,6 +572,10 @@ def _members(f: BinaryIO, path: str) -> tuple[zipfile.ZipFile, list[zipfile.ZipI
             problems.append(Diagnostic(
                 "E0509", f"archive member `{shown}` is not a .npy array", path=path,
                 help="a .npz trace holds only the `NAME.npy` arrays numpy.savez writes"))
+        elif not 0 <= info.header_offset <= info.header_offset + info.compress_size <= size:
+            problems.append(Diagnostic(
+                "E0509", f"archive member `{shown}` lies outside the file", path=path,
+                help="the archive is truncated or corrupt; write it again with numpy.savez"))
         elif info.flag_bits & 0x1:
             problems.append(Diagnostic(
                 "E0509", f"archive member `{shown}` is encrypted", path=path,
@@ -584,9 +597,10 @@ def _members(f: BinaryIO, path: str) -> tuple[zipfile.ZipFile, list[zipfile.ZipI
     return archive, members
 
 
-def _directory_size(f: BinaryIO) -> tuple[int, int]:
+def _directory_size(f: BinaryIO) -> tuple[int, int, int]:
     """(members, bytes) of the zip directory as its end record states them, found as
-    `zipfile` finds it; a zip64 end record (over 65 535 members or 4 GiB) counts as too many."""
+    `zipfile` finds it (a zip64 end record, over 65 535 members or 4 GiB, counts as too
+    many), and the size of the file."""
     f.seek(0, os.SEEK_END)
     size = f.tell()
     tail_size = min(size, 22 + 0xFFFF)
@@ -596,9 +610,9 @@ def _directory_size(f: BinaryIO) -> tuple[int, int]:
     if not (tail[at:at + 4] == b"PK\x05\x06" and tail[-2:] == b"\0\0"):
         at = tail.rfind(b"PK\x05\x06")
     if at < 0 or len(tail) - at < 22 or (at >= 20 and tail[at - 20:at - 16] == b"PK\x06\x07"):
-        return (MAX_NPZ_MEMBERS + 1, 0)
+        return (MAX_NPZ_MEMBERS + 1, 0, size)
     *_, entries, directory, _offset, _comment = struct.unpack("<4s4H2LH", tail[at:at + 22])
-    return int(entries), int(directory)
+    return int(entries), int(directory), size
 
 
 def _read_member(errors: _Errors, archive: zipfile.ZipFile, info: zipfile.ZipInfo, name: str,
@@ -635,8 +649,7 @@ def _read_member(errors: _Errors, archive: zipfile.ZipFile, info: zipfile.ZipInf
             raw = _read_at_most(member, data_size)
             if len(raw) != data_size or member.read(1):  # reading to the end checks the CRC
                 raise zipfile.BadZipFile("the member is shorter than its header says")
-    except (zipfile.BadZipFile, zlib.error, EOFError, ValueError, NotImplementedError,
-            RuntimeError) as exc:
+    except _MALFORMED as exc:
         errors.add("E0509", f"cannot read array `{name}`: {printable(str(exc))}", help=_NPZ_HELP)
         return None
     except OSError as exc:

@@ -337,3 +337,40 @@ def test_every_hostile_archive_is_read_once(tmp_path: Path,
     path.write_bytes(npz_bytes(x=np.zeros(3), ok=np.ones(3)))
     trace = read_trace(path, SCHEMA)
     assert isinstance(trace, Trace) and opened == [str(path)]
+
+
+def test_mutated_archives_end_in_a_trace_or_a_diagnostic(tmp_path: Path) -> None:
+    """Any byte of a good archive changed, or any tail cut: a `Trace` or `StlError`, never an
+    exception of numpy's or zipfile's."""
+    good = npz_bytes(x=np.linspace(0, 1, 40), ok=np.ones(40))
+    buf = io.BytesIO()
+    np.savez_compressed(buf, x=np.linspace(0, 1, 40), ok=np.ones(40))
+    rng = np.random.default_rng(11)
+    path = tmp_path / "t.npz"
+    for original in (good, buf.getvalue()):
+        for _ in range(300):
+            data = bytearray(original)
+            for at in rng.integers(0, len(data), size=int(rng.integers(1, 4))):
+                data[at] = int(rng.integers(0, 256))
+            if rng.random() < 0.2:
+                data = data[:int(rng.integers(0, len(data)))]
+            path.write_bytes(bytes(data))
+            try:
+                read_trace(path, SCHEMA, {"x"})
+            except StlError as exc:
+                assert all(d.code.startswith("E05") for d in exc.diagnostics)
+
+
+def test_random_csv_ends_in_a_trace_or_a_diagnostic(tmp_path: Path) -> None:
+    alphabet = [*'x,ok01.e-+ "#\t\r\n\x85\u2028\xa0_tim', "true", "nan", "time", "\n"]
+    rng = np.random.default_rng(5)
+    path = tmp_path / "t.csv"
+    for _ in range(500):
+        body = "".join(rng.choice(alphabet, size=int(rng.integers(0, 60))))
+        path.write_bytes(("x,ok\n" + body).encode("utf-8"))
+        try:
+            read_trace(path, SCHEMA, {"x"})
+        except StlError as exc:
+            assert exc.diagnostics and all(d.code.startswith("E05") for d in exc.diagnostics)
+            assert all(d.span.line >= 0 for d in exc.diagnostics)
+            render_text(exc.diagnostics, exc.sources)
