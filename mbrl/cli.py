@@ -8,9 +8,14 @@
 
 Every command reads the task's config (`mbrl/configs/TASK.toml`, the paper's Table I), then
 `--config FILE` on top, then flags (one per config field; `mbrl run --help` lists them with
-their documentation). Nothing that exists is replaced unless `--overwrite` is given; `run`
-refuses a non-empty run directory. Exit codes: 0 ok, 1 the spec or schema has errors, 2 usage
-or I/O (a missing or existing file, a bad config), 101 a bug in mbrl.
+their documentation). Each stage has a marker, the file that says it is done (`dataset.npz`,
+`model.pt`, `results.json`), published last and atomically (`mbrl.outputs`); an existing marker
+is refused unless `--overwrite` is given, files without their marker are leftovers of an
+interrupted run and are replaced. `run` resumes an unfinished run directory made with the same
+settings (its `config.toml`) and refuses any other non-empty one. Every command checks the
+`mbrl` extra first (`--help` needs none of it). Exit codes: 0 ok, 1 the spec or schema has
+errors, 2 usage, I/O or a bad file (a missing or existing output, a bad dataset, checkpoint or
+config, a missing extra, a training that diverged), 101 a bug in mbrl.
 """
 
 from __future__ import annotations
@@ -240,6 +245,8 @@ def _run_stages(run_dir: Path, config: RunConfig, overwrite: bool) -> list[str]:
     --overwrite; in the folder of an unfinished run with the same settings, those whose marker
     is missing (a killed run is resumed). Anything else is refused before any work."""
     config_file = run_dir / "config.toml"
+    if run_dir.exists() and not run_dir.is_dir():
+        raise UsageError(f"run directory `{run_dir}` is not a folder")
     if overwrite or not run_dir.exists() or not any(run_dir.iterdir()):
         return ["collect", "train", "evaluate"]
     hint = "pass another --run-dir, or --overwrite to redo it"
@@ -342,6 +349,10 @@ def main(argv: Sequence[str] | None = None, out: IO[str] | None = None,
     except KeyboardInterrupt:
         err.write("mbrl: interrupted\n")
         return 130
+    except OSError as exc:  # the file system said no (permissions, a full disk, ...)
+        where = f"`{exc.filename}`: " if exc.filename else ""
+        err.write(f"mbrl: error: {where}{exc.strerror or exc}\n")
+        return EXIT_USAGE
     except Exception as exc:
         missing = missing_extra(exc, by=f"`mbrl {args.command}`")
         if missing is not None:  # MissingExtraError, or an extra imported deep below

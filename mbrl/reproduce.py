@@ -418,6 +418,8 @@ def reproduce_command(args: argparse.Namespace, io: IO[str]) -> int:
     if args.write_docs:  # a bad docs file fails now, not after hours of episodes
         replace_block(_read_docs(args.docs), "", str(args.docs))
     out: Path = args.out
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"`{out}` is not a folder")
     if out.exists() and any(out.iterdir()) and not (args.resume or args.force or args.redo):
         raise UsageError(f"`{out}` is not empty; pass --resume to continue it, --force to "
                          "redo it, or another --out")

@@ -280,3 +280,41 @@ def test_special_targets_are_refused(tmp_path: Path) -> None:
     code, _, err = run_mbrl("collect", "cartpole", "--out", str(tmp_path / "link.npz"),
                             "--n-traj", "2", "--quiet")
     assert code == 2 and "symbolic link" in err and not (tmp_path / "nowhere").exists()
+
+
+def test_reproduce_redoes_an_output_its_record_does_not_vouch_for(tmp_path: Path) -> None:
+    import json
+
+    from mbrl.cli import UsageError
+    from mbrl.config import load_config
+    from mbrl.reproduce import Run, _stage_keys, stages_to_run
+
+    run = Run("cartpole", "paper", 1.0, load_config("cartpole"))
+    keys = _stage_keys(run.config)
+    (tmp_path / "dataset.npz").write_bytes(b"done")
+    (tmp_path / "model.pt").write_bytes(b"killed before its record was written")
+    record = {"collect": {"config": keys["collect"], "seconds": 1.0}}
+    (tmp_path / "stages.json").write_text(json.dumps(record))
+    assert stages_to_run(run, tmp_path, force=False) == ["train", "evaluate"]
+    record["train"] = {"config": {"other": "settings"}, "seconds": 1.0}
+    (tmp_path / "stages.json").write_text(json.dumps(record))
+    with pytest.raises(UsageError, match="made with other settings"):
+        stages_to_run(run, tmp_path, force=False)
+
+
+def test_outputs_that_are_files_or_folders_in_the_way(tmp_path: Path) -> None:
+    (tmp_path / "file").write_text("x")
+    code, _, err = run_mbrl("run", "cartpole", "--run-dir", str(tmp_path / "file"), *RUN)
+    assert code == 2 and "is not a folder" in err
+    code, _, err = run_mbrl("reproduce", "--tasks", "cartpole", "--out", str(tmp_path / "file"),
+                            "--quiet")
+    assert code == 2 and "is not a folder" in err
+
+
+def test_plots_of_a_folder_that_is_no_evaluation(tmp_path: Path,
+                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    from mbrl.plots import main as plots_main
+
+    assert plots_main(["cartpole", f"x={tmp_path}", "--out", str(tmp_path / "fig")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("mbrl.plots: error:") and "results.json" in err
