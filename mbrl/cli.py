@@ -349,6 +349,10 @@ def main(argv: Sequence[str] | None = None, out: IO[str] | None = None,
     except KeyboardInterrupt:
         err.write("mbrl: interrupted\n")
         return 130
+    except MemoryError:
+        err.write("mbrl: error: out of memory; a setting (`hidden`, `samples`, `horizon`, "
+                  "`batch_size`) may be too large for this machine\n")
+        return EXIT_USAGE
     except OSError as exc:  # the file system said no (permissions, a full disk, ...)
         where = f"`{exc.filename}`: " if exc.filename else ""
         err.write(f"mbrl: error: {where}{exc.strerror or exc}\n")

@@ -192,10 +192,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         pairs.append((label, [Path(f) for f in folder.split(",")]))
     from mbrl.envs import UnknownTaskError
     from mbrl.errors import CheckpointError
-    from mbrl.extras import missing_extra
+    from mbrl.extras import missing_extra, require
     from stlc.files import OutputError
 
     try:
+        require("matplotlib", extra="mbrl", by="`python -m mbrl.plots`")  # before any work
         print(report(args.task, pairs, args.out), end="")
     except (OSError, ValueError, KeyError, UnknownTaskError, CheckpointError,
             OutputError) as exc:  # a folder that is not what `mbrl evaluate` wrote

@@ -95,3 +95,14 @@ def test_every_extra_named_exists_in_pyproject() -> None:
     pyproject = Path(__file__).resolve().parents[2] / "pyproject.toml"
     extras = tomllib.loads(pyproject.read_text())["project"]["optional-dependencies"]
     assert set(EXTRAS.values()) <= set(extras)
+
+
+def test_plots_without_matplotlib(tmp_path: Path) -> None:
+    proc = run_blocked(["matplotlib"], """
+        from mbrl.plots import main
+        raise SystemExit(main(["cartpole", "x=.", "--out", "fig"]))
+    """, cwd=tmp_path)
+    assert proc.returncode == 2
+    assert proc.stderr == ("mbrl.plots: error: `python -m mbrl.plots` needs `matplotlib`, which "
+                           f"is not installed: {MBRL_PIP}\n")
+    assert list(tmp_path.iterdir()) == []
