@@ -318,3 +318,72 @@ def test_plots_of_a_folder_that_is_no_evaluation(tmp_path: Path,
     assert plots_main(["cartpole", f"x={tmp_path}", "--out", str(tmp_path / "fig")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("mbrl.plots: error:") and "results.json" in err
+
+
+SIBLINGS = {"dataset.npz": (), "model.pt": ("model_losses.json", "model_losses.png"),
+            "eval/results.json": ("eval/results.md", "eval/trajectories.npz",
+                                  "eval/episodes.png")}
+
+
+def _publish_sites(monkeypatch: pytest.MonkeyPatch, wrap):  # type: ignore[no-untyped-def]
+    import mbrl.model
+    import mbrl.outputs
+    import stlc.files
+
+    real = stlc.files.publish
+    wrapped = wrap(real)
+    for module in (stlc.files, mbrl.data, mbrl.model, mbrl.outputs, mbrl.plots):
+        monkeypatch.setattr(module, "publish", wrapped)
+
+
+def test_a_run_publishes_nine_files(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    published: list[str] = []
+
+    def wrap(real):  # type: ignore[no-untyped-def]
+        def counting(path, write, **kwargs):  # type: ignore[no-untyped-def]
+            published.append(Path(path).name)
+            return real(path, write, **kwargs)
+        return counting
+
+    _publish_sites(monkeypatch, wrap)
+    assert run_mbrl("run", "cartpole", "--run-dir", str(tmp_path / "r"), *RUN)[0] == 0
+    assert published == ["config.toml", "dataset.npz", "model_losses.json", "model_losses.png",
+                         "model.pt", "results.md", "trajectories.npz", "episodes.png",
+                         "results.json"]
+
+
+@pytest.mark.parametrize("k", range(9))
+def test_a_kill_at_every_write_of_a_run(k: int, tmp_path: Path,
+                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    """Killed after the k-th file's content is written but before it is published: no
+    marker without its complete siblings, no litter, and the same command then finishes."""
+    run_dir = tmp_path / "r"
+    args = ["run", "cartpole", "--run-dir", str(run_dir), *RUN]
+    count = [0]
+
+    def wrap(real):  # type: ignore[no-untyped-def]
+        def killing(path, write, **kwargs):  # type: ignore[no-untyped-def]
+            count[0] += 1
+            if count[0] != k + 1:
+                return real(path, write, **kwargs)
+
+            def then_killed(tmp: Path) -> None:
+                write(tmp)
+                raise Killed
+            return real(path, then_killed, **kwargs)
+        return killing
+
+    with monkeypatch.context() as m:
+        _publish_sites(m, wrap)
+        assert run_mbrl(*args)[0] == 130
+    for marker, siblings in SIBLINGS.items():
+        if (run_dir / marker).exists():
+            assert all((run_dir / s).is_file() for s in siblings), marker
+    assert not (run_dir / "eval/results.json").exists() and litter(tmp_path) == []
+    code, _, err = run_mbrl(*args)
+    assert code == 0, err
+    for marker, siblings in SIBLINGS.items():
+        for name in (marker, *siblings):
+            assert (run_dir / name).is_file(), name
+    assert (run_dir / "eval/episodes.png").read_bytes()[:4] == b"\x89PNG"
+    assert litter(tmp_path) == []
