@@ -62,7 +62,9 @@ def get_adapter(name: str) -> TaskAdapter:
         if missing is None:
             raise
         raise missing from None
-    assert isinstance(adapter, TaskAdapter)
+    if not isinstance(adapter, TaskAdapter):  # a registered entry point of the wrong kind
+        raise UnknownTaskError(f"task `{name}` is registered as `{TASKS[name]}`, which is not "
+                               "a TaskAdapter")
     return adapter
 
 

@@ -109,3 +109,11 @@ def test_cartpole_model_action_is_the_applied_push() -> None:
 def test_unknown_task_suggests_close_matches() -> None:
     with pytest.raises(UnknownTaskError, match="did you mean `cartpole`"):
         get_adapter("cartpol")
+
+
+def test_an_entry_point_that_is_no_adapter_is_an_error(monkeypatch: pytest.MonkeyPatch) -> None:
+    from mbrl.envs import TASKS
+
+    monkeypatch.setitem(TASKS, "not-an-adapter", "collections:OrderedDict")
+    with pytest.raises(UnknownTaskError, match="which is not a TaskAdapter"):
+        get_adapter("not-an-adapter")
