@@ -261,21 +261,27 @@ def _run_stages(run_dir: Path, config: RunConfig, overwrite: bool) -> list[str]:
     if not same:
         raise UsageError(f"run directory `{run_dir}` is not empty: it holds an unfinished run "
                          f"with other settings (`{config_file}`); {hint}")
-    done = {"collect": (run_dir / "dataset.npz").exists(),
-            "train": (run_dir / "model.pt").exists()}
-    return [s for s in ("collect", "train", "evaluate") if not done.get(s)]
+    stages = ["collect", "train", "evaluate"]
+    markers = [run_dir / name for name in reversed(RUN_MARKERS)]
+    first = next(i for i, marker in enumerate(markers) if not marker.exists())
+    later = [m for m in markers[first + 1:] if m.exists()]
+    if later:  # markers are written in stage order: someone removed an earlier one
+        raise UsageError(f"`{later[0]}` exists but `{markers[first]}` does not, so it cannot "
+                         f"be trusted; {hint}")
+    return stages[first:]
 
 
 def do_run(config: RunConfig, run_dir: Path, *, overwrite: bool, progress: bool,
            io: IO[str]) -> None:
-    from stlc.files import publish_text
+    from stlc.files import publish_text, refuse_special
 
     todo = _run_stages(run_dir, config, overwrite)
     if overwrite:  # later stages first: no marker may outlive what it was made from
-        for name in RUN_MARKERS:
-            marker = run_dir / name
-            if marker.is_file() or marker.is_symlink():
-                marker.unlink()
+        markers = [run_dir / name for name in RUN_MARKERS]
+        for marker in markers:
+            refuse_special(marker)  # --overwrite replaces regular files only: check them all
+        for marker in markers:
+            marker.unlink(missing_ok=True)
     publish_text(run_dir / "config.toml", config.to_toml(), overwrite=True)
     data, model = run_dir / "dataset.npz", run_dir / "model.pt"
     for stage in ("collect", "train"):

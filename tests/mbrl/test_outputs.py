@@ -387,3 +387,16 @@ def test_a_kill_at_every_write_of_a_run(k: int, tmp_path: Path,
             assert (run_dir / name).is_file(), name
     assert (run_dir / "eval/episodes.png").read_bytes()[:4] == b"\x89PNG"
     assert litter(tmp_path) == []
+
+
+def test_run_refuses_a_marker_whose_predecessor_is_gone(tmp_path: Path) -> None:
+    run_dir = tmp_path / "r"
+    args = ["run", "cartpole", "--run-dir", str(run_dir), *RUN]
+    assert run_mbrl(*args)[0] == 0
+    (run_dir / "eval/results.json").unlink()
+    (run_dir / "dataset.npz").unlink()  # by hand: model.pt now vouches for nothing we have
+    code, _, err = run_mbrl(*args)
+    assert code == 2 and "model.pt` exists but" in err and "dataset.npz` does not" in err
+    (run_dir / "eval/results.json").symlink_to(tmp_path / "elsewhere")
+    code, _, err = run_mbrl(*args, "--overwrite")
+    assert code == 2 and "symbolic link" in err and (run_dir / "model.pt").is_file()
