@@ -320,6 +320,10 @@ _NON_NEGATIVE = ("max_steps", "patience", "episode_steps", "weight_decay", "smoo
                  "collect_seed", "train_seed", "plan_seed", "eval_seed")
 
 
+MAX_WIDTH = 65536
+"""the widest hidden layer accepted: two such layers already hold 4 * 2^32 bytes of weights"""
+
+
 def validate(config: RunConfig) -> RunConfig:
     """Range checks the types cannot express; every problem in one `ConfigError`."""
     problems = []
@@ -341,8 +345,8 @@ def validate(config: RunConfig) -> RunConfig:
         problems.append("`train.val_fraction` must be between 0 and 1")
     if not config.train.lr > 0:
         problems.append("`train.lr` must be positive")
-    if any(h < 1 for h in config.train.hidden):
-        problems.append("`train.hidden` widths must be at least 1")
+    if any(not 1 <= h <= MAX_WIDTH for h in config.train.hidden):
+        problems.append(f"`train.hidden` widths must be between 1 and {MAX_WIDTH}")
     if config.train.activation not in ACTIVATIONS:
         close = difflib.get_close_matches(config.train.activation, ACTIVATIONS, n=1)
         problems.append(f"`train.activation`: unknown activation `{config.train.activation}` "

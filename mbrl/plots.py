@@ -198,7 +198,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         require("matplotlib", extra="mbrl", by="`python -m mbrl.plots`")  # before any work
         print(report(args.task, pairs, args.out), end="")
-    except (OSError, ValueError, KeyError, UnknownTaskError, CheckpointError,
+    except (OSError, ValueError, KeyError, TypeError, UnknownTaskError, CheckpointError,
             OutputError) as exc:  # a folder that is not what `mbrl evaluate` wrote
         why = f"missing {exc}" if isinstance(exc, KeyError) else str(exc)
         print(f"mbrl.plots: error: {why}", file=sys.stderr)

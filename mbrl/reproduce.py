@@ -33,6 +33,7 @@ import json
 import math
 import os
 import shlex
+import stat
 import time
 import typing
 from collections.abc import Callable, Iterator, Sequence
@@ -214,8 +215,12 @@ def _load_record(path: Path) -> dict[str, Any]:
         return {}
     try:
         record: dict[str, Any] = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError) as exc:
+    except (OSError, ValueError) as exc:  # JSON or UTF-8 errors are ValueErrors
         raise UsageError(f"`{path}` is unreadable ({exc}); pass --force to redo the run") from None
+    if not isinstance(record, dict) or not all(
+            isinstance(v, dict) and isinstance(v.get("seconds", 0), int | float)
+            for v in record.values()):
+        raise UsageError(f"`{path}` is not a stages record; pass --force to redo the run")
     return record
 
 
@@ -455,6 +460,8 @@ def reproduce_command(args: argparse.Namespace, io: IO[str]) -> int:
 
 def _read_docs(path: Path) -> str:
     try:
+        if not stat.S_ISREG(os.stat(path).st_mode):  # a FIFO would block the command
+            raise UsageError(f"cannot read `{path}`: not a regular file")
         return path.read_text(encoding="utf-8")
     except OSError as exc:
         raise UsageError(f"cannot read `{path}`: {exc.strerror}") from None

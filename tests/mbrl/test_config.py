@@ -68,6 +68,7 @@ def test_hostile_config_is_a_one_line_error(case: str, tmp_path: Path) -> None:
     (["--smooth", "nan"], "`plan.smooth` must be a finite number"),
     (["--collect-seed", "-1"], "`collect.collect_seed` must not be negative"),
     (["--activation", "gelu"], "unknown activation `gelu`"),
+    (["--hidden", "100000", "100000"], "`train.hidden` widths must be between 1 and 65536"),
 ])
 def test_bad_flags_are_config_errors(flags: list[str], message: str, tmp_path: Path) -> None:
     code, _, err = run_mbrl("run", "cartpole", "--run-dir", str(tmp_path / "r"), *flags,

@@ -400,3 +400,20 @@ def test_run_refuses_a_marker_whose_predecessor_is_gone(tmp_path: Path) -> None:
     (run_dir / "eval/results.json").symlink_to(tmp_path / "elsewhere")
     code, _, err = run_mbrl(*args, "--overwrite")
     assert code == 2 and "symbolic link" in err and (run_dir / "model.pt").is_file()
+
+
+@pytest.mark.parametrize("record", ["[1, 2]", '{"collect": 3}', "\xff not text"])
+def test_reproduce_with_a_damaged_stages_record(record: str, tmp_path: Path) -> None:
+    run_dir = tmp_path / "out" / "cartpole" / "paper"
+    run_dir.mkdir(parents=True)
+    (run_dir / "stages.json").write_bytes(record.encode("latin-1"))
+    code, _, err = run_mbrl("reproduce", "--tasks", "cartpole", "--out", str(tmp_path / "out"),
+                            "--resume", "--quiet")
+    assert code == 2 and "stages.json" in err and "--force" in err and "Traceback" not in err
+
+
+def test_reproduce_docs_that_are_a_fifo(tmp_path: Path) -> None:
+    os.mkfifo(tmp_path / "docs.md")
+    code, _, err = run_mbrl("reproduce", "--tasks", "cartpole", "--out", str(tmp_path / "o"),
+                            "--write-docs", "--docs", str(tmp_path / "docs.md"), "--quiet")
+    assert code == 2 and "not a regular file" in err and not (tmp_path / "o").exists()
