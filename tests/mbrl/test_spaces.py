@@ -47,7 +47,8 @@ def test_unsupported_actions_are_refused(space: spaces.Space) -> None:
 
 
 def test_box_actions_are_clipped_and_shaped() -> None:
-    m = ActionMap.of(spaces.Box(np.array([-2.0, 0.0], np.float32), np.array([2.0, 1.0], np.float32)))
+    low, high = np.array([-2.0, 0.0], np.float32), np.array([2.0, 1.0], np.float32)
+    m = ActionMap.of(spaces.Box(low, high))
     np.testing.assert_array_equal(m.env_action(np.array([3.0, -1.0])), [2.0, 0.0])
     np.testing.assert_array_equal(m.model_action(np.array([[3.0, 0.5]])), [[2.0, 0.5]])
     got = m.model_action(torch.tensor([[-3.0, 2.0]]))
