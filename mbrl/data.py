@@ -165,6 +165,10 @@ MAX_METADATA_CHARS = 1 << 20
 """the metadata is a few hundred characters of JSON; more is not a dataset of ours"""
 
 
+_BOMB_RATIO, _BOMB_FLOOR = 1000, 64 << 20
+"""a member inflating more than 1000:1 to over 64 MiB is a zip bomb, not recorded states"""
+
+
 def _read_member(archive: zipfile.ZipFile, name: str, where: str) -> np.ndarray:
     """One `.npy` member, its header checked against its size before anything is allocated."""
     try:
@@ -173,6 +177,9 @@ def _read_member(archive: zipfile.ZipFile, name: str, where: str) -> np.ndarray:
         raise DatasetError(f"{where}: `{name}` is not an `.npy` array") from None
     if info.flag_bits & 0x1:
         raise DatasetError(f"{where}: `{name}` is encrypted")
+    if info.file_size > _BOMB_FLOOR and info.file_size > _BOMB_RATIO * info.compress_size:
+        raise DatasetError(f"{where}: `{name}` would inflate {info.compress_size} bytes to "
+                           f"{info.file_size} (more than {_BOMB_RATIO}:1); not a dataset")
     with archive.open(info) as fh:
         version = np.lib.format.read_magic(fh)
         if version == (1, 0):

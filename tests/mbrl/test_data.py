@@ -133,6 +133,28 @@ def _huge_header(path: Path) -> Path:
     return path
 
 
+def _bomb(path: Path) -> Path:
+    """`states.npy` deflated from 128 MiB of zeros to about 128 KiB."""
+    import io
+    import zipfile
+
+    header = io.BytesIO()
+    np.lib.format.write_array_header_1_0(
+        header, {"descr": "<f4", "fortran_order": False, "shape": (1 << 23, 4)})
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
+        with z.open("states.npy", "w", force_zip64=True) as fh:
+            fh.write(header.getvalue())
+            zeros = bytes(1 << 20)
+            for _ in range(128):
+                fh.write(zeros)
+        for name, value in _valid().items():
+            if name != "states":
+                buf = io.BytesIO()
+                np.save(buf, value)
+                z.writestr(f"{name}.npy", buf.getvalue())
+    return path
+
+
 HOSTILE = {
     "empty": (lambda p: (p.write_bytes(b""), p)[1], "not an `.npz` dataset"),
     "random bytes": (lambda p: (p.write_bytes(np.random.default_rng(1).bytes(3000)), p)[1],
@@ -141,6 +163,7 @@ HOSTILE = {
                   "not an `.npz` dataset"),
     "encrypted member": (_encrypted, "is encrypted"),
     "huge header": (_huge_header, "truncated"),
+    "zip bomb": (_bomb, "more than 1000:1"),
     "1-D states": (lambda p: _npz(p, states=np.zeros(6, np.float32)), "must be 2-D"),
     "0-D states": (lambda p: _npz(p, states=np.array(1.0)), "must be 2-D"),
     "state width": (lambda p: _npz(p, states=np.zeros((6, 3), np.float32),
