@@ -189,6 +189,7 @@ def do_train(config: RunConfig, data: Path, out: Path, *, overwrite: bool, progr
 def do_evaluate(config: RunConfig, model: Path, out: Path, *, overwrite: bool, progress: bool,
                 io: IO[str], mapper: Any = None) -> dict[str, Any]:
     from mbrl.envs import get_adapter
+    from mbrl.errors import CheckpointError
     from mbrl.evaluate import (
         compile_kernel,
         evaluate,
@@ -206,10 +207,14 @@ def do_evaluate(config: RunConfig, model: Path, out: Path, *, overwrite: bool, p
     kernel = compile_kernel(adapter, config.plan.spec, "numpy")  # spec errors before any work
     if not model.exists():
         raise UsageError(f"no model at `{model}`; run `mbrl train {config.task}` first")
-    _, meta = load_checkpoint(model)
+    dynamics, meta = load_checkpoint(model)
     if meta.get("task") != config.task:
         raise UsageError(f"`{model}` is a model of task `{meta.get('task')}`, "
                          f"not `{config.task}`")
+    if (dynamics.state_dim, dynamics.action_dim) != (adapter.state_dim, adapter.action_dim):
+        raise CheckpointError(f"`{model}`: a model of {dynamics.state_dim} state and "
+                              f"{dynamics.action_dim} action entries, but task `{config.task}` "
+                              f"has {adapter.state_dim} and {adapter.action_dim}")
     e = config.evaluate
     started = time.perf_counter()
     results = evaluate(config.task, model, config.plan, episodes=e.episodes,

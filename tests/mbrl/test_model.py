@@ -175,6 +175,9 @@ HOSTILE: dict[str, tuple[Callable[[Path], Path], str]] = {
         k: v for k, v in MODEL.state_dict().items() if k != "out_std"})), "missing out_std"),
     "NaN weights": (_save(_payload(MODEL, state_dict=NAN_STATE)), "not finite numbers"),
     "metadata": (_save(_payload(MODEL, metadata="[1]")), "`metadata` is not a JSON object"),
+    "state width": (_save(_payload(DynamicsModel(5, 1, [8]), architecture={
+        "state_dim": 5, "action_dim": 1, "hidden": [8], "activation": "relu"})),
+        "a model of 5 state and 1 action entries, but task `cartpole` has 4 and 1"),
     "other task": (_save(_payload(MODEL, metadata='{"task": "acc"}')),
                    "is a model of task `acc`, not `cartpole`"),
 }
