@@ -261,8 +261,10 @@ def load_dataset(path: str | Path, adapter: TaskAdapter | None = None) -> Datase
     if not isinstance(meta, dict):
         raise DatasetError(f"{where}: `metadata` is not a JSON object")
     task = adapter.name if adapter is not None else None
-    if task is not None and meta.get("task") != task:
-        raise DatasetError(f"{where} holds data for task `{meta.get('task')}`, not `{task}`")
+    if task is not None and "task" not in meta:
+        raise DatasetError(f"{where}: its metadata names no task; not made by `mbrl collect`")
+    if task is not None and meta["task"] != task:
+        raise DatasetError(f"{where} holds data for task `{meta['task']}`, not `{task}`")
     state_dim = adapter.state_dim if adapter is not None else None
     action_dim = adapter.action_dim if adapter is not None else None
     states = _real_matrix(arrays, "states", state_dim, "state entries", where)

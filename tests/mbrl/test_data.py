@@ -183,6 +183,7 @@ HOSTILE = {
     "metadata numbers": (lambda p: _npz(p, metadata=np.zeros(3)), "one JSON string"),
     "other task": (lambda p: _npz(p, metadata=np.array('{"task": "acc"}')),
                    "holds data for task `acc`, not `cartpole`"),
+    "no task": (lambda p: _npz(p, metadata=np.array("{}")), "metadata names no task"),
     "NaN state": (lambda p: _npz(p, states=np.where(np.eye(6, 4) > 0, np.nan, 0.0)),
                   "`states` holds nan at row 0, column 0"),
     "inf next state": (lambda p: _npz(p, next_states=np.full((6, 4), np.inf)),
