@@ -9,6 +9,10 @@ File format (every key but `name` and the signals' `name` is optional)::
     name = "cartpole"
     env = "CartPole-v0"        # the environment this schema describes
     dt = 0.02                  # seconds per step; enables `[0s, 2.5s]` intervals
+    max_episode_steps = 200    # the episode length for `mbrl` (default: the env's own limit)
+    env_kwargs = { }           # keyword arguments for `gymnasium.make(env, ...)`
+    observation_keys = ["observation", "desired_goal"]  # Dict observations: the model state's
+                               # keys, in order (default: every key, in the space's order)
 
     [[signals]]                # one table per signal, in schema (= trace column) order
     name = "x"
@@ -45,7 +49,8 @@ MAX_SCHEMA_BYTES = 1 << 20
 """Largest schema file accepted (1 MiB, some 10 000 signals; reading it takes well under a
 second). The shipped schemas are under 2 KiB."""
 
-_SCHEMA_KEYS = {"name", "env", "dt", "description", "signals"}
+_SCHEMA_KEYS = {"name", "env", "dt", "description", "signals", "max_episode_steps",
+                "env_kwargs", "observation_keys"}
 _SIGNAL_KEYS = {"name", "type", "unit", "bounds", "source", "description"}
 
 
@@ -78,6 +83,9 @@ class Schema:
     env: str = ""
     description: str = ""
     path: str = ""
+    max_episode_steps: int | None = None
+    env_kwargs: Mapping[str, Any] = field(default_factory=dict, compare=False, repr=False)
+    observation_keys: tuple[str, ...] = ()
     _by_name: dict[str, int] = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -176,6 +184,22 @@ class Schema:
             ))
         if not signals and not errors:
             errors.append("a schema needs at least one `[[signals]]` table")
+        limit = data.get("max_episode_steps")
+        if limit is not None and (isinstance(limit, bool) or not isinstance(limit, int)
+                                  or not 0 < limit < 2**31):
+            errors.append(f"`max_episode_steps` must be a positive whole number, not {limit!r}")
+            limit = None
+        env_kwargs = data.get("env_kwargs", {})
+        if not isinstance(env_kwargs, dict) or not all(IDENTIFIER.match(k) for k in env_kwargs):
+            errors.append("`env_kwargs` must be a table of keyword arguments "
+                          "(`env_kwargs = { render_mode = \"rgb_array\" }`)")
+            env_kwargs = {}
+        keys = data.get("observation_keys", [])
+        if not isinstance(keys, list) or not all(isinstance(k, str) and k for k in keys) \
+                or len(set(keys)) != len(keys):
+            errors.append("`observation_keys` must be a list of distinct Dict observation keys "
+                          "such as `[\"observation\", \"desired_goal\"]`")
+            keys = []
         if errors:
             raise StlError([
                 Diagnostic("E0401", f"invalid schema: {e}", path=path,
@@ -183,7 +207,8 @@ class Schema:
                 for e in errors
             ])
         return cls(name, tuple(signals), None if dt is None else float(dt),
-                   _text(data.get("env")), _text(data.get("description")), path)
+                   _text(data.get("env")), _text(data.get("description")), path,
+                   limit, dict(env_kwargs), tuple(keys))
 
     @classmethod
     def load(cls, path: str | Path) -> Schema:

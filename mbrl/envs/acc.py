@@ -28,7 +28,6 @@ from highway_env.vehicle.graphics import VehicleGraphics
 from highway_env.vehicle.kinematics import Vehicle
 
 from mbrl.envs.base import TaskAdapter
-from mbrl.registration import ACC_ID as ENV_ID  # registered on `import mbrl`
 
 # Lead-car behaviour, one constant-acceleration segment at a time:
 # (name, probability, acceleration range [m/s^2], duration range [s]). The speed change per
@@ -191,7 +190,6 @@ class AccAdapter(TaskAdapter):
     """
 
     name = "acc"
-    env_id = ENV_ID
     not_model_inputs = ("obs[0]",)
 
     def success(self, info: dict[str, Any], states: np.ndarray) -> bool:

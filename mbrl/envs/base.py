@@ -1,22 +1,30 @@
 """Task adapters: one gymnasium environment, its signal schema, and the maps between them.
 
-What goes in: a task name whose schema (`specs/<name>.schema.toml`) and spec (`specs/<name>.stl`)
-ship with stlc, and a subclass saying how to build the env and how its observation is laid out.
+What goes in: a schema file (`env`, `env_kwargs`, `max_episode_steps`, `observation_keys`, and
+a `source` per signal) and the `.stl` file of the task's spec; for a shipped task, its name
+(`specs/<name>.schema.toml` and `specs/<name>.stl`).
 What comes out: a `TaskAdapter` that the whole MBRL pipeline talks to:
 
 - `make_env(seed)` -> a gymnasium env (the caller resets it with `env.reset(seed=...)`);
 - `state_from_obs(obs)` -> the flat model state, `(S_state,)` float32. A Box observation is the
-  state itself; a dict observation is the concatenation of its `state_keys` in order (for Fetch:
+  state itself (flattened); a Dict observation is the concatenation of the schema's
+  `observation_keys` in order, or of every key in the space's order (for Fetch:
   `observation` (10) + `achieved_goal` (3) + `desired_goal` (3), the paper's 16-dim state);
 - `signals(states)` -> `(..., S_signals)` in schema order, for numpy arrays or torch tensors
   (plain indexing, so gradients flow). Every index comes from a signal's `source`, e.g.
   `desired_goal[2]`: no observation index is written anywhere else;
 - `env_action(a)` / `model_action(a)`: the planner searches the continuous box
   `[action_low, action_high]`; `env_action` turns a point of it into what `env.step` takes,
-  `model_action` into what the dynamics model is fed (the action the env really applied);
+  `model_action` into what the dynamics model is fed (the action the env really applied):
+  a Box action as it is (clipped), Discrete(n) as n bins of [-1, 1] (`mbrl.envs.spaces`);
 - `model_inputs`: a boolean mask over the state, False for entries the model must not see as
   inputs (an ever-growing position, say); it still predicts their deltas;
-- `success(info, states)` -> the env's own notion of success for one finished episode, or None.
+- `success(info, states)` -> the env's own notion of success for one finished episode
+  (`info["is_success"]` when the env reports it), or None.
+
+A schema that cannot drive its env (no `env`, an id Gymnasium does not know, an action or
+observation space the planner cannot search, a `source` that is not in the observation) is an
+E0401 located at the line that says so, raised before anything is collected.
 
 State entries are named like schema sources (`obs[3]`, `observation[0]`), so a subclass marks a
 non-input entry by the same string the schema would use.
@@ -25,58 +33,66 @@ non-input entry by the same string the schema would use.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any, NoReturn
 
 import numpy as np
 
-from stlc.diagnostics import Diagnostic, StlError
+from mbrl.envs.spaces import ActionMap, UnsupportedSpaceError, flatten_observation, state_layout
+from stlc.ast import NO_SPAN, Span
+from stlc.diagnostics import Diagnostic, Source, StlError
 from stlc.schema import Schema, find_schema, shipped_specs_dir
 
 
 class TaskAdapter:
-    """Base class of every task; subclasses set the class attributes and override what differs.
+    """One env and its schema; subclasses exist only where a task genuinely differs.
 
-    A subclass must set `name` (= the schema's name) and `env_id`; it sets `state_keys` when the
-    observation is a dict, and overrides `env_action` / `model_action` when the env's action space
-    is not the planner's box (CartPole's Discrete(2)).
+    Everything an adapter needs comes from the schema file: the env (`env`, `env_kwargs`,
+    `max_episode_steps`), the state layout (the observation space, or `observation_keys` for a
+    Dict), each signal's `source`, and the action map (`mbrl.envs.spaces.ActionMap`: Box or
+    Discrete(n)). `TaskAdapter.from_schema(path)` is a working adapter for any env. A shipped
+    task's subclass sets `name` (its shipped schema) and overrides only what differs: its
+    notion of success, an action dimension that does nothing, entries not fed to the model.
     """
 
-    name: ClassVar[str]
-    env_id: ClassVar[str]
-    env_kwargs: ClassVar[dict[str, Any]] = {}
-    """Extra keyword arguments for `gymnasium.make` (e.g. highway-env's `config`)."""
-    max_episode_steps: ClassVar[int | None] = None
-    """Override the registered time limit; None keeps the env's own."""
-    state_keys: ClassVar[tuple[tuple[str, int], ...] | None] = None
-    """For dict observations: `(key, size)` blocks concatenated into the state, in order.
-    None means a Box observation, read whole as `obs`."""
-    not_model_inputs: ClassVar[tuple[str, ...]] = ()
+    name: str = ""
+    """The schema's name; a subclass names its shipped schema (`specs/<name>.schema.toml`)."""
+    not_model_inputs: tuple[str, ...] = ()
     """State entries (named like sources: `obs[0]`) that are not fed to the dynamics model."""
-    spec_name: ClassVar[str | None] = None
-    """Which spec of `specs/<name>.stl` the task optimises; None means the file's only spec."""
+    spec_name: str | None = None
+    """Which spec of the task's `.stl` file it optimises; None means the file's only spec."""
 
-    def __init__(self) -> None:
-        path = find_schema(self.name)
-        if path is None:
-            raise StlError([Diagnostic(
-                "E0402", f"no schema file for task `{self.name}`",
-                help=f"add `{self.name}.schema.toml` to {shipped_specs_dir()}")])
+    def __init__(self, schema_path: str | Path | None = None,
+                 spec_path: str | Path | None = None) -> None:
+        if schema_path is None:
+            found = find_schema(self.name)
+            if found is None:
+                raise StlError([Diagnostic(
+                    "E0402", f"no schema file for task `{self.name}`",
+                    help=f"add `{self.name}.schema.toml` to {shipped_specs_dir()}")])
+            schema_path = found
+        path = Path(schema_path)
         self.schema: Schema = Schema.load(path)
         self.schema_path: Path = path
-        self.spec_path: Path = path.with_name(f"{self.name}.stl")
+        self.name = self.schema.name
+        self.spec_path: Path = (Path(spec_path) if spec_path is not None
+                                else path.with_name(f"{self.name}.stl"))
+        if not self.schema.env:
+            self._fail(["the schema names no `env`; `mbrl` needs the Gymnasium id to "
+                        "build (`env = \"Pendulum-v1\"`)"], "name")
+        self.env_id: str = self.schema.env
+        self.max_episode_steps: int | None = self.schema.max_episode_steps
 
         probe = self._make_env()
         try:
             self.observation_space = probe.observation_space
             self.action_space = probe.action_space
-            blocks = self.state_keys
-            if blocks is None:
-                shape = probe.observation_space.shape
-                assert shape is not None and len(shape) == 1, "Box observations must be 1-D"
-                blocks = (("obs", int(shape[0])),)
-            self.blocks: tuple[tuple[str, int], ...] = blocks
+            self.blocks: tuple[tuple[str, int], ...] = self._state_blocks()
             spec = getattr(probe, "spec", None)
             self.time_limit: int | None = getattr(spec, "max_episode_steps", None)
+            try:
+                self.actions: ActionMap = ActionMap.of(self.action_space)
+            except UnsupportedSpaceError as exc:
+                self._fail([str(exc)], "env")
             low, high = self._action_box()
             self.action_low: np.ndarray = np.asarray(low, dtype=np.float32)
             self.action_high: np.ndarray = np.asarray(high, dtype=np.float32)
@@ -86,27 +102,76 @@ class TaskAdapter:
         self.state_labels: tuple[str, ...] = tuple(
             f"{key}[{i}]" for key, size in self.blocks for i in range(size))
         where = {label: i for i, label in enumerate(self.state_labels)}
-        errors = []
+        errors: list[tuple[str, str]] = []
         indices = []
         for sig in self.schema.signals:
             if sig.source is None:
-                errors.append(f"signal `{sig.name}` has no `source`; the `{self.name}` adapter "
-                              "needs one to read it")
+                errors.append((f"signal `{sig.name}` has no `source`; `mbrl` needs one to "
+                               "read it from the observation", f'name = "{sig.name}"'))
             elif sig.source not in where:
-                errors.append(f"signal `{sig.name}` reads `{sig.source}`, which is not in the "
-                              f"`{self.name}` state ({self._layout()})")
+                errors.append((f"signal `{sig.name}` reads `{sig.source}`, which is not in the "
+                               f"`{self.env_id}` observation ({self._layout()})",
+                               f'"{sig.source}"'))
             else:
                 indices.append(where[sig.source])
         for label in self.not_model_inputs:
             if label not in where:
-                errors.append(f"`not_model_inputs` names `{label}`, which is not in the state "
-                              f"({self._layout()})")
+                errors.append((f"`not_model_inputs` names `{label}`, which is not in the state "
+                               f"({self._layout()})", ""))
         if errors:
-            raise StlError([Diagnostic("E0401", f"invalid schema: {e}", path=str(path))
-                            for e in errors])
+            raise StlError([self._diagnostic(message, needle) for message, needle in errors],
+                           self._sources())
         self.signal_index: np.ndarray = np.asarray(indices, dtype=np.int64)
         self.model_inputs: np.ndarray = np.array(
             [label not in self.not_model_inputs for label in self.state_labels])
+
+    @classmethod
+    def from_schema(cls, schema_path: str | Path,
+                    spec_path: str | Path | None = None) -> TaskAdapter:
+        """The generic adapter of any env, from its schema file alone."""
+        return cls(schema_path, spec_path)
+
+    def _state_blocks(self) -> tuple[tuple[str, int], ...]:
+        """The state layout: the class's `state_keys`, the schema's `observation_keys`, or all."""
+        try:
+            layout = state_layout(self.observation_space)
+        except UnsupportedSpaceError as exc:
+            self._fail([str(exc)], "env")
+        keys = self.schema.observation_keys
+        if not keys:
+            return layout
+        sizes = dict(layout)
+        unknown = [k for k in keys if k not in sizes or (k == "obs" and len(layout) == 1)]
+        if unknown:
+            self._fail([f"`observation_keys` names {', '.join(f'`{k}`' for k in unknown)}, "
+                        f"not a key of the `{self.env_id}` observation "
+                        f"({', '.join(f'`{k}`' for k in sizes)})"], "observation_keys")
+        return tuple((k, sizes[k]) for k in keys)
+
+    # -- located schema errors -------------------------------------------------------------------
+    def _sources(self) -> list[Source]:
+        try:
+            return [Source(str(self.schema_path), self.schema_path.read_text(encoding="utf-8"))]
+        except (OSError, UnicodeDecodeError):
+            return []
+
+    def _diagnostic(self, message: str, needle: str) -> Diagnostic:
+        """E0401 at the first line of the schema file holding `needle` (none: the file)."""
+        span = NO_SPAN
+        sources = self._sources()
+        if needle and sources:
+            text = sources[0].text
+            at = text.find(needle)
+            if at >= 0:
+                line = text.count("\n", 0, at) + 1
+                column = at - (text.rfind("\n", 0, at) + 1) + 1
+                span = Span(at, at + len(needle), line, column, line, column + len(needle))
+        return Diagnostic("E0401", f"invalid schema: {message}", span, path=str(self.schema_path),
+                          help="see docs/own-task.md for what a schema needs to drive an env")
+
+    def _fail(self, messages: list[str], key: str) -> NoReturn:
+        needle = {"env": "env =", "name": "name =", "observation_keys": "observation_keys ="}[key]
+        raise StlError([self._diagnostic(m, needle) for m in messages], self._sources())
 
     # -- sizes ---------------------------------------------------------------------------------
     @property
@@ -126,13 +191,19 @@ class TaskAdapter:
 
     # -- the environment -----------------------------------------------------------------------
     def _make_env(self) -> Any:
-        """Build the raw env; subclasses with custom envs (ACC) override this."""
+        """Build the raw env from the schema's `env`, `env_kwargs` and `max_episode_steps`."""
         import gymnasium as gym
 
-        kwargs = dict(self.env_kwargs)
+        kwargs = dict(self.schema.env_kwargs)
         if self.max_episode_steps is not None:
             kwargs["max_episode_steps"] = self.max_episode_steps
-        return gym.make(self.env_id, **kwargs)
+        try:
+            return gym.make(self.env_id, **kwargs)
+        except gym.error.Error as exc:  # unknown ids, with Gymnasium's close matches
+            self._fail([f"cannot make `{self.env_id}`: {exc}"], "env")
+        except TypeError as exc:  # keyword arguments the env does not take
+            self._fail([f"cannot make `{self.env_id}` with `env_kwargs` "
+                        f"{dict(self.schema.env_kwargs)}: {exc}"], "env")
 
     def make_env(self, seed: int | None = None) -> Any:
         """A fresh env with its action space seeded; reset it with `env.reset(seed=...)`."""
@@ -142,9 +213,8 @@ class TaskAdapter:
         return env
 
     def _action_box(self) -> tuple[np.ndarray, np.ndarray]:
-        """The planner's continuous action box; the env's own Box by default."""
-        space = self.action_space
-        return np.asarray(space.low), np.asarray(space.high)
+        """The planner's continuous action box (`ActionMap`: the env's Box, or [-1, 1])."""
+        return self.actions.low, self.actions.high
 
     def random_action(self, rng: np.random.Generator) -> np.ndarray:
         """One uniform sample of the planner's box (the random controller of Algorithm 1)."""
@@ -152,10 +222,7 @@ class TaskAdapter:
 
     # -- observations, signals, actions ----------------------------------------------------------
     def state_from_obs(self, obs: Any) -> np.ndarray:
-        if self.state_keys is None:
-            return np.asarray(obs, dtype=np.float32).reshape(-1)
-        return np.concatenate(
-            [np.asarray(obs[key], dtype=np.float32).reshape(-1) for key, _ in self.blocks])
+        return flatten_observation(obs, self.blocks)
 
     def signals(self, states: Any) -> Any:
         """`(..., S_state)` -> `(..., S_signals)` in schema order; numpy or torch (autograd)."""
@@ -170,11 +237,20 @@ class TaskAdapter:
         return states[..., int(self.signal_index[self.schema.index(name)])]
 
     def env_action(self, action: np.ndarray) -> Any:
-        """What `env.step` receives for a point of the planner's box (clipped to it)."""
-        return np.clip(np.asarray(action, dtype=np.float32), self.action_low, self.action_high)
+        """What `env.step` receives for a point of the planner's box: a Discrete index
+        (`ActionMap.env_action`), or the point clipped to the box, in the space's shape."""
+        if self.actions.kind == "discrete":
+            return self.actions.env_action(action)
+        clipped = np.clip(np.asarray(action, dtype=np.float32).reshape(-1),
+                          self.action_low, self.action_high)
+        if clipped.size == int(np.prod(self.actions.shape)):
+            return clipped.reshape(self.actions.shape)
+        return clipped
 
     def model_action(self, action: Any) -> Any:
         """What the dynamics model is fed for a planner action: the action the env applies."""
+        if self.actions.kind == "discrete":
+            return self.actions.model_action(action)
         if isinstance(action, np.ndarray):
             return np.clip(action, self.action_low, self.action_high)
         import torch
@@ -184,13 +260,18 @@ class TaskAdapter:
         return torch.clamp(action, low, high)
 
     def success(self, info: dict[str, Any], states: np.ndarray) -> bool | None:
-        """The env's own success for a finished episode (`states` is `(T+1, S_state)`)."""
-        del info, states
-        return None
+        """The env's own success for a finished episode (`states` is `(T+1, S_state)`):
+        `info["is_success"]` at the last step when the env reports it (Gymnasium-Robotics and
+        highway-env do), else None (unknown)."""
+        del states
+        if "is_success" not in info:
+            return None
+        return bool(np.asarray(info["is_success"]).reshape(-1)[0] > 0.5)
 
     def metadata(self) -> dict[str, Any]:
         """What a dataset or result records about the task it came from."""
-        return {"task": self.name, "env_id": self.env_id, "env_kwargs": repr(self.env_kwargs),
+        return {"task": self.name, "env_id": self.env_id,
+                "env_kwargs": repr(dict(self.schema.env_kwargs)),
                 "state_labels": list(self.state_labels),
                 "signals": list(self.schema.names),
                 "model_inputs": [bool(m) for m in self.model_inputs]}

@@ -23,8 +23,6 @@ from mbrl.extras import require
 class FetchReachAdapter(TaskAdapter):
     name = "fetchreach"
     spec_name = "reach"  # the paper's spec; specs/fetchreach.stl also holds a refined one
-    env_id = "FetchReach-v4"
-    state_keys = (("observation", 10), ("achieved_goal", 3), ("desired_goal", 3))
 
     def _make_env(self) -> Any:
         # gymnasium-robotics registers the Fetch envs on import; mujoco simulates them
@@ -40,7 +38,3 @@ class FetchReachAdapter(TaskAdapter):
         moved = super().env_action(np.asarray(action, dtype=np.float32).reshape(-1)[:3])
         return np.concatenate([moved, np.zeros(1, dtype=np.float32)])
 
-    def success(self, info: dict[str, Any], states: np.ndarray) -> bool:
-        """The env's own success at the last step: gripper within 0.05 m of the goal."""
-        del states
-        return bool(info.get("is_success", 0.0) > 0.5)

@@ -19,7 +19,6 @@ GOAL_X = 0.45
 
 class MountainCarAdapter(TaskAdapter):
     name = "mountaincar"
-    env_id = "MountainCarContinuous-v0"
 
     def success(self, info: dict[str, Any], states: np.ndarray) -> bool:
         del info

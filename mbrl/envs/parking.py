@@ -30,7 +30,6 @@ from highway_env.envs.parking_env import ParkingEnv
 from highway_env.vehicle.kinematics import Vehicle
 
 from mbrl.envs.base import TaskAdapter
-from mbrl.registration import PARKING_ID as ENV_ID  # registered on `import mbrl`
 
 # Each feature as `to_dict` computes it (`Vehicle.to_dict` / `RoadObject.to_dict`): velocity is
 # `speed * direction`, and a goal `Landmark` has zero velocity.
@@ -83,16 +82,13 @@ class FastParkingEnv(ParkingEnv):
 
 
 class ParkingAdapter(TaskAdapter):
-    """Park in the goal slot; success is highway-env's `is_success` (position and heading)."""
+    """Park in the goal slot; success is highway-env's `is_success` (position and heading).
+
+    What differs from the generic adapter: only `not_model_inputs` (the schema's env is
+    `stlc/Parking-v0`, its `observation_keys` the paper's 12-dim state).
+    """
 
     name = "parking"
     spec_name = "park"  # the paper's spec; specs/parking.stl also holds a refined one
-    env_id = ENV_ID
-    state_keys = (("observation", 6), ("desired_goal", 6))
     # A goal slot never moves: its velocity entries are always exactly zero.
     not_model_inputs = ("desired_goal[2]", "desired_goal[3]")
-
-    def success(self, info: dict[str, Any], states: np.ndarray) -> bool:
-        """highway-env's own `is_success` at the last step (the env terminates on it)."""
-        del states
-        return bool(info.get("is_success", False))

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from mbrl.envs import get_adapter
-from mbrl.registration import PARKING_PAPER_CONFIG
+from mbrl.registration import PARKING_ID, PARKING_PAPER_CONFIG
 
 highway_env = pytest.importorskip("highway_env")
 
@@ -113,7 +113,7 @@ def test_numpy_parking_observation_equals_the_stock_one() -> None:
     import mbrl.envs.parking as parking
 
     stock = gym.make("parking-v0", config=dict(PARKING_PAPER_CONFIG), max_episode_steps=100)
-    fast = gym.make(parking.ENV_ID)
+    fast = gym.make(PARKING_ID)
     assert type(fast.unwrapped.observation_type).__name__ == "FastKinematicsGoalObservation"
     rng = np.random.default_rng(0)
     compared = 0
