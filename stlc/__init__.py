@@ -17,9 +17,10 @@ The whole public API, in one example (a file may also name a schema: `schema car
 """
 
 from stlc.ast import SpecFile
-from stlc.checker import check, load
+from stlc.checker import check
 from stlc.diagnostics import Diagnostic, StlError
 from stlc.kernel import Kernel, compile
+from stlc.loader import load
 from stlc.parser import parse, parse_formula
 
 __all__ = [

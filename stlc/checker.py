@@ -12,6 +12,10 @@ must agree), (2) bind every declared name, (3) order `const`s and `let`s by thei
 (a cycle is an error), (4) check each const, let and spec body exactly once, so an error inside
 a `let` is reported once however often the `let` is used. Each body is typed bottom-up: a node
 denotes a number or a formula, and its parent says which one it needs.
+
+Reading, decoding and parsing a file before this pass is `stlc.loader`'s job (`stlc.load`); the
+checker sees only the tree, and takes the reserved words and the nesting limit from
+`stlc.syntax`.
 """
 
 from __future__ import annotations
@@ -19,20 +23,19 @@ from __future__ import annotations
 import difflib
 import enum
 import math
-import os
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, replace
 from decimal import Decimal
 from fractions import Fraction
 from pathlib import Path
-from typing import BinaryIO, Literal, assert_never
+from typing import Literal, assert_never
 
 from stlc import ast, ir
 from stlc.ast import NO_SPAN, Span
 from stlc.diagnostics import Diagnostic, Source, StlError
-from stlc.parser import MAX_DEPTH, MAX_SOURCE_BYTES, RESERVED, decode, parse
 from stlc.program import Program, Spec
 from stlc.schema import IDENTIFIER, Schema, Signal, available_schemas, find_schema
+from stlc.syntax import MAX_DEPTH, RESERVED
 
 MAX_NODES = 100_000
 """Largest resolved spec accepted (nodes, counting each inlined `let` copy): `let`s that use
@@ -73,49 +76,12 @@ def check(
     return _Checker(file, schema, source, tuple(Path(p) for p in search)).run()
 
 
-def read_source(path: str | Path) -> bytes:
-    """A spec file's bytes, refusing (with diagnostic E0009) files over `MAX_SOURCE_BYTES`.
-
-    Reads at most one byte past the limit, so `/dev/zero` or a huge file cannot hang or
-    exhaust memory. Raises `OSError` when the file cannot be read.
-    """
-    with open(path, "rb") as f:
-        return read_stream(f, str(path))
-
-
-def read_stream(stream: BinaryIO, name: str) -> bytes:
-    """`read_source` for an open binary stream (standard input), reported as `name`."""
-    data = stream.read(MAX_SOURCE_BYTES + 1)
-    if len(data) <= MAX_SOURCE_BYTES:
-        return data
-    try:
-        size = os.fstat(stream.fileno()).st_size
-    except (OSError, AttributeError, ValueError):  # a pipe, or an in-memory stream
-        size = 0
-    shown = f"{size:,} bytes" if size > MAX_SOURCE_BYTES else f"over {MAX_SOURCE_BYTES:,} bytes"
-    raise StlError([Diagnostic(
-        "E0009", f"file is too large ({shown})", path=name,
-        help=f"a spec file may be at most {MAX_SOURCE_BYTES:,} bytes; split it into several "
-             "files",
-    )])
-
-
 def load(path: str | Path, schema: Schema | None = None) -> Program:
-    """Read, parse and check a `.stl` file; `schema NAME` is looked up beside it first.
+    """`stlc.load` (`stlc.loader.load`), still importable from here, its old home, for
+    tests/test_kernels.py, tests/test_numba_backend.py and tests/test_torch_reverse.py."""
+    from stlc.loader import load as load_file  # here, not at the top: the loader imports us
 
-    Every problem with the file's content is raised as one `StlError` whose `sources` hold
-    the text; a file that cannot be read at all raises `OSError`.
-    """
-    return load_bytes(read_source(path), str(path), schema, search=(Path(path).parent,))
-
-
-def load_bytes(data: bytes, path: str, schema: Schema | None = None, *,
-               search: Sequence[Path] = ()) -> Program:
-    """Parse and check a file's bytes read elsewhere (`stlc check -` reads standard input),
-    reported as `path`; `schema NAME` is looked up in `search`, then the shipped specs."""
-    text = decode(data, path)
-    source = Source(path, text)
-    return check(parse(text, path), schema, source=source, search=search)
+    return load_file(path, schema)
 
 
 # --------------------------------------------------------------------------------------------

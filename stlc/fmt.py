@@ -1,7 +1,7 @@
 """Print STL syntax trees in canonical form.
 
 What goes in: a parsed `SpecFile` (optionally with its source's comments, from
-`stlc.parser.comments`), or a single formula/expression node.
+`stlc.syntax.comments`), or a single formula/expression node.
 What comes out: canonical text, such that `parse(format_file(f)) == f`:
 
 - keyword spellings (`always`, `and`, `implies`, ...), one space around binary operators;
@@ -21,7 +21,9 @@ import math
 from collections.abc import Sequence
 
 from stlc import ast
-from stlc.parser import Comment, Text, comments, parse, source_text
+from stlc.parser import parse
+from stlc.source import Text, source_text
+from stlc.syntax import Comment, comments
 
 # Precedence levels, loosest first; a child printed below the level its position needs is
 # parenthesised. Mirrors the rule layers of grammar/stl.lark.

@@ -21,7 +21,7 @@ import pytest
 from cli_run import run_cli
 
 import stlc
-from stlc.checker import load
+from stlc.loader import load
 
 ROOT = Path(__file__).resolve().parent.parent
 GOLDEN = ROOT / "tests" / "golden_eval"

@@ -95,7 +95,8 @@ def test_every_emitted_code_has_a_page() -> None:
     assert not missing, f"codes emitted by golden runs without docs/errors/<CODE>.md: {missing}"
 
 
-@pytest.mark.parametrize("module", ["parser.py", "checker.py", "schema.py"])
+@pytest.mark.parametrize(
+    "module", ["source.py", "parser.py", "syntax_errors.py", "checker.py", "schema.py"])
 def test_every_code_raised_has_a_page(module: str) -> None:
     source = (ROOT / "stlc" / module).read_text(encoding="utf-8")
     raised = set(re.findall(r"\"(E\d{4})\"", source))

@@ -20,7 +20,7 @@ import pytest
 from stlc.cli import IOStreams, main
 from stlc.commands.fmt import rewrite
 from stlc.files import OutputError
-from stlc.parser import MAX_SOURCE_BYTES
+from stlc.source import MAX_SOURCE_BYTES
 
 GOOD = "signal x: float\nspec s = always (x < 1)\n"
 BAD = "signal x: float\nspec s = always (y < 1)\n"

@@ -32,8 +32,9 @@ from stlc.diagnostics import (
     render_text,
 )
 from stlc.lower import lower_spec
-from stlc.parser import MAX_SOURCE_BYTES, parse, parse_formula
+from stlc.parser import parse, parse_formula
 from stlc.schema import MAX_SCHEMA_BYTES, Schema
+from stlc.source import MAX_SOURCE_BYTES
 
 
 def _bits(x: float) -> bytes:

@@ -17,16 +17,10 @@ from stlc import ast
 from stlc.checker import check
 from stlc.diagnostics import StlError, render_text
 from stlc.fmt import format_source
-from stlc.parser import (
-    MAX_DEPTH,
-    MAX_SOURCE_BYTES,
-    RESERVED,
-    comments,
-    grammar_text,
-    parse,
-    parse_formula,
-)
+from stlc.parser import parse, parse_formula
 from stlc.schema import shipped_specs_dir
+from stlc.source import MAX_SOURCE_BYTES
+from stlc.syntax import MAX_DEPTH, RESERVED, comments, grammar_text
 
 
 def _num(v: float) -> str:

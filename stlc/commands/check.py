@@ -20,7 +20,6 @@ import argparse
 import difflib
 from pathlib import Path
 
-from stlc.checker import load_bytes, read_stream
 from stlc.cli import EXIT_ERRORS, EXIT_OK, EXIT_USAGE, IOStreams
 from stlc.diagnostics import (
     Diagnostic,
@@ -31,8 +30,10 @@ from stlc.diagnostics import (
     render_json,
     render_text,
 )
+from stlc.loader import load_bytes
 from stlc.program import Program
 from stlc.schema import Schema, available_schemas, find_schema
+from stlc.source import read_stream
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -27,7 +27,7 @@ from stlc.commands.check import read_input
 from stlc.diagnostics import StlError, printable, render_text
 from stlc.files import OutputError, publish
 from stlc.fmt import format_source
-from stlc.parser import decode
+from stlc.source import decode
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
