@@ -1,8 +1,10 @@
 """The `stlc` command line: a thin `main(argv) -> int` over the library.
 
 Each subcommand lives in `stlc/commands/<name>.py`, which defines `add_arguments(parser)` and
-`run(args, io) -> int`. Exit codes: 0 ok, 1 the input has errors, 2 usage or I/O, 101 a bug in
-stlc (with a request to report it, never a bare traceback).
+`run(args, io) -> int`; what they share (`IOStreams`, reading inputs, reporting why a file
+cannot be used) is `stlc/commands/common.py`. Exit codes (`stlc.exitcodes`): 0 ok, 1 the input
+has errors, 2 usage or I/O, 101 a bug in stlc (with a request to report it, never a bare
+traceback), 130 interrupted.
 
 Conventions shared by every subcommand (docs/cli.md): `-V`/`--version`; `--color
 auto|always|never` before or after the subcommand (the choice lands in `IOStreams.color`;
@@ -17,11 +19,12 @@ import importlib
 import sys
 import traceback
 from collections.abc import Sequence
-from dataclasses import dataclass, field
-from typing import IO, BinaryIO, cast
 
 from stlc import __version__
-from stlc.diagnostics import ColourChoice, use_colour
+from stlc.commands.common import IOStreams
+from stlc.exitcodes import EXIT_BUG, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE
+
+__all__ = ["COMMANDS", "IOStreams", "build_parser", "entry", "main"]
 
 COMMANDS: tuple[tuple[str, str], ...] = (
     ("check", "type-check .stl files against their signal schemas"),
@@ -30,44 +33,6 @@ COMMANDS: tuple[tuple[str, str], ...] = (
     ("compile", "compile a spec to a standalone numpy or torch kernel module"),
     ("eval", "evaluate specs on a recorded trace (CSV or .npz)"),
 )
-
-EXIT_OK, EXIT_ERRORS, EXIT_USAGE, EXIT_BUG = 0, 1, 2, 101
-
-
-class _ProcessStdin:
-    """`sys.stdin.buffer`, found when first read rather than when `IOStreams` is made."""
-
-    def _stream(self) -> BinaryIO:
-        stream = getattr(sys.stdin, "buffer", None)
-        if stream is None:
-            raise OSError(0, "there is no standard input")
-        return cast(BinaryIO, stream)
-
-    def read(self, n: int = -1) -> bytes:
-        return self._stream().read(n)
-
-    def fileno(self) -> int:
-        return self._stream().fileno()
-
-    def __getattr__(self, name: str) -> object:
-        return getattr(self._stream(), name)
-
-
-@dataclass
-class IOStreams:
-    """Where a command reads and writes; tests pass `io.StringIO`s (and an `io.BytesIO`)."""
-
-    out: IO[str] = field(default_factory=lambda: sys.stdout)
-    err: IO[str] = field(default_factory=lambda: sys.stderr)
-    stdin: BinaryIO = field(default_factory=lambda: cast(BinaryIO, _ProcessStdin()))
-    """What a file argument `-` reads: by default the process's standard input, looked up
-    only when read (an embedder's `sys.stdin` may be None, or text without a buffer)."""
-    color: ColourChoice = "auto"
-    """The `--color` choice; `main` sets it."""
-
-    def colour(self) -> bool:
-        """Whether diagnostics on `err` are coloured (see `stlc.diagnostics.use_colour`)."""
-        return use_colour(self.err, self.color)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -122,7 +87,7 @@ def main(argv: Sequence[str] | None = None, io: IOStreams | None = None) -> int:
         return int(args._run(args, io))
     except KeyboardInterrupt:
         io.err.write("stlc: interrupted\n")
-        return 130
+        return EXIT_INTERRUPTED
     except BrokenPipeError:
         return EXIT_OK
     except Exception:

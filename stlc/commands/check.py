@@ -20,20 +20,12 @@ import argparse
 import difflib
 from pathlib import Path
 
-from stlc.cli import EXIT_ERRORS, EXIT_OK, EXIT_USAGE, IOStreams
-from stlc.diagnostics import (
-    Diagnostic,
-    Source,
-    StlError,
-    printable,
-    render_github,
-    render_json,
-    render_text,
-)
+from stlc.commands.common import STDIN_NAME, IOStreams, cannot_read, read_input, report_errors
+from stlc.diagnostics import Diagnostic, Source, StlError, printable, render_github, render_json
+from stlc.exitcodes import EXIT_ERRORS, EXIT_OK, EXIT_USAGE
 from stlc.loader import load_bytes
 from stlc.program import Program
 from stlc.schema import Schema, available_schemas, find_schema
-from stlc.source import read_stream
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -51,22 +43,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "`schema NAME` is looked up beside it")
 
 
-def read_input(path: str, stdin_name: str | None, io: IOStreams) -> tuple[bytes, str]:
-    """The bytes of a file argument (`-`: standard input) and the name to report it under.
-
-    Raises `OSError` when it cannot be read and `StlError` (E0009) when it is too large."""
-    if path == "-":
-        name = stdin_name or "<stdin>"
-        return read_stream(io.stdin, name), name
-    with open(path, "rb") as f:
-        return read_stream(f, path), path
-
-
 def run(args: argparse.Namespace, io: IOStreams) -> int:
     diagnostics: list[Diagnostic] = []
     sources: list[Source] = []
     status = EXIT_OK
-    colour = io.colour()
     if args.files.count("-") > 1:
         io.err.write("error: standard input (`-`) can be read only once\n")
         return EXIT_USAGE
@@ -75,7 +55,7 @@ def run(args: argparse.Namespace, io: IOStreams) -> int:
         diagnostics.extend(error.diagnostics)
         sources.extend(error.sources)
         if args.format == "text":
-            io.err.write(render_text(error.diagnostics, error.sources, colour=colour))
+            report_errors(io, error)
 
     def finish(found: list[Diagnostic]) -> None:
         if args.format == "json":
@@ -97,14 +77,14 @@ def run(args: argparse.Namespace, io: IOStreams) -> int:
             return EXIT_USAGE if unreadable else EXIT_ERRORS
 
     for path in args.files:
-        shown = printable(args.stdin_filename or "<stdin>") if path == "-" else printable(path)
+        given = (args.stdin_filename or STDIN_NAME) if path == "-" else path
+        shown = printable(given)
         try:
             data, name = read_input(path, args.stdin_filename, io)
             search = (Path(name).parent if path != "-" or args.stdin_filename else Path("."),)
             program = load_bytes(data, name, schema, search=search)
         except OSError as exc:
-            io.err.write(f"error: cannot read `{shown}`: {exc.strerror or exc}\n")
-            status = max(status, EXIT_USAGE)
+            status = max(status, cannot_read(io, given, exc))
             continue
         except StlError as exc:
             report(exc)

@@ -16,12 +16,11 @@ from __future__ import annotations
 
 import argparse
 
-from stlc.checker import load
-from stlc.cli import EXIT_ERRORS, EXIT_OK, EXIT_USAGE, IOStreams
 from stlc.codegen import generate
-from stlc.diagnostics import StlError, printable, render_text
+from stlc.commands.common import IOStreams, load_specs
+from stlc.diagnostics import printable
+from stlc.exitcodes import EXIT_OK, EXIT_USAGE
 from stlc.files import OutputError, publish_text
-from stlc.program import Program, Spec
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -35,47 +34,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("-o", "--output", metavar="OUT",
                         help="write the module here instead of stdout")
     parser.add_argument("--force", action="store_true", help="overwrite an existing OUT")
-
-
-def load_program(path: str, io: IOStreams) -> Program | int:
-    """The checked program, or the exit status after reporting why there is none."""
-    try:
-        return load(path)
-    except OSError as exc:
-        io.err.write(f"error: cannot read `{printable(path)}`: {exc.strerror or exc}\n")
-        return EXIT_USAGE
-    except StlError as exc:
-        io.err.write(render_text(exc.diagnostics, exc.sources, colour=io.colour()))
-        return EXIT_ERRORS
-
-
-def load_specs(path: str, name: str | None, io: IOStreams,
-               *, all_when_several: bool) -> list[Spec] | int:
-    """`load_program` then `pick_specs`: the specs to work on, or the exit status."""
-    program = load_program(path, io)
-    if isinstance(program, int):
-        return program
-    return pick_specs(program, name, path, io, all_when_several=all_when_several)
-
-
-def pick_specs(program: Program, name: str | None, path: str, io: IOStreams,
-               *, all_when_several: bool) -> list[Spec] | int:
-    """`--spec NAME`'s spec, the only spec, or (if allowed) all of them; else report."""
-    names = ", ".join(f"`{n}`" for n in program.specs)
-    if name is not None:
-        if name not in program.specs:
-            io.err.write(f"error: `{printable(path)}` has no spec `{printable(name)}` "
-                         f"(it has {names or 'none'})\n")
-            return EXIT_USAGE
-        return [program.specs[name]]
-    if not program.specs:
-        io.err.write(f"error: `{printable(path)}` holds no spec\n")
-        return EXIT_USAGE
-    if len(program.specs) > 1 and not all_when_several:
-        io.err.write(f"error: `{printable(path)}` holds several specs ({names}); "
-                     "pick one with --spec\n")
-        return EXIT_USAGE
-    return list(program.specs.values())
 
 
 def run(args: argparse.Namespace, io: IOStreams) -> int:

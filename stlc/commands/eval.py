@@ -31,15 +31,19 @@ from typing import Any
 
 import numpy as np
 
-from stlc.checker import load
-from stlc.cli import EXIT_ERRORS, EXIT_OK, EXIT_USAGE, IOStreams
-from stlc.commands.compile import pick_specs
-from stlc.diagnostics import StlError, printable, render_github, render_json, render_text
+from stlc.commands.common import (
+    STDIN_NAME,
+    IOStreams,
+    cannot_read,
+    pick_specs,
+    report_errors,
+)
+from stlc.diagnostics import StlError, printable, render_github, render_json
+from stlc.exitcodes import EXIT_ERRORS, EXIT_OK
 from stlc.kernel import Kernel
+from stlc.loader import load
 from stlc.program import Spec
 from stlc.traces import Trace, read_csv, read_trace
-
-STDIN_NAME = "<stdin>"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -76,7 +80,7 @@ def run(args: argparse.Namespace, io: IOStreams) -> int:
         elif args.format == "github":
             io.out.write(render_github(error.diagnostics))
         else:
-            io.err.write(render_text(error.diagnostics, error.sources, colour=io.colour()))
+            report_errors(io, error)
             if counted is not None:
                 n = len(error.diagnostics)
                 io.err.write(f"{printable(counted)}: {n} error{'s' if n != 1 else ''}\n")
@@ -85,7 +89,7 @@ def run(args: argparse.Namespace, io: IOStreams) -> int:
     try:
         program = load(args.file)
     except OSError as exc:
-        return _cannot_read(io, args.file, exc)
+        return cannot_read(io, args.file, exc)
     except StlError as exc:
         return report(exc, None)
     specs = pick_specs(program, args.spec, args.file, io, all_when_several=True)
@@ -95,7 +99,7 @@ def run(args: argparse.Namespace, io: IOStreams) -> int:
     try:
         trace = _read(args.trace, specs, {name for k in kernels for _, name in k.reads}, io)
     except OSError as exc:
-        return _cannot_read(io, args.trace, exc)
+        return cannot_read(io, args.trace, exc)
     except StlError as exc:
         return report(exc, STDIN_NAME if args.trace == "-" else args.trace)
     with np.errstate(all="ignore"):  # 0 / 0 in a spec is NaN, as documented, not a warning
@@ -126,8 +130,3 @@ def _read(path: str, specs: list[Spec], needed: set[str], io: IOStreams) -> Trac
     if path == "-":
         return read_csv(io.stdin, STDIN_NAME, schema, needed)
     return read_trace(path, schema, needed)
-
-
-def _cannot_read(io: IOStreams, path: str, exc: OSError) -> int:
-    io.err.write(f"error: cannot read `{printable(path)}`: {exc.strerror or exc}\n")
-    return EXIT_USAGE

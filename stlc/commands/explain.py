@@ -14,8 +14,9 @@ from importlib import resources
 from importlib.resources.abc import Traversable
 from pathlib import Path
 
-from stlc.cli import EXIT_OK, EXIT_USAGE, IOStreams
+from stlc.commands.common import IOStreams
 from stlc.diagnostics import printable
+from stlc.exitcodes import EXIT_OK, EXIT_USAGE
 
 CODE = re.compile(r"E\d{4}\Z")
 

@@ -22,9 +22,9 @@ import os
 import stat
 from pathlib import Path
 
-from stlc.cli import EXIT_ERRORS, EXIT_OK, EXIT_USAGE, IOStreams
-from stlc.commands.check import read_input
-from stlc.diagnostics import StlError, printable, render_text
+from stlc.commands.common import STDIN_NAME, IOStreams, cannot_read, read_input, report_errors
+from stlc.diagnostics import StlError, printable
+from stlc.exitcodes import EXIT_ERRORS, EXIT_OK, EXIT_USAGE
 from stlc.files import OutputError, publish
 from stlc.fmt import format_source
 from stlc.source import decode
@@ -50,21 +50,19 @@ def run(args: argparse.Namespace, io: IOStreams) -> int:
         io.err.write("error: standard input (`-`) can be read only once\n")
         return EXIT_USAGE
     status = EXIT_OK
-    colour = io.colour()
     several = len(args.files) > 1
     for path in args.files:
-        shown = printable(args.stdin_filename or "<stdin>") if path == "-" else printable(path)
+        given = (args.stdin_filename or STDIN_NAME) if path == "-" else path
+        shown = printable(given)
         try:
             data, name = read_input(path, args.stdin_filename, io)
             text = decode(data, name)
             formatted = format_source(text, name)
         except OSError as exc:
-            io.err.write(f"error: cannot read `{shown}`: {exc.strerror or exc}\n")
-            status = max(status, EXIT_USAGE)
+            status = max(status, cannot_read(io, given, exc))
             continue
         except StlError as exc:
-            io.err.write(render_text(exc.diagnostics, exc.sources, colour=colour))
-            status = max(status, EXIT_ERRORS)
+            status = max(status, report_errors(io, exc))
             continue
         # `decode` normalises line endings; a file written with `\r\n` is still not canonical
         canonical = formatted == data.decode("utf-8-sig")

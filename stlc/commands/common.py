@@ -1,0 +1,135 @@
+"""What every `stlc` command shares: its streams, reading its inputs, and reporting failures.
+
+What goes in: a command's file arguments and its `IOStreams`.
+What comes out: the bytes or the checked `Program` / `Spec`s the command works on, or the
+exit status (`stlc.exitcodes`) after the reason was written to `io.err`: an `error: cannot
+read ...` line for a file that cannot be read (exit 2), the rendered diagnostics of a
+`StlError` (exit 1), an `error: ...` line for a `--spec` that names nothing (exit 2).
+
+`stlc.cli` builds the argument parser and calls each command's `run(args, io)`; commands
+import this module, never `stlc.cli` nor each other.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass, field
+from typing import IO, BinaryIO, cast
+
+from stlc.diagnostics import ColourChoice, StlError, printable, render_text, use_colour
+from stlc.exitcodes import EXIT_ERRORS, EXIT_USAGE
+from stlc.loader import load
+from stlc.program import Program, Spec
+from stlc.source import read_stream
+
+STDIN_NAME = "<stdin>"
+"""What standard input (`-`) is reported as without `--stdin-filename`."""
+
+
+class _ProcessStdin:
+    """`sys.stdin.buffer`, found when first read rather than when `IOStreams` is made."""
+
+    def _stream(self) -> BinaryIO:
+        stream = getattr(sys.stdin, "buffer", None)
+        if stream is None:
+            raise OSError(0, "there is no standard input")
+        return cast(BinaryIO, stream)
+
+    def read(self, n: int = -1) -> bytes:
+        return self._stream().read(n)
+
+    def fileno(self) -> int:
+        return self._stream().fileno()
+
+    def __getattr__(self, name: str) -> object:
+        return getattr(self._stream(), name)
+
+
+@dataclass
+class IOStreams:
+    """Where a command reads and writes; tests pass `io.StringIO`s (and an `io.BytesIO`)."""
+
+    out: IO[str] = field(default_factory=lambda: sys.stdout)
+    err: IO[str] = field(default_factory=lambda: sys.stderr)
+    stdin: BinaryIO = field(default_factory=lambda: cast(BinaryIO, _ProcessStdin()))
+    """What a file argument `-` reads: by default the process's standard input, looked up
+    only when read (an embedder's `sys.stdin` may be None, or text without a buffer)."""
+    color: ColourChoice = "auto"
+    """The `--color` choice; `main` sets it."""
+
+    def colour(self) -> bool:
+        """Whether diagnostics on `err` are coloured (see `stlc.diagnostics.use_colour`)."""
+        return use_colour(self.err, self.color)
+
+
+# --------------------------------------------------------------------------------------------
+# Reporting why there is nothing to work on
+# --------------------------------------------------------------------------------------------
+
+
+def report_errors(io: IOStreams, error: StlError) -> int:
+    """Render `error`'s diagnostics as text on `io.err` (coloured as `io.colour()` says);
+    the status is `EXIT_ERRORS`."""
+    io.err.write(render_text(error.diagnostics, error.sources, colour=io.colour()))
+    return EXIT_ERRORS
+
+
+def cannot_read(io: IOStreams, name: str, exc: OSError) -> int:
+    """Say on `io.err` that `name` cannot be read, with the OS's reason; `EXIT_USAGE`."""
+    io.err.write(f"error: cannot read `{printable(name)}`: {exc.strerror or exc}\n")
+    return EXIT_USAGE
+
+
+# --------------------------------------------------------------------------------------------
+# Reading inputs
+# --------------------------------------------------------------------------------------------
+
+
+def read_input(path: str, stdin_name: str | None, io: IOStreams) -> tuple[bytes, str]:
+    """The bytes of a file argument (`-`: standard input) and the name to report it under.
+
+    Raises `OSError` when it cannot be read and `StlError` (E0009) when it is too large."""
+    if path == "-":
+        name = stdin_name or STDIN_NAME
+        return read_stream(io.stdin, name), name
+    with open(path, "rb") as f:
+        return read_stream(f, path), path
+
+
+def load_program(path: str, io: IOStreams) -> Program | int:
+    """The checked program, or the exit status after reporting why there is none."""
+    try:
+        return load(path)
+    except OSError as exc:
+        return cannot_read(io, path, exc)
+    except StlError as exc:
+        return report_errors(io, exc)
+
+
+def pick_specs(program: Program, name: str | None, path: str, io: IOStreams,
+               *, all_when_several: bool) -> list[Spec] | int:
+    """`--spec NAME`'s spec, the only spec, or (if allowed) all of them; else report."""
+    names = ", ".join(f"`{n}`" for n in program.specs)
+    if name is not None:
+        if name not in program.specs:
+            io.err.write(f"error: `{printable(path)}` has no spec `{printable(name)}` "
+                         f"(it has {names or 'none'})\n")
+            return EXIT_USAGE
+        return [program.specs[name]]
+    if not program.specs:
+        io.err.write(f"error: `{printable(path)}` holds no spec\n")
+        return EXIT_USAGE
+    if len(program.specs) > 1 and not all_when_several:
+        io.err.write(f"error: `{printable(path)}` holds several specs ({names}); "
+                     "pick one with --spec\n")
+        return EXIT_USAGE
+    return list(program.specs.values())
+
+
+def load_specs(path: str, name: str | None, io: IOStreams,
+               *, all_when_several: bool) -> list[Spec] | int:
+    """`load_program` then `pick_specs`: the specs to work on, or the exit status."""
+    program = load_program(path, io)
+    if isinstance(program, int):
+        return program
+    return pick_specs(program, name, path, io, all_when_several=all_when_several)
