@@ -1,7 +1,7 @@
 r"""stlc: Signal Temporal Logic specs, checked against signal schemas and compiled to
 robustness kernels for numpy and torch.
 
-The whole public API, in one example (a file may also name a schema: `schema cartpole`)::
+The heart of the public API, in one example (a file may also name a schema: `schema cartpole`)::
 
     >>> import numpy as np, stlc
     >>> program = stlc.check(stlc.parse("signal x: float\nspec near = always (abs(x) < 0.5)"))
@@ -13,18 +13,49 @@ The whole public API, in one example (a file may also name a schema: `schema car
     array([0.2, 0.2, 0.2])
 
 `stlc.load(path)` reads, parses and checks a file; errors raise `StlError`, whose
-`diagnostics` render like a compiler's (`stlc.diagnostics.render_text`).
+`diagnostics` render like a compiler's (`stlc.render_text`)::
+
+    >>> try:
+    ...     stlc.parse("spec s = always (x > 0 && y > 0)", "a.stl")
+    ... except stlc.StlError as error:
+    ...     print(stlc.render_text(error.diagnostics, error.sources), end="")
+    error[E0002]: `&&` is not an STL operator
+     --> a.stl:1:24
+      |
+    1 | spec s = always (x > 0 && y > 0)
+      |                        ^^ use `and` or `&`
+      |
+      = help: write `a and b` or `a & b`
+
+For tools built on stlc (what `mbrl` needs, to be imported from `stlc` itself):
+
+- schemas: `Schema` (`Schema.load(path)`: signals in trace-column order, `dt`),
+  `find_schema(name, search)` (the `.schema.toml` a `schema NAME` line means),
+  `shipped_specs_dir()` (the schemas and specs shipped with stlc);
+- diagnostics of your own about user files: `Diagnostic`, `Span` and `NO_SPAN` (where it
+  points), `Source` (the text it points into), raised as `StlError`, rendered with
+  `render_text(diagnostics, sources, colour=use_colour(stream))`;
+- output files published atomically and never over what the user did not offer
+  (`stlc.files`): `publish(path, write)`, `publish_text(path, text)`, `refuse_special(path)`,
+  failing with `OutputError`.
+
+The modules these come from (`stlc.schema`, `stlc.diagnostics`, `stlc.ast`, `stlc.files`)
+stay importable, but only the names here are the API; exit codes of the command lines are
+`stlc.exitcodes`.
 """
 
-from stlc.ast import SpecFile
+from stlc.ast import NO_SPAN, Span, SpecFile
 from stlc.checker import check
-from stlc.diagnostics import Diagnostic, StlError
+from stlc.diagnostics import Diagnostic, Source, StlError, render_text, use_colour
+from stlc.files import OutputError, publish, publish_text, refuse_special
 from stlc.kernel import Kernel, compile
 from stlc.loader import load
 from stlc.parser import parse, parse_formula
+from stlc.schema import Schema, find_schema, shipped_specs_dir
 
 __all__ = [
-    "Diagnostic", "Kernel", "SpecFile", "StlError", "check", "compile", "load", "parse",
-    "parse_formula",
+    "NO_SPAN", "Diagnostic", "Kernel", "OutputError", "Schema", "Source", "Span", "SpecFile",
+    "StlError", "check", "compile", "find_schema", "load", "parse", "parse_formula", "publish",
+    "publish_text", "refuse_special", "render_text", "shipped_specs_dir", "use_colour",
 ]
 __version__ = "0.1.0"
