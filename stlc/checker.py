@@ -51,7 +51,7 @@ _ANGLE_UNITS = {"rad": "rad", "radian": "rad", "radians": "rad",
 
 
 # --------------------------------------------------------------------------------------------
-# Entry points
+# Entry point
 # --------------------------------------------------------------------------------------------
 
 
@@ -74,14 +74,6 @@ def check(
     Interval(lo=0, hi=5, seconds=False)
     """
     return _Checker(file, schema, source, tuple(Path(p) for p in search)).run()
-
-
-def load(path: str | Path, schema: Schema | None = None) -> Program:
-    """`stlc.load` (`stlc.loader.load`), still importable from here, its old home, for
-    tests/test_kernels.py, tests/test_numba_backend.py and tests/test_torch_reverse.py."""
-    from stlc.loader import load as load_file  # here, not at the top: the loader imports us
-
-    return load_file(path, schema)
 
 
 # --------------------------------------------------------------------------------------------
