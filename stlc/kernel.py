@@ -8,9 +8,12 @@ the spec does not read are ignored). float32 and float64 are kept; other dtypes 
 (numpy) or torch's default dtype. torch kernels run on the input's device and are
 differentiable. Semantics: docs/semantics.md.
 
-The spec is lowered once (`stlc.lower`) to the IR, scheduled into straight-line code, one
-line per IR node (`stlc.codegen.kernel_functions`), and that code is compiled here against a
-backend's op table: the very text `stlc compile` writes out, minus the copied op table.
+The spec is lowered once (`stlc.lower`) to the IR, scheduled once into two straight-line plans
+(`stlc.plan.schedule`: the value at t = 0 and the whole signal), rendered one line per
+instruction (`stlc.codegen.kernel_functions`), and that code is compiled here against the
+backend's op table (`stlc.backends.make_ops`): the very text `stlc compile` writes out, minus
+the copied op table. The backend's fast paths, if any (`stlc.backends.fast_paths`), then
+replace either function for the plans they take.
 
     >>> import numpy as np, stlc
     >>> from stlc.ast import Always, Compare, Name, Num
@@ -29,41 +32,21 @@ from __future__ import annotations
 
 import builtins
 import math
-from typing import Any, Literal, TypeAlias
+from typing import Any, TypeAlias
 
-from stlc import ir
-from stlc.backends import window
-from stlc.codegen import kernel_functions, reduction_levels, schedule
+from stlc import backends
+from stlc.backends import make_ops, window
+from stlc.codegen import kernel_functions
 from stlc.lower import lower_spec
+from stlc.plan import reads, schedule
 from stlc.program import Spec
 
 __all__ = ["BACKENDS", "Backend", "Kernel", "compile", "make_ops"]
 
-Backend: TypeAlias = Literal["numpy", "torch", "numba"]
-# `numba` is numpy's semantics with compiled hot paths (stlc.backends.numba_backend); the
-# modules `stlc compile` writes use numpy or torch only (stlc.codegen.BACKENDS).
-BACKENDS: tuple[Backend, ...] = ("numpy", "torch", "numba")
-
-
-def make_ops(backend: Backend, smooth: float | None = None) -> Any:
-    """The op table of `backend` (torch is imported only when asked for)."""
-    if smooth is not None and not (isinstance(smooth, int | float) and 0 < smooth < math.inf):
-        raise ValueError(f"smooth must be a positive temperature or None, not {smooth!r}")
-    if backend == "numpy":
-        from stlc.backends.numpy_backend import NumpyOps
-        return NumpyOps(smooth)
-    if backend == "torch":
-        try:
-            from stlc.backends.torch_backend import TorchOps
-        except ModuleNotFoundError as exc:
-            raise ModuleNotFoundError(
-                "the torch backend needs torch: pip install 'stlc[torch]'") from exc
-        return TorchOps(smooth)
-    if backend == "numba":
-        from stlc.backends.numba_backend import NumbaOps
-        return NumbaOps(smooth)
-    raise ValueError(f"unknown backend {backend!r}; expected one of "
-                     + ", ".join(repr(b) for b in BACKENDS))
+Backend: TypeAlias = backends.BackendName
+# Every backend is one entry of the registry (`stlc.backends.TABLE`); the modules `stlc compile`
+# writes use those marked standalone (numpy, torch: `stlc.codegen.BACKENDS`).
+BACKENDS: tuple[str, ...] = backends.NAMES
 
 
 class Kernel:
@@ -77,33 +60,26 @@ class Kernel:
         self.ops = make_ops(backend, smooth)
         self.ir = lower_spec(spec)
         self.names = spec.schema.names
-        self.reads = tuple(sorted({(int(n.arg[0]), str(n.arg[1])) for n in ir.nodes(self.ir)
-                                   if n.kind == "signal"}))
+        self.reads = reads(self.ir)
+        # Each plan is scheduled once: the code below runs them, the fast paths compile them.
+        self.value_plan = schedule(self.ir, at_zero=True, exact=smooth is None)
+        self.signal_plan = schedule(self.ir, at_zero=False)
         # The kernel runs the same straight-line code `stlc compile` writes out, over the
         # in-process op table and window primitives.
-        self.source = kernel_functions(self.ir, exact=smooth is None)
+        self.source = kernel_functions(self.value_plan, self.signal_plan)
         namespace: dict[str, Any] = {"OPS": self.ops, "SIGNALS": self.names,
                                      "READS": self.reads, "math": math, "Any": Any,
                                      **window.PRIMITIVES}
         exec(builtins.compile(self.source, f"<stlc kernel {spec.name}>", "exec"), namespace)
         self._value, self._signal = namespace["robustness"], namespace["robustness_signal"]
-        # torch and numba have faster paths for box/reach-shaped t = 0 plans, numba also for
-        # whole signals of windows over pointwise work; every other plan keeps the code above.
-        plan = schedule(self.ir, at_zero=True) if smooth is None and backend != "numpy" else None
-        if backend == "torch" and plan is not None and reduction_levels(plan) is not None:
-            from stlc.backends.torch_reverse import ReverseValue
-
-            self._value = ReverseValue(plan, len(self.names), self._value)  # own backward
-        if backend == "numba" and plan is not None:
-            from stlc.backends.numba_backend import FusedValue, fused_source
-            from stlc.backends.numba_signal import FusedSignal, signal_source
-
-            fused = fused_source(plan, len(self.names))
-            if fused is not None:  # one compiled loop
-                self._value = FusedValue(*fused, len(self.names), self._value)
-            whole = signal_source(schedule(self.ir, at_zero=False), len(self.names))
-            if whole is not None:  # windows (of windows) over pointwise work: tiles, one loop
-                self._signal = FusedSignal(whole, len(self.names), self._signal)
+        # A backend's fast paths (torch: a hand-written backward for box/reach-shaped t = 0
+        # plans; numba: compiled loops for those and for whole signals of windows over
+        # pointwise work) take the plans they know and keep the code above for the rest.
+        # They compute the exact semantics only.
+        hook = backends.fast_paths(backend) if smooth is None else None
+        if hook is not None:
+            self._value, self._signal = hook(self.value_plan, self.signal_plan,
+                                             len(self.names), self._value, self._signal)
 
     def __repr__(self) -> str:
         smooth = "" if self.smooth is None else f", smooth={self.smooth}"

@@ -12,16 +12,17 @@ from typing import Any
 
 import numpy as np
 import pytest
-import torch
 from cli_run import run_cli
 from formula_strategies import SCHEMA, formulas, traces
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from registered import STANDALONE, STANDALONE_NAMES, as_input, as_numpy
 
 import stlc
 from stlc import ast
+from stlc.backends.scalar import literal
 from stlc.cli import IOStreams, main
-from stlc.codegen import CodegenError, _number, generate
+from stlc.codegen import CodegenError, generate
 from stlc.program import Spec
 from stlc.schema import Schema, Signal
 
@@ -35,21 +36,20 @@ def load_module(text: str) -> dict[str, Any]:
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(formulas(), traces(), st.sampled_from(["numpy", "torch"]),
+@given(formulas(), traces(), st.sampled_from(STANDALONE_NAMES),
        st.sampled_from([None, 0.25]))
 def test_generated_module_equals_kernel(formula: ast.Node, trace: np.ndarray, backend: str,
                                         smooth: float | None) -> None:
     spec = Spec("prop", formula, SCHEMA)
     module = load_module(generate(spec, backend, smooth=smooth))  # type: ignore[arg-type]
     kernel = stlc.compile(spec, backend, smooth=smooth)  # type: ignore[arg-type]
-    arg = torch.from_numpy(trace) if backend == "torch" else trace
-    np.testing.assert_array_equal(np.asarray(module["robustness_signal"](arg)),
-                                  np.asarray(kernel.signal(arg)))
-    np.testing.assert_array_equal(np.asarray(module["robustness"](arg)),
-                                  np.asarray(kernel(arg)))
+    arg = as_input(kernel, trace)
+    np.testing.assert_array_equal(as_numpy(module["robustness_signal"](arg)),
+                                  as_numpy(kernel.signal(arg)))
+    np.testing.assert_array_equal(as_numpy(module["robustness"](arg)), as_numpy(kernel(arg)))
 
 
-@pytest.mark.parametrize("backend", ["numpy", "torch"])
+@pytest.mark.parametrize("backend", STANDALONE)
 def test_module_runs_standalone(tmp_path: Path, backend: str) -> None:
     out = tmp_path / "kernel.py"
     assert main(["compile", str(SPECS / "cartpole.stl"), "--backend", backend, "-o", str(out)],
@@ -66,8 +66,8 @@ def test_module_runs_standalone(tmp_path: Path, backend: str) -> None:
         f"import runpy; m = runpy.run_path({str(out)!r})\n"
         "import numpy as np\n"
         "trace = np.zeros((3, 7, 4)); trace[..., 0] = 0.05\n"
-        + ("import torch; trace = torch.from_numpy(trace)\n" if backend == "torch" else "")
-        + "r = m['robustness'](trace); s = m['robustness_signal'](trace)\n"
+        "trace = m['OPS'].asarray(trace)\n"  # the backend's own array type: a torch tensor...
+        "r = m['robustness'](trace); s = m['robustness_signal'](trace)\n"
         "assert tuple(r.shape) == (3,) and tuple(s.shape) == (3, 7), (r.shape, s.shape)\n"
         "assert abs(float(r[0]) - 0.05) < 1e-12, r\n"
         "assert not [k for k in sys.modules if k.startswith('stlc')]\n"
@@ -110,12 +110,12 @@ def test_hostile_spec_and_schema_names_are_refused(name: str) -> None:
 
 def test_numbers_are_literals_or_refused() -> None:
     for value in (0.1, -0.0, 1e-300, 1.7976931348623157e308, 3, -5.5e-07):
-        assert float(eval(_number(value), {"math": math})) == value
-    assert _number(math.inf) == "math.inf" and _number(-math.inf) == "-math.inf"
-    assert _number(math.nan) == "math.nan"  # `x < 0 / 0` folds to a NaN constant
+        assert float(eval(literal(value), {"math": math})) == value
+    assert literal(math.inf) == "math.inf" and literal(-math.inf) == "-math.inf"
+    assert literal(math.nan) == "math.nan"  # `x < 0 / 0` folds to a NaN constant
     for bad in ("1", True, None, [1.0]):
         with pytest.raises(CodegenError):
-            _number(bad)
+            literal(bad)
 
 
 def test_compile_cli(tmp_path: Path) -> None:

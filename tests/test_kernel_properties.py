@@ -1,9 +1,12 @@
-"""Property tests: random formulas and traces -> numpy == torch == the naive reference.
+"""Property tests: random formulas and traces -> every backend == the naive reference.
 
 The reference (`tests/reference.py`) is docs/semantics.md as loops over the AST; the kernels
 go through the IR and the O(T) window algorithms, so agreement checks the lowering and the
 algorithms together. Also: batch shapes and dtypes, NaN propagation, dualities, the smooth
 semantics' limit, and torch gradients (gradcheck in float64).
+
+Every backend of the registry runs each property (`registered.BACKENDS`), with fewer examples
+where a kernel compiles native code (`registered.examples`).
 """
 
 from __future__ import annotations
@@ -11,11 +14,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 import torch
 from formula_strategies import SCHEMA, as_mapping, formulas, traces
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from reference import evaluate
+from registered import BACKENDS, as_input, as_numpy, examples
 
 import stlc
 from stlc import ast
@@ -33,61 +38,72 @@ def close(got: np.ndarray, want: np.ndarray, tol: float = 1e-9) -> None:
     np.testing.assert_allclose(got, want, rtol=tol, atol=tol)
 
 
-@FAST
-@given(formulas(), traces())
-def test_numpy_torch_and_reference_agree(formula: ast.Node, trace: np.ndarray) -> None:
-    want = np.array(evaluate(formula, as_mapping(trace), trace.shape[0]))
-    k_np, k_torch = stlc.compile(spec(formula)), stlc.compile(spec(formula), "torch")
-    close(k_np.signal(trace), want)
-    close(k_torch.signal(torch.from_numpy(trace)).numpy(), want)
-    close(np.asarray(k_np(trace)), want[0])
-    close(k_torch(torch.from_numpy(trace)).numpy(), want[0])
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_backends_and_reference_agree(backend: str) -> None:
+    @settings(FAST, max_examples=examples(backend, 150))
+    @given(formulas(), traces())
+    def check(formula: ast.Node, trace: np.ndarray) -> None:
+        want = np.array(evaluate(formula, as_mapping(trace), trace.shape[0]))
+        kernel = stlc.compile(spec(formula), backend)  # type: ignore[arg-type]
+        arg = as_input(kernel, trace)
+        close(as_numpy(kernel.signal(arg)), want)
+        close(as_numpy(kernel(arg)), want[0])
+
+    check()
 
 
-@FAST
-@given(formulas(), st.sampled_from([1, 4, 9]), st.data())
-def test_batches_and_dtypes(formula: ast.Node, steps: int, data: st.DataObject) -> None:
-    batch = np.stack([data.draw(traces(steps)) for _ in range(6)]).reshape(2, 3, steps, 3)
-    k_np, k_torch = stlc.compile(spec(formula)), stlc.compile(spec(formula), "torch")
-    one = np.stack([k_np.signal(tr) for tr in batch.reshape(6, steps, 3)]).reshape(2, 3, steps)
-    got = k_np.signal(batch)
-    assert got.shape == (2, 3, steps) and got.dtype == np.float64
-    close(got, one)
-    assert k_np(batch).shape == (2, 3)
-    close(k_np(batch), one[..., 0])
-    f32 = k_np.signal(batch.astype(np.float32))
-    assert f32.dtype == np.float32
-    close(f32, one, tol=1e-4)
-    t32 = k_torch.signal(torch.from_numpy(batch.astype(np.float32)))
-    assert t32.dtype == torch.float32 and t32.shape == (2, 3, steps)
-    close(t32.numpy(), one, tol=1e-4)
-    # A mapping of signals gives the same as the array in schema order.
-    mapping = {n: batch[..., i] for i, n in enumerate(SCHEMA.names)}
-    close(k_np.signal(mapping), one)
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_batches_and_dtypes(backend: str) -> None:
+    @settings(FAST, max_examples=examples(backend, 150))
+    @given(formulas(), st.sampled_from([1, 4, 9]), st.data())
+    def check(formula: ast.Node, steps: int, data: st.DataObject) -> None:
+        batch = np.stack([data.draw(traces(steps)) for _ in range(6)]).reshape(2, 3, steps, 3)
+        k_np = stlc.compile(spec(formula))
+        kernel = stlc.compile(spec(formula), backend)  # type: ignore[arg-type]
+        one = np.stack([k_np.signal(tr) for tr in batch.reshape(6, steps, 3)]).reshape(
+            2, 3, steps)
+        got = as_numpy(kernel.signal(as_input(kernel, batch)))
+        assert got.shape == (2, 3, steps) and got.dtype == np.float64
+        close(got, one)
+        value = as_numpy(kernel(as_input(kernel, batch)))
+        assert value.shape == (2, 3)
+        close(value, one[..., 0])
+        f32 = kernel.signal(as_input(kernel, batch.astype(np.float32)))
+        assert as_numpy(f32).dtype == np.float32 and tuple(f32.shape) == (2, 3, steps)
+        close(as_numpy(f32), one, tol=1e-4)
+        # A mapping of signals gives the same as the array in schema order.
+        mapping = {n: as_input(kernel, batch[..., i]) for i, n in enumerate(SCHEMA.names)}
+        close(as_numpy(kernel.signal(mapping)), one)
+
+    check()
 
 
-@settings(FAST, max_examples=60)
-@given(formulas(), traces(), st.data())
-def test_nan_propagates(formula: ast.Node, trace: np.ndarray, data: st.DataObject) -> None:
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_nan_propagates(backend: str) -> None:
     """Every value whose definition reads a NaN is NaN; no other value changes."""
-    steps = trace.shape[0]
-    at = data.draw(st.integers(0, steps - 1))
-    column = data.draw(st.integers(0, 2))
-    trace = trace.copy()
-    trace[at, column] = math.nan
-    want = np.array(evaluate(formula, as_mapping(trace), steps))
-    for backend in ("numpy", "torch"):
-        kernel = stlc.compile(spec(formula), backend)
-        arg = torch.from_numpy(trace) if backend == "torch" else trace
-        got = np.asarray(kernel.signal(arg))
+
+    @settings(FAST, max_examples=examples(backend, 60))
+    @given(formulas(), traces(), st.data())
+    def check(formula: ast.Node, trace: np.ndarray, data: st.DataObject) -> None:
+        steps = trace.shape[0]
+        at = data.draw(st.integers(0, steps - 1))
+        column = data.draw(st.integers(0, 2))
+        trace = trace.copy()
+        trace[at, column] = math.nan
+        want = np.array(evaluate(formula, as_mapping(trace), steps))
+        kernel = stlc.compile(spec(formula), backend)  # type: ignore[arg-type]
+        arg = as_input(kernel, trace)
+        got = as_numpy(kernel.signal(arg))
         assert np.isnan(got[np.isnan(want)]).all()
         keep = ~np.isnan(got)
         close(got[keep], want[keep])
         # The t = 0 plan is rewritten (reductions pushed to the columns): same contract.
-        first = float(np.asarray(kernel(arg)))
+        first = float(as_numpy(kernel(arg)))
         assert math.isnan(first) or not math.isnan(want[0])
         if not math.isnan(first):
             close(np.array(first), want[0])
+
+    check()
 
 
 def both(a: ast.Node, b: ast.Node, trace: np.ndarray, tol: float = 1e-12) -> None:
@@ -144,16 +160,19 @@ class _NoMirror(Exception):
     pass
 
 
-@FAST
-@given(formulas(), traces(ties=False))
-def test_smooth_tends_to_exact(formula: ast.Node, trace: np.ndarray) -> None:
-    exact = stlc.compile(spec(formula)).signal(trace)
-    for backend in ("numpy", "torch"):
-        soft = np.asarray(stlc.compile(spec(formula), backend, smooth=1e-4).signal(
-            torch.from_numpy(trace) if backend == "torch" else trace))
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_smooth_tends_to_exact(backend: str) -> None:
+    @FAST  # smooth kernels run no fast paths: nothing is compiled, every backend is cheap
+    @given(formulas(), traces(ties=False))
+    def check(formula: ast.Node, trace: np.ndarray) -> None:
+        exact = stlc.compile(spec(formula)).signal(trace)
+        kernel = stlc.compile(spec(formula), backend, smooth=1e-4)  # type: ignore[arg-type]
+        soft = as_numpy(kernel.signal(as_input(kernel, trace)))
         finite = np.isfinite(exact)
         assert (soft[~finite] == exact[~finite]).all()
         np.testing.assert_allclose(soft[finite], exact[finite], atol=0.02)
+
+    check()
 
 
 @settings(FAST, max_examples=40)

@@ -1,21 +1,26 @@
 """Kernel unit tests: each operator on hand-computed traces, the API contract, the shipped specs.
 
 The hand-computed values come from docs/semantics.md by hand, not from the reference
-evaluator, so a shared misreading of the docs would still show up here.
+evaluator, so a shared misreading of the docs would still show up here. Every backend of the
+registry (`stlc.backends.TABLE`, through `registered.BACKENDS`) runs the same cases.
 """
 
 from __future__ import annotations
 
+import importlib
 import math
+import sys
+import typing
+from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
 from reference import evaluate
+from registered import BACKENDS, as_input, as_numpy
 
 import stlc
-from stlc import ast, ir
-from stlc.checker import load
+from stlc import ast, backends, codegen, ir
 from stlc.lower import lower
 from stlc.program import Spec
 from stlc.schema import Schema, shipped_specs_dir
@@ -35,9 +40,8 @@ def signal(formula: ast.Node, x: list[float], y: list[float] | None = None,
     y = y if y is not None else [0.0] * len(x)
     b = b if b is not None else [0.0] * len(x)
     trace = np.array([x, y, b], dtype=np.float64).T
-    kernel = stlc.compile(Spec("t", formula, SCHEMA), backend)  # type: ignore[arg-type]
-    arg = torch.from_numpy(trace) if backend == "torch" else trace
-    return np.asarray(kernel.signal(arg)).tolist()
+    k = stlc.compile(Spec("t", formula, SCHEMA), backend)  # type: ignore[arg-type]
+    return as_numpy(k.signal(as_input(k, trace))).tolist()  # type: ignore[no-any-return]
 
 
 X = [3.0, -1.0, 2.0, 5.0, 0.0]
@@ -66,7 +70,7 @@ CASES = [
 ]
 
 
-@pytest.mark.parametrize("backend", ["numpy", "torch"])
+@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize(("name", "formula", "want"), CASES, ids=[c[0] for c in CASES])
 def test_operator_by_hand(name: str, formula: ast.Node, want: list[float], backend: str) -> None:
     assert signal(formula, X, Y, b=[1, 0, 0, 1, 0], backend=backend) == want
@@ -81,25 +85,27 @@ def test_strict_until_differs_from_non_strict() -> None:
     assert strict[0] == 1.0 and non_strict[0] == -1.0
 
 
-@pytest.mark.parametrize("steps", [1, 2, 7, 64, 150])
+@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("formula", [
     ast.Always(iv(0, 37), X_POS), ast.Eventually(iv(5, 60), X_POS),
     ast.Until(iv(0, 45), X_POS, Y_POS), ast.Until(iv(3, 50), X_POS, Y_POS),
     ast.Release(iv(0, INF), X_POS, Y_POS), ast.Since(iv(2, 40), X_POS, Y_POS),
     ast.Until(iv(0, 63), X_POS, Y_POS), ast.Until(iv(0, 64), X_POS, Y_POS),
 ], ids=lambda f: type(f).__name__ + (str(f.interval.hi) if getattr(f, "interval", None) else ""))
-def test_long_windows_match_reference(formula: ast.Node, steps: int) -> None:
-    rng = np.random.default_rng(steps)
-    x, y = rng.normal(size=steps).tolist(), rng.normal(size=steps).tolist()
-    want = evaluate(formula, {"x": x, "y": y}, steps)
-    np.testing.assert_allclose(signal(formula, x, y), want)
-    np.testing.assert_allclose(signal(formula, x, y, backend="torch"), want)
+def test_long_windows_match_reference(formula: ast.Node, backend: str) -> None:
+    k = stlc.compile(Spec("t", formula, SCHEMA), backend)  # type: ignore[arg-type]
+    for steps in (1, 2, 7, 64, 150):  # one kernel for every length: numba compiles once
+        rng = np.random.default_rng(steps)
+        x, y = rng.normal(size=steps), rng.normal(size=steps)
+        want = evaluate(formula, {"x": x.tolist(), "y": y.tolist()}, steps)
+        trace = np.stack([x, y, np.zeros(steps)], axis=-1)
+        np.testing.assert_allclose(as_numpy(k.signal(as_input(k, trace))), want)
 
 
 NUM = ast.Num
 
 
-@pytest.mark.parametrize("backend", ["numpy", "torch"])
+@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("formula", [
     ast.Eventually(None, ast.Always(None, X_POS)),
     ast.Always(None, ast.Eventually(None, X_POS)),
@@ -113,25 +119,22 @@ NUM = ast.Num
     ast.Eventually(None, ast.Always(None, ast.Or(X_POS, Y_POS))),
     ast.Always(iv(0, 1), ast.Always(iv(0, 2), X_POS)),
 ], ids=str)
-@pytest.mark.parametrize("x", [
-    [3.0, -1.0, 2.0, 5.0, 0.0], [INF, 1.0, -INF, 2.0, 0.5], [1.0, math.nan, 2.0, 0.0, 4.0],
-    [INF, INF, INF, INF, INF], [-INF] * 5, [2.0, 1.0, 0.0, -1.0, math.nan], [7.0],
-], ids=str)
-def test_value_at_zero_rewrites_are_exact(formula: ast.Node, x: list[float],
-                                          backend: str) -> None:
+def test_value_at_zero_rewrites_are_exact(formula: ast.Node, backend: str) -> None:
     """The t = 0 plan (reductions pushed through min/max, +-c, -, and `F G x` read as
     max(x(T - 1), min x)) gives the definition's value, bit for bit, at +-inf and NaN too."""
-    y = [v * -0.5 + 1.0 for v in x]
-    want = evaluate(formula, {"x": x, "y": y, "b": [0.0] * len(x)}, len(x))[0]
-    trace = np.array([x, y, [0.0] * len(x)], dtype=np.float64).T
-    kernel = stlc.compile(Spec("t", formula, SCHEMA), backend)  # type: ignore[arg-type]
-    got = float(np.asarray(kernel(torch.from_numpy(trace) if backend == "torch" else trace)))
-    if math.isnan(want):
-        assert math.isnan(got)
-    else:
-        assert got == want
-    assert got == float(np.asarray(kernel.signal(
-        torch.from_numpy(trace) if backend == "torch" else trace))[0]) or math.isnan(got)
+    k = stlc.compile(Spec("t", formula, SCHEMA), backend)  # type: ignore[arg-type]
+    for x in ([3.0, -1.0, 2.0, 5.0, 0.0], [INF, 1.0, -INF, 2.0, 0.5],
+              [1.0, math.nan, 2.0, 0.0, 4.0], [INF, INF, INF, INF, INF], [-INF] * 5,
+              [2.0, 1.0, 0.0, -1.0, math.nan], [7.0]):  # one kernel: numba compiles once
+        y = [v * -0.5 + 1.0 for v in x]
+        want = evaluate(formula, {"x": x, "y": y, "b": [0.0] * len(x)}, len(x))[0]
+        trace = as_input(k, np.array([x, y, [0.0] * len(x)], dtype=np.float64).T)
+        got = float(as_numpy(k(trace)))
+        if math.isnan(want):
+            assert math.isnan(got), x
+        else:
+            assert got == want, x
+        assert got == float(as_numpy(k.signal(trace))[0]) or math.isnan(got), x
 
 
 def test_shared_subformulas_are_one_node() -> None:
@@ -225,19 +228,18 @@ def test_cuda_runs_on_device_without_host_syncs() -> None:
 SHIPPED = sorted(shipped_specs_dir().glob("*.stl"))
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
-def test_every_shipped_spec_compiles_and_matches_reference(path: object) -> None:
-    program = load(path)  # type: ignore[arg-type]
+def test_every_shipped_spec_compiles_and_matches_reference(path: object, backend: str) -> None:
+    program = stlc.load(path)  # type: ignore[arg-type]
     rng = np.random.default_rng(0)
     for spec in program.specs.values():
         trace = rng.normal(size=(3, 12, len(spec.schema.names)))
-        for backend in ("numpy", "torch"):
-            kernel = stlc.compile(spec, backend)  # type: ignore[arg-type]
-            arg = torch.from_numpy(trace) if backend == "torch" else trace
-            got = np.asarray(kernel(arg))
-            for b in range(3):
-                mapping = {n: trace[b, :, i].tolist() for i, n in enumerate(spec.schema.names)}
-                assert got[b] == pytest.approx(evaluate(spec.formula, mapping, 12)[0])
+        k = stlc.compile(spec, backend)  # type: ignore[arg-type]
+        got = as_numpy(k(as_input(k, trace)))
+        for b in range(3):
+            mapping = {n: trace[b, :, i].tolist() for i, n in enumerate(spec.schema.names)}
+            assert got[b] == pytest.approx(evaluate(spec.formula, mapping, 12)[0])
 
 
 def test_smooth_gradients_stay_finite_next_to_infinities() -> None:
@@ -251,3 +253,50 @@ def test_smooth_gradients_stay_finite_next_to_infinities() -> None:
     torch.nan_to_num(out, posinf=0.0, neginf=0.0).sum().backward()
     assert trace.grad is not None and torch.isfinite(trace.grad).all()
     assert trace.grad.abs().sum() > 0
+
+
+# --------------------------------------------------------------------------------------------
+# The registry (stlc.backends): the one list of backends
+# --------------------------------------------------------------------------------------------
+
+
+def test_the_registry_is_the_one_list_of_backends() -> None:
+    names = tuple(b.name for b in backends.TABLE)
+    assert len(set(names)) == len(names)
+    assert backends.NAMES == names == stlc.kernel.BACKENDS
+    assert typing.get_args(backends.BackendName) == names  # the type checker's copy
+    standalone = tuple(b.name for b in backends.TABLE if b.standalone)
+    assert backends.STANDALONE == standalone == codegen.BACKENDS
+    assert typing.get_args(backends.StandaloneName) == standalone
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_every_entry_names_code_that_exists(backend: str) -> None:
+    info = backends.get(backend)
+    for path in (info.ops, info.fast):
+        if path is not None:
+            module, _, attribute = path.partition(":")
+            assert callable(getattr(importlib.import_module(module), attribute)), path
+    if info.standalone:  # `stlc compile` copies this section of the op table's file
+        source = importlib.import_module(info.ops.partition(":")[0]).__file__
+        assert source is not None
+        text = Path(source).read_text(encoding="utf-8")
+        assert "# codegen: begin ops\n" in text and "# codegen: end ops" in text
+
+
+@pytest.mark.parametrize("info", [b for b in backends.TABLE if b.extra],
+                         ids=lambda b: b.name)
+def test_a_missing_dependency_prints_its_pip_line(info: backends.BackendInfo,
+                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    module = info.ops.partition(":")[0]
+    package, _, leaf = module.rpartition(".")
+    parent = importlib.import_module(package)
+    if hasattr(parent, leaf):
+        monkeypatch.setattr(parent, leaf, getattr(parent, leaf))  # restored afterwards
+    assert info.extra is not None
+    monkeypatch.setitem(sys.modules, info.extra, None)  # `import torch` (...) now fails
+    monkeypatch.delitem(sys.modules, module, raising=False)  # so the op table is imported anew
+    with pytest.raises(ModuleNotFoundError) as caught:
+        stlc.compile(Spec("t", X_POS, SCHEMA), info.name)  # type: ignore[arg-type]
+    assert str(caught.value) == \
+        f"the {info.name} backend needs {info.extra}: pip install 'stlc[{info.extra}]'"

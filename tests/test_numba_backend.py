@@ -9,6 +9,7 @@ batch shapes that do and do not fill the loop's lanes, and mappings.
 from __future__ import annotations
 
 import math
+import sys
 
 import numpy as np
 import pytest
@@ -19,7 +20,6 @@ from hypothesis import strategies as st
 import stlc
 from stlc import ast
 from stlc.backends import numba_backend, numba_signal
-from stlc.codegen import schedule
 from stlc.program import Spec
 
 pytest.importorskip("numba")
@@ -57,8 +57,8 @@ def test_fused_value_equals_numpy(formula: ast.Node, steps: int, rows: int,
     got = k_nb(f32)
     assert got.dtype == np.float32
     same(got, k_np(f32))
-    assert fused(k_nb) or schedule(k_nb.ir, at_zero=True).result in {
-        i.dest for i in schedule(k_nb.ir, at_zero=True).instrs if i.kind == "const"}
+    assert fused(k_nb) or k_nb.value_plan.result in {
+        i.dest for i in k_nb.value_plan.instrs if i.kind == "const"}
 
 
 @FEW
@@ -139,10 +139,8 @@ def test_tiled_signal_keeps_small_tile_buffers_only(monkeypatch: pytest.MonkeyPa
 
 
 def test_shipped_specs_take_the_fused_loops() -> None:
-    from stlc.checker import load
-
     for name in ("cartpole", "acc", "fetchreach", "mountaincar", "parking"):
-        program = load(f"specs/{name}.stl")
+        program = stlc.load(f"specs/{name}.stl")
         for s in program.specs.values():
             kernel = stlc.compile(s, "numba")
             assert fused(kernel) and tiled(kernel), (name, s.name)
@@ -151,12 +149,15 @@ def test_shipped_specs_take_the_fused_loops() -> None:
 def test_generated_loop_reads_only_plan_numbers() -> None:
     """The loop source holds column indices and template text only; constants travel in `k`."""
     formula = ast.Always(None, ast.Compare("<", ast.Name("x"), ast.Num(0.123456789)))
-    source, consts = numba_backend.fused_source(
-        schedule(stlc.compile(spec(formula)).ir, at_zero=True), 3)
+    source, consts = numba_backend.fused_source(stlc.compile(spec(formula)).value_plan, 3)
     assert consts == [0.123456789] and "0.123456789" not in source
 
 
 def test_missing_numba_is_a_clear_error(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(numba_backend, "numba", None)
-    with pytest.raises(ModuleNotFoundError, match=r"pip install 'stlc\[numba\]'"):
-        stlc.compile(spec(ast.BoolConst(True)), "numba")
+    """Also for the loops built after the op table (tests/test_kernels.py checks the op table
+    of every backend with an extra)."""
+    monkeypatch.setitem(sys.modules, "numba", None)  # `import numba` fails from here on
+    for build in (lambda: numba_signal.FusedSignal(None, 1, None),  # type: ignore[arg-type]
+                  lambda: stlc.compile(spec(ast.BoolConst(True)), "numba")):
+        with pytest.raises(ModuleNotFoundError, match=r"pip install 'stlc\[numba\]'"):
+            build()

@@ -95,10 +95,8 @@ def test_cpu_loop_is_used_when_numba_is_installed() -> None:
 
 
 def test_shipped_box_and_reach_specs_take_the_reverse_pass() -> None:
-    from stlc.checker import load
-
     for name in ("cartpole", "acc", "fetchreach", "mountaincar"):
-        for s in load(f"specs/{name}.stl").specs.values():
+        for s in stlc.load(f"specs/{name}.stl").specs.values():
             assert isinstance(stlc.compile(s, "torch")._value, ReverseValue), (name, s.name)
 
 

@@ -1,6 +1,6 @@
 """The `numba` backend: numpy semantics, with the hot paths compiled by numba.
 
-What goes in: the same plans (`stlc.codegen.schedule`) and traces as the numpy backend.
+What goes in: the same plans (`stlc.plan.schedule`) and traces as the numpy backend.
 What comes out: the same values, from fewer passes over memory where it counts:
 
 * **Fused value at t = 0.** When a spec's t = 0 plan is pointwise work on the trace columns,
@@ -34,78 +34,19 @@ from typing import Any
 import numpy as np
 
 from stlc import ir
+from stlc.backends.numba_signal import FusedSignal, signal_source
 from stlc.backends.numpy_backend import NumpyOps
-from stlc.codegen import Plan, reduction_levels
-
-numba: Any
-try:  # optional: the backend reports a clear error when it is missing
-    import numba
-except ModuleNotFoundError:  # pragma: no cover - exercised only without numba
-    numba = None
-
-NUMBA_MISSING = "the numba backend needs numba: pip install 'stlc[numba]'"
-
-JIT = {"nogil": True, "error_model": "numpy", "cache": False}
-
-
-def require() -> Any:
-    if numba is None:
-        raise ModuleNotFoundError(NUMBA_MISSING)
-    return numba
-
-
-# --------------------------------------------------------------------------------------------
-# Scalar helpers (compiled lazily, shared by every fused kernel)
-# --------------------------------------------------------------------------------------------
-
-_HELPERS: dict[str, Any] = {}
-
-
-def helpers() -> dict[str, Any]:
-    if _HELPERS:
-        return _HELPERS
-    nb = require()
-
-    def mn(a: Any, b: Any) -> Any:  # np.minimum: NaN if either is NaN (`|`: no branch)
-        return a if ((a <= b) | (a != a)) else b
-
-    def mx(a: Any, b: Any) -> Any:
-        return a if ((a >= b) | (a != a)) else b
-
-    def truth(a: Any, pos: Any, negative: Any) -> Any:
-        if a != a:
-            return a
-        return pos if a != 0 else negative
-
-    inline = nb.njit(inline="always", **JIT)
-    _HELPERS.update(_mn=inline(mn), _mx=inline(mx), _truth=inline(truth))
-    return _HELPERS
-
-
-# --------------------------------------------------------------------------------------------
-# The fused t = 0 loop
-# --------------------------------------------------------------------------------------------
-
-BINARY = {"add": "{} + {}", "sub": "{} - {}", "mul": "{} * {}", "div": "{} / {}",
-          "min": "_mn({}, {})", "max": "_mx({}, {})"}
-UNARY = {"neg": "-{}", "abs": "abs({})", "truth": "_truth({}, PINF, NINF)"}
-
+from stlc.backends.scalar import JIT, column_index, helpers, require, template
+from stlc.plan import Plan, reduction_levels
 
 LANES = 4  # traces per pass of the loop: independent min/max chains the CPU overlaps
-
-
-def column_index(ins: Any, n_signals: int) -> int | None:
-    """The trace column a `signal` instruction reads, or None unless it is an int in range:
-    the only plan value, besides template text, that generated loops spell out."""
-    column = ins.params[0]
-    return column if isinstance(column, int) and 0 <= column < n_signals else None
 
 
 def fused_source(plan: Plan, n_signals: int) -> tuple[str, list[float]] | None:
     """Python source of `fused(tr, k, out)` computing `plan` (at t = 0) in one loop, and the
     constants `k` it reads (after +inf, -inf and NaN); None where the plan does not fit.
 
-    The plans taken are those `stlc.codegen.reduction_levels` admits: `T` values are computed
+    The plans taken are those `stlc.plan.reduction_levels` admits: `T` values are computed
     inside the time loop, reductions run as it goes, `B` values come after it. The loop runs
     `LANES` traces side by side (their reductions are independent dependency chains), then
     the remainder one at a time. Statements are built as templates: `@` is the lane's suffix
@@ -131,9 +72,9 @@ def fused_source(plan: Plan, n_signals: int) -> tuple[str, list[float]] | None:
             name[d] = f"v{d}@"
             inside.append(f"v{d}@ = tr[ROW, t, {column}]")
         elif ins.kind in ir.POINTWISE:
-            template = BINARY.get(ins.kind) or UNARY[ins.kind]
             name[d] = f"v{d}@"
-            (inside if level[d] == "T" else after).append(f"v{d}@ = {template.format(*args)}")
+            text = template(ins.kind).format(*args)
+            (inside if level[d] == "T" else after).append(f"v{d}@ = {text}")
         else:  # headmin, headmax, first, last (reduction_levels admits nothing else)
             name[d] = f"v{d}@"
             src = args[0]
@@ -152,10 +93,10 @@ def fused_source(plan: Plan, n_signals: int) -> tuple[str, list[float]] | None:
     def block(lanes: int, indent: str) -> list[str]:
         def each(templates: list[str], pad: str) -> list[str]:
             out = []
-            for template in templates:
+            for statement in templates:
                 for lane in range(lanes):
                     row = f"b + {lane}" if lane else "b"
-                    text = template.replace("@", f"_{lane}").replace("ROW", row)
+                    text = statement.replace("@", f"_{lane}").replace("ROW", row)
                     out += [pad + part for part in text.split("\n")]
             return out
 
@@ -215,5 +156,17 @@ class NumbaOps(NumpyOps):
         super().__init__(smooth)
 
 
-__all__ = ["BINARY", "JIT", "LANES", "NUMBA_MISSING", "UNARY", "FusedValue", "NumbaOps",
-           "column_index", "fused_source", "helpers", "require"]
+def fast_paths(value_plan: Plan, signal_plan: Plan, n_signals: int, value: Any,
+               signal: Any) -> tuple[Any, Any]:
+    """The registry's hook (`stlc.backends`): the fused t = 0 loop where `value_plan` fits it,
+    the tiled whole-signal loop where `signal_plan` fits that; the generic functions elsewhere."""
+    fused = fused_source(value_plan, n_signals)
+    if fused is not None:  # one compiled loop
+        value = FusedValue(*fused, n_signals, value)
+    whole = signal_source(signal_plan, n_signals)
+    if whole is not None:  # windows (of windows) over pointwise work: tiles, one loop
+        signal = FusedSignal(whole, n_signals, signal)
+    return value, signal
+
+
+__all__ = ["LANES", "FusedValue", "NumbaOps", "fast_paths", "fused_source"]

@@ -1,6 +1,6 @@
 """Whole robustness signals of window specs, tile by tile in one compiled loop (`numba`).
 
-What goes in: a whole-signal plan (`stlc.codegen.schedule(..., at_zero=False)`) made of
+What goes in: a whole-signal plan (`stlc.plan.schedule(..., at_zero=False)`) made of
 pointwise work and windows: bounded or unbounded `always`/`eventually` (`winmin`/`winmax`,
 also under a `shift`, as an `[a, b]` interval lowers), `next` and point intervals (a shift:
 a one-step window at an offset), over pointwise work on the trace columns or over other
@@ -40,8 +40,8 @@ from typing import Any
 import numpy as np
 
 from stlc import ir
-from stlc.backends.numba_backend import BINARY, JIT, UNARY, column_index, helpers, require
-from stlc.codegen import Plan
+from stlc.backends.scalar import JIT, column_index, helpers, require, template
+from stlc.plan import Plan
 
 TILE = 65536
 """Steps per tile (measured on W2 at T = 1e6: 4096-step tiles were 15-35 % slower)."""
@@ -222,8 +222,7 @@ def signal_source(plan: Plan, n_signals: int) -> SignalLoop | None:
             level[d] = 0 if all(level[a] == 0 for a in ins.args) else 1
             names = [read(a) for a in ins.args]
             direct[d] = {int(x[1:]) for x in names if x[0] == "w"}
-            template = BINARY.get(ins.kind) or UNARY[ins.kind]
-            expr[d] = f"v{d} = {template.format(*names)}"
+            expr[d] = f"v{d} = {template(ins.kind).format(*names)}"
         elif ins.kind in ("winmin", "winmax"):
             level[d] = 2
             window_of[d] = Window(ins.kind[3:], ins.args[0], float(ins.params[0]), 0)

@@ -1,6 +1,6 @@
 """A hand-written reverse pass for torch kernels' t = 0 value: one autograd node per call.
 
-What goes in: a spec's t = 0 plan (`stlc.codegen.schedule(..., at_zero=True)`) made only of
+What goes in: a spec's t = 0 plan (`stlc.plan.schedule(..., at_zero=True)`) made only of
 trace columns, constants, pointwise ops, reductions over a time prefix (`headmin`/`headmax`)
 and `first`/`last` (the plans of box and reach specs, the ones MPC planners differentiate), and
 a trace tensor `(..., T, S)`.
@@ -33,14 +33,15 @@ from typing import Any
 import torch
 
 from stlc import ir
+from stlc.backends.scalar import JIT, helpers, literal, numba_module, template
 from stlc.backends.torch_backend import TorchOps
-from stlc.codegen import Plan, reduction_levels
+from stlc.plan import Plan, reduction_levels
 
 _OPS = TorchOps()  # the exact op table: the forward computes what the generic kernel does
 
 
 class ReverseValue:
-    """`kernel(trace)` for a plan `stlc.codegen.reduction_levels` admits; other inputs go to
+    """`kernel(trace)` for a plan `stlc.plan.reduction_levels` admits; other inputs go to
     the generic kernel."""
 
     def __init__(self, plan: Plan, n_signals: int, generic: Any) -> None:
@@ -129,15 +130,13 @@ def backward_source(rv: ReverseValue, *, scalar: bool = False) -> str:
     is recomputed and differentiated at that step only: one gather of the trace's rows at the
     pick, O(B) ops on those rows, one scatter-add back. Above the reductions the saved
     per-trace values `U` are differentiated densely. Written out once per plan, so a call runs
-    no interpreter loop over instructions; only plan indices and `_number` literals reach the
+    no interpreter loop over instructions; only plan indices and `literal`s reach the
     text.
 
     Two forms of the same walk: tensor ops, `backward(trace, U, P, g)` returning the gradient
     (any device); or (`scalar`) a loop over traces for numba, `backward(tr, g, out, U..., P...)`
     on flat numpy arrays, writing into `out` (CPU tensors, when numba is installed).
     """
-    from stlc.codegen import _number
-
     consts = rv._consts
     heads = [i for i in rv._upper if i.kind in ("headmin", "headmax", "first", "last")]
     upper_values = [i.dest for i in rv._upper]
@@ -156,7 +155,7 @@ def backward_source(rv: ReverseValue, *, scalar: bool = False) -> str:
         lines.append(pad + text)
 
     def const(i: int) -> str:
-        return _number(consts[i])
+        return literal(consts[i])
 
     def reverse(instrs: list[Any], value: Any, grad_name: Any, seed: dict[int, str],
                 on_signal: Any) -> set[int]:
@@ -245,7 +244,7 @@ def backward_source(rv: ReverseValue, *, scalar: bool = False) -> str:
                 continue
             args = [const(i) if i in consts else f"r{i}" for i in ins.args]
             if scalar:
-                emit(f"r{ins.dest} = {_scalar_template(ins.kind).format(*args)}")
+                emit(f"r{ins.dest} = {template(ins.kind).format(*args)}")
             else:
                 emit(f"r{ins.dest} = OPS.{ins.kind}({', '.join(args)})")
 
@@ -275,19 +274,18 @@ def backward_source(rv: ReverseValue, *, scalar: bool = False) -> str:
 def _cpu_backward(rv: ReverseValue) -> Any:
     """The scalar reverse pass compiled by numba (on first use), wrapped for CPU tensors; None
     when numba is not installed."""
-    from stlc.backends import numba_backend
-
-    if numba_backend.numba is None:
+    nb = numba_module()
+    if nb is None:
         return None
     source = backward_source(rv, scalar=True)
 
     def sgn(x: Any) -> Any:  # torch.sgn: 0 at NaN and at 0
         return 1.0 if x > 0 else (-1.0 if x < 0 else 0.0)
 
-    inline = numba_backend.numba.njit(inline="always", **numba_backend.JIT)
-    namespace: dict[str, Any] = {**numba_backend.helpers(), "_sgn": inline(sgn), "math": math}
+    inline = nb.njit(inline="always", **JIT)
+    namespace: dict[str, Any] = {**helpers(), "_sgn": inline(sgn), "math": math}
     exec(compile(source, "<stlc reverse pass, scalar>", "exec"), namespace)
-    kernel = numba_backend.numba.njit(**numba_backend.JIT)(namespace["backward"])
+    kernel = nb.njit(**JIT)(namespace["backward"])
     uppers = [i.dest for i in rv._upper]
     picked = [h.dest for h in rv._upper if h.kind in ("headmin", "headmax")]
 
@@ -305,13 +303,6 @@ def _cpu_backward(rv: ReverseValue) -> Any:
     return run
 
 
-def _scalar_template(kind: str) -> str:
-    """A pointwise op on scalars, as the numba loops write it."""
-    from stlc.backends.numba_backend import BINARY, UNARY
-
-    return BINARY.get(kind) or UNARY[kind]
-
-
 class _PlanFunction(torch.autograd.Function):
     @staticmethod
     def forward(ctx: Any, trace: torch.Tensor, runner: ReverseValue) -> torch.Tensor:
@@ -326,4 +317,13 @@ class _PlanFunction(torch.autograd.Function):
         return ctx.runner.backward(trace, ctx.saved, g), None
 
 
-__all__ = ["ReverseValue", "backward_source"]
+def fast_paths(value_plan: Plan, signal_plan: Plan, n_signals: int, value: Any,
+               signal: Any) -> tuple[Any, Any]:
+    """The registry's hook (`stlc.backends`): this reverse pass for a t = 0 plan
+    `reduction_levels` admits; the whole signal stays generic."""
+    if reduction_levels(value_plan) is not None:
+        value = ReverseValue(value_plan, n_signals, value)  # own backward
+    return value, signal
+
+
+__all__ = ["ReverseValue", "backward_source", "fast_paths"]

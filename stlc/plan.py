@@ -1,0 +1,179 @@
+"""The plan: a spec's IR scheduled into straight-line instructions, the form every backend runs.
+
+What goes in: the root `ir.Op` of a lowered spec (`stlc.lower.lower_spec`).
+What comes out: a `Plan`, `instrs` in order with the answer in `v[result]`, computing the whole
+robustness signal `(..., T)` or (`at_zero`) only its value at t = 0 (`schedule`); which t = 0
+plans the compiled paths take (`reduction_levels`); and the trace columns a spec reads
+(`reads`).
+
+Who reads a plan: the renderer (`stlc.codegen`, one line of Python an instruction, the code
+`stlc.compile` runs and `stlc compile` writes out) and the backends' fast paths
+(`stlc.backends.numba_backend`, `stlc.backends.numba_signal`, `stlc.backends.torch_reverse`),
+which turn plans of the shapes they know into compiled loops or a hand-written backward.
+A `Kernel` schedules each of its two plans once and hands the same plans to all of them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from stlc import ir
+from stlc.ir import Op
+
+
+@dataclass(frozen=True, slots=True)
+class Instr:
+    """`v[dest] = kind(v[args]..., *params)`; `signal` reads a column, `const` is a number.
+
+    Beyond the IR kinds, `first` is x[..., 0], `last` x[..., -1], and `headmin`/`headmax`
+    reduce x[..., :w + 1]: the value at t = 0 of a window over x, without computing the window
+    at every step.
+    """
+
+    dest: int
+    kind: str
+    args: tuple[int, ...]
+    params: tuple[ir.Param, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class Plan:
+    """A straight-line program: `instrs` in order; the answer is in `v[result]`."""
+
+    instrs: tuple[Instr, ...]
+    result: int
+    at_zero: bool
+
+
+def schedule(root: Op, *, at_zero: bool, exact: bool = True) -> Plan:
+    """The instructions computing `root`'s whole signal, or (`at_zero`) only its t = 0 value.
+
+    At t = 0 a window is a reduction, and (`exact`, i.e. not smooth) reductions are pushed
+    towards the trace columns by identities that hold exactly in IEEE arithmetic, NaN and
+    +-inf included (docs/semantics.md, "Cost"): the min over a window of `c - e` is
+    `c - (max of e)` (rounding is monotone), of `e + c` is `(min of e) + c`, of `-e` is
+    `-(max of e)`; and `eventually always x` at t = 0 is `max(x(T - 1), min of x)`. Each
+    replaces a pass over a whole `(..., T)` signal by one over `(...)` values. The min of
+    `min(a, b)` is also `min(min of a, min of b)`, but that is not used: a reduction over a
+    short time axis costs numpy T - 1 calls (`NumpyOps._reduce`), more than the pointwise
+    `min` it would save (measured on the W1 benchmark: 7.4x the floor against 6.2x).
+    """
+    instrs: list[Instr] = []
+    full: dict[int, int] = {}
+    first: dict[int, int] = {}
+    heads: dict[tuple[int, str, float], int] = {}
+    lasts: dict[int, int] = {}
+
+    def emit(kind: str, args: tuple[int, ...], params: tuple[ir.Param, ...]) -> int:
+        instrs.append(Instr(len(instrs), kind, args, params))
+        return len(instrs) - 1
+
+    def signal_of(node: Op) -> int:
+        if id(node) not in full:
+            args = tuple(signal_of(a) for a in node.args)
+            full[id(node)] = emit(node.kind, args, node.arg)
+        return full[id(node)]
+
+    def value_at_zero(node: Op) -> int:
+        if id(node) in first:
+            return first[id(node)]
+        if node.kind == "const":
+            out = signal_of(node)
+        elif node.kind in ir.POINTWISE:
+            out = emit(node.kind, tuple(value_at_zero(a) for a in node.args), node.arg)
+        elif node.kind in ("winmin", "winmax"):
+            out = head(node.kind[3:], node.args[0], float(node.arg[0]))
+        else:
+            out = emit("first", (signal_of(node),), ())
+        first[id(node)] = out
+        return out
+
+    def value_at_last(node: Op) -> int:
+        """x(T - 1), sliced from x's whole signal (which its reduction computes anyway)."""
+        if id(node) not in lasts:
+            lasts[id(node)] = emit("last", (signal_of(node),), ())
+        return lasts[id(node)]
+
+    def head(kind: str, node: Op, w: float) -> int:
+        """min or max (`kind`) of `node` over t in [0, min(w, T - 1)] (never empty)."""
+        key = (id(node), kind, w)
+        if key in heads:
+            return heads[key]
+        other = "max" if kind == "min" else "min"
+        a = node.args
+        consts = [x.kind == "const" for x in a]
+        if not exact:
+            out = emit("head" + kind, (signal_of(node),), (w,))
+        elif node.kind == "const":
+            out = signal_of(node)
+        elif node.kind == "neg":
+            out = emit("neg", (head(other, a[0], w),), ())
+        elif node.kind == "sub" and consts == [True, False]:
+            out = emit("sub", (signal_of(a[0]), head(other, a[1], w)), ())
+        elif node.kind in ("sub", "add") and consts == [False, True]:
+            out = emit(node.kind, (head(kind, a[0], w), signal_of(a[1])), ())
+        elif node.kind == "add" and consts == [True, False]:
+            out = emit("add", (signal_of(a[0]), head(kind, a[1], w)), ())
+        elif node.kind == "win" + kind:
+            out = head(kind, a[0], w + float(node.arg[0]))
+        elif kind == "max" and node.kind == "winmin" and w == math.inf \
+                and float(node.arg[0]) == math.inf:
+            # max over t of min over [t, T - 1]: the suffix minimum grows with t, so the
+            # largest is the last, x(T - 1); the min of x brings in any NaN the definition
+            # reads (it is NaN exactly when some x(t) is, and otherwise <= x(T - 1)).
+            low = head("min", a[0], math.inf)
+            out = emit("max", (value_at_last(a[0]), low), ())
+        elif kind == "min" and node.kind == "winmax" and w == math.inf \
+                and float(node.arg[0]) == math.inf:
+            high = head("max", a[0], math.inf)
+            out = emit("min", (value_at_last(a[0]), high), ())
+        else:
+            out = emit("head" + kind, (signal_of(node),), (w,))
+        heads[key] = out
+        return out
+
+    result = value_at_zero(root) if at_zero else signal_of(root)
+    return Plan(tuple(instrs), result, at_zero)
+
+
+def reduction_levels(plan: Plan) -> dict[int, str] | None:
+    """Each instruction's level when `plan` is a t = 0 plan of pointwise work under time-prefix
+    reductions (the plans of box and reach specs), else None.
+
+    Levels: `C` a constant, `T` a value at every step, `B` a value per trace (a `headmin`,
+    `headmax`, `first` or `last` of a `T` value, or pointwise work on such values). The plan
+    fits when every instruction is one of those, no op mixes `T` and `B` operands, and the
+    result is `B`. The compiled t = 0 paths (`stlc.backends.numba_backend`,
+    `stlc.backends.torch_reverse`) take exactly these plans.
+    """
+    if not plan.at_zero:
+        return None
+    level: dict[int, str] = {}
+    for ins in plan.instrs:
+        if ins.kind == "const":
+            level[ins.dest] = "C"
+        elif ins.kind == "signal":
+            level[ins.dest] = "T"
+        elif ins.kind in ir.POINTWISE:
+            levels = {level[a] for a in ins.args} - {"C"}
+            if len(levels) != 1:
+                return None  # constants only (a NaN lowering kept), or T and B mixed
+            level[ins.dest] = levels.pop()
+        elif ins.kind in ("headmin", "headmax", "first", "last"):
+            w = float(ins.params[0]) if ins.params else math.inf
+            if level[ins.args[0]] != "T" or not (math.isinf(w) or w == int(w) >= 0):
+                return None
+            level[ins.dest] = "B"
+        else:
+            return None  # windows over whole signals, until, shift, rev
+    return level if level.get(plan.result) == "B" else None
+
+
+def reads(root: Op) -> tuple[tuple[int, str], ...]:
+    """The trace columns `root` reads, as (column index, signal name), in column order."""
+    return tuple(sorted({(int(n.arg[0]), str(n.arg[1])) for n in ir.nodes(root)
+                         if n.kind == "signal"}))
+
+
+__all__ = ["Instr", "Plan", "reads", "reduction_levels", "schedule"]
