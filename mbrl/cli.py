@@ -5,8 +5,12 @@
     mbrl evaluate TASK [--model runs/TASK/model.pt] [--out runs/TASK/eval]
     mbrl run      TASK [--run-dir runs/TASK]
     mbrl reproduce [--tasks T,...] [--settings paper|cheap|both] [--out runs/reproduce]
+    mbrl init     ENV_ID --out DIR      (a schema and a spec to start your own task from)
 
-Every command reads the task's config (`mbrl/configs/TASK.toml`, the paper's Table I), then
+TASK is a shipped task (`cartpole`) or your own `.stl` file (`my_task/pendulum.stl`), whose
+`schema` line finds the schema that names the env (docs/own-task.md). Every command reads the
+task's config (`mbrl/configs/TASK.toml`, the paper's Table I; `default.toml` for a task without
+one), then
 `--config FILE` on top, then flags (one per config field; `mbrl run --help` lists them with
 their documentation). Each stage has a marker, the file that says it is done (`dataset.npz`,
 `model.pt`, `results.json`), published last and atomically (`mbrl.outputs`); an existing marker
@@ -35,6 +39,7 @@ from mbrl.config import (
     ConfigError,
     RunConfig,
     apply_overrides,
+    config_sources,
     flag_fields,
     load_config,
     validate,
@@ -82,7 +87,10 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for command, (help_text, sections) in COMMANDS.items():
         p = sub.add_parser(command, help=help_text, description=help_text)
-        p.add_argument("task", help="task name, e.g. cartpole or mountaincar")
+        p.add_argument("task", metavar="TASK",
+                       help="a shipped task (cartpole, mountaincar, fetchreach, acc, parking) "
+                            "or your own spec file, e.g. my_task/pendulum.stl (its `schema` line "
+                            "finds the schema, which names the env)")
         p.add_argument("--config", type=Path, help="TOML file with [collect]/[train]/[plan]/"
                        "[evaluate] sections, applied on top of the task's defaults")
         p.add_argument("--overwrite", action="store_true",
@@ -99,18 +107,46 @@ def build_parser() -> argparse.ArgumentParser:
         if command == "run":
             p.add_argument("--run-dir", type=Path, help="output folder [runs/TASK]")
         _add_config_flags(p, sections)
+    p = sub.add_parser(
+        "init", help="write a schema and a spec to start from for a Gymnasium env",
+        description="Write DIR/NAME.schema.toml (the env, its dt, one signal per observation "
+        "entry with its source and bounds) and DIR/NAME.stl (a spec that checks, with "
+        "examples); rename the signals, write your spec, then `mbrl run DIR/NAME.stl`.")
+    p.add_argument("env_id", metavar="ENV_ID",
+                   help="a Gymnasium id (`Pendulum-v1`), or `module:Id` as gymnasium.make takes")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR",
+                   help="folder for the two files (created; existing files are never replaced)")
+    p.add_argument("--name", help="the schema's name [from ENV_ID: `pendulum`]")
+    p.add_argument("--env-kwargs", metavar="TOML", default="",
+                   help="keyword arguments for gymnasium.make, as a TOML inline table: "
+                        "'{ continuous = true }'")
     from mbrl.reproduce import add_reproduce_parser  # `mbrl reproduce`: every task, one table
 
     add_reproduce_parser(sub, _add_config_flags)
     return parser
 
 
-def resolve_config(args: argparse.Namespace) -> RunConfig:
-    from mbrl.envs import get_adapter
+def resolve_config(args: argparse.Namespace, io: IO[str] | None = None) -> RunConfig:
+    """The settings of the command: the task's shipped config (or the defaults of a task
+    without one), then `--config`, then flags; with `io`, says which it used."""
+    from mbrl.envs import TaskAdapter, get_adapter
+    from mbrl.evaluate import load_spec
 
-    config = load_config(args.task, args.config)
+    adapter = get_adapter(args.task)  # unknown tasks and unusable schemas fail here, located
+    defaults = adapter.name if type(adapter) is not TaskAdapter else None
+    config = load_config(args.task, args.config, defaults=defaults)
     config = validate(apply_overrides(config, vars(args)))
-    get_adapter(config.task)  # unknown tasks fail here, with suggestions
+    load_spec(adapter, config.plan.spec)  # a spec that does not check fails before any work
+    if io is not None:
+        flags = [f"--{k.replace('_', '-')}" for k, v in vars(args).items()
+                 if v is not None and k in {name for _, name, _, _ in flag_fields()}]
+        sources = config_sources(args.task, args.config, defaults=defaults)
+        c = config
+        io.write(f"settings: {', then '.join(sources)}"
+                 + (f", then {' '.join(flags)}" if flags else "") + "\n"
+                 f"  n_traj={c.collect.n_traj} hidden={c.train.hidden} horizon={c.plan.horizon} "
+                 f"iterations={c.plan.iterations} samples={c.plan.samples} "
+                 f"episodes={c.evaluate.episodes} spec={c.plan.spec or '(the only one)'}\n")
     return config
 
 
@@ -168,7 +204,7 @@ def do_train(config: RunConfig, data: Path, out: Path, *, overwrite: bool, progr
     except TrainingError as exc:
         raise TrainingError(f"`{data}`: {exc}") from None
     history = result.history()
-    meta = {"task": config.task, "dataset": str(data), "transitions": len(dataset),
+    meta = {"task": adapter.name, "dataset": str(data), "transitions": len(dataset),
             "n_traj": dataset.metadata.get("n_traj"),
             "action_repeat": dataset.metadata.get("action_repeat"),
             "train": asdict(config.train), "state_labels": list(adapter.state_labels),
@@ -208,9 +244,9 @@ def do_evaluate(config: RunConfig, model: Path, out: Path, *, overwrite: bool, p
     if not model.exists():
         raise UsageError(f"no model at `{model}`; run `mbrl train {config.task}` first")
     dynamics, meta = load_checkpoint(model)
-    if meta.get("task") != config.task:
+    if meta.get("task") != adapter.name:
         raise UsageError(f"`{model}` is a model of task `{meta.get('task')}`, "
-                         f"not `{config.task}`")
+                         f"not `{adapter.name}`")
     if (dynamics.state_dim, dynamics.action_dim) != (adapter.state_dim, adapter.action_dim):
         raise CheckpointError(f"`{model}`: a model of {dynamics.state_dim} state and "
                               f"{dynamics.action_dim} action entries, but task `{config.task}` "
@@ -301,8 +337,33 @@ def do_run(config: RunConfig, run_dir: Path, *, overwrite: bool, progress: bool,
     io.write(f"results in {run_dir}/\n")
 
 
+def do_init(args: argparse.Namespace, io: IO[str]) -> int:
+    import tomllib
+
+    from mbrl.scaffold import ScaffoldError, init
+
+    try:
+        kwargs = tomllib.loads(f"kwargs = {args.env_kwargs or '{}'}")["kwargs"]
+    except tomllib.TOMLDecodeError as exc:
+        raise ScaffoldError(f"--env-kwargs must be a TOML inline table such as "
+                            f"'{{ continuous = true }}': {exc}") from None
+    if not isinstance(kwargs, dict):
+        raise ScaffoldError("--env-kwargs must be a TOML inline table such as "
+                            "'{ continuous = true }'")
+    schema_path, spec_path = init(args.env_id, args.out, name=args.name, env_kwargs=kwargs)
+    io.write(f"wrote {schema_path}\nwrote {spec_path}\n"
+             f"next: rename the signals in {schema_path.name} into what they mean, write your "
+             f"spec in {spec_path.name}, check it with `stlc check {spec_path}`, then "
+             f"`mbrl run {spec_path}`\n")
+    return EXIT_OK
+
+
 def dispatch(args: argparse.Namespace, io: IO[str]) -> int:
     from mbrl.extras import MBRL_MODULES, require
+
+    if args.command == "init":
+        require("gymnasium", extra="mbrl", by="`mbrl init`")
+        return do_init(args, io)
 
     for module in MBRL_MODULES:  # before any work (and before anything imports them)
         require(module, extra="mbrl", by=f"`mbrl {args.command}`")
@@ -310,9 +371,11 @@ def dispatch(args: argparse.Namespace, io: IO[str]) -> int:
         from mbrl.reproduce import reproduce_command
 
         return reproduce_command(args, io)
-    config = resolve_config(args)
+    config = resolve_config(args, io if args.command == "run" else None)
     progress = not args.quiet
-    task_dir = Path("runs") / config.task
+    from mbrl.envs import get_adapter
+
+    task_dir = Path("runs") / get_adapter(config.task).name
     if args.command == "collect":
         do_collect(config, args.out or task_dir / "dataset.npz", overwrite=args.overwrite,
                    progress=progress, io=io)
@@ -335,6 +398,7 @@ def main(argv: Sequence[str] | None = None, out: IO[str] | None = None,
     from mbrl.errors import CheckpointError, TrainingError
     from mbrl.evaluate import SpecNotFoundError
     from mbrl.extras import missing_extra
+    from mbrl.scaffold import ScaffoldError
     from stlc.diagnostics import StlError, render_text, use_colour
     from stlc.files import OutputError
 
@@ -354,7 +418,7 @@ def main(argv: Sequence[str] | None = None, out: IO[str] | None = None,
         err.write(render_text(exc.diagnostics, exc.sources, colour=use_colour(err)))
         return EXIT_ERRORS
     except (UsageError, ConfigError, DatasetError, CheckpointError, TrainingError, OutputError,
-            UnknownTaskError, SpecNotFoundError) as exc:
+            UnknownTaskError, SpecNotFoundError, ScaffoldError) as exc:
         err.write(f"mbrl: error: {exc}\n")
         return EXIT_USAGE
     except KeyboardInterrupt:

@@ -100,7 +100,8 @@ class PlanConfig:
     history: bool = False
     """score the executed history followed by the prediction, not the prediction alone"""
     spec: str = ""
-    """which spec of specs/<task>.stl to optimise ("" = the file's only spec)"""
+    """which spec to optimise: a name in the task's own .stl file ("" = its only spec), or
+    FILE.stl[:NAME], a spec of your own file over the task's schema"""
     score_current: bool = True
     """score the current state with the H predictions (the paper); --no-score-current scores the
     predictions alone, so a margin the current state has already lost cannot flatten the fitness"""
@@ -231,16 +232,26 @@ def from_data(data: dict[str, Any], where: str, base: RunConfig | None = None) -
     return config
 
 
+DEFAULT_CONFIG = "default"
+"""the shipped config of a task without one of its own (`mbrl/configs/default.toml`)"""
+
+
 def default_config_path(task: str) -> Path | None:
+    """`mbrl/configs/TASK.toml` for a shipped task, else None."""
+    if not task.isidentifier():
+        return None
     candidate = Path(str(resources.files("mbrl") / "configs" / f"{task}.toml"))
     return candidate if candidate.is_file() else None
 
 
-def load_config(task: str | None = None, path: str | Path | None = None) -> RunConfig:
+def load_config(task: str | None = None, path: str | Path | None = None, *,
+                defaults: str | None = None) -> RunConfig:
     """The task's shipped defaults, then the user's file on top (either may be absent).
 
-    A file whose `task` names another task than `task` is an error (`ConfigError`), not
-    silently applied to the wrong task or ignored.
+    `defaults` names the shipped config to start from (default: the task's own); a task with
+    none, such as a user's `.stl` file, starts from `mbrl/configs/default.toml`. A file whose
+    `task` names another task than `task` is an error (`ConfigError`), not silently applied to
+    the wrong task or ignored.
     """
     config: RunConfig | None = None
     if path is not None:
@@ -256,12 +267,24 @@ def load_config(task: str | None = None, path: str | Path | None = None) -> RunC
             raise ConfigError(f"{path}: name the task (`task = \"cartpole\"`) or pass it")
     if task is None:
         raise ConfigError("no task given")
-    shipped = default_config_path(task)
+    shipped = default_config_path(defaults or task) or default_config_path(DEFAULT_CONFIG)
     config = from_data(_read(shipped), str(shipped)) if shipped else RunConfig(task)
+    config = replace(config, task=task)
     if path is not None:
         config = from_data(data, str(path), config)
         config = replace(config, task=task)
     return config
+
+
+def config_sources(task: str, path: str | Path | None = None, *,
+                   defaults: str | None = None) -> list[str]:
+    """Where `load_config` takes its settings from, in order (for `mbrl run` to print)."""
+    shipped = default_config_path(defaults or task)
+    sources = [f"mbrl/configs/{shipped.name}" if shipped else
+               f"mbrl/configs/{DEFAULT_CONFIG}.toml (the defaults of a task without its own)"]
+    if path is not None:
+        sources.append(str(path))
+    return sources
 
 
 MAX_CONFIG_BYTES = 1 << 20

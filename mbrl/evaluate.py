@@ -83,19 +83,46 @@ class EpisodeResult:
                 "seconds_per_step": round(self.seconds / max(self.steps, 1), 4)}
 
 
-def load_spec(adapter: TaskAdapter, spec_name: str = "") -> Any:
-    """The task's spec (`specs/<task>.stl`), checked against the adapter's schema.
+def split_spec(spec: str) -> tuple[str | None, str]:
+    """`"file.stl:NAME"` -> (`"file.stl"`, `"NAME"`); `"file.stl"` -> (file, ""); `"NAME"` ->
+    (None, NAME): a `--spec` is a spec of the task's own file or one of a file of yours."""
+    path, _, name = spec.rpartition(":")
+    if path.endswith(".stl") and name.isidentifier():
+        return path, name
+    if spec.endswith(".stl"):
+        return spec, ""
+    return None, spec
 
-    `spec_name` picks one of several specs in the file; by default the adapter's `spec_name`,
-    else the file's only spec.
+
+def load_spec(adapter: TaskAdapter, spec: str = "") -> Any:
+    """The spec the task optimises, checked against the adapter's schema.
+
+    `spec` is a name in the task's own `.stl` file (default: the adapter's `spec_name`, else
+    the file's only spec), or `FILE.stl[:NAME]`, a spec of your own file, which must name the
+    task's schema (`schema cartpole`) so that its signals are the adapter's.
     """
     import stlc
+    from stlc.diagnostics import Diagnostic, StlError
 
-    program = stlc.load(adapter.spec_path)
+    path, name = split_spec(spec)
+    if path is None:
+        spec_path, name = adapter.spec_path, name or adapter.spec_name or ""
+    else:
+        spec_path = Path(path)
+        if not spec_path.is_file():
+            raise SpecNotFoundError(f"--spec: no spec file `{spec_path}`")
+    program = stlc.load(spec_path)
+    if path is not None and (program.schema.name != adapter.schema.name
+                             or program.schema.names != adapter.schema.names):
+        raise StlError([Diagnostic(
+            "E0406", f"`{spec_path}` is over schema `{program.schema.name}`, but task "
+            f"`{adapter.name}` has schema `{adapter.schema.name}` ({adapter.schema_path})",
+            path=str(spec_path),
+            help=f"start the file with `schema {adapter.schema.name}` to use its signals")])
     try:
-        return program.spec(spec_name or adapter.spec_name or None)
+        return program.spec(name or None)
     except KeyError as exc:
-        raise SpecNotFoundError(f"{adapter.spec_path}: {exc.args[0]}") from None
+        raise SpecNotFoundError(f"{spec_path}: {exc.args[0]}") from None
 
 
 def compile_kernel(adapter: TaskAdapter, spec_name: str = "", backend: str = "numpy",

@@ -1,8 +1,11 @@
 """The task registry: task name -> adapter class, imported lazily (heavy envs stay unimported).
 
-What goes in: a task name such as `"cartpole"`.
-What comes out: `get_adapter(name)` -> a `TaskAdapter` instance; `available_tasks()` lists the
-names. Unknown names raise `UnknownTaskError` with close matches, as gymnasium's registry does.
+What goes in: a shipped task's name such as `"cartpole"`, or the path of a user's `.stl` file.
+What comes out: `get_adapter(task)` -> a `TaskAdapter` instance; `available_tasks()` lists the
+names. A `.stl` path is a task of its own: its `schema NAME` line finds the schema beside it
+(as `stlc check` does), the schema names the env, and the generic adapter
+(`TaskAdapter.from_schema`) drives it; the shipped specs' own files give the shipped tasks.
+Unknown names raise `UnknownTaskError` with close matches, as gymnasium's registry does.
 A new task registers itself by adding one line to `TASKS` (or calling `register`). A task
 whose optional dependencies are missing (`acc`/`parking`: highway-env, `fetchreach`:
 gymnasium-robotics and mujoco, every task: gymnasium) raises `mbrl.extras.MissingExtraError`
@@ -14,6 +17,7 @@ from __future__ import annotations
 import difflib
 import importlib
 import importlib.util
+from pathlib import Path
 
 from mbrl.envs.base import TaskAdapter
 from mbrl.extras import missing_extra
@@ -46,13 +50,66 @@ def available_tasks() -> list[str]:
     return [name for name in TASKS if _available(name)]
 
 
+def is_task_file(task: str) -> bool:
+    """Whether `task` names a `.stl` file rather than a shipped task."""
+    return task.endswith(".stl") or "/" in task or "\\" in task
+
+
+def adapter_for_file(path: str | Path) -> TaskAdapter:
+    """The adapter of a user's `.stl` file: its schema's env, the generic adapter.
+
+    The file is read and checked first (errors are `StlError`s, located); a file whose schema
+    is a shipped task's own gets that task's adapter, so `mbrl run specs/cartpole.stl` is the
+    `cartpole` task.
+    """
+    import stlc
+    from stlc.diagnostics import Diagnostic, StlError
+
+    spec_path = Path(path)
+    if not spec_path.is_file():
+        raise UnknownTaskError(f"no spec file `{spec_path}`" + (
+            "" if spec_path.suffix == ".stl" else "; a task is a shipped name "
+            f"({', '.join(f'`{k}`' for k in available_tasks())}) or a `.stl` file"))
+    program = stlc.load(spec_path)
+    schema_path = Path(program.schema.path) if program.schema.path else None
+    if schema_path is None or not schema_path.is_file():
+        raise StlError([Diagnostic(
+            "E0401", "invalid schema: this file declares its signals inline, and `mbrl` needs "
+            "a schema file that names the env and where each signal comes from",
+            path=str(spec_path),
+            help="write NAME.schema.toml beside it and start the file with `schema NAME` "
+                 "(`mbrl init ENV_ID --out DIR` writes one)")])
+    shipped = TASKS.get(program.schema.name)
+    if shipped is not None and _same_file(schema_path, program.schema.name):
+        adapter = _instantiate(program.schema.name)
+        adapter.spec_path = spec_path
+        if spec_path.resolve() != adapter.schema_path.with_name(f"{adapter.name}.stl").resolve():
+            adapter.spec_name = None  # the user's file: its only spec, or --spec NAME
+        return adapter
+    return TaskAdapter.from_schema(schema_path, spec_path)
+
+
+def _same_file(schema_path: Path, name: str) -> bool:
+    from stlc.schema import find_schema
+
+    shipped = find_schema(name)
+    return shipped is not None and shipped.resolve() == schema_path.resolve()
+
+
 def get_adapter(name: str) -> TaskAdapter:
+    """The adapter of a shipped task (`cartpole`) or of a `.stl` file (`my_task/x.stl`)."""
+    if is_task_file(name):
+        return adapter_for_file(name)
     if name not in TASKS or not _available(name):
         known = available_tasks()
         close = difflib.get_close_matches(name, known, n=3)
         hint = (f"; did you mean {' or '.join(f'`{c}`' for c in close)}?" if close
                 else f"; known tasks: {', '.join(f'`{k}`' for k in known)}")
-        raise UnknownTaskError(f"unknown task `{name}`{hint}")
+        raise UnknownTaskError(f"unknown task `{name}`{hint}, and not a `.stl` file")
+    return _instantiate(name)
+
+
+def _instantiate(name: str) -> TaskAdapter:
     module_name, cls_name = TASKS[name].split(":")
     try:
         cls = getattr(importlib.import_module(module_name), cls_name)
@@ -68,5 +125,5 @@ def get_adapter(name: str) -> TaskAdapter:
     return adapter
 
 
-__all__ = ["TASKS", "TaskAdapter", "UnknownTaskError", "available_tasks", "get_adapter",
-           "register"]
+__all__ = ["TASKS", "TaskAdapter", "UnknownTaskError", "adapter_for_file", "available_tasks",
+           "get_adapter", "is_task_file", "register"]

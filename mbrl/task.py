@@ -1,0 +1,116 @@
+"""`mbrl.Task`: a spec file (or a shipped task) to a controller, in a few lines of Python.
+
+What goes in: the path of your `.stl` file (its `schema` line finds the schema, which names the
+env), or a shipped task's name, and any setting of `mbrl run --help` as a keyword.
+What comes out: a `Task` holding the adapter and the settings, whose methods are the pipeline's
+stages, in order:
+
+    import mbrl
+    task = mbrl.Task.from_spec("my_task/pendulum.stl", n_traj=100, horizon=20)
+    data = task.collect()                 # Algorithm 1: random-controller transitions
+    model = task.train(data)              # the dynamics model (normalised deltas)
+    episodes = task.evaluate(model)       # Algorithm 2: MPC episodes, scored by the spec
+    print(task.table(episodes))           # the result row, as `mbrl run` prints it
+
+`task.planner(model)` is the receding-horizon controller itself (`act(state) -> action`), for
+your own loop. Nothing is written to disk: `task.save(data, path)` and `mbrl run` do that.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from mbrl.config import RunConfig, apply_overrides, flag_fields, load_config, validate
+from mbrl.envs import TaskAdapter, get_adapter
+
+
+@dataclass
+class Task:
+    """A task's adapter (env + schema + spec file) and its settings (`RunConfig`)."""
+
+    adapter: TaskAdapter
+    config: RunConfig
+
+    @classmethod
+    def from_spec(cls, spec: str | Path, *, config: str | Path | None = None,
+                  **settings: Any) -> Task:
+        """The task of a `.stl` file, or of a shipped task's name (`"cartpole"`).
+
+        Settings start from the task's shipped config (or `mbrl/configs/default.toml` for
+        your own file), then `config` (a TOML file), then `settings`: any field of
+        `mbrl run --help` by its name (`n_traj=100`, `horizon=30`, `spec="swing_up"`).
+        """
+        known = {name for _, name, _, _ in flag_fields()}
+        unknown = sorted(set(settings) - known)
+        if unknown:
+            raise TypeError(f"unknown settings {', '.join(unknown)}; the settings are the "
+                            f"fields of `mbrl run --help`: {', '.join(sorted(known))}")
+        task = str(spec)
+        adapter = get_adapter(task)
+        defaults = adapter.name if type(adapter) is not TaskAdapter else None
+        run = load_config(task, config, defaults=defaults)
+        run = validate(apply_overrides(run, settings))
+        return cls(adapter, run)
+
+    @property
+    def kernel(self) -> Any:
+        """The spec, compiled for numpy (the exact robustness that scores an episode)."""
+        from mbrl.evaluate import compile_kernel
+
+        return compile_kernel(self.adapter, self.config.plan.spec, "numpy")
+
+    def collect(self, *, progress: bool = False) -> Any:
+        """Random-controller transitions (`mbrl.data.Dataset`), as `mbrl collect` gathers."""
+        from mbrl.data import collect
+
+        c = self.config.collect
+        return collect(self.adapter, c.n_traj, c.collect_seed, action_repeat=c.action_repeat,
+                       max_steps=c.max_steps or None, progress=progress)
+
+    def save(self, dataset: Any, path: str | Path, *, overwrite: bool = False) -> Path:
+        """Write a dataset as `mbrl collect` does (atomic; never over a file unless asked)."""
+        from mbrl.data import save_dataset
+
+        return save_dataset(dataset, path, overwrite=overwrite)
+
+    def train(self, dataset: Any, *, progress: bool = False) -> Any:
+        """The dynamics model (`mbrl.model.DynamicsModel`) fitted to `dataset`."""
+        from mbrl.model import train_model
+
+        result = train_model(dataset, self.config.train, model_action=self.adapter.model_action,
+                             model_inputs=list(self.adapter.model_inputs), progress=progress)
+        return result.model
+
+    def planner(self, model: Any, *, seed: int = 0) -> Any:
+        """The MPC controller over `model`: `planner.act(state)` -> the next action."""
+        from mbrl.evaluate import make_planner
+
+        return make_planner(self.adapter, model, self.config.plan, seed)
+
+    def evaluate(self, model: Any, *, episodes: int | None = None) -> list[Any]:
+        """Closed-loop episodes (`mbrl.evaluate.EpisodeResult`) on the evaluation seeds."""
+        from mbrl.evaluate import run_episode
+
+        e, kernel = self.config.evaluate, self.kernel
+        count = e.episodes if episodes is None else episodes
+        results = []
+        for k in range(count):
+            seed = e.eval_seed + k
+            results.append(run_episode(self.adapter, self.planner(model, seed=seed), kernel,
+                                       seed, max_steps=e.episode_steps,
+                                       history=self.config.plan.history))
+        return results
+
+    def table(self, episodes: list[Any]) -> str:
+        """The result row, beside the settings that made it (markdown, as `mbrl run`)."""
+        from mbrl.evaluate import markdown_table, summarise
+
+        c = self.config
+        cfg = {"n_traj": c.collect.n_traj, "iterations": c.plan.iterations,
+               "samples": c.plan.samples, "horizon": c.plan.horizon}
+        return markdown_table([("ours", cfg, summarise(episodes))], self.adapter.name)
+
+
+__all__ = ["Task"]
