@@ -44,8 +44,7 @@ from mbrl.config import (
     load_config,
     validate,
 )
-
-EXIT_OK, EXIT_ERRORS, EXIT_USAGE, EXIT_BUG = 0, 1, 2, 101
+from stlc.exitcodes import EXIT_BUG, EXIT_ERRORS, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE
 
 COMMANDS: dict[str, tuple[str, tuple[str, ...]]] = {
     "collect": ("collect random-controller transitions (Algorithm 1) into a .npz", ("collect",)),
@@ -158,7 +157,7 @@ def resolve_config(args: argparse.Namespace, io: IO[str] | None = None) -> RunCo
 def _refuse_existing(marker: Path, overwrite: bool, hint: str = "pass --overwrite to replace "
                      "it") -> None:
     """Fail before any work when the marker exists (and at publication, in a race)."""
-    from stlc.files import refuse_special
+    from stlc import refuse_special
 
     refuse_special(marker)
     if marker.exists() and not overwrite:
@@ -314,7 +313,7 @@ def _run_stages(run_dir: Path, config: RunConfig, overwrite: bool) -> list[str]:
 
 def do_run(config: RunConfig, run_dir: Path, *, overwrite: bool, progress: bool,
            io: IO[str]) -> None:
-    from stlc.files import publish_text, refuse_special
+    from stlc import publish_text, refuse_special
 
     todo = _run_stages(run_dir, config, overwrite)
     if overwrite:  # later stages first: no marker may outlive what it was made from
@@ -399,8 +398,7 @@ def main(argv: Sequence[str] | None = None, out: IO[str] | None = None,
     from mbrl.evaluate import SpecNotFoundError
     from mbrl.extras import missing_extra
     from mbrl.scaffold import ScaffoldError
-    from stlc.diagnostics import StlError, render_text, use_colour
-    from stlc.files import OutputError
+    from stlc import OutputError, StlError, render_text, use_colour
 
     out = out or sys.stdout
     err = err or sys.stderr
@@ -423,7 +421,7 @@ def main(argv: Sequence[str] | None = None, out: IO[str] | None = None,
         return EXIT_USAGE
     except KeyboardInterrupt:
         err.write("mbrl: interrupted\n")
-        return 130
+        return EXIT_INTERRUPTED
     except MemoryError:
         err.write("mbrl: error: out of memory; a setting (`hidden`, `samples`, `horizon`, "
                   "`batch_size`) may be too large for this machine\n")

@@ -42,7 +42,7 @@ import numpy as np
 
 from mbrl.envs.base import TaskAdapter
 from mbrl.progress import bar
-from stlc.files import publish
+from stlc import publish
 
 FORMAT_VERSION = 1
 _ARRAYS = ("states", "actions", "next_states", "episode")

@@ -102,7 +102,7 @@ def load_spec(adapter: TaskAdapter, spec: str = "") -> Any:
     task's schema (`schema cartpole`) so that its signals are the adapter's.
     """
     import stlc
-    from stlc.diagnostics import Diagnostic, StlError
+    from stlc import Diagnostic, StlError
 
     path, name = split_spec(spec)
     if path is None:
@@ -363,7 +363,7 @@ def write_trajectories(results: Sequence[EpisodeResult], path: Path) -> None:
 def save_trajectories(results: Sequence[EpisodeResult], path: Path, *,
                       overwrite: bool = True) -> Path:
     """`write_trajectories` published atomically at `path` (for plots)."""
-    from stlc.files import publish
+    from stlc import publish
 
     return publish(path, lambda tmp: write_trajectories(results, tmp), overwrite=overwrite)
 

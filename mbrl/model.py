@@ -41,7 +41,7 @@ from mbrl.config import ACTIVATIONS, TrainConfig
 from mbrl.data import Dataset
 from mbrl.errors import CheckpointError, TrainingError
 from mbrl.progress import bar
-from stlc.files import publish
+from stlc import publish
 
 CHECKPOINT_VERSION = 1
 _STD_FLOOR = 1e-6  # a constant input (a goal that never moves) must not divide by zero

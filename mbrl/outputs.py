@@ -25,7 +25,7 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
-from stlc.files import OutputError, publish, refuse_special
+from stlc import OutputError, publish, refuse_special
 
 Writer = Callable[[Path], object]
 

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from stlc.files import publish
+from stlc import publish
 
 
 def _pyplot() -> Any:
@@ -193,7 +193,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from mbrl.envs import UnknownTaskError
     from mbrl.errors import CheckpointError
     from mbrl.extras import missing_extra, require
-    from stlc.files import OutputError
+    from stlc import OutputError
 
     try:
         require("matplotlib", extra="mbrl", by="`python -m mbrl.plots`")  # before any work

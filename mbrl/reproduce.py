@@ -46,7 +46,7 @@ from mbrl.cli import UsageError, do_collect, do_evaluate, do_train
 from mbrl.config import RunConfig, apply_overrides, flag_fields, from_data, load_config, validate
 from mbrl.evaluate import PAPER, EpisodeJob, EpisodeMapper, EpisodeResult
 from mbrl.extras import MissingExtraError, require
-from stlc.files import publish_text
+from stlc import publish_text
 
 TASKS: tuple[str, ...] = tuple(PAPER)  # the paper's order: cartpole ... parking
 

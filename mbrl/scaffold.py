@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from mbrl.envs.spaces import UnsupportedSpaceError, state_layout
-from stlc.files import publish_text
+from stlc import publish_text
 
 
 class ScaffoldError(ValueError):

@@ -18,6 +18,9 @@ Rules:
 - `optimiser-knows-no-model`: `mbrl/optim.py` never imports the dynamics model, the planner,
   the environment adapters or an environment library (mbrl-lib's `Optimizer.optimize(obj_fun,
   x0)` seam).
+- `mbrl-uses-stlc-public-api`: `mbrl` imports from `stlc` only the package root (its
+  `__all__`: `import stlc`, `from stlc import Schema`) and `stlc.exitcodes` (the exit codes both
+  command lines share); never `stlc.schema`, `stlc.diagnostics`, `stlc.files`, ...
 - `no-import-cycles`: no circle among the modules of `stlc` and `mbrl`.
 
 Known exceptions are listed in `KNOWN`, each with its reason; a rule fails as well when an
@@ -141,7 +144,14 @@ FORBIDDEN: dict[str, tuple[tuple[str, ...], tuple[str, ...], bool]] = {
 }
 
 
+STLC_PUBLIC = ("stlc", "stlc.exitcodes")
+"""the modules of `stlc` that `mbrl` may import (`stlc/__init__.py`'s docstring)"""
+
+
 def _broken(rule: str) -> list[Edge]:
+    if rule == "mbrl-uses-stlc-public-api":
+        return [e for e in EDGES if _within(e.importer, "mbrl") and _within(e.imported, "stlc")
+                and e.imported not in STLC_PUBLIC]
     importers, forbidden, no_root = FORBIDDEN[rule]
     return [e for e in EDGES
             if any(_within(e.importer, i) for i in importers)
@@ -151,6 +161,12 @@ def _broken(rule: str) -> list[Edge]:
 
 @pytest.mark.parametrize("rule", sorted(FORBIDDEN))
 def test_forbidden_imports(rule: str) -> None:
+    offending = _unexcused(rule, _broken(rule))
+    assert not offending, _report(rule, offending)
+
+
+def test_mbrl_uses_stlc_public_api() -> None:
+    rule = "mbrl-uses-stlc-public-api"
     offending = _unexcused(rule, _broken(rule))
     assert not offending, _report(rule, offending)
 

@@ -63,7 +63,7 @@ def adapter_for_file(path: str | Path) -> TaskAdapter:
     `cartpole` task.
     """
     import stlc
-    from stlc.diagnostics import Diagnostic, StlError
+    from stlc import Diagnostic, StlError
 
     spec_path = Path(path)
     if not spec_path.is_file():
@@ -90,7 +90,7 @@ def adapter_for_file(path: str | Path) -> TaskAdapter:
 
 
 def _same_file(schema_path: Path, name: str) -> bool:
-    from stlc.schema import find_schema
+    from stlc import find_schema
 
     shipped = find_schema(name)
     return shipped is not None and shipped.resolve() == schema_path.resolve()

@@ -38,9 +38,16 @@ from typing import Any, NoReturn
 import numpy as np
 
 from mbrl.envs.spaces import ActionMap, UnsupportedSpaceError, flatten_observation, state_layout
-from stlc.ast import NO_SPAN, Span
-from stlc.diagnostics import Diagnostic, Source, StlError
-from stlc.schema import Schema, find_schema, shipped_specs_dir
+from stlc import (
+    NO_SPAN,
+    Diagnostic,
+    Schema,
+    Source,
+    Span,
+    StlError,
+    find_schema,
+    shipped_specs_dir,
+)
 
 
 class TaskAdapter:
