@@ -65,11 +65,11 @@ class BackendInfo:
 TABLE: tuple[BackendInfo, ...] = (
     BackendInfo("numpy", "stlc.backends.numpy_backend:NumpyOps", standalone=True),
     BackendInfo("torch", "stlc.backends.torch_backend:TorchOps", extra="torch",
-            fast="stlc.backends.torch_reverse:fast_paths", standalone=True,
-            notes=("tensors stay on their device and are differentiable",)),
+                fast="stlc.backends.torch_reverse:fast_paths", standalone=True,
+                notes=("tensors stay on their device and are differentiable",)),
     # numpy's values with compiled loops where they pay (stlc/backends/numba_backend.py)
     BackendInfo("numba", "stlc.backends.numba_backend:NumbaOps", extra="numba",
-            fast="stlc.backends.numba_backend:fast_paths"),
+                fast="stlc.backends.numba_backend:fast_paths"),
 )
 
 NAMES: tuple[str, ...] = tuple(b.name for b in TABLE)
