@@ -110,7 +110,6 @@ def test_numpy_parking_observation_equals_the_stock_one() -> None:
     """Same seed, same actions: every observation, reward and flag is identical, bit for bit."""
     import gymnasium as gym
 
-    import mbrl.envs.parking as parking
 
     stock = gym.make("parking-v0", config=dict(PARKING_PAPER_CONFIG), max_episode_steps=100)
     fast = gym.make(PARKING_ID)
