@@ -13,8 +13,8 @@ What comes out, under `--out` (default `runs/reproduce`):
 and, with `--write-docs`, that table replaces only the block between `<!-- reproduce:begin -->`
 and `<!-- reproduce:end -->` in `docs/results.md` (or `--docs FILE`).
 
-The stages are the CLI's own (`mbrl.cli.do_collect`, `do_train`, `do_evaluate`), so a row here
-is exactly what `mbrl run` would give with the same flags. `stages.json` records each finished
+The stages are `mbrl run`'s own (`mbrl.stages.do_collect`, `do_train`, `do_evaluate`), so a row
+here is exactly what `mbrl run` would give with the same flags. `stages.json` records each finished
 stage's inputs (the config sections it depends on) and wall time; `--resume` skips a stage whose
 output exists and whose record matches, and refuses one whose record differs; `--redo STAGE`
 redoes that stage and the ones after it (new evaluate settings on the same data and model).
@@ -42,10 +42,10 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import IO, Any
 
-from mbrl.cli import UsageError, do_collect, do_evaluate, do_train
 from mbrl.config import RunConfig, apply_overrides, flag_fields, from_data, load_config, validate
 from mbrl.evaluate import PAPER, EpisodeJob, EpisodeMapper, EpisodeResult
 from mbrl.extras import MissingExtraError, require
+from mbrl.stages import UsageError, do_collect, do_evaluate, do_train
 from stlc import publish_text
 
 TASKS: tuple[str, ...] = tuple(PAPER)  # the paper's order: cartpole ... parking

@@ -55,11 +55,7 @@ class Edge:
 
 # (rule, importer, imported) -> why it is allowed for now. An entry no longer needed fails
 # `test_known_exceptions_are_still_needed`.
-KNOWN: dict[tuple[str, str, str], str] = {
-    ("no-import-cycles", "mbrl.reproduce", "mbrl.cli"):
-        "issue 12 point 3: `reproduce` takes `UsageError` and the collect/train/evaluate stages "
-        "from `cli`, which imports `reproduce` back; the stages move to their own module there",
-}
+KNOWN: dict[tuple[str, str, str], str] = {}
 
 
 def _module_name(path: Path) -> str:

@@ -285,9 +285,9 @@ def test_special_targets_are_refused(tmp_path: Path) -> None:
 def test_reproduce_redoes_an_output_its_record_does_not_vouch_for(tmp_path: Path) -> None:
     import json
 
-    from mbrl.cli import UsageError
     from mbrl.config import load_config
     from mbrl.reproduce import Run, _stage_keys, stages_to_run
+    from mbrl.stages import UsageError
 
     run = Run("cartpole", "paper", 1.0, load_config("cartpole"))
     keys = _stage_keys(run.config)

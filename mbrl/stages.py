@@ -1,0 +1,221 @@
+"""The stages of a run, in order: collect -> train -> evaluate, and `run` doing all three.
+
+What goes in: a resolved `RunConfig` (`mbrl.cli.resolve_config`, or `mbrl.reproduce`'s per-run
+configs) and the paths a stage reads and writes. What comes out: the stage's files, its marker
+published last (`mbrl.outputs`), and one line on `io` saying what was done.
+
+    do_collect(config, out)              -> dataset.npz   (random controller, Algorithm 1)
+    do_train(config, data, out)          -> model.pt      (+ model_losses.json, .png)
+    do_evaluate(config, model, out)      -> results.json  (+ results.md, trajectories.npz,
+                                                           episodes.png)
+    do_run(config, run_dir)              -> the three, resuming an unfinished run
+
+Both command lines over them call these same functions: `mbrl collect|train|evaluate|run`
+(`mbrl.cli`) and `mbrl reproduce` (`mbrl.reproduce`), so a row of the reproduce table is exactly
+what `mbrl run` gives with the same settings. A problem with what the user asked for is a
+`UsageError` (exit 2). Heavy modules (torch, gymnasium) are imported inside the stages, on
+first use.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from dataclasses import asdict
+from pathlib import Path
+from typing import IO, Any
+
+from mbrl.config import RunConfig
+
+
+class UsageError(Exception):
+    """A problem with what the user asked for (exit 2)."""
+
+
+# Each stage has one marker, the file whose presence means "done": dataset.npz (collect),
+# model.pt (train), eval/results.json (evaluate). It is published last (`mbrl.outputs`), so a
+# kill never leaves a marker beside missing or half-written files; files without their marker
+# are leftovers of an unfinished run and are replaced, not refused.
+def _refuse_existing(marker: Path, overwrite: bool, hint: str = "pass --overwrite to replace "
+                     "it") -> None:
+    """Fail before any work when the marker exists (and at publication, in a race)."""
+    from stlc import refuse_special
+
+    refuse_special(marker)
+    if marker.exists() and not overwrite:
+        raise UsageError(f"`{marker}` already exists; {hint}")
+
+
+def do_collect(config: RunConfig, out: Path, *, overwrite: bool, progress: bool,
+               io: IO[str]) -> Path:
+    from mbrl.data import collect, save_dataset
+    from mbrl.envs import get_adapter
+
+    _refuse_existing(out, overwrite)
+    c = config.collect
+    dataset = collect(get_adapter(config.task), c.n_traj, c.collect_seed,
+                      action_repeat=c.action_repeat, max_steps=c.max_steps or None,
+                      progress=progress)
+    save_dataset(dataset, out, overwrite=overwrite)  # no-clobber: one of two racers wins
+    io.write(f"collected {len(dataset)} transitions from {c.n_traj} trajectories "
+             f"in {dataset.metadata['collect_seconds']:.1f} s -> {out}\n")
+    return out
+
+
+def _json_writer(data: Any) -> Callable[[Path], object]:
+    text = json.dumps(data, indent=1)
+    return lambda tmp: tmp.write_text(text, encoding="utf-8")
+
+
+def do_train(config: RunConfig, data: Path, out: Path, *, overwrite: bool, progress: bool,
+             io: IO[str]) -> Path:
+    from mbrl.data import load_dataset
+    from mbrl.envs import get_adapter
+    from mbrl.errors import TrainingError
+    from mbrl.model import checkpoint_writer, train_model
+    from mbrl.outputs import publish_stage
+    from mbrl.plots import draw_losses, write_png
+
+    _refuse_existing(out, overwrite)
+    adapter = get_adapter(config.task)
+    dataset = load_dataset(data, adapter)
+    try:
+        result = train_model(dataset, config.train, model_action=adapter.model_action,
+                             model_inputs=list(adapter.model_inputs), progress=progress)
+    except TrainingError as exc:
+        raise TrainingError(f"`{data}`: {exc}") from None
+    history = result.history()
+    meta = {"task": adapter.name, "dataset": str(data), "transitions": len(dataset),
+            "n_traj": dataset.metadata.get("n_traj"),
+            "action_repeat": dataset.metadata.get("action_repeat"),
+            "train": asdict(config.train), "state_labels": list(adapter.state_labels),
+            "best_epoch": result.best_epoch,
+            "best_val_loss": result.val_loss[result.best_epoch], "val_rmse": result.val_rmse}
+    publish_stage(
+        out, checkpoint_writer(result.model, meta),
+        [(out.with_name(out.stem + "_losses.json"), _json_writer(history)),
+         (out.with_name(out.stem + "_losses.png"),
+          lambda tmp: write_png(draw_losses([(config.task, history)],
+                                            f"{config.task}: dynamics model loss"), tmp))],
+        overwrite=overwrite)
+    io.write(f"trained {len(result.val_loss)} epochs (best {result.best_epoch + 1}, val MSE "
+             f"{result.val_loss[result.best_epoch]:.2e}) in {result.seconds:.1f} s -> {out}\n")
+    return out
+
+
+def do_evaluate(config: RunConfig, model: Path, out: Path, *, overwrite: bool, progress: bool,
+                io: IO[str], mapper: Any = None) -> dict[str, Any]:
+    from mbrl.envs import get_adapter
+    from mbrl.errors import CheckpointError
+    from mbrl.evaluate import (
+        compile_kernel,
+        evaluate,
+        markdown_table,
+        results_json,
+        write_trajectories,
+    )
+    from mbrl.model import load_checkpoint
+    from mbrl.outputs import publish_stage
+    from mbrl.plots import draw_episodes, write_png
+
+    results_path = out / "results.json"
+    _refuse_existing(results_path, overwrite, "pass --overwrite or another --out")
+    adapter = get_adapter(config.task)
+    kernel = compile_kernel(adapter, config.plan.spec, "numpy")  # spec errors before any work
+    if not model.exists():
+        raise UsageError(f"no model at `{model}`; run `mbrl train {config.task}` first")
+    dynamics, meta = load_checkpoint(model)
+    if meta.get("task") != adapter.name:
+        raise UsageError(f"`{model}` is a model of task `{meta.get('task')}`, "
+                         f"not `{adapter.name}`")
+    if (dynamics.state_dim, dynamics.action_dim) != (adapter.state_dim, adapter.action_dim):
+        raise CheckpointError(f"`{model}`: a model of {dynamics.state_dim} state and "
+                              f"{dynamics.action_dim} action entries, but task `{config.task}` "
+                              f"has {adapter.state_dim} and {adapter.action_dim}")
+    e = config.evaluate
+    started = time.perf_counter()
+    results = evaluate(config.task, model, config.plan, episodes=e.episodes,
+                       eval_seed=e.eval_seed, workers=e.workers, max_steps=e.episode_steps,
+                       progress=progress, mapper=mapper)
+    report = results_json(config.task, config.to_dict(), results)
+    report["model"] = {"path": str(model), "n_traj": meta.get("n_traj"),
+                       "action_repeat": meta.get("action_repeat"),
+                       "val_rmse": meta.get("val_rmse")}
+    report["wall_seconds"] = round(time.perf_counter() - started, 2)
+    cfg = {"n_traj": meta.get("n_traj"), "iterations": config.plan.iterations,
+           "samples": config.plan.samples, "horizon": config.plan.horizon}
+    table = markdown_table([("ours", cfg, report["summary"])], config.task)
+    markdown = f"# {config.task}\n\n{table}"
+    publish_stage(
+        results_path, _json_writer(report),
+        [(out / "results.md", lambda tmp: tmp.write_text(markdown, encoding="utf-8")),
+         (out / "trajectories.npz", lambda tmp: write_trajectories(results, tmp)),
+         (out / "episodes.png",
+          lambda tmp: write_png(draw_episodes(adapter, kernel, [r.states for r in results]),
+                                tmp))],
+        overwrite=overwrite, hint="pass --overwrite or another --out")
+    io.write(table)
+    return report
+
+
+RUN_MARKERS = ("eval/results.json", "model.pt", "dataset.npz")
+"""the stage markers of a run directory, last stage first (the order they are retired in)"""
+
+
+def _run_stages(run_dir: Path, config: RunConfig, overwrite: bool) -> list[str]:
+    """The stages `mbrl run` does in `run_dir`: all of them in a new (or empty) folder or with
+    --overwrite; in the folder of an unfinished run with the same settings, those whose marker
+    is missing (a killed run is resumed). Anything else is refused before any work."""
+    config_file = run_dir / "config.toml"
+    if run_dir.exists() and not run_dir.is_dir():
+        raise UsageError(f"run directory `{run_dir}` is not a folder")
+    if overwrite or not run_dir.exists() or not any(run_dir.iterdir()):
+        return ["collect", "train", "evaluate"]
+    hint = "pass another --run-dir, or --overwrite to redo it"
+    if (run_dir / "eval" / "results.json").exists():
+        raise UsageError(f"run directory `{run_dir}` is not empty: it holds a finished run; "
+                         + hint)
+    try:
+        same = config_file.read_text(encoding="utf-8") == config.to_toml()
+    except (OSError, UnicodeDecodeError):
+        raise UsageError(f"run directory `{run_dir}` is not empty and holds no mbrl run "
+                         f"(`config.toml`); {hint}") from None
+    if not same:
+        raise UsageError(f"run directory `{run_dir}` is not empty: it holds an unfinished run "
+                         f"with other settings (`{config_file}`); {hint}")
+    stages = ["collect", "train", "evaluate"]
+    markers = [run_dir / name for name in reversed(RUN_MARKERS)]
+    first = next(i for i, marker in enumerate(markers) if not marker.exists())
+    later = [m for m in markers[first + 1:] if m.exists()]
+    if later:  # markers are written in stage order: someone removed an earlier one
+        raise UsageError(f"`{later[0]}` exists but `{markers[first]}` does not, so it cannot "
+                         f"be trusted; {hint}")
+    return stages[first:]
+
+
+def do_run(config: RunConfig, run_dir: Path, *, overwrite: bool, progress: bool,
+           io: IO[str]) -> None:
+    from stlc import publish_text, refuse_special
+
+    todo = _run_stages(run_dir, config, overwrite)
+    if overwrite:  # later stages first: no marker may outlive what it was made from
+        markers = [run_dir / name for name in RUN_MARKERS]
+        for marker in markers:
+            refuse_special(marker)  # --overwrite replaces regular files only: check them all
+        for marker in markers:
+            marker.unlink(missing_ok=True)
+    publish_text(run_dir / "config.toml", config.to_toml(), overwrite=True)
+    data, model = run_dir / "dataset.npz", run_dir / "model.pt"
+    for stage in ("collect", "train"):
+        if stage not in todo:
+            io.write(f"{stage}: done before with these settings, kept "
+                     f"{data if stage == 'collect' else model}\n")
+    if "collect" in todo:
+        do_collect(config, data, overwrite=overwrite, progress=progress, io=io)
+    if "train" in todo:
+        do_train(config, data, model, overwrite=overwrite, progress=progress, io=io)
+    do_evaluate(config, model, run_dir / "eval", overwrite=overwrite, progress=progress, io=io)
+    io.write(f"results in {run_dir}/\n")
+
+__all__ = ["RUN_MARKERS", "UsageError", "do_collect", "do_evaluate", "do_run", "do_train"]
