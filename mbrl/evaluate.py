@@ -3,9 +3,9 @@
 What goes in: a task adapter, a trained `DynamicsModel` checkpoint, a `PlanConfig` and an
 `EvalConfig` (episode k is reset with `eval_seed + k` and plans with seed `plan_seed + k`).
 What comes out: one `EpisodeResult` per episode (executed states, vanilla reward, the numpy
-kernel's robustness of the executed trajectory at t = 0, the env's own success, wall time), a
-summary (mean ± std, success and satisfaction counts) and its JSON and markdown forms, the
-markdown beside the paper's Table I row.
+kernel's robustness of the executed trajectory at t = 0, the env's own success, wall time).
+Their report (the summary, `results.json`, the markdown beside the paper's Table I row,
+`trajectories.npz`) is `mbrl.report`'s.
 
 Episodes are independent, so `evaluate(..., workers=n)` runs them in a local process pool
 (`spawn`, one torch thread each); the results are identical to the sequential run because each
@@ -15,7 +15,6 @@ torch kernel over the predicted trace's signals (`adapter.signals`).
 
 from __future__ import annotations
 
-import math
 import multiprocessing
 import os
 import time
@@ -30,20 +29,6 @@ import numpy as np
 
 from mbrl.config import PlanConfig
 from mbrl.envs import TaskAdapter, get_adapter
-
-# Table I of the paper, for the side-by-side row.
-PAPER: dict[str, dict[str, Any]] = {
-    "cartpole": {"n_traj": 2000, "iterations": 5, "samples": 1000, "horizon": 10,
-                 "robustness": "0.069 ± 8e-3", "reward": "200.0 ± 0"},
-    "mountaincar": {"n_traj": 2000, "iterations": 2, "samples": 1000, "horizon": 50,
-                    "robustness": "0.047 ± 1e-3", "reward": "89.06 ± 4.57"},
-    "fetchreach": {"n_traj": 2000, "iterations": 7, "samples": 500, "horizon": 10,
-                   "robustness": "0.067 ± 6e-3", "reward": "–"},
-    "acc": {"n_traj": 400, "iterations": 7, "samples": 500, "horizon": 2,
-            "robustness": "7.679 ± 5.47", "reward": "–"},
-    "parking": {"n_traj": 400, "iterations": 5, "samples": 5, "horizon": 5,
-                "robustness": "1.69e-2 ± 3.8e-3", "reward": "–"},
-}
 
 
 class SpecNotFoundError(LookupError):
@@ -286,87 +271,4 @@ def evaluate(task: str, checkpoint: str | Path, plan: PlanConfig, *, episodes: i
     return results
 
 
-def _mean_std(values: Sequence[float]) -> tuple[float, float]:
-    arr = np.asarray(values, dtype=np.float64)
-    return float(arr.mean()), float(arr.std()) if len(arr) > 1 else 0.0
-
-
-def summarise(results: Sequence[EpisodeResult]) -> dict[str, Any]:
-    return summarise_rows([r.row() for r in results])
-
-
-def summarise_rows(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
-    """The summary of episode rows (`EpisodeResult.row()`, or `results.json`'s `episodes`)."""
-    rho = _mean_std([r["robustness"] for r in rows])
-    reward = _mean_std([r["reward"] for r in rows])
-    seconds = _mean_std([r["seconds"] for r in rows])
-    successes = [r["success"] for r in rows if r["success"] is not None]
-    steps = sum(r["steps"] for r in rows)
-    return {
-        "episodes": len(rows),
-        "robustness_mean": rho[0], "robustness_std": rho[1],
-        "robustness_min": float(min(r["robustness"] for r in rows)),
-        "satisfied": sum(r["robustness"] > 0 for r in rows),
-        "reward_mean": reward[0], "reward_std": reward[1],
-        "reward_min": float(min(r["reward"] for r in rows)),
-        "success": sum(bool(s) for s in successes) if successes else None,
-        "seconds_per_episode_mean": seconds[0], "seconds_per_episode_std": seconds[1],
-        "seconds_per_step": sum(r["seconds"] for r in rows) / max(steps, 1),
-    }
-
-
-def _fmt(x: float) -> str:
-    if x == 0 or not math.isfinite(x):
-        return f"{x:g}"
-    return f"{x:.3g}" if 1e-3 <= abs(x) < 1e4 else f"{x:.2e}"
-
-
-def markdown_table(rows: Sequence[tuple[str, dict[str, Any], dict[str, Any]]],
-                   task: str | None = None) -> str:
-    """`rows` = (label, config-ish dict with n_traj/iterations/samples/horizon, summary)."""
-    head = ("| run | N_traj | N_iter | N_samples | H | robustness ρ | ρ > 0 | vanilla reward "
-            "| success | s / episode |\n|---|---|---|---|---|---|---|---|---|---|")
-    lines = [head]
-    for label, cfg, s in rows:
-        n = s["episodes"]
-        success = "–" if s["success"] is None else f"{s['success']}/{n}"
-        lines.append(
-            f"| {label} | {cfg['n_traj']} | {cfg['iterations']} | {cfg['samples']} "
-            f"| {cfg['horizon']} | {_fmt(s['robustness_mean'])} ± {_fmt(s['robustness_std'])} "
-            f"| {s['satisfied']}/{n} | {_fmt(s['reward_mean'])} ± {_fmt(s['reward_std'])} "
-            f"| {success} | {s['seconds_per_episode_mean']:.1f} |")
-    if task in PAPER:
-        p = PAPER[task]
-        lines.append(f"| paper (Table I, 30 runs) | {p['n_traj']} | {p['iterations']} "
-                     f"| {p['samples']} | {p['horizon']} | {p['robustness']} | – "
-                     f"| {p['reward']} | – | – |")
-    return "\n".join(lines) + "\n"
-
-
-def results_json(task: str, config: dict[str, Any],
-                 results: Sequence[EpisodeResult]) -> dict[str, Any]:
-    return {"task": task, "config": config, "summary": summarise(results),
-            "episodes": [r.row() for r in results], "paper": PAPER.get(task)}
-
-
-def write_trajectories(results: Sequence[EpisodeResult], path: Path) -> None:
-    """The executed states and actions of every episode (`ep<k>_states`...) into exactly
-    `path` (for `mbrl.outputs.publish_stage`)."""
-    arrays: dict[str, np.ndarray] = {}
-    for k, r in enumerate(results):
-        arrays[f"ep{k}_states"] = r.states
-        arrays[f"ep{k}_actions"] = r.actions
-    with open(path, "wb") as fh:  # a file object stops numpy from appending `.npz`
-        np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]
-
-
-def save_trajectories(results: Sequence[EpisodeResult], path: Path, *,
-                      overwrite: bool = True) -> Path:
-    """`write_trajectories` published atomically at `path` (for plots)."""
-    from stlc import publish
-
-    return publish(path, lambda tmp: write_trajectories(results, tmp), overwrite=overwrite)
-
-
-__all__ = ["PAPER", "EpisodeResult", "evaluate", "make_planner", "markdown_table",
-           "run_episode", "summarise"]
+__all__ = ["EpisodeResult", "evaluate", "make_planner", "run_episode"]

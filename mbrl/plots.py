@@ -124,7 +124,8 @@ def report(task: str, runs: Sequence[tuple[str, Sequence[Path]]], out: Path) -> 
     import json
 
     from mbrl.envs import get_adapter
-    from mbrl.evaluate import compile_kernel, markdown_table, summarise_rows
+    from mbrl.evaluate import compile_kernel
+    from mbrl.report import markdown_table, summarise_rows
 
     adapter = get_adapter(task)
     kernels: dict[str, Any] = {}  # one per spec the runs optimised (a task file may hold several)

@@ -43,8 +43,9 @@ from pathlib import Path
 from typing import IO, Any
 
 from mbrl.config import RunConfig, apply_overrides, flag_fields, from_data, load_config, validate
-from mbrl.evaluate import PAPER, EpisodeJob, EpisodeMapper, EpisodeResult
+from mbrl.evaluate import EpisodeJob, EpisodeMapper, EpisodeResult
 from mbrl.extras import MissingExtraError, require
+from mbrl.report import PAPER, PAPER_LABEL, RESULT_HEADINGS, paper_cells, result_cells, table_row
 from mbrl.stages import UsageError, do_collect, do_evaluate, do_train
 from stlc import publish_text
 
@@ -344,14 +345,12 @@ def _ray_episode(job: EpisodeJob) -> EpisodeResult:
 
 
 # -- the outputs ---------------------------------------------------------------------------------
-def _fmt(x: float) -> str:
-    if x == 0 or not math.isfinite(x):
-        return f"{x:g}"
-    return f"{x:.3g}" if 1e-3 <= abs(x) < 1e4 else f"{x:.2e}"
+HEADINGS = ("task", "run", *RESULT_HEADINGS, "crash rate", "wall time [s]")
 
 
 def markdown(rows: Sequence[dict[str, Any]], command: str, date: str) -> str:
-    """The table: our rows per task, then that task's Table I row."""
+    """The table: our rows per task, then that task's Table I row (their cells as
+    `mbrl evaluate`'s `results.md` writes them: `mbrl.report.result_cells`, `paper_cells`)."""
     lines = [f"Made by `{command}` on {date} (UTC).", "",
              "Rows: `paper` = Table I's settings (`mbrl/configs/TASK.toml`); `cheap` = the "
              "cheapest settings measured in the sections below (`CHEAP` in "
@@ -359,25 +358,16 @@ def markdown(rows: Sequence[dict[str, Any]], command: str, date: str) -> str:
              "trajectories. ρ > 0 counts episodes whose executed trajectory satisfies the spec; "
              "success is the env's own (ACC: no crash); wall time covers collect, train and "
              "evaluate.", "",
-             "| task | run | N_traj | N_iter | N_samples | H | robustness ρ | ρ > 0 "
-             "| vanilla reward | success | crash rate | wall time [s] |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             table_row(HEADINGS), "|" + "---|" * len(HEADINGS)]
     tasks = list(dict.fromkeys(r["task"] for r in rows))
     for task in tasks:
         for r in (r for r in rows if r["task"] == task):
-            n = r["episodes"]
-            success = "–" if r["success"] is None else f"{r['success']}/{n}"
             crash = "–" if r["crash_rate"] is None else f"{r['crash_rate']:.0%}"
-            lines.append(
-                f"| {task} | {r['label']} | {r['n_traj']} | {r['iterations']} | {r['samples']} "
-                f"| {r['horizon']} | {_fmt(r['robustness_mean'])} ± {_fmt(r['robustness_std'])} "
-                f"| {r['satisfied']}/{n} | {_fmt(r['reward_mean'])} ± {_fmt(r['reward_std'])} "
-                f"| {success} | {crash} | {r['seconds']['total']:.0f} |")
-        p = PAPER.get(task)
-        if p:
-            lines.append(f"| {task} | paper (Table I, 30 runs) | {p['n_traj']} "
-                         f"| {p['iterations']} | {p['samples']} | {p['horizon']} "
-                         f"| {p['robustness']} | – | {p['reward']} | – | – | – |")
+            lines.append(table_row([task, r["label"], *result_cells(r, r), crash,
+                                    f"{r['seconds']['total']:.0f}"]))
+        paper = paper_cells(task)
+        if paper is not None:
+            lines.append(table_row([task, PAPER_LABEL, *paper, "–", "–"]))
     return "\n".join(lines) + "\n"
 
 

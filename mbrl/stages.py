@@ -108,16 +108,11 @@ def do_evaluate(config: RunConfig, model: Path, out: Path, *, overwrite: bool, p
                 io: IO[str], mapper: Any = None) -> dict[str, Any]:
     from mbrl.envs import get_adapter
     from mbrl.errors import CheckpointError
-    from mbrl.evaluate import (
-        compile_kernel,
-        evaluate,
-        markdown_table,
-        results_json,
-        write_trajectories,
-    )
+    from mbrl.evaluate import compile_kernel, evaluate
     from mbrl.model import load_checkpoint
     from mbrl.outputs import publish_stage
     from mbrl.plots import draw_episodes, write_png
+    from mbrl.report import markdown_table, results_json, write_trajectories
 
     results_path = out / "results.json"
     _refuse_existing(results_path, overwrite, "pass --overwrite or another --out")

@@ -105,7 +105,7 @@ class Task:
 
     def table(self, episodes: list[Any]) -> str:
         """The result row, beside the settings that made it (markdown, as `mbrl run`)."""
-        from mbrl.evaluate import markdown_table, summarise
+        from mbrl.report import markdown_table, summarise
 
         c = self.config
         cfg = {"n_traj": c.collect.n_traj, "iterations": c.plan.iterations,

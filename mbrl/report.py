@@ -1,0 +1,145 @@
+"""The report of an evaluation: episode rows -> summary, JSON, markdown, trajectory files.
+
+What goes in: `EpisodeResult`s (`mbrl.evaluate`) or their rows (`EpisodeResult.row()`, also
+`results.json`'s `episodes`). What comes out: the summary (mean ± std of robustness, reward and
+wall time; satisfaction and success counts), `results.json`'s record, the markdown table with
+the paper's Table I row beside ours, and `trajectories.npz`.
+
+One number formatter (`number`) and one way to write a Table I row (`result_cells`,
+`paper_cells`) serve both tables: `mbrl evaluate`'s `results.md` (`markdown_table`) and
+`mbrl reproduce`'s `summary.md` (`mbrl.reproduce.markdown`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mbrl.evaluate import EpisodeResult
+
+# Table I of the paper, for the side-by-side row.
+PAPER: dict[str, dict[str, Any]] = {
+    "cartpole": {"n_traj": 2000, "iterations": 5, "samples": 1000, "horizon": 10,
+                 "robustness": "0.069 ± 8e-3", "reward": "200.0 ± 0"},
+    "mountaincar": {"n_traj": 2000, "iterations": 2, "samples": 1000, "horizon": 50,
+                    "robustness": "0.047 ± 1e-3", "reward": "89.06 ± 4.57"},
+    "fetchreach": {"n_traj": 2000, "iterations": 7, "samples": 500, "horizon": 10,
+                   "robustness": "0.067 ± 6e-3", "reward": "–"},
+    "acc": {"n_traj": 400, "iterations": 7, "samples": 500, "horizon": 2,
+            "robustness": "7.679 ± 5.47", "reward": "–"},
+    "parking": {"n_traj": 400, "iterations": 5, "samples": 5, "horizon": 5,
+                "robustness": "1.69e-2 ± 3.8e-3", "reward": "–"},
+}
+
+
+def _mean_std(values: Sequence[float]) -> tuple[float, float]:
+    arr = np.asarray(values, dtype=np.float64)
+    return float(arr.mean()), float(arr.std()) if len(arr) > 1 else 0.0
+
+
+def summarise(results: Sequence[EpisodeResult]) -> dict[str, Any]:
+    return summarise_rows([r.row() for r in results])
+
+
+def summarise_rows(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """The summary of episode rows (`EpisodeResult.row()`, or `results.json`'s `episodes`)."""
+    rho = _mean_std([r["robustness"] for r in rows])
+    reward = _mean_std([r["reward"] for r in rows])
+    seconds = _mean_std([r["seconds"] for r in rows])
+    successes = [r["success"] for r in rows if r["success"] is not None]
+    steps = sum(r["steps"] for r in rows)
+    return {
+        "episodes": len(rows),
+        "robustness_mean": rho[0], "robustness_std": rho[1],
+        "robustness_min": float(min(r["robustness"] for r in rows)),
+        "satisfied": sum(r["robustness"] > 0 for r in rows),
+        "reward_mean": reward[0], "reward_std": reward[1],
+        "reward_min": float(min(r["reward"] for r in rows)),
+        "success": sum(bool(s) for s in successes) if successes else None,
+        "seconds_per_episode_mean": seconds[0], "seconds_per_episode_std": seconds[1],
+        "seconds_per_step": sum(r["seconds"] for r in rows) / max(steps, 1),
+    }
+
+
+def number(x: float) -> str:
+    """A result in a table: three significant digits, or powers of ten far from 1."""
+    if x == 0 or not math.isfinite(x):
+        return f"{x:g}"
+    return f"{x:.3g}" if 1e-3 <= abs(x) < 1e4 else f"{x:.2e}"
+
+
+PAPER_LABEL = "paper (Table I, 30 runs)"
+RESULT_HEADINGS = ("N_traj", "N_iter", "N_samples", "H", "robustness ρ", "ρ > 0",
+                   "vanilla reward", "success")
+"""the columns every results table shares, in this order (`result_cells`, `paper_cells`)"""
+
+
+def result_cells(cfg: dict[str, Any], s: dict[str, Any]) -> list[str]:
+    """Our row's `RESULT_HEADINGS` cells: `cfg` has n_traj/iterations/samples/horizon, `s` is a
+    summary (`summarise`; a `mbrl reproduce` row has both)."""
+    n = s["episodes"]
+    return [f"{cfg['n_traj']}", f"{cfg['iterations']}", f"{cfg['samples']}", f"{cfg['horizon']}",
+            f"{number(s['robustness_mean'])} ± {number(s['robustness_std'])}",
+            f"{s['satisfied']}/{n}", f"{number(s['reward_mean'])} ± {number(s['reward_std'])}",
+            "–" if s["success"] is None else f"{s['success']}/{n}"]
+
+
+def paper_cells(task: str) -> list[str] | None:
+    """The paper's Table I row for `task` as `RESULT_HEADINGS` cells; None for a task the paper
+    does not have."""
+    p = PAPER.get(task)
+    if p is None:
+        return None
+    return [f"{p['n_traj']}", f"{p['iterations']}", f"{p['samples']}", f"{p['horizon']}",
+            p["robustness"], "–", p["reward"], "–"]
+
+
+def table_row(cells: Sequence[str]) -> str:
+    return "| " + " | ".join(cells) + " |"
+
+
+def markdown_table(rows: Sequence[tuple[str, dict[str, Any], dict[str, Any]]],
+                   task: str | None = None) -> str:
+    """`rows` = (label, config-ish dict with n_traj/iterations/samples/horizon, summary)."""
+    headings = ("run", *RESULT_HEADINGS, "s / episode")
+    lines = [table_row(headings), "|" + "---|" * len(headings)]
+    for label, cfg, s in rows:
+        lines.append(table_row([label, *result_cells(cfg, s),
+                                f"{s['seconds_per_episode_mean']:.1f}"]))
+    paper = paper_cells(task) if task is not None else None
+    if paper is not None:
+        lines.append(table_row([PAPER_LABEL, *paper, "–"]))
+    return "\n".join(lines) + "\n"
+
+
+def results_json(task: str, config: dict[str, Any],
+                 results: Sequence[EpisodeResult]) -> dict[str, Any]:
+    return {"task": task, "config": config, "summary": summarise(results),
+            "episodes": [r.row() for r in results], "paper": PAPER.get(task)}
+
+
+def write_trajectories(results: Sequence[EpisodeResult], path: Path) -> None:
+    """The executed states and actions of every episode (`ep<k>_states`...) into exactly
+    `path` (for `mbrl.outputs.publish_stage`)."""
+    arrays: dict[str, np.ndarray] = {}
+    for k, r in enumerate(results):
+        arrays[f"ep{k}_states"] = r.states
+        arrays[f"ep{k}_actions"] = r.actions
+    with open(path, "wb") as fh:  # a file object stops numpy from appending `.npz`
+        np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]
+
+
+def save_trajectories(results: Sequence[EpisodeResult], path: Path, *,
+                      overwrite: bool = True) -> Path:
+    """`write_trajectories` published atomically at `path` (for plots)."""
+    from stlc import publish
+
+    return publish(path, lambda tmp: write_trajectories(results, tmp), overwrite=overwrite)
+
+
+__all__ = ["PAPER", "markdown_table", "number", "paper_cells", "result_cells", "results_json",
+           "summarise", "summarise_rows", "write_trajectories"]
