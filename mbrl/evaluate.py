@@ -10,7 +10,12 @@ Their report (the summary, `results.json`, the markdown beside the paper's Table
 Episodes are independent, so `evaluate(..., workers=n)` runs them in a local process pool
 (`spawn`, one torch thread each); the results are identical to the sequential run because each
 episode depends only on its seed. The objective the planner maximises is the task's compiled
-torch kernel over the predicted trace's signals (`adapter.signals`).
+torch kernel over the predicted trace's signals (`adapter.signals`, `plan_objective`).
+
+The spec is read and checked once (`load_spec`, by `mbrl.stages.do_evaluate` or `evaluate`)
+and travels as the checked `stlc` spec object inside each `EpisodeJob` (it pickles); each
+process compiles it once, on its first episode, into the numpy kernel that scores episodes and
+the torch objective that every episode's planner shares.
 """
 
 from __future__ import annotations
@@ -110,29 +115,46 @@ def load_spec(adapter: TaskAdapter, spec: str = "") -> Any:
         raise SpecNotFoundError(f"{spec_path}: {exc.args[0]}") from None
 
 
-def compile_kernel(adapter: TaskAdapter, spec_name: str = "", backend: str = "numpy",
-                   smooth: float = 0.0) -> Kernel:
+def compile_spec(spec: Any, backend: str = "numpy", smooth: float = 0.0) -> Kernel:
+    """A checked spec (`load_spec`) compiled; `smooth` 0 is the exact min/max."""
     import stlc
 
-    kernel: Kernel = stlc.compile(load_spec(adapter, spec_name), backend=backend,  # type: ignore[arg-type]
-                                  smooth=smooth or None)
+    kernel: Kernel = stlc.compile(spec, backend=backend, smooth=smooth or None)  # type: ignore[arg-type]
     return kernel
+
+
+def compile_kernel(adapter: TaskAdapter, spec_name: str = "", backend: str = "numpy",
+                   smooth: float = 0.0) -> Kernel:
+    """`load_spec` then `compile_spec`: the spec named as `--spec` takes it, compiled."""
+    return compile_spec(load_spec(adapter, spec_name), backend, smooth)
+
+
+def plan_objective(adapter: TaskAdapter, spec: Any, *, smooth: float = 0.0,
+                   score_current: bool = True) -> Callable[[Any], Any]:
+    """What the planner maximises (`plan.smooth`, `plan.score_current`): `spec` compiled for
+    torch, over the signals of a batch of predicted traces `(N, H + 1, S)` (the executed
+    history before them with `plan.history`)."""
+    kernel = compile_spec(spec, "torch", smooth)
+
+    # trace[:, 0] is the current state: already fixed, so with `score_current=False` the
+    # fitness ranks plans by what they can still change
+    first = 0 if score_current else 1
+
+    def objective(trace: Any) -> Any:
+        return kernel(adapter.signals(trace[:, first:]))
+
+    return objective
 
 
 def make_planner(adapter: TaskAdapter, model: Any, plan: PlanConfig, seed: int,
                  objective: Callable[[Any], Any] | None = None) -> Planner:
-    """The paper's MPC: the model fed the applied action, scored by the compiled torch spec."""
+    """The paper's MPC: the model fed the applied action, scored by `objective` (default: the
+    plan's spec, read and compiled now, `plan_objective`)."""
     from mbrl.planner import MPCPlanner
 
     if objective is None:
-        kernel = compile_kernel(adapter, plan.spec, backend="torch", smooth=plan.smooth)
-
-        # trace[:, 0] is the current state: already fixed, so with `score_current=False` the
-        # fitness ranks plans by what they can still change
-        first = 0 if plan.score_current else 1
-
-        def objective(trace: Any) -> Any:
-            return kernel(adapter.signals(trace[:, first:]))
+        objective = plan_objective(adapter, load_spec(adapter, plan.spec), smooth=plan.smooth,
+                                   score_current=plan.score_current)
 
     def dynamics(states: Any, actions: Any) -> Any:
         return model.predict(states, adapter.model_action(actions))
@@ -186,20 +208,29 @@ class EpisodeJob:
     seed: int
     offset: int
     max_steps: int
+    spec: Any
+    """the checked `stlc` spec (`load_spec`), read once by `evaluate`'s caller: a worker never
+    reads or checks the spec file, it only compiles the spec it is handed"""
 
 
 @cache
-def _worker_state(task: str, checkpoint: str, spec: str) -> tuple[TaskAdapter, Any, Kernel]:
+def _worker_state(task: str, checkpoint: str, spec: Any, smooth: float,
+                  score_current: bool) -> tuple[TaskAdapter, Any, Kernel, Callable[[Any], Any]]:
+    """A process's adapter, model and compiled spec, made on its first episode: the numpy
+    kernel that scores an episode and the planner's torch objective. Keyed by the spec's value
+    (a frozen dataclass), so another spec is compiled anew."""
     from mbrl.model import load_checkpoint
 
     adapter = get_adapter(task)
     model, _ = load_checkpoint(checkpoint)
-    return adapter, model, compile_kernel(adapter, spec, "numpy")
+    objective = plan_objective(adapter, spec, smooth=smooth, score_current=score_current)
+    return adapter, model, compile_spec(spec, "numpy"), objective
 
 
 def run_job(job: EpisodeJob, on_step: Callable[[], None] | None = None) -> EpisodeResult:
-    adapter, model, kernel = _worker_state(job.task, job.checkpoint, job.plan.spec)
-    planner = make_planner(adapter, model, job.plan, job.offset)
+    adapter, model, kernel, objective = _worker_state(
+        job.task, job.checkpoint, job.spec, job.plan.smooth, job.plan.score_current)
+    planner = make_planner(adapter, model, job.plan, job.offset, objective)
     return run_episode(adapter, planner, kernel, job.seed, max_steps=job.max_steps,
                        history=job.plan.history, on_step=on_step)
 
@@ -218,16 +249,23 @@ def _init_worker() -> None:
 
 def evaluate(task: str, checkpoint: str | Path, plan: PlanConfig, *, episodes: int,
              eval_seed: int, workers: int = 1, max_steps: int = 0,
-             progress: bool = True, mapper: EpisodeMapper | None = None) -> list[EpisodeResult]:
+             progress: bool = True, mapper: EpisodeMapper | None = None,
+             spec: Any = None) -> list[EpisodeResult]:
     """K episodes (sequential, or in a `spawn` process pool when `workers > 1`; `mapper`,
     e.g. `mbrl.reproduce`'s Ray runner, replaces both and must yield results in job order).
+
+    `spec` is the checked spec the episodes are scored and planned by (`load_spec`); without
+    it, `plan.spec` is read and checked here, once. Every job carries it, so no worker reads
+    the spec file; each process compiles it once (`_worker_state`).
 
     The progress bar counts control steps (an episode of CartPole is 200 plans): in this
     process it ticks after every step, from a pool or a mapper by whole episodes.
     """
     from mbrl.progress import bar
 
-    jobs = [EpisodeJob(task, str(checkpoint), plan, eval_seed + k, k, max_steps)
+    if spec is None:
+        spec = load_spec(get_adapter(task), plan.spec)
+    jobs = [EpisodeJob(task, str(checkpoint), plan, eval_seed + k, k, max_steps, spec)
             for k in range(episodes)]
     limit = None  # steps per episode, when known: the bar's total
     if progress:

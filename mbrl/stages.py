@@ -108,7 +108,7 @@ def do_evaluate(config: RunConfig, model: Path, out: Path, *, overwrite: bool, p
                 io: IO[str], mapper: Any = None) -> dict[str, Any]:
     from mbrl.envs import get_adapter
     from mbrl.errors import CheckpointError
-    from mbrl.evaluate import compile_kernel, evaluate
+    from mbrl.evaluate import compile_spec, evaluate, load_spec
     from mbrl.model import load_checkpoint
     from mbrl.outputs import publish_stage
     from mbrl.plots import draw_episodes, write_png
@@ -117,7 +117,8 @@ def do_evaluate(config: RunConfig, model: Path, out: Path, *, overwrite: bool, p
     results_path = out / "results.json"
     _refuse_existing(results_path, overwrite, "pass --overwrite or another --out")
     adapter = get_adapter(config.task)
-    kernel = compile_kernel(adapter, config.plan.spec, "numpy")  # spec errors before any work
+    spec = load_spec(adapter, config.plan.spec)  # read and checked once: errors before any work
+    kernel = compile_spec(spec, "numpy")  # for the figure
     if not model.exists():
         raise UsageError(f"no model at `{model}`; run `mbrl train {config.task}` first")
     dynamics, meta = load_checkpoint(model)
@@ -132,7 +133,7 @@ def do_evaluate(config: RunConfig, model: Path, out: Path, *, overwrite: bool, p
     started = time.perf_counter()
     results = evaluate(config.task, model, config.plan, episodes=e.episodes,
                        eval_seed=e.eval_seed, workers=e.workers, max_steps=e.episode_steps,
-                       progress=progress, mapper=mapper)
+                       progress=progress, mapper=mapper, spec=spec)
     report = results_json(config.task, config.to_dict(), results)
     report["model"] = {"path": str(model), "n_traj": meta.get("n_traj"),
                        "action_repeat": meta.get("action_repeat"),
