@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import argparse
 
-from stlc.codegen import generate
+from stlc.codegen import BACKENDS, generate
 from stlc.commands.common import IOStreams, load_specs
 from stlc.diagnostics import printable
 from stlc.exitcodes import EXIT_OK, EXIT_USAGE
@@ -27,7 +27,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("file", metavar="FILE", help="the `.stl` file")
     parser.add_argument("--spec", metavar="NAME",
                         help="the spec to compile (needed when the file holds several)")
-    parser.add_argument("--backend", choices=("numpy", "torch"), default="numpy",
+    parser.add_argument("--backend", choices=BACKENDS, default="numpy",
                         help="what the generated module computes with (default: numpy)")
     parser.add_argument("--smooth", type=float, metavar="TAU",
                         help="log-sum-exp soft min/max at this temperature (an approximation)")
