@@ -28,10 +28,24 @@ from mbrl.envs import TaskAdapter, get_adapter
 
 @dataclass
 class Task:
-    """A task's adapter (env + schema + spec file) and its settings (`RunConfig`)."""
+    """A task's adapter (env + schema + spec file) and its settings (`RunConfig`).
+
+    The spec is read and checked once (`from_spec`), then compiled once for scoring (`kernel`)
+    and once for planning (the torch objective every planner of this task shares).
+    """
 
     adapter: TaskAdapter
     config: RunConfig
+    spec: Any = None
+    """the checked `stlc.Spec` the task optimises (`config.plan.spec` of `adapter`'s file)"""
+
+    def __post_init__(self) -> None:
+        from mbrl.evaluate import load_spec
+
+        if self.spec is None:
+            self.spec = load_spec(self.adapter, self.config.plan.spec)
+        self._kernel: Any = None
+        self._objective: Any = None
 
     @classmethod
     def from_spec(cls, spec: str | Path, *, config: str | Path | None = None,
@@ -57,9 +71,11 @@ class Task:
     @property
     def kernel(self) -> Any:
         """The spec, compiled for numpy (the exact robustness that scores an episode)."""
-        from mbrl.evaluate import compile_kernel
+        from mbrl.evaluate import compile_spec
 
-        return compile_kernel(self.adapter, self.config.plan.spec, "numpy")
+        if self._kernel is None:
+            self._kernel = compile_spec(self.spec, "numpy")
+        return self._kernel
 
     def collect(self, *, progress: bool = False) -> Any:
         """Random-controller transitions (`mbrl.data.Dataset`), as `mbrl collect` gathers."""
@@ -85,9 +101,13 @@ class Task:
 
     def planner(self, model: Any, *, seed: int = 0) -> Any:
         """The MPC controller over `model`: `planner.act(state)` -> the next action."""
-        from mbrl.evaluate import make_planner
+        from mbrl.evaluate import make_planner, plan_objective
 
-        return make_planner(self.adapter, model, self.config.plan, seed)
+        plan = self.config.plan
+        if self._objective is None:
+            self._objective = plan_objective(self.adapter, self.spec, smooth=plan.smooth,
+                                             score_current=plan.score_current)
+        return make_planner(self.adapter, model, plan, seed, objective=self._objective)
 
     def evaluate(self, model: Any, *, episodes: int | None = None) -> list[Any]:
         """Closed-loop episodes (`mbrl.evaluate.EpisodeResult`) on the evaluation seeds."""

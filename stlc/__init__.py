@@ -29,6 +29,8 @@ The heart of the public API, in one example (a file may also name a schema: `sch
 
 For tools built on stlc (what `mbrl` needs, to be imported from `stlc` itself):
 
+- checked files and specs: `Program` (what `check`/`load` return; `program.spec(name)`) and
+  `Spec` (one checked spec, what `compile` takes);
 - schemas: `Schema` (`Schema.load(path)`: signals in trace-column order, `dt`),
   `find_schema(name, search)` (the `.schema.toml` a `schema NAME` line means),
   `shipped_specs_dir()` (the schemas and specs shipped with stlc);
@@ -51,10 +53,12 @@ from stlc.files import OutputError, publish, publish_text, refuse_special
 from stlc.kernel import Kernel, compile
 from stlc.loader import load
 from stlc.parser import parse, parse_formula
+from stlc.program import Program, Spec
 from stlc.schema import Schema, find_schema, shipped_specs_dir
 
 __all__ = [
-    "NO_SPAN", "Diagnostic", "Kernel", "OutputError", "Schema", "Source", "Span", "SpecFile",
+    "NO_SPAN", "Diagnostic", "Kernel", "OutputError", "Program", "Schema", "Source", "Span",
+    "Spec", "SpecFile",
     "StlError", "check", "compile", "find_schema", "load", "parse", "parse_formula", "publish",
     "publish_text", "refuse_special", "render_text", "shipped_specs_dir", "use_colour",
 ]
