@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Do two revisions give the same results on the shipped tasks? A tiny `mbrl run` of every
 # shipped task with the checkout and with OLD (a git revision), same settings and seeds, then
-# the datasets and the evaluation trajectories compared array by array, bit for bit.
+# the datasets (every array but the metadata, which holds times) and the evaluation
+# trajectories compared array by array, bit for bit.
 #
 #   benchmarks/same_results.sh OLD_REV [TASK ...]      (needs `make test`'s .venv)
 #
@@ -39,7 +40,8 @@ for task in tasks:
     verdict = []
     for name in ("dataset.npz", "eval/trajectories.npz"):
         a, b = (np.load(f"{work}/{side}/{task}/{name}") for side in ("old", "new"))
-        same = a.files == b.files and all(np.array_equal(a[k], b[k]) for k in a.files)
+        keys = [k for k in a.files if k != "metadata"]  # metadata: times and versions
+        same = a.files == b.files and all(np.array_equal(a[k], b[k]) for k in keys)
         verdict.append(f"{name}: {'identical' if same else 'DIFFERENT'}")
     print(f"{task:12s}", " | ".join(verdict))
 PY
