@@ -25,7 +25,7 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
-from stlc import OutputError, publish, refuse_special
+from stlc import OutputError, process_alive, publish, refuse_special
 
 Writer = Callable[[Path], object]
 
@@ -86,7 +86,7 @@ def _held(lock: Path) -> bool:
     """Whether a live process holds `lock` (one just created and still empty counts)."""
     pid = _pid(lock)
     if pid is not None:
-        return _alive(pid)
+        return process_alive(pid)
     try:
         return time.time() - lock.stat().st_mtime < _EMPTY_CLAIM_SECONDS
     except FileNotFoundError:
@@ -103,18 +103,6 @@ def _pid(lock: Path) -> int | None:
     except (OSError, UnicodeDecodeError):
         return None
     return int(text) if text.isdigit() else None
-
-
-def _alive(pid: int) -> bool:
-    if pid == os.getpid():
-        return True
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except OSError:  # EPERM: it runs, as another user
-        return True
-    return True
 
 
 __all__ = ["claim", "publish_stage"]

@@ -39,7 +39,7 @@ For tools built on stlc (what `mbrl` needs, to be imported from `stlc` itself):
   `render_text(diagnostics, sources, colour=use_colour(stream))`;
 - output files published atomically and never over what the user did not offer
   (`stlc.files`): `publish(path, write)`, `publish_text(path, text)`, `refuse_special(path)`,
-  failing with `OutputError`.
+  failing with `OutputError`; `process_alive(pid)` tells whether a writer still runs.
 
 The modules these come from (`stlc.schema`, `stlc.diagnostics`, `stlc.ast`, `stlc.files`)
 stay importable, but only the names here are the API; exit codes of the command lines are
@@ -49,7 +49,7 @@ stay importable, but only the names here are the API; exit codes of the command 
 from stlc.ast import NO_SPAN, Span, SpecFile
 from stlc.checker import check
 from stlc.diagnostics import Diagnostic, Source, StlError, render_text, use_colour
-from stlc.files import OutputError, publish, publish_text, refuse_special
+from stlc.files import OutputError, process_alive, publish, publish_text, refuse_special
 from stlc.kernel import Kernel, compile
 from stlc.loader import load
 from stlc.parser import parse, parse_formula
@@ -58,8 +58,8 @@ from stlc.schema import Schema, find_schema, shipped_specs_dir
 
 __all__ = [
     "NO_SPAN", "Diagnostic", "Kernel", "OutputError", "Program", "Schema", "Source", "Span",
-    "Spec", "SpecFile",
-    "StlError", "check", "compile", "find_schema", "load", "parse", "parse_formula", "publish",
-    "publish_text", "refuse_special", "render_text", "shipped_specs_dir", "use_colour",
+    "Spec", "SpecFile", "StlError", "check", "compile", "find_schema", "load", "parse",
+    "parse_formula", "process_alive", "publish", "publish_text", "refuse_special",
+    "render_text", "shipped_specs_dir", "use_colour",
 ]
 __version__ = "0.1.0"

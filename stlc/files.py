@@ -115,7 +115,7 @@ def remove_stale_parts(folder: Path, name: str) -> None:
         if not (entry.name.startswith(prefix) and entry.name.endswith(_PART)):
             continue
         pid_text = entry.name[len(prefix):].split(".", 1)[0]
-        if not pid_text.isdigit() or _alive(int(pid_text)):
+        if not pid_text.isdigit() or process_alive(int(pid_text)):
             continue
         with contextlib.suppress(OSError):
             if entry.is_file(follow_symlinks=False):
@@ -148,16 +148,16 @@ def _fsync(path: Path) -> None:
         os.close(fd)
 
 
-def _alive(pid: int) -> bool:
+def process_alive(pid: int) -> bool:
+    """Whether process `pid` still runs on this machine (ours, or another user's): a writer
+    whose temporary file or claim may not be taken over yet."""
     if pid == os.getpid():
         return True
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
-    except PermissionError:
-        return True
-    except OSError:
+    except OSError:  # EPERM: it runs, as another user
         return True
     return True
 
