@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import re
+import textwrap
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -90,7 +91,9 @@ def describe(env_id: str, env: Any, name: str, env_kwargs: dict[str, Any]) -> Sc
     spec = getattr(env, "spec", None)
     limit = getattr(spec, "max_episode_steps", None)
     lines = [
-        f"# {env_id}: observation {env.observation_space}, action {env.action_space}.",
+        *textwrap.wrap(f"{env_id}: observation {env.observation_space}, action "
+                       f"{env.action_space}.", 96, initial_indent="# ",
+                       subsequent_indent="#   "),
         "# Written by `mbrl init`; rename the signals into what they mean (the space does not",
         "# say), and keep each `source`: it is where the adapter reads the signal.",
         f'name = "{name}"',
