@@ -31,7 +31,7 @@ import traceback
 import typing
 from collections.abc import Sequence
 from pathlib import Path
-from typing import IO
+from typing import IO, TYPE_CHECKING
 
 from mbrl.config import (
     ConfigError,
@@ -44,6 +44,9 @@ from mbrl.config import (
 )
 from mbrl.stages import UsageError, do_collect, do_evaluate, do_run, do_train
 from stlc.exitcodes import EXIT_BUG, EXIT_ERRORS, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE
+
+if TYPE_CHECKING:  # an annotation only; the adapters load with the first command that needs one
+    from mbrl.envs import TaskAdapter
 
 COMMANDS: dict[str, tuple[str, tuple[str, ...]]] = {
     "collect": ("collect random-controller transitions (Algorithm 1) into a .npz", ("collect",)),
@@ -120,9 +123,11 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def resolve_config(args: argparse.Namespace, io: IO[str] | None = None) -> RunConfig:
+def resolve_config(args: argparse.Namespace,
+                   io: IO[str] | None = None) -> tuple[RunConfig, TaskAdapter]:
     """The settings of the command: the task's shipped config (or the defaults of a task
-    without one), then `--config`, then flags; with `io`, says which it used."""
+    without one), then `--config`, then flags; with `io`, says which it used. Also the task's
+    adapter, made (and its schema and spec checked) on the way."""
     from mbrl.envs import TaskAdapter, get_adapter
     from mbrl.evaluate import load_spec
 
@@ -141,7 +146,7 @@ def resolve_config(args: argparse.Namespace, io: IO[str] | None = None) -> RunCo
                  f"  n_traj={c.collect.n_traj} hidden={c.train.hidden} horizon={c.plan.horizon} "
                  f"iterations={c.plan.iterations} samples={c.plan.samples} "
                  f"episodes={c.evaluate.episodes} spec={c.plan.spec or '(the only one)'}\n")
-    return config
+    return config, adapter
 
 
 def do_init(args: argparse.Namespace, io: IO[str]) -> int:
@@ -178,11 +183,9 @@ def dispatch(args: argparse.Namespace, io: IO[str]) -> int:
         from mbrl.reproduce import reproduce_command
 
         return reproduce_command(args, io)
-    config = resolve_config(args, io if args.command == "run" else None)
+    config, adapter = resolve_config(args, io if args.command == "run" else None)
     progress = not args.quiet
-    from mbrl.envs import get_adapter
-
-    task_dir = Path("runs") / get_adapter(config.task).name
+    task_dir = Path("runs") / adapter.name
     if args.command == "collect":
         do_collect(config, args.out or task_dir / "dataset.npz", overwrite=args.overwrite,
                    progress=progress, io=io)
