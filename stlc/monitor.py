@@ -22,9 +22,10 @@ stream that turns the new final values of its arguments into its own new final v
   (`_Since`: a running recurrence, or for a bounded window a two-stack queue of composed
   maps).
 
-The monitor's `delay` is the spec's future horizon: the sum of window widths and shifts along
-the worst path, from the IR intervals. Memory is O(the spec's windows) whatever the length of
-the stream (`buffered` counts what is held).
+The monitor's `delay` is the spec's future horizon, from the IR intervals: the sum of future
+window widths and shifts along the worst path, less what past shifts absorb (`_PastShift`).
+Memory is O(the spec's windows) whatever the length of the stream (`buffered` counts what
+is held).
 """
 
 from __future__ import annotations
@@ -304,33 +305,38 @@ class _FutureShift(_Node):
 
 
 class _PastShift(_Node):
-    """A shift under a time reversal: `fill` for t < k, then x(t - k): a delay line."""
+    """A shift under a time reversal: `fill` for t < k, then x(t - k): a delay line.
+
+    x(t - k) is final d steps after t - k (d: x's delay), so the value at t is final
+    max(0, d - k) steps after t: a past shift absorbs the delay of what it shifts (this is
+    what gives `since[a, b]`, whose lowering looks a steps ahead of t' = t - a, delay 0).
+    """
 
     def __init__(self, batch: int, dtype: Any, arg: int, k: int, fill: float,
                  delay: int) -> None:
         super().__init__(batch, dtype)
         self.args, self.delay = (arg,), delay
-        self.line: Array = np.full((batch, k), fill, dtype=dtype)  # a ring, oldest at `head`
-        self.head = 0
+        self.line = _Fifo()  # the k fills, then x's values not yet emitted
+        self.line.push(np.full((batch, k), fill, dtype=dtype))
+        self.samples = self.emitted = 0
 
     def feed(self, inputs: list[Array], samples: int) -> Array:
-        x, k = inputs[0], self.line.shape[-1]
-        n = x.shape[-1]
-        out: Array
-        if n >= k:
-            out = np.concatenate([np.roll(self.line, -self.head, axis=-1), x[:, : n - k]],
-                                 axis=-1)
-            self.line[:] = x[:, n - k:]
-            self.head = 0
-            return out
-        where = (self.head + np.arange(n)) % k
-        out = self.line[:, where]
-        self.line[:, where] = x
-        self.head = (self.head + n) % k
-        return out
+        self.samples += samples
+        # The first k values (fills) could go at once; every node keeps to its delay instead,
+        # so that after N samples exactly N - delay values have come out.
+        return self._emit(inputs[0], max(0, self.samples - self.delay))
+
+    def finish(self, inputs: list[Array], steps: int) -> Array:
+        return self._emit(inputs[0], steps)
+
+    def _emit(self, x: Array, upto: int) -> Array:
+        self.line.push(x)
+        ready = upto - self.emitted  # x(t - k) has arrived for every t < upto
+        self.emitted += ready
+        return self.line.pop(ready, self.empty)
 
     def held(self) -> int:
-        return int(self.line.shape[-1])
+        return self.line.size
 
 
 class _Since(_Node):
@@ -342,6 +348,11 @@ class _Since(_Node):
     G1))), which reads g over the whole window and f over all of it but its first step, as
     the definition does. Unbounded: one running composite. Bounded: a two-stack queue of
     composites (O(1) amortised a step, O(w) memory).
+
+    Where the window is clipped at step 0 (t < w) the offline kernel also reads f(0): its
+    `until`, in reversed time, pads the trace with identity steps and the composite then reads
+    the last real f. The monitor does the same (`_clipped`), so NaN in f(0) gives the same NaNs;
+    see docs/monitor.md for the one step where the two differ.
     """
 
     def __init__(self, batch: int, dtype: Any, f: int, g: int, w: float, delay: int) -> None:
@@ -349,12 +360,20 @@ class _Since(_Node):
         self.args, self.delay = (f, g), delay
         self.queues = (_Fifo(), _Fifo())
         self.length = None if w == INF else int(w) + 1
+        self.steps = 0
         self.running: tuple[Array, Array] | None = None
         # Two stacks: `front` holds (F, G) composites from each old step to the front's end,
         # `back` the steps after it, and `back_all` their composite.
         self.front: list[tuple[Array, Array]] = []
         self.back: list[tuple[Array, Array]] = []
         self.back_all: tuple[Array, Array] | None = None
+
+    @staticmethod
+    def _clipped(composite: tuple[Array, Array]) -> Array:
+        """A window clipped at step 0: the composite applied to -inf, which also reads f(0)
+        (NaN there if f(0) is), as the offline `until` reads the f it pads after the end."""
+        out: Array = np.maximum(composite[1], np.minimum(composite[0], -INF))
+        return out
 
     @staticmethod
     def _then(a: tuple[Array, Array], b: tuple[Array, Array]) -> tuple[Array, Array]:
@@ -368,12 +387,16 @@ class _Since(_Node):
         out: Array = np.empty((self.batch, ready), dtype=self.dtype)
         for j in range(ready):
             step = (f[:, j], g[:, j])
+            self.steps += 1
             if self.length is None:
                 self.running = step if self.running is None else self._then(self.running, step)
-                out[:, j] = self.running[1]
+                out[:, j] = self._clipped(self.running)
                 continue
             self.back.append(step)
             self.back_all = step if self.back_all is None else self._then(self.back_all, step)
+            if self.steps < self.length:  # the window is clipped at step 0: all of it
+                out[:, j] = self._clipped(self.back_all)
+                continue
             if len(self.front) + len(self.back) > self.length:
                 if not self.front:
                     composite = self.back.pop()
@@ -539,6 +562,8 @@ def _delay(root: Op) -> int:
             d = max((delay(a, inner) for a in node.args), default=0)
             if not reversed_ and node.kind in ("winmin", "winmax", "shift"):
                 d += int(node.arg[0])  # a window's width, or a shift's steps
+            elif reversed_ and node.kind == "shift":
+                d = max(0, d - int(node.arg[0]))  # see `_PastShift`
             memo[key] = d
         return memo[key]
 
@@ -595,7 +620,7 @@ class _Builder:
         if node.kind == "shift":
             k, fill = int(node.arg[0]), float(node.arg[1])
             if reversed_:
-                return _PastShift(b, dt, x, k, fill, delay)
+                return _PastShift(b, dt, x, k, fill, max(0, delay - k))
             return _FutureShift(b, dt, x, k, fill, delay + k)
         if node.kind == "until" and reversed_:
             return _Since(b, dt, streams[0], streams[1], float(node.arg[0]), delay)

@@ -16,7 +16,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import stlc
-from stlc import ast
+from stlc import ast, ir
+from stlc.backends import window
 from stlc.monitor import Monitor, monitor
 from stlc.program import Spec
 
@@ -69,6 +70,34 @@ def spec_of(formula: ast.Node) -> Spec:
     return Spec("prop", formula, SCHEMA)
 
 
+def offline(spec: Spec, trace: np.ndarray) -> np.ndarray:
+    """`Kernel.signal(trace)`, except where a `since` window is longer than the trace.
+
+    There the offline `until` (under the time reversal) reads f(0) at every step but the last
+    one (`window.until` pads only windows that run past the end, and for w >= T - 1 its
+    window at the first reversed step is the whole trace, unpadded), and the monitor, which
+    cannot know which step is the last, reads it at every step. For those specs the expected
+    signal is the kernel's with `until` computed on the trace padded by one identity step,
+    which reads f(0) wherever the window is clipped (docs/monitor.md).
+    """
+    kernel = stlc.compile(spec)
+    steps = trace.shape[-2]
+    if not any(n.kind == "until" and float(n.arg[0]) > steps - 1 for n in ir.nodes(kernel.ir)):
+        return np.asarray(kernel.signal(trace))
+    original = window.PRIMITIVES["until"]
+
+    def padded(ops: object, f: np.ndarray, g: np.ndarray, w: float) -> np.ndarray:
+        f = np.concatenate([f, np.full((*f.shape[:-1], 1), math.inf, dtype=f.dtype)], -1)
+        g = np.concatenate([g, np.full((*g.shape[:-1], 1), -math.inf, dtype=g.dtype)], -1)
+        return np.asarray(original(ops, f, g, w))[..., :-1]
+
+    window.PRIMITIVES["until"] = padded
+    try:
+        return np.asarray(stlc.compile(spec).signal(trace))
+    finally:
+        window.PRIMITIVES["until"] = original
+
+
 def streamed(mon: Monitor, trace: np.ndarray, cuts: list[int]) -> np.ndarray:
     """Push `trace` cut at `cuts` (steps, along the time axis), then close."""
     parts = np.split(trace, sorted(cuts), axis=-2)
@@ -86,7 +115,7 @@ def test_any_cuts_give_the_offline_signal(formula: ast.Node, trace: np.ndarray,
                                           data: st.DataObject) -> None:
     spec = spec_of(formula)
     cuts = data.draw(cut_points(trace.shape[0]))
-    expected = stlc.compile(spec).signal(trace)
+    expected = offline(spec, trace)
     mon = Monitor(spec)
     np.testing.assert_array_equal(streamed(mon, trace, cuts), expected)
     assert mon.emitted == trace.shape[0]
@@ -97,7 +126,7 @@ def test_any_cuts_give_the_offline_signal(formula: ast.Node, trace: np.ndarray,
 def test_one_sample_at_a_time_each_value_after_the_delay(formula: ast.Node,
                                                          trace: np.ndarray) -> None:
     spec = spec_of(formula)
-    expected = stlc.compile(spec).signal(trace)
+    expected = offline(spec, trace)
     mon = Monitor(spec)
     got = []
     for t in range(trace.shape[0]):
@@ -107,24 +136,22 @@ def test_one_sample_at_a_time_each_value_after_the_delay(formula: ast.Node,
     np.testing.assert_array_equal(np.concatenate(got), expected)
 
 
+def test_a_past_shift_absorbs_the_delay_it_shifts() -> None:
+    # once[3, 5] (eventually[0, 2] x > 0) at t reads x up to t - 3 + 2: final at t.
+    inner = ast.Eventually(ast.Interval(0, 2), ast.Compare(">", ast.Name("x"), ast.Num(0.0)))
+    assert Monitor(spec_of(ast.Once(ast.Interval(3, 5), inner))).delay == 0
+    assert Monitor(spec_of(ast.Once(ast.Interval(1, 5), inner))).delay == 1
+
+
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(formula=supported_formulas(past_only=True), trace=special_traces())
 def test_past_only_specs_have_no_delay(formula: ast.Node, trace: np.ndarray) -> None:
     mon = Monitor(spec_of(formula))
-    if mon.delay:  # `since[a, b]` with a > 0 is lowered through a future window (see docs)
-        assert _has_delayed_since(formula)
-        return
-    expected = stlc.compile(mon.spec).signal(trace)
+    assert mon.delay == 0
+    expected = offline(mon.spec, trace)
     for t in range(trace.shape[0]):
         np.testing.assert_array_equal(mon.push(trace[t: t + 1]), expected[t: t + 1])
     assert mon.close().shape == (0,)
-
-
-def _has_delayed_since(node: ast.Node) -> bool:
-    if isinstance(node, ast.Since) and node.interval is not None and node.interval.lo > 0:
-        return True
-    return any(_has_delayed_since(getattr(node, name)) for name in ("operand", "left", "right")
-               if hasattr(node, name))
 
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -133,11 +160,24 @@ def test_batched_streams_and_float32(formula: ast.Node, data: st.DataObject) -> 
     batch = np.stack([data.draw(traces(13)) for _ in range(3)]).astype(np.float32)
     batch[0, 3, 0] = math.nan
     spec = spec_of(formula)
-    expected = stlc.compile(spec).signal(batch)
+    expected = offline(spec, batch)
     mon = monitor(spec, batch=3)
     got = streamed(mon, batch, data.draw(cut_points(13)))
     assert got.dtype == np.float32
     np.testing.assert_array_equal(got, expected)
+
+
+def test_the_one_step_where_the_offline_kernel_reads_less() -> None:
+    # (x > -1) since b on two steps, x(0) NaN: at t = 1 the definition reads f(1) and g(0..1)
+    # only; the offline kernel gives that number, the monitor NaN (it reads f(0) too, as the
+    # offline kernel itself does at t = 0, and at every t < T - 1 of a longer trace).
+    spec = spec_of(ast.Since(None, ast.Compare(">", ast.Name("x"), ast.Num(-1.0)),
+                             ast.Name("b")))
+    trace = np.array([[math.nan, 0.0, 1.0], [0.5, 0.0, 0.0]])
+    np.testing.assert_array_equal(stlc.compile(spec).signal(trace), [math.nan, 1.5])
+    mon = Monitor(spec)
+    np.testing.assert_array_equal(streamed(mon, trace, [1]), [math.nan, math.nan])
+    np.testing.assert_array_equal(offline(spec, trace), [math.nan, math.nan])
 
 
 def test_samples_by_name() -> None:
