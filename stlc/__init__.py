@@ -52,13 +52,15 @@ from stlc.diagnostics import Diagnostic, Source, StlError, render_text, use_colo
 from stlc.files import OutputError, process_alive, publish, publish_text, refuse_special
 from stlc.kernel import Kernel, compile
 from stlc.loader import load
+from stlc.monitor import Monitor, monitor
 from stlc.parser import parse, parse_formula
 from stlc.program import Program, Spec
 from stlc.schema import Schema, find_schema, shipped_specs_dir
 
 __all__ = [
-    "NO_SPAN", "Diagnostic", "Kernel", "OutputError", "Program", "Schema", "Source", "Span",
-    "Spec", "SpecFile", "StlError", "check", "compile", "find_schema", "load", "parse",
+    "NO_SPAN", "Diagnostic", "Kernel", "Monitor", "OutputError", "Program", "Schema", "Source",
+    "Span", "Spec", "SpecFile", "StlError", "check", "compile", "find_schema", "load", "monitor",
+    "parse",
     "parse_formula", "process_alive", "publish", "publish_text", "refuse_special",
     "render_text", "shipped_specs_dir", "use_colour",
 ]

@@ -89,6 +89,13 @@ class Kernel:
         """Robustness at every step, shape `(..., T)`."""
         return self._signal(trace)
 
+    def monitor(self, *, batch: int | None = None) -> Any:
+        """A streaming monitor of this kernel's spec (`stlc.monitor.Monitor`, numpy): pushed
+        samples in, the values of `self.signal` out as soon as they are final."""
+        from stlc.monitor import Monitor
+
+        return Monitor(self.spec, batch=batch)
+
     def __call__(self, trace: Any) -> Any:
         """Robustness at t = 0, shape `(...)`."""
         return self._value(trace)

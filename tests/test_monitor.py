@@ -240,3 +240,16 @@ def test_a_long_stream_keeps_the_state_bounded() -> None:
     assert max(held) <= 2 * (101 + 51 + 8) + 3 + 2 * 100
     assert held[-1] == held[len(held) // 2]
     np.testing.assert_array_equal(np.concatenate(out), stlc.compile(spec).signal(trace))
+
+
+def test_public_entry_points() -> None:
+    """`stlc.monitor(spec)` and `Kernel.monitor()` are the same monitor as `Monitor(spec)`."""
+    import stlc
+
+    spec = stlc.check(stlc.parse("signal x: float\nspec s = always[0, 3] (x < 1)")).spec("s")
+    kernel = stlc.compile(spec)
+    trace = np.random.default_rng(0).normal(size=(50, 1))
+    for mon in (stlc.monitor(spec), kernel.monitor(), stlc.Monitor(spec)):
+        assert mon.delay == 3
+        got = np.concatenate([mon.push(trace[:17]), mon.push(trace[17:]), mon.close()])
+        np.testing.assert_array_equal(got, kernel.signal(trace))
