@@ -61,6 +61,16 @@ def refused(path: Path, schema: Schema = SCHEMA) -> list[tuple[str, str]]:
     return [(d.code, d.message) for d in info.value.diagnostics]
 
 
+def refused_with_peak(path: Path) -> tuple[list[tuple[str, str]], int]:
+    """`refused(path)` and the peak of Python memory allocated while refusing it."""
+    tracemalloc.start()
+    try:
+        diagnostics = refused(path)
+        return diagnostics, tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+
+
 def within(seconds: float, call: Callable[[], object]) -> object:
     """`call()`, failing (instead of hanging the suite) if it blocks."""
     result: list[object] = []
@@ -207,12 +217,7 @@ def test_members_that_are_not_npy_arrays(tmp_path: Path) -> None:
 
 def test_a_header_claiming_10_to_the_12_values(tmp_path: Path) -> None:
     path = archive(tmp_path, {"x.npy": npy_bytes((10**12,), data=bytes(64))})
-    tracemalloc.start()
-    try:
-        ((code, message),) = refused(path)
-        peak = tracemalloc.get_traced_memory()[1]
-    finally:
-        tracemalloc.stop()
+    ((code, message),), peak = refused_with_peak(path)
     assert code == "E0509" and "1,000,000,000,000 values" in message
     assert peak < 4 << 20
 
@@ -236,12 +241,7 @@ def test_zip_bomb_is_refused_from_the_directory(tmp_path: Path,
     path = archive(tmp_path, {"x.npy": npy_bytes((n,), data=bytes(8 * n))},
                    zipfile.ZIP_DEFLATED)
     assert path.stat().st_size < 1 << 15
-    tracemalloc.start()
-    try:
-        ((code, message),) = refused(path)
-        peak = tracemalloc.get_traced_memory()[1]
-    finally:
-        tracemalloc.stop()
+    ((code, message),), peak = refused_with_peak(path)
     assert code == "E0509" and "more than the 1,048,576" in message
     assert peak < 1 << 20
 
@@ -257,12 +257,7 @@ def test_a_member_that_inflates_past_its_recorded_size(tmp_path: Path) -> None:
         at = data.index(signature) + size_at
         data[at:at + 4] = struct.pack("<L", 1000)
     path.write_bytes(bytes(data))
-    tracemalloc.start()
-    try:
-        ((code, message),) = refused(path)
-        peak = tracemalloc.get_traced_memory()[1]
-    finally:
-        tracemalloc.stop()
+    ((code, message),), peak = refused_with_peak(path)
     # zipfile reads ahead, so the short member may fail its CRC while its header is read
     assert code == "E0509" and ("holds 872 bytes" in message or "CRC" in message)
     assert peak < 4 << 20
