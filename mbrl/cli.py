@@ -137,8 +137,9 @@ def resolve_config(args: argparse.Namespace,
     config = validate(apply_overrides(config, vars(args)))
     load_spec(adapter, config.plan.spec)  # a spec that does not check fails before any work
     if io is not None:
+        fields = {name for _, name, _, _ in flag_fields()}
         flags = [f"--{k.replace('_', '-')}" for k, v in vars(args).items()
-                 if v is not None and k in {name for _, name, _, _ in flag_fields()}]
+                 if v is not None and k in fields]
         sources = config_sources(args.task, args.config, defaults=defaults)
         c = config
         io.write(f"settings: {', then '.join(sources)}"

@@ -32,6 +32,7 @@ non-input entry by the same string the schema would use.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -103,6 +104,7 @@ class TaskAdapter:
             low, high = self._action_box()
             self.action_low: np.ndarray = np.asarray(low, dtype=np.float32)
             self.action_high: np.ndarray = np.asarray(high, dtype=np.float32)
+            self.actions = replace(self.actions, low=self.action_low, high=self.action_high)
         finally:
             probe.close()
 
@@ -244,27 +246,13 @@ class TaskAdapter:
         return states[..., int(self.signal_index[self.schema.index(name)])]
 
     def env_action(self, action: np.ndarray) -> Any:
-        """What `env.step` receives for a point of the planner's box: a Discrete index
-        (`ActionMap.env_action`), or the point clipped to the box, in the space's shape."""
-        if self.actions.kind == "discrete":
-            return self.actions.env_action(action)
-        clipped = np.clip(np.asarray(action, dtype=np.float32).reshape(-1),
-                          self.action_low, self.action_high)
-        if clipped.size == int(np.prod(self.actions.shape)):
-            return clipped.reshape(self.actions.shape)
-        return clipped
+        """What `env.step` receives for a point of the planner's box (`ActionMap.env_action`:
+        a Discrete index, or the point clipped to the box, in the space's shape)."""
+        return self.actions.env_action(action)
 
     def model_action(self, action: Any) -> Any:
         """What the dynamics model is fed for a planner action: the action the env applies."""
-        if self.actions.kind == "discrete":
-            return self.actions.model_action(action)
-        if isinstance(action, np.ndarray):
-            return np.clip(action, self.action_low, self.action_high)
-        import torch
-
-        low = torch.as_tensor(self.action_low, dtype=action.dtype, device=action.device)
-        high = torch.as_tensor(self.action_high, dtype=action.dtype, device=action.device)
-        return torch.clamp(action, low, high)
+        return self.actions.model_action(action)
 
     def success(self, info: dict[str, Any], states: np.ndarray) -> bool | None:
         """The env's own success for a finished episode (`states` is `(T+1, S_state)`):

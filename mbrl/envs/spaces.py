@@ -66,7 +66,11 @@ def flatten_observation(obs: Any, layout: tuple[tuple[str, int], ...]) -> np.nda
 
 @dataclass(frozen=True)
 class ActionMap:
-    """The planner's box `[low, high]` and how its points reach the env and the model."""
+    """The planner's box `[low, high]` and how its points reach the env and the model.
+
+    An adapter may narrow a Box (`dataclasses.replace(map, low=..., high=...)`: FetchReach drops
+    its gripper dimension); points are then clipped to the narrowed box and passed on flat.
+    """
 
     low: np.ndarray
     high: np.ndarray
@@ -74,7 +78,6 @@ class ActionMap:
     shape: tuple[int, ...] = ()
     n: int = 0
     start: int = 0
-    dtype: Any = np.float32
 
     @classmethod
     def of(cls, space: Any) -> ActionMap:
@@ -89,7 +92,7 @@ class ActionMap:
                     "bounded box; give the env finite action bounds (e.g. a ClipAction or "
                     "RescaleAction wrapper); supported: " + SUPPORTED)
             return cls(low.astype(np.float32), high.astype(np.float32), "box",
-                       tuple(space.shape), dtype=space.dtype)
+                       tuple(space.shape))
         if isinstance(space, spaces.Discrete):
             n = int(space.n)
             if n < 2:
@@ -115,7 +118,8 @@ class ActionMap:
         if self.kind == "discrete":
             return self.start + self.index(action)
         clipped = np.clip(np.asarray(action, dtype=np.float32).reshape(-1), self.low, self.high)
-        return clipped.reshape(self.shape).astype(self.dtype)
+        # in the space's shape, unless the box was narrowed (`TaskAdapter._action_box`)
+        return clipped.reshape(self.shape) if clipped.size == int(np.prod(self.shape)) else clipped
 
     def model_action(self, action: Any) -> Any:
         """What the dynamics model is fed: the action the env applies, as planner numbers."""
