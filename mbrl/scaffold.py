@@ -177,7 +177,7 @@ def init(env_id: str, out: Path, *, name: str | None = None,
     finally:
         env.close()
     schema_path, spec_path = out / f"{name}.schema.toml", out / f"{name}.stl"
-    for path in (schema_path, spec_path):
+    for path in (schema_path, spec_path):  # both checked first: never one file of the pair
         if path.exists() or path.is_symlink():
             raise ScaffoldError(f"`{path}` already exists; choose another --out or --name")
     hint = "choose another --out or --name"
