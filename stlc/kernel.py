@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import builtins
 import math
-from typing import Any, TypeAlias
+from typing import TYPE_CHECKING, Any, TypeAlias
 
 from stlc import backends
 from stlc.backends import make_ops, window
@@ -40,6 +40,9 @@ from stlc.codegen import kernel_functions
 from stlc.lower import lower_spec
 from stlc.plan import reads, schedule
 from stlc.program import Spec
+
+if TYPE_CHECKING:
+    from stlc.explain import Explanation
 
 __all__ = ["BACKENDS", "Backend", "Kernel", "compile", "make_ops"]
 
@@ -99,6 +102,15 @@ class Kernel:
     def __call__(self, trace: Any) -> Any:
         """Robustness at t = 0, shape `(...)`."""
         return self._value(trace)
+
+    def explain(self, trace: Any, at: int = 0) -> Explanation:
+        """Why the robustness of one trace (`(T, S)` or `name -> (T,)`) at step `at` is what
+        it is: a `stlc.explain.Explanation`, the chain of operators down to the predicate and
+        the step that set the value (computed with numpy, whatever this kernel's backend)."""
+        from stlc.explain import explain
+
+        return explain(self.spec, trace, at,
+                       compile_signal=lambda spec: Kernel(spec, "numpy").signal)
 
 
 def compile(spec: Spec, backend: Backend = "numpy", *, smooth: float | None = None) -> Kernel:
