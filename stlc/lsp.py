@@ -1,0 +1,811 @@
+"""The language server of `.stl` files (`stlc lsp`): pygls over stdio, for editors.
+
+What goes in: Language Server Protocol messages on standard input (an editor's client), the
+text of the `.stl` documents it opens, and the schema files they name (read from disk:
+`schema NAME` finds `NAME.schema.toml` beside the file, then among the shipped schemas,
+exactly as `stlc check` does).
+What comes out: LSP messages on standard output:
+
+- diagnostics on open, change (after a short pause in typing) and save: the codes, messages
+  and spans `stlc check` reports for the same text, found by the same passes (`decode`,
+  `parse`, `check`, as `stlc.loader.load_bytes` runs them); a problem in the schema file is
+  shown on the `schema NAME` line, pointing into the schema file. Open documents are checked
+  again when a `.schema.toml` changes (`workspace/didChangeWatchedFiles`, which the server
+  registers for when the client allows, or a schema document saved in the editor);
+- hover: a signal's type, unit, bounds and description from its schema, a const's value, the
+  text of a let's (or spec's) definition;
+- go to definition: a let, const or spec to its declaration, a signal to its line in the
+  schema file (or to its `signal` line);
+- completion: signals, consts, lets, keywords, functions and units (schema names after
+  `schema`, signal types after `signal x:`);
+- formatting: `stlc fmt`'s output as one edit of the whole document (no edit when the file
+  does not parse);
+- document symbols: the specs, lets, consts, signals and the schema line.
+
+Positions: stlc's spans have 1-based lines and columns counting characters (code points) in
+the text with its line endings normalised (`stlc.source`); LSP positions are 0-based with
+columns in the code units the client negotiated (UTF-16 unless it offers UTF-8 or UTF-32).
+Both count lines at `\\n`, `\\r\\n` and a lone `\\r` only, so only columns need converting
+(`_Lines`). A byte order mark, which `stlc check` drops, shifts the first line by one.
+
+Nothing here can stop the server: every handler logs an internal error to the client
+(`window/logMessage`) and answers as if it had found nothing.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import functools
+import math
+import re
+import sys
+import traceback
+from collections.abc import Awaitable, Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, ParamSpec, TypeVar
+
+from lsprotocol import types as lsp
+from pygls.lsp.server import LanguageServer
+from pygls.uris import from_fs_path, to_fs_path
+
+from stlc import __version__, ast, ir
+from stlc.checker import check
+from stlc.diagnostics import Diagnostic, Source, StlError
+from stlc.fmt import format_source
+from stlc.parser import parse
+from stlc.program import Program
+from stlc.schema import Schema, Signal, available_schemas, find_schema
+from stlc.source import decode
+
+__all__ = ["Analysis", "analyse", "build_server", "serve"]
+
+SCHEMA_SUFFIX = ".schema.toml"
+TYPING_PAUSE_S = 0.15
+"""How long after the last change a document is checked (a change in between restarts it)."""
+MAX_HOVER_CHARS = 2000
+"""Longest definition text shown in a hover; longer ones are cut."""
+
+_WORD = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+_SCHEMA_LINE = re.compile(r"(?m)^[ \t]*schema[ \t]+([A-Za-z_][A-Za-z0-9_]*)")
+
+KEYWORDS: tuple[tuple[str, str], ...] = (
+    ("schema", "the file's signal schema: `schema cartpole`"),
+    ("signal", "an inline signal: `signal x: float`"),
+    ("const", "a named number: `const limit = 0.1`"),
+    ("let", "a named expression or formula, inlined where used"),
+    ("spec", "a named formula, the unit that is compiled"),
+    ("always", "`always[a, b] f` (`G`): f holds at every step of the window"),
+    ("eventually", "`eventually[a, b] f` (`F`): f holds at some step of the window"),
+    ("historically", "`historically[a, b] f` (`H`): f held at every step of the past window"),
+    ("once", "`once[a, b] f` (`O`): f held at some step of the past window"),
+    ("next", "`next f` (`X`): f one step later"),
+    ("until", "`f until[a, b] g` (`U`)"),
+    ("release", "`f release[a, b] g` (`R`), the dual of until"),
+    ("since", "`f since[a, b] g` (`S`), past-time until"),
+    ("and", "conjunction (`&`)"),
+    ("or", "disjunction (`|`)"),
+    ("not", "negation (`!`)"),
+    ("implies", "implication (`->`)"),
+    ("iff", "equivalence (`<->`)"),
+    ("true", "the formula that always holds"),
+    ("false", "the formula that never holds"),
+    ("inf", "an unbounded interval end: `[0, inf]`"),
+)
+FUNCTIONS: tuple[tuple[str, str], ...] = (
+    ("abs", "`abs(e)`: absolute value"),
+    ("min", "`min(a, b, ...)`: the smallest argument"),
+    ("max", "`max(a, b, ...)`: the largest argument"),
+)
+UNITS: tuple[tuple[str, str], ...] = (
+    ("deg", "degrees: `12 deg` is 12 * pi / 180 rad"), ("rad", "radians"))
+
+
+# --------------------------------------------------------------------------------------------
+# What the server knows about one document
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class Analysis:
+    """One version of a `.stl` document, checked as `stlc check` checks it."""
+
+    text: str
+    """The document's text as the editor holds it."""
+    path: str
+    """The name diagnostics carry (the file's path, as `stlc check PATH` would report it)."""
+    source: str = ""
+    """The text stlc's spans index (decoded, line endings normalised); "" when undecodable."""
+    bom: bool = False
+    """The editor's text starts with a byte order mark, which stlc does not count."""
+    file: ast.SpecFile | None = None
+    """The parse tree; None when the text does not parse."""
+    program: Program | None = None
+    """The checked program; None when the file has errors."""
+    diagnostics: tuple[Diagnostic, ...] = ()
+    schema: Schema | None = None
+    """The schema the file names, when it can be loaded (even if the file has errors)."""
+    schema_ref: ast.SchemaRef | None = None
+
+
+def analyse(text: str, path: str, search: Sequence[Path]) -> Analysis:
+    """Check `text` (the document at `path`) as `stlc check` would: `schema NAME` is looked
+    up in `search`, then the shipped schemas. Never raises `StlError`."""
+    data = text.encode("utf-8", "surrogatepass")
+    bom = text.startswith("\ufeff")
+    try:
+        source_text = decode(data, path)
+    except StlError as exc:
+        return Analysis(text, path, bom=bom, diagnostics=exc.diagnostics)
+    file: ast.SpecFile | None = None
+    program: Program | None = None
+    diagnostics: tuple[Diagnostic, ...] = ()
+    # The passes of `stlc.loader.load_bytes`, run one by one to keep the tree for hover.
+    try:
+        file = parse(source_text, path)
+        program = check(file, None, source=Source(path, source_text), search=search)
+    except StlError as exc:
+        diagnostics = exc.diagnostics
+    ref = _schema_ref(file, source_text)
+    return Analysis(text, path, source_text, bom, file, program, diagnostics,
+                    _load_schema(ref, search, program), ref)
+
+
+def _schema_ref(file: ast.SpecFile | None, source: str) -> ast.SchemaRef | None:
+    if file is not None:
+        return next((d for d in file.decls if isinstance(d, ast.SchemaRef)), None)
+    m = _SCHEMA_LINE.search(source)  # a file that does not parse: its first `schema` line
+    return ast.SchemaRef(m[1]) if m else None
+
+
+def _load_schema(ref: ast.SchemaRef | None, search: Sequence[Path],
+                 program: Program | None) -> Schema | None:
+    if program is not None and program.schema.path:
+        return program.schema
+    if ref is None:
+        return None
+    try:
+        found = find_schema(ref.name, search)
+        return Schema.load(found) if found is not None else None
+    except (StlError, OSError):
+        return None
+
+
+@dataclass(frozen=True, slots=True)
+class _Lines:
+    """Converts between stlc's positions (1-based, characters) and the client's."""
+
+    lines: tuple[str, ...]
+    units: Callable[[str], int]
+    bom: bool = False
+
+    @classmethod
+    def of(cls, text: str, encoding: str | None, bom: bool = False) -> _Lines:
+        return cls(tuple(text.split("\n")), _unit_counter(encoding), bom)
+
+    def position(self, line: int, column: int) -> lsp.Position:
+        if line <= 0:
+            return lsp.Position(0, 0)
+        if line > len(self.lines):
+            return lsp.Position(len(self.lines) - 1, self.units(self.lines[-1]))
+        character = self.units(self.lines[line - 1][: max(0, column - 1)])
+        if self.bom and line == 1:
+            character += self.units("\ufeff")
+        return lsp.Position(line - 1, character)
+
+    def range(self, span: ast.Span) -> lsp.Range:
+        if span.line <= 0:
+            return lsp.Range(lsp.Position(0, 0), lsp.Position(0, 0))
+        return lsp.Range(self.position(span.line, span.column),
+                         self.position(span.end_line, span.end_column))
+
+    def offset(self, position: lsp.Position) -> int:
+        """The character offset into the text of a client position (clamped into it)."""
+        row = min(max(position.line, 0), len(self.lines) - 1)
+        text = self.lines[row]
+        wanted = position.character - (self.units("\ufeff") if self.bom and row == 0 else 0)
+        column, used = 0, 0
+        while column < len(text) and used + self.units(text[column]) <= wanted:
+            used += self.units(text[column])
+            column += 1
+        return sum(len(line) + 1 for line in self.lines[:row]) + column
+
+    def end(self) -> lsp.Position:
+        last = len(self.lines) - 1
+        extra = self.units("\ufeff") if self.bom and last == 0 else 0
+        return lsp.Position(last, self.units(self.lines[last]) + extra)
+
+
+def _unit_counter(encoding: str | None) -> Callable[[str], int]:
+    if encoding == lsp.PositionEncodingKind.Utf8:
+        return lambda s: len(s.encode("utf-8", "surrogatepass"))
+    if encoding == lsp.PositionEncodingKind.Utf32:
+        return len
+    return lambda s: len(s.encode("utf-16-le", "surrogatepass")) // 2
+
+
+def _editor_lines(text: str) -> list[str]:
+    """The lines of an editor's text, split where LSP counts line ends."""
+    return re.split(r"\r\n|\r|\n", text)
+
+
+# --------------------------------------------------------------------------------------------
+# Diagnostics
+# --------------------------------------------------------------------------------------------
+
+_SEVERITY = {"error": lsp.DiagnosticSeverity.Error, "warning": lsp.DiagnosticSeverity.Warning}
+
+
+def to_lsp_diagnostics(analysis: Analysis, uri: str, encoding: str | None) -> list[lsp.Diagnostic]:
+    """The document's diagnostics for the client; the schema file's on its `schema` line."""
+    lines = _Lines.of(analysis.source, encoding, analysis.bom)
+    out: list[lsp.Diagnostic] = []
+    for d in analysis.diagnostics:
+        message = d.message
+        for note in d.notes:
+            message += f"\nnote: {note}"
+        if d.help:
+            message += f"\nhelp: {d.help}"
+        related: list[lsp.DiagnosticRelatedInformation] = []
+        if d.path == analysis.path or not d.path:
+            where = lines.range(d.span)
+            if d.label:
+                related.append(lsp.DiagnosticRelatedInformation(
+                    lsp.Location(uri, where), d.label))
+        else:  # the schema file's problem: shown where the file names it
+            ref = analysis.schema_ref
+            where = lines.range(ref.span) if ref is not None else lines.range(ast.NO_SPAN)
+            related.append(lsp.DiagnosticRelatedInformation(
+                lsp.Location(from_fs_path(d.path) or d.path, _file_range(d.path, d.span,
+                                                                          encoding)),
+                d.label or f"in {Path(d.path).name}"))
+        out.append(lsp.Diagnostic(
+            range=where, message=message, severity=_SEVERITY.get(d.severity),
+            code=d.code, source="stlc", related_information=related or None))
+    return out
+
+
+def _file_range(path: str, span: ast.Span, encoding: str | None) -> lsp.Range:
+    try:
+        text = Path(path).read_text(encoding="utf-8", errors="replace")
+    except OSError:
+        text = ""
+    return _Lines.of(text.replace("\r\n", "\n").replace("\r", "\n"), encoding).range(span)
+
+
+def schema_diagnostics(path: str, uri: str, encoding: str | None) -> list[lsp.Diagnostic]:
+    """What is wrong with a schema file on disk, for its own document."""
+    try:
+        Schema.load(path)
+    except StlError as exc:
+        return [lsp.Diagnostic(
+            range=_file_range(path, d.span, encoding),
+            message=d.message + (f"\nhelp: {d.help}" if d.help else ""),
+            severity=_SEVERITY.get(d.severity), code=d.code, source="stlc")
+            for d in exc.diagnostics]
+    return []
+
+
+# --------------------------------------------------------------------------------------------
+# Names: what the word under the cursor means
+# --------------------------------------------------------------------------------------------
+
+
+def _word_at(source: str, offset: int) -> tuple[str, int] | None:
+    """The identifier at `offset` (or just before it) and where it starts; None inside a
+    comment or away from any name."""
+    line_start = source.rfind("\n", 0, offset) + 1
+    line_end = source.find("\n", offset)
+    line = source[line_start: len(source) if line_end < 0 else line_end]
+    column = offset - line_start
+    hash_at = line.find("#")
+    if 0 <= hash_at < column:
+        return None
+    for m in _WORD.finditer(line):
+        if m.start() <= column <= m.end():
+            return m[0], line_start + m.start()
+    return None
+
+
+def _declarations(file: ast.SpecFile | None) -> dict[str, ast.Decl]:
+    """Each declared name's first declaration (what the checker binds it to)."""
+    found: dict[str, ast.Decl] = {}
+    for decl in file.decls if file is not None else ():
+        if not isinstance(decl, ast.SchemaRef):
+            found.setdefault(decl.name, decl)
+    return found
+
+
+def const_value(name: str, decls: dict[str, ast.Decl]) -> float | None:
+    """A const's value in base units (radians for angles), folded as the checker folds it;
+    None when it is not a number (the checker reports why)."""
+    memo: dict[str, float | None] = {}
+
+    def value_of(node: ast.Node, depth: int) -> float | None:
+        if depth > 200:
+            return None
+        match node:
+            case ast.Num():
+                return node.si
+            case ast.Name(id=other):
+                decl = decls.get(other)
+                if not isinstance(decl, ast.ConstDecl):
+                    return None
+                if other not in memo:
+                    memo[other] = None  # a cycle reads None
+                    memo[other] = value_of(decl.value, depth + 1)
+                return memo[other]
+            case ast.Neg(operand=o):
+                v = value_of(o, depth + 1)
+                return None if v is None else ir.fold("neg", v)
+            case ast.BinOp(op=op, left=a, right=b):
+                x, y = value_of(a, depth + 1), value_of(b, depth + 1)
+                kind = {"+": "add", "-": "sub", "*": "mul", "/": "div"}[op]
+                return None if x is None or y is None else ir.fold(kind, x, y)  # type: ignore[arg-type]
+            case ast.Call(func=func, args=args) if args:
+                values = [value_of(a, depth + 1) for a in args]
+                if any(v is None for v in values):
+                    return None
+                result = values[0]
+                assert result is not None
+                if func == "abs":
+                    return ir.fold("abs", result) if len(values) == 1 else None
+                for v in values[1:]:
+                    assert v is not None
+                    result = ir.fold(func, result, v)
+                return result
+        return None
+
+    decl = decls.get(name)
+    return value_of(decl.value, 0) if isinstance(decl, ast.ConstDecl) else None
+
+
+def _signal(analysis: Analysis, name: str) -> tuple[Signal, Schema | None] | None:
+    if analysis.schema is not None and name in analysis.schema:
+        return analysis.schema[name], analysis.schema
+    decl = _declarations(analysis.file).get(name)
+    if isinstance(decl, ast.SignalDecl):
+        return Signal(decl.name, decl.type), None
+    return None
+
+
+def _decl_text(analysis: Analysis, decl: ast.Decl) -> str:
+    text = analysis.source[decl.span.start: decl.span.end]
+    return text if len(text) <= MAX_HOVER_CHARS else text[:MAX_HOVER_CHARS] + " ..."
+
+
+def _number(value: float) -> str:
+    if math.isfinite(value) and value.is_integer() and abs(value) < 1e16:
+        return str(int(value))
+    return f"{value:.6g}"
+
+
+def hover_text(analysis: Analysis, name: str) -> str | None:
+    """Markdown saying what `name` is in the document, or None."""
+    decl = _declarations(analysis.file).get(name)
+    if isinstance(decl, ast.ConstDecl | ast.LetDecl | ast.SpecDecl):
+        text = f"```stl\n{_decl_text(analysis, decl)}\n```"
+        if isinstance(decl, ast.ConstDecl):
+            value = const_value(name, _declarations(analysis.file))
+            if value is not None:
+                shown = format(value, ".17g") if not float(value).is_integer() else _number(value)
+                text += f"\n\nconst `{name}` = `{shown}`"
+                if _uses_angle(decl.value):
+                    text += " (radians)"
+        return text
+    found = _signal(analysis, name)
+    if found is None:
+        return None
+    signal, schema = found
+    parts = [f"```stl\nsignal {signal.name}: {signal.type}\n```"]
+    if signal.description:
+        parts.append(signal.description)
+    facts = []
+    if signal.unit:
+        facts.append(f"unit: `{signal.unit}`")
+    if signal.bounds is not None:
+        facts.append(f"bounds: `[{_number(signal.bounds[0])}, {_number(signal.bounds[1])}]`")
+    if schema is not None:
+        facts.append(f"schema `{schema.name}`" + (f", column {schema.index(name)}"))
+        if signal.source:
+            facts.append(f"reads `{signal.source}`")
+    else:
+        facts.append("declared in this file")
+    parts.append(" · ".join(facts))
+    return "\n\n".join(parts)
+
+
+def _uses_angle(node: ast.Node) -> bool:
+    if isinstance(node, ast.Num):
+        return node.unit is not None
+    return any(_uses_angle(c) for c in ast.children(node))
+
+
+def signal_definition(schema_path: str, name: str) -> tuple[int, int, int] | None:
+    """Where a signal is named in a schema file: (0-based line, start, end characters) of the
+    name in its `name = "..."` line, preferring one inside a `[[signals]]` table."""
+    try:
+        text = Path(schema_path).read_text(encoding="utf-8", errors="replace")
+    except OSError:
+        return None
+    pattern = re.compile(r"""\bname\s*=\s*(["'])(""" + re.escape(name) + r")\1")
+    fallback: tuple[int, int, int] | None = None
+    in_signals = False
+    for i, line in enumerate(_editor_lines(text)):
+        stripped = line.strip()
+        if stripped.startswith("["):
+            in_signals = re.match(r"\[\[\s*signals\s*\]\]", stripped) is not None
+        m = pattern.search(line)
+        if m:
+            hit = (i, m.start(2), m.end(2))
+            if in_signals:
+                return hit
+            fallback = fallback or hit
+    return fallback
+
+
+# --------------------------------------------------------------------------------------------
+# The server
+# --------------------------------------------------------------------------------------------
+
+P = ParamSpec("P")
+R = TypeVar("R")
+
+
+class StlLanguageServer(LanguageServer):
+    """The server and what it holds per open document."""
+
+    def __init__(self) -> None:
+        super().__init__("stlc", __version__,
+                         text_document_sync_kind=lsp.TextDocumentSyncKind.Full)
+        self.analyses: dict[str, Analysis] = {}
+        self.last_parsed: dict[str, Analysis] = {}
+        """Per document, the last analysis whose text parsed (names for completion)."""
+        self.pending: dict[str, asyncio.Task[None]] = {}
+        self.checker_thread = ThreadPoolExecutor(max_workers=1, thread_name_prefix="stlc-check")
+
+    # positions and paths ---------------------------------------------------------------------
+    @property
+    def encoding(self) -> str | None:
+        try:
+            return self.server_capabilities.position_encoding
+        except Exception:  # before initialize
+            return None
+
+    def search_for(self, uri: str) -> tuple[str, tuple[Path, ...]]:
+        """The path diagnostics name for `uri`, and where its `schema NAME` is looked up."""
+        path = to_fs_path(uri)
+        if path:
+            return path, (Path(path).parent,)
+        root = self.workspace.root_path
+        return uri, ((Path(root),) if root else (Path("."),))
+
+    def is_open(self, uri: str) -> bool:
+        return uri in self.workspace.text_documents
+
+    def log(self, message: str, kind: lsp.MessageType = lsp.MessageType.Error) -> None:
+        try:
+            self.window_log_message(lsp.LogMessageParams(kind, message))
+        except Exception:
+            sys.stderr.write(message + "\n")
+
+    # analysis --------------------------------------------------------------------------------
+    async def current(self, uri: str) -> Analysis | None:
+        """The analysis of the open document's present text: the one a waiting check is
+        about to make, or one made now in the checking thread (the server stays responsive
+        while a large file is parsed)."""
+        if not self.is_open(uri) or uri.endswith(SCHEMA_SUFFIX):
+            return None
+        text = self.workspace.get_text_document(uri).source
+        pending = self.pending.get(uri)
+        if pending is not None and not pending.done():
+            await asyncio.wait([pending])  # returns when it is done or cancelled
+        known = self.analyses.get(uri)
+        if known is not None and known.text == text:
+            return known
+        path, search = self.search_for(uri)
+        analysis = await asyncio.get_running_loop().run_in_executor(
+            self.checker_thread, analyse, text, path, search)
+        return self.remember(uri, analysis)
+
+    def remember(self, uri: str, analysis: Analysis) -> Analysis:
+        self.analyses[uri] = analysis
+        if analysis.file is not None:
+            self.last_parsed[uri] = analysis
+        return analysis
+
+    def schedule(self, uri: str, delay: float) -> None:
+        """Check `uri` after `delay` seconds, replacing a check already waiting."""
+        old = self.pending.pop(uri, None)
+        if old is not None:
+            old.cancel()
+        self.pending[uri] = asyncio.ensure_future(self.check_later(uri, delay))
+
+    async def check_later(self, uri: str, delay: float) -> None:
+        try:
+            await asyncio.sleep(delay)
+            if not self.is_open(uri):
+                return
+            doc = self.workspace.get_text_document(uri)
+            text, version = doc.source, doc.version
+            if uri.endswith(SCHEMA_SUFFIX):
+                path = to_fs_path(uri)
+                if path:
+                    diagnostics = await asyncio.get_running_loop().run_in_executor(
+                        self.checker_thread, schema_diagnostics, path, uri, self.encoding)
+                    self.publish(uri, diagnostics, version)
+                return
+            path, search = self.search_for(uri)
+            analysis = await asyncio.get_running_loop().run_in_executor(
+                self.checker_thread, analyse, text, path, search)
+            if not self.is_open(uri) or self.workspace.get_text_document(uri).source != text:
+                return  # changed meanwhile: the newer check publishes
+            self.remember(uri, analysis)
+            self.publish(uri, to_lsp_diagnostics(analysis, uri, self.encoding), version)
+        except asyncio.CancelledError:
+            raise
+        except Exception:
+            self.log(f"stlc: internal error while checking {uri}:\n{traceback.format_exc()}")
+        finally:
+            if self.pending.get(uri) is asyncio.current_task():
+                del self.pending[uri]
+
+    def publish(self, uri: str, diagnostics: list[lsp.Diagnostic], version: int | None) -> None:
+        self.text_document_publish_diagnostics(
+            lsp.PublishDiagnosticsParams(uri, diagnostics, version))
+
+    def recheck_all(self) -> None:
+        """Check every open `.stl` document again (a schema file changed)."""
+        for uri in list(self.workspace.text_documents):
+            if not uri.endswith(SCHEMA_SUFFIX):
+                self.analyses.pop(uri, None)
+                self.schedule(uri, 0)
+
+
+def _guarded(handler: Callable[P, Awaitable[R]]) -> Callable[P, Awaitable[R | None]]:
+    """The handler, answering None after logging an internal error to the client."""
+
+    @functools.wraps(handler)
+    async def guarded(*args: P.args, **kwargs: P.kwargs) -> R | None:
+        try:
+            return await handler(*args, **kwargs)
+        except Exception:
+            message = f"stlc: internal error in {handler.__name__}:\n{traceback.format_exc()}"
+            server = args[0] if args else None
+            if isinstance(server, StlLanguageServer):
+                server.log(message)
+            else:  # pragma: no cover - handlers always get the server first
+                sys.stderr.write(message + "\n")
+            return None
+    return guarded
+
+
+def build_server() -> StlLanguageServer:
+    """The server with every feature registered."""
+    server = StlLanguageServer()
+
+    @server.feature(lsp.INITIALIZED)
+    @_guarded
+    async def initialized(ls: StlLanguageServer, params: lsp.InitializedParams) -> None:
+        caps = ls.client_capabilities.workspace
+        watched = caps.did_change_watched_files if caps is not None else None
+        if watched is None or not watched.dynamic_registration:
+            return
+        try:
+            await ls.client_register_capability_async(lsp.RegistrationParams([
+                lsp.Registration(
+                    id="stlc-schema-files", method=lsp.WORKSPACE_DID_CHANGE_WATCHED_FILES,
+                    register_options=lsp.DidChangeWatchedFilesRegistrationOptions(
+                        [lsp.FileSystemWatcher(glob_pattern=f"**/*{SCHEMA_SUFFIX}")]))]))
+        except Exception as exc:  # the client refused: schema edits are seen on save only
+            ls.log(f"stlc: cannot watch schema files ({exc}); open documents are checked "
+                   "again when a schema is saved in the editor", lsp.MessageType.Warning)
+
+    @server.feature(lsp.TEXT_DOCUMENT_DID_OPEN)
+    @_guarded
+    async def did_open(ls: StlLanguageServer, params: lsp.DidOpenTextDocumentParams) -> None:
+        ls.schedule(params.text_document.uri, 0)
+
+    @server.feature(lsp.TEXT_DOCUMENT_DID_CHANGE)
+    @_guarded
+    async def did_change(ls: StlLanguageServer,
+                         params: lsp.DidChangeTextDocumentParams) -> None:
+        if not params.text_document.uri.endswith(SCHEMA_SUFFIX):  # schemas are read on save
+            ls.schedule(params.text_document.uri, TYPING_PAUSE_S)
+
+    @server.feature(lsp.TEXT_DOCUMENT_DID_SAVE)
+    @_guarded
+    async def did_save(ls: StlLanguageServer, params: lsp.DidSaveTextDocumentParams) -> None:
+        uri = params.text_document.uri
+        ls.schedule(uri, 0)
+        if uri.endswith(SCHEMA_SUFFIX):
+            ls.recheck_all()
+
+    @server.feature(lsp.TEXT_DOCUMENT_DID_CLOSE)
+    @_guarded
+    async def did_close(ls: StlLanguageServer, params: lsp.DidCloseTextDocumentParams) -> None:
+        uri = params.text_document.uri
+        task = ls.pending.pop(uri, None)
+        if task is not None:
+            task.cancel()
+        ls.analyses.pop(uri, None)
+        ls.last_parsed.pop(uri, None)
+        ls.publish(uri, [], None)
+
+    @server.feature(lsp.WORKSPACE_DID_CHANGE_WATCHED_FILES)
+    @_guarded
+    async def watched_files(ls: StlLanguageServer,
+                            params: lsp.DidChangeWatchedFilesParams) -> None:
+        if any(change.uri.endswith(SCHEMA_SUFFIX) for change in params.changes):
+            ls.recheck_all()
+
+    @server.feature(lsp.TEXT_DOCUMENT_HOVER)
+    @_guarded
+    async def hover(ls: StlLanguageServer, params: lsp.HoverParams) -> lsp.Hover | None:
+        analysis = await ls.current(params.text_document.uri)
+        if analysis is None or not analysis.source:
+            return None
+        lines = _Lines.of(analysis.source, ls.encoding, analysis.bom)
+        word = _word_at(analysis.source, lines.offset(params.position))
+        if word is None:
+            return None
+        # half-typed text does not parse: its names are those of the last text that did
+        known = analysis if analysis.file is not None else ls.last_parsed.get(
+            params.text_document.uri, analysis)
+        text = hover_text(known, word[0])
+        if text is None:
+            return None
+        start = _offset_span(analysis.source, word[1], len(word[0]))
+        return lsp.Hover(lsp.MarkupContent(lsp.MarkupKind.Markdown, text), lines.range(start))
+
+    @server.feature(lsp.TEXT_DOCUMENT_DEFINITION)
+    @_guarded
+    async def definition(ls: StlLanguageServer,
+                         params: lsp.DefinitionParams) -> lsp.Location | None:
+        uri = params.text_document.uri
+        analysis = await ls.current(uri)
+        if analysis is None or not analysis.source:
+            return None
+        lines = _Lines.of(analysis.source, ls.encoding, analysis.bom)
+        word = _word_at(analysis.source, lines.offset(params.position))
+        if word is None:
+            return None
+        name = word[0]
+        decl = _declarations(analysis.file).get(name)
+        schema = analysis.schema
+        if schema is not None and name in schema and schema.path:
+            where = signal_definition(schema.path, name)
+            target = from_fs_path(schema.path) or schema.path
+            if where is None:
+                return lsp.Location(target, lsp.Range(lsp.Position(0, 0), lsp.Position(0, 0)))
+            row, start, end = where
+            toml = _Lines.of("\n".join(_editor_lines(
+                Path(schema.path).read_text(encoding="utf-8", errors="replace"))), ls.encoding)
+            return lsp.Location(target, lsp.Range(toml.position(row + 1, start + 1),
+                                                  toml.position(row + 1, end + 1)))
+        if decl is not None and not isinstance(decl, ast.SchemaRef):
+            return lsp.Location(uri, lines.range(decl.name_span))
+        return None
+
+    @server.feature(lsp.TEXT_DOCUMENT_COMPLETION)
+    @_guarded
+    async def completion(ls: StlLanguageServer,
+                         params: lsp.CompletionParams) -> lsp.CompletionList | None:
+        uri = params.text_document.uri
+        analysis = await ls.current(uri)
+        if analysis is None:
+            return None
+        lines = _Lines.of(analysis.source or analysis.text, ls.encoding, analysis.bom)
+        offset = lines.offset(params.position)
+        source = analysis.source or analysis.text
+        before = source[source.rfind("\n", 0, offset) + 1: offset]
+        _, search = ls.search_for(uri)
+        return lsp.CompletionList(False, completion_items(
+            analysis, ls.last_parsed.get(uri), before, search))
+
+    @server.feature(lsp.TEXT_DOCUMENT_FORMATTING)
+    @_guarded
+    async def formatting(ls: StlLanguageServer,
+                         params: lsp.DocumentFormattingParams) -> list[lsp.TextEdit] | None:
+        analysis = await ls.current(params.text_document.uri)
+        if analysis is None or analysis.file is None:
+            return None  # nothing to format, or it does not parse
+        try:
+            formatted = format_source(analysis.source, analysis.path)
+        except StlError:
+            return None
+        if formatted == analysis.text:
+            return []
+        end = _Lines.of("\n".join(_editor_lines(analysis.text)), ls.encoding).end()
+        return [lsp.TextEdit(lsp.Range(lsp.Position(0, 0), end), formatted)]
+
+    @server.feature(lsp.TEXT_DOCUMENT_DOCUMENT_SYMBOL)
+    @_guarded
+    async def symbols(ls: StlLanguageServer,
+                      params: lsp.DocumentSymbolParams) -> list[lsp.DocumentSymbol] | None:
+        analysis = await ls.current(params.text_document.uri)
+        if analysis is None or analysis.file is None:
+            return None
+        lines = _Lines.of(analysis.source, ls.encoding, analysis.bom)
+        return document_symbols(analysis, lines)
+
+    return server
+
+
+def _offset_span(source: str, start: int, length: int) -> ast.Span:
+    line = source.count("\n", 0, start) + 1
+    column = start - (source.rfind("\n", 0, start) + 1) + 1
+    return ast.Span(start, start + length, line, column, line, column + length)
+
+
+_SYMBOL_KINDS: dict[type, lsp.SymbolKind] = {
+    ast.SpecDecl: lsp.SymbolKind.Function, ast.LetDecl: lsp.SymbolKind.Variable,
+    ast.ConstDecl: lsp.SymbolKind.Constant, ast.SignalDecl: lsp.SymbolKind.Field,
+    ast.SchemaRef: lsp.SymbolKind.Module,
+}
+_SYMBOL_DETAIL: dict[type, str] = {
+    ast.SpecDecl: "spec", ast.LetDecl: "let", ast.ConstDecl: "const",
+    ast.SignalDecl: "signal", ast.SchemaRef: "schema",
+}
+
+
+def document_symbols(analysis: Analysis, lines: _Lines) -> list[lsp.DocumentSymbol]:
+    """One symbol per declaration, in source order."""
+    out = []
+    for decl in analysis.file.decls if analysis.file is not None else ():
+        if isinstance(decl, ast.SchemaRef):
+            name, selection = decl.name, decl.span
+        else:
+            name, selection = decl.name, decl.name_span
+        out.append(lsp.DocumentSymbol(
+            name=name, kind=_SYMBOL_KINDS[type(decl)], range=lines.range(decl.span),
+            selection_range=lines.range(selection), detail=_SYMBOL_DETAIL[type(decl)]))
+    return out
+
+
+def completion_items(analysis: Analysis, last_parsed: Analysis | None, before: str,
+                     search: Sequence[Path]) -> list[lsp.CompletionItem]:
+    """What may be typed at a point whose line so far reads `before`."""
+    if re.fullmatch(r"\s*schema\s+\w*", before):
+        return [lsp.CompletionItem(n, kind=lsp.CompletionItemKind.Module, detail="schema")
+                for n in available_schemas(search)]
+    if re.search(r"\bsignal\s+\w+\s*:\s*\w*$", before):
+        return [lsp.CompletionItem(t, kind=lsp.CompletionItemKind.TypeParameter,
+                                   detail="signal type") for t in ("float", "bool")]
+    items: dict[str, lsp.CompletionItem] = {}
+    known = analysis if analysis.file is not None else (last_parsed or analysis)
+    if analysis.schema is not None:
+        for s in analysis.schema.signals:
+            detail = s.type + (f" [{s.unit}]" if s.unit else "")
+            items[s.name] = lsp.CompletionItem(
+                s.name, kind=lsp.CompletionItemKind.Variable, detail=f"signal: {detail}",
+                documentation=s.description or None)
+    for name, decl in _declarations(known.file).items():
+        if name in items:
+            continue
+        if isinstance(decl, ast.SignalDecl):
+            items[name] = lsp.CompletionItem(name, kind=lsp.CompletionItemKind.Variable,
+                                             detail=f"signal: {decl.type}")
+        elif isinstance(decl, ast.ConstDecl):
+            items[name] = lsp.CompletionItem(name, kind=lsp.CompletionItemKind.Constant,
+                                             detail="const")
+        elif isinstance(decl, ast.LetDecl):
+            items[name] = lsp.CompletionItem(name, kind=lsp.CompletionItemKind.Function,
+                                             detail="let")
+    for word, doc in KEYWORDS:
+        items.setdefault(word, lsp.CompletionItem(
+            word, kind=lsp.CompletionItemKind.Keyword, detail="keyword", documentation=doc))
+    for word, doc in FUNCTIONS:
+        items.setdefault(word, lsp.CompletionItem(
+            word, kind=lsp.CompletionItemKind.Function, detail="function", documentation=doc))
+    for word, doc in UNITS:
+        items.setdefault(word, lsp.CompletionItem(
+            word, kind=lsp.CompletionItemKind.Unit, detail="unit", documentation=doc))
+    return list(items.values())
+
+
+def serve(stdin: Any = None, stdout: Any = None) -> None:
+    """Run the server on standard input and output until the client says exit."""
+    server = build_server()
+    server.start_io(stdin, stdout)
