@@ -1,4 +1,5 @@
-"""`stlc eval FILE --trace TRACE [--spec NAME] [--signal] [--format text|json|github]`.
+"""`stlc eval FILE --trace TRACE [--spec NAME] [--signal] [--explain [--at T]]
+[--format text|json|github]`.
 
 What goes in: a `.stl` file and a recorded trace (CSV or `.npz`, see `stlc.traces` and
 docs/traces.md); `--trace -` reads a CSV trace from standard input. Without `--spec`, every
@@ -15,6 +16,12 @@ What comes out, on stdout:
   When the spec file or the trace has errors, stdout is instead the JSON list of their
   diagnostics, the same objects `stlc check --format json` prints (`stlc.diagnostics.to_json`).
 * github: results as text; diagnostics as GitHub Actions annotations on stdout.
+* `--explain`: why each spec has its robustness at step 0 (`--at T`: at step T), the chain of
+  operators down to the predicate and the step that set it (`Kernel.explain`,
+  `stlc.explain`): in text, instead of the `NAME: ROBUSTNESS` lines, one block per spec with
+  the chain and the predicate's source line and caret; in json, an `"explanation"` object in
+  each spec's entry (`stlc.explain.to_json`). `--at` outside the trace's steps, `--at`
+  without `--explain` and `--explain` with `--signal` in text are usage errors.
 
 Diagnostics go to stderr as text (with `--format text`). Floating-point warnings of the
 kernels (division by zero in the spec) are not printed: the values say what happened.
@@ -39,7 +46,8 @@ from stlc.commands.common import (
     report_errors,
 )
 from stlc.diagnostics import StlError, printable, render_github, render_json
-from stlc.exitcodes import EXIT_ERRORS, EXIT_OK
+from stlc.exitcodes import EXIT_ERRORS, EXIT_OK, EXIT_USAGE
+from stlc.explain import render_text_explanation, to_json
 from stlc.kernel import Kernel
 from stlc.loader import load
 from stlc.program import Spec
@@ -58,6 +66,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="`json`: one object with each spec's robustness (infinities and "
                              "NaN as the strings \"+inf\", \"-inf\" and \"nan\"), or the list "
                              "of diagnostics; `github`: diagnostics as Actions annotations")
+    parser.add_argument("--explain", action="store_true",
+                        help="say why: the chain of operators down to the predicate and the "
+                             "step that set each spec's robustness")
+    parser.add_argument("--at", type=int, metavar="T",
+                        help="with --explain: explain the robustness at step T, not at 0")
 
 
 def encode(value: float) -> float | str:
@@ -86,6 +99,13 @@ def run(args: argparse.Namespace, io: IOStreams) -> int:
                 io.err.write(f"{printable(counted)}: {n} error{'s' if n != 1 else ''}\n")
         return EXIT_ERRORS
 
+    if args.at is not None and not args.explain:
+        io.err.write("error: --at needs --explain\n")
+        return EXIT_USAGE
+    if args.explain and args.signal and args.format != "json":
+        io.err.write("error: --explain and --signal print one table or the other in text; "
+                     "drop one, or use --format json\n")
+        return EXIT_USAGE
     try:
         program = load(args.file)
     except OSError as exc:
@@ -105,15 +125,27 @@ def run(args: argparse.Namespace, io: IOStreams) -> int:
     with np.errstate(all="ignore"):  # 0 / 0 in a spec is NaN, as documented, not a warning
         signals = {k.spec.name: np.asarray(k.signal(trace.columns), dtype=np.float64)
                    for k in kernels}
+    at = 0 if args.at is None else args.at
+    if not 0 <= at < trace.steps:
+        io.err.write(f"error: --at {at} is not a step of `{printable(args.trace)}` (it has "
+                     f"{trace.steps} step{'s' if trace.steps != 1 else ''}: 0..{trace.steps - 1})"
+                     "\n")
+        return EXIT_USAGE
+    explained = {k.spec.name: k.explain(trace.columns, at) for k in kernels} \
+        if args.explain else {}
     if args.format == "json":
         result: dict[str, Any] = {}
         for name, sig in signals.items():
             entry: dict[str, Any] = {"robustness": encode(float(sig[0]))}
             if args.signal:
                 entry["signal"] = [encode(float(v)) for v in sig]
+            if name in explained:
+                entry["explanation"] = to_json(explained[name])
             result[name] = entry
         io.out.write(json.dumps({"file": args.file, "trace": args.trace, "steps": trace.steps,
                                  "specs": result}, indent=2, allow_nan=False) + "\n")
+    elif explained:
+        io.out.write("\n".join(render_text_explanation(e) for e in explained.values()))
     elif args.signal:
         io.out.write(",".join(["step", *signals]) + "\n")
         for t in range(trace.steps):
