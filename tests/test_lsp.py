@@ -78,6 +78,17 @@ async def client(lsp_client: LanguageClient) -> AsyncIterator[None]:
     def register(ls: LanguageClient, params: lsp.RegistrationParams) -> None:
         registrations.extend(params.registrations)
 
+    # every diagnostics notification, in order (pytest-lsp keeps only the last per document)
+    published: list[lsp.PublishDiagnosticsParams] = []
+    lsp_client.published = published  # type: ignore[attr-defined]
+    features = lsp_client.protocol.fm.features
+    keep = features[lsp.TEXT_DOCUMENT_PUBLISH_DIAGNOSTICS]
+
+    def record(params: lsp.PublishDiagnosticsParams) -> None:
+        keep(params)
+        published.append(params)
+
+    features[lsp.TEXT_DOCUMENT_PUBLISH_DIAGNOSTICS] = record
     params = lsp.InitializeParams(capabilities=client_capabilities("visual-studio-code"))
     await lsp_client.initialize_session(params)
     yield
@@ -100,14 +111,30 @@ async def open_and_wait(client: LanguageClient, uri: str, text: str,
     return await waiting
 
 
-def next_diagnostics(client: LanguageClient, uri: str) -> asyncio.Task[Sequence[lsp.Diagnostic]]:
+def next_diagnostics(client: LanguageClient, uri: str) -> asyncio.Future[Sequence[lsp.Diagnostic]]:
     """The next diagnostics published for `uri` (started before the message that causes it)."""
+    return asyncio.ensure_future(_next(client, uri))
 
-    async def wait() -> Sequence[lsp.Diagnostic]:
+
+async def _next(client: LanguageClient, uri: str) -> Sequence[lsp.Diagnostic]:
+    return (await next_diagnostics_of(client, [uri]))[uri]
+
+
+def next_diagnostics_of(client: LanguageClient, uris: Sequence[str],
+                        ) -> asyncio.Future[dict[str, Sequence[lsp.Diagnostic]]]:
+    """The first diagnostics published for each of `uris` from now on."""
+    published: list[lsp.PublishDiagnosticsParams] = client.published  # type: ignore[attr-defined]
+    start = len(published)
+
+    async def wait() -> dict[str, Sequence[lsp.Diagnostic]]:
         while True:
-            params = await client.wait_for_notification(lsp.TEXT_DOCUMENT_PUBLISH_DIAGNOSTICS)
-            if params.uri == uri:
-                return list(params.diagnostics)
+            found: dict[str, Sequence[lsp.Diagnostic]] = {}
+            for params in published[start:]:
+                if params.uri in uris:
+                    found.setdefault(params.uri, list(params.diagnostics))
+            if set(found) == set(uris):
+                return found
+            await asyncio.sleep(0.01)
 
     return asyncio.ensure_future(asyncio.wait_for(wait(), TIMEOUT_S))
 
@@ -217,6 +244,18 @@ async def test_a_schema_change_updates_the_diagnostics(client: LanguageClient,
     assert got[0].range.start.line == 0  # on the `schema arm` line
     assert got[0].related_information is not None
     assert got[0].related_information[0].location.uri == schema_uri
+
+    # the schema open in the editor: its own problems on it, and saving it rechecks the spec
+    schema_text = schema_path.read_text(encoding="utf-8")
+    (own,) = await open_and_wait(client, schema_uri, schema_text)
+    assert own.code == "E0401" and "`bogus`" in own.message
+    schema_path.write_text(SCHEMA, encoding="utf-8")
+    both = next_diagnostics_of(client, [uri, schema_uri])
+    client.text_document_did_save(lsp.DidSaveTextDocumentParams(
+        lsp.TextDocumentIdentifier(schema_uri)))
+    found = await both
+    assert found[schema_uri] == []
+    assert [d.code for d in found[uri]] == ["E0101"]  # `elbow` is gone again
 
 
 @in_session
