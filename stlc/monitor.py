@@ -5,31 +5,38 @@ What goes in: a checked `Spec`, then chunks of samples: `(n, S)` arrays in schem
 What comes out: from each `push`, the values of the steps that became final with it; from
 `close`, the rest, with windows clipped at the end of the trace. Everything `push` and `close`
 return, concatenated, is `stlc.compile(spec).signal(trace)` of the whole trace
-(docs/monitor.md says exactly how equal, and which operators are not yet supported).
+(docs/monitor.md says exactly how equal). With `first_only=True` the monitor tracks only the
+value at step 0 (`stlc.compile(spec)(trace)`, the trace's robustness), in memory bounded by
+the spec's windows even when it has unbounded future operators. Before a value is final,
+`provisional()` gives what `close()` would give now, and `bounds()` sound bounds on it.
 
 The spec is lowered once (`stlc.lower`) and the IR evaluated node by node, each node a small
 stream that turns the new final values of its arguments into its own new final values:
 
 * pointwise nodes use the numpy op table itself (`NumpyOps`), on arguments aligned by FIFOs;
-* a bounded future window over [t, t + w] is van Herk/Gil-Werman over blocks of w + 1 steps
-  (`_Sliding`): a running prefix extreme of the current block, the suffix extremes of the
-  previous one, O(1) amortised a sample whatever w, O(w) memory; its value at t is final
-  w steps after t;
+* a bounded window is van Herk/Gil-Werman over blocks of w + 1 steps (`_Sliding`): a running
+  prefix of the current block, the suffixes of the previous one, O(1) amortised a sample for
+  min and max whatever w, O(w) memory; a future window's value at t is final w steps after t;
+* `until` is the same sliding window over a monoid of maps (`_Maps`): a step s is the map
+  x -> max(g(s), min(f(s), x)), and the until at t composes its window's maps;
 * `shift` (a window's lower bound, `next`) drops or delays samples;
 * past operators are lowered as time reversals (`rev(winmin(rev f))`): under a `rev` the
   monitor evaluates the reversed graph forwards, where a future window becomes a past one
   (the same `_Sliding`, delay 0), a shift becomes a delay line, and `until` becomes `since`
-  (`_Since`: a running recurrence, or for a bounded window a two-stack queue of composed
-  maps).
+  (the maps composed in the other order);
+* an unbounded future window or until (`_Unbounded`) is final only at the end of the trace:
+  it keeps the inputs of the steps whose values are wanted, and folds the rest into one
+  running extreme or map.
 
 The monitor's `delay` is the spec's future horizon, from the IR intervals: the sum of future
-window widths and shifts along the worst path, less what past shifts absorb (`_PastShift`).
-Memory is O(the spec's windows) whatever the length of the stream (`buffered` counts what
-is held).
+window widths and shifts along the worst path, less what past shifts absorb (`_PastShift`);
+inf with an unbounded future operator. Each node keeps only the steps some consumer wants
+(`need`): all of them by default, step 0 alone at the root with `first_only`.
 """
 
 from __future__ import annotations
 
+import copy
 import math
 from collections import deque
 from collections.abc import Mapping
@@ -48,10 +55,27 @@ __all__ = ["Monitor", "monitor"]
 
 Array: TypeAlias = npt.NDArray[Any]
 INF = math.inf
+# How a provisional value (the trace ending now) relates to the final one: equal, an upper
+# bound (the final can only fall: a clipped `always`), a lower bound (a clipped `eventually`
+# or `until`), or neither (None).
+EXACT, UPPER, LOWER = 0, 1, -1
+Direction: TypeAlias = int | None
+
+
+def _join(directions: list[Direction]) -> Direction:
+    """The direction of a value increasing in every argument: a bound only when all agree."""
+    if None in directions:
+        return None
+    sides = {d for d in directions if d != EXACT}
+    return EXACT if not sides else sides.pop() if len(sides) == 1 else None
+
+
+def _flip(direction: Direction) -> Direction:
+    return None if direction is None else -direction
 
 
 class _Fifo:
-    """A queue of steps, `(B, k)` chunks; pushing and popping cost O(the steps moved)."""
+    """A queue of steps, `(..., k)` chunks; pushing and popping cost O(the steps moved)."""
 
     def __init__(self) -> None:
         self.chunks: deque[Array] = deque()
@@ -69,8 +93,8 @@ class _Fifo:
             if head.shape[-1] <= n:
                 pieces.append(self.chunks.popleft())
             else:
-                pieces.append(head[:, :n])
-                self.chunks[0] = head[:, n:]
+                pieces.append(head[..., :n])
+                self.chunks[0] = head[..., n:]
             n -= pieces[-1].shape[-1]
             self.size -= pieces[-1].shape[-1]
         if not pieces:
@@ -78,16 +102,228 @@ class _Fifo:
         return pieces[0] if len(pieces) == 1 else np.concatenate(pieces, axis=-1)
 
 
+class _Align:
+    """Operands that become final at different steps, aligned: `take` returns as many steps
+    of each as all of them have."""
+
+    def __init__(self, count: int, empty: Array) -> None:
+        self.queues = [_Fifo() for _ in range(count)]
+        self.empty = empty
+
+    def take(self, inputs: list[Array]) -> list[Array]:
+        if len(inputs) == 1:
+            return inputs
+        for queue, values in zip(self.queues, inputs, strict=True):
+            queue.push(values)
+        ready = min(q.size for q in self.queues)
+        return [q.pop(ready, self.empty) for q in self.queues]
+
+    def held(self) -> int:
+        return sum(q.size for q in self.queues)
+
+
+# ---------------------------------------------------------------------------------------------
+# What a window combines: extremes, or the maps of an until.
+
+
+class _Extremes:
+    """min or max; values `(B, n)`. The identity (+inf for min) is exact on either side."""
+
+    def __init__(self, kind: str) -> None:
+        self.ufunc: Any = np.minimum if kind == "min" else np.maximum
+        self.fill = INF if kind == "min" else -INF
+        self.direction = UPPER if kind == "min" else LOWER  # of a window clipped at the end
+
+    def identity(self, batch: int, n: int, dtype: Any) -> Array:
+        return np.full((batch, n), self.fill, dtype=dtype)
+
+    def combine(self, older: Array, newer: Array) -> Array:
+        out: Array = self.ufunc(older, newer)
+        return out
+
+    def prefix(self, seg: Array) -> Array:
+        out: Array = self.ufunc.accumulate(seg, axis=-1)
+        return out
+
+    def suffix(self, seg: Array) -> Array:
+        out: Array = self.ufunc.accumulate(seg[..., ::-1], axis=-1)[..., ::-1]
+        return out
+
+    def total(self, seg: Array) -> Array:
+        out: Array = self.ufunc.reduce(seg, axis=-1, keepdims=True)
+        return out
+
+    def steps(self, inputs: list[Array]) -> Array:
+        return inputs[0]
+
+    def value(self, composite: Array) -> Array:
+        return composite
+
+    clipped = value
+
+
+class _Maps:
+    """The maps x -> max(G, min(F, x)) of an until, as `(2, B, n)` arrays `[F, G]`.
+
+    A step s is (f(s), g(s)); a window's value is the G of its maps composed, the oldest step
+    outermost for `until` (`oldest_outer`: max over t' of min(g(t'), f before t')) and the
+    newest for `since`. Composing reads g over the whole window and f over all of it but the
+    innermost step, as the definition does; a window clipped at the trace's edge is composed
+    with the identity (+inf, -inf) there too, which reads that last f as the offline
+    `window.until` does (`clipped`). Min and max are exact, so any grouping of the composition
+    gives the same value, and a scan is doubling (Hillis-Steele, log2(n) vector ops).
+    """
+
+    direction = LOWER  # an until clipped at the end: fewer witnesses
+
+    def __init__(self, *, oldest_outer: bool) -> None:
+        self.oldest_outer = oldest_outer
+
+    def identity(self, batch: int, n: int, dtype: Any) -> Array:
+        out = np.empty((2, batch, n), dtype=dtype)
+        out[0], out[1] = INF, -INF
+        return out
+
+    def combine(self, older: Array, newer: Array) -> Array:
+        outer, inner = (older, newer) if self.oldest_outer else (newer, older)
+        f = np.minimum(outer[0], inner[0])
+        return np.stack([f, np.maximum(outer[1], np.minimum(outer[0], inner[1]))])
+
+    def prefix(self, seg: Array) -> Array:
+        span, n = 1, seg.shape[-1]
+        while span < n:
+            seg = np.concatenate(
+                [seg[..., :span], self.combine(seg[..., :-span], seg[..., span:])], axis=-1)
+            span *= 2
+        return seg
+
+    def suffix(self, seg: Array) -> Array:
+        span, n = 1, seg.shape[-1]
+        while span < n:
+            seg = np.concatenate(
+                [self.combine(seg[..., :-span], seg[..., span:]), seg[..., n - span:]], axis=-1)
+            span *= 2
+        return seg
+
+    def total(self, seg: Array) -> Array:
+        return self.prefix(seg)[..., -1:]
+
+    def steps(self, inputs: list[Array]) -> Array:
+        return np.stack(inputs)
+
+    def value(self, composite: Array) -> Array:
+        out: Array = composite[1]
+        return out
+
+    def clipped(self, composite: Array) -> Array:
+        out: Array = np.maximum(composite[1], np.minimum(composite[0], -INF))
+        return out
+
+
+Monoid: TypeAlias = _Extremes | _Maps
+
+
+class _Sliding:
+    """The composite of the last `length` values pushed (clipped at the first one), for every
+    value pushed: van Herk/Gil-Werman over blocks of `length` steps, so each value costs O(1)
+    amortised for min and max, and the state is two blocks. The window ending at step j, in
+    block k + 1, is the suffix of block k from j - length + 1 combined with the prefix of block
+    k + 1 up to j: exactly the window's values (so NaN propagates as in `np.minimum`); the
+    window ending a block is that block's prefix alone. Before the first whole block the
+    suffixes are the identity, which clips the windows at step 0."""
+
+    def __init__(self, monoid: Monoid, batch: int, dtype: Any, length: int) -> None:
+        self.monoid, self.length = monoid, length
+        self.suffix: Array = monoid.identity(batch, length, dtype)  # of the previous block
+        self.block: Array = np.empty_like(self.suffix)  # the current block
+        self.pos = 0  # how many of its values have arrived
+        self.prefix: Array = self.suffix[..., :1].copy()  # of the current block, so far
+        self.whole_blocks = 0
+
+    def push(self, x: Array) -> Array:
+        n, length = x.shape[-1], self.length
+        if not n:
+            return x
+        pieces: list[Array] = []
+        i = 0
+        if self.pos:
+            i = min(n, length - self.pos)
+            pieces.append(self._partial(x[..., :i]))
+        whole = (n - i) // length
+        if whole:
+            pieces.append(self._whole(x[..., i: i + whole * length]))
+            i += whole * length
+        if i < n:
+            pieces.append(self._partial(x[..., i:]))
+        return pieces[0] if len(pieces) == 1 else np.concatenate(pieces, axis=-1)
+
+    def _windows(self, previous: Array, run: Array) -> Array:
+        """Combine each prefix in `run` with the previous block's suffix in `previous`; the
+        positions past the end of `previous` (a block's last step) are the prefix alone."""
+        k = previous.shape[-1]
+        out = self.monoid.combine(previous, run[..., :k])
+        return out if k == run.shape[-1] else np.concatenate([out, run[..., k:]], axis=-1)
+
+    def _partial(self, seg: Array) -> Array:
+        p, h = self.pos, seg.shape[-1]
+        self.block[..., p: p + h] = seg
+        run = self.monoid.prefix(seg)
+        if p:
+            run = self.monoid.combine(self.prefix, run)
+        out = self._windows(self.suffix[..., p + 1: p + h + 1], run)
+        self.prefix = run[..., -1:].copy()
+        self.pos = p + h
+        if self.pos == self.length:
+            self.suffix = self.monoid.suffix(self.block).copy()
+            self.pos = 0
+            self.whole_blocks += 1
+        return out
+
+    def _whole(self, seg: Array) -> Array:
+        length = self.length
+        blocks = seg.reshape(*seg.shape[:-1], -1, length)
+        run = self.monoid.prefix(blocks)
+        suffix = self.monoid.suffix(blocks)
+        previous = np.concatenate([self.suffix[..., None, 1:], suffix[..., :-1, 1:]], axis=-2)
+        out = self._windows(previous, run)
+        self.suffix = suffix[..., -1, :].copy()
+        self.whole_blocks += blocks.shape[-2]
+        return out.reshape(*seg.shape)
+
+    def tail(self, count: int) -> Array:
+        """The composites over [t, last] for the last `count` (< length) steps pushed."""
+        current = self.monoid.suffix(self.block[..., : self.pos])
+        if self.whole_blocks:
+            previous = self.suffix
+            if self.pos:
+                previous = self.monoid.combine(previous, self.prefix)
+            current = np.concatenate([previous, current], axis=-1)
+        return current[..., max(0, current.shape[-1] - count):]
+
+    def held(self) -> int:
+        return 2 * self.length + 1
+
+
+# ---------------------------------------------------------------------------------------------
+# The nodes.
+
+
 class _Node:
     """One IR node as a stream: `feed` takes its arguments' new final values `(B, n_i)` and
-    returns its own; `finish` does the same at the end of the trace (`steps` long in all)."""
+    returns its own; `finish` does the same at the end of the trace (`steps` long in all).
+
+    `need` is the last step whose value some consumer wants (inf: every step); the monitor
+    passes on only those (`produced` counts what the node returned, before that cut), and
+    `arg_needs` says what the node wants of its arguments for it."""
 
     args: tuple[int, ...] = ()
-    delay = 0
+    delay: float = 0
 
     def __init__(self, batch: int, dtype: Any) -> None:
         self.batch, self.dtype = batch, dtype
         self.empty: Array = np.empty((batch, 0), dtype=dtype)
+        self.need: float = -1
+        self.produced = 0
 
     def feed(self, inputs: list[Array], samples: int) -> Array:
         raise NotImplementedError
@@ -99,6 +335,13 @@ class _Node:
         """How many steps' values this node holds (per stream)."""
         return 0
 
+    def arg_needs(self) -> list[float]:
+        return [self.need] * len(self.args)
+
+    def direction(self, args: list[Direction]) -> Direction:
+        """How this node's provisional values bound its final ones, given its arguments'."""
+        return _join(args)
+
 
 class _Column(_Node):
     def __init__(self, batch: int, dtype: Any, index: int) -> None:
@@ -107,6 +350,9 @@ class _Column(_Node):
 
     def feed(self, inputs: list[Array], samples: int) -> Array:
         return inputs[self.index]
+
+    def direction(self, args: list[Direction]) -> Direction:
+        return EXACT
 
 
 class _Const(_Node):
@@ -117,175 +363,172 @@ class _Const(_Node):
     def feed(self, inputs: list[Array], samples: int) -> Array:
         return np.full((self.batch, samples), self.value, dtype=self.dtype)
 
+    def direction(self, args: list[Direction]) -> Direction:
+        return EXACT
+
+
+# The sign of each operand's effect on a monotone op; other ops bound nothing unless exact.
+_MONOTONE = {"min": (1, 1), "max": (1, 1), "add": (1, 1), "sub": (1, -1), "neg": (-1,)}
+
 
 class _Pointwise(_Node):
     """A pointwise op of the numpy op table; constant operands stay Python floats, as in the
     offline kernels (`stlc.codegen`), and the others are aligned step by step."""
 
     def __init__(self, batch: int, dtype: Any, ops: NumpyOps, kind: str,
-                 operands: list[int | float], delay: int) -> None:
+                 operands: list[int | float], delay: float) -> None:
         super().__init__(batch, dtype)
+        self.kind = kind
         self.function = getattr(ops, kind)
         self.operands = operands
         self.args = tuple(a for a in operands if isinstance(a, int))
-        self.queues = [_Fifo() for _ in self.args]
+        self.align = _Align(len(self.args), self.empty)
         self.delay = delay
 
     def feed(self, inputs: list[Array], samples: int) -> Array:
-        for queue, values in zip(self.queues, inputs, strict=True):
-            queue.push(values)
-        ready = min(q.size for q in self.queues)
-        if not ready:
+        aligned = self.align.take(inputs)
+        if not aligned[0].shape[-1]:
             return self.empty
-        popped = iter([q.pop(ready, self.empty) for q in self.queues])
+        popped = iter(aligned)
         operands = [next(popped) if isinstance(a, int) else a for a in self.operands]
         out: Array = np.asarray(self.function(*operands))
         return out
 
     def held(self) -> int:
-        return sum(q.size for q in self.queues)
+        return self.align.held()
 
-
-class _Sliding:
-    """min or max of the last `length` values pushed (clipped at the first one), for every
-    value pushed: van Herk/Gil-Werman over blocks of `length` steps, so each value costs O(1)
-    amortised and the state is two blocks. The window ending at step j, in block k + 1, is the
-    suffix extreme of block k from j - length + 1 combined with the prefix extreme of block
-    k + 1 up to j: exactly the window's values, so NaN propagates as in `np.minimum`."""
-
-    def __init__(self, batch: int, dtype: Any, length: int, kind: str) -> None:
-        self.length = length
-        self.ufunc: Any = np.minimum if kind == "min" else np.maximum
-        self.identity = INF if kind == "min" else -INF
-        self.block: Array = np.empty((batch, length), dtype=dtype)  # the current block
-        self.pos = 0  # how many of its values have arrived
-        self.prefix: Array = np.empty((batch,), dtype=dtype)
-        # Suffix extremes of the previous whole block, and the identity after its end (the
-        # window of the block's last step is the block itself); all identity before the
-        # first block is whole, which clips the windows at step 0.
-        self.suffix: Array = np.full((batch, length + 1), self.identity, dtype=dtype)
-        self.whole_blocks = 0
-
-    def push(self, x: Array) -> Array:
-        n, length = x.shape[-1], self.length
-        if not n:
-            return x
-        pieces: list[Array] = []
-        i = 0
-        if self.pos:
-            i = min(n, length - self.pos)
-            pieces.append(self._partial(x[:, :i]))
-        whole = (n - i) // length
-        if whole:
-            pieces.append(self._whole(x[:, i: i + whole * length]))
-            i += whole * length
-        if i < n:
-            pieces.append(self._partial(x[:, i:]))
-        if not pieces:
-            return x[:, :0]
-        return pieces[0] if len(pieces) == 1 else np.concatenate(pieces, axis=-1)
-
-    def _partial(self, seg: Array) -> Array:
-        p, h = self.pos, seg.shape[-1]
-        self.block[:, p: p + h] = seg
-        run = self.ufunc.accumulate(seg, axis=-1)
-        if p:
-            run = self.ufunc(self.prefix[:, None], run)
-        out: Array = self.ufunc(self.suffix[:, p + 1: p + h + 1], run)
-        self.prefix = run[:, -1].copy()
-        self.pos = p + h
-        if self.pos == self.length:
-            self.suffix[:, :-1] = self.ufunc.accumulate(self.block[:, ::-1], axis=-1)[:, ::-1]
-            self.pos = 0
-            self.whole_blocks += 1
-        return out
-
-    def _whole(self, seg: Array) -> Array:
-        batch, length = seg.shape[0], self.length
-        blocks = seg.reshape(batch, -1, length)
-        run = self.ufunc.accumulate(blocks, axis=-1)
-        suffix = self.ufunc.accumulate(blocks[..., ::-1], axis=-1)[..., ::-1]
-        tail = np.full((batch, blocks.shape[1] - 1, 1), self.identity, dtype=seg.dtype)
-        previous = np.concatenate(
-            [self.suffix[:, None, 1:], np.concatenate([suffix[:, :-1, 1:], tail], axis=-1)],
-            axis=1)
-        out: Array = self.ufunc(previous, run).reshape(batch, -1)
-        self.suffix[:, :-1] = suffix[:, -1]
-        self.whole_blocks += blocks.shape[1]
-        return out
-
-    def tail(self, count: int) -> Array:
-        """The extremes over [t, last] for the last `count` (< length) steps pushed."""
-        current: Array = self.ufunc.accumulate(self.block[:, : self.pos][:, ::-1],
-                                               axis=-1)[:, ::-1]
-        if self.whole_blocks:
-            previous = self.suffix[:, :-1]
-            if self.pos:
-                previous = self.ufunc(previous, self.prefix[:, None])
-            current = np.concatenate([previous, current], axis=-1)
-        return current[:, current.shape[-1] - count:]
-
-    def held(self) -> int:
-        return 2 * self.length + 1
+    def direction(self, args: list[Direction]) -> Direction:
+        if all(d == EXACT for d in args):
+            return EXACT
+        signs: tuple[int, ...] | None = _MONOTONE.get(self.kind)
+        if signs is None and self.kind in ("mul", "div") and len(self.args) == 1:
+            constant = next(a for a in self.operands if not isinstance(a, int))
+            by_constant = self.kind == "mul" or isinstance(self.operands[0], int)
+            if by_constant and constant != 0 and not math.isnan(constant):
+                signs = (1 if constant > 0 else -1,) * 2
+        if signs is None:
+            return None
+        streams = [s for s, a in zip(signs, self.operands, strict=False) if isinstance(a, int)]
+        return _join([d if s > 0 else _flip(d) for d, s in zip(args, streams, strict=True)])
 
 
 class _FutureWindow(_Node):
-    """winmin/winmax over [t, min(t + w, T - 1)], w finite: final w steps after t."""
+    """A window over [t, min(t + w, T - 1)], w finite (extremes, or the maps of an until):
+    final w steps after t."""
 
-    def __init__(self, batch: int, dtype: Any, arg: int, kind: str, w: int,
-                 delay: int) -> None:
+    def __init__(self, batch: int, dtype: Any, args: tuple[int, ...], monoid: Monoid,
+                 w: int, delay: float) -> None:
         super().__init__(batch, dtype)
-        self.args, self.delay = (arg,), delay
-        self.width = w
-        self.window = _Sliding(batch, dtype, w + 1, kind)
+        self.args, self.delay = args, delay
+        self.monoid, self.width = monoid, w
+        self.align = _Align(len(args), self.empty)
+        self.window = _Sliding(monoid, batch, dtype, w + 1)
         self.seen = 0
 
     def feed(self, inputs: list[Array], samples: int) -> Array:
-        out = self.window.push(inputs[0])
+        steps = self.monoid.steps(self.align.take(inputs))
+        out = self.window.push(steps)
         skip = max(0, self.width - self.seen)  # steps j < w end no whole window
-        self.seen += inputs[0].shape[-1]
-        return out[:, skip:]
+        self.seen += steps.shape[-1]
+        return self.monoid.value(out[..., skip:])
 
     def finish(self, inputs: list[Array], steps: int) -> Array:
         done = self.feed(inputs, 0)
-        return np.concatenate([done, self.window.tail(min(self.width, steps))], axis=-1)
+        tail = self.monoid.clipped(self.window.tail(min(self.width, steps)))
+        return np.concatenate([done, tail], axis=-1)
 
     def held(self) -> int:
-        return self.window.held()
+        return self.window.held() + self.align.held()
+
+    def arg_needs(self) -> list[float]:
+        return [self.need + self.width] * len(self.args)
+
+    def direction(self, args: list[Direction]) -> Direction:
+        joined = _join([*args, self.monoid.direction])
+        return joined if joined != EXACT else self.monoid.direction
+
+
+class _Unbounded(_Node):
+    """A window over [t, T - 1] (extremes, or the maps of an until): final only at the end.
+    It keeps the inputs of the steps up to `need` and folds the later ones into one running
+    composite, so with `need` finite its state is bounded; at the end each wanted step's
+    value is its suffix composed with that running one, clipped."""
+
+    delay = INF
+
+    def __init__(self, batch: int, dtype: Any, args: tuple[int, ...], monoid: Monoid) -> None:
+        super().__init__(batch, dtype)
+        self.args, self.monoid = args, monoid
+        self.align = _Align(len(args), self.empty)
+        self.kept = _Fifo()
+        self.running: Array | None = None
+        self.seen = 0
+
+    def feed(self, inputs: list[Array], samples: int) -> Array:
+        values = self.monoid.steps(self.align.take(inputs))
+        n = values.shape[-1]
+        room = int(min(n, max(0, self.need + 1 - self.seen)))
+        self.kept.push(values[..., :room])
+        if room < n:
+            total = self.monoid.total(values[..., room:])
+            self.running = total if self.running is None \
+                else self.monoid.combine(self.running, total)
+        self.seen += n
+        return self.empty
+
+    def finish(self, inputs: list[Array], steps: int) -> Array:
+        self.feed(inputs, 0)
+        if not self.kept.size:
+            return self.empty
+        suffix = self.monoid.suffix(self.kept.pop(self.kept.size, self.empty))
+        if self.running is not None:
+            suffix = self.monoid.combine(suffix, self.running)
+        return self.monoid.clipped(suffix)
+
+    def held(self) -> int:
+        return self.kept.size + self.align.held() + (self.running is not None)
+
+    def arg_needs(self) -> list[float]:
+        return [INF] * len(self.args)
+
+    def direction(self, args: list[Direction]) -> Direction:
+        joined = _join([*args, self.monoid.direction])
+        return joined if joined != EXACT else self.monoid.direction
 
 
 class _PastWindow(_Node):
-    """winmin/winmax under a time reversal: the extreme over [max(t - w, 0), t], final at t."""
+    """A window under a time reversal: over [max(t - w, 0), t], final at t (extremes, or the
+    maps of a `since`); w = inf is one running composite."""
 
-    def __init__(self, batch: int, dtype: Any, arg: int, kind: str, w: float,
-                 delay: int) -> None:
+    def __init__(self, batch: int, dtype: Any, args: tuple[int, ...], monoid: Monoid,
+                 w: float, delay: float) -> None:
         super().__init__(batch, dtype)
-        self.args, self.delay = (arg,), delay
-        self.ufunc: Any = np.minimum if kind == "min" else np.maximum
-        self.window = None if w == INF else _Sliding(batch, dtype, int(w) + 1, kind)
+        self.args, self.delay, self.monoid = args, delay, monoid
+        self.align = _Align(len(args), self.empty)
+        self.window = None if w == INF else _Sliding(monoid, batch, dtype, int(w) + 1)
         self.running: Array | None = None
 
     def feed(self, inputs: list[Array], samples: int) -> Array:
-        x = inputs[0]
+        steps = self.monoid.steps(self.align.take(inputs))
+        if not steps.shape[-1]:
+            return self.empty
         if self.window is not None:
-            return self.window.push(x)
-        if not x.shape[-1]:
-            return x
-        run: Array = self.ufunc.accumulate(x, axis=-1)
+            return self.monoid.value(self.window.push(steps))
+        run = self.monoid.prefix(steps)
         if self.running is not None:
-            run = self.ufunc(self.running[:, None], run)
-        self.running = run[:, -1].copy()
-        return run
+            run = self.monoid.combine(self.running, run)
+        self.running = run[..., -1:].copy()
+        return self.monoid.clipped(run)
 
     def held(self) -> int:
-        return 1 if self.window is None else self.window.held()
+        return self.align.held() + (1 if self.window is None else self.window.held())
 
 
 class _FutureShift(_Node):
     """x(t + k), and `fill` for the last k steps: final k steps after t."""
 
     def __init__(self, batch: int, dtype: Any, arg: int, k: int, fill: float,
-                 delay: int) -> None:
+                 delay: float) -> None:
         super().__init__(batch, dtype)
         self.args, self.delay = (arg,), delay
         self.k, self.fill = k, fill
@@ -300,8 +543,16 @@ class _FutureShift(_Node):
 
     def finish(self, inputs: list[Array], steps: int) -> Array:
         done = self.feed(inputs, 0)
-        rest = np.full((self.batch, steps - self.emitted), self.fill, dtype=self.dtype)
+        rest = np.full((self.batch, max(0, steps - self.emitted)), self.fill, dtype=self.dtype)
         return np.concatenate([done, rest], axis=-1)
+
+    def arg_needs(self) -> list[float]:
+        return [self.need + self.k]
+
+    def direction(self, args: list[Direction]) -> Direction:
+        side = UPPER if self.fill == INF else LOWER if self.fill == -INF else None
+        joined = _join([args[0], side])
+        return joined if joined != EXACT else side
 
 
 class _PastShift(_Node):
@@ -313,9 +564,10 @@ class _PastShift(_Node):
     """
 
     def __init__(self, batch: int, dtype: Any, arg: int, k: int, fill: float,
-                 delay: int) -> None:
+                 delay: float) -> None:
         super().__init__(batch, dtype)
         self.args, self.delay = (arg,), delay
+        self.k = k
         self.line = _Fifo()  # the k fills, then x's values not yet emitted
         self.line.push(np.full((batch, k), fill, dtype=dtype))
         self.samples = self.emitted = 0
@@ -329,94 +581,32 @@ class _PastShift(_Node):
     def finish(self, inputs: list[Array], steps: int) -> Array:
         return self._emit(inputs[0], steps)
 
-    def _emit(self, x: Array, upto: int) -> Array:
+    def _emit(self, x: Array, upto: float) -> Array:
         self.line.push(x)
-        ready = upto - self.emitted  # x(t - k) has arrived for every t < upto
+        # x(t - k) has arrived for every t < upto (fewer only where x was cut at its `need`)
+        ready = int(min(upto - self.emitted, self.line.size))
         self.emitted += ready
         return self.line.pop(ready, self.empty)
 
     def held(self) -> int:
         return self.line.size
 
+    def arg_needs(self) -> list[float]:
+        return [self.need - self.k]
 
-class _Since(_Node):
-    """`until` under a time reversal: f since[0, w] g,
-    max over t' in [t - w, t] of min(g(t'), min of f over [t' + 1, t]), final at t.
 
-    A step s is the map x -> max(g(s), min(f(s), x)); the value at t is the G part of the
-    composite of the window's maps, (F1, G1) then (F2, G2) = (min(F1, F2), max(G2, min(F2,
-    G1))), which reads g over the whole window and f over all of it but its first step, as
-    the definition does. Unbounded: one running composite. Bounded: a two-stack queue of
-    composites (O(1) amortised a step, O(w) memory).
+class _Alias(_Node):
+    """`rev`: the argument, evaluated in the other direction of time, is this node's value."""
 
-    Where the window is clipped at step 0 (t < w) the offline kernel also reads f(0): its
-    `until`, in reversed time, pads the trace with identity steps and the composite then reads
-    the last real f. The monitor does the same (`_clipped`), so NaN in f(0) gives the same NaNs;
-    see docs/monitor.md for the one step where the two differ.
-    """
-
-    def __init__(self, batch: int, dtype: Any, f: int, g: int, w: float, delay: int) -> None:
+    def __init__(self, batch: int, dtype: Any, arg: int, delay: float) -> None:
         super().__init__(batch, dtype)
-        self.args, self.delay = (f, g), delay
-        self.queues = (_Fifo(), _Fifo())
-        self.length = None if w == INF else int(w) + 1
-        self.steps = 0
-        self.running: tuple[Array, Array] | None = None
-        # Two stacks: `front` holds (F, G) composites from each old step to the front's end,
-        # `back` the steps after it, and `back_all` their composite.
-        self.front: list[tuple[Array, Array]] = []
-        self.back: list[tuple[Array, Array]] = []
-        self.back_all: tuple[Array, Array] | None = None
-
-    @staticmethod
-    def _clipped(composite: tuple[Array, Array]) -> Array:
-        """A window clipped at step 0: the composite applied to -inf, which also reads f(0)
-        (NaN there if f(0) is), as the offline `until` reads the f it pads after the end."""
-        out: Array = np.maximum(composite[1], np.minimum(composite[0], -INF))
-        return out
-
-    @staticmethod
-    def _then(a: tuple[Array, Array], b: tuple[Array, Array]) -> tuple[Array, Array]:
-        return np.minimum(a[0], b[0]), np.maximum(b[1], np.minimum(b[0], a[1]))
+        self.args, self.delay = (arg,), delay
 
     def feed(self, inputs: list[Array], samples: int) -> Array:
-        for queue, values in zip(self.queues, inputs, strict=True):
-            queue.push(values)
-        ready = min(q.size for q in self.queues)
-        f, g = (q.pop(ready, self.empty) for q in self.queues)
-        out: Array = np.empty((self.batch, ready), dtype=self.dtype)
-        for j in range(ready):
-            step = (f[:, j], g[:, j])
-            self.steps += 1
-            if self.length is None:
-                self.running = step if self.running is None else self._then(self.running, step)
-                out[:, j] = self._clipped(self.running)
-                continue
-            self.back.append(step)
-            self.back_all = step if self.back_all is None else self._then(self.back_all, step)
-            if self.steps < self.length:  # the window is clipped at step 0: all of it
-                out[:, j] = self._clipped(self.back_all)
-                continue
-            if len(self.front) + len(self.back) > self.length:
-                if not self.front:
-                    composite = self.back.pop()
-                    self.front.append(composite)
-                    while self.back:
-                        composite = self._then(self.back.pop(), composite)
-                        self.front.append(composite)
-                    self.back_all = None
-                self.front.pop()
-            if not self.front:
-                assert self.back_all is not None
-                out[:, j] = self.back_all[1]
-            elif self.back_all is None:
-                out[:, j] = self.front[-1][1]
-            else:
-                out[:, j] = self._then(self.front[-1], self.back_all)[1]
-        return out
+        return inputs[0]
 
-    def held(self) -> int:
-        return sum(q.size for q in self.queues) + len(self.front) + len(self.back) + 2
+    def finish(self, inputs: list[Array], steps: int) -> Array:
+        return inputs[0]
 
 
 class Monitor:
@@ -431,11 +621,20 @@ class Monitor:
     array([0.25])
     >>> mon.close()
     array([0.25, 0.25])
+
+    Args:
+        spec: a checked spec.
+        batch: `B` parallel streams: pushes take `(B, n, S)` and return `(B, m)`.
+        first_only: track only the value at step 0 (the trace's robustness): `push` returns
+            it once final, `close` if not before. Unbounded future operators then keep
+            O(1) state instead of every step's input.
     """
 
-    def __init__(self, spec: Spec, *, batch: int | None = None) -> None:
+    def __init__(self, spec: Spec, *, batch: int | None = None,
+                 first_only: bool = False) -> None:
         self.spec = spec
         self.batch = batch
+        self.first_only = first_only
         self.ir = lower_spec(spec)
         self.names = spec.schema.names
         _check_supported(self.ir)
@@ -443,14 +642,16 @@ class Monitor:
         self.samples = 0
         self.closed = False
         self._nodes: list[_Node] | None = None
-        self.delay = _delay(self.ir)
+        self.delay: float = _delay(self.ir)
 
     def __repr__(self) -> str:
-        return f"Monitor({self.spec.name!r}, delay={self.delay})"
+        first = ", first_only=True" if self.first_only else ""
+        return f"Monitor({self.spec.name!r}, delay={self.delay}{first})"
 
     @property
     def buffered(self) -> int:
-        """How many step values the monitor holds per stream (bounded by its windows)."""
+        """How many step values the monitor holds per stream (bounded by its windows, unless
+        an unbounded future operator must keep every step until `close`)."""
         return sum(node.held() for node in self._nodes or ())
 
     def push(self, samples: Any) -> Array:
@@ -459,24 +660,63 @@ class Monitor:
         nodes = self._build(columns[0].dtype)
         n = columns[0].shape[-1]
         self.samples += n
-        out = self._run(nodes, columns, n, None)
-        return self._emit(out)
+        return self._emit(self._run(nodes, columns, n, None))
 
     def close(self) -> Array:
         """The end of the trace: the values of the remaining steps, windows clipped."""
-        if self.closed:
-            raise ValueError("the monitor is already closed")
-        if self._nodes is None or not self.samples:
-            raise ValueError("a trace needs at least one sample before `close`")
+        nodes = self._pending("close")
         self.closed = True
-        empty = np.empty((self._batch_size(), 0), dtype=self._dtype)
-        columns = [empty] * len(self.names)
-        return self._emit(self._run(self._nodes, columns, 0, self.samples))
+        return self._emit(self._finish(nodes))
+
+    def provisional(self) -> Array:
+        """What `close()` would return if the trace ended now, without ending it: the values
+        of the steps not yet final, each computed on the samples so far (for step 0, the
+        robustness of the trace so far). Costs a copy of the monitor's state."""
+        return self._shaped(self._finish(copy.deepcopy(self._pending("provisional"))))
+
+    def bounds(self) -> tuple[Array, Array]:
+        """Sound bounds `(lower, upper)` on the final values of the steps not yet final, from
+        the samples so far, whatever samples follow (NaN samples aside: those make values
+        NaN). Where the spec's operators say the value can only fall (a clipped `always`, an
+        `until` that may yet find its witness rises...), `provisional()` is the upper (or
+        lower) bound; the other side, and both where they do not say, is infinite."""
+        values = self.provisional()
+        direction = self._direction()
+        if direction == EXACT:
+            return values, values
+        lower = np.full_like(values, -INF)
+        upper = np.full_like(values, INF)
+        if direction == UPPER:
+            upper = np.where(np.isnan(values), INF, values)
+        elif direction == LOWER:
+            lower = np.where(np.isnan(values), -INF, values)
+        return lower, upper
 
     # ----------------------------------------------------------------------------------------
 
+    def _pending(self, what: str) -> list[_Node]:
+        if self.closed:
+            raise ValueError("the monitor is already closed")
+        if self._nodes is None or not self.samples:
+            raise ValueError(f"a trace needs at least one sample before `{what}`")
+        return self._nodes
+
+    def _finish(self, nodes: list[_Node]) -> Array:
+        empty = np.empty((self._batch_size(), 0), dtype=self._dtype)
+        return self._run(nodes, [empty] * len(self.names), 0, self.samples)
+
+    def _direction(self) -> Direction:
+        nodes = self._build(self._dtype)
+        directions: list[Direction] = []
+        for node in nodes:
+            directions.append(node.direction([directions[a] for a in node.args]))
+        return directions[-1]
+
     def _emit(self, out: Array) -> Array:
         self.emitted += out.shape[-1]
+        return self._shaped(out)
+
+    def _shaped(self, out: Array) -> Array:
         return out if self.batch is not None else out[0]
 
     def _batch_size(self) -> int:
@@ -512,37 +752,39 @@ class Monitor:
     def _build(self, dtype: Any) -> list[_Node]:
         if self._nodes is None:
             self._dtype = dtype
-            self._nodes = _Builder(self._batch_size(), dtype).build(self.ir)
+            nodes = _Builder(self._batch_size(), dtype).build(self.ir)
+            nodes[-1].need = 0 if self.first_only else INF
+            for node in reversed(nodes):  # consumers come after their arguments
+                for a, need in zip(node.args, node.arg_needs(), strict=True):
+                    nodes[a].need = max(nodes[a].need, need)
+            self._nodes = nodes
         return self._nodes
 
-    def _run(self, nodes: list[_Node], columns: list[Array], n: int,
-             steps: int | None) -> Array:
+    @staticmethod
+    def _run(nodes: list[_Node], columns: list[Array], n: int, steps: int | None) -> Array:
         values: list[Array] = []
         for node in nodes:
             inputs = columns if isinstance(node, _Column) else [values[a] for a in node.args]
-            values.append(node.feed(inputs, n) if steps is None else node.finish(inputs, steps))
+            out = node.feed(inputs, n) if steps is None else node.finish(inputs, steps)
+            wanted = node.need + 1 - node.produced
+            node.produced += out.shape[-1]
+            if wanted < out.shape[-1]:
+                out = out[..., : max(0, int(wanted))]
+            values.append(out)
         return values[-1]
 
 
-def monitor(spec: Spec, *, batch: int | None = None) -> Monitor:
+def monitor(spec: Spec, *, batch: int | None = None, first_only: bool = False) -> Monitor:
     """A streaming monitor of `spec` (numpy); see `Monitor`."""
-    return Monitor(spec, batch=batch)
+    return Monitor(spec, batch=batch, first_only=first_only)
 
 
 def _check_supported(root: Op) -> None:
-    """Refuse, naming the operator, what the monitor cannot (yet) compute exactly."""
+    """Refuse, naming the problem, what the monitor cannot compute exactly."""
     def walk(node: Op, reversed_: bool, seen: set[tuple[int, bool]]) -> None:
         if (id(node), reversed_) in seen:
             return
         seen.add((id(node), reversed_))
-        if node.kind == "until" and not reversed_:
-            raise NotImplementedError(
-                "the streaming monitor does not support `until`/`release` yet")
-        if node.kind in ("winmin", "winmax") and not reversed_ and node.arg[0] == INF:
-            name = "always" if node.kind == "winmin" else "eventually"
-            raise NotImplementedError(
-                f"the streaming monitor does not support unbounded future `{name}` yet "
-                "(its values are final only at the end of the trace)")
         if node.kind == "signal" and reversed_:
             raise NotImplementedError("the streaming monitor cannot reverse a whole signal")
         for a in node.args:
@@ -551,20 +793,21 @@ def _check_supported(root: Op) -> None:
     walk(root, False, set())
 
 
-def _delay(root: Op) -> int:
-    """Steps between a sample and the value of its step: the future horizon of `root`."""
-    memo: dict[tuple[int, bool], int] = {}
+def _delay(root: Op) -> float:
+    """Steps between a sample and the value of its step: the future horizon of `root` (inf
+    with an unbounded future window or until)."""
+    memo: dict[tuple[int, bool], float] = {}
 
-    def delay(node: Op, reversed_: bool) -> int:
+    def delay(node: Op, reversed_: bool) -> float:
         key = (id(node), reversed_)
         if key not in memo:
             inner = reversed_ != (node.kind == "rev")
             d = max((delay(a, inner) for a in node.args), default=0)
-            if not reversed_ and node.kind in ("winmin", "winmax", "shift"):
-                d += int(node.arg[0])  # a window's width, or a shift's steps
+            if not reversed_ and node.kind in ("winmin", "winmax", "until", "shift"):
+                d += float(node.arg[0])  # a window's width, or a shift's steps
             elif reversed_ and node.kind == "shift":
                 d = max(0, d - int(node.arg[0]))  # see `_PastShift`
-            memo[key] = d
+            memo[key] = d if d == INF else int(d)
         return memo[key]
 
     return delay(root, False)
@@ -599,7 +842,8 @@ class _Builder:
     def make(self, node: Op, reversed_: bool) -> _Node:
         b, dt = self.batch, self.dtype
         if node.kind == "rev":
-            return _Alias(b, dt, self.stream(node.args[0], not reversed_), self)
+            arg = self.stream(node.args[0], not reversed_)
+            return _Alias(b, dt, arg, self.nodes[arg].delay)
         if node.kind == "const":
             return _Const(b, dt, node.value)
         if node.kind == "signal":
@@ -609,34 +853,20 @@ class _Builder:
         if node.kind in ir.POINTWISE:
             return _Pointwise(b, dt, self.ops, node.kind, args, delay)
         # Temporal nodes read streams, a constant argument (`always[2, 3] true`) included.
-        streams = [a if isinstance(a, int) else self.stream(op, reversed_)
-                   for a, op in zip(args, node.args, strict=True)]
-        x = streams[0]
-        if node.kind in ("winmin", "winmax"):
+        streams = tuple(a if isinstance(a, int) else self.stream(op, reversed_)
+                        for a, op in zip(args, node.args, strict=True))
+        if node.kind in ("winmin", "winmax", "until"):
             w = float(node.arg[0])
+            monoid: Monoid = _Extremes(node.kind[3:]) if node.kind != "until" \
+                else _Maps(oldest_outer=not reversed_)
             if reversed_:
-                return _PastWindow(b, dt, x, node.kind[3:], w, delay)
-            return _FutureWindow(b, dt, x, node.kind[3:], int(w), delay + int(w))
+                return _PastWindow(b, dt, streams, monoid, w, delay)
+            if w == INF:
+                return _Unbounded(b, dt, streams, monoid)
+            return _FutureWindow(b, dt, streams, monoid, int(w), delay + int(w))
         if node.kind == "shift":
             k, fill = int(node.arg[0]), float(node.arg[1])
             if reversed_:
-                return _PastShift(b, dt, x, k, fill, max(0, delay - k))
-            return _FutureShift(b, dt, x, k, fill, delay + k)
-        if node.kind == "until" and reversed_:
-            return _Since(b, dt, streams[0], streams[1], float(node.arg[0]), delay)
+                return _PastShift(b, dt, streams[0], k, fill, max(0, delay - k))
+            return _FutureShift(b, dt, streams[0], k, fill, delay + k)
         raise NotImplementedError(f"the streaming monitor does not support `{node.kind}`")
-
-
-class _Alias(_Node):
-    """`rev`: the argument, evaluated in the other direction of time, is this node's value."""
-
-    def __init__(self, batch: int, dtype: Any, arg: int, builder: _Builder) -> None:
-        super().__init__(batch, dtype)
-        self.args = (arg,)
-        self.delay = builder.nodes[arg].delay
-
-    def feed(self, inputs: list[Array], samples: int) -> Array:
-        return inputs[0]
-
-    def finish(self, inputs: list[Array], steps: int) -> Array:
-        return inputs[0]

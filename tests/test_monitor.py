@@ -25,28 +25,34 @@ bounded = st.builds(lambda lo, w: ast.Interval(lo, lo + w), st.integers(0, 6),
                     st.integers(0, 9))
 long_bounded = st.builds(lambda lo, w: ast.Interval(lo, lo + w), st.integers(20, 40),
                          st.integers(0, 40))
+unbounded = st.one_of(st.none(), st.builds(lambda lo: ast.Interval(lo, math.inf),
+                                           st.integers(0, 6)))
 future_intervals = st.one_of(bounded, long_bounded)
-past_intervals = st.one_of(st.none(), bounded, long_bounded,
-                           st.builds(lambda lo: ast.Interval(lo, math.inf), st.integers(0, 6)))
+any_intervals = st.one_of(unbounded, bounded, long_bounded)
 
 
-def supported_formulas(*, past_only: bool = False) -> st.SearchStrategy[ast.Node]:
-    """Formulas over every operator the monitor supports: connectives, bounded `always` /
-    `eventually`, `next`, and the past operators over any interval."""
+def supported_formulas(*, past_only: bool = False,
+                       unbounded_future: bool = True) -> st.SearchStrategy[ast.Node]:
+    """Formulas over every operator: connectives, `always` / `eventually` / `until` /
+    `release` (bounded, and unless `unbounded_future=False` unbounded), `next`, and the past
+    operators over any interval."""
     expr = expressions()
     compare = st.builds(ast.Compare, st.sampled_from(["<", "<=", ">", ">="]), expr, expr)
     atoms = st.one_of(compare, compare, st.builds(ast.BoolConst, st.booleans()),
                       st.just(ast.Name("b")))
+    future = any_intervals if unbounded_future else future_intervals
 
     def extend(f: st.SearchStrategy[ast.Node]) -> st.SearchStrategy[ast.Node]:
         temporal = [
-            st.builds(ast.Historically, past_intervals, f),
-            st.builds(ast.Once, past_intervals, f),
-            st.builds(ast.Since, past_intervals, f, f),
+            st.builds(ast.Historically, any_intervals, f),
+            st.builds(ast.Once, any_intervals, f),
+            st.builds(ast.Since, any_intervals, f, f),
         ]
         if not past_only:
-            temporal += [st.builds(ast.Always, future_intervals, f),
-                         st.builds(ast.Eventually, future_intervals, f),
+            temporal += [st.builds(ast.Always, future, f),
+                         st.builds(ast.Eventually, future, f),
+                         st.builds(ast.Until, future, f, f),
+                         st.builds(ast.Release, future, f, f),
                          st.builds(ast.Next, f)]
         return st.one_of(st.builds(ast.Not, f), st.builds(ast.And, f, f),
                          st.builds(ast.Or, f, f), st.builds(ast.Implies, f, f),
@@ -71,31 +77,7 @@ def spec_of(formula: ast.Node) -> Spec:
 
 
 def offline(spec: Spec, trace: np.ndarray) -> np.ndarray:
-    """`Kernel.signal(trace)`, except where a `since` window is longer than the trace.
-
-    There the offline `until` (under the time reversal) reads f(0) at every step but the last
-    one (`window.until` pads only windows that run past the end, and for w >= T - 1 its
-    window at the first reversed step is the whole trace, unpadded), and the monitor, which
-    cannot know which step is the last, reads it at every step. For those specs the expected
-    signal is the kernel's with `until` computed on the trace padded by one identity step,
-    which reads f(0) wherever the window is clipped (docs/monitor.md).
-    """
-    kernel = stlc.compile(spec)
-    steps = trace.shape[-2]
-    if not any(n.kind == "until" and float(n.arg[0]) > steps - 1 for n in ir.nodes(kernel.ir)):
-        return np.asarray(kernel.signal(trace))
-    original = window.PRIMITIVES["until"]
-
-    def padded(ops: object, f: np.ndarray, g: np.ndarray, w: float) -> np.ndarray:
-        f = np.concatenate([f, np.full((*f.shape[:-1], 1), math.inf, dtype=f.dtype)], -1)
-        g = np.concatenate([g, np.full((*g.shape[:-1], 1), -math.inf, dtype=g.dtype)], -1)
-        return np.asarray(original(ops, f, g, w))[..., :-1]
-
-    window.PRIMITIVES["until"] = padded
-    try:
-        return np.asarray(stlc.compile(spec).signal(trace))
-    finally:
-        window.PRIMITIVES["until"] = original
+    return np.asarray(stlc.compile(spec).signal(trace))
 
 
 def streamed(mon: Monitor, trace: np.ndarray, cuts: list[int]) -> np.ndarray:
@@ -167,17 +149,21 @@ def test_batched_streams_and_float32(formula: ast.Node, data: st.DataObject) -> 
     np.testing.assert_array_equal(got, expected)
 
 
-def test_the_one_step_where_the_offline_kernel_reads_less() -> None:
-    # (x > -1) since b on two steps, x(0) NaN: at t = 1 the definition reads f(1) and g(0..1)
-    # only; the offline kernel gives that number, the monitor NaN (it reads f(0) too, as the
-    # offline kernel itself does at t = 0, and at every t < T - 1 of a longer trace).
+def test_every_clipped_window_reads_its_edge_alike() -> None:
+    # (x > -1) since b on two steps, x(0) NaN: both windows are clipped at step 0, and both
+    # the offline kernel and the monitor read f(0) there (the extra NaN docs/semantics.md
+    # allows), also at the last step, where the window is the whole trace.
     spec = spec_of(ast.Since(None, ast.Compare(">", ast.Name("x"), ast.Num(-1.0)),
                              ast.Name("b")))
     trace = np.array([[math.nan, 0.0, 1.0], [0.5, 0.0, 0.0]])
-    np.testing.assert_array_equal(stlc.compile(spec).signal(trace), [math.nan, 1.5])
-    mon = Monitor(spec)
-    np.testing.assert_array_equal(streamed(mon, trace, [1]), [math.nan, math.nan])
-    np.testing.assert_array_equal(offline(spec, trace), [math.nan, math.nan])
+    np.testing.assert_array_equal(stlc.compile(spec).signal(trace), [math.nan, math.nan])
+    np.testing.assert_array_equal(streamed(Monitor(spec), trace, [1]), [math.nan, math.nan])
+    # The same for until at the end of the trace: f(T - 1) is read by every clipped window.
+    spec = spec_of(ast.Until(ast.Interval(0, 5), ast.Compare(">", ast.Name("x"),
+                                                             ast.Num(-1.0)), ast.Name("b")))
+    trace = np.array([[0.5, 0.0, 1.0], [math.nan, 0.0, 0.0]])
+    np.testing.assert_array_equal(stlc.compile(spec).signal(trace), [math.nan, math.nan])
+    np.testing.assert_array_equal(streamed(Monitor(spec), trace, [1]), [math.nan, math.nan])
 
 
 def test_samples_by_name() -> None:
@@ -190,18 +176,6 @@ def test_samples_by_name() -> None:
     np.testing.assert_array_equal(np.concatenate([first, rest]),
                                   stlc.compile(spec).signal(trace[:3]))
     assert mon.delay == 2 and first.shape == (1,)
-
-
-@pytest.mark.parametrize(("formula", "operator"), [
-    (ast.Until(None, ast.Name("b"), ast.Name("b")), "until"),
-    (ast.Release(ast.Interval(0, 3), ast.Name("b"), ast.Name("b")), "until"),
-    (ast.Always(None, ast.Name("b")), "always"),
-    (ast.Eventually(ast.Interval(2, math.inf), ast.Name("b")), "eventually"),
-    (ast.Historically(None, ast.Always(None, ast.Name("b"))), "always"),
-])
-def test_unsupported_operators_are_refused_by_name(formula: ast.Node, operator: str) -> None:
-    with pytest.raises(NotImplementedError, match=f"`{operator}"):
-        Monitor(spec_of(formula))
 
 
 def test_misuse_is_an_error() -> None:
@@ -253,3 +227,124 @@ def test_public_entry_points() -> None:
         assert mon.delay == 3
         got = np.concatenate([mon.push(trace[:17]), mon.push(trace[17:]), mon.close()])
         np.testing.assert_array_equal(got, kernel.signal(trace))
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(formula=supported_formulas(), trace=special_traces(), data=st.data())
+def test_first_only_gives_the_robustness_of_the_trace(formula: ast.Node, trace: np.ndarray,
+                                                      data: st.DataObject) -> None:
+    spec = spec_of(formula)
+    mon = Monitor(spec, first_only=True)
+    got = streamed(mon, trace, data.draw(cut_points(trace.shape[0])))
+    np.testing.assert_array_equal(got, [stlc.compile(spec)(trace)])
+    assert mon.emitted == 1
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(formula=supported_formulas(), trace=special_traces(), data=st.data(),
+       first_only=st.booleans())
+def test_provisional_is_the_prefix_and_bounds_hold(formula: ast.Node, trace: np.ndarray,
+                                                   data: st.DataObject,
+                                                   first_only: bool) -> None:
+    """After any prefix, `provisional()` is what the offline kernel gives on that prefix for
+    the steps not yet final, the monitor goes on unchanged, and `bounds()` contain the final
+    values of those steps (for traces without NaN, which no bound covers)."""
+    spec = spec_of(formula)
+    clean = np.nan_to_num(trace, nan=0.5)
+    cut = data.draw(st.integers(1, trace.shape[0]))
+    mon = Monitor(spec, first_only=first_only)
+    early = mon.push(clean[:cut])
+    kernel = stlc.compile(spec)
+    prefix = kernel.signal(clean[:cut])
+    wanted = prefix[:1] if first_only else prefix
+    np.testing.assert_array_equal(mon.provisional(), wanted[early.shape[0]:])
+    lower, upper = mon.bounds()
+    final = np.concatenate([early, mon.push(clean[cut:]), mon.close()])
+    np.testing.assert_array_equal(final, kernel.signal(clean)[: final.shape[0]])
+    pending = final[early.shape[0]: (1 if first_only else cut)]
+    assert lower.shape == upper.shape == pending.shape
+    assert np.all(lower <= pending) and np.all(pending <= upper), (lower, pending, upper)
+
+
+def test_bounds_of_always_and_eventually_are_one_sided() -> None:
+    x = ast.Name("x")
+    always = spec_of(ast.Always(None, ast.Compare("<", x, ast.Num(1.0))))
+    mon = Monitor(always, first_only=True)
+    mon.push(np.array([[0.5, 0.0, 0.0], [0.25, 0.0, 0.0]]))
+    lower, upper = mon.bounds()
+    np.testing.assert_array_equal(upper, [0.5])  # min(1 - 0.5, 1 - 0.25): it can only fall
+    np.testing.assert_array_equal(lower, [-math.inf])
+    eventually = spec_of(ast.Eventually(None, ast.Compare(">", x, ast.Num(1.0))))
+    mon = Monitor(eventually)
+    mon.push(np.array([[0.5, 0.0, 0.0], [0.25, 0.0, 0.0]]))
+    lower, upper = mon.bounds()
+    np.testing.assert_array_equal(lower, [-0.5, -0.75])  # each step's best so far
+    np.testing.assert_array_equal(upper, [math.inf, math.inf])
+    # Mixed directions bound nothing rather than something wrong.
+    mixed = spec_of(ast.And(ast.Always(None, ast.Name("b")), ast.Eventually(None, ast.Name("b"))))
+    mon = Monitor(mixed, first_only=True)
+    mon.push(np.zeros((3, 3)))
+    assert mon.bounds() == (np.array([-math.inf]), np.array([math.inf]))
+
+
+def test_unbounded_future_values_come_at_close_and_first_only_keeps_o1_state() -> None:
+    x, y = ast.Name("x"), ast.Name("y")
+    formula = ast.And(ast.Always(None, ast.Compare("<", x, ast.Num(3.0))),
+                      ast.Until(ast.Interval(2, math.inf), ast.Compare(">", y, ast.Num(-3.0)),
+                                ast.Compare(">", x, ast.Num(2.5))))
+    spec = spec_of(formula)
+    trace = np.random.default_rng(3).normal(size=(5000, 3))
+    whole, first = Monitor(spec), Monitor(spec, first_only=True)
+    assert whole.delay == first.delay == math.inf
+    held = []
+    for start in range(0, 5000, 500):
+        assert whole.push(trace[start: start + 500]).shape == (0,)
+        assert first.push(trace[start: start + 500]).shape == (0,)
+        held.append(first.buffered)
+    assert whole.buffered >= 5000  # every step's inputs, until close says where the end is
+    assert max(held) <= 32 and held[-1] == held[0]
+    np.testing.assert_array_equal(whole.close(), stlc.compile(spec).signal(trace))
+    np.testing.assert_array_equal(first.close(), [stlc.compile(spec)(trace)])
+
+
+def test_ten_million_samples_in_constant_memory() -> None:
+    """A 10^7-sample stream, generated chunk by chunk: the monitor's state and Python's peak
+    allocation stay flat, and values far into the stream equal the offline kernel's on a
+    slice around them (the spec's windows are bounded, so a slice with margins suffices)."""
+    import tracemalloc
+
+    x, y = ast.Name("x"), ast.Name("y")
+    formula = ast.And(
+        ast.Historically(ast.Interval(0, 50), ast.Compare("<", x, ast.Num(2.5))),
+        ast.Or(ast.Until(ast.Interval(0, 20), ast.Compare(">", y, ast.Num(-1.0)),
+                         ast.Compare(">", x, y)),
+               ast.Since(ast.Interval(1, 30), ast.Compare(">", x, ast.Num(-1.0)),
+                         ast.Eventually(ast.Interval(0, 9), ast.Compare("<", y, x)))))
+    spec = spec_of(formula)
+    mon = Monitor(spec)
+    assert mon.delay == 20
+    steps, chunk, margin = 10_000_000, 100_000, 100
+    kernel = stlc.compile(spec)
+    held, peaks = [], []
+    tracemalloc.start()
+    try:
+        previous = None
+        for k in range(steps // chunk):
+            part = np.random.default_rng(k).normal(size=(chunk, 3))
+            out = mon.push(part)
+            held.append(mon.buffered)
+            peaks.append(tracemalloc.get_traced_memory()[1])
+            tracemalloc.reset_peak()
+            if k in (1, steps // chunk - 1):  # check the values against a slice around them
+                around = np.concatenate([previous, part])
+                start = (k + 1) * chunk - mon.delay - out.shape[0]  # the first step `out` holds
+                lo = start - (k - 1) * chunk
+                expected = kernel.signal(around)[lo: lo + out.shape[0]]
+                keep = slice(margin, out.shape[0] - margin)
+                np.testing.assert_array_equal(out[keep], expected[keep])
+            previous = part
+    finally:
+        tracemalloc.stop()
+    assert mon.samples == steps and mon.emitted == steps - mon.delay
+    assert max(held) == held[-1] == held[len(held) // 2]
+    assert max(peaks[5:]) <= 1.5 * max(peaks[1:5])  # a chunk's work, never the stream's

@@ -110,9 +110,12 @@ def until(ops: Any, f: Any, g: Any, w: float) -> Any:
     steps = g.shape[-1]
     if w == 0:
         return g
-    length = steps if w >= steps - 1 else int(w) + 1
     # A step s is the map x -> max(g(s), min(f(s), x)); a run of steps composes to a map of
-    # the same form (F, G), and padding steps (f = +inf, g = -inf) are the identity.
+    # the same form (F, G), and padding steps (f = +inf, g = -inf) are the identity. A
+    # window clipped at the end of the trace is composed with at least one padding step, so
+    # every clipped window reads its last f alike (the extra NaN docs/semantics.md allows),
+    # the first step's too when w > T - 1, as the streaming monitor does (stlc/monitor.py).
+    length = int(w) + 1 if w <= steps - 1 else steps + 1
     f_level = ops.cat([f, ops.full(f, INF, length - 1)])
     g_level = ops.cat([g, ops.full(g, -INF, length - 1)])
     out_f = out_g = None
