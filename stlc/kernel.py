@@ -92,12 +92,13 @@ class Kernel:
         """Robustness at every step, shape `(..., T)`."""
         return self._signal(trace)
 
-    def monitor(self, *, batch: int | None = None) -> Any:
+    def monitor(self, *, batch: int | None = None, first_only: bool = False) -> Any:
         """A streaming monitor of this kernel's spec (`stlc.monitor.Monitor`, numpy): pushed
-        samples in, the values of `self.signal` out as soon as they are final."""
+        samples in, the values of `self.signal` out as soon as they are final (with
+        `first_only`, only `self(trace)`'s)."""
         from stlc.monitor import Monitor
 
-        return Monitor(self.spec, batch=batch)
+        return Monitor(self.spec, batch=batch, first_only=first_only)
 
     def __call__(self, trace: Any) -> Any:
         """Robustness at t = 0, shape `(...)`."""
