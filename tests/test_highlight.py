@@ -221,3 +221,16 @@ def test_pygmentize_prints_ansi(tmp_path: Path) -> None:
     # each keyword, unit and function is wrapped in its own colour escape
     for word in ("spec", "always", "abs", "deg", "and"):
         assert f"m{word}\x1b[" in result.stdout, word
+
+
+def test_the_screenshot_script_draws_a_png(tmp_path: Path) -> None:
+    pytest.importorskip("PIL", reason="pygments' ImageFormatter needs Pillow")
+    out = tmp_path / "highlight.png"
+    result = subprocess.run(
+        [sys.executable, str(ROOT / "docs" / "figures" / "make_highlight.py"), "-o", str(out)],
+        capture_output=True, text=True, check=False)
+    if result.returncode != 0 and "FontNotFound" in result.stderr:
+        pytest.skip("no DejaVu Sans Mono font here")
+    assert result.returncode == 0, result.stderr
+    assert out.read_bytes().startswith(b"\x89PNG\r\n\x1a\n")
+    assert (ROOT / "docs" / "figures" / "highlight.png").read_bytes().startswith(b"\x89PNG")

@@ -416,7 +416,7 @@ def test_the_client_starts_the_configured_server(tmp_path: Path) -> None:
     assert first["serverOptions"] == {"command": "stlc", "args": ["lsp"]}
     selector = first["clientOptions"]["documentSelector"]
     assert {d["language"] for d in selector} == {"stl"}
-    assert first["clientOptions"]["synchronize"]["fileEvents"] == {"glob": "**/*.schema.toml"}
+    assert "synchronize" not in first["clientOptions"]  # the server registers its watcher
     assert report["commands"] == [c["command"] for c in PACKAGE["contributes"]["commands"]]
 
     [second] = report["afterChange"]

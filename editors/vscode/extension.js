@@ -28,10 +28,9 @@ async function start() {
       { scheme: "file", language: "stl" },
       { scheme: "untitled", language: "stl" },
     ],
-    synchronize: {
-      // a spec's signals come from the schema beside it: tell the server when one changes
-      fileEvents: vscode.workspace.createFileSystemWatcher("**/*.schema.toml"),
-    },
+    // No `synchronize.fileEvents`: the server registers its own watcher for
+    // `**/*.schema.toml` (a spec's signals come from the schema beside it), and a second
+    // one here would send each change twice.
   };
   client = new LanguageClient("stlc", "STL language server", serverOptions, clientOptions);
   try {
