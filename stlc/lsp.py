@@ -267,11 +267,7 @@ def to_lsp_diagnostics(analysis: Analysis, uri: str, encoding: str | None) -> li
 
 
 def _file_range(path: str, span: ast.Span, encoding: str | None) -> lsp.Range:
-    try:
-        text = Path(path).read_text(encoding="utf-8", errors="replace")
-    except OSError:
-        text = ""
-    return _Lines.of(text.replace("\r\n", "\n").replace("\r", "\n"), encoding).range(span)
+    return _Lines.of("\n".join(_editor_lines(_read_text(path))), encoding).range(span)
 
 
 def schema_diagnostics(path: str, uri: str, encoding: str | None) -> list[lsp.Diagnostic]:
@@ -425,10 +421,7 @@ def _uses_angle(node: ast.Node) -> bool:
 def signal_definition(schema_path: str, name: str) -> tuple[int, int, int] | None:
     """Where a signal is named in a schema file: (0-based line, start, end characters) of the
     name in its `name = "..."` line, preferring one inside a `[[signals]]` table."""
-    try:
-        text = Path(schema_path).read_text(encoding="utf-8", errors="replace")
-    except OSError:
-        return None
+    text = _read_text(schema_path)
     pattern = re.compile(r"""\bname\s*=\s*(["'])(""" + re.escape(name) + r")\1")
     fallback: tuple[int, int, int] | None = None
     in_signals = False
@@ -443,6 +436,86 @@ def signal_definition(schema_path: str, name: str) -> tuple[int, int, int] | Non
                 return hit
             fallback = fallback or hit
     return fallback
+
+
+# --------------------------------------------------------------------------------------------
+# The answers to requests, from an analysis (the server's handlers call these)
+# --------------------------------------------------------------------------------------------
+
+
+def hover_at(analysis: Analysis, last_parsed: Analysis | None, position: lsp.Position,
+             encoding: str | None) -> lsp.Hover | None:
+    """What the name at `position` is; names of `last_parsed` when the text does not parse."""
+    if not analysis.source:
+        return None
+    lines = _Lines.of(analysis.source, encoding, analysis.bom)
+    word = _word_at(analysis.source, lines.offset(position))
+    if word is None:
+        return None
+    # half-typed text does not parse: its names are those of the last text that did
+    known = analysis if analysis.file is not None else (last_parsed or analysis)
+    text = hover_text(known, word[0])
+    if text is None:
+        return None
+    span = _offset_span(analysis.source, word[1], len(word[0]))
+    return lsp.Hover(lsp.MarkupContent(lsp.MarkupKind.Markdown, text), lines.range(span))
+
+
+def definition_at(analysis: Analysis, uri: str, position: lsp.Position,
+                  encoding: str | None) -> lsp.Location | None:
+    """Where the name at `position` is declared: in the document, or in the schema file."""
+    if not analysis.source:
+        return None
+    lines = _Lines.of(analysis.source, encoding, analysis.bom)
+    word = _word_at(analysis.source, lines.offset(position))
+    if word is None:
+        return None
+    name = word[0]
+    schema = analysis.schema
+    if schema is not None and name in schema and schema.path:
+        target = from_fs_path(schema.path) or schema.path
+        where = signal_definition(schema.path, name)
+        if where is None:
+            return lsp.Location(target, lsp.Range(lsp.Position(0, 0), lsp.Position(0, 0)))
+        row, start, end = where
+        toml = _Lines.of("\n".join(_editor_lines(_read_text(schema.path))), encoding)
+        return lsp.Location(target, lsp.Range(toml.position(row + 1, start + 1),
+                                              toml.position(row + 1, end + 1)))
+    decl = _declarations(analysis.file).get(name)
+    if decl is not None and not isinstance(decl, ast.SchemaRef):
+        return lsp.Location(uri, lines.range(decl.name_span))
+    return None
+
+
+def completion_at(analysis: Analysis, last_parsed: Analysis | None, position: lsp.Position,
+                  encoding: str | None, search: Sequence[Path]) -> list[lsp.CompletionItem]:
+    """What may be typed at `position`."""
+    source = analysis.source or analysis.text
+    lines = _Lines.of(source, encoding, analysis.bom and bool(analysis.source))
+    offset = lines.offset(position)
+    before = source[source.rfind("\n", 0, offset) + 1: offset]
+    return completion_items(analysis, last_parsed, before, search)
+
+
+def formatting_edits(analysis: Analysis, encoding: str | None) -> list[lsp.TextEdit] | None:
+    """`stlc fmt`'s text as one edit of the whole document; None when it does not parse."""
+    if analysis.file is None:
+        return None
+    try:
+        formatted = format_source(analysis.source, analysis.path)
+    except StlError:
+        return None
+    if formatted == analysis.text:
+        return []
+    end = _Lines.of("\n".join(_editor_lines(analysis.text)), encoding).end()
+    return [lsp.TextEdit(lsp.Range(lsp.Position(0, 0), end), formatted)]
+
+
+def _read_text(path: str) -> str:
+    try:
+        return Path(path).read_text(encoding="utf-8", errors="replace")
+    except OSError:
+        return ""
 
 
 # --------------------------------------------------------------------------------------------
@@ -643,21 +716,11 @@ def build_server() -> StlLanguageServer:
     @server.feature(lsp.TEXT_DOCUMENT_HOVER)
     @_guarded
     async def hover(ls: StlLanguageServer, params: lsp.HoverParams) -> lsp.Hover | None:
-        analysis = await ls.current(params.text_document.uri)
-        if analysis is None or not analysis.source:
+        uri = params.text_document.uri
+        analysis = await ls.current(uri)
+        if analysis is None:
             return None
-        lines = _Lines.of(analysis.source, ls.encoding, analysis.bom)
-        word = _word_at(analysis.source, lines.offset(params.position))
-        if word is None:
-            return None
-        # half-typed text does not parse: its names are those of the last text that did
-        known = analysis if analysis.file is not None else ls.last_parsed.get(
-            params.text_document.uri, analysis)
-        text = hover_text(known, word[0])
-        if text is None:
-            return None
-        start = _offset_span(analysis.source, word[1], len(word[0]))
-        return lsp.Hover(lsp.MarkupContent(lsp.MarkupKind.Markdown, text), lines.range(start))
+        return hover_at(analysis, ls.last_parsed.get(uri), params.position, ls.encoding)
 
     @server.feature(lsp.TEXT_DOCUMENT_DEFINITION)
     @_guarded
@@ -665,28 +728,9 @@ def build_server() -> StlLanguageServer:
                          params: lsp.DefinitionParams) -> lsp.Location | None:
         uri = params.text_document.uri
         analysis = await ls.current(uri)
-        if analysis is None or not analysis.source:
+        if analysis is None:
             return None
-        lines = _Lines.of(analysis.source, ls.encoding, analysis.bom)
-        word = _word_at(analysis.source, lines.offset(params.position))
-        if word is None:
-            return None
-        name = word[0]
-        decl = _declarations(analysis.file).get(name)
-        schema = analysis.schema
-        if schema is not None and name in schema and schema.path:
-            where = signal_definition(schema.path, name)
-            target = from_fs_path(schema.path) or schema.path
-            if where is None:
-                return lsp.Location(target, lsp.Range(lsp.Position(0, 0), lsp.Position(0, 0)))
-            row, start, end = where
-            toml = _Lines.of("\n".join(_editor_lines(
-                Path(schema.path).read_text(encoding="utf-8", errors="replace"))), ls.encoding)
-            return lsp.Location(target, lsp.Range(toml.position(row + 1, start + 1),
-                                                  toml.position(row + 1, end + 1)))
-        if decl is not None and not isinstance(decl, ast.SchemaRef):
-            return lsp.Location(uri, lines.range(decl.name_span))
-        return None
+        return definition_at(analysis, uri, params.position, ls.encoding)
 
     @server.feature(lsp.TEXT_DOCUMENT_COMPLETION)
     @_guarded
@@ -696,29 +740,16 @@ def build_server() -> StlLanguageServer:
         analysis = await ls.current(uri)
         if analysis is None:
             return None
-        lines = _Lines.of(analysis.source or analysis.text, ls.encoding, analysis.bom)
-        offset = lines.offset(params.position)
-        source = analysis.source or analysis.text
-        before = source[source.rfind("\n", 0, offset) + 1: offset]
         _, search = ls.search_for(uri)
-        return lsp.CompletionList(False, completion_items(
-            analysis, ls.last_parsed.get(uri), before, search))
+        return lsp.CompletionList(False, completion_at(
+            analysis, ls.last_parsed.get(uri), params.position, ls.encoding, search))
 
     @server.feature(lsp.TEXT_DOCUMENT_FORMATTING)
     @_guarded
     async def formatting(ls: StlLanguageServer,
                          params: lsp.DocumentFormattingParams) -> list[lsp.TextEdit] | None:
         analysis = await ls.current(params.text_document.uri)
-        if analysis is None or analysis.file is None:
-            return None  # nothing to format, or it does not parse
-        try:
-            formatted = format_source(analysis.source, analysis.path)
-        except StlError:
-            return None
-        if formatted == analysis.text:
-            return []
-        end = _Lines.of("\n".join(_editor_lines(analysis.text)), ls.encoding).end()
-        return [lsp.TextEdit(lsp.Range(lsp.Position(0, 0), end), formatted)]
+        return None if analysis is None else formatting_edits(analysis, ls.encoding)
 
     @server.feature(lsp.TEXT_DOCUMENT_DOCUMENT_SYMBOL)
     @_guarded
@@ -727,8 +758,7 @@ def build_server() -> StlLanguageServer:
         analysis = await ls.current(params.text_document.uri)
         if analysis is None or analysis.file is None:
             return None
-        lines = _Lines.of(analysis.source, ls.encoding, analysis.bom)
-        return document_symbols(analysis, lines)
+        return document_symbols(analysis, _Lines.of(analysis.source, ls.encoding, analysis.bom))
 
     return server
 

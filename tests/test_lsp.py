@@ -10,12 +10,15 @@ import argparse
 import asyncio
 import io
 import json
+import re
 import sys
 from collections.abc import AsyncIterator, Sequence
 from pathlib import Path
 from typing import Any
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 pytest.importorskip("pygls")
 pytest_lsp = pytest.importorskip("pytest_lsp")
@@ -427,3 +430,63 @@ def test_without_pygls_the_pip_line_is_printed(monkeypatch: pytest.MonkeyPatch) 
     assert err.getvalue() == ("error: `stlc lsp` needs `pygls`, which is not installed: "
                               "pip install 'stlc[lsp]'\n")
     assert out.getvalue() == ""
+
+
+# --------------------------------------------------------------------------------------------
+# In-process: every request at every point of every prefix of a file, and of garbage
+# --------------------------------------------------------------------------------------------
+
+
+def every_answer(text: str, folder: Path, encoding: str | None = None) -> None:
+    """Ask every request of `text` at many positions; each answer must be well-formed."""
+    from stlc.lsp import (  # only with pygls
+        _Lines,
+        analyse,
+        completion_at,
+        definition_at,
+        document_symbols,
+        formatting_edits,
+        hover_at,
+        to_lsp_diagnostics,
+    )
+
+    path = str(folder / "doc.stl")
+    uri = from_fs_path(path) or path
+    analysis = analyse(text, path, (folder,))
+    n_lines = len(re.split(r"\r\n|\r|\n", text))
+    for d in to_lsp_diagnostics(analysis, uri, encoding):
+        assert 0 <= d.range.start.line <= d.range.end.line < n_lines
+    lines = text.split("\n")
+    positions = [at(row, col) for row, line in enumerate(lines)
+                 for col in (*range(0, len(line) + 2, 3), len(line))]
+    for position in [*positions, at(len(lines) + 3, 0), at(0, 10**6)]:
+        hover_at(analysis, None, position, encoding)
+        definition_at(analysis, uri, position, encoding)
+        completion_at(analysis, None, position, encoding, (folder,))
+    formatting_edits(analysis, encoding)
+    if analysis.file is not None:
+        document_symbols(analysis, _Lines.of(analysis.source, encoding, analysis.bom))
+
+
+def test_every_prefix_of_a_file_is_answered(tmp_path: Path) -> None:
+    write(tmp_path, "arm.schema.toml", SCHEMA)
+    for text in (CLEAN, BROKEN):
+        for cut in range(0, len(text) + 1, 4):
+            every_answer(text[:cut], tmp_path)
+    every_answer("\ufeff" + CLEAN.replace("\n", "\r\n") + "# 😀 é\r", tmp_path, "utf-8")
+
+
+PIECES = ["schema", "arm", "spec", "let", "const", "signal", "=", "(", ")", "[", "]", ",", "<",
+          ">", "+", "-", "*", "/", "&", "|", "!", "#", " ", "angle", "speed", "calm", "always",
+          "until", "\n", "\r", "\t", "😀", "é", "\u2028", "\x00", "\ufeff", "30 deg", "0.5",
+          "[0, 5]", "limit"]
+"""What garbage is made of: the file's words, punctuation, line ends, wide characters."""
+
+
+@settings(max_examples=150, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(st.lists(st.sampled_from(PIECES), max_size=40).map("".join))
+def test_garbage_is_answered(tmp_path: Path, text: str) -> None:
+    if not (tmp_path / "arm.schema.toml").exists():
+        write(tmp_path, "arm.schema.toml", SCHEMA)
+    every_answer(text, tmp_path)
