@@ -171,7 +171,7 @@ def figure(spec: Spec, columns: Mapping[str, np.ndarray]) -> Figure:
                             color=colour)
         units = {spec.schema[n].unit for n in names}
         ax.set_ylabel(units.pop() if len(units) == 1 else "", fontsize=8)
-        ax.legend(loc="upper left", fontsize=8, frameon=False)
+        ax.legend(loc="best", fontsize=8, framealpha=0.8)
 
     ax_rho = axes[-1]
     ax_rho.axhline(0.0, color="0.4", lw=0.8)
