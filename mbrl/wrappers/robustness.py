@@ -14,9 +14,11 @@ observation included), and whose reward is, by `reward=`:
   episode telescopes to `rho(whole episode) - rho(initial state)`; this is the one to use with
   return-maximising model-free learners (stable-baselines3, CleanRL; `examples/ppo_cartpole.py`).
 
-`info["env_reward"]` always keeps the env's own reward. STL robustness scores a whole trace, so
-each step re-evaluates the kernel on the prefix: O(T) per step, fine for episodes of hundreds
-of steps.
+`info["env_reward"]` always keeps the env's own reward. STL robustness scores a whole trace; with
+a compiled kernel the wrapper keeps a streaming monitor of its spec (`kernel.monitor(first_only=
+True)`, docs/monitor.md) and asks it for the robustness of the episode so far, so a step costs
+O(the spec's windows), whatever the episode's length. Any other function of the trace is
+re-evaluated on the whole prefix every step (O(T) a step).
 
     >>> import gymnasium as gym, stlc
     >>> from mbrl.wrappers import RobustnessWrapper
@@ -50,8 +52,9 @@ class RobustnessWrapper(gym.Wrapper[ObsType, ActType, ObsType, ActType],
 
     Args:
         env: the env to wrap; its observations pass through unchanged.
-        kernel: a compiled kernel (`stlc.compile(spec, "numpy")`), or any function from a
-            `(T, S)` float64 trace to the robustness at t = 0.
+        kernel: a compiled kernel (`stlc.compile(spec)`, any backend: the wrapper streams its
+            spec through a numpy monitor), or any function from a `(T, S)` float64 trace to
+            the robustness at t = 0 (called on the whole prefix every step).
         signals: observation -> the `(S,)` signal row in the spec's schema order.
         reward: `"env"`, `"robustness"` or `"delta"` (see the module docstring).
     """
@@ -64,6 +67,12 @@ class RobustnessWrapper(gym.Wrapper[ObsType, ActType, ObsType, ActType],
                                                  reward=reward)
         gym.Wrapper.__init__(self, env)
         self.kernel, self.signals_of, self.reward_mode = kernel, signals, reward
+        # A compiled kernel (`stlc.Kernel`) has a monitor; a plain function keeps the rows.
+        self._monitor_of: Callable[[], Any] | None = None
+        if callable(getattr(kernel, "monitor", None)) and hasattr(kernel, "spec"):
+            self._monitor_of = lambda: kernel.monitor(first_only=True)  # type: ignore[attr-defined]
+        self._monitor: Any = None
+        self._final: float | None = None  # the robustness, once no later step can change it
         self._rows: list[np.ndarray] = []
         self._last = 0.0
 
@@ -82,6 +91,10 @@ class RobustnessWrapper(gym.Wrapper[ObsType, ActType, ObsType, ActType],
 
     def robustness(self) -> float:
         """Robustness at t = 0 of the episode so far (call after `reset`)."""
+        if self._monitor is not None:
+            if self._final is not None:
+                return self._final
+            return float(self._monitor.provisional()[0])
         if not self._rows:
             raise RuntimeError("call reset() before asking for the robustness")
         return float(self.kernel(np.stack(self._rows)))
@@ -89,13 +102,17 @@ class RobustnessWrapper(gym.Wrapper[ObsType, ActType, ObsType, ActType],
     def reset(self, *, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[ObsType, dict[str, Any]]:
         obs, info = self.env.reset(seed=seed, options=options)
-        self._rows = [self._row(obs)]
+        if self._monitor_of is not None:
+            self._monitor, self._final = self._monitor_of(), None
+        else:
+            self._rows = []
+        self._record(obs)
         self._last = self.robustness()
         return obs, {**info, "robustness": self._last}
 
     def step(self, action: ActType) -> tuple[ObsType, SupportsFloat, bool, bool, dict[str, Any]]:
         obs, env_reward, terminated, truncated, info = self.env.step(action)
-        self._rows.append(self._row(obs))
+        self._record(obs)
         rho = self.robustness()
         reward: SupportsFloat
         if self.reward_mode == "robustness":
@@ -108,5 +125,11 @@ class RobustnessWrapper(gym.Wrapper[ObsType, ActType, ObsType, ActType],
         return obs, reward, terminated, truncated, {**info, "robustness": rho,
                                                     "env_reward": env_reward}
 
-    def _row(self, obs: ObsType) -> np.ndarray:
-        return np.asarray(self.signals_of(obs), dtype=np.float64).reshape(-1)
+    def _record(self, obs: ObsType) -> None:
+        row = np.asarray(self.signals_of(obs), dtype=np.float64).reshape(-1)
+        if self._monitor is None:
+            self._rows.append(row)
+            return
+        final = self._monitor.push(row[None])
+        if final.shape[0]:
+            self._final = float(final[0])

@@ -84,3 +84,34 @@ def test_robustness_before_reset_is_a_clear_error() -> None:
     env = RobustnessWrapper.for_task("cartpole")
     with pytest.raises(RuntimeError, match="reset"):
         env.robustness()
+
+
+def test_a_compiled_kernel_streams_and_gives_the_prefix_robustness() -> None:
+    """With a compiled kernel the wrapper keeps a monitor (O(the spec's windows) a step, not
+    the prefix); its robustness equals the kernel on the whole prefix, step by step, for a
+    spec with bounded and unbounded, future and past operators."""
+    import gymnasium as gym
+
+    import stlc
+
+    spec = stlc.check(stlc.parse(
+        "signal c: float\nsignal s: float\nsignal w: float\n"
+        "spec mixed = (eventually (always[0, 5] (c > 0.5)) or historically[0, 3] (w > -1))"
+        " and (s < 0.9) until[0, 30] (abs(w) < 0.5)")).spec("mixed")
+    kernel = stlc.compile(spec)
+    streamed = RobustnessWrapper(gym.make("Pendulum-v1"), kernel, signals=lambda obs: obs,
+                                 reward="delta")
+    replayed = RobustnessWrapper(gym.make("Pendulum-v1"), lambda trace: kernel(trace),
+                                 signals=lambda obs: obs, reward="delta")
+    _, a = streamed.reset(seed=3)
+    _, b = replayed.reset(seed=3)
+    assert a["robustness"] == b["robustness"]
+    held = []
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        action = rng.uniform(-2, 2, size=1).astype(np.float32)
+        _, ra, *_, a = streamed.step(action)
+        _, rb, *_, b = replayed.step(action)
+        assert a["robustness"] == b["robustness"] and ra == rb
+        held.append(streamed._monitor.buffered)
+    assert streamed._rows == [] and max(held) == held[-1] == held[50]
