@@ -6,6 +6,9 @@ What comes out: a `Trace` (`columns: dict[str, np.ndarray]`, each float64 of sha
 T >= 1), or `StlError` with one located diagnostic per problem (E0501-E0510, at most
 `MAX_ERRORS` of them); a file that cannot be read at all raises `OSError` with the operating
 system's reason (a folder, a FIFO or a device is refused as such, without reading from it).
+A CSV stream that has no end yet (`stlc monitor`) goes through `CsvRowReader` instead: bytes
+in as they arrive, each row's checked values out as soon as its line ends, the same checks
+and diagnostics, and nothing held but the line not yet ended.
 
 Formats (docs/traces.md says the same for users):
 
@@ -95,7 +98,7 @@ def read_trace(path: str | Path, schema: Schema, needed: Collection[str] = ()) -
             "E0509", f"unknown trace format `{printable(p.suffix or p.name)}`", path=str(p),
             help="give a `.csv` file (a header of signal names, a row per step) or a `.npz` "
                  "file (one 1-D array per signal)")])
-    with _open_regular(p) as f:
+    with open_regular(p) as f:
         if suffix == ".npz":
             return _read_npz(f, str(p), schema, needed)
         return read_csv(f, str(p), schema, needed)
@@ -135,7 +138,9 @@ class NotRegularFileError(OSError):
     """The trace path names a FIFO, a device or a socket; `strerror` says which."""
 
 
-def _open_regular(path: Path) -> BinaryIO:
+def open_regular(path: Path) -> BinaryIO:
+    """`path` opened for binary reading, or `OSError` if it is not a regular file
+    (`NotRegularFileError` for a FIFO, a device or a socket, `IsADirectoryError`)."""
     # stat first, so a device or FIFO is never opened (opening one can block or act); then
     # open without blocking and check again, in case the path changed in between
     _refuse_special(path, os.stat(path).st_mode)
@@ -290,17 +295,32 @@ def _fields(errors: _Errors, line: _Line, what: str) -> list[str] | None:
     return [field.strip(_BLANKS) for field in record]
 
 
-def _read_csv_text(path: str, text: str, schema: Schema, needed: Collection[str]) -> Trace:
-    errors = _Errors(path)
-    text = normalize_newlines(text)
-    source = (Source(path, text),)  # the renderer escapes what it quotes of it
-    lines = _split_lines(text)
-    if not lines:
-        errors.add("E0505", "the trace is empty: no header and no rows", None, "",
-                   "a CSV trace is a header of signal names, then one row of numbers per step")
-        errors.raise_any()
+def _is_data(line: _Line) -> bool:
+    """Whether a line holds data: not blank, not a `#` comment."""
+    body = line.text.lstrip(_BLANKS)
+    return bool(body) and body[0] != "#"
 
-    head = lines[0]
+
+@dataclass(frozen=True, slots=True)
+class _Header:
+    """The checked header of a CSV trace: what each column holds."""
+
+    line: _Line
+    names: tuple[str, ...]
+    index_col: int | None
+    time_col: int | None
+    kinds: tuple[str, ...]  # how each column's values are read: "float", "bool", ...
+    shown: tuple[str, ...]  # what diagnostics call each column
+
+    @property
+    def signal_cols(self) -> list[int]:
+        """The columns holding signals (neither the index nor `time`), in header order."""
+        return [c for c in range(len(self.names)) if c not in (self.index_col, self.time_col)]
+
+
+def _read_header(errors: _Errors, head: _Line, schema: Schema, needed: Collection[str],
+                 source: tuple[Source, ...]) -> _Header:
+    """The header line's columns, checked against the schema (raises `StlError`)."""
     names = _fields(errors, head, "the header")
     errors.raise_any(source)
     assert names is not None
@@ -326,58 +346,101 @@ def _read_csv_text(path: str, text: str, schema: Schema, needed: Collection[str]
                  else (), first_hint="; a time column must be named `time`, or have no name "
                  "if it is a step index" if named and named[0] == 0 else "")
     errors.raise_any(source)
+    kinds = tuple("float" if c in (index_col, time_col) else schema[names[c]].type
+                  for c in range(len(names)))
+    shown = tuple("the index column" if c == index_col else f"column `{TIME_COLUMN}`"
+                  if c == time_col else f"signal `{printable(names[c])}`"
+                  for c in range(len(names)))
+    return _Header(head, tuple(names), index_col, time_col, kinds, shown)
 
+
+def _no_rows(errors: _Errors, head: _Line) -> None:
+    errors.add("E0505", "the trace is empty: a header but no rows", head.span,
+               "only a header", "add one row of values per step after the header")
+
+
+def _no_header(errors: _Errors) -> None:
+    errors.add("E0505", "the trace is empty: no header and no rows", None, "",
+               "a CSV trace is a header of signal names, then one row of numbers per step")
+
+
+def _read_csv_text(path: str, text: str, schema: Schema, needed: Collection[str]) -> Trace:
+    errors = _Errors(path)
+    text = normalize_newlines(text)
+    source = (Source(path, text),)  # the renderer escapes what it quotes of it
+    lines = _split_lines(text)
+    if not lines:
+        _no_header(errors)
+        errors.raise_any()
+    header = _read_header(errors, lines[0], schema, needed, source)
     rows = lines[1:]
     if not rows:
-        errors.add("E0505", "the trace is empty: a header but no rows", head.span,
-                   "only a header", "add one row of values per step after the header")
+        _no_rows(errors, header.line)
         errors.raise_any(source)
-    kinds = ["float" if c in (index_col, time_col) else schema[names[c]].type
-             for c in range(len(names))]
-    shown = ["the index column" if c == index_col else f"column `{TIME_COLUMN}`"
-             if c == time_col else f"signal `{printable(names[c])}`" for c in range(len(names))]
-    records = _records(errors, rows, len(names))
+    values = _rows_values(errors, rows, header, schema)
     errors.raise_any(source)
+    assert values is not None
+    return Trace(path, {header.names[c]: values[:, c].copy() for c in header.signal_cols},
+                 len(rows))
+
+
+def _rows_values(errors: _Errors, rows: list[_Line], header: _Header, schema: Schema,
+                 before: int = 0, first: tuple[float, float] | None = None) -> np.ndarray | None:
+    """The values of `rows`, `(len(rows), columns)`, or None with `errors` saying why.
+
+    `before` rows came earlier in the trace (diagnostics count rows from there), and `first`
+    holds their first row's index and `time` values (the start the steps are counted from).
+    """
+    names = header.names
+    records = _records(errors, rows, len(names), before)
+    if errors.items:
+        return None
     values = np.empty((len(rows), len(names)), dtype=np.float64)
     slow: list[int] = []  # columns with a value the fast conversion refuses: find each one
     for c, column in enumerate(zip(*records, strict=True)):
-        converted = _convert(column, kinds[c])
+        converted = _convert(column, header.kinds[c])
         if converted is None:
             slow.append(c)
         else:
             values[:, c] = converted
-    for r, (line, record) in enumerate(zip(rows, records, strict=True) if slow else (), start=1):
+    for r, (line, record) in enumerate(zip(rows, records, strict=True) if slow else (),
+                                       start=before + 1):
         for c in slow:
-            value = _parse(record[c].strip(_BLANKS), kinds[c])
+            value = _parse(record[c].strip(_BLANKS), header.kinds[c])
             if isinstance(value, float):
-                values[r - 1, c] = value
+                values[r - before - 1, c] = value
             else:
                 code, message, label, help = value
                 errors.add(code, f"row {r}: " + message.format(
-                    field=printable(record[c].strip(_BLANKS)), name=shown[c]),
+                    field=printable(record[c].strip(_BLANKS)), name=header.shown[c]),
                     line.field_span(c), label, help)
         if errors.full():
             break
-    errors.raise_any(source)
+    if errors.items:
+        return None
+    index_col, time_col = header.index_col, header.time_col
     if index_col is not None:
         _check_steps(errors, values[:, index_col], rows, index_col, "the index column",
                      "stlc eval reads every row as one step: write the frame with "
                      "`df.reset_index(drop=True).to_csv(...)`, or with `index=False`; a "
-                     "first column of seconds must be named `time`")
+                     "first column of seconds must be named `time`",
+                     None if first is None else first[0], before)
     if time_col is not None:
+        start = None if first is None else first[1]
         if schema.dt is None:
             _check_steps(errors, values[:, time_col], rows, time_col, "`time`",
                          f"schema `{schema.name}` has no `dt`, so `time` counts steps; give "
-                         "the schema a `dt` to read `time` in seconds, or drop the column")
+                         "the schema a `dt` to read `time` in seconds, or drop the column",
+                         start, before)
         else:
-            _check_times(errors, values[:, time_col], rows, time_col, schema.dt)
-    errors.raise_any(source)
-    return Trace(path, {names[c]: values[:, c].copy() for c in signal_cols if c != time_col},
-                 len(rows))
+            _check_times(errors, values[:, time_col], rows, time_col, schema.dt, start, before)
+    return None if errors.items else values
 
 
-def _records(errors: _Errors, rows: list[_Line], width: int) -> list[list[str]]:
-    """Each row's fields (E0509 for bad quoting, E0503 for a row of another width).
+def _records(errors: _Errors, rows: list[_Line], width: int,
+             before: int = 0) -> list[list[str]]:
+    """Each row's fields (E0509 for bad quoting, E0503 for a row of another width); `before`
+    rows came earlier.
 
     One `csv.reader` reads every row; only when it fails, or a quoted field swallowed a line
     end, is each row read alone to say which."""
@@ -388,10 +451,10 @@ def _records(errors: _Errors, rows: list[_Line], width: int) -> list[list[str]]:
         records = []
     if len(records) != len(rows):
         records = [_fields(errors, line, f"row {r}") or []
-                   for r, line in enumerate(rows, start=1)]
+                   for r, line in enumerate(rows, start=before + 1)]
         if errors.items:
             return records
-    for r, (line, record) in enumerate(zip(rows, records, strict=True), start=1):
+    for r, (line, record) in enumerate(zip(rows, records, strict=True), start=before + 1):
         if len(record) != width:
             errors.add("E0503", f"row {r} has {len(record)} value"
                        f"{'s' if len(record) != 1 else ''}, but the header names {width} "
@@ -461,10 +524,12 @@ def _number_help(field: str) -> str:
 
 
 def _check_steps(errors: _Errors, column: np.ndarray, rows: list[_Line], col: int,
-                 shown: str, help: str) -> None:
-    """`column` must count steps: consecutive integers from its first value."""
+                 shown: str, help: str, start: float | None = None, before: int = 0) -> None:
+    """`column` must count steps: consecutive integers from its first value (or, when
+    `before` rows came earlier, from `start`, the value of the trace's first row)."""
+    first = column[0] if start is None else start
     with np.errstate(all="ignore"):  # near the largest double, `expected` may overflow
-        expected = column[0] + np.arange(column.size)
+        expected = first + (before + np.arange(column.size))
         whole = column == np.round(column)
         off = np.flatnonzero((column != expected) | ~whole)
     if off.size:
@@ -474,28 +539,234 @@ def _check_steps(errors: _Errors, column: np.ndarray, rows: list[_Line], col: in
                 "not a step number"
         else:
             message, label = (f"{shown} is {column[k]:.12g} where {expected[k]:.12g} was "
-                              f"expected (consecutive steps from {column[0]:.12g})",
+                              f"expected (consecutive steps from {first:.12g})",
                               f"expected {expected[k]:.12g}")
-        errors.add("E0510", f"row {k + 1}: {message}", rows[k].field_span(col), label,
+        errors.add("E0510", f"row {before + k + 1}: {message}", rows[k].field_span(col), label,
                    "rows must be consecutive steps (none missing, repeated or out of order); "
                    + help)
 
 
 def _check_times(errors: _Errors, column: np.ndarray, rows: list[_Line], col: int,
-                 dt: float) -> None:
-    """`column` must be `column[0] + k * dt` within `DT_TOLERANCE * dt`."""
+                 dt: float, start: float | None = None, before: int = 0) -> None:
+    """`column` must be `column[0] + k * dt` within `DT_TOLERANCE * dt` (or, when `before`
+    rows came earlier, `start + (before + k) * dt`)."""
+    first = column[0] if start is None else start
     with np.errstate(all="ignore"):  # near the largest double, `expected` may overflow
-        expected = column[0] + dt * np.arange(column.size)
+        expected = first + dt * (before + np.arange(column.size))
         tolerance = DT_TOLERANCE * dt + 4 * np.finfo(np.float64).eps * np.abs(expected)
         off = np.flatnonzero(~(np.abs(column - expected) <= tolerance))
     if off.size:
         k = int(off[0])
-        errors.add("E0510", f"row {k + 1}: `time` is {column[k]:.12g}, but steps of dt = "
-                   f"{dt:g} s from {column[0]:.12g} put this row at {expected[k]:.12g}",
+        errors.add("E0510", f"row {before + k + 1}: `time` is {column[k]:.12g}, but steps of "
+                   f"dt = {dt:g} s from {first:.12g} put this row at {expected[k]:.12g}",
                    rows[k].field_span(col), f"expected {expected[k]:.12g}",
                    "rows must be evenly spaced by the schema's `dt` (a step is missing, "
                    "repeated or out of order, or the trace was logged at another rate); drop "
                    "the `time` column to evaluate the rows as they are")
+
+
+# --------------------------------------------------------------------------------------------
+# CSV a row at a time (`stlc monitor`)
+# --------------------------------------------------------------------------------------------
+
+MAX_LINE_BYTES = 1 << 20
+"""Longest line `CsvRowReader` holds while waiting for its end (1 MiB)."""
+_NUMPY_MAGIC = (b"PK\x03\x04", b"\x93NUMPY")
+_BOM = b"\xef\xbb\xbf"
+
+
+@dataclass(frozen=True, slots=True)
+class _OneLine(Source):
+    """One line of a stream, the only one a diagnostic about it quotes (the stream itself is
+    not kept)."""
+
+    number: int = 0
+
+    def line_text(self, line: int) -> str:
+        return self.text if line == self.number else ""
+
+
+class RowsRead(NamedTuple):
+    """What `CsvRowReader` made of the bytes it was given."""
+
+    values: np.ndarray
+    """`(k, len(signals))` float64: the rows completed by these bytes, all valid."""
+    error: StlError | None
+    """What stopped the reading (the rows in `values` came before it), or None."""
+
+
+class CsvRowReader:
+    """A CSV trace read as it arrives: bytes in (`feed`, then `end`), each row's values out as
+    soon as its line is complete.
+
+    The format, the checks and the diagnostics are `read_csv`'s (docs/traces.md), with three
+    differences that let a stream be endless: there is no size limit but `MAX_LINE_BYTES` a
+    line, nothing is kept but the line not yet ended (and the first row's index and `time`),
+    and reading stops at the first bad row, with every row before it returned. Line numbers
+    and columns in diagnostics count from the start of the stream.
+    """
+
+    def __init__(self, name: str, schema: Schema, needed: Collection[str] = ()) -> None:
+        self.name, self.schema, self.needed = name, schema, needed
+        self.header: _Header | None = None
+        self.rows = 0
+        """How many rows have been returned."""
+        self.error: StlError | None = None
+        self._pending = b""  # the line not ended yet
+        self._after_cr = False  # the last line ended in `\r`: a `\n` next ends nothing
+        self._started = False  # the stream's start has been checked (magic, BOM)
+        self._lines = 0  # lines completed
+        self._chars = 0  # characters in them (with one line end each), for spans
+        self._bytes = 0  # bytes consumed before `_pending`
+        self._first: tuple[float, float] = (0.0, 0.0)  # index and `time` of the first row
+
+    @property
+    def signals(self) -> tuple[str, ...]:
+        """The signals of the columns of `RowsRead.values` (header order); () before the
+        header is read."""
+        if self.header is None:
+            return ()
+        return tuple(self.header.names[c] for c in self.header.signal_cols)
+
+    def feed(self, data: bytes) -> RowsRead:
+        """The rows whose lines `data` completes."""
+        return self._consume(data, final=False)
+
+    def end(self) -> RowsRead:
+        """The end of the stream: the last line even without a line end; E0505 for a stream
+        without rows."""
+        read = self._consume(b"", final=True)
+        if self.error is None and self.rows == 0:
+            errors = _Errors(self.name)
+            if self.header is None:
+                _no_header(errors)
+                self.error = StlError(errors.items)
+            else:
+                _no_rows(errors, self.header.line)
+                self.error = StlError(errors.items, (self._source(self.header.line),))
+            return RowsRead(read.values, self.error)
+        return read
+
+    # ----------------------------------------------------------------------------------------
+
+    def _empty(self) -> np.ndarray:
+        return np.empty((0, len(self.signals)), dtype=np.float64)
+
+    def _source(self, line: _Line) -> Source:
+        return _OneLine(self.name, line.text, line.number)
+
+    def _fail(self, code: str, message: str, line: int, column: int, help: str) -> None:
+        start = self._chars + column - 1  # `line` is the one after those completed
+        span = Span(start, start + 1, line, column, line, column + 1)
+        self.error = StlError([Diagnostic(code, message, span, "", help, path=self.name)])
+
+    def _consume(self, data: bytes, *, final: bool) -> RowsRead:
+        if self.error is not None:
+            return RowsRead(self._empty(), self.error)
+        buffer = self._pending + data
+        if buffer and self._after_cr:
+            self._after_cr = False
+            if buffer[:1] == b"\n":  # the `\n` of a `\r\n` split between two reads
+                buffer = buffer[1:]
+                self._bytes += 1
+        cut = len(buffer) if final else max(buffer.rfind(b"\n"), buffer.rfind(b"\r")) + 1
+        if not self._started and (cut or len(buffer) >= 6 or final):
+            self._started = True
+            if buffer.startswith(_NUMPY_MAGIC):
+                self.error = StlError([Diagnostic(
+                    "E0509", "the trace is a numpy file, not CSV text", path=self.name,
+                    help="a streamed trace is CSV text; evaluate `.npz` traces with "
+                         "`stlc eval`")])
+                return RowsRead(self._empty(), self.error)
+            if buffer.startswith(_BOM):
+                buffer, cut = buffer[len(_BOM):], max(0, cut - len(_BOM))
+                self._bytes += len(_BOM)
+        elif not self._started:
+            self._pending = buffer
+            return RowsRead(self._empty(), None)
+        complete, self._pending = buffer[:cut], buffer[cut:]
+        if not final:
+            self._after_cr = complete.endswith(b"\r")
+        read = self._take(self._decode(complete))
+        if self.error is None and len(self._pending) > MAX_LINE_BYTES:
+            self._fail("E0509", f"line {self._lines + 1} is longer than {MAX_LINE_BYTES:,} "
+                       "bytes", self._lines + 1, 1,
+                       "a CSV trace holds one row of numbers a line; is this the right file?")
+        return RowsRead(read.values, self.error)
+
+    def _decode(self, complete: bytes) -> list[_Line]:
+        """The lines of `complete` (which ends a line, or is the stream's last); on bytes that
+        are not UTF-8, those before the line holding them, and `self.error` set."""
+        bad: UnicodeDecodeError | None = None
+        try:
+            text = complete.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            bad = exc
+            good = max(complete.rfind(b"\n", 0, exc.start), complete.rfind(b"\r", 0, exc.start))
+            text = complete[:good + 1].decode("utf-8")
+        parts = normalize_newlines(text).split("\n")
+        if parts[-1] == "" or bad is not None:
+            parts.pop()  # what follows the last line end (nothing, or the bad line)
+        lines: list[_Line] = []
+        for part in parts:
+            self._lines += 1
+            lines.append(_Line(self._lines, self._chars, part))
+            self._chars += len(part) + 1
+        if bad is not None:
+            before = complete[len(text.encode("utf-8")):bad.start].decode("utf-8")
+            self._fail("E0509", f"trace is not UTF-8 text (byte {self._bytes + bad.start})",
+                       self._lines + 1, len(before) + 1, "save the CSV as UTF-8")
+        self._bytes += len(complete)
+        return lines
+
+    def _take(self, lines: list[_Line]) -> RowsRead:
+        """The values of the data rows among `lines` (the header first, if not read yet)."""
+        error = self.error  # a decoding error comes after these lines
+        self.error = None
+        data = [line for line in lines if _is_data(line)]
+        if self.header is None and data:
+            head, data = data[0], data[1:]
+            try:
+                self.header = _read_header(_Errors(self.name), head, self.schema,
+                                           self.needed, (self._source(head),))
+            except StlError as exc:
+                self.error = exc
+                return RowsRead(self._empty(), exc)
+        values = self._rows(data) if data else self._empty()
+        self.error = self.error or error
+        return RowsRead(values, self.error)
+
+    def _rows(self, lines: list[_Line]) -> np.ndarray:
+        """All of `lines` at once; if one is bad, one at a time up to it (`self.error`)."""
+        values = self._batch(lines)
+        if values is not None:
+            return values
+        good: list[np.ndarray] = []
+        for line in lines:
+            one = self._batch([line], report=True)
+            if one is None:
+                break
+            good.append(one)
+        return np.concatenate(good) if good else self._empty()
+
+    def _batch(self, lines: list[_Line], *, report: bool = False) -> np.ndarray | None:
+        header = self.header
+        assert header is not None
+        errors = _Errors(self.name)
+        values = _rows_values(errors, lines, header, self.schema, self.rows,
+                              self._first if self.rows else None)
+        if values is None:
+            if report:
+                self.error = StlError(errors.items, (self._source(lines[0]),))
+            return None
+        if not self.rows:
+            first = values[0]
+            self._first = (float(first[header.index_col]) if header.index_col is not None
+                           else 0.0,
+                           float(first[header.time_col]) if header.time_col is not None
+                           else 0.0)
+        self.rows += len(lines)
+        return values[:, header.signal_cols]
 
 
 # --------------------------------------------------------------------------------------------

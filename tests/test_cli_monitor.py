@@ -1,0 +1,409 @@
+"""`stlc monitor`: robustness printed step by step from a CSV stream.
+
+What it prints must be `stlc.compile(spec).signal(trace)` of the whole trace, however the
+bytes arrive; each value as soon as it is final (checked through a real process's pipes);
+bad input is a located diagnostic with the values before it kept; memory stays flat on a
+long stream.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import os
+import queue
+import signal
+import subprocess
+import sys
+import threading
+import time
+import tracemalloc
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import stlc
+import stlc.commands.monitor as monitor_command
+from stlc.cli import IOStreams, main
+from stlc.loader import load
+from stlc.monitor import Monitor
+from stlc.traces import MAX_LINE_BYTES
+
+ROOT = Path(__file__).resolve().parent.parent
+TIMEOUT = 60.0  # seconds a step of a process test may take before the test fails (no hang)
+
+SPECS = """\
+signal x: float
+signal y: float
+signal b: bool
+spec past = historically[0, 3] (x < 0.5) or once[1, 2] b
+spec ahead = eventually[0, 2] (y > 0.2) and x > -1
+spec waits = (x < 2) since[0, 4] (y > 0.4)
+spec step_on = next (x + y > 0)
+spec div = always[0, 1] (x / y > 0)
+"""
+
+
+class Trickle(io.RawIOBase):
+    """A binary stream that hands out at most `size` bytes a read (as a slow pipe does)."""
+
+    def __init__(self, data: bytes, size: int) -> None:
+        self.data, self.size, self.at = data, size, 0
+
+    def readable(self) -> bool:
+        return True
+
+    def read1(self, n: int = -1) -> bytes:
+        chunk = self.data[self.at: self.at + min(self.size, n if n >= 0 else self.size)]
+        self.at += len(chunk)
+        return chunk
+
+    read = read1  # type: ignore[assignment]
+
+
+def run(*argv: str, stdin: bytes | io.RawIOBase = b"") -> tuple[int, str, str]:
+    """`stlc ARGV...` in-process, `stdin` as standard input: (status, stdout, stderr)."""
+    out, err = io.StringIO(), io.StringIO()
+    stream = io.BytesIO(stdin) if isinstance(stdin, bytes) else stdin
+    status = main(list(argv), IOStreams(out, err, stream))  # type: ignore[arg-type]
+    return status, out.getvalue(), err.getvalue()
+
+
+@pytest.fixture
+def specs(tmp_path: Path) -> Path:
+    path = tmp_path / "specs.stl"
+    path.write_text(SPECS, encoding="utf-8")
+    return path
+
+
+def random_rows(steps: int, seed: int = 0) -> tuple[bytes, dict[str, np.ndarray]]:
+    rng = np.random.default_rng(seed)
+    columns = {"x": np.round(rng.uniform(-1.5, 2.5, steps), 3),
+               "y": np.round(rng.uniform(-0.5, 1.0, steps), 3),
+               "b": rng.integers(0, 2, steps).astype(np.float64)}
+    columns["y"][::7] = 0.0  # x / 0 makes infinities and NaN
+    columns["x"][::14] = 0.0
+    lines = ["b,x,y"] + [f"{'true' if b else 'false'},{x!r},{y!r}" for b, x, y in
+                         zip(columns["b"].tolist(), columns["x"].tolist(),
+                             columns["y"].tolist(), strict=True)]
+    return ("\n".join(lines) + "\n").encode(), columns
+
+
+def expected(path: Path, name: str, columns: dict[str, np.ndarray]) -> np.ndarray:
+    with np.errstate(all="ignore"):
+        return np.asarray(stlc.compile(load(path).spec(name)).signal(columns))
+
+
+def parse_csv(out: str) -> tuple[list[str], np.ndarray]:
+    lines = out.splitlines()
+    rows = [[float(v) for v in line.split(",")] for line in lines[1:]]
+    return lines[0].split(","), np.array(rows).reshape(len(rows), -1)
+
+
+# --------------------------------------------------------------------------------------------
+# Values
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("size", [1, 3, 64, 1 << 16])
+def test_csv_equals_the_offline_kernel_however_the_bytes_arrive(specs: Path,
+                                                                size: int) -> None:
+    data, columns = random_rows(60)
+    code, out, err = run("monitor", str(specs), stdin=Trickle(data, size))
+    assert code == 0, err
+    header, table = parse_csv(out)
+    names = ["past", "ahead", "waits", "step_on", "div"]
+    assert header == ["step", *names]
+    np.testing.assert_array_equal(table[:, 0], np.arange(60))
+    for i, name in enumerate(names, start=1):
+        np.testing.assert_array_equal(table[:, i], expected(specs, name, columns))
+    assert np.isinf(table[:, 5]).any() and np.isnan(table[:, 5]).any()  # the encodings ran
+
+
+def test_jsonl_one_object_per_step_and_spec(specs: Path) -> None:
+    data, columns = random_rows(40, seed=1)
+    code, out, err = run("monitor", str(specs), "--format", "jsonl", stdin=Trickle(data, 5))
+    assert code == 0, err
+    objects = [json.loads(line) for line in out.splitlines()]
+    assert all(set(o) == {"step", "spec", "robustness"} for o in objects)
+    assert {o["robustness"] for o in objects if isinstance(o["robustness"], str)} \
+        <= {"+inf", "-inf", "nan"}
+    for name in ("past", "ahead", "waits", "step_on", "div"):
+        mine = [o for o in objects if o["spec"] == name]
+        assert [o["step"] for o in mine] == list(range(40))
+        values = np.array([float(o["robustness"]) for o in mine])
+        np.testing.assert_array_equal(values, expected(specs, name, columns))
+
+
+def test_spec_option_and_the_shipped_demo(at_root: None) -> None:
+    data = (ROOT / "specs/traces/cartpole_demo.csv").read_bytes()
+    spec = load(ROOT / "specs/cartpole.stl").spec()
+    try:
+        Monitor(spec)
+    except NotImplementedError as exc:  # not supported by the monitor yet: a clean refusal
+        code, out, err = run("monitor", "specs/cartpole.stl", stdin=data)
+        assert code == 2 and out == ""
+        assert str(exc) in err and "Traceback" not in err
+        return
+    code, out, err = run("monitor", "specs/cartpole.stl", "--spec", "balance", stdin=data)
+    assert code == 0, err
+    header, table = parse_csv(out)
+    assert header == ["step", "balance"]
+    trace = stlc.traces.read_trace(ROOT / "specs/traces/cartpole_demo.csv", spec.schema)
+    np.testing.assert_array_equal(table[:, 1], stlc.compile(spec).signal(trace.columns))
+
+
+def test_time_and_index_columns_quoted_names_bom_crlf(tmp_path: Path) -> None:
+    spec = tmp_path / "s.stl"
+    spec.write_text("signal x: float\nsignal unread: float\n"
+                    "spec s = always[0, 2] (x > 0)\n", encoding="utf-8")
+    body = '\ufeff# made by hand\r\n,"time","x"\r\n0,5,0.5\r\n\r\n1,6,-1\r2,7,3\n# done\n3,8,2'
+    code, out, err = run("monitor", str(spec), stdin=Trickle(body.encode(), 2))
+    assert code == 0, err
+    assert out == "step,s\n0,-1.0\n1,-1.0\n2,2.0\n3,2.0\n"
+
+
+# --------------------------------------------------------------------------------------------
+# Bad input: located, the values before it kept
+# --------------------------------------------------------------------------------------------
+
+
+def test_bad_row_keeps_the_values_before_it(specs: Path) -> None:
+    data, columns = random_rows(30, seed=2)
+    lines = data.decode().splitlines(keepends=True)
+    lines[21] = "true,0.25,oops\n"  # row 21, line 22
+    code, out, err = run("monitor", str(specs), "--spec", "ahead",
+                         stdin="".join(lines).encode())
+    assert code == 1
+    _, table = parse_csv(out)
+    delay = 2  # eventually[0, 2]: the values of the first 20 - 2 steps were final
+    assert table.shape[0] == 20 - delay
+    np.testing.assert_array_equal(table[:, 1], expected(specs, "ahead", columns)[:20 - delay])
+    assert "error[E0504]: row 21: `oops` is not a number (signal `y`)" in err
+    assert " --> <stdin>:22:11\n" in err and "   ^^^^ not a number" in err
+    assert err.endswith("<stdin>: 1 error\n")
+
+
+def test_bad_row_in_a_file_names_the_file(specs: Path, tmp_path: Path) -> None:
+    trace = tmp_path / "run.csv"
+    trace.write_bytes(b"x,y,b\n1,2,0\n3,4\n")
+    code, out, err = run("monitor", str(specs), "--spec", "past", "--trace", str(trace))
+    assert code == 1 and out == "step,past\n0,-0.5\n"
+    assert f"--> {trace}:3:1" in err and "row 2 has 2 values" in err
+
+
+@pytest.mark.parametrize(("stdin", "code", "where"), [
+    (b"", "E0505", " --> <stdin>\n"),
+    (b"# only a comment\n\n", "E0505", " --> <stdin>\n"),
+    (b"x,y,b\n", "E0505", "<stdin>:1:1"),
+    (b"0.5,1,0\n0.2,3,1\n", "E0502", "<stdin>:1:1"),
+    (b"x,zed\n1,2\n", "E0502", "<stdin>:1:3"),
+    (b"y,b\n1,0\n", "E0501", "<stdin>:1:1"),
+    (b"x,y,b\n1,2,3\n", "E0504", "<stdin>:2:5"),
+    (b"x,y,b\n1,inf,0\n", "E0506", "<stdin>:2:3"),
+    (b"x,y,b\n1,2,0\n1,\"2,0\n", "E0509", "<stdin>:3:1"),
+    (b"x,y,b\n1,2,0\n1,\x002,0\n", "E0504", "<stdin>:3:3"),
+    (b"x,y,b\n1,2,0\n1,2\xff\xfe,0\n", "E0509", "<stdin>:3:4"),
+    (bytes(range(256)) * 8, "E0502", "<stdin>:1:1"),
+    (b"\xff\xfe\x00g\x00a\x00r\n", "E0509", "<stdin>:1:1"),
+    (b"PK\x03\x04\x14\x00\x00\x00", "E0509", "<stdin>"),
+    (b"x,y,b\n" + b"1" * (MAX_LINE_BYTES + 10), "E0509", "<stdin>:2:1"),
+    (b"time,x,y,b\n0,1,2,0\n1,1,2,0\n3,1,2,0\n", "E0510", "<stdin>:4:1"),
+    (b",x,y,b\n0,1,2,0\n2,1,2,0\n", "E0510", "<stdin>:3:1"),
+])
+def test_hostile_input_is_located_never_a_traceback(specs: Path, stdin: bytes, code: str,
+                                                    where: str) -> None:
+    status, out, err = run("monitor", str(specs), "--spec", "past", stdin=Trickle(stdin, 4096))
+    assert status == 1, err
+    assert f"error[{code}]" in err and where in err
+    assert "Traceback" not in err and "internal error" not in err
+    assert out.startswith("step,past\n")
+
+
+def test_unsupported_operator_is_a_clean_refusal(specs: Path,
+                                                 monkeypatch: pytest.MonkeyPatch) -> None:
+    def refuse(spec: object) -> Monitor:
+        raise NotImplementedError("the streaming monitor does not support `until` yet")
+
+    monkeypatch.setattr(monitor_command, "Monitor", refuse)
+    code, out, err = run("monitor", str(specs), stdin=b"x,y,b\n1,2,0\n")
+    assert code == 2 and out == ""
+    assert err.startswith("error: spec `past` cannot be monitored: the streaming monitor "
+                          "does not support `until` yet;")
+    assert err.count("\n") == 1
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["--follow"], "--follow needs --trace PATH"),
+    (["--trace", "-", "--follow"], "--follow needs --trace PATH"),
+    (["--idle-timeout", "1"], "--idle-timeout needs --follow"),
+    (["--spec", "nope"], "has no spec `nope`"),
+    (["--trace", "missing.csv"], "cannot read `missing.csv`: No such file or directory"),
+    (["--trace", "."], "cannot read `.`: Is a directory"),
+])
+def test_usage_errors(specs: Path, argv: list[str], message: str,
+                      monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(specs.parent)
+    code, out, err = run("monitor", str(specs), *argv)
+    assert code == 2 and message in err and out == ""
+
+
+# --------------------------------------------------------------------------------------------
+# Streaming: a real process, its pipes, a file being appended to
+# --------------------------------------------------------------------------------------------
+
+
+def spawn(*argv: str) -> subprocess.Popen[str]:
+    env = {**os.environ, "NO_COLOR": "1", "PYTHONUNBUFFERED": "0"}
+    return subprocess.Popen([sys.executable, "-m", "stlc.cli", "monitor", *argv], text=True,
+                            stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, env=env, cwd=ROOT)
+
+
+def line_reader(stream: object) -> Callable[[], str]:
+    """A `readline` for `stream` that fails the test after `TIMEOUT` instead of hanging."""
+    lines: queue.Queue[str] = queue.Queue()
+    threading.Thread(target=lambda: [lines.put(line) for line in stream],  # type: ignore
+                     daemon=True).start()
+
+    def readline() -> str:
+        try:
+            return lines.get(timeout=TIMEOUT)
+        except queue.Empty:
+            pytest.fail("no line came back from the monitor")
+
+    return readline
+
+
+def test_a_process_prints_each_value_before_the_next_row_is_sent(specs: Path) -> None:
+    data, columns = random_rows(12, seed=3)
+    header, *rows = data.decode().splitlines(keepends=True)
+    process = spawn(str(specs), "--spec", "ahead", "--format", "jsonl")
+    assert process.stdin is not None and process.stdout is not None
+    readline = line_reader(process.stdout)
+    process.stdin.write(header)
+    delay = 2
+    got: list[dict[str, object]] = []
+    for t, row in enumerate(rows):
+        process.stdin.write(row)
+        process.stdin.flush()
+        if t >= delay:  # the value of step t - delay is final now, and must come back now
+            got.append(json.loads(readline()))
+            assert got[-1]["step"] == t - delay
+    process.stdin.close()
+    got += [json.loads(readline()) for _ in range(delay)]
+    assert process.wait(TIMEOUT) == 0
+    values = np.array([float(o["robustness"]) for o in got])  # type: ignore[arg-type]
+    np.testing.assert_array_equal(values, expected(specs, "ahead", columns))
+
+
+def test_follow_reads_what_is_appended_until_idle(specs: Path, tmp_path: Path) -> None:
+    data, columns = random_rows(30, seed=4)
+    lines = data.decode().splitlines(keepends=True)
+    trace = tmp_path / "growing.csv"
+    trace.write_text(lines[0] + lines[1] + lines[2][:3], encoding="utf-8")  # a row half done
+    out, err = io.StringIO(), io.StringIO()
+    failed: list[str] = []
+
+    def append() -> None:
+        # Each batch is appended only once the monitor printed the rows before it, so the
+        # monitor must have been waiting at the end of the file.
+        with trace.open("a", encoding="utf-8") as f:
+            f.write(lines[2][3:])  # the rest of the half-written row
+            f.flush()
+            for start, end in ((3, 12), (12, 21), (21, len(lines))):
+                deadline = time.monotonic() + TIMEOUT
+                while out.getvalue().count("\n") < start:  # the header, steps 0..start - 2
+                    if time.monotonic() > deadline:
+                        failed.append(f"the monitor did not print step {start - 2}")
+                        return
+                    time.sleep(0.01)
+                f.write("".join(lines[start:end]))
+                f.flush()
+
+    writer = threading.Thread(target=append, daemon=True)
+    writer.start()
+    code = main(["monitor", str(specs), "--spec", "waits", "--trace", str(trace), "--follow",
+                 "--idle-timeout", "2"], IOStreams(out, err, io.BytesIO()))
+    writer.join(TIMEOUT)
+    assert not failed and code == 0, (failed, err.getvalue())
+    _, table = parse_csv(out.getvalue())
+    np.testing.assert_array_equal(table[:, 1], expected(specs, "waits", columns))
+
+
+def test_follow_ends_on_sigterm_and_closes_the_trace(specs: Path, tmp_path: Path) -> None:
+    trace = tmp_path / "log.csv"
+    trace.write_text("x,y,b\n0.1,0.3,0\n0.2,0.1,1\n", encoding="utf-8")
+    process = spawn(str(specs), "--spec", "ahead", "--trace", str(trace), "--follow")
+    assert process.stdout is not None
+    readline = line_reader(process.stdout)
+    assert readline() == "step,ahead\n"
+    with trace.open("a", encoding="utf-8") as f:
+        f.write("0.3,0.5,0\n")
+    assert readline() == "0,0.3\n"  # final once step 2 arrived
+    process.send_signal(signal.SIGTERM)
+    assert process.wait(TIMEOUT) == 0
+    assert [readline(), readline()] == ["1,0.3\n", "2,0.3\n"]  # closed: windows clipped
+
+
+# --------------------------------------------------------------------------------------------
+# Memory
+# --------------------------------------------------------------------------------------------
+
+
+class Rows(io.RawIOBase):
+    """An endless-looking stream of `steps` generated rows, never held whole."""
+
+    def __init__(self, steps: int) -> None:
+        self.rows = self._rows(steps)
+        self.buffer = b""
+
+    @staticmethod
+    def _rows(steps: int) -> Iterator[bytes]:
+        yield b"x,y,b\n"
+        for start in range(0, steps, 500):
+            yield "".join(f"{math.sin(t):.4f},{math.cos(t):.4f},{t % 2}\n"
+                          for t in range(start, min(steps, start + 500))).encode()
+
+    def readable(self) -> bool:
+        return True
+
+    def read1(self, n: int = -1) -> bytes:
+        if not self.buffer:
+            self.buffer = next(self.rows, b"")
+        chunk, self.buffer = self.buffer[:n], self.buffer[n:]
+        return chunk
+
+    read = read1  # type: ignore[assignment]
+
+
+class Count(io.StringIO):
+    """A stdout that counts lines and keeps none."""
+
+    lines = 0
+
+    def write(self, text: str) -> int:
+        self.lines += text.count("\n")
+        return len(text)
+
+
+def peak_memory(specs: Path, steps: int) -> int:
+    out = Count()
+    tracemalloc.start()
+    try:
+        code = main(["monitor", str(specs), "--spec", "waits"],
+                    IOStreams(out, io.StringIO(), Rows(steps)))  # type: ignore[arg-type]
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert code == 0 and out.lines == steps + 1
+    return peak
+
+
+def test_memory_does_not_grow_with_the_stream(specs: Path) -> None:
+    peak_memory(specs, 100)  # first runs import and cache what later runs reuse
+    small, large = peak_memory(specs, 4_000), peak_memory(specs, 40_000)
+    assert large < small * 1.25 + (64 << 10), (small, large)
