@@ -563,6 +563,11 @@ class StlLanguageServer(LanguageServer):
         except Exception:
             sys.stderr.write(message + "\n")
 
+    def report_server_error(self, error: Exception, source: Any) -> None:
+        """pygls's own errors (a message it cannot read, a document it does not hold): to the
+        log, not a pop-up."""
+        self.log(f"stlc: {type(error).__name__}: {error}")
+
     # analysis --------------------------------------------------------------------------------
     async def current(self, uri: str) -> Analysis | None:
         """The analysis of the open document's present text: the one a waiting check is

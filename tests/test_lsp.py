@@ -11,6 +11,7 @@ import asyncio
 import io
 import json
 import re
+import subprocess
 import sys
 from collections.abc import AsyncIterator, Sequence
 from pathlib import Path
@@ -333,6 +334,10 @@ async def test_hover(client: LanguageClient, tmp_path: Path) -> None:
     nothing = await client.text_document_hover_async(lsp.HoverParams(
         lsp.TextDocumentIdentifier(uri), position_of(CLEAN, "always")))
     assert nothing is None
+    # an unsaved new file names a shipped schema
+    untitled, text = "untitled:Untitled-1", "schema cartpole\nspec s = always (abs(x) < 1)\n"
+    assert await open_and_wait(client, untitled, text) == []
+    assert "cart position" in await hover(client, untitled, position_of(text, "x"))
 
 
 @in_session
@@ -413,6 +418,45 @@ async def test_document_symbols(client: LanguageClient, tmp_path: Path) -> None:
     safe = next(s for s in symbols if s.name == "safe")
     assert isinstance(safe, lsp.DocumentSymbol)
     assert safe.selection_range.start == position_of(CLEAN, "safe")
+
+
+def test_unreadable_messages_are_logged_not_fatal() -> None:
+    """Raw bytes on the server's stdin: garbage, a change to a document never opened, a
+    request whose params are of the wrong types; the server answers what it can, logs the
+    rest (no pop-ups) and exits 0 after `shutdown` and `exit`."""
+
+    def frame(message: object) -> bytes:
+        body = message if isinstance(message, bytes) else json.dumps(message).encode()
+        return b"Content-Length: %d\r\n\r\n" % len(body) + body
+
+    nowhere = {"uri": "file:///nowhere/a.stl"}
+    messages: list[object] = [
+        b"this is not json",
+        {"jsonrpc": "2.0", "id": 1, "method": "initialize",
+         "params": {"capabilities": {}, "processId": None}},
+        {"jsonrpc": "2.0", "method": "initialized", "params": {}},
+        {"jsonrpc": "2.0", "method": "textDocument/didChange",
+         "params": {"textDocument": {**nowhere, "version": 2},
+                    "contentChanges": [{"text": "spec"}]}},
+        {"jsonrpc": "2.0", "id": 2, "method": "textDocument/hover",
+         "params": {"textDocument": nowhere, "position": {"line": 0, "character": 0}}},
+        {"jsonrpc": "2.0", "id": 3, "method": "textDocument/hover",
+         "params": {"textDocument": {"uri": 5}, "position": "here"}},
+        {"jsonrpc": "2.0", "id": 4, "method": "shutdown"},
+        {"jsonrpc": "2.0", "method": "exit"},
+    ]
+    done = subprocess.run([sys.executable, "-m", "stlc.cli", "lsp"],
+                          input=b"".join(frame(m) for m in messages), capture_output=True,
+                          timeout=120, check=False)
+    assert done.returncode == 0
+    replies = [json.loads(part.split(b"\r\n\r\n", 1)[1])
+               for part in done.stdout.split(b"Content-Length: ")[1:]]
+    answered = {r["id"]: r for r in replies if "id" in r}
+    assert "capabilities" in answered[1]["result"]
+    assert answered[2]["result"] is None and answered[4]["result"] is None
+    assert not [r for r in replies if r.get("method") == "window/showMessage"]
+    logged = [r["params"]["message"] for r in replies if r.get("method") == "window/logMessage"]
+    assert len(logged) >= 2
 
 
 # --------------------------------------------------------------------------------------------
