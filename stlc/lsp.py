@@ -53,7 +53,7 @@ from pygls.uris import from_fs_path, to_fs_path
 from stlc import __version__, ast, ir
 from stlc.checker import check
 from stlc.diagnostics import Diagnostic, Source, StlError
-from stlc.fmt import format_source
+from stlc.fmt import format_number, format_source
 from stlc.parser import parse
 from stlc.program import Program
 from stlc.schema import Schema, Signal, available_schemas, find_schema
@@ -270,7 +270,7 @@ def _file_range(path: str, span: ast.Span, encoding: str | None) -> lsp.Range:
     return _Lines.of("\n".join(_editor_lines(_read_text(path))), encoding).range(span)
 
 
-def schema_diagnostics(path: str, uri: str, encoding: str | None) -> list[lsp.Diagnostic]:
+def schema_diagnostics(path: str, encoding: str | None) -> list[lsp.Diagnostic]:
     """What is wrong with a schema file on disk, for its own document."""
     try:
         Schema.load(path)
@@ -385,14 +385,29 @@ def hover_text(analysis: Analysis, name: str) -> str | None:
         if isinstance(decl, ast.ConstDecl):
             value = const_value(name, _declarations(analysis.file))
             if value is not None:
-                shown = format(value, ".17g") if not float(value).is_integer() else _number(value)
+                shown = format_number(value) if math.isfinite(value) else str(value)
                 text += f"\n\nconst `{name}` = `{shown}`"
                 if _uses_angle(decl.value):
                     text += " (radians)"
         return text
     found = _signal(analysis, name)
     if found is None:
-        return None
+        schema = analysis.schema
+        if schema is None or analysis.schema_ref is None or name != analysis.schema_ref.name:
+            return None
+        parts = [f"```stl\nschema {schema.name}\n```"]
+        if schema.description:
+            parts.append(schema.description)
+        facts = [f"{len(schema.signals)} signals: "
+                 + ", ".join(f"`{n}`" for n in schema.names[:12])
+                 + (", ..." if len(schema.names) > 12 else "")]
+        if schema.env:
+            facts.append(f"environment `{schema.env}`")
+        if schema.dt is not None:
+            facts.append(f"dt = {_number(schema.dt)} s")
+        facts.append(f"`{schema.path}`")
+        parts.append(" · ".join(facts))
+        return "\n\n".join(parts)
     signal, schema = found
     parts = [f"```stl\nsignal {signal.name}: {signal.type}\n```"]
     if signal.description:
@@ -484,6 +499,10 @@ def definition_at(analysis: Analysis, uri: str, position: lsp.Position,
     decl = _declarations(analysis.file).get(name)
     if decl is not None and not isinstance(decl, ast.SchemaRef):
         return lsp.Location(uri, lines.range(decl.name_span))
+    ref = analysis.schema_ref
+    if schema is not None and schema.path and ref is not None and name == ref.name:
+        top = lsp.Position(0, 0)
+        return lsp.Location(from_fs_path(schema.path) or schema.path, lsp.Range(top, top))
     return None
 
 
@@ -611,7 +630,7 @@ class StlLanguageServer(LanguageServer):
                 path = to_fs_path(uri)
                 if path:
                     diagnostics = await asyncio.get_running_loop().run_in_executor(
-                        self.checker_thread, schema_diagnostics, path, uri, self.encoding)
+                        self.checker_thread, schema_diagnostics, path, self.encoding)
                     self.publish(uri, diagnostics, version)
                 return
             path, search = self.search_for(uri)

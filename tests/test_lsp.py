@@ -328,7 +328,9 @@ async def test_hover(client: LanguageClient, tmp_path: Path) -> None:
                  "schema `arm`"):
         assert part in signal
     const = await hover(client, uri, position_of(CLEAN, "limit", 1))
-    assert "const limit = 30 deg" in const and "0.5235987755982988" in const
+    assert "const limit = 30 deg" in const and "`0.5235987755982988` (radians)" in const
+    schema = await hover(client, uri, position_of(CLEAN, "arm"))
+    assert "2 signals: `angle`, `speed`" in schema and "dt = 0.1 s" in schema
     let = await hover(client, uri, position_of(CLEAN, "calm", 1))
     assert "let calm = speed < 0.5" in let
     nothing = await client.text_document_hover_async(lsp.HoverParams(
@@ -352,6 +354,8 @@ async def test_definition(client: LanguageClient, tmp_path: Path) -> None:
         assert isinstance(found, lsp.Location)
         return found
 
+    schema = await definition(position_of(CLEAN, "arm"))
+    assert schema == lsp.Location(schema_uri, lsp.Range(at(0, 0), at(0, 0)))
     let = await definition(position_of(CLEAN, "calm", 1))
     assert let.uri == uri
     assert let.range == lsp.Range(position_of(CLEAN, "calm"), at(2, len("let calm")))
