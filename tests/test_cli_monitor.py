@@ -334,6 +334,25 @@ def test_follow_reads_what_is_appended_until_idle(specs: Path, tmp_path: Path) -
     np.testing.assert_array_equal(table[:, 1], expected(specs, "waits", columns))
 
 
+def test_follow_refuses_a_file_truncated_under_it(specs: Path, tmp_path: Path) -> None:
+    trace = tmp_path / "log.csv"
+    trace.write_text("x,y,b\n0.1,0.3,0\n0.2,0.1,1\n", encoding="utf-8")
+    out, err = io.StringIO(), io.StringIO()
+
+    def truncate() -> None:
+        deadline = time.monotonic() + TIMEOUT
+        while out.getvalue().count("\n") < 3 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        trace.write_text("x,y,b\n", encoding="utf-8")
+
+    threading.Thread(target=truncate, daemon=True).start()
+    code = main(["monitor", str(specs), "--spec", "past", "--trace", str(trace), "--follow",
+                 "--idle-timeout", "30"], IOStreams(out, err, io.BytesIO()))
+    assert code == 2 and out.getvalue() == "step,past\n0,0.4\n1,0.3\n"
+    assert err.getvalue() == f"error: cannot read `{trace}`: it was truncated while it was " \
+        "followed (start again to monitor the new content)\n"
+
+
 def test_follow_ends_on_sigterm_and_closes_the_trace(specs: Path, tmp_path: Path) -> None:
     trace = tmp_path / "log.csv"
     trace.write_text("x,y,b\n0.1,0.3,0\n0.2,0.1,1\n", encoding="utf-8")

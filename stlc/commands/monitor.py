@@ -28,6 +28,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import os
 import signal
 import time
 from collections.abc import Iterator
@@ -209,6 +210,9 @@ def _chunks(stream: BinaryIO, stop: _Stop | None,
             continue
         if stop is None or stop.requested:
             return
+        if os.fstat(stream.fileno()).st_size < stream.tell():
+            raise OSError(None, "it was truncated while it was followed (start again to "
+                          "monitor the new content)")
         wait = POLL_SECONDS
         if idle_timeout is not None:
             left = idle_timeout - (time.monotonic() - idle_since)
