@@ -13,9 +13,9 @@ What comes out: LSP messages on standard output:
   again when a `.schema.toml` changes (`workspace/didChangeWatchedFiles`, which the server
   registers for when the client allows, or a schema document saved in the editor);
 - hover: a signal's type, unit, bounds and description from its schema, a const's value, the
-  text of a let's (or spec's) definition;
+  text of a let's (or spec's) definition, the schema's description and signals;
 - go to definition: a let, const or spec to its declaration, a signal to its line in the
-  schema file (or to its `signal` line);
+  schema file (or to its `signal` line), the schema's name to its file;
 - completion: signals, consts, lets, keywords, functions and units (schema names after
   `schema`, signal types after `signal x:`);
 - formatting: `stlc fmt`'s output as one edit of the whole document (no edit when the file
