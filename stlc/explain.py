@@ -36,7 +36,7 @@ arithmetic that made it when the definition reads it).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any, Literal, TypeAlias
 
@@ -270,7 +270,15 @@ def _pick_sides(node: ast.Node, value: float,
         text = f"NaN from the {found[0][1]} side"
     else:
         text = why.format(found[0][1])
-    return _Go(tuple(c for c, _ in found), text)
+    return _Go(_distinct(c for c, _ in found), text)
+
+
+def _distinct(candidates: Iterable[Candidate]) -> tuple[Candidate, ...]:
+    """Each candidate once: `a and a` built from one node has one candidate, not two."""
+    seen: dict[tuple[int, int, bool], Candidate] = {}
+    for c in candidates:
+        seen.setdefault((id(c.node), c.step, c.negated), c)
+    return tuple(seen.values())
 
 
 def _iff(node: ast.Node, a: ast.Node, b: ast.Node, t: int, value: float,
@@ -287,7 +295,7 @@ def _iff(node: ast.Node, a: ast.Node, b: ast.Node, t: int, value: float,
     if not found:
         return _unattributed(value)
     text = found[0][1] if len(found) == 1 else f"{found[0][1]} (tied)"
-    return _Go(tuple(c for c, _ in found), ("NaN: " if math.isnan(value) else "") + text)
+    return _Go(_distinct(c for c, _ in found), ("NaN: " if math.isnan(value) else "") + text)
 
 
 def _window(node: ast.Node, operand: ast.Node, first: int, stop: int, value: float,
@@ -301,8 +309,7 @@ def _window(node: ast.Node, operand: ast.Node, first: int, stop: int, value: flo
         return _unattributed(value)
     what = "NaN" if math.isnan(value) else f"the {word}"
     return _Go(tuple(Candidate(operand, int(s)) for s in where[:MAX_TIES + 1]),
-               f"{what} over steps {first}..{stop}, at step {where[0]}"
-               + _tie_note(where.size), int(where.size))
+               f"{what} over steps {first}..{stop}, at step {where[0]}", int(where.size))
 
 
 def _witness(node: ast.Until | ast.Release | ast.Since, f: ast.Node, g: ast.Node, t: int,
@@ -336,14 +343,14 @@ def _witness(node: ast.Until | ast.Release | ast.Since, f: ast.Node, g: ast.Node
                   for u in np.flatnonzero(_attains(part, value))[:MAX_TIES + 1]]
         if len(found) > MAX_TIES:
             break
-    if not found:
+    chosen = _distinct(found)  # witnesses share the steps of f before them
+    if not chosen:
         return _unattributed(value)
     s = int(witnesses[0])
-    which = "right side" if found[0].node is g and found[0].step == s else \
-        f"left side at step {found[0].step}"
+    which = "right side" if chosen[0].node is g and chosen[0].step == s else \
+        f"left side at step {chosen[0].step}"
     kind = "NaN" if math.isnan(value) else "the witness"
-    return _Go(tuple(found), f"{kind} over steps {first}..{stop} is step {s}: the {which}"
-               + _tie_note(len(found)))
+    return _Go(chosen, f"{kind} over steps {first}..{stop} is step {s}: the {which}")
 
 
 def _empty(node: ast.Node, t: int, steps: int, is_min: bool) -> _Stop:
@@ -356,13 +363,6 @@ def _empty(node: ast.Node, t: int, steps: int, is_min: bool) -> _Stop:
 def _unattributed(value: float) -> _Stop:
     return _Stop("unattributed", f"no argument attains {_number(value)} (a NaN the kernel "
                                  "reads but the definition does not)")
-
-
-def _tie_note(count: int) -> str:
-    if count <= 1:
-        return ""
-    more = "" if count <= MAX_TIES + 1 else " or more"
-    return f" ({count}{more} candidates tie)"
 
 
 # --------------------------------------------------------------------------------------------

@@ -61,6 +61,15 @@ def check_invariant(e: Explanation, trace: np.ndarray) -> None:
         for link in e.chain:  # every sub-formula's kernel value is its definition's value
             assert rho(link.node, mapping, steps, link.step) == pytest.approx(
                 link.value, rel=1e-9, abs=1e-9)
+            for tie in link.ties:  # and every tie listed attains it too
+                tied = rho(tie.node, mapping, steps, tie.step)
+                assert (-tied if tie.negated else tied) == pytest.approx(link.value)
+    for link, below in zip(e.chain, e.chain[1:], strict=False):
+        # the ties are the other candidates: each once, and not the one followed
+        keys = [(id(c.node), c.step, c.negated) for c in link.ties]
+        assert len(keys) == len(set(keys))
+        assert (id(below.node), below.step, below.sign != link.sign) not in keys
+        assert link.tied >= len(link.ties)
     json.dumps(to_json(e), allow_nan=False)  # always valid JSON
     assert render_text_explanation(e).startswith("prop: ρ = ")
 
@@ -143,6 +152,10 @@ def test_until_names_the_witness_or_the_left_side_before_it() -> None:
     assert e.robustness == 0.25 and (e.leaf.node, e.leaf.step) == (formula.left, 1)
     e = explained(formula, trace_of([0.0, 0.0, 0.0], [1.0, 1.0, -0.5]), 0)
     assert e.robustness == 0.5 and (e.leaf.node, e.leaf.step) == (formula.right, 2)
+    # witnesses 0 and 1 tie through g, and 2 and 3 both through f at step 1: listed once
+    e = explained(formula, trace_of([0.5, 2.0, 1.0, 0.0], [1.0, 1.0, -0.5, 0.0]), 0)
+    assert e.robustness == -1.0 and (e.leaf.node, e.leaf.step) == (formula.right, 0)
+    assert [(c.node, c.step) for c in e.chain[0].ties] == [(formula.right, 1), (formula.left, 1)]
 
 
 def test_since_looks_back() -> None:
