@@ -43,7 +43,7 @@ import math  # noqa: E402
 import platform  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
-from collections.abc import Callable, Sequence  # noqa: E402
+from collections.abc import Sequence  # noqa: E402
 from dataclasses import asdict, dataclass  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
@@ -249,6 +249,8 @@ class Row:
     """Samples timed, all streams together."""
     seconds: float
     """Best of the rounds: wall time of the timed pushes (or updates)."""
+    cpu_seconds: float
+    """The CPU time of that round (less than `seconds` when other processes took the core)."""
     values: str = ""
     ratio: float | None = None
     """rtamt's µs a sample over this row's (rtamt rows: None)."""
@@ -258,32 +260,51 @@ class Row:
         return self.seconds / self.samples * 1e6
 
     @property
+    def cpu_us_per_sample(self) -> float:
+        return self.cpu_seconds / self.samples * 1e6
+
+    @property
     def us_per_push(self) -> float:
         return self.seconds / (self.samples / (self.streams * self.chunk)) * 1e6
 
 
-def time_rtamt(work: Workload, trace: np.ndarray, steps: int, rounds: int,
-               clock: Callable[[], float]) -> tuple[float, list[float], int]:
-    """Best seconds for `steps` updates of rtamt's online monitor after a warm-up, its
-    outputs (warm-up included) and its horizon. Inputs are made rtamt's `(name, value)`
+def _now() -> tuple[float, float]:
+    return time.perf_counter(), time.process_time()
+
+
+def _since(start: tuple[float, float]) -> tuple[float, float]:
+    wall, cpu = _now()
+    return wall - start[0], cpu - start[1]
+
+
+Seconds = tuple[float, float]
+"""(wall, CPU) seconds of one timed run: `time.perf_counter`, `time.process_time`."""
+
+
+def time_rtamt(work: Workload, trace: np.ndarray, steps: int,
+               rounds: int) -> tuple[Seconds, list[float], int]:
+    """Best (by wall time) seconds for `steps` updates of rtamt's online monitor after a
+    warm-up, its outputs (warm-up included) and its horizon. Inputs are made rtamt's `(name, value)`
     pairs untimed, the favourable choice for it."""
     warm = warm_steps(work, 1)
     rows = [[("x", x), ("y", y)] for x, y in trace[: warm + steps].tolist()]
-    best, outputs, horizon = math.inf, [], 0
+    best, outputs, horizon = (math.inf, math.inf), [], 0
     for _ in range(rounds):
         spec, horizon = rtamt_online_spec(work.spec.formula)
         outputs = [float(spec.update(t, rows[t])) for t in range(warm)]
-        start = clock()
+        start = _now()
         timed = [spec.update(t, rows[t]) for t in range(warm, warm + steps)]
-        best = min(best, clock() - start)
+        best = min(best, _since(start))
         outputs += [float(v) for v in timed]
     return best, outputs, horizon
 
 
 def time_stlc(work: Workload, trace: np.ndarray, mode: Mode, rounds: int,
-              clock: Callable[[], float]) -> tuple[float, np.ndarray, int]:
-    """Best seconds for `mode.steps` steps pushed in `mode.chunk`s after a warm-up, the
-    values returned `(streams, m)` (warm-up included) and the steps pushed."""
+              profiler: Any = None) -> tuple[Seconds, np.ndarray, int]:
+    """Best (by wall time) seconds for `mode.steps` steps pushed in `mode.chunk`s after a
+    warm-up, the values returned `(streams, m)` (warm-up included) and the steps pushed.
+    The chunks are made contiguous arrays untimed (what a producer hands over); `profiler`
+    (a `cProfile.Profile`), when given, runs during the timed pushes only."""
     warm = warm_steps(work, mode.chunk)
     total = warm + mode.steps
     data = trace[: mode.streams, :total]
@@ -294,13 +315,17 @@ def time_stlc(work: Workload, trace: np.ndarray, mode: Mode, rounds: int,
     spec = work.spec
     batch = None if mode.streams == 1 else mode.streams
     first = warm // mode.chunk
-    best, values = math.inf, np.empty((mode.streams, 0))
+    best, values = (math.inf, math.inf), np.empty((mode.streams, 0))
     for _ in range(rounds):
         mon = stlc.monitor(spec, batch=batch)
         out = [mon.push(c) for c in chunks[:first]]
-        start = clock()
+        if profiler is not None:
+            profiler.enable()
+        start = _now()
         timed = [mon.push(c) for c in chunks[first:]]
-        best = min(best, clock() - start)
+        best = min(best, _since(start))
+        if profiler is not None:
+            profiler.disable()
         values = np.concatenate([np.atleast_2d(v) for v in out + timed], axis=-1)
     return best, values, total
 
@@ -314,19 +339,18 @@ def compare(ours: np.ndarray, theirs: np.ndarray) -> str:
     return f"ok ({ours.size:,} values)"
 
 
-def run_workload(work: Workload, size: Sizes, rounds: int,
-                 clock: Callable[[], float]) -> list[Row]:
+def run_workload(work: Workload, size: Sizes, rounds: int) -> list[Row]:
     longest = max(warm_steps(work, m.chunk) + m.steps for m in size.modes)
     streams = max(m.streams for m in size.modes)
     trace = waves(np.random.default_rng([SEED, work.window, len(work.family)]), streams,
                   max(longest, warm_steps(work, 1) + size.rtamt_steps))
-    seconds, theirs, horizon = time_rtamt(work, trace[0], size.rtamt_steps, rounds, clock)
+    (wall, cpu), theirs, horizon = time_rtamt(work, trace[0], size.rtamt_steps, rounds)
     reference = Row(work.key, work.family, work.window, "rtamt", "1 x 1 (update)", 1, 1,
-                    size.rtamt_steps, seconds, f"horizon {horizon}")
+                    size.rtamt_steps, wall, cpu, f"horizon {horizon}")
     rows = [reference]
     kernel = stlc.compile(work.spec)
     for mode in size.modes:
-        seconds, ours, total = time_stlc(work, trace, mode, rounds, clock)
+        (wall, cpu), ours, total = time_stlc(work, trace, mode, rounds)
         offline = kernel.signal(trace[: mode.streams, :total])[:, : ours.shape[1]]
         check = "= Kernel.signal " + compare(ours, offline)
         if mode.streams == 1:
@@ -335,7 +359,7 @@ def run_workload(work: Workload, size: Sizes, rounds: int,
             check = "= rtamt " + compare(ours[0, :n], np.array(theirs[horizon: horizon + n])) \
                 + "; " + check
         row = Row(work.key, work.family, work.window, "stlc", mode.label, mode.streams,
-                  mode.chunk, mode.streams * mode.steps, seconds, check)
+                  mode.chunk, mode.streams * mode.steps, wall, cpu, check)
         row.ratio = reference.us_per_sample / row.us_per_sample
         rows.append(row)
     return rows
@@ -368,11 +392,13 @@ def format_rate(per_s: float) -> str:
 
 
 def table(rows: Sequence[Row]) -> str:
-    lines = ["| workload | monitor | streams x samples a push | µs / sample | samples / s "
-             "| µs / push | rtamt / stlc | values |", "|---|---|---|---|---|---|---|---|"]
+    lines = ["| workload | monitor | streams x samples a push | µs / sample | (CPU) "
+             "| samples / s | µs / push | rtamt / stlc | values |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         ratio = "1" if r.ratio is None else f"{r.ratio:,.1f}"
         lines.append(f"| {r.workload} | {r.monitor} | {r.mode} | {format_us(r.us_per_sample)} "
+                     f"| {format_us(r.cpu_us_per_sample)} "
                      f"| {format_rate(1e6 / r.us_per_sample)} | {format_us(r.us_per_push)} "
                      f"| {ratio} | {r.values} |")
     return "\n".join(lines)
@@ -432,11 +458,10 @@ def profile(key: str, quick: bool) -> str:
         trace = waves(np.random.default_rng(SEED), mode.streams,
                       warm_steps(work, mode.chunk) + mode.steps)
         profiler = cProfile.Profile(time.process_time)
-        profiler.enable()
-        time_stlc(work, trace, mode, 1, time.perf_counter)
-        profiler.disable()
-        out.write(f"## {key}, stlc {mode.label}: {mode.steps + warm_steps(work, mode.chunk)} "
-                  f"steps a stream, CPU time\n\n")
+        (_, cpu), _, _ = time_stlc(work, trace, mode, 1, profiler)
+        out.write(f"## {key}, stlc {mode.label}: {mode.steps // mode.chunk:,} pushes timed "
+                  f"({cpu / (mode.streams * mode.steps) * 1e6:.3g} µs a sample under the "
+                  "profiler), CPU time\n\n")
         pstats.Stats(profiler, stream=out).strip_dirs().sort_stats("tottime").print_stats(12)
     return out.getvalue()
 
@@ -446,8 +471,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="tiny sizes (seconds; for tests)")
     parser.add_argument("--rounds", type=int, default=3,
                         help="time every row this many times and keep the fastest")
-    parser.add_argument("--clock", choices=("wall", "cpu"), default="wall",
-                        help="wall: time.perf_counter (default); cpu: time.process_time")
     parser.add_argument("--only", action="append", metavar="PREFIX",
                         help="run only workloads whose key starts with PREFIX (repeatable)")
     parser.add_argument("--json", type=Path, help="write every row to this JSON file")
@@ -466,13 +489,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         works = [w for w in works if any(w.key.startswith(p) for p in args.only)]
         if not works:
             parser.error("--only matched no workload")
-    clock = time.perf_counter if args.clock == "wall" else time.process_time
     load_before = os.getloadavg()
     started = time.perf_counter()
     size = sizes(args.quick)
     rows: list[Row] = []
     for work in works:
-        rows += run_workload(work, size, max(1, args.rounds), clock)
+        rows += run_workload(work, size, max(1, args.rounds))
     elapsed = time.perf_counter() - started
     load_after = os.getloadavg()
     info = machine()
@@ -483,8 +505,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(f"- machine: {info['cpu']}, {info['cores']} cores; {info['platform']}")
     print(f"- {info['stlc']}; {info['versions']}")
     print(f"- load average (1, 5, 15 min): {loads}; the run took {elapsed:.0f} s")
-    clock_name = "time.perf_counter (wall)" if args.clock == "wall" else "time.process_time (CPU)"
-    print(f"- one thread; clock: {clock_name}; best of {max(1, args.rounds)} rounds a row")
+    print(f"- one thread; each row the best of {max(1, args.rounds)} rounds by wall time "
+          "(time.perf_counter), which the ratios use; (CPU): that round's time.process_time")
     print(f"- rtamt: one stream, `update` a sample, {size.rtamt_steps:,} timed samples; "
           "B streams cost B times as much. stlc: "
           + ", ".join(f"{m.label} ({m.steps:,} steps a stream)" for m in size.modes)
@@ -494,9 +516,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(goals(rows))
     if args.json is not None:
         stlc.publish_text(args.json, json.dumps(
-            {"quick": args.quick, "rounds": args.rounds, "clock": args.clock, "machine": info,
+            {"quick": args.quick, "rounds": args.rounds, "machine": info,
              "load": [load_before, load_after], "seconds": elapsed,
-             "rows": [asdict(r) | {"us_per_sample": r.us_per_sample} for r in rows]},
+             "rows": [asdict(r) | {"us_per_sample": r.us_per_sample,
+                                   "cpu_us_per_sample": r.cpu_us_per_sample} for r in rows]},
             indent=1), overwrite=True)
     return 0
 

@@ -73,19 +73,6 @@ SCHEMA = Schema.from_signals("r", {"x": "float", "y": "float"})
 X, Y = ast.Name("x"), ast.Name("y")
 
 
-def _until_supported() -> bool:
-    """Whether this checkout's monitor runs `until` yet (the lead is adding it)."""
-    probe = ast.Until(ast.Interval(0, 2), ast.Compare(">", X, ast.Num(0.0)),
-                      ast.Compare(">", Y, ast.Num(0.0)))
-    try:
-        stlc.monitor(Spec("probe", probe, SCHEMA))
-    except NotImplementedError:
-        return False
-    return True
-
-
-UNTIL = _until_supported()
-
 # ---- formulas both run online --------------------------------------------------------------
 
 short = st.builds(lambda lo, w: ast.Interval(lo, lo + w), st.integers(0, 4), st.integers(0, 6))
@@ -118,10 +105,9 @@ past_formulas = st.recursive(predicates, lambda f: st.one_of(
 
 def _future(f: st.SearchStrategy[ast.Node]) -> st.SearchStrategy[ast.Node]:
     ops = [st.builds(ast.Always, future_intervals, f),
-           st.builds(ast.Eventually, future_intervals, f)]
-    if UNTIL:
-        ops += [st.builds(ast.Until, future_intervals, f, f),
-                st.builds(ast.Release, future_intervals, f, f)]
+           st.builds(ast.Eventually, future_intervals, f),
+           st.builds(ast.Until, future_intervals, f, f),
+           st.builds(ast.Release, future_intervals, f, f)]
     return st.one_of(*_connectives(f), *ops, *ops)
 
 
