@@ -251,6 +251,41 @@ def test_usage_errors(specs: Path, argv: list[str], message: str,
     assert code == 2 and message in err and out == ""
 
 
+class Failing(io.RawIOBase):
+    """Standard input that fails after its first read, as a device can."""
+
+    def __init__(self) -> None:
+        self.reads = 0
+
+    def readable(self) -> bool:
+        return True
+
+    def read1(self, n: int = -1) -> bytes:
+        self.reads += 1
+        if self.reads > 1:
+            raise OSError(5, "Input/output error")
+        return b"x,y,b\n1,2,0\n"
+
+
+class ClosedPipe(io.StringIO):
+    """A stdout whose reader went away after the first line (`stlc monitor ... | head -1`)."""
+
+    def write(self, text: str) -> int:
+        if self.tell():
+            raise BrokenPipeError(32, "Broken pipe")
+        return super().write(text)
+
+
+def test_a_failing_stdin_is_an_io_error_and_a_closed_stdout_ends_quietly(specs: Path) -> None:
+    code, out, err = run("monitor", str(specs), "--spec", "past", stdin=Failing())
+    assert code == 2 and out == "step,past\n0,-0.5\n"
+    assert err == "error: cannot read `<stdin>`: Input/output error\n"
+    err_stream = io.StringIO()
+    data, _ = random_rows(10)
+    code = main(["monitor", str(specs)], IOStreams(ClosedPipe(), err_stream, io.BytesIO(data)))
+    assert code == 0 and err_stream.getvalue() == ""
+
+
 # --------------------------------------------------------------------------------------------
 # Streaming: a real process, its pipes, a file being appended to
 # --------------------------------------------------------------------------------------------

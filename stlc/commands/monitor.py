@@ -46,7 +46,6 @@ from stlc.commands.common import (
     pick_specs,
     report_errors,
 )
-from stlc.commands.eval import encode
 from stlc.diagnostics import StlError, printable
 from stlc.exitcodes import EXIT_ERRORS, EXIT_OK, EXIT_USAGE
 from stlc.lower import lower_spec
@@ -143,16 +142,16 @@ def _stream(monitors: list[Monitor], chunks: Iterator[bytes], name: str, output:
                 output.write([m.push(samples) for m in monitors])
         return read.error
 
-    try:
-        for chunk in chunks:
-            error = take(reader.feed(chunk))
-            if error is not None:
-                return _report(error, name, io)
-        error = take(reader.end())
-    except OSError as exc:
-        return cannot_read(io, name, exc)
-    if error is not None:
-        return _report(error, name, io)
+    while True:
+        try:  # only reading: an error writing stdout (a closed pipe) is not the input's
+            chunk = next(chunks, None)
+        except OSError as exc:
+            return cannot_read(io, name, exc)
+        error = take(reader.end() if chunk is None else reader.feed(chunk))
+        if error is not None:
+            return _report(error, name, io)
+        if chunk is None:
+            break
     with np.errstate(all="ignore"):
         output.write([m.close() for m in monitors])
     return EXIT_OK
@@ -230,13 +229,31 @@ def _chunks(stream: BinaryIO, stop: _Stop | None,
 
 
 class _Output:
-    """Each spec's newly final values in, lines on `out` (flushed after each `write`)."""
+    """Each spec's newly final values in, lines on `out` (flushed after each `write`).
+
+    A subclass says how a line looks and how +inf, -inf and NaN are spelled (`NON_FINITE`);
+    finite values are Python's shortest round-trip repr, as `stlc eval` prints them."""
+
+    NON_FINITE: tuple[str, str, str] = ("+inf", "-inf", "nan")
 
     def __init__(self, out: IO[str], names: list[str]) -> None:
         self.out, self.names = out, names
 
     def write(self, values: list[np.ndarray]) -> None:
         raise NotImplementedError
+
+    def texts(self, values: np.ndarray) -> list[str]:
+        texts = list(map(repr, values.tolist()))
+        plus, minus, nan = self.NON_FINITE
+        for i in np.flatnonzero(~np.isfinite(values)).tolist():
+            v = values[i]
+            texts[i] = nan if np.isnan(v) else plus if v > 0 else minus
+        return texts
+
+    def emit(self, lines: list[str]) -> None:
+        if lines:
+            self.out.write("".join(lines))
+            self.out.flush()
 
 
 class _Csv(_Output):
@@ -246,26 +263,24 @@ class _Csv(_Output):
         super().__init__(out, names)
         self.step = 0  # the first step not printed
         self.waiting = [np.empty(0) for _ in names]  # values of steps >= self.step
-        out.write(",".join(["step", *names]) + "\n")
-        out.flush()
+        self.emit([",".join(["step", *names]) + "\n"])
 
     def write(self, values: list[np.ndarray]) -> None:
         self.waiting = [np.concatenate([w, v]) for w, v in zip(self.waiting, values,
                                                                strict=True)]
         ready = min(w.size for w in self.waiting)
-        if not ready:
-            return
-        rows = zip(*(w[:ready].tolist() for w in self.waiting), strict=True)
-        self.out.write("".join(
-            ",".join([str(self.step + k), *(str(encode(v)) for v in row)]) + "\n"
-            for k, row in enumerate(rows)))
-        self.out.flush()
+        steps = map(str, range(self.step, self.step + ready))
+        columns = [self.texts(w[:ready]) for w in self.waiting]
+        self.emit([",".join(row) + "\n" for row in zip(steps, *columns, strict=True)])
         self.waiting = [w[ready:] for w in self.waiting]
         self.step += ready
 
 
 class _Jsonl(_Output):
-    """An object per step and spec, as soon as it is final."""
+    """An object per step and spec, as soon as it is final; JSON has no infinities or NaN,
+    so they are strings, as in `stlc eval --format json`."""
+
+    NON_FINITE = ('"+inf"', '"-inf"', '"nan"')
 
     def __init__(self, out: IO[str], names: list[str]) -> None:
         super().__init__(out, names)
@@ -276,12 +291,10 @@ class _Jsonl(_Output):
         lines: list[str] = []
         for i, v in enumerate(values):
             first, spec = self.steps[i], self.quoted[i]
-            lines.extend(f'{{"step": {first + k}, "spec": {spec}, "robustness": '
-                         f"{json.dumps(encode(x))}}}\n" for k, x in enumerate(v.tolist()))
+            lines.extend(f'{{"step": {first + k}, "spec": {spec}, "robustness": {text}}}\n'
+                         for k, text in enumerate(self.texts(v)))
             self.steps[i] += v.size
-        if lines:
-            self.out.write("".join(lines))
-            self.out.flush()
+        self.emit(lines)
 
 
 def _output(format: str, specs: list[Spec], out: IO[str]) -> _Output:
