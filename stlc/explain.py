@@ -170,7 +170,7 @@ def explain(spec: Spec, trace: Any, at: int = 0, *,
             readings = _readings(spec, node, step, columns)
             reason = found.reason or found.end
             if found.end == "nan" and not found.reason:
-                reason = _nan_source(readings)
+                reason = _nan_source(readings, step)
             return Explanation(spec, at, steps, robustness, tuple(chain), found.end, reason,
                                readings)
         first, *others = found.candidates
@@ -406,10 +406,10 @@ def _readings(spec: Spec, node: ast.Node, step: int,
     return tuple(out)
 
 
-def _nan_source(readings: tuple[Reading, ...]) -> str:
+def _nan_source(readings: tuple[Reading, ...], step: int) -> str:
     nans = [r.name for r in readings if math.isnan(r.value)]
     if nans:
-        return "NaN from the sample of " + ", ".join(f"`{n}`" for n in nans)
+        return "NaN from the sample of " + ", ".join(f"`{n}`" for n in nans) + f" at step {step}"
     return "NaN from the predicate's arithmetic (0 / 0, inf - inf, 0 * inf)"
 
 

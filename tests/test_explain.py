@@ -103,7 +103,7 @@ def test_nan_samples_are_followed_to_a_nan_or_stop_with_a_reason(
     if math.isnan(e.robustness):
         assert e.end in ("nan", "unattributed") and e.reason
         if e.end == "nan" and isinstance(e.leaf.node, ast.Compare) and "sample" in e.reason:
-            assert e.reason == "NaN from the sample of `x`"
+            assert e.reason == f"NaN from the sample of `x` at step {e.leaf.step}"
             assert math.isnan(trace[e.leaf.step, 0])
     json.dumps(to_json(e), allow_nan=False)
 
