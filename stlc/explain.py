@@ -370,14 +370,21 @@ def _unattributed(value: float) -> _Stop:
 # --------------------------------------------------------------------------------------------
 
 
+def _numpy(values: Any) -> np.ndarray:
+    """An array on the host; a torch tensor (on any device, with a gradient or not) too."""
+    if hasattr(values, "detach"):
+        values = values.detach().cpu().numpy()
+    return np.asarray(values)
+
+
 def _columns(spec: Spec, trace: Any) -> Mapping[str, np.ndarray]:
     """One trace as `name -> (T,)` arrays, dtype kept, or `ValueError` for a batch."""
     if isinstance(trace, Mapping):
-        columns = {str(k): np.asarray(v) for k, v in trace.items()}
+        columns = {str(k): _numpy(v) for k, v in trace.items()}
         if any(c.ndim != 1 for c in columns.values()):
             raise ValueError("explain takes one trace: each signal of shape (T,), not a batch")
         return columns
-    array = np.asarray(trace)
+    array = _numpy(trace)
     if array.ndim != 2 or array.shape[1] != len(spec.schema.names):
         raise ValueError(f"explain takes one trace of shape (T, {len(spec.schema.names)}), "
                          f"not {array.shape}")

@@ -187,6 +187,14 @@ def test_nan_from_arithmetic_is_named() -> None:
     assert "arithmetic" in e.reason
 
 
+def test_a_torch_kernel_explains_with_numpy() -> None:
+    torch = pytest.importorskip("torch")
+    kernel = stlc.compile(Spec("prop", ast.Always(None, below(1.0)), SCHEMA), "torch")
+    trace = torch.tensor(trace_of([0.5, 1.5, 0.0]), requires_grad=True)
+    e = kernel.explain(trace)
+    assert (e.robustness, e.leaf.step) == (-0.5, 1)
+
+
 def test_a_batch_or_a_step_out_of_range_is_refused() -> None:
     kernel = stlc.compile(Spec("prop", below(1.0), SCHEMA))
     with pytest.raises(ValueError, match="one trace"):
