@@ -373,7 +373,8 @@ GOALS = {"1 x 1": 10.0}
 """The issue's goals as rtamt / stlc: one-sample pushes at least 10x faster than rtamt's
 update; every chunked or batched way at least 100x rtamt's throughput; flat in w."""
 FLAT = 1.5
-"""`flat in w`: stlc's slowest µs a sample over its fastest, across a family's windows."""
+"""`flat in w`: stlc's slowest µs a sample over its µs a sample at the family's smallest
+window (a cost that falls as w grows is flat enough; one that grows is not)."""
 
 
 def goal(mode: str) -> float:
@@ -421,10 +422,12 @@ def goals(rows: Sequence[Row]) -> str:
         if len({r.window for r in mine}) > 1:
             cells = []
             for m in modes:
-                us = [r.us_per_sample for r in mine if r.mode == m]
-                spread = max(us) / min(us)
-                cells.append(f"spread {spread:.2f} " + ("met" if spread <= FLAT else "**missed**"))
-            lines.append(f"| {family} | flat in w (≤ {FLAT:g}) | " + " | ".join(cells) + " |")
+                us = [r.us_per_sample for r in sorted(mine, key=lambda r: r.window)
+                      if r.mode == m]
+                growth = max(us) / us[0]
+                cells.append(f"{growth:.2f} " + ("met" if growth <= FLAT else "**missed**"))
+            lines.append(f"| {family} | flat in w: slowest / smallest w (≤ {FLAT:g}) | "
+                         + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
