@@ -214,8 +214,10 @@ def _mark_critical(e: Explanation, axes: np.ndarray, groups: list[list[str]],
         ax_rho.plot([0], [value], "o", color="black", ms=4)
     text = f"step {step}: {formula_text(e.spec, e.leaf.node, 40)}" + (
         f" = {_number(e.leaf.value)}" if e.complete else f" ({e.reason})")
-    ax_rho.annotate(text, (step, 1.0), xycoords=("data", "axes fraction"), xytext=(4, -4),
-                    textcoords="offset points", ha="left", va="top", fontsize=8,
+    right_half = step > e.steps / 2  # the text on the side with room, inside the axis
+    ax_rho.annotate(text, (step, 1.0), xycoords=("data", "axes fraction"),
+                    xytext=(-4 if right_half else 4, -4), textcoords="offset points",
+                    ha="right" if right_half else "left", va="top", fontsize=8,
                     color=_CRITICAL)
 
 
