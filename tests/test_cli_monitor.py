@@ -156,12 +156,13 @@ def test_spec_option_and_the_shipped_demo(at_root: None) -> None:
     np.testing.assert_array_equal(table[:, 1], stlc.compile(spec).signal(trace.columns))
 
 
-def test_time_and_index_columns_quoted_names_bom_crlf(tmp_path: Path) -> None:
+@pytest.mark.parametrize("size", [1, 2, 5, 100])
+def test_time_and_index_columns_quoted_names_bom_crlf(tmp_path: Path, size: int) -> None:
     spec = tmp_path / "s.stl"
     spec.write_text("signal x: float\nsignal unread: float\n"
                     "spec s = always[0, 2] (x > 0)\n", encoding="utf-8")
     body = '\ufeff# made by hand\r\n,"time","x"\r\n0,5,0.5\r\n\r\n1,6,-1\r2,7,3\n# done\n3,8,2'
-    code, out, err = run("monitor", str(spec), stdin=Trickle(body.encode(), 2))
+    code, out, err = run("monitor", str(spec), stdin=Trickle(body.encode(), size))
     assert code == 0, err
     assert out == "step,s\n0,-1.0\n1,-1.0\n2,2.0\n3,2.0\n"
 
@@ -292,7 +293,9 @@ def test_a_failing_stdin_is_an_io_error_and_a_closed_stdout_ends_quietly(specs: 
 
 
 def spawn(*argv: str) -> subprocess.Popen[str]:
-    env = {**os.environ, "NO_COLOR": "1", "PYTHONUNBUFFERED": "0"}
+    # stdout a pipe, block-buffered as Python makes it: only the command's flushes send lines
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}
+    env["NO_COLOR"] = "1"
     return subprocess.Popen([sys.executable, "-m", "stlc.cli", "monitor", *argv], text=True,
                             stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, env=env, cwd=ROOT)
