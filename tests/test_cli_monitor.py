@@ -30,7 +30,7 @@ import stlc.commands.monitor as monitor_command
 from stlc.cli import IOStreams, main
 from stlc.loader import load
 from stlc.monitor import Monitor
-from stlc.traces import MAX_LINE_BYTES
+from stlc.traces import MAX_LINE_BYTES, read_trace
 
 ROOT = Path(__file__).resolve().parent.parent
 TIMEOUT = 60.0  # seconds a step of a process test may take before the test fails (no hang)
@@ -152,7 +152,7 @@ def test_spec_option_and_the_shipped_demo(at_root: None) -> None:
     assert code == 0, err
     header, table = parse_csv(out)
     assert header == ["step", "balance"]
-    trace = stlc.traces.read_trace(ROOT / "specs/traces/cartpole_demo.csv", spec.schema)
+    trace = read_trace(ROOT / "specs/traces/cartpole_demo.csv", spec.schema)
     np.testing.assert_array_equal(table[:, 1], stlc.compile(spec).signal(trace.columns))
 
 
