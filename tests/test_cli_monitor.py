@@ -123,6 +123,15 @@ def test_csv_equals_the_offline_kernel_however_the_bytes_arrive(specs: Path,
     assert np.isinf(table[:, 5]).any() and np.isnan(table[:, 5]).any()  # the encodings ran
 
 
+def test_csv_is_what_eval_signal_prints(specs: Path, tmp_path: Path) -> None:
+    data, _ = random_rows(50, seed=5)
+    trace = tmp_path / "t.csv"
+    trace.write_bytes(data)
+    code, out, err = run("monitor", str(specs), "--trace", str(trace))
+    assert code == 0, err
+    assert out == run("eval", str(specs), "--trace", str(trace), "--signal")[1]
+
+
 def test_jsonl_one_object_per_step_and_spec(specs: Path) -> None:
     data, columns = random_rows(40, seed=1)
     code, out, err = run("monitor", str(specs), "--format", "jsonl", stdin=Trickle(data, 5))
