@@ -40,7 +40,7 @@ import copy
 import math
 from collections import deque
 from collections.abc import Mapping
-from typing import Any, TypeAlias
+from typing import TYPE_CHECKING, Any, TypeAlias
 
 import numpy as np
 import numpy.typing as npt
@@ -51,6 +51,9 @@ from stlc.ir import Op
 from stlc.lower import lower_spec
 from stlc.program import Spec
 
+if TYPE_CHECKING:
+    from stlc.monitor_scalar import ScalarEngine
+
 __all__ = ["Monitor", "monitor"]
 
 Array: TypeAlias = npt.NDArray[Any]
@@ -60,6 +63,9 @@ INF = math.inf
 # or `until`), or neither (None).
 EXACT, UPPER, LOWER = 0, 1, -1
 Direction: TypeAlias = int | None
+_FLOAT64 = np.dtype(np.float64)
+_NONE: Array = np.empty(0)  # what a push that finalised nothing returns: nothing to write to
+_NONE.flags.writeable = False
 
 
 def _join(directions: list[Direction]) -> Direction:
@@ -567,7 +573,7 @@ class _PastShift(_Node):
                  delay: float) -> None:
         super().__init__(batch, dtype)
         self.args, self.delay = (arg,), delay
-        self.k = k
+        self.k, self.fill = k, fill
         self.line = _Fifo()  # the k fills, then x's values not yet emitted
         self.line.push(np.full((batch, k), fill, dtype=dtype))
         self.samples = self.emitted = 0
@@ -637,11 +643,15 @@ class Monitor:
         self.first_only = first_only
         self.ir = lower_spec(spec)
         self.names = spec.schema.names
+        self._width = len(self.names)
         _check_supported(self.ir)
         self.emitted = 0
         self.samples = 0
         self.closed = False
         self._nodes: list[_Node] | None = None
+        # One float64 stream runs on the per-sample engine (`stlc.monitor_scalar`), whose
+        # graph is `_nodes`; everything else on the numpy nodes themselves.
+        self._scalar: ScalarEngine | None = None
         self.delay: float = _delay(self.ir)
 
     def __repr__(self) -> str:
@@ -652,26 +662,61 @@ class Monitor:
     def buffered(self) -> int:
         """How many step values the monitor holds per stream (bounded by its windows, unless
         an unbounded future operator must keep every step until `close`)."""
+        if self._scalar is not None:
+            return self._scalar.held()
         return sum(node.held() for node in self._nodes or ())
 
     def push(self, samples: Any) -> Array:
         """The values of the steps that became final with these samples, `(m,)` or `(B, m)`."""
-        columns = self._columns(samples)
-        nodes = self._build(columns[0].dtype)
-        n = columns[0].shape[-1]
-        self.samples += n
-        return self._emit(self._run(nodes, columns, n, None))
+        scalar = self._scalar
+        if scalar is not None and type(samples) is np.ndarray and samples.dtype is _FLOAT64 \
+                and len(samples.shape) == 2 and samples.shape[1] == self._width \
+                and not self.closed:
+            rows = samples.tolist()  # the per-sample engine's fast path: an (n, S) array
+        else:
+            columns = self._columns(samples)
+            first = self._nodes is None
+            nodes = self._build(columns[0].dtype)
+            if first and self.batch is None and self._dtype == np.float64:
+                from stlc.monitor_scalar import ScalarEngine
+
+                scalar = self._scalar = ScalarEngine(nodes, len(self.names))
+            if scalar is None:
+                n = columns[0].shape[-1]
+                self.samples += n
+                return self._emit(self._run(nodes, columns, n, None))
+            rows = np.stack(columns, axis=-1)[0].tolist()
+        self.samples += len(rows)
+        if len(rows) == 1:  # `scalar.push_one`, inline
+            if scalar.samples >= scalar.end:
+                scalar.enter()
+            scalar.samples += 1
+            value = scalar.step(*rows[0])
+            if value is None:
+                return _NONE
+            self.emitted += 1
+            one = np.empty(1)
+            one[0] = value
+            return one
+        out = scalar.push(rows)
+        self.emitted += len(out)
+        return np.array(out, dtype=np.float64) if out else _NONE
 
     def close(self) -> Array:
         """The end of the trace: the values of the remaining steps, windows clipped."""
         nodes = self._pending("close")
         self.closed = True
+        if self._scalar is not None:
+            return self._emit(np.array(self._scalar.finish(), dtype=np.float64)[None])
         return self._emit(self._finish(nodes))
 
     def provisional(self) -> Array:
         """What `close()` would return if the trace ended now, without ending it: the values
         of the steps not yet final, each computed on the samples so far (for step 0, the
         robustness of the trace so far). Costs a copy of the monitor's state."""
+        if self._scalar is not None:
+            self._pending("provisional")
+            return np.array(self._scalar.finish(), dtype=np.float64)
         return self._shaped(self._finish(copy.deepcopy(self._pending("provisional"))))
 
     def bounds(self) -> tuple[Array, Array]:

@@ -2,7 +2,10 @@
 
 Whatever the cuts between pushes, what `push` and `close` return, concatenated, must equal
 `stlc.compile(spec).signal(trace)` of the whole trace (NaN and +-inf included); each value
-comes `delay` samples after its step; and the state stays bounded on a long stream.
+comes `delay` samples after its step; and the state stays bounded on a long stream. The
+property tests run on both engines: the per-sample one (`stlc.monitor_scalar`, what a float64
+`Monitor(spec)` uses) and the numpy one (`batch=1`, seen as one stream by `OneStream`); a
+differential test compares the two push by push.
 """
 
 from __future__ import annotations
@@ -16,10 +19,42 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import stlc
-from stlc import ast, ir
-from stlc.backends import window
+from stlc import ast
 from stlc.monitor import Monitor, monitor
 from stlc.program import Spec
+
+ENGINES = ["scalar", "numpy"]
+
+
+class OneStream:
+    """`Monitor(spec, batch=1)`, the numpy engine, seen as one stream: `(n, S)` in, `(m,)`
+    out, as `Monitor(spec)` (the per-sample engine) is used."""
+
+    def __init__(self, spec: Spec, *, first_only: bool = False) -> None:
+        self.mon = Monitor(spec, batch=1, first_only=first_only)
+
+    def push(self, samples: np.ndarray) -> np.ndarray:
+        return np.asarray(self.mon.push(samples[None]))[0]
+
+    def close(self) -> np.ndarray:
+        return np.asarray(self.mon.close())[0]
+
+    def provisional(self) -> np.ndarray:
+        return np.asarray(self.mon.provisional())[0]
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        lower, upper = self.mon.bounds()
+        return lower[0], upper[0]
+
+    def __getattr__(self, name: str) -> object:  # delay, emitted, buffered, spec, samples
+        return getattr(self.mon, name)
+
+
+def open_monitor(spec: Spec, engine: str, *, first_only: bool = False) -> Monitor:
+    """A one-stream monitor on `engine`; both answer as `Monitor(spec)` does."""
+    if engine == "numpy":
+        return OneStream(spec, first_only=first_only)  # type: ignore[return-value]
+    return Monitor(spec, first_only=first_only)
 
 bounded = st.builds(lambda lo, w: ast.Interval(lo, lo + w), st.integers(0, 6),
                     st.integers(0, 9))
@@ -62,9 +97,9 @@ def supported_formulas(*, past_only: bool = False,
 
 
 @st.composite
-def special_traces(draw: st.DrawFn) -> np.ndarray:
+def special_traces(draw: st.DrawFn, steps: int | None = None) -> np.ndarray:
     """`traces()` with NaN, +inf and -inf put into x and y at random steps."""
-    trace = draw(traces())
+    trace = draw(traces(steps))
     rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
     for value in (math.nan, math.inf, -math.inf):
         hit = rng.random((trace.shape[0], 2)) < draw(st.sampled_from([0.0, 0.05, 0.2]))
@@ -91,25 +126,28 @@ def cut_points(trace_steps: int) -> st.SearchStrategy[list[int]]:
     return st.lists(st.integers(0, trace_steps), max_size=6)
 
 
+@pytest.mark.parametrize("engine", ENGINES)
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(formula=supported_formulas(), trace=special_traces(), data=st.data())
 def test_any_cuts_give_the_offline_signal(formula: ast.Node, trace: np.ndarray,
-                                          data: st.DataObject) -> None:
+                                          data: st.DataObject, engine: str) -> None:
     spec = spec_of(formula)
     cuts = data.draw(cut_points(trace.shape[0]))
     expected = offline(spec, trace)
-    mon = Monitor(spec)
+    mon = open_monitor(spec, engine)
     np.testing.assert_array_equal(streamed(mon, trace, cuts), expected)
     assert mon.emitted == trace.shape[0]
 
 
+@pytest.mark.parametrize("engine", ENGINES)
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(formula=supported_formulas(), trace=special_traces())
 def test_one_sample_at_a_time_each_value_after_the_delay(formula: ast.Node,
-                                                         trace: np.ndarray) -> None:
+                                                         trace: np.ndarray,
+                                                         engine: str) -> None:
     spec = spec_of(formula)
     expected = offline(spec, trace)
-    mon = Monitor(spec)
+    mon = open_monitor(spec, engine)
     got = []
     for t in range(trace.shape[0]):
         got.append(mon.push(trace[t: t + 1]))
@@ -125,10 +163,12 @@ def test_a_past_shift_absorbs_the_delay_it_shifts() -> None:
     assert Monitor(spec_of(ast.Once(ast.Interval(1, 5), inner))).delay == 1
 
 
+@pytest.mark.parametrize("engine", ENGINES)
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(formula=supported_formulas(past_only=True), trace=special_traces())
-def test_past_only_specs_have_no_delay(formula: ast.Node, trace: np.ndarray) -> None:
-    mon = Monitor(spec_of(formula))
+def test_past_only_specs_have_no_delay(formula: ast.Node, trace: np.ndarray,
+                                      engine: str) -> None:
+    mon = open_monitor(spec_of(formula), engine)
     assert mon.delay == 0
     expected = offline(mon.spec, trace)
     for t in range(trace.shape[0]):
@@ -190,7 +230,8 @@ def test_misuse_is_an_error() -> None:
         mon.push(np.zeros((1, 3)))
 
 
-def test_a_long_stream_keeps_the_state_bounded() -> None:
+@pytest.mark.parametrize("engine", ENGINES)
+def test_a_long_stream_keeps_the_state_bounded(engine: str) -> None:
     x, y = ast.Name("x"), ast.Name("y")
     formula = ast.And(
         ast.Always(ast.Interval(3, 100), ast.Compare("<", x, ast.Num(0.5))),
@@ -201,7 +242,7 @@ def test_a_long_stream_keeps_the_state_bounded() -> None:
     steps, chunk = 1_000_000, 10_000
     trace = rng.normal(size=(steps, 3))
     trace[rng.random(steps) < 1e-4, 0] = math.nan
-    mon = Monitor(spec)
+    mon = open_monitor(spec, engine)
     assert mon.delay == 100
     held = []
     out = []
@@ -229,30 +270,32 @@ def test_public_entry_points() -> None:
         np.testing.assert_array_equal(got, kernel.signal(trace))
 
 
+@pytest.mark.parametrize("engine", ENGINES)
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(formula=supported_formulas(), trace=special_traces(), data=st.data())
 def test_first_only_gives_the_robustness_of_the_trace(formula: ast.Node, trace: np.ndarray,
-                                                      data: st.DataObject) -> None:
+                                                      data: st.DataObject, engine: str) -> None:
     spec = spec_of(formula)
-    mon = Monitor(spec, first_only=True)
+    mon = open_monitor(spec, engine, first_only=True)
     got = streamed(mon, trace, data.draw(cut_points(trace.shape[0])))
     np.testing.assert_array_equal(got, [stlc.compile(spec)(trace)])
     assert mon.emitted == 1
 
 
+@pytest.mark.parametrize("engine", ENGINES)
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(formula=supported_formulas(), trace=special_traces(), data=st.data(),
        first_only=st.booleans())
 def test_provisional_is_the_prefix_and_bounds_hold(formula: ast.Node, trace: np.ndarray,
                                                    data: st.DataObject,
-                                                   first_only: bool) -> None:
+                                                   first_only: bool, engine: str) -> None:
     """After any prefix, `provisional()` is what the offline kernel gives on that prefix for
     the steps not yet final, the monitor goes on unchanged, and `bounds()` contain the final
     values of those steps (for traces without NaN, which no bound covers)."""
     spec = spec_of(formula)
     clean = np.nan_to_num(trace, nan=0.5)
     cut = data.draw(st.integers(1, trace.shape[0]))
-    mon = Monitor(spec, first_only=first_only)
+    mon = open_monitor(spec, engine, first_only=first_only)
     early = mon.push(clean[:cut])
     kernel = stlc.compile(spec)
     prefix = kernel.signal(clean[:cut])
@@ -321,7 +364,7 @@ def test_ten_million_samples_in_constant_memory() -> None:
                ast.Since(ast.Interval(1, 30), ast.Compare(">", x, ast.Num(-1.0)),
                          ast.Eventually(ast.Interval(0, 9), ast.Compare("<", y, x)))))
     spec = spec_of(formula)
-    mon = Monitor(spec)
+    mon = OneStream(spec)  # the vectorised engine: big chunks of one stream
     assert mon.delay == 20
     steps, chunk, margin = 10_000_000, 100_000, 100
     kernel = stlc.compile(spec)
@@ -348,3 +391,108 @@ def test_ten_million_samples_in_constant_memory() -> None:
     assert mon.samples == steps and mon.emitted == steps - mon.delay
     assert max(held) == held[-1] == held[len(held) // 2]
     assert max(peaks[5:]) <= 1.5 * max(peaks[1:5])  # a chunk's work, never the stream's
+
+
+def test_the_per_sample_engine_runs_float64_streams() -> None:
+    spec = spec_of(ast.Always(ast.Interval(0, 2), ast.Name("b")))
+    trace = np.zeros((4, 3))
+    for samples, scalar in ((trace, True), (trace.astype(np.float32), False),
+                            (trace.astype(np.int64), True)):
+        mon = Monitor(spec)
+        mon.push(samples)
+        assert (mon._scalar is not None) == scalar
+    mon = Monitor(spec, batch=1)
+    mon.push(trace[None])
+    assert mon._scalar is None
+    mon = Monitor(spec)
+    mon.push(trace)
+    with pytest.raises(ValueError, match="dtype"):
+        mon.push(trace.astype(np.float32))
+
+
+def test_a_long_one_sample_stream_on_the_per_sample_engine() -> None:
+    """10^5 one-sample pushes: the state stays flat and the values are the kernel's."""
+    x, y = ast.Name("x"), ast.Name("y")
+    formula = ast.Or(ast.Until(ast.Interval(2, 30), ast.Compare(">", x, ast.Num(-1.0)),
+                               ast.Compare(">", y, x)),
+                     ast.Since(ast.Interval(1, 40), ast.Compare("<", y, ast.Num(1.5)),
+                               ast.Next(ast.Compare(">", x, ast.Num(0.5)))))
+    spec = spec_of(formula)
+    trace = np.random.default_rng(5).normal(size=(100_000, 3))
+    trace[::997, 1] = math.nan
+    mon = Monitor(spec)
+    held, out = [], []
+    for t in range(trace.shape[0]):
+        out.append(mon.push(trace[t: t + 1]))
+        if t % 1000 == 999:
+            held.append(mon.buffered)
+    out.append(mon.close())
+    assert max(held) == held[-1] == held[1]
+    np.testing.assert_array_equal(np.concatenate(out), stlc.compile(spec).signal(trace))
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(formula=supported_formulas(), data=st.data(), first_only=st.booleans())
+def test_the_two_engines_agree_push_by_push(formula: ast.Node, data: st.DataObject,
+                                            first_only: bool) -> None:
+    """Per-sample and numpy engine on the same pushes (NaN and +-inf in the trace, traces
+    long enough for many blocks of a window): the same values from every push, the same
+    `provisional()` and `bounds()` between pushes, the same `emitted`, and the same
+    `close()`."""
+    spec = spec_of(formula)
+    trace = data.draw(special_traces(data.draw(st.sampled_from([1, 4, 21, 64, 130]))))
+    scalar, vector = Monitor(spec, first_only=first_only), OneStream(spec, first_only=first_only)
+    cuts = sorted(data.draw(cut_points(trace.shape[0])))
+    for part in np.split(trace, cuts):
+        if not part.shape[0]:
+            continue
+        got, want = scalar.push(part), vector.push(part)
+        assert got.shape == want.shape
+        np.testing.assert_array_equal(got, want)
+        assert scalar.emitted == vector.emitted
+        np.testing.assert_array_equal(scalar.provisional(), vector.provisional())
+        for a, b in zip(scalar.bounds(), vector.bounds(), strict=True):
+            np.testing.assert_array_equal(a, b)
+    assert scalar._scalar is not None
+    np.testing.assert_array_equal(scalar.close(), vector.close())
+
+
+_x, _y = ast.Name("x"), ast.Name("y")
+_f, _g = ast.Compare(">", _x, ast.Num(-0.5)), ast.Compare("<", _y, ast.Num(0.3))
+EVERY_OPERATOR = [
+    ast.Always(ast.Interval(0, 3), _f), ast.Always(ast.Interval(2, 7), _f),
+    ast.Always(None, _f), ast.Eventually(ast.Interval(1, 4), _g),
+    ast.Eventually(ast.Interval(3, math.inf), _g),
+    ast.Until(ast.Interval(0, 4), _f, _g), ast.Until(ast.Interval(2, 6), _f, _g),
+    ast.Until(None, _f, _g), ast.Release(ast.Interval(1, 5), _f, _g),
+    ast.Historically(ast.Interval(0, 3), _f), ast.Historically(ast.Interval(2, 6), _f),
+    ast.Historically(None, _f), ast.Once(ast.Interval(1, 5), _g),
+    ast.Since(ast.Interval(0, 3), _f, _g), ast.Since(ast.Interval(2, 6), _f, _g),
+    ast.Since(None, _f, _g), ast.Since(ast.Interval(1, math.inf), _f, _g),
+    ast.Next(_g), ast.Once(ast.Interval(2, 4), ast.Eventually(ast.Interval(0, 3), _g)),
+    ast.And(ast.Eventually(ast.Interval(0, 6), _f), ast.Next(ast.Historically(None, _g))),
+]
+
+
+@pytest.mark.parametrize("formula", EVERY_OPERATOR, ids=lambda f: type(f).__name__)
+def test_every_operator_on_long_traces(formula: ast.Node) -> None:
+    """Each operator alone, on traces that roll a window's blocks over many times, with NaN
+    and +-inf: one-sample pushes, random chunks and first_only give the offline values."""
+    spec = spec_of(formula)
+    kernel = stlc.compile(spec)
+    rng = np.random.default_rng(7)
+    for k in range(8):
+        trace = rng.normal(size=(int(rng.integers(1, 90)), 3))
+        for value, rate in ((math.nan, 0.05), (math.inf, 0.03), (-math.inf, 0.03)):
+            trace[:, :2][rng.random((trace.shape[0], 2)) < rate] = value
+        if k < 4:  # NaN where a window is clipped: at step 0, or at the end
+            trace[-(k // 2), k % 2] = math.nan
+        expected = kernel.signal(trace)
+        ones = list(range(1, trace.shape[0]))
+        cuts = sorted(rng.integers(0, trace.shape[0] + 1, size=4).tolist())
+        for split in (ones, cuts):
+            np.testing.assert_array_equal(streamed(Monitor(spec), trace, split), expected)
+        for steps in {1, 2, 3, 5, trace.shape[0]}:  # step 0 alone: where each sample counts
+            first = Monitor(spec, first_only=True)
+            np.testing.assert_array_equal(streamed(first, trace[:steps], ones[: steps - 1]),
+                                          [kernel(trace[:steps])])
