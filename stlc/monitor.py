@@ -64,8 +64,7 @@ INF = math.inf
 EXACT, UPPER, LOWER = 0, 1, -1
 Direction: TypeAlias = int | None
 _FLOAT64 = np.dtype(np.float64)
-_NONE: Array = np.empty(0)  # what a push that finalised nothing returns: nothing to write to
-_NONE.flags.writeable = False
+_empty = np.empty  # a global lookup less in the one-sample push
 
 
 def _join(directions: list[Direction]) -> Direction:
@@ -644,6 +643,7 @@ class Monitor:
         self.ir = lower_spec(spec)
         self.names = spec.schema.names
         self._width = len(self.names)
+        self._row = (1, self._width)  # the shape of a one-sample push
         _check_supported(self.ir)
         self.emitted = 0
         self.samples = 0
@@ -670,37 +670,40 @@ class Monitor:
         """The values of the steps that became final with these samples, `(m,)` or `(B, m)`."""
         scalar = self._scalar
         if scalar is not None and type(samples) is np.ndarray and samples.dtype is _FLOAT64 \
-                and len(samples.shape) == 2 and samples.shape[1] == self._width \
                 and not self.closed:
-            rows = samples.tolist()  # the per-sample engine's fast path: an (n, S) array
-        else:
-            columns = self._columns(samples)
-            first = self._nodes is None
-            nodes = self._build(columns[0].dtype)
-            if first and self.batch is None and self._dtype == np.float64:
-                from stlc.monitor_scalar import ScalarEngine
+            # The per-sample engine's fast path: an (n, S) float64 array, one sample inline.
+            if samples.shape == self._row:
+                if scalar.samples >= scalar.end:
+                    scalar.enter()
+                scalar.samples += 1
+                self.samples += 1
+                value = scalar.step(*samples.tolist()[0])
+                if value is None:
+                    return _empty(0)
+                self.emitted += 1
+                one = _empty(1)
+                one[0] = value
+                return one
+            if len(samples.shape) == 2 and samples.shape[1] == self._width:
+                return self._push_rows(scalar, samples.tolist())
+        columns = self._columns(samples)
+        first = self._nodes is None
+        nodes = self._build(columns[0].dtype)
+        if first and self.batch is None and self._dtype == np.float64:
+            from stlc.monitor_scalar import ScalarEngine
 
-                scalar = self._scalar = ScalarEngine(nodes, len(self.names))
-            if scalar is None:
-                n = columns[0].shape[-1]
-                self.samples += n
-                return self._emit(self._run(nodes, columns, n, None))
-            rows = np.stack(columns, axis=-1)[0].tolist()
+            scalar = self._scalar = ScalarEngine(nodes, self._width)
+        if scalar is not None:
+            return self._push_rows(scalar, np.stack(columns, axis=-1)[0].tolist())
+        n = columns[0].shape[-1]
+        self.samples += n
+        return self._emit(self._run(nodes, columns, n, None))
+
+    def _push_rows(self, scalar: ScalarEngine, rows: list[list[float]]) -> Array:
         self.samples += len(rows)
-        if len(rows) == 1:  # `scalar.push_one`, inline
-            if scalar.samples >= scalar.end:
-                scalar.enter()
-            scalar.samples += 1
-            value = scalar.step(*rows[0])
-            if value is None:
-                return _NONE
-            self.emitted += 1
-            one = np.empty(1)
-            one[0] = value
-            return one
         out = scalar.push(rows)
         self.emitted += len(out)
-        return np.array(out, dtype=np.float64) if out else _NONE
+        return np.array(out, dtype=np.float64) if out else _empty(0)
 
     def close(self) -> Array:
         """The end of the trace: the values of the remaining steps, windows clipped."""

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import functools
 import math
+import re
 from collections import deque
 from collections.abc import Callable, Sequence
 from types import CodeType
@@ -330,11 +331,22 @@ class _Source:
         root = len(self.plan.nodes) - 1
         result = self.var[root] if ("out", root, 0) in self.active else "None"
         params = ", ".join(f"x{j}" for j in range(self.plan.width))
-        head = [f"def step({params}):"]
-        if self.globals:
-            head.append("    global " + ", ".join(sorted(self.globals)))
-        body = [f"    {line}" for line in self.lines] + [f"    return {result}"]
-        return "\n".join(head + body) + "\n"
+        # The state's names the code reads become closure variables of `make(S)` (faster
+        # than globals); the scalars it assigns go back to S in `save()`.
+        code = "\n".join(self.lines) + f"\n{result}"
+        used = sorted(set(re.findall(r"\b[A-Za-z_]\w*\b", code))
+                      & (set(self.plan.state) | set(_HELPERS)))
+        scalars = sorted(self.globals)
+        lines = ["def make(S):"] + [f"    {name} = S[{name!r}]" for name in used]
+        lines += [f"    {name} = S[{name!r}]" for name in scalars if name not in used]
+        lines.append(f"    def step({params}):")
+        if scalars:
+            lines.append("        nonlocal " + ", ".join(scalars))
+        lines += [f"        {line}" for line in self.lines] + [f"        return {result}"]
+        lines.append("    def save():")
+        lines += [f"        S[{name!r}] = {name}" for name in scalars] or ["        pass"]
+        lines.append("    return step, save")
+        return "\n".join(lines) + "\n"
 
     def fresh(self) -> str:
         self.temp += 1
@@ -543,6 +555,7 @@ class ScalarEngine:
         # `Monitor.push` calls it directly for a one-sample push.
         self.end: float = -1
         self.step: Step = _no_step
+        self._save: Callable[[], None] = _no_save  # the step's scalars back into `state`
 
     def push_one(self, row: Sequence[float]) -> float | None:
         """One sample: the root's value that became final with it, or None."""
@@ -562,12 +575,16 @@ class ScalarEngine:
 
     def enter(self) -> None:
         """Switch to the step function of the phase that sample number `samples` is in."""
+        self._save()
         end, source = self.plan.phase(self.samples)
-        exec(_compiled(source), self.state)
-        self.step, self.end = self.state["step"], end
+        namespace: dict[str, Any] = {}
+        exec(_compiled(source), namespace)
+        self.step, self._save = namespace["make"](self.state)
+        self.end = end
 
     def held(self) -> int:
         """How many step values the engine holds (as `_Node.held` counts them)."""
+        self._save()
         total = 0
         for key, value in self.state.items():
             if isinstance(value, deque) or (key[:1] == "k" and key[1:2] != "g"):
@@ -583,6 +600,10 @@ class ScalarEngine:
     def finish(self) -> list[float]:
         """The values of the steps not yet final, the trace ending now; the state is left
         as it is."""
+        self._save()
+        root = self.plan.nodes[-1]
+        if _emitted(root.delay, root.need, self.samples) > min(self.samples - 1, root.need):
+            return []  # every wanted step is final (a first_only value already returned)
         fin: list[list[Any]] = []
         for i, node in enumerate(self.plan.nodes):
             fin.append(self._finish(i, node, fin))
@@ -598,8 +619,8 @@ class ScalarEngine:
         n, st = self.samples, self.state
         start = _emitted(node.delay, node.need, n)
         count = max(0, int(min(n - 1, node.need)) + 1 - start)
-        if isinstance(node, _Column | _Const):
-            return []
+        if not count or isinstance(node, _Column | _Const):
+            return []  # no consumer wants more of it (see `_aligned`)
         if isinstance(node, _Alias):
             return fin[node.args[0]][:count]
         if isinstance(node, _FutureShift):
@@ -676,3 +697,7 @@ class ScalarEngine:
 
 def _no_step(*row: float) -> float | None:
     raise AssertionError("no phase entered")
+
+
+def _no_save() -> None:
+    pass
