@@ -254,6 +254,13 @@ class Row:
     values: str = ""
     ratio: float | None = None
     """rtamt's µs a sample over this row's (rtamt rows: None)."""
+    cpu_ratio: float | None = None
+    """The same from CPU times."""
+
+    @property
+    def disturbed(self) -> bool:
+        """Wall time well above CPU time: another process had the core during the round."""
+        return self.seconds > DISTURBED * self.cpu_seconds
 
     @property
     def us_per_sample(self) -> float:
@@ -361,6 +368,9 @@ def run_workload(work: Workload, size: Sizes, rounds: int) -> list[Row]:
         row = Row(work.key, work.family, work.window, "stlc", mode.label, mode.streams,
                   mode.chunk, mode.streams * mode.steps, wall, cpu, check)
         row.ratio = reference.us_per_sample / row.us_per_sample
+        row.cpu_ratio = reference.cpu_us_per_sample / row.cpu_us_per_sample
+        row.values += " (disturbed: wall > 1.2 × CPU)" if reference.disturbed or row.disturbed \
+            else ""
         rows.append(row)
     return rows
 
@@ -373,6 +383,7 @@ GOALS = {"1 x 1": 10.0}
 """The issue's goals as rtamt / stlc: one-sample pushes at least 10x faster than rtamt's
 update; every chunked or batched way at least 100x rtamt's throughput; flat in w."""
 FLAT = 1.5
+DISTURBED = 1.2
 """`flat in w`: stlc's slowest µs a sample over its µs a sample at the family's smallest
 window (a cost that falls as w grows is flat enough; one that grows is not)."""
 
@@ -415,17 +426,22 @@ def goals(rows: Sequence[Row]) -> str:
             cells = []
             for m in modes:
                 (r,) = [r for r in mine if r.window == w and r.mode == m]
-                assert r.ratio is not None
+                assert r.ratio is not None and r.cpu_ratio is not None
                 verdict = "met" if r.ratio >= goal(m) else "**missed**"
-                cells.append(f"{r.ratio:,.1f}× {verdict}")
+                cpu = f" (CPU: {r.cpu_ratio:,.1f}×)" if "disturbed" in r.values else ""
+                cells.append(f"{r.ratio:,.1f}× {verdict}{cpu}")
             lines.append(f"| {family} | {w} | " + " | ".join(cells) + " |")
         if len({r.window for r in mine}) > 1:
             cells = []
             for m in modes:
-                us = [r.us_per_sample for r in sorted(mine, key=lambda r: r.window)
-                      if r.mode == m]
+                ordered = [r for r in sorted(mine, key=lambda r: r.window) if r.mode == m]
+                us = [r.us_per_sample for r in ordered]
                 growth = max(us) / us[0]
-                cells.append(f"{growth:.2f} " + ("met" if growth <= FLAT else "**missed**"))
+                cpu_us = [r.cpu_us_per_sample for r in ordered]
+                cpu = f" (CPU: {max(cpu_us) / cpu_us[0]:.2f})" \
+                    if any("disturbed" in r.values for r in ordered) else ""
+                cells.append(f"{growth:.2f} " + ("met" if growth <= FLAT else "**missed**")
+                             + cpu)
             lines.append(f"| {family} | flat in w: slowest / smallest w (≤ {FLAT:g}) | "
                          + " | ".join(cells) + " |")
     return "\n".join(lines)
