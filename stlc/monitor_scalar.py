@@ -529,7 +529,7 @@ class _Source:
 
 _HELPERS: dict[str, Any] = {
     "INF": INF, "NINF": NINF, "NAN": NAN, "abs": abs,
-    "DIV": lambda a, b: ir.fold("div", a, b),
+    "DIV": functools.partial(ir.fold, "div"),
     "SUFMIN": _suffix_min, "SUFMAX": _suffix_max,
     "SUFUNTIL": functools.partial(_suffix_maps, True),
     "SUFSINCE": functools.partial(_suffix_maps, False),
@@ -556,6 +556,18 @@ class ScalarEngine:
         self.end: float = -1
         self.step: Step = _no_step
         self._save: Callable[[], None] = _no_save  # the step's scalars back into `state`
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Copies (`copy.deepcopy`, pickle) keep the state, not the step function, whose
+        closure is this engine's: a copy generates its own at its next sample."""
+        self._save()
+        state = {k: v for k, v in self.state.items() if k not in _HELPERS and k != "__builtins__"}
+        return {"plan": self.plan, "samples": self.samples, "state": state}
+
+    def __setstate__(self, saved: dict[str, Any]) -> None:
+        self.plan, self.samples = saved["plan"], saved["samples"]
+        self.state = {**_HELPERS, **saved["state"]}
+        self.end, self.step, self._save = -1, _no_step, _no_save
 
     def push_one(self, row: Sequence[float]) -> float | None:
         """One sample: the root's value that became final with it, or None."""

@@ -47,6 +47,8 @@ class OneStream:
         return lower[0], upper[0]
 
     def __getattr__(self, name: str) -> object:  # delay, emitted, buffered, spec, samples
+        if name == "mon":  # not set yet (a copy being made)
+            raise AttributeError(name)
         return getattr(self.mon, name)
 
 
@@ -496,3 +498,23 @@ def test_every_operator_on_long_traces(formula: ast.Node) -> None:
             first = Monitor(spec, first_only=True)
             np.testing.assert_array_equal(streamed(first, trace[:steps], ones[: steps - 1]),
                                           [kernel(trace[:steps])])
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_a_copied_monitor_goes_on_alone(engine: str) -> None:
+    """`copy.deepcopy` and pickle of a monitor mid-stream: the copy and the original each
+    give the offline values of their own continuation."""
+    import copy
+    import pickle
+
+    spec = spec_of(ast.And(ast.Historically(ast.Interval(0, 4), ast.Compare("<", _x, _y)),
+                           ast.Eventually(ast.Interval(1, 6), _g)))
+    rng = np.random.default_rng(11)
+    head, tails = rng.normal(size=(9, 3)), rng.normal(size=(3, 17, 3))
+    mon = open_monitor(spec, engine)
+    first = [mon.push(head[t: t + 1]) for t in range(9)]
+    copies = [copy.deepcopy(mon), pickle.loads(pickle.dumps(mon)), mon]
+    for copied, tail in zip(copies, tails, strict=True):
+        rest = [copied.push(tail[t: t + 1]) for t in range(17)] + [copied.close()]
+        np.testing.assert_array_equal(np.concatenate(first + rest),
+                                      stlc.compile(spec).signal(np.concatenate([head, tail])))
