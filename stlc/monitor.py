@@ -64,7 +64,7 @@ INF = math.inf
 EXACT, UPPER, LOWER = 0, 1, -1
 Direction: TypeAlias = int | None
 _FLOAT64 = np.dtype(np.float64)
-_empty = np.empty  # a global lookup less in the one-sample push
+_empty, _ndarray = np.empty, np.ndarray  # a global lookup less in the one-sample push
 
 
 def _join(directions: list[Direction]) -> Direction:
@@ -652,6 +652,7 @@ class Monitor:
         # One float64 stream runs on the per-sample engine (`stlc.monitor_scalar`), whose
         # graph is `_nodes`; everything else on the numpy nodes themselves.
         self._scalar: ScalarEngine | None = None
+        self._open: ScalarEngine | None = None  # `_scalar` until `close`
         self.delay: float = _delay(self.ir)
 
     def __repr__(self) -> str:
@@ -668,15 +669,14 @@ class Monitor:
 
     def push(self, samples: Any) -> Array:
         """The values of the steps that became final with these samples, `(m,)` or `(B, m)`."""
-        scalar = self._scalar
-        if scalar is not None and type(samples) is np.ndarray and samples.dtype is _FLOAT64 \
-                and not self.closed:
+        scalar = self._open
+        if scalar is not None and type(samples) is _ndarray and samples.dtype is _FLOAT64:
             # The per-sample engine's fast path: an (n, S) float64 array, one sample inline.
             if samples.shape == self._row:
-                if scalar.samples >= scalar.end:
+                n = self.samples
+                if n >= scalar.end:
                     scalar.enter()
-                scalar.samples += 1
-                self.samples += 1
+                self.samples = scalar.samples = n + 1
                 value = scalar.step(*samples.tolist()[0])
                 if value is None:
                     return _empty(0)
@@ -692,7 +692,7 @@ class Monitor:
         if first and self.batch is None and self._dtype == np.float64:
             from stlc.monitor_scalar import ScalarEngine
 
-            scalar = self._scalar = ScalarEngine(nodes, self._width)
+            scalar = self._scalar = self._open = ScalarEngine(nodes, self._width)
         if scalar is not None:
             return self._push_rows(scalar, np.stack(columns, axis=-1)[0].tolist())
         n = columns[0].shape[-1]
@@ -709,6 +709,7 @@ class Monitor:
         """The end of the trace: the values of the remaining steps, windows clipped."""
         nodes = self._pending("close")
         self.closed = True
+        self._open = None
         if self._scalar is not None:
             return self._emit(np.array(self._scalar.finish(), dtype=np.float64)[None])
         return self._emit(self._finish(nodes))
