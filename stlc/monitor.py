@@ -1,4 +1,4 @@
-"""Streaming monitors: a spec's robustness signal, step by step, as samples arrive (numpy).
+"""Streaming monitors: a spec's robustness signal, step by step, as samples arrive.
 
 What goes in: a checked `Spec`, then chunks of samples: `(n, S)` arrays in schema column order
 (or `(B, n, S)` with `batch=B` parallel streams), or a mapping `name -> (n,)` / `(B, n)`.
@@ -11,7 +11,9 @@ the spec's windows even when it has unbounded future operators. Before a value i
 `provisional()` gives what `close()` would give now, and `bounds()` sound bounds on it.
 
 The spec is lowered once (`stlc.lower`) and the IR evaluated node by node, each node a small
-stream that turns the new final values of its arguments into its own new final values:
+stream that turns the new final values of its arguments into its own new final values (here
+in numpy; one float64 stream with `batch=None` runs the same nodes as generated Python,
+`stlc.monitor_scalar`, ~2 µs a one-sample push instead of ~70):
 
 * pointwise nodes use the numpy op table itself (`NumpyOps`), on arguments aligned by FIFOs;
 * a bounded window is van Herk/Gil-Werman over blocks of w + 1 steps (`_Sliding`): a running
@@ -615,7 +617,7 @@ class _Alias(_Node):
 
 
 class Monitor:
-    """A streaming monitor of one spec's robustness signal (numpy). See the module docstring.
+    """A streaming monitor of one spec's robustness signal. See the module docstring.
 
     >>> import numpy as np, stlc
     >>> program = stlc.check(stlc.parse("signal x: float\\nspec s = always[0, 2] (x < 1)"))
@@ -629,7 +631,9 @@ class Monitor:
 
     Args:
         spec: a checked spec.
-        batch: `B` parallel streams: pushes take `(B, n, S)` and return `(B, m)`.
+        batch: `B` parallel streams: pushes take `(B, n, S)` and return `(B, m)`, on the
+            numpy engine (`batch=1` too: the fast one for big chunks of one stream). None:
+            one stream, on the per-sample engine when its samples are float64.
         first_only: track only the value at step 0 (the trace's robustness): `push` returns
             it once final, `close` if not before. Unbounded future operators then keep
             O(1) state instead of every step's input.

@@ -596,17 +596,16 @@ class ScalarEngine:
 
     def held(self) -> int:
         """How many step values the engine holds (as `_Node.held` counts them)."""
-        self._save()
-        total = 0
-        for key, value in self.state.items():
-            if isinstance(value, deque) or (key[:1] == "k" and key[1:2] != "g"):
-                total += len(value)
-        for i in range(len(self.plan.nodes)):
+        st = self.state
+        total = sum(len(st[queue]) for queue in self.plan.fifo.values())
+        for i, node in enumerate(self.plan.nodes):
             length = self.plan.length(i)
             if length is not None:
-                total += 2 * length + 1
-            elif f"u{i}" in self.state or f"uf{i}" in self.state:
-                total += 1
+                total += 2 * length + 1  # a block, its suffixes and a prefix
+            elif isinstance(node, _Unbounded):
+                total += len(st[f"kf{i}" if f"kf{i}" in st else f"k{i}"]) + 1
+            elif isinstance(node, _PastWindow):
+                total += 1  # the running composite
         return total
 
     def finish(self) -> list[float]:
