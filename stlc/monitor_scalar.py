@@ -308,19 +308,21 @@ class _Plan:
         return None
 
     def phase(self, n: int) -> tuple[float, str]:
-        """The source of the step function for sample n, and where its phase ends."""
+        """The source of the phase of sample n (`_Source`), and where that phase ends."""
         end = next((c for c in self.cuts if c > n), INF)
         active = {key for key, (lo, hi) in self.events.items() if lo <= n <= hi}
         return end, _Source(self, active).render()
 
 
 class _Source:
-    """One phase's step function: `step(x0, x1, ...)` -> the root's new value, or None."""
+    """One phase's code: `make(S)`, which binds the state dict S and returns `step(x0, x1,
+    ...)` (-> the root's new value, or None) and `save()` (the scalars it assigns, back
+    into S)."""
 
     def __init__(self, plan: _Plan, active: set[tuple[str, int, int]]) -> None:
         self.plan, self.active = plan, active
         self.lines: list[str] = []
-        self.globals: set[str] = set()
+        self.assigned: set[str] = set()
         self.var: list[str] = []
         self.temp = 0
 
@@ -336,7 +338,7 @@ class _Source:
         code = "\n".join(self.lines) + f"\n{result}"
         used = sorted(set(re.findall(r"\b[A-Za-z_]\w*\b", code))
                       & (set(self.plan.state) | set(_HELPERS)))
-        scalars = sorted(self.globals)
+        scalars = sorted(self.assigned)
         lines = ["def make(S):"] + [f"    {name} = S[{name!r}]" for name in used]
         lines += [f"    {name} = S[{name!r}]" for name in scalars if name not in used]
         lines.append(f"    def step({params}):")
@@ -444,7 +446,7 @@ class _Source:
         over the whole past emit its clipped value."""
         if isinstance(mo, _PyMaps):
             f, g = values
-            self.globals.update((f"uf{i}", f"ug{i}"))
+            self.assigned.update((f"uf{i}", f"ug{i}"))
             uf, ug, t = self.fresh(), self.fresh(), self.fresh()
             self.emit(f"{uf} = uf{i}; {ug} = ug{i}")
             if mo.oldest_outer:  # the running composite outermost
@@ -460,7 +462,7 @@ class _Source:
             return
         lo = _lo_min if mo.pick is _min else _lo_max
         u = self.fresh()
-        self.globals.add(f"u{i}")
+        self.assigned.add(f"u{i}")
         self.emit(f"{u} = u{i}")
         self.emit(f"u{i} = {u} = {lo(u, values[0])}")
         if clipped_out:
@@ -471,7 +473,7 @@ class _Source:
         last = self.plan.length(i)
         assert last is not None
         p, r = self.fresh(), self.fresh()
-        self.globals.update((f"p{i}", f"r{i}", f"wb{i}"))
+        self.assigned.update((f"p{i}", f"r{i}", f"wb{i}"))
         self.emit(f"{p} = p{i}")
         self.emit(f"b{i}[{p}] = {x}")
         self.emit(f"{r} = r{i}")
@@ -495,7 +497,7 @@ class _Source:
         length = self.plan.length(i)
         assert length is not None
         p, rf, rg, t = self.fresh(), self.fresh(), self.fresh(), self.fresh()
-        self.globals.update((f"p{i}", f"rf{i}", f"rg{i}", f"wb{i}"))
+        self.assigned.update((f"p{i}", f"rf{i}", f"rg{i}", f"wb{i}"))
         self.emit(f"{p} = p{i}")
         self.emit(f"bf{i}[{p}] = {f}; bg{i}[{p}] = {g}")
         self.emit(f"if {p}:")
