@@ -4,7 +4,7 @@ What goes in: the root `ir.Op` of a lowered spec (`stlc.lower.lower_spec`).
 What comes out: a `Plan`, `instrs` in order with the answer in `v[result]`, computing the whole
 robustness signal `(..., T)` or (`at_zero`) only its value at t = 0 (`schedule`); which t = 0
 plans the compiled paths take (`reduction_levels`); and the trace columns a spec reads
-(`reads`).
+(`reads`, `plan_reads`); and a plan moved onto the columns it reads (`remap_columns`).
 
 Who reads a plan: the renderer (`stlc.codegen`, one line of Python an instruction, the code
 `stlc.compile` runs and `stlc compile` writes out) and the backends' fast paths
@@ -176,4 +176,21 @@ def reads(root: Op) -> tuple[tuple[int, str], ...]:
                          if n.kind == "signal"}))
 
 
-__all__ = ["Instr", "Plan", "reads", "reduction_levels", "schedule"]
+def plan_reads(plan: Plan) -> tuple[tuple[int, str], ...]:
+    """The trace columns `plan` reads, as (column index, signal name), in column order."""
+    return tuple(sorted({(int(i.params[0]), str(i.params[1])) for i in plan.instrs
+                         if i.kind == "signal"}))
+
+
+def remap_columns(plan: Plan) -> Plan:
+    """`plan` reading its columns from a trace of those columns alone: column `j` of the new
+    plan is the `j`-th of `plan_reads(plan)` (how the compiled loops read a mapping, whose
+    signals are separate arrays, without stacking the columns nobody reads)."""
+    position = {column: j for j, (column, _) in enumerate(plan_reads(plan))}
+    instrs = tuple(Instr(i.dest, i.kind, i.args, (position[int(i.params[0])], *i.params[1:]))
+                   if i.kind == "signal" else i for i in plan.instrs)
+    return Plan(instrs, plan.result, plan.at_zero)
+
+
+__all__ = ["Instr", "Plan", "plan_reads", "reads", "reduction_levels", "remap_columns",
+           "schedule"]

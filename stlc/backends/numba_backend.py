@@ -14,8 +14,11 @@ What comes out: the same values, from fewer passes over memory where it counts:
   work on the columns, combined pointwise, tile by tile in one loop with van Herk/Gil-Werman
   windows.
 
-Everything else (t = 0 plans with until, shifts, reversal, or windows inside a reduction; whole
-signals with until or past operators) runs the numpy op table unchanged.
+Both loops take every input form (`stlc.backends.loop_input`): a C-ordered array in place,
+and a mapping's signals or a strided array's columns as they are, through a second build of
+the loop over the plan remapped onto the columns it reads. Everything else (t = 0 plans with
+until, shifts, reversal, or windows inside a reduction; whole signals with until or past
+operators; signals of mixed dtypes) runs the numpy op table unchanged.
 
 NaN propagates exactly as in numpy (`np.minimum`/`np.maximum` semantics: a NaN operand gives
 NaN); division by zero gives inf/NaN as in numpy (`error_model="numpy"`). Arithmetic stays in
@@ -34,17 +37,22 @@ from typing import Any
 import numpy as np
 
 from stlc import ir
+from stlc.backends.loop_input import FLOATS, loop_input
 from stlc.backends.numba_signal import FusedSignal, signal_source
 from stlc.backends.numpy_backend import NumpyOps
 from stlc.backends.scalar import JIT, column_index, helpers, require, template
-from stlc.plan import Plan, reduction_levels
+from stlc.plan import Plan, plan_reads, reduction_levels, remap_columns
 
 LANES = 4  # traces per pass of the loop: independent min/max chains the CPU overlaps
 
 
-def fused_source(plan: Plan, n_signals: int) -> tuple[str, list[float]] | None:
+def fused_source(plan: Plan, n_signals: int, *,
+                 by_column: bool = False) -> tuple[str, list[float]] | None:
     """Python source of `fused(tr, k, out)` computing `plan` (at t = 0) in one loop, and the
     constants `k` it reads (after +inf, -inf and NaN); None where the plan does not fit.
+
+    `tr` is the trace `(B, T, n_signals)`, or (`by_column`) a tuple of `n_signals` arrays
+    `(B, T)`, column j of the plan in `tr[j]` (`stlc.backends.loop_input`).
 
     The plans taken are those `stlc.plan.reduction_levels` admits: `T` values are computed
     inside the time loop, reductions run as it goes, `B` values come after it. The loop runs
@@ -70,7 +78,8 @@ def fused_source(plan: Plan, n_signals: int) -> tuple[str, list[float]] | None:
             if column is None:
                 return None
             name[d] = f"v{d}@"
-            inside.append(f"v{d}@ = tr[ROW, t, {column}]")
+            inside.append(f"v{d}@ = x{column}[ROW, t]" if by_column
+                          else f"v{d}@ = tr[ROW, t, {column}]")
         elif ins.kind in ir.POINTWISE:
             name[d] = f"v{d}@"
             text = template(ins.kind).format(*args)
@@ -111,7 +120,10 @@ def fused_source(plan: Plan, n_signals: int) -> tuple[str, list[float]] | None:
     lines = ["def fused(tr, k, out):",
              "    PINF = k[0]", "    NINF = k[1]", "    NAN = k[2]"]
     lines += [f"    c{i} = k[{i + 3}]" for i in range(len(consts))]
-    lines += ["    steps = tr.shape[1]", "    last = steps - 1", "    rows = tr.shape[0]",
+    if by_column:
+        lines += [f"    x{j} = tr[{j}]" for j in range(n_signals)]
+    shape = "x0.shape" if by_column else "tr.shape"
+    lines += [f"    steps = {shape}[1]", "    last = steps - 1", f"    rows = {shape}[0]",
               "    b = 0", f"    while b + {LANES} <= rows:"]
     lines += block(LANES, "        ")
     lines += [f"        b += {LANES}", "    while b < rows:"]
@@ -121,28 +133,48 @@ def fused_source(plan: Plan, n_signals: int) -> tuple[str, list[float]] | None:
 
 
 class FusedValue:
-    """The fused t = 0 kernel of a plan, with the numpy kernel for whatever it does not take
-    (mappings, other dtypes, shapes the generic path should diagnose)."""
+    """The fused t = 0 kernel of a plan, compiled for both layouts of
+    `stlc.backends.loop_input` (the whole C-ordered trace; the plan's columns apart, for
+    mappings and strided arrays), with the numpy kernel for whatever neither takes (mixed
+    dtypes, inputs the generic path should diagnose)."""
 
-    def __init__(self, source: str, consts: list[float], n_signals: int, generic: Any) -> None:
+    def __init__(self, source: str, consts: list[float], n_signals: int, generic: Any, *,
+                 by_column: str | None = None, reads: tuple[tuple[int, str], ...] = ()) -> None:
         nb = require()
-        namespace: dict[str, Any] = dict(helpers())
-        exec(compile(source, "<stlc fused kernel>", "exec"), namespace)
         self.source = source
-        self._fn = nb.njit(**JIT)(namespace["fused"])
+        self.by_column_source = by_column
+        self._fn = self._compile(nb, source)
+        self._by_column: Any = None if by_column is None else self._compile(nb, by_column)
         self._k = {dt: np.array([math.inf, -math.inf, math.nan, *consts], dtype=dt)
                    for dt in (np.float32, np.float64)}
         self._s = n_signals
+        self._reads = reads
         self._generic = generic
+        self._asarray = NumpyOps().asarray  # the generic kernel's conversion, exactly
+
+    @staticmethod
+    def _compile(nb: Any, source: str) -> Any:
+        namespace: dict[str, Any] = dict(helpers())
+        exec(compile(source, "<stlc fused kernel>", "exec"), namespace)
+        return nb.njit(**JIT)(namespace["fused"])
 
     def __call__(self, trace: Any) -> Any:
-        if (not isinstance(trace, np.ndarray) or trace.ndim < 2 or trace.shape[-1] != self._s
-                or trace.shape[-2] < 1 or trace.dtype not in (np.float32, np.float64)):
-            return self._generic(trace)
-        lead = trace.shape[:-2]
-        tr = trace.reshape(-1, *trace.shape[-2:])
-        out = np.empty(tr.shape[0], dtype=trace.dtype)
-        self._fn(tr, self._k[trace.dtype.type], out)
+        if (type(trace) is np.ndarray and trace.flags.c_contiguous and trace.ndim >= 2
+                and trace.shape[-1] == self._s and trace.shape[-2] >= 1
+                and trace.dtype.type in FLOATS):  # the common case, without the checks below
+            lead = trace.shape[:-2]
+            tr: Any = trace.reshape(-1, *trace.shape[-2:])
+            dtype = trace.dtype.type
+            fn = self._fn
+        else:
+            got = loop_input(trace, self._asarray, self._s, self._reads)
+            if got is None or (got.array is None and self._by_column is None):
+                return self._generic(trace)
+            lead, dtype = got.lead, got.dtype
+            tr, fn = (got.array, self._fn) if got.array is not None else (
+                got.columns, self._by_column)
+        out = np.empty(int(np.prod(lead, dtype=np.int64)), dtype=dtype)
+        fn(tr, self._k[dtype], out)
         return out.reshape(lead) if lead else out[0]
 
 
@@ -161,11 +193,17 @@ def fast_paths(value_plan: Plan, signal_plan: Plan, n_signals: int, value: Any,
     """The registry's hook (`stlc.backends`): the fused t = 0 loop where `value_plan` fits it,
     the tiled whole-signal loop where `signal_plan` fits that; the generic functions elsewhere."""
     fused = fused_source(value_plan, n_signals)
-    if fused is not None:  # one compiled loop
-        value = FusedValue(*fused, n_signals, value)
+    if fused is not None:  # one compiled loop, for each layout (stlc.backends.loop_input)
+        reads = plan_reads(value_plan)
+        by_column = fused_source(remap_columns(value_plan), len(reads), by_column=True)
+        value = FusedValue(*fused, n_signals, value, reads=reads,
+                           by_column=None if by_column is None or not reads else by_column[0])
     whole = signal_source(signal_plan, n_signals)
     if whole is not None:  # windows (of windows) over pointwise work: tiles, one loop
-        signal = FusedSignal(whole, n_signals, signal)
+        reads = plan_reads(signal_plan)
+        columns = signal_source(remap_columns(signal_plan), len(reads), by_column=True)
+        signal = FusedSignal(whole, n_signals, signal, reads=reads,
+                             by_column=None if columns is None or not reads else columns)
     return value, signal
 
 

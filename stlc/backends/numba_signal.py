@@ -5,8 +5,9 @@ pointwise work and windows: bounded or unbounded `always`/`eventually` (`winmin`
 also under a `shift`, as an `[a, b]` interval lowers), `next` and point intervals (a shift:
 a one-step window at an offset), over pointwise work on the trace columns or over other
 windows: the shape of `G[0,100](x < 0.5) and F[0,50](y > 0.2)`, of `eventually always` and of
-every shipped task spec. Not until, not the past operators. Traces `(B, T, S)`, float32 or
-float64.
+every shipped task spec. Not until, not the past operators. Traces `(B, T, S)` or their
+columns apart (a mapping's signals, a strided array's columns: `stlc.backends.loop_input`),
+float32 or float64.
 What comes out: the robustness signal `(B, T)`, equal to the numpy backend's.
 
 How. Time is cut into tiles of `C` steps. Each window is computed over the steps of the tile
@@ -40,6 +41,8 @@ from typing import Any
 import numpy as np
 
 from stlc import ir
+from stlc.backends.loop_input import loop_input
+from stlc.backends.numpy_backend import NumpyOps
 from stlc.backends.scalar import JIT, column_index, helpers, require, template
 from stlc.plan import Plan
 
@@ -183,8 +186,12 @@ class SignalLoop:
     """1 + the deepest window each window's operand reads (1: it reads none)."""
 
 
-def signal_source(plan: Plan, n_signals: int) -> SignalLoop | None:
+def signal_source(plan: Plan, n_signals: int, *, by_column: bool = False) -> SignalLoop | None:
     """The tiled loop computing the whole-signal `plan`; None where the plan does not fit.
+
+    `tr` is the trace `(B, T, n_signals)`, or (`by_column`) a tuple of `n_signals` arrays
+    `(B, T)`, column j of the plan in `tr[j]` (`stlc.backends.loop_input`): then a row's
+    step `t` of column j is `x{j}[t]` (the stride `S` is 1).
 
     Levels: 0 is pointwise work on the columns (computed where it is read, from the trace
     row); 2 is a window: a `winmin`/`winmax`, or a `shift` (a one-step window at an offset,
@@ -217,7 +224,7 @@ def signal_source(plan: Plan, n_signals: int) -> SignalLoop | None:
             if column is None:
                 return None
             level[d], direct[d] = 0, set()
-            expr[d] = f"v{d} = flat[r + U({column})]"
+            expr[d] = f"v{d} = x{column}[r]" if by_column else f"v{d} = flat[r + U({column})]"
         elif ins.kind in ir.POINTWISE:
             level[d] = 0 if all(level[a] == 0 for a in ins.args) else 1
             names = [read(a) for a in ins.args]
@@ -295,13 +302,17 @@ def signal_source(plan: Plan, n_signals: int) -> SignalLoop | None:
                 f"{pad}w{j} = R{j}[rel - lo{j}]" for j in wins]
 
     bufs = "".join(f", P{j}, R{j}" for j in range(len(windows)))
+    shape = "tr[0].shape" if by_column else "tr.shape"
+    row = ([f"        x{j} = tr[{j}][b]" for j in range(n_signals)] if by_column
+           else ["        flat = tr[b].reshape(-1)"])
     lines = [f"def fused_signal(tr, k, out, Ls, LO, EXT, C, G{bufs}):",
              "    PINF = k[0]", "    NINF = k[1]", "    NAN = k[2]",
-             "    rows = tr.shape[0]", "    T = tr.shape[1]",
+             f"    rows = {shape}[0]", f"    T = {shape}[1]",
+             "    S = U(1)  # one column an array" if by_column else
              f"    S = U({n_signals})  # a literal stride: 1.5x faster reads",
              *(f"    c{i} = k[{3 + i}]" for i in range(len(consts))),  # hoisted: no reloads
              *(f"    lo{j} = U(LO[{j}])" for j in range(len(windows))),
-             "    for b in range(rows):", "        flat = tr[b].reshape(-1)", "        o = out[b]",
+             "    for b in range(rows):", *row, "        o = out[b]",
              "        for s in range(0, T, C):", "            e = min(s + C, T)",
              "            n = e - s", "            rem = T - s", "            us = U(s)"]
     pad = " " * 12
@@ -349,25 +360,37 @@ def signal_source(plan: Plan, n_signals: int) -> SignalLoop | None:
 
 
 class FusedSignal:
-    """The fused whole-signal kernel of a plan, with the numpy kernel for whatever it does not
-    take (mappings, other dtypes, shapes the generic path should diagnose)."""
+    """The fused whole-signal kernel of a plan, compiled for both layouts of
+    `stlc.backends.loop_input` (the whole C-ordered trace; the plan's columns apart, for
+    mappings and strided arrays: `by_column`, the same loop over the remapped plan), with
+    the numpy kernel for whatever neither takes (mixed dtypes, inputs the generic path
+    should diagnose)."""
 
     def __init__(self, loop: SignalLoop, n_signals: int, generic: Any, *,
-                 tile: int = TILE) -> None:
+                 tile: int = TILE, by_column: SignalLoop | None = None,
+                 reads: tuple[tuple[int, str], ...] = ()) -> None:
         nb = require()
-        namespace: dict[str, Any] = {**helpers(), **_windows(), "U": nb.uint64}
-        exec(compile(loop.source, "<stlc fused signal>", "exec"), namespace)
         self.loop = loop
         self.source = loop.source
-        self._fn = nb.njit(**JIT)(namespace["fused_signal"])
+        self.by_column_source = None if by_column is None else by_column.source
+        self._fn = self._compile(nb, loop.source)
+        self._by_column: Any = None if by_column is None else self._compile(nb, by_column.source)
         self._k = {dt: np.array([math.inf, -math.inf, math.nan, *loop.consts], dtype=dt)
                    for dt in (np.float32, np.float64)}
         # users before the windows they read, for the ranges each window is needed over
         self._outer_first = sorted(range(len(loop.windows)), key=lambda j: -loop.depth[j])
         self._s = n_signals
+        self._reads = reads
         self._generic = generic
+        self._asarray = NumpyOps().asarray  # the generic kernel's conversion, exactly
         self.tile = tile  # steps per tile (tests set it small)
         self._spare: dict[tuple[Any, int], list[list[np.ndarray]]] = {}
+
+    @staticmethod
+    def _compile(nb: Any, source: str) -> Any:
+        namespace: dict[str, Any] = {**helpers(), **_windows(), "U": nb.uint64}
+        exec(compile(source, "<stlc fused signal>", "exec"), namespace)
+        return nb.njit(**JIT)(namespace["fused_signal"])
 
     def ranges(self, lengths: list[int], steps: int) -> tuple[list[int], list[int]]:
         """Per window, the tile steps it is needed over, [LO, n + EXT) from the tile's start:
@@ -401,26 +424,26 @@ class FusedSignal:
         self._spare.setdefault((dtype, size), []).append(buffers)
 
     def __call__(self, trace: Any) -> Any:
-        if (not isinstance(trace, np.ndarray) or trace.ndim < 2 or trace.shape[-1] != self._s
-                or trace.shape[-2] < 1 or trace.dtype not in (np.float32, np.float64)):
+        got = loop_input(trace, self._asarray, self._s, self._reads)
+        if got is None or (got.array is None and self._by_column is None):
             return self._generic(trace)
-        steps = trace.shape[-2]
-        tr = np.ascontiguousarray(trace.reshape(-1, steps, self._s))
+        tr, fn = (got.array, self._fn) if got.array is not None else (
+            got.columns, self._by_column)
+        steps = got.steps
         lengths = [steps if w.w >= steps - 1 else int(w.w) + 1 for w in self.loop.windows]
         lo, ext = self.ranges(lengths, steps)
         reach = max((e + n for e, n in zip(ext, lengths, strict=True)), default=1)
         tile = max(self.tile, 4 * reach)
         tile = steps if tile >= steps else tile
         size = min(tile + reach, steps)  # a tile and its windows' reach, never past T
-        dtype = trace.dtype.type
-        buffers = self._buffers(dtype, size)
-        out = np.empty((tr.shape[0], steps), dtype=trace.dtype)
+        buffers = self._buffers(got.dtype, size)
+        out = np.empty((got.rows, steps), dtype=got.dtype)
         try:
-            self._fn(tr, self._k[dtype], out, np.array(lengths, dtype=np.int64),
-                     np.array(lo, dtype=np.int64), np.array(ext, dtype=np.int64), tile, *buffers)
+            fn(tr, self._k[got.dtype], out, np.array(lengths, dtype=np.int64),
+               np.array(lo, dtype=np.int64), np.array(ext, dtype=np.int64), tile, *buffers)
         finally:
-            self._keep(dtype, size, buffers)
-        return out.reshape(*trace.shape[:-2], steps)
+            self._keep(got.dtype, size, buffers)
+        return out.reshape(*got.lead, steps)
 
 
 __all__ = ["KEEP_BYTES", "TILE", "FusedSignal", "SignalLoop", "Window", "signal_source"]

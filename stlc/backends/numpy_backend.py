@@ -25,9 +25,13 @@ class NumpyOps:
     def __init__(self, smooth: float | None = None) -> None:
         self.smooth = smooth
 
-    def asarray(self, x: Any) -> Any:
+    def asarray(self, x: Any, what: str = "a trace") -> Any:
         a = np.asarray(x)
-        return a if a.dtype in (np.float32, np.float64) else a.astype(np.float64)
+        if a.dtype in (np.float32, np.float64):
+            return a
+        if a.dtype.kind not in "biufO":  # complex, text, dates: no silent conversion
+            raise ValueError(f"{what} needs real numbers, not dtype {a.dtype}")
+        return a.astype(np.float64)
 
     def full(self, ref: Any, value: float, n: int | None = None) -> Any:
         shape = ref.shape if n is None else (*ref.shape[:-1], n)

@@ -26,8 +26,14 @@ class TorchOps:
     def __init__(self, smooth: float | None = None) -> None:
         self.smooth = smooth
 
-    def asarray(self, x: Any) -> Any:
-        t = torch.as_tensor(x)
+    def asarray(self, x: Any, what: str = "a trace") -> Any:
+        try:
+            t = torch.as_tensor(x)
+        except (TypeError, ValueError) as exc:  # text, dates, objects: torch's own words
+            raise ValueError(f"{what} needs real numbers: {exc}") from None
+        if t.is_complex():  # no silent conversion
+            raise ValueError(f"{what} needs real numbers, not dtype "
+                             f"{str(t.dtype).removeprefix('torch.')}")
         return t if t.is_floating_point() else t.to(torch.get_default_dtype())
 
     def full(self, ref: Any, value: float, n: int | None = None) -> Any:

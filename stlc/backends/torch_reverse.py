@@ -3,7 +3,9 @@
 What goes in: a spec's t = 0 plan (`stlc.plan.schedule(..., at_zero=True)`) made only of
 trace columns, constants, pointwise ops, reductions over a time prefix (`headmin`/`headmax`)
 and `first`/`last` (the plans of box and reach specs, the ones MPC planners differentiate), and
-a trace tensor `(..., T, S)`.
+a trace tensor `(..., T, S)` of any strides, or a mapping name -> `(..., T)` of tensors (its
+read columns stacked once into `(..., T, len(reads))` for the plan remapped onto them,
+`stlc.plan.remap_columns`).
 What comes out: the same values as the generic torch kernel, and under autograd the same
 gradients (to rounding: a value read twice may sum its gradients in another order) when no
 local derivative is infinite or NaN: every op's backward is
@@ -35,7 +37,7 @@ import torch
 from stlc import ir
 from stlc.backends.scalar import JIT, helpers, literal, numba_module, template
 from stlc.backends.torch_backend import TorchOps
-from stlc.plan import Plan, reduction_levels
+from stlc.plan import Plan, plan_reads, reduction_levels, remap_columns
 
 _OPS = TorchOps()  # the exact op table: the forward computes what the generic kernel does
 
@@ -49,6 +51,8 @@ class ReverseValue:
         self._s = n_signals
         self._generic = generic
         self._consts = {i.dest: float(i.params[0]) for i in plan.instrs if i.kind == "const"}
+        self._reads = plan_reads(plan)
+        self._by_column: ReverseValue | None = None  # for mappings, built on first use
         level = reduction_levels(plan)
         assert level is not None
         by_dest = {i.dest: i for i in plan.instrs}
@@ -77,12 +81,41 @@ class ReverseValue:
         return {"first": "0", "last": "-1"}.get(head.kind, "index")
 
     def __call__(self, trace: Any) -> Any:
+        if hasattr(trace, "keys"):  # a mapping: its columns stacked, for the remapped plan
+            stacked = self._stacked(trace)
+            if stacked is None:
+                return self._generic(trace)
+            if self._by_column is None:
+                self._by_column = ReverseValue(remap_columns(self.plan), len(self._reads),
+                                               self._generic)
+            return _PlanFunction.apply(stacked, self._by_column)  # type: ignore[no-untyped-call]
         if (not isinstance(trace, torch.Tensor) or not trace.is_floating_point()
                 or trace.ndim < 2 or trace.shape[-1] != self._s or trace.shape[-2] < 1):
             return self._generic(trace)
         if trace.requires_grad and torch.is_grad_enabled():
             return _PlanFunction.apply(trace, self)  # type: ignore[no-untyped-call]
         return self._generic(trace)  # no graph to build: the generic kernel is as fast or faster
+
+    def _stacked(self, trace: Any) -> torch.Tensor | None:
+        """The mapping's columns this plan reads as one tensor `(..., T, len(reads))` (one
+        stack: its backward hands each signal its gradient), when they are tensors alike in
+        shape, dtype and device and a graph is to be built; else None (the generic kernel:
+        its values and errors)."""
+        if not self._reads or not torch.is_grad_enabled():
+            return None
+        if any(name not in trace for _, name in self._reads):
+            return None
+        columns = [trace[name] for _, name in self._reads]
+        head = columns[0]
+        if (not isinstance(head, torch.Tensor) or not head.is_floating_point()
+                or head.ndim < 1 or head.shape[-1] < 1):
+            return None
+        if any(not isinstance(c, torch.Tensor) or c.shape != head.shape or c.dtype != head.dtype
+               or c.device != head.device for c in columns):
+            return None
+        if not any(c.requires_grad for c in columns):
+            return None  # no graph to build: the generic kernel, as for an array
+        return torch.stack(columns, dim=-1)
 
     # -- forward ------------------------------------------------------------------------------
     def forward(self, trace: torch.Tensor) -> tuple[torch.Tensor, tuple[dict[int, Any],

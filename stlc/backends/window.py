@@ -169,11 +169,11 @@ def trace_columns(ops: Any, trace: Any, names: tuple[str, ...],
         if missing:
             raise ValueError("signals missing from the trace: "
                              + ", ".join(f"`{m}`" for m in missing))
-        arrays = {name: ops.asarray(trace[name]) for _, name in reads}
+        arrays = {name: ops.asarray(trace[name], f"signal `{name}`") for _, name in reads}
         if not arrays:
             if not len(trace):
                 raise ValueError("the trace mapping is empty")
-            arrays = {"": ops.asarray(next(iter(trace.values())))}
+            arrays = {"": ops.asarray(next(iter(trace.values())), "a trace signal")}
         shapes = {tuple(a.shape) for a in arrays.values()}
         if len(shapes) != 1:
             raise ValueError("trace signals differ in shape: " + ", ".join(
