@@ -16,6 +16,12 @@ Workloads (same seeded data for every library):
 - W4  ACC batch: B=500, T=3, the shipped acc spec F(G(d_rel > 15 and d_rel < 50)), at t = 0.
 - W1 backward: torch gradient of the summed W1 robustness w.r.t. the trace.
 
+Input forms (issue 17; `--only forms`): W1 and W2 w=100 at T = 1e5 and 1e6 again, each stlc
+backend given the same data as every form a kernel takes (`FORMS`: the float64 array, a
+mapping of separate arrays, both in float32, a strided view, one trace without a batch axis),
+so that no form can fall off the compiled path unnoticed. Each form's values are checked
+against the array's.
+
 Run:  nice -n 10 .venv/bin/python benchmarks/bench_kernels.py --rounds 2 --json bench.json
 """
 
@@ -498,6 +504,132 @@ def zlib_crc(text: str) -> int:
 
 
 # --------------------------------------------------------------------------------------------
+# Input forms (issue 17)
+# --------------------------------------------------------------------------------------------
+
+
+def _mapping(trace: np.ndarray, names: Sequence[str]) -> dict[str, np.ndarray]:
+    # separate arrays, one a signal, as a user holding signals by name has them
+    return {n: np.ascontiguousarray(trace[..., i]) for i, n in enumerate(names)}
+
+
+FORMS: tuple[tuple[str, Callable[[np.ndarray, Sequence[str]], Any]], ...] = (
+    ("array", lambda trace, names: trace),
+    ("mapping", _mapping),
+    ("float32 array", lambda trace, names: trace.astype(np.float32)),
+    ("float32 mapping", lambda trace, names: _mapping(trace.astype(np.float32), names)),
+    # every other step of a recording twice as long: a view, strided along the steps
+    ("strided view", lambda trace, names: np.repeat(trace, 2, axis=-2)[..., ::2, :]),
+    ("one trace, no batch axis", lambda trace, names: trace[0]),
+)
+"""(name, make): `make(trace (B, T, S) float64, schema names)` is the same data in that form."""
+
+
+def form_workloads(quick: bool) -> list[Workload]:
+    """W1 and W2 w=100 at T = 1e5 and 1e6 (`quick`: small), for the per-form rows."""
+    by_key = {w.key: w for w in workloads(quick)}
+    w2 = by_key["W2 w=100"]
+    steps = (300, 1_500) if quick else (100_000, 1_000_000)
+    out = [replace(by_key["W1"], key="forms W1")]
+    out += [replace(w2, key=f"forms W2 w=100 T={t:,}", steps=t) for t in steps]
+    return out
+
+
+@dataclass
+class FormCell:
+    workload: str
+    form: str
+    library: str
+    median_s: float | None = None
+    samples: int = 0
+    number: int = 0
+    ratio_floor: float | None = None
+    ratio_array: float | None = None
+    """Over the same library's time on the float64 array."""
+    match: Match = field(default_factory=lambda: Match("n/a"))
+
+
+def run_forms(work: Workload, budget: Budget,
+              libraries: Sequence[str] = LIBRARIES) -> list[FormCell]:
+    """Every stlc backend on every form of `work`'s data; ratios to the floor (np.min over
+    the float64 array) and to the backend's own array time; values against the array's."""
+    rng = np.random.default_rng([SEED, zlib_crc(work.key.removeprefix("forms "))])
+    trace = work.make_trace(rng, work.batch, work.steps)
+    floor = measure(lambda: np.min(trace), budget).median_s
+    names = work.spec.schema.names
+    cells = []
+    for backend in ("numpy", "torch", "numba"):
+        if f"stlc-{backend}" not in libraries:
+            continue
+        kernel = stlc.compile(work.spec, backend=backend)  # type: ignore[arg-type]
+        call = kernel.signal if work.whole_signal else kernel
+        convert: Callable[[Any], Any] = lambda a: a  # noqa: E731
+        if backend == "torch":
+            import torch
+
+            convert = torch.as_tensor  # shares the array's memory and strides
+        want: np.ndarray | None = None
+        array_s: float | None = None
+        for form, make in FORMS:
+            data = make(trace, names)
+            data = ({n: convert(v) for n, v in data.items()} if isinstance(data, dict)
+                    else convert(data))
+            timing = measure(lambda data=data, call=call: call(data), budget)
+            out = call(data)
+            got = np.asarray(out.numpy() if hasattr(out, "numpy") else out, dtype=np.float64)
+            cell = FormCell(work.key, form, f"stlc-{backend}", timing.median_s, timing.samples,
+                            timing.number, timing.median_s / floor if floor else None)
+            if want is None:
+                want, array_s = got, timing.median_s
+                cell.match = Match("reference")
+            else:
+                ref = want
+                if form.startswith("one trace"):  # the batch's first trace alone
+                    got, ref = got[None], want[:1]
+                cell.match = compare(got, ref,
+                                     np.float32 if form.startswith("float32") else np.float64)
+            cell.ratio_array = timing.median_s / array_s if array_s else None
+            cells.append(cell)
+    return cells
+
+
+def forms_markdown(cells: list[FormCell]) -> str:
+    """One row per workload and form, one column per backend: time (× floor, × array)."""
+    libraries = [lib for lib in LIBRARIES if any(c.library == lib for c in cells)]
+    lines = ["| workload | form | " + " | ".join(libraries) + " |",
+             "|---|---|" + "---|" * len(libraries)]
+    by = {(c.workload, c.form, c.library): c for c in cells}
+    for work in dict.fromkeys(c.workload for c in cells):
+        for form, _ in FORMS:
+            row = []
+            for lib in libraries:
+                c = by.get((work, form, lib))
+                if c is None or c.median_s is None:
+                    row.append("n/a")
+                    continue
+                text = f"{format_seconds(c.median_s)}"
+                if c.ratio_floor is not None:
+                    text += f" ({format_ratio(c.ratio_floor)}×"
+                    text += ")" if form == "array" else f"; {c.ratio_array:.2f}× array)"
+                if c.match.status == "MISMATCH":
+                    text += " **MISMATCH**"
+                row.append(text)
+            lines.append(f"| {work.removeprefix('forms ')} | {form} | " + " | ".join(row) + " |")
+    return "\n".join(lines)
+
+
+def best_forms(rounds: list[list[FormCell]]) -> list[FormCell]:
+    """Per cell, the round with the smallest median (ratios kept from that round)."""
+    best = list(rounds[0])
+    for cells in rounds[1:]:
+        for i, c in enumerate(cells):
+            held = best[i].median_s
+            if c.median_s is not None and (held is None or c.median_s < held):
+                best[i] = c
+    return best
+
+
+# --------------------------------------------------------------------------------------------
 # Report
 # --------------------------------------------------------------------------------------------
 
@@ -764,13 +896,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     if unknown:
         parser.error(f"--libraries: unknown {', '.join(unknown)}; choose from "
                      + ", ".join(LIBRARIES[1:]))
+    only = args.only or ()
     cells, keys = run(args.quick, max(1, args.rounds), args.peer_memory_gib * 2.0**30,
-                      progress=args.progress, clock=args.clock, only=args.only or (),
+                      progress=args.progress, clock=args.clock, only=only,
                       libraries=libraries)
-    if not cells:
+    budget = replace(QUICK if args.quick else FULL, clock=args.clock)
+    form_works = [w for w in form_workloads(args.quick)
+                  if not only or any(w.key.startswith(prefix) for prefix in only)]
+    form_rounds = []
+    for _ in range(max(1, args.rounds) if form_works else 0):
+        form_rounds.append([c for w in form_works for c in run_forms(w, budget, libraries)])
+        if args.progress:
+            print("forms: done", file=sys.stderr, flush=True)
+    form_cells = best_forms(form_rounds) if form_rounds else []
+    if not cells and not form_cells:
         parser.error("--only matched no workload")
     info = machine()
-    budget = replace(QUICK if args.quick else FULL, clock=args.clock)
     print(f"# stlc kernel benchmark{' (--quick sizes)' if args.quick else ''}\n")
     print(f"- machine: {info['cpu']}, {info['cores']} cores; {info['platform']}")
     print(f"- {info['stlc']}; {info['versions']}")
@@ -784,17 +925,24 @@ def main(argv: Sequence[str] | None = None) -> int:
              else "; clock: wall time (time.perf_counter)"))
     print("- cell: median (ratio to floor = np.min over the same trace array)\n")
     print("| workload | B | T | what |\n|---|---|---|---|")
-    for work in workloads(args.quick):
-        if work.key in keys:
+    for work in workloads(args.quick) + form_workloads(args.quick):
+        if work.key in keys or work in form_works:
             print(f"| {work.key} | {work.batch} | {work.steps:,} | {work.title} |")
-    print()
-    print(markdown(cells, keys))
-    print("\n## Targets (issue 3)\n")
-    print(targets(cells))
+    if cells:
+        print()
+        print(markdown(cells, keys))
+        print("\n## Targets (issue 3)\n")
+        print(targets(cells))
+    if form_cells:
+        print("\n## Input forms (issue 17)\n")
+        print("Cell: median (× floor, np.min over the float64 array; × the same backend on "
+              "that array).\n")
+        print(forms_markdown(form_cells))
     if args.json is not None:
         args.json.write_text(json.dumps(
             {"quick": args.quick, "rounds": args.rounds, "machine": info,
-             "budget": asdict(budget), "cells": [asdict(c) for c in cells]}, indent=1))
+             "budget": asdict(budget), "cells": [asdict(c) for c in cells],
+             "forms": [asdict(c) for c in form_cells]}, indent=1))
     return 0
 
 

@@ -111,6 +111,16 @@ def test_quick_benchmark_prints_every_library_and_stlc_agrees_with_the_peers(
     assert {(w, "stlc-numpy") for w in forward} | {(w, "stlc-torch") for w in works} <= timed
     for work in forward:
         assert status[work, "stlc-torch"] == "ok", work
+    # A row per input form (issue 17), each form's values equal to the array's.
+    forms = json.loads(out.read_text())["forms"]
+    assert "## Input forms (issue 17)" in table
+    backends = {"stlc-numpy", "stlc-torch"} | (
+        {"stlc-numba"} if importlib.util.find_spec("numba") else set())
+    want = {(w.key, f, b) for w in bench_kernels.form_workloads(True)
+            for f, _ in bench_kernels.FORMS for b in backends}
+    assert {(c["workload"], c["form"], c["library"]) for c in forms} == want
+    bad = [c for c in forms if c["match"]["status"] not in ("ok", "reference")]
+    assert not bad, bad
     # Where the semantics agree (after the strict/non-strict until rewrite and the clipped-
     # window restriction), the peers must reproduce stlc's values exactly.
     agree = {"rtamt": forward, "stlcg++": works, "argus": {"W1", "W4"}}
