@@ -5,8 +5,9 @@ stdout, µs a one-sample push for `historically[0, w] (x < 0.5) and once[0, w/2]
 w = 10, 100, 1000 (issue 14's workload): `Monitor(spec)` (float64, the per-sample engine,
 `stlc.monitor_scalar`), `Monitor(spec, batch=1)` (the numpy engine, which `Monitor(spec)`
 was before), and rtamt's discrete-time online `update`, all in one run, the best of
-`--rounds` by CPU time (`time.process_time`), with `os.getloadavg()` before and after; every
-engine's values are checked equal to the offline kernel's (rtamt's to 1e-12).
+`--rounds` by CPU time (`time.process_time`; the engines take turns within a round), with
+`os.getloadavg()` before and after; every engine's values are checked equal to the offline
+kernel's (rtamt's to 1e-12).
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_monitor_scalar.py
 """
@@ -14,7 +15,6 @@ engine's values are checked equal to the offline kernel's (rtamt's to 1e-12).
 from __future__ import annotations
 
 import argparse
-import functools
 import os
 import time
 from collections.abc import Callable
@@ -28,55 +28,64 @@ from stlc.monitor import Monitor
 TEXT = "historically[0, {w}] (x < 0.5) and once[0, {h}] (y > 0.2)"
 
 
-def best_per_push(run: Callable[[], list[Any]], steps: int,
-                  rounds: int) -> tuple[float, np.ndarray]:
-    """Best µs a push of `rounds` runs of `run` (each `steps` pushes, the monitor made
-    untimed: `run` returns the timed pushes' raw results), and their values."""
-    best, values = float("inf"), np.empty(0)
-    for _ in range(rounds):
-        pushes = run()
-        start = time.process_time()
-        out = [push() for push in pushes]
-        best = min(best, (time.process_time() - start) / steps * 1e6)
-        values = np.concatenate([np.ravel(v) for v in out])
-    return best, values
+def timed_pushes(push: Callable[[Any], Any], rows: list[Any]) -> tuple[float, list[Any]]:
+    """µs a `push(row)` over `rows` (CPU time), and what each returned."""
+    out = []
+    start = time.process_time()
+    for r in rows:
+        out.append(push(r))
+    return (time.process_time() - start) / len(rows) * 1e6, out
 
 
 def row(w: int, steps: int, rounds: int) -> str:
-    """The table row of window width w."""
+    """The table row of window width w: µs a push, best of `rounds`; the three engines take
+    turns within a round, so that they see the same load."""
     import rtamt
 
     text = TEXT.format(w=w, h=w // 2)
     spec = stlc.check(stlc.parse(f"signal x: float\nsignal y: float\nspec s = {text}")).spec("s")
     trace = np.random.default_rng(0).random((steps, 2))
     expected = stlc.compile(spec).signal(trace)
-    rows = [trace[t: t + 1] for t in range(steps)]
     few = steps // 10  # the slow ones: a tenth of the steps
+    rows = [trace[t: t + 1] for t in range(steps)]
     batched = [trace[None, t: t + 1] for t in range(few)]
-    pairs = [[("x", x), ("y", y)] for x, y in trace[:few].tolist()]
+    pairs = [(t, [("x", x), ("y", y)]) for t, (x, y) in enumerate(trace[:few].tolist())]
 
-    def scalar() -> list[Any]:
+    def scalar() -> tuple[float, list[Any]]:  # the first push builds the engine: untimed
         push = Monitor(spec).push
-        return [functools.partial(push, r) for r in rows]
+        head = push(rows[0])
+        seconds, out = timed_pushes(push, rows[1:])
+        return seconds, [head, *out]
 
-    def vector() -> list[Any]:
+    def vector() -> tuple[float, list[Any]]:
         push = Monitor(spec, batch=1).push
-        return [functools.partial(push, r) for r in batched]
+        head = push(batched[0])
+        seconds, out = timed_pushes(push, batched[1:])
+        return seconds, [head, *out]
 
-    def online() -> list[Any]:
+    def online() -> tuple[float, list[Any]]:
         mon = rtamt.StlDiscreteTimeSpecification()
         mon.declare_var("x", "float")
         mon.declare_var("y", "float")
         mon.spec = text.replace(", ", ":")
         mon.parse()
-        return [functools.partial(mon.update, t, pair) for t, pair in enumerate(pairs)]
+        update, out = mon.update, []
+        start = time.process_time()  # the same loop as `timed_pushes`, two arguments
+        for t, pair in pairs:
+            out.append(update(t, pair))
+        return (time.process_time() - start) / len(pairs) * 1e6, out
 
-    a, got = best_per_push(scalar, steps, rounds)
-    np.testing.assert_array_equal(got, expected)
-    b, got = best_per_push(vector, few, max(1, rounds // 2))
-    np.testing.assert_array_equal(got, expected[:few])
-    c, got = best_per_push(online, few, max(1, rounds // 2))
-    np.testing.assert_allclose(got, expected[:few], rtol=0, atol=1e-12)
+    best = {name: float("inf") for name in ("scalar", "vector", "online")}
+    for _ in range(rounds):
+        for name, run in (("scalar", scalar), ("vector", vector), ("online", online)):
+            seconds, out = run()
+            best[name] = min(best[name], seconds)
+            got = np.concatenate([np.ravel(v) for v in out])
+            if name == "online":
+                np.testing.assert_allclose(got, expected[:few], rtol=0, atol=1e-12)
+            else:
+                np.testing.assert_array_equal(got, expected[: got.shape[0]])
+    a, b, c = best["scalar"], best["vector"], best["online"]
     return f"| {w} | {a:.2f} µs | {b:.1f} µs | {c:.1f} µs | {c / a:.1f}x |"
 
 

@@ -77,6 +77,9 @@ def _apply(kind: str, values: Sequence[float]) -> float:
     return ir.fold(kind, *values)  # type: ignore[arg-type]
 
 
+_UNROLL = 24  # blocks up to this long get their suffixes recomputed inline
+
+
 def _lo_min(a: str, b: str) -> str:
     """Source of `_min(a, b)` on two names, inline."""
     return f"{a} if {a} <= {b} else {b} if {b} < {a} else NAN"
@@ -482,8 +485,24 @@ class _Source:
             o = self.fresh()
             self.emit(f"{o} = s{i}[{p} + 1]")
             self.emit(f"v{i} = {lo(o, r)}")
-        self.block_end(i, p, last, "SUFMIN" if mo.pick is _min else "SUFMAX",
-                       f"b{i}, s{i}", f"r{i} = {'INF' if mo.pick is _min else 'NINF'}")
+        reset = f"r{i} = {'INF' if mo.pick is _min else 'NINF'}"
+        if last > _UNROLL:
+            self.block_end(i, p, last, "SUFMIN" if mo.pick is _min else "SUFMAX",
+                           f"b{i}, s{i}", reset)
+            return
+        # A short block's suffixes written out: the call and loop would cost as much as
+        # the block's samples themselves.
+        values = [self.fresh() for _ in range(last)]
+        acc = [self.fresh() for _ in range(last)]
+        self.emit(f"if {p} == {last - 1}:")
+        self.emit(f"    {', '.join(values)}{',' if last == 1 else ''} = b{i}")
+        self.emit(f"    {acc[-1]} = {values[-1]}")
+        for k in range(last - 2, -1, -1):
+            self.emit(f"    {acc[k]} = {lo(acc[k + 1], values[k])}")
+        self.emit(f"    s{i}[:{last}] = ({', '.join(acc)}{',' if last == 1 else ''})")
+        self.emit(f"    {reset}; p{i} = 0; wb{i} = True")
+        self.emit("else:")
+        self.emit(f"    p{i} = {p} + 1")
 
     def block_end(self, i: int, p: str, length: int, function: str, lists: str,
                   reset: str) -> None:
