@@ -15,10 +15,13 @@ Workloads (two signals x, y: slow waves plus noise, seeded; every monitor gets t
 - `always w` always[0, w] (x < 0.5), w = 10, 100, 1000 (bounded future: delay w).
 
 Ways of pushing (stlc): one stream one sample a push (`1 x 1`), one stream in chunks of 100
-(`1 x 100`), and B = 1000 streams (`stlc.monitor(spec, batch=1000)`) in chunks of 1 and 100
-(`1000 x 1`, `1000 x 100`). rtamt's online monitor takes one sample of one stream per
-`update`, so B streams cost B times one stream: its µs per sample is the same for every way
-of pushing, and each ratio divides it by stlc's µs per sample in that way.
+(`1 x 100`; both `stlc.monitor(spec)`, which runs one float64 stream on its per-sample
+engine), the same chunks through the numpy engine (`1 x 100, batch=1`, what docs/monitor.md
+advises for big chunks of one stream), and B = 1000 streams (`stlc.monitor(spec,
+batch=1000)`) in chunks of 1 and 100 (`1000 x 1`, `1000 x 100`). rtamt's online monitor
+takes one sample of one stream per `update`, so B streams cost B times one stream: its µs
+per sample is the same for every way of pushing, and each ratio divides it by stlc's µs per
+sample in that way.
 
 rtamt's online monitor has no future operator of its own; a bounded future spec is first
 rewritten to past operators (`spec.pastify()`), so its value for step t comes with sample
@@ -195,11 +198,14 @@ def workloads(quick: bool) -> list[Workload]:
 class Mode:
     label: str
     streams: int
-    """1: `stlc.monitor(spec)`; more: `stlc.monitor(spec, batch=streams)`."""
     chunk: int
     """Samples (of each stream) a push delivers."""
     steps: int
     """Steps timed (of each stream), after an untimed warm-up that fills the windows."""
+    batched: bool = True
+    """True: `stlc.monitor(spec, batch=streams)`, pushed `(streams, chunk, S)` (the numpy
+    engine); False: `stlc.monitor(spec)`, one stream pushed `(chunk, S)` (for float64, the
+    per-sample engine)."""
 
 
 @dataclass(frozen=True)
@@ -211,9 +217,12 @@ class Sizes:
 def sizes(quick: bool) -> Sizes:
     b = 8 if quick else 1000
     if quick:
-        return Sizes(40, (Mode("1 x 1", 1, 1, 40), Mode("1 x 100", 1, 100, 200),
+        return Sizes(40, (Mode("1 x 1", 1, 1, 40, False), Mode("1 x 100", 1, 100, 200, False),
+                          Mode("1 x 100, batch=1", 1, 100, 200),
                           Mode(f"{b} x 1", b, 1, 40), Mode(f"{b} x 100", b, 100, 200)))
-    return Sizes(2_000, (Mode("1 x 1", 1, 1, 4_000), Mode("1 x 100", 1, 100, 20_000),
+    return Sizes(2_000, (Mode("1 x 1", 1, 1, 4_000, False),
+                         Mode("1 x 100", 1, 100, 20_000, False),
+                         Mode("1 x 100, batch=1", 1, 100, 20_000),
                          Mode(f"{b} x 1", b, 1, 1_000), Mode(f"{b} x 100", b, 100, 2_000)))
 
 
@@ -317,10 +326,10 @@ def time_stlc(work: Workload, trace: np.ndarray, mode: Mode, rounds: int,
     data = trace[: mode.streams, :total]
     chunks = [np.ascontiguousarray(data[:, i: i + mode.chunk]) for i in range(0, total,
                                                                             mode.chunk)]
-    if mode.streams == 1:
+    if not mode.batched:
         chunks = [c[0] for c in chunks]
     spec = work.spec
-    batch = None if mode.streams == 1 else mode.streams
+    batch = mode.streams if mode.batched else None
     first = warm // mode.chunk
     best, values = (math.inf, math.inf), np.empty((mode.streams, 0))
     for _ in range(rounds):

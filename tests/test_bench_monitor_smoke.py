@@ -54,7 +54,7 @@ def test_quick_run_agrees_with_rtamt_and_the_kernel_on_every_row(
         future = work.startswith(("until", "always"))
         assert rtamt["values"] == f"horizon {window if future else 0}"
         stlc_rows = [r for r in mine if r["monitor"] == "stlc"]
-        assert len(stlc_rows) == 4
+        assert len(stlc_rows) == len(bench_monitor.sizes(quick=True).modes) == 5
         for r in stlc_rows:
             assert r["ratio"] > 0 and f"| {work} | stlc | {r['mode']} |" in report
             assert "MISMATCH" not in r["values"], (work, r["mode"], r["values"])
