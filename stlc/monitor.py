@@ -681,7 +681,7 @@ class Monitor:
                 if n >= scalar.end:
                     scalar.enter()
                 self.samples = scalar.samples = n + 1
-                value = scalar.step(*samples.tolist()[0])
+                value = scalar.step(samples.tolist()[0])
                 if value is None:
                     return _empty(0)
                 self.emitted += 1

@@ -318,9 +318,9 @@ class _Plan:
 
 
 class _Source:
-    """One phase's code: `make(S)`, which binds the state dict S and returns `step(x0, x1,
-    ...)` (-> the root's new value, or None) and `save()` (the scalars it assigns, back
-    into S)."""
+    """One phase's code: `make(S)`, which binds the state dict S and returns `step(row)`
+    (a sample's values as a list -> the root's new value, or None) and `save()` (the
+    scalars it assigns, back into S)."""
 
     def __init__(self, plan: _Plan, active: set[tuple[str, int, int]]) -> None:
         self.plan, self.active = plan, active
@@ -335,7 +335,7 @@ class _Source:
             self.node(i, node)
         root = len(self.plan.nodes) - 1
         result = self.var[root] if ("out", root, 0) in self.active else "None"
-        params = ", ".join(f"x{j}" for j in range(self.plan.width))
+        params = "".join(f"x{j}, " for j in range(self.plan.width))
         # The state's names the code reads become closure variables of `make(S)` (faster
         # than globals); the scalars it assigns go back to S in `save()`.
         code = "\n".join(self.lines) + f"\n{result}"
@@ -344,9 +344,11 @@ class _Source:
         scalars = sorted(self.assigned)
         lines = ["def make(S):"] + [f"    {name} = S[{name!r}]" for name in used]
         lines += [f"    {name} = S[{name!r}]" for name in scalars if name not in used]
-        lines.append(f"    def step({params}):")
+        lines.append("    def step(row):")  # one list, unpacked: cheaper than *row
         if scalars:
             lines.append("        nonlocal " + ", ".join(scalars))
+        if params:
+            lines.append(f"        {params}= row")
         lines += [f"        {line}" for line in self.lines] + [f"        return {result}"]
         lines.append("    def save():")
         lines += [f"        S[{name!r}] = {name}" for name in scalars] or ["        pass"]
@@ -572,7 +574,7 @@ class ScalarEngine:
         for key, value in self.plan.state.items():  # the plan's lists are a template
             if isinstance(value, list | deque):
                 self.state[key] = value.copy()
-        # `step(*row)` takes sample number `samples` while `samples < end` (then `enter`);
+        # `step(row)` takes sample number `samples` while `samples < end` (then `enter`);
         # `Monitor.push` calls it directly for a one-sample push.
         self.end: float = -1
         self.step: Step = _no_step
@@ -595,7 +597,7 @@ class ScalarEngine:
         if self.samples >= self.end:
             self.enter()
         self.samples += 1
-        out: float | None = self.step(*row)
+        out: float | None = self.step(row)
         return out
 
     def push(self, rows: Sequence[Sequence[float]]) -> list[float]:
@@ -727,7 +729,7 @@ class ScalarEngine:
         return _LocalSliding(mo, block, suffix, st[f"p{i}"], prefix, st[f"wb{i}"])
 
 
-def _no_step(*row: float) -> float | None:
+def _no_step(row: Sequence[float]) -> float | None:
     raise AssertionError("no phase entered")
 
 
