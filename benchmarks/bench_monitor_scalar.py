@@ -94,6 +94,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=20_000)
     parser.add_argument("--rounds", type=int, default=7)
     args = parser.parse_args()
+    row(10, args.steps // 10, 1)  # a warm-up, not shown: the first run of a process is slow
     print(f"loadavg {os.getloadavg()}")
     print("| w | per-sample engine | numpy engine (batch=1) | rtamt update | rtamt / per-sample |")
     print("|---|---|---|---|---|")
