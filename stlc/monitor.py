@@ -67,6 +67,7 @@ EXACT, UPPER, LOWER = 0, 1, -1
 Direction: TypeAlias = int | None
 _FLOAT64 = np.dtype(np.float64)
 _empty, _ndarray = np.empty, np.ndarray  # a global lookup less in the one-sample push
+_SLICE = 4096  # rows of a chunk made Python lists at a time, on the per-sample engine
 
 
 def _join(directions: list[Direction]) -> Direction:
@@ -689,7 +690,7 @@ class Monitor:
                 one[0] = value
                 return one
             if len(samples.shape) == 2 and samples.shape[1] == self._width:
-                return self._push_rows(scalar, samples.tolist())
+                return self._push_rows(scalar, samples)
         columns = self._columns(samples)
         first = self._nodes is None
         nodes = self._build(columns[0].dtype)
@@ -698,16 +699,25 @@ class Monitor:
 
             scalar = self._scalar = self._open = ScalarEngine(nodes, self._width)
         if scalar is not None:
-            return self._push_rows(scalar, np.stack(columns, axis=-1)[0].tolist())
+            return self._push_rows(scalar, np.stack(columns, axis=-1)[0])
         n = columns[0].shape[-1]
         self.samples += n
         return self._emit(self._run(nodes, columns, n, None))
 
-    def _push_rows(self, scalar: ScalarEngine, rows: list[list[float]]) -> Array:
-        self.samples += len(rows)
-        out = scalar.push(rows)
-        self.emitted += len(out)
-        return np.array(out, dtype=np.float64) if out else _empty(0)
+    def _push_rows(self, scalar: ScalarEngine, samples: Array) -> Array:
+        """An (n, S) chunk through the per-sample engine, in slices, so that the rows as
+        Python lists take O(a slice) memory, not O(the chunk)."""
+        pieces: list[Array] = []
+        for start in range(0, samples.shape[0], _SLICE):
+            rows = samples[start: start + _SLICE].tolist()
+            self.samples += len(rows)
+            out = scalar.push(rows)
+            self.emitted += len(out)
+            if out:
+                pieces.append(np.array(out, dtype=np.float64))
+        if not pieces:
+            return _empty(0)
+        return pieces[0] if len(pieces) == 1 else np.concatenate(pieces)
 
     def close(self) -> Array:
         """The end of the trace: the values of the remaining steps, windows clipped."""
