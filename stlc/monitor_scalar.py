@@ -1,6 +1,6 @@
 """The streaming monitor's per-sample engine: one float64 stream, in plain Python floats.
 
-What goes in: the numpy engine's graph of stream nodes for a spec (`stlc.monitor._Builder`,
+What goes in: the numpy engine's graph of stream nodes for a spec (`stlc.stream._Builder`,
 each node with its delay and `need`), then samples as lists of floats in schema column order.
 What comes out: `ScalarEngine`, whose `push(rows)` returns the values that became final (the
 same values as the numpy engine's `push`, docs/monitor.md), and whose `finish()` returns what
@@ -34,7 +34,7 @@ from types import CodeType
 from typing import Any
 
 from stlc import ir
-from stlc.monitor import (
+from stlc.stream import (
     Monoid,
     _Alias,
     _Column,
@@ -140,7 +140,7 @@ class _PyExtremes:
 
 
 class _PyMaps:
-    """As `stlc.monitor._Maps`: a map x -> max(G, min(F, x)); `oldest_outer` for until."""
+    """As `stlc.stream._Maps`: a map x -> max(G, min(F, x)); `oldest_outer` for until."""
 
     identity: Any = (INF, NINF)
 
