@@ -18,6 +18,16 @@ split's mean and std; the loss is the MSE; Adam on random mini-batches; the rest
 a validation split. We stop early when the validation loss has not improved for `patience`
 epochs and keep the best epoch's weights. Entries masked out of `model_inputs` (ACC's ever-
 growing position) are not fed to the network, but their deltas are still predicted.
+
+Inference (`predict` with autograd off: the planner's `torch.inference_mode`) runs a folded copy
+of the network (`FoldedNetwork`): the input normalisation folded into the first layer's weights
+and bias (masked-out state entries as zero rows, so no gather or concatenation), the output
+unnormalisation into the last layer's, every layer one `addmm` (or `mm`) with the activation
+applied in place (docs/planner.md has what each of these gave). It is the same affine maps, so
+values differ from the unfolded network by float rounding only (tests/mbrl/test_model.py). The
+copy is rebuilt whenever a weight or normaliser changes (tensor version counters), so training
+or `load_state_dict` never leaves it stale; with autograd on, `predict` runs the unfolded
+network, whose gradients reach the weights.
 """
 
 from __future__ import annotations
@@ -51,6 +61,43 @@ _ACTIVATIONS: dict[str, Callable[[], nn.Module]] = {
     "relu": nn.ReLU, "tanh": nn.Tanh, "silu": nn.SiLU,
 }
 assert tuple(_ACTIVATIONS) == ACTIVATIONS, "mbrl.config.ACTIVATIONS must list these"
+
+_IN_PLACE: dict[str, Callable[[torch.Tensor], torch.Tensor]] = {
+    "relu": torch.relu_, "tanh": torch.tanh_,
+    "silu": lambda x: torch.nn.functional.silu(x, inplace=True),
+}
+assert tuple(_IN_PLACE) == ACTIVATIONS
+
+
+@dataclass(frozen=True)
+class FoldedNetwork:
+    """`DynamicsModel.predict` with the normalisers folded into the first and last layers.
+
+    `first_state` (S, h1) and `first_action` (A, h1) are the first layer's weights, transposed,
+    divided by the input std (zero rows for state entries the network does not see);
+    `first_bias` absorbs `-W mean/std`. `hidden` holds the (weight, bias) of the layers between;
+    `last` (S, h) and `last_bias` (S,) carry the output std and mean.
+    """
+
+    first_state: torch.Tensor
+    first_action: torch.Tensor
+    first_bias: torch.Tensor
+    hidden: tuple[tuple[torch.Tensor, torch.Tensor], ...]
+    last: torch.Tensor
+    last_bias: torch.Tensor
+    activation: Callable[[torch.Tensor], torch.Tensor]
+
+    def predict(self, state: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        h = torch.addmm(self.first_bias, state, self.first_state)
+        h = self.activation(h.addmm_(action, self.first_action))
+        for weight, bias in self.hidden:
+            h = self.activation(torch.addmm(bias, h, weight.t()))
+        # (S, N) = W h^T + b: as fast as `h W^T` with W a transposed view, 2-3x faster than with
+        # a contiguous W^T (MKL's narrow-output case, docs/planner.md). The delta is complete
+        # before the state is added, as in the network, so a large state (ACC's position) is
+        # rounded once.
+        delta = torch.addmm(self.last_bias[:, None], self.last, h.t())
+        return torch.add(state, delta.t())
 
 
 class DynamicsModel(nn.Module):
@@ -98,9 +145,53 @@ class DynamicsModel(nn.Module):
         return out
 
     def predict(self, state: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        """Next state in raw units, `(N, S)`, for states `(N, S)` and model actions `(N, A)`."""
+        """Next state in raw units, `(N, S)`, for states `(N, S)` and model actions `(N, A)`.
+
+        With autograd off and the weights' dtype, the folded network (`folded`); otherwise the
+        layers as trained.
+        """
+        action = action.to(state.dtype)
+        if not torch.is_grad_enabled() and state.dtype == self.in_mean.dtype and self.hidden:
+            return self.folded().predict(state, action)
+        return self.unfolded_predict(state, action)
+
+    def unfolded_predict(self, state: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """`predict` through the normalisers and `net` as trained (the reference)."""
         x = (self.inputs(state, action.to(state.dtype)) - self.in_mean) / self.in_std
         return state + self.forward(x) * self.out_std + self.out_mean
+
+    def folded(self) -> FoldedNetwork:
+        """The network with its normalisers folded in, rebuilt when any weight or buffer has
+        changed since the last call (by identity or version counter)."""
+        tensors = [*self.parameters(), *self.buffers()]
+        # an inference tensor has no version counter (and cannot change outside inference mode)
+        key = tuple((id(t), -1 if t.is_inference() else t._version) for t in tensors)
+        cached = self.__dict__.get("_folded")
+        if cached is not None and cached[0] == key:
+            folded: FoldedNetwork = cached[1]
+            return folded
+        with torch.inference_mode(False), torch.no_grad():
+            folded = self._fold()
+        self.__dict__["_folded"] = (key, folded)  # not a module attribute: never in state_dict
+        return folded
+
+    def _fold(self) -> FoldedNetwork:
+        linears = [m for m in self.net if isinstance(m, nn.Linear)]
+        first, last = linears[0], linears[-1]
+        n_state = self.input_index.numel()
+        weight = first.weight / self.in_std  # W diag(1/std)
+        bias = first.bias - weight @ self.in_mean  # W ((x - mean)/std) = (W/std) x - W mean/std
+        first_state = weight.new_zeros(self.state_dim, weight.shape[0])
+        first_state[self.input_index] = weight[:, :n_state].t()
+        return FoldedNetwork(
+            first_state=first_state,
+            first_action=weight[:, n_state:].t().contiguous(),
+            first_bias=bias.clone(),
+            hidden=tuple((m.weight.detach().clone(), m.bias.detach().clone())
+                         for m in linears[1:-1]),
+            last=(last.weight * self.out_std[:, None]).contiguous(),
+            last_bias=last.bias * self.out_std + self.out_mean,
+            activation=_IN_PLACE[self.activation])
 
     def set_normalisers(self, inputs: torch.Tensor, deltas: torch.Tensor) -> None:
         self.in_mean.copy_(inputs.mean(0))
@@ -359,5 +450,6 @@ def config_dict(config: TrainConfig) -> dict[str, Any]:
     return asdict(config)
 
 
-__all__ = ["CheckpointError", "DynamicsModel", "TrainConfig", "TrainResult", "TrainingError",
-           "checkpoint_writer", "load_checkpoint", "save_checkpoint", "train_model"]
+__all__ = ["CheckpointError", "DynamicsModel", "FoldedNetwork", "TrainConfig", "TrainResult",
+           "TrainingError", "checkpoint_writer", "load_checkpoint", "save_checkpoint",
+           "train_model"]

@@ -55,6 +55,10 @@ class MPCPlanner:
     `optimizer` is a name from `mbrl.optim.OPTIMIZERS` (``"cma"`` = pycma, ``"cma-vec"``,
     ``"cem"``); `optimizer_options` go to its constructor. `init_std` is the initial step size
     in the normalised action box (0.5 = a quarter of its width, pycma's usual advice).
+    `action_map` (e.g. an adapter's `model_action`), if given, maps a whole generation's
+    actions (H, N, A) in one call before the rollout, and `dynamics` receives them mapped: the
+    same trace as mapping inside `dynamics`, for 1/H of the calls. The plan and the returned
+    action stay in env units, unmapped.
     The optimiser of control step k is seeded from ``SeedSequence([seed, k])``, so an episode is
     reproducible for a fixed seed (>= 0) and `reset()` restarts the sequence.
     """
@@ -74,6 +78,7 @@ class MPCPlanner:
         *,
         init_std: float = 0.5,
         optimizer_options: Mapping[str, Any] | None = None,
+        action_map: Callable[[Tensor], Tensor] | None = None,
         device: str | torch.device = "cpu",
         dtype: torch.dtype = torch.float32,
     ) -> None:
@@ -90,7 +95,7 @@ class MPCPlanner:
             raise ValueError(f"samples must be at least 2, got {samples}")
         if seed < 0:
             raise ValueError(f"seed must be non-negative, got {seed}")
-        self.dynamics, self.objective = dynamics, objective
+        self.dynamics, self.objective, self.action_map = dynamics, objective, action_map
         self.action_low, self.action_high = low, high
         self.action_dim = low.size
         self.horizon, self.iterations, self.samples = int(horizon), int(iterations), int(samples)
@@ -101,6 +106,7 @@ class MPCPlanner:
         self._centre = torch.as_tensor((high + low) / 2, dtype=dtype, device=self.device)
         check_optimizer_name(optimizer)  # fail at construction, not at the first step
         self.last_plan: PlanInfo | None = None
+        self._buffers: dict[str, Tensor] = {}
         self.reset()
 
     def reset(self) -> None:
@@ -125,10 +131,15 @@ class MPCPlanner:
         )
         best_score, best_u, best_trace = -np.inf, np.zeros(H * A), None
         per_generation = []
+        K = 0 if prefix is None else prefix.shape[0]
+        trace = self._buffer("trace", (N, K + H + 1, s0.numel()))
+        actions = self._buffer("actions", (H, N, A))
         for _ in range(self.iterations):
             u = opt.ask()
-            actions = self._to_actions(u.to(self.device, self.dtype).view(N, H, A))
-            trace = self._rollout(s0, actions, prefix)
+            self._to_actions(u.to(self.device, self.dtype).view(N, H, A).transpose(0, 1),
+                             out=actions)
+            fed = actions if self.action_map is None else self.action_map(actions)
+            self._rollout(s0, fed, prefix, trace)
             score = self.objective(trace)
             if score.shape != (N,):
                 raise ValueError(f"objective returned shape {tuple(score.shape)}, expected ({N},)")
@@ -166,20 +177,34 @@ class MPCPlanner:
             raise ValueError(f"history must be (K, {state_dim}), got {tuple(h.shape)}")
         return h
 
-    def _to_actions(self, u: Tensor) -> Tensor:
-        return self._centre + self._scale * u.to(self._scale.device)
+    def _to_actions(self, u: Tensor, out: Tensor | None = None) -> Tensor:
+        u = u.to(self._scale.device)
+        if out is None:
+            return self._centre + self._scale * u
+        return torch.mul(u, self._scale, out=out).add_(self._centre)
 
-    def _rollout(self, s0: Tensor, actions: Tensor, prefix: Tensor | None) -> Tensor:
-        """(N, K + H + 1, S): prefix, current state, then one batched model call per step."""
-        N, H, _ = actions.shape
+    def _buffer(self, name: str, shape: tuple[int, ...]) -> Tensor:
+        """A tensor kept across generations and control steps (reallocated when the shape
+        changes: the history grows). The objective reads the trace during its call only."""
+        buffer = self._buffers.get(name)
+        if buffer is None or buffer.shape != shape:
+            buffer = self._buffers[name] = torch.empty(shape, dtype=self.dtype,
+                                                       device=self.device)
+        return buffer
+
+    def _rollout(self, s0: Tensor, actions: Tensor, prefix: Tensor | None,
+                 trace: Tensor) -> Tensor:
+        """Fill `trace` (N, K + H + 1, S): prefix, current state, then one batched model call
+        per step on `actions` (H, N, A), time-major so that each step's actions are one
+        contiguous block."""
+        H, N, _ = actions.shape
         K = 0 if prefix is None else prefix.shape[0]
-        trace = torch.empty(N, K + H + 1, s0.numel(), dtype=self.dtype, device=self.device)
         if prefix is not None:
             trace[:, :K] = prefix
         state = s0.expand(N, -1)
         trace[:, K] = state
         for t in range(H):
-            state = self.dynamics(state, actions[:, t])
+            state = self.dynamics(state, actions[t])
             if state.shape != (N, s0.numel()):
                 raise ValueError(
                     f"dynamics returned shape {tuple(state.shape)}, expected ({N}, {s0.numel()})")

@@ -224,3 +224,82 @@ def test_checkpoints_never_clobber(tmp_path: Path) -> None:
     save_checkpoint(MODEL, path, metadata={"x": 1}, overwrite=True)
     assert load_checkpoint(path)[1] == {"x": 1}
     assert sorted(p.name for p in tmp_path.iterdir()) == ["m.pt"]
+
+
+# -- the folded network that inference runs ---------------------------------------------------
+def scrambled_model(activation: str = "relu", hidden: tuple[int, ...] = (16, 8)) -> DynamicsModel:
+    """Random weights and normalisers far from the identity, one state entry masked out."""
+    torch.manual_seed(5)
+    model = DynamicsModel(4, 2, hidden, activation, [True, False, True, True])
+    with torch.no_grad():
+        model.in_mean.normal_(0.0, 3.0)
+        model.in_std.uniform_(0.1, 10.0)
+        model.out_mean.normal_(0.0, 3.0)
+        model.out_std.uniform_(0.1, 10.0)
+    return model.eval()
+
+
+@pytest.mark.parametrize("activation", ["relu", "tanh", "silu"])
+@pytest.mark.parametrize("mode", ["inference_mode", "no_grad"])
+def test_folded_predict_is_the_network_up_to_rounding(activation: str, mode: str) -> None:
+    model = scrambled_model(activation)
+    s, a = torch.randn(300, 4) * 5, torch.randn(300, 2)
+    reference = model.unfolded_predict(s, a).detach()
+    with torch.inference_mode() if mode == "inference_mode" else torch.no_grad():
+        folded = model.predict(s, a)
+        again = model.predict(s * 0, a)  # the next call reuses the buffers ...
+    torch.testing.assert_close(folded, reference, rtol=1e-5, atol=1e-4)
+    assert not torch.equal(folded, again)  # ... and leaves the first result alone
+    # the masked-out entry is still not an input
+    moved = s.clone()
+    moved[:, 1] += 100.0
+    with torch.no_grad():
+        torch.testing.assert_close(model.predict(moved, a)[:, [0, 2, 3]], folded[:, [0, 2, 3]])
+
+
+def test_folded_network_follows_every_change_of_the_weights() -> None:
+    model = scrambled_model()
+    s, a = torch.randn(50, 4), torch.randn(50, 2)
+    with torch.no_grad():
+        before = model.predict(s, a)
+        model.net[2].weight.mul_(-1.0)  # an in-place edit, as an optimiser step makes
+        model.out_mean.add_(1.0)
+        edited = model.predict(s, a)
+        torch.testing.assert_close(edited, model.unfolded_predict(s, a), rtol=1e-5, atol=1e-4)
+        assert not torch.allclose(edited, before)
+        other = scrambled_model()
+        torch.manual_seed(11)
+        other.net[0].weight.normal_()
+        model.load_state_dict(other.state_dict())
+        torch.testing.assert_close(model.predict(s, a), other.unfolded_predict(s, a),
+                                   rtol=1e-5, atol=1e-4)
+
+
+def test_with_autograd_on_predict_is_differentiable_in_weights_and_actions() -> None:
+    model = scrambled_model()
+    s, a = torch.randn(20, 4), torch.randn(20, 2, requires_grad=True)
+    model.predict(s, a).sum().backward()
+    assert a.grad is not None and bool(a.grad.abs().sum() > 0)
+    assert model.net[0].weight.grad is not None
+
+
+def test_predict_from_several_threads_at_once() -> None:
+    import threading
+
+    model = scrambled_model(hidden=(64, 64))
+    inputs = [(torch.randn(500, 4), torch.randn(500, 2)) for _ in range(4)]
+    expected = [model.unfolded_predict(s, a).detach() for s, a in inputs]
+    got: dict[int, list[torch.Tensor]] = {}
+
+    def work(i: int) -> None:
+        with torch.inference_mode():
+            got[i] = [model.predict(*inputs[i]) for _ in range(30)]
+
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for i in range(4):
+        for value in got[i]:
+            torch.testing.assert_close(value, expected[i], rtol=1e-5, atol=1e-4)

@@ -212,3 +212,35 @@ def test_every_plan_scoring_nan_or_minus_inf_still_acts(optimizer: str, score: f
     action = mpc.act(np.array([0.0]))
     assert action.shape == (1,) and -1 <= action[0] <= 1
     assert mpc.last_plan is not None and mpc.last_plan.robustness == -math.inf
+
+
+def test_an_action_map_runs_once_a_generation_and_plans_as_mapping_inside_dynamics() -> None:
+    def snap(a: torch.Tensor) -> torch.Tensor:  # CartPole's map: the env pushes +-1
+        return torch.where(a > 0, 1.0, -1.0).to(a.dtype)
+
+    mapped_shapes: list[tuple[int, ...]] = []
+
+    def counted_snap(a: torch.Tensor) -> torch.Tensor:
+        mapped_shapes.append(tuple(a.shape))
+        return snap(a)
+
+    inside = MPCPlanner(lambda s, a: integrator(s, snap(a)), track_target, -1.0, 1.0,
+                        horizon=6, iterations=3, samples=32, seed=4)
+    outside = MPCPlanner(integrator, track_target, -1.0, 1.0, horizon=6, iterations=3,
+                         samples=32, seed=4, action_map=counted_snap)
+    for x in (0.0, 0.4, 2.0):
+        assert np.array_equal(inside.act(np.array([x])), outside.act(np.array([x])))
+        assert inside.last_plan is not None and outside.last_plan is not None
+        assert np.array_equal(inside.last_plan.trajectory, outside.last_plan.trajectory)
+        assert np.array_equal(inside.last_plan.actions, outside.last_plan.actions)
+    assert mapped_shapes == [(6, 32, 1)] * 9
+
+
+def test_the_kept_plan_is_not_overwritten_by_later_steps() -> None:
+    mpc = planner()
+    mpc.act(np.array([0.0]))
+    assert mpc.last_plan is not None
+    first = mpc.last_plan
+    kept = first.trajectory.copy()
+    mpc.act(np.array([0.5]))
+    assert np.array_equal(first.trajectory, kept)
