@@ -1,35 +1,46 @@
-"""Cost of one MPC control step: the model rollout alone against each planner on the same model.
+"""Cost of one MPC control step against its FLOP floor: the model rollout, its levers, the planners.
 
-What goes in: command-line settings (horizon x iterations x samples configurations, number of
-timed steps, torch threads) and optionally a trained CartPole checkpoint (`--model`).
-What comes out: a markdown table per configuration on stdout (and `--json PATH`): the median
-milliseconds per control step of
+What goes in: command-line settings (horizon x iterations x samples configurations, each with
+its model's hidden widths; number of timed steps; torch threads) and optionally a trained
+CartPole checkpoint (`--model`).
+What comes out: markdown tables per configuration on stdout (and `--json PATH`):
 
-- `rollout`: the model calls alone (iterations x H batched calls on `samples` rows), the floor;
-- `rollout + spec`: plus one compiled torch kernel call per generation (no optimiser);
-- `planner[<backend>]`: `mbrl.planner.MPCPlanner` with pycma (`cma`; also pycma's own
-  `BoundTransform` bounds handling, `cma+BoundTransform`, to show what our settings save),
-  the vectorised `cma-vec`, and `cem`;
-- `pytorch-mppi`: `pytorch_mppi.MPPI` with the same samples, horizon and generations (one
-  `command` per generation, the spec scored as its terminal cost over the whole trace);
+- the **FLOP floor**: the model's matrix work per control step (2 x samples x H x iterations x
+  the sum of in x out over its layers) over the sgemm rate measured in the same run, on the
+  rollout's own shapes: a single-threaded `torch.mm` (samples x h) @ (h x h) of the model's
+  widest hidden-to-hidden layer, timed as one control step's worth of calls, interleaved with
+  the methods below so that the machine's load falls on it too;
+- the **levers** (the rollout alone, cumulative from the top): the network as trained (normalise,
+  `nn.Sequential`, unnormalise) under `no_grad`, + `torch.inference_mode`, + the normalisers folded
+  into the first and last layers, + fused elementwise work (`addmm` then the activation in place,
+  the last layer as `W h^T`: `mbrl.model.FoldedNetwork`, what `predict` runs), + buffers reused
+  across the horizon (the trace preallocated, the actions time-major: `MPCPlanner._rollout`),
+  + the hidden activations in preallocated buffers (`out=`, not shipped); then the planner's
+  rollout with the action map applied once a generation (`MPCPlanner(action_map=...)`) and,
+  with `--compile`, through `torch.compile` (its compile time printed);
+- the **methods**, each one's median milliseconds per control step: `rollout` (the model calls
+  alone, as the planner makes them), `rollout + spec` (plus one compiled torch kernel call per
+  generation), `planner[<backend>]` (`mbrl.planner.MPCPlanner` with pycma `cma`, also with
+  pycma's own `BoundTransform`, `cma-vec`, `cem`) and `pytorch-mppi` (`pytorch_mppi.MPPI`, same
+  samples, horizon and generations, the spec as its terminal cost); each one's own work (the same
+  method timed with a free model: optimiser, spec, glue), its share of the step, its ratio to
+  the floor and to pytorch-mppi;
+- one control step's optimiser work alone (no model) for each way of driving pycma, which is
+  where the settings in `mbrl.optim.PyCMA` come from.
 
-and each one's own work (the same method timed with a free model: optimiser, spec, glue), its
-share of the step, and the step's ratio to pytorch-mppi. A second
-table times one control step's optimiser work alone (no model) for each way of driving pycma,
-which is where the settings in `mbrl.optim.PyCMA` come from.
-
-The model is the paper's 2x200 MLP (`mbrl.model.DynamicsModel`, CartPole-sized: state 4,
-action 1, fed the sign-mapped action the env applies), random weights unless `--model` is
-given; the objective is `specs/cartpole.stl` compiled for torch. Each control step plans from a
-fresh state drawn near the upright equilibrium; the methods take turns on each state, so the
-load of a shared machine falls evenly on all of them.
+The model is `mbrl.model.DynamicsModel` (CartPole-sized: state 4, action 1, fed the sign-mapped
+action the env applies) with the configuration's hidden widths, random weights and non-trivial
+normalisers, unless `--model` is given; the objective is `specs/cartpole.stl` compiled for
+torch. Each control step plans from a fresh state drawn near the upright equilibrium; the
+methods take turns on each state, so the load of a shared machine falls evenly on all of them.
+`os.getloadavg()` is printed before and after each configuration.
 
 Threads: numpy's BLAS (OpenBLAS) is pinned to one thread by setting `OPENBLAS_NUM_THREADS=1`
 before numpy is imported (pycma's small linear algebra gains nothing from threads and would
-compete with torch); torch gets `--threads` (default 2, the box's cores).
+compete with torch); torch gets `--threads` (default 1: the floor is a single-thread floor).
 
-Run: ``.venv/bin/python benchmarks/bench_planner.py`` (about a minute); ``--quick`` for a smoke
-run.
+Run: ``.venv/bin/python benchmarks/bench_planner.py`` (a few minutes); ``--quick`` for a smoke
+run; ``--skip-methods`` for the floor and the levers only.
 """
 
 from __future__ import annotations
@@ -45,6 +56,7 @@ import statistics
 import sys
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -55,9 +67,19 @@ ROOT = Path(__file__).resolve().parents[1]
 Step = Callable[[np.ndarray], Any]
 
 
-def build_task(model_path: str | None) -> tuple[Callable[..., torch.Tensor],
-                                                Callable[[torch.Tensor], torch.Tensor], str]:
-    """(dynamics, objective, model description) on the real CartPole adapter and spec."""
+@dataclass(frozen=True)
+class Task:
+    model: Any
+    """the `mbrl.model.DynamicsModel`"""
+    dynamics: Callable[..., torch.Tensor]
+    """what `mbrl.evaluate.make_planner` hands the planner: `predict` on the applied action"""
+    action_map: Callable[[torch.Tensor], torch.Tensor]
+    objective: Callable[[torch.Tensor], torch.Tensor]
+    described: str
+
+
+def build_task(model_path: str | None, hidden: tuple[int, ...]) -> Task:
+    """The model, the planner's dynamics and objective on the real CartPole adapter and spec."""
     import stlc
     from mbrl.envs import get_adapter
     from mbrl.model import DynamicsModel, load_checkpoint
@@ -65,11 +87,16 @@ def build_task(model_path: str | None) -> tuple[Callable[..., torch.Tensor],
     adapter = get_adapter("cartpole")
     if model_path:
         model, _ = load_checkpoint(model_path)
-        described = f"trained checkpoint `{model_path}`"
+        described = f"trained checkpoint `{model_path}` ({'x'.join(map(str, model.hidden))})"
     else:
         torch.manual_seed(0)
-        model = DynamicsModel(4, 1, hidden=(200, 200))
-        described = "2x200 ReLU MLP, random weights (seed 0)"
+        model = DynamicsModel(4, 1, hidden=hidden)
+        with torch.no_grad():  # normalisers that are not the identity, so folding them counts
+            model.in_mean.normal_(0.0, 0.1)
+            model.in_std.uniform_(0.5, 2.0)
+            model.out_mean.normal_(0.0, 0.01)
+            model.out_std.uniform_(0.01, 0.1)
+        described = f"{'x'.join(map(str, hidden))} ReLU MLP, random weights (seed 0)"
     model.eval()
     kernel = stlc.compile(stlc.load(ROOT / "specs" / "cartpole.stl").spec("balance"),
                           backend="torch")
@@ -82,7 +109,38 @@ def build_task(model_path: str | None) -> tuple[Callable[..., torch.Tensor],
         out: torch.Tensor = kernel(adapter.signals(trace))
         return out
 
-    return dynamics, objective, described
+    return Task(model, dynamics, adapter.model_action, objective, described)
+
+
+def model_flops(model: Any, samples: int, H: int, iterations: int) -> int:
+    """The matrix work of one control step: 2 x in x out per layer, sample, step, generation."""
+    per_row = sum(2 * m.in_features * m.out_features for m in model.net
+                  if isinstance(m, torch.nn.Linear))
+    return int(per_row * samples * H * iterations)
+
+
+def sgemm_shape(model: Any, samples: int) -> tuple[int, int, int]:
+    """(M, K, N) of the rollout's matmul that sets the rate: the widest hidden-to-hidden layer
+    (the first layer if there is none), `samples` rows."""
+    layers = [m for m in model.net if isinstance(m, torch.nn.Linear)]
+    inner = layers[1:-1] or layers[:1]
+    widest = max(inner, key=lambda m: m.in_features * m.out_features)
+    return samples, widest.in_features, widest.out_features
+
+
+def sgemm_step(shape: tuple[int, int, int], calls: int) -> Step:
+    """One control step's worth (`calls` = H x iterations) of the rate-setting matmul."""
+    M, K, N = shape
+    generator = torch.Generator().manual_seed(0)
+    a = torch.rand(M, K, generator=generator)
+    b = torch.rand(K, N, generator=generator)
+    out = torch.empty(M, N)
+
+    def step(_: np.ndarray) -> None:
+        for _ in range(calls):
+            torch.mm(a, b, out=out)
+
+    return step
 
 
 def free_dynamics(states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
@@ -91,23 +149,128 @@ def free_dynamics(states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
 
 
 def rollout_only(dynamics: Callable[..., torch.Tensor], objective: Callable | None, H: int,
-                 iterations: int, samples: int) -> Step:
+                 iterations: int, samples: int, *, inference: bool = True,
+                 reuse: bool = True,
+                 action_map: Callable[[torch.Tensor], torch.Tensor] | None = None) -> Step:
+    """The model calls of one control step (and the spec once a generation, if given).
+
+    `reuse`: the planner's rollout (`MPCPlanner._rollout`: the trace preallocated once, the
+    actions time-major); otherwise the rollout as it was (a list of states stacked at the end,
+    each step's actions a strided column). `inference`: `torch.inference_mode`, else `no_grad`.
+    `action_map`: applied to a generation's actions at once, as `MPCPlanner(action_map=...)`
+    does (the dynamics then takes mapped actions).
+    """
     generator = torch.Generator().manual_seed(0)
     actions = torch.rand(iterations, samples, H, 1, generator=generator) * 2 - 1
+    time_major = actions.transpose(1, 2).contiguous()  # (iterations, H, samples, 1)
+    trace = torch.empty(samples, H + 1, 4)
 
-    @torch.inference_mode()
-    def step(state: np.ndarray) -> None:
+    def one_step(state: np.ndarray) -> None:
         s0 = torch.as_tensor(state, dtype=torch.float32)
         for g in range(iterations):
             s = s0.expand(samples, -1)
-            trace = [s]
-            for t in range(H):
-                s = dynamics(s, actions[g, :, t])
-                trace.append(s)
+            if reuse:
+                trace[:, 0] = s
+                block = time_major[g] if action_map is None else action_map(time_major[g])
+                for t in range(H):
+                    s = dynamics(s, block[t])
+                    trace[:, t + 1] = s
+                scored = trace
+            else:
+                states = [s]
+                for t in range(H):
+                    s = dynamics(s, actions[g, :, t])
+                    states.append(s)
+                scored = torch.stack(states, dim=1)
             if objective is not None:
-                objective(torch.stack(trace, dim=1))
+                objective(scored)
+
+    def step(state: np.ndarray) -> None:
+        with torch.inference_mode() if inference else torch.no_grad():
+            one_step(state)
 
     return step
+
+
+def lever_dynamics(task: Task, samples: int) -> dict[str, Callable[..., torch.Tensor]]:
+    """The model step at each lever, for `lever_steps`."""
+    from mbrl.model import FoldedNetwork
+
+    model, action_map = task.model, task.action_map
+    folded: FoldedNetwork = model.folded()
+    linears = [m for m in model.net if isinstance(m, torch.nn.Linear)]
+    first = torch.cat([folded.first_state[model.input_index], folded.first_action]).t()
+
+    def unfolded(states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        out: torch.Tensor = model.unfolded_predict(states, action_map(actions))
+        return out
+
+    def folded_unfused(states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        # the folded weights, but the network's own sequence of ops: gather and concatenate
+        # the input, `linear`, an activation that allocates, `linear` for the last layer
+        x = torch.cat([states.index_select(1, model.input_index), action_map(actions)], dim=1)
+        h = torch.relu(torch.nn.functional.linear(x, first, folded.first_bias))
+        for layer in linears[1:-1]:
+            h = torch.relu(torch.nn.functional.linear(h, layer.weight, layer.bias))
+        return states + torch.nn.functional.linear(h, folded.last, folded.last_bias)
+
+    widths = [m.out_features for m in linears[:-1]]
+    work = [torch.empty(samples, w) for w in widths]
+    delta = torch.empty(folded.last.shape[0], samples)
+
+    def workspace(states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        # `predict` with every activation written into a buffer kept across calls (not
+        # shipped: no measurable gain, and a model shared by two threads would mix buffers)
+        h = torch.addmm(folded.first_bias, states, folded.first_state, out=work[0])
+        h.addmm_(action_map(actions), folded.first_action).relu_()
+        for (weight, bias), buffer in zip(folded.hidden, work[1:], strict=True):
+            h = torch.addmm(bias, h, weight.t(), out=buffer).relu_()
+        torch.mm(folded.last, h.t(), out=delta)
+        return torch.add(states, folded.last_bias).add_(delta.t())
+
+    def premapped(states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        out: torch.Tensor = model.predict(states, actions)
+        return out
+
+    return {"unfolded": unfolded, "folded": folded_unfused, "shipped": task.dynamics,
+            "workspace": workspace, "premapped": premapped}
+
+
+def lever_steps(task: Task, H: int, iterations: int, samples: int,
+                compile_model: bool) -> tuple[dict[str, Step], dict[str, float]]:
+    """The rollout at each lever, cumulative; and the compile seconds of `torch.compile`."""
+    d = lever_dynamics(task, samples)
+    steps = {
+        "network as trained, no_grad, trace stacked": rollout_only(
+            d["unfolded"], None, H, iterations, samples, inference=False, reuse=False),
+        "+ inference_mode": rollout_only(d["unfolded"], None, H, iterations, samples,
+                                         reuse=False),
+        "+ normalisers folded into first/last layer": rollout_only(
+            d["folded"], None, H, iterations, samples, reuse=False),
+        "+ fused: addmm, activation in place, last layer W h^T (= predict)": rollout_only(
+            d["shipped"], None, H, iterations, samples, reuse=False),
+        "+ trace preallocated, actions time-major (= planner's rollout)": rollout_only(
+            d["shipped"], None, H, iterations, samples),
+        "+ hidden activations in reused buffers (out=; not shipped)": rollout_only(
+            d["workspace"], None, H, iterations, samples),
+        "planner's rollout + action map once a generation (MPCPlanner action_map=)":
+            rollout_only(d["premapped"], None, H, iterations, samples,
+                         action_map=task.action_map),
+    }
+    compile_seconds: dict[str, float] = {}
+    if compile_model:
+        compiled = torch.compile(task.dynamics, dynamic=False)
+        started = time.perf_counter()
+        try:
+            with torch.inference_mode():
+                compiled(torch.zeros(samples, 4), torch.zeros(samples, 1))
+        except Exception as exc:  # no compiler, no cache dir: say so, keep the other rows
+            print(f"torch.compile failed: {type(exc).__name__}: {str(exc)[:200]}\n")
+        else:
+            compile_seconds["torch.compile"] = time.perf_counter() - started
+            name = "planner's rollout, model step through torch.compile (not shipped)"
+            steps[name] = rollout_only(compiled, None, H, iterations, samples)
+    return steps, compile_seconds
 
 
 def planner_step(dynamics: Callable[..., torch.Tensor], objective: Callable, H: int,
@@ -231,57 +394,104 @@ def time_interleaved(methods: dict[str, Step], states: np.ndarray, warmup: int
     return out
 
 
+def parse_config(text: str) -> tuple[int, int, int, tuple[int, ...]]:
+    """`HxITERATIONSxSAMPLES@WIDTHxWIDTH` -> (H, iterations, samples, hidden)."""
+    setting, _, widths = text.partition("@")
+    H, iterations, samples = (int(v) for v in setting.split("x"))
+    return H, iterations, samples, tuple(int(w) for w in (widths or "200x200").split("x"))
+
+
+def print_table(header: tuple[str, ...], rows: list[tuple[Any, ...]]) -> None:
+    print("| " + " | ".join(header) + " |")
+    print("|---|" + "---:|" * (len(header) - 1))
+    for row in rows:
+        print("| " + " | ".join(str(v) for v in row) + " |")
+    print()
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--configs", default="10x5x1000,60x3x300",
-                        help="comma-separated HxITERATIONSxSAMPLES (default: %(default)s)")
-    parser.add_argument("--steps", type=int, default=30, help="timed control steps per method")
+    parser.add_argument("--configs", default="60x5x3000@64x64,10x5x1000@200x200",
+                        help="comma-separated HxITERATIONSxSAMPLES@HIDDEN (default: %(default)s;"
+                             " the hidden widths are ignored with --model)")
+    parser.add_argument("--steps", type=int, default=20, help="timed control steps per method")
     parser.add_argument("--warmup", type=int, default=3, help="untimed steps first")
-    parser.add_argument("--threads", type=int, default=2, help="torch intra-op threads")
+    parser.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
     parser.add_argument("--model", help="a trained CartPole checkpoint instead of random weights")
+    parser.add_argument("--compile", action="store_true",
+                        help="also time the model step through torch.compile")
+    parser.add_argument("--skip-methods", action="store_true",
+                        help="the floor and the levers only (no planner or optimiser tables)")
     parser.add_argument("--json", help="also write the results here")
     parser.add_argument("--quick", action="store_true", help="tiny smoke run")
     args = parser.parse_args(argv)
     if args.quick:
-        args.configs, args.steps, args.warmup = "5x2x50", 2, 1
+        args.configs, args.steps, args.warmup = "5x2x50@16x16", 2, 1
     torch.set_num_threads(args.threads)
-    dynamics, objective, described = build_task(args.model)
     rng = np.random.default_rng(0)
     states = rng.normal(0.0, 0.05, size=(args.warmup + args.steps, 4)).astype(np.float32)
 
-    print(f"# bench_planner: {described}; torch {torch.__version__} with {args.threads} "
+    print(f"# bench_planner: torch {torch.__version__} with {args.threads} "
           f"threads, OPENBLAS_NUM_THREADS={os.environ['OPENBLAS_NUM_THREADS']}; "
           f"{platform.processor() or platform.machine()}, {os.cpu_count()} cpus; "
           f"median of {args.steps} control steps\n")
-    results: dict[str, Any] = {"model": described, "threads": args.threads, "configs": {}}
+    results: dict[str, Any] = {"threads": args.threads, "configs": {}}
     for config in args.configs.split(","):
-        H, iterations, samples = (int(v) for v in config.split("x"))
-        # The same methods with the model replaced by a free one time each method's own work
-        # (optimiser, spec, glue) directly, instead of as a small difference of two noisy
-        # numbers on a shared machine.
-        real = methods_on(dynamics, objective, H, iterations, samples)
-        free = methods_on(free_dynamics, objective, H, iterations, samples)
-        times = time_interleaved({**real, **{f"free:{k}": v for k, v in free.items()}},
+        H, iterations, samples, hidden = parse_config(config)
+        task = build_task(args.model, hidden)
+        load_before = os.getloadavg()
+        flops = model_flops(task.model, samples, H, iterations)
+        shape = sgemm_shape(task.model, samples)
+        levers, compile_seconds = lever_steps(task, H, iterations, samples, args.compile)
+        timed: dict[str, Step] = {"sgemm": sgemm_step(shape, H * iterations), **levers}
+        real: dict[str, Step] = {}
+        free: dict[str, Step] = {}
+        if not args.skip_methods:
+            # The same methods with the model replaced by a free one time each method's own
+            # work (optimiser, spec, glue) directly, instead of as a small difference of two
+            # noisy numbers on a shared machine.
+            real = methods_on(task.dynamics, task.objective, H, iterations, samples)
+            free = methods_on(free_dynamics, task.objective, H, iterations, samples)
+        times = time_interleaved({**timed, **real, **{f"free:{k}": v for k, v in free.items()}},
                                  states, args.warmup)
-        medians = {name: statistics.median(times[name]) for name in real}
-        own = {name: statistics.median(times[f"free:{name}"]) for name in real}
-        floor, mppi = medians["rollout"], medians["pytorch-mppi"]
-        print(f"## H={H}, {iterations} iterations x {samples} samples\n")
-        print("| method | ms / step | own work, ms (free model) | own share | / pytorch-mppi |")
-        print("|---|---:|---:|---:|---:|")
-        for name, ms in medians.items():
-            share = "" if name == "rollout" else f"{own[name] / ms:.0%}"
-            print(f"| {name} | {ms:.1f} | {own[name]:.1f} | {share} | {ms / mppi:.2f} |")
-        print(f"\nrollout floor {floor:.1f} ms; own share = own work / ms per step.\n")
-        variants = time_interleaved(optimiser_variants(H, iterations, samples), states,
-                                    args.warmup)
-        optimiser_ms = {name: statistics.median(t) for name, t in variants.items()}
-        print("| optimiser alone (no model), one control step | ms (median) |")
-        print("|---|---:|")
-        for name, ms in optimiser_ms.items():
-            print(f"| {name} | {ms:.1f} |")
-        print()
-        results["configs"][config] = {"step": medians, "own": own, "optimiser": optimiser_ms}
+        median = {name: statistics.median(t) for name, t in times.items()}
+        sgemm_ms = median["sgemm"]
+        rate = 2 * shape[0] * shape[1] * shape[2] * H * iterations / (sgemm_ms * 1e-3)
+        floor = flops / rate * 1e3
+        load_after = os.getloadavg()
+        print(f"## H={H}, {iterations} iterations x {samples} samples; {task.described}\n")
+        print(f"FLOP floor {floor:.1f} ms: {flops / 1e9:.2f} GFLOP a control step at "
+              f"{rate / 1e9:.1f} GFLOP/s (torch.mm {shape[0]}x{shape[1]} @ {shape[1]}x"
+              f"{shape[2]}, {args.threads} thread(s), median of {args.steps} steps of "
+              f"{H * iterations} calls); load average {load_before[0]:.2f} before, "
+              f"{load_after[0]:.2f} after.\n")
+        print_table(("rollout lever (cumulative)", "ms / step", "/ floor"),
+                    [(name, f"{median[name]:.1f}", f"{median[name] / floor:.2f}")
+                     for name in levers])
+        for name, seconds in compile_seconds.items():
+            print(f"{name}: {seconds:.1f} s to compile (first call)\n")
+        entry: dict[str, Any] = {
+            "flops": flops, "sgemm_gflops": rate / 1e9, "floor_ms": floor,
+            "load_before": load_before, "load_after": load_after,
+            "levers": {name: median[name] for name in levers}, "compile_s": compile_seconds}
+        if real:
+            steps = {name: median[name] for name in real}
+            own = {name: median[f"free:{name}"] for name in real}
+            mppi = steps["pytorch-mppi"]
+            print_table(
+                ("method", "ms / step", "/ floor", "own work, ms (free model)", "own share",
+                 "/ pytorch-mppi"),
+                [(name, f"{ms:.1f}", f"{ms / floor:.2f}", f"{own[name]:.1f}",
+                  "" if name == "rollout" else f"{own[name] / ms:.0%}", f"{ms / mppi:.2f}")
+                 for name, ms in steps.items()])
+            print("own share = own work / ms per step.\n")
+            variants = time_interleaved(optimiser_variants(H, iterations, samples), states,
+                                        args.warmup)
+            optimiser_ms = {name: statistics.median(t) for name, t in variants.items()}
+            print_table(("optimiser alone (no model), one control step", "ms (median)"),
+                        [(name, f"{ms:.1f}") for name, ms in optimiser_ms.items()])
+            entry.update({"step": steps, "own": own, "optimiser": optimiser_ms})
+        results["configs"][config] = entry
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=2) + "\n")
     return 0
