@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import os
 import shutil
 import subprocess
@@ -140,6 +141,20 @@ def checks(tmp: Path) -> None:
           abs(got_k - want) <= 1e-12 * max(1, abs(want)))
     page = run([stlc, "explain", "E0101"], work).stdout
     check("stlc explain E0101 (error pages as package data)", "E0101" in page, page[:200])
+
+    streamed = subprocess.run([stlc, "monitor", "task.stl"], cwd=work, input=trace.read_bytes(),
+                              capture_output=True, timeout=120)
+    lines = streamed.stdout.decode().splitlines()
+    first = float(lines[1].split(",")[1]) if len(lines) > 1 else math.nan
+    check(f"stlc monitor on stdin: step 0 is {first} (the checkout says {want})",
+          streamed.returncode == 0 and abs(first - want) <= 1e-12 * max(1, abs(want)),
+          streamed.stderr.decode()[:300])
+    for command, extra in ((["lsp"], "lsp"),
+                           (["plot", "task.stl", "--trace", "trace.csv", "-o", "p.png"], "plot")):
+        refused = run([stlc, *command], work, expect=2)
+        check(f"stlc {command[0]} without its extra: exit 2 and the pip line",
+              f"pip install 'stlc[{extra}]'" in refused.stderr
+              and "Traceback" not in refused.stderr, refused.stderr)
 
     help_text = run([mbrl, "--help"], work).stdout
     check("mbrl --help without torch or gymnasium", "collect" in help_text, help_text[:300])
