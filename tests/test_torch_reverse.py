@@ -77,9 +77,12 @@ def test_values_and_gradients_equal_autograd(formula: ast.Node, steps: int, rows
     tol = 1e-12 if dtype == torch.float64 else 1e-5
     torch.testing.assert_close(got_g[known], want_g[known], rtol=tol, atol=tol)
     assert bool(((got_g[~known] == 0) | torch.isnan(got_g[~known])).all())
-    with torch.no_grad():  # and without autograd, the same values
-        torch.testing.assert_close(kernel(torch.from_numpy(batch)),
-                                   generic(torch.from_numpy(batch)), equal_nan=True)
+    with torch.no_grad():  # and without autograd (numba's fused loop on CPU), the same values
+        plain = torch.from_numpy(batch).to(dtype)
+        torch.testing.assert_close(kernel(plain), generic(plain), rtol=0, atol=0,
+                                   equal_nan=True)
+    plain = torch.from_numpy(batch).to(dtype)  # no graph wanted: also the fused loop
+    torch.testing.assert_close(kernel(plain), generic(plain), rtol=0, atol=0, equal_nan=True)
 
 
 def test_cpu_loop_is_used_when_numba_is_installed() -> None:
@@ -108,6 +111,25 @@ def test_gradcheck_on_a_box_spec() -> None:
     assert isinstance(kernel._value, ReverseValue)
     x = torch.from_numpy(np.random.default_rng(3).normal(size=(4, 6, 3))).requires_grad_(True)
     assert torch.autograd.gradcheck(kernel, (x,))
+
+
+def test_cpu_forward_without_a_graph_is_one_fused_loop() -> None:
+    """A call that builds no graph runs numba's fused t = 0 loop on CPU tensors (the generic
+    kernel's values: tested above), except for plans with a division, which torch rounds
+    differently (`c / x`)."""
+    pytest.importorskip("numba")
+    from stlc.backends.numba_backend import FusedValue
+
+    def kernel_of(text: str) -> ReverseValue:
+        source = "signal x: float\nsignal y: float\nsignal b: bool\nspec s = " + text + "\n"
+        value = stlc.compile(stlc.check(stlc.parse(source, "<t>")).spec("s"), "torch")._value
+        assert isinstance(value, ReverseValue)
+        return value
+
+    assert isinstance(kernel_of("always (abs(x) < 0.5)")._fused, FusedValue)
+    assert kernel_of("always (3 / x < 0.5)")._fused is None
+    x = torch.linspace(0.5, 8.0, 64, dtype=torch.float64)
+    assert not torch.equal(3.0 / x, torch.from_numpy(3.0 / x.numpy())), "no longer differs?"
 
 
 def test_mappings_and_other_inputs_take_the_generic_kernel() -> None:

@@ -159,21 +159,22 @@ class FusedValue:
         return nb.njit(**JIT)(namespace["fused"])
 
     def __call__(self, trace: Any) -> Any:
-        if (type(trace) is np.ndarray and trace.flags.c_contiguous and trace.ndim >= 2
-                and trace.shape[-1] == self._s and trace.shape[-2] >= 1
-                and trace.dtype.type in FLOATS):  # the common case, without the checks below
+        # The planner's call: a C-ordered float array, taken with as few checks as can be
+        # (each costs ~1 us against a ~15 us loop); every other form through `loop_input`.
+        if (type(trace) is np.ndarray and trace.ndim >= 2 and trace.shape[-1] == self._s
+                and trace.dtype.type in FLOATS and trace.flags.c_contiguous
+                and trace.shape[-2] >= 1):
             lead = trace.shape[:-2]
-            tr: Any = trace.reshape(-1, *trace.shape[-2:])
-            dtype = trace.dtype.type
-            fn = self._fn
+            tr: Any = trace.reshape(-1, trace.shape[-2], self._s)
+            dtype, fn, rows = trace.dtype.type, self._fn, tr.shape[0]
         else:
             got = loop_input(trace, self._asarray, self._s, self._reads)
             if got is None or (got.array is None and self._by_column is None):
                 return self._generic(trace)
-            lead, dtype = got.lead, got.dtype
+            lead, dtype, rows = got.lead, got.dtype, got.rows
             tr, fn = (got.array, self._fn) if got.array is not None else (
                 got.columns, self._by_column)
-        out = np.empty(int(np.prod(lead, dtype=np.int64)), dtype=dtype)
+        out = np.empty(rows, dtype=dtype)
         fn(tr, self._k[dtype], out)
         return out.reshape(lead) if lead else out[0]
 

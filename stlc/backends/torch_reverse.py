@@ -32,6 +32,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import numpy as np
 import torch
 
 from stlc import ir
@@ -40,6 +41,7 @@ from stlc.backends.torch_backend import TorchOps
 from stlc.plan import Plan, plan_reads, reduction_levels, remap_columns
 
 _OPS = TorchOps()  # the exact op table: the forward computes what the generic kernel does
+FLOATS = (torch.float32, torch.float64)
 
 
 class ReverseValue:
@@ -75,15 +77,28 @@ class ReverseValue:
         exec(compile(self.backward_source, "<stlc reverse pass>", "exec"), namespace)
         self._backward = namespace["backward"]
         self._cpu = _cpu_backward(self)  # None without numba
+        self._fused = _cpu_forward(plan, n_signals, generic)  # None without numba
 
     def _pick_kind(self, head: Any) -> str:
         """How a reduction's pick is held: an index tensor, or the fixed step 0 / -1."""
         return {"first": "0", "last": "-1"}.get(head.kind, "index")
 
     def __call__(self, trace: Any) -> Any:
+        if type(trace) is torch.Tensor and trace.ndim >= 2 and trace.shape[-1] == self._s:
+            # the planner's call, with the fewest checks (each costs ~1 us)
+            if trace.requires_grad and torch.is_grad_enabled():
+                if trace.is_floating_point() and trace.shape[-2] >= 1:
+                    return _PlanFunction.apply(trace, self)  # type: ignore[no-untyped-call]
+            elif (self._fused is not None and trace.is_cpu and trace.dtype in FLOATS
+                  and trace.shape[-2] >= 1):  # no graph: numba's fused loop, in place
+                return torch.from_numpy(np.asarray(self._fused(trace.detach().numpy())))
+            return self._generic(trace)
         if hasattr(trace, "keys"):  # a mapping: its columns stacked, for the remapped plan
             stacked = self._stacked(trace)
             if stacked is None:
+                arrays = self._cpu_arrays(trace)
+                if arrays is not None:  # no graph to build: numba's loop reads them in place
+                    return torch.from_numpy(np.asarray(self._fused(arrays)))
                 return self._generic(trace)
             if self._by_column is None:
                 self._by_column = ReverseValue(remap_columns(self.plan), len(self._reads),
@@ -94,7 +109,25 @@ class ReverseValue:
             return self._generic(trace)
         if trace.requires_grad and torch.is_grad_enabled():
             return _PlanFunction.apply(trace, self)  # type: ignore[no-untyped-call]
-        return self._generic(trace)  # no graph to build: the generic kernel is as fast or faster
+        # no graph to build: numba's fused loop for a CPU tensor, else the generic kernel
+        if self._fused is not None and trace.is_cpu and trace.dtype in FLOATS:
+            return torch.from_numpy(np.asarray(self._fused(trace.detach().numpy())))
+        return self._generic(trace)
+
+    def _cpu_arrays(self, trace: Any) -> dict[str, np.ndarray] | None:
+        """The mapping's read signals as numpy views, for numba's fused loop, when they are
+        float32/float64 CPU tensors and no graph is to be built; else None."""
+        if self._fused is None or not self._reads:
+            return None
+        if any(name not in trace for _, name in self._reads):
+            return None
+        columns = [trace[name] for _, name in self._reads]
+        grad = torch.is_grad_enabled()
+        if any(not isinstance(c, torch.Tensor) or c.device.type != "cpu" or c.dtype not in FLOATS
+               or (grad and c.requires_grad) for c in columns):
+            return None
+        return {name: c.detach().numpy() for (_, name), c in zip(self._reads, columns,
+                                                                   strict=True)}
 
     def _stacked(self, trace: Any) -> torch.Tensor | None:
         """The mapping's columns this plan reads as one tensor `(..., T, len(reads))` (one
@@ -334,6 +367,26 @@ def _cpu_backward(rv: ReverseValue) -> Any:
 
     run.source = source  # type: ignore[attr-defined]
     return run
+
+
+def _cpu_forward(plan: Plan, n_signals: int, generic: Any) -> Any:
+    """numba's fused t = 0 loop (`stlc.backends.numba_backend.FusedValue`) over the numpy
+    views of CPU tensors, for calls that build no graph: one compiled loop instead of one
+    torch op (~5 us of dispatch each) an instruction, what a sampling planner calls every
+    generation. None without numba, and for plans with a division: `3 / x` rounds
+    differently in torch than in numpy and numba (~30 % of random x differ in the last bit),
+    and the generic kernel's values are the contract; every other op is exactly rounded
+    alike in all three."""
+    if numba_module() is None or any(i.kind == "div" for i in plan.instrs):
+        return None
+    from stlc.backends.numba_backend import FusedValue, fused_source
+
+    fused = fused_source(plan, n_signals)
+    reads = plan_reads(plan)
+    columns = fused_source(remap_columns(plan), len(reads), by_column=True)
+    if fused is None or columns is None or not reads:
+        return None
+    return FusedValue(*fused, n_signals, generic, by_column=columns[0], reads=reads)
 
 
 class _PlanFunction(torch.autograd.Function):
