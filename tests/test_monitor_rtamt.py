@@ -37,7 +37,7 @@ Where rtamt 0.4's online monitor is wrong, the drawn formulas avoid it, and
    (`once[0, 2] always[0, 1] x > 0` at step 0). Drawn formulas put no future operator under a
    past one.
 4. `next` is not in its online monitor, and its pastifier does not count next's step in the
-   horizon; left out.
+   horizon, so a pastified `next (x > 0)` gives x > 0 of the same step; left out.
 
 NaN and infinities are left out of the traces: rtamt's Python `min`/`max` drop or keep a NaN
 depending on argument order. Unbounded future operators are left out (rtamt's online monitor
@@ -315,3 +315,8 @@ def test_rtamt_online_known_bugs() -> None:
     assert _stlc_signal(nested, falling, zeros)[:3] == [-1, -1, -1]
     theirs = _run_rtamt(rtamt_online_text(nested), falling, zeros, True)
     assert theirs[1:4] == [0, 0, -1]  # steps 0..2: x(0) for steps 0 and 1
+    # 4. `next` after pastify reads the sample of its own step, not the next one
+    nxt = ast.Next(gt(X, 0.0))
+    assert _stlc_signal(nxt, rising, zeros) == [*rising[1:], -math.inf]
+    assert rtamt_horizon(nxt) == 0  # as rtamt's pastifier counts it
+    assert _run_rtamt("next (x > 0.0)", rising, zeros, True) == rising
