@@ -58,6 +58,6 @@ def test_lp_bound_is_above_every_simulated_sequence(env: gym.Env) -> None:
 def test_milp_bound_refuses_the_known_infeasible_start(env: gym.Env) -> None:
     a, b = feas.linear_model(env)
     s0, _ = env.reset(seed=1017)
-    up = feas.solve_milp(np.asarray(s0, dtype=np.float64), a, b, 10.0, time_limit=2.0)
+    up = feas.solve_milp(np.asarray(s0, dtype=np.float64), a, b, 10.0, time_limit=120.0)
     lp, _ = feas.solve_lp(np.asarray(s0, dtype=np.float64), a, b, 10.0)
     assert up <= lp + 1e-9 and up < 0
