@@ -154,8 +154,13 @@ class _Maps:
 
     def combine(self, older: Array, newer: Array) -> Array:
         outer, inner = (older, newer) if self.oldest_outer else (newer, older)
-        f = np.minimum(outer[0], inner[0])
-        return np.stack([f, np.maximum(outer[1], np.minimum(outer[0], inner[1]))])
+        # Written in place: `np.stack` of the two halves was a third of a since's push.
+        out = np.empty(np.broadcast_shapes(outer.shape, inner.shape),
+                       dtype=np.result_type(outer, inner))
+        np.minimum(outer[0], inner[0], out=out[0])
+        np.minimum(outer[0], inner[1], out=out[1])
+        np.maximum(outer[1], out[1], out=out[1])
+        return out
 
     def prefix(self, seg: Array) -> Array:
         span, n = 1, seg.shape[-1]
