@@ -264,10 +264,18 @@ class VectorisedCMA(BoxOptimizer):
         # "repair"): projection can stretch a step far along a direction C deems unlikely.
         self._max_mahalanobis = math.sqrt(n) + 2 * n / (n + 2)
         self._sampled = np.empty(0)
+        self._z = np.empty((lam, n))
+        self._step = np.empty((lam, n))  # becomes `_sampled`: read by `_update`, then reused
 
     def _sample(self) -> np.ndarray:
-        z = self._rng.standard_normal((self.popsize, self.dim))
-        self._sampled = self._mean + self.sigma * (z * self._D) @ self._B.T
+        # mean + (sigma z D) B^T, evaluated in the same order as that expression but into two
+        # arrays kept across generations: a fresh (popsize, D) array each time cost more than
+        # the product itself at 3000 x 60 (docs/planner.md); the values are bit for bit the same.
+        z = self._rng.standard_normal((self.popsize, self.dim), out=self._z)
+        np.multiply(z, self._D, out=z)
+        np.multiply(self.sigma, z, out=z)
+        step = np.matmul(z, self._B.T, out=self._step)
+        self._sampled = np.add(self._mean, step, out=step)
         return self._sampled
 
     def _update(self, candidates: np.ndarray, costs: np.ndarray) -> None:
