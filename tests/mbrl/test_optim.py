@@ -134,3 +134,15 @@ def test_tell_needs_the_last_asked_tensor_and_one_cost_each() -> None:
 def test_unknown_backend_names_a_close_match() -> None:
     with pytest.raises(ValueError, match="did you mean `cma-vec`"):
         make_optimizer("cma_vec", np.zeros(2), 0.5, 6)
+
+
+@pytest.mark.parametrize("name", sorted(OPTIMIZERS))
+def test_asked_candidates_survive_later_generations(name: str) -> None:
+    # the vectorised sampler reuses its arrays from one generation to the next
+    opt = make_optimizer(name, np.zeros(6), 0.5, 20, lower=-1.0, upper=1.0, seed=2)
+    first = opt.ask()
+    kept = first.clone()
+    opt.tell(first, (first**2).sum(1))
+    second = opt.ask()
+    assert torch.equal(first, kept)
+    assert not torch.equal(first, second)
