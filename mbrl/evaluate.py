@@ -156,13 +156,13 @@ def make_planner(adapter: TaskAdapter, model: Any, plan: PlanConfig, seed: int,
         objective = plan_objective(adapter, load_spec(adapter, plan.spec), smooth=plan.smooth,
                                    score_current=plan.score_current)
 
-    def dynamics(states: Any, actions: Any) -> Any:
-        return model.predict(states, adapter.model_action(actions))
-
-    planner: Planner = MPCPlanner(dynamics, objective, adapter.action_low, adapter.action_high,
-                                  plan.horizon, plan.iterations, plan.samples,
-                                  optimizer=plan.optimizer, seed=plan.plan_seed + seed,
-                                  include_history=plan.history)
+    # The applied action (clipped, or a Discrete action's point) is elementwise, so it is
+    # mapped once a generation (`action_map`) rather than once a step of the rollout.
+    planner: Planner = MPCPlanner(model.predict, objective, adapter.action_low,
+                                  adapter.action_high, plan.horizon, plan.iterations,
+                                  plan.samples, optimizer=plan.optimizer,
+                                  seed=plan.plan_seed + seed, include_history=plan.history,
+                                  action_map=adapter.model_action)
     return planner
 
 
