@@ -12,8 +12,8 @@ the spec's windows even when it has unbounded future operators. Before a value i
 
 The spec is lowered once (`stlc.lower`) and the IR evaluated node by node (the nodes are
 `stlc.stream`), each node a small stream that turns the new final values of its arguments into
-its own new final values (in numpy; one float64 stream with `batch=None` runs the same nodes as generated Python,
-`stlc.monitor_scalar`, ~2 µs a one-sample push instead of ~70):
+its own new final values (in numpy; one float64 stream with `batch=None` runs the same nodes
+as generated Python, `stlc.monitor_scalar`, ~2 µs a one-sample push instead of ~70):
 
 * pointwise nodes use the numpy op table itself (`NumpyOps`), on arguments aligned by FIFOs;
 * a bounded window is van Herk/Gil-Werman over blocks of w + 1 steps (`_Sliding`): a running
