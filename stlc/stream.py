@@ -417,8 +417,7 @@ class _FutureWindow(_Node):
         return [self.need + self.width] * len(self.args)
 
     def direction(self, args: list[Direction]) -> Direction:
-        joined = _join([*args, self.monoid.direction])
-        return joined if joined != EXACT else self.monoid.direction
+        return _join([*args, self.monoid.direction])  # a side: never EXACT
 
 
 class _Unbounded(_Node):
@@ -465,8 +464,7 @@ class _Unbounded(_Node):
         return [INF] * len(self.args)
 
     def direction(self, args: list[Direction]) -> Direction:
-        joined = _join([*args, self.monoid.direction])
-        return joined if joined != EXACT else self.monoid.direction
+        return _join([*args, self.monoid.direction])  # a side: never EXACT
 
 
 class _PastWindow(_Node):
@@ -524,8 +522,7 @@ class _FutureShift(_Node):
 
     def direction(self, args: list[Direction]) -> Direction:
         side = UPPER if self.fill == INF else LOWER if self.fill == -INF else None
-        joined = _join([args[0], side])
-        return joined if joined != EXACT else side
+        return _join([args[0], side])
 
 
 class _PastShift(_Node):
