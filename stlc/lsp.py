@@ -458,15 +458,23 @@ def signal_definition(schema_path: str, name: str) -> tuple[int, int, int] | Non
 # --------------------------------------------------------------------------------------------
 
 
-def hover_at(analysis: Analysis, last_parsed: Analysis | None, position: lsp.Position,
-             encoding: str | None) -> lsp.Hover | None:
-    """What the name at `position` is; names of `last_parsed` when the text does not parse."""
+def _word_under(analysis: Analysis, position: lsp.Position,
+                encoding: str | None) -> tuple[_Lines, tuple[str, int]] | None:
+    """The document's lines and the identifier at `position` with its start, or None."""
     if not analysis.source:
         return None
     lines = _Lines.of(analysis.source, encoding, analysis.bom)
     word = _word_at(analysis.source, lines.offset(position))
-    if word is None:
+    return None if word is None else (lines, word)
+
+
+def hover_at(analysis: Analysis, last_parsed: Analysis | None, position: lsp.Position,
+             encoding: str | None) -> lsp.Hover | None:
+    """What the name at `position` is; names of `last_parsed` when the text does not parse."""
+    found = _word_under(analysis, position, encoding)
+    if found is None:
         return None
+    lines, word = found
     # half-typed text does not parse: its names are those of the last text that did
     known = analysis if analysis.file is not None else (last_parsed or analysis)
     text = hover_text(known, word[0])
@@ -479,12 +487,10 @@ def hover_at(analysis: Analysis, last_parsed: Analysis | None, position: lsp.Pos
 def definition_at(analysis: Analysis, uri: str, position: lsp.Position,
                   encoding: str | None) -> lsp.Location | None:
     """Where the name at `position` is declared: in the document, or in the schema file."""
-    if not analysis.source:
+    found = _word_under(analysis, position, encoding)
+    if found is None:
         return None
-    lines = _Lines.of(analysis.source, encoding, analysis.bom)
-    word = _word_at(analysis.source, lines.offset(position))
-    if word is None:
-        return None
+    lines, word = found
     name = word[0]
     schema = analysis.schema
     if schema is not None and name in schema and schema.path:
