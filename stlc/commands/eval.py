@@ -47,7 +47,7 @@ from stlc.commands.common import (
 )
 from stlc.diagnostics import StlError, printable, render_github, render_json
 from stlc.exitcodes import EXIT_ERRORS, EXIT_OK, EXIT_USAGE
-from stlc.explain import render_text_explanation, to_json
+from stlc.explain import json_value, render_text_explanation, to_json
 from stlc.kernel import Kernel
 from stlc.loader import load
 from stlc.program import Spec
@@ -71,15 +71,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "step that set each spec's robustness")
     parser.add_argument("--at", type=int, metavar="T",
                         help="with --explain: explain the robustness at step T, not at 0")
-
-
-def encode(value: float) -> float | str:
-    """A robustness value as JSON data: a number, or "+inf" / "-inf" / "nan"."""
-    if math.isnan(value):
-        return "nan"
-    if math.isinf(value):
-        return "+inf" if value > 0 else "-inf"
-    return value
 
 
 def _text(value: float) -> str:
@@ -136,9 +127,9 @@ def run(args: argparse.Namespace, io: IOStreams) -> int:
     if args.format == "json":
         result: dict[str, Any] = {}
         for name, sig in signals.items():
-            entry: dict[str, Any] = {"robustness": encode(float(sig[0]))}
+            entry: dict[str, Any] = {"robustness": json_value(float(sig[0]))}
             if args.signal:
-                entry["signal"] = [encode(float(v)) for v in sig]
+                entry["signal"] = [json_value(float(v)) for v in sig]
             if name in explained:
                 entry["explanation"] = to_json(explained[name])
             result[name] = entry
