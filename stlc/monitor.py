@@ -185,7 +185,8 @@ class Monitor:
     def provisional(self) -> Array:
         """What `close()` would return if the trace ended now, without ending it: the values
         of the steps not yet final, each computed on the samples so far (for step 0, the
-        robustness of the trace so far). Costs a copy of the monitor's state."""
+        robustness of the trace so far). On the numpy engine it costs a copy of the nodes'
+        state; the per-sample engine finishes without changing its state."""
         if self._scalar is not None:
             self._pending("provisional")
             return np.array(self._scalar.finish(), dtype=np.float64)
