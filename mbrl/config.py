@@ -110,6 +110,19 @@ class PlanConfig:
     paper; evaluation always scores the exact one)"""
     plan_seed: int = 0
     """seed of the optimiser (each episode adds its own seed)"""
+    init_std: float = 0.5
+    """the optimiser's initial step size in the normalised action box [-1, 1]"""
+    elitism: bool = False
+    """put the previous step's best plan, shifted by one step, into the first generation, so a
+    step's best plan is never worse under the model than the last one shifted"""
+    refine_std: float = 0.0
+    """run the last generation as a local search around the best plan so far, with this step
+    size in the normalised box (0 = every generation from the optimiser)"""
+    gradient_steps: int = 0
+    """after the generations, this many Adam steps on the best plan with the objective's gradient
+    through the model; kept only where the robustness rises (0 = none)"""
+    gradient_lr: float = 0.05
+    """Adam's learning rate for `gradient_steps`, in the normalised action box [-1, 1]"""
 
 
 @dataclass
@@ -340,7 +353,8 @@ def apply_overrides(config: RunConfig, overrides: dict[str, Any]) -> RunConfig:
 _POSITIVE = ("n_traj", "action_repeat", "batch_size", "max_epochs", "horizon", "iterations",
              "episodes", "workers")
 _NON_NEGATIVE = ("max_steps", "patience", "episode_steps", "weight_decay", "smooth",
-                 "collect_seed", "train_seed", "plan_seed", "eval_seed")
+                 "collect_seed", "train_seed", "plan_seed", "eval_seed", "refine_std",
+                 "gradient_steps")
 
 
 MAX_WIDTH = 65536
@@ -368,6 +382,9 @@ def validate(config: RunConfig) -> RunConfig:
         problems.append("`train.val_fraction` must be between 0 and 1")
     if not config.train.lr > 0:
         problems.append("`train.lr` must be positive")
+    for key in ("init_std", "gradient_lr"):
+        if not getattr(config.plan, key) > 0:
+            problems.append(f"`plan.{key}` must be positive")
     if any(not 1 <= h <= MAX_WIDTH for h in config.train.hidden):
         problems.append(f"`train.hidden` widths must be between 1 and {MAX_WIDTH}")
     if config.train.activation not in ACTIVATIONS:

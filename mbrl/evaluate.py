@@ -162,7 +162,10 @@ def make_planner(adapter: TaskAdapter, model: Any, plan: PlanConfig, seed: int,
                                   adapter.action_high, plan.horizon, plan.iterations,
                                   plan.samples, optimizer=plan.optimizer,
                                   seed=plan.plan_seed + seed, include_history=plan.history,
-                                  action_map=adapter.model_action)
+                                  action_map=adapter.model_action, init_std=plan.init_std,
+                                  elitism=plan.elitism, refine_std=plan.refine_std,
+                                  gradient_steps=plan.gradient_steps,
+                                  gradient_lr=plan.gradient_lr)
     return planner
 
 

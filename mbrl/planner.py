@@ -16,6 +16,15 @@ predicted trace and the best robustness per generation, for plots.
 Each step the optimiser searches action sequences in the normalised box [-1, 1]^(H*A) (so one
 step size fits every action dimension and pycma needs no per-coordinate transform) and starts
 from the previous step's final mean shifted by one step, its last action repeated.
+
+Options that refine the search (all off by default, docs/planner.md "Contract"):
+- `elitism`: the previous step's best plan, shifted by one step, replaces one sample of the
+  first generation, so a step's best plan is never worse under the model than the shifted one.
+- `refine_std`: the last generation samples around the best plan so far with that step size
+  instead of asking the optimiser (a local search at no extra rollouts).
+- `gradient_steps`: after the generations, Adam steps on the best plan with the objective's
+  gradient through the model (autograd through `dynamics`, `action_map` and `objective`);
+  the result is kept only where its robustness is higher, so the plan is never worse.
 """
 
 from __future__ import annotations
@@ -61,6 +70,13 @@ class MPCPlanner:
     action stay in env units, unmapped.
     The optimiser of control step k is seeded from ``SeedSequence([seed, k])``, so an episode is
     reproducible for a fixed seed (>= 0) and `reset()` restarts the sequence.
+
+    Quality options (off by default): `elitism` injects the previous step's best plan, shifted,
+    as the first sample of the first generation; `refine_std` > 0 makes the last of several
+    generations a local search around the best plan so far (the best plan itself first, then
+    Gaussian steps of that size in the normalised box, clipped); `gradient_steps` Adam steps of
+    size `gradient_lr` (normalised box) on the best plan follow the generations, through
+    `action_map` and `dynamics`, and replace it only where the robustness rises.
     """
 
     def __init__(
@@ -81,6 +97,10 @@ class MPCPlanner:
         action_map: Callable[[Tensor], Tensor] | None = None,
         device: str | torch.device = "cpu",
         dtype: torch.dtype = torch.float32,
+        elitism: bool = False,
+        refine_std: float = 0.0,
+        gradient_steps: int = 0,
+        gradient_lr: float = 0.05,
     ) -> None:
         low = np.atleast_1d(np.asarray(action_low, dtype=np.float64))
         high = np.atleast_1d(np.asarray(action_high, dtype=np.float64))
@@ -95,6 +115,12 @@ class MPCPlanner:
             raise ValueError(f"samples must be at least 2, got {samples}")
         if seed < 0:
             raise ValueError(f"seed must be non-negative, got {seed}")
+        if gradient_steps < 0:
+            raise ValueError(f"gradient_steps must be non-negative, got {gradient_steps}")
+        if not (math.isfinite(gradient_lr) and gradient_lr > 0):
+            raise ValueError(f"gradient_lr must be positive, got {gradient_lr}")
+        if not (math.isfinite(refine_std) and refine_std >= 0):
+            raise ValueError(f"refine_std must be non-negative, got {refine_std}")
         self.dynamics, self.objective, self.action_map = dynamics, objective, action_map
         self.action_low, self.action_high = low, high
         self.action_dim = low.size
@@ -102,6 +128,8 @@ class MPCPlanner:
         self.optimizer, self.optimizer_options = optimizer, dict(optimizer_options or {})
         self.seed, self.include_history, self.init_std = int(seed), include_history, init_std
         self.device, self.dtype = torch.device(device), dtype
+        self.elitism, self.refine_std = elitism, float(refine_std)
+        self.gradient_steps, self.gradient_lr = int(gradient_steps), float(gradient_lr)
         self._scale = torch.as_tensor((high - low) / 2, dtype=dtype, device=self.device)
         self._centre = torch.as_tensor((high + low) / 2, dtype=dtype, device=self.device)
         check_optimizer_name(optimizer)  # fail at construction, not at the first step
@@ -112,6 +140,7 @@ class MPCPlanner:
     def reset(self) -> None:
         """Forget the warm start and restart the seed sequence (call at each episode start)."""
         self._warm = np.zeros(self.horizon * self.action_dim)  # the box centre
+        self._elite: np.ndarray | None = None  # the last best plan, shifted (`elitism`)
         self._step = 0
         self.last_plan = None
 
@@ -134,8 +163,13 @@ class MPCPlanner:
         K = 0 if prefix is None else prefix.shape[0]
         trace = self._buffer("trace", (N, K + H + 1, s0.numel()))
         actions = self._buffer("actions", (H, N, A))
-        for _ in range(self.iterations):
+        for generation in range(self.iterations):
             u = opt.ask()
+            if generation == 0 and self.elitism and self._elite is not None:
+                # the candidate stays the tensor `ask` returned, as `tell` needs
+                u[0] = torch.from_numpy(self._elite)
+            if self.refine_std > 0 and generation == self.iterations - 1 and generation > 0:
+                u.copy_(torch.from_numpy(self._around(best_u, N)))
             self._to_actions(u.to(self.device, self.dtype).view(N, H, A).transpose(0, 1),
                              out=actions)
             fed = actions if self.action_map is None else self.action_map(actions)
@@ -155,10 +189,16 @@ class MPCPlanner:
                 best_score, best_u = per_generation[-1], u[i].numpy().copy()
                 best_trace = trace[i].clone()  # not a view that keeps all N traces alive
             opt.tell(u, -score.cpu())
-        self._warm = self._shifted(opt.mean)
-        self._step += 1
         if best_trace is None:  # unreachable: iterations >= 1 is checked in __init__
             raise RuntimeError("the planner ran no generation")
+        if self.gradient_steps:
+            refined = self._gradient_refine(s0, prefix, best_u)
+            if refined is not None and refined[1] > best_score:
+                best_u, best_score, best_trace = refined
+        if self.elitism:
+            self._elite = self._shifted(best_u)
+        self._warm = self._shifted(opt.mean)
+        self._step += 1
         plan = self._to_actions(torch.as_tensor(best_u, dtype=self.dtype).view(H, A))
         plan_np: np.ndarray = plan.cpu().numpy().astype(np.float64)
         self.last_plan = PlanInfo(plan_np, best_trace.cpu().numpy(), best_score,
@@ -168,6 +208,53 @@ class MPCPlanner:
     def _step_seed(self) -> int:
         # Independent, reproducible streams per (seed, step); fits numpy's 32-bit legacy seeds.
         return int(np.random.SeedSequence([self.seed, self._step]).generate_state(1)[0])
+
+    def _around(self, centre: np.ndarray, n: int) -> np.ndarray:
+        """`n` normalised plans around `centre` (`refine_std`), clipped into the box; the first
+        is `centre` itself. Seeded by the control step, like the optimiser."""
+        rng = np.random.default_rng(np.random.SeedSequence([self.seed, self._step, 1]))
+        samples = centre + self.refine_std * rng.standard_normal((n, centre.size))
+        samples[0] = centre
+        around: np.ndarray = np.clip(samples, -1.0, 1.0)
+        return around
+
+    def _gradient_refine(self, s0: Tensor, prefix: Tensor | None,
+                         start: np.ndarray) -> tuple[np.ndarray, float, Tensor] | None:
+        """`gradient_steps` Adam steps (`gradient_lr`, in the normalised box) from the plan
+        `start` (H*A,), ascending the objective's gradient through `action_map` and the model,
+        each step clamped into [-1, 1]. Returns the best plan scored after `start` with its
+        robustness and trace, or None (no step taken: a zero or non-finite gradient, as behind
+        a sign-mapped discrete action)."""
+        H, A = self.horizon, self.action_dim
+        K = 0 if prefix is None else prefix.shape[0]
+        best: tuple[np.ndarray, float, Tensor] | None = None
+        # `act` runs in inference mode, whose tensors autograd cannot record: copies here
+        with torch.inference_mode(False), torch.enable_grad():
+            s0 = s0.clone()
+            prefix = None if prefix is None else prefix.clone()
+            u = torch.tensor(start, dtype=self.dtype, device=self.device).view(H, 1, A)
+            u.requires_grad_(True)
+            adam = torch.optim.Adam([u], lr=self.gradient_lr)
+            for step in range(self.gradient_steps + 1):
+                actions = self._centre + self._scale * u
+                fed = actions if self.action_map is None else self.action_map(actions)
+                trace = self._rollout(s0, fed, prefix, torch.empty(
+                    (1, K + H + 1, s0.numel()), dtype=self.dtype, device=self.device))
+                score = self.objective(trace)
+                value = float(score.detach().to(torch.float64).reshape(-1)[0])
+                if step > 0 and not math.isnan(value) and (best is None or value > best[1]):
+                    best = (u.detach().cpu().numpy().astype(np.float64).ravel(), value,
+                            trace[0].detach().clone())
+                if step == self.gradient_steps or not score.requires_grad:
+                    break
+                (grad,) = torch.autograd.grad(score.sum(), u, allow_unused=True)
+                if grad is None or not bool(torch.isfinite(grad).all()) or not bool(grad.any()):
+                    break
+                u.grad = -grad  # Adam minimises
+                adam.step()
+                with torch.no_grad():
+                    u.clamp_(-1.0, 1.0)
+        return best
 
     def _prefix(self, history: np.ndarray | None, state_dim: int) -> Tensor | None:
         if not self.include_history or history is None or len(history) == 0:
