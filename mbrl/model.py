@@ -21,13 +21,15 @@ growing position) are not fed to the network, but their deltas are still predict
 
 Inference (`predict` with autograd off: the planner's `torch.inference_mode`) runs a folded copy
 of the network (`FoldedNetwork`): the input normalisation folded into the first layer's weights
-and bias (masked-out state entries as zero rows, so no gather or concatenation), the output
-unnormalisation into the last layer's, every layer one `addmm` (or `mm`) with the activation
-applied in place (docs/planner.md has what each of these gave). It is the same affine maps, so
-values differ from the unfolded network by float rounding only (tests/mbrl/test_model.py). The
-copy is rebuilt whenever a weight or normaliser changes (tensor version counters), so training
-or `load_state_dict` never leaves it stale; with autograd on, `predict` runs the unfolded
-network, whose gradients reach the weights.
+and bias (masked-out state entries as zero rows, so no gather), the output unnormalisation into
+the last layer's, every layer one `addmm` with the activation applied in place, every
+intermediate array (the (N, S + A) input block, the hidden activations, the delta) written into
+scratch arrays each thread keeps across calls (docs/planner.md has what each of these gave).
+It is the same affine maps, so values differ from the unfolded network by float rounding only
+(tests/mbrl/test_model.py). The copy is rebuilt whenever a weight or normaliser changes (tensor
+identities and version counters, read straight from the modules' tables), so training or
+`load_state_dict` never leaves it stale; with autograd on, `predict` runs the unfolded network,
+whose gradients reach the weights.
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ import copy
 import json
 import math
 import pickle
+import threading
 import time
 import warnings
 from collections.abc import Callable, Sequence
@@ -69,18 +72,41 @@ _IN_PLACE: dict[str, Callable[[torch.Tensor], torch.Tensor]] = {
 assert tuple(_IN_PLACE) == ACTIVATIONS
 
 
+_SCRATCH = threading.local()
+"""Per thread: the folded network's intermediate arrays, by (role, shape, dtype, device)."""
+_SCRATCH_ENTRIES = 32  # more shapes than this in one thread: start again (a cache, not a leak)
+
+
+def _scratch(role: int, shape: tuple[int, ...], like: torch.Tensor) -> torch.Tensor:
+    """A tensor of `shape` this thread reuses across calls, overwritten by every call.
+
+    Never an inference tensor (made with inference mode off), so `out=` into it works under
+    `no_grad` as well as under `inference_mode`; never returned to a caller.
+    """
+    table: dict[tuple[Any, ...], torch.Tensor] | None = getattr(_SCRATCH, "table", None)
+    if table is None:
+        table = _SCRATCH.table = {}
+    key = (role, shape, like.dtype, like.device)
+    tensor = table.get(key)
+    if tensor is None:
+        if len(table) >= _SCRATCH_ENTRIES:
+            table.clear()
+        with torch.inference_mode(False):
+            tensor = table[key] = torch.empty(shape, dtype=like.dtype, device=like.device)
+    return tensor
+
+
 @dataclass(frozen=True)
 class FoldedNetwork:
     """`DynamicsModel.predict` with the normalisers folded into the first and last layers.
 
-    `first_state` (S, h1) and `first_action` (A, h1) are the first layer's weights, transposed,
-    divided by the input std (zero rows for state entries the network does not see);
+    `first` (S + A, h1) is the first layer's weights, transposed, divided by the input std
+    (zero rows for state entries the network does not see), state rows then action rows;
     `first_bias` absorbs `-W mean/std`. `hidden` holds the (weight, bias) of the layers between;
     `last` (S, h) and `last_bias` (S,) carry the output std and mean.
     """
 
-    first_state: torch.Tensor
-    first_action: torch.Tensor
+    first: torch.Tensor
     first_bias: torch.Tensor
     hidden: tuple[tuple[torch.Tensor, torch.Tensor], ...]
     last: torch.Tensor
@@ -88,16 +114,26 @@ class FoldedNetwork:
     activation: Callable[[torch.Tensor], torch.Tensor]
 
     def predict(self, state: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        h = torch.addmm(self.first_bias, state, self.first_state)
-        h = self.activation(h.addmm_(action, self.first_action))
-        for weight, bias in self.hidden:
-            h = self.activation(torch.addmm(bias, h, weight.t()))
+        # Every intermediate goes into this thread's scratch arrays (`out=`), the input as one
+        # (N, S + A) block so the first layer is one `addmm`; only the result is a new tensor.
+        n, s = state.shape
+        x = _scratch(0, (n, self.first.shape[0]), state)
+        x[:, :s] = state
+        x[:, s:] = action
+        h = self.activation(torch.addmm(self.first_bias, x, self.first,
+                                        out=_scratch(1, (n, self.first.shape[1]), state)))
+        for i, (weight, bias) in enumerate(self.hidden):
+            h = self.activation(torch.addmm(bias, h, weight.t(),
+                                            out=_scratch(2 + i, (n, weight.shape[0]), state)))
         # (S, N) = W h^T + b: as fast as `h W^T` with W a transposed view, 2-3x faster than with
         # a contiguous W^T (MKL's narrow-output case, docs/planner.md). The delta is complete
         # before the state is added, as in the network, so a large state (ACC's position) is
         # rounded once.
-        delta = torch.addmm(self.last_bias[:, None], self.last, h.t())
-        return torch.add(state, delta.t())
+        delta = torch.addmm(self.last_bias[:, None], self.last, h.t(),
+                            out=_scratch(-1, (self.last.shape[0], n), state))
+        # into a row-major result: left to itself, `add` would follow delta^T's column-major
+        # layout whenever the state is the planner's expanded start state, and keep it after
+        return torch.add(state, delta.t(), out=state.new_empty((n, s)))
 
 
 class DynamicsModel(nn.Module):
@@ -163,9 +199,8 @@ class DynamicsModel(nn.Module):
     def folded(self) -> FoldedNetwork:
         """The network with its normalisers folded in, rebuilt when any weight or buffer has
         changed since the last call (by identity or version counter)."""
-        tensors = [*self.parameters(), *self.buffers()]
         # an inference tensor has no version counter (and cannot change outside inference mode)
-        key = tuple((id(t), -1 if t.is_inference() else t._version) for t in tensors)
+        key = tuple((id(t), -1 if t.is_inference() else t._version) for t in self._tensors())
         cached = self.__dict__.get("_folded")
         if cached is not None and cached[0] == key:
             folded: FoldedNetwork = cached[1]
@@ -175,17 +210,25 @@ class DynamicsModel(nn.Module):
         self.__dict__["_folded"] = (key, folded)  # not a module attribute: never in state_dict
         return folded
 
+    def _tensors(self) -> list[torch.Tensor]:
+        """Every parameter and buffer, as `parameters()` and `buffers()` list them, read from
+        the modules' own tables: the generic walk cost ~35 µs a `predict` on an idle core, a
+        tenth of a 2x64 control step (docs/planner.md)."""
+        modules = [self, *self._modules.values(), *self.net._modules.values()]
+        return [t for m in modules if m is not None
+                for t in (*m._parameters.values(), *m._buffers.values()) if t is not None]
+
     def _fold(self) -> FoldedNetwork:
         linears = [m for m in self.net if isinstance(m, nn.Linear)]
         first, last = linears[0], linears[-1]
         n_state = self.input_index.numel()
         weight = first.weight / self.in_std  # W diag(1/std)
         bias = first.bias - weight @ self.in_mean  # W ((x - mean)/std) = (W/std) x - W mean/std
-        first_state = weight.new_zeros(self.state_dim, weight.shape[0])
-        first_state[self.input_index] = weight[:, :n_state].t()
+        folded_first = weight.new_zeros(self.state_dim + self.action_dim, weight.shape[0])
+        folded_first[self.input_index] = weight[:, :n_state].t()
+        folded_first[self.state_dim:] = weight[:, n_state:].t()
         return FoldedNetwork(
-            first_state=first_state,
-            first_action=weight[:, n_state:].t().contiguous(),
+            first=folded_first,
             first_bias=bias.clone(),
             hidden=tuple((m.weight.detach().clone(), m.bias.detach().clone())
                          for m in linears[1:-1]),

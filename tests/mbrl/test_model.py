@@ -303,3 +303,37 @@ def test_predict_from_several_threads_at_once() -> None:
     for i in range(4):
         for value in got[i]:
             torch.testing.assert_close(value, expected[i], rtol=1e-5, atol=1e-4)
+
+
+def test_the_staleness_key_reads_every_parameter_and_buffer() -> None:
+    model = scrambled_model()
+    listed = {id(t) for t in (*model.parameters(), *model.buffers())}
+    assert {id(t) for t in model._tensors()} == listed
+    assert len(model._tensors()) == len(listed)
+    s, a = torch.randn(30, 4), torch.randn(30, 2)
+    with torch.no_grad():
+        model.predict(s, a)
+        model.net[0].bias = torch.nn.Parameter(model.net[0].bias + 1.0)  # replaced, not edited
+        torch.testing.assert_close(model.predict(s, a), model.unfolded_predict(s, a),
+                                   rtol=1e-5, atol=1e-4)
+
+
+def test_scratch_arrays_serve_inference_mode_then_no_grad_and_other_shapes() -> None:
+    # the scratch made under inference_mode must stay writable under no_grad (not inference
+    # tensors), and a second batch size or model in the same thread gets its own arrays
+    model, other = scrambled_model(), scrambled_model(hidden=(8,))
+    s, a = torch.randn(40, 4), torch.randn(40, 2)
+    with torch.inference_mode():
+        first = model.predict(s, a)
+    with torch.no_grad():
+        again = model.predict(s, a)
+        small = model.predict(s[:7], a[:7])
+        mixed = other.predict(s, a)
+    torch.testing.assert_close(again, first, rtol=0, atol=0)
+    torch.testing.assert_close(small, first[:7], rtol=1e-6, atol=1e-5)
+    torch.testing.assert_close(mixed, other.unfolded_predict(s, a), rtol=1e-5, atol=1e-4)
+    with torch.inference_mode():  # the planner's first call: one state, expanded
+        expanded = model.predict(s[:1].expand(40, -1), a)
+        assert expanded.is_contiguous()
+        torch.testing.assert_close(expanded, model.predict(s[:1].repeat(40, 1), a),
+                                   rtol=0, atol=0)
