@@ -227,8 +227,18 @@ class VectorisedCMA(BoxOptimizer):
     """(mu/mu_w, lambda)-CMA-ES with whole-population array operations.
 
     Parameters follow Hansen's tutorial (arXiv:1604.00772, Table 1) with mu = lambda // 2 positive
-    log-weights. One eigendecomposition of C per generation.
+    log-weights. C is eigendecomposed once per generation, when the next generation is sampled
+    (so the last `tell` of a control step, whose C nobody samples from, costs none).
+
+    `sampler`: ``"numpy"`` (the default) draws the standard normals with numpy's generator in
+    float64; ``"torch32"`` draws them with a torch generator in float32 and forms the samples
+    as a float32 matrix product, about four times cheaper at 3000 x 60 (docs/planner.md). The
+    candidates then carry float32's 24 bits, which is all the model ever sees of them (the
+    planner feeds it float32); the update stays float64. The two samplers are different random
+    streams: the same seed gives different (equally distributed) candidates.
     """
+
+    SAMPLERS = ("numpy", "torch32")
 
     def __init__(
         self,
@@ -239,8 +249,12 @@ class VectorisedCMA(BoxOptimizer):
         lower: Vector | float | None = None,
         upper: Vector | float | None = None,
         seed: int = 0,
+        sampler: str = "numpy",
     ) -> None:
         super().__init__(x0, sigma0, popsize, lower=lower, upper=upper, seed=seed)
+        if sampler not in self.SAMPLERS:
+            raise ValueError(f"unknown sampler `{sampler}` (known: {', '.join(self.SAMPLERS)})")
+        self.sampler = sampler
         n, lam = self.dim, self.popsize
         mu = lam // 2
         w = math.log((lam + 1) / 2) - np.log(np.arange(1, mu + 1))
@@ -260,22 +274,47 @@ class VectorisedCMA(BoxOptimizer):
         self._B = np.eye(n)  # C = B diag(D^2) B^T
         self._D = np.ones(n)
         self._rng = np.random.default_rng(self.seed)
+        self._eigen_due = False  # C changed since B and D were computed
+        self._identity = True  # B = I and D = 1 exactly (the first generation)
         # Longest step (in C's metric) a clipped candidate may contribute (Hansen's tutorial,
         # "repair"): projection can stretch a step far along a direction C deems unlikely.
         self._max_mahalanobis = math.sqrt(n) + 2 * n / (n + 2)
         self._sampled = np.empty(0)
         self._z = np.empty((lam, n))
         self._step = np.empty((lam, n))  # becomes `_sampled`: read by `_update`, then reused
+        if sampler == "torch32":
+            self._torch_rng = torch.Generator().manual_seed(self.seed)
+            self._z32 = torch.empty((lam, n))
+            self._step32 = torch.empty((lam, n))
 
     def _sample(self) -> np.ndarray:
+        if self._eigen_due:
+            self._eigen()
+        if self.sampler == "torch32":
+            return self._sample_torch32()
         # mean + (sigma z D) B^T, evaluated in the same order as that expression but into two
         # arrays kept across generations: a fresh (popsize, D) array each time cost more than
         # the product itself at 3000 x 60 (docs/planner.md); the values are bit for bit the same.
         z = self._rng.standard_normal((self.popsize, self.dim), out=self._z)
-        np.multiply(z, self._D, out=z)
-        np.multiply(self.sigma, z, out=z)
-        step = np.matmul(z, self._B.T, out=self._step)
+        if self._identity:  # sigma z D B^T with D = 1, B = I: the same values, no product
+            step = np.multiply(self.sigma, z, out=self._step)
+        else:
+            np.multiply(z, self._D, out=z)
+            np.multiply(self.sigma, z, out=z)
+            step = np.matmul(z, self._B.T, out=self._step)
         self._sampled = np.add(self._mean, step, out=step)
+        return self._sampled
+
+    def _sample_torch32(self) -> np.ndarray:
+        # z (sigma D B^T) in float32 with a float32 z; into float64 for the update
+        z = torch.randn((self.popsize, self.dim), generator=self._torch_rng, out=self._z32)
+        if self._identity:
+            step = torch.mul(z, self.sigma, out=self._step32)
+        else:
+            scaled = torch.from_numpy((self.sigma * self._D[:, None] * self._B.T)
+                                      .astype(np.float32))
+            step = torch.mm(z, scaled, out=self._step32)
+        self._sampled = np.add(self._mean, step.numpy(), out=self._step)
         return self._sampled
 
     def _update(self, candidates: np.ndarray, costs: np.ndarray) -> None:
@@ -309,10 +348,14 @@ class VectorisedCMA(BoxOptimizer):
                   + c1 * np.outer(self.p_c, self.p_c) + cmu * rank_mu)
         self.sigma *= math.exp((cs / self.d_sigma) * (norm_ps / self.chi_n - 1))
 
+        self._eigen_due = True
+
+    def _eigen(self) -> None:
         self.C = (self.C + self.C.T) / 2
         eigenvalues, self._B = np.linalg.eigh(self.C)
         # Floor the spectrum so a collapsed direction cannot make sampling degenerate.
         self._D = np.sqrt(np.maximum(eigenvalues, eigenvalues.max() * 1e-14))
+        self._eigen_due, self._identity = False, False
 
 
 class CEM(BoxOptimizer):

@@ -146,3 +146,54 @@ def test_asked_candidates_survive_later_generations(name: str) -> None:
     second = opt.ask()
     assert torch.equal(first, kept)
     assert not torch.equal(first, second)
+
+
+# -- cma-vec's samplers ------------------------------------------------------------------------
+def test_torch32_sampler_solves_what_numpy_solves_within_bounds_and_seeded() -> None:
+    torch32 = {"sampler": "torch32"}
+    _, f_sphere = minimize(sphere, make_optimizer("cma-vec", np.ones(10), 0.5, 10, seed=1,
+                                                  options=torch32), 200)
+    assert f_sphere < 1e-10
+    _, f_rosen = minimize(rosenbrock, make_optimizer("cma-vec", np.zeros(5), 0.5, 8, seed=1,
+                                                     options=torch32), 400)
+    assert f_rosen < 1e-12
+    lower, upper = np.array([-1.0, -2.0, 0.0]), np.array([1.0, 0.5, 0.25])
+
+    def run(seed: int) -> list[torch.Tensor]:
+        opt = make_optimizer("cma-vec", np.zeros(3) + 0.1, 2.0, 50, lower=lower, upper=upper,
+                             seed=seed, options=torch32)
+        out = []
+        for _ in range(30):
+            x = opt.ask()
+            assert x.dtype == torch.float64
+            assert bool((x >= torch.as_tensor(lower)).all() and (x <= torch.as_tensor(upper)).all())
+            out.append(x.clone())
+            opt.tell(x, ((x - 3) ** 2).sum(1))
+        np.testing.assert_allclose(opt.mean, upper, atol=0.05)
+        return out
+
+    a, b, c = run(5), run(5), run(6)
+    assert all(torch.equal(x, y) for x, y in zip(a, b, strict=True))
+    assert not torch.equal(a[0], c[0])
+
+
+@pytest.mark.parametrize("sampler", ["numpy", "torch32"])
+def test_samples_follow_the_current_covariance(sampler: str) -> None:
+    # after a few updates C is far from the identity; the next generation's samples must have
+    # mean `mean` and covariance sigma^2 C (checked on 20 000 samples)
+    opt = VectorisedCMA(np.zeros(3), 0.5, 20_000, seed=3, sampler=sampler)
+    scale = torch.tensor([1.0, 10.0, 100.0])
+    for _ in range(3):
+        x = opt.ask()
+        opt.tell(x, (((x - 0.2) * scale) ** 2).sum(1) + x[:, 0] * x[:, 1])
+    mean, cov = opt._mean.copy(), opt.sigma**2 * opt.C
+    x = opt.ask().numpy()
+    assert not np.allclose(opt.C, np.eye(3), atol=0.1)
+    np.testing.assert_allclose(x.mean(0), mean, atol=0.05 * np.sqrt(np.diag(cov)).max())
+    np.testing.assert_allclose(np.cov(x.T), (cov + cov.T) / 2, rtol=0.05,
+                               atol=0.05 * np.abs(cov).max())
+
+
+def test_an_unknown_sampler_is_refused() -> None:
+    with pytest.raises(ValueError, match="unknown sampler `torch16`"):
+        make_optimizer("cma-vec", np.zeros(2), 0.5, 6, options={"sampler": "torch16"})
