@@ -13,18 +13,22 @@ What comes out: markdown tables per configuration on stdout (and `--json PATH`):
 - the **levers** (the rollout alone, cumulative from the top): the network as trained (normalise,
   `nn.Sequential`, unnormalise) under `no_grad`, + `torch.inference_mode`, + the normalisers folded
   into the first and last layers, + fused elementwise work (`addmm` then the activation in place,
-  the last layer as `W h^T`: `mbrl.model.FoldedNetwork`, what `predict` runs), + buffers reused
-  across the horizon (the trace preallocated, the actions time-major: `MPCPlanner._rollout`),
-  + the hidden activations in preallocated buffers (`out=`, not shipped); then the planner's
-  rollout with the action map applied once a generation (`MPCPlanner(action_map=...)`) and,
-  with `--compile`, through `torch.compile` (its compile time printed);
+  the last layer as `W h^T`: `predict` before 0669d64), + the trace preallocated and the actions
+  time-major (`MPCPlanner._rollout`), + the action map once a generation
+  (`MPCPlanner(action_map=...)`, as `mbrl.evaluate.make_planner` builds it), + `predict`'s
+  staleness key read from the modules' tables, + the first layer one `addmm` on an (N, S + A)
+  block, + every intermediate in per-thread scratch arrays (`mbrl.model.FoldedNetwork`: what
+  `predict` runs now); with `--compile`, `predict` through `torch.compile` (its compile time
+  printed);
 - the **methods**, each one's median milliseconds per control step: `rollout` (the model calls
   alone, as the planner makes them), `rollout + spec` (plus one compiled torch kernel call per
   generation), `planner[<backend>]` (`mbrl.planner.MPCPlanner` with pycma `cma`, also with
   pycma's own `BoundTransform`, `cma-vec`, `cem`) and `pytorch-mppi` (`pytorch_mppi.MPPI`, same
   samples, horizon and generations, the spec as its terminal cost); each one's own work (the same
-  method timed with a free model: optimiser, spec, glue), its share of the step, its ratio to
-  the floor and to pytorch-mppi;
+  method timed with a free model: optimiser, spec, glue), its share of the step, the spec's
+  part of it (the free rollout with the spec less without) and the share without the spec, its
+  ratio to the floor and to pytorch-mppi; the planners run as `mbrl.evaluate.make_planner`
+  builds them (`model.predict` on mapped actions, `action_map=` the adapter's);
 - one control step's optimiser work alone (no model) for each way of driving pycma, which is
   where the settings in `mbrl.optim.PyCMA` come from.
 
@@ -192,14 +196,27 @@ def rollout_only(dynamics: Callable[..., torch.Tensor], objective: Callable | No
     return step
 
 
-def lever_dynamics(task: Task, samples: int) -> dict[str, Callable[..., torch.Tensor]]:
+def lever_dynamics(task: Task) -> dict[str, Callable[..., torch.Tensor]]:
     """The model step at each lever, for `lever_steps`."""
     from mbrl.model import FoldedNetwork
 
     model, action_map = task.model, task.action_map
     folded: FoldedNetwork = model.folded()
+    S = model.state_dim
     linears = [m for m in model.net if isinstance(m, torch.nn.Linear)]
-    first = torch.cat([folded.first_state[model.input_index], folded.first_action]).t()
+    inputs = torch.cat([model.input_index, torch.arange(S, S + model.action_dim)])
+    first = folded.first[inputs].t()  # (h1, inputs): the folded weights as `linear` takes them
+    first_state, first_action = folded.first[:S], folded.first[S:]
+    cache: dict[str, Any] = {}
+
+    def walked() -> FoldedNetwork:
+        # predict's staleness key as it was: ids and versions over parameters() and buffers()
+        key = tuple((id(t), -1 if t.is_inference() else t._version)
+                    for t in [*model.parameters(), *model.buffers()])
+        if cache.get("key") != key:
+            cache["key"], cache["folded"] = key, model.folded()
+        out: FoldedNetwork = cache["folded"]
+        return out
 
     def unfolded(states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         out: torch.Tensor = model.unfolded_predict(states, action_map(actions))
@@ -214,32 +231,48 @@ def lever_dynamics(task: Task, samples: int) -> dict[str, Callable[..., torch.Te
             h = torch.relu(torch.nn.functional.linear(h, layer.weight, layer.bias))
         return states + torch.nn.functional.linear(h, folded.last, folded.last_bias)
 
-    widths = [m.out_features for m in linears[:-1]]
-    work = [torch.empty(samples, w) for w in widths]
-    delta = torch.empty(folded.last.shape[0], samples)
+    def fused_before(states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        # `predict` before 0669d64: the generic staleness key, the first layer as K = S and
+        # K = A `addmm`s, fresh arrays for every intermediate (the same ops otherwise)
+        f = walked()
+        h = torch.addmm(f.first_bias, states, first_state).addmm_(actions, first_action)
+        h = torch.relu_(h)
+        for weight, bias in f.hidden:
+            h = torch.relu_(torch.addmm(bias, h, weight.t()))
+        return torch.add(states, torch.addmm(f.last_bias[:, None], f.last, h.t()).t())
 
-    def workspace(states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
-        # `predict` with every activation written into a buffer kept across calls (not
-        # shipped: no measurable gain, and a model shared by two threads would mix buffers)
-        h = torch.addmm(folded.first_bias, states, folded.first_state, out=work[0])
-        h.addmm_(action_map(actions), folded.first_action).relu_()
-        for (weight, bias), buffer in zip(folded.hidden, work[1:], strict=True):
-            h = torch.addmm(bias, h, weight.t(), out=buffer).relu_()
-        torch.mm(folded.last, h.t(), out=delta)
-        return torch.add(states, folded.last_bias).add_(delta.t())
+    def fused_before_mapped(states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        return fused_before(states, action_map(actions))
 
-    def premapped(states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
-        out: torch.Tensor = model.predict(states, actions)
+    def cheap_key(states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        f = model.folded()  # the staleness key read from the modules' tables
+        h = torch.addmm(f.first_bias, states, first_state).addmm_(actions, first_action)
+        h = torch.relu_(h)
+        for weight, bias in f.hidden:
+            h = torch.relu_(torch.addmm(bias, h, weight.t()))
+        return torch.add(states, torch.addmm(f.last_bias[:, None], f.last, h.t()).t())
+
+    def one_block(states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        f = model.folded()  # + the first layer one `addmm` on a concatenated (N, S + A) block
+        h = torch.relu_(torch.addmm(f.first_bias, torch.cat([states, actions], 1), f.first))
+        for weight, bias in f.hidden:
+            h = torch.relu_(torch.addmm(bias, h, weight.t()))
+        return torch.add(states, torch.addmm(f.last_bias[:, None], f.last, h.t()).t())
+
+    def shipped(states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        out: torch.Tensor = model.predict(states, actions)  # + scratch arrays: `predict` now
         return out
 
-    return {"unfolded": unfolded, "folded": folded_unfused, "shipped": task.dynamics,
-            "workspace": workspace, "premapped": premapped}
+    return {"unfolded": unfolded, "folded": folded_unfused, "fused": fused_before_mapped,
+            "fused premapped": fused_before, "cheap key": cheap_key, "one block": one_block,
+            "shipped": shipped}
 
 
 def lever_steps(task: Task, H: int, iterations: int, samples: int,
                 compile_model: bool) -> tuple[dict[str, Step], dict[str, float]]:
     """The rollout at each lever, cumulative; and the compile seconds of `torch.compile`."""
-    d = lever_dynamics(task, samples)
+    d = lever_dynamics(task)
+    a_map = task.action_map
     steps = {
         "network as trained, no_grad, trace stacked": rollout_only(
             d["unfolded"], None, H, iterations, samples, inference=False, reuse=False),
@@ -247,19 +280,22 @@ def lever_steps(task: Task, H: int, iterations: int, samples: int,
                                          reuse=False),
         "+ normalisers folded into first/last layer": rollout_only(
             d["folded"], None, H, iterations, samples, reuse=False),
-        "+ fused: addmm, activation in place, last layer W h^T (= predict)": rollout_only(
-            d["shipped"], None, H, iterations, samples, reuse=False),
-        "+ trace preallocated, actions time-major (= planner's rollout)": rollout_only(
-            d["shipped"], None, H, iterations, samples),
-        "+ hidden activations in reused buffers (out=; not shipped)": rollout_only(
-            d["workspace"], None, H, iterations, samples),
-        "planner's rollout + action map once a generation (MPCPlanner action_map=)":
-            rollout_only(d["premapped"], None, H, iterations, samples,
-                         action_map=task.action_map),
+        "+ fused: addmm, activation in place, last layer W h^T (predict before 0669d64)":
+            rollout_only(d["fused"], None, H, iterations, samples, reuse=False),
+        "+ trace preallocated, actions time-major": rollout_only(
+            d["fused"], None, H, iterations, samples),
+        "+ action map once a generation (MPCPlanner action_map=; the planner before 0669d64)":
+            rollout_only(d["fused premapped"], None, H, iterations, samples, action_map=a_map),
+        "+ staleness key from the modules' tables, not parameters()/buffers()": rollout_only(
+            d["cheap key"], None, H, iterations, samples, action_map=a_map),
+        "+ first layer one addmm on an (N, S+A) block": rollout_only(
+            d["one block"], None, H, iterations, samples, action_map=a_map),
+        "+ intermediates in per-thread scratch arrays (out=) (= predict, the planner's rollout)":
+            rollout_only(d["shipped"], None, H, iterations, samples, action_map=a_map),
     }
     compile_seconds: dict[str, float] = {}
     if compile_model:
-        compiled = torch.compile(task.dynamics, dynamic=False)
+        compiled = torch.compile(task.model.predict, dynamic=False)
         started = time.perf_counter()
         try:
             with torch.inference_mode():
@@ -269,17 +305,20 @@ def lever_steps(task: Task, H: int, iterations: int, samples: int,
         else:
             compile_seconds["torch.compile"] = time.perf_counter() - started
             name = "planner's rollout, model step through torch.compile (not shipped)"
-            steps[name] = rollout_only(compiled, None, H, iterations, samples)
+            steps[name] = rollout_only(compiled, None, H, iterations, samples, action_map=a_map)
     return steps, compile_seconds
 
 
 def planner_step(dynamics: Callable[..., torch.Tensor], objective: Callable, H: int,
                  iterations: int, samples: int, backend: str,
-                 options: dict[str, Any] | None = None) -> Step:
+                 options: dict[str, Any] | None = None,
+                 action_map: Callable[[torch.Tensor], torch.Tensor] | None = None) -> Step:
+    """`MPCPlanner.act` as `mbrl.evaluate.make_planner` builds it (the model on mapped actions,
+    the action map once a generation)."""
     from mbrl.planner import MPCPlanner
 
     mpc = MPCPlanner(dynamics, objective, -1.0, 1.0, H, iterations, samples, optimizer=backend,
-                     seed=0, optimizer_options=options)
+                     seed=0, optimizer_options=options, action_map=action_map)
     return mpc.act
 
 
@@ -314,20 +353,29 @@ def mppi_step(dynamics: Callable[..., torch.Tensor], objective: Callable, H: int
 
 
 def methods_on(model: Callable[..., torch.Tensor], objective: Callable, H: int,
-               iterations: int, samples: int) -> dict[str, Step]:
-    """Every method timed in the main table, on `model`."""
+               iterations: int, samples: int,
+               action_map: Callable[[torch.Tensor], torch.Tensor]) -> dict[str, Step]:
+    """Every method timed in the main table, on `model` (which takes mapped actions)."""
     import cma  # type: ignore[import-untyped]
 
+    def mapped(states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        return model(states, action_map(actions))
+
+    def plan(backend: str, options: dict[str, Any] | None = None) -> Step:
+        return planner_step(model, objective, H, iterations, samples, backend, options,
+                            action_map)
+
     return {
-        "rollout": rollout_only(model, None, H, iterations, samples),
-        "rollout + spec": rollout_only(model, objective, H, iterations, samples),
-        "planner[cma] (pycma)": planner_step(model, objective, H, iterations, samples, "cma"),
-        "planner[cma+BoundTransform]": planner_step(
-            model, objective, H, iterations, samples, "cma",
-            {"BoundaryHandler": cma.BoundTransform, "bounds": [-1, 1]}),
-        "planner[cma-vec]": planner_step(model, objective, H, iterations, samples, "cma-vec"),
-        "planner[cem]": planner_step(model, objective, H, iterations, samples, "cem"),
-        "pytorch-mppi": mppi_step(model, objective, H, iterations, samples),
+        "rollout": rollout_only(model, None, H, iterations, samples, action_map=action_map),
+        "rollout + spec": rollout_only(model, objective, H, iterations, samples,
+                                       action_map=action_map),
+        "planner[cma] (pycma)": plan("cma"),
+        "planner[cma+BoundTransform]": plan(
+            "cma", {"BoundaryHandler": cma.BoundTransform, "bounds": [-1, 1]}),
+        "planner[cma-vec]": plan("cma-vec"),
+        "planner[cma-vec, sampler=torch32]": plan("cma-vec", {"sampler": "torch32"}),
+        "planner[cem]": plan("cem"),
+        "pytorch-mppi": mppi_step(mapped, objective, H, iterations, samples),
     }
 
 
@@ -374,6 +422,7 @@ def optimiser_variants(H: int, iterations: int, samples: int) -> dict[str, Step]
         "  + ask_geno = optimizer `cma`": ours("cma"),
         "  + CMA_diagonal=True": ours("cma", {"CMA_diagonal": True}),
         "optimizer `cma-vec`": ours("cma-vec"),
+        "optimizer `cma-vec`, sampler=torch32": ours("cma-vec", {"sampler": "torch32"}),
         "optimizer `cem`": ours("cem"),
     }
 
@@ -450,8 +499,11 @@ def main(argv: list[str] | None = None) -> int:
             # The same methods with the model replaced by a free one time each method's own
             # work (optimiser, spec, glue) directly, instead of as a small difference of two
             # noisy numbers on a shared machine.
-            real = methods_on(task.dynamics, task.objective, H, iterations, samples)
-            free = methods_on(free_dynamics, task.objective, H, iterations, samples)
+            premapped = task.model.predict
+            real = methods_on(premapped, task.objective, H, iterations, samples,
+                              task.action_map)
+            free = methods_on(free_dynamics, task.objective, H, iterations, samples,
+                              task.action_map)
         times = time_interleaved({**timed, **real, **{f"free:{k}": v for k, v in free.items()}},
                                  states, args.warmup)
         median = {name: statistics.median(t) for name, t in times.items()}
@@ -478,19 +530,29 @@ def main(argv: list[str] | None = None) -> int:
             steps = {name: median[name] for name in real}
             own = {name: median[f"free:{name}"] for name in real}
             mppi = steps["pytorch-mppi"]
+            # the spec's share of each method's own work, timed on its own: the free model's
+            # rollout with and without the spec
+            spec = max(0.0, own["rollout + spec"] - own["rollout"])
+
+            rest = {name: own[name] - (spec if name != "rollout" else 0.0) for name in steps}
             print_table(
                 ("method", "ms / step", "/ floor", "own work, ms (free model)", "own share",
-                 "/ pytorch-mppi"),
+                 "of which spec, ms", "own work without spec: share", "/ pytorch-mppi"),
                 [(name, f"{ms:.1f}", f"{ms / floor:.2f}", f"{own[name]:.1f}",
-                  "" if name == "rollout" else f"{own[name] / ms:.0%}", f"{ms / mppi:.2f}")
+                  "" if name == "rollout" else f"{own[name] / ms:.0%}",
+                  "" if name == "rollout" else f"{spec:.1f}",
+                  "" if name.startswith("rollout") else f"{rest[name] / ms:.0%}",
+                  f"{ms / mppi:.2f}")
                  for name, ms in steps.items()])
-            print("own share = own work / ms per step.\n")
+            print("own share = own work / ms per step; the spec is the compiled torch kernel "
+                  "called once a generation (own work of `rollout + spec` less `rollout`).\n")
             variants = time_interleaved(optimiser_variants(H, iterations, samples), states,
                                         args.warmup)
             optimiser_ms = {name: statistics.median(t) for name, t in variants.items()}
             print_table(("optimiser alone (no model), one control step", "ms (median)"),
                         [(name, f"{ms:.1f}") for name, ms in optimiser_ms.items()])
-            entry.update({"step": steps, "own": own, "optimiser": optimiser_ms})
+            entry.update({"step": steps, "own": own, "spec_ms": spec,
+                          "optimiser": optimiser_ms})
         results["configs"][config] = entry
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=2) + "\n")
