@@ -427,6 +427,56 @@ def optimiser_variants(H: int, iterations: int, samples: int) -> dict[str, Step]
     }
 
 
+def fixed_seed_comparison(task: Task, H: int, iterations: int, samples: int,
+                          states: np.ndarray) -> dict[str, Any]:
+    """The planner's chosen actions and best robustness on the same states and seeds, with
+    `predict` before 0669d64 (the lever row) against `predict` now, and cma-vec's `numpy`
+    against its `torch32` sampler; plus the largest one-step difference of the two predicts."""
+    d = lever_dynamics(task)
+    runs = {
+        "predict before": planner_step(d["fused premapped"], task.objective, H, iterations,
+                                       samples, "cma-vec", None, task.action_map),
+        "predict now": planner_step(d["shipped"], task.objective, H, iterations, samples,
+                                    "cma-vec", None, task.action_map),
+        "predict now, torch32": planner_step(d["shipped"], task.objective, H, iterations,
+                                             samples, "cma-vec", {"sampler": "torch32"},
+                                             task.action_map),
+    }
+    out: dict[str, list[tuple[float, float]]] = {name: [] for name in runs}
+    for state in states:
+        for name, act in runs.items():
+            action = float(np.asarray(act(state))[0])
+            planner = act.__self__  # type: ignore[attr-defined]
+            out[name].append((action, planner.last_plan.robustness))
+    generator = torch.Generator().manual_seed(1)
+    s = torch.randn(samples, 4, generator=generator) * 0.05
+    a = task.action_map(torch.rand(samples, 1, generator=generator) * 2 - 1)
+    with torch.inference_mode():
+        step_diff = float((d["fused premapped"](s, a) - d["shipped"](s, a)).abs().max())
+    return {"runs": out, "predict_max_abs_diff": step_diff}
+
+
+def print_fixed_seed(result: dict[str, Any]) -> None:
+    runs = result["runs"]
+    before = runs["predict before"]
+    print(f"Fixed seeds, {len(before)} control steps (one planner each, called on independent "
+          f"states: warm starts and seeds as in an episode); one-step max |predict now - "
+          f"before| = "
+          f"{result['predict_max_abs_diff']:.2e}\n")
+    rows = []
+    for name in ("predict now", "predict now, torch32"):
+        pairs = list(zip(before, runs[name], strict=True))
+        same = sum(x[0] == y[0] for x, y in pairs)
+        same_sign = sum(np.sign(x[0]) == np.sign(y[0]) for x, y in pairs)
+        max_da = max(abs(x[0] - y[0]) for x, y in pairs)
+        rows.append((f"{name} vs predict before", f"{same}/{len(pairs)}",
+                     f"{same_sign}/{len(pairs)}", f"{max_da:.2e}",
+                     f"{statistics.mean(x[1] for x in before):.5f}",
+                     f"{statistics.mean(y[1] for y in runs[name]):.5f}"))
+    print_table(("cma-vec planner", "actions identical", "same sign (the applied action)",
+                 "max abs Δ action", "mean best robustness, before", "now"), rows)
+
+
 def time_interleaved(methods: dict[str, Step], states: np.ndarray, warmup: int
                      ) -> dict[str, list[float]]:
     """Milliseconds per control step of each method, the methods taking turns on each state.
@@ -473,12 +523,16 @@ def main(argv: list[str] | None = None) -> int:
                         help="the floor and the levers only (no planner or optimiser tables)")
     parser.add_argument("--json", help="also write the results here")
     parser.add_argument("--quick", action="store_true", help="tiny smoke run")
+    parser.add_argument("--fixed-seed", type=int, default=0, metavar="STEPS",
+                        help="instead of timing: compare the planner's actions on STEPS states "
+                             "with predict before 0669d64 and now, and with cma-vec's samplers")
     args = parser.parse_args(argv)
     if args.quick:
         args.configs, args.steps, args.warmup = "5x2x50@16x16", 2, 1
     torch.set_num_threads(args.threads)
     rng = np.random.default_rng(0)
-    states = rng.normal(0.0, 0.05, size=(args.warmup + args.steps, 4)).astype(np.float32)
+    states = rng.normal(0.0, 0.05, size=(max(args.warmup + args.steps, args.fixed_seed), 4)
+                        ).astype(np.float32)
 
     print(f"# bench_planner: torch {torch.__version__} with {args.threads} "
           f"threads, OPENBLAS_NUM_THREADS={os.environ['OPENBLAS_NUM_THREADS']}; "
@@ -488,6 +542,13 @@ def main(argv: list[str] | None = None) -> int:
     for config in args.configs.split(","):
         H, iterations, samples, hidden = parse_config(config)
         task = build_task(args.model, hidden)
+        if args.fixed_seed:
+            print(f"## H={H}, {iterations} iterations x {samples} samples; {task.described}\n")
+            compared = fixed_seed_comparison(task, H, iterations, samples,
+                                             states[:args.fixed_seed])
+            print_fixed_seed(compared)
+            results["configs"][config] = compared
+            continue
         load_before = os.getloadavg()
         flops = model_flops(task.model, samples, H, iterations)
         shape = sgemm_shape(task.model, samples)
