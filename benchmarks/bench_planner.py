@@ -477,19 +477,26 @@ def print_fixed_seed(result: dict[str, Any]) -> None:
                  "max abs Δ action", "mean best robustness, before", "now"), rows)
 
 
-def time_interleaved(methods: dict[str, Step], states: np.ndarray, warmup: int
-                     ) -> dict[str, list[float]]:
+CLOCKS: dict[str, Callable[[], float]] = {"wall": time.perf_counter, "cpu": time.process_time}
+
+
+def time_interleaved(methods: dict[str, Step], states: np.ndarray, warmup: int,
+                     clock: str = "wall") -> dict[str, list[float]]:
     """Milliseconds per control step of each method, the methods taking turns on each state.
 
-    Taking turns spreads the load of a shared machine evenly over the methods.
+    Taking turns spreads the load of a shared machine evenly over the methods. `clock`:
+    ``"wall"`` (perf_counter) or ``"cpu"`` (this process's CPU time: on a box shared with
+    other jobs, the time the step would take on a core of its own, less the caches and memory
+    bandwidth the other jobs take; one thread, so CPU time is not summed over several).
     """
+    now = CLOCKS[clock]
     out: dict[str, list[float]] = {name: [] for name in methods}
     for i, state in enumerate(states):
         for name, step in methods.items():
-            t = time.perf_counter()
+            t = now()
             step(state)
             if i >= warmup:
-                out[name].append((time.perf_counter() - t) * 1e3)
+                out[name].append((now() - t) * 1e3)
     return out
 
 
@@ -516,6 +523,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--steps", type=int, default=20, help="timed control steps per method")
     parser.add_argument("--warmup", type=int, default=3, help="untimed steps first")
     parser.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
+    parser.add_argument("--clock", choices=sorted(CLOCKS), default="wall",
+                        help="wall time, or this process's CPU time (a shared box; one thread "
+                             "only) (default: %(default)s)")
     parser.add_argument("--model", help="a trained CartPole checkpoint instead of random weights")
     parser.add_argument("--compile", action="store_true",
                         help="also time the model step through torch.compile")
@@ -537,8 +547,10 @@ def main(argv: list[str] | None = None) -> int:
     print(f"# bench_planner: torch {torch.__version__} with {args.threads} "
           f"threads, OPENBLAS_NUM_THREADS={os.environ['OPENBLAS_NUM_THREADS']}; "
           f"{platform.processor() or platform.machine()}, {os.cpu_count()} cpus; "
-          f"median of {args.steps} control steps\n")
-    results: dict[str, Any] = {"threads": args.threads, "configs": {}}
+          f"median of {args.steps} control steps, {args.clock} clock\n")
+    if args.clock == "cpu" and args.threads != 1:
+        parser.error("--clock cpu sums the CPU time of every thread; use it with --threads 1")
+    results: dict[str, Any] = {"threads": args.threads, "clock": args.clock, "configs": {}}
     for config in args.configs.split(","):
         H, iterations, samples, hidden = parse_config(config)
         task = build_task(args.model, hidden)
@@ -566,7 +578,7 @@ def main(argv: list[str] | None = None) -> int:
             free = methods_on(free_dynamics, task.objective, H, iterations, samples,
                               task.action_map)
         times = time_interleaved({**timed, **real, **{f"free:{k}": v for k, v in free.items()}},
-                                 states, args.warmup)
+                                 states, args.warmup, args.clock)
         median = {name: statistics.median(t) for name, t in times.items()}
         sgemm_ms = median["sgemm"]
         rate = 2 * shape[0] * shape[1] * shape[2] * H * iterations / (sgemm_ms * 1e-3)
@@ -608,7 +620,7 @@ def main(argv: list[str] | None = None) -> int:
             print("own share = own work / ms per step; the spec is the compiled torch kernel "
                   "called once a generation (own work of `rollout + spec` less `rollout`).\n")
             variants = time_interleaved(optimiser_variants(H, iterations, samples), states,
-                                        args.warmup)
+                                        args.warmup, args.clock)
             optimiser_ms = {name: statistics.median(t) for name, t in variants.items()}
             print_table(("optimiser alone (no model), one control step", "ms (median)"),
                         [(name, f"{ms:.1f}") for name, ms in optimiser_ms.items()])
