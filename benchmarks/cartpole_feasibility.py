@@ -16,8 +16,9 @@
   trajectory, so a lower bound for continuous force; close to `lp` means the linearisation does
   not decide the answer.
 
-Where a bound is > 0 it does not prove the seed satisfiable: the planner's own episodes
-(docs/results.md) are the constructive evidence there.
+The LP and the MILP are `mbrl.bounds`' (shared with `mbrl reproduce`); the nonlinear check is
+this script's own. Where a bound is > 0 it does not prove the seed satisfiable: the planner's
+own episodes (docs/results.md) are the constructive evidence there.
 
     python benchmarks/cartpole_feasibility.py --seeds 1000-1029 [--time-limit 10]
 
@@ -27,109 +28,19 @@ The model-based planner (docs/results.md, CartPole) is judged against these boun
 from __future__ import annotations
 
 import argparse
-import contextlib
-import os
 import sys
 import time
 import warnings
-from collections.abc import Iterator
 
 import gymnasium as gym
 import numpy as np
-from scipy.optimize import Bounds, LinearConstraint, linprog, milp
+from scipy.optimize import linprog
 
-X_MAX = 0.1
-THETA_MAX = 12 * 2 * np.pi / 360  # gym's own threshold, the spec's `12 deg`
-STEPS = 200
+# the bounds themselves live in mbrl (`mbrl reproduce` divides CartPole's robustness by them)
+from mbrl.bounds import STEPS, THETA_MAX, X_MAX, linear_model, solve_lp, solve_milp, state_maps
 
-
-def linear_model(env: gym.Env) -> tuple[np.ndarray, np.ndarray]:
-    """(A, B) of s' = A s + B F for gym's Euler step, linearised at theta = theta_dot = 0."""
-    u = env.unwrapped
-    total, tau = u.total_mass, u.tau
-    den = u.length * (4.0 / 3.0 - u.masspole / total)
-    # theta_acc = (g theta - F / total) / den ; x_acc = F / total - pml theta_acc / total
-    th_theta, th_f = u.gravity / den, -1.0 / (total * den)
-    x_theta = -u.polemass_length * th_theta / total
-    x_f = 1.0 / total - u.polemass_length * th_f / total
-    a = np.eye(4)
-    a[0, 1] = tau
-    a[1, 2] = tau * x_theta
-    a[2, 3] = tau
-    a[3, 2] = tau * th_theta
-    b = np.array([0.0, tau * x_f, 0.0, tau * th_f])
-    return a, b
-
-
-def state_maps(a: np.ndarray, b: np.ndarray, s0: np.ndarray,
-               n: int) -> tuple[np.ndarray, np.ndarray]:
-    """s_t = free[t] + gain[t] @ F for t = 0..n: free (n+1, 4), gain (n+1, 4, n)."""
-    free = np.zeros((n + 1, 4))
-    gain = np.zeros((n + 1, 4, n))
-    free[0] = s0
-    for t in range(n):
-        free[t + 1] = a @ free[t]
-        gain[t + 1] = a @ gain[t]
-        gain[t + 1, :, t] += b
-    return free, gain
-
-
-def bound_problem(s0: np.ndarray, a: np.ndarray, b: np.ndarray, n: int = STEPS):
-    """Variables z = (F_0..F_{n-1}, r); maximise r with |x_t| <= X_MAX - r, |theta_t| <= ..."""
-    free, gain = state_maps(a, b, s0, n)
-    rows, upper = [], []
-    for idx, limit in ((0, X_MAX), (2, THETA_MAX)):
-        for sign in (1.0, -1.0):
-            # sign * (free + gain F) + r <= limit
-            g = sign * gain[:, idx, :]
-            rows.append(np.hstack([g, np.ones((n + 1, 1))]))
-            upper.append(limit - sign * free[:, idx])
-    return np.vstack(rows), np.concatenate(upper)
-
-
-def solve_lp(s0, a, b, force):
-    """(bound, forces) of the continuous-force LP."""
-    m, ub = bound_problem(s0, a, b)
-    n = m.shape[1] - 1
-    c = np.zeros(n + 1)
-    c[-1] = -1.0
-    res = linprog(c, A_ub=m, b_ub=ub, bounds=[(-force, force)] * n + [(None, None)],
-                  method="highs")
-    if res.status != 0:
-        return float("nan"), np.zeros(n)
-    return -res.fun, res.x[:n]
-
-
-@contextlib.contextmanager
-def quiet_stdout() -> Iterator[None]:
-    sys.stdout.flush()
-    saved, devnull = os.dup(1), os.open(os.devnull, os.O_WRONLY)
-    os.dup2(devnull, 1)
-    try:
-        yield
-    finally:
-        os.dup2(saved, 1)
-        os.close(saved)
-        os.close(devnull)
-
-
-def solve_milp(s0, a, b, force, time_limit):
-    """F_t = force * (2 p_t - 1) with p_t binary; the proven upper bound on r."""
-    m, ub = bound_problem(s0, a, b)
-    n = m.shape[1] - 1
-    # substitute F = 2 force p - force: m_F F = 2 force m_F p - force m_F 1
-    m_f, m_r = m[:, :n], m[:, n:]
-    mp = np.hstack([2 * force * m_f, m_r])
-    ubp = ub + force * m_f.sum(axis=1)
-    c = np.zeros(n + 1)
-    c[-1] = -1.0
-    integrality = np.r_[np.ones(n), 0]
-    bounds = Bounds(np.r_[np.zeros(n), -np.inf], np.r_[np.ones(n), np.inf])
-    with quiet_stdout():  # HiGHS's C++ prints notes of its own to fd 1
-        res = milp(c, constraints=LinearConstraint(mp, -np.inf, ubp), integrality=integrality,
-                   bounds=bounds, options={"time_limit": time_limit, "disp": False})
-    dual = getattr(res, "mip_dual_bound", None)
-    return -dual if dual is not None and np.isfinite(dual) else float("nan")
+__all__ = ["STEPS", "THETA_MAX", "X_MAX", "linear_model", "margin", "nonlinear_step",
+           "solve_lp", "solve_milp", "solve_nonlinear", "state_maps", "tracked"]
 
 
 def nonlinear_step(u, s: np.ndarray, f: np.ndarray) -> np.ndarray:

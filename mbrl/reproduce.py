@@ -75,6 +75,9 @@ CHEAP: dict[str, dict[str, dict[str, Any]]] = {
 
 # Tasks whose `success` means "no crash" (docs/results.md, ACC: crash rate = 1 - success).
 CRASH_TASKS = frozenset({"acc"})
+# Tasks with a proven upper bound on the robustness per start (`mbrl.bounds`): their rows get
+# rho / bound per seed and its mean over the satisfiable starts (issue 15).
+BOUND_TASKS = frozenset({"cartpole"})
 
 SETTINGS = ("paper", "cheap")
 RAY_MISSING = str(MissingExtraError("ray", "ray", "`--ray-address`"))
@@ -289,7 +292,24 @@ def run_one(run: Run, run_dir: Path, todo: Sequence[str], *, progress: bool,
                          "seconds": round(time.perf_counter() - started, 2)}
         publish_text(record_path, json.dumps(record, indent=1), overwrite=True)
     report = json.loads(outputs["evaluate"].read_text(encoding="utf-8"))
-    return summary_row(run, report, {s: record[s]["seconds"] for s in STAGES}, run_dir)
+    row = summary_row(run, report, {s: record[s]["seconds"] for s in STAGES}, run_dir)
+    if run.task in BOUND_TASKS:
+        row["bound"] = bound_summary(run, report, io)
+    return row
+
+
+def bound_summary(run: Run, report: dict[str, Any], io: IO[str]) -> dict[str, Any] | None:
+    """Each episode's robustness against its start's proven bound (`mbrl.bounds.against_bound`,
+    over the episode's own length), or None without scipy (said on `io`, the row kept)."""
+    from mbrl.bounds import STEPS, against_bound
+
+    steps = run.config.evaluate.episode_steps or STEPS
+    episodes = [(int(e["seed"]), float(e["robustness"])) for e in report["episodes"]]
+    try:
+        return against_bound(episodes, steps)
+    except MissingExtraError as exc:
+        io.write(f"{run.task}/{run.name}: no ρ / bound: {exc}\n")
+        return None
 
 
 def summary_row(run: Run, report: dict[str, Any], seconds: dict[str, float],
@@ -345,7 +365,45 @@ def _ray_episode(job: EpisodeJob) -> EpisodeResult:
 
 
 # -- the outputs ---------------------------------------------------------------------------------
-HEADINGS = ("task", "run", *RESULT_HEADINGS, "crash rate", "wall time [s]")
+HEADINGS = ("task", "run", *RESULT_HEADINGS, "ρ / bound", "crash rate", "wall time [s]")
+
+
+def _bound_cell(row: dict[str, Any]) -> str:
+    b = row.get("bound")
+    if not b or b["ratio_mean"] is None:
+        return "–"
+    return f"{b['ratio_mean']:.2f} ({b['satisfied_of_satisfiable']}/{b['satisfiable']} ρ > 0)"
+
+
+def bound_table(rows: Sequence[dict[str, Any]]) -> str:
+    """Per seed, the proven bound and each bounded row's ρ and ρ / bound ("" if none)."""
+    bounded = [r for r in rows if r.get("bound")]
+    if not bounded:
+        return ""
+    seeds = list(dict.fromkeys(e["seed"] for r in bounded for e in r["bound"]["per_seed"]))
+    lines = []
+    for task in dict.fromkeys(r["task"] for r in bounded):
+        mine = [r for r in bounded if r["task"] == task]
+        b0 = mine[0]["bound"]
+        lines += ["", f"{task}: ρ against the proven bound per start (`mbrl.bounds`: the "
+                  f"±10 N MILP dual bound over {b0['steps']} steps, {b0['time_limit']:g} s a "
+                  "start; ρ / bound is left out where the bound is ≤ 0, an unsatisfiable "
+                  "start; the mean is over the others).", "",
+                  table_row(["seed", "bound", *(h for r in mine for h in
+                                                (f"{r['label']}: ρ", "ρ / bound"))]),
+                  "|" + "---:|" * (2 + 2 * len(mine))]
+        for seed in seeds:
+            cells: list[str] = [str(seed)]
+            for i, r in enumerate(mine):
+                e = next((e for e in r["bound"]["per_seed"] if e["seed"] == seed), None)
+                if i == 0:
+                    cells.append("–" if e is None else f"{e['bound']:.4f}")
+                cells += ["–", "–"] if e is None else [
+                    f"{e['rho']:+.4f}", "–" if e["ratio"] is None else f"{e['ratio']:.2f}"]
+            lines.append(table_row(cells))
+        lines.append(table_row(["mean", "", *(c for r in mine for c in
+                                              ("", _bound_cell(r)))]))
+    return "\n".join(lines) + "\n"
 
 
 def markdown(rows: Sequence[dict[str, Any]], command: str, date: str) -> str:
@@ -356,19 +414,20 @@ def markdown(rows: Sequence[dict[str, Any]], command: str, date: str) -> str:
              "cheapest settings measured in the sections below (`CHEAP` in "
              "`mbrl/reproduce.py`); `N_traj × S` = the same with S times the training "
              "trajectories. ρ > 0 counts episodes whose executed trajectory satisfies the spec; "
-             "success is the env's own (ACC: no crash); wall time covers collect, train and "
-             "evaluate.", "",
+             "success is the env's own (ACC: no crash); ρ / bound (CartPole) is the mean over "
+             "the satisfiable starts of ρ over the start's proven upper bound (per seed "
+             "below the table); wall time covers collect, train and evaluate.", "",
              table_row(HEADINGS), "|" + "---|" * len(HEADINGS)]
     tasks = list(dict.fromkeys(r["task"] for r in rows))
     for task in tasks:
         for r in (r for r in rows if r["task"] == task):
             crash = "–" if r["crash_rate"] is None else f"{r['crash_rate']:.0%}"
-            lines.append(table_row([task, r["label"], *result_cells(r, r), crash,
-                                    f"{r['seconds']['total']:.0f}"]))
+            lines.append(table_row([task, r["label"], *result_cells(r, r), _bound_cell(r),
+                                    crash, f"{r['seconds']['total']:.0f}"]))
         paper = paper_cells(task)
         if paper is not None:
-            lines.append(table_row([task, PAPER_LABEL, *paper, "–", "–"]))
-    return "\n".join(lines) + "\n"
+            lines.append(table_row([task, PAPER_LABEL, *paper, "–", "–", "–"]))
+    return "\n".join(lines) + "\n" + bound_table(rows)
 
 
 def make_figures(rows: Sequence[dict[str, Any]], folder: Path) -> dict[str, list[Path]]:

@@ -61,3 +61,21 @@ def test_milp_bound_refuses_the_known_infeasible_start(env: gym.Env) -> None:
     up = feas.solve_milp(np.asarray(s0, dtype=np.float64), a, b, 10.0, time_limit=120.0)
     lp, _ = feas.solve_lp(np.asarray(s0, dtype=np.float64), a, b, 10.0)
     assert up <= lp + 1e-9 and up < 0
+
+
+def test_mbrl_bound_is_the_exact_bang_bang_optimum_on_a_short_episode(env: gym.Env) -> None:
+    """`mbrl.bounds.cartpole_bound` over 8 steps against all 256 sequences of +-10 N."""
+    import itertools
+
+    from mbrl import bounds
+
+    a, b = bounds.linear_model(env)
+    s0 = bounds.reset_state(1004)
+    np.testing.assert_array_equal(s0, env.reset(seed=1004)[0])  # the episode's own start
+    free, gain = bounds.state_maps(a, b, s0, 8)
+    best = max(feas.margin(free + gain @ np.array(f))
+               for f in itertools.product((-10.0, 10.0), repeat=8))
+    assert bounds.cartpole_bound(1004, steps=8) == pytest.approx(best, abs=1e-6)
+    report = bounds.against_bound([(1004, best / 2), (1004, -0.01)], steps=8)
+    assert [e["ratio"] for e in report["per_seed"]] == pytest.approx([0.5, -0.01 / best])
+    assert (report["satisfiable"], report["satisfied_of_satisfiable"]) == (2, 1)

@@ -71,6 +71,33 @@ def test_summary_structure_and_values(tiny: tuple[Path, Path, str]) -> None:
     assert "| acc | paper, N_traj × 0.5 | 4 | 2 | 8 | 3 |" in table
 
 
+def test_cartpole_rows_carry_rho_over_the_proven_bound(tiny: tuple[Path, Path, str]) -> None:
+    from mbrl.bounds import cartpole_bound
+
+    out, _, _ = tiny  # read before the tests below run other commands into the same folder
+    summary = json.loads((out / "summary.json").read_text())
+    cartpole, acc = summary["rows"][0], summary["rows"][2]
+    assert "bound" not in acc
+    b = cartpole["bound"]
+    results = json.loads((Path(cartpole["run_dir"]) / "eval" / "results.json").read_text())
+    assert [(e["seed"], e["rho"]) for e in b["per_seed"]] == [
+        (e["seed"], e["robustness"]) for e in results["episodes"]]
+    assert b["steps"] == 6  # judged over the episode's own length (--episode-steps 6)
+    for e in b["per_seed"]:
+        assert e["bound"] == cartpole_bound(e["seed"], 6)
+        assert e["rho"] <= e["bound"] + 1e-6  # no controller beats a proven bound
+        assert e["ratio"] == (e["rho"] / e["bound"] if e["bound"] > 0 else None)
+    ratios = [e["ratio"] for e in b["per_seed"] if e["ratio"] is not None]
+    assert b["satisfiable"] == len(ratios) and b["ratio_mean"] == pytest.approx(
+        sum(ratios) / len(ratios))
+    table = (out / "summary.md").read_text()
+    assert "| ρ / bound |" in table.splitlines()[4]
+    assert f"| {b['ratio_mean']:.2f} ({b['satisfied_of_satisfiable']}/{b['satisfiable']}" \
+        in table
+    assert "ρ against the proven bound per start" in table
+    assert f"| {b['per_seed'][0]['seed']} | {b['per_seed'][0]['bound']:.4f} |" in table
+
+
 def test_write_docs_replaces_only_the_block(tiny: tuple[Path, Path, str]) -> None:
     out, docs, _ = tiny
     before, after = RESULTS_MD.read_text(), docs.read_text()
@@ -218,3 +245,18 @@ def test_figures_per_task_are_made_and_linked(tiny: tuple[Path, Path, str]) -> N
         for name in files:  # each figure is linked from the block, relative to the docs file
             assert f"(figures/reproduce/{task}/{name})" in block
             assert (figures / task / name).stat().st_size > 1000
+
+
+def test_bound_without_scipy_names_the_install_line(monkeypatch: pytest.MonkeyPatch) -> None:
+    from mbrl.bounds import against_bound
+    from mbrl.config import RunConfig
+    from mbrl.extras import MissingExtraError
+    from mbrl.reproduce import Run, bound_summary
+
+    monkeypatch.setitem(sys.modules, "scipy.optimize", None)  # `import` raises ImportError
+    with pytest.raises(MissingExtraError, match=r"pip install 'stlc\[bench\]'"):
+        against_bound([(4242, 0.01)], steps=5)
+    said = io.StringIO()
+    run_ = Run("cartpole", "paper", 1.0, RunConfig("cartpole"))
+    assert bound_summary(run_, {"episodes": [{"seed": 4243, "robustness": 0.0}]}, said) is None
+    assert "pip install 'stlc[bench]'" in said.getvalue()
