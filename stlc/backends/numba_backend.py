@@ -14,11 +14,18 @@ What comes out: the same values, from fewer passes over memory where it counts:
   work on the columns, combined pointwise, tile by tile in one loop with van Herk/Gil-Werman
   windows.
 
-Both loops take every input form (`stlc.backends.loop_input`): a C-ordered array in place,
+* **Staged whole signal** (`stlc.backends.numba_staged`): every other whole-signal plan
+  (until and release, bounded or not; the past operators since, historically and once, which
+  lower to reversals; shifts with finite fills), one trace row at a time, each temporal
+  instruction a compiled pass into a buffer `T` long (van Herk for windows and for until's
+  monoid of maps), pointwise work computed where it is read. So every operator of the
+  language runs compiled for the whole signal.
+
+The loops take every input form (`stlc.backends.loop_input`): a C-ordered array in place,
 and a mapping's signals or a strided array's columns as they are, through a second build of
 the loop over the plan remapped onto the columns it reads. Everything else (t = 0 plans with
-until, shifts, reversal, or windows inside a reduction; whole signals with until or past
-operators; signals of mixed dtypes) runs the numpy op table unchanged.
+until, shifts, reversal, or windows inside a reduction; signals of mixed dtypes) runs the
+numpy op table unchanged.
 
 NaN propagates exactly as in numpy (`np.minimum`/`np.maximum` semantics: a NaN operand gives
 NaN); division by zero gives inf/NaN as in numpy (`error_model="numpy"`). Arithmetic stays in
@@ -39,6 +46,7 @@ import numpy as np
 from stlc import ir
 from stlc.backends.loop_input import FLOATS, loop_input
 from stlc.backends.numba_signal import FusedSignal, signal_source
+from stlc.backends.numba_staged import StagedSignal, staged_source
 from stlc.backends.numpy_backend import NumpyOps
 from stlc.backends.scalar import JIT, column_index, helpers, require, template
 from stlc.plan import Plan, plan_reads, reduction_levels, remap_columns
@@ -205,6 +213,13 @@ def fast_paths(value_plan: Plan, signal_plan: Plan, n_signals: int, value: Any,
         columns = signal_source(remap_columns(signal_plan), len(reads), by_column=True)
         signal = FusedSignal(whole, n_signals, signal, reads=reads,
                              by_column=None if columns is None or not reads else columns)
+        return value, signal
+    staged = staged_source(signal_plan, n_signals)
+    if staged is not None:  # until, reversal (past operators), shifts with finite fills
+        reads = plan_reads(signal_plan)
+        rows = staged_source(remap_columns(signal_plan), len(reads), by_column=True)
+        signal = StagedSignal(staged, n_signals, signal, reads=reads,
+                              by_column=None if rows is None or not reads else rows)
     return value, signal
 
 

@@ -1,0 +1,137 @@
+"""The numba backend's compiled whole signal of until, release and the past operators
+(`stlc.backends.numba_staged`) computes the numpy backend's values.
+
+Random formulas with until/release/since and historically/once/always/eventually/next over
+bounded, unbounded, point and past-the-end intervals, on random traces with ties, NaN and
++-inf, float32 and float64, one trace or a batch (with two batch axes), as a C-ordered
+array, a strided view and a mapping; and the until kernel on its own against
+`stlc.backends.window.until` for every window length around the block and trace sizes.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from formula_strategies import SCHEMA, states, traces
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import stlc
+from stlc import ast
+from stlc.backends import numba_signal, numba_staged, window
+from stlc.backends.numpy_backend import NumpyOps
+from stlc.program import Spec
+
+pytest.importorskip("numba")
+
+# each example compiles three loops (float64 in both layouts, float32 on arrays), ~1-4 s
+# each on a loaded box: few examples, small formulas
+FEW = settings(max_examples=8, deadline=None,
+               suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+
+intervals = st.one_of(
+    st.none(),
+    st.builds(lambda lo, w: ast.Interval(lo, lo + w), st.integers(0, 4), st.integers(0, 12)),
+    st.builds(lambda lo, w: ast.Interval(lo, lo + w), st.integers(20, 60), st.integers(0, 9)),
+    st.builds(lambda lo: ast.Interval(lo, math.inf), st.integers(0, 3)))
+
+
+def until_past_formulas() -> st.SearchStrategy[ast.Node]:
+    """Formulas over states with at least one until, release, since or past window."""
+    two = [ast.Until, ast.Release, ast.Since]
+    one = [ast.Always, ast.Eventually, ast.Historically, ast.Once]
+
+    def extend(f: st.SearchStrategy[ast.Node]) -> st.SearchStrategy[ast.Node]:
+        return st.one_of(
+            *(st.builds(op, intervals, f, f) for op in two),
+            *(st.builds(op, intervals, f) for op in one),
+            st.builds(ast.Next, f), st.builds(ast.Not, f), st.builds(ast.And, f, f),
+            st.builds(ast.Or, f, f))
+
+    head = st.one_of(*(st.builds(op, intervals, states(), states()) for op in two),
+                     st.builds(ast.Historically, intervals, states()),
+                     st.builds(ast.Once, intervals, states()))
+    return st.recursive(head, extend, max_leaves=3)
+
+
+def spec(formula: ast.Node) -> Spec:
+    return Spec("prop", formula, SCHEMA)
+
+
+def same(got: np.ndarray, want: np.ndarray, what: str = "") -> None:
+    np.testing.assert_array_equal(np.asarray(got), np.asarray(want), err_msg=what)
+
+
+def compiled(kernel: stlc.Kernel) -> bool:
+    return isinstance(kernel._signal, numba_signal.FusedSignal | numba_staged.StagedSignal)
+
+
+@FEW
+@given(until_past_formulas(), st.sampled_from([1, 2, 3, 7, 22, 61, 130]),
+       st.sampled_from([1, 3]), st.data())
+def test_until_and_past_signals_equal_numpy(formula: ast.Node, steps: int, rows: int,
+                                            data: st.DataObject) -> None:
+    k_np, k_nb = stlc.compile(spec(formula)), stlc.compile(spec(formula), "numba")
+    assert compiled(k_nb)
+    batch = np.stack([data.draw(traces(steps)) for _ in range(rows)])
+    for value in data.draw(st.lists(st.sampled_from([math.nan, math.inf, -math.inf]),
+                                    max_size=3)):
+        batch[data.draw(st.integers(0, rows - 1)), data.draw(st.integers(0, steps - 1)),
+              data.draw(st.integers(0, 1))] = value
+    for dtype in (np.float64, np.float32):
+        typed = batch.astype(dtype)
+        want = k_np.signal(typed)
+        got = k_nb.signal(typed)
+        assert got.dtype == dtype
+        same(got, want, f"array {dtype.__name__}")
+        same(k_nb.signal(typed[0]), want[0], "one trace")
+    mapping = {n: batch[..., i] for i, n in enumerate(SCHEMA.names)}  # the columns apart
+    same(k_nb.signal(mapping), k_np.signal(batch), "mapping")
+    flipped = batch[:, ::-1]  # strided: the columns as views
+    same(k_nb.signal(flipped), k_np.signal(flipped), "strided")
+    two_axes = np.stack([batch, -batch])  # (2, rows, T, 3)
+    same(k_nb.signal(two_axes), k_np.signal(two_axes), "two batch axes")
+
+
+def test_until_and_past_specs_take_the_compiled_loop() -> None:
+    def kernel(text: str) -> stlc.Kernel:
+        source = "signal x: float\nsignal y: float\nspec s = " + text + "\n"
+        return stlc.compile(stlc.check(stlc.parse(source, "<test>")).spec("s"), "numba")
+
+    staged = ["(x > 0) until[0,20] (y > 0.5)", "(x > 0) until (y > 0.5)",
+              "(x > 0) until[3,9] (y > 0.5)", "(x > 0) release[0,5] (y > 0.5)",
+              "(x > 0) release (y > 0.5)", "historically[0,3] (x > 0)", "once (x > y)",
+              "once[2,7] (x > 0)", "always[0,3] (x > 0) since[2,5] (y > 0)",
+              "(x > 0) since (y > 0)", "eventually[0,4] historically[1,2] (x < y)"]
+    for text in staged:
+        k = kernel(text)
+        assert isinstance(k._signal, numba_staged.StagedSignal), text
+        assert "UNTIL" in k._signal.source or "rev" not in text
+    # the tiled loop keeps the plans it takes
+    assert isinstance(kernel("always[0,100] (x < 0.5)")._signal, numba_signal.FusedSignal)
+    k = kernel("(x > 0.125) until[0,3] (y > 0)")
+    assert "0.125" not in k._signal.source  # constants travel in `k`, not in the code
+
+
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_until_kernel_equals_window_until(dtype: type) -> None:
+    """Every window length around the block size and the trace length, both kernels."""
+    kernels = numba_staged._until()
+    rng = np.random.default_rng(7)
+    ops = NumpyOps()
+    for steps in (*range(1, 14), 40, 97):
+        for w in sorted({0, 1, 2, 3, 5, 8, steps - 2, steps - 1, steps, steps + 3, math.inf}):
+            if w < 0:
+                continue
+            f = (rng.integers(-3, 4, size=steps) / 2).astype(dtype)
+            g = (rng.integers(-3, 4, size=steps) / 2).astype(dtype)
+            length = int(w) + 1 if w <= steps - 1 else steps + 1
+            for name, nan in (("UNTIL", False), ("UNTIL_NAN", True)):
+                if nan:
+                    f[rng.integers(steps)] = math.nan
+                    g[rng.integers(steps)] = math.nan
+                out, scratch = np.empty(steps, dtype), np.empty(steps, dtype)
+                kernels[name](f, g, steps, length, out, scratch, dtype(-math.inf))
+                same(out, window.until(ops, f, g, w), f"{name} T={steps} w={w}")
