@@ -320,12 +320,18 @@ class VectorisedCMA(BoxOptimizer):
     def _update(self, candidates: np.ndarray, costs: np.ndarray) -> None:
         n = self.dim
         order = np.argsort(costs, kind="stable")[: self.mu]
-        y_sel = (candidates[order] - self._mean) / self.sigma  # (mu, n) steps / sigma
-        z_sel = (y_sel @ self._B) / self._D  # the same in C's eigenbasis, whitened
-        clipped = (candidates[order] != self._sampled[order]).any(1, keepdims=True)
+        selected = candidates[order]
+        clipped = (selected != self._sampled[order]).any(1, keepdims=True)
+        # (mu, n) steps / sigma, then the same in C's eigenbasis, whitened; in place, the
+        # values of `(selected - mean) / sigma` and `(y_sel @ B) / D`
+        y_sel = np.divide(np.subtract(selected, self._mean, out=selected), self.sigma,
+                          out=selected)
+        z_sel = np.matmul(y_sel, self._B)
+        np.divide(z_sel, self._D, out=z_sel)
         length = np.maximum(np.linalg.norm(z_sel, axis=1, keepdims=True), 1e-300)
         shrink = np.where(clipped, np.minimum(self._max_mahalanobis / length, 1.0), 1.0)
-        y_sel, z_sel = y_sel * shrink, z_sel * shrink
+        np.multiply(y_sel, shrink, out=y_sel)
+        np.multiply(z_sel, shrink, out=z_sel)
         y_w = self.weights @ y_sel
         self._mean = self._mean + self.sigma * y_w
 
