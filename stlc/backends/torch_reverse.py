@@ -36,7 +36,7 @@ import numpy as np
 import torch
 
 from stlc import ir
-from stlc.backends.scalar import JIT, helpers, literal, numba_module, template
+from stlc.backends.scalar import JIT, column_index, helpers, literal, numba_module, template
 from stlc.backends.torch_backend import TorchOps
 from stlc.plan import Plan, plan_reads, reduction_levels, remap_columns
 
@@ -76,7 +76,7 @@ class ReverseValue:
         namespace: dict[str, Any] = {"torch": torch, "OPS": _OPS, "math": math}
         exec(compile(self.backward_source, "<stlc reverse pass>", "exec"), namespace)
         self._backward = namespace["backward"]
-        self._cpu = _cpu_backward(self)  # None without numba
+        self._cpu = _CpuPass.build(self)  # None without numba
         self._fused = _cpu_forward(plan, n_signals, generic)  # None without numba
 
     def _pick_kind(self, head: Any) -> str:
@@ -151,10 +151,18 @@ class ReverseValue:
         return torch.stack(columns, dim=-1)
 
     # -- forward ------------------------------------------------------------------------------
-    def forward(self, trace: torch.Tensor) -> tuple[torch.Tensor, tuple[dict[int, Any],
-                                                                        dict[int, Any]]]:
+    def forward(self, trace: torch.Tensor) -> tuple[torch.Tensor, Any]:
         """The value at t = 0, the per-trace values and each reduction's pick (the arg-min or
-        arg-max step): all the backward needs. Per-step values are not kept."""
+        arg-max step): all the backward needs. Per-step values are not kept. On CPU with
+        numba, one compiled loop (`_CpuPass`); else one torch op an instruction."""
+        cpu = self._cpu
+        if cpu is not None and cpu.saving is not None and trace.device.type == "cpu" \
+                and trace.dtype in FLOATS:
+            return cpu.forward(trace)
+        return self._torch_forward(trace)
+
+    def _torch_forward(self, trace: torch.Tensor) -> tuple[torch.Tensor,
+                                                         tuple[dict[int, Any], dict[int, Any]]]:
         v: dict[int, Any] = {}
         picks: dict[int, Any] = {}
         for ins in self.plan.instrs:
@@ -179,13 +187,15 @@ class ReverseValue:
         return v[self.plan.result], (upper, picks)
 
     # -- backward -----------------------------------------------------------------------------
-    def backward(self, trace: torch.Tensor, saved: tuple[dict[int, Any], dict[int, Any]],
-                 g: torch.Tensor) -> torch.Tensor:
+    def backward(self, trace: torch.Tensor, saved: Any, g: torch.Tensor) -> torch.Tensor:
         """The gradient w.r.t. the trace (see `backward_source`): one compiled loop for a CPU
         trace when numba is installed, tensor ops otherwise."""
+        if type(saved) is _Saved:  # the compiled forward's arrays
+            assert self._cpu is not None
+            return self._cpu.backward(trace, saved, g)
         upper, picks = saved
         if self._cpu is not None and trace.device.type == "cpu":
-            return self._cpu(trace, upper, picks, g)  # type: ignore[no-any-return]
+            return self._cpu.backward(trace, self._cpu.pack(trace, upper, picks), g)
         return self._backward(trace, upper, picks, g)  # type: ignore[no-any-return]
 
 
@@ -200,18 +210,24 @@ def backward_source(rv: ReverseValue, *, scalar: bool = False) -> str:
     text.
 
     Two forms of the same walk: tensor ops, `backward(trace, U, P, g)` returning the gradient
-    (any device); or (`scalar`) a loop over traces for numba, `backward(tr, g, out, U..., P...)`
-    on flat numpy arrays, writing into `out` (CPU tensors, when numba is installed).
+    (any device); or (`scalar`) a loop over traces for numba, `backward(tr, g, out, U, P)` on
+    numpy arrays (`U[j, b]`: the `j`-th per-trace value of `rv._upper`; `P[j, b]`: the `j`-th
+    indexed reduction's pick), adding into `out` (CPU tensors, when numba is installed).
     """
     consts = rv._consts
     heads = [i for i in rv._upper if i.kind in ("headmin", "headmax", "first", "last")]
     upper_values = [i.dest for i in rv._upper]
     if scalar:
-        arrays = [f"U{d}" for d in upper_values] + [f"P{h.dest}" for h in heads
-                                                  if rv._pick_kind(h) == "index"]
-        lines = [f"def backward(tr, g, out, {', '.join(arrays)}):",
+        row = {d: j for j, d in enumerate(upper_values)}
+        picked = {h.dest: j for j, h in enumerate(h for h in heads
+                                                  if rv._pick_kind(h) == "index")}
+        lines = ["def backward(tr, g, out, U, P):",
                  "    PINF = math.inf", "    NINF = -math.inf",
-                 "    for b in range(tr.shape[0]):"]
+                 "    for b in range(tr.shape[0]):",
+                 # `out` comes uninitialised: each trace's rows are zeroed where they are
+                 # written, one pass over the gradient instead of a memset and a scatter
+                 "        for t in range(tr.shape[1]):",
+                 *(f"            out[b, t, {c}] = 0.0" for c in range(rv._s))]
         pad = "        "
     else:
         lines = ["def backward(trace, U, P, g):", "    out = torch.zeros_like(trace)"]
@@ -282,7 +298,7 @@ def backward_source(rv: ReverseValue, *, scalar: bool = False) -> str:
         return defined
 
     if scalar:
-        defined = reverse(rv._upper, lambda i: f"U{i}[b]", lambda i: f"g{i}",
+        defined = reverse(rv._upper, lambda i: f"U[{row[i]}, b]", lambda i: f"g{i}",
                           {rv.plan.result: "g[b]"}, None)
     else:
         defined = reverse(rv._upper, lambda i: f"U[{i}]", lambda i: f"g{i}",
@@ -294,7 +310,7 @@ def backward_source(rv: ReverseValue, *, scalar: bool = False) -> str:
         below = rv._below[head.dest]
         columns: dict[int, str] = {}
         if scalar:
-            emit(f"p = P{head.dest}[b]" if pick == "index"
+            emit(f"p = P[{picked[head.dest]}, b]" if pick == "index"
                  else ("p = 0" if pick == "0" else "p = tr.shape[1] - 1"))
         elif pick == "index":
             emit(f"p = P[{head.dest}]")
@@ -337,36 +353,150 @@ def backward_source(rv: ReverseValue, *, scalar: bool = False) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _cpu_backward(rv: ReverseValue) -> Any:
-    """The scalar reverse pass compiled by numba (on first use), wrapped for CPU tensors; None
-    when numba is not installed."""
-    nb = numba_module()
-    if nb is None:
+def saving_source(rv: ReverseValue) -> str | None:
+    """Straight-line Python of `forward(tr, k, out, U, P)` for numba: the t = 0 value of each
+    trace of `tr (B, T, S)` into `out`, and what the backward reads (`backward_source`'s
+    scalar form), in the same loop: the per-trace values into `U`, each indexed reduction's
+    pick into `P`. None for plans with a division (torch rounds `c / x` unlike numba).
+
+    Values are the generic kernel's: per-step and per-trace ops are numba's fused templates
+    (exactly rounded alike in the trace's dtype: the constants come from `k`, typed like the
+    trace), and a reduction follows `torch.min(dim)`/`torch.max(dim)`'s CPU loop, which the
+    generic kernel and the tensor form of this pass call: it moves only to a strictly smaller
+    (larger) value or a NaN, and stops at the first NaN, so at a tie the pick is the first
+    step, and the value is the picked step's.
+    """
+    if any(i.kind == "div" for i in rv.plan.instrs):
         return None
-    source = backward_source(rv, scalar=True)
-
-    def sgn(x: Any) -> Any:  # torch.sgn: 0 at NaN and at 0
-        return 1.0 if x > 0 else (-1.0 if x < 0 else 0.0)
-
-    inline = nb.njit(inline="always", **JIT)
-    namespace: dict[str, Any] = {**helpers(), "_sgn": inline(sgn), "math": math}
-    exec(compile(source, "<stlc reverse pass, scalar>", "exec"), namespace)
-    kernel = nb.njit(**JIT)(namespace["backward"])
+    level = reduction_levels(rv.plan)
+    assert level is not None
+    name: dict[int, str] = {}
+    consts = 0
+    before: list[str] = []
+    inside: list[str] = []
+    after: list[str] = []
     uppers = [i.dest for i in rv._upper]
     picked = [h.dest for h in rv._upper if h.kind in ("headmin", "headmax")]
+    for ins in rv.plan.instrs:
+        d, args = ins.dest, [name.get(a, "") for a in ins.args]
+        if ins.kind == "const":
+            name[d] = f"k[{consts + 3}]"
+            consts += 1
+        elif ins.kind == "signal":
+            column = column_index(ins, rv._s)
+            assert column is not None
+            name[d] = f"v{d}"
+            inside.append(f"v{d} = tr[b, t, {column}]")
+        elif ins.kind in ir.POINTWISE:
+            name[d] = f"v{d}"
+            text = f"v{d} = {template(ins.kind).format(*args)}"
+            (inside if level[d] == "T" else after).append(text)
+        elif ins.kind in ("first", "last"):
+            name[d] = f"v{d}"
+            before.append(f"v{d} = NAN")
+            inside.append(f"if t == {'0' if ins.kind == 'first' else 'last'}:\n"
+                          f"    v{d} = {args[0]}")
+        else:  # headmin, headmax
+            name[d] = f"v{d}"
+            w = float(ins.params[0])
+            better = ">=" if ins.kind == "headmin" else "<="
+            before += [f"v{d} = {'PINF' if ins.kind == 'headmin' else 'NINF'}", f"p{d} = 0"]
+            update = (f"if v{d} == v{d} and not ({args[0]} {better} v{d}):\n"
+                      f"    v{d} = {args[0]}\n    p{d} = t")
+            inside.append(update if math.isinf(w) else
+                          f"if t <= {int(w)}:\n" + "\n".join(
+                              "    " + part for part in update.split("\n")))
+    lines = ["def forward(tr, k, out, U, P):", "    PINF = k[0]", "    NINF = k[1]",
+             "    NAN = k[2]", "    steps = tr.shape[1]", "    last = steps - 1",
+             "    for b in range(tr.shape[0]):"]
+    lines += ["        " + part for text in before for part in text.split("\n")]
+    lines.append("        for t in range(steps):")
+    lines += ["            " + part for text in inside for part in text.split("\n")]
+    lines += ["        " + part for text in after for part in text.split("\n")]
+    lines += [f"        U[{j}, b] = {name[d]}" for j, d in enumerate(uppers)]
+    lines += [f"        P[{j}, b] = p{d}" for j, d in enumerate(picked)]
+    lines.append(f"        out[b] = {name[rv.plan.result]}")
+    return "\n".join(lines) + "\n"
 
-    def run(trace: torch.Tensor, upper: dict[int, Any], picks: dict[int, Any],
-            g: torch.Tensor) -> torch.Tensor:
+
+class _Saved:
+    """What the compiled forward keeps for the backward, numpy arrays over the flattened batch:
+    the trace's view `(B, T, S)` (the tensor itself is saved with `save_for_backward`, whose
+    version check refuses a trace changed in place since), per-trace values `U (n, B)` and
+    picks `P (m, B)`."""
+
+    __slots__ = ("picks", "trace", "upper")
+
+    def __init__(self, trace: np.ndarray, upper: np.ndarray, picks: np.ndarray) -> None:
+        self.trace, self.upper, self.picks = trace, upper, picks
+
+
+class _CpuPass:
+    """Both halves of the reverse pass for CPU tensors, as numba loops over their numpy views:
+    the forward that also keeps the picks (`saving_source`; None for plans with a division,
+    whose forward stays torch's) and the backward (`backward_source`, scalar form)."""
+
+    def __init__(self, rv: ReverseValue, nb: Any) -> None:
+        self.source = backward_source(rv, scalar=True)
+
+        def sgn(x: Any) -> Any:  # torch.sgn: 0 at NaN and at 0
+            return 1.0 if x > 0 else (-1.0 if x < 0 else 0.0)
+
+        inline = nb.njit(inline="always", **JIT)
+        namespace: dict[str, Any] = {**helpers(), "_sgn": inline(sgn), "math": math}
+        exec(compile(self.source, "<stlc reverse pass, scalar>", "exec"), namespace)
+        self._backward = nb.njit(**JIT)(namespace["backward"])
+        self._uppers = [i.dest for i in rv._upper]
+        self._picked = [h.dest for h in rv._upper if h.kind in ("headmin", "headmax")]
+        self.saving_source = saving_source(rv)
+        self.saving: Any = None
+        if self.saving_source is not None:
+            namespace = dict(helpers())
+            exec(compile(self.saving_source, "<stlc reverse pass, saving forward>", "exec"),
+                 namespace)
+            self.saving = nb.njit(**JIT)(namespace["forward"])
+            consts = [rv._consts[i.dest] for i in rv.plan.instrs if i.kind == "const"]
+            self._k = {dt: np.array([math.inf, -math.inf, math.nan, *consts], dtype=dt)
+                       for dt in (np.float32, np.float64)}
+
+    @staticmethod
+    def build(rv: ReverseValue) -> _CpuPass | None:
+        nb = numba_module()
+        return None if nb is None else _CpuPass(rv, nb)
+
+    def forward(self, trace: torch.Tensor) -> tuple[torch.Tensor, _Saved]:
         steps, signals = trace.shape[-2:]
         tr = trace.detach().reshape(-1, steps, signals).numpy()
-        grad = torch.zeros(tr.shape, dtype=trace.dtype)
-        flat = [upper[d].detach().reshape(-1).numpy() for d in uppers]
-        flat += [picks[d].reshape(-1).numpy() for d in picked]
-        kernel(tr, g.detach().reshape(-1).numpy(), grad.numpy(), *flat)
-        return grad.reshape(trace.shape)
+        rows = tr.shape[0]
+        out = np.empty(rows, dtype=tr.dtype)
+        saved = _Saved(tr, np.empty((len(self._uppers), rows), dtype=tr.dtype),
+                       np.empty((len(self._picked), rows), dtype=np.int64))
+        self.saving(tr, self._k[tr.dtype.type], out, saved.upper, saved.picks)
+        value = torch.from_numpy(out)
+        return (value if trace.ndim == 3 else value.reshape(trace.shape[:-2])), saved
 
-    run.source = source  # type: ignore[attr-defined]
-    return run
+    def pack(self, trace: torch.Tensor, upper: dict[int, Any],
+             picks: dict[int, Any]) -> _Saved:
+        """The torch forward's per-trace values and picks as the loop's arrays."""
+        steps, signals = trace.shape[-2:]
+        tr = trace.detach().reshape(-1, steps, signals).numpy()
+        rows = tr.shape[0]
+        u = np.empty((len(self._uppers), rows), dtype=tr.dtype)
+        p = np.empty((len(self._picked), rows), dtype=np.int64)
+        for j, d in enumerate(self._uppers):
+            u[j] = upper[d].detach().reshape(-1).numpy()
+        for j, d in enumerate(self._picked):
+            p[j] = picks[d].reshape(-1).numpy()
+        return _Saved(tr, u, p)
+
+    def backward(self, trace: torch.Tensor, saved: _Saved, g: torch.Tensor) -> torch.Tensor:
+        # the fewest calls: each torch or numpy call here costs ~1-5 us on this path
+        tr = saved.trace
+        grad = np.empty(tr.shape, dtype=tr.dtype)  # zeroed by the loop, row by row
+        self._backward(tr, (g if g.ndim == 1 else g.reshape(-1)).detach().numpy(), grad,
+                       saved.upper, saved.picks)
+        out = torch.from_numpy(grad)
+        return out if trace.ndim == 3 else out.reshape(trace.shape)
 
 
 def _cpu_forward(plan: Plan, n_signals: int, generic: Any) -> Any:
