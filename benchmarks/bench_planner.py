@@ -16,10 +16,10 @@ What comes out: markdown tables per configuration on stdout (and `--json PATH`):
   the last layer as `W h^T`: `predict` before 0669d64), + the trace preallocated and the actions
   time-major (`MPCPlanner._rollout`), + the action map once a generation
   (`MPCPlanner(action_map=...)`, as `mbrl.evaluate.make_planner` builds it), + `predict`'s
-  staleness key read from the modules' tables, + the first layer one `addmm` on an (N, S + A)
-  block, + every intermediate in per-thread scratch arrays (`mbrl.model.FoldedNetwork`: what
-  `predict` runs now); with `--compile`, `predict` through `torch.compile` (its compile time
-  printed);
+  staleness key read from the modules' tables, + every intermediate in per-thread scratch arrays
+  (`mbrl.model.FoldedNetwork`: what `predict` runs now); then, against the staleness-key row, the
+  first layer as one `addmm` on an (N, S + A) block (not shipped: it rounds differently); with
+  `--compile`, `predict` through `torch.compile` (its compile time printed);
 - the **methods**, each one's median milliseconds per control step: `rollout` (the model calls
   alone, as the planner makes them), `rollout + spec` (plus one compiled torch kernel call per
   generation), `planner[<backend>]` (`mbrl.planner.MPCPlanner` with pycma `cma`, also with
@@ -202,11 +202,10 @@ def lever_dynamics(task: Task) -> dict[str, Callable[..., torch.Tensor]]:
 
     model, action_map = task.model, task.action_map
     folded: FoldedNetwork = model.folded()
-    S = model.state_dim
     linears = [m for m in model.net if isinstance(m, torch.nn.Linear)]
-    inputs = torch.cat([model.input_index, torch.arange(S, S + model.action_dim)])
-    first = folded.first[inputs].t()  # (h1, inputs): the folded weights as `linear` takes them
-    first_state, first_action = folded.first[:S], folded.first[S:]
+    first = torch.cat([folded.first_state[model.input_index], folded.first_action]).t()
+    first_state, first_action = folded.first_state, folded.first_action
+    first_block = torch.cat([first_state, first_action])  # (S + A, h1)
     cache: dict[str, Any] = {}
 
     def walked() -> FoldedNetwork:
@@ -254,13 +253,14 @@ def lever_dynamics(task: Task) -> dict[str, Callable[..., torch.Tensor]]:
 
     def one_block(states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         f = model.folded()  # + the first layer one `addmm` on a concatenated (N, S + A) block
-        h = torch.relu_(torch.addmm(f.first_bias, torch.cat([states, actions], 1), f.first))
+        h = torch.relu_(torch.addmm(f.first_bias, torch.cat([states, actions], 1), first_block))
         for weight, bias in f.hidden:
             h = torch.relu_(torch.addmm(bias, h, weight.t()))
         return torch.add(states, torch.addmm(f.last_bias[:, None], f.last, h.t()).t())
 
     def shipped(states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
-        out: torch.Tensor = model.predict(states, actions)  # + scratch arrays: `predict` now
+        # the cheap key, two first-layer products, scratch arrays: `predict` now
+        out: torch.Tensor = model.predict(states, actions)
         return out
 
     return {"unfolded": unfolded, "folded": folded_unfused, "fused": fused_before_mapped,
@@ -288,10 +288,10 @@ def lever_steps(task: Task, H: int, iterations: int, samples: int,
             rollout_only(d["fused premapped"], None, H, iterations, samples, action_map=a_map),
         "+ staleness key from the modules' tables, not parameters()/buffers()": rollout_only(
             d["cheap key"], None, H, iterations, samples, action_map=a_map),
-        "+ first layer one addmm on an (N, S+A) block": rollout_only(
-            d["one block"], None, H, iterations, samples, action_map=a_map),
         "+ intermediates in per-thread scratch arrays (out=) (= predict, the planner's rollout)":
             rollout_only(d["shipped"], None, H, iterations, samples, action_map=a_map),
+        "cheap key + first layer one addmm on an (N, S+A) block (not shipped: rounding)":
+            rollout_only(d["one block"], None, H, iterations, samples, action_map=a_map),
     }
     compile_seconds: dict[str, float] = {}
     if compile_model:

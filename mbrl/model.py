@@ -22,14 +22,14 @@ growing position) are not fed to the network, but their deltas are still predict
 Inference (`predict` with autograd off: the planner's `torch.inference_mode`) runs a folded copy
 of the network (`FoldedNetwork`): the input normalisation folded into the first layer's weights
 and bias (masked-out state entries as zero rows, so no gather), the output unnormalisation into
-the last layer's, every layer one `addmm` with the activation applied in place, every
-intermediate array (the (N, S + A) input block, the hidden activations, the delta) written into
-scratch arrays each thread keeps across calls (docs/planner.md has what each of these gave).
-It is the same affine maps, so values differ from the unfolded network by float rounding only
-(tests/mbrl/test_model.py). The copy is rebuilt whenever a weight or normaliser changes (tensor
-identities and version counters, read straight from the modules' tables), so training or
-`load_state_dict` never leaves it stale; with autograd on, `predict` runs the unfolded network,
-whose gradients reach the weights.
+the last layer's, every layer one `addmm` (the first two: state, then action) with the
+activation applied in place, every intermediate array (the hidden activations, the delta)
+written into scratch arrays each thread keeps across calls (docs/planner.md has what each of
+these gave). It is the same affine maps, so values differ from the unfolded network by float
+rounding only (tests/mbrl/test_model.py). The copy is rebuilt whenever a weight or normaliser
+changes (tensor identities and version counters, read straight from the modules' tables), so
+training or `load_state_dict` never leaves it stale; with autograd on, `predict` runs the
+unfolded network, whose gradients reach the weights.
 """
 
 from __future__ import annotations
@@ -100,13 +100,14 @@ def _scratch(role: int, shape: tuple[int, ...], like: torch.Tensor) -> torch.Ten
 class FoldedNetwork:
     """`DynamicsModel.predict` with the normalisers folded into the first and last layers.
 
-    `first` (S + A, h1) is the first layer's weights, transposed, divided by the input std
-    (zero rows for state entries the network does not see), state rows then action rows;
+    `first_state` (S, h1) and `first_action` (A, h1) are the first layer's weights, transposed,
+    divided by the input std (zero rows for state entries the network does not see);
     `first_bias` absorbs `-W mean/std`. `hidden` holds the (weight, bias) of the layers between;
     `last` (S, h) and `last_bias` (S,) carry the output std and mean.
     """
 
-    first: torch.Tensor
+    first_state: torch.Tensor
+    first_action: torch.Tensor
     first_bias: torch.Tensor
     hidden: tuple[tuple[torch.Tensor, torch.Tensor], ...]
     last: torch.Tensor
@@ -114,14 +115,14 @@ class FoldedNetwork:
     activation: Callable[[torch.Tensor], torch.Tensor]
 
     def predict(self, state: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        # Every intermediate goes into this thread's scratch arrays (`out=`), the input as one
-        # (N, S + A) block so the first layer is one `addmm`; only the result is a new tensor.
+        # Every intermediate goes into this thread's scratch arrays (`out=`); only the result
+        # is a new tensor. The first layer stays two products (state, then action): one
+        # `addmm` on an (N, S + A) block sums in another order, and that rounding alone changed
+        # most fixed-seed plans (docs/planner.md).
         n, s = state.shape
-        x = _scratch(0, (n, self.first.shape[0]), state)
-        x[:, :s] = state
-        x[:, s:] = action
-        h = self.activation(torch.addmm(self.first_bias, x, self.first,
-                                        out=_scratch(1, (n, self.first.shape[1]), state)))
+        h = torch.addmm(self.first_bias, state, self.first_state,
+                        out=_scratch(1, (n, self.first_state.shape[1]), state))
+        h = self.activation(h.addmm_(action, self.first_action))
         for i, (weight, bias) in enumerate(self.hidden):
             h = self.activation(torch.addmm(bias, h, weight.t(),
                                             out=_scratch(2 + i, (n, weight.shape[0]), state)))
@@ -224,11 +225,11 @@ class DynamicsModel(nn.Module):
         n_state = self.input_index.numel()
         weight = first.weight / self.in_std  # W diag(1/std)
         bias = first.bias - weight @ self.in_mean  # W ((x - mean)/std) = (W/std) x - W mean/std
-        folded_first = weight.new_zeros(self.state_dim + self.action_dim, weight.shape[0])
-        folded_first[self.input_index] = weight[:, :n_state].t()
-        folded_first[self.state_dim:] = weight[:, n_state:].t()
+        first_state = weight.new_zeros(self.state_dim, weight.shape[0])
+        first_state[self.input_index] = weight[:, :n_state].t()
         return FoldedNetwork(
-            first=folded_first,
+            first_state=first_state,
+            first_action=weight[:, n_state:].t().contiguous(),
             first_bias=bias.clone(),
             hidden=tuple((m.weight.detach().clone(), m.bias.detach().clone())
                          for m in linears[1:-1]),

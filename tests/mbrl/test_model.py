@@ -337,3 +337,17 @@ def test_scratch_arrays_serve_inference_mode_then_no_grad_and_other_shapes() -> 
         assert expanded.is_contiguous()
         torch.testing.assert_close(expanded, model.predict(s[:1].repeat(40, 1), a),
                                    rtol=0, atol=0)
+
+
+def test_scratch_arrays_do_not_change_a_bit() -> None:
+    # predict's arithmetic is that of fresh arrays, op for op (fixed-seed plans depend on it)
+    model = scrambled_model(hidden=(32, 32))
+    f = model.folded()
+    s, a = torch.randn(257, 4), torch.randn(257, 2)
+    with torch.inference_mode():
+        h = torch.relu(torch.addmm(f.first_bias, s, f.first_state).addmm_(a, f.first_action))
+        for weight, bias in f.hidden:
+            h = torch.relu(torch.addmm(bias, h, weight.t()))
+        expected = s + torch.addmm(f.last_bias[:, None], f.last, h.t()).t()
+        for _ in range(2):
+            assert torch.equal(model.predict(s, a), expected)
