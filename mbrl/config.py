@@ -116,8 +116,10 @@ class PlanConfig:
     """put the previous step's best plan, shifted by one step, into the first generation, so a
     step's best plan is never worse under the model than the last one shifted"""
     refine_std: float = 0.0
-    """run the last generation as a local search around the best plan so far, with this step
-    size in the normalised box (0 = every generation from the optimiser)"""
+    """run the last `refine_generations` generations as a local search around the best plan so
+    far, with this step size in the normalised box (0 = every generation from the optimiser)"""
+    refine_generations: int = 1
+    """how many of the last generations `refine_std` makes local (never the first)"""
     gradient_steps: int = 0
     """after the generations, this many Adam steps on the best plan with the objective's gradient
     through the model; kept only where the robustness rises (0 = none)"""
@@ -351,7 +353,7 @@ def apply_overrides(config: RunConfig, overrides: dict[str, Any]) -> RunConfig:
 
 
 _POSITIVE = ("n_traj", "action_repeat", "batch_size", "max_epochs", "horizon", "iterations",
-             "episodes", "workers")
+             "episodes", "workers", "refine_generations")
 _NON_NEGATIVE = ("max_steps", "patience", "episode_steps", "weight_decay", "smooth",
                  "collect_seed", "train_seed", "plan_seed", "eval_seed", "refine_std",
                  "gradient_steps")

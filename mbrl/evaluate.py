@@ -164,6 +164,7 @@ def make_planner(adapter: TaskAdapter, model: Any, plan: PlanConfig, seed: int,
                                   seed=plan.plan_seed + seed, include_history=plan.history,
                                   action_map=adapter.model_action, init_std=plan.init_std,
                                   elitism=plan.elitism, refine_std=plan.refine_std,
+                                  refine_generations=plan.refine_generations,
                                   gradient_steps=plan.gradient_steps,
                                   gradient_lr=plan.gradient_lr)
     return planner

@@ -20,8 +20,8 @@ from the previous step's final mean shifted by one step, its last action repeate
 Options that refine the search (all off by default, docs/planner.md "Contract"):
 - `elitism`: the previous step's best plan, shifted by one step, replaces one sample of the
   first generation, so a step's best plan is never worse under the model than the shifted one.
-- `refine_std`: the last generation samples around the best plan so far with that step size
-  instead of asking the optimiser (a local search at no extra rollouts).
+- `refine_std`: the last `refine_generations` generations sample around the best plan so far
+  with that step size instead of asking the optimiser (a local search at no extra rollouts).
 - `gradient_steps`: after the generations, Adam steps on the best plan with the objective's
   gradient through the model (autograd through `dynamics`, `action_map` and `objective`);
   the result is kept only where its robustness is higher, so the plan is never worse.
@@ -72,9 +72,10 @@ class MPCPlanner:
     reproducible for a fixed seed (>= 0) and `reset()` restarts the sequence.
 
     Quality options (off by default): `elitism` injects the previous step's best plan, shifted,
-    as the first sample of the first generation; `refine_std` > 0 makes the last of several
-    generations a local search around the best plan so far (the best plan itself first, then
-    Gaussian steps of that size in the normalised box, clipped); `gradient_steps` Adam steps of
+    as the first sample of the first generation; `refine_std` > 0 makes the last
+    `refine_generations` generations (never the first) a local search around the best plan so
+    far (the best plan itself first, then Gaussian steps of that size in the normalised box,
+    clipped); `gradient_steps` Adam steps of
     size `gradient_lr` (normalised box) on the best plan follow the generations, through
     `action_map` and `dynamics`, and replace it only where the robustness rises.
     """
@@ -99,6 +100,7 @@ class MPCPlanner:
         dtype: torch.dtype = torch.float32,
         elitism: bool = False,
         refine_std: float = 0.0,
+        refine_generations: int = 1,
         gradient_steps: int = 0,
         gradient_lr: float = 0.05,
     ) -> None:
@@ -119,6 +121,8 @@ class MPCPlanner:
             raise ValueError(f"gradient_steps must be non-negative, got {gradient_steps}")
         if not (math.isfinite(gradient_lr) and gradient_lr > 0):
             raise ValueError(f"gradient_lr must be positive, got {gradient_lr}")
+        if refine_generations < 1:
+            raise ValueError(f"refine_generations must be at least 1, got {refine_generations}")
         if not (math.isfinite(refine_std) and refine_std >= 0):
             raise ValueError(f"refine_std must be non-negative, got {refine_std}")
         self.dynamics, self.objective, self.action_map = dynamics, objective, action_map
@@ -129,6 +133,7 @@ class MPCPlanner:
         self.seed, self.include_history, self.init_std = int(seed), include_history, init_std
         self.device, self.dtype = torch.device(device), dtype
         self.elitism, self.refine_std = elitism, float(refine_std)
+        self.refine_generations = int(refine_generations)
         self.gradient_steps, self.gradient_lr = int(gradient_steps), float(gradient_lr)
         self._scale = torch.as_tensor((high - low) / 2, dtype=dtype, device=self.device)
         self._centre = torch.as_tensor((high + low) / 2, dtype=dtype, device=self.device)
@@ -168,8 +173,9 @@ class MPCPlanner:
             if generation == 0 and self.elitism and self._elite is not None:
                 # the candidate stays the tensor `ask` returned, as `tell` needs
                 u[0] = torch.from_numpy(self._elite)
-            if self.refine_std > 0 and generation == self.iterations - 1 and generation > 0:
-                u.copy_(torch.from_numpy(self._around(best_u, N)))
+            if self.refine_std > 0 and generation >= max(
+                    1, self.iterations - self.refine_generations):
+                u.copy_(torch.from_numpy(self._around(best_u, N, generation)))
             self._to_actions(u.to(self.device, self.dtype).view(N, H, A).transpose(0, 1),
                              out=actions)
             fed = actions if self.action_map is None else self.action_map(actions)
@@ -209,10 +215,11 @@ class MPCPlanner:
         # Independent, reproducible streams per (seed, step); fits numpy's 32-bit legacy seeds.
         return int(np.random.SeedSequence([self.seed, self._step]).generate_state(1)[0])
 
-    def _around(self, centre: np.ndarray, n: int) -> np.ndarray:
+    def _around(self, centre: np.ndarray, n: int, generation: int) -> np.ndarray:
         """`n` normalised plans around `centre` (`refine_std`), clipped into the box; the first
-        is `centre` itself. Seeded by the control step, like the optimiser."""
-        rng = np.random.default_rng(np.random.SeedSequence([self.seed, self._step, 1]))
+        is `centre` itself. Seeded by the control step and generation, like the optimiser."""
+        rng = np.random.default_rng(
+            np.random.SeedSequence([self.seed, self._step, 1, generation]))
         samples = centre + self.refine_std * rng.standard_normal((n, centre.size))
         samples[0] = centre
         around: np.ndarray = np.clip(samples, -1.0, 1.0)

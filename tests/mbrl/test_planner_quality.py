@@ -171,9 +171,28 @@ def test_the_local_last_generation_samples_around_the_best_plan() -> None:
         float(objective(g).max()) for g in asked))
 
 
+def test_several_local_generations_climb_from_the_best_plan() -> None:
+    asked: list[torch.Tensor] = []
+
+    def recording(trace: torch.Tensor) -> torch.Tensor:
+        asked.append(trace.clone())
+        return objective(trace)
+
+    mpc = MPCPlanner(linear, recording, -2.0, 2.0, horizon=5, iterations=4, samples=50,
+                     optimizer="cma-vec", refine_std=0.01, refine_generations=9)
+    mpc.act(START)
+    best = [float(objective(g).max()) for g in asked]
+    # never the first generation; after it each generation starts from the best so far
+    assert float((asked[0] - asked[0][0]).abs().amax()) > 0.02
+    for k in range(1, 4):
+        assert float(objective(asked[k][:1])[0]) == pytest.approx(max(best[:k]))
+        assert float((asked[k] - asked[k][0]).abs().amax()) < 0.02
+    assert best == sorted(best)
+
+
 @pytest.mark.parametrize("options", [
     dict(gradient_steps=4), dict(elitism=True), dict(refine_std=0.05),
-    dict(elitism=True, refine_std=0.05, gradient_steps=2)])
+    dict(elitism=True, refine_std=0.05, refine_generations=2, gradient_steps=2)])
 def test_fixed_seed_same_episode(options: dict[str, object]) -> None:
     first, best_a, _ = episode(planner(seed=7, **options), steps=4)
     again = planner(seed=7, **options)
@@ -187,7 +206,8 @@ def test_fixed_seed_same_episode(options: dict[str, object]) -> None:
 
 
 @pytest.mark.parametrize("bad", [dict(gradient_steps=-1), dict(gradient_lr=0.0),
-                                 dict(refine_std=-0.1), dict(gradient_lr=float("nan"))])
+                                 dict(refine_std=-0.1), dict(gradient_lr=float("nan")),
+                                 dict(refine_generations=0)])
 def test_bad_quality_options_are_rejected(bad: dict[str, object]) -> None:
     with pytest.raises(ValueError, match=next(iter(bad))):
         planner(**bad)
