@@ -4,7 +4,8 @@
   last predicted step only (why it needs `--horizon 1`, docs/results.md), and a positive value
   implies the env's own success.
 - `park_heading` (Parking): highway-env's `is_success` written as a spec, so a positive
-  robustness is the env's success, heading included.
+  robustness is the env's success, heading included; its `aligned` conjunct changes no verdict
+  but keeps a reversed car from being a local optimum of the planner.
 - The parking schema's units read right in an explanation (`0.0317 hm`, not `0.0317 100 m`).
 """
 
@@ -97,6 +98,19 @@ def test_park_heading_holds_exactly_where_is_success_does() -> None:
             assert (rho > 0) == success, (columns, rho)
             agree += 1
     assert agree > 350
+
+
+def test_the_heading_term_traps_a_reversed_car_and_aligned_does_not() -> None:
+    # why park_heading has its `aligned` conjunct: for the slots' goal headings (+-90 deg) the
+    # weighted distance's |dcos h| + |dsin h| grows when a reversed car turns either way, the
+    # cosine of the heading error does not
+    goal = -np.pi / 2
+    for turn in (-0.3, -0.1, 0.1, 0.3):
+        def gap(err: float) -> float:
+            h = goal + err
+            return float(abs(np.cos(goal) - np.cos(h)) + abs(np.sin(goal) - np.sin(h)))
+        assert gap(np.pi + turn) > gap(np.pi)
+        assert np.cos(np.pi + turn) > np.cos(np.pi)
 
 
 def test_parking_units_read_right_in_an_explanation() -> None:
