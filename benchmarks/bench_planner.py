@@ -55,6 +55,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy loads its BLA
 
 import argparse
 import json
+import math
 import platform
 import statistics
 import sys
@@ -480,6 +481,53 @@ def print_fixed_seed(result: dict[str, Any]) -> None:
 CLOCKS: dict[str, Callable[[], float]] = {"wall": time.perf_counter, "cpu": time.process_time}
 
 
+FLOOR_OP = "hidden layer: mm (the floor's op)"
+
+
+def op_costs(task: Task, samples: int, clock: str, reps: int = 200) -> dict[str, float]:
+    """Microseconds per call of each op `predict` makes at `samples` rows (the best of 7 runs
+    of `reps` calls), the rate-setting matmul first; the rest is Python and dispatch."""
+    model = task.model
+    f = model.folded()
+    generator = torch.Generator().manual_seed(0)
+    s = torch.rand(samples, model.state_dim, generator=generator)
+    a = torch.rand(samples, model.action_dim, generator=generator)
+    weight, bias = f.hidden[0] if f.hidden else (f.first_state.t(), f.first_bias)
+    h = torch.rand(samples, weight.shape[1], generator=generator)
+    out = torch.empty(samples, weight.shape[0])
+    first = torch.empty(samples, f.first_state.shape[1])
+    delta = torch.empty(f.last.shape[0], samples)
+    trace = torch.empty(samples, 3, model.state_dim)
+    ops: dict[str, Callable[[], Any]] = {
+        "predict, all of it": lambda: model.predict(s, a),
+        FLOOR_OP: lambda: torch.mm(h, weight.t(), out=out),
+        "hidden layer: addmm with its bias": lambda: torch.addmm(bias, h, weight.t(), out=out),
+        "activation in place (relu_), one layer": lambda: out.relu_(),
+        "first layer, state part: addmm K = S": lambda: torch.addmm(
+            f.first_bias, s, f.first_state, out=first),
+        "first layer, action part: addmm_ K = A": lambda: first.addmm_(a, f.first_action),
+        "last layer: addmm W h^T": lambda: torch.addmm(f.last_bias[:, None], f.last, h.t(),
+                                                       out=delta),
+        "state + delta^T": lambda: torch.add(s, delta.t(), out=torch.empty_like(s)),
+        "the planner's trace write": lambda: trace[:, 1].copy_(s),
+        "staleness key (folded())": lambda: model.folded(),
+    }
+    now = CLOCKS[clock]
+    result = {}
+    with torch.inference_mode():
+        for name, op in ops.items():
+            for _ in range(10):
+                op()
+            best = math.inf
+            for _ in range(7):
+                t = now()
+                for _ in range(reps):
+                    op()
+                best = min(best, (now() - t) / reps * 1e6)
+            result[name] = best
+    return result
+
+
 def time_interleaved(methods: dict[str, Step], states: np.ndarray, warmup: int,
                      clock: str = "wall") -> dict[str, list[float]]:
     """Milliseconds per control step of each method, the methods taking turns on each state.
@@ -533,6 +581,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="the floor and the levers only (no planner or optimiser tables)")
     parser.add_argument("--json", help="also write the results here")
     parser.add_argument("--quick", action="store_true", help="tiny smoke run")
+    parser.add_argument("--ops", action="store_true",
+                        help="instead of timing steps: the cost of each op of one predict call")
     parser.add_argument("--fixed-seed", type=int, default=0, metavar="STEPS",
                         help="instead of timing: compare the planner's actions on STEPS states "
                              "with predict before 0669d64 and now, and with cma-vec's samplers")
@@ -554,6 +604,14 @@ def main(argv: list[str] | None = None) -> int:
     for config in args.configs.split(","):
         H, iterations, samples, hidden = parse_config(config)
         task = build_task(args.model, hidden)
+        if args.ops:
+            print(f"## predict's ops at {samples} rows; {task.described}\n")
+            costs = op_costs(task, samples, args.clock)
+            print_table(("op (one call)", "µs", "/ the mm"),
+                        [(name, f"{us:.1f}", f"{us / costs[FLOOR_OP]:.2f}")
+                         for name, us in costs.items()])
+            results["configs"][config] = costs
+            continue
         if args.fixed_seed:
             print(f"## H={H}, {iterations} iterations x {samples} samples; {task.described}\n")
             compared = fixed_seed_comparison(task, H, iterations, samples,
