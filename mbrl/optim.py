@@ -15,13 +15,17 @@ Backends (`make_optimizer(name, ...)`):
   `tell`. What remains is pycma's per-solution bookkeeping (docs/planner.md has the numbers).
 - ``"cma-vec"``: the standard (mu/mu_w, lambda)-CMA-ES of Hansen's tutorial (arXiv:1604.00772,
   Table 1 defaults, positive weights only): cumulative step-size adaptation, rank-one plus rank-mu
-  covariance update, every generation sampled and updated with a handful of array operations.
+  covariance update, every generation sampled and updated with a handful of array operations;
+  `options={"sampler": "torch32"}` draws the samples in float32 with torch (cheaper, another
+  random stream; `VectorisedCMA`).
 - ``"cem"``: the cross-entropy method with a diagonal Gaussian (elite fraction, smoothed update),
   a cheap baseline.
 
-The arithmetic is numpy float64 on the CPU (D and the population are small); keep numpy's BLAS at
-one thread (`OPENBLAS_NUM_THREADS=1`) so it never competes with the model's torch threads. (The
-same updates as torch ops joined torch's thread pool and were many times slower on a loaded box.)
+The arithmetic is numpy float64 on the CPU (D and the population are small; cma-vec's torch32
+sampler aside); keep numpy's BLAS at one thread (`OPENBLAS_NUM_THREADS=1`) so it never competes
+with the model's torch threads. (The same updates as torch ops joined torch's thread pool and
+were many times slower on a loaded box; the torch32 sampler's draws and product do too, so it
+is measured with one torch thread, docs/planner.md.)
 
 Bounds: candidates are sampled from the Gaussian and *clipped* into the box (projection repair);
 every backend updates from the clipped candidates, the ones that were evaluated, so the mean
