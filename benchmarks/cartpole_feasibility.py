@@ -21,6 +21,10 @@ this script's own. Where a bound is > 0 it does not prove the seed satisfiable: 
 own episodes (docs/results.md) are the constructive evidence there.
 
     python benchmarks/cartpole_feasibility.py --seeds 1000-1029 [--time-limit 10]
+    python benchmarks/cartpole_feasibility.py --skip-nonlinear --results runs/.../eval [...]
+
+With `--results`, each `mbrl evaluate` folder's ρ and ρ / milp bound per seed, and the mean
+ratio over the satisfiable starts (issue 15's measure), are printed beside the bounds.
 
 The model-based planner (docs/results.md, CartPole) is judged against these bounds.
 """
@@ -28,9 +32,11 @@ The model-based planner (docs/results.md, CartPole) is judged against these boun
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 import warnings
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -140,41 +146,82 @@ def parse_seeds(text: str) -> list[int]:
     return seeds
 
 
+def read_rho(folders: list[str]) -> list[dict[int, float]]:
+    """Per `mbrl evaluate` output folder (or a `DIR1+DIR2+...` of several, pooled), the
+    executed robustness of each episode by its seed (their `results.json`)."""
+    out = []
+    for spec in folders:
+        rho: dict[int, float] = {}
+        for folder in spec.split("+"):
+            report = json.loads((Path(folder) / "results.json").read_text(encoding="utf-8"))
+            rho.update({int(e["seed"]): float(e["robustness"]) for e in report["episodes"]})
+        out.append(rho)
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", default="1000-1029", help="e.g. 1000-1029 or 1004,1009,1017")
     p.add_argument("--time-limit", type=float, default=10.0, help="MILP seconds per seed")
     p.add_argument("--lp-only", action="store_true",
                    help="only the LP bound (fast: for the mean over many starts)")
+    p.add_argument("--skip-nonlinear", action="store_true",
+                   help="leave out the nonlinear check (the LP and MILP bounds only)")
+    p.add_argument("--results", nargs="+", default=[], metavar="DIR[+DIR...]",
+                   help="`mbrl evaluate` output folders (several joined by + are pooled): "
+                   "each one's ρ and ρ / bound per seed beside the bounds (bound = the lower "
+                   "of milp and lp, as mbrl.bounds.cartpole_bound), and the mean ratio over "
+                   "the satisfiable starts (bound > 0); the seeds are theirs")
     args = p.parse_args(argv)
     warnings.filterwarnings("ignore", message=".*out of date")
     env = gym.make("CartPole-v0")
     a, b = linear_model(env)
-    force = env.unwrapped.force_mag
+    force = env.unwrapped.force_mag  # type: ignore[attr-defined]
+    rhos = read_rho(args.results)
+    seeds = sorted(set().union(*rhos)) if rhos else parse_seeds(args.seeds)
+    extra = "".join(f" ρ ({i + 1}) | ρ / bound ({i + 1}) |" for i in range(len(rhos)))
     print("| seed | x0 | x_dot0 | theta0 | theta_dot0 | lp bound | nonlinear | milp bound (+-10 N) "
-          "| s |")
-    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+          "| s |" + extra)
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|" + "---:|---:|" * len(rhos))
     rows: list[tuple[float, float, float]] = []
-    for seed in parse_seeds(args.seeds):
+    ratios: list[list[tuple[float, float]]] = [[] for _ in rhos]
+    for seed in seeds:
         s0, _ = env.reset(seed=seed)
         s0 = np.asarray(s0, dtype=np.float64)
         started = time.perf_counter()
         lp, forces = solve_lp(s0, a, b, force)
         nl = up = float("nan")
         if not args.lp_only:
-            nl = solve_nonlinear(env.unwrapped, s0,
-                                 tracked(env.unwrapped, s0, forces, a, b, force), force)
+            if not args.skip_nonlinear:
+                nl = solve_nonlinear(env.unwrapped, s0,
+                                     tracked(env.unwrapped, s0, forces, a, b, force), force)
             up = solve_milp(s0, a, b, force, args.time_limit)
         rows.append((lp, nl, up))
+        cells = ""
+        for i, rho in enumerate(rhos):
+            if seed not in rho:
+                cells += " – | – |"
+                continue
+            bound = min(up, lp)  # both bound bang-bang control; a stopped MILP can be above
+            if bound > 0:
+                ratios[i].append((rho[seed] / bound, rho[seed]))
+            cells += f" {rho[seed]:+.4f} | {rho[seed] / bound:.2f} |" if bound > 0 else \
+                f" {rho[seed]:+.4f} | – |"
         print(f"| {seed} | {s0[0]:+.4f} | {s0[1]:+.4f} | {s0[2]:+.4f} | {s0[3]:+.4f} "
               f"| {lp:.4f} | {nl:.4f} | {up:.4f} "
-              f"| {time.perf_counter() - started:.0f} |", flush=True)
+              f"| {time.perf_counter() - started:.0f} |{cells}", flush=True)
     env.close()
     cols = np.array(rows)
     print(f"\n{len(rows)} starts; mean of the bounds: lp {np.mean(cols[:, 0]):.4f}, "
           f"nonlinear {np.mean(cols[:, 1]):.4f}, milp {np.mean(cols[:, 2]):.4f}; "
           f"starts with lp < 0: {int(np.sum(cols[:, 0] < 0))}, "
           f"with milp bound < 0: {int(np.sum(cols[:, 2] < 0))}")
+    for i, (folder, pairs) in enumerate(zip(args.results, ratios, strict=True)):
+        if pairs:
+            r = np.array(pairs)
+            print(f"({i + 1}) {folder}: {len(pairs)} satisfiable starts, mean ρ / bound "
+                  f"{r[:, 0].mean():.3f} (min {r[:, 0].min():.3f}), mean ρ {r[:, 1].mean():.4f}, "
+                  f"ρ > 0 in {int(np.sum(r[:, 1] > 0))}/{len(pairs)}")
     return 0
 
 

@@ -94,11 +94,11 @@ def bound_problem(s0: np.ndarray, a: np.ndarray, b: np.ndarray,
     return np.vstack(rows), np.concatenate(upper)
 
 
-def solve_lp(s0: np.ndarray, a: np.ndarray, b: np.ndarray,
-             force: float = FORCE) -> tuple[float, np.ndarray]:
-    """(bound, forces) of the continuous-force LP."""
+def solve_lp(s0: np.ndarray, a: np.ndarray, b: np.ndarray, force: float = FORCE,
+             steps: int = STEPS) -> tuple[float, np.ndarray]:
+    """(bound, forces) of the continuous-force LP over `steps` steps."""
     opt = _scipy_optimize()
-    m, ub = bound_problem(s0, a, b)
+    m, ub = bound_problem(s0, a, b, steps)
     n = m.shape[1] - 1
     c = np.zeros(n + 1)
     c[-1] = -1.0
@@ -174,10 +174,15 @@ def _linear() -> tuple[np.ndarray, np.ndarray]:
 
 @cache
 def cartpole_bound(seed: int, steps: int = STEPS, time_limit: float = 10.0) -> float:
-    """The MILP bound (+-10 N) of the evaluation episode reset with `seed`, over its first
-    `steps` steps (an episode cut short by `episode_steps` is judged over its own length)."""
+    """The proven bound (+-10 N) of the evaluation episode reset with `seed`, over its first
+    `steps` steps (an episode cut short by `episode_steps` is judged over its own length): the
+    MILP's dual bound, or the continuous-force LP's value where that is lower (both are upper
+    bounds; a MILP stopped early on a loaded machine can still be above the LP)."""
     a, b = _linear()
-    return solve_milp(reset_state(seed), a, b, FORCE, time_limit, min(steps, STEPS))
+    s0, n = reset_state(seed), min(steps, STEPS)
+    milp = solve_milp(s0, a, b, FORCE, time_limit, n)
+    lp, _ = solve_lp(s0, a, b, FORCE, n)
+    return float(np.nanmin([milp, lp]))
 
 
 def against_bound(episodes: Sequence[tuple[int, float]], steps: int = STEPS,
