@@ -589,6 +589,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.quick:
         args.configs, args.steps, args.warmup = "5x2x50@16x16", 2, 1
+    if args.clock == "cpu" and args.threads != 1:
+        parser.error("--clock cpu sums the CPU time of every thread; use it with --threads 1")
     torch.set_num_threads(args.threads)
     rng = np.random.default_rng(0)
     states = rng.normal(0.0, 0.05, size=(max(args.warmup + args.steps, args.fixed_seed), 4)
@@ -598,8 +600,6 @@ def main(argv: list[str] | None = None) -> int:
           f"threads, OPENBLAS_NUM_THREADS={os.environ['OPENBLAS_NUM_THREADS']}; "
           f"{platform.processor() or platform.machine()}, {os.cpu_count()} cpus; "
           f"median of {args.steps} control steps, {args.clock} clock\n")
-    if args.clock == "cpu" and args.threads != 1:
-        parser.error("--clock cpu sums the CPU time of every thread; use it with --threads 1")
     results: dict[str, Any] = {"threads": args.threads, "clock": args.clock, "configs": {}}
     for config in args.configs.split(","):
         H, iterations, samples, hidden = parse_config(config)
