@@ -198,21 +198,33 @@ def measure(call: Callable[[], Any], budget: Budget) -> Timing:
 
 
 def measure_backward(forward: Callable[[], Any], budget: Budget) -> Timing:
-    """Median seconds of `.backward()` alone: each sample's graphs are built untimed first."""
+    """Median seconds of `.backward()` alone, in the order a planner runs it: each call
+    builds its graph (untimed), runs the backward (timed on its own) and drops the graph and
+    the gradient before the next, so gradient memory is recycled as it is in a loop of
+    gradient steps. The cost of reading the clock twice, measured in the same sample, is
+    taken off. (Keeping every sample's graphs alive instead makes each gradient fresh memory
+    that the kernel has to fault in: that measures the allocator, not the backward.)"""
     now = budget.now
     forward().backward()  # first-use costs (a JIT compile of the reverse pass)
+    out = forward()
     start = now()
-    forward().backward()
+    out.backward()
     warm = now() - start
+    del out
     number = max(1, min(10_000, math.ceil(budget.min_sample_s / max(warm, 1e-9))))
-    samples = max(1, min(budget.repeats, int(budget.budget_s // (warm * number))))
+    samples = max(1, min(budget.repeats, int(budget.budget_s // (3 * warm * number))))
     times = []
     for _ in range(samples):
-        outs = [forward() for _ in range(number)]
-        start = now()
-        for out in outs:
+        spent = clock = 0.0
+        for _ in range(number):
+            out = forward()
+            start = now()
             out.backward()
-        times.append((now() - start) / number)
+            spent += now() - start
+            del out
+            start = now()
+            clock += now() - start
+        times.append(max(spent - clock, 0.0) / number)
     return Timing(float(np.median(times)), samples, number)
 
 
@@ -315,7 +327,16 @@ class Cell:
     number: int = 0
     ratio_floor: float | None = None
     ratio_forward: float | None = None
-    """Backward cells: backward time over the same library's W1 forward time."""
+    """Backward cells: backward time over the same library's W1 forward time (no graph)."""
+    graph_forward_s: float | None = None
+    """Backward cells: median of the forward that builds the graph (leaf, kernel, sum)."""
+    ratio_graph: float | None = None
+    """Backward cells: backward time over `graph_forward_s`, its own forward."""
+    engine_floor_s: float | None = None
+    """Backward cells: the backward of a do-nothing `autograd.Function` of the same shapes
+    (`autograd_floor`), timed the same way: what any single-node backward costs."""
+    rounds: list[dict[str, float | None]] = field(default_factory=list)
+    """Backward cells: every round's backward, forwards and ratios (`run`)."""
     match: Match = field(default_factory=lambda: Match("n/a"))
     note: str = ""
     """Why the cell has no time ("n/a: ..."), or how the comparison was restricted."""
@@ -337,6 +358,7 @@ def stlc_cell(work: Workload, trace: np.ndarray, backend: Backend, budget: Budge
         def forward() -> Any:
             return kernel(data.detach().requires_grad_(True)).sum()
         timing = measure_backward(forward, budget)
+        cell.graph_forward_s = measure(forward, budget).median_s
     else:
         call = kernel.signal if work.whole_signal else kernel
         timing = measure(lambda: call(data), budget)
@@ -421,12 +443,37 @@ def stlcg_backward_cell(work: Workload, trace: np.ndarray, budget: Budget,
 
     timing = measure_backward(forward, budget)
     cell.median_s, cell.samples, cell.number = timing.median_s, timing.samples, timing.number
+    cell.graph_forward_s = measure(forward, budget).median_s
     x = data.detach().requires_grad_(True)
     batched(x).sum().backward()
     assert x.grad is not None
     cell.match = compare(x.grad.numpy().astype(np.float64), stlc_grad, np.float32)
     cell.note = "gradient w.r.t. the trace checked against stlc-torch's"
     return cell
+
+
+def autograd_floor(trace: np.ndarray, budget: Budget) -> float:
+    """Median `.backward()` of `Function.apply(leaf).sum()` for an `autograd.Function` whose
+    backward returns an uninitialised gradient of the trace's shape (which autograd keeps
+    without a copy): the engine's fixed cost for a one-node graph, the least any backward of
+    a `(B,)` output over this trace can take."""
+    import torch
+
+    data = torch.from_numpy(trace)
+
+    class Nothing(torch.autograd.Function):
+        @staticmethod
+        def forward(ctx: Any, x: torch.Tensor) -> torch.Tensor:
+            return x.new_zeros(x.shape[:-2])
+
+        @staticmethod
+        def backward(ctx: Any, g: torch.Tensor) -> torch.Tensor:
+            return torch.empty(data.shape, dtype=data.dtype)
+
+    def forward() -> Any:
+        return Nothing.apply(data.detach().requires_grad_(True)).sum()  # type: ignore[no-untyped-call]
+
+    return measure_backward(forward, budget).median_s
 
 
 def stlc_gradient(work: Workload, trace: np.ndarray) -> np.ndarray:
@@ -464,6 +511,7 @@ def run_workload(work: Workload, budget: Budget, memory_cap: float,
         if "stlc-torch" in libraries:
             cell, _ = stlc_cell(work, trace, "torch", budget, None)
             cell.match = Match("reference", "gradient")
+            cell.engine_floor_s = autograd_floor(trace, budget)
             cells.append(cell)
         stlcg = next(p for p in peers.PEERS if p.name == "stlcg++")
         if stlcg.name in libraries and peers.import_error(stlcg) is None:
@@ -472,6 +520,8 @@ def run_workload(work: Workload, budget: Budget, memory_cap: float,
             forward = forward_times.get(c.library)
             c.ratio_forward = None if forward is None or c.median_s is None else (
                 c.median_s / forward)
+            c.ratio_graph = None if not c.graph_forward_s or c.median_s is None else (
+                c.median_s / c.graph_forward_s)
         cells += [Cell(work.key, name, note="n/a: not differentiable")
                   for name in ("stlc-numpy", "stlc-numba", "rtamt", "argus") if name in libraries]
     else:
@@ -561,8 +611,8 @@ def run_forms(work: Workload, budget: Budget,
     for backend in ("numpy", "torch", "numba"):
         if f"stlc-{backend}" not in libraries:
             continue
-        kernel = stlc.compile(work.spec, backend=backend)  # type: ignore[arg-type]
-        call = kernel.signal if work.whole_signal else kernel
+        kernel = stlc.compile(work.spec, backend=backend)
+        call: Callable[[Any], Any] = kernel.signal if work.whole_signal else kernel
         convert: Callable[[Any], Any] = lambda a: a  # noqa: E731
         if backend == "torch":
             import torch
@@ -574,7 +624,10 @@ def run_forms(work: Workload, budget: Budget,
             data = make(trace, names)
             data = ({n: convert(v) for n, v in data.items()} if isinstance(data, dict)
                     else convert(data))
-            timing = measure(lambda data=data, call=call: call(data), budget)
+            def once(data: Any = data, call: Callable[[Any], Any] = call) -> Any:
+                return call(data)
+
+            timing = measure(once, budget)
             out = call(data)
             got = np.asarray(out.numpy() if hasattr(out, "numpy") else out, dtype=np.float64)
             cell = FormCell(work.key, form, f"stlc-{backend}", timing.median_s, timing.samples,
@@ -627,6 +680,221 @@ def best_forms(rounds: list[list[FormCell]]) -> list[FormCell]:
             if c.median_s is not None and (held is None or c.median_s < held):
                 best[i] = c
     return best
+
+
+# --------------------------------------------------------------------------------------------
+# Cost linear in T (issue 17; `--only scaling`)
+# --------------------------------------------------------------------------------------------
+
+SCALING_STEPS = (100_000, 1_000_000, 10_000_000)
+SCALING_QUICK = (1_000, 10_000, 100_000)
+SCALING_BUDGET = Budget(min_sample_s=0.05, repeats=5, budget_s=10.0)
+LINEAR = 1.5
+"""ns per step counts as linear in T when every T is within this of the smallest T's."""
+
+
+def scaling_workloads(steps: int, quick: bool = False) -> list[Workload]:
+    """W2 w=100 and W3 with `steps` steps, one trace."""
+    by_key = {w.key: w for w in workloads(quick)}
+    return [replace(by_key[k], steps=steps, batch=1) for k in ("W2 w=100", "W3")]
+
+
+def _memory_kib() -> dict[str, int]:
+    """VmRSS and VmHWM (peak resident set since the last reset) of this process, in KiB."""
+    out = {}
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith(("VmRSS:", "VmHWM:")):
+            out[line.split(":")[0]] = int(line.split()[1])
+    return out
+
+
+def scaling_cell(key: str, backend: str, steps: int, quick: bool) -> dict[str, Any]:
+    """One library on one workload at one T, meant to run in a fresh process (`main
+    --scaling-cell`): time per call, and the peak resident memory the calls add beyond the
+    input trace and one output.
+
+    Memory: after the kernel is compiled and warmed up on a short trace, the input is built,
+    the peak resident set is reset (Linux: `5` into /proc/self/clear_refs) and the RSS read
+    as the base; after every timed call, the peak (VmHWM) less the base less one output is
+    what the kernel needed besides its input and output (results are dropped between calls).
+    This sees every allocation that becomes resident: numpy's, torch's and numba's alike,
+    which tracemalloc does not."""
+    import gc
+
+    import torch
+
+    torch.set_num_threads(THREADS)
+    (work,) = [w for w in scaling_workloads(steps, quick) if w.key == key]
+    kernel = stlc.compile(work.spec, backend=backend)  # type: ignore[arg-type]
+    convert: Callable[[Any], Any] = torch.from_numpy if backend == "torch" else np.asarray
+    rng = np.random.default_rng([SEED, zlib_crc(key)])
+    kernel.signal(convert(work.make_trace(rng, 1, 2_000)))  # compile, first-use buffers
+    data = convert(work.make_trace(rng, 1, steps))
+    gc.collect()
+    reset = Path("/proc/self/clear_refs")
+    try:
+        reset.write_text("5")
+    except OSError:
+        return {"error": "cannot reset the peak RSS (/proc/self/clear_refs)"}
+    base = _memory_kib()["VmRSS"]
+    kernel.signal(data)
+    first_peak = _memory_kib()["VmHWM"]
+    timing = measure(lambda: kernel.signal(data), SCALING_BUDGET)
+    peak = _memory_kib()["VmHWM"]
+    output = 8 * steps  # (1, T) float64
+    return {"median_s": timing.median_s, "samples": timing.samples, "number": timing.number,
+            "extra_first_bytes": (first_peak - base) * 1024 - output,
+            "extra_bytes": (peak - base) * 1024 - output, "output_bytes": output,
+            "input_bytes": int(np.asarray(data).nbytes)}
+
+
+@dataclass
+class ScalingCell:
+    workload: str
+    library: str
+    steps: int
+    median_s: float | None = None
+    ns_per_step: float | None = None
+    ratio_smallest: float | None = None
+    """ns per step over the same library's at the smallest T."""
+    extra_bytes: int | None = None
+    """Peak resident memory beyond the input and one output, over every timed call."""
+    output_bytes: int = 0
+    note: str = ""
+
+
+def run_scaling(quick: bool, libraries: Sequence[str]) -> list[ScalingCell]:
+    """Every (workload, stlc backend, T) in a fresh subprocess (`scaling_cell`)."""
+    import subprocess
+
+    steps_all = SCALING_QUICK if quick else SCALING_STEPS
+    cells = []
+    for key in ("W2 w=100", "W3"):
+        for backend in ("numpy", "numba", "torch"):
+            if f"stlc-{backend}" not in libraries:
+                continue
+            first: float | None = None
+            for steps in steps_all:
+                cell = ScalingCell(key, f"stlc-{backend}", steps)
+                argv = [sys.executable, str(Path(__file__).resolve()), "--scaling-cell",
+                        json.dumps([key, backend, steps, quick])]
+                done = subprocess.run(argv, capture_output=True, text=True, check=False)
+                try:
+                    got = json.loads(done.stdout.strip().splitlines()[-1])
+                except (IndexError, json.JSONDecodeError):
+                    tail = (done.stderr.strip().splitlines() or ["no output"])[-1]
+                    got = {"error": f"the cell's process failed: {tail}"}
+                if "error" in got:
+                    cell.note = got["error"]
+                else:
+                    cell.median_s = got["median_s"]
+                    cell.ns_per_step = got["median_s"] / steps * 1e9
+                    first = cell.ns_per_step if first is None else first
+                    cell.ratio_smallest = cell.ns_per_step / first
+                    cell.extra_bytes = got["extra_bytes"]
+                    cell.output_bytes = got["output_bytes"]
+                cells.append(cell)
+    return cells
+
+
+def _mib(n: int) -> str:
+    return f"{n / 2**20:,.1f} MiB"
+
+
+def scaling_markdown(cells: list[ScalingCell]) -> str:
+    lines = ["| workload | library | T | median | ns / step | × ns/step at the smallest T | "
+             "peak extra memory (beyond input + output) | × output size |",
+             "|---|---|---|---|---|---|---|---|"]
+    for c in cells:
+        if c.median_s is None:
+            lines.append(f"| {c.workload} | {c.library} | {c.steps:,} | {c.note} | | | | |")
+            continue
+        extra = c.extra_bytes or 0
+        lines.append(f"| {c.workload} | {c.library} | {c.steps:,} | "
+                     f"{format_seconds(c.median_s)} | {c.ns_per_step:.3g} | "
+                     f"{c.ratio_smallest:.2f} | {_mib(max(extra, 0))} | "
+                     f"{max(extra, 0) / c.output_bytes:.2f} |")
+    return "\n".join(lines)
+
+
+def scaling_verdicts(cells: list[ScalingCell]) -> dict[tuple[str, str], str]:
+    """Per (workload, library): linear in T (ns/step within `LINEAR` of the smallest T's at
+    every T) and memory independent of T (the largest T's extra within 1.5× the smallest's,
+    plus 1 MiB for page granularity)."""
+    out = {}
+    for key in dict.fromkeys((c.workload, c.library) for c in cells):
+        mine = [c for c in cells if (c.workload, c.library) == key and c.median_s is not None]
+        if len(mine) < 2:
+            out[key] = "n/a"
+            continue
+        worst = max(c.ratio_smallest or 0.0 for c in mine)
+        small, large = max(mine[0].extra_bytes or 0, 0), max(mine[-1].extra_bytes or 0, 0)
+        flat = large <= 1.5 * small + 2**20
+        out[key] = (f"time {worst:.2f}× {'met' if worst <= LINEAR else '**missed**'}; "
+                    f"memory {_mib(small)} → {_mib(large)} "
+                    f"{'met' if flat else '**missed** (grows with T)'}")
+    return out
+
+
+def backward_rounds_markdown(cells: list[Cell]) -> str:
+    """Every round of each backward cell: the backward, its own forward (the one building the
+    graph) and the forward without a graph (W1), and the ratios."""
+    lines = ["| library | round | backward | its forward (builds the graph) | × its forward | "
+             "W1 forward (no graph) | × W1 forward | do-nothing autograd.Function's backward |",
+             "|---|---|---|---|---|---|---|---|"]
+    for c in cells:
+        if c.workload != "W1 backward" or not c.rounds:
+            continue
+        for i, r in enumerate(c.rounds, 1):
+            def text(v: float | None, ratio: bool = False) -> str:
+                return "—" if v is None else (f"{v:.2f}" if ratio else format_seconds(v))
+            forward = None if r["backward_s"] is None or not r["ratio_forward"] else (
+                r["backward_s"] / r["ratio_forward"])
+            lines.append(f"| {c.library} | {i} | {text(r['backward_s'])} | "
+                         f"{text(r['graph_forward_s'])} | {text(r['ratio_graph'], True)} | "
+                         f"{text(forward)} | {text(r['ratio_forward'], True)} | "
+                         f"{text(r.get('engine_floor_s'))} |")
+    return "\n".join(lines)
+
+
+def targets_17(cells: list[Cell], scaling: list[ScalingCell]) -> str:
+    """Issue 17's goals beside what this run measured (cells missing from the run: n/a)."""
+    by = {(c.workload, c.library): c for c in cells}
+
+    def ratio(work: str, lib: str, limit: float) -> str:
+        c = by.get((work, lib))
+        if c is None or c.ratio_floor is None:
+            return "n/a"
+        return f"{format_ratio(c.ratio_floor)}× {'met' if c.ratio_floor <= limit else '**missed**'}"
+
+    lines = ["| goal | stlc-numpy | stlc-torch | stlc-numba |", "|---|---|---|---|"]
+    rows = [("numba W1 ≤ 1.2×", "W1", 1.2, "numba"), ("numba W4 ≤ 1.5×", "W4", 1.5, "numba")]
+    rows += [(f"numba {k} ≤ 4×", k, 4.0, "numba") for k in ("W2 w=10", "W2 w=100", "W2 w=1000")]
+    rows += [("numba W3 ≤ 10×", "W3", 10.0, "numba"), ("torch W1 ≤ 3×", "W1", 3.0, "torch"),
+             ("torch W4 ≤ 3×", "W4", 3.0, "torch")]
+    for label, work, limit, lib in rows:
+        row = {b: (ratio(work, f"stlc-{b}", limit) if b == lib else
+                   (ratio(work, f"stlc-{b}", limit).replace(" met", "").replace(
+                       " **missed**", "") + " (goal not set)" if by.get(
+                           (work, f"stlc-{b}")) else "n/a"))
+               for b in ("numpy", "torch", "numba")}
+        lines.append(f"| {label} | {row['numpy']} | {row['torch']} | {row['numba']} |")
+    back = by.get(("W1 backward", "stlc-torch"))
+    if back is not None and back.rounds:
+        own = [r["ratio_graph"] for r in back.rounds if r["ratio_graph"] is not None]
+        plain = [r["ratio_forward"] for r in back.rounds if r["ratio_forward"] is not None]
+        text = (f"× its forward {', '.join(f'{v:.2f}' for v in own)} "
+                f"{'met' if own and max(own) <= 1.5 else '**missed**'}; × W1 forward (no "
+                f"graph) {', '.join(f'{v:.2f}' for v in plain)} "
+                f"{'met' if plain and max(plain) <= 1.5 else '**missed**'}")
+        lines.append(f"| torch backward ≤ 1.5× its forward, every round | n/a | {text} | n/a |")
+    verdicts = scaling_verdicts(scaling)
+    for key in ("W2 w=100", "W3"):
+        row = {b: verdicts.get((key, f"stlc-{b}"), "n/a") for b in ("numpy", "torch", "numba")}
+        lines.append(f"| {key}: ns/step within {LINEAR}× from the smallest to the largest T, "
+                     f"extra memory independent of T | {row['numpy']} | {row['torch']} | "
+                     f"{row['numba']} |")
+    return "\n".join(lines)
 
 
 # --------------------------------------------------------------------------------------------
@@ -723,8 +991,8 @@ def targets(cells: list[Cell]) -> str:
                      f"{ratio(work, 'stlc-numba', limit)} |")
     lines.append(f"| W2 flat in window width (slowest/fastest ≤ {FLAT_SPREAD}) | "
                  f"{flat('stlc-numpy')} | {flat('stlc-torch')} | {flat('stlc-numba')} |")
-    lines.append(f"| backward ≤ 2× forward (W1) | n/a | "
-                 f"{ratio('W1 backward', 'stlc-torch', 2.0, 'ratio_forward')} | n/a |")
+    lines.append(f"| backward ≤ 2× its forward (W1; the forward that builds the graph) | n/a | "
+                 f"{ratio('W1 backward', 'stlc-torch', 2.0, 'ratio_graph')} | n/a |")
     return "\n".join(lines)
 
 
@@ -808,11 +1076,21 @@ def run(quick: bool, rounds: int, memory_cap: float, progress: bool = False,
                 forward = {c.library: c.median_s for c in got if c.median_s is not None}
             cells += got
         all_rounds.append(cells)
+    history = {(c.workload, c.library): [{"backward_s": r.median_s,
+                                          "graph_forward_s": r.graph_forward_s,
+                                          "ratio_graph": r.ratio_graph,
+                                          "ratio_forward": r.ratio_forward,
+                                          "engine_floor_s": r.engine_floor_s}
+                                         for cells in all_rounds for r in cells
+                                         if (r.workload, r.library) == (c.workload, c.library)]
+               for c in all_rounds[0] if c.workload == "W1 backward" and c.library != "floor"}
     cells = best_of(all_rounds)
     forward = {c.library: c.median_s for c in cells if c.workload == "W1" and c.median_s}
     for c in cells:
-        if c.workload == "W1 backward" and c.median_s is not None and c.library in forward:
-            c.ratio_forward = c.median_s / forward[c.library]
+        if c.workload == "W1 backward" and c.median_s is not None and c.library != "floor":
+            c.rounds = history[c.workload, c.library]
+            if c.library in forward:
+                c.ratio_forward = c.median_s / forward[c.library]
     return cells, [w.key for w in works]
 
 
@@ -880,9 +1158,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--libraries", metavar="A,B",
                         help="comma-separated subset of " + ", ".join(LIBRARIES[1:])
                              + " (the floor always runs)")
+    parser.add_argument("--scaling-cell", metavar="JSON", help=argparse.SUPPRESS)
     parser.add_argument("--profile", metavar="WORKLOAD",
                         help="instead of the benchmark, profile stlc on one workload, e.g. W1")
     args = parser.parse_args(argv)
+    if args.scaling_cell is not None:  # one cell of `--only scaling`, in its own process
+        key, backend, steps, quick = json.loads(args.scaling_cell)
+        print(json.dumps(scaling_cell(key, backend, steps, quick)))
+        return 0
     if args.profile is not None:
         keys = [w.key for w in workloads(args.quick)]
         if args.profile not in keys:
@@ -896,7 +1179,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     if unknown:
         parser.error(f"--libraries: unknown {', '.join(unknown)}; choose from "
                      + ", ".join(LIBRARIES[1:]))
-    only = args.only or ()
+    only = [prefix for prefix in args.only or () if prefix != "scaling"]
+    with_scaling = "scaling" in (args.only or ())
+    if with_scaling and not only:
+        only = ["none"]  # `--only scaling` alone: no other workload
     cells, keys = run(args.quick, max(1, args.rounds), args.peer_memory_gib * 2.0**30,
                       progress=args.progress, clock=args.clock, only=only,
                       libraries=libraries)
@@ -909,7 +1195,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.progress:
             print("forms: done", file=sys.stderr, flush=True)
     form_cells = best_forms(form_rounds) if form_rounds else []
-    if not cells and not form_cells:
+    scaling = run_scaling(args.quick, libraries) if with_scaling else []
+    if not cells and not form_cells and not scaling:
         parser.error("--only matched no workload")
     info = machine()
     print(f"# stlc kernel benchmark{' (--quick sizes)' if args.quick else ''}\n")
@@ -933,6 +1220,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(markdown(cells, keys))
         print("\n## Targets (issue 3)\n")
         print(targets(cells))
+    if any(c.rounds for c in cells):
+        print("\n## Backward, every round\n")
+        print(backward_rounds_markdown(cells))
+    if scaling:
+        print("\n## Cost linear in T (issue 17)\n")
+        print("One trace (B = 1), each cell in a fresh process; peak extra memory: the peak "
+              "resident set (VmHWM, reset through /proc/self/clear_refs after the input is "
+              "built) less the RSS before the first call and one output.\n")
+        print(scaling_markdown(scaling))
+    if cells or scaling:
+        print("\n## Goals (issue 17)\n")
+        print(targets_17(cells, scaling))
     if form_cells:
         print("\n## Input forms (issue 17)\n")
         print("Cell: median (× floor, np.min over the float64 array; × the same backend on "
@@ -942,7 +1241,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         args.json.write_text(json.dumps(
             {"quick": args.quick, "rounds": args.rounds, "machine": info,
              "budget": asdict(budget), "cells": [asdict(c) for c in cells],
-             "forms": [asdict(c) for c in form_cells]}, indent=1))
+             "forms": [asdict(c) for c in form_cells],
+             "scaling": [asdict(c) for c in scaling]}, indent=1))
     return 0
 
 

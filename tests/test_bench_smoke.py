@@ -111,6 +111,12 @@ def test_quick_benchmark_prints_every_library_and_stlc_agrees_with_the_peers(
     assert {(w, "stlc-numpy") for w in forward} | {(w, "stlc-torch") for w in works} <= timed
     for work in forward:
         assert status[work, "stlc-torch"] == "ok", work
+    # The backward's ratios, to its own forward and to W1's, reported for every round.
+    (back,) = [c for c in cells if (c["workload"], c["library"]) == ("W1 backward",
+                                                                     "stlc-torch")]
+    assert len(back["rounds"]) == 1 and back["rounds"][0]["ratio_graph"] > 0
+    assert back["graph_forward_s"] > 0 and back["ratio_forward"] > 0
+    assert "## Backward, every round" in table and "## Goals (issue 17)" in table
     # A row per input form (issue 17), each form's values equal to the array's.
     forms = json.loads(out.read_text())["forms"]
     assert "## Input forms (issue 17)" in table
@@ -148,3 +154,27 @@ def test_nonstrict_rewrite_and_horizon() -> None:
         "G[0,5]((x > 0) U[0,20] ((x > 0) and (y > 0.5)))")
     assert bench_kernels.drop_upper_bounds(f) == parse_formula(
         "G[0,inf]((x > 0) U[0,inf] (y > 0.5))")
+
+
+def test_a_scaling_cell_measures_time_and_the_memory_beyond_input_and_output() -> None:
+    got = bench_kernels.scaling_cell("W2 w=100", "numpy", 3_000, True)
+    if "error" in got:
+        pytest.skip(got["error"])  # no /proc/self/clear_refs (not Linux)
+    assert got["median_s"] > 0 and got["output_bytes"] == 8 * 3_000
+    assert got["input_bytes"] == 2 * 8 * 3_000
+    assert -2**20 < got["extra_bytes"] < 64 * 2**20  # a few windows' buffers, not the heap
+
+
+def test_scaling_verdicts_flag_time_and_memory_that_grow_with_t() -> None:
+    def cells(ns: list[float], extra: list[int]) -> list[bench_kernels.ScalingCell]:
+        return [bench_kernels.ScalingCell("W3", "stlc-numba", t, n * t * 1e-9, n, n / ns[0],
+                                          e, 8 * t)
+                for t, n, e in zip((10**5, 10**6, 10**7), ns, extra, strict=True)]
+
+    flat = bench_kernels.scaling_verdicts(cells([3.0, 3.2, 3.5], [2**20, 2**20, 2**21]))
+    assert flat["W3", "stlc-numba"].count("met") == 2
+    grows = bench_kernels.scaling_verdicts(cells([3.0, 3.2, 6.0], [2**20, 2**23, 2**26]))
+    assert "time 2.00× **missed**" in grows["W3", "stlc-numba"]
+    assert "grows with T" in grows["W3", "stlc-numba"]
+    assert "| W3 | stlc-numba | 10,000,000 |" in bench_kernels.scaling_markdown(
+        cells([3.0, 3.2, 6.0], [0, 0, 0]))
