@@ -114,9 +114,9 @@ def test_tiled_signal_takes_window_specs_and_leaves_the_rest() -> None:
     taken = ["always[0,100] (x < 0.5) and eventually[0,50] (y > 0.2)",
              "eventually[5,20] (x > 0) or x > 3", "always (abs(x) < 1)", "x < y",
              "next (x > 0)", "always[3,3] (y > x)", "eventually[0,5] always[0,2] (x > 0)",
-             "eventually always (x > 0)", "always[0,4] (x > 0 and next (y > 0))"]
-    left = ["(x > 0) until[0,20] (y > 0.5)", "historically[0,3] (x > 0)",
-            "always[0,3] (x > 0) since (y > 0)"]
+             "eventually always (x > 0)", "always[0,4] (x > 0 and next (y > 0))",
+             "(x > 0) until[0,20] (y > 0.5)"]
+    left = ["historically[0,3] (x > 0)", "always[0,3] (x > 0) since (y > 0)"]  # staged
     assert all(tiled(compiled(t)) for t in taken)
     assert not any(tiled(compiled(t)) for t in left)
     kernel = compiled("always[0,3] (x < 0.125)")

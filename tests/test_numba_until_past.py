@@ -95,30 +95,70 @@ def test_until_and_past_signals_equal_numpy(formula: ast.Node, steps: int, rows:
     same(k_nb.signal(two_axes), k_np.signal(two_axes), "two batch axes")
 
 
-def test_until_and_past_specs_take_the_compiled_loop() -> None:
+def zero_based_until_formulas() -> st.SearchStrategy[ast.Node]:
+    """Formulas over states with until/release over [0, b] or [0, inf) (no reversal), under
+    and over future windows: the plans the tiled loop takes."""
+    zero = st.one_of(st.none(), st.just(ast.Interval(0, math.inf)),
+                     st.builds(lambda w: ast.Interval(0, w), st.integers(0, 12)),
+                     st.builds(lambda w: ast.Interval(0, w), st.integers(20, 70)))
+
+    def extend(f: st.SearchStrategy[ast.Node]) -> st.SearchStrategy[ast.Node]:
+        return st.one_of(st.builds(ast.Until, zero, f, f), st.builds(ast.Release, zero, f, f),
+                         st.builds(ast.Always, intervals, f),
+                         st.builds(ast.Eventually, intervals, f), st.builds(ast.Next, f),
+                         st.builds(ast.Not, f), st.builds(ast.And, f, f))
+
+    head = st.one_of(st.builds(ast.Until, zero, states(), states()),
+                     st.builds(ast.Release, zero, states(), states()))
+    return st.recursive(head, extend, max_leaves=3)
+
+
+@settings(FEW, max_examples=6)
+@given(zero_based_until_formulas(), st.sampled_from([1, 2, 7, 40, 97, 250]),
+       st.sampled_from([1, 3]), st.sampled_from([1, 5, 16, 1000]), st.data())
+def test_tiled_until_equals_numpy(formula: ast.Node, steps: int, rows: int, tile: int,
+                                  data: st.DataObject) -> None:
+    """Until on the tiled loop, across tile boundaries (small tiles) and windows that run
+    past the end, with NaN, +-inf and float32."""
+    k_np, k_nb = stlc.compile(spec(formula)), stlc.compile(spec(formula), "numba")
+    assert isinstance(k_nb._signal, numba_signal.FusedSignal)
+    k_nb._signal.tile = tile
+    batch = np.stack([data.draw(traces(steps)) for _ in range(rows)])
+    for value in data.draw(st.lists(st.sampled_from([math.nan, math.inf, -math.inf]),
+                                    max_size=3)):
+        batch[data.draw(st.integers(0, rows - 1)), data.draw(st.integers(0, steps - 1)),
+              data.draw(st.integers(0, 1))] = value
+    same(k_nb.signal(batch), k_np.signal(batch), "float64")
+    f32 = batch.astype(np.float32)
+    same(k_nb.signal(f32), k_np.signal(f32), "float32")
+    mapping = {n: batch[..., i] for i, n in enumerate(SCHEMA.names)}
+    same(k_nb.signal(mapping), k_np.signal(batch), "mapping")
+
+
+def test_until_and_past_specs_take_the_compiled_loops() -> None:
     def kernel(text: str) -> stlc.Kernel:
         source = "signal x: float\nsignal y: float\nspec s = " + text + "\n"
         return stlc.compile(stlc.check(stlc.parse(source, "<test>")).spec("s"), "numba")
 
-    staged = ["(x > 0) until[0,20] (y > 0.5)", "(x > 0) until (y > 0.5)",
-              "(x > 0) until[3,9] (y > 0.5)", "(x > 0) release[0,5] (y > 0.5)",
-              "(x > 0) release (y > 0.5)", "historically[0,3] (x > 0)", "once (x > y)",
-              "once[2,7] (x > 0)", "always[0,3] (x > 0) since[2,5] (y > 0)",
-              "(x > 0) since (y > 0)", "eventually[0,4] historically[1,2] (x < y)"]
+    tiled = ["(x > 0) until[0,20] (y > 0.5)", "(x > 0) until (y > 0.5)",
+             "(x > 0) release[0,5] (y > 0.5)", "(x > 0) release (y > 0.5)",
+             "always[0,100] (x < 0.5)", "eventually[0,9] ((x > 0) until[0,3] (y > x))"]
+    staged = ["(x > 0) until[3,9] (y > 0.5)", "(x > 0) release[1,5] (y > 0.5)",
+              "historically[0,3] (x > 0)", "once (x > y)", "once[2,7] (x > 0)",
+              "always[0,3] (x > 0) since[2,5] (y > 0)", "(x > 0) since (y > 0)",
+              "eventually[0,4] historically[1,2] (x < y)"]
+    for text in tiled:
+        assert isinstance(kernel(text)._signal, numba_signal.FusedSignal), text
     for text in staged:
-        k = kernel(text)
-        assert isinstance(k._signal, numba_staged.StagedSignal), text
-        assert "UNTIL" in k._signal.source or "rev" not in text
-    # the tiled loop keeps the plans it takes
-    assert isinstance(kernel("always[0,100] (x < 0.5)")._signal, numba_signal.FusedSignal)
-    k = kernel("(x > 0.125) until[0,3] (y > 0)")
-    assert "0.125" not in k._signal.source  # constants travel in `k`, not in the code
+        assert isinstance(kernel(text)._signal, numba_staged.StagedSignal), text
+    for text in ("(x > 0.125) until[0,3] (y > 0)", "(x > 0.125) since[0,3] (y > 0)"):
+        assert "0.125" not in kernel(text)._signal.source  # constants travel in `k`
 
 
 @pytest.mark.parametrize("dtype", [np.float64, np.float32])
 def test_until_kernel_equals_window_until(dtype: type) -> None:
     """Every window length around the block size and the trace length, both kernels."""
-    kernels = numba_staged._until()
+    kernels = numba_signal._untils()
     rng = np.random.default_rng(7)
     ops = NumpyOps()
     for steps in (*range(1, 14), 40, 97):

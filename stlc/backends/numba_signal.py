@@ -5,7 +5,11 @@ pointwise work and windows: bounded or unbounded `always`/`eventually` (`winmin`
 also under a `shift`, as an `[a, b]` interval lowers), `next` and point intervals (a shift:
 a one-step window at an offset), over pointwise work on the trace columns or over other
 windows: the shape of `G[0,100](x < 0.5) and F[0,50](y > 0.2)`, of `eventually always` and of
-every shipped task spec. Not until, not the past operators. Traces `(B, T, S)` or their
+every shipped task spec; and `until` over [0, b] or [0, inf) (`f until[0,b] g`, and
+`release`, which lowers to it under `neg`), as a window of two operands. Not the past
+operators, nor until over [a, b] with a > 0 (they lower to reversals: time runs backwards
+there; `stlc.backends.numba_staged` computes those plans compiled, a row at a time, with
+buffers T long), nor shifts with a finite fill (the same). Traces `(B, T, S)` or their
 columns apart (a mapping's signals, a strided array's columns: `stlc.backends.loop_input`),
 float32 or float64.
 What comes out: the robustness signal `(B, T)`, equal to the numpy backend's.
@@ -30,6 +34,22 @@ NaN: the chains use a plain `<` (one instruction, no NaN check); a tile whose op
 NaN runs the NaN-propagating variant instead, so a NaN spreads to exactly the windows that
 read it, as in numpy. Indices are unsigned where it matters: numba then drops its
 negative-index checks, which otherwise keep LLVM from vectorising.
+
+Until (`_until_kernel`). A step s is the map x -> max(g(s), min(f(s), x)) and the until at t
+is its window's composite applied to -inf (`stlc.backends.window.until`). In van Herk's form:
+in blocks of L = w + 1 steps from 0, each block's prefix composites forward, its suffix
+composites backward, and one composition of the two a step, (F1, G1) then (_, G2) is
+max(G1, min(F1, G2)): O(1) a step whatever L is, two blocks side by side. The composite is
+the same map however it is bracketed (min and max are exact), and a whole window reads what
+numpy's doubling reads: g over [t, t + w], f over [t, t + w - 1]. Windows clipped at the end
+(all of them when w > T - 1) are composed with numpy's padding step (f = +inf, g = -inf), so
+they read f at T - 1 too: the recurrence u(t) = max(g(t), min(f(t), u(t + 1))) from
+u(T) = -inf over the last L - 1 steps. The buffer ends at T exactly where a window it holds
+is clipped, as for min/max. NaN: the plain variant when neither operand holds one in the
+tile, else the NaN-propagating one, where a value is NaN exactly when one it reads is.
+Measured, W3 (`(x > 0) U[0,20] (y > 0.5)`, T = 1e5, `benchmarks/bench_kernels.py --only W3
+--libraries stlc-numba`, 2026-12-23, load 14 on the 2-core box): 258 us, 7.7x the floor
+(33.6 us), against 773 us, 23.9x, when it ran the numpy op table (load 3.9).
 """
 
 from __future__ import annotations
@@ -152,6 +172,117 @@ def _windows() -> dict[str, Any]:
 
 
 # --------------------------------------------------------------------------------------------
+# The until over one pair of buffers: van Herk over the monoid of maps x -> max(g, min(f, x))
+# --------------------------------------------------------------------------------------------
+
+_UNTIL: dict[str, Any] = {}
+
+
+def _until_kernel(pick_min: Any, pick_max: Any) -> Any:
+    """`until(f, g, n, L, out, pg, pad)`: out[t] = the until over [t, t + L - 1], t < n.
+
+    Windows running past n - 1 are clipped there and composed with a padding step, as
+    `stlc.backends.window.until` pads them; `pad` is -inf in the buffers' dtype. `pg` is
+    scratch: each block's running prefix composite's g. Whole blocks run as two lanes side by
+    side (two dependency chains), as `numba_signal._window_kernel` does.
+    """
+    nb = require()
+    U = nb.uint64
+    jit = nb.njit(**JIT)
+    mn = nb.njit(inline="always", **JIT)(pick_min)
+    mx = nb.njit(inline="always", **JIT)(pick_max)
+
+    def prefix(f: Any, g: Any, pg: Any, s: int, e: int) -> None:
+        af = f[s]
+        ag = g[s]
+        pg[s] = ag
+        for i in range(U(s + 1), U(e)):
+            ag = mx(ag, mn(af, g[i]))
+            af = mn(af, f[i])
+            pg[i] = ag
+
+    def suffix(f: Any, g: Any, pg: Any, out: Any, s: int, L: int, whole: int) -> None:
+        # (F1, G1) then (_, G2) is max(G1, min(F1, G2)): the suffix composite from t to the
+        # block's end, then the next block's prefix to the window's last step
+        e = s + L - 1
+        sf = f[e]
+        sg = g[e]
+        if e < whole:
+            out[e] = mx(sg, mn(sf, pg[e + L - 1])) if L > 1 else sg
+        for k in range(1, L):
+            t = e - k
+            sg = mx(g[t], mn(f[t], sg))
+            sf = mn(f[t], sf)
+            if t < whole:  # a window that is one whole block is its suffix
+                out[t] = sg if t == s else mx(sg, mn(sf, pg[t + L - 1]))
+
+    def until(f: Any, g: Any, n: int, L: int, out: Any, pg: Any, pad: Any) -> None:
+        whole = n - L + 1  # steps 0 .. whole - 1 have whole windows
+        one = U(1)
+        if whole > 0:
+            # forward: each block's composite from its start (blocks of L from 0)
+            Q = (n // L) // 2
+            o = U(Q * L)
+            for b in range(Q):
+                i = U(b * L)
+                a0f, a0g, a1f, a1g = f[i], g[i], f[o + i], g[o + i]
+                pg[i] = a0g
+                pg[o + i] = a1g
+                i += one
+                for _ in range(L - 1):
+                    a0g = mx(a0g, mn(a0f, g[i]))
+                    a0f = mn(a0f, f[i])
+                    a1g = mx(a1g, mn(a1f, g[o + i]))
+                    a1f = mn(a1f, f[o + i])
+                    pg[i] = a0g
+                    pg[o + i] = a1g
+                    i += one
+            for s in range(2 * Q * L, n, L):
+                prefix(f, g, pg, s, min(s + L, n))
+            # backward over the blocks whose every step has a whole window, two lanes
+            Q = ((whole - L) // L + 1) // 2 if whole >= L and L > 1 else 0
+            o = U(Q * L)
+            d = U(L - 1)
+            for b in range(Q):
+                e = U(b * L + L - 1)
+                s0f, s0g, s1f, s1g = f[e], g[e], f[o + e], g[o + e]
+                out[e] = mx(s0g, mn(s0f, pg[e + d]))
+                out[o + e] = mx(s1g, mn(s1f, pg[o + e + d]))
+                t = e - one
+                for _ in range(L - 2):
+                    s0g = mx(g[t], mn(f[t], s0g))
+                    s0f = mn(f[t], s0f)
+                    s1g = mx(g[o + t], mn(f[o + t], s1g))
+                    s1f = mn(f[o + t], s1f)
+                    out[t] = mx(s0g, mn(s0f, pg[t + d]))
+                    out[o + t] = mx(s1g, mn(s1f, pg[o + t + d]))
+                    t -= one
+                out[t] = mx(g[t], mn(f[t], s0g))
+                out[o + t] = mx(g[o + t], mn(f[o + t], s1g))
+            for b in range(2 * Q, (whole - 1) // L + 1):
+                suffix(f, g, pg, out, b * L, L, whole)
+        u = pad  # clipped windows: the recurrence from the padding step
+        for k in range(n - max(whole, 0)):
+            t = n - 1 - k
+            u = mx(g[t], mn(f[t], u))
+            out[t] = u
+
+    prefix, suffix = jit(prefix), jit(suffix)  # what `until` calls
+    return jit(until)
+
+
+def _untils() -> dict[str, Any]:
+    """The until kernels: `UNTIL` (plain compares, for operands free of NaN) and `UNTIL_NAN`
+    (NaN-propagating min/max)."""
+    if not _UNTIL:
+        nan_min, nan_max = helpers()["_mn"], helpers()["_mx"]
+        _UNTIL.update(
+            UNTIL=_until_kernel(lambda a, b: a if a < b else b, lambda a, b: a if a > b else b),
+            UNTIL_NAN=_until_kernel(nan_min.py_func, nan_max.py_func))
+    return _UNTIL
+
+
+# --------------------------------------------------------------------------------------------
 # The fused signal loop
 # --------------------------------------------------------------------------------------------
 
@@ -159,12 +290,14 @@ def _windows() -> dict[str, Any]:
 @dataclass(frozen=True, slots=True)
 class Window:  # hashable: equal windows are computed once
     """min (`kind="min"`) or max of the plan value `operand` over [t + offset, t + offset + w]
-    (clipped at T - 1; past T - 1 altogether: the kind's identity, as `shift` fills it)."""
+    (clipped at T - 1; past T - 1 altogether: the kind's identity, as `shift` fills it); or
+    (`kind="until"`, offset 0) the until of `operand` (f) and `second` (g) over [t, t + w]."""
 
     kind: str
     operand: int
     w: float
     offset: int
+    second: int = -1
 
 
 @dataclass(frozen=True, slots=True)
@@ -196,8 +329,8 @@ def signal_source(plan: Plan, n_signals: int, *, by_column: bool = False) -> Sig
     Levels: 0 is pointwise work on the columns (computed where it is read, from the trace
     row); 2 is a window: a `winmin`/`winmax`, or a `shift` (a one-step window at an offset,
     its fill the kind's identity; on a window of that kind, the window moved), of any value
-    here; 1 is pointwise work reading windows. Until, reversal (past operators) and shifts
-    with a finite fill are not taken.
+    here; or an `until` (a window of two operands, f and g, at offset 0); 1 is pointwise work
+    reading windows. Reversal (past operators) and shifts with a finite fill are not taken.
     """
     if plan.at_zero:
         return None
@@ -233,6 +366,9 @@ def signal_source(plan: Plan, n_signals: int, *, by_column: bool = False) -> Sig
         elif ins.kind in ("winmin", "winmax"):
             level[d] = 2
             window_of[d] = Window(ins.kind[3:], ins.args[0], float(ins.params[0]), 0)
+        elif ins.kind == "until":
+            level[d] = 2
+            window_of[d] = Window("until", ins.args[0], float(ins.params[0]), 0, ins.args[1])
         elif (ins.kind == "shift" and isinstance(ins.params[0], int) and ins.params[0] >= 1
               and abs(float(ins.params[1])) == math.inf):
             # x(t + k), `fill` past the end: one step at offset k of the kind whose identity
@@ -251,10 +387,13 @@ def signal_source(plan: Plan, n_signals: int, *, by_column: bool = False) -> Sig
     top = read(result) if level[result] == 2 else f"v{result}"
     # Every window something reads has a slot; so does every window a window's operand reads.
     operand: dict[int, str] = {}
+    second: dict[int, str] = {}  # an until's g
     while len(operand) < len(slot):
         for w, j in list(slot.items()):
             if j not in operand:
                 operand[j] = read(w.operand)
+                if w.kind == "until":
+                    second[j] = read(w.second)
     windows = sorted(slot, key=slot.__getitem__)
 
     def closure(value: str) -> tuple[list[str], list[int]]:
@@ -272,7 +411,9 @@ def signal_source(plan: Plan, n_signals: int, *, by_column: bool = False) -> Sig
         wins = sorted({j for d in need for j in direct[d]})
         return [expr[d] for d in sorted(need)], wins
 
-    reads = [tuple(closure(operand[j])[1]) for j in range(len(windows))]
+    reads = [tuple(sorted({*closure(operand[j])[1],
+                           *(closure(second[j])[1] if j in second else ())}))
+             for j in range(len(windows))]
     root_lines, root_reads = closure(top)
     readers: dict[int, set[int]] = {j: set() for j in range(len(windows))}
     for j, ks in enumerate(reads):
@@ -301,7 +442,8 @@ def signal_source(plan: Plan, n_signals: int, *, by_column: bool = False) -> Sig
         return [f"{pad}w{j} = R{j}[rel]" if j in root_reads else
                 f"{pad}w{j} = R{j}[rel - lo{j}]" for j in wins]
 
-    bufs = "".join(f", P{j}, R{j}" for j in range(len(windows)))
+    bufs = "".join(f", P{j}, R{j}" + (f", Q{j}" if j in second else "")
+                   for j in range(len(windows)))
     shape = "tr[0].shape" if by_column else "tr.shape"
     row = ([f"        x{j} = tr[{j}][b]" for j in range(n_signals)] if by_column
            else ["        flat = tr[b].reshape(-1)"])
@@ -332,20 +474,26 @@ def signal_source(plan: Plan, n_signals: int, *, by_column: bool = False) -> Sig
         statements: list[str] = []
         wins: set[int] = set()
         for j in group:
-            more, used = closure(operand[j])
-            statements += [x for x in more if x not in statements]
-            wins.update(used)
+            for value in (operand[j], *([second[j]] if j in second else [])):
+                more, used = closure(value)
+                statements += [x for x in more if x not in statements]
+                wins.update(used)
         lines += fetch(sorted(wins), pad + "        ")
         statements.sort(key=lambda x: int(x[1:].split()[0]))  # plan order: "v{dest} = ..."
         lines += [f"{pad}        {x}" for x in statements]
         for j in group:
             v = operand[j]
             lines += [f"{pad}        P{j}[u] = {v}", f"{pad}        bad{j} |= {v} != {v}"]
+            if j in second:
+                v = second[j]
+                lines += [f"{pad}        Q{j}[u] = {v}", f"{pad}        bad{j} |= {v} != {v}"]
         for j in group:
-            kind = windows[j].kind.upper()
-            call = f"(P{j}, m{j}, Ls[{j}], R{j}, G)"
-            lines += [f"{pad}    if bad{j}:", f"{pad}        VH_{kind}_NAN{call}",
-                      f"{pad}    else:", f"{pad}        VH_{kind}{call}"]
+            if j in second:
+                name, call = "UNTIL", f"(P{j}, Q{j}, m{j}, Ls[{j}], R{j}, G, NINF)"
+            else:
+                name, call = f"VH_{windows[j].kind.upper()}", f"(P{j}, m{j}, Ls[{j}], R{j}, G)"
+            lines += [f"{pad}    if bad{j}:", f"{pad}        {name}_NAN{call}",
+                      f"{pad}    else:", f"{pad}        {name}{call}"]
         lines += [f"{pad}    for i in range(max(min(cnt, rem - q0), 0), cnt):"]
         lines += [f"{pad}        {fill}" for fill in fills]
         lines += [f"{pad}elif cnt > 0:", f"{pad}    for i in range(cnt):"]
@@ -357,6 +505,15 @@ def signal_source(plan: Plan, n_signals: int, *, by_column: bool = False) -> Sig
     lines.append(f"{pad}    o[us + i] = {top}")
     return SignalLoop("\n".join(lines) + "\n", consts, windows, reads, tuple(root_reads),
                       [depth[j] for j in range(len(windows))])
+
+
+def window_length(window: Window, steps: int) -> int:
+    """Steps in `window`'s windows on a trace of `steps`: w + 1, or for a window over the
+    rest of the trace T (min/max) and T + 1 (until: then every window is clipped and padded,
+    as `stlc.backends.window.until` pads them)."""
+    if window.w <= steps - 1:
+        return int(window.w) + 1
+    return steps + 1 if window.kind == "until" else steps
 
 
 class FusedSignal:
@@ -388,7 +545,7 @@ class FusedSignal:
 
     @staticmethod
     def _compile(nb: Any, source: str) -> Any:
-        namespace: dict[str, Any] = {**helpers(), **_windows(), "U": nb.uint64}
+        namespace: dict[str, Any] = {**helpers(), **_windows(), **_untils(), "U": nb.uint64}
         exec(compile(source, "<stlc fused signal>", "exec"), namespace)
         return nb.njit(**JIT)(namespace["fused_signal"])
 
@@ -414,7 +571,8 @@ class FusedSignal:
                 return stack.pop()
             except IndexError:  # another thread took the last set
                 pass
-        return [np.empty(size, dtype=dtype) for _ in range(1 + 2 * len(self.loop.windows))]
+        count = 1 + sum(3 if w.kind == "until" else 2 for w in self.loop.windows)
+        return [np.empty(size, dtype=dtype) for _ in range(count)]
 
     def _keep(self, dtype: Any, size: int, buffers: list[np.ndarray]) -> None:
         if buffers[0].nbytes > KEEP_BYTES:
@@ -430,7 +588,7 @@ class FusedSignal:
         tr, fn = (got.array, self._fn) if got.array is not None else (
             got.columns, self._by_column)
         steps = got.steps
-        lengths = [steps if w.w >= steps - 1 else int(w.w) + 1 for w in self.loop.windows]
+        lengths = [window_length(w, steps) for w in self.loop.windows]
         lo, ext = self.ranges(lengths, steps)
         reach = max((e + n for e, n in zip(ext, lengths, strict=True)), default=1)
         tile = max(self.tile, 4 * reach)

@@ -1,42 +1,38 @@
 """Whole robustness signals of any spec, one trace row at a time in one compiled loop (`numba`).
 
 What goes in: a whole-signal plan (`stlc.plan.schedule(..., at_zero=False)`) of any IR op:
-pointwise work, `winmin`/`winmax`, `until` (bounded and unbounded; `release` lowers to it
-under `neg`), `shift` with any fill, and `rev` (the past operators `since`, `historically`,
-`once` lower to reversals around future windows). `stlc.backends.numba_signal`'s tiled loop
-takes the plans without until and reversal first; this loop takes the rest. Traces `(B, T, S)`
-or their columns apart (`stlc.backends.loop_input`), float32 or float64.
+pointwise work, `winmin`/`winmax`, `until`, `shift` with any fill, and `rev`: the plans
+`stlc.backends.numba_signal`'s tiled loop does not take (it takes windows and until over
+[0, b] first): the past operators `since`, `historically` and `once` (they lower to
+reversals around future windows), until and release over [a, b] with a > 0 (their lowering
+reverses time for the min of f over [t, t + a - 1]), shifts with finite fills. Traces
+`(B, T, S)` or their columns apart (`stlc.backends.loop_input`), float32 or float64.
 What comes out: the robustness signal `(B, T)`, equal to the numpy backend's.
 
-How. Each temporal instruction is a stage writing one buffer `T` long, reused for every row
-(extra memory: one buffer a stage and four scratch buffers, `T` long each, whatever `B` is;
-not independent of `T` as the tiled loop's is). A stage's operands are computed where it
-reads them, from the trace row and the buffers of earlier stages (pointwise work is never
-written out); the result's pointwise work runs in one last loop writing the output (or the
-last stage writes the output row itself). Windows run van Herk/Gil-Werman
-(`numba_signal._window_kernel`). A bounded until over windows of L = w + 1 steps is the
-monoid of maps x -> max(g, min(f, x)) (`stlc.backends.window.until`) in van Herk's form: in
-blocks of L steps from 0, the composite of each block's prefix (forward) and suffix
-(backward), one composition a step, O(1) a step whatever L is; a window clipped at the end
-of the trace, and every window of an unbounded until, is the recurrence
-u(t) = max(g(t), min(f(t), u(t + 1))) from u(T) = -inf.
+How. Each temporal instruction is a stage writing one buffer `T` long, reused for every row;
+a stage's operands are computed where it reads them, from the trace row and the buffers of
+earlier stages (pointwise work is never written out), and a reversal of pointwise work on
+the row (a past operator's operand) is read where it is needed, at step T - 1 - t, with no
+pass of its own. The result's pointwise work runs in one last loop writing the output, or
+the last stage writes the output row itself. Windows run van Herk/Gil-Werman
+(`numba_signal._window_kernel`) and until van Herk over the monoid of maps
+x -> max(g, min(f, x)) (`numba_signal._until_kernel`), O(1) a step whatever the window;
+reversal and shift are copies. Why these are numpy's values: `stlc.backends.numba_signal`.
 
-Why it is numpy's values: min and max are exact and the composite of the maps is the same
-map however it is bracketed, so any order of composition gives the same value; with min/max
-that propagate NaN, a result is NaN exactly when one of the values it reads is. Each window
-reads what numpy's doubling reads: a whole until window [t, t + w] reads g over it and f over
-[t, t + w - 1] (the prefix composite of the next block reads f up to its last step but one);
-a clipped one is composed with a padding step (f = +inf, g = -inf) in numpy, and so reads f
-at T - 1 too, as the recurrence from u(T) = -inf does. Reversal and shift copy values.
-
-Measured (`runs/K1/`, see the module's commit message and the K1 report for the command):
-W3, `(x > 0) U[0,20] (y > 0.5)` at T = 1e5, see the closing paragraph of
-`stlc.backends.numba_backend`.
+What it costs, and what is left. Extra memory is one buffer a stage and three scratch
+buffers, `T` long each, whatever `B` is (kept between calls up to `KEEP_BYTES` each): not
+independent of `T`, as the tiled loop's is; past windows on the tiled loop need tiles whose
+operands reach back (mirrored ranges), not built. Measured with `runs/K1/bench_past.py`
+(2026-12-23, load 12-14 on the 2-core box, CPU time; floor np.min over the same array) at
+T = 1e5 / 1e6: since[0,20] 11.9x / 7.2x the floor before the reversed operands were read in
+place, historically[0,20] 8.3x / 4.5x, once 5.0x / 3.8x, until[5,20] 21x / 12x (numpy:
+174x / 20x, 5.7x / 3.8x, 12x / 5.2x, 176x / 20x).
 """
 
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 from typing import Any
 
@@ -44,120 +40,13 @@ import numpy as np
 
 from stlc import ir
 from stlc.backends.loop_input import loop_input
-from stlc.backends.numba_signal import KEEP_BYTES, _windows
+from stlc.backends.numba_signal import KEEP_BYTES, Window, _untils, _windows, window_length
 from stlc.backends.numpy_backend import NumpyOps
 from stlc.backends.scalar import JIT, column_index, helpers, require, template
 from stlc.plan import Plan
 
 STAGES = ("winmin", "winmax", "until", "shift", "rev")
 """The instructions that write a buffer; every other one is computed where it is read."""
-
-_UNTIL: dict[str, Any] = {}
-
-
-def _until_kernel(pick_min: Any, pick_max: Any) -> Any:
-    """`until(f, g, n, L, out, pg, pad)`: out[t] = the until over [t, t + L - 1], t < n.
-
-    Windows running past n - 1 are clipped there and composed with a padding step, as
-    `stlc.backends.window.until` pads them; `pad` is -inf in the buffers' dtype. `pg` is
-    scratch: each block's running prefix composite's g. Whole blocks run as two lanes side by
-    side (two dependency chains), as `numba_signal._window_kernel` does.
-    """
-    nb = require()
-    U = nb.uint64
-    jit = nb.njit(**JIT)
-    mn = nb.njit(inline="always", **JIT)(pick_min)
-    mx = nb.njit(inline="always", **JIT)(pick_max)
-
-    def prefix(f: Any, g: Any, pg: Any, s: int, e: int) -> None:
-        af = f[s]
-        ag = g[s]
-        pg[s] = ag
-        for i in range(U(s + 1), U(e)):
-            ag = mx(ag, mn(af, g[i]))
-            af = mn(af, f[i])
-            pg[i] = ag
-
-    def suffix(f: Any, g: Any, pg: Any, out: Any, s: int, L: int, whole: int) -> None:
-        # (F1, G1) then (_, G2) is max(G1, min(F1, G2)): the suffix composite from t to the
-        # block's end, then the next block's prefix to the window's last step
-        e = s + L - 1
-        sf = f[e]
-        sg = g[e]
-        if e < whole:
-            out[e] = mx(sg, mn(sf, pg[e + L - 1])) if L > 1 else sg
-        for k in range(1, L):
-            t = e - k
-            sg = mx(g[t], mn(f[t], sg))
-            sf = mn(f[t], sf)
-            if t < whole:  # a window that is one whole block is its suffix
-                out[t] = sg if t == s else mx(sg, mn(sf, pg[t + L - 1]))
-
-    def until(f: Any, g: Any, n: int, L: int, out: Any, pg: Any, pad: Any) -> None:
-        whole = n - L + 1  # steps 0 .. whole - 1 have whole windows
-        one = U(1)
-        if whole > 0:
-            # forward: each block's composite from its start (blocks of L from 0)
-            Q = (n // L) // 2
-            o = U(Q * L)
-            for b in range(Q):
-                i = U(b * L)
-                a0f, a0g, a1f, a1g = f[i], g[i], f[o + i], g[o + i]
-                pg[i] = a0g
-                pg[o + i] = a1g
-                i += one
-                for _ in range(L - 1):
-                    a0g = mx(a0g, mn(a0f, g[i]))
-                    a0f = mn(a0f, f[i])
-                    a1g = mx(a1g, mn(a1f, g[o + i]))
-                    a1f = mn(a1f, f[o + i])
-                    pg[i] = a0g
-                    pg[o + i] = a1g
-                    i += one
-            for s in range(2 * Q * L, n, L):
-                prefix(f, g, pg, s, min(s + L, n))
-            # backward over the blocks whose every step has a whole window, two lanes
-            Q = ((whole - L) // L + 1) // 2 if whole >= L and L > 1 else 0
-            o = U(Q * L)
-            d = U(L - 1)
-            for b in range(Q):
-                e = U(b * L + L - 1)
-                s0f, s0g, s1f, s1g = f[e], g[e], f[o + e], g[o + e]
-                out[e] = mx(s0g, mn(s0f, pg[e + d]))
-                out[o + e] = mx(s1g, mn(s1f, pg[o + e + d]))
-                t = e - one
-                for _ in range(L - 2):
-                    s0g = mx(g[t], mn(f[t], s0g))
-                    s0f = mn(f[t], s0f)
-                    s1g = mx(g[o + t], mn(f[o + t], s1g))
-                    s1f = mn(f[o + t], s1f)
-                    out[t] = mx(s0g, mn(s0f, pg[t + d]))
-                    out[o + t] = mx(s1g, mn(s1f, pg[o + t + d]))
-                    t -= one
-                out[t] = mx(g[t], mn(f[t], s0g))
-                out[o + t] = mx(g[o + t], mn(f[o + t], s1g))
-            for b in range(2 * Q, (whole - 1) // L + 1):
-                suffix(f, g, pg, out, b * L, L, whole)
-        u = pad  # clipped windows: the recurrence from the padding step
-        for k in range(n - max(whole, 0)):
-            t = n - 1 - k
-            u = mx(g[t], mn(f[t], u))
-            out[t] = u
-
-    prefix, suffix = jit(prefix), jit(suffix)  # what `until` calls
-    return jit(until)
-
-
-def _until() -> dict[str, Any]:
-    """The until kernels: `UNTIL` (plain compares, for operands free of NaN) and `UNTIL_NAN`
-    (NaN-propagating min/max)."""
-    if not _UNTIL:
-        nan_min, nan_max = helpers()["_mn"], helpers()["_mx"]
-        _UNTIL.update(
-            UNTIL=_until_kernel(lambda a, b: a if a < b else b, lambda a, b: a if a > b else b),
-            UNTIL_NAN=_until_kernel(nan_min.py_func, nan_max.py_func))
-    return _UNTIL
-
 
 @dataclass(frozen=True, slots=True)
 class Stage:
@@ -182,6 +71,12 @@ class StagedLoop:
     """The stage whose buffer is the result (it writes the output row), or None."""
 
 
+def mirror(statement: str) -> str:
+    """A pure value's statement at step `rr` instead of `r`, its names suffixed `_f`."""
+    statement = re.sub(r"\bv(\d+)\b", r"v\1_f", statement)
+    return statement.replace("[r]", "[rr]").replace("[r * S", "[rr * S")
+
+
 def staged_source(plan: Plan, n_signals: int, *, by_column: bool = False) -> StagedLoop | None:
     """The row-by-row loop computing the whole-signal `plan`; None where it does not fit (a
     t = 0 plan, a column index out of range, an instruction no whole-signal plan holds).
@@ -199,18 +94,27 @@ def staged_source(plan: Plan, n_signals: int, *, by_column: bool = False) -> Sta
     def name(a: int) -> str:
         return f"s{stage_of[a]}" if a in stage_of else f"v{a}"
 
+    pure: set[int] = set()  # values of the trace row alone: constants, columns, pointwise work
+    flipped: set[int] = set()  # `rev` of a pure value: computed where read, at T - 1 - r
     for ins in plan.instrs:
         d = ins.dest
         if ins.kind == "const":
+            pure.add(d)
             expr[d] = f"v{d} = c{len(consts)}"
             consts.append(float(ins.params[0]))
         elif ins.kind == "signal":
             column = column_index(ins, n_signals)
             if column is None:
                 return None
+            pure.add(d)
             expr[d] = f"v{d} = x{column}[r]" if by_column else f"v{d} = flat[r * S + U({column})]"
         elif ins.kind in ir.POINTWISE:
+            if all(a in pure for a in ins.args):
+                pure.add(d)
             expr[d] = f"v{d} = {template(ins.kind).format(*(name(a) for a in ins.args))}"
+        elif ins.kind == "rev" and ins.args[0] in pure:
+            flipped.add(d)  # a past operator's operand: no pass of its own
+            expr[d] = f"v{d} = v{ins.args[0]}_f"
         elif ins.kind in STAGES:
             params = ins.params
             if ins.kind == "shift":
@@ -230,14 +134,26 @@ def staged_source(plan: Plan, n_signals: int, *, by_column: bool = False) -> Sta
             j = stage_of[value]
             return [f"{pad}s{j} = W{j}[r]"], f"s{j}"
         need: set[int] = set()
+        mirrored: set[int] = set()  # pure values at step rr = T - 1 - r, named v{dest}_f
         stack = [value]
         while stack:
             d = stack.pop()
-            if d not in need and d not in stage_of:
-                need.add(d)
+            if d in need or d in stage_of:
+                continue
+            need.add(d)
+            if d not in flipped:
                 stack.extend(plan.instrs[d].args)
+                continue
+            inner = [plan.instrs[d].args[0]]
+            while inner:
+                e = inner.pop()
+                if e not in mirrored:
+                    mirrored.add(e)
+                    inner.extend(plan.instrs[e].args)
         read = sorted({stage_of[a] for d in need for a in plan.instrs[d].args if a in stage_of})
-        return ([f"{pad}s{j} = W{j}[r]" for j in read]
+        at_rr = [pad + mirror(expr[e]) for e in sorted(mirrored)]
+        return ([f"{pad}rr = TU - U(1) - r"] * bool(mirrored) + at_rr
+                + [f"{pad}s{j} = W{j}[r]" for j in read]
                 + [pad + expr[d] for d in sorted(need)]), f"v{value}"
 
     result = plan.result
@@ -319,26 +235,17 @@ class StagedSignal:
 
     @staticmethod
     def _compile(nb: Any, source: str) -> Any:
-        namespace: dict[str, Any] = {**helpers(), **_windows(), **_until(),
+        namespace: dict[str, Any] = {**helpers(), **_windows(), **_untils(),
                                      "U": nb.uint64}
         exec(compile(source, "<stlc staged signal>", "exec"), namespace)
         return nb.njit(**JIT)(namespace["staged_signal"])
 
     def lengths(self, steps: int) -> list[int]:
-        """Per stage, its window's length in steps: w + 1, or for a window over the rest of
-        the trace T (min/max) and T + 1 (until: every window clipped and padded, as numpy's);
-        0 where the stage is no window."""
-        out = []
-        for stage in self.loop.stages:
-            if stage.kind in ("winmin", "winmax", "until"):
-                w = float(stage.params[0])
-                if w <= steps - 1:
-                    out.append(int(w) + 1)
-                else:
-                    out.append(steps + 1 if stage.kind == "until" else steps)
-            else:
-                out.append(0)
-        return out
+        """Per stage, its window's length in steps (`numba_signal.window_length`); 0 where
+        the stage is no window."""
+        return [window_length(Window("until" if s.kind == "until" else "min", 0,
+                                     float(s.params[0]), 0), steps)
+                if s.kind in ("winmin", "winmax", "until") else 0 for s in self.loop.stages]
 
     def _buffers(self, dtype: Any, steps: int) -> list[np.ndarray]:
         stack = self._spare.get((dtype, steps))
