@@ -22,7 +22,9 @@ from mbrl.extras import require
 
 class FetchReachAdapter(TaskAdapter):
     name = "fetchreach"
-    spec_name = "reach"  # the paper's spec; specs/fetchreach.stl also holds a refined one
+    # the paper's spec; specs/fetchreach.stl also holds `reach_and_stay` (plan it with
+    # --horizon 1: on a finite trace `eventually always` is its last step, docs/results.md)
+    spec_name = "reach"
 
     def _make_env(self) -> Any:
         # gymnasium-robotics registers the Fetch envs on import; mujoco simulates them

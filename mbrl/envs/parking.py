@@ -89,6 +89,8 @@ class ParkingAdapter(TaskAdapter):
     """
 
     name = "parking"
-    spec_name = "park"  # the paper's spec; specs/parking.stl also holds a refined one
+    # the paper's spec; specs/parking.stl also holds refined ones: `park_heading` is
+    # `is_success` itself (plan it with --no-score-current, docs/results.md)
+    spec_name = "park"
     # A goal slot never moves: its velocity entries are always exactly zero.
     not_model_inputs = ("desired_goal[2]", "desired_goal[3]")
