@@ -47,9 +47,11 @@ they read f at T - 1 too: the recurrence u(t) = max(g(t), min(f(t), u(t + 1))) f
 u(T) = -inf over the last L - 1 steps. The buffer ends at T exactly where a window it holds
 is clipped, as for min/max. NaN: the plain variant when neither operand holds one in the
 tile, else the NaN-propagating one, where a value is NaN exactly when one it reads is.
-Measured, W3 (`(x > 0) U[0,20] (y > 0.5)`, T = 1e5, `benchmarks/bench_kernels.py --only W3
---libraries stlc-numba`, 2026-12-23, load 14 on the 2-core box): 258 us, 7.7x the floor
-(33.6 us), against 773 us, 23.9x, when it ran the numpy op table (load 3.9).
+Measured, W3 (`(x > 0) U[0,20] (y > 0.5)`, T = 1e5, `OMP_NUM_THREADS=1 nice -n 10
+.venv/bin/python benchmarks/bench_kernels.py --only W3 --only W2 --libraries stlc-numba`,
+2026-12-23, load 5.6-6.5 on the 2-core box): 300 us, 7.3x the floor (41 us), against
+773 us, 23.9x, when it ran the numpy op table (load 3.9); W2 unchanged (4.1 / 3.6 / 4.2 ms
+at w = 10 / 100 / 1000 against 3.9 / 3.4 / 3.3 ms before, within the load's noise).
 """
 
 from __future__ import annotations

@@ -22,11 +22,14 @@ reversal and shift are copies. Why these are numpy's values: `stlc.backends.numb
 What it costs, and what is left. Extra memory is one buffer a stage and three scratch
 buffers, `T` long each, whatever `B` is (kept between calls up to `KEEP_BYTES` each): not
 independent of `T`, as the tiled loop's is; past windows on the tiled loop need tiles whose
-operands reach back (mirrored ranges), not built. Measured with `runs/K1/bench_past.py`
-(2026-12-23, load 12-14 on the 2-core box, CPU time; floor np.min over the same array) at
-T = 1e5 / 1e6: since[0,20] 11.9x / 7.2x the floor before the reversed operands were read in
-place, historically[0,20] 8.3x / 4.5x, once 5.0x / 3.8x, until[5,20] 21x / 12x (numpy:
-174x / 20x, 5.7x / 3.8x, 12x / 5.2x, 176x / 20x).
+operands reach back (mirrored ranges), not built. Measured with
+`OMP_NUM_THREADS=1 K1_STEPS=1000000 nice -n 10 .venv/bin/python runs/K1/bench_past.py`
+(2026-12-23, load 4.6-6.4 on the 2-core box, CPU time; floor np.min over the same array),
+at T = 1e5 / 1e6, x the floor: since[0,20] 7.7 / 14.7, historically[0,20] 6.0 / 9.5, once
+4.4 / 7.7, until[5,20] 24 / 36 (five stages: each shift and reversal of a stage is a pass;
+reading them in place, as reversed operands are read, is the next step); numpy 186 / 80,
+5.4 / 8.5, 13 / 15, 207 / 62. At 1e6 and beyond the buffers (8 MB each) are fresh every
+call, and their page faults are most of the time (until[5,20]: 37 ns a step at T = 1e7).
 """
 
 from __future__ import annotations
