@@ -22,6 +22,13 @@ mapping of separate arrays, both in float32, a strided view, one trace without a
 so that no form can fall off the compiled path unnoticed. Each form's values are checked
 against the array's.
 
+Cost linear in T (issue 17; `--only scaling`, not part of a plain run): W2 w=100 and W3 at
+T = 1e5, 1e6, 1e7 (B = 1) for the three stlc backends, each cell in a fresh process: ns per
+step, its ratio to the smallest T's, and the peak resident memory beyond input and output.
+
+The W1 backward is timed as a planner runs it (`measure_backward`) and printed for every
+round beside its own forward, W1's forward and a do-nothing `autograd.Function`'s backward.
+
 Run:  nice -n 10 .venv/bin/python benchmarks/bench_kernels.py --rounds 2 --json bench.json
 """
 
@@ -1154,7 +1161,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="print each workload's times to stderr as it finishes")
     parser.add_argument("--only", action="append", metavar="PREFIX",
                         help="run only workloads whose key starts with PREFIX (repeatable), "
-                             "e.g. --only W2")
+                             "e.g. --only W2; --only scaling runs the cost-linear-in-T cells")
     parser.add_argument("--libraries", metavar="A,B",
                         help="comma-separated subset of " + ", ".join(LIBRARIES[1:])
                              + " (the floor always runs)")
