@@ -13,11 +13,13 @@ How. Each temporal instruction is a stage writing one buffer `T` long, reused fo
 a stage's operands are computed where it reads them, from the trace row and the buffers of
 earlier stages (pointwise work is never written out), and a reversal of pointwise work on
 the row (a past operator's operand) is read where it is needed, at step T - 1 - t, with no
-pass of its own. The result's pointwise work runs in one last loop writing the output, or
+pass of its own; a shift or reversal of a stage's buffer is read in place too, at its step.
+The result's pointwise work runs in one last loop writing the output, or
 the last stage writes the output row itself. Windows run van Herk/Gil-Werman
 (`numba_signal._window_kernel`) and until van Herk over the monoid of maps
 x -> max(g, min(f, x)) (`numba_signal._until_kernel`), O(1) a step whatever the window;
-reversal and shift are copies. Why these are numpy's values: `stlc.backends.numba_signal`.
+a reversal or shift of pointwise work is one copying pass. Why these are numpy's values:
+`stlc.backends.numba_signal`.
 
 What it costs, and what is left. Extra memory is one buffer a stage and three scratch
 buffers, `T` long each, whatever `B` is (kept between calls up to `KEEP_BYTES` each): not
@@ -26,10 +28,13 @@ operands reach back (mirrored ranges), not built. Measured with
 `OMP_NUM_THREADS=1 K1_STEPS=1000000 nice -n 10 .venv/bin/python runs/K1/bench_past.py`
 (2026-12-23, load 4.6-6.4 on the 2-core box, CPU time; floor np.min over the same array),
 at T = 1e5 / 1e6, x the floor: since[0,20] 7.7 / 14.7, historically[0,20] 6.0 / 9.5, once
-4.4 / 7.7, until[5,20] 24 / 36 (five stages: each shift and reversal of a stage is a pass;
-reading them in place, as reversed operands are read, is the next step); numpy 186 / 80,
-5.4 / 8.5, 13 / 15, 207 / 62. At 1e6 and beyond the buffers (8 MB each) are fresh every
-call, and their page faults are most of the time (until[5,20]: 37 ns a step at T = 1e7).
+4.4 / 7.7, until[5,20] 24 / 36 (five stages); numpy 186 / 80, 5.4 / 8.5, 13 / 15, 207 / 62.
+Then with shifts and reversals of stages read in place (`runs/K1/bench_past.py`, T = 1e5,
+load 4.9): until[5,20] 15.7x (three stages), since[0,20] 7.1x, historically[0,20] 5.2x.
+At 1e6 and beyond the buffers (8 MB each) are fresh every call, and their page faults are
+most of the time (until[5,20], five stages: 37 ns a step at T = 1e7). (`runs/` is
+git-ignored: the script is quoted in helper K1's report; `benchmarks/bench_kernels.py` has
+no past-operator row.)
 """
 
 from __future__ import annotations
@@ -94,8 +99,10 @@ def staged_source(plan: Plan, n_signals: int, *, by_column: bool = False) -> Sta
     stages: list[Stage] = []
     consts: list[float] = []
 
+    view_of: dict[int, str] = {}  # a shift or reversal of a stage: read in place, `q{dest}`
+
     def name(a: int) -> str:
-        return f"s{stage_of[a]}" if a in stage_of else f"v{a}"
+        return f"s{stage_of[a]}" if a in stage_of else f"q{a}" if a in view_of else f"v{a}"
 
     pure: set[int] = set()  # values of the trace row alone: constants, columns, pointwise work
     flipped: set[int] = set()  # `rev` of a pure value: computed where read, at T - 1 - r
@@ -118,6 +125,13 @@ def staged_source(plan: Plan, n_signals: int, *, by_column: bool = False) -> Sta
         elif ins.kind == "rev" and ins.args[0] in pure:
             flipped.add(d)  # a past operator's operand: no pass of its own
             expr[d] = f"v{d} = v{ins.args[0]}_f"
+        elif ins.kind == "rev" and ins.args[0] in stage_of:
+            view_of[d] = f"q{d} = W{stage_of[ins.args[0]]}[TU - U(1) - r]"
+        elif (ins.kind == "shift" and ins.args[0] in stage_of and isinstance(ins.params[0], int)
+              and ins.params[0] >= 1):
+            view_of[d] = (f"q{d} = W{stage_of[ins.args[0]]}[r + U({ins.params[0]})] "
+                          f"if r + U({ins.params[0]}) < TU else c{len(consts)}")
+            consts.append(float(ins.params[1]))
         elif ins.kind in STAGES:
             params = ins.params
             if ins.kind == "shift":
@@ -136,12 +150,14 @@ def staged_source(plan: Plan, n_signals: int, *, by_column: bool = False) -> Sta
         if value in stage_of:
             j = stage_of[value]
             return [f"{pad}s{j} = W{j}[r]"], f"s{j}"
+        if value in view_of:
+            return [pad + view_of[value]], f"q{value}"
         need: set[int] = set()
         mirrored: set[int] = set()  # pure values at step rr = T - 1 - r, named v{dest}_f
         stack = [value]
         while stack:
             d = stack.pop()
-            if d in need or d in stage_of:
+            if d in need or d in stage_of or d in view_of:
                 continue
             need.add(d)
             if d not in flipped:
@@ -154,9 +170,10 @@ def staged_source(plan: Plan, n_signals: int, *, by_column: bool = False) -> Sta
                     mirrored.add(e)
                     inner.extend(plan.instrs[e].args)
         read = sorted({stage_of[a] for d in need for a in plan.instrs[d].args if a in stage_of})
+        views = sorted({a for d in need for a in plan.instrs[d].args if a in view_of})
         at_rr = [pad + mirror(expr[e]) for e in sorted(mirrored)]
         return ([f"{pad}rr = TU - U(1) - r"] * bool(mirrored) + at_rr
-                + [f"{pad}s{j} = W{j}[r]" for j in read]
+                + [f"{pad}s{j} = W{j}[r]" for j in read] + [pad + view_of[a] for a in views]
                 + [pad + expr[d] for d in sorted(need)]), f"v{value}"
 
     result = plan.result
