@@ -25,16 +25,14 @@ What it costs, and what is left. Extra memory is one buffer a stage and three sc
 buffers, `T` long each, whatever `B` is (kept between calls up to `KEEP_BYTES` each): not
 independent of `T`, as the tiled loop's is; past windows on the tiled loop need tiles whose
 operands reach back (mirrored ranges), not built. Measured with
-`OMP_NUM_THREADS=1 K1_STEPS=1000000 nice -n 10 .venv/bin/python runs/K1/bench_past.py`
+`OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python benchmarks/bench_numba_operators.py --steps 1e5,1e6`
 (2026-12-23, load 4.6-6.4 on the 2-core box, CPU time; floor np.min over the same array),
 at T = 1e5 / 1e6, x the floor: since[0,20] 7.7 / 14.7, historically[0,20] 6.0 / 9.5, once
 4.4 / 7.7, until[5,20] 24 / 36 (five stages); numpy 186 / 80, 5.4 / 8.5, 13 / 15, 207 / 62.
-Then with shifts and reversals of stages read in place (`runs/K1/bench_past.py`, T = 1e5,
-load 4.9): until[5,20] 15.7x (three stages), since[0,20] 7.1x, historically[0,20] 5.2x.
+Then with shifts and reversals of stages read in place (the same script, T = 1e5, load 4.9):
+until[5,20] 15.7x (three stages), since[0,20] 7.1x, historically[0,20] 5.2x.
 At 1e6 and beyond the buffers (8 MB each) are fresh every call, and their page faults are
-most of the time (until[5,20], five stages: 37 ns a step at T = 1e7). (`runs/` is
-git-ignored: the script is quoted in helper K1's report; `benchmarks/bench_kernels.py` has
-no past-operator row.)
+most of the time (until[5,20], five stages: 37 ns a step at T = 1e7).
 """
 
 from __future__ import annotations
