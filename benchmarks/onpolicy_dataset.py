@@ -14,12 +14,14 @@ usage: python benchmarks/onpolicy_dataset.py BASE.npz OUT.npz EVAL_DIR... [--rep
 from __future__ import annotations
 
 import argparse
+import sys
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
-from mbrl.data import Dataset, load_dataset, save_dataset
+from mbrl.data import Dataset, DatasetError, load_dataset, save_dataset
+from stlc.files import OutputError
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -30,28 +32,36 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--repeat", type=int, default=1,
                         help="copies of each closed-loop episode (default 1)")
     args = parser.parse_args(argv)
-    base = load_dataset(args.base)
+    try:
+        return extend(args.base, args.out, args.runs, args.repeat)
+    except (DatasetError, OutputError, OSError, KeyError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+
+
+def extend(base_path: Path, out: Path, runs: Sequence[Path], repeat: int) -> int:
+    base = load_dataset(base_path)
     parts = [(base.states, base.actions, base.next_states, base.episode)]
     episode = base.n_episodes
     added = 0
-    for folder in args.runs:
+    for folder in runs:
         with np.load(folder / "trajectories.npz") as archive:
             names = sorted(k for k in archive.files if k.endswith("_states"))
             for name in names:
                 states = archive[name].astype(base.states.dtype)
                 actions = archive[name.replace("_states", "_actions")].astype(base.actions.dtype)
-                for _ in range(args.repeat):
+                for _ in range(repeat):
                     ids = np.full(len(actions), episode, dtype=base.episode.dtype)
                     parts.append((states[:-1], actions, states[1:], ids))
                     episode += 1
                     added += len(actions)
     merged = Dataset(*(np.concatenate(column) for column in zip(*parts, strict=True)),
                      metadata={**base.metadata, "on_policy_transitions": added,
-                               "on_policy_runs": [str(f) for f in args.runs],
-                               "on_policy_repeat": args.repeat,
+                               "on_policy_runs": [str(f) for f in runs],
+                               "on_policy_repeat": repeat,
                                "transitions": len(base) + added})
-    save_dataset(merged, args.out)
-    print(f"{args.out}: {len(base)} random + {added} closed-loop transitions "
+    save_dataset(merged, out)
+    print(f"{out}: {len(base)} random + {added} closed-loop transitions "
           f"({episode - base.n_episodes} episodes added)")
     return 0
 
