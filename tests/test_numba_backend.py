@@ -134,8 +134,8 @@ def test_tiled_signal_keeps_small_tile_buffers_only(monkeypatch: pytest.MonkeyPa
     for _ in range(3):  # one buffer set, taken and given back each call
         same(bounded.signal(trace), stlc.compile(program.spec("a")).signal(trace))
         same(unbounded.signal(trace), stlc.compile(program.spec("b")).signal(trace))
-    assert [len(v) for v in bounded._signal._spare.values()] == [1]
-    assert not unbounded._signal._spare  # T long (200 steps > 64): freed after each call
+    assert [len(v) for v in bounded._signal._pool._spare.values()] == [1]
+    assert not unbounded._signal._pool._spare  # T long (200 steps > 64): freed after each call
 
 
 def test_shipped_specs_take_the_fused_loops() -> None:

@@ -518,6 +518,32 @@ def window_length(window: Window, steps: int) -> int:
     return steps + 1 if window.kind == "until" else steps
 
 
+class BufferPool:
+    """Sets of scratch arrays of one length, kept between a loop's calls: fresh pages cost
+    more than the computation (module docstring). A set is taken by one call at a time (a
+    thread that finds the stack empty allocates its own); sets over `KEEP_BYTES` an array are
+    not kept, and a fifth (dtype, length) drops the sizes kept so far."""
+
+    def __init__(self) -> None:
+        self._spare: dict[tuple[Any, int], list[list[np.ndarray]]] = {}
+
+    def take(self, dtype: Any, size: int, count: int) -> list[np.ndarray]:
+        stack = self._spare.get((dtype, size))
+        if stack:
+            try:
+                return stack.pop()
+            except IndexError:  # another thread took the last set
+                pass
+        return [np.empty(size, dtype=dtype) for _ in range(count)]
+
+    def keep(self, dtype: Any, size: int, buffers: list[np.ndarray]) -> None:
+        if buffers[0].nbytes > KEEP_BYTES:
+            return  # e.g. an unbounded window's single tile, T long: not held between calls
+        if (dtype, size) not in self._spare and len(self._spare) >= 4:
+            self._spare.clear()  # a new trace length: drop the old sizes' sets
+        self._spare.setdefault((dtype, size), []).append(buffers)
+
+
 class FusedSignal:
     """The fused whole-signal kernel of a plan, compiled for both layouts of
     `stlc.backends.loop_input` (the whole C-ordered trace; the plan's columns apart, for
@@ -543,7 +569,7 @@ class FusedSignal:
         self._generic = generic
         self._asarray = NumpyOps().asarray  # the generic kernel's conversion, exactly
         self.tile = tile  # steps per tile (tests set it small)
-        self._spare: dict[tuple[Any, int], list[list[np.ndarray]]] = {}
+        self._pool = BufferPool()
 
     @staticmethod
     def _compile(nb: Any, source: str) -> Any:
@@ -566,23 +592,6 @@ class FusedSignal:
                 ext[k] = min(max(ext[k], ext[j] + w.offset + lengths[j] - 1), steps)
         return lo, ext
 
-    def _buffers(self, dtype: Any, size: int) -> list[np.ndarray]:
-        stack = self._spare.get((dtype, size))
-        if stack:
-            try:
-                return stack.pop()
-            except IndexError:  # another thread took the last set
-                pass
-        count = 1 + sum(3 if w.kind == "until" else 2 for w in self.loop.windows)
-        return [np.empty(size, dtype=dtype) for _ in range(count)]
-
-    def _keep(self, dtype: Any, size: int, buffers: list[np.ndarray]) -> None:
-        if buffers[0].nbytes > KEEP_BYTES:
-            return  # an unbounded window's single tile is T long: not held between calls
-        if (dtype, size) not in self._spare and len(self._spare) >= 4:
-            self._spare.clear()  # a new trace length: drop the old sizes' sets
-        self._spare.setdefault((dtype, size), []).append(buffers)
-
     def __call__(self, trace: Any) -> Any:
         got = loop_input(trace, self._asarray, self._s, self._reads)
         if got is None or (got.array is None and self._by_column is None):
@@ -596,13 +605,14 @@ class FusedSignal:
         tile = max(self.tile, 4 * reach)
         tile = steps if tile >= steps else tile
         size = min(tile + reach, steps)  # a tile and its windows' reach, never past T
-        buffers = self._buffers(got.dtype, size)
+        count = 1 + sum(3 if w.kind == "until" else 2 for w in self.loop.windows)
+        buffers = self._pool.take(got.dtype, size, count)
         out = np.empty((got.rows, steps), dtype=got.dtype)
         try:
             fn(tr, self._k[got.dtype], out, np.array(lengths, dtype=np.int64),
                np.array(lo, dtype=np.int64), np.array(ext, dtype=np.int64), tile, *buffers)
         finally:
-            self._keep(got.dtype, size, buffers)
+            self._pool.keep(got.dtype, size, buffers)
         return out.reshape(*got.lead, steps)
 
 

@@ -46,7 +46,13 @@ import numpy as np
 
 from stlc import ir
 from stlc.backends.loop_input import loop_input
-from stlc.backends.numba_signal import KEEP_BYTES, Window, _untils, _windows, window_length
+from stlc.backends.numba_signal import (
+    BufferPool,
+    Window,
+    _untils,
+    _windows,
+    window_length,
+)
 from stlc.backends.numpy_backend import NumpyOps
 from stlc.backends.scalar import JIT, column_index, helpers, require, template
 from stlc.plan import Plan
@@ -249,7 +255,7 @@ class StagedSignal:
         self._reads = reads
         self._generic = generic
         self._asarray = NumpyOps().asarray  # the generic kernel's conversion, exactly
-        self._spare: dict[tuple[Any, int], list[list[np.ndarray]]] = {}
+        self._pool = BufferPool()
 
     @staticmethod
     def _compile(nb: Any, source: str) -> Any:
@@ -265,22 +271,6 @@ class StagedSignal:
                                      float(s.params[0]), 0), steps)
                 if s.kind in ("winmin", "winmax", "until") else 0 for s in self.loop.stages]
 
-    def _buffers(self, dtype: Any, steps: int) -> list[np.ndarray]:
-        stack = self._spare.get((dtype, steps))
-        if stack:
-            try:
-                return stack.pop()
-            except IndexError:  # another thread took the last set
-                pass
-        return [np.empty(steps, dtype=dtype) for _ in range(3 + len(self.loop.stages))]
-
-    def _keep(self, dtype: Any, steps: int, buffers: list[np.ndarray]) -> None:
-        if buffers[0].nbytes > KEEP_BYTES:
-            return
-        if (dtype, steps) not in self._spare and len(self._spare) >= 4:
-            self._spare.clear()  # a new trace length: drop the old sizes' sets
-        self._spare.setdefault((dtype, steps), []).append(buffers)
-
     def __call__(self, trace: Any) -> Any:
         got = loop_input(trace, self._asarray, self._s, self._reads)
         if got is None or (got.array is None and self._by_column is None):
@@ -288,13 +278,13 @@ class StagedSignal:
         tr, fn = (got.array, self._fn) if got.array is not None else (
             got.columns, self._by_column)
         steps = got.steps
-        buffers = self._buffers(got.dtype, steps)
+        buffers = self._pool.take(got.dtype, steps, 3 + len(self.loop.stages))
         out = np.empty((got.rows, steps), dtype=got.dtype)
         try:
             fn(tr, self._k[got.dtype], out, np.array(self.lengths(steps), dtype=np.int64),
                *buffers)
         finally:
-            self._keep(got.dtype, steps, buffers)
+            self._pool.keep(got.dtype, steps, buffers)
         return out.reshape(*got.lead, steps)
 
 
