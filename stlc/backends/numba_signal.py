@@ -544,38 +544,62 @@ class BufferPool:
         self._spare.setdefault((dtype, size), []).append(buffers)
 
 
-class FusedSignal:
-    """The fused whole-signal kernel of a plan, compiled for both layouts of
-    `stlc.backends.loop_input` (the whole C-ordered trace; the plan's columns apart, for
-    mappings and strided arrays: `by_column`, the same loop over the remapped plan), with
-    the numpy kernel for whatever neither takes (mixed dtypes, inputs the generic path
-    should diagnose)."""
+class CompiledSignal:
+    """A whole-signal loop compiled for both layouts of `stlc.backends.loop_input` (the whole
+    C-ordered trace; the plan's columns apart, for mappings and strided arrays: `by_column`,
+    the same loop over the remapped plan), with the numpy kernel for whatever neither takes
+    (mixed dtypes, inputs the generic path should diagnose). The tiled `FusedSignal` and the
+    staged `stlc.backends.numba_staged.StagedSignal` differ in their loop and its buffers."""
 
-    def __init__(self, loop: SignalLoop, n_signals: int, generic: Any, *,
-                 tile: int = TILE, by_column: SignalLoop | None = None,
+    ENTRY = ""
+    """the generated function's name in the loop's source"""
+
+    def __init__(self, loop: Any, n_signals: int, generic: Any, *, by_column: Any = None,
                  reads: tuple[tuple[int, str], ...] = ()) -> None:
         nb = require()
         self.loop = loop
-        self.source = loop.source
+        self.source: str = loop.source
         self.by_column_source = None if by_column is None else by_column.source
         self._fn = self._compile(nb, loop.source)
         self._by_column: Any = None if by_column is None else self._compile(nb, by_column.source)
         self._k = {dt: np.array([math.inf, -math.inf, math.nan, *loop.consts], dtype=dt)
                    for dt in (np.float32, np.float64)}
-        # users before the windows they read, for the ranges each window is needed over
-        self._outer_first = sorted(range(len(loop.windows)), key=lambda j: -loop.depth[j])
         self._s = n_signals
         self._reads = reads
         self._generic = generic
         self._asarray = NumpyOps().asarray  # the generic kernel's conversion, exactly
-        self.tile = tile  # steps per tile (tests set it small)
         self._pool = BufferPool()
 
-    @staticmethod
-    def _compile(nb: Any, source: str) -> Any:
+    @classmethod
+    def _compile(cls, nb: Any, source: str) -> Any:
         namespace: dict[str, Any] = {**helpers(), **_windows(), **_untils(), "U": nb.uint64}
-        exec(compile(source, "<stlc fused signal>", "exec"), namespace)
-        return nb.njit(**JIT)(namespace["fused_signal"])
+        exec(compile(source, f"<stlc {cls.ENTRY}>", "exec"), namespace)
+        return nb.njit(**JIT)(namespace[cls.ENTRY])
+
+    def _layout(self, trace: Any) -> tuple[Any, Any, Any] | None:
+        """(the `loop_input` view, what the loop reads, the loop built for it), or None where
+        the numpy kernel takes the trace."""
+        got = loop_input(trace, self._asarray, self._s, self._reads)
+        if got is None or (got.array is None and self._by_column is None):
+            return None
+        if got.array is not None:
+            return got, got.array, self._fn
+        return got, got.columns, self._by_column
+
+
+class FusedSignal(CompiledSignal):
+    """The fused whole-signal kernel of a plan: tile by tile (module docstring)."""
+
+    ENTRY = "fused_signal"
+
+    def __init__(self, loop: SignalLoop, n_signals: int, generic: Any, *,
+                 tile: int = TILE, by_column: SignalLoop | None = None,
+                 reads: tuple[tuple[int, str], ...] = ()) -> None:
+        super().__init__(loop, n_signals, generic, by_column=by_column, reads=reads)
+        self.loop: SignalLoop = loop
+        # users before the windows they read, for the ranges each window is needed over
+        self._outer_first = sorted(range(len(loop.windows)), key=lambda j: -loop.depth[j])
+        self.tile = tile  # steps per tile (tests set it small)
 
     def ranges(self, lengths: list[int], steps: int) -> tuple[list[int], list[int]]:
         """Per window, the tile steps it is needed over, [LO, n + EXT) from the tile's start:
@@ -593,11 +617,10 @@ class FusedSignal:
         return lo, ext
 
     def __call__(self, trace: Any) -> Any:
-        got = loop_input(trace, self._asarray, self._s, self._reads)
-        if got is None or (got.array is None and self._by_column is None):
+        laid = self._layout(trace)
+        if laid is None:
             return self._generic(trace)
-        tr, fn = (got.array, self._fn) if got.array is not None else (
-            got.columns, self._by_column)
+        got, tr, fn = laid
         steps = got.steps
         lengths = [window_length(w, steps) for w in self.loop.windows]
         lo, ext = self.ranges(lengths, steps)
@@ -616,4 +639,5 @@ class FusedSignal:
         return out.reshape(*got.lead, steps)
 
 
-__all__ = ["KEEP_BYTES", "TILE", "FusedSignal", "SignalLoop", "Window", "signal_source"]
+__all__ = ["KEEP_BYTES", "TILE", "CompiledSignal", "FusedSignal", "SignalLoop", "Window",
+           "signal_source"]

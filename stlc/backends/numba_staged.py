@@ -37,7 +37,6 @@ most of the time (until[5,20], five stages: 37 ns a step at T = 1e7).
 
 from __future__ import annotations
 
-import math
 import re
 from dataclasses import dataclass
 from typing import Any
@@ -45,16 +44,12 @@ from typing import Any
 import numpy as np
 
 from stlc import ir
-from stlc.backends.loop_input import loop_input
 from stlc.backends.numba_signal import (
-    BufferPool,
+    CompiledSignal,
     Window,
-    _untils,
-    _windows,
     window_length,
 )
-from stlc.backends.numpy_backend import NumpyOps
-from stlc.backends.scalar import JIT, column_index, helpers, require, template
+from stlc.backends.scalar import column_index, template
 from stlc.plan import Plan
 
 STAGES = ("winmin", "winmax", "until", "shift", "rev")
@@ -233,36 +228,17 @@ def staged_source(plan: Plan, n_signals: int, *, by_column: bool = False) -> Sta
     return StagedLoop("\n".join(lines) + "\n", consts, stages, result_stage)
 
 
-class StagedSignal:
-    """The staged whole-signal kernel of a plan, compiled for both layouts of
-    `stlc.backends.loop_input` (the whole C-ordered trace; the plan's columns apart, for
-    mappings and strided arrays: `by_column`, the same loop over the remapped plan), with
-    the numpy kernel for whatever neither takes (mixed dtypes, inputs the generic path
-    should diagnose)."""
+class StagedSignal(CompiledSignal):
+    """The staged whole-signal kernel of a plan: a row at a time, a stage at a time (module
+    docstring)."""
+
+    ENTRY = "staged_signal"
 
     def __init__(self, loop: StagedLoop, n_signals: int, generic: Any, *,
                  by_column: StagedLoop | None = None,
                  reads: tuple[tuple[int, str], ...] = ()) -> None:
-        nb = require()
-        self.loop = loop
-        self.source = loop.source
-        self.by_column_source = None if by_column is None else by_column.source
-        self._fn = self._compile(nb, loop.source)
-        self._by_column: Any = None if by_column is None else self._compile(nb, by_column.source)
-        self._k = {dt: np.array([math.inf, -math.inf, math.nan, *loop.consts], dtype=dt)
-                   for dt in (np.float32, np.float64)}
-        self._s = n_signals
-        self._reads = reads
-        self._generic = generic
-        self._asarray = NumpyOps().asarray  # the generic kernel's conversion, exactly
-        self._pool = BufferPool()
-
-    @staticmethod
-    def _compile(nb: Any, source: str) -> Any:
-        namespace: dict[str, Any] = {**helpers(), **_windows(), **_untils(),
-                                     "U": nb.uint64}
-        exec(compile(source, "<stlc staged signal>", "exec"), namespace)
-        return nb.njit(**JIT)(namespace["staged_signal"])
+        super().__init__(loop, n_signals, generic, by_column=by_column, reads=reads)
+        self.loop: StagedLoop = loop
 
     def lengths(self, steps: int) -> list[int]:
         """Per stage, its window's length in steps (`numba_signal.window_length`); 0 where
@@ -272,11 +248,10 @@ class StagedSignal:
                 if s.kind in ("winmin", "winmax", "until") else 0 for s in self.loop.stages]
 
     def __call__(self, trace: Any) -> Any:
-        got = loop_input(trace, self._asarray, self._s, self._reads)
-        if got is None or (got.array is None and self._by_column is None):
+        laid = self._layout(trace)
+        if laid is None:
             return self._generic(trace)
-        tr, fn = (got.array, self._fn) if got.array is not None else (
-            got.columns, self._by_column)
+        got, tr, fn = laid
         steps = got.steps
         buffers = self._pool.take(got.dtype, steps, 3 + len(self.loop.stages))
         out = np.empty((got.rows, steps), dtype=got.dtype)
