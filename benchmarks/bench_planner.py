@@ -68,6 +68,8 @@ from typing import Any
 import numpy as np
 import torch
 
+from mbrl.floor import CLOCKS, model_flops, sgemm_shape, sgemm_step
+
 ROOT = Path(__file__).resolve().parents[1]
 Step = Callable[[np.ndarray], Any]
 
@@ -115,37 +117,6 @@ def build_task(model_path: str | None, hidden: tuple[int, ...]) -> Task:
         return out
 
     return Task(model, dynamics, adapter.model_action, objective, described)
-
-
-def model_flops(model: Any, samples: int, H: int, iterations: int) -> int:
-    """The matrix work of one control step: 2 x in x out per layer, sample, step, generation."""
-    per_row = sum(2 * m.in_features * m.out_features for m in model.net
-                  if isinstance(m, torch.nn.Linear))
-    return int(per_row * samples * H * iterations)
-
-
-def sgemm_shape(model: Any, samples: int) -> tuple[int, int, int]:
-    """(M, K, N) of the rollout's matmul that sets the rate: the widest hidden-to-hidden layer
-    (the first layer if there is none), `samples` rows."""
-    layers = [m for m in model.net if isinstance(m, torch.nn.Linear)]
-    inner = layers[1:-1] or layers[:1]
-    widest = max(inner, key=lambda m: m.in_features * m.out_features)
-    return samples, widest.in_features, widest.out_features
-
-
-def sgemm_step(shape: tuple[int, int, int], calls: int) -> Step:
-    """One control step's worth (`calls` = H x iterations) of the rate-setting matmul."""
-    M, K, N = shape
-    generator = torch.Generator().manual_seed(0)
-    a = torch.rand(M, K, generator=generator)
-    b = torch.rand(K, N, generator=generator)
-    out = torch.empty(M, N)
-
-    def step(_: np.ndarray) -> None:
-        for _ in range(calls):
-            torch.mm(a, b, out=out)
-
-    return step
 
 
 def free_dynamics(states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
@@ -478,7 +449,6 @@ def print_fixed_seed(result: dict[str, Any]) -> None:
                  "max abs Δ action", "mean best robustness, before", "now"), rows)
 
 
-CLOCKS: dict[str, Callable[[], float]] = {"wall": time.perf_counter, "cpu": time.process_time}
 
 
 FLOOR_OP = "hidden layer: mm (the floor's op)"
