@@ -20,7 +20,7 @@ from hypothesis import strategies as st
 
 import stlc
 from stlc import ast
-from stlc.backends import numba_signal, numba_staged, window
+from stlc.backends import numba_signal, numba_staged, numba_windows, window
 from stlc.backends.numpy_backend import NumpyOps
 from stlc.program import Spec
 
@@ -158,7 +158,7 @@ def test_until_and_past_specs_take_the_compiled_loops() -> None:
 @pytest.mark.parametrize("dtype", [np.float64, np.float32])
 def test_until_kernel_equals_window_until(dtype: type) -> None:
     """Every window length around the block size and the trace length, both kernels."""
-    kernels = numba_signal._untils()
+    kernels = numba_windows.untils()
     rng = np.random.default_rng(7)
     ops = NumpyOps()
     for steps in (*range(1, 14), 40, 97):

@@ -16,8 +16,8 @@ the row (a past operator's operand) is read where it is needed, at step T - 1 - 
 pass of its own; a shift or reversal of a stage's buffer is read in place too, at its step.
 The result's pointwise work runs in one last loop writing the output, or
 the last stage writes the output row itself. Windows run van Herk/Gil-Werman
-(`numba_signal._window_kernel`) and until van Herk over the monoid of maps
-x -> max(g, min(f, x)) (`numba_signal._until_kernel`), O(1) a step whatever the window;
+(`numba_windows._window_kernel`) and until van Herk over the monoid of maps
+x -> max(g, min(f, x)) (`numba_windows._until_kernel`), O(1) a step whatever the window;
 a reversal or shift of pointwise work is one copying pass. Why these are numpy's values:
 `stlc.backends.numba_signal`.
 
