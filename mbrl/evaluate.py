@@ -3,7 +3,8 @@
 What goes in: a task adapter, a trained `DynamicsModel` checkpoint, a `PlanConfig` and an
 `EvalConfig` (episode k is reset with `eval_seed + k` and plans with seed `plan_seed + k`).
 What comes out: one `EpisodeResult` per episode (executed states, vanilla reward, the numpy
-kernel's robustness of the executed trajectory at t = 0, the env's own success, wall time).
+kernel's robustness of the executed trajectory at t = 0, the env's own success, wall time and
+CPU time).
 Their report (the summary, `results.json`, the markdown beside the paper's Table I row,
 `trajectories.npz`) is `mbrl.report`'s.
 
@@ -61,6 +62,9 @@ class EpisodeResult:
     """(T + 1, S) executed states, the initial one first"""
     actions: np.ndarray = field(repr=False)
     """(T, A) executed planner actions"""
+    cpu_seconds: float = 0.0
+    """the CPU time of the process that ran the episode (`time.process_time`): with one torch
+    thread, the time on one core, which a loaded box does not inflate as it does `seconds`"""
 
     @property
     def satisfied(self) -> bool:
@@ -70,7 +74,9 @@ class EpisodeResult:
         return {"seed": self.seed, "steps": self.steps, "reward": self.reward,
                 "robustness": self.robustness, "satisfied": self.satisfied,
                 "success": self.success, "seconds": round(self.seconds, 3),
-                "seconds_per_step": round(self.seconds / max(self.steps, 1), 4)}
+                "seconds_per_step": round(self.seconds / max(self.steps, 1), 4),
+                "cpu_seconds": round(self.cpu_seconds, 3),
+                "cpu_seconds_per_step": round(self.cpu_seconds / max(self.steps, 1), 5)}
 
 
 def split_spec(spec: str) -> tuple[str | None, str]:
@@ -175,7 +181,7 @@ def run_episode(adapter: TaskAdapter, planner: Planner, kernel: Kernel, seed: in
                 on_step: Callable[[], None] | None = None) -> EpisodeResult:
     """One closed-loop episode from `env.reset(seed=seed)` until the env ends it."""
     env = adapter.make_env(seed)
-    started = time.perf_counter()
+    started, cpu_started = time.perf_counter(), time.process_time()
     try:
         obs, info = env.reset(seed=seed)
         planner.reset()
@@ -195,11 +201,12 @@ def run_episode(adapter: TaskAdapter, planner: Planner, kernel: Kernel, seed: in
                 break
     finally:
         env.close()
-    seconds = time.perf_counter() - started
+    seconds, cpu_seconds = time.perf_counter() - started, time.process_time() - cpu_started
     trajectory = np.stack(states)
     rho = float(kernel(adapter.signals(trajectory.astype(np.float64))))
     return EpisodeResult(seed, len(actions), reward, rho, adapter.success(info, trajectory),
-                         seconds, trajectory, np.stack(actions).reshape(len(actions), -1))
+                         seconds, trajectory, np.stack(actions).reshape(len(actions), -1),
+                         cpu_seconds)
 
 
 @dataclass(frozen=True)

@@ -62,6 +62,9 @@ def summarise_rows(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "success": sum(bool(s) for s in successes) if successes else None,
         "seconds_per_episode_mean": seconds[0], "seconds_per_episode_std": seconds[1],
         "seconds_per_step": sum(r["seconds"] for r in rows) / max(steps, 1),
+        # None where an episode has no CPU time (a results.json written before it was recorded)
+        "cpu_seconds_per_step": None if any("cpu_seconds" not in r for r in rows)
+        else sum(r["cpu_seconds"] for r in rows) / max(steps, 1),
     }
 
 

@@ -295,7 +295,40 @@ def run_one(run: Run, run_dir: Path, todo: Sequence[str], *, progress: bool,
     row = summary_row(run, report, {s: record[s]["seconds"] for s in STAGES}, run_dir)
     if run.task in BOUND_TASKS:
         row["bound"] = bound_summary(run, report, io)
+    row["floor"] = step_floor(run, outputs["train"], report)
     return row
+
+
+def step_floor(run: Run, checkpoint: Path, report: dict[str, Any]) -> dict[str, Any] | None:
+    """A control step's CPU time against its FLOP floor (`mbrl.floor.floor_ms`, measured now,
+    in this process on one torch thread with the CPU clock), or None where the model has no
+    `nn.Linear` network or the episodes have no CPU time (a `results.json` from before it was
+    recorded).
+
+    The step time is the episodes' CPU seconds over their steps (`EpisodeResult.cpu_seconds`:
+    each in the process that ran it, on one thread), so it is the same clock as the floor and
+    a loaded box inflates neither much. It covers the whole step (planner, model, env), the
+    floor only the rollouts' matrix work."""
+    import torch
+
+    from mbrl.floor import floor_ms
+    from mbrl.model import load_checkpoint
+
+    cpu_per_step = report["summary"].get("cpu_seconds_per_step")
+    if cpu_per_step is None:
+        return None
+    model, _ = load_checkpoint(checkpoint)
+    plan = run.config.plan
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        floor = floor_ms(model, plan.samples, plan.horizon, plan.iterations, clock="cpu")
+    except (AttributeError, ValueError):  # no `net` of nn.Linear layers: no floor
+        return None
+    finally:
+        torch.set_num_threads(threads)
+    ms = 1e3 * float(cpu_per_step)
+    return {"ms_per_step": ms, **floor, "ratio": ms / floor["floor_ms"]}
 
 
 def bound_summary(run: Run, report: dict[str, Any], io: IO[str]) -> dict[str, Any] | None:
@@ -365,7 +398,15 @@ def _ray_episode(job: EpisodeJob) -> EpisodeResult:
 
 
 # -- the outputs ---------------------------------------------------------------------------------
-HEADINGS = ("task", "run", *RESULT_HEADINGS, "ρ / bound", "crash rate", "wall time [s]")
+HEADINGS = ("task", "run", *RESULT_HEADINGS, "ρ / bound", "ms / step", "/ floor", "crash rate",
+            "wall time [s]")
+
+
+def _floor_cells(row: dict[str, Any]) -> list[str]:
+    f = row.get("floor")
+    if not f:
+        return ["–", "–"]
+    return [f"{f['ms_per_step']:.0f}", f"{f['ratio']:.2f}"]
 
 
 def _bound_cell(row: dict[str, Any]) -> str:
@@ -416,17 +457,21 @@ def markdown(rows: Sequence[dict[str, Any]], command: str, date: str) -> str:
              "trajectories. ρ > 0 counts episodes whose executed trajectory satisfies the spec; "
              "success is the env's own (ACC: no crash); ρ / bound (CartPole) is the mean over "
              "the satisfiable starts of ρ over the start's proven upper bound (per seed "
-             "below the table); wall time covers collect, train and evaluate.", "",
+             "below the table); ms / step is a control step's CPU time (one thread, the "
+             "episodes' mean), / floor its ratio to the FLOP floor measured in the same run "
+             "(`mbrl.floor`: the model's FLOPs a step over the measured single-thread sgemm "
+             "rate; rows whose model has `nn.Linear` layers); wall time covers collect, train "
+             "and evaluate.", "",
              table_row(HEADINGS), "|" + "---|" * len(HEADINGS)]
     tasks = list(dict.fromkeys(r["task"] for r in rows))
     for task in tasks:
         for r in (r for r in rows if r["task"] == task):
             crash = "–" if r["crash_rate"] is None else f"{r['crash_rate']:.0%}"
             lines.append(table_row([task, r["label"], *result_cells(r, r), _bound_cell(r),
-                                    crash, f"{r['seconds']['total']:.0f}"]))
+                                    *_floor_cells(r), crash, f"{r['seconds']['total']:.0f}"]))
         paper = paper_cells(task)
         if paper is not None:
-            lines.append(table_row([task, PAPER_LABEL, *paper, "–", "–", "–"]))
+            lines.append(table_row([task, PAPER_LABEL, *paper, "–", "–", "–", "–", "–"]))
     return "\n".join(lines) + "\n" + bound_table(rows)
 
 

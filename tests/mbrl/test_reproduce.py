@@ -260,3 +260,43 @@ def test_bound_without_scipy_names_the_install_line(monkeypatch: pytest.MonkeyPa
     run_ = Run("cartpole", "paper", 1.0, RunConfig("cartpole"))
     assert bound_summary(run_, {"episodes": [{"seed": 4243, "robustness": 0.0}]}, said) is None
     assert "pip install 'stlc[bench]'" in said.getvalue()
+
+
+def test_rows_carry_the_step_time_against_the_flop_floor(tiny: tuple[Path, Path, str]) -> None:
+    from mbrl.floor import model_flops
+    from mbrl.model import load_checkpoint
+
+    out, _, _ = tiny
+    summary = json.loads((out / "summary.json").read_text())
+    table = (out / "summary.md").read_text()
+    assert "| ms / step | / floor |" in table.splitlines()[4]
+    for r in summary["rows"]:
+        episodes = json.loads((Path(r["run_dir"]) / "eval" / "results.json").read_text())
+        rows = episodes["episodes"]
+        assert all(e["cpu_seconds"] > 0 for e in rows)  # each episode's own CPU time
+        assert all(e["cpu_seconds_per_step"] == pytest.approx(
+            e["cpu_seconds"] / e["steps"], abs=1e-3) for e in rows)  # both rounded
+        f = r["floor"]
+        cpu = sum(e["cpu_seconds"] for e in rows) / sum(e["steps"] for e in rows)
+        assert f["ms_per_step"] == pytest.approx(1e3 * cpu)  # the mean over all steps
+        model, _ = load_checkpoint(Path(r["run_dir"]) / "model.pt")
+        assert f["flops"] == model_flops(model, 8, 3, 2)  # samples, H, iterations of TINY
+        assert f["gflops_per_s"] > 0
+        assert f["floor_ms"] == pytest.approx(f["flops"] / (f["gflops_per_s"] * 1e9) * 1e3)
+        assert f["ratio"] == pytest.approx(f["ms_per_step"] / f["floor_ms"])
+        assert f"| {f['ms_per_step']:.0f} | {f['ratio']:.2f} |" in table
+
+
+def test_no_floor_without_cpu_time_or_linear_layers(tmp_path: Path) -> None:
+    from mbrl.config import RunConfig
+    from mbrl.report import summarise_rows
+    from mbrl.reproduce import Run, step_floor
+
+    old = {"seed": 1, "steps": 5, "reward": 5.0, "robustness": 0.1, "success": None,
+           "seconds": 1.0}  # an episode recorded before the CPU time was
+    new = {**old, "cpu_seconds": 0.5}
+    assert summarise_rows([old, new])["cpu_seconds_per_step"] is None
+    assert summarise_rows([new, new])["cpu_seconds_per_step"] == pytest.approx(0.1)
+    run_ = Run("cartpole", "paper", 1.0, RunConfig("cartpole"))
+    report = {"summary": summarise_rows([old])}
+    assert step_floor(run_, tmp_path / "never-read.pt", report) is None
