@@ -22,14 +22,18 @@ growing position) are not fed to the network, but their deltas are still predict
 Inference (`predict` with autograd off: the planner's `torch.inference_mode`) runs a folded copy
 of the network (`FoldedNetwork`): the input normalisation folded into the first layer's weights
 and bias (masked-out state entries as zero rows, so no gather), the output unnormalisation into
-the last layer's, every layer one `addmm` (the first two: state, then action) with the
-activation applied in place, every intermediate array (the hidden activations, the delta)
-written into scratch arrays each thread keeps across calls (docs/planner.md has what each of
-these gave). It is the same affine maps, so values differ from the unfolded network by float
-rounding only (tests/mbrl/test_model.py). The copy is rebuilt whenever a weight or normaliser
-changes (tensor identities and version counters, read straight from the modules' tables), so
-training or `load_state_dict` never leaves it stale; with autograd on, `predict` runs the
-unfolded network, whose gradients reach the weights.
+the last layer's, every intermediate array (the hidden activations, the delta) written into
+scratch arrays each thread keeps across calls. Eager (the default): every layer one `addmm`
+(the first two: state, then action) with the activation applied in place. Fused (a ReLU
+network, float32 CPU tensors, numba installed, `fused=True`: `MBRL_PREDICT=fused` in the
+environment): the hidden-to-hidden layers `addmm`s and everything around them two compiled
+row loops (`mbrl.fused`: first layer + ReLU in one pass; ReLU + last layer + state add in
+another). docs/planner.md has what each of these gave. It is the same affine maps, so values
+differ from the unfolded network by float rounding only (tests/mbrl/test_model.py,
+tests/mbrl/test_fused.py). The copy is rebuilt whenever a weight or normaliser changes (tensor
+identities and version counters, read straight from the modules' tables), so training or
+`load_state_dict` never leaves it stale; with autograd on, `predict` runs the unfolded network,
+whose gradients reach the weights.
 """
 
 from __future__ import annotations
@@ -37,6 +41,7 @@ from __future__ import annotations
 import copy
 import json
 import math
+import os
 import pickle
 import threading
 import time
@@ -50,6 +55,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from mbrl import fused as fused_kernels
 from mbrl.config import ACTIVATIONS, TrainConfig
 from mbrl.data import Dataset
 from mbrl.errors import CheckpointError, TrainingError
@@ -96,6 +102,20 @@ def _scratch(role: int, shape: tuple[int, ...], like: torch.Tensor) -> torch.Ten
     return tensor
 
 
+PREDICT_DEFAULT = "eager"
+"""`MBRL_PREDICT` when it is unset: ``eager`` (every layer a torch op) or ``fused``."""
+
+
+def fused_default() -> bool:
+    """Whether new models fuse `predict`'s small ops (`DynamicsModel.fused`): numba installed
+    and the environment variable `MBRL_PREDICT` (an A/B switch for whole runs; unset:
+    `PREDICT_DEFAULT`) is ``fused``."""
+    choice = os.environ.get("MBRL_PREDICT", PREDICT_DEFAULT)
+    if choice not in ("fused", "eager"):
+        raise ValueError(f"MBRL_PREDICT must be `fused` or `eager`, not `{choice}`")
+    return choice == "fused" and fused_kernels.available()
+
+
 @dataclass(frozen=True)
 class FoldedNetwork:
     """`DynamicsModel.predict` with the normalisers folded into the first and last layers.
@@ -113,8 +133,46 @@ class FoldedNetwork:
     last: torch.Tensor
     last_bias: torch.Tensor
     activation: Callable[[torch.Tensor], torch.Tensor]
+    fused: bool = False
+    """ReLU, numba installed and asked for: `predict` runs `mbrl.fused`'s loops on float32 CPU
+    inputs (`predict_eager` otherwise)"""
 
     def predict(self, state: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        if self.fused and state.dtype == torch.float32 and state.device.type == "cpu":
+            return self.predict_fused(state, action)
+        return self.predict_eager(state, action)
+
+    def predict_fused(self, state: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """First layer + ReLU, then ReLU + last layer + state add, as two numba loops over the
+        rows; the hidden-to-hidden layers between them torch `addmm`s (MKL)."""
+        n, s = state.shape
+        x = state.numpy() if state.is_contiguous() else state.contiguous().numpy()
+        u = action.numpy() if action.is_contiguous() else action.contiguous().numpy()
+        first = self.first_state.shape[1]
+        h = _scratch(1, (n, first), state)
+        fused_kernels.first_layer(s, u.shape[1])(x, u, self._first_block(), self.first_bias
+                                                 .numpy(), h.numpy())
+        for i, (weight, bias) in enumerate(self.hidden):
+            h = torch.addmm(bias, h, weight.t(), out=_scratch(2 + i, (n, weight.shape[0]), state))
+            if i + 1 < len(self.hidden):
+                h.relu_()
+        # the last hidden layer's ReLU is applied as the last loop reads it (a second ReLU of
+        # the first layer's output, where there is no hidden layer, changes nothing)
+        out = state.new_empty((n, s))
+        fused_kernels.last_layer(s)(h.numpy(), self.last.numpy(), self.last_bias.numpy(), x,
+                                    out.numpy())
+        return out
+
+    def _first_block(self) -> np.ndarray:
+        """The first layer's (S + A, h1) weights as one array, for `mbrl.fused.first_layer`."""
+        block: np.ndarray | None = self.__dict__.get("_block")
+        if block is None:
+            block = torch.cat([self.first_state, self.first_action]).numpy()
+            object.__setattr__(self, "_block", block)  # frozen: a cache, not a field
+        return block
+
+    def predict_eager(self, state: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """Every layer a torch `addmm`, the activation in place (any activation, any device)."""
         # Every intermediate goes into this thread's scratch arrays (`out=`); only the result
         # is a new tensor. The first layer stays two products (state, then action): one
         # `addmm` on an (N, S + A) block sums in another order, and that rounding alone changed
@@ -146,9 +204,14 @@ class DynamicsModel(nn.Module):
     out_mean: torch.Tensor
     out_std: torch.Tensor
 
+    fused: bool
+    """`predict` (autograd off) runs `mbrl.fused`'s compiled loops around the hidden matmuls
+    where it can (ReLU, float32, CPU); default: `fused_default()`."""
+
     def __init__(self, state_dim: int, action_dim: int, hidden: Sequence[int] = (200, 200),
                  activation: str = "relu", model_inputs: Sequence[bool] | None = None) -> None:
         super().__init__()
+        self.fused = fused_default()
         if activation not in _ACTIVATIONS:
             raise ValueError(f"unknown activation `{activation}`; use one of "
                              + ", ".join(_ACTIVATIONS))
@@ -201,7 +264,8 @@ class DynamicsModel(nn.Module):
         """The network with its normalisers folded in, rebuilt when any weight or buffer has
         changed since the last call (by identity or version counter)."""
         # an inference tensor has no version counter (and cannot change outside inference mode)
-        key = tuple((id(t), -1 if t.is_inference() else t._version) for t in self._tensors())
+        key = (self.fused, *((id(t), -1 if t.is_inference() else t._version)
+                             for t in self._tensors()))
         cached = self.__dict__.get("_folded")
         if cached is not None and cached[0] == key:
             folded: FoldedNetwork = cached[1]
@@ -235,7 +299,8 @@ class DynamicsModel(nn.Module):
                          for m in linears[1:-1]),
             last=(last.weight * self.out_std[:, None]).contiguous(),
             last_bias=last.bias * self.out_std + self.out_mean,
-            activation=_IN_PLACE[self.activation])
+            activation=_IN_PLACE[self.activation],
+            fused=self.fused and self.activation == "relu" and fused_kernels.available())
 
     def set_normalisers(self, inputs: torch.Tensor, deltas: torch.Tensor) -> None:
         self.in_mean.copy_(inputs.mean(0))

@@ -342,6 +342,7 @@ def test_scratch_arrays_serve_inference_mode_then_no_grad_and_other_shapes() -> 
 def test_scratch_arrays_do_not_change_a_bit() -> None:
     # predict's arithmetic is that of fresh arrays, op for op (fixed-seed plans depend on it)
     model = scrambled_model(hidden=(32, 32))
+    model.fused = False  # the eager path (the fused one rounds differently: test_fused.py)
     f = model.folded()
     s, a = torch.randn(257, 4), torch.randn(257, 2)
     with torch.inference_mode():
