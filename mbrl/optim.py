@@ -85,6 +85,11 @@ class BoxOptimizer:
         self.upper = _bound(upper, self.dim, math.inf)
         if np.any(self.lower >= self.upper):
             raise ValueError("every lower bound must be below its upper bound")
+        # one value for every coordinate (the planner's [-1, 1] box): clip against scalars,
+        # the same values at a quarter of the cost of broadcasting two (D,) arrays
+        uniform = bool((self.lower == self.lower[0]).all() and (self.upper == self.upper[0]).all())
+        self._clip_bounds: tuple[Any, Any] = (float(self.lower[0]), float(self.upper[0])) \
+            if uniform else (self.lower, self.upper)
         self._mean = x
         self._asked: Tensor | None = None
         self.generation = 0
@@ -113,7 +118,7 @@ class BoxOptimizer:
         self.generation += 1
 
     def _clip(self, x: np.ndarray) -> np.ndarray:
-        clipped: np.ndarray = np.clip(x, self.lower, self.upper)
+        clipped: np.ndarray = np.clip(x, *self._clip_bounds)
         return clipped
 
     def _sample(self) -> np.ndarray:
@@ -235,11 +240,13 @@ class VectorisedCMA(BoxOptimizer):
     (so the last `tell` of a control step, whose C nobody samples from, costs none).
 
     `sampler`: ``"numpy"`` (the default) draws the standard normals with numpy's generator in
-    float64; ``"torch32"`` draws them with a torch generator in float32 and forms the samples
-    as a float32 matrix product, about four times cheaper at 3000 x 60 (docs/planner.md). The
-    candidates then carry float32's 24 bits, which is all the model ever sees of them (the
-    planner feeds it float32); the update stays float64. The two samplers are different random
-    streams: the same seed gives different (equally distributed) candidates.
+    float64 and updates as the tutorial writes it (bit for bit the earlier revisions' values);
+    ``"torch32"`` draws them with a torch generator in float32, forms the samples as a float32
+    matrix product (about four times cheaper at 3000 x 60, docs/planner.md) and updates with
+    fewer passes (`_update_lean`: the same update up to float64 rounding). The candidates then
+    carry float32's 24 bits, which is all the model ever sees of them (the planner feeds it
+    float32); the update stays float64. The two samplers are different random streams: the
+    same seed gives different (equally distributed) candidates.
     """
 
     SAMPLERS = ("numpy", "torch32")
@@ -290,6 +297,9 @@ class VectorisedCMA(BoxOptimizer):
             self._torch_rng = torch.Generator().manual_seed(self.seed)
             self._z32 = torch.empty((lam, n))
             self._step32 = torch.empty((lam, n))
+            self._selected = np.empty((mu, n))
+            self._unclipped = np.empty((mu, n))
+            self._root_weights = np.sqrt(self.weights)[:, None]
 
     def _sample(self) -> np.ndarray:
         if self._eigen_due:
@@ -322,6 +332,9 @@ class VectorisedCMA(BoxOptimizer):
         return self._sampled
 
     def _update(self, candidates: np.ndarray, costs: np.ndarray) -> None:
+        if self.sampler == "torch32":
+            self._update_lean(candidates, costs)
+            return
         n = self.dim
         order = np.argsort(costs, kind="stable")[: self.mu]
         selected = candidates[order]
@@ -358,6 +371,47 @@ class VectorisedCMA(BoxOptimizer):
                   + c1 * np.outer(self.p_c, self.p_c) + cmu * rank_mu)
         self.sigma *= math.exp((cs / self.d_sigma) * (norm_ps / self.chi_n - 1))
 
+        self._eigen_due = True
+
+    def _update_lean(self, candidates: np.ndarray, costs: np.ndarray) -> None:
+        """`_update`'s arithmetic with fewer passes over the (mu, D) steps (the torch32 path):
+        the whitened steps z = y B / D only for their lengths (and only when a selected
+        candidate was clipped), z_w from y_w (z is linear in y), the rank-mu product as
+        (sqrt(w) y)^T (sqrt(w) y) (a symmetric product, half the work), the selected rows
+        gathered into one array kept across generations. The same update up to float64
+        rounding (tests/mbrl/test_optim.py)."""
+        n = self.dim
+        order = np.argsort(costs, kind="stable")[: self.mu]
+        y_sel = np.take(candidates, order, axis=0, out=self._selected)
+        clipped = (y_sel != np.take(self._sampled, order, axis=0, out=self._unclipped)).any(1)
+        np.subtract(y_sel, self._mean, out=y_sel)
+        np.divide(y_sel, self.sigma, out=y_sel)
+        if clipped.any():
+            z_sel = np.divide(np.matmul(y_sel, self._B, out=self._unclipped), self._D,
+                              out=self._unclipped)
+            length = np.maximum(np.linalg.norm(z_sel, axis=1), 1e-300)
+            shrink = np.where(clipped, np.minimum(self._max_mahalanobis / length, 1.0), 1.0)
+            np.multiply(y_sel, shrink[:, None], out=y_sel)
+        y_w = self.weights @ y_sel
+        z_w = (y_w @ self._B) / self._D
+        self._mean = self._mean + self.sigma * y_w
+
+        cs = self.c_sigma
+        self.p_sigma = (1 - cs) * self.p_sigma + math.sqrt(cs * (2 - cs) * self.mueff) * (
+            self._B @ z_w)
+        norm_ps = float(np.linalg.norm(self.p_sigma))
+        g = self.generation + 1
+        h_sigma = norm_ps / math.sqrt(1 - (1 - cs) ** (2 * g)) < (1.4 + 2 / (n + 1)) * self.chi_n
+        cc = self.c_c
+        self.p_c = (1 - cc) * self.p_c + h_sigma * math.sqrt(cc * (2 - cc) * self.mueff) * y_w
+
+        c1, cmu = self.c_1, self.c_mu
+        delta_h = (1 - h_sigma) * cc * (2 - cc)
+        root_w = np.multiply(y_sel, self._root_weights, out=y_sel)
+        rank_mu = root_w.T @ root_w
+        self.C = ((1 - c1 - cmu + c1 * delta_h) * self.C
+                  + c1 * np.outer(self.p_c, self.p_c) + cmu * rank_mu)
+        self.sigma *= math.exp((cs / self.d_sigma) * (norm_ps / self.chi_n - 1))
         self._eigen_due = True
 
     def _eigen(self) -> None:

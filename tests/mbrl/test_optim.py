@@ -197,3 +197,40 @@ def test_samples_follow_the_current_covariance(sampler: str) -> None:
 def test_an_unknown_sampler_is_refused() -> None:
     with pytest.raises(ValueError, match="unknown sampler `torch16`"):
         make_optimizer("cma-vec", np.zeros(2), 0.5, 6, options={"sampler": "torch16"})
+
+
+@pytest.mark.parametrize(("dim", "popsize"), [(60, 400), (6, 20)])
+def test_torch32s_lean_update_is_the_reference_update_up_to_rounding(dim: int,
+                                                                     popsize: int) -> None:
+    # the same candidates and costs through both updates, from the same state each generation;
+    # the costs pull towards a bound, so clipped candidates are among the selected
+    lean = VectorisedCMA(np.zeros(dim), 0.5, popsize, lower=-1.0, upper=1.0, seed=4,
+                         sampler="torch32")
+    reference = VectorisedCMA(np.zeros(dim), 0.5, popsize, lower=-1.0, upper=1.0, seed=4,
+                              sampler="torch32")
+    weights = np.arange(1, dim + 1)
+    for _ in range(6):
+        x, y = lean.ask(), reference.ask()
+        assert torch.equal(x, y)
+        costs = (((x.numpy() - 0.9) ** 2) * weights).sum(1)
+        assert (x.numpy() == 1.0).any(1).mean() > 0.1
+        lean.tell(x, costs)
+        reference.sampler = "numpy"  # the tutorial's update, on the torch32 samples
+        reference.tell(y, costs)
+        reference.sampler = "torch32"
+        np.testing.assert_allclose(lean._mean, reference._mean, rtol=1e-13, atol=1e-15)
+        np.testing.assert_allclose(lean.C, reference.C, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(lean.p_sigma, reference.p_sigma, rtol=1e-12, atol=1e-15)
+        assert lean.sigma == pytest.approx(reference.sigma, rel=1e-13)
+        # the next generation from the same state
+        reference._mean, reference.C = lean._mean.copy(), lean.C.copy()
+        reference.p_sigma, reference.p_c = lean.p_sigma.copy(), lean.p_c.copy()
+        reference.sigma = lean.sigma
+
+
+def test_uniform_and_per_coordinate_bounds_clip_alike() -> None:
+    scalar = VectorisedCMA(np.zeros(5), 2.0, 50, lower=-1.0, upper=0.5, seed=9)
+    arrays = VectorisedCMA(np.zeros(5), 2.0, 50, lower=np.full(5, -1.0),
+                           upper=[0.5, 0.5, 0.5, 0.5, 0.5], seed=9)
+    x, y = scalar.ask(), arrays.ask()
+    assert torch.equal(x, y) and float(x.max()) == 0.5 and float(x.min()) == -1.0
