@@ -230,14 +230,35 @@ def lever_dynamics(task: Task) -> dict[str, Callable[..., torch.Tensor]]:
             h = torch.relu_(torch.addmm(bias, h, weight.t()))
         return torch.add(states, torch.addmm(f.last_bias[:, None], f.last, h.t()).t())
 
+    eager_model, fused_model = with_predict(model, False), with_predict(model, True)
+
     def shipped(states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
-        # the cheap key, two first-layer products, scratch arrays: `predict` now
-        out: torch.Tensor = model.predict(states, actions)
+        # the cheap key, two first-layer products, scratch arrays: the eager `predict`
+        out: torch.Tensor = eager_model.predict(states, actions)
+        return out
+
+    def numba_fused(states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        # + the first layer + ReLU and ReLU + last layer + state add as `mbrl.fused`'s loops
+        out: torch.Tensor = fused_model.predict(states, actions)
         return out
 
     return {"unfolded": unfolded, "folded": folded_unfused, "fused": fused_before_mapped,
             "fused premapped": fused_before, "cheap key": cheap_key, "one block": one_block,
-            "shipped": shipped}
+            "shipped": shipped, "numba fused": numba_fused}
+
+
+def with_predict(model: Any, fused: bool) -> Any:
+    """A copy of `model` whose `predict` runs the eager torch ops or `mbrl.fused`'s loops
+    (`DynamicsModel.fused`), whatever the default (`MBRL_PREDICT`)."""
+    import copy
+
+    from mbrl import fused as fused_kernels
+
+    if fused and not fused_kernels.available():
+        raise SystemExit("bench_planner: the fused predict needs numba: pip install numba")
+    twin = copy.deepcopy(model)
+    twin.fused = fused
+    return twin
 
 
 def lever_steps(task: Task, H: int, iterations: int, samples: int,
@@ -260,8 +281,10 @@ def lever_steps(task: Task, H: int, iterations: int, samples: int,
             rollout_only(d["fused premapped"], None, H, iterations, samples, action_map=a_map),
         "+ staleness key from the modules' tables, not parameters()/buffers()": rollout_only(
             d["cheap key"], None, H, iterations, samples, action_map=a_map),
-        "+ intermediates in per-thread scratch arrays (out=) (= predict, the planner's rollout)":
+        "+ intermediates in per-thread scratch arrays (out=) (= predict, eager)":
             rollout_only(d["shipped"], None, H, iterations, samples, action_map=a_map),
+        "+ first layer + ReLU, ReLU + last layer + state add as numba loops (= predict, fused)":
+            rollout_only(d["numba fused"], None, H, iterations, samples, action_map=a_map),
         "cheap key + first layer one addmm on an (N, S+A) block (not shipped: rounding)":
             rollout_only(d["one block"], None, H, iterations, samples, action_map=a_map),
     }
@@ -326,8 +349,11 @@ def mppi_step(dynamics: Callable[..., torch.Tensor], objective: Callable, H: int
 
 def methods_on(model: Callable[..., torch.Tensor], objective: Callable, H: int,
                iterations: int, samples: int,
-               action_map: Callable[[torch.Tensor], torch.Tensor]) -> dict[str, Step]:
-    """Every method timed in the main table, on `model` (which takes mapped actions)."""
+               action_map: Callable[[torch.Tensor], torch.Tensor],
+               eager: Callable[..., torch.Tensor] | None = None) -> dict[str, Step]:
+    """Every method timed in the main table, on `model` (which takes mapped actions);
+    `eager`: the model with the eager predict (default: `model`)."""
+    eager = eager or model
     import cma  # type: ignore[import-untyped]
 
     def mapped(states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
@@ -337,6 +363,11 @@ def methods_on(model: Callable[..., torch.Tensor], objective: Callable, H: int,
         return planner_step(model, objective, H, iterations, samples, backend, options,
                             action_map)
 
+    def plan_with(backend: str, options: dict[str, Any], other: Callable[..., torch.Tensor]
+                  ) -> Step:
+        return planner_step(other, objective, H, iterations, samples, backend, options,
+                            action_map)
+
     return {
         "rollout": rollout_only(model, None, H, iterations, samples, action_map=action_map),
         "rollout + spec": rollout_only(model, objective, H, iterations, samples,
@@ -344,7 +375,10 @@ def methods_on(model: Callable[..., torch.Tensor], objective: Callable, H: int,
         "planner[cma] (pycma)": plan("cma"),
         "planner[cma+BoundTransform]": plan(
             "cma", {"BoundaryHandler": cma.BoundTransform, "bounds": [-1, 1]}),
-        "planner[cma-vec]": plan("cma-vec"),
+        "planner[cma-vec] (the defaults)": plan("cma-vec"),
+        "planner[cma-vec, sampler=numpy, eager predict] (run C's defaults)": plan_with(
+            "cma-vec", {"sampler": "numpy"}, eager),
+        "planner[cma-vec, sampler=numpy]": plan("cma-vec", {"sampler": "numpy"}),
         "planner[cma-vec, sampler=torch32]": plan("cma-vec", {"sampler": "torch32"}),
         "planner[cem]": plan("cem"),
         "pytorch-mppi": mppi_step(mapped, objective, H, iterations, samples),
@@ -393,27 +427,38 @@ def optimiser_variants(H: int, iterations: int, samples: int) -> dict[str, Step]
         "  + check_points=False": raw_pycma({"BoundaryHandler": None}, True, False),
         "  + ask_geno = optimizer `cma`": ours("cma"),
         "  + CMA_diagonal=True": ours("cma", {"CMA_diagonal": True}),
-        "optimizer `cma-vec`": ours("cma-vec"),
+        "optimizer `cma-vec` (its default sampler)": ours("cma-vec"),
+        "optimizer `cma-vec`, sampler=numpy": ours("cma-vec", {"sampler": "numpy"}),
         "optimizer `cma-vec`, sampler=torch32": ours("cma-vec", {"sampler": "torch32"}),
         "optimizer `cem`": ours("cem"),
     }
 
 
+VARIANTS: dict[str, tuple[bool, str]] = {
+    "eager predict, numpy sampler": (False, "numpy"),
+    "fused predict, numpy sampler": (True, "numpy"),
+    "eager predict, torch32 sampler": (False, "torch32"),
+    "fused predict, torch32 sampler": (True, "torch32"),
+}
+"""The planner variants `--fixed-seed` and `--closed-loop` compare, the first the reference:
+(`DynamicsModel.fused`, cma-vec's `sampler`)."""
+
+
 def fixed_seed_comparison(task: Task, H: int, iterations: int, samples: int,
                           states: np.ndarray) -> dict[str, Any]:
-    """The planner's chosen actions and best robustness on the same states and seeds, with
-    `predict` before 0669d64 (the lever row) against `predict` now, and cma-vec's `numpy`
-    against its `torch32` sampler; plus the largest one-step difference of the two predicts."""
+    """Each variant's chosen action and best robustness on the same states and seeds (one
+    planner each, called on the states in turn: warm starts and step seeds as in an episode);
+    and each predict's largest one-step error against the network in float64."""
+    runs = {name: planner_step(with_predict(task.model, fused).predict, task.objective, H,
+                               iterations, samples, "cma-vec", {"sampler": sampler},
+                               task.action_map)
+            for name, (fused, sampler) in VARIANTS.items()}
+    # and the eager predict against itself before 0669d64 (the lever row): bit for bit
     d = lever_dynamics(task)
-    runs = {
-        "predict before": planner_step(d["fused premapped"], task.objective, H, iterations,
-                                       samples, "cma-vec", None, task.action_map),
-        "predict now": planner_step(d["shipped"], task.objective, H, iterations, samples,
-                                    "cma-vec", None, task.action_map),
-        "predict now, torch32": planner_step(d["shipped"], task.objective, H, iterations,
-                                             samples, "cma-vec", {"sampler": "torch32"},
-                                             task.action_map),
-    }
+    for name, dynamics in (("predict before", d["fused premapped"]),
+                           ("predict now", d["shipped"])):
+        runs[name] = planner_step(dynamics, task.objective, H, iterations, samples, "cma-vec",
+                                  {"sampler": "numpy"}, task.action_map)
     out: dict[str, list[tuple[float, float]]] = {name: [] for name in runs}
     for state in states:
         for name, act in runs.items():
@@ -425,30 +470,112 @@ def fixed_seed_comparison(task: Task, H: int, iterations: int, samples: int,
     a = task.action_map(torch.rand(samples, 1, generator=generator) * 2 - 1)
     with torch.inference_mode():
         step_diff = float((d["fused premapped"](s, a) - d["shipped"](s, a)).abs().max())
-    return {"runs": out, "predict_max_abs_diff": step_diff}
+    return {"runs": out, "predict_error": predict_errors(task, samples),
+            "predict_max_abs_diff": step_diff}
+
+
+def predict_errors(task: Task, samples: int) -> dict[str, float]:
+    """Max |predict - the network in float64| over `samples` random states and actions."""
+    generator = torch.Generator().manual_seed(1)
+    s = torch.randn(samples, 4, generator=generator) * 0.05
+    a = task.action_map(torch.rand(samples, 1, generator=generator) * 2 - 1)
+    import copy
+
+    reference = copy.deepcopy(task.model).double()
+    with torch.no_grad():
+        exact = reference.unfolded_predict(s.double(), a.double())
+    errors = {}
+    with torch.inference_mode():
+        for name, fused in (("eager", False), ("fused", True)):
+            got = with_predict(task.model, fused).predict(s, a)
+            errors[name] = float((got.double() - exact).abs().max())
+    return errors
+
+
+def paired(reference: list[float], other: list[float]) -> str:
+    """mean(other - reference) +- its standard error."""
+    diffs = [y - x for x, y in zip(reference, other, strict=True)]
+    spread = statistics.stdev(diffs) / math.sqrt(len(diffs)) if len(diffs) > 1 else math.nan
+    return f"{statistics.mean(diffs):+.5f} ± {spread:.5f}"
 
 
 def print_fixed_seed(result: dict[str, Any]) -> None:
     runs = result["runs"]
-    before = runs["predict before"]
-    print(f"Fixed seeds, {len(before)} control steps (one planner each, called on independent "
-          f"states: warm starts and seeds as in an episode); one-step max |predict now - "
-          f"before| = "
-          f"{result['predict_max_abs_diff']:.2e}\n")
+    names = list(runs)
+    reference = runs[names[0]]
+    errors = result["predict_error"]
+    print(f"Fixed seeds, {len(reference)} control steps (one planner each, called on the "
+          f"states in turn); one-step max |predict - float64 network|: eager "
+          f"{errors['eager']:.2e}, fused {errors['fused']:.2e}; max |eager predict now - "
+          f"before 0669d64| = {result['predict_max_abs_diff']:.2e}\n")
     rows = []
-    for name in ("predict now", "predict now, torch32"):
-        pairs = list(zip(before, runs[name], strict=True))
+    for name in names:
+        pairs = list(zip(reference, runs[name], strict=True))
         same = sum(x[0] == y[0] for x, y in pairs)
         same_sign = sum(np.sign(x[0]) == np.sign(y[0]) for x, y in pairs)
-        max_da = max(abs(x[0] - y[0]) for x, y in pairs)
-        rows.append((f"{name} vs predict before", f"{same}/{len(pairs)}",
-                     f"{same_sign}/{len(pairs)}", f"{max_da:.2e}",
-                     f"{statistics.mean(x[1] for x in before):.5f}",
-                     f"{statistics.mean(y[1] for y in runs[name]):.5f}"))
-    print_table(("cma-vec planner", "actions identical", "same sign (the applied action)",
-                 "max abs Δ action", "mean best robustness, before", "now"), rows)
+        rows.append((name, f"{same}/{len(pairs)}", f"{same_sign}/{len(pairs)}",
+                     f"{statistics.mean(y[1] for y in runs[name]):.5f}",
+                     paired([x[1] for x in reference], [y[1] for y in runs[name]])))
+    print_table(("cma-vec planner", f"actions identical to `{names[0]}`",
+                 "same sign (the applied action)", "mean best robustness",
+                 "paired Δ to the first row ± s.e."), rows)
 
 
+def closed_loop(task: Task, H: int, iterations: int, samples: int, seeds: list[int],
+                steps: int) -> dict[str, Any]:
+    """Each variant in a closed loop on the real CartPole env (`mbrl.evaluate.make_planner`,
+    the eval seed's reset state, `steps` control steps): per seed, the best plan's robustness
+    under the model at each step and the executed margin 0.1 - max |x| so far."""
+    from mbrl.config import PlanConfig
+    from mbrl.envs import get_adapter
+    from mbrl.evaluate import make_planner
+
+    adapter = get_adapter("cartpole")
+    plan = PlanConfig(horizon=H, iterations=iterations, samples=samples, optimizer="cma-vec")
+    out: dict[str, dict[int, dict[str, Any]]] = {name: {} for name in VARIANTS}
+    for seed in seeds:
+        for name, (fused, sampler) in VARIANTS.items():
+            planner: Any = make_planner(adapter, with_predict(task.model, fused), plan,
+                                        seed - 1000)
+            planner.optimizer_options = {"sampler": sampler}
+            env = adapter.make_env(seed)
+            obs, _ = env.reset(seed=seed)
+            planner.reset()
+            xs, planned = [float(obs[0])], []
+            started = time.process_time()
+            for _ in range(steps):
+                action = planner.act(adapter.state_from_obs(obs))
+                planned.append(float(planner.last_plan.robustness))
+                obs, *_ = env.step(adapter.env_action(np.asarray(action, dtype=np.float32)))
+                xs.append(float(obs[0]))
+            env.close()
+            out[name][seed] = {"planned": planned, "executed": 0.1 - max(map(abs, xs)),
+                               "cpu_s": time.process_time() - started}
+            print(f"  seed {seed} {name}: planned mean {statistics.mean(planned):.5f}, "
+                  f"executed {out[name][seed]['executed']:.5f}", file=sys.stderr, flush=True)
+    return out
+
+
+def print_closed_loop(result: dict[str, Any], steps: int) -> None:
+    names = list(result)
+    reference = result[names[0]]
+    seeds = list(reference)
+    print(f"Closed loops on the real env, seeds {seeds[0]}..{seeds[-1]} ({len(seeds)}), "
+          f"{steps} control steps each\n")
+    rows = []
+    for name in names:
+        runs = result[name]
+        planned = [statistics.mean(runs[s]["planned"]) for s in seeds]
+        executed = [runs[s]["executed"] for s in seeds]
+        rows.append((name, f"{statistics.mean(planned):.5f}",
+                     paired([statistics.mean(reference[s]["planned"]) for s in seeds], planned),
+                     f"{statistics.mean(executed):.5f}",
+                     paired([reference[s]["executed"] for s in seeds], executed),
+                     f"{sum(e > 0 for e in executed)}/{len(seeds)}",
+                     f"{statistics.mean(runs[s]['cpu_s'] for s in seeds) / steps * 1e3:.0f}"))
+    print_table(("cma-vec planner", "planned ρ (mean of step means)", "paired Δ ± s.e.",
+                 "executed margin 0.1 - max|x|", "paired Δ ± s.e.", "margin > 0",
+                 "CPU ms / step"), rows)
 
 
 FLOOR_OP = "hidden layer: mm (the floor's op)"
@@ -468,8 +595,16 @@ def op_costs(task: Task, samples: int, clock: str, reps: int = 200) -> dict[str,
     first = torch.empty(samples, f.first_state.shape[1])
     delta = torch.empty(f.last.shape[0], samples)
     trace = torch.empty(samples, 3, model.state_dim)
+    from mbrl import fused as fused_kernels
+
+    eager, fused_model = with_predict(model, False), with_predict(model, True)
+    block = torch.cat([f.first_state, f.first_action]).numpy()
+    first_loop = fused_kernels.first_layer(model.state_dim, model.action_dim)
+    last_loop = fused_kernels.last_layer(model.state_dim)
+    out_state = torch.empty_like(s)
     ops: dict[str, Callable[[], Any]] = {
-        "predict, all of it": lambda: model.predict(s, a),
+        "predict, all of it": lambda: eager.predict(s, a),
+        "predict fused, all of it": lambda: fused_model.predict(s, a),
         FLOOR_OP: lambda: torch.mm(h, weight.t(), out=out),
         "hidden layer: addmm with its bias": lambda: torch.addmm(bias, h, weight.t(), out=out),
         "activation in place (relu_), one layer": lambda: out.relu_(),
@@ -479,6 +614,10 @@ def op_costs(task: Task, samples: int, clock: str, reps: int = 200) -> dict[str,
         "last layer: addmm W h^T": lambda: torch.addmm(f.last_bias[:, None], f.last, h.t(),
                                                        out=delta),
         "state + delta^T": lambda: torch.add(s, delta.t(), out=torch.empty_like(s)),
+        "fused: first layer + ReLU (numba loop)": lambda: first_loop(
+            s.numpy(), a.numpy(), block, f.first_bias.numpy(), first.numpy()),
+        "fused: ReLU + last layer + state add (numba loop)": lambda: last_loop(
+            h.numpy(), f.last.numpy(), f.last_bias.numpy(), s.numpy(), out_state.numpy()),
         "the planner's trace write": lambda: trace[:, 1].copy_(s),
         "staleness key (folded())": lambda: model.folded(),
     }
@@ -555,7 +694,12 @@ def main(argv: list[str] | None = None) -> int:
                         help="instead of timing steps: the cost of each op of one predict call")
     parser.add_argument("--fixed-seed", type=int, default=0, metavar="STEPS",
                         help="instead of timing: compare the planner's actions on STEPS states "
-                             "with predict before 0669d64 and now, and with cma-vec's samplers")
+                             "with the eager and the fused predict and cma-vec's two samplers")
+    parser.add_argument("--closed-loop", type=int, default=0, metavar="STEPS",
+                        help="instead of timing: the same four variants in closed loops of "
+                             "STEPS control steps on the real CartPole env (needs --model)")
+    parser.add_argument("--seeds", default="1000-1005",
+                        help="eval seeds of --closed-loop, FIRST-LAST (default: %(default)s)")
     args = parser.parse_args(argv)
     if args.quick:
         args.configs, args.steps, args.warmup = "5x2x50@16x16", 2, 1
@@ -582,6 +726,16 @@ def main(argv: list[str] | None = None) -> int:
                          for name, us in costs.items()])
             results["configs"][config] = costs
             continue
+        if args.closed_loop:
+            if not args.model:
+                parser.error("--closed-loop needs a trained CartPole model (--model)")
+            first, _, last = args.seeds.partition("-")
+            seeds = list(range(int(first), int(last or first) + 1))
+            print(f"## H={H}, {iterations} iterations x {samples} samples; {task.described}\n")
+            looped = closed_loop(task, H, iterations, samples, seeds, args.closed_loop)
+            print_closed_loop(looped, args.closed_loop)
+            results["configs"][config] = looped
+            continue
         if args.fixed_seed:
             print(f"## H={H}, {iterations} iterations x {samples} samples; {task.described}\n")
             compared = fixed_seed_comparison(task, H, iterations, samples,
@@ -602,7 +756,7 @@ def main(argv: list[str] | None = None) -> int:
             # noisy numbers on a shared machine.
             premapped = task.model.predict
             real = methods_on(premapped, task.objective, H, iterations, samples,
-                              task.action_map)
+                              task.action_map, with_predict(task.model, False).predict)
             free = methods_on(free_dynamics, task.objective, H, iterations, samples,
                               task.action_map)
         times = time_interleaved({**timed, **real, **{f"free:{k}": v for k, v in free.items()}},
