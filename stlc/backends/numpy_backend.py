@@ -96,6 +96,20 @@ class NumpyOps:
             out = ufunc(out, x[..., j])
         return out
 
+    # In-place primitives for `stlc.backends.window.until`'s buffered doubling.
+    def writable(self, x: Any, y: Any) -> bool:
+        return bool(x.shape == y.shape and x.dtype == y.dtype)
+
+    def empty(self, ref: Any, n: int) -> Any:
+        return np.empty((*ref.shape[:-1], n), dtype=ref.dtype)
+
+
+    def min_into(self, x: Any, y: Any, out: Any) -> Any:
+        return np.minimum(x, y, out=out)
+
+    def max_into(self, x: Any, y: Any, out: Any) -> Any:
+        return np.maximum(x, y, out=out)
+
     def sliding(self, x: Any, length: int, kind: str) -> Any:
         """Exact min/max of x over [t, min(t + length - 1, T - 1)], 2 <= length < T.
 

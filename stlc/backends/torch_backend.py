@@ -84,6 +84,23 @@ class TorchOps:
             return torch.maximum(x, y)
         return self._soft_pair(x, y)
 
+    # In-place primitives for `stlc.backends.window.until`'s buffered doubling: not under
+    # autograd (its graph cannot hold `out=` writes; the array-a-level version runs there).
+    def writable(self, x: Any, y: Any) -> bool:
+        if torch.is_grad_enabled() and (x.requires_grad or y.requires_grad):
+            return False
+        return bool(x.shape == y.shape and x.dtype == y.dtype and x.device == y.device)
+
+    def empty(self, ref: Any, n: int) -> Any:
+        return torch.empty((*ref.shape[:-1], n), dtype=ref.dtype, device=ref.device)
+
+
+    def min_into(self, x: Any, y: Any, out: Any) -> Any:
+        return torch.minimum(x, y, out=out)
+
+    def max_into(self, x: Any, y: Any, out: Any) -> Any:
+        return torch.maximum(x, y, out=out)
+
     def sliding(self, x: Any, length: int, kind: str) -> Any:
         """Exact min/max of x over [t, min(t + length - 1, T - 1)], 2 <= length < T, or None.
 

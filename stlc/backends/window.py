@@ -24,7 +24,10 @@ never the O(T * W^2) triple loop of the definition.
 An op table may supply its own exact `sliding(x, length, kind)`: numpy's runs the same
 doubling on shrinking, unpadded levels in two reused buffers (no padding copy, no array per
 level), and so does torch's when autograd is off (it returns None under autograd, whose
-graph cannot record `out=` writes, and the padded version below runs).
+graph cannot record `out=` writes, and the padded version below runs). Likewise for until:
+an op table with `writable`, `empty`, `min_into` and `max_into` (numpy's; torch's when
+autograd is off) runs the same doubling through `out=` into four reused level buffers, chunk
+by chunk of about `CHUNK_ELEMENTS` elements, so the levels stay in cache whatever T is.
 
 Why doubling and not van Herk/Gil-Werman's O(T) blocks: those need a cumulative min inside
 each block, and numpy's `ufunc.accumulate` (and torch's CPU `cummin`) run a dependent scalar
@@ -116,6 +119,8 @@ def until(ops: Any, f: Any, g: Any, w: float) -> Any:
     # every clipped window reads its last f alike (the extra NaN docs/semantics.md allows),
     # the first step's too when w > T - 1, as the streaming monitor does (stlc/monitor.py).
     length = int(w) + 1 if w <= steps - 1 else steps + 1
+    if ops.smooth is None and hasattr(ops, "writable") and ops.writable(f, g):
+        return _until_in_place(ops, f, g, length)
     f_level = ops.cat([f, ops.full(f, INF, length - 1)])
     g_level = ops.cat([g, ops.full(g, -INF, length - 1)])
     out_f = out_g = None
@@ -136,6 +141,75 @@ def until(ops: Any, f: Any, g: Any, w: float) -> Any:
         f_head, g_head = f_level[..., :-span], g_level[..., :-span]
         g_level = ops.max(g_head, ops.min(f_head, g_level[..., span:]))
         f_level = ops.min(f_head, f_level[..., span:])
+        span *= 2
+
+
+CHUNK_ELEMENTS = 1 << 16
+"""`until`'s buffered doubling runs over chunks of about this many elements (rows x steps), so
+that its levels stay in cache whatever T is."""
+
+
+def _until_in_place(ops: Any, f: Any, g: Any, length: int) -> Any:
+    """`until`'s doubling with the same ops in the same order (the same values, bit for bit),
+    written through `out=` into level buffers reused from level to level, chunk by chunk.
+
+    The output over steps [t0, t1) reads the operands over [t0, t1 + length - 1) only, padded
+    past the trace's end as the array-a-level version pads them, so each chunk's doubling
+    sees exactly the values the whole trace's would at those steps. Chunks keep the levels in
+    cache: the array-a-level version, T long a level, spent most of its time at T = 1e7 on
+    fresh pages and memory traffic (torch: 155 ns a step against 12 at T = 1e5)."""
+    steps = g.shape[-1]
+    rows = 1
+    for d in g.shape[:-1]:
+        rows *= d
+    chunk = max(1, min(steps, max(CHUNK_ELEMENTS // max(rows, 1), 4 * length, 2048)))
+    size = chunk + length - 1
+    buffers = [ops.empty(g, size) for _ in range(4)]
+    out = ops.empty(g, steps)
+    out_f = ops.empty(g, chunk)
+    for t0 in range(0, steps, chunk):
+        t1 = min(t0 + chunk, steps)
+        _until_chunk(ops, f, g, length, t0, t1, buffers, out_f, out[..., t0:t1])
+    return out
+
+
+def _until_chunk(ops: Any, f: Any, g: Any, length: int, t0: int, t1: int,
+                 buffers: list[Any], out_f: Any, out_g: Any) -> None:
+    """The until over steps [t0, t1) into `out_g`; `buffers` hold t1 - t0 + length - 1."""
+    steps = g.shape[-1]
+    width = t1 - t0
+    n = width + length - 1  # the level's valid length
+    real = min(t1 + length - 1, steps) - t0  # of which the trace's own steps
+    f_level, g_level, f_next, g_next = buffers
+    f_level[..., :real] = f[..., t0: t0 + real]
+    f_level[..., real:n] = INF
+    g_level[..., :real] = g[..., t0: t0 + real]
+    g_level[..., real:n] = -INF
+    out_f = out_f[..., :width]
+    first = True
+    offset = 0
+    span = 1
+    while True:
+        if length & span:
+            piece_f = f_level[..., offset: offset + width]
+            piece_g = g_level[..., offset: offset + width]
+            if first:
+                out_f[...] = piece_f
+                out_g[...] = piece_g
+                first = False
+            else:  # (F1, G1) then (F2, G2) is (min(F1, F2), max(G1, min(F1, G2)))
+                scratch = ops.min_into(out_f, piece_g, f_next[..., :width])
+                ops.max_into(out_g, scratch, out_g)
+                ops.min_into(out_f, piece_f, out_f)
+            offset += span
+        if 2 * span > length:
+            return
+        m = n - span
+        ops.min_into(f_level[..., :m], g_level[..., span:n], g_next[..., :m])
+        ops.max_into(g_level[..., :m], g_next[..., :m], g_next[..., :m])
+        ops.min_into(f_level[..., :m], f_level[..., span:n], f_next[..., :m])
+        f_level, f_next, g_level, g_next = f_next, f_level, g_next, g_level
+        n = m
         span *= 2
 
 
