@@ -55,11 +55,13 @@ TASKS: tuple[str, ...] = tuple(PAPER)  # the paper's order: cartpole ... parking
 # best found), as TOML-shaped overrides of the task's Table I config. Source: docs/results.md,
 # each task's section (and the "Measured" notes in mbrl/configs/<task>.toml).
 CHEAP: dict[str, dict[str, dict[str, Any]]] = {
-    # "cma-vec with 5x3000 samples (2x64, H = 60) ... 27/30 ... the best setting found";
-    # the CartPole target (30/30) was not reached by any setting.
+    # "cma-vec with 5x3000 samples (2x64, H = 60) ... 27/30": every satisfiable start of
+    # 1000-1029; the same rollouts a step as 10 x 1500 with elitism and the last 8 generations
+    # local (sigma 0.3), the best of issue 15's screen (CartPole section, "Against the bound")
     "cartpole": {"train": {"hidden": [64, 64]},
-                 "plan": {"horizon": 60, "iterations": 5, "samples": 3000,
-                          "optimizer": "cma-vec"}},
+                 "plan": {"horizon": 60, "iterations": 10, "samples": 1500,
+                          "optimizer": "cma-vec", "elitism": True, "refine_std": 0.3,
+                          "refine_generations": 8}},
     # "cheap: action repeat 20, H=100, 2x200": 100 held-action trajectories, 30/30
     # (trained with the model defaults, not the paper config's 4-epoch budget for 2.0 M steps)
     "mountaincar": {"collect": {"n_traj": 100, "action_repeat": 20},

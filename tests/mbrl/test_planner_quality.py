@@ -9,6 +9,7 @@ a fixed seed gives the same episode.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import pytest
@@ -211,3 +212,33 @@ def test_fixed_seed_same_episode(options: dict[str, object]) -> None:
 def test_bad_quality_options_are_rejected(bad: dict[str, object]) -> None:
     with pytest.raises(ValueError, match=next(iter(bad))):
         planner(**bad)
+
+
+def plan_quality_script() -> object:
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "benchmarks" / "cartpole_plan_quality.py"
+    spec = importlib.util.spec_from_file_location("cartpole_plan_quality", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_screens_sign_flip_search_flips_one_to_k_signs() -> None:
+    # benchmarks/cartpole_plan_quality.py's `flips=K` (issue 15's discrete local search)
+    script: Any = plan_quality_script()
+    assert script.parse_setting("f:flips=3,refine_std=0.3") == (
+        "f", {"flips": 3, "refine_std": 0.3})
+    p = script.with_flips(planner(refine_std=0.3), 3)
+    centre = np.array([0.7, -0.2, 0.0, 1.0, -1.0, 0.4, -0.9, 0.1])
+    samples = p._around(centre, 500, 1)
+    assert samples.shape == (500, 8) and np.array_equal(samples[0], centre)
+    flipped = (samples > 0) != (centre > 0)  # the sign action's push, as CartPole maps it
+    assert np.all(flipped.sum(axis=1)[1:] >= 1) and np.all(flipped.sum(axis=1) <= 3)
+    assert set(flipped.sum(axis=1)[1:]) == {1, 2, 3}
+    assert np.all((samples == centre) | (samples == -centre) | ((centre == 0) & (samples == 1)))
+    assert np.array_equal(samples, p._around(centre, 500, 1))  # seeded by step and generation
