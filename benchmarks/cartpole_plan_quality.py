@@ -102,6 +102,7 @@ def main(argv: list[str] | None = None) -> int:
     for text in args.settings:
         name, changes = parse_setting(text)
         flips = changes.pop("flips", 0)
+        shown = dict(changes, flips=flips) if flips else changes
         planner = make_planner(adapter, model, replace(base, **changes), args.seed - 1000)
         if flips:
             planner = with_flips(planner, flips)
@@ -109,7 +110,7 @@ def main(argv: list[str] | None = None) -> int:
             result = run_episode(adapter, planner, kernel, args.seed)
             print(f"{name:12s} episode rho {result.robustness:+.4f} steps {result.steps} | "
                   f"{result.seconds:.0f} s wall, {result.cpu_seconds:.0f} s CPU  "
-                  f"{dict(changes, flips=flips) if flips else changes}", flush=True)
+                  f"{shown}", flush=True)
             continue
         env = adapter.make_env(args.seed)
         obs, _ = env.reset(seed=args.seed)
@@ -127,7 +128,7 @@ def main(argv: list[str] | None = None) -> int:
             " generations " + " ".join(f"{g:.4f}" for g in info.best_per_generation)
         print(f"{name:12s} planned mean {np.mean(planned):.4f} min {np.min(planned):.4f} | "
               f"executed {0.1 - np.max(np.abs(xs)):.4f} | "
-              f"{time.process_time() - started:.0f} s CPU{generations}  {changes}", flush=True)
+              f"{time.process_time() - started:.0f} s CPU{generations}  {shown}", flush=True)
     return 0
 
 
