@@ -17,13 +17,17 @@ What comes out: markdown tables per configuration on stdout (and `--json PATH`):
   time-major (`MPCPlanner._rollout`), + the action map once a generation
   (`MPCPlanner(action_map=...)`, as `mbrl.evaluate.make_planner` builds it), + `predict`'s
   staleness key read from the modules' tables, + every intermediate in per-thread scratch arrays
-  (`mbrl.model.FoldedNetwork`: what `predict` runs now); then, against the staleness-key row, the
+  (`mbrl.model.FoldedNetwork`: the eager `predict`), + the first layer + ReLU and the ReLU + last
+  layer + state add as `mbrl.fused`'s numba loops (the fused `predict`, `MBRL_PREDICT=fused`);
+  then, against the staleness-key row, the
   first layer as one `addmm` on an (N, S + A) block (not shipped: it rounds differently); with
   `--compile`, `predict` through `torch.compile` (its compile time printed);
 - the **methods**, each one's median milliseconds per control step: `rollout` (the model calls
-  alone, as the planner makes them), `rollout + spec` (plus one compiled torch kernel call per
-  generation), `planner[<backend>]` (`mbrl.planner.MPCPlanner` with pycma `cma`, also with
-  pycma's own `BoundTransform`, `cma-vec`, `cem`) and `pytorch-mppi` (`pytorch_mppi.MPPI`, same
+  alone, as the planner makes them; also with the fused predict), `rollout + spec` (plus one
+  compiled torch kernel call per generation), `planner[<backend>]` (`mbrl.planner.MPCPlanner`
+  with pycma `cma`, also with pycma's own `BoundTransform`, `cma-vec` with the defaults, with
+  run C's (eager predict, numpy sampler), with each sampler, with torch32 and the fused
+  predict, `cem`) and `pytorch-mppi` (`pytorch_mppi.MPPI`, same
   samples, horizon and generations, the spec as its terminal cost); each one's own work (the same
   method timed with a free model: optimiser, spec, glue), its share of the step, the spec's
   part of it (the free rollout with the spec less without) and the share without the spec, its
@@ -350,10 +354,11 @@ def mppi_step(dynamics: Callable[..., torch.Tensor], objective: Callable, H: int
 def methods_on(model: Callable[..., torch.Tensor], objective: Callable, H: int,
                iterations: int, samples: int,
                action_map: Callable[[torch.Tensor], torch.Tensor],
-               eager: Callable[..., torch.Tensor] | None = None) -> dict[str, Step]:
+               eager: Callable[..., torch.Tensor] | None = None,
+               fused: Callable[..., torch.Tensor] | None = None) -> dict[str, Step]:
     """Every method timed in the main table, on `model` (which takes mapped actions);
-    `eager`: the model with the eager predict (default: `model`)."""
-    eager = eager or model
+    `eager`, `fused`: the model with the eager and the fused predict (default: `model`)."""
+    eager, fused = eager or model, fused or model
     import cma  # type: ignore[import-untyped]
 
     def mapped(states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
@@ -372,6 +377,8 @@ def methods_on(model: Callable[..., torch.Tensor], objective: Callable, H: int,
         "rollout": rollout_only(model, None, H, iterations, samples, action_map=action_map),
         "rollout + spec": rollout_only(model, objective, H, iterations, samples,
                                        action_map=action_map),
+        "rollout, fused predict": rollout_only(fused, None, H, iterations, samples,
+                                               action_map=action_map),
         "planner[cma] (pycma)": plan("cma"),
         "planner[cma+BoundTransform]": plan(
             "cma", {"BoundaryHandler": cma.BoundTransform, "bounds": [-1, 1]}),
@@ -380,6 +387,8 @@ def methods_on(model: Callable[..., torch.Tensor], objective: Callable, H: int,
             "cma-vec", {"sampler": "numpy"}, eager),
         "planner[cma-vec, sampler=numpy]": plan("cma-vec", {"sampler": "numpy"}),
         "planner[cma-vec, sampler=torch32]": plan("cma-vec", {"sampler": "torch32"}),
+        "planner[cma-vec, sampler=torch32, fused predict]": plan_with(
+            "cma-vec", {"sampler": "torch32"}, fused),
         "planner[cem]": plan("cem"),
         "pytorch-mppi": mppi_step(mapped, objective, H, iterations, samples),
     }
@@ -756,7 +765,8 @@ def main(argv: list[str] | None = None) -> int:
             # noisy numbers on a shared machine.
             premapped = task.model.predict
             real = methods_on(premapped, task.objective, H, iterations, samples,
-                              task.action_map, with_predict(task.model, False).predict)
+                              task.action_map, with_predict(task.model, False).predict,
+                              with_predict(task.model, True).predict)
             free = methods_on(free_dynamics, task.objective, H, iterations, samples,
                               task.action_map)
         times = time_interleaved({**timed, **real, **{f"free:{k}": v for k, v in free.items()}},
@@ -789,13 +799,14 @@ def main(argv: list[str] | None = None) -> int:
             # rollout with and without the spec
             spec = max(0.0, own["rollout + spec"] - own["rollout"])
 
-            rest = {name: own[name] - (spec if name != "rollout" else 0.0) for name in steps}
+            bare = ("rollout", "rollout, fused predict")  # the model calls alone, no spec
+            rest = {name: own[name] - (spec if name not in bare else 0.0) for name in steps}
             print_table(
                 ("method", "ms / step", "/ floor", "own work, ms (free model)", "own share",
                  "of which spec, ms", "own work without spec: share", "/ pytorch-mppi"),
                 [(name, f"{ms:.1f}", f"{ms / floor:.2f}", f"{own[name]:.1f}",
-                  "" if name == "rollout" else f"{own[name] / ms:.0%}",
-                  "" if name == "rollout" else f"{spec:.1f}",
+                  "" if name in bare else f"{own[name] / ms:.0%}",
+                  "" if name in bare else f"{spec:.1f}",
                   "" if name.startswith("rollout") else f"{rest[name] / ms:.0%}",
                   f"{ms / mppi:.2f}")
                  for name, ms in steps.items()])
