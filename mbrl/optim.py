@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import difflib
 import math
+import os
 import warnings
 from collections.abc import Callable, Mapping
 from typing import Any
@@ -239,8 +240,9 @@ class VectorisedCMA(BoxOptimizer):
     log-weights. C is eigendecomposed once per generation, when the next generation is sampled
     (so the last `tell` of a control step, whose C nobody samples from, costs none).
 
-    `sampler`: ``"numpy"`` (the default) draws the standard normals with numpy's generator in
-    float64 and updates as the tutorial writes it (bit for bit the earlier revisions' values);
+    `sampler`: ``"numpy"`` (the default; `MBRL_CMA_SAMPLER` in the environment, when set,
+    chooses it for whole runs) draws the standard normals with numpy's generator in float64
+    and updates as the tutorial writes it (bit for bit the earlier revisions' values);
     ``"torch32"`` draws them with a torch generator in float32, forms the samples as a float32
     matrix product (about four times cheaper at 3000 x 60, docs/planner.md) and updates with
     fewer passes (`_update_lean`: the same update up to float64 rounding). The candidates then
@@ -260,9 +262,14 @@ class VectorisedCMA(BoxOptimizer):
         lower: Vector | float | None = None,
         upper: Vector | float | None = None,
         seed: int = 0,
-        sampler: str = "numpy",
+        sampler: str | None = None,
     ) -> None:
         super().__init__(x0, sigma0, popsize, lower=lower, upper=upper, seed=seed)
+        if sampler is None:
+            sampler = os.environ.get("MBRL_CMA_SAMPLER", "numpy")
+            if sampler not in self.SAMPLERS:
+                raise ValueError(f"MBRL_CMA_SAMPLER must be one of {', '.join(self.SAMPLERS)}, "
+                                 f"not `{sampler}`")
         if sampler not in self.SAMPLERS:
             raise ValueError(f"unknown sampler `{sampler}` (known: {', '.join(self.SAMPLERS)})")
         self.sampler = sampler
