@@ -1146,6 +1146,86 @@ def profile(key: str, quick: bool, seconds: float = 1.0) -> str:
     return out.getvalue()
 
 
+def numba_split(quick: bool, budget: Budget) -> str:
+    """Where stlc-numba's time goes on W1, W4 (the fused t = 0 loop) and W2 (the tiled
+    signal loop): a markdown table of the public call, its parts timed alone and the floor.
+
+    W1/W4: the compiled loop alone (its entry point on prepared arrays, as `FusedValue`
+    calls it), the same loop with numpy's NaN-propagating min/max in the fast lanes (what
+    the lanes ran before they flagged NaN instead), numba's dispatcher on a do-nothing
+    function of the same three arrays, its entry point, and `np.empty(B)`; the call's
+    Python side is the call less the loop alone. W2: the van Herk kernels alone
+    (`stlc.backends.numba_windows`, G's min and F's max over one column, tile by tile as
+    the tiled loop runs them); the rest is the operand and output passes.
+    """
+    lines = ["| workload | part | µs | × floor |", "|---|---|---|---|"]
+    for work in workloads(quick):
+        if work.key in ("W1", "W4", "W2 w=10", "W2 w=100", "W2 w=1000"):
+            rng = np.random.default_rng([SEED, zlib_crc(work.key)])
+            trace = work.make_trace(rng, work.batch, work.steps)
+            rows = _split_rows(work, trace, budget)
+            floor = rows[0][1]
+            lines += [f"| {work.key} | {part} | {value:.3g} | {value / floor:.2f} |"
+                      for part, value in rows]
+    return "\n".join(lines)
+
+
+def _split_rows(work: Workload, trace: np.ndarray, budget: Budget) -> list[tuple[str, float]]:
+    import numba
+
+    from stlc.backends.numba_signal import TILE
+    from stlc.backends.numba_windows import windows
+    from stlc.backends.scalar import JIT, helpers
+
+    def us(call: Callable[[], Any]) -> float:
+        return measure(call, budget).median_s * 1e6
+
+    kernel = stlc.compile(work.spec, backend="numba")
+    rows = [("floor: np.min over the trace", us(lambda: np.min(trace)))]
+    if work.whole_signal:
+        w = int(work.key.split("=")[1])
+        column = np.ascontiguousarray(trace[0, :, 0])
+        steps = column.shape[0]
+
+        def alone(name: str, length: int) -> float:
+            size = min(TILE + length - 1, steps)
+            out, scratch, run = np.empty(size), np.empty(size), windows()[name]
+
+            def tiles() -> None:
+                for s in range(0, steps, TILE):
+                    m = min(TILE + length - 1, steps - s)
+                    run(column[s:s + m], m, length, out, scratch)
+
+            return us(tiles)
+
+        rows += [("kernel.signal(trace), the public call", us(lambda: kernel.signal(trace))),
+                 (f"van Herk min alone, L = {w + 1}", alone("VH_MIN", w + 1)),
+                 (f"van Herk max alone, L = {w // 2 + 1}", alone("VH_MAX", w // 2 + 1))]
+        return rows
+    fused = kernel._value
+    k, out = fused._k[np.float64], np.empty(work.batch)
+    kernel(trace)  # compiles and keeps the entry point
+    entry = fused._entry[trace.dtype][0]
+    namespace: dict[str, Any] = dict(helpers())
+    exact = fused.source.replace("_fmn(", "_mn(").replace("_fmx(", "_mx(")
+    exec(compile(exact, "<exact lanes>", "exec"), namespace)
+    jit: Any = numba.njit(**JIT)  # type: ignore[call-overload]
+    exact_fn = jit(namespace["fused"])
+
+    nothing: Any = jit(lambda a, b, c: None)
+
+    nothing(trace, k, out)
+    (compiled,) = nothing.overloads.values()
+    rows += [("kernel(trace), the public call", us(lambda: kernel(trace))),
+             ("the compiled loop alone (entry point)", us(lambda: entry(trace, k, out))),
+             ("the same loop, numpy's min/max in the lanes", us(lambda: exact_fn(trace, k, out))),
+             ("numba dispatcher, do-nothing function of the 3 arrays",
+              us(lambda: nothing(trace, k, out))),
+             ("its entry point", us(lambda: compiled.entry_point(trace, k, out))),
+             (f"np.empty({work.batch})", us(lambda: np.empty(work.batch)))]
+    return rows
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="tiny sizes (seconds; for tests)")
@@ -1165,6 +1245,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--libraries", metavar="A,B",
                         help="comma-separated subset of " + ", ".join(LIBRARIES[1:])
                              + " (the floor always runs)")
+    parser.add_argument("--split", action="store_true",
+                        help="instead of the benchmark, split stlc-numba's time on W1, W4 and "
+                             "W2 into its parts (compiled loop, call overhead, window kernels)")
     parser.add_argument("--scaling-cell", metavar="JSON", help=argparse.SUPPRESS)
     parser.add_argument("--profile", metavar="WORKLOAD",
                         help="instead of the benchmark, profile stlc on one workload, e.g. W1")
@@ -1172,6 +1255,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.scaling_cell is not None:  # one cell of `--only scaling`, in its own process
         key, backend, steps, quick = json.loads(args.scaling_cell)
         print(json.dumps(scaling_cell(key, backend, steps, quick)))
+        return 0
+    if args.split:
+        load_before = os.getloadavg()[0]
+        table = numba_split(args.quick, replace(QUICK if args.quick else FULL,
+                                                clock=args.clock))
+        print(f"# stlc-numba, where the time goes ({stlc_revision()}; 1-minute load "
+              f"{load_before:.1f} -> {os.getloadavg()[0]:.1f})\n\n{table}")
         return 0
     if args.profile is not None:
         keys = [w.key for w in workloads(args.quick)]

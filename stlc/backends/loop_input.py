@@ -17,7 +17,8 @@ What comes out: a `LoopInput`, in one of two layouts the loops are compiled for:
 
 or None where the input is the generic kernel's to handle: a shape, name or dtype it
 diagnoses (its errors are the ones users see), signals of different dtypes (the generic
-kernel's values depend on numpy's promotion op by op), a plan that reads no column.
+kernel's values depend on numpy's promotion op by op), a non-native byte order (numba does
+not type it), a plan that reads no column.
 
 Why: the loops used to take only C-contiguous float arrays; a mapping (the form the README
 shows) ran the numpy plan, 5-9x slower on numba at T = 1e5-1e6, and a strided view was
@@ -62,7 +63,7 @@ def loop_input(trace: Any, asarray: Callable[..., np.ndarray], n_signals: int,
             return None
         arrays = [asarray(trace[name], f"signal `{name}`") for _, name in reads]
         shape, kind = arrays[0].shape, arrays[0].dtype
-        if (len(shape) < 1 or shape[-1] < 1 or kind.type not in FLOATS
+        if (len(shape) < 1 or shape[-1] < 1 or kind.type not in FLOATS or not kind.isnative
                 or any(a.shape != shape or a.dtype != kind for a in arrays)):
             return None
         steps = shape[-1]
@@ -70,7 +71,7 @@ def loop_input(trace: Any, asarray: Callable[..., np.ndarray], n_signals: int,
                          tuple(a.reshape(-1, steps) for a in arrays))
     array = asarray(trace)
     if (array.ndim < 2 or array.shape[-1] != n_signals or array.shape[-2] < 1
-            or array.dtype.type not in FLOATS):
+            or array.dtype.type not in FLOATS or not array.dtype.isnative):
         return None
     steps = array.shape[-2]
     flat = array.reshape(-1, steps, n_signals)

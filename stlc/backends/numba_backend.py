@@ -51,7 +51,11 @@ from stlc.backends.numpy_backend import NumpyOps
 from stlc.backends.scalar import JIT, column_index, helpers, require, template
 from stlc.plan import Plan, plan_reads, reduction_levels, remap_columns
 
-LANES = 4  # traces per pass of the loop: independent min/max chains the CPU overlaps
+LANES = 4  # traces per pass of the fast loop: independent min/max chains the CPU overlaps
+
+_FAST = {"min": "_fmn({}, {})", "max": "_fmx({}, {})"}
+"""min/max in the fast lanes: one plain compare (`minsd`), NaN not propagated; a NaN operand
+is flagged instead (`fused_source`)."""
 
 
 def fused_source(plan: Plan, n_signals: int, *,
@@ -63,10 +67,21 @@ def fused_source(plan: Plan, n_signals: int, *,
     `(B, T)`, column j of the plan in `tr[j]` (`stlc.backends.loop_input`).
 
     The plans taken are those `stlc.plan.reduction_levels` admits: `T` values are computed
-    inside the time loop, reductions run as it goes, `B` values come after it. The loop runs
-    `LANES` traces side by side (their reductions are independent dependency chains), then
-    the remainder one at a time. Statements are built as templates: `@` is the lane's suffix
-    and `ROW` its trace index.
+    inside the time loop, reductions run as it goes, `B` values come after it. Statements
+    are built as templates: `@` is the lane's suffix and `ROW` its trace index.
+
+    Two blocks. The fast one runs `LANES` traces side by side (their reductions are
+    independent dependency chains) with every min/max inside the time loop a plain compare
+    (`_fmn`/`_fmx`: one `minsd`/`maxsd`, against numpy's NaN-propagating min, which is two
+    compares and two blends on the chain); it sets `bad` where an operand of one of them is
+    NaN (`_FAST`). The exact one (numpy's `_mn`/`_mx`) runs one trace at a time: the
+    remainder of the batch, and again every lane of a fast block that set `bad`. Why that
+    is numpy's value: every other op rounds the same in both blocks, and min/max over
+    non-NaN operands is the same number whichever compare picks it (a tie of -0.0 and 0.0
+    may keep the other zero, equal under `==`, as in the tiled windows), so a block that
+    saw no NaN operand computed exactly the exact block's values. Measured
+    (`benchmarks/bench_kernels.py --split`, docs/benchmarks.md): the loop 1.4-1.8x faster
+    than with numpy's min/max in the lanes.
     """
     level = reduction_levels(plan)
     if level is None:
@@ -74,24 +89,46 @@ def fused_source(plan: Plan, n_signals: int, *,
     name: dict[int, str] = {}
     consts: list[float] = []
     before: list[str] = []  # per trace, before the time loop: reduction accumulators
-    inside: list[str] = []  # per step
-    after: list[str] = []  # per trace, after the loop
+    inside: list[str] = []  # per step, exact
+    fast: list[str] = []  # per step, fast lanes (plain min/max and NaN flags)
+    after: list[str] = []  # per trace, after the loop (exact in both blocks)
+    known: set[int] = set()  # values that are not NaN in a fast block that sets no flag
+
+    def flag(args: list[int]) -> list[str]:
+        checks = [f"({name[a]} != {name[a]})" for a in args if a not in known]
+        return [f"bad@ = bad@ | {' | '.join(checks)}"] if checks else []
+
     for ins in plan.instrs:
         d, args = ins.dest, [name.get(a, "") for a in ins.args]
         if ins.kind == "const":
             name[d] = f"c{len(consts)}"
             consts.append(float(ins.params[0]))
+            if not math.isnan(consts[-1]):
+                known.add(d)
         elif ins.kind == "signal":
             column = column_index(ins, n_signals)
             if column is None:
                 return None
             name[d] = f"v{d}@"
-            inside.append(f"v{d}@ = x{column}[ROW, t]" if by_column
-                          else f"v{d}@ = tr[ROW, t, {column}]")
+            load = (f"v{d}@ = x{column}[ROW, t]" if by_column
+                    else f"v{d}@ = tr[ROW, t, {column}]")
+            inside.append(load)
+            fast.append(load)
         elif ins.kind in ir.POINTWISE:
             name[d] = f"v{d}@"
-            text = template(ins.kind).format(*args)
-            (inside if level[d] == "T" else after).append(f"v{d}@ = {text}")
+            text = f"v{d}@ = {template(ins.kind).format(*args)}"
+            if level[d] != "T":
+                after.append(text)
+                continue
+            inside.append(text)
+            if ins.kind in _FAST:
+                fast += flag(list(ins.args))
+                fast.append(f"v{d}@ = {_FAST[ins.kind].format(*args)}")
+                known.add(d)
+            else:
+                fast.append(text)
+                if ins.kind in ("neg", "abs", "truth") and ins.args[0] in known:
+                    known.add(d)
         else:  # headmin, headmax, first, last (reduction_levels admits nothing else)
             name[d] = f"v{d}@"
             src = args[0]
@@ -99,32 +136,37 @@ def fused_source(plan: Plan, n_signals: int, *,
                 before.append(f"v{d}@ = NAN")
                 when = "t == 0" if ins.kind == "first" else "t == last"
                 inside.append(f"if {when}:\n    v{d}@ = {src}")
-            else:
-                w = float(ins.params[0])
-                op = "_mn" if ins.kind == "headmin" else "_mx"
-                before.append(f"v{d}@ = {'PINF' if ins.kind == 'headmin' else 'NINF'}")
-                update = f"v{d}@ = {op}(v{d}@, {src})"
-                inside.append(update if math.isinf(w) else f"if t <= {int(w)}:\n    {update}")
+                fast.append(inside[-1])
+                continue
+            w = float(ins.params[0])
+            kind = "min" if ins.kind == "headmin" else "max"
+            before.append(f"v{d}@ = {'PINF' if kind == 'min' else 'NINF'}")
+            exact = f"v{d}@ = {template(kind).format(f'v{d}@', src)}"
+            # the accumulator starts at +-inf and in a fast block only ever takes `src`
+            # values that were flagged if NaN: only `src` is checked
+            plain = "\n".join([*flag([ins.args[0]]),
+                               f"v{d}@ = {_FAST[kind].format(f'v{d}@', src)}"])
+            if not math.isinf(w):
+                exact, plain = (f"if t <= {int(w)}:\n" + "\n".join(
+                    "    " + x for x in text.split("\n")) for text in (exact, plain))
+            inside.append(exact)
+            fast.append(plain)
     result = plan.result
 
-    def block(lanes: int, indent: str) -> list[str]:
-        def each(templates: list[str], pad: str) -> list[str]:
-            out = []
-            for statement in templates:
-                for lane in range(lanes):
-                    row = f"b + {lane}" if lane else "b"
-                    text = statement.replace("@", f"_{lane}").replace("ROW", row)
-                    out += [pad + part for part in text.split("\n")]
-            return out
+    def each(templates: list[str], lanes: int, pad: str, row: str = "b") -> list[str]:
+        out = []
+        for statement in templates:
+            for lane in range(lanes):
+                at = f"{row} + {lane}" if lane else row
+                text = statement.replace("@", f"_{lane}").replace("ROW", at)
+                out += [pad + part for part in text.split("\n")]
+        return out
 
-        lines = each(before, indent)
-        lines.append(f"{indent}for t in range(steps):")
-        lines += each(inside, indent + "    ")
-        lines += each(after, indent)
-        lines += [f"{indent}out[b{f' + {lane}' if lane else ''}] = "
-                  f"{name[result].replace('@', f'_{lane}')}" for lane in range(lanes)]
-        return lines
+    def stores(lanes: int, pad: str) -> list[str]:
+        return [f"{pad}out[b{f' + {lane}' if lane else ''}] = "
+                f"{name[result].replace('@', f'_{lane}')}" for lane in range(lanes)]
 
+    pad = " " * 12
     lines = ["def fused(tr, k, out):",
              "    PINF = k[0]", "    NINF = k[1]", "    NAN = k[2]"]
     lines += [f"    c{i} = k[{i + 3}]" for i in range(len(consts))]
@@ -132,11 +174,23 @@ def fused_source(plan: Plan, n_signals: int, *,
         lines += [f"    x{j} = tr[{j}]" for j in range(n_signals)]
     shape = "x0.shape" if by_column else "tr.shape"
     lines += [f"    steps = {shape}[1]", "    last = steps - 1", f"    rows = {shape}[0]",
-              "    b = 0", f"    while b + {LANES} <= rows:"]
-    lines += block(LANES, "        ")
-    lines += [f"        b += {LANES}", "    while b < rows:"]
-    lines += block(1, "        ")
-    lines.append("        b += 1")
+              "    b = 0", "    while b < rows:", "        end = rows",
+              f"        if b + {LANES} <= rows:"]
+    lines += [f"{pad}bad_{lane} = False" for lane in range(LANES)]
+    lines += each(before, LANES, pad)
+    lines.append(f"{pad}for t in range(steps):")
+    lines += each(fast, LANES, pad + "    ")
+    lines.append(f"{pad}if not ({' or '.join(f'bad_{lane}' for lane in range(LANES))}):")
+    lines += each(after, LANES, pad + "    ")
+    lines += stores(LANES, pad + "    ")
+    lines += [f"{pad}    b += {LANES}", f"{pad}    continue", f"{pad}end = b + {LANES}"]
+    lines.append("        while b < end:  # one trace at a time, numpy's min/max")
+    lines += each(before, 1, pad)
+    lines.append(f"{pad}for t in range(steps):")
+    lines += each(inside, 1, pad + "    ")
+    lines += each(after, 1, pad)
+    lines += stores(1, pad)
+    lines.append(f"{pad}b += 1")
     return "\n".join(lines) + "\n", consts
 
 
@@ -155,6 +209,7 @@ class FusedValue:
         self._by_column: Any = None if by_column is None else self._compile(nb, by_column)
         self._k = {dt: np.array([math.inf, -math.inf, math.nan, *consts], dtype=dt)
                    for dt in (np.float32, np.float64)}
+        self._entry: dict[Any, tuple[Any, np.ndarray]] = {}  # the planner's call: `__call__`
         self._s = n_signals
         self._reads = reads
         self._generic = generic
@@ -167,11 +222,24 @@ class FusedValue:
         return nb.njit(**JIT)(namespace["fused"])
 
     def __call__(self, trace: Any) -> Any:
-        # The planner's call: a C-ordered float array, taken with as few checks as can be
-        # (each costs ~1 us against a ~15 us loop); every other form through `loop_input`.
+        # The planner's call, a `(B, T, S)` C-ordered, aligned, writeable float array, skips
+        # everything it can (each check is ~0.1 us against a 2-10 us loop; numbers in
+        # docs/benchmarks.md): one dict lookup by dtype gives the compiled loop's entry point
+        # for exactly that array type (numba's dispatcher, which types every argument on
+        # every call, is bypassed) and its constants. Every other form: `_call`.
+        entry = self._entry.get(trace.dtype) if type(trace) is np.ndarray else None
+        if entry is not None and trace.ndim == 3 and trace.shape[2] == self._s:
+            flags = trace.flags
+            if flags.c_contiguous and flags.aligned and flags.writeable and trace.shape[1]:
+                out = np.empty(trace.shape[0], trace.dtype)
+                entry[0](trace, entry[1], out)
+                return out
+        return self._call(trace)
+
+    def _call(self, trace: Any) -> Any:
         if (type(trace) is np.ndarray and trace.ndim >= 2 and trace.shape[-1] == self._s
-                and trace.dtype.type in FLOATS and trace.flags.c_contiguous
-                and trace.shape[-2] >= 1):
+                and trace.dtype.type in FLOATS and trace.dtype.isnative
+                and trace.flags.c_contiguous and trace.shape[-2] >= 1):
             lead = trace.shape[:-2]
             tr: Any = trace.reshape(-1, trace.shape[-2], self._s)
             dtype, fn, rows = trace.dtype.type, self._fn, tr.shape[0]
@@ -183,8 +251,24 @@ class FusedValue:
             tr, fn = (got.array, self._fn) if got.array is not None else (
                 got.columns, self._by_column)
         out = np.empty(rows, dtype=dtype)
-        fn(tr, self._k[dtype], out)
+        k = self._k[dtype]
+        fn(tr, k, out)
+        if fn is self._fn and tr.dtype not in self._entry:
+            self._remember(tr, k, out)
         return out.reshape(lead) if lead else out[0]
+
+    def _remember(self, tr: np.ndarray, k: np.ndarray, out: np.ndarray) -> None:
+        """Keep the entry point numba compiled for a C-ordered, aligned, writeable
+        `(B, T, S)` array of `tr`'s dtype (what `__call__` checks before calling it)."""
+        flags = tr.flags
+        if not (flags.c_contiguous and flags.aligned and flags.writeable
+                and tr.dtype.isnative):
+            return
+        nb = require()
+        types = tuple(nb.typeof(a) for a in (tr, k, out))
+        compiled = self._fn.overloads.get(types)
+        if compiled is not None:
+            self._entry[tr.dtype] = (compiled.entry_point, k)
 
 
 class NumbaOps(NumpyOps):

@@ -5,7 +5,8 @@ What goes in: a plan instruction's kind, a number from a plan, a `signal` instru
 What comes out: an expression template (`template`: `"{} + {}"`, `"_mn({}, {})"`, ...), a
 literal (`literal`: `0.5`, `math.inf`, `math.nan`, or `CodegenError` for anything that is not
 a number), a checked column index (`column_index`); `JIT`, the numba options every loop
-compiles with, and `helpers()`, the compiled `_mn`/`_mx`/`_truth` the templates call.
+compiles with, and `helpers()`, the compiled `_mn`/`_mx`/`_truth` the templates call (and
+`_fmn`/`_fmx`, plain-compare min/max for loops that flag NaN operands themselves).
 
 Who uses it: the numba backend's loops (`stlc.backends.numba_backend`,
 `stlc.backends.numba_signal`), the torch backend's hand-written backward
@@ -102,13 +103,20 @@ def helpers() -> dict[str, Any]:
     def mx(a: Any, b: Any) -> Any:
         return a if ((a >= b) | (a != a)) else b
 
+    def fmn(a: Any, b: Any) -> Any:  # one `minsd`; NaN not propagated (callers flag it)
+        return a if a < b else b
+
+    def fmx(a: Any, b: Any) -> Any:
+        return a if a > b else b
+
     def truth(a: Any, pos: Any, negative: Any) -> Any:
         if a != a:
             return a
         return pos if a != 0 else negative
 
     inline = nb.njit(inline="always", **JIT)
-    _HELPERS.update(_mn=inline(mn), _mx=inline(mx), _truth=inline(truth))
+    _HELPERS.update(_mn=inline(mn), _mx=inline(mx), _fmn=inline(fmn), _fmx=inline(fmx),
+                    _truth=inline(truth))
     return _HELPERS
 
 
