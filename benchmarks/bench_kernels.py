@@ -1152,7 +1152,8 @@ def numba_split(quick: bool, budget: Budget) -> str:
 
     W1/W4: the compiled loop alone (its entry point on prepared arrays, as `FusedValue`
     calls it), the same loop with numpy's NaN-propagating min/max in the fast lanes (what
-    the lanes ran before they flagged NaN instead), numba's dispatcher on a do-nothing
+    the lanes ran before they flagged NaN instead), the loop compiled with LLVM's SLP
+    vectorizer (off in numba and in stlc: it has miscompiled), numba's dispatcher on a do-nothing
     function of the same three arrays, its entry point, and `np.empty(B)`; the call's
     Python side is the call less the loop alone. W2: the van Herk kernels alone
     (`stlc.backends.numba_windows`, G's min and F's max over one column, tile by tile as
@@ -1211,6 +1212,16 @@ def _split_rows(work: Workload, trace: np.ndarray, budget: Budget) -> list[tuple
     exec(compile(exact, "<exact lanes>", "exec"), namespace)
     jit: Any = numba.njit(**JIT)  # type: ignore[call-overload]
     exact_fn = jit(namespace["fused"])
+    # The loop again with LLVM's SLP vectorizer, which numba leaves off (numba#8852: it
+    # miscompiled) and stlc does not turn on: what SIMD across the lanes would give.
+    exec(compile(fused.source, "<slp lanes>", "exec"), namespace)
+    slp_fn = jit(namespace["fused"])
+    was = numba.core.config.SLP_VECTORIZE
+    numba.core.config.SLP_VECTORIZE = 1
+    try:
+        slp_fn(trace, k, out)  # compiled now, with the vectorizer
+    finally:
+        numba.core.config.SLP_VECTORIZE = was
 
     nothing: Any = jit(lambda a, b, c: None)
 
@@ -1219,6 +1230,8 @@ def _split_rows(work: Workload, trace: np.ndarray, budget: Budget) -> list[tuple
     rows += [("kernel(trace), the public call", us(lambda: kernel(trace))),
              ("the compiled loop alone (entry point)", us(lambda: entry(trace, k, out))),
              ("the same loop, numpy's min/max in the lanes", us(lambda: exact_fn(trace, k, out))),
+             ("the loop compiled with SLP vectorization (not used)",
+              us(lambda: slp_fn(trace, k, out))),
              ("numba dispatcher, do-nothing function of the 3 arrays",
               us(lambda: nothing(trace, k, out))),
              ("its entry point", us(lambda: compiled.entry_point(trace, k, out))),
