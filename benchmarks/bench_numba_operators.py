@@ -1,37 +1,45 @@
 """Until, release and the past operators on the numba backend, against numpy and the floor.
 
-Each row is one whole-signal spec over a (1, T, 2) float64 trace; the numba kernel's values
-are checked equal to numpy's before timing. Columns: which numba loop took the plan (tiled
-`FusedSignal` or row-at-a-time `StagedSignal`), its time, its ratio to the floor, ns a step,
-the peak extra memory of one call beyond the output (tracemalloc: numpy arrays, including the
-staged loop's buffers, report their allocations to it), and numpy's time and ratio.
-Floor: `np.min` over the same array, as in benchmarks/bench_kernels.py. Times: median of the
-process CPU time over repeated calls, best of 3 rounds, so a box shared with other jobs moves
-them less than wall time would.
+Each row is one whole-signal spec over a (1, T, 2) float64 trace, each cell (row, T) measured
+in a fresh process (`--cell`), so that one cell's kept buffers and page faults cannot lend
+another its memory. In the cell: the kernel is compiled and warmed on a short trace, then
+its first call at T is the memory measurement: the peak resident set (`VmHWM`, reset through
+`/proc/self/clear_refs` just before) less the resident set before the call and less the
+output (8 T bytes); then its values are checked equal to numpy's, then timed. Columns: which
+numba loop took the plan (tiled `FusedSignal` or row-at-a-time `StagedSignal`), its time,
+its ratio to the floor, ns a step, the peak extra memory in MB, and numpy's time and ratio.
+Floor: `np.min` over the same array, as in benchmarks/bench_kernels.py, measured in the same
+process. Times: median of the process CPU time over repeated calls, best of 3 rounds, so a
+box shared with other jobs moves them less than wall time would.
 
 usage: OMP_NUM_THREADS=1 python benchmarks/bench_numba_operators.py [--steps T[,T...]]
+           [--only ROW]...
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
+import json
 import os
+import subprocess
+import sys
 import time
-import tracemalloc
 from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 
-import stlc
-
 ROWS = {
     "W3 until[0,20]": "(x > 0) until[0,20] (y > 0.5)",
     "until[5,20]": "(x > 0) until[5,20] (y > 0.5)",
+    "release[0,20]": "(x > 0) release[0,20] (y > 0.5)",
     "since[0,20]": "(x > 0) since[0,20] (y > 0.5)",
+    "since[5,20]": "(x > 0) since[5,20] (y > 0.5)",
     "historically[0,20]": "historically[0,20] (x > 0)",
     "once": "once (y > 0.5)",
-    "release[0,20]": "(x > 0) release[0,20] (y > 0.5)",
+    "since": "(x > 0) since (y > 0.5)",
+    "always and once": "always (x > -3) and once (y > 0.5)",
 }
 NUMPY_UP_TO = 1_000_000
 """numpy's column is skipped above this many steps (its op table is slow and memory-hungry)."""
@@ -51,45 +59,76 @@ def cpu_median(call: Callable[[], Any], budget: float = 0.4) -> float:
     return best
 
 
+def _status_kb(field: str) -> int:
+    with open("/proc/self/status") as status:
+        for line in status:
+            if line.startswith(field + ":"):
+                return int(line.split()[1])
+    raise RuntimeError(f"no {field} in /proc/self/status")
+
+
 def peak_extra(call: Callable[[], Any], output_bytes: int) -> int:
+    """Bytes the peak resident set grows by during one `call`, beyond `output_bytes`."""
+    before = _status_kb("VmRSS")
+    with open("/proc/self/clear_refs", "w") as refs:
+        refs.write("5")  # VmHWM := VmRSS
     call()
-    tracemalloc.start()
-    call()
-    _, peak = tracemalloc.get_traced_memory()
-    tracemalloc.stop()
-    return max(peak - output_bytes, 0)
+    return max(_status_kb("VmHWM") * 1024 - before * 1024 - output_bytes, 0)
+
+
+def cell(name: str, steps: int) -> dict[str, Any]:
+    """One (row, T) measurement, in this process."""
+    import stlc
+
+    source = f"signal x: float\nsignal y: float\nspec s = {ROWS[name]}\n"
+    spec = stlc.check(stlc.parse(source, "<bench>")).spec("s")
+    fast, plain = stlc.compile(spec, "numba"), stlc.compile(spec)
+    rng = np.random.default_rng(0)
+    trace = rng.normal(size=(1, steps, 2))
+    fast.signal(rng.normal(size=(1, 1000, 2)))  # compiled and warm before the measurement
+    peak = peak_extra(lambda: fast.signal(trace), 8 * steps)
+    if not np.array_equal(fast.signal(trace), plain.signal(trace), equal_nan=True):
+        raise SystemExit(f"{name}: numba's values differ from numpy's at T = {steps}")
+    floor = cpu_median(lambda: np.min(trace))
+    t_fast = cpu_median(lambda: fast.signal(trace))
+    t_plain = cpu_median(lambda: plain.signal(trace)) if steps <= NUMPY_UP_TO else float("nan")
+    return {"loop": type(getattr(fast, "_signal", None)).__name__, "floor": floor,
+            "numba": t_fast, "numpy": t_plain, "peak": peak}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--steps", default="100000",
                         help="comma-separated trace lengths T (default 100000)")
+    parser.add_argument("--only", action="append", choices=list(ROWS), metavar="ROW",
+                        help="run only this row (repeatable); rows: " + ", ".join(ROWS))
+    parser.add_argument("--cell", nargs=2, metavar=("ROW", "T"), help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    if args.cell:
+        print(json.dumps(cell(args.cell[0], int(args.cell[1]))))
+        return 0
     steps = [int(float(s)) for s in args.steps.split(",") if s]
+    rows = args.only or list(ROWS)
     print("load before:", " ".join(f"{v:.2f}" for v in os.getloadavg()))
-    source = "signal x: float\nsignal y: float\n" + "".join(
-        f"spec s{i} = {text}\n" for i, text in enumerate(ROWS.values()))
-    program = stlc.check(stlc.parse(source, "<bench>"))
-    rng = np.random.default_rng(0)
+    found = importlib.util.find_spec("stlc")
+    print("stlc from", found.origin if found else "?")
     for T in steps:
-        trace = rng.normal(size=(1, T, 2))
-        floor = cpu_median(lambda trace=trace: np.min(trace))
-        print(f"\nT = {T:,}, floor {floor * 1e6:.1f} us")
-        print("| row | numba loop | numba | × floor | ns/step | peak extra MB | numpy | × floor |")
-        print("|---|---|---|---|---|---|---|---|")
-        for i, name in enumerate(ROWS):
-            fast = stlc.compile(program.spec(f"s{i}"), "numba")
-            plain = stlc.compile(program.spec(f"s{i}"))
-            if not np.array_equal(fast.signal(trace), plain.signal(trace), equal_nan=True):
-                raise SystemExit(f"{name}: numba's values differ from numpy's")
-            t_fast = cpu_median(lambda k=fast, trace=trace: k.signal(trace))
-            t_plain = (cpu_median(lambda k=plain, trace=trace: k.signal(trace))
-                       if T <= NUMPY_UP_TO else float("nan"))
-            peak = peak_extra(lambda k=fast, trace=trace: k.signal(trace), 8 * T) / 2**20
-            loop = type(getattr(fast, "_signal", None)).__name__
-            print(f"| {name} | {loop} | {t_fast * 1e6:.0f} us | {t_fast / floor:.1f} | "
-                  f"{t_fast / T * 1e9:.2f} | {peak:.1f} | {t_plain * 1e6:.0f} us | "
-                  f"{t_plain / floor:.1f} |")
+        print(f"\nT = {T:,}")
+        print("| row | numba loop | numba | × floor | ns/step | peak extra MB | numpy | "
+              "× floor | floor |")
+        print("|---|---|---|---|---|---|---|---|---|")
+        for name in rows:
+            done = subprocess.run([sys.executable, __file__, "--cell", name, str(T)],
+                                  capture_output=True, text=True, env=os.environ)
+            if done.returncode != 0:
+                sys.stderr.write(done.stdout + done.stderr)
+                raise SystemExit(f"{name} at T = {T}: the cell failed")
+            c = json.loads(done.stdout.strip().splitlines()[-1])
+            floor = c["floor"]
+            print(f"| {name} | {c['loop']} | {c['numba'] * 1e6:.0f} us | "
+                  f"{c['numba'] / floor:.1f} | {c['numba'] / T * 1e9:.2f} | "
+                  f"{c['peak'] / 2**20:.1f} | {c['numpy'] * 1e6:.0f} us | "
+                  f"{c['numpy'] / floor:.1f} | {floor * 1e6:.1f} us |", flush=True)
     print("\nload after:", " ".join(f"{v:.2f}" for v in os.getloadavg()))
     return 0
 

@@ -1,11 +1,14 @@
-"""The numba backend's compiled whole signal of until, release and the past operators
-(`stlc.backends.numba_staged`) computes the numpy backend's values.
+"""The numba backend's compiled whole signal of until, release and the past operators (the
+tiled loop, `stlc.backends.numba_signal`, and the staged one it falls back on,
+`stlc.backends.numba_staged`) computes the numpy backend's values.
 
 Random formulas with until/release/since and historically/once/always/eventually/next over
 bounded, unbounded, point and past-the-end intervals, on random traces with ties, NaN and
 +-inf, float32 and float64, one trace or a batch (with two batch axes), as a C-ordered
-array, a strided view and a mapping; and the until kernel on its own against
-`stlc.backends.window.until` for every window length around the block and trace sizes.
+array, a strided view and a mapping, tiles of 1 to 65536 steps (tiny ones so that tile
+boundaries, past windows reaching back across them included, are exercised); and the
+until kernel on its own against `stlc.backends.window.until` for every window length around
+the block and trace sizes.
 """
 
 from __future__ import annotations
@@ -64,17 +67,14 @@ def same(got: np.ndarray, want: np.ndarray, what: str = "") -> None:
     np.testing.assert_array_equal(np.asarray(got), np.asarray(want), err_msg=what)
 
 
-def compiled(kernel: stlc.Kernel) -> bool:
-    return isinstance(kernel._signal, numba_signal.FusedSignal | numba_staged.StagedSignal)
-
-
 @FEW
 @given(until_past_formulas(), st.sampled_from([1, 2, 3, 7, 22, 61, 130]),
-       st.sampled_from([1, 3]), st.data())
+       st.sampled_from([1, 3]), st.sampled_from([1, 5, 16, 65536]), st.data())
 def test_until_and_past_signals_equal_numpy(formula: ast.Node, steps: int, rows: int,
-                                            data: st.DataObject) -> None:
+                                            tile: int, data: st.DataObject) -> None:
     k_np, k_nb = stlc.compile(spec(formula)), stlc.compile(spec(formula), "numba")
-    assert compiled(k_nb)
+    assert isinstance(k_nb._signal, numba_signal.FusedSignal)
+    k_nb._signal.tile = tile
     batch = np.stack([data.draw(traces(steps)) for _ in range(rows)])
     for value in data.draw(st.lists(st.sampled_from([math.nan, math.inf, -math.inf]),
                                     max_size=3)):
@@ -142,17 +142,34 @@ def test_until_and_past_specs_take_the_compiled_loops() -> None:
 
     tiled = ["(x > 0) until[0,20] (y > 0.5)", "(x > 0) until (y > 0.5)",
              "(x > 0) release[0,5] (y > 0.5)", "(x > 0) release (y > 0.5)",
-             "always[0,100] (x < 0.5)", "eventually[0,9] ((x > 0) until[0,3] (y > x))"]
-    staged = ["(x > 0) until[3,9] (y > 0.5)", "(x > 0) release[1,5] (y > 0.5)",
-              "historically[0,3] (x > 0)", "once (x > y)", "once[2,7] (x > 0)",
-              "always[0,3] (x > 0) since[2,5] (y > 0)", "(x > 0) since (y > 0)",
-              "eventually[0,4] historically[1,2] (x < y)"]
+             "always[0,100] (x < 0.5)", "eventually[0,9] ((x > 0) until[0,3] (y > x))",
+             "(x > 0) until[3,9] (y > 0.5)", "(x > 0) release[1,5] (y > 0.5)",
+             "historically[0,3] (x > 0)", "once (x > y)", "once[2,7] (x > 0)",
+             "always[0,3] (x > 0) since[2,5] (y > 0)", "(x > 0) since (y > 0)",
+             "eventually[0,4] historically[1,2] (x < y)", "always (x > 0) and once (y > 0)"]
     for text in tiled:
         assert isinstance(kernel(text)._signal, numba_signal.FusedSignal), text
-    for text in staged:
-        assert isinstance(kernel(text)._signal, numba_staged.StagedSignal), text
     for text in ("(x > 0.125) until[0,3] (y > 0)", "(x > 0.125) since[0,3] (y > 0)"):
         assert "0.125" not in kernel(text)._signal.source  # constants travel in `k`
+
+
+def test_staged_loop_equals_numpy() -> None:
+    """The row-at-a-time loop, which the tiled one now leaves nothing to in a lowered spec,
+    still computes numpy's values where it is built (every form, both dtypes)."""
+    text = ("(x > 0) since[1,4] (y > 0) and once[2,6] (x > y) or "
+            "((x > 0) until[2,5] (y > x))")
+    source = "signal x: float\nsignal y: float\nsignal b: bool\nspec s = " + text + "\n"
+    s = stlc.check(stlc.parse(source, "<test>")).spec("s")
+    k_np, k_nb = stlc.compile(s), stlc.compile(s, "numba")
+    plan = k_nb.signal_plan
+    loop = numba_staged.staged_source(plan, 3)
+    assert loop is not None
+    staged = numba_staged.StagedSignal(loop, 3, k_np.signal)
+    rng = np.random.default_rng(3)
+    batch = rng.integers(-4, 5, size=(2, 57, 3)) / 4
+    batch[1, 20, 0], batch[0, 3, 1] = math.nan, math.inf
+    for dtype in (np.float64, np.float32):
+        same(staged(batch.astype(dtype)), k_np.signal(batch.astype(dtype)), dtype.__name__)
 
 
 @pytest.mark.parametrize("dtype", [np.float64, np.float32])

@@ -83,14 +83,20 @@ KEEP_BYTES = 4 << 20
 @dataclass(frozen=True, slots=True)
 class Window:  # hashable: equal windows are computed once
     """min (`kind="min"`) or max of the plan value `operand` over [t + offset, t + offset + w]
-    (clipped at T - 1; past T - 1 altogether: the kind's identity, as `shift` fills it); or
-    (`kind="until"`, offset 0) the until of `operand` (f) and `second` (g) over [t, t + w]."""
+    (clipped at T - 1; past T - 1 altogether: `fill`, by default the kind's identity, as
+    `shift` fills it); or (`kind="until"`, offset 0) the until of `operand` (f) and `second`
+    (g) over [t, t + w]. A `past` window is the same in reversed time: over
+    [t - offset - w, t - offset] (clipped at 0; `fill` where t - offset < 0), an until's
+    composite from t back to t - w (a `since`)."""
 
     kind: str
     operand: int
     w: float
     offset: int
     second: int = -1
+    past: bool = False
+    fill: str = ""
+    """the name of the fill in the loop (`c3`: a constant); "" for the kind's identity"""
 
 
 @dataclass(frozen=True, slots=True)
@@ -103,13 +109,35 @@ class SignalLoop:
     """Read from `k` after +inf, -inf and NaN."""
     windows: list[Window]
     """Window j's length is `Ls[j]`; its values for the tile's steps [LO[j], n + EXT[j]) (from
-    the tile's start; n is the tile's length) are in R{j}."""
+    the tile's start, clipped to the trace; n is the tile's length) are in R{j}: from the
+    first step on for a future window, from the last step back for a past one."""
     reads: list[tuple[int, ...]]
     """The windows window j's operand reads."""
     root_reads: tuple[int, ...]
     """The windows the result reads."""
     depth: list[int]
     """1 + the deepest window each window's operand reads (1: it reads none)."""
+    carried: tuple[bool, ...] = ()
+    """Per window: unbounded (w = inf), computed as a scan whose state is carried from tile to
+    tile (its length is then 1 in `Ls`: it reads its operand over the steps it is needed at);
+    its values for the tile's steps from the first on, as a future window's."""
+    backward: bool = False
+    """The tiles run from the last to the first (the carried windows are future ones)."""
+
+
+def time_frames(plan: Plan) -> dict[int, int] | None:
+    """The time each value of `plan` is computed in: 1 (forward) for the result and what it
+    reads, flipped under each `rev`; None where a value would be needed in both (no lowering
+    makes such a plan, but a column or a constant may be read in both)."""
+    frame: dict[int, int] = {plan.result: 1}
+    for ins in reversed(plan.instrs):
+        mine = frame.get(ins.dest, 1)
+        for a in ins.args:
+            want = -mine if ins.kind == "rev" else mine
+            if frame.setdefault(a, want) != want and plan.instrs[a].kind not in ("const",
+                                                                                "signal"):
+                return None
+    return frame
 
 
 def signal_source(plan: Plan, n_signals: int, *, by_column: bool = False) -> SignalLoop | None:
@@ -121,9 +149,14 @@ def signal_source(plan: Plan, n_signals: int, *, by_column: bool = False) -> Sig
 
     Levels: 0 is pointwise work on the columns (computed where it is read, from the trace
     row); 2 is a window: a `winmin`/`winmax`, or a `shift` (a one-step window at an offset,
-    its fill the kind's identity; on a window of that kind, the window moved), of any value
-    here; or an `until` (a window of two operands, f and g, at offset 0); 1 is pointwise work
-    reading windows. Reversal (past operators) and shifts with a finite fill are not taken.
+    its fill the kind's identity or a constant; on a window of the kind whose identity the
+    fill is, the window moved), of any value here; or an `until` (a window of two operands, f
+    and g, at offset 0); 1 is pointwise work reading windows. A reversal (`rev`, what the
+    past operators lower to) computes nothing: it flips the orientation of the time its
+    value is read in, and a window, shift or until over a reversed value is a past one
+    (`Window.past`), run by the same kernels over a buffer filled from the last step back.
+    Pointwise work is always computed at the step it is read at (`time_frames`: which
+    values are in reversed time).
     """
     if plan.at_zero:
         return None
@@ -133,6 +166,10 @@ def signal_source(plan: Plan, n_signals: int, *, by_column: bool = False) -> Sig
     window_of: dict[int, Window] = {}  # level 2
     slot: dict[Window, int] = {}  # the windows something reads, numbered as first read
     consts: list[float] = []
+    alias: dict[int, int] = {}  # a reversal: the value it reverses (the same numbers)
+    frame = time_frames(plan)
+    if frame is None:
+        return None
 
     def read(a: int) -> str:
         if level[a] != 2:
@@ -141,42 +178,58 @@ def signal_source(plan: Plan, n_signals: int, *, by_column: bool = False) -> Sig
 
     for ins in plan.instrs:
         d = ins.dest
+        args = tuple(alias.get(a, a) for a in ins.args)
         if ins.kind == "const":
             level[d], direct[d] = 0, set()
             expr[d] = f"v{d} = c{len(consts)}"
             consts.append(float(ins.params[0]))
-        elif ins.kind == "signal":
+            continue
+        if ins.kind == "signal":
             column = column_index(ins, n_signals)
             if column is None:
                 return None
             level[d], direct[d] = 0, set()
             expr[d] = f"v{d} = x{column}[r]" if by_column else f"v{d} = flat[r + U({column})]"
-        elif ins.kind in ir.POINTWISE:
-            level[d] = 0 if all(level[a] == 0 for a in ins.args) else 1
-            names = [read(a) for a in ins.args]
+            continue
+        if ins.kind == "rev":
+            alias[d] = args[0]
+            continue
+        past = frame[d] < 0
+        if ins.kind in ir.POINTWISE:
+            level[d] = 0 if all(level[a] == 0 for a in args) else 1
+            names = [read(a) for a in args]
             direct[d] = {int(x[1:]) for x in names if x[0] == "w"}
             expr[d] = f"v{d} = {template(ins.kind).format(*names)}"
         elif ins.kind in ("winmin", "winmax"):
             level[d] = 2
-            window_of[d] = Window(ins.kind[3:], ins.args[0], float(ins.params[0]), 0)
+            window_of[d] = Window(ins.kind[3:], args[0], float(ins.params[0]), 0, past=past)
         elif ins.kind == "until":
             level[d] = 2
-            window_of[d] = Window("until", ins.args[0], float(ins.params[0]), 0, ins.args[1])
-        elif (ins.kind == "shift" and isinstance(ins.params[0], int) and ins.params[0] >= 1
-              and abs(float(ins.params[1])) == math.inf):
-            # x(t + k), `fill` past the end: one step at offset k of the kind whose identity
-            # is `fill`; a window of that kind under the shift just moves by k (what
-            # `always`/`eventually` over [a, b] lower to).
-            kind = "min" if float(ins.params[1]) > 0 else "max"
-            inner = window_of.get(ins.args[0])
+            window_of[d] = Window("until", args[0], float(ins.params[0]), 0, args[1], past)
+        elif ins.kind == "shift" and isinstance(ins.params[0], int) and ins.params[0] >= 1:
+            # x(t + k), `fill` past the end (x(t - k) and before the start, reversed): one
+            # step at offset k of the kind whose identity is `fill`; a window of that kind
+            # under the shift just moves by k (what `always`/`eventually` over [a, b] lower
+            # to). A finite fill is a one-step window filled with that constant.
+            fill = float(ins.params[1])
+            k = ins.params[0]
+            inner = window_of.get(args[0])
             level[d] = 2
-            if inner is not None and inner.kind == kind:
-                window_of[d] = Window(kind, inner.operand, inner.w, inner.offset + ins.params[0])
+            if abs(fill) != math.inf:
+                window_of[d] = Window("min", args[0], 0.0, k, past=past, fill=f"c{len(consts)}")
+                consts.append(fill)
+                continue
+            kind = "min" if fill > 0 else "max"
+            if inner is not None and inner.kind == kind and not inner.fill \
+                    and inner.past == past:
+                window_of[d] = Window(kind, inner.operand, inner.w, inner.offset + k, past=past)
             else:
-                window_of[d] = Window(kind, ins.args[0], 0.0, ins.params[0])
+                window_of[d] = Window(kind, args[0], 0.0, k, past=past)
         else:
             return None
-    result = plan.result
+    result = alias.get(plan.result, plan.result)
+    if result not in level:
+        return None  # a constant's reversal: nothing to compute
     top = read(result) if level[result] == 2 else f"v{result}"
     # Every window something reads has a slot; so does every window a window's operand reads.
     operand: dict[int, str] = {}
@@ -188,6 +241,12 @@ def signal_source(plan: Plan, n_signals: int, *, by_column: bool = False) -> Sig
                 if w.kind == "until":
                     second[j] = read(w.second)
     windows = sorted(slot, key=slot.__getitem__)
+    # Unbounded windows carry a state from tile to tile: forward for past ones, backward for
+    # future ones. A plan with both would need a sweep each way (and a buffer T long between
+    # them): there no window is carried, and they all run in one tile of T steps.
+    unbounded = {w.past for w in windows if w.w == math.inf}
+    carried = tuple(w.w == math.inf and len(unbounded) == 1 for w in windows)
+    backward = unbounded == {False}
 
     def closure(value: str) -> tuple[list[str], list[int]]:
         """The statements computing `value` (`v{dest}` or `w{j}`), in plan order, and the
@@ -200,7 +259,7 @@ def signal_source(plan: Plan, n_signals: int, *, by_column: bool = False) -> Sig
             d = stack.pop()
             if d not in need and level[d] != 2:
                 need.add(d)
-                stack.extend(plan.instrs[d].args)
+                stack.extend(alias.get(a, a) for a in plan.instrs[d].args)
         wins = sorted({j for d in need for j in direct[d]})
         return [expr[d] for d in sorted(need)], wins
 
@@ -214,8 +273,9 @@ def signal_source(plan: Plan, n_signals: int, *, by_column: bool = False) -> Sig
             readers[k].add(j)
     for k in root_reads:
         readers[k].add(-1)
-    # Windows with the same readers and offset need the operand over the same steps: one loop
-    # over the trace rows computes all their operands. Groups in order of depth.
+    # Windows with the same readers, offset and orientation need the operand over the same
+    # steps: one loop over the trace rows computes all their operands. Groups in order of
+    # depth.
     depth: dict[int, int] = {}
 
     def depth_of(j: int) -> int:  # 1 + the deepest window j's operand reads
@@ -225,15 +285,83 @@ def signal_source(plan: Plan, n_signals: int, *, by_column: bool = False) -> Sig
 
     for j in range(len(windows)):
         depth_of(j)
-    groups: dict[tuple[frozenset[int], int], list[int]] = {}
+    groups: dict[tuple[frozenset[int], int, bool, bool], list[int]] = {}
     for j, w in enumerate(windows):
-        groups.setdefault((frozenset(readers[j]), w.offset), []).append(j)
+        groups.setdefault((frozenset(readers[j]), w.offset, w.past, carried[j]), []).append(j)
     order = sorted(groups.values(), key=lambda g: max(depth[j] for j in g))
 
     def fetch(wins: list[int], pad: str) -> list[str]:
-        # windows the result reads start at the tile's first step (LO = 0)
-        return [f"{pad}w{j} = R{j}[rel]" if j in root_reads else
-                f"{pad}w{j} = R{j}[rel - lo{j}]" for j in wins]
+        # a future window's values from its first step on, a past one's from its last back
+        return [f"{pad}w{j} = R{j}[b{j} - t]" if windows[j].past and not carried[j] else
+                f"{pad}w{j} = R{j}[t - b{j}]" for j in wins]
+
+    def copies(j: int) -> bool:  # a one-step window (a shift): the operand loop writes R
+        return windows[j].kind != "until" and windows[j].w == 0
+
+    def operand_lines(group: list[int], pad: str) -> list[str]:
+        """The statements computing the group's operands at step `t`, in plan order."""
+        statements: list[str] = []
+        wins: set[int] = set()
+        for j in group:
+            for value in (operand[j], *([second[j]] if j in second else [])):
+                more, used = closure(value)
+                statements += [x for x in more if x not in statements]
+                wins.update(used)
+        statements.sort(key=lambda x: int(x[1:].split()[0]))  # plan order: "v{dest} = ..."
+        return fetch(sorted(wins), pad) + [pad + x for x in statements]
+
+    def scan_group(group: list[int]) -> list[str]:
+        """Unbounded windows: one scan over the operand's steps the tile needs, from the
+        state `acc{j}` an earlier tile left: the pick (or the until's composite) over
+        operand steps [0, nxt) for a past window, over [nxt, T) for a future one (tiles
+        backwards). Steps the state has not seen are scanned first (only where a tile
+        starts past the last one's reach: the first, with an offset), and the state the
+        next tile starts from is kept where the scan passes that tile's first step (`snap`)."""
+        first = group[0]
+        offset = windows[first].offset
+        p = pad
+        out = [f"{p}lo = max(s + LO[{first}], 0)", f"{p}hi = min(e + EXT[{first}], T)",
+               f"{p}cnt = hi - lo", *(f"{p}b{j} = U(lo)" for j in group)]
+        if windows[first].past:  # output t reads the operand over [0, t - offset]
+            out += [f"{p}q0 = max(lo - {offset}, 0)", f"{p}qe = hi - {offset}",
+                    f"{p}d0 = q0 + {offset} - lo",  # outputs before: t - offset < 0
+                    f"{p}snap = max(e + LO[{first}], 0) - {offset}",
+                    f"{p}snapu = U(snap - 1) if snap > 0 else U(T)",
+                    f"{p}if cnt > 0:", f"{p}    for i in range(min(d0, cnt)):",
+                    *(f"{p}        R{j}[i] = {identity(windows[j])}" for j in group),
+                    f"{p}    if qe > q0:",
+                    *(f"{p}        a{j} = acc{j}" for j in group),
+                    f"{p}        for t in range(U(nxt{first}), U(q0)):"]
+            main = [f"{p}        for u in range(U(0), U(qe - q0)):",
+                    f"{p}            t = U(q0) + u"]
+            at = "U(d0) + u"
+        else:  # output t reads the operand over [t + offset, T - 1]
+            out += [f"{p}q0 = lo + {offset}", f"{p}qe = min(hi + {offset}, T)",
+                    f"{p}snap = min(s + EXT[{first}], T) + {offset}",
+                    f"{p}snapu = U(snap) if snap < qe else U(T)",
+                    f"{p}if cnt > 0:", f"{p}    if qe > q0:",
+                    *(f"{p}        a{j} = acc{j}" for j in group),
+                    f"{p}        for u in range(U(0), U(max(nxt{first} - qe, 0))):",
+                    f"{p}            t = U(nxt{first} - 1) - u"]
+            main = [f"{p}        for u in range(U(0), U(qe - q0)):",
+                    f"{p}            t = U(qe - 1) - u"]
+            at = "t - U(q0)"
+        inner = p + " " * 12
+        step: list[str] = [f"{inner}r = t * S", *operand_lines(group, inner)]
+        for j in group:
+            w = windows[j]
+            if w.kind == "until":
+                step.append(f"{inner}a{j} = _mx({second[j]}, _mn({operand[j]}, a{j}))")
+            else:
+                step.append(f"{inner}a{j} = _m{'n' if w.kind == 'min' else 'x'}(a{j}, "
+                            f"{operand[j]})")
+        out += step + main + step + [f"{inner}R{j}[{at}] = a{j}" for j in group]
+        out += [f"{inner}if t == snapu:", *(f"{inner}    acc{j} = a{j}" for j in group),
+                f"{inner}    nxt{first} = snap"]
+        if not windows[first].past:  # outputs after: t + offset > T - 1
+            out += [f"{p}    for i in range(max(min(qe - q0, cnt), 0), cnt):",
+                    *(f"{p}        R{j}[i] = {identity(windows[j])}" for j in group)]
+        return out
 
     bufs = "".join(f", P{j}, R{j}" + (f", Q{j}" if j in second else "")
                    for j in range(len(windows)))
@@ -246,58 +374,77 @@ def signal_source(plan: Plan, n_signals: int, *, by_column: bool = False) -> Sig
              "    S = U(1)  # one column an array" if by_column else
              f"    S = U({n_signals})  # a literal stride: 1.5x faster reads",
              *(f"    c{i} = k[{3 + i}]" for i in range(len(consts))),  # hoisted: no reloads
-             *(f"    lo{j} = U(LO[{j}])" for j in range(len(windows))),
              "    for b in range(rows):", *row, "        o = out[b]",
+             *(f"        acc{j} = {identity(w)}" for j, w in enumerate(windows) if carried[j]),
+             *(f"        nxt{j} = {'T' if backward else '0'}"  # acc{j}'s steps: scan_group
+               for j in range(len(windows)) if carried[j]),
+             "        for s in range(((T - 1) // C) * C, -1, -C):" if backward else
              "        for s in range(0, T, C):", "            e = min(s + C, T)",
-             "            n = e - s", "            rem = T - s", "            us = U(s)"]
+             "            n = e - s", "            us = U(s)"]
     pad = " " * 12
     for group in order:
+        if carried[group[0]]:
+            lines += scan_group(group)
+            continue
         first = group[0]
         offset = windows[first].offset
-        fills = [f"R{j}[i] = {'PINF' if windows[j].kind == 'min' else 'NINF'}" for j in group]
-        lines += [f"{pad}cnt = min(n + EXT[{first}], rem) - LO[{first}]",
-                  f"{pad}q0 = LO[{first}] + {offset}",
-                  f"{pad}if cnt > 0 and q0 < rem:"]
-        lines += [f"{pad}    m{j} = min(cnt + Ls[{j}] - 1, rem - q0)" for j in group]
-        reach = f"m{first}" if len(group) == 1 else "max(" + ", ".join(f"m{j}" for j in group) + ")"
-        lines += [f"{pad}    m = {reach}"]
-        lines += [f"{pad}    bad{j} = False" for j in group]
-        lines += [f"{pad}    for u in range(U(0), U(m)):", f"{pad}        rel = U(q0) + u",
-                  f"{pad}        r = (us + rel) * S"]
-        statements: list[str] = []
-        wins: set[int] = set()
-        for j in group:
-            for value in (operand[j], *([second[j]] if j in second else [])):
-                more, used = closure(value)
-                statements += [x for x in more if x not in statements]
-                wins.update(used)
-        lines += fetch(sorted(wins), pad + "        ")
-        statements.sort(key=lambda x: int(x[1:].split()[0]))  # plan order: "v{dest} = ..."
-        lines += [f"{pad}        {x}" for x in statements]
+        past = windows[first].past
+        fills = [f"R{j}[i] = {windows[j].fill or identity(windows[j])}" for j in group]
+        # the steps [lo, hi) this group's windows are needed over, clipped to the trace; the
+        # operand's steps from q0 on (future) or from qe - 1 back (past), `avail` of them
+        lines += [f"{pad}lo = max(s + LO[{first}], 0)",
+                  f"{pad}hi = min(e + EXT[{first}], T)",
+                  f"{pad}cnt = hi - lo"]
+        if past:
+            lines += [f"{pad}qe = hi - {offset}", f"{pad}avail = qe",
+                      *(f"{pad}b{j} = U(max(hi - 1, 0))" for j in group)]
+            step = "t = U(qe - 1) - u"
+        else:
+            lines += [f"{pad}q0 = lo + {offset}", f"{pad}avail = T - q0",
+                      *(f"{pad}b{j} = U(lo)" for j in group)]
+            step = "t = U(q0) + u"
+        lines += [f"{pad}if cnt > 0 and avail > 0:"]
+        lines += [f"{pad}    m{j} = min(cnt + Ls[{j}] - 1, avail)" for j in group]
+        reach = ", ".join(f"m{j}" for j in group)
+        lines += [f"{pad}    m = {reach if len(group) == 1 else f'max({reach})'}"]
+        lines += [f"{pad}    bad{j} = False" for j in group if not copies(j)]
+        lines += [f"{pad}    for u in range(U(0), U(m)):", f"{pad}        {step}",
+                  f"{pad}        r = t * S"]
+        lines += operand_lines(group, pad + "        ")
         for j in group:
             v = operand[j]
+            if copies(j):
+                lines += [f"{pad}        R{j}[u] = {v}"]
+                continue
             lines += [f"{pad}        P{j}[u] = {v}", f"{pad}        bad{j} |= {v} != {v}"]
             if j in second:
                 v = second[j]
                 lines += [f"{pad}        Q{j}[u] = {v}", f"{pad}        bad{j} |= {v} != {v}"]
         for j in group:
+            if copies(j):
+                continue
             if j in second:
                 name, call = "UNTIL", f"(P{j}, Q{j}, m{j}, Ls[{j}], R{j}, G, NINF)"
             else:
                 name, call = f"VH_{windows[j].kind.upper()}", f"(P{j}, m{j}, Ls[{j}], R{j}, G)"
             lines += [f"{pad}    if bad{j}:", f"{pad}        {name}_NAN{call}",
                       f"{pad}    else:", f"{pad}        {name}{call}"]
-        lines += [f"{pad}    for i in range(max(min(cnt, rem - q0), 0), cnt):"]
+        lines += [f"{pad}    for i in range(max(min(cnt, avail), 0), cnt):"]
         lines += [f"{pad}        {fill}" for fill in fills]
         lines += [f"{pad}elif cnt > 0:", f"{pad}    for i in range(cnt):"]
         lines += [f"{pad}        {fill}" for fill in fills]
-    lines += [f"{pad}for i in range(U(0), U(n)):", f"{pad}    rel = i",
-              f"{pad}    r = (us + i) * S"]
+    lines += [f"{pad}for i in range(U(0), U(n)):", f"{pad}    t = us + i",
+              f"{pad}    r = t * S"]
     lines += fetch(root_reads, pad + "    ")
     lines += [f"{pad}    {x}" for x in root_lines]
-    lines.append(f"{pad}    o[us + i] = {top}")
+    lines.append(f"{pad}    o[t] = {top}")
     return SignalLoop("\n".join(lines) + "\n", consts, windows, reads, tuple(root_reads),
-                      [depth[j] for j in range(len(windows))])
+                      [depth[j] for j in range(len(windows))], carried, backward)
+
+
+def identity(window: Window) -> str:
+    """The value of a window over no step: +inf for min, -inf for max and until."""
+    return "PINF" if window.kind == "min" else "NINF"
 
 
 def window_length(window: Window, steps: int) -> int:
@@ -391,20 +538,27 @@ class FusedSignal(CompiledSignal):
         # users before the windows they read, for the ranges each window is needed over
         self._outer_first = sorted(range(len(loop.windows)), key=lambda j: -loop.depth[j])
         self.tile = tile  # steps per tile (tests set it small)
+        self.carried = loop.carried or (False,) * len(loop.windows)
 
     def ranges(self, lengths: list[int], steps: int) -> tuple[list[int], list[int]]:
         """Per window, the tile steps it is needed over, [LO, n + EXT) from the tile's start:
         the result needs its windows over [0, n); window j needed over [lo, n + ext) needs
-        its operand, so the windows that reads, over [lo + offset, n + ext + offset + L - 1)."""
+        its operand, so the windows that reads, over [lo + offset, n + ext + offset + L - 1)
+        for a future window and over [lo - offset - L + 1, n + ext - offset) for a past one
+        (mirrored)."""
         count = len(self.loop.windows)
-        lo, ext = [steps] * count, [0] * count
+        lo, ext = [steps] * count, [-steps] * count
         for j in self.loop.root_reads:
-            lo[j] = 0
+            lo[j], ext[j] = 0, 0
         for j in self._outer_first:
             w = self.loop.windows[j]
+            if w.past:
+                low, high = lo[j] - w.offset - lengths[j] + 1, ext[j] - w.offset
+            else:
+                low, high = lo[j] + w.offset, ext[j] + w.offset + lengths[j] - 1
             for k in self.loop.reads[j]:
-                lo[k] = min(lo[k], lo[j] + w.offset)
-                ext[k] = min(max(ext[k], ext[j] + w.offset + lengths[j] - 1), steps)
+                lo[k] = max(min(lo[k], low), -steps)
+                ext[k] = min(max(ext[k], high), steps)
         return lo, ext
 
     def __call__(self, trace: Any) -> Any:
@@ -413,9 +567,11 @@ class FusedSignal(CompiledSignal):
             return self._generic(trace)
         got, tr, fn = laid
         steps = got.steps
-        lengths = [window_length(w, steps) for w in self.loop.windows]
+        lengths = [1 if carried else window_length(w, steps)  # a scan: one step a step
+                   for w, carried in zip(self.loop.windows, self.carried, strict=True)]
         lo, ext = self.ranges(lengths, steps)
-        reach = max((e + n for e, n in zip(ext, lengths, strict=True)), default=1)
+        reach = max((e - low + n for low, e, n in zip(lo, ext, lengths, strict=True)),
+                    default=1)
         tile = max(self.tile, 4 * reach)
         tile = steps if tile >= steps else tile
         size = min(tile + reach, steps)  # a tile and its windows' reach, never past T
