@@ -28,8 +28,9 @@ until, shifts, reversal, or windows inside a reduction; signals of mixed dtypes)
 numpy op table unchanged.
 
 NaN propagates exactly as in numpy (`np.minimum`/`np.maximum` semantics: a NaN operand gives
-NaN); division by zero gives inf/NaN as in numpy (`error_model="numpy"`). Arithmetic stays in
-the trace's dtype: constants are passed in as an array of that dtype, so float32 traces are
+NaN; the t = 0 loop's fast lanes flag a NaN operand and redo their block, `fused_source`);
+division by zero gives inf/NaN as in numpy (`error_model="numpy"`). Arithmetic stays in the
+trace's dtype: constants are passed in as an array of that dtype, so float32 traces are
 computed in float32 as numpy does.
 
 numba compiles each spec's loop on first use per dtype (a fraction of a second); it is an
@@ -80,8 +81,9 @@ def fused_source(plan: Plan, n_signals: int, *,
     non-NaN operands is the same number whichever compare picks it (a tie of -0.0 and 0.0
     may keep the other zero, equal under `==`, as in the tiled windows), so a block that
     saw no NaN operand computed exactly the exact block's values. Measured
-    (`benchmarks/bench_kernels.py --split`, docs/benchmarks.md): the loop 1.4-1.8x faster
-    than with numpy's min/max in the lanes.
+    (`benchmarks/bench_kernels.py --split`, docs/benchmarks.md run F, load ~10): W1's loop
+    12.6 us against 17.9 us with numpy's min/max in the lanes (1.42x), W4's 2.9 against 3.1
+    (three steps a trace: short chains).
     """
     level = reduction_levels(plan)
     if level is None:
