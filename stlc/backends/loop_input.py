@@ -28,17 +28,18 @@ copied whole, unread columns included (issue 17).
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
 FLOATS = (np.float32, np.float64)
+NATIVE = frozenset(np.dtype(t) for t in FLOATS)
+"""The dtypes the loops take: float32 and float64 in the machine's byte order."""
 
 
-@dataclass(frozen=True, slots=True)
-class LoopInput:
-    """A trace as the loops read it; exactly one of `array` and `columns` is set."""
+class LoopInput(NamedTuple):
+    """A trace as the loops read it; exactly one of `array` and `columns` is set. (A named
+    tuple: made on every call, 0.2 us against a frozen dataclass's 1 us.)"""
 
     lead: tuple[int, ...]
     """The batch shape: the output is `(*lead, T)` (signal) or `lead` (value at t = 0)."""
@@ -61,14 +62,20 @@ def loop_input(trace: Any, asarray: Callable[..., np.ndarray], n_signals: int,
     if hasattr(trace, "keys"):  # the test `stlc.backends.window.trace_columns` makes
         if not reads or any(name not in trace for _, name in reads):
             return None
-        arrays = [asarray(trace[name], f"signal `{name}`") for _, name in reads]
+        arrays = []
+        for _, name in reads:
+            a = trace[name]
+            if type(a) is not np.ndarray or a.dtype not in NATIVE:  # what asarray keeps as is
+                a = asarray(a, f"signal `{name}`")
+            arrays.append(a)
         shape, kind = arrays[0].shape, arrays[0].dtype
-        if (len(shape) < 1 or shape[-1] < 1 or kind.type not in FLOATS or not kind.isnative
+        if (len(shape) < 1 or shape[-1] < 1 or kind not in NATIVE
                 or any(a.shape != shape or a.dtype != kind for a in arrays)):
             return None
         steps = shape[-1]
-        return LoopInput(shape[:-1], steps, kind.type, None,
-                         tuple(a.reshape(-1, steps) for a in arrays))
+        columns = tuple(arrays) if len(shape) == 2 else tuple(
+            a.reshape(-1, steps) for a in arrays)
+        return LoopInput(shape[:-1], steps, kind.type, None, columns)
     array = asarray(trace)
     if (array.ndim < 2 or array.shape[-1] != n_signals or array.shape[-2] < 1
             or array.dtype.type not in FLOATS or not array.dtype.isnative):
@@ -83,4 +90,4 @@ def loop_input(trace: Any, asarray: Callable[..., np.ndarray], n_signals: int,
     return LoopInput(lead, steps, dtype, None, tuple(flat[..., c] for c, _ in reads))
 
 
-__all__ = ["FLOATS", "LoopInput", "loop_input"]
+__all__ = ["FLOATS", "NATIVE", "LoopInput", "loop_input"]
