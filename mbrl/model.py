@@ -23,17 +23,17 @@ Inference (`predict` with autograd off: the planner's `torch.inference_mode`) ru
 of the network (`FoldedNetwork`): the input normalisation folded into the first layer's weights
 and bias (masked-out state entries as zero rows, so no gather), the output unnormalisation into
 the last layer's, every intermediate array (the hidden activations, the delta) written into
-scratch arrays each thread keeps across calls. Eager (the default): every layer one `addmm`
-(the first two: state, then action) with the activation applied in place. Fused (a ReLU
-network, float32 CPU tensors, numba installed, `fused=True`: `MBRL_PREDICT=fused` in the
-environment): the hidden-to-hidden layers `addmm`s and everything around them two compiled
-row loops (`mbrl.fused`: first layer + ReLU in one pass; ReLU + last layer + state add in
-another). docs/planner.md has what each of these gave. It is the same affine maps, so values
-differ from the unfolded network by float rounding only (tests/mbrl/test_model.py,
-tests/mbrl/test_fused.py). The copy is rebuilt whenever a weight or normaliser changes (tensor
-identities and version counters, read straight from the modules' tables), so training or
-`load_state_dict` never leaves it stale; with autograd on, `predict` runs the unfolded network,
-whose gradients reach the weights.
+scratch arrays each thread keeps across calls. Fused (the default where it applies: a ReLU
+network, float32 CPU tensors, numba installed, `fused=True`): the hidden-to-hidden layers
+`addmm`s and everything around them two compiled row loops (`mbrl.fused`: first layer + ReLU
+in one pass; ReLU + last layer + state add in another). Eager (otherwise, or `fused=False`,
+`MBRL_PREDICT=eager` in the environment): every layer one `addmm` (the first two: state, then
+action) with the activation applied in place. docs/planner.md has what each of these gave. It
+is the same affine maps, so values differ from the unfolded network by float rounding only
+(tests/mbrl/test_model.py, tests/mbrl/test_fused.py). The copy is rebuilt whenever a weight or
+normaliser changes (tensor identities and version counters, read straight from the modules'
+tables), so training or `load_state_dict` never leaves it stale; with autograd on, `predict`
+runs the unfolded network, whose gradients reach the weights.
 """
 
 from __future__ import annotations
@@ -102,7 +102,7 @@ def _scratch(role: int, shape: tuple[int, ...], like: torch.Tensor) -> torch.Ten
     return tensor
 
 
-PREDICT_DEFAULT = "eager"
+PREDICT_DEFAULT = "fused"
 """`MBRL_PREDICT` when it is unset: ``eager`` (every layer a torch op) or ``fused``."""
 
 

@@ -16,8 +16,8 @@ Backends (`make_optimizer(name, ...)`):
 - ``"cma-vec"``: the standard (mu/mu_w, lambda)-CMA-ES of Hansen's tutorial (arXiv:1604.00772,
   Table 1 defaults, positive weights only): cumulative step-size adaptation, rank-one plus rank-mu
   covariance update, every generation sampled and updated with a handful of array operations;
-  `options={"sampler": "torch32"}` draws the samples in float32 with torch (cheaper, another
-  random stream; `VectorisedCMA`).
+  the samples drawn in float32 with torch (`sampler="torch32"`, the default; ``"numpy"``: in
+  float64 with numpy, the earlier default, another random stream; `VectorisedCMA`).
 - ``"cem"``: the cross-entropy method with a diagonal Gaussian (elite fraction, smoothed update),
   a cheap baseline.
 
@@ -240,18 +240,20 @@ class VectorisedCMA(BoxOptimizer):
     log-weights. C is eigendecomposed once per generation, when the next generation is sampled
     (so the last `tell` of a control step, whose C nobody samples from, costs none).
 
-    `sampler`: ``"numpy"`` (the default; `MBRL_CMA_SAMPLER` in the environment, when set,
-    chooses it for whole runs) draws the standard normals with numpy's generator in float64
-    and updates as the tutorial writes it (bit for bit the earlier revisions' values);
-    ``"torch32"`` draws them with a torch generator in float32, forms the samples as a float32
-    matrix product (about four times cheaper at 3000 x 60, docs/planner.md) and updates with
-    fewer passes (`_update_lean`: the same update up to float64 rounding). The candidates then
-    carry float32's 24 bits, which is all the model ever sees of them (the planner feeds it
-    float32); the update stays float64. The two samplers are different random streams: the
-    same seed gives different (equally distributed) candidates.
+    `sampler` (default `DEFAULT_SAMPLER`; `MBRL_CMA_SAMPLER` in the environment, when set,
+    chooses it for whole runs): ``"torch32"`` (the default: the same closed-loop quality on
+    CartPole as ``"numpy"``, docs/planner.md) draws the standard normals with a torch generator
+    in float32, forms the samples as a float32 matrix product (about four times cheaper at
+    3000 x 60) and updates with fewer passes (`_update_lean`: the same update up to float64
+    rounding); ``"numpy"`` (the default before) draws them with numpy's generator in float64
+    and updates as the tutorial writes it (bit for bit the earlier revisions' values). The
+    torch32 candidates carry float32's 24 bits, which is all the model ever sees of them (the
+    planner feeds it float32); the update stays float64. The two samplers are different
+    random streams: the same seed gives different (equally distributed) candidates.
     """
 
     SAMPLERS = ("numpy", "torch32")
+    DEFAULT_SAMPLER = "torch32"
 
     def __init__(
         self,
@@ -266,7 +268,7 @@ class VectorisedCMA(BoxOptimizer):
     ) -> None:
         super().__init__(x0, sigma0, popsize, lower=lower, upper=upper, seed=seed)
         if sampler is None:
-            sampler = os.environ.get("MBRL_CMA_SAMPLER", "numpy")
+            sampler = os.environ.get("MBRL_CMA_SAMPLER", self.DEFAULT_SAMPLER)
             if sampler not in self.SAMPLERS:
                 raise ValueError(f"MBRL_CMA_SAMPLER must be one of {', '.join(self.SAMPLERS)}, "
                                  f"not `{sampler}`")

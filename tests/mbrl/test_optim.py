@@ -238,10 +238,10 @@ def test_uniform_and_per_coordinate_bounds_clip_alike() -> None:
 
 def test_the_environment_chooses_the_default_sampler(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.delenv("MBRL_CMA_SAMPLER", raising=False)
-    assert VectorisedCMA(np.zeros(2), 0.5, 6).sampler == "numpy"
-    monkeypatch.setenv("MBRL_CMA_SAMPLER", "torch32")
     assert VectorisedCMA(np.zeros(2), 0.5, 6).sampler == "torch32"
-    assert VectorisedCMA(np.zeros(2), 0.5, 6, sampler="numpy").sampler == "numpy"
+    monkeypatch.setenv("MBRL_CMA_SAMPLER", "numpy")
+    assert VectorisedCMA(np.zeros(2), 0.5, 6).sampler == "numpy"
+    assert VectorisedCMA(np.zeros(2), 0.5, 6, sampler="torch32").sampler == "torch32"
     monkeypatch.setenv("MBRL_CMA_SAMPLER", "torch16")
     with pytest.raises(ValueError, match="MBRL_CMA_SAMPLER must be one of numpy, torch32"):
         VectorisedCMA(np.zeros(2), 0.5, 6)
