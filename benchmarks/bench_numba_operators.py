@@ -13,7 +13,7 @@ process. Times: median of the process CPU time over repeated calls, best of 3 ro
 box shared with other jobs moves them less than wall time would.
 
 usage: OMP_NUM_THREADS=1 python benchmarks/bench_numba_operators.py [--steps T[,T...]]
-           [--only ROW]...
+           [--only ROW]... [--numpy-up-to T]
 """
 
 from __future__ import annotations
@@ -76,7 +76,7 @@ def peak_extra(call: Callable[[], Any], output_bytes: int) -> int:
     return max(_status_kb("VmHWM") * 1024 - before * 1024 - output_bytes, 0)
 
 
-def cell(name: str, steps: int) -> dict[str, Any]:
+def cell(name: str, steps: int, numpy_up_to: int = NUMPY_UP_TO) -> dict[str, Any]:
     """One (row, T) measurement, in this process."""
     import stlc
 
@@ -91,7 +91,7 @@ def cell(name: str, steps: int) -> dict[str, Any]:
         raise SystemExit(f"{name}: numba's values differ from numpy's at T = {steps}")
     floor = cpu_median(lambda: np.min(trace))
     t_fast = cpu_median(lambda: fast.signal(trace))
-    t_plain = cpu_median(lambda: plain.signal(trace)) if steps <= NUMPY_UP_TO else float("nan")
+    t_plain = cpu_median(lambda: plain.signal(trace)) if steps <= numpy_up_to else float("nan")
     return {"loop": type(getattr(fast, "_signal", None)).__name__, "floor": floor,
             "numba": t_fast, "numpy": t_plain, "peak": peak}
 
@@ -102,10 +102,13 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="comma-separated trace lengths T (default 100000)")
     parser.add_argument("--only", action="append", choices=list(ROWS), metavar="ROW",
                         help="run only this row (repeatable); rows: " + ", ".join(ROWS))
-    parser.add_argument("--cell", nargs=2, metavar=("ROW", "T"), help=argparse.SUPPRESS)
+    parser.add_argument("--numpy-up-to", type=float, default=NUMPY_UP_TO,
+                        help=f"numpy's column only up to this T (default {NUMPY_UP_TO:.0e})")
+    parser.add_argument("--cell", nargs=3, metavar=("ROW", "T", "UP_TO"),
+                        help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.cell:
-        print(json.dumps(cell(args.cell[0], int(args.cell[1]))))
+        print(json.dumps(cell(args.cell[0], int(args.cell[1]), int(float(args.cell[2])))))
         return 0
     steps = [int(float(s)) for s in args.steps.split(",") if s]
     rows = args.only or list(ROWS)
@@ -118,7 +121,8 @@ def main(argv: Sequence[str] | None = None) -> int:
               "× floor | floor |")
         print("|---|---|---|---|---|---|---|---|---|")
         for name in rows:
-            done = subprocess.run([sys.executable, __file__, "--cell", name, str(T)],
+            done = subprocess.run([sys.executable, __file__, "--cell", name, str(T),
+                                   str(args.numpy_up_to)],
                                   capture_output=True, text=True, env=os.environ)
             if done.returncode != 0:
                 sys.stderr.write(done.stdout + done.stderr)

@@ -1,17 +1,19 @@
-"""Whole robustness signals of window specs, tile by tile in one compiled loop (`numba`).
+"""Whole robustness signals of any spec, tile by tile in one compiled loop (`numba`).
 
-What goes in: a whole-signal plan (`stlc.plan.schedule(..., at_zero=False)`) made of
-pointwise work and windows: bounded or unbounded `always`/`eventually` (`winmin`/`winmax`,
-also under a `shift`, as an `[a, b]` interval lowers), `next` and point intervals (a shift:
-a one-step window at an offset), over pointwise work on the trace columns or over other
-windows: the shape of `G[0,100](x < 0.5) and F[0,50](y > 0.2)`, of `eventually always` and of
-every shipped task spec; and `until` over [0, b] or [0, inf) (`f until[0,b] g`, and
-`release`, which lowers to it under `neg`), as a window of two operands. Not the past
-operators, nor until over [a, b] with a > 0 (they lower to reversals: time runs backwards
-there; `stlc.backends.numba_staged` computes those plans compiled, a row at a time, with
-buffers T long), nor shifts with a finite fill (the same). Traces `(B, T, S)` or their
-columns apart (a mapping's signals, a strided array's columns: `stlc.backends.loop_input`),
-float32 or float64.
+What goes in: a whole-signal plan (`stlc.plan.schedule(..., at_zero=False)`) of pointwise
+work and windows: bounded or unbounded `always`/`eventually` (`winmin`/`winmax`, also under
+a `shift`, as an `[a, b]` interval lowers), `next` and point intervals (a shift: a one-step
+window at an offset, its fill the kind's identity or any constant), over pointwise work on
+the trace columns or over other windows: the shape of `G[0,100](x < 0.5) and
+F[0,50](y > 0.2)`, of `eventually always` and of every shipped task spec; `until` (and
+`release`, which lowers to it under `neg`) as a window of two operands; and the past
+operators `since`, `historically` and `once`, and until over [a, b] with a > 0, which lower
+to reversals (`rev`) around future windows: a reversal computes nothing here, it flips the
+time the values under it are read in (`time_frames`), and a window in reversed time is a
+past window (below). Only a plan that needs one value in both times (no lowering makes one)
+is left to `stlc.backends.numba_staged`. Traces `(B, T, S)` or their columns apart (a
+mapping's signals, a strided array's columns: `stlc.backends.loop_input`), float32 or
+float64.
 What comes out: the robustness signal `(B, T)`, equal to the numpy backend's.
 
 How. Time is cut into tiles of `C` steps. Each window is computed over the steps of the tile
@@ -35,6 +37,23 @@ NaN runs the NaN-propagating variant instead, so a NaN spreads to exactly the wi
 read it, as in numpy. Indices are unsigned where it matters: numba then drops its
 negative-index checks, which otherwise keep LLVM from vectorising.
 
+Past windows. A window over a reversed value is, in forward time, over [t - a - w, t - a]
+(an until's composite runs from t back to t - w: a `since`), clipped at step 0 as a future
+one is at T - 1. Its ranges are mirrored (needed over [lo, hi), it needs its operand over
+[lo - a - L + 1, hi - a)), and the same kernels run over a buffer filled from the operand's
+last needed step back: the buffer ends exactly where the trace starts when it is clipped,
+so the clipping, the until's padding step and the NaN rules are the future ones, mirrored.
+
+Unbounded windows (w = inf: `once`, `historically`, `since` without a bound, and `always`,
+`eventually`, `until` without one) would need their operand from the trace's start (or to
+its end) in every tile. They are scans instead (`SignalLoop.carried`): the running min/max,
+or the until's recurrence u(t) = max(g(t), min(f(t), u(t -/+ 1))) from -inf, over the steps
+the tile needs, from a state carried from tile to tile: forward for past windows, and, with
+the tiles visited from the last to the first, backward for future ones. A plan with
+unbounded windows both ways would need a sweep each way and a T-long buffer between them:
+there none is carried and the plan runs as one tile of T steps (buffers T long, as the
+staged loop's). The scans use the NaN-propagating min/max.
+
 Until (`_until_kernel`). A step s is the map x -> max(g(s), min(f(s), x)) and the until at t
 is its window's composite applied to -inf (`stlc.backends.window.until`). In van Herk's form:
 in blocks of L = w + 1 steps from 0, each block's prefix composites forward, its suffix
@@ -57,6 +76,7 @@ at w = 10 / 100 / 1000 against 3.9 / 3.4 / 3.3 ms before, within the load's nois
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 from typing import Any
 
@@ -290,13 +310,45 @@ def signal_source(plan: Plan, n_signals: int, *, by_column: bool = False) -> Sig
         groups.setdefault((frozenset(readers[j]), w.offset, w.past, carried[j]), []).append(j)
     order = sorted(groups.values(), key=lambda g: max(depth[j] for j in g))
 
-    def fetch(wins: list[int], pad: str) -> list[str]:
-        # a future window's values from its first step on, a past one's from its last back
-        return [f"{pad}w{j} = R{j}[b{j} - t]" if windows[j].past and not carried[j] else
-                f"{pad}w{j} = R{j}[t - b{j}]" for j in wins]
-
     def copies(j: int) -> bool:  # a one-step window (a shift): the operand loop writes R
         return windows[j].kind != "until" and windows[j].w == 0
+
+    # A shift whose operand reads no other shift is not computed at all: whoever reads it
+    # computes its operand at the shifted step (a pass over a buffer saved: until[a>0],
+    # since[a>0] and `next` lower to one).
+    inlined: set[int] = set()
+    for j in sorted(range(len(windows)), key=depth.__getitem__):
+        if copies(j) and not inlined & set(reads[j]):
+            inlined.add(j)
+
+    def fetch(wins: list[int], pad: str, at: str = "t", suffix: str = "") -> list[str]:
+        """`w{j}{suffix}` = window j at step `at`: a future window's values are kept from
+        its first step on, a past one's from its last back; a shift is computed here."""
+        out: list[str] = []
+        for j in wins:
+            if j in inlined:
+                out += shifted(j, pad, at, suffix)
+            elif windows[j].past and not carried[j]:
+                out.append(f"{pad}w{j}{suffix} = R{j}[b{j} - {at}]")
+            else:
+                out.append(f"{pad}w{j}{suffix} = R{j}[{at} - b{j}]")
+        return out
+
+    def shifted(j: int, pad: str, at: str, suffix: str) -> list[str]:
+        w = windows[j]
+        k, tk, rk = w.offset, f"t_{j}", f"r_{j}"
+        more, used = closure(operand[j])
+        rename = {"v": f"_{j}", "w": f"_{j}"}
+        renamed = [re.sub(r"\b([vw])(\d+)\b", lambda m: m[0] + rename[m[1]], x) for x in more]
+        renamed = [re.sub(r"\br\b", rk, x) for x in renamed]
+        value = re.sub(r"\b([vw])(\d+)\b", lambda m: m[0] + rename[m[1]], operand[j])
+        inside = pad + "    "
+        head = (f"{pad}if {at} >= U({k}):", f"{inside}{tk} = {at} - U({k})") if w.past else \
+            (f"{pad}if {at} + U({k}) < TU:", f"{inside}{tk} = {at} + U({k})")
+        return [*head, f"{inside}{rk} = {tk} * S",
+                *fetch(used, inside, tk, f"_{j}"), *(inside + x for x in renamed),
+                f"{inside}w{j}{suffix} = {value}", f"{pad}else:",
+                f"{pad}    w{j}{suffix} = {w.fill or identity(w)}"]
 
     def operand_lines(group: list[int], pad: str) -> list[str]:
         """The statements computing the group's operands at step `t`, in plan order."""
@@ -370,7 +422,7 @@ def signal_source(plan: Plan, n_signals: int, *, by_column: bool = False) -> Sig
            else ["        flat = tr[b].reshape(-1)"])
     lines = [f"def fused_signal(tr, k, out, Ls, LO, EXT, C, G{bufs}):",
              "    PINF = k[0]", "    NINF = k[1]", "    NAN = k[2]",
-             f"    rows = {shape}[0]", f"    T = {shape}[1]",
+             f"    rows = {shape}[0]", f"    T = {shape}[1]", "    TU = U(T)",
              "    S = U(1)  # one column an array" if by_column else
              f"    S = U({n_signals})  # a literal stride: 1.5x faster reads",
              *(f"    c{i} = k[{3 + i}]" for i in range(len(consts))),  # hoisted: no reloads
@@ -383,6 +435,9 @@ def signal_source(plan: Plan, n_signals: int, *, by_column: bool = False) -> Sig
              "            n = e - s", "            us = U(s)"]
     pad = " " * 12
     for group in order:
+        group = [j for j in group if j not in inlined]
+        if not group:
+            continue
         if carried[group[0]]:
             lines += scan_group(group)
             continue

@@ -2,10 +2,10 @@
 
 What goes in: a whole-signal plan (`stlc.plan.schedule(..., at_zero=False)`) of any IR op:
 pointwise work, `winmin`/`winmax`, `until`, `shift` with any fill, and `rev`: the plans
-`stlc.backends.numba_signal`'s tiled loop does not take (it takes windows and until over
-[0, b] first): the past operators `since`, `historically` and `once` (they lower to
-reversals around future windows), until and release over [a, b] with a > 0 (their lowering
-reverses time for the min of f over [t, t + a - 1]), shifts with finite fills. Traces
+`stlc.backends.numba_signal`'s tiled loop does not take. Since that loop takes the past
+operators, until[a>0] and finite fills too (issue 17, second round), that is only a plan in
+which one value is needed both in forward and in reversed time (`numba_signal.time_frames`),
+which no lowering makes; this loop stays as the fallback that takes every plan. Traces
 `(B, T, S)` or their columns apart (`stlc.backends.loop_input`), float32 or float64.
 What comes out: the robustness signal `(B, T)`, equal to the numpy backend's.
 
@@ -21,10 +21,9 @@ x -> max(g, min(f, x)) (`numba_windows._until_kernel`), O(1) a step whatever the
 a reversal or shift of pointwise work is one copying pass. Why these are numpy's values:
 `stlc.backends.numba_signal`.
 
-What it costs, and what is left. Extra memory is one buffer a stage and three scratch
-buffers, `T` long each, whatever `B` is (kept between calls up to `KEEP_BYTES` each): not
-independent of `T`, as the tiled loop's is; past windows on the tiled loop need tiles whose
-operands reach back (mirrored ranges), not built. Measured with
+What it costs. Extra memory is one buffer a stage and three scratch buffers, `T` long each,
+whatever `B` is (kept between calls up to `KEEP_BYTES` each): not independent of `T`, as
+the tiled loop's is (which is why the past operators moved there). Measured with
 `OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python benchmarks/bench_numba_operators.py --steps 1e5,1e6`
 (2026-12-23, load 4.6-6.4 on the 2-core box, CPU time; floor np.min over the same array),
 at T = 1e5 / 1e6, x the floor: since[0,20] 7.7 / 14.7, historically[0,20] 6.0 / 9.5, once
