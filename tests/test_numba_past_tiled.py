@@ -98,8 +98,7 @@ def test_bounded_past_buffers_do_not_grow_with_the_trace(text: str) -> None:
     ("historically[2,5] always (x > 0)", True),  # a carried future one ending before T - 2
     ("once[3,inf] (x > y) and (x > 0) since (y > 0)", True),
     ("eventually[4,inf] (x > 0) or x > y", True),
-    ("(x > 0) until (y > 0) and always[0,3] (y > x)", True),
-    ("always (x > 0) and once (y > 0)", False)])  # both ways unbounded: one tile of T steps
+    ("(x > 0) until (y > 0) and always[0,3] (y > x)", True)])
 def test_unbounded_windows_carry_their_state_across_tiles(text: str, carries: bool) -> None:
     """Unbounded windows are scans whose state goes from tile to tile (forward for past
     ones, backward for future ones), with tiles of 1 step (4 x the reach) and more."""
@@ -118,6 +117,14 @@ def test_unbounded_windows_carry_their_state_across_tiles(text: str, carries: bo
                 np.testing.assert_array_equal(signal(batch.astype(dtype)),
                                               reference.signal(batch.astype(dtype)),
                                               err_msg=f"tile {tile}, T={steps}")
+
+
+def test_unbounded_windows_both_ways_are_left_to_the_staged_loop() -> None:
+    """`always x and once y` would need a sweep each way: the staged loop computes it."""
+    k = kernel("always (x > -0.5) and once (y > 0.5)")
+    assert isinstance(k._signal, numba_staged.StagedSignal)
+    trace = np.random.default_rng(2).integers(-4, 5, size=(3, 50, 2)) / 4
+    np.testing.assert_array_equal(k.signal(trace), stlc.compile(k.spec).signal(trace))
 
 
 def test_unbounded_buffers_do_not_grow_with_the_trace() -> None:

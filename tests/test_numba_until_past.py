@@ -146,9 +146,12 @@ def test_until_and_past_specs_take_the_compiled_loops() -> None:
              "(x > 0) until[3,9] (y > 0.5)", "(x > 0) release[1,5] (y > 0.5)",
              "historically[0,3] (x > 0)", "once (x > y)", "once[2,7] (x > 0)",
              "always[0,3] (x > 0) since[2,5] (y > 0)", "(x > 0) since (y > 0)",
-             "eventually[0,4] historically[1,2] (x < y)", "always (x > 0) and once (y > 0)"]
+             "eventually[0,4] historically[1,2] (x < y)", "always (x > 0) and once[0,9] (y > 0)",
+             "once (x > 0) and always[0,9] (y > 0)"]
     for text in tiled:
         assert isinstance(kernel(text)._signal, numba_signal.FusedSignal), text
+    for text in ("always (x > 0) and once (y > 0)", "(x > 0) since (y > 0) or eventually (x > 1)"):
+        assert isinstance(kernel(text)._signal, numba_staged.StagedSignal), text  # both ways
     for text in ("(x > 0.125) until[0,3] (y > 0)", "(x > 0.125) since[0,3] (y > 0)"):
         assert "0.125" not in kernel(text)._signal.source  # constants travel in `k`
 

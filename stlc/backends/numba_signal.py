@@ -10,8 +10,9 @@ F[0,50](y > 0.2)`, of `eventually always` and of every shipped task spec; `until
 operators `since`, `historically` and `once`, and until over [a, b] with a > 0, which lower
 to reversals (`rev`) around future windows: a reversal computes nothing here, it flips the
 time the values under it are read in (`time_frames`), and a window in reversed time is a
-past window (below). Only a plan that needs one value in both times (no lowering makes one)
-is left to `stlc.backends.numba_staged`. Traces `(B, T, S)` or their columns apart (a
+past window (below). Left to `stlc.backends.numba_staged`: plans with unbounded windows
+both ways in time (below), and plans that need one value in both times (no lowering makes
+one). Traces `(B, T, S)` or their columns apart (a
 mapping's signals, a strided array's columns: `stlc.backends.loop_input`), float32 or
 float64.
 What comes out: the robustness signal `(B, T)`, equal to the numpy backend's.
@@ -50,9 +51,18 @@ its end) in every tile. They are scans instead (`SignalLoop.carried`): the runni
 or the until's recurrence u(t) = max(g(t), min(f(t), u(t -/+ 1))) from -inf, over the steps
 the tile needs, from a state carried from tile to tile: forward for past windows, and, with
 the tiles visited from the last to the first, backward for future ones. A plan with
-unbounded windows both ways would need a sweep each way and a T-long buffer between them:
-there none is carried and the plan runs as one tile of T steps (buffers T long, as the
-staged loop's). The scans use the NaN-propagating min/max.
+unbounded windows both ways (`always x and once y`) would need a sweep each way and a T-long
+buffer between them: not built, such plans are left to `stlc.backends.numba_staged` (one
+T-long tile here would hold more T-long buffers than its stages do). The scans use the
+NaN-propagating min/max. A shift over windows (what until[a>0] and since[a>0] lower to, and
+`next`) is no pass of its own: its readers compute its operand at the shifted step.
+Measured (`OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python benchmarks/bench_numba_operators.py
+--steps 1e5,1e7 --numpy-up-to 1e5`, a fresh process a cell, 2026-12-23, load 7.3-8.8 on the
+2-core box; x the floor np.min over the same array; before: the staged loop, 8e27ea6), at
+T = 1e5 / 1e7: since[0,20] 7.4x / 4.3x (before 9.4x / 11.2x), since[5,20] 14.9x / 7.5x
+(18.3x / 54x), until[5,20] 15.5x / 7.0x (21.8x / 20.6x), historically[0,20] 5.4x / 3.8x,
+once 5.0x / 2.9x, since 6.9x / 3.6x; peak extra memory (VmHWM) 0.4-2.4 MB at both lengths,
+against 152-534 MB at T = 1e7 on the staged loop.
 
 Until (`_until_kernel`). A step s is the map x -> max(g(s), min(f(s), x)) and the until at t
 is its window's composite applied to -inf (`stlc.backends.window.until`). In van Herk's form:
@@ -263,9 +273,11 @@ def signal_source(plan: Plan, n_signals: int, *, by_column: bool = False) -> Sig
     windows = sorted(slot, key=slot.__getitem__)
     # Unbounded windows carry a state from tile to tile: forward for past ones, backward for
     # future ones. A plan with both would need a sweep each way (and a buffer T long between
-    # them): there no window is carried, and they all run in one tile of T steps.
+    # them): left to the staged loop, whose T-long buffers are fewer than one T-long tile's.
     unbounded = {w.past for w in windows if w.w == math.inf}
-    carried = tuple(w.w == math.inf and len(unbounded) == 1 for w in windows)
+    if len(unbounded) > 1:
+        return None
+    carried = tuple(w.w == math.inf for w in windows)
     backward = unbounded == {False}
 
     def closure(value: str) -> tuple[list[str], list[int]]:

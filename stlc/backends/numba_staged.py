@@ -3,9 +3,10 @@
 What goes in: a whole-signal plan (`stlc.plan.schedule(..., at_zero=False)`) of any IR op:
 pointwise work, `winmin`/`winmax`, `until`, `shift` with any fill, and `rev`: the plans
 `stlc.backends.numba_signal`'s tiled loop does not take. Since that loop takes the past
-operators, until[a>0] and finite fills too (issue 17, second round), that is only a plan in
-which one value is needed both in forward and in reversed time (`numba_signal.time_frames`),
-which no lowering makes; this loop stays as the fallback that takes every plan. Traces
+operators, until[a>0] and finite fills too (issue 17, second round), those are the plans
+with unbounded windows both ways in time (`always x and once y`: the tiled loop would need a
+sweep each way), and plans in which one value is needed both in forward and in reversed
+time (`numba_signal.time_frames`, which no lowering makes); this loop takes every plan. Traces
 `(B, T, S)` or their columns apart (`stlc.backends.loop_input`), float32 or float64.
 What comes out: the robustness signal `(B, T)`, equal to the numpy backend's.
 
