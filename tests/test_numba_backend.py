@@ -115,8 +115,11 @@ def test_tiled_signal_takes_window_specs_and_leaves_the_rest() -> None:
              "eventually[5,20] (x > 0) or x > 3", "always (abs(x) < 1)", "x < y",
              "next (x > 0)", "always[3,3] (y > x)", "eventually[0,5] always[0,2] (x > 0)",
              "eventually always (x > 0)", "always[0,4] (x > 0 and next (y > 0))",
-             "(x > 0) until[0,20] (y > 0.5)"]
-    left = ["historically[0,3] (x > 0)", "always[0,3] (x > 0) since (y > 0)"]  # staged
+             "(x > 0) until[0,20] (y > 0.5)", "historically[0,3] (x > 0)",
+             "always[0,3] (x > 0) since (y > 0)", "once[2,5] (x > 0)",
+             "(x > 0) until[5,20] (y > 0.5)"]
+    # unbounded windows in both directions cannot run in one sweep: the staged loop
+    left = ["always (x > 0) and once (y > 0)"]
     assert all(tiled(compiled(t)) for t in taken)
     assert not any(tiled(compiled(t)) for t in left)
     kernel = compiled("always[0,3] (x < 0.125)")

@@ -10,16 +10,17 @@ What comes out: the same values, from fewer passes over memory where it counts:
   step's robustness is computed in registers, and the reductions run as it goes. No `(B, T)`
   intermediate is ever written. This is what an MPC planner calls per generation.
 
-* **Fused whole signal** (`stlc.backends.numba_signal`): windows (of windows) over pointwise
-  work on the columns, combined pointwise, tile by tile in one loop with van Herk/Gil-Werman
-  windows.
+* **Fused whole signal** (`stlc.backends.numba_signal`): windows (of windows), until and
+  release, the past operators (a reversal flips the time a value is read in: past windows
+  over mirrored ranges), shifts, over pointwise work on the columns, combined pointwise, tile
+  by tile in one loop with van Herk/Gil-Werman windows; unbounded windows are scans carried
+  from tile to tile. Extra memory is the tile buffers, whatever T is.
 
-* **Staged whole signal** (`stlc.backends.numba_staged`): every other whole-signal plan
-  (until and release, bounded or not; the past operators since, historically and once, which
-  lower to reversals; shifts with finite fills), one trace row at a time, each temporal
-  instruction a compiled pass into a buffer `T` long (van Herk for windows and for until's
-  monoid of maps), pointwise work computed where it is read. So every operator of the
-  language runs compiled for the whole signal.
+* **Staged whole signal** (`stlc.backends.numba_staged`): the plans the tiled loop leaves,
+  those with unbounded windows in both time directions (`always x and once y`), one trace
+  row at a time, each temporal instruction a compiled pass into a buffer `T` long (van Herk
+  for windows and for until's monoid of maps), pointwise work computed where it is read. So
+  every operator of the language runs compiled for the whole signal.
 
 The loops take every input form (`stlc.backends.loop_input`): a C-ordered array in place,
 and a mapping's signals or a strided array's columns as they are, through a second build of
