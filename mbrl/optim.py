@@ -344,7 +344,6 @@ class VectorisedCMA(BoxOptimizer):
         if self.sampler == "torch32":
             self._update_lean(candidates, costs)
             return
-        n = self.dim
         order = np.argsort(costs, kind="stable")[: self.mu]
         selected = candidates[order]
         clipped = (selected != self._sampled[order]).any(1, keepdims=True)
@@ -361,8 +360,14 @@ class VectorisedCMA(BoxOptimizer):
         y_w = self.weights @ y_sel
         self._mean = self._mean + self.sigma * y_w
 
-        # Cumulative step-size adaptation on C^{-1/2} y_w = B z_w.
         z_w = self.weights @ z_sel
+        self._adapt(y_w, z_w, (y_sel * self.weights[:, None]).T @ y_sel)
+
+    def _adapt(self, y_w: np.ndarray, z_w: np.ndarray, rank_mu: np.ndarray) -> None:
+        """The evolution paths, the covariance and the step size from the weighted step y_w,
+        its whitened z_w and the rank-mu product (both updates' common tail)."""
+        n = self.dim
+        # Cumulative step-size adaptation on C^{-1/2} y_w = B z_w.
         cs = self.c_sigma
         self.p_sigma = (1 - cs) * self.p_sigma + math.sqrt(cs * (2 - cs) * self.mueff) * (
             self._B @ z_w)
@@ -375,11 +380,9 @@ class VectorisedCMA(BoxOptimizer):
         # Rank-one plus rank-mu update; the (1 - h) term keeps C's scale when p_c is stalled.
         c1, cmu = self.c_1, self.c_mu
         delta_h = (1 - h_sigma) * cc * (2 - cc)
-        rank_mu = (y_sel * self.weights[:, None]).T @ y_sel
         self.C = ((1 - c1 - cmu + c1 * delta_h) * self.C
                   + c1 * np.outer(self.p_c, self.p_c) + cmu * rank_mu)
         self.sigma *= math.exp((cs / self.d_sigma) * (norm_ps / self.chi_n - 1))
-
         self._eigen_due = True
 
     def _update_lean(self, candidates: np.ndarray, costs: np.ndarray) -> None:
@@ -389,7 +392,6 @@ class VectorisedCMA(BoxOptimizer):
         (sqrt(w) y)^T (sqrt(w) y) (a symmetric product, half the work), the selected rows
         gathered into one array kept across generations. The same update up to float64
         rounding (tests/mbrl/test_optim.py)."""
-        n = self.dim
         order = np.argsort(costs, kind="stable")[: self.mu]
         y_sel = np.take(candidates, order, axis=0, out=self._selected)
         clipped = (y_sel != np.take(self._sampled, order, axis=0, out=self._unclipped)).any(1)
@@ -404,24 +406,8 @@ class VectorisedCMA(BoxOptimizer):
         y_w = self.weights @ y_sel
         z_w = (y_w @ self._B) / self._D
         self._mean = self._mean + self.sigma * y_w
-
-        cs = self.c_sigma
-        self.p_sigma = (1 - cs) * self.p_sigma + math.sqrt(cs * (2 - cs) * self.mueff) * (
-            self._B @ z_w)
-        norm_ps = float(np.linalg.norm(self.p_sigma))
-        g = self.generation + 1
-        h_sigma = norm_ps / math.sqrt(1 - (1 - cs) ** (2 * g)) < (1.4 + 2 / (n + 1)) * self.chi_n
-        cc = self.c_c
-        self.p_c = (1 - cc) * self.p_c + h_sigma * math.sqrt(cc * (2 - cc) * self.mueff) * y_w
-
-        c1, cmu = self.c_1, self.c_mu
-        delta_h = (1 - h_sigma) * cc * (2 - cc)
         root_w = np.multiply(y_sel, self._root_weights, out=y_sel)
-        rank_mu = root_w.T @ root_w
-        self.C = ((1 - c1 - cmu + c1 * delta_h) * self.C
-                  + c1 * np.outer(self.p_c, self.p_c) + cmu * rank_mu)
-        self.sigma *= math.exp((cs / self.d_sigma) * (norm_ps / self.chi_n - 1))
-        self._eigen_due = True
+        self._adapt(y_w, z_w, root_w.T @ root_w)
 
     def _eigen(self) -> None:
         self.C = (self.C + self.C.T) / 2
