@@ -13,6 +13,7 @@ the block and trace sizes.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -63,6 +64,26 @@ def spec(formula: ast.Node) -> Spec:
     return Spec("prop", formula, SCHEMA)
 
 
+def unbounded_both_ways(formula: ast.Node) -> bool:
+    """Whether the formula has an unbounded future and an unbounded past operator: the plans
+    the tiled loop leaves to the staged one (one sweep cannot carry both scans)."""
+    future, past = (ast.Always, ast.Eventually, ast.Until, ast.Release), \
+        (ast.Historically, ast.Once, ast.Since)
+    found: set[str] = set()
+
+    def walk(node: ast.Node) -> None:
+        interval = getattr(node, "interval", None)
+        if isinstance(node, future + past) and (interval is None or interval.hi == math.inf):
+            found.add("past" if isinstance(node, past) else "future")
+        for field in dataclasses.fields(node):  # type: ignore[arg-type]
+            child = getattr(node, field.name)
+            if isinstance(child, ast.Node):
+                walk(child)
+
+    walk(formula)
+    return found == {"past", "future"}
+
+
 def same(got: np.ndarray, want: np.ndarray, what: str = "") -> None:
     np.testing.assert_array_equal(np.asarray(got), np.asarray(want), err_msg=what)
 
@@ -73,8 +94,11 @@ def same(got: np.ndarray, want: np.ndarray, what: str = "") -> None:
 def test_until_and_past_signals_equal_numpy(formula: ast.Node, steps: int, rows: int,
                                             tile: int, data: st.DataObject) -> None:
     k_np, k_nb = stlc.compile(spec(formula)), stlc.compile(spec(formula), "numba")
-    assert isinstance(k_nb._signal, numba_signal.FusedSignal)
-    k_nb._signal.tile = tile
+    if isinstance(k_nb._signal, numba_staged.StagedSignal):
+        assert unbounded_both_ways(formula)
+    else:
+        assert isinstance(k_nb._signal, numba_signal.FusedSignal)
+        k_nb._signal.tile = tile
     batch = np.stack([data.draw(traces(steps)) for _ in range(rows)])
     for value in data.draw(st.lists(st.sampled_from([math.nan, math.inf, -math.inf]),
                                     max_size=3)):
@@ -121,8 +145,11 @@ def test_tiled_until_equals_numpy(formula: ast.Node, steps: int, rows: int, tile
     """Until on the tiled loop, across tile boundaries (small tiles) and windows that run
     past the end, with NaN, +-inf and float32."""
     k_np, k_nb = stlc.compile(spec(formula)), stlc.compile(spec(formula), "numba")
-    assert isinstance(k_nb._signal, numba_signal.FusedSignal)
-    k_nb._signal.tile = tile
+    if isinstance(k_nb._signal, numba_staged.StagedSignal):
+        assert unbounded_both_ways(formula)
+    else:
+        assert isinstance(k_nb._signal, numba_signal.FusedSignal)
+        k_nb._signal.tile = tile
     batch = np.stack([data.draw(traces(steps)) for _ in range(rows)])
     for value in data.draw(st.lists(st.sampled_from([math.nan, math.inf, -math.inf]),
                                     max_size=3)):
