@@ -308,7 +308,9 @@ def test_provisional_is_the_prefix_and_bounds_hold(formula: ast.Node, trace: np.
     np.testing.assert_array_equal(final, kernel.signal(clean)[: final.shape[0]])
     pending = final[early.shape[0]: (1 if first_only else cut)]
     assert lower.shape == upper.shape == pending.shape
-    assert np.all(lower <= pending) and np.all(pending <= upper), (lower, pending, upper)
+    # a NaN that the trace's ±inf make (inf - inf) is covered by no bound, as a NaN in the trace
+    covered = np.isnan(pending) | ((lower <= pending) & (pending <= upper))
+    assert np.all(covered), (lower, pending, upper)
 
 
 def test_bounds_of_always_and_eventually_are_one_sided() -> None:
