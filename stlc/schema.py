@@ -1,8 +1,11 @@
 """Signal schemas: which signals an environment offers, their types, units, bounds and `dt`.
 
-What goes in: a TOML file (`specs/<name>.schema.toml`) or plain Python data.
+What goes in: a TOML file (`specs/<name>.schema.toml`) or plain Python data; for a `schema NAME`
+line, the folders to look in (`SchemaSearch`, `find_schema`).
 What comes out: a frozen `Schema`, the single source of truth that both the checker (which
 names exist, with which type) and `mbrl` (which observation entry each signal reads) use.
+This module is the one reader of schema files: the checker asks a `SchemaSearch` for the
+schema a file names and reads nothing itself.
 
 File format (every key but `name` and the signals' `name` is optional)::
 
@@ -124,91 +127,24 @@ class Schema:
         if not isinstance(name, str) or not IDENTIFIER.match(name):
             errors.append("`name` must be an identifier such as `cartpole`")
             name = "<unnamed>"
-        dt = data.get("dt")
-        if dt is not None and (
-            isinstance(dt, bool) or not isinstance(dt, int | float) or not dt > 0
-            or not math.isfinite(dt)
-        ):
-            errors.append(f"`dt` must be a positive number of seconds, not {_shown(dt)}")
-            dt = None
+        dt = _dt(data.get("dt"), errors)
         for key in ("env", "description"):
             if key in data and not isinstance(data[key], str):
                 errors.append(f"`{key}` must be a string, not {_kind(data[key])}")
-        raw_signals = data.get("signals", [])
-        if not isinstance(raw_signals, list):
-            errors.append("`signals` must be an array of tables (`[[signals]]`)")
-            raw_signals = []
-        signals: list[Signal] = []
-        seen: set[str] = set()
-        for i, raw in enumerate(raw_signals):
-            where = f"signal {i + 1}"
-            if not isinstance(raw, dict):
-                errors.append(f"{where}: must be a table")
-                continue
-            for key in sorted(set(raw) - _SIGNAL_KEYS):
-                errors.append(f"{where}: unknown key `{key}` (expected one of "
-                              f"{_keys(_SIGNAL_KEYS)})")
-            sname = raw.get("name")
-            if not isinstance(sname, str) or not IDENTIFIER.match(sname):
-                errors.append(f"{where}: `name` must be an identifier, not {_shown(sname)}")
-                continue
-            where = f"signal `{sname}`"
-            if sname in seen:
-                errors.append(f"{where}: declared twice")
-            seen.add(sname)
-            for key in ("unit", "description"):
-                if key in raw and not isinstance(raw[key], str):
-                    errors.append(f"{where}: `{key}` must be a string, not {_kind(raw[key])}")
-            stype = raw.get("type", "float")
-            if stype not in ("float", "bool"):
-                errors.append(f"{where}: `type` must be \"float\" or \"bool\", not "
-                              f"{_shown(stype)}")
-            bounds = raw.get("bounds")
-            if bounds is not None:
-                if (not isinstance(bounds, list) or len(bounds) != 2
-                        or not all(isinstance(b, int | float) and not isinstance(b, bool)
-                                   for b in bounds)
-                        or not bounds[0] <= bounds[1]):
-                    errors.append(f"{where}: `bounds` must be `[low, high]` with low <= high")
-                    bounds = None
-                else:
-                    bounds = (float(bounds[0]), float(bounds[1]))
-            source = raw.get("source")
-            if source is not None and (not isinstance(source, str) or not SOURCE.match(source)):
-                errors.append(f"{where}: `source` must look like `obs[0]` or "
-                              f"`desired_goal[2]`, not {_shown(source)}")
-                source = None
-            signals.append(Signal(
-                sname, str(stype), _text(raw.get("unit")), bounds, source,
-                _text(raw.get("description")),
-            ))
+        signals = _signals(data.get("signals", []), errors)
         if not signals and not errors:
             errors.append("a schema needs at least one `[[signals]]` table")
-        limit = data.get("max_episode_steps")
-        if limit is not None and (isinstance(limit, bool) or not isinstance(limit, int)
-                                  or not 0 < limit < 2**31):
-            errors.append(f"`max_episode_steps` must be a positive whole number, not {limit!r}")
-            limit = None
-        env_kwargs = data.get("env_kwargs", {})
-        if not isinstance(env_kwargs, dict) or not all(IDENTIFIER.match(k) for k in env_kwargs):
-            errors.append("`env_kwargs` must be a table of keyword arguments "
-                          "(`env_kwargs = { render_mode = \"rgb_array\" }`)")
-            env_kwargs = {}
-        keys = data.get("observation_keys", [])
-        if not isinstance(keys, list) or not all(isinstance(k, str) and k for k in keys) \
-                or len(set(keys)) != len(keys):
-            errors.append("`observation_keys` must be a list of distinct Dict observation keys "
-                          "such as `[\"observation\", \"desired_goal\"]`")
-            keys = []
+        limit = _max_episode_steps(data.get("max_episode_steps"), errors)
+        env_kwargs = _env_kwargs(data.get("env_kwargs", {}), errors)
+        keys = _observation_keys(data.get("observation_keys", []), errors)
         if errors:
             raise StlError([
                 Diagnostic("E0401", f"invalid schema: {e}", path=path,
                            help="see docs/schemas.md for the schema format")
                 for e in errors
             ])
-        return cls(name, tuple(signals), None if dt is None else float(dt),
-                   _text(data.get("env")), _text(data.get("description")), path,
-                   limit, dict(env_kwargs), tuple(keys))
+        return cls(name, tuple(signals), dt, _text(data.get("env")),
+                   _text(data.get("description")), path, limit, env_kwargs, keys)
 
     @classmethod
     def load(cls, path: str | Path) -> Schema:
@@ -242,6 +178,105 @@ class Schema:
                 [Source(str(p), text)],
             ) from None
         return cls.from_data(data, str(p))
+
+
+# --------------------------------------------------------------------------------------------
+# The parts of `Schema.from_data`: each validates one key, appends its problems to `errors`
+# (in the order the file's keys are documented) and returns the value to keep.
+# --------------------------------------------------------------------------------------------
+
+
+def _dt(dt: object, errors: list[str]) -> float | None:
+    if dt is None:
+        return None
+    if isinstance(dt, bool) or not isinstance(dt, int | float) or not dt > 0 \
+            or not math.isfinite(dt):
+        errors.append(f"`dt` must be a positive number of seconds, not {_shown(dt)}")
+        return None
+    return float(dt)
+
+
+def _signals(raw_signals: object, errors: list[str]) -> list[Signal]:
+    if not isinstance(raw_signals, list):
+        errors.append("`signals` must be an array of tables (`[[signals]]`)")
+        return []
+    signals: list[Signal] = []
+    seen: set[str] = set()
+    for i, raw in enumerate(raw_signals):
+        signal = _signal(raw, f"signal {i + 1}", seen, errors)
+        if signal is not None:
+            signals.append(signal)
+    return signals
+
+
+def _signal(raw: object, where: str, seen: set[str], errors: list[str]) -> Signal | None:
+    """One `[[signals]]` table; None when it is not a table or has no valid name."""
+    if not isinstance(raw, dict):
+        errors.append(f"{where}: must be a table")
+        return None
+    for key in sorted(set(raw) - _SIGNAL_KEYS):
+        errors.append(f"{where}: unknown key `{key}` (expected one of "
+                      f"{_keys(_SIGNAL_KEYS)})")
+    sname = raw.get("name")
+    if not isinstance(sname, str) or not IDENTIFIER.match(sname):
+        errors.append(f"{where}: `name` must be an identifier, not {_shown(sname)}")
+        return None
+    where = f"signal `{sname}`"
+    if sname in seen:
+        errors.append(f"{where}: declared twice")
+    seen.add(sname)
+    for key in ("unit", "description"):
+        if key in raw and not isinstance(raw[key], str):
+            errors.append(f"{where}: `{key}` must be a string, not {_kind(raw[key])}")
+    stype = raw.get("type", "float")
+    if stype not in ("float", "bool"):
+        errors.append(f"{where}: `type` must be \"float\" or \"bool\", not "
+                      f"{_shown(stype)}")
+    bounds = _bounds(raw.get("bounds"), where, errors)
+    source = raw.get("source")
+    if source is not None and (not isinstance(source, str) or not SOURCE.match(source)):
+        errors.append(f"{where}: `source` must look like `obs[0]` or "
+                      f"`desired_goal[2]`, not {_shown(source)}")
+        source = None
+    return Signal(sname, str(stype), _text(raw.get("unit")), bounds, source,
+                  _text(raw.get("description")))
+
+
+def _bounds(bounds: object, where: str, errors: list[str]) -> tuple[float, float] | None:
+    if bounds is None:
+        return None
+    if (not isinstance(bounds, list) or len(bounds) != 2
+            or not all(isinstance(b, int | float) and not isinstance(b, bool) for b in bounds)
+            or not bounds[0] <= bounds[1]):
+        errors.append(f"{where}: `bounds` must be `[low, high]` with low <= high")
+        return None
+    return (float(bounds[0]), float(bounds[1]))
+
+
+def _max_episode_steps(limit: object, errors: list[str]) -> int | None:
+    if limit is None:
+        return None
+    if isinstance(limit, bool) or not isinstance(limit, int) or not 0 < limit < 2**31:
+        errors.append(f"`max_episode_steps` must be a positive whole number, not {limit!r}")
+        return None
+    return limit
+
+
+def _env_kwargs(env_kwargs: object, errors: list[str]) -> dict[str, Any]:
+    if not isinstance(env_kwargs, dict) or not all(IDENTIFIER.match(k) for k in env_kwargs):
+        errors.append("`env_kwargs` must be a table of keyword arguments "
+                      "(`env_kwargs = { render_mode = \"rgb_array\" }`)")
+        return {}
+    return dict(env_kwargs)
+
+
+def _observation_keys(keys: object, errors: list[str]) -> tuple[str, ...]:
+    if not isinstance(keys, list) or not all(isinstance(k, str) and k for k in keys) \
+            or len(set(keys)) != len(keys):
+        errors.append("`observation_keys` must be a list of distinct Dict observation keys "
+                      "such as `[\"observation\", \"desired_goal\"]`")
+        return ()
+    return tuple(keys)
 
 
 def _text(value: object) -> str:
@@ -296,3 +331,29 @@ def available_schemas(search: Iterable[Path] = ()) -> list[str]:
         names.update(p.name.removesuffix(".schema.toml")
                      for p in Path(folder).glob("*.schema.toml"))
     return sorted(names)
+
+
+@dataclass(frozen=True, slots=True)
+class SchemaSearch:
+    """What a file's `schema NAME` line means, and the one reader of it for the checker.
+
+    `NAME.schema.toml` is looked for in each of `folders` in turn, then in the shipped specs
+    (`find_schema`); the checker asks `load` and, when nothing is found, `names`, so it reads
+    no file itself.
+    """
+
+    folders: tuple[Path, ...] = ()
+
+    @classmethod
+    def of(cls, folders: Iterable[str | Path]) -> SchemaSearch:
+        return cls(tuple(Path(f) for f in folders))
+
+    def load(self, name: str) -> Schema | None:
+        """The schema `schema <name>` names; None when no folder holds it; `StlError` (E0401,
+        E0402) when the file found cannot be read or is not a valid schema."""
+        found = find_schema(name, self.folders)
+        return None if found is None else Schema.load(found)
+
+    def names(self) -> list[str]:
+        """Every schema name these folders and the shipped specs hold, sorted."""
+        return available_schemas(self.folders)

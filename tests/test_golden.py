@@ -96,7 +96,9 @@ def test_every_emitted_code_has_a_page() -> None:
 
 
 @pytest.mark.parametrize(
-    "module", ["source.py", "parser.py", "syntax_errors.py", "checker.py", "schema.py"])
+    "module", ["source.py", "parser.py", "syntax_errors.py", "checker.py", "checker_schema.py",
+               "checker_names.py", "checker_types.py", "checker_units.py",
+               "checker_intervals.py", "schema.py"])
 def test_every_code_raised_has_a_page(module: str) -> None:
     source = (ROOT / "stlc" / module).read_text(encoding="utf-8")
     raised = set(re.findall(r"\"(E\d{4})\"", source))

@@ -20,7 +20,7 @@ import pytest
 import stlc
 from stlc import ir
 from stlc.ast import Span
-from stlc.checker import _fold
+from stlc.checker_fold import fold_constant as _fold
 from stlc.codegen import generate
 from stlc.diagnostics import (
     Diagnostic,
