@@ -21,6 +21,14 @@ Rules:
 - `mbrl-uses-stlc-public-api`: `mbrl` imports from `stlc` only the package root (its
   `__all__`: `import stlc`, `from stlc import Schema`) and `stlc.exitcodes` (the exit codes both
   command lines share); never `stlc.schema`, `stlc.diagnostics`, `stlc.files`, ...
+- `checker-imports-no-parser-or-reader`: the checker's modules (`stlc/checker.py` and its
+  passes, `stlc/checker_*.py`) never import the parser, the source reader, the loader, the
+  CLI, the language server or a file or TOML reader, nor the package root: the checker sees a
+  tree, and a `schema NAME` line is read by `stlc.schema` (`SchemaSearch`).
+- `checker-passes-import-downward`: each checker module imports only the checker modules
+  before it in `CHECKER_PASSES` (the report, then the passes in the order they run, then the
+  entry point); every `stlc/checker_*.py` is in that table.
+- `checker-reads-no-file`: no checker module calls `open` or a path's reading methods.
 - `no-import-cycles`: no circle among the modules of `stlc` and `mbrl`.
 
 Known exceptions are listed in `KNOWN`, each with its reason; a rule fails as well when an
@@ -124,13 +132,34 @@ def _unexcused(rule: str, offending: list[Edge]) -> list[Edge]:
 # The rules
 # --------------------------------------------------------------------------------------------
 
+CHECKER_PASSES = (
+    "stlc.checker_report",     # what every pass shares: the diagnostics, how messages quote
+    "stlc.checker_schema",     # (1) settle the schema
+    "stlc.checker_names",      # (2) bind the names, (3) order the definitions, find cycles
+    "stlc.checker_fold",       # what (4) uses: constant folding,
+    "stlc.checker_units",      #   units,
+    "stlc.checker_intervals",  #   intervals in steps
+    "stlc.checker_types",      # (4) type and resolve every body once
+    "stlc.checker",            # the entry point, `check`: the passes in order
+)
+"""The checker's modules, lowest first: each may import only those before it."""
+
+CHECKER = tuple(m for m in MODULES if m == "stlc.checker" or m.startswith("stlc.checker_"))
+
 FORBIDDEN: dict[str, tuple[tuple[str, ...], tuple[str, ...], bool]] = {
     # rule: (importers, forbidden imports, whether the package root `stlc` is forbidden too)
     "stlc-imports-no-mbrl-or-benchmarks": (("stlc",), ("mbrl", "benchmarks", "tests"), False),
     "backends-import-no-language-front": (
-        ("stlc.backends",), ("stlc.parser", "stlc.checker", "stlc.cli", "stlc.commands"), True),
+        ("stlc.backends",), ("stlc.parser", *CHECKER, "stlc.cli", "stlc.commands"), True),
     "backends-import-the-plan-not-the-renderer": (
         ("stlc.backends",), ("stlc.codegen", "stlc.kernel"), False),
+    "checker-imports-no-parser-or-reader": (
+        CHECKER,
+        ("stlc.parser", "stlc.syntax_errors", "stlc.source", "stlc.loader", "stlc.lsp",
+         "stlc.cli", "stlc.commands", "lark", "tomllib", "os", "io", "shutil", "glob",
+         "importlib"),
+        True,
+    ),
     "optimiser-knows-no-model": (
         ("mbrl.optim",),
         ("mbrl.model", "mbrl.planner", "mbrl.envs", "gymnasium", "gymnasium_robotics",
@@ -165,6 +194,37 @@ def test_mbrl_uses_stlc_public_api() -> None:
     rule = "mbrl-uses-stlc-public-api"
     offending = _unexcused(rule, _broken(rule))
     assert not offending, _report(rule, offending)
+
+
+def test_checker_passes_import_downward() -> None:
+    rule = "checker-passes-import-downward"
+    assert sorted(CHECKER) == sorted(CHECKER_PASSES), \
+        "place each `stlc/checker_*.py` in CHECKER_PASSES (lowest first)"
+    rank = {m: i for i, m in enumerate(CHECKER_PASSES)}
+    offending = _unexcused(rule, [
+        e for e in EDGES if e.importer in rank and e.imported in rank
+        and rank[e.imported] >= rank[e.importer]])
+    assert not offending, _report(rule, offending)
+
+
+READERS = {"open", "read_text", "read_bytes", "glob", "rglob", "iterdir", "is_file", "is_dir",
+           "exists", "stat", "listdir", "scandir", "walk"}
+"""Calls that read a file or a folder: `open(...)`, `path.read_text()`, `folder.glob(...)`."""
+
+
+def test_checker_reads_no_file() -> None:
+    calls = []
+    for module in CHECKER:
+        path = MODULES[module]
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if not isinstance(node, ast.Call):
+                continue
+            func = node.func
+            called = func.id if isinstance(func, ast.Name) else \
+                func.attr if isinstance(func, ast.Attribute) else ""
+            if called in READERS:
+                calls.append(f"  {path.relative_to(ROOT).as_posix()}:{node.lineno}: {called}()")
+    assert not calls, "rule `checker-reads-no-file` broken by:\n" + "\n".join(calls)
 
 
 def _cycles(edges: list[Edge]) -> list[list[str]]:
