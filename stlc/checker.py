@@ -60,10 +60,10 @@ def check(
     Interval(lo=0, hi=5, seconds=False)
     """
     report = Report(source)
-    settled = settle_schema(file, schema, SchemaSearch.of(search), report)
-    scope = bind_names(file, settled, report)
-    order, cyclic = dependency_order(scope, report)
-    resolved = check_bodies(file, settled, scope, order, cyclic, report)
+    settled = settle_schema(file, schema, SchemaSearch.of(search), report)  # (1)
+    scope = bind_names(file, settled, report)  # (2)
+    order, cyclic = dependency_order(scope, report)  # (3)
+    resolved = check_bodies(file, settled, scope, order, cyclic, report)  # (4)
     if not file.specs:
         report.error("E0104", "no spec in this file", label="",
                      help="add one, e.g. `spec safe = always (x < 1)`; `let` and `const` "
