@@ -41,6 +41,7 @@ optional dependency (`pip install 'stlc[numba]'`), and `stlc compile` modules ne
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -49,15 +50,124 @@ from stlc import ir
 from stlc.backends.loop_input import FLOATS, loop_input
 from stlc.backends.numba_signal import FusedSignal, signal_source
 from stlc.backends.numba_staged import StagedSignal, staged_source
+from stlc.backends.numba_template import HEAD, block, constants, lanes, render, source
 from stlc.backends.numpy_backend import NumpyOps
 from stlc.backends.scalar import JIT, column_index, helpers, require, template
-from stlc.plan import Plan, plan_reads, reduction_levels, remap_columns
+from stlc.plan import Instr, Plan, plan_reads, reduction_levels, remap_columns
 
 LANES = 4  # traces per pass of the fast loop: independent min/max chains the CPU overlaps
 
 _FAST = {"min": "_fmn({}, {})", "max": "_fmx({}, {})"}
 """min/max in the fast lanes: one plain compare (`minsd`), NaN not propagated; a NaN operand
 is flagged instead (`fused_source`)."""
+
+_FUSED = """\
+steps = {shape}[1]
+last = steps - 1
+rows = {shape}[0]
+b = 0
+while b < rows:
+    end = rows
+    if b + {lanes} <= rows:
+        {flags}
+        {fast_before}
+        for t in range(steps):
+            {fast}
+        if not ({any_bad}):
+            {fast_after}
+            {fast_stores}
+            b += {lanes}
+            continue
+        end = b + {lanes}
+    while b < end:  # one trace at a time, numpy's min/max
+        {before}
+        for t in range(steps):
+            {inside}
+        {after}
+        {stores}
+        b += 1
+"""
+"""The t = 0 loop after `HEAD`: blocks of `LANES` traces, then one trace at a time."""
+
+
+@dataclass
+class _Statements:
+    """The t = 0 loop's statements, as lane templates (`lanes`: `@` is the lane's suffix and
+    `ROW` its trace index): per trace `before` the time loop (reduction accumulators), per
+    step `inside` it (exact) and `fast` (the fast lanes: plain min/max and NaN flags), and
+    per trace `after` it (exact in both blocks)."""
+
+    by_column: bool
+    name: dict[int, str] = field(default_factory=dict)
+    consts: list[float] = field(default_factory=list)
+    before: list[str] = field(default_factory=list)
+    inside: list[str] = field(default_factory=list)
+    fast: list[str] = field(default_factory=list)
+    after: list[str] = field(default_factory=list)
+    known: set[int] = field(default_factory=set)
+    """values that are not NaN in a fast block that sets no flag"""
+
+    def flag(self, args: list[int]) -> list[str]:
+        checks = [f"({self.name[a]} != {self.name[a]})" for a in args if a not in self.known]
+        return [f"bad@ = bad@ | {' | '.join(checks)}"] if checks else []
+
+    def add(self, ins: Instr, level: str, n_signals: int) -> bool:
+        """Append instruction `ins` (computed `level`: per step, "T", or per trace); False
+        where its column is out of range."""
+        d, args = ins.dest, [self.name.get(a, "") for a in ins.args]
+        self.name[d] = f"v{d}@"
+        if ins.kind == "const":
+            self.name[d] = f"c{len(self.consts)}"
+            self.consts.append(float(ins.params[0]))
+            if not math.isnan(self.consts[-1]):
+                self.known.add(d)
+        elif ins.kind == "signal":
+            column = column_index(ins, n_signals)
+            if column is None:
+                return False
+            load = (f"v{d}@ = x{column}[ROW, t]" if self.by_column
+                    else f"v{d}@ = tr[ROW, t, {column}]")
+            self.inside.append(load)
+            self.fast.append(load)
+        elif ins.kind in ir.POINTWISE:
+            text = f"v{d}@ = {template(ins.kind).format(*args)}"
+            if level != "T":
+                self.after.append(text)
+            elif ins.kind in _FAST:
+                self.inside.append(text)
+                self.fast += [*self.flag(list(ins.args)),
+                              f"v{d}@ = {_FAST[ins.kind].format(*args)}"]
+                self.known.add(d)
+            else:
+                self.inside.append(text)
+                self.fast.append(text)
+                if ins.kind in ("neg", "abs", "truth") and ins.args[0] in self.known:
+                    self.known.add(d)
+        else:  # headmin, headmax, first, last (reduction_levels admits nothing else)
+            self.reduction(ins, args[0])
+        return True
+
+    def reduction(self, ins: Instr, src: str) -> None:
+        d = ins.dest
+        if ins.kind in ("first", "last"):
+            self.before.append(f"v{d}@ = NAN")
+            self.inside.append(f"if {'t == 0' if ins.kind == 'first' else 't == last'}:\n"
+                               f"    v{d}@ = {src}")
+            self.fast.append(self.inside[-1])
+            return
+        w = float(ins.params[0])
+        kind = "min" if ins.kind == "headmin" else "max"
+        self.before.append(f"v{d}@ = {'PINF' if kind == 'min' else 'NINF'}")
+        exact = f"v{d}@ = {template(kind).format(f'v{d}@', src)}"
+        # the accumulator starts at +-inf and in a fast block only ever takes `src` values
+        # that were flagged if NaN: only `src` is checked
+        plain = "\n".join([*self.flag([ins.args[0]]),
+                           f"v{d}@ = {_FAST[kind].format(f'v{d}@', src)}"])
+        if not math.isinf(w):  # a prefix [0, w] of the trace
+            exact, plain = (f"if t <= {int(w)}:\n" + "\n".join(block([text], "    "))
+                            for text in (exact, plain))
+        self.inside.append(exact)
+        self.fast.append(plain)
 
 
 def fused_source(plan: Plan, n_signals: int, *,
@@ -89,112 +199,22 @@ def fused_source(plan: Plan, n_signals: int, *,
     level = reduction_levels(plan)
     if level is None:
         return None
-    name: dict[int, str] = {}
-    consts: list[float] = []
-    before: list[str] = []  # per trace, before the time loop: reduction accumulators
-    inside: list[str] = []  # per step, exact
-    fast: list[str] = []  # per step, fast lanes (plain min/max and NaN flags)
-    after: list[str] = []  # per trace, after the loop (exact in both blocks)
-    known: set[int] = set()  # values that are not NaN in a fast block that sets no flag
-
-    def flag(args: list[int]) -> list[str]:
-        checks = [f"({name[a]} != {name[a]})" for a in args if a not in known]
-        return [f"bad@ = bad@ | {' | '.join(checks)}"] if checks else []
-
+    made = _Statements(by_column)
     for ins in plan.instrs:
-        d, args = ins.dest, [name.get(a, "") for a in ins.args]
-        if ins.kind == "const":
-            name[d] = f"c{len(consts)}"
-            consts.append(float(ins.params[0]))
-            if not math.isnan(consts[-1]):
-                known.add(d)
-        elif ins.kind == "signal":
-            column = column_index(ins, n_signals)
-            if column is None:
-                return None
-            name[d] = f"v{d}@"
-            load = (f"v{d}@ = x{column}[ROW, t]" if by_column
-                    else f"v{d}@ = tr[ROW, t, {column}]")
-            inside.append(load)
-            fast.append(load)
-        elif ins.kind in ir.POINTWISE:
-            name[d] = f"v{d}@"
-            text = f"v{d}@ = {template(ins.kind).format(*args)}"
-            if level[d] != "T":
-                after.append(text)
-                continue
-            inside.append(text)
-            if ins.kind in _FAST:
-                fast += flag(list(ins.args))
-                fast.append(f"v{d}@ = {_FAST[ins.kind].format(*args)}")
-                known.add(d)
-            else:
-                fast.append(text)
-                if ins.kind in ("neg", "abs", "truth") and ins.args[0] in known:
-                    known.add(d)
-        else:  # headmin, headmax, first, last (reduction_levels admits nothing else)
-            name[d] = f"v{d}@"
-            src = args[0]
-            if ins.kind in ("first", "last"):
-                before.append(f"v{d}@ = NAN")
-                when = "t == 0" if ins.kind == "first" else "t == last"
-                inside.append(f"if {when}:\n    v{d}@ = {src}")
-                fast.append(inside[-1])
-                continue
-            w = float(ins.params[0])
-            kind = "min" if ins.kind == "headmin" else "max"
-            before.append(f"v{d}@ = {'PINF' if kind == 'min' else 'NINF'}")
-            exact = f"v{d}@ = {template(kind).format(f'v{d}@', src)}"
-            # the accumulator starts at +-inf and in a fast block only ever takes `src`
-            # values that were flagged if NaN: only `src` is checked
-            plain = "\n".join([*flag([ins.args[0]]),
-                               f"v{d}@ = {_FAST[kind].format(f'v{d}@', src)}"])
-            if not math.isinf(w):
-                exact, plain = (f"if t <= {int(w)}:\n" + "\n".join(
-                    "    " + x for x in text.split("\n")) for text in (exact, plain))
-            inside.append(exact)
-            fast.append(plain)
-    result = plan.result
-
-    def each(templates: list[str], lanes: int, pad: str, row: str = "b") -> list[str]:
-        out = []
-        for statement in templates:
-            for lane in range(lanes):
-                at = f"{row} + {lane}" if lane else row
-                text = statement.replace("@", f"_{lane}").replace("ROW", at)
-                out += [pad + part for part in text.split("\n")]
-        return out
-
-    def stores(lanes: int, pad: str) -> list[str]:
-        return [f"{pad}out[b{f' + {lane}' if lane else ''}] = "
-                f"{name[result].replace('@', f'_{lane}')}" for lane in range(lanes)]
-
-    pad = " " * 12
-    lines = ["def fused(tr, k, out):",
-             "    PINF = k[0]", "    NINF = k[1]", "    NAN = k[2]"]
-    lines += [f"    c{i} = k[{i + 3}]" for i in range(len(consts))]
-    if by_column:
-        lines += [f"    x{j} = tr[{j}]" for j in range(n_signals)]
-    shape = "x0.shape" if by_column else "tr.shape"
-    lines += [f"    steps = {shape}[1]", "    last = steps - 1", f"    rows = {shape}[0]",
-              "    b = 0", "    while b < rows:", "        end = rows",
-              f"        if b + {LANES} <= rows:"]
-    lines += [f"{pad}bad_{lane} = False" for lane in range(LANES)]
-    lines += each(before, LANES, pad)
-    lines.append(f"{pad}for t in range(steps):")
-    lines += each(fast, LANES, pad + "    ")
-    lines.append(f"{pad}if not ({' or '.join(f'bad_{lane}' for lane in range(LANES))}):")
-    lines += each(after, LANES, pad + "    ")
-    lines += stores(LANES, pad + "    ")
-    lines += [f"{pad}    b += {LANES}", f"{pad}    continue", f"{pad}end = b + {LANES}"]
-    lines.append("        while b < end:  # one trace at a time, numpy's min/max")
-    lines += each(before, 1, pad)
-    lines.append(f"{pad}for t in range(steps):")
-    lines += each(inside, 1, pad + "    ")
-    lines += each(after, 1, pad)
-    lines += stores(1, pad)
-    lines.append(f"{pad}b += 1")
-    return "\n".join(lines) + "\n", consts
+        if not made.add(ins, level[ins.dest], n_signals):
+            return None
+    result = made.name[plan.result]
+    body = render(_FUSED, shape="x0.shape" if by_column else "tr.shape", lanes=LANES,
+                  flags=[f"bad_{lane} = False" for lane in range(LANES)],
+                  fast_before=lanes(made.before, LANES), fast=lanes(made.fast, LANES),
+                  any_bad=" or ".join(f"bad_{lane}" for lane in range(LANES)),
+                  fast_after=lanes(made.after, LANES),
+                  fast_stores=lanes([f"out[ROW] = {result}"], LANES),
+                  before=lanes(made.before, 1), inside=lanes(made.inside, 1),
+                  after=lanes(made.after, 1), stores=lanes([f"out[ROW] = {result}"], 1))
+    columns = [f"x{j} = tr[{j}]" for j in range(n_signals)] if by_column else []
+    return source(render(HEAD, entry="fused", params="tr, k, out",
+                         body=[*constants(len(made.consts)), *columns, *body])), made.consts
 
 
 class FusedValue:
