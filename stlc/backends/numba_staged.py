@@ -37,8 +37,7 @@ most of the time (until[5,20], five stages: 37 ns a step at T = 1e7).
 
 from __future__ import annotations
 
-import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -49,8 +48,18 @@ from stlc.backends.numba_signal import (
     Window,
     window_length,
 )
+from stlc.backends.numba_template import (
+    HEAD,
+    ROWS,
+    constants,
+    render,
+    row_reads,
+    source,
+    suffixed,
+    trace_shape,
+)
 from stlc.backends.scalar import column_index, template
-from stlc.plan import Plan
+from stlc.plan import Instr, Plan
 
 STAGES = ("winmin", "winmax", "until", "shift", "rev")
 """The instructions that write a buffer; every other one is computed where it is read."""
@@ -78,10 +87,170 @@ class StagedLoop:
     """The stage whose buffer is the result (it writes the output row), or None."""
 
 
-def mirror(statement: str) -> str:
-    """A pure value's statement at step `rr` instead of `r`, its names suffixed `_f`."""
-    statement = re.sub(r"\bv(\d+)\b", r"v\1_f", statement)
-    return statement.replace("[r]", "[rr]").replace("[r * S", "[rr * S")
+# The stages' templates, inside the loop over trace rows: `{body}` computes the stage's
+# operand `{v}` at step `r` (`_Stages.closure`), `{j}` is the stage's index.
+_WINDOW = """\
+bad = False
+for r in range(U(0), TU):
+    {body}
+    P[r] = {v}
+    bad |= {v} != {v}
+if bad:
+    VH_{pick}_NAN(P, T, Ls[{j}], W{j}, G)
+else:
+    VH_{pick}(P, T, Ls[{j}], W{j}, G)
+"""
+_UNTIL = """\
+bad = False
+for r in range(U(0), TU):
+    {body}
+    P[r] = {f}
+    Q[r] = {g}
+    bad |= ({f} != {f}) | ({g} != {g})
+if bad:
+    UNTIL_NAN(P, Q, T, Ls[{j}], W{j}, G, NINF)
+else:
+    UNTIL(P, Q, T, Ls[{j}], W{j}, G, NINF)
+"""
+_SHIFT = """\
+K = U({k})
+fill = c{fill}
+for t in range(U(0), TU):
+    if t + K < TU:
+        r = t + K
+        {body}
+        W{j}[t] = {v}
+    else:
+        W{j}[t] = fill
+"""
+_REV = """\
+for t in range(U(0), TU):
+    r = TU - U(1) - t
+    {body}
+    W{j}[t] = {v}
+"""
+_RESULT = """\
+o = out[b]
+for r in range(U(0), TU):
+    {body}
+    o[r] = {v}
+"""
+"""The result's pointwise work, where no stage writes the output row itself."""
+
+
+@dataclass
+class _Stages:
+    """A plan read as stages and the statements computed where they are read: `expr[d]`
+    defines `v{d}` (pointwise work; a reversal of a `pure` value, one of the trace row alone,
+    is `flipped`: computed where read, at step T - 1 - r), `view_of[d]` defines `q{d}` (a
+    shift or reversal of a stage's buffer, read in place)."""
+
+    plan: Plan
+    by_column: bool
+    expr: dict[int, str] = field(default_factory=dict)
+    stage_of: dict[int, int] = field(default_factory=dict)
+    stages: list[Stage] = field(default_factory=list)
+    consts: list[float] = field(default_factory=list)
+    view_of: dict[int, str] = field(default_factory=dict)
+    pure: set[int] = field(default_factory=set)
+    flipped: set[int] = field(default_factory=set)
+
+    def name(self, a: int) -> str:
+        return (f"s{self.stage_of[a]}" if a in self.stage_of
+                else f"q{a}" if a in self.view_of else f"v{a}")
+
+    def add(self, ins: Instr, n_signals: int) -> bool:
+        """Read instruction `ins`; False where the loop cannot compute it."""
+        d, args = ins.dest, ins.args
+        if ins.kind == "const":
+            self.pure.add(d)
+            self.expr[d] = f"v{d} = c{len(self.consts)}"
+            self.consts.append(float(ins.params[0]))
+        elif ins.kind == "signal":
+            column = column_index(ins, n_signals)
+            if column is None:
+                return False
+            self.pure.add(d)
+            self.expr[d] = (f"v{d} = x{column}[r]" if self.by_column
+                            else f"v{d} = flat[r * S + U({column})]")
+        elif ins.kind in ir.POINTWISE:
+            if all(a in self.pure for a in args):
+                self.pure.add(d)
+            self.expr[d] = f"v{d} = {template(ins.kind).format(*map(self.name, args))}"
+        elif ins.kind == "rev" and args[0] in self.pure:
+            self.flipped.add(d)  # a past window's operand: no pass of its own
+            self.expr[d] = f"v{d} = v{args[0]}_f"
+        elif ins.kind == "rev" and args[0] in self.stage_of:
+            self.view_of[d] = f"q{d} = W{self.stage_of[args[0]]}[TU - U(1) - r]"
+        elif (ins.kind == "shift" and args[0] in self.stage_of
+              and isinstance(ins.params[0], int) and ins.params[0] >= 1):
+            k = ins.params[0]
+            self.view_of[d] = (f"q{d} = W{self.stage_of[args[0]]}[r + U({k})] "
+                               f"if r + U({k}) < TU else c{len(self.consts)}")
+            self.consts.append(float(ins.params[1]))
+        elif ins.kind in STAGES:
+            params = ins.params
+            if ins.kind == "shift":
+                if not (isinstance(params[0], int) and params[0] >= 1):
+                    return False
+                params = (params[0], len(self.consts))  # the fill travels in `k`
+                self.consts.append(float(ins.params[1]))
+            self.stage_of[d] = len(self.stages)
+            self.stages.append(Stage(ins.kind, d, params))
+        else:
+            return False
+        return True
+
+    def closure(self, value: int) -> tuple[list[str], str]:
+        """The statements computing plan value `value` at step `r` (reading earlier stages'
+        buffers there), and the name holding it."""
+        if value in self.stage_of:
+            j = self.stage_of[value]
+            return [f"s{j} = W{j}[r]"], f"s{j}"
+        if value in self.view_of:
+            return [self.view_of[value]], f"q{value}"
+        instrs = self.plan.instrs
+        need: set[int] = set()
+        mirrored: set[int] = set()  # pure values at step rr = T - 1 - r, named v{dest}_f
+        stack = [value]
+        while stack:
+            d = stack.pop()
+            if d in need or d in self.stage_of or d in self.view_of:
+                continue
+            need.add(d)
+            if d not in self.flipped:
+                stack.extend(instrs[d].args)
+                continue
+            inner = [instrs[d].args[0]]
+            while inner:
+                e = inner.pop()
+                if e not in mirrored:
+                    mirrored.add(e)
+                    inner.extend(instrs[e].args)
+        read = sorted({self.stage_of[a] for d in need for a in instrs[d].args
+                       if a in self.stage_of})
+        views = sorted({a for d in need for a in instrs[d].args if a in self.view_of})
+        return (["rr = TU - U(1) - r"] * bool(mirrored)
+                + [suffixed(self.expr[e], "_f", names="v", step="rr") for e in sorted(mirrored)]
+                + [f"s{j} = W{j}[r]" for j in read] + [self.view_of[a] for a in views]
+                + [self.expr[d] for d in sorted(need)]), f"v{value}"
+
+    def stage(self, j: int) -> list[str]:
+        """Stage j's pass over the row, writing `W{j}`."""
+        kind = self.stages[j].kind
+        args = self.plan.instrs[self.stages[j].dest].args
+        if kind == "until":
+            body_f, f = self.closure(args[0])
+            body_g, g = self.closure(args[1])
+            return render(_UNTIL, body=body_f + [x for x in body_g if x not in body_f],
+                          f=f, g=g, j=j)
+        body, v = self.closure(args[0])
+        if kind == "shift":
+            k, fill = self.stages[j].params
+            return render(_SHIFT, k=int(k), fill=int(fill), body=body, v=v, j=j)
+        if kind == "rev":
+            return render(_REV, body=body, v=v, j=j)
+        return render(_WINDOW, pick=kind[3:].upper(), body=body, v=v, j=j)
 
 
 def staged_source(plan: Plan, n_signals: int, *, by_column: bool = False) -> StagedLoop | None:
@@ -93,139 +262,22 @@ def staged_source(plan: Plan, n_signals: int, *, by_column: bool = False) -> Sta
     """
     if plan.at_zero:
         return None
-    expr: dict[int, str] = {}  # pointwise: the statement defining v{dest}
-    stage_of: dict[int, int] = {}  # dest -> stage index
-    stages: list[Stage] = []
-    consts: list[float] = []
-
-    view_of: dict[int, str] = {}  # a shift or reversal of a stage: read in place, `q{dest}`
-
-    def name(a: int) -> str:
-        return f"s{stage_of[a]}" if a in stage_of else f"q{a}" if a in view_of else f"v{a}"
-
-    pure: set[int] = set()  # values of the trace row alone: constants, columns, pointwise work
-    flipped: set[int] = set()  # `rev` of a pure value: computed where read, at T - 1 - r
-    for ins in plan.instrs:
-        d = ins.dest
-        if ins.kind == "const":
-            pure.add(d)
-            expr[d] = f"v{d} = c{len(consts)}"
-            consts.append(float(ins.params[0]))
-        elif ins.kind == "signal":
-            column = column_index(ins, n_signals)
-            if column is None:
-                return None
-            pure.add(d)
-            expr[d] = f"v{d} = x{column}[r]" if by_column else f"v{d} = flat[r * S + U({column})]"
-        elif ins.kind in ir.POINTWISE:
-            if all(a in pure for a in ins.args):
-                pure.add(d)
-            expr[d] = f"v{d} = {template(ins.kind).format(*(name(a) for a in ins.args))}"
-        elif ins.kind == "rev" and ins.args[0] in pure:
-            flipped.add(d)  # a past operator's operand: no pass of its own
-            expr[d] = f"v{d} = v{ins.args[0]}_f"
-        elif ins.kind == "rev" and ins.args[0] in stage_of:
-            view_of[d] = f"q{d} = W{stage_of[ins.args[0]]}[TU - U(1) - r]"
-        elif (ins.kind == "shift" and ins.args[0] in stage_of and isinstance(ins.params[0], int)
-              and ins.params[0] >= 1):
-            view_of[d] = (f"q{d} = W{stage_of[ins.args[0]]}[r + U({ins.params[0]})] "
-                          f"if r + U({ins.params[0]}) < TU else c{len(consts)}")
-            consts.append(float(ins.params[1]))
-        elif ins.kind in STAGES:
-            params = ins.params
-            if ins.kind == "shift":
-                if not (isinstance(params[0], int) and params[0] >= 1):
-                    return None
-                params = (params[0], len(consts))  # the fill travels in `k`
-                consts.append(float(ins.params[1]))
-            stage_of[d] = len(stages)
-            stages.append(Stage(ins.kind, d, params))
-        else:
-            return None
-
-    def closure(value: int, pad: str) -> tuple[list[str], str]:
-        """The statements computing plan value `value` at step `r` (reading earlier stages'
-        buffers there), and the name holding it."""
-        if value in stage_of:
-            j = stage_of[value]
-            return [f"{pad}s{j} = W{j}[r]"], f"s{j}"
-        if value in view_of:
-            return [pad + view_of[value]], f"q{value}"
-        need: set[int] = set()
-        mirrored: set[int] = set()  # pure values at step rr = T - 1 - r, named v{dest}_f
-        stack = [value]
-        while stack:
-            d = stack.pop()
-            if d in need or d in stage_of or d in view_of:
-                continue
-            need.add(d)
-            if d not in flipped:
-                stack.extend(plan.instrs[d].args)
-                continue
-            inner = [plan.instrs[d].args[0]]
-            while inner:
-                e = inner.pop()
-                if e not in mirrored:
-                    mirrored.add(e)
-                    inner.extend(plan.instrs[e].args)
-        read = sorted({stage_of[a] for d in need for a in plan.instrs[d].args if a in stage_of})
-        views = sorted({a for d in need for a in plan.instrs[d].args if a in view_of})
-        at_rr = [pad + mirror(expr[e]) for e in sorted(mirrored)]
-        return ([f"{pad}rr = TU - U(1) - r"] * bool(mirrored) + at_rr
-                + [f"{pad}s{j} = W{j}[r]" for j in read] + [pad + view_of[a] for a in views]
-                + [pad + expr[d] for d in sorted(need)]), f"v{value}"
-
-    result = plan.result
-    result_stage = stage_of.get(result)
-    ws = "".join(f", W{j}" for j in range(len(stages)))
-    shape = "tr[0].shape" if by_column else "tr.shape"
-    row = ([f"        x{j} = tr[{j}][b]" for j in range(n_signals)] if by_column
-           else ["        flat = tr[b].reshape(-1)"])
-    lines = [f"def staged_signal(tr, k, out, Ls, P, Q, G{ws}):",
-             "    PINF = k[0]", "    NINF = k[1]", "    NAN = k[2]",
-             f"    rows = {shape}[0]", f"    T = {shape}[1]", "    TU = U(T)",
-             f"    S = U({n_signals})",
-             *(f"    c{i} = k[{3 + i}]" for i in range(len(consts))),
-             "    for b in range(rows):", *row]
-    if result_stage is not None:
-        lines.append(f"        W{result_stage} = out[b]")
-    pad = "        "
-    inner = pad + "    "
-    for j, stage in enumerate(stages):
-        args = plan.instrs[stage.dest].args
-        if stage.kind in ("winmin", "winmax"):
-            body, v = closure(args[0], inner)
-            kind = stage.kind[3:].upper()
-            lines += [f"{pad}bad = False", f"{pad}for r in range(U(0), TU):", *body,
-                      f"{inner}P[r] = {v}", f"{inner}bad |= {v} != {v}",
-                      f"{pad}if bad:", f"{pad}    VH_{kind}_NAN(P, T, Ls[{j}], W{j}, G)",
-                      f"{pad}else:", f"{pad}    VH_{kind}(P, T, Ls[{j}], W{j}, G)"]
-        elif stage.kind == "until":
-            body_f, vf = closure(args[0], inner)
-            body_g, vg = closure(args[1], inner)
-            body = body_f + [x for x in body_g if x not in body_f]
-            lines += [f"{pad}bad = False", f"{pad}for r in range(U(0), TU):", *body,
-                      f"{inner}P[r] = {vf}", f"{inner}Q[r] = {vg}",
-                      f"{inner}bad |= ({vf} != {vf}) | ({vg} != {vg})",
-                      f"{pad}if bad:", f"{pad}    UNTIL_NAN(P, Q, T, Ls[{j}], W{j}, G, NINF)",
-                      f"{pad}else:", f"{pad}    UNTIL(P, Q, T, Ls[{j}], W{j}, G, NINF)"]
-        elif stage.kind == "shift":
-            body, v = closure(args[0], inner + "    ")
-            k, fill = stage.params
-            lines += [f"{pad}K = U({int(k)})", f"{pad}fill = c{int(fill)}",
-                      f"{pad}for t in range(U(0), TU):",
-                      f"{inner}if t + K < TU:", f"{inner}    r = t + K", *body,
-                      f"{inner}    W{j}[t] = {v}",
-                      f"{inner}else:", f"{inner}    W{j}[t] = fill"]
-        else:  # rev
-            body, v = closure(args[0], inner)
-            lines += [f"{pad}for t in range(U(0), TU):", f"{inner}r = TU - U(1) - t", *body,
-                      f"{inner}W{j}[t] = {v}"]
+    made = _Stages(plan, by_column)
+    if not all(made.add(ins, n_signals) for ins in plan.instrs):
+        return None
+    result_stage = made.stage_of.get(plan.result)
+    body = [f"W{result_stage} = out[b]"] if result_stage is not None else []
+    for j in range(len(made.stages)):
+        body += made.stage(j)
     if result_stage is None:
-        body, v = closure(result, inner)
-        lines += [f"{pad}o = out[b]", f"{pad}for r in range(U(0), TU):", *body,
-                  f"{inner}o[r] = {v}"]
-    return StagedLoop("\n".join(lines) + "\n", consts, stages, result_stage)
+        lines, v = made.closure(plan.result)
+        body += render(_RESULT, body=lines, v=v)
+    rows = render(ROWS, shape=trace_shape(by_column), stride=f"U({n_signals})",
+                  constants=constants(len(made.consts)), row=row_reads(by_column, n_signals),
+                  body=body)
+    params = "tr, k, out, Ls, P, Q, G" + "".join(f", W{j}" for j in range(len(made.stages)))
+    return StagedLoop(source(render(HEAD, entry="staged_signal", params=params, body=rows)),
+                      made.consts, made.stages, result_stage)
 
 
 class StagedSignal(CompiledSignal):
