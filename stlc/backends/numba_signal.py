@@ -86,18 +86,27 @@ at w = 10 / 100 / 1000 against 3.9 / 3.4 / 3.3 ms before, within the load's nois
 from __future__ import annotations
 
 import math
-import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from stlc import ir
 from stlc.backends.loop_input import loop_input
+from stlc.backends.numba_template import (
+    HEAD,
+    ROWS,
+    constants,
+    render,
+    row_reads,
+    source,
+    suffixed,
+    trace_shape,
+)
 from stlc.backends.numba_windows import untils, windows
 from stlc.backends.numpy_backend import NumpyOps
 from stlc.backends.scalar import JIT, column_index, helpers, require, template
-from stlc.plan import Plan
+from stlc.plan import Instr, Plan
 
 TILE = 65536
 """Steps per tile (measured on W2 at T = 1e6: 4096-step tiles were 15-35 % slower)."""
@@ -170,6 +179,407 @@ def time_frames(plan: Plan) -> dict[int, int] | None:
     return frame
 
 
+@dataclass
+class _Walk:
+    """A whole-signal plan read at three levels (`signal_source`): `level[d]` is 0, 1 or 2;
+    levels 0 and 1 have `expr[d]`, the statement defining `v{d}`, and `direct[d]`, the windows
+    it reads; level 2 has `window_of[d]`. `slot` numbers the windows something reads, as
+    first read (`read`); `alias` maps a reversal to the value it reverses (the same numbers,
+    read in the other time)."""
+
+    plan: Plan
+    frame: dict[int, int]
+    n_signals: int
+    by_column: bool
+    level: dict[int, int] = field(default_factory=dict)
+    expr: dict[int, str] = field(default_factory=dict)
+    direct: dict[int, set[int]] = field(default_factory=dict)
+    window_of: dict[int, Window] = field(default_factory=dict)
+    slot: dict[Window, int] = field(default_factory=dict)
+    consts: list[float] = field(default_factory=list)
+    alias: dict[int, int] = field(default_factory=dict)
+
+    def read(self, a: int) -> str:
+        if self.level[a] != 2:
+            return f"v{a}"
+        return f"w{self.slot.setdefault(self.window_of[a], len(self.slot))}"
+
+    def add(self, ins: Instr) -> bool:
+        """Read instruction `ins`; False where the loop cannot compute it."""
+        d = ins.dest
+        args = tuple(self.alias.get(a, a) for a in ins.args)
+        past = ins.kind not in ("const", "signal", "rev") and self.frame[d] < 0
+        if ins.kind in ("const", "signal"):
+            column = column_index(ins, self.n_signals) if ins.kind == "signal" else 0
+            if column is None:
+                return False
+            self.level[d], self.direct[d] = 0, set()
+            self.expr[d] = (f"v{d} = c{len(self.consts)}" if ins.kind == "const"
+                            else f"v{d} = x{column}[r]" if self.by_column
+                            else f"v{d} = flat[r + U({column})]")
+            if ins.kind == "const":
+                self.consts.append(float(ins.params[0]))
+        elif ins.kind == "rev":
+            self.alias[d] = args[0]
+        elif ins.kind in ir.POINTWISE:
+            self.level[d] = 0 if all(self.level[a] == 0 for a in args) else 1
+            names = [self.read(a) for a in args]
+            self.direct[d] = {int(x[1:]) for x in names if x[0] == "w"}
+            self.expr[d] = f"v{d} = {template(ins.kind).format(*names)}"
+        elif ins.kind in ("winmin", "winmax"):
+            self.level[d] = 2
+            self.window_of[d] = Window(ins.kind[3:], args[0], float(ins.params[0]), 0, past=past)
+        elif ins.kind == "until":
+            self.level[d] = 2
+            self.window_of[d] = Window("until", args[0], float(ins.params[0]), 0, args[1], past)
+        elif ins.kind == "shift" and isinstance(ins.params[0], int) and ins.params[0] >= 1:
+            self.level[d] = 2
+            self.window_of[d] = self.shift(args[0], ins.params[0], float(ins.params[1]), past)
+        else:
+            return False
+        return True
+
+    def shift(self, operand: int, k: int, fill: float, past: bool) -> Window:
+        """x(t + k), `fill` past the end (x(t - k) and before the start, reversed): one step
+        at offset k of the kind whose identity is `fill`; a window of that kind under the
+        shift just moves by k (what a future window over [a, b] lowers to). A finite fill is
+        a one-step window filled with that constant."""
+        if abs(fill) != math.inf:
+            self.consts.append(fill)
+            return Window("min", operand, 0.0, k, past=past, fill=f"c{len(self.consts) - 1}")
+        kind = "min" if fill > 0 else "max"
+        inner = self.window_of.get(operand)
+        if inner is not None and inner.kind == kind and not inner.fill and inner.past == past:
+            return Window(kind, inner.operand, inner.w, inner.offset + k, past=past)
+        return Window(kind, operand, 0.0, k, past=past)
+
+    def closure(self, value: str) -> tuple[list[str], list[int]]:
+        """The statements computing `value` (`v{dest}` or `w{j}`), in plan order, and the
+        windows they read."""
+        if value[0] == "w":
+            return [], [int(value[1:])]
+        need: set[int] = set()
+        stack = [int(value[1:])]
+        while stack:
+            d = stack.pop()
+            if d not in need and self.level[d] != 2:
+                need.add(d)
+                stack.extend(self.alias.get(a, a) for a in self.plan.instrs[d].args)
+        wins = sorted({j for d in need for j in self.direct[d]})
+        return [self.expr[d] for d in sorted(need)], wins
+
+
+# The tiled loop's templates. Inside `ROWS`: the tiles, each computing the groups of windows
+# it needs (`_GROUP`, or `_SCAN_PAST`/`_SCAN_FUTURE` for unbounded ones) and then the result.
+_TILES = """\
+o = out[b]
+{scans}
+{tiles}
+    e = min(s + C, T)
+    n = e - s
+    us = U(s)
+    {groups}
+    for i in range(U(0), U(n)):
+        t = us + i
+        r = t * S
+        {root}
+        o[t] = {top}
+"""
+_NEEDED = """\
+lo = max(s + LO[{first}], 0)
+hi = min(e + EXT[{first}], T)
+cnt = hi - lo
+"""
+"""The tile steps [lo, hi) a group's windows are needed over, clipped to the trace."""
+_GROUP = """\
+{needed}
+{span}
+if cnt > 0 and avail > 0:
+    {reach}
+    m = {m}
+    {flags}
+    for u in range(U(0), U(m)):
+        {step}
+        r = t * S
+        {operands}
+        {writes}
+    {kernels}
+    for i in range(max(min(cnt, avail), 0), cnt):
+        {fills}
+elif cnt > 0:
+    for i in range(cnt):
+        {fills}
+"""
+"""Bounded windows: the operands over the steps they reach (`avail` of them from q0 on, or
+from qe - 1 back for past ones: `span`, `step`), then one kernel a window (`_KERNEL`)."""
+_KERNEL = """\
+if bad{j}:
+    {kernel}_NAN{call}
+else:
+    {kernel}{call}
+"""
+_SCAN_PAST = """\
+{needed}
+{starts}
+q0 = max(lo - {offset}, 0)
+qe = hi - {offset}
+d0 = q0 + {offset} - lo
+snap = max(e + LO[{first}], 0) - {offset}
+snapu = U(snap - 1) if snap > 0 else U(T)
+if cnt > 0:
+    for i in range(min(d0, cnt)):
+        {identities}
+    if qe > q0:
+        {loads}
+        for t in range(U(nxt{first}), U(q0)):
+            {step}
+        for u in range(U(0), U(qe - q0)):
+            t = U(q0) + u
+            {step}
+            {keeps}
+            if t == snapu:
+                {saves}
+                nxt{first} = snap
+"""
+"""Unbounded past windows: output t reads the operand over [0, t - offset] (outputs before
+d0: t - offset < 0)."""
+_SCAN_FUTURE = """\
+{needed}
+{starts}
+q0 = lo + {offset}
+qe = min(hi + {offset}, T)
+snap = min(s + EXT[{first}], T) + {offset}
+snapu = U(snap) if snap < qe else U(T)
+if cnt > 0:
+    if qe > q0:
+        {loads}
+        for u in range(U(0), U(max(nxt{first} - qe, 0))):
+            t = U(nxt{first} - 1) - u
+            {step}
+        for u in range(U(0), U(qe - q0)):
+            t = U(qe - 1) - u
+            {step}
+            {keeps}
+            if t == snapu:
+                {saves}
+                nxt{first} = snap
+    for i in range(max(min(qe - q0, cnt), 0), cnt):
+        {identities}
+"""
+"""Unbounded future windows: output t reads the operand over [t + offset, T - 1] (outputs
+after: t + offset > T - 1)."""
+_SHIFTED = """\
+if {when}:
+    t_{j} = {moved}
+    r_{j} = t_{j} * S
+    {fetches}
+    {statements}
+    w{j}{suffix} = {value}
+else:
+    w{j}{suffix} = {fill}
+"""
+"""A shift computed where it is read: its operand at the shifted step, its values renamed."""
+
+
+@dataclass
+class _Layout:
+    """The tiled loop's windows (`windows[j]` reads `operand[j]`, and an until's g
+    `second[j]`), grouped as `order` computes them, and the code that computes them."""
+
+    walk: _Walk
+    top: str
+    windows: list[Window]
+    operand: dict[int, str]
+    second: dict[int, str]
+    carried: tuple[bool, ...]
+    backward: bool
+    reads: list[tuple[int, ...]]
+    root_lines: list[str]
+    root_reads: list[int]
+    depth: dict[int, int]
+    order: list[list[int]]
+    inlined: set[int] = field(default_factory=set)
+
+    def copies(self, j: int) -> bool:  # a one-step window (a shift): the operand loop writes R
+        return self.windows[j].kind != "until" and self.windows[j].w == 0
+
+    def fetch(self, wins: list[int], at: str = "t", suffix: str = "") -> list[str]:
+        """`w{j}{suffix}` = window j at step `at`: a future window's values are kept from
+        its first step on, a past one's from its last back; a shift is computed here."""
+        out: list[str] = []
+        for j in wins:
+            if j in self.inlined:
+                out += self.shifted(j, at, suffix)
+            elif self.windows[j].past and not self.carried[j]:
+                out.append(f"w{j}{suffix} = R{j}[b{j} - {at}]")
+            else:
+                out.append(f"w{j}{suffix} = R{j}[{at} - b{j}]")
+        return out
+
+    def shifted(self, j: int, at: str, suffix: str) -> list[str]:
+        w = self.windows[j]
+        more, used = self.walk.closure(self.operand[j])
+        k = w.offset
+        when, moved = ((f"{at} >= U({k})", f"{at} - U({k})") if w.past
+                       else (f"{at} + U({k}) < TU", f"{at} + U({k})"))
+        return render(_SHIFTED, when=when, moved=moved, j=j, suffix=suffix,
+                      fetches=self.fetch(used, f"t_{j}", f"_{j}"),
+                      statements=[suffixed(x, f"_{j}", step=f"r_{j}") for x in more],
+                      value=suffixed(self.operand[j], f"_{j}"), fill=w.fill or identity(w))
+
+    def operand_lines(self, group: list[int]) -> list[str]:
+        """The statements computing the group's operands at step `t`, in plan order."""
+        statements: list[str] = []
+        wins: set[int] = set()
+        for j in group:
+            for value in (self.operand[j], *([self.second[j]] if j in self.second else [])):
+                more, used = self.walk.closure(value)
+                statements += [x for x in more if x not in statements]
+                wins.update(used)
+        statements.sort(key=lambda x: int(x[1:].split()[0]))  # plan order: "v{dest} = ..."
+        return self.fetch(sorted(wins)) + statements
+
+    def window_group(self, group: list[int]) -> list[str]:
+        """Bounded windows with the same readers, offset and time: `_GROUP`."""
+        first, offset = group[0], self.windows[group[0]].offset
+        if self.windows[first].past:
+            span = [f"qe = hi - {offset}", "avail = qe",
+                    *(f"b{j} = U(max(hi - 1, 0))" for j in group)]
+            step = "t = U(qe - 1) - u"
+        else:
+            span = [f"q0 = lo + {offset}", "avail = T - q0", *(f"b{j} = U(lo)" for j in group)]
+            step = "t = U(q0) + u"
+        writes: list[str] = []
+        kernels: list[str] = []
+        for j in group:
+            v = self.operand[j]
+            if self.copies(j):
+                writes.append(f"R{j}[u] = {v}")
+                continue
+            writes += [f"P{j}[u] = {v}", f"bad{j} |= {v} != {v}"]
+            if j in self.second:
+                g = self.second[j]
+                writes += [f"Q{j}[u] = {g}", f"bad{j} |= {g} != {g}"]
+                kernels += render(_KERNEL, j=j, kernel="UNTIL",
+                                  call=f"(P{j}, Q{j}, m{j}, Ls[{j}], R{j}, G, NINF)")
+            else:
+                kernels += render(_KERNEL, j=j, kernel=f"VH_{self.windows[j].kind.upper()}",
+                                  call=f"(P{j}, m{j}, Ls[{j}], R{j}, G)")
+        reach = ", ".join(f"m{j}" for j in group)
+        return render(_GROUP, needed=render(_NEEDED, first=first), span=span,
+                      reach=[f"m{j} = min(cnt + Ls[{j}] - 1, avail)" for j in group],
+                      m=reach if len(group) == 1 else f"max({reach})",
+                      flags=[f"bad{j} = False" for j in group if not self.copies(j)],
+                      step=step, operands=self.operand_lines(group), writes=writes,
+                      kernels=kernels,
+                      fills=[f"R{j}[i] = {self.windows[j].fill or identity(self.windows[j])}"
+                             for j in group])
+
+    def scan_group(self, group: list[int]) -> list[str]:
+        """Unbounded windows: one scan over the operand's steps the tile needs, from the
+        state `acc{j}` an earlier tile left: the pick (or the until's composite) over
+        operand steps [0, nxt) for a past window, over [nxt, T) for a future one (tiles
+        backwards). Steps the state has not seen are scanned first (only where a tile
+        starts past the last one's reach: the first, with an offset), and the state the
+        next tile starts from is kept where the scan passes that tile's first step (`snap`)."""
+        first = group[0]
+        past = self.windows[first].past
+        step = ["r = t * S", *self.operand_lines(group)]
+        for j in group:
+            w, f = self.windows[j], self.operand[j]
+            step.append(f"a{j} = _mx({self.second[j]}, _mn({f}, a{j}))" if w.kind == "until"
+                        else f"a{j} = _m{'n' if w.kind == 'min' else 'x'}(a{j}, {f})")
+        at = "U(d0) + u" if past else "t - U(q0)"
+        return render(_SCAN_PAST if past else _SCAN_FUTURE, needed=render(_NEEDED, first=first),
+                      first=first, offset=self.windows[first].offset, step=step,
+                      starts=[f"b{j} = U(lo)" for j in group],
+                      identities=[f"R{j}[i] = {identity(self.windows[j])}" for j in group],
+                      loads=[f"a{j} = acc{j}" for j in group],
+                      keeps=[f"R{j}[{at}] = a{j}" for j in group],
+                      saves=[f"acc{j} = a{j}" for j in group])
+
+    def source(self) -> str:
+        groups: list[str] = []
+        for group in self.order:
+            group = [j for j in group if j not in self.inlined]
+            if group:
+                groups += (self.scan_group if self.carried[group[0]] else self.window_group)(group)
+        carried = [j for j in range(len(self.windows)) if self.carried[j]]
+        tiles = render(_TILES, groups=groups, top=self.top,
+                       scans=[*(f"acc{j} = {identity(self.windows[j])}" for j in carried),
+                              *(f"nxt{j} = {'T' if self.backward else '0'}" for j in carried)],
+                       tiles="for s in range(((T - 1) // C) * C, -1, -C):" if self.backward
+                       else "for s in range(0, T, C):",
+                       root=[*self.fetch(self.root_reads), *self.root_lines])
+        walk = self.walk
+        rows = render(ROWS, shape=trace_shape(walk.by_column),
+                      stride="U(1)  # one column an array" if walk.by_column
+                      else f"U({walk.n_signals})  # a literal stride: 1.5x faster reads",
+                      constants=constants(len(walk.consts)),
+                      row=row_reads(walk.by_column, walk.n_signals), body=tiles)
+        bufs = "".join(f", P{j}, R{j}" + (f", Q{j}" if j in self.second else "")
+                       for j in range(len(self.windows)))
+        return source(render(HEAD, entry="fused_signal",
+                             params=f"tr, k, out, Ls, LO, EXT, C, G{bufs}", body=rows))
+
+
+def _layout(walk: _Walk, top: str) -> _Layout | None:
+    """The windows of `walk` that the result `top` reads, grouped; None where the plan has
+    unbounded windows both ways in time."""
+    # Every window something reads has a slot; so does every window a window's operand reads.
+    operand: dict[int, str] = {}
+    second: dict[int, str] = {}  # an until's g
+    while len(operand) < len(walk.slot):
+        for w, j in list(walk.slot.items()):
+            if j not in operand:
+                operand[j] = walk.read(w.operand)
+                if w.kind == "until":
+                    second[j] = walk.read(w.second)
+    windows = sorted(walk.slot, key=walk.slot.__getitem__)
+    # Unbounded windows carry a state from tile to tile: forward for past ones, backward for
+    # future ones. A plan with both would need a sweep each way (and a buffer T long between
+    # them): left to the staged loop, whose T-long buffers are fewer than one T-long tile's.
+    unbounded = {w.past for w in windows if w.w == math.inf}
+    if len(unbounded) > 1:
+        return None
+    reads = [tuple(sorted({*walk.closure(operand[j])[1],
+                           *(walk.closure(second[j])[1] if j in second else ())}))
+             for j in range(len(windows))]
+    root_lines, root_reads = walk.closure(top)
+    readers: dict[int, set[int]] = {j: set() for j in range(len(windows))}
+    for j, ks in enumerate(reads):
+        for k in ks:
+            readers[k].add(j)
+    for k in root_reads:
+        readers[k].add(-1)
+    depth: dict[int, int] = {}
+
+    def depth_of(j: int) -> int:  # 1 + the deepest window j's operand reads
+        if j not in depth:
+            depth[j] = 1 + max((depth_of(k) for k in reads[j]), default=0)
+        return depth[j]
+
+    for j in range(len(windows)):
+        depth_of(j)
+    # Windows with the same readers, offset and orientation need the operand over the same
+    # steps: one loop over the trace rows computes all their operands. Groups in order of
+    # depth.
+    carried = tuple(w.w == math.inf for w in windows)
+    groups: dict[tuple[frozenset[int], int, bool, bool], list[int]] = {}
+    for j, w in enumerate(windows):
+        groups.setdefault((frozenset(readers[j]), w.offset, w.past, carried[j]), []).append(j)
+    order = sorted(groups.values(), key=lambda g: max(depth[j] for j in g))
+    layout = _Layout(walk, top, windows, operand, second, carried, unbounded == {False}, reads,
+                     root_lines, root_reads, depth, order)
+    # A shift whose operand reads no other shift is not computed at all: whoever reads it
+    # computes its operand at the shifted step (a pass over a buffer saved: an until over
+    # [a, b] with a > 0, its past mirror and `next` lower to one).
+    for j in sorted(range(len(windows)), key=depth.__getitem__):
+        if layout.copies(j) and not layout.inlined & set(reads[j]):
+            layout.inlined.add(j)
+    return layout
+
+
 def signal_source(plan: Plan, n_signals: int, *, by_column: bool = False) -> SignalLoop | None:
     """The tiled loop computing the whole-signal `plan`; None where the plan does not fit.
 
@@ -190,323 +600,22 @@ def signal_source(plan: Plan, n_signals: int, *, by_column: bool = False) -> Sig
     """
     if plan.at_zero:
         return None
-    level: dict[int, int] = {}  # dest -> 0 | 1 | 2
-    expr: dict[int, str] = {}  # levels 0 and 1: the statement defining v{dest}
-    direct: dict[int, set[int]] = {}  # levels 0 and 1: the windows its statement reads
-    window_of: dict[int, Window] = {}  # level 2
-    slot: dict[Window, int] = {}  # the windows something reads, numbered as first read
-    consts: list[float] = []
-    alias: dict[int, int] = {}  # a reversal: the value it reverses (the same numbers)
     frame = time_frames(plan)
     if frame is None:
         return None
-
-    def read(a: int) -> str:
-        if level[a] != 2:
-            return f"v{a}"
-        return f"w{slot.setdefault(window_of[a], len(slot))}"
-
-    for ins in plan.instrs:
-        d = ins.dest
-        args = tuple(alias.get(a, a) for a in ins.args)
-        if ins.kind == "const":
-            level[d], direct[d] = 0, set()
-            expr[d] = f"v{d} = c{len(consts)}"
-            consts.append(float(ins.params[0]))
-            continue
-        if ins.kind == "signal":
-            column = column_index(ins, n_signals)
-            if column is None:
-                return None
-            level[d], direct[d] = 0, set()
-            expr[d] = f"v{d} = x{column}[r]" if by_column else f"v{d} = flat[r + U({column})]"
-            continue
-        if ins.kind == "rev":
-            alias[d] = args[0]
-            continue
-        past = frame[d] < 0
-        if ins.kind in ir.POINTWISE:
-            level[d] = 0 if all(level[a] == 0 for a in args) else 1
-            names = [read(a) for a in args]
-            direct[d] = {int(x[1:]) for x in names if x[0] == "w"}
-            expr[d] = f"v{d} = {template(ins.kind).format(*names)}"
-        elif ins.kind in ("winmin", "winmax"):
-            level[d] = 2
-            window_of[d] = Window(ins.kind[3:], args[0], float(ins.params[0]), 0, past=past)
-        elif ins.kind == "until":
-            level[d] = 2
-            window_of[d] = Window("until", args[0], float(ins.params[0]), 0, args[1], past)
-        elif ins.kind == "shift" and isinstance(ins.params[0], int) and ins.params[0] >= 1:
-            # x(t + k), `fill` past the end (x(t - k) and before the start, reversed): one
-            # step at offset k of the kind whose identity is `fill`; a window of that kind
-            # under the shift just moves by k (what `always`/`eventually` over [a, b] lower
-            # to). A finite fill is a one-step window filled with that constant.
-            fill = float(ins.params[1])
-            k = ins.params[0]
-            inner = window_of.get(args[0])
-            level[d] = 2
-            if abs(fill) != math.inf:
-                window_of[d] = Window("min", args[0], 0.0, k, past=past, fill=f"c{len(consts)}")
-                consts.append(fill)
-                continue
-            kind = "min" if fill > 0 else "max"
-            if inner is not None and inner.kind == kind and not inner.fill \
-                    and inner.past == past:
-                window_of[d] = Window(kind, inner.operand, inner.w, inner.offset + k, past=past)
-            else:
-                window_of[d] = Window(kind, args[0], 0.0, k, past=past)
-        else:
-            return None
-    result = alias.get(plan.result, plan.result)
-    if result not in level:
-        return None  # a constant's reversal: nothing to compute
-    top = read(result) if level[result] == 2 else f"v{result}"
-    # Every window something reads has a slot; so does every window a window's operand reads.
-    operand: dict[int, str] = {}
-    second: dict[int, str] = {}  # an until's g
-    while len(operand) < len(slot):
-        for w, j in list(slot.items()):
-            if j not in operand:
-                operand[j] = read(w.operand)
-                if w.kind == "until":
-                    second[j] = read(w.second)
-    windows = sorted(slot, key=slot.__getitem__)
-    # Unbounded windows carry a state from tile to tile: forward for past ones, backward for
-    # future ones. A plan with both would need a sweep each way (and a buffer T long between
-    # them): left to the staged loop, whose T-long buffers are fewer than one T-long tile's.
-    unbounded = {w.past for w in windows if w.w == math.inf}
-    if len(unbounded) > 1:
+    walk = _Walk(plan, frame, n_signals, by_column)
+    if not all(walk.add(ins) for ins in plan.instrs):
         return None
-    carried = tuple(w.w == math.inf for w in windows)
-    backward = unbounded == {False}
-
-    def closure(value: str) -> tuple[list[str], list[int]]:
-        """The statements computing `value` (`v{dest}` or `w{j}`), in plan order, and the
-        windows they read."""
-        if value[0] == "w":
-            return [], [int(value[1:])]
-        need: set[int] = set()
-        stack = [int(value[1:])]
-        while stack:
-            d = stack.pop()
-            if d not in need and level[d] != 2:
-                need.add(d)
-                stack.extend(alias.get(a, a) for a in plan.instrs[d].args)
-        wins = sorted({j for d in need for j in direct[d]})
-        return [expr[d] for d in sorted(need)], wins
-
-    reads = [tuple(sorted({*closure(operand[j])[1],
-                           *(closure(second[j])[1] if j in second else ())}))
-             for j in range(len(windows))]
-    root_lines, root_reads = closure(top)
-    readers: dict[int, set[int]] = {j: set() for j in range(len(windows))}
-    for j, ks in enumerate(reads):
-        for k in ks:
-            readers[k].add(j)
-    for k in root_reads:
-        readers[k].add(-1)
-    # Windows with the same readers, offset and orientation need the operand over the same
-    # steps: one loop over the trace rows computes all their operands. Groups in order of
-    # depth.
-    depth: dict[int, int] = {}
-
-    def depth_of(j: int) -> int:  # 1 + the deepest window j's operand reads
-        if j not in depth:
-            depth[j] = 1 + max((depth_of(k) for k in reads[j]), default=0)
-        return depth[j]
-
-    for j in range(len(windows)):
-        depth_of(j)
-    groups: dict[tuple[frozenset[int], int, bool, bool], list[int]] = {}
-    for j, w in enumerate(windows):
-        groups.setdefault((frozenset(readers[j]), w.offset, w.past, carried[j]), []).append(j)
-    order = sorted(groups.values(), key=lambda g: max(depth[j] for j in g))
-
-    def copies(j: int) -> bool:  # a one-step window (a shift): the operand loop writes R
-        return windows[j].kind != "until" and windows[j].w == 0
-
-    # A shift whose operand reads no other shift is not computed at all: whoever reads it
-    # computes its operand at the shifted step (a pass over a buffer saved: until[a>0],
-    # since[a>0] and `next` lower to one).
-    inlined: set[int] = set()
-    for j in sorted(range(len(windows)), key=depth.__getitem__):
-        if copies(j) and not inlined & set(reads[j]):
-            inlined.add(j)
-
-    def fetch(wins: list[int], pad: str, at: str = "t", suffix: str = "") -> list[str]:
-        """`w{j}{suffix}` = window j at step `at`: a future window's values are kept from
-        its first step on, a past one's from its last back; a shift is computed here."""
-        out: list[str] = []
-        for j in wins:
-            if j in inlined:
-                out += shifted(j, pad, at, suffix)
-            elif windows[j].past and not carried[j]:
-                out.append(f"{pad}w{j}{suffix} = R{j}[b{j} - {at}]")
-            else:
-                out.append(f"{pad}w{j}{suffix} = R{j}[{at} - b{j}]")
-        return out
-
-    def shifted(j: int, pad: str, at: str, suffix: str) -> list[str]:
-        w = windows[j]
-        k, tk, rk = w.offset, f"t_{j}", f"r_{j}"
-        more, used = closure(operand[j])
-        rename = {"v": f"_{j}", "w": f"_{j}"}
-        renamed = [re.sub(r"\b([vw])(\d+)\b", lambda m: m[0] + rename[m[1]], x) for x in more]
-        renamed = [re.sub(r"\br\b", rk, x) for x in renamed]
-        value = re.sub(r"\b([vw])(\d+)\b", lambda m: m[0] + rename[m[1]], operand[j])
-        inside = pad + "    "
-        head = (f"{pad}if {at} >= U({k}):", f"{inside}{tk} = {at} - U({k})") if w.past else \
-            (f"{pad}if {at} + U({k}) < TU:", f"{inside}{tk} = {at} + U({k})")
-        return [*head, f"{inside}{rk} = {tk} * S",
-                *fetch(used, inside, tk, f"_{j}"), *(inside + x for x in renamed),
-                f"{inside}w{j}{suffix} = {value}", f"{pad}else:",
-                f"{pad}    w{j}{suffix} = {w.fill or identity(w)}"]
-
-    def operand_lines(group: list[int], pad: str) -> list[str]:
-        """The statements computing the group's operands at step `t`, in plan order."""
-        statements: list[str] = []
-        wins: set[int] = set()
-        for j in group:
-            for value in (operand[j], *([second[j]] if j in second else [])):
-                more, used = closure(value)
-                statements += [x for x in more if x not in statements]
-                wins.update(used)
-        statements.sort(key=lambda x: int(x[1:].split()[0]))  # plan order: "v{dest} = ..."
-        return fetch(sorted(wins), pad) + [pad + x for x in statements]
-
-    def scan_group(group: list[int]) -> list[str]:
-        """Unbounded windows: one scan over the operand's steps the tile needs, from the
-        state `acc{j}` an earlier tile left: the pick (or the until's composite) over
-        operand steps [0, nxt) for a past window, over [nxt, T) for a future one (tiles
-        backwards). Steps the state has not seen are scanned first (only where a tile
-        starts past the last one's reach: the first, with an offset), and the state the
-        next tile starts from is kept where the scan passes that tile's first step (`snap`)."""
-        first = group[0]
-        offset = windows[first].offset
-        p = pad
-        out = [f"{p}lo = max(s + LO[{first}], 0)", f"{p}hi = min(e + EXT[{first}], T)",
-               f"{p}cnt = hi - lo", *(f"{p}b{j} = U(lo)" for j in group)]
-        if windows[first].past:  # output t reads the operand over [0, t - offset]
-            out += [f"{p}q0 = max(lo - {offset}, 0)", f"{p}qe = hi - {offset}",
-                    f"{p}d0 = q0 + {offset} - lo",  # outputs before: t - offset < 0
-                    f"{p}snap = max(e + LO[{first}], 0) - {offset}",
-                    f"{p}snapu = U(snap - 1) if snap > 0 else U(T)",
-                    f"{p}if cnt > 0:", f"{p}    for i in range(min(d0, cnt)):",
-                    *(f"{p}        R{j}[i] = {identity(windows[j])}" for j in group),
-                    f"{p}    if qe > q0:",
-                    *(f"{p}        a{j} = acc{j}" for j in group),
-                    f"{p}        for t in range(U(nxt{first}), U(q0)):"]
-            main = [f"{p}        for u in range(U(0), U(qe - q0)):",
-                    f"{p}            t = U(q0) + u"]
-            at = "U(d0) + u"
-        else:  # output t reads the operand over [t + offset, T - 1]
-            out += [f"{p}q0 = lo + {offset}", f"{p}qe = min(hi + {offset}, T)",
-                    f"{p}snap = min(s + EXT[{first}], T) + {offset}",
-                    f"{p}snapu = U(snap) if snap < qe else U(T)",
-                    f"{p}if cnt > 0:", f"{p}    if qe > q0:",
-                    *(f"{p}        a{j} = acc{j}" for j in group),
-                    f"{p}        for u in range(U(0), U(max(nxt{first} - qe, 0))):",
-                    f"{p}            t = U(nxt{first} - 1) - u"]
-            main = [f"{p}        for u in range(U(0), U(qe - q0)):",
-                    f"{p}            t = U(qe - 1) - u"]
-            at = "t - U(q0)"
-        inner = p + " " * 12
-        step: list[str] = [f"{inner}r = t * S", *operand_lines(group, inner)]
-        for j in group:
-            w = windows[j]
-            if w.kind == "until":
-                step.append(f"{inner}a{j} = _mx({second[j]}, _mn({operand[j]}, a{j}))")
-            else:
-                step.append(f"{inner}a{j} = _m{'n' if w.kind == 'min' else 'x'}(a{j}, "
-                            f"{operand[j]})")
-        out += step + main + step + [f"{inner}R{j}[{at}] = a{j}" for j in group]
-        out += [f"{inner}if t == snapu:", *(f"{inner}    acc{j} = a{j}" for j in group),
-                f"{inner}    nxt{first} = snap"]
-        if not windows[first].past:  # outputs after: t + offset > T - 1
-            out += [f"{p}    for i in range(max(min(qe - q0, cnt), 0), cnt):",
-                    *(f"{p}        R{j}[i] = {identity(windows[j])}" for j in group)]
-        return out
-
-    bufs = "".join(f", P{j}, R{j}" + (f", Q{j}" if j in second else "")
-                   for j in range(len(windows)))
-    shape = "tr[0].shape" if by_column else "tr.shape"
-    row = ([f"        x{j} = tr[{j}][b]" for j in range(n_signals)] if by_column
-           else ["        flat = tr[b].reshape(-1)"])
-    lines = [f"def fused_signal(tr, k, out, Ls, LO, EXT, C, G{bufs}):",
-             "    PINF = k[0]", "    NINF = k[1]", "    NAN = k[2]",
-             f"    rows = {shape}[0]", f"    T = {shape}[1]", "    TU = U(T)",
-             "    S = U(1)  # one column an array" if by_column else
-             f"    S = U({n_signals})  # a literal stride: 1.5x faster reads",
-             *(f"    c{i} = k[{3 + i}]" for i in range(len(consts))),  # hoisted: no reloads
-             "    for b in range(rows):", *row, "        o = out[b]",
-             *(f"        acc{j} = {identity(w)}" for j, w in enumerate(windows) if carried[j]),
-             *(f"        nxt{j} = {'T' if backward else '0'}"  # acc{j}'s steps: scan_group
-               for j in range(len(windows)) if carried[j]),
-             "        for s in range(((T - 1) // C) * C, -1, -C):" if backward else
-             "        for s in range(0, T, C):", "            e = min(s + C, T)",
-             "            n = e - s", "            us = U(s)"]
-    pad = " " * 12
-    for group in order:
-        group = [j for j in group if j not in inlined]
-        if not group:
-            continue
-        if carried[group[0]]:
-            lines += scan_group(group)
-            continue
-        first = group[0]
-        offset = windows[first].offset
-        past = windows[first].past
-        fills = [f"R{j}[i] = {windows[j].fill or identity(windows[j])}" for j in group]
-        # the steps [lo, hi) this group's windows are needed over, clipped to the trace; the
-        # operand's steps from q0 on (future) or from qe - 1 back (past), `avail` of them
-        lines += [f"{pad}lo = max(s + LO[{first}], 0)",
-                  f"{pad}hi = min(e + EXT[{first}], T)",
-                  f"{pad}cnt = hi - lo"]
-        if past:
-            lines += [f"{pad}qe = hi - {offset}", f"{pad}avail = qe",
-                      *(f"{pad}b{j} = U(max(hi - 1, 0))" for j in group)]
-            step = "t = U(qe - 1) - u"
-        else:
-            lines += [f"{pad}q0 = lo + {offset}", f"{pad}avail = T - q0",
-                      *(f"{pad}b{j} = U(lo)" for j in group)]
-            step = "t = U(q0) + u"
-        lines += [f"{pad}if cnt > 0 and avail > 0:"]
-        lines += [f"{pad}    m{j} = min(cnt + Ls[{j}] - 1, avail)" for j in group]
-        reach = ", ".join(f"m{j}" for j in group)
-        lines += [f"{pad}    m = {reach if len(group) == 1 else f'max({reach})'}"]
-        lines += [f"{pad}    bad{j} = False" for j in group if not copies(j)]
-        lines += [f"{pad}    for u in range(U(0), U(m)):", f"{pad}        {step}",
-                  f"{pad}        r = t * S"]
-        lines += operand_lines(group, pad + "        ")
-        for j in group:
-            v = operand[j]
-            if copies(j):
-                lines += [f"{pad}        R{j}[u] = {v}"]
-                continue
-            lines += [f"{pad}        P{j}[u] = {v}", f"{pad}        bad{j} |= {v} != {v}"]
-            if j in second:
-                v = second[j]
-                lines += [f"{pad}        Q{j}[u] = {v}", f"{pad}        bad{j} |= {v} != {v}"]
-        for j in group:
-            if copies(j):
-                continue
-            if j in second:
-                name, call = "UNTIL", f"(P{j}, Q{j}, m{j}, Ls[{j}], R{j}, G, NINF)"
-            else:
-                name, call = f"VH_{windows[j].kind.upper()}", f"(P{j}, m{j}, Ls[{j}], R{j}, G)"
-            lines += [f"{pad}    if bad{j}:", f"{pad}        {name}_NAN{call}",
-                      f"{pad}    else:", f"{pad}        {name}{call}"]
-        lines += [f"{pad}    for i in range(max(min(cnt, avail), 0), cnt):"]
-        lines += [f"{pad}        {fill}" for fill in fills]
-        lines += [f"{pad}elif cnt > 0:", f"{pad}    for i in range(cnt):"]
-        lines += [f"{pad}        {fill}" for fill in fills]
-    lines += [f"{pad}for i in range(U(0), U(n)):", f"{pad}    t = us + i",
-              f"{pad}    r = t * S"]
-    lines += fetch(root_reads, pad + "    ")
-    lines += [f"{pad}    {x}" for x in root_lines]
-    lines.append(f"{pad}    o[t] = {top}")
-    return SignalLoop("\n".join(lines) + "\n", consts, windows, reads, tuple(root_reads),
-                      [depth[j] for j in range(len(windows))], carried, backward)
+    result = walk.alias.get(plan.result, plan.result)
+    if result not in walk.level:
+        return None  # a constant's reversal: nothing to compute
+    top = walk.read(result) if walk.level[result] == 2 else f"v{result}"
+    layout = _layout(walk, top)
+    if layout is None:
+        return None
+    depth = [layout.depth[j] for j in range(len(layout.windows))]
+    return SignalLoop(layout.source(), walk.consts, layout.windows, layout.reads,
+                      tuple(layout.root_reads), depth, layout.carried, layout.backward)
 
 
 def identity(window: Window) -> str:
