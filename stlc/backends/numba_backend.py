@@ -4,28 +4,29 @@ What goes in: the same plans (`stlc.plan.schedule`) and traces as the numpy back
 What comes out: the same values, from fewer passes over memory where it counts:
 
 * **Fused value at t = 0.** When a spec's t = 0 plan is pointwise work on the trace columns,
-  reductions over a time prefix (`always`/`eventually` at t = 0, incl. `eventually always`)
-  and pointwise work on those reductions (the shape of every box constraint and reach spec a
-  planner scores), the whole plan becomes one compiled loop: each trace is read once, every
-  step's robustness is computed in registers, and the reductions run as it goes. No `(B, T)`
-  intermediate is ever written. This is what an MPC planner calls per generation.
+  reductions over a time prefix (future min/max windows from t = 0, incl. an unbounded window
+  of an unbounded window, which is one step's value) and pointwise work on those reductions
+  (the shape of every box constraint and reach spec a planner scores), the whole plan becomes
+  one compiled loop: each trace is read one time, every step's robustness is computed in
+  registers, and the reductions run as it goes. No `(B, T)` intermediate is ever written. This
+  is what an MPC planner calls per generation.
 
-* **Fused whole signal** (`stlc.backends.numba_signal`): windows (of windows), until and
-  release, the past operators (a reversal flips the time a value is read in: past windows
+* **Fused whole signal** (`stlc.backends.numba_signal`): windows (of windows), `until` (and its
+  dual under `neg`), past windows (a reversal flips the time a value is read in: past windows
   over mirrored ranges), shifts, over pointwise work on the columns, combined pointwise, tile
   by tile in one loop with van Herk/Gil-Werman windows; unbounded windows are scans carried
   from tile to tile. Extra memory is the tile buffers, whatever T is.
 
 * **Staged whole signal** (`stlc.backends.numba_staged`): the plans the tiled loop leaves,
-  those with unbounded windows in both time directions (`always x and once y`), one trace
-  row at a time, each temporal instruction a compiled pass into a buffer `T` long (van Herk
-  for windows and for until's monoid of maps), pointwise work computed where it is read. So
-  every operator of the language runs compiled for the whole signal.
+  those with unbounded windows in both time directions (an unbounded future min beside an
+  unbounded past max), one trace row at a time, each temporal instruction a compiled pass into
+  a buffer `T` long (van Herk for windows and for the `until` monoid of maps), pointwise work
+  computed where it is read. So every plan of the language runs compiled for the whole signal.
 
 The loops take every input form (`stlc.backends.loop_input`): a C-ordered array in place,
 and a mapping's signals or a strided array's columns as they are, through a second build of
 the loop over the plan remapped onto the columns it reads. Everything else (t = 0 plans with
-until, shifts, reversal, or windows inside a reduction; signals of mixed dtypes) runs the
+`until`, shifts, reversal, or windows inside a reduction; signals of mixed dtypes) runs the
 numpy op table unchanged.
 
 NaN propagates exactly as in numpy (`np.minimum`/`np.maximum` semantics: a NaN operand gives
@@ -179,8 +180,9 @@ def fused_source(plan: Plan, n_signals: int, *,
     `(B, T)`, column j of the plan in `tr[j]` (`stlc.backends.loop_input`).
 
     The plans taken are those `stlc.plan.reduction_levels` admits: `T` values are computed
-    inside the time loop, reductions run as it goes, `B` values come after it. Statements
-    are built as templates: `@` is the lane's suffix and `ROW` its trace index.
+    inside the time loop, reductions run as it goes, `B` values come after it. The loop is
+    the template `_FUSED`; its statements (`_Statements`) are lane templates
+    (`numba_template.lanes`: `@` is the lane's suffix and `ROW` its trace index).
 
     Two blocks. The fast one runs `LANES` traces side by side (their reductions are
     independent dependency chains) with every min/max inside the time loop a plain compare

@@ -1,14 +1,14 @@
 """Whole robustness signals of any spec, tile by tile in one compiled loop (`numba`).
 
 What goes in: a whole-signal plan (`stlc.plan.schedule(..., at_zero=False)`) of pointwise
-work and windows: bounded or unbounded `always`/`eventually` (`winmin`/`winmax`, also under
-a `shift`, as an `[a, b]` interval lowers), `next` and point intervals (a shift: a one-step
+work and windows: bounded or unbounded future min/max windows (`winmin`/`winmax`, also under
+a `shift`, as an `[a, b]` interval lowers), one-step and point shifts (a shift: a one-step
 window at an offset, its fill the kind's identity or any constant), over pointwise work on
-the trace columns or over other windows: the shape of `G[0,100](x < 0.5) and
-F[0,50](y > 0.2)`, of `eventually always` and of every shipped task spec; `until` (and
-`release`, which lowers to it under `neg`) as a window of two operands; and the past
-operators `since`, `historically` and `once`, and until over [a, b] with a > 0, which lower
-to reversals (`rev`) around future windows: a reversal computes nothing here, it flips the
+the trace columns or over other windows: the shape of a bound over 100 steps beside a reach
+within 50, of a window of windows and of every shipped task spec; `until` (and its dual,
+which lowers to it under `neg`) as a window of two operands; and the past windows (min, max
+and `until` looking back) and `until` over [a, b] with a > 0, which lower to reversals
+(`rev`) around future windows: a reversal computes nothing here, it flips the
 time the values under it are read in (`time_frames`), and a window in reversed time is a
 past window (below). Left to `stlc.backends.numba_staged`: plans with unbounded windows
 both ways in time (below), and plans that need one value in both times (no lowering makes
@@ -39,48 +39,49 @@ read it, as in numpy. Indices are unsigned where it matters: numba then drops it
 negative-index checks, which otherwise keep LLVM from vectorising.
 
 Past windows. A window over a reversed value is, in forward time, over [t - a - w, t - a]
-(an until's composite runs from t back to t - w: a `since`), clipped at step 0 as a future
-one is at T - 1. Its ranges are mirrored (needed over [lo, hi), it needs its operand over
+(an until's composite runs from t back to t - w: the past `until`), clipped at step 0 as a
+future one is at T - 1. Its ranges are mirrored (needed over [lo, hi), it needs its operand over
 [lo - a - L + 1, hi - a)), and the same kernels run over a buffer filled from the operand's
 last needed step back: the buffer ends exactly where the trace starts when it is clipped,
 so the clipping, the until's padding step and the NaN rules are the future ones, mirrored.
 
-Unbounded windows (w = inf: `once`, `historically`, `since` without a bound, and `always`,
-`eventually`, `until` without one) would need their operand from the trace's start (or to
-its end) in every tile. They are scans instead (`SignalLoop.carried`): the running min/max,
-or the until's recurrence u(t) = max(g(t), min(f(t), u(t -/+ 1))) from -inf, over the steps
-the tile needs, from a state carried from tile to tile: forward for past windows, and, with
-the tiles visited from the last to the first, backward for future ones. A plan with
-unbounded windows both ways (`always x and once y`) would need a sweep each way and a T-long
-buffer between them: not built, such plans are left to `stlc.backends.numba_staged` (one
-T-long tile here would hold more T-long buffers than its stages do). The scans use the
-NaN-propagating min/max. A shift over windows (what until[a>0] and since[a>0] lower to, and
-`next`) is no pass of its own: its readers compute its operand at the shifted step.
+Unbounded windows (w = inf: past or future min, max and `until` without a bound) would need
+their operand from the trace's start (or to its end) in every tile. They are scans instead
+(`SignalLoop.carried`): the running min/max, or the until's recurrence u(t) = max(g(t),
+min(f(t), u(t -/+ 1))) from -inf, over the steps the tile needs, from a state carried from tile
+to tile: forward for past windows, and, with the tiles visited from the last to the first,
+backward for future ones. A plan with unbounded windows both ways (an unbounded future min
+beside an unbounded past max) would need a sweep each way and a T-long buffer between them: not
+built, such plans are left to `stlc.backends.numba_staged` (one T-long tile here would hold
+more T-long buffers than its stages do). The scans use the NaN-propagating min/max. A shift
+over windows (what `until` over [a, b] with a > 0 and its past mirror lower to, and a one-step
+shift) is no pass of its own: its readers compute its operand at the shifted step.
 Measured (`OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python benchmarks/bench_numba_operators.py
 --steps 1e5,1e7 --numpy-up-to 1e5`, a fresh process a cell, 2026-12-23, load 7.3-8.8 on the
 2-core box; x the floor np.min over the same array; before: the staged loop, 8e27ea6), at
-T = 1e5 / 1e7: since[0,20] 7.4x / 4.3x (before 9.4x / 11.2x), since[5,20] 14.9x / 7.5x
-(18.3x / 54x), until[5,20] 15.5x / 7.0x (21.8x / 20.6x), historically[0,20] 5.4x / 3.8x,
-once 5.0x / 2.9x, since 6.9x / 3.6x; peak extra memory (VmHWM) 0.4-2.4 MB at both lengths,
-against 152-534 MB at T = 1e7 on the staged loop.
+T = 1e5 / 1e7 (the script's rows, by what they compute): the past `until` over [0,20] 7.4x /
+4.3x (before 9.4x / 11.2x), over [5,20] 14.9x / 7.5x (18.3x / 54x), the future `until` over
+[5,20] 15.5x / 7.0x (21.8x / 20.6x), the past min over [0,20] 5.4x / 3.8x, the unbounded past
+max 5.0x / 2.9x, the unbounded past `until` 6.9x / 3.6x; peak extra memory (VmHWM) 0.4-2.4 MB
+at both lengths, against 152-534 MB at T = 1e7 on the staged loop.
 
-Until (`_until_kernel`). A step s is the map x -> max(g(s), min(f(s), x)) and the until at t
-is its window's composite applied to -inf (`stlc.backends.window.until`). In van Herk's form:
-in blocks of L = w + 1 steps from 0, each block's prefix composites forward, its suffix
-composites backward, and one composition of the two a step, (F1, G1) then (_, G2) is
-max(G1, min(F1, G2)): O(1) a step whatever L is, two blocks side by side. The composite is
-the same map however it is bracketed (min and max are exact), and a whole window reads what
-numpy's doubling reads: g over [t, t + w], f over [t, t + w - 1]. Windows clipped at the end
-(all of them when w > T - 1) are composed with numpy's padding step (f = +inf, g = -inf), so
-they read f at T - 1 too: the recurrence u(t) = max(g(t), min(f(t), u(t + 1))) from
-u(T) = -inf over the last L - 1 steps. The buffer ends at T exactly where a window it holds
-is clipped, as for min/max. NaN: the plain variant when neither operand holds one in the
-tile, else the NaN-propagating one, where a value is NaN exactly when one it reads is.
-Measured, W3 (`(x > 0) U[0,20] (y > 0.5)`, T = 1e5, `OMP_NUM_THREADS=1 nice -n 10
-.venv/bin/python benchmarks/bench_kernels.py --only W3 --only W2 --libraries stlc-numba`,
-2026-12-23, load 5.6-6.5 on the 2-core box): 300 us, 7.3x the floor (41 us), against
-773 us, 23.9x, when it ran the numpy op table (load 3.9); W2 unchanged (4.1 / 3.6 / 4.2 ms
-at w = 10 / 100 / 1000 against 3.9 / 3.4 / 3.3 ms before, within the load's noise).
+The `until` kernel (`_until_kernel`). A step s is the map x -> max(g(s), min(f(s), x)) and the
+until at t is its window's composite applied to -inf (`stlc.backends.window.until`). In van
+Herk's form: in blocks of L = w + 1 steps from 0, each block's prefix composites forward, its
+suffix composites backward, and one composition of the two a step, (F1, G1) then (_, G2) is
+max(G1, min(F1, G2)): O(1) a step whatever L is, two blocks side by side. The composite is the
+same map however it is bracketed (min and max are exact), and a whole window reads what numpy's
+doubling reads: g over [t, t + w], f over [t, t + w - 1]. Windows clipped at the end (all of
+them when w > T - 1) are composed with numpy's padding step (f = +inf, g = -inf), so they read
+f at T - 1 too: the recurrence u(t) = max(g(t), min(f(t), u(t + 1))) from u(T) = -inf over the
+last L - 1 steps. The buffer ends at T exactly where a window it holds is clipped, as for
+min/max. NaN: the plain variant when neither operand holds one in the tile, else the
+NaN-propagating one, where a value is NaN exactly when one it reads is.
+Measured, W3 (a future `until` over [0,20] of x > 0 and y > 0.5, T = 1e5, `OMP_NUM_THREADS=1
+nice -n 10 .venv/bin/python benchmarks/bench_kernels.py --only W3 --only W2 --libraries
+stlc-numba`, 2026-12-23, load 5.6-6.5 on the 2-core box): 300 us, 7.3x the floor (41 us),
+against 773 us, 23.9x, when it ran the numpy op table (load 3.9); W2 unchanged (4.1 / 3.6 /
+4.2 ms at w = 10 / 100 / 1000 against 3.9 / 3.4 / 3.3 ms before, within the load's noise).
 """
 
 from __future__ import annotations
@@ -120,13 +121,13 @@ KEEP_BYTES = 4 << 20
 
 
 @dataclass(frozen=True, slots=True)
-class Window:  # hashable: equal windows are computed once
+class Window:  # hashable: equal windows are computed one time
     """min (`kind="min"`) or max of the plan value `operand` over [t + offset, t + offset + w]
     (clipped at T - 1; past T - 1 altogether: `fill`, by default the kind's identity, as
     `shift` fills it); or (`kind="until"`, offset 0) the until of `operand` (f) and `second`
     (g) over [t, t + w]. A `past` window is the same in reversed time: over
     [t - offset - w, t - offset] (clipped at 0; `fill` where t - offset < 0), an until's
-    composite from t back to t - w (a `since`)."""
+    composite from t back to t - w (the past `until`)."""
 
     kind: str
     operand: int
@@ -573,7 +574,7 @@ def _layout(walk: _Walk, top: str) -> _Layout | None:
                      root_lines, root_reads, depth, order)
     # A shift whose operand reads no other shift is not computed at all: whoever reads it
     # computes its operand at the shifted step (a pass over a buffer saved: an until over
-    # [a, b] with a > 0, its past mirror and `next` lower to one).
+    # [a, b] with a > 0, its past mirror and a one-step shift lower to one).
     for j in sorted(range(len(windows)), key=depth.__getitem__):
         if layout.copies(j) and not layout.inlined & set(reads[j]):
             layout.inlined.add(j)
@@ -592,10 +593,10 @@ def signal_source(plan: Plan, n_signals: int, *, by_column: bool = False) -> Sig
     its fill the kind's identity or a constant; on a window of the kind whose identity the
     fill is, the window moved), of any value here; or an `until` (a window of two operands, f
     and g, at offset 0); 1 is pointwise work reading windows. A reversal (`rev`, what the
-    past operators lower to) computes nothing: it flips the orientation of the time its
+    past windows lower to) computes nothing: it flips the orientation of the time its
     value is read in, and a window, shift or until over a reversed value is a past one
     (`Window.past`), run by the same kernels over a buffer filled from the last step back.
-    Pointwise work is always computed at the step it is read at (`time_frames`: which
+    Pointwise work is computed at the step it is read at (`time_frames`: which
     values are in reversed time).
     """
     if plan.at_zero:

@@ -2,37 +2,40 @@
 
 What goes in: a whole-signal plan (`stlc.plan.schedule(..., at_zero=False)`) of any IR op:
 pointwise work, `winmin`/`winmax`, `until`, `shift` with any fill, and `rev`: the plans
-`stlc.backends.numba_signal`'s tiled loop does not take. Since that loop takes the past
-operators, until[a>0] and finite fills too (issue 17, second round), those are the plans
-with unbounded windows both ways in time (`always x and once y`: the tiled loop would need a
-sweep each way), and plans in which one value is needed both in forward and in reversed
-time (`numba_signal.time_frames`, which no lowering makes); this loop takes every plan. Traces
-`(B, T, S)` or their columns apart (`stlc.backends.loop_input`), float32 or float64.
+`stlc.backends.numba_signal`'s tiled loop does not take. As that loop takes the past windows,
+`until` over [a, b] with a > 0 and finite fills too (issue 17, second round), those are the
+plans with unbounded windows both ways in time (an unbounded future min beside an unbounded
+past max: the tiled loop would need a sweep each way), and plans in which one value is needed
+both in forward and in reversed time (`numba_signal.time_frames`, which no lowering makes);
+this loop takes every plan. Traces `(B, T, S)` or their columns apart
+(`stlc.backends.loop_input`), float32 or float64.
 What comes out: the robustness signal `(B, T)`, equal to the numpy backend's.
 
 How. Each temporal instruction is a stage writing one buffer `T` long, reused for every row;
 a stage's operands are computed where it reads them, from the trace row and the buffers of
 earlier stages (pointwise work is never written out), and a reversal of pointwise work on
-the row (a past operator's operand) is read where it is needed, at step T - 1 - t, with no
+the row (a past window's operand) is read where it is needed, at step T - 1 - t, with no
 pass of its own; a shift or reversal of a stage's buffer is read in place too, at its step.
 The result's pointwise work runs in one last loop writing the output, or
 the last stage writes the output row itself. Windows run van Herk/Gil-Werman
-(`numba_windows._window_kernel`) and until van Herk over the monoid of maps
+(`numba_windows._window_kernel`) and `until` van Herk over the monoid of maps
 x -> max(g, min(f, x)) (`numba_windows._until_kernel`), O(1) a step whatever the window;
 a reversal or shift of pointwise work is one copying pass. Why these are numpy's values:
 `stlc.backends.numba_signal`.
 
 What it costs. Extra memory is one buffer a stage and three scratch buffers, `T` long each,
 whatever `B` is (kept between calls up to `KEEP_BYTES` each): not independent of `T`, as
-the tiled loop's is (which is why the past operators moved there). Measured with
+the tiled loop's is (which is why the past windows moved there). Measured with
 `OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python benchmarks/bench_numba_operators.py --steps 1e5,1e6`
 (2026-12-23, load 4.6-6.4 on the 2-core box, CPU time; floor np.min over the same array),
-at T = 1e5 / 1e6, x the floor: since[0,20] 7.7 / 14.7, historically[0,20] 6.0 / 9.5, once
-4.4 / 7.7, until[5,20] 24 / 36 (five stages); numpy 186 / 80, 5.4 / 8.5, 13 / 15, 207 / 62.
-Then with shifts and reversals of stages read in place (the same script, T = 1e5, load 4.9):
-until[5,20] 15.7x (three stages), since[0,20] 7.1x, historically[0,20] 5.2x.
+at T = 1e5 / 1e6, x the floor (the script's rows, by what they compute): the past `until`
+over [0,20] 7.7 / 14.7, the past min over [0,20] 6.0 / 9.5, the unbounded past max 4.4 / 7.7,
+the future `until` over [5,20] 24 / 36 (five stages); numpy 186 / 80, 5.4 / 8.5, 13 / 15,
+207 / 62. Then with shifts and reversals of stages read in place (the same script, T = 1e5,
+load 4.9): the future `until` over [5,20] 15.7x (three stages), the past `until` over [0,20]
+7.1x, the past min over [0,20] 5.2x.
 At 1e6 and beyond the buffers (8 MB each) are fresh every call, and their page faults are
-most of the time (until[5,20], five stages: 37 ns a step at T = 1e7).
+most of the time (the future `until` over [5,20], five stages: 37 ns a step at T = 1e7).
 """
 
 from __future__ import annotations

@@ -8,7 +8,7 @@ of its own takes a block, a list of statements: each statement (which may span l
 leaves no line. What comes out: the lines of source (`render`), which fill a block of an
 enclosing template in turn, or the text of a module (`source`).
 
-Every hole must be filled and every fill must have its hole (a typo fails at once, not in the
+Every hole must be filled and every fill must have its hole (a typo fails right away, not in the
 compiled loop). Templates hold no braces besides their holes: the loops' source has none.
 
 Who uses it: the t = 0 loop (`stlc.backends.numba_backend.fused_source`), the tiled
@@ -93,7 +93,7 @@ for b in range(rows):
 
 
 def constants(count: int) -> list[str]:
-    """The plan's constants, read from `k` once (hoisted out of every loop: no reloads)."""
+    """The plan's constants, read from `k` before the loops (hoisted: no reloads)."""
     return [f"c{i} = k[{i + 3}]" for i in range(count)]
 
 
@@ -110,8 +110,8 @@ def trace_shape(by_column: bool) -> str:
 
 
 def lanes(statements: Iterable[str], count: int, row: str = "b") -> list[str]:
-    """Each statement once a lane, lane after lane: `@` is the lane's suffix (`_0`, `_1`, ...)
-    and `ROW` its trace index (`b`, `b + 1`, ...)."""
+    """Each statement copied for every lane, lane after lane: `@` is the lane's suffix (`_0`,
+    `_1`, ...) and `ROW` its trace index (`b`, `b + 1`, ...)."""
     return [statement.replace("@", f"_{lane}").replace("ROW", f"{row} + {lane}" if lane else row)
             for statement in statements for lane in range(count)]
 

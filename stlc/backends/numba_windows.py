@@ -70,7 +70,7 @@ def _window_kernel(pick: Any) -> Any:
                 i += one
         for s in range(2 * M, n, L):
             block_prefix(x, g, s, min(s + L, n))
-        # backward runs, each step finished at once: pick(run to the block's end, g at the
+        # backward runs, each step finished right away: pick(run to the block's end, g at the
         # window's last step, which lies in the next block). Steps t < whole have whole windows.
         whole = n - L + 1
         q = Q if (n - 2 * M >= L - 1 or Q == 0) else Q - 1
@@ -125,14 +125,33 @@ def _until_kernel(pick_min: Any, pick_max: Any) -> Any:
 
     Windows running past n - 1 are clipped there and composed with a padding step, as
     `stlc.backends.window.until` pads them; `pad` is -inf in the buffers' dtype. `pg` is
-    scratch: each block's running prefix composite's g. Whole blocks run as two lanes side by
-    side (two dependency chains), as `_window_kernel` does.
+    scratch: each block's running prefix composite's g (`_until_forward`), which the
+    suffix composites meet (`_until_backward`).
     """
     nb = require()
+    inline = nb.njit(inline="always", **JIT)
+    mn, mx = inline(pick_min), inline(pick_max)
+    forward, backward = _until_forward(nb, mn, mx), _until_backward(nb, mn, mx)
+
+    def until(f: Any, g: Any, n: int, L: int, out: Any, pg: Any, pad: Any) -> None:
+        whole = n - L + 1  # steps 0 .. whole - 1 have whole windows
+        if whole > 0:
+            forward(f, g, pg, n, L)
+            backward(f, g, pg, out, L, whole)
+        u = pad  # clipped windows: the recurrence from the padding step
+        for k in range(n - max(whole, 0)):
+            t = n - 1 - k
+            u = mx(g[t], mn(f[t], u))
+            out[t] = u
+
+    return nb.njit(**JIT)(until)
+
+
+def _until_forward(nb: Any, mn: Any, mx: Any) -> Any:
+    """`forward(f, g, pg, n, L)`: pg = the g of each block's composite from its start
+    (blocks of L from 0); whole blocks run as two lanes side by side (two dependency chains),
+    as `_window_kernel` does."""
     U = nb.uint64
-    jit = nb.njit(**JIT)
-    mn = nb.njit(inline="always", **JIT)(pick_min)
-    mx = nb.njit(inline="always", **JIT)(pick_max)
 
     def prefix(f: Any, g: Any, pg: Any, s: int, e: int) -> None:
         af = f[s]
@@ -142,6 +161,39 @@ def _until_kernel(pick_min: Any, pick_max: Any) -> Any:
             ag = mx(ag, mn(af, g[i]))
             af = mn(af, f[i])
             pg[i] = ag
+
+    def forward(f: Any, g: Any, pg: Any, n: int, L: int) -> None:
+        one = U(1)
+        Q = (n // L) // 2
+        o = U(Q * L)
+        for b in range(Q):
+            i = U(b * L)
+            a0f, a0g, a1f, a1g = f[i], g[i], f[o + i], g[o + i]
+            pg[i] = a0g
+            pg[o + i] = a1g
+            i += one
+            for _ in range(L - 1):
+                a0g = mx(a0g, mn(a0f, g[i]))
+                a0f = mn(a0f, f[i])
+                a1g = mx(a1g, mn(a1f, g[o + i]))
+                a1f = mn(a1f, f[o + i])
+                pg[i] = a0g
+                pg[o + i] = a1g
+                i += one
+        for s in range(2 * Q * L, n, L):
+            prefix(f, g, pg, s, min(s + L, n))
+
+    jit = nb.njit(**JIT)
+    prefix = jit(prefix)  # what `forward` calls
+    return jit(forward)
+
+
+def _until_backward(nb: Any, mn: Any, mx: Any) -> Any:
+    """`backward(f, g, pg, out, L, whole)`: out[t] for the steps t < whole (whole windows):
+    each block's suffix composite from t to its end, then the next block's prefix (`pg`) to
+    the window's last step; two lanes side by side over the blocks whose every step has a
+    whole window."""
+    U = nb.uint64
 
     def suffix(f: Any, g: Any, pg: Any, out: Any, s: int, L: int, whole: int) -> None:
         # (F1, G1) then (_, G2) is max(G1, min(F1, G2)): the suffix composite from t to the
@@ -158,59 +210,33 @@ def _until_kernel(pick_min: Any, pick_max: Any) -> Any:
             if t < whole:  # a window that is one whole block is its suffix
                 out[t] = sg if t == s else mx(sg, mn(sf, pg[t + L - 1]))
 
-    def until(f: Any, g: Any, n: int, L: int, out: Any, pg: Any, pad: Any) -> None:
-        whole = n - L + 1  # steps 0 .. whole - 1 have whole windows
+    def backward(f: Any, g: Any, pg: Any, out: Any, L: int, whole: int) -> None:
         one = U(1)
-        if whole > 0:
-            # forward: each block's composite from its start (blocks of L from 0)
-            Q = (n // L) // 2
-            o = U(Q * L)
-            for b in range(Q):
-                i = U(b * L)
-                a0f, a0g, a1f, a1g = f[i], g[i], f[o + i], g[o + i]
-                pg[i] = a0g
-                pg[o + i] = a1g
-                i += one
-                for _ in range(L - 1):
-                    a0g = mx(a0g, mn(a0f, g[i]))
-                    a0f = mn(a0f, f[i])
-                    a1g = mx(a1g, mn(a1f, g[o + i]))
-                    a1f = mn(a1f, f[o + i])
-                    pg[i] = a0g
-                    pg[o + i] = a1g
-                    i += one
-            for s in range(2 * Q * L, n, L):
-                prefix(f, g, pg, s, min(s + L, n))
-            # backward over the blocks whose every step has a whole window, two lanes
-            Q = ((whole - L) // L + 1) // 2 if whole >= L and L > 1 else 0
-            o = U(Q * L)
-            d = U(L - 1)
-            for b in range(Q):
-                e = U(b * L + L - 1)
-                s0f, s0g, s1f, s1g = f[e], g[e], f[o + e], g[o + e]
-                out[e] = mx(s0g, mn(s0f, pg[e + d]))
-                out[o + e] = mx(s1g, mn(s1f, pg[o + e + d]))
-                t = e - one
-                for _ in range(L - 2):
-                    s0g = mx(g[t], mn(f[t], s0g))
-                    s0f = mn(f[t], s0f)
-                    s1g = mx(g[o + t], mn(f[o + t], s1g))
-                    s1f = mn(f[o + t], s1f)
-                    out[t] = mx(s0g, mn(s0f, pg[t + d]))
-                    out[o + t] = mx(s1g, mn(s1f, pg[o + t + d]))
-                    t -= one
-                out[t] = mx(g[t], mn(f[t], s0g))
-                out[o + t] = mx(g[o + t], mn(f[o + t], s1g))
-            for b in range(2 * Q, (whole - 1) // L + 1):
-                suffix(f, g, pg, out, b * L, L, whole)
-        u = pad  # clipped windows: the recurrence from the padding step
-        for k in range(n - max(whole, 0)):
-            t = n - 1 - k
-            u = mx(g[t], mn(f[t], u))
-            out[t] = u
+        Q = ((whole - L) // L + 1) // 2 if whole >= L and L > 1 else 0
+        o = U(Q * L)
+        d = U(L - 1)
+        for b in range(Q):
+            e = U(b * L + L - 1)
+            s0f, s0g, s1f, s1g = f[e], g[e], f[o + e], g[o + e]
+            out[e] = mx(s0g, mn(s0f, pg[e + d]))
+            out[o + e] = mx(s1g, mn(s1f, pg[o + e + d]))
+            t = e - one
+            for _ in range(L - 2):
+                s0g = mx(g[t], mn(f[t], s0g))
+                s0f = mn(f[t], s0f)
+                s1g = mx(g[o + t], mn(f[o + t], s1g))
+                s1f = mn(f[o + t], s1f)
+                out[t] = mx(s0g, mn(s0f, pg[t + d]))
+                out[o + t] = mx(s1g, mn(s1f, pg[o + t + d]))
+                t -= one
+            out[t] = mx(g[t], mn(f[t], s0g))
+            out[o + t] = mx(g[o + t], mn(f[o + t], s1g))
+        for b in range(2 * Q, (whole - 1) // L + 1):
+            suffix(f, g, pg, out, b * L, L, whole)
 
-    prefix, suffix = jit(prefix), jit(suffix)  # what `until` calls
-    return jit(until)
+    jit = nb.njit(**JIT)
+    suffix = jit(suffix)  # what `backward` calls
+    return jit(backward)
 
 
 def untils() -> dict[str, Any]:
