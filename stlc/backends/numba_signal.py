@@ -524,7 +524,7 @@ class _Layout:
                              params=f"tr, k, out, Ls, LO, EXT, C, G{bufs}", body=rows))
 
 
-def _layout(walk: _Walk, top: str) -> _Layout | None:
+def _windows_layout(walk: _Walk, top: str) -> _Layout | None:
     """The windows of `walk` that the result `top` reads, grouped; None where the plan has
     unbounded windows both ways in time."""
     # Every window something reads has a slot; so does every window a window's operand reads.
@@ -598,6 +598,11 @@ def signal_source(plan: Plan, n_signals: int, *, by_column: bool = False) -> Sig
     (`Window.past`), run by the same kernels over a buffer filled from the last step back.
     Pointwise work is computed at the step it is read at (`time_frames`: which
     values are in reversed time).
+
+    In three steps: `_Walk` reads the plan into levels and windows, `_windows_layout`
+    groups the windows a tile computes together, and `_Layout.source` fills the loop's
+    templates (`_TILES`, `_GROUP`, `_SCAN_PAST`/`_SCAN_FUTURE`, `_SHIFTED`: holes and blocks
+    as `stlc.backends.numba_template` renders them).
     """
     if plan.at_zero:
         return None
@@ -611,7 +616,7 @@ def signal_source(plan: Plan, n_signals: int, *, by_column: bool = False) -> Sig
     if result not in walk.level:
         return None  # a constant's reversal: nothing to compute
     top = walk.read(result) if walk.level[result] == 2 else f"v{result}"
-    layout = _layout(walk, top)
+    layout = _windows_layout(walk, top)
     if layout is None:
         return None
     depth = [layout.depth[j] for j in range(len(layout.windows))]

@@ -261,7 +261,9 @@ def staged_source(plan: Plan, n_signals: int, *, by_column: bool = False) -> Sta
     t = 0 plan, a column index out of range, an instruction no whole-signal plan holds).
 
     `tr` is the trace `(B, T, n_signals)`, or (`by_column`) a tuple of `n_signals` arrays
-    `(B, T)`, column j of the plan in `tr[j]` (`stlc.backends.loop_input`).
+    `(B, T)`, column j of the plan in `tr[j]` (`stlc.backends.loop_input`). `_Stages` reads
+    the plan; each stage fills the template of its kind (`_WINDOW`, `_UNTIL`, `_SHIFT`, `_REV`;
+    the result's pointwise work `_RESULT`) inside the shared row loop (`numba_template.ROWS`).
     """
     if plan.at_zero:
         return None
