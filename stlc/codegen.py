@@ -22,6 +22,7 @@ from typing import TypeAlias
 
 from stlc import backends, ir
 from stlc.backends.scalar import CodegenError, literal
+from stlc.backends.window import CODE_FOR_OP
 from stlc.lower import lower_spec
 from stlc.plan import Plan, reads, schedule
 from stlc.program import Spec
@@ -49,7 +50,14 @@ def _section(module: str, marker: str) -> str:
     return text[text.index(begin) + len(begin): text.index(end)].strip("\n")
 
 
+def _param(value: object) -> str:
+    """A plan parameter as source: a name as its checked string literal, else a number."""
+    return _name(value) if isinstance(value, str) else literal(value)
+
+
 def _render(plan: Plan, name: str, doc: str) -> list[str]:
+    """`plan` as the body of function `name`, one line an instruction, from the op table's
+    array column (`stlc.backends.window.CODE_FOR_OP`)."""
     lines = [f"def {name}(trace: Any) -> Any:", f'    """{doc}"""',
              "    column, ref = trace_columns(OPS, trace, SIGNALS, READS)"]
     consts: dict[int, str] = {}
@@ -60,26 +68,16 @@ def _render(plan: Plan, name: str, doc: str) -> list[str]:
         return f"v{index}"
 
     for ins in plan.instrs:
-        temporal = ins.kind not in ir.POINTWISE
-        args = [arg(a, temporal) for a in ins.args]
-        params = [literal(p) for p in ins.params if not isinstance(p, str)]
-        if ins.kind == "const":
-            consts[ins.dest] = literal(ins.params[0])
-            continue
-        if ins.kind == "signal":
-            expr = f"column({literal(ins.params[0])}, {_name(ins.params[1])})"
-        elif ins.kind in ir.POINTWISE:
-            expr = f"OPS.{ins.kind}({', '.join(args)})"
-        elif ins.kind == "first":
-            expr = f"{args[0]}[..., 0]"
-        elif ins.kind == "last":
-            expr = f"{args[0]}[..., -1]"
-        elif ins.kind in ("headmin", "headmax"):
-            expr = f"head(OPS, {args[0]}, {params[0]}, {ins.kind[4:]!r})"
-        elif ins.kind in ("winmin", "winmax", "until", "shift", "rev"):
-            expr = f"{ins.kind}(OPS, {', '.join(args + params)})"
-        else:
+        code = CODE_FOR_OP.get(ins.kind)
+        if code is None:
             raise CodegenError(f"unknown instruction {ins.kind!r}")
+        args = [arg(a, ins.kind not in ir.POINTWISE) for a in ins.args]
+        numbers = [literal(p) for p in ins.params if not isinstance(p, str)]
+        expr = code.format(args=", ".join(args), params=", ".join(numbers), a=args,
+                           p=[_param(p) for p in ins.params])
+        if ins.kind == "const":
+            consts[ins.dest] = expr
+            continue
         lines.append(f"    v{ins.dest} = {expr}")
     if plan.result in consts:  # a formula that reads no signal
         full = f"OPS.full(ref, {consts[plan.result]})"

@@ -269,3 +269,33 @@ PRIMITIVES = {"winmin": winmin, "winmax": winmax, "until": until, "shift": shift
               "head": head, "trace_columns": trace_columns}
 
 # codegen: end window
+
+
+# The array column of the op table (`stlc.ir.ROWS`; not copied into written modules): the code
+# of each instruction over an op table `OPS` and the primitives above, which `stlc.codegen`
+# renders one line an instruction, and which every array backend runs (numpy, torch and numba
+# differ only in their op tables' methods). Holes: `{args}` the operands and `{params}` the
+# numeric parameters, each joined by commas; `{a[i]}`, `{p[i]}` one of them.
+CODE_FOR_OP: dict[str, str] = {
+    "signal": "column({p[0]}, {p[1]})",
+    "const": "{p[0]}",  # inlined where it is used (`OPS.full` where an array is needed)
+    "truth": "OPS.truth({args})",
+    "neg": "OPS.neg({args})",
+    "abs": "OPS.abs({args})",
+    "add": "OPS.add({args})",
+    "sub": "OPS.sub({args})",
+    "mul": "OPS.mul({args})",
+    "div": "OPS.div({args})",
+    "min": "OPS.min({args})",
+    "max": "OPS.max({args})",
+    "winmin": "winmin(OPS, {args}, {params})",
+    "winmax": "winmax(OPS, {args}, {params})",
+    "until": "until(OPS, {args}, {params})",
+    "shift": "shift(OPS, {args}, {params})",
+    "rev": "rev(OPS, {args})",
+    # the plan's own instructions (`stlc.plan.Instr`): a window's value at t = 0
+    "first": "{a[0]}[..., 0]",
+    "last": "{a[0]}[..., -1]",
+    "headmin": "head(OPS, {a[0]}, {p[0]}, 'min')",
+    "headmax": "head(OPS, {a[0]}, {p[0]}, 'max')",
+}
