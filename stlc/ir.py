@@ -15,14 +15,16 @@ t, and for a pointwise kind the exact rule on float64 constants, NaN and +-0 inc
 target keeps its own column, a dict keyed by kind in its own module, and
 `tests/test_op_table.py` fails when a column lacks a kind of `ROWS`:
 
-| column | where | what |
-|---|---|---|
-| fold | `ROWS[kind].value` (`fold`) | the value on constants: lowering, the checker, the monitor's `finish` |
-| array code | `stlc.backends.window.CODE_FOR_OP` | the line of kernel code over an op table (`OPS.min(a, b)`), which `stlc.codegen` renders and numpy, torch and numba run |
-| numpy, torch | the methods of `NumpyOps`, `TorchOps` that `CODE_FOR_OP` names | the kind on arrays and tensors |
-| scalar | `stlc.backends.scalar.SCALAR` | one value at a time, in the compiled loops (numba, torch's CPU backward) |
-| backward | `stlc.backends.torch_reverse.BACKWARD` | the gradient rule of the hand-written reverse pass |
-| streaming | `stlc.stream.STREAM`, `stlc.monitor_scalar.STREAM_SCALAR` | the monitor's node, and its inline float source |
+- fold: `ROWS[kind].value` (`fold`), the value on constants (lowering, the checker, the
+  monitor's `finish`);
+- array code: `stlc.backends.window.CODE_FOR_OP`, the line of kernel code over an op table
+  (`OPS.min(a, b)`) that `stlc.codegen` renders and numpy, torch and numba run; their columns
+  are the methods of `NumpyOps`, `TorchOps` (and `NumbaOps`) it names;
+- scalar: `stlc.backends.scalar.SCALAR`, one value at a time in the compiled loops (numba,
+  torch's CPU backward);
+- backward: `stlc.backends.torch_reverse.BACKWARD`, the rules of the hand-written reverse pass;
+- streaming: `stlc.stream.STREAM` (the monitor's node for a kind) and
+  `stlc.monitor_scalar.STREAM_SCALAR` (its inline float source, over the scalar column).
 """
 
 from __future__ import annotations

@@ -2,11 +2,12 @@
 one value at a time, and the numba settings and helpers the compiled loops share.
 
 What goes in: a plan instruction's kind, a number from a plan, a `signal` instruction.
-What comes out: an expression template (`template`: `"{} + {}"`, `"_mn({}, {})"`, ...), a
-literal (`literal`: `0.5`, `math.inf`, `math.nan`, or `CodegenError` for anything that is not
-a number), a checked column index (`column_index`); `JIT`, the numba options every loop
-compiles with, and `helpers()`, the compiled `_mn`/`_mx`/`_truth` the templates call (and
-`_fmn`/`_fmx`, plain-compare min/max for loops that flag NaN operands themselves).
+What comes out: an expression template (`template`: `"{} + {}"`, `"_mn({}, {})"`, ..., from
+the op table's scalar column `SCALAR`), a literal (`literal`: `0.5`, `math.inf`, `math.nan`,
+or `CodegenError` for anything that is not a number), a checked column index
+(`column_index`); `JIT`, the numba options every loop compiles with, and `helpers()`, the
+compiled `_mn`/`_mx`/`_truth` the templates call (and `_fmn`/`_fmx`, plain-compare min/max for
+loops that flag NaN operands themselves).
 
 Who uses it: the numba backend's loops (`stlc.backends.numba_backend`,
 `stlc.backends.numba_signal`), the torch backend's hand-written backward
@@ -21,6 +22,7 @@ import math
 import re
 from typing import Any
 
+from stlc import ir
 from stlc.backends import get
 
 
@@ -47,9 +49,29 @@ def literal(value: object) -> str:
     return text
 
 
-BINARY = {"add": "{} + {}", "sub": "{} - {}", "mul": "{} * {}", "div": "{} / {}",
-          "min": "_mn({}, {})", "max": "_mx({}, {})"}
-UNARY = {"neg": "-{}", "abs": "abs({})", "truth": "_truth({}, PINF, NINF)"}
+SCALAR: dict[str, str | None] = {
+    "signal": None,  # a trace element: each loop indexes its own (`column_index`)
+    "const": None,  # a number: each loop binds its constants
+    "add": "{} + {}",
+    "sub": "{} - {}",
+    "mul": "{} * {}",
+    "div": "{} / {}",
+    "min": "_mn({}, {})",
+    "max": "_mx({}, {})",
+    "neg": "-{}",
+    "abs": "abs({})",
+    "truth": "_truth({}, PINF, NINF)",
+    "winmin": None,  # temporal kinds: the loops' own windows (`stlc.backends.numba_windows`)
+    "winmax": None,
+    "until": None,
+    "shift": None,
+    "rev": None,
+}
+"""The scalar column of the op table (`stlc.ir.ROWS`): a pointwise kind on one value at a
+time, as the compiled loops write it (`{}` for each operand, in order); None for the kinds
+a loop builds itself."""
+BINARY = {k: t for k, t in SCALAR.items() if t is not None and ir.ROWS[k].arity == 2}
+UNARY = {k: t for k, t in SCALAR.items() if t is not None and ir.ROWS[k].arity == 1}
 
 
 def template(kind: str) -> str:
@@ -120,5 +142,5 @@ def helpers() -> dict[str, Any]:
     return _HELPERS
 
 
-__all__ = ["BINARY", "JIT", "UNARY", "CodegenError", "column_index", "helpers", "literal",
+__all__ = ["BINARY", "JIT", "SCALAR", "UNARY", "CodegenError", "column_index", "helpers", "literal",
            "numba_module", "require", "template"]

@@ -30,7 +30,8 @@ the picked steps alone.
 from __future__ import annotations
 
 import math
-from typing import Any
+from collections.abc import Callable
+from typing import Any, TypeAlias
 
 import numpy as np
 import torch
@@ -38,6 +39,7 @@ import torch
 from stlc import ir
 from stlc.backends.scalar import JIT, column_index, helpers, literal, numba_module, template
 from stlc.backends.torch_backend import TorchOps
+from stlc.backends.window import CODE_FOR_OP
 from stlc.plan import Plan, plan_reads, reduction_levels, remap_columns
 
 _OPS = TorchOps()  # the exact op table: the forward computes what the generic kernel does
@@ -199,6 +201,57 @@ class ReverseValue:
         return self._backward(trace, upper, picks, g)  # type: ignore[no-any-return]
 
 
+# A pointwise kind's gradient rule: (the gradient of its value, its operands' source, whether
+# the scalar form) -> (lines to emit first, each operand's share by position). Under torch's
+# own formulas: `abs` multiplies by `sgn`; min/max give the loser 0, a tie half each, a NaN
+# both in full; `truth` passes the gradient only where its input is NaN.
+Rule: TypeAlias = Callable[[str, list[str], bool], tuple[list[str], list[tuple[int, str]]]]
+
+
+def _extreme(kind: str) -> Rule:
+    def rule(gd: str, arg: list[str], scalar: bool) -> tuple[list[str], list[tuple[int, str]]]:
+        x, y = arg
+        lose_x, lose_y = (f"{x} > {y}", f"{x} < {y}") if kind == "min" else (
+            f"{x} < {y}", f"{x} > {y}")
+        if scalar:
+            return ([f"h = {gd} / 2 if {x} == {y} else {gd}"],
+                    [(0, f"(0.0 if {lose_x} else h)"), (1, f"(0.0 if {lose_y} else h)")])
+        return ([f"h = torch.where({x} == {y}, {gd} / 2, {gd})"],
+                [(0, f"h.masked_fill({lose_x}, 0)"), (1, f"h.masked_fill({lose_y}, 0)")])
+    return rule
+
+
+def _truth(gd: str, arg: list[str], scalar: bool) -> tuple[list[str], list[tuple[int, str]]]:
+    x = arg[0]
+    return [], [(0, f"({gd} if {x} != {x} else 0.0)" if scalar else
+                 f"torch.where(torch.isnan({x}), {gd}, torch.zeros_like({gd}))")]
+
+
+BACKWARD: dict[str, Rule | None] = {
+    "signal": None,  # the trace: its gradient is written out (`_Backward.on_signal`)
+    "const": None,  # no gradient
+    "truth": _truth,
+    "neg": lambda gd, arg, scalar: ([], [(0, f"-{gd}")]),
+    "abs": lambda gd, arg, scalar: (
+        [], [(0, f"{gd} * {'_sgn' if scalar else 'torch.sgn'}({arg[0]})")]),
+    "add": lambda gd, arg, scalar: ([], [(0, gd), (1, gd)]),
+    "sub": lambda gd, arg, scalar: ([], [(0, gd), (1, f"-{gd}")]),
+    "mul": lambda gd, arg, scalar: ([], [(0, f"{gd} * {arg[1]}"), (1, f"{gd} * {arg[0]}")]),
+    "div": lambda gd, arg, scalar: (
+        [], [(0, f"{gd} / {arg[1]}"), (1, f"-{gd} * {arg[0]} / ({arg[1]} * {arg[1]})")]),
+    "min": _extreme("min"),
+    "max": _extreme("max"),
+    "winmin": None,  # temporal kinds: `reduction_levels` admits no plan holding them
+    "winmax": None,
+    "until": None,
+    "shift": None,
+    "rev": None,
+}
+"""The backward column of the op table (`stlc.ir.ROWS`): each kind's gradient rule."""
+
+_REDUCTIONS = ("headmin", "headmax", "first", "last")
+
+
 def backward_source(rv: ReverseValue, *, scalar: bool = False) -> str:
     """Straight-line Python computing the gradient w.r.t. the trace.
 
@@ -214,143 +267,126 @@ def backward_source(rv: ReverseValue, *, scalar: bool = False) -> str:
     numpy arrays (`U[j, b]`: the `j`-th per-trace value of `rv._upper`; `P[j, b]`: the `j`-th
     indexed reduction's pick), adding into `out` (CPU tensors, when numba is installed).
     """
-    consts = rv._consts
-    heads = [i for i in rv._upper if i.kind in ("headmin", "headmax", "first", "last")]
-    upper_values = [i.dest for i in rv._upper]
-    if scalar:
-        row = {d: j for j, d in enumerate(upper_values)}
-        picked = {h.dest: j for j, h in enumerate(h for h in heads
-                                                  if rv._pick_kind(h) == "index")}
-        lines = ["def backward(tr, g, out, U, P):",
-                 "    PINF = math.inf", "    NINF = -math.inf",
-                 "    for b in range(tr.shape[0]):",
-                 # `out` comes uninitialised: each trace's rows are zeroed where they are
-                 # written, one pass over the gradient instead of a memset and a scatter
-                 "        for t in range(tr.shape[1]):",
-                 *(f"            out[b, t, {c}] = 0.0" for c in range(rv._s))]
-        pad = "        "
-    else:
-        lines = ["def backward(trace, U, P, g):", "    out = torch.zeros_like(trace)"]
-        pad = "    "
+    return _Backward(rv, scalar).source()
 
-    def emit(text: str) -> None:
-        lines.append(pad + text)
 
-    def const(i: int) -> str:
-        return literal(consts[i])
+class _Backward:
+    """The writer of `backward_source`: the header, the dense pass over the per-trace values,
+    then one section per reduction at its picked step."""
 
-    def reverse(instrs: list[Any], value: Any, grad_name: Any, seed: dict[int, str],
-                on_signal: Any) -> set[int]:
+    def __init__(self, rv: ReverseValue, scalar: bool) -> None:
+        self.rv, self.scalar, self.consts = rv, scalar, rv._consts
+        self.heads = [i for i in rv._upper if i.kind in _REDUCTIONS]
+        self.row = {d: j for j, d in enumerate(i.dest for i in rv._upper)}
+        self.picked = {h.dest: j for j, h in enumerate(
+            h for h in self.heads if rv._pick_kind(h) == "index")}
+        self.lines: list[str] = []
+        self.pad = "        " if scalar else "    "
+        self.columns: dict[int, str] = {}
+
+    def emit(self, text: str) -> None:
+        self.lines.append(self.pad + text)
+
+    def source(self) -> str:
+        rv = self.rv
+        if self.scalar:
+            self.lines += ["def backward(tr, g, out, U, P):",
+                           "    PINF = math.inf", "    NINF = -math.inf",
+                           "    for b in range(tr.shape[0]):",
+                           # `out` comes uninitialised: each trace's rows are zeroed where
+                           # they are written, one pass over the gradient instead of a memset
+                           # and a scatter
+                           "        for t in range(tr.shape[1]):",
+                           *(f"            out[b, t, {c}] = 0.0" for c in range(rv._s))]
+            defined = self.reverse(rv._upper, lambda i: f"U[{self.row[i]}, b]",
+                                   lambda i: f"g{i}", {rv.plan.result: "g[b]"})
+        else:
+            self.lines += ["def backward(trace, U, P, g):", "    out = torch.zeros_like(trace)"]
+            defined = self.reverse(rv._upper, lambda i: f"U[{i}]", lambda i: f"g{i}",
+                                   {rv.plan.result: "g"})
+        for n, head in enumerate(self.heads):
+            if head.dest in defined:
+                self.reduction(n, head)
+        if not self.scalar:
+            self.lines.append("    return out")
+        return "\n".join(self.lines) + "\n"
+
+    def reverse(self, instrs: list[Any], value: Callable[[int], str],
+                grad_name: Callable[[int], str], seed: dict[int, str]) -> set[int]:
         """Emit the reverse pass over `instrs`, whose gradients start from `seed`."""
         defined: set[int] = set()
         for i, text in seed.items():
-            emit(f"{grad_name(i)} = {text}")
+            self.emit(f"{grad_name(i)} = {text}")
             defined.add(i)
 
         def give(i: int, text: str) -> None:
-            if i in consts:
+            if i in self.consts:
                 return
             name = grad_name(i)
-            emit(f"{name} = {name} + {text}" if i in defined else f"{name} = {text}")
+            self.emit(f"{name} = {name} + {text}" if i in defined else f"{name} = {text}")
             defined.add(i)
 
         for ins in reversed(instrs):
-            if ins.dest not in defined or ins.kind in ("headmin", "headmax", "first", "last"):
+            if ins.dest not in defined or ins.kind in _REDUCTIONS:
                 continue
-            gd, k, a = grad_name(ins.dest), ins.kind, ins.args
-            arg = [const(i) if i in consts else value(i) for i in a]
-            if k == "signal":
-                on_signal(int(ins.params[0]), gd)
-            elif k == "neg":
-                give(a[0], f"-{gd}")
-            elif k == "abs":
-                give(a[0], f"{gd} * {'_sgn' if scalar else 'torch.sgn'}({arg[0]})")
-            elif k == "add":
-                give(a[0], gd)
-                give(a[1], gd)
-            elif k == "sub":
-                give(a[0], gd)
-                give(a[1], f"-{gd}")
-            elif k == "mul":
-                give(a[0], f"{gd} * {arg[1]}")
-                give(a[1], f"{gd} * {arg[0]}")
-            elif k == "div":
-                give(a[0], f"{gd} / {arg[1]}")
-                give(a[1], f"-{gd} * {arg[0]} / ({arg[1]} * {arg[1]})")
-            elif k in ("min", "max"):
-                x, y = arg
-                lose_x, lose_y = (f"{x} > {y}", f"{x} < {y}") if k == "min" else (
-                    f"{x} < {y}", f"{x} > {y}")
-                # torch's formulas: the loser gets 0, a tie half each, a NaN both in full
-                if scalar:
-                    emit(f"h = {gd} / 2 if {x} == {y} else {gd}")
-                    give(a[0], f"(0.0 if {lose_x} else h)")
-                    give(a[1], f"(0.0 if {lose_y} else h)")
-                else:
-                    emit(f"h = torch.where({x} == {y}, {gd} / 2, {gd})")
-                    give(a[0], f"h.masked_fill({lose_x}, 0)")
-                    give(a[1], f"h.masked_fill({lose_y}, 0)")
-            elif k == "truth":
-                give(a[0], f"({gd} if {arg[0]} != {arg[0]} else 0.0)" if scalar else
-                     f"torch.where(torch.isnan({arg[0]}), {gd}, torch.zeros_like({gd}))")
-            else:  # pragma: no cover - reduction_levels refused it
-                raise AssertionError(k)
+            gd, a = grad_name(ins.dest), ins.args
+            if ins.kind == "signal":
+                self.on_signal(int(ins.params[0]), gd)
+                continue
+            rule = BACKWARD.get(ins.kind)
+            if rule is None:  # pragma: no cover - reduction_levels refused it
+                raise AssertionError(ins.kind)
+            arg = [literal(self.consts[i]) if i in self.consts else value(i) for i in a]
+            first, shares = rule(gd, arg, self.scalar)
+            for line in first:
+                self.emit(line)
+            for position, text in shares:
+                give(a[position], text)
         return defined
 
-    if scalar:
-        defined = reverse(rv._upper, lambda i: f"U[{row[i]}, b]", lambda i: f"g{i}",
-                          {rv.plan.result: "g[b]"}, None)
-    else:
-        defined = reverse(rv._upper, lambda i: f"U[{i}]", lambda i: f"g{i}",
-                          {rv.plan.result: "g"}, None)
-    for n, head in enumerate(heads):
-        if head.dest not in defined:
-            continue
-        pick = rv._pick_kind(head)
-        below = rv._below[head.dest]
-        columns: dict[int, str] = {}
-        if scalar:
-            emit(f"p = P[{picked[head.dest]}, b]" if pick == "index"
-                 else ("p = 0" if pick == "0" else "p = tr.shape[1] - 1"))
-        elif pick == "index":
-            emit(f"p = P[{head.dest}]")
-            emit("ix = p[..., None, None].expand(*p.shape, 1, trace.shape[-1])")
-            emit("rows = trace.gather(-2, ix).squeeze(-2)")
+    def on_signal(self, column: int, gd: str) -> None:
+        if self.scalar:
+            self.emit(f"out[b, p, {column}] += {gd}")
         else:
-            emit(f"rows = trace[..., {pick}, :]")
-        for ins in below:  # the per-step values at the picked step only
+            cs = self.columns
+            cs[column] = f"{cs[column]} + {gd}" if column in cs else gd
+
+    def reduction(self, n: int, head: Any) -> None:
+        """The section of reduction `head`: its picked step's values, then their reverse."""
+        rv, scalar = self.rv, self.scalar
+        pick = rv._pick_kind(head)
+        self.columns = {}
+        if scalar:
+            self.emit(f"p = P[{self.picked[head.dest]}, b]" if pick == "index"
+                      else ("p = 0" if pick == "0" else "p = tr.shape[1] - 1"))
+        elif pick == "index":
+            self.emit(f"p = P[{head.dest}]")
+            self.emit("ix = p[..., None, None].expand(*p.shape, 1, trace.shape[-1])")
+            self.emit("rows = trace.gather(-2, ix).squeeze(-2)")
+        else:
+            self.emit(f"rows = trace[..., {pick}, :]")
+        for ins in rv._below[head.dest]:  # the per-step values at the picked step only
             if ins.kind == "signal":
                 column = int(ins.params[0])
-                emit(f"r{ins.dest} = tr[b, p, {column}]" if scalar
-                     else f"r{ins.dest} = rows[..., {column}]")
+                self.emit(f"r{ins.dest} = tr[b, p, {column}]" if scalar
+                          else f"r{ins.dest} = rows[..., {column}]")
                 continue
-            args = [const(i) if i in consts else f"r{i}" for i in ins.args]
-            if scalar:
-                emit(f"r{ins.dest} = {template(ins.kind).format(*args)}")
-            else:
-                emit(f"r{ins.dest} = OPS.{ins.kind}({', '.join(args)})")
-
-        def on_signal(column: int, gd: str, columns: dict[int, str] = columns) -> None:
-            if scalar:
-                emit(f"out[b, p, {column}] += {gd}")
-            else:
-                columns[column] = f"{columns[column]} + {gd}" if column in columns else gd
-
-        reverse(below, lambda i: f"r{i}", lambda i, n=n: f"b{n}_{i}",
-                {head.args[0]: f"g{head.dest}"}, on_signal)
+            args = [literal(self.consts[i]) if i in self.consts else f"r{i}" for i in ins.args]
+            code = template(ins.kind).format(*args) if scalar else CODE_FOR_OP[ins.kind].format(
+                args=", ".join(args), a=args, params="", p=[])
+            self.emit(f"r{ins.dest} = {code}")
+        self.reverse(rv._below[head.dest], lambda i: f"r{i}", lambda i: f"b{n}_{i}",
+                     {head.args[0]: f"g{head.dest}"})
         if scalar:
-            continue
-        stack = ", ".join(columns.get(c, "zero") for c in range(rv._s))
-        if len(columns) < rv._s:
-            emit("zero = torch.zeros_like(rows[..., 0])")
-        emit(f"gr = torch.stack([{stack}], dim=-1)")
+            return
+        stack = ", ".join(self.columns.get(c, "zero") for c in range(rv._s))
+        if len(self.columns) < rv._s:
+            self.emit("zero = torch.zeros_like(rows[..., 0])")
+        self.emit(f"gr = torch.stack([{stack}], dim=-1)")
         if pick == "index":
-            emit("out.scatter_add_(-2, ix, gr.unsqueeze(-2))")
+            self.emit("out.scatter_add_(-2, ix, gr.unsqueeze(-2))")
         else:
-            emit(f"out[..., {pick}, :] += gr")
-    if not scalar:
-        lines.append("    return out")
-    return "\n".join(lines) + "\n"
+            self.emit(f"out[..., {pick}, :] += gr")
 
 
 def saving_source(rv: ReverseValue) -> str | None:
@@ -542,4 +578,4 @@ def fast_paths(value_plan: Plan, signal_plan: Plan, n_signals: int, value: Any,
     return value, signal
 
 
-__all__ = ["ReverseValue", "backward_source", "fast_paths"]
+__all__ = ["BACKWARD", "ReverseValue", "backward_source", "fast_paths"]
