@@ -34,6 +34,7 @@ from types import CodeType
 from typing import Any
 
 from stlc import ir
+from stlc.backends.scalar import SCALAR
 from stlc.stream import (
     Monoid,
     _Alias,
@@ -58,7 +59,8 @@ Step = Callable[..., Any]
 
 
 def _min(a: float, b: float) -> float:
-    """`np.minimum` on floats: NaN if either is NaN."""
+    """`np.minimum` on floats: NaN if either is NaN (at a tie of 0.0 and -0.0 it keeps `a`,
+    where `np.minimum` and `ir.fold` take `b`: equal values, another sign bit)."""
     return a if a <= b else b if b < a else NAN
 
 
@@ -66,27 +68,37 @@ def _max(a: float, b: float) -> float:
     return a if a >= b else b if b > a else NAN
 
 
-def _truth(x: float) -> float:
-    return (INF if x else NINF) if x == x else x
-
-
 def _apply(kind: str, values: Sequence[float]) -> float:
-    """A pointwise op on floats, as `NumpyOps` computes it on float64."""
-    if kind == "truth":
-        return _truth(values[0])
-    return ir.fold(kind, *values)  # type: ignore[arg-type]
+    """A pointwise op on floats, as `NumpyOps` computes it on float64 (`ir.ROWS`)."""
+    rule = ir.ROWS[kind].value
+    assert rule is not None
+    return rule(*values)
 
 
 _UNROLL = 24  # blocks up to this long get their suffixes recomputed inline
 
 
+STREAM_SCALAR: dict[str, str | None] = {
+    **SCALAR,  # -x, abs(x), x + y, x - y, x * y: as the compiled loops write them
+    "div": "{0} / {1} if {1} else DIV({0}, {1})",  # Python raises on / 0; DIV is `ir.fold`'s
+    "min": "{0} if {0} <= {1} else {1} if {1} < {0} else NAN",  # `_min`, inline
+    "max": "{0} if {0} >= {1} else {1} if {1} > {0} else NAN",
+    "truth": "(INF if {0} else NINF) if {0} == {0} else {0}",
+}
+"""The streaming column of the op table (`stlc.ir.ROWS`), per sample: a pointwise kind as
+inline Python over floats (the names of `_HELPERS`), over the compiled loops' base
+(`stlc.backends.scalar.SCALAR`) where Python writes them alike; None for the kinds the
+engine builds itself (`_Source.node`). `_min` and `_max` are the same rules as
+functions (`tests/test_op_table.py` holds them equal)."""
+
+
 def _lo_min(a: str, b: str) -> str:
     """Source of `_min(a, b)` on two names, inline."""
-    return f"{a} if {a} <= {b} else {b} if {b} < {a} else NAN"
+    return str(STREAM_SCALAR["min"]).format(a, b)
 
 
 def _lo_max(a: str, b: str) -> str:
-    return f"{a} if {a} >= {b} else {b} if {b} > {a} else NAN"
+    return str(STREAM_SCALAR["max"]).format(a, b)
 
 
 def _suffix_min(block: list[float], suffix: list[float]) -> None:
@@ -405,24 +417,10 @@ class _Source:
             raise NotImplementedError(type(node).__name__)
 
     def pointwise(self, kind: str, names: list[str]) -> str:
-        a = names[0]
-        b = names[1] if len(names) > 1 else ""
-        match kind:
-            case "neg":
-                return f"-{a}"
-            case "abs":
-                return f"abs({a})"
-            case "add" | "sub" | "mul":
-                return f"{a} {dict(add='+', sub='-', mul='*')[kind]} {b}"
-            case "div":
-                return f"{a} / {b} if {b} else DIV({a}, {b})"
-            case "min":
-                return _lo_min(a, b)
-            case "max":
-                return _lo_max(a, b)
-            case "truth":
-                return f"(INF if {a} else NINF) if {a} == {a} else {a}"
-        raise NotImplementedError(kind)
+        code = STREAM_SCALAR.get(kind)
+        if code is None:
+            raise NotImplementedError(kind)
+        return code.format(*names)
 
     def window(self, i: int, node: _FutureWindow | _PastWindow | _Unbounded,
                out: bool) -> None:

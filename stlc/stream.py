@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Callable
 from typing import Any, TypeAlias
 
 import numpy as np
@@ -340,10 +341,6 @@ class _Const(_Node):
         return EXACT
 
 
-# The sign of each operand's effect on a monotone op; other ops bound nothing unless exact.
-_MONOTONE = {"min": (1, 1), "max": (1, 1), "add": (1, 1), "sub": (1, -1), "neg": (-1,)}
-
-
 class _Pointwise(_Node):
     """A pointwise op of the numpy op table; constant operands stay Python floats, as in the
     offline kernels (`stlc.codegen`), and the others are aligned step by step."""
@@ -373,7 +370,9 @@ class _Pointwise(_Node):
     def direction(self, args: list[Direction]) -> Direction:
         if all(d == EXACT for d in args):
             return EXACT
-        signs: tuple[int, ...] | None = _MONOTONE.get(self.kind)
+        # the sign of each operand's effect on a monotone op (`ir.ROWS`); other ops bound
+        # nothing unless exact
+        signs: tuple[int, ...] | None = ir.ROWS[self.kind].monotone
         if signs is None and self.kind in ("mul", "div") and len(self.args) == 1:
             constant = next(a for a in self.operands if not isinstance(a, int))
             by_constant = self.kind == "mul" or isinstance(self.operands[0], int)
@@ -588,7 +587,7 @@ def _check_supported(root: Op) -> None:
         if node.kind == "signal" and reversed_:
             raise NotImplementedError("the streaming monitor cannot reverse a whole signal")
         for a in node.args:
-            walk(a, reversed_ != (node.kind == "rev"), seen)
+            walk(a, reversed_ != ir.ROWS[node.kind].reverses_time, seen)
 
     walk(root, False, set())
 
@@ -601,9 +600,10 @@ def _delay(root: Op) -> float:
     def delay(node: Op, reversed_: bool) -> float:
         key = (id(node), reversed_)
         if key not in memo:
-            inner = reversed_ != (node.kind == "rev")
+            row = ir.ROWS[node.kind]
+            inner = reversed_ != row.reverses_time
             d = max((delay(a, inner) for a in node.args), default=0)
-            if not reversed_ and node.kind in ("winmin", "winmax", "until", "shift"):
+            if not reversed_ and row.horizon:
                 d += float(node.arg[0])  # a window's width, or a shift's steps
             elif reversed_ and node.kind == "shift":
                 d = max(0, d - int(node.arg[0]))  # see `_PastShift`
@@ -640,33 +640,67 @@ class _Builder:
         return self.index[key]
 
     def make(self, node: Op, reversed_: bool) -> _Node:
-        b, dt = self.batch, self.dtype
-        if node.kind == "rev":
-            arg = self.stream(node.args[0], not reversed_)
-            return _Alias(b, dt, arg, self.nodes[arg].delay)
-        if node.kind == "const":
-            return _Const(b, dt, node.value)
-        if node.kind == "signal":
-            return _Column(b, dt, int(node.arg[0]))
+        build = STREAM.get(node.kind)
+        if build is None:
+            raise NotImplementedError(f"the streaming monitor does not support `{node.kind}`")
+        return build(self, node, reversed_)
+
+    def _alias(self, node: Op, reversed_: bool) -> _Node:
+        arg = self.stream(node.args[0], not reversed_)
+        return _Alias(self.batch, self.dtype, arg, self.nodes[arg].delay)
+
+    def _const(self, node: Op, reversed_: bool) -> _Node:
+        return _Const(self.batch, self.dtype, node.value)
+
+    def _column(self, node: Op, reversed_: bool) -> _Node:
+        return _Column(self.batch, self.dtype, int(node.arg[0]))
+
+    def _operands(self, node: Op, reversed_: bool) -> tuple[list[int | float], float]:
         args = [self.operand(a, reversed_) for a in node.args]
         delay = max((self.nodes[a].delay for a in args if isinstance(a, int)), default=0)
-        if node.kind in ir.POINTWISE:
-            return _Pointwise(b, dt, self.ops, node.kind, args, delay)
-        # Temporal nodes read streams, a constant argument (`always[2, 3] true`) included.
-        streams = tuple(a if isinstance(a, int) else self.stream(op, reversed_)
-                        for a, op in zip(args, node.args, strict=True))
-        if node.kind in ("winmin", "winmax", "until"):
-            w = float(node.arg[0])
-            monoid: Monoid = _Extremes(node.kind[3:]) if node.kind != "until" \
-                else _Maps(oldest_outer=not reversed_)
-            if reversed_:
-                return _PastWindow(b, dt, streams, monoid, w, delay)
-            if w == INF:
-                return _Unbounded(b, dt, streams, monoid)
-            return _FutureWindow(b, dt, streams, monoid, int(w), delay + int(w))
-        if node.kind == "shift":
-            k, fill = int(node.arg[0]), float(node.arg[1])
-            if reversed_:
-                return _PastShift(b, dt, streams[0], k, fill, max(0, delay - k))
-            return _FutureShift(b, dt, streams[0], k, fill, delay + k)
-        raise NotImplementedError(f"the streaming monitor does not support `{node.kind}`")
+        return args, delay
+
+    def _pointwise(self, node: Op, reversed_: bool) -> _Node:
+        args, delay = self._operands(node, reversed_)
+        return _Pointwise(self.batch, self.dtype, self.ops, node.kind, args, delay)
+
+    def _streams(self, node: Op, reversed_: bool) -> tuple[tuple[int, ...], float]:
+        """Temporal nodes read streams, a constant argument (`always[2, 3] true`) included."""
+        args, delay = self._operands(node, reversed_)
+        return tuple(a if isinstance(a, int) else self.stream(op, reversed_)
+                     for a, op in zip(args, node.args, strict=True)), delay
+
+    def _window(self, node: Op, reversed_: bool) -> _Node:
+        b, dt = self.batch, self.dtype
+        streams, delay = self._streams(node, reversed_)
+        w = float(node.arg[0])
+        lattice = ir.ROWS[node.kind].lattice
+        monoid: Monoid = _Maps(oldest_outer=not reversed_) if lattice is None \
+            else _Extremes(lattice)
+        if reversed_:
+            return _PastWindow(b, dt, streams, monoid, w, delay)
+        if w == INF:
+            return _Unbounded(b, dt, streams, monoid)
+        return _FutureWindow(b, dt, streams, monoid, int(w), delay + int(w))
+
+    def _shift(self, node: Op, reversed_: bool) -> _Node:
+        b, dt = self.batch, self.dtype
+        streams, delay = self._streams(node, reversed_)
+        k, fill = int(node.arg[0]), float(node.arg[1])
+        if reversed_:
+            return _PastShift(b, dt, streams[0], k, fill, max(0, delay - k))
+        return _FutureShift(b, dt, streams[0], k, fill, delay + k)
+
+
+STREAM: dict[str, Callable[[_Builder, Op, bool], _Node]] = {
+    "signal": _Builder._column,
+    "const": _Builder._const,
+    **dict.fromkeys(sorted(ir.POINTWISE), _Builder._pointwise),
+    "winmin": _Builder._window,  # van Herk blocks of extremes, clipped at the end
+    "winmax": _Builder._window,
+    "until": _Builder._window,  # the same blocks over until's maps
+    "shift": _Builder._shift,  # a delay line
+    "rev": _Builder._alias,  # time reversed: the past operators' nodes below it
+}
+"""The streaming column of the op table (`stlc.ir.ROWS`): the node the monitor builds for a
+kind (`_Pointwise` runs the numpy op table's method of the same name)."""
