@@ -59,82 +59,91 @@ def schedule(root: Op, *, at_zero: bool, exact: bool = True) -> Plan:
     short time axis costs numpy T - 1 calls (`NumpyOps._reduce`), more than the pointwise
     `min` it would save (measured on the W1 benchmark: 7.4x the floor against 6.2x).
     """
-    instrs: list[Instr] = []
-    full: dict[int, int] = {}
-    first: dict[int, int] = {}
-    heads: dict[tuple[int, str, float], int] = {}
-    lasts: dict[int, int] = {}
+    scheduler = _Scheduler(exact)
+    result = scheduler.value_at_zero(root) if at_zero else scheduler.signal_of(root)
+    return Plan(tuple(scheduler.instrs), result, at_zero)
 
-    def emit(kind: str, args: tuple[int, ...], params: tuple[ir.Param, ...]) -> int:
-        instrs.append(Instr(len(instrs), kind, args, params))
-        return len(instrs) - 1
 
-    def signal_of(node: Op) -> int:
-        if id(node) not in full:
-            args = tuple(signal_of(a) for a in node.args)
-            full[id(node)] = emit(node.kind, args, node.arg)
-        return full[id(node)]
+class _Scheduler:
+    """The instructions `schedule` emits, each node's whole signal, t = 0 value, last step
+    and head reductions emitted once (memoised by node)."""
 
-    def value_at_zero(node: Op) -> int:
-        if id(node) in first:
-            return first[id(node)]
+    def __init__(self, exact: bool) -> None:
+        self.exact = exact
+        self.instrs: list[Instr] = []
+        self.full: dict[int, int] = {}
+        self.first: dict[int, int] = {}
+        self.heads: dict[tuple[int, str, float], int] = {}
+        self.lasts: dict[int, int] = {}
+
+    def emit(self, kind: str, args: tuple[int, ...], params: tuple[ir.Param, ...]) -> int:
+        self.instrs.append(Instr(len(self.instrs), kind, args, params))
+        return len(self.instrs) - 1
+
+    def signal_of(self, node: Op) -> int:
+        if id(node) not in self.full:
+            args = tuple(self.signal_of(a) for a in node.args)
+            self.full[id(node)] = self.emit(node.kind, args, node.arg)
+        return self.full[id(node)]
+
+    def value_at_zero(self, node: Op) -> int:
+        if id(node) in self.first:
+            return self.first[id(node)]
         if node.kind == "const":
-            out = signal_of(node)
+            out = self.signal_of(node)
         elif node.kind in ir.POINTWISE:
-            out = emit(node.kind, tuple(value_at_zero(a) for a in node.args), node.arg)
+            out = self.emit(node.kind, tuple(self.value_at_zero(a) for a in node.args),
+                            node.arg)
         elif node.kind in ("winmin", "winmax"):
-            out = head(node.kind[3:], node.args[0], float(node.arg[0]))
+            out = self.head(node.kind[3:], node.args[0], float(node.arg[0]))
         else:
-            out = emit("first", (signal_of(node),), ())
-        first[id(node)] = out
+            out = self.emit("first", (self.signal_of(node),), ())
+        self.first[id(node)] = out
         return out
 
-    def value_at_last(node: Op) -> int:
+    def value_at_last(self, node: Op) -> int:
         """x(T - 1), sliced from x's whole signal (which its reduction computes anyway)."""
-        if id(node) not in lasts:
-            lasts[id(node)] = emit("last", (signal_of(node),), ())
-        return lasts[id(node)]
+        if id(node) not in self.lasts:
+            self.lasts[id(node)] = self.emit("last", (self.signal_of(node),), ())
+        return self.lasts[id(node)]
 
-    def head(kind: str, node: Op, w: float) -> int:
+    def head(self, kind: str, node: Op, w: float) -> int:
         """min or max (`kind`) of `node` over t in [0, min(w, T - 1)] (never empty)."""
         key = (id(node), kind, w)
-        if key in heads:
-            return heads[key]
+        if key not in self.heads:
+            self.heads[key] = self._head(kind, node, w)
+        return self.heads[key]
+
+    def _head(self, kind: str, node: Op, w: float) -> int:
         other = "max" if kind == "min" else "min"
         a = node.args
         consts = [x.kind == "const" for x in a]
-        if not exact:
-            out = emit("head" + kind, (signal_of(node),), (w,))
-        elif node.kind == "const":
-            out = signal_of(node)
-        elif node.kind == "neg":
-            out = emit("neg", (head(other, a[0], w),), ())
-        elif node.kind == "sub" and consts == [True, False]:
-            out = emit("sub", (signal_of(a[0]), head(other, a[1], w)), ())
-        elif node.kind in ("sub", "add") and consts == [False, True]:
-            out = emit(node.kind, (head(kind, a[0], w), signal_of(a[1])), ())
-        elif node.kind == "add" and consts == [True, False]:
-            out = emit("add", (signal_of(a[0]), head(kind, a[1], w)), ())
-        elif node.kind == "win" + kind:
-            out = head(kind, a[0], w + float(node.arg[0]))
-        elif kind == "max" and node.kind == "winmin" and w == math.inf \
+        if not self.exact:
+            return self.emit("head" + kind, (self.signal_of(node),), (w,))
+        if node.kind == "const":
+            return self.signal_of(node)
+        if node.kind == "neg":
+            return self.emit("neg", (self.head(other, a[0], w),), ())
+        if node.kind == "sub" and consts == [True, False]:
+            return self.emit("sub", (self.signal_of(a[0]), self.head(other, a[1], w)), ())
+        if node.kind in ("sub", "add") and consts == [False, True]:
+            return self.emit(node.kind, (self.head(kind, a[0], w), self.signal_of(a[1])), ())
+        if node.kind == "add" and consts == [True, False]:
+            return self.emit("add", (self.signal_of(a[0]), self.head(kind, a[1], w)), ())
+        if node.kind == "win" + kind:
+            return self.head(kind, a[0], w + float(node.arg[0]))
+        if kind == "max" and node.kind == "winmin" and w == math.inf \
                 and float(node.arg[0]) == math.inf:
             # max over t of min over [t, T - 1]: the suffix minimum grows with t, so the
             # largest is the last, x(T - 1); the min of x brings in any NaN the definition
             # reads (it is NaN exactly when some x(t) is, and otherwise <= x(T - 1)).
-            low = head("min", a[0], math.inf)
-            out = emit("max", (value_at_last(a[0]), low), ())
-        elif kind == "min" and node.kind == "winmax" and w == math.inf \
+            low = self.head("min", a[0], math.inf)
+            return self.emit("max", (self.value_at_last(a[0]), low), ())
+        if kind == "min" and node.kind == "winmax" and w == math.inf \
                 and float(node.arg[0]) == math.inf:
-            high = head("max", a[0], math.inf)
-            out = emit("min", (value_at_last(a[0]), high), ())
-        else:
-            out = emit("head" + kind, (signal_of(node),), (w,))
-        heads[key] = out
-        return out
-
-    result = value_at_zero(root) if at_zero else signal_of(root)
-    return Plan(tuple(instrs), result, at_zero)
+            high = self.head("max", a[0], math.inf)
+            return self.emit("min", (self.value_at_last(a[0]), high), ())
+        return self.emit("head" + kind, (self.signal_of(node),), (w,))
 
 
 def reduction_levels(plan: Plan) -> dict[int, str] | None:
