@@ -8,6 +8,10 @@ What comes out: arrays of the same shape and dtype. The window algorithms themse
 With `smooth=tau`, `min`/`max` and their cumulative forms become log-sum-exp soft versions
 (`tau * logaddexp(a / tau, b / tau)`), an approximation documented in docs/semantics.md.
 NaN propagates through every op (`np.minimum`/`np.maximum`, not `fmin`/`fmax`).
+
+This is the numpy column of the IR's op table (`stlc.ir.ROWS`): a method per pointwise kind,
+named after it, and the primitives the window code calls; which ones, per kind, is the array
+column `stlc.backends.window.CODE_FOR_OP` (`tests/test_op_table.py` checks NumpyOps has each).
 """
 
 # codegen: begin ops

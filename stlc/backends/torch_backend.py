@@ -8,6 +8,10 @@ No op reads a value back to the host, so a kernel runs without device synchronis
 min/max use `torch.minimum`/`torch.maximum` (NaN propagates; at a tie the gradient is split
 evenly between the arguments, a valid subgradient), `torch.cummin`/`cummax` (the gradient goes
 to the position holding the extremum). With `smooth=tau` they become log-sum-exp soft versions.
+
+This is the torch column of the IR's op table (`stlc.ir.ROWS`): a method per pointwise kind,
+named after it, and the primitives the window code calls; which ones, per kind, is the array
+column `stlc.backends.window.CODE_FOR_OP` (`tests/test_op_table.py` checks TorchOps has each).
 """
 
 # codegen: begin ops

@@ -249,6 +249,10 @@ BACKWARD: dict[str, Rule | None] = {
 }
 """The backward column of the op table (`stlc.ir.ROWS`): each kind's gradient rule."""
 
+ROUNDS_APART: frozenset[str] = frozenset({"div"})
+"""The kinds torch rounds unlike numpy and numba (`3 / x`: ~30 % of random x differ in the
+last bit), whose plans keep torch's forward: every other kind is exactly rounded alike."""
+
 _REDUCTIONS = ("headmin", "headmax", "first", "last")
 
 
@@ -402,7 +406,7 @@ def saving_source(rv: ReverseValue) -> str | None:
     (larger) value or a NaN, and stops at the first NaN, so at a tie the pick is the first
     step, and the value is the picked step's.
     """
-    if any(i.kind == "div" for i in rv.plan.instrs):
+    if any(i.kind in ROUNDS_APART for i in rv.plan.instrs):
         return None
     level = reduction_levels(rv.plan)
     assert level is not None
@@ -543,7 +547,7 @@ def _cpu_forward(plan: Plan, n_signals: int, generic: Any) -> Any:
     differently in torch than in numpy and numba (~30 % of random x differ in the last bit),
     and the generic kernel's values are the contract; every other op is exactly rounded
     alike in all three."""
-    if numba_module() is None or any(i.kind == "div" for i in plan.instrs):
+    if numba_module() is None or any(i.kind in ROUNDS_APART for i in plan.instrs):
         return None
     from stlc.backends.numba_backend import FusedValue, fused_source
 
