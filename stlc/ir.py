@@ -158,6 +158,10 @@ class Op:
         key = (kind, tuple(id(a) for a in args), tuple(repr(p) for p in arg))
         node = Op._table.get(key)
         if node is None:
+            row = ROWS[kind]  # sqlglot's `arg_types`: a node has the arguments its row says
+            if len(args) != row.arity or len(arg) != len(row.params):
+                raise ValueError(f"{kind} takes {row.arity} arguments and the parameters "
+                                 f"{row.params}, not {len(args)} and {arg!r}")
             node = Op(kind, args, arg)
             Op._table[key] = node
         return node

@@ -176,3 +176,36 @@ def test_pointwise_kinds_stream_through_numpys_method() -> None:
         assert stream.STREAM[kind] is stream._Builder._pointwise
     for kind in ir.TEMPORAL | {"signal", "const"}:
         assert stream.STREAM[kind] is not stream._Builder._pointwise
+
+
+def test_a_node_has_the_arguments_its_row_declares() -> None:
+    x = ir.signal(0, "x")
+    assert ir.Op.make("winmin", (x,), (3,)).args == (x,)
+    with pytest.raises(ValueError, match="winmin takes 1 arguments"):
+        ir.Op.make("winmin", (x, x), (3,))
+    with pytest.raises(ValueError, match="the parameters"):
+        ir.Op.make("shift", (x,), (1,))
+
+
+@pytest.mark.parametrize("kind", sorted(ir.POINTWISE))
+def test_the_scalar_templates_are_the_rule(kind: str) -> None:
+    # the compiled loops' helpers, run as Python (`py_func`: numba compiles nothing here)
+    if scalar.numba_module() is None:
+        pytest.skip(backends.get("numba").missing)
+    row = ir.ROWS[kind]
+    template = scalar.SCALAR[kind]
+    assert row.value is not None and template is not None
+    names = [f"a{i}" for i in range(row.arity)]
+    code = compile(template.format(*names), kind, "eval")
+    helpers = {name: f.py_func for name, f in scalar.helpers().items()}
+    for values in _values(row.arity):
+        env = {**helpers, "PINF": math.inf, "NINF": -math.inf, "abs": abs}
+        try:
+            got: Any = eval(code, {**env, **dict(zip(names, values, strict=True))})
+        except ZeroDivisionError:  # Python's `/`; numba's error_model="numpy" gives IEEE's
+            assert kind == "div" and values[1] == 0
+            continue
+        expected = row.value(*values)
+        if kind in ("min", "max") and got == expected == 0:
+            continue  # `_mn` keeps its first operand at a tie of 0.0 and -0.0, numpy its second
+        assert _bits(got) == _bits(expected), (kind, values)
