@@ -100,7 +100,9 @@ class _Extremes:
 
     def __init__(self, kind: str) -> None:
         self.ufunc: Any = np.minimum if kind == "min" else np.maximum
-        self.fill = INF if kind == "min" else -INF
+        identity = ir.ROWS[kind].identity
+        assert identity is not None
+        self.fill = identity
         self.direction = UPPER if kind == "min" else LOWER  # of a window clipped at the end
 
     def identity(self, batch: int, n: int, dtype: Any) -> Array:

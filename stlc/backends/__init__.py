@@ -8,8 +8,10 @@ backends (`NAMES`) and of those `stlc compile` can write as standalone modules
 
 A new backend is one file (its op table, and optionally fast paths) and one line in `TABLE`
 (and its name in the `BackendName` literal, for the type checker); the differential tests run
-every backend listed here. Entries name their code as "module:attribute" strings, imported only when
-that backend is asked for, so this module imports neither torch nor numba.
+every backend listed here, and `tests/test_op_table.py` checks that its op table has every
+method the IR's array column names (`stlc.backends.window.CODE_FOR_OP`). Entries name
+their code as "module:attribute" strings, imported only when that backend is asked for, so
+this module imports neither torch nor numba.
 
 Fast paths (`fast`): `hook(value_plan, signal_plan, n_signals, value, signal)` returns the
 `(value, signal)` pair the kernel calls, each either the generic function it was given (the
