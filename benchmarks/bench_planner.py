@@ -314,10 +314,12 @@ def planner_step(dynamics: Callable[..., torch.Tensor], objective: Callable, H: 
                  action_map: Callable[[torch.Tensor], torch.Tensor] | None = None) -> Step:
     """`MPCPlanner.act` as `mbrl.evaluate.make_planner` builds it (the model on mapped actions,
     the action map once a generation)."""
+    from mbrl.config import PlanConfig
     from mbrl.planner import MPCPlanner
 
-    mpc = MPCPlanner(dynamics, objective, -1.0, 1.0, H, iterations, samples, optimizer=backend,
-                     seed=0, optimizer_options=options, action_map=action_map)
+    plan = PlanConfig(horizon=H, iterations=iterations, samples=samples, optimizer=backend,
+                      options=dict(options or {}))
+    mpc = MPCPlanner(dynamics, objective, -1.0, 1.0, plan, seed=0, action_map=action_map)
     return mpc.act
 
 
@@ -435,7 +437,7 @@ def optimiser_variants(H: int, iterations: int, samples: int) -> dict[str, Step]
             {"BoundaryHandler": None}, True, None),
         "  + check_points=False": raw_pycma({"BoundaryHandler": None}, True, False),
         "  + ask_geno = optimizer `cma`": ours("cma"),
-        "  + CMA_diagonal=True": ours("cma", {"CMA_diagonal": True}),
+        "  + CMA_diagonal=True": ours("cma", {"pycma": {"CMA_diagonal": True}}),
         "optimizer `cma-vec` (its default sampler)": ours("cma-vec"),
         "optimizer `cma-vec`, sampler=numpy": ours("cma-vec", {"sampler": "numpy"}),
         "optimizer `cma-vec`, sampler=torch32": ours("cma-vec", {"sampler": "torch32"}),

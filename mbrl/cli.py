@@ -10,17 +10,19 @@
 TASK is a shipped task (`cartpole`) or your own `.stl` file (`my_task/pendulum.stl`), whose
 `schema` line finds the schema that names the env (docs/own-task.md). Every command reads the
 task's config (`mbrl/configs/TASK.toml`, the paper's Table I; `default.toml` for a task without
-one), then `--config FILE` on top, then flags (one per config field; `mbrl run --help` lists
-them with their documentation). This module is the thin layer: the argument parser,
-`resolve_config`, `dispatch` and `main` (errors -> exit codes); the stages themselves are
-`mbrl.stages` (`mbrl reproduce` runs the same ones). Each stage has a marker, the file that says
-it is done (`dataset.npz`, `model.pt`, `results.json`), published last and atomically
-(`mbrl.outputs`); an existing marker is refused unless `--overwrite` is given, files without
-their marker are leftovers of an interrupted run and are replaced. `run` resumes an unfinished
-run directory made with the same settings (its `config.toml`) and refuses any other non-empty
-one. Every command checks the `mbrl` extra first (`--help` needs none of it). Exit codes: 0 ok,
-1 the spec or schema has errors, 2 usage, I/O or a bad file (a missing or existing output, a bad
-dataset, checkpoint or config, a missing extra, a training that diverged), 101 a bug in mbrl.
+one), then `--config FILE` on top, then flags (one per config field; `mbrl run --help` lists them
+with their documentation). This module is the thin layer: the argument parser, `resolve_config`,
+`dispatch` and `main` (errors -> exit codes); the stages themselves are `mbrl.stages` (`mbrl
+reproduce` runs the same ones). Each stage has a marker, the file that says it is done
+(`dataset.npz`, `model.pt`, `results.json`), published last and atomically (`mbrl.outputs`); an
+existing marker is refused unless `--overwrite` is given, files without their marker are leftovers
+of an interrupted run and are replaced. `run` resumes an unfinished run directory made with the
+same settings (its `config.toml`) and refuses any other non-empty one. The task is resolved once
+(`resolve_config` -> `mbrl.task.Task`: one adapter, the spec file read and checked once) and the
+stages are handed that object. Every command checks the `mbrl` extra first (`--help` needs none of
+it). Exit codes: 0 ok, 1 the spec or schema has errors, 2 usage, I/O or a bad file (a missing or
+existing output, a bad dataset, checkpoint or config, a missing extra, a training that diverged),
+101 a bug in mbrl.
 """
 
 from __future__ import annotations
@@ -33,20 +35,12 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import IO, TYPE_CHECKING
 
-from mbrl.config import (
-    ConfigError,
-    RunConfig,
-    apply_overrides,
-    config_sources,
-    flag_fields,
-    load_config,
-    validate,
-)
+from mbrl.config import ConfigError, config_sources, flag_fields
 from mbrl.stages import UsageError, do_collect, do_evaluate, do_run, do_train
 from stlc.exitcodes import EXIT_BUG, EXIT_ERRORS, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE
 
 if TYPE_CHECKING:  # an annotation only; the adapters load with the first command that needs one
-    from mbrl.envs import TaskAdapter
+    from mbrl.task import Task
 
 COMMANDS: dict[str, tuple[str, tuple[str, ...]]] = {
     "collect": ("collect random-controller transitions (Algorithm 1) into a .npz", ("collect",)),
@@ -123,31 +117,28 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def resolve_config(args: argparse.Namespace,
-                   io: IO[str] | None = None) -> tuple[RunConfig, TaskAdapter]:
-    """The settings of the command: the task's shipped config (or the defaults of a task
-    without one), then `--config`, then flags; with `io`, says which it used. Also the task's
-    adapter, made (and its schema and spec checked) on the way."""
-    from mbrl.envs import TaskAdapter, get_adapter
-    from mbrl.evaluate import load_spec
+def resolve_config(args: argparse.Namespace, io: IO[str] | None = None) -> Task:
+    """The command's task, resolved once (`mbrl.task.Task.resolve`) and handed down to every
+    stage: its adapter (unknown tasks and unusable schemas fail here, located), its settings
+    (the task's shipped config, or the defaults of a task without one, then `--config`, then
+    flags) and its checked spec (a spec that does not check fails before any work); with
+    `io`, says which settings it used."""
+    from mbrl.task import Task
 
-    adapter = get_adapter(args.task)  # unknown tasks and unusable schemas fail here, located
-    defaults = adapter.name if type(adapter) is not TaskAdapter else None
-    config = load_config(args.task, args.config, defaults=defaults)
-    config = validate(apply_overrides(config, vars(args)))
-    load_spec(adapter, config.plan.spec)  # a spec that does not check fails before any work
+    task = Task.resolve(args.task, args.config, vars(args))
     if io is not None:
         fields = {name for _, name, _, _ in flag_fields()}
         flags = [f"--{k.replace('_', '-')}" for k, v in vars(args).items()
                  if v is not None and k in fields]
-        sources = config_sources(args.task, args.config, defaults=defaults)
-        c = config
+        sources = config_sources(args.task, args.config,
+                                 defaults=Task.config_name(task.adapter))
+        c = task.config
         io.write(f"settings: {', then '.join(sources)}"
                  + (f", then {' '.join(flags)}" if flags else "") + "\n"
                  f"  n_traj={c.collect.n_traj} hidden={c.train.hidden} horizon={c.plan.horizon} "
                  f"iterations={c.plan.iterations} samples={c.plan.samples} "
                  f"episodes={c.evaluate.episodes} spec={c.plan.spec or '(the only one)'}\n")
-    return config, adapter
+    return task
 
 
 def do_init(args: argparse.Namespace, io: IO[str]) -> int:
@@ -184,20 +175,20 @@ def dispatch(args: argparse.Namespace, io: IO[str]) -> int:
         from mbrl.reproduce import reproduce_command
 
         return reproduce_command(args, io)
-    config, adapter = resolve_config(args, io if args.command == "run" else None)
+    task = resolve_config(args, io if args.command == "run" else None)
     progress = not args.quiet
-    task_dir = Path("runs") / adapter.name
+    task_dir = Path("runs") / task.adapter.name
     if args.command == "collect":
-        do_collect(config, args.out or task_dir / "dataset.npz", overwrite=args.overwrite,
+        do_collect(task, args.out or task_dir / "dataset.npz", overwrite=args.overwrite,
                    progress=progress, io=io)
     elif args.command == "train":
-        do_train(config, args.data or task_dir / "dataset.npz", args.out or task_dir / "model.pt",
+        do_train(task, args.data or task_dir / "dataset.npz", args.out or task_dir / "model.pt",
                  overwrite=args.overwrite, progress=progress, io=io)
     elif args.command == "evaluate":
-        do_evaluate(config, args.model or task_dir / "model.pt", args.out or task_dir / "eval",
+        do_evaluate(task, args.model or task_dir / "model.pt", args.out or task_dir / "eval",
                     overwrite=args.overwrite, progress=progress, io=io)
     else:
-        do_run(config, args.run_dir or task_dir, overwrite=args.overwrite, progress=progress,
+        do_run(task, args.run_dir or task_dir, overwrite=args.overwrite, progress=progress,
                io=io)
     return EXIT_OK
 
@@ -207,9 +198,9 @@ def main(argv: Sequence[str] | None = None, out: IO[str] | None = None,
     from mbrl.data import DatasetError
     from mbrl.envs import UnknownTaskError
     from mbrl.errors import CheckpointError, TrainingError
-    from mbrl.evaluate import SpecNotFoundError
     from mbrl.extras import missing_extra
     from mbrl.scaffold import ScaffoldError
+    from mbrl.spec import SpecNotFoundError
     from stlc import OutputError, StlError, render_text, use_colour
 
     out = out or sys.stdout

@@ -13,6 +13,7 @@ File format::
     [collect]   # CollectConfig fields
     [train]     # TrainConfig fields (the dynamics model, `mbrl.model`)
     [plan]      # PlanConfig fields
+    [plan.options]  # the optimiser's own options (`mbrl.optim`: each declares its own)
     [evaluate]  # EvalConfig fields
 
 Unknown sections or keys, values of the wrong type or out of range (non-finite numbers,
@@ -125,6 +126,9 @@ class PlanConfig:
     through the model; kept only where the robustness rises (0 = none)"""
     gradient_lr: float = 0.05
     """Adam's learning rate for `gradient_steps`, in the normalised action box [-1, 1]"""
+    options: dict[str, Any] = field(default_factory=dict)
+    """the optimiser's own options by name (`[plan.options]`; each optimiser declares its own,
+    docs/mbrl.md); no flag: set them in a config file"""
 
 
 @dataclass
@@ -157,16 +161,32 @@ class RunConfig:
     evaluate: EvalConfig = field(default_factory=EvalConfig)
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        """The config as plain data; `plan.options` only where there are some, so a config
+        without them gives the same record (`results.json`, `stages.json`) as before them."""
+        data = asdict(self)
+        if not data["plan"]["options"]:
+            del data["plan"]["options"]
+        return data
 
     def to_toml(self) -> str:
         """The resolved config as TOML (written into every run directory)."""
         lines = [f'task = "{self.task}"']
         for section in SECTIONS:
             lines.append(f"\n[{section}]")
+            tables = []
             for key, value in asdict(getattr(self, section)).items():
-                lines.append(f"{key} = {_toml_value(value)}")
+                if isinstance(value, dict):  # a sub-table (`[plan.options]`), when not empty
+                    tables += [f"\n[{section}.{key}]"] * bool(value) + [
+                        f"{_toml_key(k)} = {_toml_value(v)}" for k, v in value.items()]
+                else:
+                    lines.append(f"{key} = {_toml_value(value)}")
+            lines += tables
         return "\n".join(lines) + "\n"
+
+
+def _toml_key(key: str) -> str:
+    bare = key and all(c.isascii() and (c.isalnum() or c in "-_") for c in key)
+    return key if bare else _toml_value(key)
 
 
 def _toml_value(value: Any) -> str:
@@ -176,6 +196,9 @@ def _toml_value(value: Any) -> str:
         return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
     if isinstance(value, list):
         return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{ " + ", ".join(f"{_toml_key(k)} = {_toml_value(v)}"
+                                for k, v in value.items()) + " }" if value else "{}"
     return repr(value)
 
 
@@ -242,9 +265,31 @@ def from_data(data: dict[str, Any], where: str, base: RunConfig | None = None) -
             if name not in types:
                 raise ConfigError(f"{where}: unknown key `{key}.{name}`"
                                   + _suggest(name, list(types)))
+            if typing.get_origin(types[name]) is dict:  # `[plan.options]`: a table
+                if not isinstance(v, dict):
+                    raise ConfigError(f"{where}: `{key}.{name}` must be a table "
+                                      f"(`[{key}.{name}]`)")
+                changes[name] = dict(v)
+                continue
             changes[name] = coerce(v, types[name], f"{where}: `{key}.{name}`")
         config = replace(config, **{key: replace(getattr(config, key), **changes)})
+        if key == "plan" and "options" in value:
+            config = replace(config, plan=replace(
+                config.plan, options=_checked_options(config.plan, f"{where}: ")))
     return config
+
+
+def _checked_options(plan: PlanConfig, where: str = "") -> dict[str, Any]:
+    """`plan.options` checked against what `plan.optimizer` declares (`mbrl.optim`), as a
+    `ConfigError` naming the key; an unknown optimizer is `validate`'s to report."""
+    from mbrl.optim import OPTIMIZERS, check_optimizer
+
+    if plan.optimizer not in OPTIMIZERS:
+        return plan.options
+    try:
+        return check_optimizer(plan.optimizer, plan.options)
+    except ValueError as exc:
+        raise ConfigError(f"{where}`plan.options`: {exc}") from None
 
 
 DEFAULT_CONFIG = "default"
@@ -336,7 +381,8 @@ def flag_fields() -> list[tuple[str, str, Any, str]]:
     for section, cls in SECTIONS.items():
         docs = field_docs(cls)  # type: ignore[arg-type]  # classes are hashable
         for name, kind in field_types(cls).items():
-            out.append((section, name, kind, docs.get(name, "")))
+            if typing.get_origin(kind) is not dict:  # a table (`[plan.options]`) has no flag
+                out.append((section, name, kind, docs.get(name, "")))
     names = [n for _, n, _, _ in out]
     assert len(names) == len(set(names)), "config field names must be unique across sections"
     return out
@@ -400,6 +446,12 @@ def validate(config: RunConfig) -> RunConfig:
         check_optimizer_name(config.plan.optimizer)
     except ValueError as exc:
         problems.append(f"`plan.optimizer`: {exc}")
+    else:
+        try:  # again after the flags: `--optimizer` may name one without these options
+            config = replace(config, plan=replace(config.plan,
+                                                  options=_checked_options(config.plan)))
+        except ConfigError as exc:
+            problems.append(str(exc))
     if problems:
         raise ConfigError("; ".join(problems))
     return config

@@ -7,7 +7,8 @@ What goes in:
   STL kernel over the predicted states. T = H + 1 (the current state, then H predictions), or
   K + H + 1 with `include_history=True`, the K executed states passed to `act` prepended, so
   `eventually`/`always` are judged over the whole episode rather than the look-ahead only.
-- the action box, horizon H, generations per step, samples per generation, optimiser name.
+- the action box, and one `PlanConfig` (`mbrl.config`): horizon H, generations per step,
+  samples per generation, the optimiser and its options, the quality options below.
 
 What comes out: `act(state, history) -> (A,)` float64, the first action of the best plan seen
 (best robustness over every sample of every generation). `last_plan` keeps that plan, its
@@ -30,15 +31,15 @@ Options that refine the search (all off by default, docs/planner.md "Contract"):
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 import torch
 from torch import Tensor
 
-from mbrl.optim import check_optimizer_name, make_optimizer
+from mbrl.config import PlanConfig
+from mbrl.optim import check_optimizer, make_optimizer
 
 Dynamics = Callable[[Tensor, Tensor], Tensor]
 Objective = Callable[[Tensor], Tensor]
@@ -61,9 +62,14 @@ class PlanInfo:
 class MPCPlanner:
     """Sampling-based MPC: `iterations` generations of `samples` plans per control step.
 
-    `optimizer` is a name from `mbrl.optim.OPTIMIZERS` (``"cma"`` = pycma, ``"cma-vec"``,
-    ``"cem"``); `optimizer_options` go to its constructor. `init_std` is the initial step size
-    in the normalised action box (0.5 = a quarter of its width, pycma's usual advice).
+    Every setting comes from one `PlanConfig` (`[plan]` of a run's config; the defaults
+    without one): `horizon`, `iterations`, `samples`, `history` (`include_history`), the
+    `optimizer` (a name of `mbrl.optim.OPTIMIZERS`: ``"cma"`` = pycma, ``"cma-vec"``,
+    ``"cem"``) with its `options` (`[plan.options]`, checked against the optimiser's declared
+    options), and the quality options below. `seed` is this planner's seed (default: the
+    config's `plan_seed`; `mbrl.planning.make_planner` adds the episode's). `init_std` is
+    the initial step size in the normalised action box (0.5 = a quarter of its width, pycma's
+    usual advice).
     `action_map` (e.g. an adapter's `model_action`), if given, maps a whole generation's
     actions (H, N, A) in one call before the rollout, and `dynamics` receives them mapped: the
     same trace as mapping inside `dynamics`, for 1/H of the calls. The plan and the returned
@@ -86,24 +92,18 @@ class MPCPlanner:
         objective: Objective,
         action_low: float | Sequence[float] | np.ndarray,
         action_high: float | Sequence[float] | np.ndarray,
-        horizon: int,
-        iterations: int,
-        samples: int,
-        optimizer: str = "cma",
-        seed: int = 0,
-        include_history: bool = False,
+        config: PlanConfig | None = None,
         *,
-        init_std: float = 0.5,
-        optimizer_options: Mapping[str, Any] | None = None,
+        seed: int | None = None,
         action_map: Callable[[Tensor], Tensor] | None = None,
         device: str | torch.device = "cpu",
         dtype: torch.dtype = torch.float32,
-        elitism: bool = False,
-        refine_std: float = 0.0,
-        refine_generations: int = 1,
-        gradient_steps: int = 0,
-        gradient_lr: float = 0.05,
     ) -> None:
+        config = PlanConfig() if config is None else config
+        horizon, iterations, samples = config.horizon, config.iterations, config.samples
+        seed = config.plan_seed if seed is None else seed
+        refine_std, refine_generations = config.refine_std, config.refine_generations
+        gradient_steps, gradient_lr = config.gradient_steps, config.gradient_lr
         low = np.atleast_1d(np.asarray(action_low, dtype=np.float64))
         high = np.atleast_1d(np.asarray(action_high, dtype=np.float64))
         if low.shape != high.shape or low.ndim != 1:
@@ -125,19 +125,21 @@ class MPCPlanner:
             raise ValueError(f"refine_generations must be at least 1, got {refine_generations}")
         if not (math.isfinite(refine_std) and refine_std >= 0):
             raise ValueError(f"refine_std must be non-negative, got {refine_std}")
+        self.config = config
         self.dynamics, self.objective, self.action_map = dynamics, objective, action_map
         self.action_low, self.action_high = low, high
         self.action_dim = low.size
         self.horizon, self.iterations, self.samples = int(horizon), int(iterations), int(samples)
-        self.optimizer, self.optimizer_options = optimizer, dict(optimizer_options or {})
-        self.seed, self.include_history, self.init_std = int(seed), include_history, init_std
+        self.optimizer, self.optimizer_options = config.optimizer, dict(config.options)
+        self.seed, self.include_history = int(seed), config.history
+        self.init_std = config.init_std
         self.device, self.dtype = torch.device(device), dtype
-        self.elitism, self.refine_std = elitism, float(refine_std)
+        self.elitism, self.refine_std = config.elitism, float(refine_std)
         self.refine_generations = int(refine_generations)
         self.gradient_steps, self.gradient_lr = int(gradient_steps), float(gradient_lr)
         self._scale = torch.as_tensor((high - low) / 2, dtype=dtype, device=self.device)
         self._centre = torch.as_tensor((high + low) / 2, dtype=dtype, device=self.device)
-        check_optimizer_name(optimizer)  # fail at construction, not at the first step
+        check_optimizer(config.optimizer, config.options)  # fail now, not at the first step
         self.last_plan: PlanInfo | None = None
         self._buffers: dict[str, Tensor] = {}
         self.reset()

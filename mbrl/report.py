@@ -1,6 +1,6 @@
 """The report of an evaluation: episode rows -> summary, JSON, markdown, trajectory files.
 
-What goes in: `EpisodeResult`s (`mbrl.evaluate`) or their rows (`EpisodeResult.row()`, also
+What goes in: `EpisodeResult`s (`mbrl.episode`) or their rows (`EpisodeResult.row()`, also
 `results.json`'s `episodes`). What comes out: the summary (mean ± std of robustness, reward and
 wall time; satisfaction and success counts), `results.json`'s record, the markdown table with
 the paper's Table I row beside ours, and `trajectories.npz`.
@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from mbrl.evaluate import EpisodeResult
+from mbrl.episode import EpisodeResult
 
 # Table I of the paper, for the side-by-side row.
 PAPER: dict[str, dict[str, Any]] = {

@@ -21,7 +21,7 @@ redoes that stage and the ones after it (new evaluate settings on the same data 
 An existing, non-empty out dir is refused unless `--resume`, `--redo` or `--force` (redo
 everything) is given.
 
-Episodes run in the local process pool of `mbrl.evaluate` (`--workers N`), or as Ray tasks
+Episodes run in the local process pool of `mbrl.workers` (`--workers N`), or as Ray tasks
 with `--ray-address ADDR` (`local` starts a private Ray instance); each episode depends only on
 its seed, so the results are identical whatever runs them.
 """
@@ -37,16 +37,18 @@ import stat
 import time
 import typing
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import IO, Any
 
 from mbrl.config import RunConfig, apply_overrides, flag_fields, from_data, load_config, validate
-from mbrl.evaluate import EpisodeJob, EpisodeMapper, EpisodeResult
+from mbrl.episode import EpisodeResult
 from mbrl.extras import MissingExtraError, require
 from mbrl.report import PAPER, PAPER_LABEL, RESULT_HEADINGS, paper_cells, result_cells, table_row
 from mbrl.stages import UsageError, do_collect, do_evaluate, do_train
+from mbrl.task import Task
+from mbrl.workers import EpisodeJob, EpisodeMapper
 from stlc import publish_text
 
 TASKS: tuple[str, ...] = tuple(PAPER)  # the paper's order: cartpole ... parking
@@ -134,6 +136,15 @@ class Run:
     setting: str
     scale: float
     config: RunConfig
+    adapter: Any = field(default=None, compare=False, repr=False)
+    """the task's adapter, made once per task by `plan_runs` and shared by its runs (None:
+    made when the run is)"""
+
+    def resolved(self) -> Task:
+        """The run's task for the stages: the shared adapter, this run's settings and spec."""
+        from mbrl.envs import get_adapter
+
+        return Task(self.adapter or get_adapter(self.task), self.config)
 
     @property
     def name(self) -> str:
@@ -154,22 +165,22 @@ def _parse_scales(text: str) -> list[float]:
     return scales
 
 
-def _parse_tasks(text: str) -> list[str]:
+def _parse_tasks(text: str) -> dict[str, Any]:
+    """Each task named once, with its adapter (made once: every run of the task shares it)."""
     from mbrl.envs import get_adapter
 
     tasks = [t.strip() for t in text.split(",") if t.strip()]
     if not tasks:
         raise UsageError("--tasks: name at least one task")
-    for task in tasks:
-        get_adapter(task)  # unknown or unavailable tasks fail here, with suggestions
-    return list(dict.fromkeys(tasks))
+    # unknown or unavailable tasks fail here, with suggestions
+    return {task: get_adapter(task) for task in dict.fromkeys(tasks)}
 
 
 def plan_runs(args: argparse.Namespace) -> list[Run]:
     """Every (task, setting, scale) with its resolved config; all config errors before any work."""
     settings = SETTINGS if args.settings == "both" else (args.settings,)
     runs = []
-    for task in _parse_tasks(args.tasks):
+    for task, adapter in _parse_tasks(args.tasks).items():
         for setting in settings:
             base = load_config(task)
             if setting == "cheap":
@@ -178,7 +189,7 @@ def plan_runs(args: argparse.Namespace) -> list[Run]:
                 config = apply_overrides(base, vars(args))
                 n_traj = max(1, round(config.collect.n_traj * scale))
                 config = replace(config, collect=replace(config.collect, n_traj=n_traj))
-                runs.append(Run(task, setting, scale, validate(config)))
+                runs.append(Run(task, setting, scale, validate(config), adapter))
     return runs
 
 
@@ -277,18 +288,19 @@ def run_one(run: Run, run_dir: Path, todo: Sequence[str], *, progress: bool,
     keys, outputs = _stage_keys(run.config), _outputs(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     publish_text(run_dir / "config.toml", run.config.to_toml(), overwrite=True)
+    task = run.resolved()
     for stage in STAGES:
         if stage not in todo:
             io.write(f"{run.task}/{run.name}: {stage} done before, skipped\n")
             continue
         started = time.perf_counter()
         if stage == "collect":
-            do_collect(run.config, outputs[stage], overwrite=True, progress=progress, io=io)
+            do_collect(task, outputs[stage], overwrite=True, progress=progress, io=io)
         elif stage == "train":
-            do_train(run.config, outputs["collect"], outputs[stage], overwrite=True,
+            do_train(task, outputs["collect"], outputs[stage], overwrite=True,
                      progress=progress, io=io)
         else:
-            do_evaluate(run.config, outputs["train"], run_dir / "eval", overwrite=True,
+            do_evaluate(task, outputs["train"], run_dir / "eval", overwrite=True,
                         progress=progress, io=io, mapper=mapper)
         record[stage] = {"config": keys[stage],
                          "seconds": round(time.perf_counter() - started, 2)}
@@ -382,7 +394,7 @@ def ray_mapper(address: str) -> EpisodeMapper:
 
     def mapper(run_job: Callable[[EpisodeJob], EpisodeResult],
                jobs: Sequence[EpisodeJob]) -> Iterator[EpisodeResult]:
-        del run_job  # the Ray task calls the same `mbrl.evaluate.run_job` on the worker
+        del run_job  # the Ray task calls the same `mbrl.workers.run_job` on the worker
         refs = [remote.remote(job) for job in jobs]  # submit all, then collect in order
         for ref in refs:
             yield ray.get(ref)
@@ -393,7 +405,7 @@ def ray_mapper(address: str) -> EpisodeMapper:
 def _ray_episode(job: EpisodeJob) -> EpisodeResult:
     import torch
 
-    from mbrl.evaluate import run_job
+    from mbrl.workers import run_job
 
     torch.set_num_threads(1)  # one CPU per task, as the local pool's workers
     return run_job(job)

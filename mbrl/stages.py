@@ -1,14 +1,15 @@
 """The stages of a run, in order: collect -> train -> evaluate, and `run` doing all three.
 
-What goes in: a resolved `RunConfig` (`mbrl.cli.resolve_config`, or `mbrl.reproduce`'s per-run
-configs) and the paths a stage reads and writes. What comes out: the stage's files, its marker
-published last (`mbrl.outputs`), and one line on `io` saying what was done.
+What goes in: the resolved task (`mbrl.task.Task`: its adapter, checked spec and `RunConfig`,
+made once by `mbrl.cli.resolve_config`, or once per run by `mbrl.reproduce`) and the paths a
+stage reads and writes. No stage resolves the task's name again. What comes out: the stage's
+files, its marker published last (`mbrl.outputs`), and one line on `io` saying what was done.
 
-    do_collect(config, out)              -> dataset.npz   (random controller, Algorithm 1)
-    do_train(config, data, out)          -> model.pt      (+ model_losses.json, .png)
-    do_evaluate(config, model, out)      -> results.json  (+ results.md, trajectories.npz,
+    do_collect(task, out)                -> dataset.npz   (random controller, Algorithm 1)
+    do_train(task, data, out)            -> model.pt      (+ model_losses.json, .png)
+    do_evaluate(task, model, out)        -> results.json  (+ results.md, trajectories.npz,
                                                            episodes.png)
-    do_run(config, run_dir)              -> the three, resuming an unfinished run
+    do_run(task, run_dir)                -> the three, resuming an unfinished run
 
 Both command lines over them call these same functions: `mbrl collect|train|evaluate|run`
 (`mbrl.cli`) and `mbrl reproduce` (`mbrl.reproduce`), so a row of the reproduce table is exactly
@@ -24,9 +25,10 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any
 
-from mbrl.config import RunConfig
+if TYPE_CHECKING:  # an annotation only: the task (and its adapter) is made by the caller
+    from mbrl.task import Task
 
 
 class UsageError(Exception):
@@ -47,14 +49,13 @@ def _refuse_existing(marker: Path, overwrite: bool, hint: str = "pass --overwrit
         raise UsageError(f"`{marker}` already exists; {hint}")
 
 
-def do_collect(config: RunConfig, out: Path, *, overwrite: bool, progress: bool,
+def do_collect(task: Task, out: Path, *, overwrite: bool, progress: bool,
                io: IO[str]) -> Path:
     from mbrl.data import collect, save_dataset
-    from mbrl.envs import get_adapter
 
     _refuse_existing(out, overwrite)
-    c = config.collect
-    dataset = collect(get_adapter(config.task), c.n_traj, c.collect_seed,
+    c = task.config.collect
+    dataset = collect(task.adapter, c.n_traj, c.collect_seed,
                       action_repeat=c.action_repeat, max_steps=c.max_steps or None,
                       progress=progress)
     save_dataset(dataset, out, overwrite=overwrite)  # no-clobber: one of two racers wins
@@ -68,17 +69,16 @@ def _json_writer(data: Any) -> Callable[[Path], object]:
     return lambda tmp: tmp.write_text(text, encoding="utf-8")
 
 
-def do_train(config: RunConfig, data: Path, out: Path, *, overwrite: bool, progress: bool,
+def do_train(task: Task, data: Path, out: Path, *, overwrite: bool, progress: bool,
              io: IO[str]) -> Path:
     from mbrl.data import load_dataset
-    from mbrl.envs import get_adapter
     from mbrl.errors import TrainingError
     from mbrl.model import checkpoint_writer, train_model
     from mbrl.outputs import publish_stage
     from mbrl.plots import draw_losses, write_png
 
     _refuse_existing(out, overwrite)
-    adapter = get_adapter(config.task)
+    config, adapter = task.config, task.adapter
     dataset = load_dataset(data, adapter)
     try:
         result = train_model(dataset, config.train, model_action=adapter.model_action,
@@ -104,11 +104,10 @@ def do_train(config: RunConfig, data: Path, out: Path, *, overwrite: bool, progr
     return out
 
 
-def do_evaluate(config: RunConfig, model: Path, out: Path, *, overwrite: bool, progress: bool,
+def do_evaluate(task: Task, model: Path, out: Path, *, overwrite: bool, progress: bool,
                 io: IO[str], mapper: Any = None) -> dict[str, Any]:
-    from mbrl.envs import get_adapter
     from mbrl.errors import CheckpointError
-    from mbrl.evaluate import compile_spec, evaluate, load_spec
+    from mbrl.evaluate import evaluate
     from mbrl.model import load_checkpoint
     from mbrl.outputs import publish_stage
     from mbrl.plots import draw_episodes, write_png
@@ -116,9 +115,8 @@ def do_evaluate(config: RunConfig, model: Path, out: Path, *, overwrite: bool, p
 
     results_path = out / "results.json"
     _refuse_existing(results_path, overwrite, "pass --overwrite or another --out")
-    adapter = get_adapter(config.task)
-    spec = load_spec(adapter, config.plan.spec)  # read and checked once: errors before any work
-    kernel = compile_spec(spec, "numpy")  # for the figure
+    config, adapter = task.config, task.adapter
+    kernel = task.kernel  # for the figure
     if not model.exists():
         raise UsageError(f"no model at `{model}`; run `mbrl train {config.task}` first")
     dynamics, meta = load_checkpoint(model)
@@ -133,7 +131,7 @@ def do_evaluate(config: RunConfig, model: Path, out: Path, *, overwrite: bool, p
     started = time.perf_counter()
     results = evaluate(config.task, model, config.plan, episodes=e.episodes,
                        eval_seed=e.eval_seed, workers=e.workers, max_steps=e.episode_steps,
-                       progress=progress, mapper=mapper, spec=spec)
+                       progress=progress, mapper=mapper, spec=task.spec, adapter=adapter)
     report = results_json(config.task, config.to_dict(), results)
     report["model"] = {"path": str(model), "n_traj": meta.get("n_traj"),
                        "action_repeat": meta.get("action_repeat"),
@@ -159,7 +157,7 @@ RUN_MARKERS = ("eval/results.json", "model.pt", "dataset.npz")
 """the stage markers of a run directory, last stage first (the order they are retired in)"""
 
 
-def _run_stages(run_dir: Path, config: RunConfig, overwrite: bool) -> list[str]:
+def _run_stages(run_dir: Path, task: Task, overwrite: bool) -> list[str]:
     """The stages `mbrl run` does in `run_dir`: all of them in a new (or empty) folder or with
     --overwrite; in the folder of an unfinished run with the same settings, those whose marker
     is missing (a killed run is resumed). Anything else is refused before any work."""
@@ -173,7 +171,7 @@ def _run_stages(run_dir: Path, config: RunConfig, overwrite: bool) -> list[str]:
         raise UsageError(f"run directory `{run_dir}` is not empty: it holds a finished run; "
                          + hint)
     try:
-        same = config_file.read_text(encoding="utf-8") == config.to_toml()
+        same = config_file.read_text(encoding="utf-8") == task.config.to_toml()
     except (OSError, UnicodeDecodeError):
         raise UsageError(f"run directory `{run_dir}` is not empty and holds no mbrl run "
                          f"(`config.toml`); {hint}") from None
@@ -190,28 +188,28 @@ def _run_stages(run_dir: Path, config: RunConfig, overwrite: bool) -> list[str]:
     return stages[first:]
 
 
-def do_run(config: RunConfig, run_dir: Path, *, overwrite: bool, progress: bool,
+def do_run(task: Task, run_dir: Path, *, overwrite: bool, progress: bool,
            io: IO[str]) -> None:
     from stlc import publish_text, refuse_special
 
-    todo = _run_stages(run_dir, config, overwrite)
+    todo = _run_stages(run_dir, task, overwrite)
     if overwrite:  # later stages first: no marker may outlive what it was made from
         markers = [run_dir / name for name in RUN_MARKERS]
         for marker in markers:
             refuse_special(marker)  # --overwrite replaces regular files only: check them all
         for marker in markers:
             marker.unlink(missing_ok=True)
-    publish_text(run_dir / "config.toml", config.to_toml(), overwrite=True)
+    publish_text(run_dir / "config.toml", task.config.to_toml(), overwrite=True)
     data, model = run_dir / "dataset.npz", run_dir / "model.pt"
     for stage in ("collect", "train"):
         if stage not in todo:
             io.write(f"{stage}: done before with these settings, kept "
                      f"{data if stage == 'collect' else model}\n")
     if "collect" in todo:
-        do_collect(config, data, overwrite=overwrite, progress=progress, io=io)
+        do_collect(task, data, overwrite=overwrite, progress=progress, io=io)
     if "train" in todo:
-        do_train(config, data, model, overwrite=overwrite, progress=progress, io=io)
-    do_evaluate(config, model, run_dir / "eval", overwrite=overwrite, progress=progress, io=io)
+        do_train(task, data, model, overwrite=overwrite, progress=progress, io=io)
+    do_evaluate(task, model, run_dir / "eval", overwrite=overwrite, progress=progress, io=io)
     io.write(f"results in {run_dir}/\n")
 
 __all__ = ["RUN_MARKERS", "UsageError", "do_collect", "do_evaluate", "do_run", "do_train"]

@@ -14,10 +14,18 @@ stages, in order:
 
 `task.planner(model)` is the receding-horizon controller itself (`act(state) -> action`), for
 your own loop. Nothing is written to disk: `task.save(data, path)` and `mbrl run` do that.
+
+A `Task` is also what the command line resolves once per process and hands down: `mbrl.cli`
+builds it (`Task.resolve`: the adapter, with its schema and probe env, made once; the spec file
+read and checked once; the settings from the task's config, `--config` and the flags), and
+`mbrl.stages`' collect, train and evaluate, the evaluation's jobs and its progress bar all
+read it instead of resolving the task's name again. `mbrl reproduce` makes one per run, over
+one adapter per task (`Task(adapter, config)`).
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -40,12 +48,35 @@ class Task:
     """the checked `stlc.Spec` the task optimises (`config.plan.spec` of `adapter`'s file)"""
 
     def __post_init__(self) -> None:
-        from mbrl.evaluate import load_spec
+        from mbrl.spec import load_spec
 
         if self.spec is None:
             self.spec = load_spec(self.adapter, self.config.plan.spec)
         self._kernel: Any = None
         self._objective: Any = None
+
+    @classmethod
+    def resolve(cls, task: str, config: str | Path | None = None,
+                overrides: Mapping[str, Any] | None = None) -> Task:
+        """The task named `task` (a shipped name or a `.stl` file) with its settings: the
+        task's shipped config (or `mbrl/configs/default.toml` for your own file), then the
+        TOML file `config`, then `overrides` (`{field: value}`, None = not given), validated;
+        the adapter made and the spec checked on the way, each once."""
+        adapter = get_adapter(task)  # unknown tasks and unusable schemas fail here, located
+        run = load_config(task, config, defaults=cls.config_name(adapter))
+        run = validate(apply_overrides(run, dict(overrides or {})))
+        return cls(adapter, run)  # a spec that does not check fails here, before any work
+
+    @staticmethod
+    def config_name(adapter: TaskAdapter) -> str | None:
+        """The shipped config a task starts from: a shipped task's own, None for the generic
+        adapter of your own file (`mbrl/configs/default.toml`)."""
+        return adapter.name if type(adapter) is not TaskAdapter else None
+
+    @property
+    def name(self) -> str:
+        """The task as the command line names it (`config.task`)."""
+        return self.config.task
 
     @classmethod
     def from_spec(cls, spec: str | Path, *, config: str | Path | None = None,
@@ -61,17 +92,12 @@ class Task:
         if unknown:
             raise TypeError(f"unknown settings {', '.join(unknown)}; the settings are the "
                             f"fields of `mbrl run --help`: {', '.join(sorted(known))}")
-        task = str(spec)
-        adapter = get_adapter(task)
-        defaults = adapter.name if type(adapter) is not TaskAdapter else None
-        run = load_config(task, config, defaults=defaults)
-        run = validate(apply_overrides(run, settings))
-        return cls(adapter, run)
+        return cls.resolve(str(spec), config, settings)
 
     @property
     def kernel(self) -> Any:
         """The spec, compiled for numpy (the exact robustness that scores an episode)."""
-        from mbrl.evaluate import compile_spec
+        from mbrl.spec import compile_spec
 
         if self._kernel is None:
             self._kernel = compile_spec(self.spec, "numpy")
@@ -101,7 +127,7 @@ class Task:
 
     def planner(self, model: Any, *, seed: int = 0) -> Any:
         """The MPC controller over `model`: `planner.act(state)` -> the next action."""
-        from mbrl.evaluate import make_planner, plan_objective
+        from mbrl.planning import make_planner, plan_objective
 
         plan = self.config.plan
         if self._objective is None:
@@ -111,7 +137,7 @@ class Task:
 
     def evaluate(self, model: Any, *, episodes: int | None = None) -> list[Any]:
         """Closed-loop episodes (`mbrl.evaluate.EpisodeResult`) on the evaluation seeds."""
-        from mbrl.evaluate import run_episode
+        from mbrl.episode import run_episode
 
         e, kernel = self.config.evaluate, self.kernel
         count = e.episodes if episodes is None else episodes

@@ -85,8 +85,10 @@ def adapter_for_file(path: str | Path) -> TaskAdapter:
         adapter.spec_path = spec_path
         if spec_path.resolve() != adapter.schema_path.with_name(f"{adapter.name}.stl").resolve():
             adapter.spec_name = None  # the user's file: its only spec, or --spec NAME
-        return adapter
-    return TaskAdapter.from_schema(schema_path, spec_path)
+    else:
+        adapter = TaskAdapter.from_schema(schema_path, spec_path)
+    adapter.program = program  # read and checked once: `load_spec` takes its spec from it
+    return adapter
 
 
 def _same_file(schema_path: Path, name: str) -> bool:

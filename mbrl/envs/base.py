@@ -68,6 +68,10 @@ class TaskAdapter:
     """State entries (named like sources: `obs[0]`) that are not fed to the dynamics model."""
     spec_name: str | None = None
     """Which spec of the task's `.stl` file it optimises; None means the file's only spec."""
+    program: Any = None
+    """The checked `stlc` program of `spec_path`, once read (by `mbrl.envs.adapter_for_file`
+    for a `.stl` task, else by the first `mbrl.spec.load_spec`): the file is read and checked
+    once per adapter, and the adapter pickles with it."""
 
     def __init__(self, schema_path: str | Path | None = None,
                  spec_path: str | Path | None = None) -> None:

@@ -7,6 +7,7 @@ import pytest
 import torch
 
 import mbrl.planner
+from mbrl.config import PlanConfig
 from mbrl.optim import OPTIMIZERS
 from mbrl.planner import MPCPlanner
 
@@ -28,15 +29,16 @@ def track_target(trace: torch.Tensor) -> torch.Tensor:
     return -(trace[..., 0] - TARGET).abs().mean(dim=-1)
 
 
-def planner(optimizer: str = "cma-vec", **kwargs) -> MPCPlanner:
-    defaults = dict(horizon=8, iterations=4, samples=64, optimizer=optimizer, seed=3)
-    return MPCPlanner(integrator, reach_target, -1.0, 1.0, **{**defaults, **kwargs})
+def planner(optimizer: str = "cma-vec", seed: int = 3, **kwargs) -> MPCPlanner:
+    defaults = dict(horizon=8, iterations=4, samples=64, optimizer=optimizer)
+    return MPCPlanner(integrator, reach_target, -1.0, 1.0, PlanConfig(**{**defaults, **kwargs}),
+                      seed=seed)
 
 
 @pytest.mark.parametrize("optimizer", sorted(OPTIMIZERS))
 def test_first_action_points_at_the_target(optimizer: str) -> None:
-    mpc = MPCPlanner(integrator, track_target, -1.0, 1.0, horizon=8, iterations=4,
-                     samples=64, optimizer=optimizer, seed=3)
+    mpc = MPCPlanner(integrator, track_target, -1.0, 1.0, PlanConfig(horizon=8, iterations=4,
+                     samples=64, optimizer=optimizer), seed=3)
     assert mpc.act(np.array([0.0]))[0] > 0.5
     mpc.reset()
     assert mpc.act(np.array([2.0]))[0] < -0.5
@@ -44,8 +46,8 @@ def test_first_action_points_at_the_target(optimizer: str) -> None:
 
 @pytest.mark.parametrize("optimizer", sorted(OPTIMIZERS))
 def test_closed_loop_reaches_and_holds_the_target(optimizer: str) -> None:
-    mpc = MPCPlanner(integrator, track_target, -1.0, 1.0, horizon=8, iterations=5,
-                     samples=128, optimizer=optimizer, seed=3)
+    mpc = MPCPlanner(integrator, track_target, -1.0, 1.0, PlanConfig(horizon=8, iterations=5,
+                     samples=128, optimizer=optimizer), seed=3)
     x, xs = np.array([-0.3]), []
     for _ in range(25):
         a = mpc.act(x)
@@ -68,8 +70,8 @@ def test_each_generation_is_one_batched_call_per_step_and_one_objective_call() -
         calls["objective"].append(tuple(trace.shape))
         return reach_target(trace)
 
-    mpc = MPCPlanner(dynamics, objective, [-1.0, 0.0], [1.0, 2.0], horizon=6, iterations=3,
-                     samples=40, optimizer="cma")
+    mpc = MPCPlanner(dynamics, objective, [-1.0, 0.0], [1.0, 2.0], PlanConfig(horizon=6,
+                     iterations=3, samples=40, optimizer="cma"))
     mpc.act(np.zeros(2))
     assert calls["dynamics"] == [(40, 2, 40, 2)] * (6 * 3)
     assert calls["objective"] == [(40, 7, 2)] * 3
@@ -83,8 +85,8 @@ def test_actions_span_each_dimensions_own_box() -> None:
         return integrator(s, a)
 
     low, high = np.array([-1.0, 2.0]), np.array([1.0, 5.0])
-    mpc = MPCPlanner(dynamics, reach_target, low, high, horizon=4, iterations=2, samples=200,
-                     init_std=2.0, optimizer="cma-vec")
+    mpc = MPCPlanner(dynamics, reach_target, low, high, PlanConfig(horizon=4, iterations=2,
+                     samples=200, init_std=2.0, optimizer="cma-vec"))
     a = mpc.act(np.zeros(2))
     actions = torch.cat(seen).numpy()
     assert np.all(actions >= low - 1e-6) and np.all(actions <= high + 1e-6)
@@ -103,8 +105,8 @@ def test_history_is_prepended_only_when_asked() -> None:
 
     history = np.array([[5.0], [6.0], [7.0]])
     state = np.array([0.5])
-    with_history = MPCPlanner(integrator, objective, -1.0, 1.0, horizon=4, iterations=1,
-                              samples=10, include_history=True)
+    with_history = MPCPlanner(integrator, objective, -1.0, 1.0, PlanConfig(horizon=4,
+                              iterations=1, samples=10, history=True))
     with_history.act(state, history)
     trace = shapes.pop()
     assert trace.shape == (10, 3 + 4 + 1, 1)
@@ -113,7 +115,8 @@ def test_history_is_prepended_only_when_asked() -> None:
     assert with_history.last_plan is not None
     assert with_history.last_plan.trajectory.shape == (8, 1)
 
-    without = MPCPlanner(integrator, objective, -1.0, 1.0, horizon=4, iterations=1, samples=10)
+    without = MPCPlanner(integrator, objective, -1.0, 1.0, PlanConfig(horizon=4, iterations=1,
+                         samples=10))
     without.act(state, history)
     assert shapes.pop().shape == (10, 4 + 1, 1)
 
@@ -121,7 +124,7 @@ def test_history_is_prepended_only_when_asked() -> None:
 def test_history_changes_the_decision_for_eventually() -> None:
     # Already at the target earlier in the episode: `eventually` is satisfied by the history,
     # so every plan scores the same and the robustness equals the history's.
-    mpc = planner(include_history=True)
+    mpc = planner(history=True)
     mpc.act(np.array([-0.5]), history=np.array([[TARGET]]))
     assert mpc.last_plan is not None
     assert mpc.last_plan.robustness == pytest.approx(0.05)
@@ -171,8 +174,8 @@ def test_a_diverging_model_does_not_win() -> None:
         out = integrator(s, a)
         return torch.where(a < 0, torch.full_like(out, float("nan")), out)
 
-    mpc = MPCPlanner(exploding, reach_target, -1.0, 1.0, horizon=4, iterations=3, samples=50,
-                     optimizer="cma-vec")
+    mpc = MPCPlanner(exploding, reach_target, -1.0, 1.0, PlanConfig(horizon=4, iterations=3,
+                     samples=50, optimizer="cma-vec"))
     assert mpc.act(np.array([2.0]))[0] >= 0  # the target is behind, but negative actions blow up
 
 
@@ -183,8 +186,8 @@ def test_infinite_robustness_keeps_its_order(optimizer: str) -> None:
         moved = trace[:, 1, 0] - trace[:, 0, 0]
         return torch.where(moved > 0.05, torch.inf, -torch.inf)
 
-    mpc = MPCPlanner(integrator, pushes_right, -1.0, 1.0, horizon=3, iterations=2, samples=20,
-                     optimizer=optimizer)
+    mpc = MPCPlanner(integrator, pushes_right, -1.0, 1.0, PlanConfig(horizon=3, iterations=2,
+                     samples=20, optimizer=optimizer))
     assert mpc.act(np.array([0.0]))[0] > 0.5
     assert mpc.last_plan is not None and mpc.last_plan.robustness == np.inf
 
@@ -193,11 +196,14 @@ def test_bad_arguments_are_rejected_early() -> None:
     with pytest.raises(ValueError, match="did you mean `cma`"):
         planner("cmaa")
     with pytest.raises(ValueError, match="low < high"):
-        MPCPlanner(integrator, reach_target, 1.0, -1.0, 4, 1, 10)
+        MPCPlanner(integrator, reach_target, 1.0, -1.0, PlanConfig(horizon=4, iterations=1,
+                   samples=10))
     with pytest.raises(ValueError, match="objective returned shape"):
-        MPCPlanner(integrator, lambda t: t.sum(-1), -1.0, 1.0, 4, 1, 10).act(np.zeros(1))
+        MPCPlanner(integrator, lambda t: t.sum(-1), -1.0, 1.0, PlanConfig(horizon=4, iterations=1,
+                   samples=10)).act(np.zeros(1))
     with pytest.raises(ValueError, match="dynamics returned shape"):
-        MPCPlanner(lambda s, a: s[:1], reach_target, -1.0, 1.0, 4, 1, 10).act(np.zeros(1))
+        MPCPlanner(lambda s, a: s[:1], reach_target, -1.0, 1.0, PlanConfig(horizon=4,
+                   iterations=1, samples=10)).act(np.zeros(1))
 
 
 @pytest.mark.parametrize("optimizer", sorted(OPTIMIZERS))
@@ -207,8 +213,8 @@ def test_every_plan_scoring_nan_or_minus_inf_still_acts(optimizer: str, score: f
     def flat(trace: torch.Tensor) -> torch.Tensor:
         return torch.full(trace.shape[:1], score)
 
-    mpc = MPCPlanner(integrator, flat, -1.0, 1.0, horizon=3, iterations=2, samples=8,
-                     optimizer=optimizer, seed=0)
+    mpc = MPCPlanner(integrator, flat, -1.0, 1.0, PlanConfig(horizon=3, iterations=2, samples=8,
+                     optimizer=optimizer), seed=0)
     action = mpc.act(np.array([0.0]))
     assert action.shape == (1,) and -1 <= action[0] <= 1
     assert mpc.last_plan is not None and mpc.last_plan.robustness == -math.inf
@@ -225,9 +231,9 @@ def test_an_action_map_runs_once_a_generation_and_plans_as_mapping_inside_dynami
         return snap(a)
 
     inside = MPCPlanner(lambda s, a: integrator(s, snap(a)), track_target, -1.0, 1.0,
-                        horizon=6, iterations=3, samples=32, seed=4)
-    outside = MPCPlanner(integrator, track_target, -1.0, 1.0, horizon=6, iterations=3,
-                         samples=32, seed=4, action_map=counted_snap)
+                        PlanConfig(horizon=6, iterations=3, samples=32), seed=4)
+    outside = MPCPlanner(integrator, track_target, -1.0, 1.0, PlanConfig(horizon=6, iterations=3,
+                         samples=32), seed=4, action_map=counted_snap)
     for x in (0.0, 0.4, 2.0):
         assert np.array_equal(inside.act(np.array([x])), outside.act(np.array([x])))
         assert inside.last_plan is not None and outside.last_plan is not None

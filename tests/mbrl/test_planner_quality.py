@@ -16,6 +16,7 @@ import pytest
 import torch
 
 import stlc
+from mbrl.config import PlanConfig
 from mbrl.planner import MPCPlanner
 
 SPEC = """signal x: float
@@ -37,10 +38,10 @@ def objective(trace: torch.Tensor) -> torch.Tensor:
     return score
 
 
-def planner(**kwargs: object) -> MPCPlanner:
-    defaults: dict[str, object] = dict(horizon=12, iterations=2, samples=8, optimizer="cma-vec",
-                                       seed=0)
-    return MPCPlanner(linear, objective, -2.0, 2.0, **{**defaults, **kwargs})  # type: ignore[arg-type]
+def planner(seed: int = 0, action_map: Any = None, **kwargs: object) -> MPCPlanner:
+    defaults: dict[str, object] = dict(horizon=12, iterations=2, samples=8, optimizer="cma-vec")
+    config = PlanConfig(**{**defaults, **kwargs})  # type: ignore[arg-type]
+    return MPCPlanner(linear, objective, -2.0, 2.0, config, seed=seed, action_map=action_map)
 
 
 def replayed(plan: np.ndarray, state: np.ndarray,
@@ -110,8 +111,8 @@ def test_gradient_steps_through_a_learned_model_and_a_history() -> None:
 
     torch.manual_seed(0)
     model = DynamicsModel(2, 1, [8])
-    mpc = MPCPlanner(model.predict, objective, -1.0, 1.0, horizon=6, iterations=1, samples=4,
-                     optimizer="cma-vec", include_history=True, gradient_steps=3)
+    mpc = MPCPlanner(model.predict, objective, -1.0, 1.0, PlanConfig(horizon=6, iterations=1,
+                     samples=4, optimizer="cma-vec", history=True, gradient_steps=3))
     history = np.array([[0.0, 0.1], [0.01, 0.1]])
     a = mpc.act(np.array([0.02, 0.1]), history)
     assert -1.0 <= a[0] <= 1.0
@@ -158,8 +159,8 @@ def test_the_local_last_generation_samples_around_the_best_plan() -> None:
         asked.append(trace.clone())
         return objective(trace)
 
-    mpc = MPCPlanner(linear, recording, -2.0, 2.0, horizon=5, iterations=3, samples=50,
-                     optimizer="cma-vec", refine_std=0.01)
+    mpc = MPCPlanner(linear, recording, -2.0, 2.0, PlanConfig(horizon=5, iterations=3, samples=50,
+                     optimizer="cma-vec", refine_std=0.01))
     mpc.act(START)
     assert mpc.last_plan is not None
     first_two = torch.cat(asked[:2])
@@ -179,8 +180,8 @@ def test_several_local_generations_climb_from_the_best_plan() -> None:
         asked.append(trace.clone())
         return objective(trace)
 
-    mpc = MPCPlanner(linear, recording, -2.0, 2.0, horizon=5, iterations=4, samples=50,
-                     optimizer="cma-vec", refine_std=0.01, refine_generations=9)
+    mpc = MPCPlanner(linear, recording, -2.0, 2.0, PlanConfig(horizon=5, iterations=4, samples=50,
+                     optimizer="cma-vec", refine_std=0.01, refine_generations=9))
     mpc.act(START)
     best = [float(objective(g).max()) for g in asked]
     # never the first generation; after it each generation starts from the best so far
