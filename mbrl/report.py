@@ -20,20 +20,14 @@ from typing import Any
 import numpy as np
 
 from mbrl.episode import EpisodeResult
+from mbrl.registration import TASKS
 
-# Table I of the paper, for the side-by-side row.
-PAPER: dict[str, dict[str, Any]] = {
-    "cartpole": {"n_traj": 2000, "iterations": 5, "samples": 1000, "horizon": 10,
-                 "robustness": "0.069 ± 8e-3", "reward": "200.0 ± 0"},
-    "mountaincar": {"n_traj": 2000, "iterations": 2, "samples": 1000, "horizon": 50,
-                    "robustness": "0.047 ± 1e-3", "reward": "89.06 ± 4.57"},
-    "fetchreach": {"n_traj": 2000, "iterations": 7, "samples": 500, "horizon": 10,
-                   "robustness": "0.067 ± 6e-3", "reward": "–"},
-    "acc": {"n_traj": 400, "iterations": 7, "samples": 500, "horizon": 2,
-            "robustness": "7.679 ± 5.47", "reward": "–"},
-    "parking": {"n_traj": 400, "iterations": 5, "samples": 5, "horizon": 5,
-                "robustness": "1.69e-2 ± 3.8e-3", "reward": "–"},
-}
+
+def paper_row(task: str) -> dict[str, Any] | None:
+    """The paper's Table I row of `task` (its record's, `mbrl.registration`), as `results.json`
+    records it; None for a task the paper does not have."""
+    record = TASKS.get(task)
+    return None if record is None or record.paper is None else record.paper.as_dict()
 
 
 def _mean_std(values: Sequence[float]) -> tuple[float, float]:
@@ -94,7 +88,7 @@ def result_cells(cfg: dict[str, Any], s: dict[str, Any]) -> list[str]:
 def paper_cells(task: str) -> list[str] | None:
     """The paper's Table I row for `task` as `RESULT_HEADINGS` cells; None for a task the paper
     does not have."""
-    p = PAPER.get(task)
+    p = paper_row(task)
     if p is None:
         return None
     return [f"{p['n_traj']}", f"{p['iterations']}", f"{p['samples']}", f"{p['horizon']}",
@@ -122,7 +116,7 @@ def markdown_table(rows: Sequence[tuple[str, dict[str, Any], dict[str, Any]]],
 def results_json(task: str, config: dict[str, Any],
                  results: Sequence[EpisodeResult]) -> dict[str, Any]:
     return {"task": task, "config": config, "summary": summarise(results),
-            "episodes": [r.row() for r in results], "paper": PAPER.get(task)}
+            "episodes": [r.row() for r in results], "paper": paper_row(task)}
 
 
 def write_trajectories(results: Sequence[EpisodeResult], path: Path) -> None:
@@ -144,5 +138,5 @@ def save_trajectories(results: Sequence[EpisodeResult], path: Path, *,
     return publish(path, lambda tmp: write_trajectories(results, tmp), overwrite=overwrite)
 
 
-__all__ = ["PAPER", "markdown_table", "number", "paper_cells", "result_cells", "results_json",
+__all__ = ["markdown_table", "number", "paper_cells", "paper_row", "result_cells", "results_json",
            "summarise", "summarise_rows", "write_trajectories"]

@@ -45,43 +45,31 @@ from typing import IO, Any
 from mbrl.config import RunConfig, apply_overrides, flag_fields, from_data, load_config, validate
 from mbrl.episode import EpisodeResult
 from mbrl.extras import MissingExtraError, require
-from mbrl.report import PAPER, PAPER_LABEL, RESULT_HEADINGS, paper_cells, result_cells, table_row
+from mbrl.registration import TASKS as RECORDS
+from mbrl.registration import TaskRecord, paper_tasks
+from mbrl.report import (
+    PAPER_LABEL,
+    RESULT_HEADINGS,
+    paper_cells,
+    paper_row,
+    result_cells,
+    table_row,
+)
 from mbrl.stages import UsageError, do_collect, do_evaluate, do_train
 from mbrl.task import Task
 from mbrl.workers import EpisodeJob, EpisodeMapper
 from stlc import publish_text
 
-TASKS: tuple[str, ...] = tuple(PAPER)  # the paper's order: cartpole ... parking
+TASKS: tuple[str, ...] = paper_tasks()  # the paper's order: cartpole ... parking
 
-# The cheapest settings the team measured to reach each task's target (or, where none did, the
-# best found), as TOML-shaped overrides of the task's Table I config. Source: docs/results.md,
-# each task's section (and the "Measured" notes in mbrl/configs/<task>.toml).
 CHEAP: dict[str, dict[str, dict[str, Any]]] = {
-    # "cma-vec with 5x3000 samples (2x64, H = 60) ... 27/30": every satisfiable start of
-    # 1000-1029; the same rollouts a step as 10 x 1500 with elitism and the last 8 generations
-    # local (sigma 0.3), the best of issue 15's screen (CartPole section, "Against the bound")
-    "cartpole": {"train": {"hidden": [64, 64]},
-                 "plan": {"horizon": 60, "iterations": 10, "samples": 1500,
-                          "optimizer": "cma-vec", "elitism": True, "refine_std": 0.3,
-                          "refine_generations": 8}},
-    # "cheap: action repeat 20, H=100, 2x200": 100 held-action trajectories, 30/30
-    # (trained with the model defaults, not the paper config's 4-epoch budget for 2.0 M steps)
-    "mountaincar": {"collect": {"n_traj": 100, "action_repeat": 20},
-                    "train": {"batch_size": 256, "max_epochs": 100, "patience": 10},
-                    "plan": {"horizon": 100, "iterations": 2, "samples": 200}},
-    # "cheaper": 3 x 100 samples, 30/30 success
-    "fetchreach": {"plan": {"iterations": 3, "samples": 100}},
-    # "H 20, 3 x 100": 30/30 without a crash
-    "acc": {"plan": {"horizon": 20, "iterations": 3, "samples": 100}},
-    # "H 10, 5 x 50": 30/30 spec satisfied
-    "parking": {"plan": {"horizon": 10, "iterations": 5, "samples": 50}},
-}
+    name: record.cheap for name, record in RECORDS.items() if record.cheap}
+"""each task's cheapest measured settings (`TaskRecord.cheap`, cited there), by task"""
 
-# Tasks whose `success` means "no crash" (docs/results.md, ACC: crash rate = 1 - success).
-CRASH_TASKS = frozenset({"acc"})
-# Tasks with a proven upper bound on the robustness per start (`mbrl.bounds`): their rows get
-# rho / bound per seed and its mean over the satisfiable starts (issue 15).
-BOUND_TASKS = frozenset({"cartpole"})
+
+def _record(task: str) -> TaskRecord | None:
+    return RECORDS.get(task)
+
 
 SETTINGS = ("paper", "cheap")
 RAY_MISSING = str(MissingExtraError("ray", "ray", "`--ray-address`"))
@@ -307,7 +295,8 @@ def run_one(run: Run, run_dir: Path, todo: Sequence[str], *, progress: bool,
         publish_text(record_path, json.dumps(record, indent=1), overwrite=True)
     report = json.loads(outputs["evaluate"].read_text(encoding="utf-8"))
     row = summary_row(run, report, {s: record[s]["seconds"] for s in STAGES}, run_dir)
-    if run.task in BOUND_TASKS:
+    facts = _record(run.task)
+    if facts is not None and facts.bound:
         row["bound"] = bound_summary(run, report, io)
     row["floor"] = step_floor(run, outputs["train"], report)
     return row
@@ -365,6 +354,7 @@ def summary_row(run: Run, report: dict[str, Any], seconds: dict[str, float],
     n = s["episodes"]
     success = s["success"]
     c = run.config
+    record = _record(run.task)
     return {
         "task": run.task, "setting": run.setting, "traj_scale": run.scale, "label": run.label,
         "run_dir": str(run_dir),
@@ -375,8 +365,8 @@ def summary_row(run: Run, report: dict[str, Any], seconds: dict[str, float],
         "satisfied": s["satisfied"],
         "reward_mean": s["reward_mean"], "reward_std": s["reward_std"],
         "success": success, "success_rate": None if success is None else success / n,
-        "crash_rate": 1 - success / n if run.task in CRASH_TASKS and success is not None
-        else None,
+        "crash_rate": (1 - success / n if record is not None and record.crash
+                       and success is not None else None),
         "seconds": {**seconds, "total": round(sum(seconds.values()), 2)},
         "seconds_per_episode": s["seconds_per_episode_mean"],
     }
@@ -545,7 +535,7 @@ def reproduce_command(args: argparse.Namespace, io: IO[str]) -> int:
     command = command_line(args)
     date = datetime.now(UTC).strftime("%Y-%m-%d %H:%M")
     summary = {"command": command, "date": date, "rows": rows,
-               "paper": {r["task"]: PAPER.get(r["task"]) for r in rows},
+               "paper": {r["task"]: paper_row(r["task"]) for r in rows},
                "cheap": {r["task"]: CHEAP.get(r["task"]) for r in rows
                          if r["setting"] == "cheap"}}
     figures: Path = args.figures or (args.docs.parent / "figures" / "reproduce"

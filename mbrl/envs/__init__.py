@@ -6,7 +6,8 @@ names. A `.stl` path is a task of its own: its `schema NAME` line finds the sche
 (as `stlc check` does), the schema names the env, and the generic adapter
 (`TaskAdapter.from_schema`) drives it; the shipped specs' own files give the shipped tasks.
 Unknown names raise `UnknownTaskError` with close matches, as gymnasium's registry does.
-A new task registers itself by adding one line to `TASKS` (or calling `register`). A task
+A shipped task is one record of `mbrl.registration.TASKS` (its adapter's entry point among
+its facts); `register(name, entry_point)` adds a task of your own. A task
 whose optional dependencies are missing (`acc`/`parking`: highway-env, `fetchreach`:
 gymnasium-robotics and mujoco, every task: gymnasium) raises `mbrl.extras.MissingExtraError`
 with the `pip install` line.
@@ -21,14 +22,7 @@ from pathlib import Path
 
 from mbrl.envs.base import TaskAdapter
 from mbrl.extras import missing_extra
-
-TASKS: dict[str, str] = {
-    "cartpole": "mbrl.envs.cartpole:CartPoleAdapter",
-    "mountaincar": "mbrl.envs.mountaincar:MountainCarAdapter",
-    "fetchreach": "mbrl.envs.fetchreach:FetchReachAdapter",
-    "parking": "mbrl.envs.parking:ParkingAdapter",
-    "acc": "mbrl.envs.acc:AccAdapter",
-}
+from mbrl.registration import TASKS, TaskRecord
 
 
 class UnknownTaskError(ValueError):
@@ -36,12 +30,14 @@ class UnknownTaskError(ValueError):
 
 
 def register(name: str, entry_point: str) -> None:
-    """Register `name` -> `"package.module:Class"`."""
-    TASKS[name] = entry_point
+    """Register `name` -> `"package.module:Class"` (a record with no other facts)."""
+    from mbrl.registration import register as add
+
+    add(TaskRecord(name, entry_point))
 
 
 def _available(name: str) -> bool:
-    module = TASKS[name].split(":")[0]
+    module = TASKS[name].entry_point.split(":")[0]
     return importlib.util.find_spec(module) is not None
 
 
@@ -83,7 +79,7 @@ def adapter_for_file(path: str | Path) -> TaskAdapter:
     if shipped is not None and _same_file(schema_path, program.schema.name):
         adapter = _instantiate(program.schema.name)
         adapter.spec_path = spec_path
-        if spec_path.resolve() != adapter.schema_path.with_name(f"{adapter.name}.stl").resolve():
+        if spec_path.resolve() != adapter.schema_path.with_name(shipped.spec).resolve():
             adapter.spec_name = None  # the user's file: its only spec, or --spec NAME
     else:
         adapter = TaskAdapter.from_schema(schema_path, spec_path)
@@ -112,7 +108,7 @@ def get_adapter(name: str) -> TaskAdapter:
 
 
 def _instantiate(name: str) -> TaskAdapter:
-    module_name, cls_name = TASKS[name].split(":")
+    module_name, cls_name = TASKS[name].entry_point.split(":")
     try:
         cls = getattr(importlib.import_module(module_name), cls_name)
         adapter = cls()
@@ -122,8 +118,8 @@ def _instantiate(name: str) -> TaskAdapter:
             raise
         raise missing from None
     if not isinstance(adapter, TaskAdapter):  # a registered entry point of the wrong kind
-        raise UnknownTaskError(f"task `{name}` is registered as `{TASKS[name]}`, which is not "
-                               "a TaskAdapter")
+        raise UnknownTaskError(f"task `{name}` is registered as `{TASKS[name].entry_point}`, "
+                               "which is not a TaskAdapter")
     return adapter
 
 

@@ -39,6 +39,7 @@ from typing import Any, NoReturn
 import numpy as np
 
 from mbrl.envs.spaces import ActionMap, UnsupportedSpaceError, flatten_observation, state_layout
+from mbrl.registration import TASKS
 from stlc import (
     NO_SPAN,
     Diagnostic,
@@ -86,8 +87,10 @@ class TaskAdapter:
         self.schema: Schema = Schema.load(path)
         self.schema_path: Path = path
         self.name = self.schema.name
+        record = TASKS.get(self.name)
         self.spec_path: Path = (Path(spec_path) if spec_path is not None
-                                else path.with_name(f"{self.name}.stl"))
+                                else path.with_name(record.spec if record else
+                                                    f"{self.name}.stl"))
         if not self.schema.env:
             self._fail(["the schema names no `env`; `mbrl` needs the Gymnasium id to "
                         "build (`env = \"Pendulum-v1\"`)"], "name")

@@ -113,7 +113,9 @@ def test_unknown_task_suggests_close_matches() -> None:
 
 def test_an_entry_point_that_is_no_adapter_is_an_error(monkeypatch: pytest.MonkeyPatch) -> None:
     from mbrl.envs import TASKS
+    from mbrl.registration import TaskRecord
 
-    monkeypatch.setitem(TASKS, "not-an-adapter", "collections:OrderedDict")
+    monkeypatch.setitem(TASKS, "not-an-adapter",
+                        TaskRecord("not-an-adapter", "collections:OrderedDict"))
     with pytest.raises(UnknownTaskError, match="which is not a TaskAdapter"):
         get_adapter("not-an-adapter")
