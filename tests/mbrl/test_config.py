@@ -45,6 +45,17 @@ HOSTILE: dict[str, tuple[Callable[[Path], Path], str]] = {
     "too large": (_text("# " + "x" * (1 << 20) + "\n"), "larger than 1 MiB"),
     "a folder": (lambda p: (p.mkdir(), p)[1], "not a regular file"),
     "invalid TOML": (_text("[plan\n"), "invalid TOML"),
+    "unknown option": (_text('[plan]\noptimizer = "cem"\n[plan.options]\nalpah = 0.2\n'),
+                       "`plan.options`: optimizer `cem` has no option `alpah` (its options: "
+                       "`elite_fraction`, `alpha`); did you mean `alpha`?"),
+    "option of another optimizer": (_text('[plan.options]\nsampler = "numpy"\n'),
+                                    "optimizer `cma` has no option `sampler` (its options: "
+                                    "`pycma`)"),
+    "option of the wrong type": (_text('[plan]\noptimizer = "cma-vec"\n[plan.options]\n'
+                                       "sampler = 3\n"), "option `sampler` of optimizer "
+                                 "`cma-vec`: expected str | None, got 3"),
+    "options not a table": (_text("[plan]\noptions = 3\n"),
+                            "`plan.options` must be a table (`[plan.options]`)"),
 }
 
 
@@ -84,6 +95,60 @@ def test_a_file_for_the_same_task_applies(tmp_path: Path) -> None:
     assert load_config(None, path).task == "cartpole"
     with pytest.raises(ConfigError, match="for task `cartpole`, but the command names `acc`"):
         load_config("acc", path)
+
+
+def test_plan_options_reach_the_optimiser_and_round_trip(tmp_path: Path) -> None:
+    from mbrl.config import PlanConfig, RunConfig, from_data
+    from mbrl.optim import CEM, VectorisedCMA, make_optimizer
+    from mbrl.planner import MPCPlanner
+
+    path = tmp_path / "c.toml"
+    path.write_text('[plan]\noptimizer = "cem"\n[plan.options]\nelite_fraction = 1\n'
+                    "alpha = 0.25\n")
+    config = validate(load_config("cartpole", path))
+    assert config.plan.options == {"elite_fraction": 1.0, "alpha": 0.25}  # widened to float
+    assert isinstance(config.plan.options["elite_fraction"], float)
+    text = config.to_toml()
+    assert "\n[plan.options]\nelite_fraction = 1.0\nalpha = 0.25\n\n[evaluate]" in text
+    again = tmp_path / "again.toml"
+    again.write_text(text)
+    assert load_config("cartpole", again) == config
+    assert config.to_dict()["plan"]["options"] == config.plan.options
+    # no options: the same records as before `[plan.options]` existed
+    plain = RunConfig("cartpole")
+    assert "options" not in plain.to_dict()["plan"] and "options" not in plain.to_toml()
+    opt = make_optimizer("cem", [0.0, 0.0], 0.5, 10, options=config.plan.options)
+    assert isinstance(opt, CEM) and opt.n_elite == 10 and opt.alpha == 0.25
+    planner = MPCPlanner(lambda s, a: s, lambda t: t[..., 0].sum(-1), -1.0, 1.0, config.plan)
+    assert planner.optimizer_options == {"elite_fraction": 1.0, "alpha": 0.25}
+    pycma = from_data({"plan": {"options": {"pycma": {"CMA_diagonal": True}}}}, "x", plain)
+    assert pycma.plan.options == {"pycma": {"CMA_diagonal": True}}
+    assert "\n[plan.options]\npycma = { CMA_diagonal = true }\n" in pycma.to_toml()
+    vec = make_optimizer("cma-vec", [0.0], 0.5, 6, options={"sampler": "numpy"})
+    assert isinstance(vec, VectorisedCMA) and vec.sampler == "numpy"
+    with pytest.raises(ValueError, match="optimizer `cma-vec` has no option `alpha`"):
+        MPCPlanner(lambda s, a: s, lambda t: t[..., 0].sum(-1), -1.0, 1.0,
+                   PlanConfig(optimizer="cma-vec", options={"alpha": 0.1}))
+
+
+def test_a_flag_that_changes_the_optimizer_rechecks_the_options(tmp_path: Path) -> None:
+    path = tmp_path / "c.toml"
+    path.write_text('[plan]\noptimizer = "cem"\n[plan.options]\nalpha = 0.2\n')
+    code, _, err = run_mbrl("run", "cartpole", "--config", str(path), "--optimizer", "cma-vec",
+                            "--run-dir", str(tmp_path / "r"), "--quiet")
+    assert code == 2 and "Traceback" not in err
+    assert err == ("mbrl: error: `plan.options`: optimizer `cma-vec` has no option `alpha` "
+                   "(its options: `sampler`)\n")
+    assert not (tmp_path / "r").exists()
+
+
+def test_every_optimiser_documents_its_options() -> None:
+    from mbrl.config import field_docs
+    from mbrl.optim import OPTIMIZERS, optimizer_class, option_types
+
+    for name in OPTIMIZERS:
+        options = optimizer_class(name).Options
+        assert set(field_docs(options)) == set(option_types(name)), name
 
 
 def test_activations_are_the_models() -> None:
