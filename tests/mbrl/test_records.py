@@ -8,6 +8,7 @@ against the shipped config, its cheap settings as a valid config.
 from __future__ import annotations
 
 import importlib.util
+from pathlib import Path
 
 import pytest
 
@@ -20,7 +21,9 @@ from stlc import find_schema, shipped_specs_dir
 def test_each_record_names_what_exists(name: str) -> None:
     record = TASKS[name]
     module, cls = record.entry_point.split(":")
-    assert importlib.util.find_spec(module) is not None
+    found = importlib.util.find_spec(module)  # not imported: its env's extra may be missing
+    assert found is not None and found.origin is not None
+    assert f"class {cls}(" in Path(found.origin).read_text(encoding="utf-8")
     assert find_schema(name) is not None
     assert (shipped_specs_dir() / record.spec).is_file()
 
@@ -46,8 +49,8 @@ def test_the_views_derive_from_the_records() -> None:
 
     assert REPRODUCED == paper_tasks() == ("cartpole", "mountaincar", "fetchreach", "acc",
                                            "parking")
-    assert set(available_tasks()) <= set(TASKS)
-    assert CHEAP == {n: r.cheap for n, r in TASKS.items() if r.cheap}
+    assert set(TASKS) >= set(available_tasks())
+    assert {n: r.cheap for n, r in TASKS.items() if r.cheap} == CHEAP
     assert paper_row("cartpole") == {"n_traj": 2000, "iterations": 5, "samples": 1000,
                                      "horizon": 10, "robustness": "0.069 ± 8e-3",
                                      "reward": "200.0 ± 0"}
