@@ -146,9 +146,13 @@ def test_every_optimiser_documents_its_options() -> None:
     from mbrl.config import field_docs
     from mbrl.optim import OPTIMIZERS, optimizer_class, option_types
 
+    docs = (Path(__file__).resolve().parents[2] / "docs" / "mbrl.md").read_text("utf-8")
     for name in OPTIMIZERS:
         options = optimizer_class(name).Options
         assert set(field_docs(options)) == set(option_types(name)), name
+        for option in option_types(name):  # and each is a row of docs/mbrl.md's table
+            assert any(line.startswith(f"| `{name}`") and f"| `{option}` |" in line
+                       for line in docs.splitlines()), (name, option)
 
 
 def test_activations_are_the_models() -> None:

@@ -1,6 +1,7 @@
 """The ask/tell optimisers on test functions: reached values, pycma agreement, bounds, seeds."""
 
 import statistics
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -245,3 +246,46 @@ def test_the_environment_chooses_the_default_sampler(monkeypatch: pytest.MonkeyP
     monkeypatch.setenv("MBRL_CMA_SAMPLER", "torch16")
     with pytest.raises(ValueError, match="MBRL_CMA_SAMPLER must be one of numpy, torch32"):
         VectorisedCMA(np.zeros(2), 0.5, 6)
+
+
+def test_a_new_optimiser_is_one_file_and_one_line(tmp_path: Path,
+                                                   monkeypatch: pytest.MonkeyPatch) -> None:
+    """A file with a `BoxOptimizer` and its `Options`, and its line in `OPTIMIZERS`: the config
+    reaches its options by name, and the planner runs it."""
+    import sys
+
+    from mbrl.config import ConfigError, RunConfig, from_data, validate
+    from mbrl.optim import OPTIMIZERS
+    from mbrl.planner import MPCPlanner
+
+    (tmp_path / "toy_search.py").write_text(
+        "from dataclasses import dataclass\n"
+        "import numpy as np\n"
+        "from mbrl.optim.base import BoxOptimizer\n\n\n"
+        "class RandomSearch(BoxOptimizer):\n"
+        "    @dataclass(frozen=True)\n"
+        "    class Options:\n"
+        "        spread: float = 1.0\n"
+        '        """how far from the mean it samples"""\n\n'
+        "    def __init__(self, x0, sigma0, popsize, *, lower=None, upper=None, seed=0,\n"
+        "                 spread=1.0):\n"
+        "        super().__init__(x0, sigma0, popsize, lower=lower, upper=upper, seed=seed)\n"
+        "        self.spread, self._rng = spread, np.random.default_rng(seed)\n\n"
+        "    def _sample(self):\n"
+        "        return self._mean + self.spread * self._rng.standard_normal(\n"
+        "            (self.popsize, self.dim))\n\n"
+        "    def _update(self, candidates, costs):\n"
+        "        self._mean = candidates[int(np.argmin(costs))].copy()\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.delitem(sys.modules, "toy_search", raising=False)
+    monkeypatch.setitem(OPTIMIZERS, "random", "toy_search:RandomSearch")
+    config = validate(from_data({"plan": {"optimizer": "random", "horizon": 3, "samples": 16,
+                                          "options": {"spread": 1}}}, "c.toml",
+                                RunConfig("cartpole")))
+    assert config.plan.options == {"spread": 1.0}
+    with pytest.raises(ConfigError, match=r"no option `sprad`.*did you mean `spread`"):
+        from_data({"plan": {"optimizer": "random", "options": {"sprad": 1}}}, "c.toml",
+                  RunConfig("cartpole"))
+    mpc = MPCPlanner(lambda s, a: s + 0.1 * a, lambda t: -(t[..., 0] - 1).abs().mean(-1),
+                     -1.0, 1.0, config.plan)
+    assert mpc.act(np.zeros(1))[0] > 0
