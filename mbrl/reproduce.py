@@ -21,7 +21,7 @@ redoes that stage and the ones after it (new evaluate settings on the same data 
 An existing, non-empty out dir is refused unless `--resume`, `--redo` or `--force` (redo
 everything) is given.
 
-Episodes run in the local process pool of `mbrl.evaluate` (`--workers N`), or as Ray tasks
+Episodes run in the local process pool of `mbrl.workers` (`--workers N`), or as Ray tasks
 with `--ray-address ADDR` (`local` starts a private Ray instance); each episode depends only on
 its seed, so the results are identical whatever runs them.
 """
@@ -37,49 +37,39 @@ import stat
 import time
 import typing
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import IO, Any
 
 from mbrl.config import RunConfig, apply_overrides, flag_fields, from_data, load_config, validate
-from mbrl.evaluate import EpisodeJob, EpisodeMapper, EpisodeResult
+from mbrl.episode import EpisodeResult
 from mbrl.extras import MissingExtraError, require
-from mbrl.report import PAPER, PAPER_LABEL, RESULT_HEADINGS, paper_cells, result_cells, table_row
+from mbrl.registration import TASKS as RECORDS
+from mbrl.registration import TaskRecord, paper_tasks
+from mbrl.report import (
+    PAPER_LABEL,
+    RESULT_HEADINGS,
+    paper_cells,
+    paper_row,
+    result_cells,
+    table_row,
+)
 from mbrl.stages import UsageError, do_collect, do_evaluate, do_train
+from mbrl.task import Task
+from mbrl.workers import EpisodeJob, EpisodeMapper
 from stlc import publish_text
 
-TASKS: tuple[str, ...] = tuple(PAPER)  # the paper's order: cartpole ... parking
+TASKS: tuple[str, ...] = paper_tasks()  # the paper's order: cartpole ... parking
 
-# The cheapest settings the team measured to reach each task's target (or, where none did, the
-# best found), as TOML-shaped overrides of the task's Table I config. Source: docs/results.md,
-# each task's section (and the "Measured" notes in mbrl/configs/<task>.toml).
 CHEAP: dict[str, dict[str, dict[str, Any]]] = {
-    # "cma-vec with 5x3000 samples (2x64, H = 60) ... 27/30": every satisfiable start of
-    # 1000-1029; the same rollouts a step as 10 x 1500 with elitism and the last 8 generations
-    # local (sigma 0.3), the best of issue 15's screen (CartPole section, "Against the bound")
-    "cartpole": {"train": {"hidden": [64, 64]},
-                 "plan": {"horizon": 60, "iterations": 10, "samples": 1500,
-                          "optimizer": "cma-vec", "elitism": True, "refine_std": 0.3,
-                          "refine_generations": 8}},
-    # "cheap: action repeat 20, H=100, 2x200": 100 held-action trajectories, 30/30
-    # (trained with the model defaults, not the paper config's 4-epoch budget for 2.0 M steps)
-    "mountaincar": {"collect": {"n_traj": 100, "action_repeat": 20},
-                    "train": {"batch_size": 256, "max_epochs": 100, "patience": 10},
-                    "plan": {"horizon": 100, "iterations": 2, "samples": 200}},
-    # "cheaper": 3 x 100 samples, 30/30 success
-    "fetchreach": {"plan": {"iterations": 3, "samples": 100}},
-    # "H 20, 3 x 100": 30/30 without a crash
-    "acc": {"plan": {"horizon": 20, "iterations": 3, "samples": 100}},
-    # "H 10, 5 x 50": 30/30 spec satisfied
-    "parking": {"plan": {"horizon": 10, "iterations": 5, "samples": 50}},
-}
+    name: record.cheap for name, record in RECORDS.items() if record.cheap}
+"""each task's cheapest measured settings (`TaskRecord.cheap`, cited there), by task"""
 
-# Tasks whose `success` means "no crash" (docs/results.md, ACC: crash rate = 1 - success).
-CRASH_TASKS = frozenset({"acc"})
-# Tasks with a proven upper bound on the robustness per start (`mbrl.bounds`): their rows get
-# rho / bound per seed and its mean over the satisfiable starts (issue 15).
-BOUND_TASKS = frozenset({"cartpole"})
+
+def _record(task: str) -> TaskRecord | None:
+    return RECORDS.get(task)
+
 
 SETTINGS = ("paper", "cheap")
 RAY_MISSING = str(MissingExtraError("ray", "ray", "`--ray-address`"))
@@ -134,6 +124,15 @@ class Run:
     setting: str
     scale: float
     config: RunConfig
+    adapter: Any = field(default=None, compare=False, repr=False)
+    """the task's adapter, made once per task by `plan_runs` and shared by its runs (None:
+    made when the run is)"""
+
+    def resolved(self) -> Task:
+        """The run's task for the stages: the shared adapter, this run's settings and spec."""
+        from mbrl.envs import get_adapter
+
+        return Task(self.adapter or get_adapter(self.task), self.config)
 
     @property
     def name(self) -> str:
@@ -154,22 +153,22 @@ def _parse_scales(text: str) -> list[float]:
     return scales
 
 
-def _parse_tasks(text: str) -> list[str]:
+def _parse_tasks(text: str) -> dict[str, Any]:
+    """Each task named once, with its adapter (made once: every run of the task shares it)."""
     from mbrl.envs import get_adapter
 
     tasks = [t.strip() for t in text.split(",") if t.strip()]
     if not tasks:
         raise UsageError("--tasks: name at least one task")
-    for task in tasks:
-        get_adapter(task)  # unknown or unavailable tasks fail here, with suggestions
-    return list(dict.fromkeys(tasks))
+    # unknown or unavailable tasks fail here, with suggestions
+    return {task: get_adapter(task) for task in dict.fromkeys(tasks)}
 
 
 def plan_runs(args: argparse.Namespace) -> list[Run]:
     """Every (task, setting, scale) with its resolved config; all config errors before any work."""
     settings = SETTINGS if args.settings == "both" else (args.settings,)
     runs = []
-    for task in _parse_tasks(args.tasks):
+    for task, adapter in _parse_tasks(args.tasks).items():
         for setting in settings:
             base = load_config(task)
             if setting == "cheap":
@@ -178,7 +177,7 @@ def plan_runs(args: argparse.Namespace) -> list[Run]:
                 config = apply_overrides(base, vars(args))
                 n_traj = max(1, round(config.collect.n_traj * scale))
                 config = replace(config, collect=replace(config.collect, n_traj=n_traj))
-                runs.append(Run(task, setting, scale, validate(config)))
+                runs.append(Run(task, setting, scale, validate(config), adapter))
     return runs
 
 
@@ -277,25 +276,27 @@ def run_one(run: Run, run_dir: Path, todo: Sequence[str], *, progress: bool,
     keys, outputs = _stage_keys(run.config), _outputs(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     publish_text(run_dir / "config.toml", run.config.to_toml(), overwrite=True)
+    task = run.resolved()
     for stage in STAGES:
         if stage not in todo:
             io.write(f"{run.task}/{run.name}: {stage} done before, skipped\n")
             continue
         started = time.perf_counter()
         if stage == "collect":
-            do_collect(run.config, outputs[stage], overwrite=True, progress=progress, io=io)
+            do_collect(task, outputs[stage], overwrite=True, progress=progress, io=io)
         elif stage == "train":
-            do_train(run.config, outputs["collect"], outputs[stage], overwrite=True,
+            do_train(task, outputs["collect"], outputs[stage], overwrite=True,
                      progress=progress, io=io)
         else:
-            do_evaluate(run.config, outputs["train"], run_dir / "eval", overwrite=True,
+            do_evaluate(task, outputs["train"], run_dir / "eval", overwrite=True,
                         progress=progress, io=io, mapper=mapper)
         record[stage] = {"config": keys[stage],
                          "seconds": round(time.perf_counter() - started, 2)}
         publish_text(record_path, json.dumps(record, indent=1), overwrite=True)
     report = json.loads(outputs["evaluate"].read_text(encoding="utf-8"))
     row = summary_row(run, report, {s: record[s]["seconds"] for s in STAGES}, run_dir)
-    if run.task in BOUND_TASKS:
+    facts = _record(run.task)
+    if facts is not None and facts.bound:
         row["bound"] = bound_summary(run, report, io)
     row["floor"] = step_floor(run, outputs["train"], report)
     return row
@@ -353,6 +354,7 @@ def summary_row(run: Run, report: dict[str, Any], seconds: dict[str, float],
     n = s["episodes"]
     success = s["success"]
     c = run.config
+    record = _record(run.task)
     return {
         "task": run.task, "setting": run.setting, "traj_scale": run.scale, "label": run.label,
         "run_dir": str(run_dir),
@@ -363,8 +365,8 @@ def summary_row(run: Run, report: dict[str, Any], seconds: dict[str, float],
         "satisfied": s["satisfied"],
         "reward_mean": s["reward_mean"], "reward_std": s["reward_std"],
         "success": success, "success_rate": None if success is None else success / n,
-        "crash_rate": 1 - success / n if run.task in CRASH_TASKS and success is not None
-        else None,
+        "crash_rate": (1 - success / n if record is not None and record.crash
+                       and success is not None else None),
         "seconds": {**seconds, "total": round(sum(seconds.values()), 2)},
         "seconds_per_episode": s["seconds_per_episode_mean"],
     }
@@ -382,7 +384,7 @@ def ray_mapper(address: str) -> EpisodeMapper:
 
     def mapper(run_job: Callable[[EpisodeJob], EpisodeResult],
                jobs: Sequence[EpisodeJob]) -> Iterator[EpisodeResult]:
-        del run_job  # the Ray task calls the same `mbrl.evaluate.run_job` on the worker
+        del run_job  # the Ray task calls the same `mbrl.workers.run_job` on the worker
         refs = [remote.remote(job) for job in jobs]  # submit all, then collect in order
         for ref in refs:
             yield ray.get(ref)
@@ -393,7 +395,7 @@ def ray_mapper(address: str) -> EpisodeMapper:
 def _ray_episode(job: EpisodeJob) -> EpisodeResult:
     import torch
 
-    from mbrl.evaluate import run_job
+    from mbrl.workers import run_job
 
     torch.set_num_threads(1)  # one CPU per task, as the local pool's workers
     return run_job(job)
@@ -533,7 +535,7 @@ def reproduce_command(args: argparse.Namespace, io: IO[str]) -> int:
     command = command_line(args)
     date = datetime.now(UTC).strftime("%Y-%m-%d %H:%M")
     summary = {"command": command, "date": date, "rows": rows,
-               "paper": {r["task"]: PAPER.get(r["task"]) for r in rows},
+               "paper": {r["task"]: paper_row(r["task"]) for r in rows},
                "cheap": {r["task"]: CHEAP.get(r["task"]) for r in rows
                          if r["setting"] == "cheap"}}
     figures: Path = args.figures or (args.docs.parent / "figures" / "reproduce"

@@ -39,6 +39,7 @@ from typing import Any, NoReturn
 import numpy as np
 
 from mbrl.envs.spaces import ActionMap, UnsupportedSpaceError, flatten_observation, state_layout
+from mbrl.registration import TASKS
 from stlc import (
     NO_SPAN,
     Diagnostic,
@@ -68,6 +69,10 @@ class TaskAdapter:
     """State entries (named like sources: `obs[0]`) that are not fed to the dynamics model."""
     spec_name: str | None = None
     """Which spec of the task's `.stl` file it optimises; None means the file's only spec."""
+    program: Any = None
+    """The checked `stlc` program of `spec_path`, once read (by `mbrl.envs.adapter_for_file`
+    for a `.stl` task, else by the first `mbrl.spec.load_spec`): the file is read and checked
+    once per adapter, and the adapter pickles with it."""
 
     def __init__(self, schema_path: str | Path | None = None,
                  spec_path: str | Path | None = None) -> None:
@@ -82,8 +87,10 @@ class TaskAdapter:
         self.schema: Schema = Schema.load(path)
         self.schema_path: Path = path
         self.name = self.schema.name
+        record = TASKS.get(self.name)
         self.spec_path: Path = (Path(spec_path) if spec_path is not None
-                                else path.with_name(f"{self.name}.stl"))
+                                else path.with_name(record.spec if record else
+                                                    f"{self.name}.stl"))
         if not self.schema.env:
             self._fail(["the schema names no `env`; `mbrl` needs the Gymnasium id to "
                         "build (`env = \"Pendulum-v1\"`)"], "name")
