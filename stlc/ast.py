@@ -17,6 +17,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Literal, TypeAlias
 
+from stlc.operators import Operator
+
 
 @dataclass(frozen=True, slots=True)
 class Span:
@@ -167,7 +169,7 @@ class Iff:
 
 
 # --------------------------------------------------------------------------------------------
-# Temporal operators
+# Temporal operators: two generic nodes, each carrying its operator's row
 # --------------------------------------------------------------------------------------------
 
 
@@ -195,73 +197,25 @@ UNBOUNDED = Interval(0, math.inf)
 
 
 @dataclass(frozen=True, slots=True)
-class Always:
-    """`always[I] f` / `G[I] f`."""
+class Temporal:
+    """A unary temporal operator, `op[I] operand` (`G[I] operand`), e.g. `always[0, 5] f`.
 
+    `op` is the operator's row of the table (`stlc.operators`): what it means (its direction
+    in time, its lattice) is read from there. `interval` is None when none was written, and
+    always for an operator that takes none (`op.interval == "none"`).
+    """
+
+    op: Operator
     interval: Interval | None
     operand: Node
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
-class Eventually:
-    """`eventually[I] f` / `F[I] f`."""
+class BinaryTemporal:
+    """A binary temporal operator, `left op[I] right`, e.g. `f until[0, 5] g`."""
 
-    interval: Interval | None
-    operand: Node
-    span: Span = _span()
-
-
-@dataclass(frozen=True, slots=True)
-class Historically:
-    """Past-time always: `historically[I] f` / `H[I] f`."""
-
-    interval: Interval | None
-    operand: Node
-    span: Span = _span()
-
-
-@dataclass(frozen=True, slots=True)
-class Once:
-    """Past-time eventually: `once[I] f` / `O[I] f`."""
-
-    interval: Interval | None
-    operand: Node
-    span: Span = _span()
-
-
-@dataclass(frozen=True, slots=True)
-class Next:
-    """`next f` / `X f`: the value of `f` one step later."""
-
-    operand: Node
-    span: Span = _span()
-
-
-@dataclass(frozen=True, slots=True)
-class Until:
-    """`left until[I] right` / `left U[I] right`."""
-
-    interval: Interval | None
-    left: Node
-    right: Node
-    span: Span = _span()
-
-
-@dataclass(frozen=True, slots=True)
-class Release:
-    """`left release[I] right` / `left R[I] right`, the dual of until."""
-
-    interval: Interval | None
-    left: Node
-    right: Node
-    span: Span = _span()
-
-
-@dataclass(frozen=True, slots=True)
-class Since:
-    """Past-time until: `left since[I] right` / `left S[I] right`."""
-
+    op: Operator
     interval: Interval | None
     left: Node
     right: Node
@@ -281,19 +235,10 @@ Node: TypeAlias = (
     | Or
     | Implies
     | Iff
-    | Always
-    | Eventually
-    | Historically
-    | Once
-    | Next
-    | Until
-    | Release
-    | Since
+    | Temporal
+    | BinaryTemporal
 )
 """Any expression or formula node."""
-
-UnaryTemporal: TypeAlias = Always | Eventually | Historically | Once
-BinaryTemporal: TypeAlias = Until | Release | Since
 
 
 # --------------------------------------------------------------------------------------------
@@ -371,17 +316,13 @@ def children(node: Node) -> tuple[Node, ...]:
     match node:
         case Num() | Name() | BoolConst():
             return ()
-        case Neg(operand=o) | Not(operand=o) | Next(operand=o):
-            return (o,)
-        case Always(operand=o) | Eventually(operand=o) | Historically(operand=o) | Once(operand=o):
+        case Neg(operand=o) | Not(operand=o) | Temporal(operand=o):
             return (o,)
         case BinOp(left=a, right=b) | Compare(left=a, right=b):
             return (a, b)
         case And(left=a, right=b) | Or(left=a, right=b) | Implies(left=a, right=b):
             return (a, b)
-        case Iff(left=a, right=b) | Until(left=a, right=b) | Release(left=a, right=b):
-            return (a, b)
-        case Since(left=a, right=b):
+        case Iff(left=a, right=b) | BinaryTemporal(left=a, right=b):
             return (a, b)
         case Call(args=args):
             return args

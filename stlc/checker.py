@@ -33,6 +33,7 @@ from typing import Literal, assert_never
 from stlc import ast, ir
 from stlc.ast import NO_SPAN, Span
 from stlc.diagnostics import Diagnostic, Source, StlError
+from stlc.operators import PAST
 from stlc.program import Program, Spec
 from stlc.schema import IDENTIFIER, Schema, Signal, available_schemas, find_schema
 from stlc.syntax import MAX_DEPTH, RESERVED
@@ -576,22 +577,18 @@ class _Checker:
             case ast.Not(operand=operand):
                 a = self.formula(operand, "the operand of `not`")
                 return _built(formula, ast.Not(a.node, node.span), a)
-            case ast.Next(operand=operand):
-                a = self.formula(operand, "the operand of `next`")
-                return _built(formula, ast.Next(a.node, node.span), a)
             case ast.And() | ast.Or() | ast.Implies() | ast.Iff():
                 word = {ast.And: "and", ast.Or: "or", ast.Implies: "implies",
                         ast.Iff: "iff"}[type(node)]
                 a = self.formula(node.left, f"each side of `{word}`")
                 b = self.formula(node.right, f"each side of `{word}`")
                 return _built(formula, replace(node, left=a.node, right=b.node), a, b)
-            case ast.Always() | ast.Eventually() | ast.Historically() | ast.Once():
-                word = type(node).__name__.lower()
-                interval = self.interval(node.interval)
-                a = self.formula(node.operand, f"the operand of `{word}`")
+            case ast.Temporal(op=op):
+                interval = self.interval(node.interval) if op.interval == "window" else None
+                a = self.formula(node.operand, f"the operand of `{op.keyword}`")
                 return _built(formula, replace(node, interval=interval, operand=a.node), a)
-            case ast.Until() | ast.Release() | ast.Since():
-                word = type(node).__name__.lower()
+            case ast.BinaryTemporal(op=op):
+                word = op.keyword
                 interval = self.interval(node.interval)
                 a = self.formula(node.left, f"each side of `{word}`")
                 b = self.formula(node.right, f"each side of `{word}`")
@@ -738,8 +735,8 @@ class _Checker:
             self.error("E0302", f"interval `{written}` has a negative bound",
                        lo_span if lo < 0 else hi_span,
                        label="bounds count steps from now and cannot be negative",
-                       help=f"use `{fixed}`; past-time operators (`once`, `historically`, "
-                            "`since`) look backwards with non-negative bounds")
+                       help=f"use `{fixed}`; past-time operators ({_PAST}) look backwards "
+                            "with non-negative bounds")
             return interval
         if lo > hi:
             self.error("E0301", f"interval `{written}` is inverted: {_num(lo)} > {_num(hi)}",
@@ -900,6 +897,10 @@ def _scale(a: _Dim | None, b: _Dim | None) -> _Dim | None:
         return a or b
     return None
 
+
+_PAST = ", ".join(f"`{op.keyword}`" for op in sorted(PAST, key=lambda op: (op.arity,
+                                                                          op.lattice == "min")))
+"""The past-time operators for E0302's help, as it has always named them."""
 
 _ARITH: dict[str, ir.Kind] = {"+": "add", "-": "sub", "*": "mul", "/": "div"}
 

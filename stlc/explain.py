@@ -13,11 +13,11 @@ argument, or the window step, that attains a node's value is found by equality. 
 
 * `and` / `or`: the side attaining the min / max; `implies` is `max(-a, b)` and `iff` the min
   of both implications, as in docs/semantics.md, so they may go down through a negation;
-* `always` / `eventually` / `historically` / `once`: the step of the (clipped) window attaining
-  the min / max; `next`: the next step;
-* `until` / `release` / `since`: the witness step t' attaining the outer max (min), then either
-  the right operand at t' or the left operand at the step of [t, t'-1] ([t'+1, t] for `since`)
-  attaining the inner min (max);
+* a unary temporal operator with a window: the step of the (clipped) window, ahead or behind
+  (its row's direction), attaining the min / max (its row's lattice); `next`: the next step;
+* a binary temporal operator: the witness step t' attaining the outer max (min), then either
+  the right operand at t' or the left operand at the step of [t, t'-1] ([t'+1, t] looking
+  back) attaining the inner min (max);
 * `not`: the operand at the same step, with the sign flipped.
 
 When several candidates attain the value, the first (the left side, the earliest step) is
@@ -220,28 +220,20 @@ def _down(node: ast.Node, t: int, value: float, steps: int, signal: Signals) -> 
                                signal, "max(not left, right): {}")
         case ast.Iff(left=a, right=b):
             return _iff(node, a, b, t, value, signal)
-        case ast.Next(operand=o):
+        case ast.Temporal(op=op, operand=o) if op.interval == "none":  # one step later
             if t + 1 > last:
-                return _Stop("no next step", f"`next` at the last step ({last}) is -inf")
+                return _Stop("no next step", f"`{op.keyword}` at the last step ({last}) is -inf")
             return _Go((Candidate(o, t + 1),), f"the next step, {t + 1}")
-        case ast.Always(interval=i, operand=o) | ast.Eventually(interval=i, operand=o):
+        case ast.Temporal(op=op, interval=i, operand=o):
             lo, hi = _bounds(i)
-            first, stop = t + lo, min(t + hi, last)
-            return _window(node, o, first, stop, value, signal,
-                           isinstance(node, ast.Always), t, steps)
-        case ast.Historically(interval=i, operand=o) | ast.Once(interval=i, operand=o):
+            first, stop = (max(t - hi, 0), t - lo) if op.direction == "past" else \
+                (t + lo, min(t + hi, last))
+            return _window(node, o, first, stop, value, signal, op.lattice == "min", t, steps)
+        case ast.BinaryTemporal(op=op, interval=i, left=a, right=b):
             lo, hi = _bounds(i)
-            first, stop = max(t - hi, 0), t - lo
-            return _window(node, o, first, stop, value, signal,
-                           isinstance(node, ast.Historically), t, steps)
-        case ast.Until(interval=i, left=a, right=b) | ast.Release(interval=i, left=a, right=b):
-            lo, hi = _bounds(i)
-            return _witness(node, a, b, t, t + lo, min(t + hi, last), value, signal,
-                            past=False, steps=steps)
-        case ast.Since(interval=i, left=a, right=b):
-            lo, hi = _bounds(i)
-            return _witness(node, a, b, t, max(t - hi, 0), t - lo, value, signal,
-                            past=True, steps=steps)
+            past = op.direction == "past"
+            first, stop = (max(t - hi, 0), t - lo) if past else (t + lo, min(t + hi, last))
+            return _witness(node, a, b, t, first, stop, value, signal, past=past, steps=steps)
     raise AssertionError(f"{type(node).__name__} is not a formula")
 
 
@@ -312,12 +304,12 @@ def _window(node: ast.Node, operand: ast.Node, first: int, stop: int, value: flo
                f"{what} over steps {first}..{stop}, at step {where[0]}", int(where.size))
 
 
-def _witness(node: ast.Until | ast.Release | ast.Since, f: ast.Node, g: ast.Node, t: int,
+def _witness(node: ast.BinaryTemporal, f: ast.Node, g: ast.Node, t: int,
              first: int, stop: int, value: float, signal: Signals, *, past: bool,
              steps: int) -> _Go | _Stop:
-    """`until`/`since` (max over witnesses t' of min(g(t'), min of f between t and t')) and
-    `release` (the dual: min over t' of max(g(t'), max of f before t'))."""
-    is_min = isinstance(node, ast.Release)  # release: the outer min of inner maxima
+    """An operator whose lattice is max (max over witnesses t' of min(g(t'), min of f between t
+    and t')), or min, the dual (min over t' of max(g(t'), max of f before t'))."""
+    is_min = node.op.lattice == "min"  # the outer min of inner maxima
     if first > stop:
         return _empty(node, t, steps, is_min)
     fs, gs = signal(f), signal(g)
@@ -355,8 +347,8 @@ def _witness(node: ast.Until | ast.Release | ast.Since, f: ast.Node, g: ast.Node
 
 def _empty(node: ast.Node, t: int, steps: int, is_min: bool) -> _Stop:
     value = "+inf (an empty minimum)" if is_min else "-inf (an empty maximum)"
-    side = "before step 0" if isinstance(node, (ast.Historically, ast.Once, ast.Since)) \
-        else f"past the last step ({steps - 1})"
+    past = isinstance(node, ast.Temporal | ast.BinaryTemporal) and node.op.direction == "past"
+    side = "before step 0" if past else f"past the last step ({steps - 1})"
     return _Stop("empty window", f"the window at step {t} lies {side}: {value}")
 
 

@@ -4,7 +4,8 @@ What goes in: a parsed `SpecFile` (optionally with its source's comments, from
 `stlc.syntax.comments`), or a single formula/expression node.
 What comes out: canonical text, such that `parse(format_file(f)) == f`:
 
-- keyword spellings (`always`, `and`, `implies`, ...), one space around binary operators;
+- keyword spellings (each operator's `keyword` in `stlc.operators`), one space around binary
+  operators;
 - the fewest parentheses the precedence table of `grammar/stl.lark` allows;
 - one declaration per line, never wrapped; a blank line where the source had one or more;
 - numbers that re-parse to the same float (`repr`, with integral values written without
@@ -21,21 +22,23 @@ import math
 from collections.abc import Sequence
 
 from stlc import ast
+from stlc.operators import (
+    AND_LEVEL,
+    BINARY_TEMPORAL_LEVEL,
+    IMPLIES_LEVEL,
+    OR_LEVEL,
+    PREFIX_LEVEL,
+)
 from stlc.parser import parse
 from stlc.source import Text, source_text
 from stlc.syntax import Comment, comments
 
 # Precedence levels, loosest first; a child printed below the level its position needs is
-# parenthesised. Mirrors the rule layers of grammar/stl.lark.
-IMPLIES, OR, AND, UNTIL, UNARY, COMPARE, SUM, PRODUCT, NEGATION, ATOM = range(1, 11)
-
-_PREFIX_WORDS: dict[type, str] = {
-    ast.Not: "not", ast.Next: "next", ast.Always: "always", ast.Eventually: "eventually",
-    ast.Historically: "historically", ast.Once: "once",
-}
-_BINARY_TEMPORAL_WORDS: dict[type, str] = {
-    ast.Until: "until", ast.Release: "release", ast.Since: "since",
-}
+# parenthesised. Mirrors the rule layers of grammar/stl.lark; the operators' levels are their
+# rows' (`stlc.operators`), the ladder goes on with comparisons and arithmetic.
+IMPLIES, OR, AND, UNTIL, UNARY = (IMPLIES_LEVEL, OR_LEVEL, AND_LEVEL, BINARY_TEMPORAL_LEVEL,
+                                  PREFIX_LEVEL)
+COMPARE, SUM, PRODUCT, NEGATION, ATOM = range(PREFIX_LEVEL + 1, PREFIX_LEVEL + 6)
 
 
 def format_number(value: float) -> str:
@@ -94,17 +97,17 @@ def _render(node: ast.Node) -> tuple[str, int]:
         case ast.Compare(op=op, left=a, right=b):
             # Non-associative: both sides must be arithmetic, so a comparison child is wrapped.
             return f"{_wrap(a, SUM)} {op} {_wrap(b, SUM)}", COMPARE
-        case ast.Not(operand=o) | ast.Next(operand=o):
-            return f"{_PREFIX_WORDS[type(node)]} {_wrap(o, UNARY)}", UNARY
-        case ast.Always(interval=i, operand=o) | ast.Eventually(interval=i, operand=o) | \
-                ast.Historically(interval=i, operand=o) | ast.Once(interval=i, operand=o):
-            word = _PREFIX_WORDS[type(node)] + (format_interval(i) if i is not None else "")
-            return f"{word} {_wrap(o, UNARY)}", UNARY
-        case ast.Until(interval=i, left=a, right=b) | ast.Release(interval=i, left=a, right=b) | \
-                ast.Since(interval=i, left=a, right=b):
-            interval = format_interval(i) if i is not None else ""
-            word = _BINARY_TEMPORAL_WORDS[type(node)] + interval
-            return f"{_wrap(a, UNARY)} {word} {_wrap(b, UNTIL)}", UNTIL
+        case ast.Not(operand=o):
+            return f"not {_wrap(o, UNARY)}", UNARY
+        case ast.Temporal(op=op, interval=i, operand=o):
+            # prefix: the operand stands at the operator's own level (`G F x` is `G (F x)`)
+            word = op.keyword + (format_interval(i) if i is not None else "")
+            return f"{word} {_wrap(o, op.precedence)}", op.precedence
+        case ast.BinaryTemporal(op=op, interval=i, left=a, right=b):
+            # right-associative: the left operand one level tighter, the right one at it
+            word = op.keyword + (format_interval(i) if i is not None else "")
+            return f"{_wrap(a, op.precedence + 1)} {word} {_wrap(b, op.precedence)}", \
+                op.precedence
         case ast.And(left=a, right=b):
             return f"{_wrap(a, AND)} and {_wrap(b, UNTIL)}", AND
         case ast.Or(left=a, right=b):

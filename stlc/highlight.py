@@ -7,9 +7,8 @@ has:
 - `Keyword.Declaration`: `schema signal const let spec`; the name each declares is
   `Name.Namespace` (schema), `Name.Variable` (signal, let), `Name.Constant` (const) or
   `Name.Function` (spec), and a signal's type (`float` in `signal x: float`) `Name.Builtin`;
-- `Keyword`: the temporal operators, `always G eventually F historically H once O next X`
-  and `until U release R since S`;
-- `Operator.Word`: `not and or implies iff`; `Operator`: their symbols `! & | -> <->`, the
+- `Keyword`: the temporal operators, each by keyword and letter (`stlc.operators`);
+- `Operator.Word`: the boolean connectives' keywords; `Operator`: their symbols, the
   comparisons `< <= > >=`, arithmetic `+ - * /` and the `=` of a declaration;
 - `Keyword.Constant`: `true false inf`; `Name.Builtin`: `abs min max`;
 - `Keyword.Type`: the units `deg rad`, and the `s` of a bound in seconds (`2.5s`);
@@ -43,20 +42,18 @@ from pygments.token import (  # type: ignore[import-untyped]
     Whitespace,
 )
 
+from stlc.operators import BOOLEAN, CONSTANTS, DECLARATIONS, FUNCTIONS, TEMPORAL, UNITS
+
 __all__ = ["StlLexer"]
 
 # The grammar ends every keyword with this lookahead: `Gx` is a name, `G x` is always x.
 _WORD_END = r"(?![A-Za-z0-9_])"
 
-DECLARATIONS = ("schema", "signal", "const", "let", "spec")
-CONSTANTS = ("true", "false", "inf")
-BOOLEAN_WORDS = ("implies", "iff", "or", "and", "not")
-TEMPORAL_WORDS = ("until", "release", "since", "always", "eventually", "historically",
-                  "once", "next", "U", "R", "S", "G", "F", "H", "O", "X")
-FUNCTIONS = ("abs", "min", "max")
-UNITS = ("deg", "rad")
+BOOLEAN_WORDS = tuple(op.keyword for op in BOOLEAN)
+TEMPORAL_WORDS = tuple(spelling for op in TEMPORAL for spelling in op.spellings)
 RESERVED = DECLARATIONS + CONSTANTS + BOOLEAN_WORDS + TEMPORAL_WORDS + FUNCTIONS + UNITS
-"""The reserved words, by kind (they equal `stlc.syntax.RESERVED`; the tests check)."""
+"""The reserved words, by kind, from the operator table (they equal `stlc.syntax.RESERVED`;
+the tests check)."""
 
 # Like the grammar's NAME: a reserved word is never a name.
 _NAME = r"(?!(?:" + "|".join(RESERVED) + ")" + _WORD_END + r")[A-Za-z_][A-Za-z0-9_]*"

@@ -16,10 +16,11 @@ the copied op table. The backend's fast paths, if any (`stlc.backends.fast_paths
 replace either function for the plans they take.
 
     >>> import numpy as np, stlc
-    >>> from stlc.ast import Always, Compare, Name, Num
+    >>> from stlc.ast import Compare, Name, Num, Temporal
+    >>> from stlc.operators import ALWAYS
     >>> from stlc.program import Spec
     >>> from stlc.schema import Schema
-    >>> spec = Spec("low", Always(None, Compare("<", Name("x"), Num(1.0))),
+    >>> spec = Spec("low", Temporal(ALWAYS, None, Compare("<", Name("x"), Num(1.0))),
     ...             Schema.from_signals("s", {"x": "float"}))
     >>> k = stlc.compile(spec)
     >>> k(np.array([[0.5], [0.25], [0.75]]))

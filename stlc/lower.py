@@ -17,8 +17,10 @@ Each rule below is the equation of docs/semantics.md it implements:
   min(min of f over [t, t + a - 1], until(f, g, b - a) at t + a), built as
   shift(min(H, until(f, g, b - a)), a, -inf) with H(t') = min of f over [t' - a, t' - 1].
 * `f release[a,b] g` -> -((-f) until[a,b] (-g)).
-* past operators mirror the future ones by time reversal: `historically[a,b] f` ->
-  rev(always[a,b] rev f), `once` likewise, `f since[a,b] g` -> rev((rev f) until[a,b] (rev g)).
+* each operator is read off its row of `stlc.operators`: a unary one is `always` or
+  `eventually` by its lattice, a binary one until or (lattice min) its dual; a past-time
+  operator mirrors its future twin by time reversal: `op[a,b] f` -> rev(twin[a,b] rev f),
+  `f op[a,b] g` -> rev((rev f) twin[a,b] (rev g)).
 
 The node constructors fold what is exact to fold (double negation, double reversal, constant
 arithmetic, nested windows, min with +inf) and nothing that could hide a NaN.
@@ -59,6 +61,13 @@ def rev(x: Op) -> Op:
     if x.kind == "const":
         return x
     return Op.make("rev", (x,))
+
+
+def _mirror(x: Op, dual: bool, past: bool) -> Op:
+    """`x` negated for the dual of until (`-((-f) until (-g))`), reversed in time for a
+    past-time operator; its own inverse."""
+    x = neg(x) if dual else x
+    return rev(x) if past else x
 
 
 def arith(kind: ir.Kind, x: Op, y: Op) -> Op:
@@ -212,20 +221,15 @@ class _Lowerer:
             case ast.Iff(left=a, right=b):
                 x, y = f(a), f(b)
                 return lattice("min", lattice("max", neg(x), y), lattice("max", neg(y), x))
-            case ast.Always(interval=i, operand=o):
-                return always(f(o), *self.interval(i))
-            case ast.Eventually(interval=i, operand=o):
-                return eventually(f(o), *self.interval(i))
-            case ast.Historically(interval=i, operand=o):
-                return rev(always(rev(f(o)), *self.interval(i)))
-            case ast.Once(interval=i, operand=o):
-                return rev(eventually(rev(f(o)), *self.interval(i)))
-            case ast.Next(operand=o):
+            case ast.Temporal(op=op, operand=o) if op.interval == "none":  # one step later
                 return shift(f(o), 1, -INF)
-            case ast.Until(interval=i, left=a, right=b):
-                return bounded_until(f(a), f(b), *self.interval(i))
-            case ast.Release(interval=i, left=a, right=b):
-                return neg(bounded_until(neg(f(a)), neg(f(b)), *self.interval(i)))
-            case ast.Since(interval=i, left=a, right=b):
-                return rev(bounded_until(rev(f(a)), rev(f(b)), *self.interval(i)))
+            case ast.Temporal(op=op, interval=i, operand=o):
+                window = always if op.lattice == "min" else eventually
+                if op.direction == "past":
+                    return rev(window(rev(f(o)), *self.interval(i)))
+                return window(f(o), *self.interval(i))
+            case ast.BinaryTemporal(op=op, interval=i, left=a, right=b):
+                dual, past = op.lattice == "min", op.direction == "past"
+                x, y = _mirror(f(a), dual, past), _mirror(f(b), dual, past)
+                return _mirror(bounded_until(x, y, *self.interval(i)), dual, past)
         raise LoweringError(f"{type(node).__name__} is not a formula")

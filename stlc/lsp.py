@@ -54,6 +54,7 @@ from stlc import __version__, ast, ir
 from stlc.checker import check
 from stlc.diagnostics import Diagnostic, Source, StlError
 from stlc.fmt import format_number, format_source
+from stlc.operators import OPERATORS
 from stlc.parser import parse
 from stlc.program import Program
 from stlc.schema import Schema, Signal, available_schemas, find_schema
@@ -76,19 +77,7 @@ KEYWORDS: tuple[tuple[str, str], ...] = (
     ("const", "a named number: `const limit = 0.1`"),
     ("let", "a named expression or formula, inlined where used"),
     ("spec", "a named formula, the unit that is compiled"),
-    ("always", "`always[a, b] f` (`G`): f holds at every step of the window"),
-    ("eventually", "`eventually[a, b] f` (`F`): f holds at some step of the window"),
-    ("historically", "`historically[a, b] f` (`H`): f held at every step of the past window"),
-    ("once", "`once[a, b] f` (`O`): f held at some step of the past window"),
-    ("next", "`next f` (`X`): f one step later"),
-    ("until", "`f until[a, b] g` (`U`)"),
-    ("release", "`f release[a, b] g` (`R`), the dual of until"),
-    ("since", "`f since[a, b] g` (`S`), past-time until"),
-    ("and", "conjunction (`&`)"),
-    ("or", "disjunction (`|`)"),
-    ("not", "negation (`!`)"),
-    ("implies", "implication (`->`)"),
-    ("iff", "equivalence (`<->`)"),
+    *((op.keyword, op.hover) for op in OPERATORS),
     ("true", "the formula that always holds"),
     ("false", "the formula that never holds"),
     ("inf", "an unbounded interval end: `[0, inf]`"),
@@ -687,6 +676,13 @@ def _guarded(handler: Callable[P, Awaitable[R]]) -> Callable[P, Awaitable[R | No
 def build_server() -> StlLanguageServer:
     """The server with every feature registered."""
     server = StlLanguageServer()
+    _register_document_sync(server)
+    _register_language_features(server)
+    return server
+
+
+def _register_document_sync(server: StlLanguageServer) -> None:
+    """What keeps the diagnostics current: the documents' and schemas' life cycle."""
 
     @server.feature(lsp.INITIALIZED)
     @_guarded
@@ -743,6 +739,9 @@ def build_server() -> StlLanguageServer:
         if any(change.uri.endswith(SCHEMA_SUFFIX) for change in params.changes):
             ls.recheck_all()
 
+
+def _register_language_features(server: StlLanguageServer) -> None:
+    """What the editor asks for: hover, definition, completion, formatting, symbols."""
     @server.feature(lsp.TEXT_DOCUMENT_HOVER)
     @_guarded
     async def hover(ls: StlLanguageServer, params: lsp.HoverParams) -> lsp.Hover | None:
@@ -789,8 +788,6 @@ def build_server() -> StlLanguageServer:
         if analysis is None or analysis.file is None:
             return None
         return document_symbols(analysis, _Lines.of(analysis.source, ls.encoding, analysis.bom))
-
-    return server
 
 
 def _offset_span(source: str, start: int, length: int) -> ast.Span:

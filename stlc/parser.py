@@ -26,6 +26,7 @@ from lark.exceptions import UnexpectedInput, VisitError
 from stlc import ast
 from stlc.ast import Span
 from stlc.diagnostics import Diagnostic, Source, StlError
+from stlc.operators import by_rule
 from stlc.source import MAX_SOURCE_BYTES as MAX_SOURCE_BYTES
 from stlc.source import Text, source_text, span_at
 from stlc.syntax import MAX_DEPTH, token_span, tokens
@@ -176,42 +177,20 @@ class _Builder(Transformer_NonRecursive[Token, Any]):
     def not_(self, meta: Any, a: ast.Node) -> ast.Node:
         return self._node(ast.Not(a, _meta_span(meta)), a)
 
-    def next_(self, meta: Any, a: ast.Node) -> ast.Node:
-        return self._node(ast.Next(a, _meta_span(meta)), a)
-
     # temporal -------------------------------------------------------------------------------
-    def _unary_temporal(self, cls: Any, meta: Any, args: tuple[Any, ...]) -> ast.Node:
-        interval = args[0] if len(args) == 2 else None
-        operand = args[-1]
-        node: ast.Node = cls(interval, operand, _meta_span(meta))
-        return self._node(node, operand)
-
-    def always(self, meta: Any, *args: Any) -> ast.Node:
-        return self._unary_temporal(ast.Always, meta, args)
-
-    def eventually(self, meta: Any, *args: Any) -> ast.Node:
-        return self._unary_temporal(ast.Eventually, meta, args)
-
-    def historically(self, meta: Any, *args: Any) -> ast.Node:
-        return self._unary_temporal(ast.Historically, meta, args)
-
-    def once(self, meta: Any, *args: Any) -> ast.Node:
-        return self._unary_temporal(ast.Once, meta, args)
-
-    def _binary_temporal(self, cls: Any, meta: Any, args: tuple[Any, ...]) -> ast.Node:
+    # One alias per operator (`op.rule`), none of them a method here: Lark hands each to
+    # `__default__`, which finds the row and builds the operator's generic node.
+    def __default__(self, data: str, children: list[Any], meta: Any) -> Any:
+        op = by_rule(data)
+        if op is None or op.family != "temporal":
+            raise AssertionError(f"the grammar's rule `{data}` has no callback")
+        args = tuple(children)
+        interval = args[-2] if len(args) == op.arity + 1 else None
+        span = _meta_span(meta)
+        if op.arity == 1:
+            return self._node(ast.Temporal(op, interval, args[-1], span), args[-1])
         left, right = args[0], args[-1]
-        interval = args[1] if len(args) == 3 else None
-        node: ast.Node = cls(interval, left, right, _meta_span(meta))
-        return self._node(node, left, right)
-
-    def until(self, meta: Any, *args: Any) -> ast.Node:
-        return self._binary_temporal(ast.Until, meta, args)
-
-    def release(self, meta: Any, *args: Any) -> ast.Node:
-        return self._binary_temporal(ast.Release, meta, args)
-
-    def since(self, meta: Any, *args: Any) -> ast.Node:
-        return self._binary_temporal(ast.Since, meta, args)
+        return self._node(ast.BinaryTemporal(op, interval, left, right, span), left, right)
 
     def interval(self, meta: Any, lo: tuple[float, bool], hi: tuple[float, bool]) -> ast.Interval:
         # `inf` and `0` mean the same in steps and seconds, so they may go unit-less beside a

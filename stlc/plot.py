@@ -50,12 +50,11 @@ _CRITICAL = "#9467bd"
 
 def top_level_parts(formula: ast.Node) -> tuple[ast.Node, ...]:
     """The sub-formulas a spec is made of, as the plot shows them: below the leading unary
-    operators (`always`, `eventually`, `not`, ...), the operands of the first binary one, a
+    operators (temporal ones and `not`), the operands of the first binary one, a
     chain of `and`s (`or`s) flattened; or the formula those operators apply to. Nothing for
     a bare predicate."""
     node = formula
-    while isinstance(node, (ast.Always, ast.Eventually, ast.Historically, ast.Once, ast.Next,
-                            ast.Not)):
+    while isinstance(node, ast.Temporal | ast.Not):
         node = node.operand
     if isinstance(node, (ast.And, ast.Or)):
         kind = type(node)
@@ -64,7 +63,7 @@ def top_level_parts(formula: ast.Node) -> tuple[ast.Node, ...]:
             return flat(n.left) + flat(n.right) if isinstance(n, kind) else (n,)
 
         return flat(node)
-    if isinstance(node, (ast.Implies, ast.Iff, ast.Until, ast.Release, ast.Since)):
+    if isinstance(node, ast.Implies | ast.Iff | ast.BinaryTemporal):
         return (node.left, node.right)
     return () if node is formula else (node,)
 

@@ -23,18 +23,15 @@ from typing import cast
 from lark import Lark, Token
 from lark.exceptions import UnexpectedCharacters
 
+from stlc import operators
 from stlc.ast import Span
 
 MAX_DEPTH = 200
 """Deepest nesting of a formula or expression accepted (parentheses alone do not count)."""
 
-RESERVED = frozenset({
-    "schema", "signal", "const", "let", "spec", "true", "false", "inf",
-    "implies", "iff", "or", "and", "not", "until", "release", "since",
-    "always", "eventually", "historically", "once", "next",
-    "U", "R", "S", "G", "F", "H", "O", "X", "abs", "min", "max", "deg", "rad",
-})
-"""Words that cannot name a signal, const, let or spec (the grammar's NAME refuses them)."""
+RESERVED = operators.RESERVED
+"""Words that cannot name a signal, const, let or spec (the grammar's NAME refuses them): the
+operators' spellings and the other keywords, from the operator table (`stlc.operators`)."""
 
 
 @dataclass(frozen=True, slots=True)

@@ -28,21 +28,17 @@ from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput
 
 from stlc.ast import Span
 from stlc.diagnostics import Diagnostic
+from stlc.operators import OPERATORS
 from stlc.source import span_at
 from stlc.syntax import RESERVED, token_span, tokens
 
-_OPERAND_START = frozenset({
-    "NAME", "NUMBER", "LPAR", "FUNC", "_TRUE", "_FALSE", "MINUS",
-    "_NOT", "_ALWAYS", "_EVENTUALLY", "_HISTORICALLY", "_ONCE", "_NEXT",
-})
-_PREFIX = frozenset({"_NOT", "_ALWAYS", "_EVENTUALLY", "_HISTORICALLY", "_ONCE", "_NEXT"})
-_BINARY = frozenset({
-    "_AND", "_OR", "_IMPLIES", "_IFF", "_UNTIL", "_RELEASE", "_SINCE",
-    "CMP", "PLUS", "MINUS", "STAR", "SLASH",
-})
-_TEMPORAL = frozenset({
-    "_ALWAYS", "_EVENTUALLY", "_HISTORICALLY", "_ONCE", "_UNTIL", "_RELEASE", "_SINCE",
-})
+# The operators' terminals, by shape, from the operator table.
+_PREFIX = frozenset(op.token for op in OPERATORS if op.arity == 1)
+_OPERAND_START = _PREFIX | {"NAME", "NUMBER", "LPAR", "FUNC", "_TRUE", "_FALSE", "MINUS"}
+_BINARY = frozenset(op.token for op in OPERATORS if op.arity == 2) | {
+    "CMP", "PLUS", "MINUS", "STAR", "SLASH"}
+_TEMPORAL = frozenset(op.token for op in OPERATORS if op.interval == "window")
+"""The operators that take an interval."""
 _DECL = frozenset({"_SCHEMA", "_SIGNAL", "_CONST", "_LET", "_SPEC"})
 _UNIT_LIKE = frozenset({"degree", "degrees", "degs", "radian", "radians", "rads"})
 
@@ -51,37 +47,24 @@ _OTHER_LANGUAGES = {
     "^": "there is no power operator: write `x * x`",
     "%": "there is no remainder operator",
     "~": "negation is written `not` (or `!`)",
-    "∧": "write `and` (or `&`)",
-    "∨": "write `or` (or `|`)",
-    "¬": "write `not` (or `!`)",
-    "→": "write `implies` (or `->`)",
-    "⇒": "write `implies` (or `->`)",
-    "↔": "write `iff` (or `<->`)",
-    "⇔": "write `iff` (or `<->`)",
     "≤": "write `<=`",
     "≥": "write `>=`",
     "≠": "there is no inequality operator: write `not (abs(a - b) <= eps)`",
-    "□": "write `always` (or `G`)",
-    "◇": "write `eventually` (or `F`)",
-    "◊": "write `eventually` (or `F`)",
     "−": "minus is the ASCII `-`",
     "×": "write `*`",
     "÷": "write `/`",
     "∞": "write `inf`",
-}
+} | {glyph: f"write `{op.keyword}` (or `{op.short}`)" for op in OPERATORS for glyph in op.glyphs}
 
 _WORDS = {
     "NAME": "a name", "NUMBER": "a number", "SECONDS": "a time in seconds",
     "CMP": "a comparison", "LPAR": "`(`", "RPAR": "`)`", "LSQB": "`[`", "RSQB": "`]`",
     "COMMA": "`,`", "COLON": "`:`", "EQUAL": "`=`", "PLUS": "`+`", "MINUS": "`-`",
     "STAR": "`*`", "SLASH": "`/`", "FUNC": "`abs`, `min` or `max`", "UNIT": "a unit",
-    "$END": "the end of the file", "_AND": "`and`", "_OR": "`or`", "_NOT": "`not`",
-    "_IMPLIES": "`implies`", "_IFF": "`iff`", "_UNTIL": "`until`", "_RELEASE": "`release`",
-    "_SINCE": "`since`", "_ALWAYS": "`always`", "_EVENTUALLY": "`eventually`",
-    "_HISTORICALLY": "`historically`", "_ONCE": "`once`", "_NEXT": "`next`",
+    "$END": "the end of the file",
     "_TRUE": "`true`", "_FALSE": "`false`", "_INF": "`inf`", "_SCHEMA": "`schema`",
     "_SIGNAL": "`signal`", "_CONST": "`const`", "_LET": "`let`", "_SPEC": "`spec`",
-}
+} | {op.token: f"`{op.keyword}`" for op in OPERATORS}
 
 
 def _after(text: str, tok: Token) -> Span:

@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 from hypothesis import strategies as st
+from temporal_nodes import Always, Eventually, Historically, Next, Once, Release, Since, Until
 
 from stlc import ast
 from stlc.schema import Schema
@@ -61,11 +62,11 @@ def formulas(*, bools: bool = True, max_leaves: int = 6,
 
     def extend(f: st.SearchStrategy[ast.Node]) -> st.SearchStrategy[ast.Node]:
         temporal = [
-            st.builds(ast.Always, intervals, f), st.builds(ast.Eventually, intervals, f),
-            st.builds(ast.Historically, intervals, f), st.builds(ast.Once, intervals, f),
-            st.builds(ast.Next, f),
-            st.builds(ast.Until, intervals, f, f), st.builds(ast.Release, intervals, f, f),
-            st.builds(ast.Since, intervals, f, f),
+            st.builds(Always, intervals, f), st.builds(Eventually, intervals, f),
+            st.builds(Historically, intervals, f), st.builds(Once, intervals, f),
+            st.builds(Next, f),
+            st.builds(Until, intervals, f, f), st.builds(Release, intervals, f, f),
+            st.builds(Since, intervals, f, f),
         ]
         return st.one_of(
             st.builds(ast.Not, f),
@@ -127,9 +128,9 @@ def reduction_formulas() -> st.SearchStrategy[ast.Node]:
     prefix = st.one_of(st.none(), st.builds(lambda w: ast.Interval(0, w), st.integers(0, 12)),
                        st.just(ast.Interval(0, math.inf)))
     reduction = st.one_of(
-        st.builds(ast.Always, prefix, state), st.builds(ast.Eventually, prefix, state),
-        st.builds(lambda f: ast.Eventually(None, ast.Always(None, f)), state),
-        st.builds(lambda f: ast.Always(None, ast.Eventually(None, f)), state))
+        st.builds(Always, prefix, state), st.builds(Eventually, prefix, state),
+        st.builds(lambda f: Eventually(None, Always(None, f)), state),
+        st.builds(lambda f: Always(None, Eventually(None, f)), state))
     return st.recursive(reduction, lambda f: st.one_of(
         st.builds(ast.Not, f), st.builds(ast.And, f, f), st.builds(ast.Or, f, f)), max_leaves=3)
 
@@ -144,8 +145,8 @@ def window_formulas() -> st.SearchStrategy[ast.Node]:
         st.builds(lambda lo, w: ast.Interval(lo, lo + w), st.integers(20, 60), st.integers(0, 9)),
         st.builds(lambda lo: ast.Interval(lo, math.inf), st.integers(0, 3)))
     return st.recursive(states(), lambda f: st.one_of(
-        st.builds(ast.Always, interval, f), st.builds(ast.Eventually, interval, f),
-        st.builds(ast.Always, interval, f), st.builds(ast.Eventually, interval, f),
-        st.builds(ast.Next, f),
+        st.builds(Always, interval, f), st.builds(Eventually, interval, f),
+        st.builds(Always, interval, f), st.builds(Eventually, interval, f),
+        st.builds(Next, f),
         st.builds(ast.Not, f), st.builds(ast.And, f, f), st.builds(ast.Or, f, f),
         st.builds(ast.Implies, f, f)), max_leaves=4)

@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Mapping, Sequence
 
-from stlc import ast
+from stlc import ast, operators
 
 INF = math.inf
 
@@ -105,33 +105,33 @@ def rho(node: ast.Node, trace: Mapping[str, Sequence[float]], steps: int, t: int
         case ast.Iff(left=a, right=b):
             x, y = r(a, t), r(b, t)
             return nmin([nmax([-x, y]), nmax([-y, x])])
-        case ast.Always(interval=i, operand=o):
+        case ast.Temporal(op=operators.ALWAYS, interval=i, operand=o):
             lo, hi = _bounds(i)
             return nmin(r(o, s) for s in range(t + lo, int(min(t + hi, last)) + 1))
-        case ast.Eventually(interval=i, operand=o):
+        case ast.Temporal(op=operators.EVENTUALLY, interval=i, operand=o):
             lo, hi = _bounds(i)
             return nmax(r(o, s) for s in range(t + lo, int(min(t + hi, last)) + 1))
-        case ast.Historically(interval=i, operand=o):
+        case ast.Temporal(op=operators.HISTORICALLY, interval=i, operand=o):
             lo, hi = _bounds(i)
             return nmin(r(o, s) for s in range(int(max(t - hi, 0)), t - lo + 1))
-        case ast.Once(interval=i, operand=o):
+        case ast.Temporal(op=operators.ONCE, interval=i, operand=o):
             lo, hi = _bounds(i)
             return nmax(r(o, s) for s in range(int(max(t - hi, 0)), t - lo + 1))
-        case ast.Next(operand=o):
+        case ast.Temporal(op=operators.NEXT, operand=o):
             return r(o, t + 1) if t + 1 <= last else -INF
-        case ast.Until(interval=i, left=a, right=b):
+        case ast.BinaryTemporal(op=operators.UNTIL, interval=i, left=a, right=b):
             lo, hi = _bounds(i)
             return nmax(
                 nmin([r(b, s), nmin(r(a, u) for u in range(t, s))])
                 for s in range(t + lo, int(min(t + hi, last)) + 1)
             )
-        case ast.Release(interval=i, left=a, right=b):
+        case ast.BinaryTemporal(op=operators.RELEASE, interval=i, left=a, right=b):
             lo, hi = _bounds(i)
             return nmin(
                 nmax([r(b, s), nmax(r(a, u) for u in range(t, s))])
                 for s in range(t + lo, int(min(t + hi, last)) + 1)
             )
-        case ast.Since(interval=i, left=a, right=b):
+        case ast.BinaryTemporal(op=operators.SINCE, interval=i, left=a, right=b):
             lo, hi = _bounds(i)
             return nmax(
                 nmin([r(b, s), nmin(r(a, u) for u in range(s + 1, t + 1))])

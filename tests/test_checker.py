@@ -11,8 +11,19 @@ from pathlib import Path
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from temporal_nodes import (
+    Always,
+    Eventually,
+    Historically,
+    Next,
+    Once,
+    Release,
+    Since,
+    Until,
+    has_op,
+)
 
-from stlc import ast, check, load, parse
+from stlc import ast, check, load, operators, parse
 from stlc.checker import MAX_NODES
 from stlc.diagnostics import Diagnostic, Source, StlError
 from stlc.program import Program
@@ -57,8 +68,7 @@ def assert_resolved(program: Program) -> None:
                     assert name in program.schema, f"{name} is not a signal"
                 case ast.Num(unit=unit):
                     assert unit is None
-                case ast.Always() | ast.Eventually() | ast.Historically() | ast.Once() \
-                        | ast.Until() | ast.Release() | ast.Since():
+                case ast.Temporal() | ast.BinaryTemporal() if node.op.interval == "window":
                     iv = node.interval
                     assert iv is not None and not iv.seconds
                     assert isinstance(iv.lo, int) and iv.lo >= 0
@@ -83,7 +93,7 @@ def test_every_shipped_spec_checks_and_resolves(path: Path) -> None:
 def test_cartpole_resolves_exactly() -> None:
     program = load(SPECS_DIR / "cartpole.stl")
     assert program.schema.names == ("x", "x_dot", "theta", "theta_dot")
-    expected = ast.Always(ast.UNBOUNDED, ast.And(
+    expected = Always(ast.UNBOUNDED, ast.And(
         ast.Compare("<", ast.Call("abs", (ast.Name("x"),)), ast.Num(0.1)),
         ast.Compare("<", ast.Call("abs", (ast.Name("theta"),)), ast.Num(math.radians(12))),
     ))
@@ -98,7 +108,7 @@ def test_lets_and_consts_are_inlined_and_units_converted() -> None:
         "spec s = always[0, 10] (abs(x) < limit and upright)\n"
     )
     formula = program.spec("s").formula
-    assert isinstance(formula, ast.Always)
+    assert has_op(formula, operators.ALWAYS)
     assert formula.interval == ast.Interval(0, 10)
     assert formula.operand == ast.And(
         ast.Compare("<", ast.Call("abs", (ast.Name("x"),)), ast.Num(0.1)),
@@ -113,23 +123,23 @@ def test_a_let_used_twice_is_shared_and_its_errors_reported_once() -> None:
     assert [d.code for d in diags] == ["E0101"]
     program = checked("schema cartpole\nlet ok = x > 0\nspec a = G ok\nspec b = F ok\n")
     a, b = program.spec("a").formula, program.spec("b").formula
-    assert isinstance(a, ast.Always) and isinstance(b, ast.Eventually)
+    assert has_op(a, operators.ALWAYS) and has_op(b, operators.EVENTUALLY)
     assert a.operand == b.operand == ast.Compare(">", ast.Name("x"), ast.Num(0.0))
 
 
 def test_missing_interval_is_zero_to_infinity() -> None:
     formula = checked("signal x: float\nspec s = x > 0 until (x < 1)").spec().formula
-    assert isinstance(formula, ast.Until) and formula.interval == ast.Interval(0, math.inf)
+    assert has_op(formula, operators.UNTIL) and formula.interval == ast.Interval(0, math.inf)
 
 
 def test_seconds_convert_exactly() -> None:
     # 2.5 / 0.02 is 125.00000000000001 in floating point; the checker must say 125.
     formula = checked("schema cartpole\nspec s = F[0.5s, 2.5s] (x > 0)").spec().formula
-    assert isinstance(formula, ast.Eventually)
+    assert has_op(formula, operators.EVENTUALLY)
     assert formula.interval == ast.Interval(25, 125)
     assert isinstance(formula.interval.hi, int)
     formula = checked("schema acc\nspec s = G[0s, inf] (d_rel > 15)").spec().formula
-    assert isinstance(formula, ast.Always) and formula.interval == ast.Interval(0, math.inf)
+    assert has_op(formula, operators.ALWAYS) and formula.interval == ast.Interval(0, math.inf)
 
 
 @given(k=st.integers(0, 100_000), dt=st.sampled_from(["0.02", "0.04", "0.1", "0.2", "0.05",
@@ -138,7 +148,7 @@ def test_any_whole_number_of_steps_converts_to_exactly_that(k: int, dt: str) -> 
     seconds = format((Decimal(k) * Decimal(dt)).normalize(), "f")
     schema = Schema.from_signals("s", {"x": "float"}, dt=float(dt))
     formula = checked(f"spec s = F[0, {seconds}s] (x > 0)", schema).spec().formula
-    assert isinstance(formula, ast.Eventually) and formula.interval == ast.Interval(0, k)
+    assert has_op(formula, operators.EVENTUALLY) and formula.interval == ast.Interval(0, k)
 
 
 def test_seconds_off_the_grid_suggest_the_nearest_multiples() -> None:
@@ -149,7 +159,7 @@ def test_seconds_off_the_grid_suggest_the_nearest_multiples() -> None:
 
 def test_bool_signals_are_formulas() -> None:
     program = checked("signal door: bool\nsignal x: float\nspec s = G (door -> x > 0)")
-    assert program.spec().formula == ast.Always(
+    assert program.spec().formula == Always(
         ast.UNBOUNDED, ast.Implies(ast.Name("door"), ast.Compare(">", ast.Name("x"),
                                                                   ast.Num(0.0))))
     assert program.schema.names == ("door", "x")
@@ -303,7 +313,7 @@ def test_long_chains_of_lets_do_not_recurse() -> None:
     n = 1500
     lets = "let a0 = x > 0\n" + "".join(f"let a{i} = a{i - 1}\n" for i in range(1, n))
     program = checked(f"schema cartpole\n{lets}spec s = G a{n - 1}")
-    assert program.spec().formula == ast.Always(ast.UNBOUNDED,
+    assert program.spec().formula == Always(ast.UNBOUNDED,
                                                 ast.Compare(">", ast.Name("x"), ast.Num(0.0)))
 
 
@@ -321,7 +331,7 @@ def test_inlining_limits() -> None:
 def test_trees_built_by_code_with_reserved_names() -> None:
     file = ast.SpecFile((ast.SignalDecl("x", "float"),
                          ast.LetDecl("G", ast.Compare(">", ast.Name("x"), ast.Num(0.0))),
-                         ast.SpecDecl("s", ast.Always(None, ast.Name("G")))))
+                         ast.SpecDecl("s", Always(None, ast.Name("G")))))
     with pytest.raises(StlError) as info:
         check(file)
     assert [d.code for d in info.value.diagnostics] == ["E0010"]
@@ -360,7 +370,7 @@ def test_docs_python_example() -> None:
     schema = Schema.from_signals("mine", {"x": "float", "door": "bool"}, dt=0.1)
     program = check(parse("spec s = always[0s, 1s] (door -> x > 0)"), schema)
     formula = program.spec("s").formula
-    assert isinstance(formula, ast.Always)
+    assert has_op(formula, operators.ALWAYS)
     assert repr(formula.interval) == "Interval(lo=0, hi=10, seconds=False)"
 
 
@@ -387,17 +397,17 @@ def _trees() -> st.SearchStrategy[ast.Node]:
     def extend(kids: st.SearchStrategy[ast.Node]) -> st.SearchStrategy[ast.Node]:
         two = st.tuples(kids, kids)
         return st.one_of(
-            st.builds(ast.Neg, kids), st.builds(ast.Not, kids), st.builds(ast.Next, kids),
+            st.builds(ast.Neg, kids), st.builds(ast.Not, kids), st.builds(Next, kids),
             st.builds(ast.BinOp, st.sampled_from(["+", "-", "*", "/"]), kids, kids),
             st.builds(ast.Compare, st.sampled_from(["<", "<=", ">", ">="]), kids, kids),
             st.builds(ast.Call, st.sampled_from(["abs", "min", "max"]),
                       st.lists(kids, min_size=0, max_size=3).map(tuple)),
             *(two.map(lambda ab, c=c: c(*ab)) for c in (ast.And, ast.Or, ast.Implies,
                                                          ast.Iff)),
-            *(st.builds(c, _INTERVALS, kids) for c in (ast.Always, ast.Eventually,
-                                                       ast.Historically, ast.Once)),
-            *(st.builds(c, _INTERVALS, kids, kids) for c in (ast.Until, ast.Release,
-                                                             ast.Since)),
+            *(st.builds(c, _INTERVALS, kids) for c in (Always, Eventually,
+                                                       Historically, Once)),
+            *(st.builds(c, _INTERVALS, kids, kids) for c in (Until, Release,
+                                                             Since)),
         )
 
     return st.recursive(leaves, extend, max_leaves=12)
@@ -451,11 +461,11 @@ def _well_typed() -> st.SearchStrategy[ast.Node]:
                       st.builds(ast.Compare, st.sampled_from(["<", "<=", ">", ">="]),
                                 numbers, numbers))
     return st.recursive(atoms, lambda kids: st.one_of(
-        st.builds(ast.Not, kids), st.builds(ast.Next, kids),
+        st.builds(ast.Not, kids), st.builds(Next, kids),
         *(st.builds(c, kids, kids) for c in (ast.And, ast.Or, ast.Implies, ast.Iff)),
-        *(st.builds(c, intervals, kids) for c in (ast.Always, ast.Eventually,
-                                                  ast.Historically, ast.Once)),
-        *(st.builds(c, intervals, kids, kids) for c in (ast.Until, ast.Release, ast.Since)),
+        *(st.builds(c, intervals, kids) for c in (Always, Eventually,
+                                                  Historically, Once)),
+        *(st.builds(c, intervals, kids, kids) for c in (Until, Release, Since)),
     ), max_leaves=8)
 
 
@@ -465,5 +475,5 @@ def test_well_typed_trees_check_and_resolve(formula: ast.Node) -> None:
     program = check(file, search=(SPECS_DIR,))
     assert_resolved(program)
     # Resolution changes only intervals: without any, the tree comes back as it went in.
-    if not any(isinstance(n, ast.UnaryTemporal | ast.BinaryTemporal) for n in walk(formula)):
+    if not any(isinstance(n, ast.Temporal | ast.BinaryTemporal) for n in walk(formula)):
         assert program.spec().formula == formula

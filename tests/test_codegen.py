@@ -17,6 +17,7 @@ from formula_strategies import SCHEMA, formulas, traces
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from registered import STANDALONE, STANDALONE_NAMES, as_input, as_numpy
+from temporal_nodes import Always
 
 import stlc
 from stlc import ast
@@ -93,7 +94,7 @@ HOSTILE = [
 def test_hostile_signal_names_are_refused(name: str) -> None:
     # The checker only lets identifiers through; build the schema by hand to get past it.
     schema = Schema("evil", (Signal(name),))
-    spec = Spec("s", ast.Always(None, ast.Compare("<", ast.Name(name), ast.Num(1.0))), schema)
+    spec = Spec("s", Always(None, ast.Compare("<", ast.Name(name), ast.Num(1.0))), schema)
     with pytest.raises(CodegenError, match="not an identifier"):
         generate(spec)
 

@@ -20,6 +20,7 @@ from formula_strategies import SCHEMA, as_mapping, formulas, traces
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from reference import rho
+from temporal_nodes import Always, Eventually, Next, Since, Until
 
 import stlc
 from stlc import ast
@@ -125,14 +126,14 @@ def trace_of(xs: list[float], ys: list[float] | None = None) -> np.ndarray:
 
 
 def test_always_names_the_worst_step_and_its_ties() -> None:
-    e = explained(ast.Always(None, below(1.0)), trace_of([0.5, 1.5, 0.0, 1.5]), 0)
+    e = explained(Always(None, below(1.0)), trace_of([0.5, 1.5, 0.0, 1.5]), 0)
     assert (e.robustness, e.leaf.step, e.end) == (-0.5, 1, "predicate")
     assert [c.step for c in e.chain[0].ties] == [3] and e.chain[0].tied == 1
     assert "tied with step 3" in render_text_explanation(e)
 
 
 def test_not_flips_the_sign() -> None:
-    e = explained(ast.Not(ast.Eventually(None, below(1.0))), trace_of([0.5, 2.0, 0.75]), 0)
+    e = explained(ast.Not(Eventually(None, below(1.0))), trace_of([0.5, 2.0, 0.75]), 0)
     assert e.robustness == -0.5
     assert (e.leaf.step, e.leaf.value, e.leaf.sign) == (0, 0.5, -1)
 
@@ -146,7 +147,7 @@ def test_implies_goes_through_the_negated_antecedent() -> None:
 
 
 def test_until_names_the_witness_or_the_left_side_before_it() -> None:
-    formula = ast.Until(ast.Interval(0, 5), below(1.0), below(0.0, Y))
+    formula = Until(ast.Interval(0, 5), below(1.0), below(0.0, Y))
     # g holds at step 2 (0.5), f is 0.25 at step 1: min(0.5, 0.25) is the best witness's value
     e = explained(formula, trace_of([0.0, 0.75, 0.0], [1.0, 1.0, -0.5]), 0)
     assert e.robustness == 0.25 and (e.leaf.node, e.leaf.step) == (formula.left, 1)
@@ -159,16 +160,16 @@ def test_until_names_the_witness_or_the_left_side_before_it() -> None:
 
 
 def test_since_looks_back() -> None:
-    formula = ast.Since(None, below(1.0), below(0.0, Y))
+    formula = Since(None, below(1.0), below(0.0, Y))
     e = explained(formula, trace_of([0.0, 0.75, 0.5], [-0.5, 1.0, 1.0]), 2)
     assert e.robustness == 0.25 and (e.leaf.node, e.leaf.step) == (formula.left, 1)
 
 
 def test_an_empty_window_stops_with_a_reason() -> None:
-    e = explained(ast.Eventually(ast.Interval(5, 9), below(1.0)), trace_of([0.0, 0.0]), 0)
+    e = explained(Eventually(ast.Interval(5, 9), below(1.0)), trace_of([0.0, 0.0]), 0)
     assert (e.robustness, e.end, len(e.chain)) == (-math.inf, "empty window", 1)
     assert "past the last step (1)" in e.reason
-    e = explained(ast.Next(below(1.0)), trace_of([0.0, 0.0]), 1)
+    e = explained(Next(below(1.0)), trace_of([0.0, 0.0]), 1)
     assert e.end == "no next step"
 
 
@@ -181,7 +182,7 @@ def test_bool_signals_and_constants_end_the_chain() -> None:
 
 
 def test_nan_from_arithmetic_is_named() -> None:
-    formula = ast.Always(None, ast.Compare("<", ast.BinOp("/", X, ast.Num(0.0)), ast.Num(1.0)))
+    formula = Always(None, ast.Compare("<", ast.BinOp("/", X, ast.Num(0.0)), ast.Num(1.0)))
     e = explained(formula, trace_of([1.0, 0.0]), 0)
     assert math.isnan(e.robustness) and e.end == "nan" and e.leaf.step == 1
     assert "arithmetic" in e.reason
@@ -189,7 +190,7 @@ def test_nan_from_arithmetic_is_named() -> None:
 
 def test_a_torch_kernel_explains_with_numpy() -> None:
     torch = pytest.importorskip("torch")
-    kernel = stlc.compile(Spec("prop", ast.Always(None, below(1.0)), SCHEMA), "torch")
+    kernel = stlc.compile(Spec("prop", Always(None, below(1.0)), SCHEMA), "torch")
     trace = torch.tensor(trace_of([0.5, 1.5, 0.0]), requires_grad=True)
     e = kernel.explain(trace)
     assert (e.robustness, e.leaf.step) == (-0.5, 1)

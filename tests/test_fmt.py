@@ -16,6 +16,7 @@ import pytest
 from cli_run import run_cli
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from temporal_nodes import Always, Eventually, Historically, Next, Once, Release, Since, Until
 
 from stlc import ast
 from stlc.diagnostics import StlError
@@ -50,14 +51,14 @@ def _extend(inner: st.SearchStrategy[ast.Node]) -> st.SearchStrategy[ast.Node]:
         st.builds(ast.Call, st.sampled_from(["abs", "min", "max"]),
                   st.lists(inner, min_size=1, max_size=3).map(tuple)),
         st.builds(ast.Compare, st.sampled_from(["<", "<=", ">", ">="]), inner, inner),
-        st.builds(ast.Not, inner), st.builds(ast.Next, inner),
+        st.builds(ast.Not, inner), st.builds(Next, inner),
         st.builds(ast.And, inner, inner), st.builds(ast.Or, inner, inner),
         st.builds(ast.Implies, inner, inner), st.builds(ast.Iff, inner, inner),
-        st.builds(ast.Always, intervals, inner), st.builds(ast.Eventually, intervals, inner),
-        st.builds(ast.Historically, intervals, inner), st.builds(ast.Once, intervals, inner),
-        st.builds(ast.Until, intervals, inner, inner),
-        st.builds(ast.Release, intervals, inner, inner),
-        st.builds(ast.Since, intervals, inner, inner),
+        st.builds(Always, intervals, inner), st.builds(Eventually, intervals, inner),
+        st.builds(Historically, intervals, inner), st.builds(Once, intervals, inner),
+        st.builds(Until, intervals, inner, inner),
+        st.builds(Release, intervals, inner, inner),
+        st.builds(Since, intervals, inner, inner),
     )
 
 
@@ -76,15 +77,15 @@ files = st.builds(ast.SpecFile, st.lists(decls, max_size=5).map(tuple))
 
 _BINARY_MIXES: dict[str, Callable[[ast.Node, ast.Node], ast.Node]] = {
     "and": ast.And, "or": ast.Or, "implies": ast.Implies, "iff": ast.Iff,
-    "until": lambda a, b: ast.Until(None, a, b),
-    "release": lambda a, b: ast.Release(None, a, b),
-    "since": lambda a, b: ast.Since(None, a, b),
+    "until": lambda a, b: Until(None, a, b),
+    "release": lambda a, b: Release(None, a, b),
+    "since": lambda a, b: Since(None, a, b),
     "+": lambda a, b: ast.BinOp("+", a, b), "-": lambda a, b: ast.BinOp("-", a, b),
     "*": lambda a, b: ast.BinOp("*", a, b), "/": lambda a, b: ast.BinOp("/", a, b),
     "<": lambda a, b: ast.Compare("<", a, b),
 }
 _UNARY_MIXES: dict[str, Callable[[ast.Node], ast.Node]] = {
-    "not": ast.Not, "next": ast.Next, "always": lambda a: ast.Always(None, a), "neg": _neg,
+    "not": ast.Not, "next": Next, "always": lambda a: Always(None, a), "neg": _neg,
 }
 
 
@@ -103,14 +104,14 @@ def connectives(draw: st.DrawFn, depth: int = 4) -> ast.Node:
 
 _ALL_BINARY = {
     **_BINARY_MIXES,
-    "U[0,5]": lambda a, b: ast.Until(ast.Interval(0, 5), a, b),
+    "U[0,5]": lambda a, b: Until(ast.Interval(0, 5), a, b),
     "<=": lambda a, b: ast.Compare("<=", a, b),
     "min": lambda a, b: ast.Call("min", (a, b)),
 }
 _ALL_UNARY = {
     **_UNARY_MIXES,
-    "F[1s,2s]": lambda a: ast.Eventually(ast.Interval(1, 2, True), a),
-    "H": lambda a: ast.Historically(None, a), "O": lambda a: ast.Once(None, a),
+    "F[1s,2s]": lambda a: Eventually(ast.Interval(1, 2, True), a),
+    "H": lambda a: Historically(None, a), "O": lambda a: Once(None, a),
     "abs": lambda a: ast.Call("abs", (a,)),
 }
 _SHAPES: list[Callable[[ast.Node], ast.Node]] = [

@@ -21,9 +21,20 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from reference import evaluate
 from registered import BACKENDS, as_input, as_numpy, examples
+from temporal_nodes import (
+    FUTURE_TWIN,
+    Always,
+    Eventually,
+    Historically,
+    Next,
+    Once,
+    Release,
+    Since,
+    Until,
+)
 
 import stlc
-from stlc import ast
+from stlc import ast, operators
 from stlc.program import Spec
 
 FAST = settings(max_examples=150, deadline=None,
@@ -117,14 +128,14 @@ def both(a: ast.Node, b: ast.Node, trace: np.ndarray, tol: float = 1e-12) -> Non
        traces())
 def test_dualities(f: ast.Node, g: ast.Node, i: ast.Interval, trace: np.ndarray) -> None:
     n = ast.Not
-    both(n(ast.Always(i, f)), ast.Eventually(i, n(f)), trace)
-    both(n(ast.Historically(i, f)), ast.Once(i, n(f)), trace)
-    both(n(ast.Until(i, f, g)), ast.Release(i, n(f), n(g)), trace)
+    both(n(Always(i, f)), Eventually(i, n(f)), trace)
+    both(n(Historically(i, f)), Once(i, n(f)), trace)
+    both(n(Until(i, f, g)), Release(i, n(f), n(g)), trace)
     both(ast.Implies(f, g), ast.Or(n(f), g), trace)
-    both(ast.Eventually(ast.Interval(1, 1), f), ast.Next(f), trace)
+    both(Eventually(ast.Interval(1, 1), f), Next(f), trace)
     # `not next f` and `next not f` differ only at the last step (+inf against -inf).
-    weak = stlc.compile(spec(n(ast.Next(f)))).signal(trace)
-    strong = stlc.compile(spec(ast.Next(n(f)))).signal(trace)
+    weak = stlc.compile(spec(n(Next(f)))).signal(trace)
+    strong = stlc.compile(spec(Next(n(f)))).signal(trace)
     close(weak[:-1], strong[:-1])
     assert weak[-1] == math.inf and strong[-1] == -math.inf
     # Since is until on the reversed trace, read backwards (when f and g can be mirrored).
@@ -132,26 +143,25 @@ def test_dualities(f: ast.Node, g: ast.Node, i: ast.Interval, trace: np.ndarray)
         mirror_f, mirror_g = _mirror(f), _mirror(g)
     except _NoMirror:
         return
-    since = stlc.compile(spec(ast.Since(i, f, g))).signal(trace)
-    mirrored = stlc.compile(spec(ast.Until(i, mirror_f, mirror_g))).signal(trace[::-1].copy())
+    since = stlc.compile(spec(Since(i, f, g))).signal(trace)
+    mirrored = stlc.compile(spec(Until(i, mirror_f, mirror_g))).signal(trace[::-1].copy())
     close(since, mirrored[::-1])
 
 
 def _mirror(node: ast.Node) -> ast.Node:
     """Swap future and past operators; `next` and `release` have no past twin here."""
-    swap: dict[type, type] = {ast.Always: ast.Historically, ast.Historically: ast.Always,
-                              ast.Eventually: ast.Once, ast.Once: ast.Eventually,
-                              ast.Until: ast.Since, ast.Since: ast.Until}
+    swap = FUTURE_TWIN | {future: past for past, future in FUTURE_TWIN.items()}
     match node:
-        case ast.Always() | ast.Historically() | ast.Eventually() | ast.Once():
-            return swap[type(node)](node.interval, _mirror(node.operand))
-        case ast.Until() | ast.Since():
-            return swap[type(node)](node.interval, _mirror(node.left), _mirror(node.right))
+        case ast.Temporal(op=op) if op in swap:
+            return ast.Temporal(swap[op], node.interval, _mirror(node.operand))
+        case ast.BinaryTemporal(op=op) if op in swap:
+            return ast.BinaryTemporal(swap[op], node.interval, _mirror(node.left),
+                                      _mirror(node.right))
         case ast.Not(operand=o):
             return ast.Not(_mirror(o))
         case ast.And() | ast.Or() | ast.Implies() | ast.Iff():
             return type(node)(_mirror(node.left), _mirror(node.right))
-        case ast.Next() | ast.Release():
+        case ast.Temporal(op=operators.NEXT) | ast.BinaryTemporal(op=operators.RELEASE):
             raise _NoMirror
     return node
 

@@ -18,6 +18,17 @@ import pytest
 import torch
 from reference import evaluate
 from registered import BACKENDS, as_input, as_numpy
+from temporal_nodes import (
+    Always,
+    Eventually,
+    Historically,
+    Next,
+    Once,
+    Release,
+    Since,
+    Until,
+    node_name,
+)
 
 import stlc
 from stlc import ast, backends, codegen, ir
@@ -48,21 +59,21 @@ X = [3.0, -1.0, 2.0, 5.0, 0.0]
 Y = [-2.0, 4.0, -3.0, 1.0, 6.0]
 
 CASES = [
-    ("always[1,2]", ast.Always(iv(1, 2), X_POS), [-1.0, 2.0, 0.0, 0.0, INF]),
-    ("always", ast.Always(None, X_POS), [-1.0, -1.0, 0.0, 0.0, 0.0]),
-    ("eventually[0,1]", ast.Eventually(iv(0, 1), X_POS), [3.0, 2.0, 5.0, 5.0, 0.0]),
-    ("eventually[2,inf]", ast.Eventually(iv(2, INF), X_POS), [5.0, 5.0, 0.0, -INF, -INF]),
-    ("window past the end", ast.Eventually(iv(7, 9), X_POS), [-INF] * 5),
-    ("historically[0,1]", ast.Historically(iv(0, 1), X_POS), [3.0, -1.0, -1.0, 2.0, 0.0]),
-    ("once[1,2]", ast.Once(iv(1, 2), X_POS), [-INF, 3.0, 3.0, 2.0, 5.0]),
-    ("next", ast.Next(X_POS), [-1.0, 2.0, 5.0, 0.0, -INF]),
+    ("always[1,2]", Always(iv(1, 2), X_POS), [-1.0, 2.0, 0.0, 0.0, INF]),
+    ("always", Always(None, X_POS), [-1.0, -1.0, 0.0, 0.0, 0.0]),
+    ("eventually[0,1]", Eventually(iv(0, 1), X_POS), [3.0, 2.0, 5.0, 5.0, 0.0]),
+    ("eventually[2,inf]", Eventually(iv(2, INF), X_POS), [5.0, 5.0, 0.0, -INF, -INF]),
+    ("window past the end", Eventually(iv(7, 9), X_POS), [-INF] * 5),
+    ("historically[0,1]", Historically(iv(0, 1), X_POS), [3.0, -1.0, -1.0, 2.0, 0.0]),
+    ("once[1,2]", Once(iv(1, 2), X_POS), [-INF, 3.0, 3.0, 2.0, 5.0]),
+    ("next", Next(X_POS), [-1.0, 2.0, 5.0, 0.0, -INF]),
     # strict until: f need not hold where g does. At t=0, t'=1: min(g=4, f(0)=3) = 3.
-    ("until[0,2]", ast.Until(iv(0, 2), X_POS, Y_POS), [3.0, 4.0, 2.0, 5.0, 6.0]),
+    ("until[0,2]", Until(iv(0, 2), X_POS, Y_POS), [3.0, 4.0, 2.0, 5.0, 6.0]),
     # at t=0: t'=1: min(4, 3) = 3; t'=2: min(-3, 3, -1) = -3 -> 3
-    ("until[1,2]", ast.Until(iv(1, 2), X_POS, Y_POS), [3.0, -1.0, 2.0, 5.0, -INF]),
-    ("release[0,1]", ast.Release(iv(0, 1), X_POS, Y_POS), [-2.0, -1.0, -3.0, 1.0, 6.0]),
+    ("until[1,2]", Until(iv(1, 2), X_POS, Y_POS), [3.0, -1.0, 2.0, 5.0, -INF]),
+    ("release[0,1]", Release(iv(0, 1), X_POS, Y_POS), [-2.0, -1.0, -3.0, 1.0, 6.0]),
     # since at t=2 over s in [0, 2]: s=2: g=-3; s=1: min(4, x(2)=2) = 2; s=0: min(-2, ..) -> 2
-    ("since[0,2]", ast.Since(iv(0, 2), X_POS, Y_POS), [-2.0, 4.0, 2.0, 2.0, 6.0]),
+    ("since[0,2]", Since(iv(0, 2), X_POS, Y_POS), [-2.0, 4.0, 2.0, 2.0, 6.0]),
     ("implies", ast.Implies(X_POS, Y_POS), [-2.0, 4.0, -2.0, 1.0, 6.0]),
     ("iff", ast.Iff(X_POS, Y_POS), [-2.0, -1.0, -2.0, 1.0, 0.0]),
     ("true", ast.BoolConst(True), [INF] * 5),
@@ -80,18 +91,18 @@ def test_operator_by_hand(name: str, formula: ast.Node, want: list[float], backe
 def test_strict_until_differs_from_non_strict() -> None:
     # f is false where g becomes true: strict until holds, non-strict does not.
     x, y = [1.0, -5.0], [-1.0, 2.0]
-    strict = signal(ast.Until(None, X_POS, Y_POS), x, y)
-    non_strict = signal(ast.Until(None, X_POS, ast.And(X_POS, Y_POS)), x, y)
+    strict = signal(Until(None, X_POS, Y_POS), x, y)
+    non_strict = signal(Until(None, X_POS, ast.And(X_POS, Y_POS)), x, y)
     assert strict[0] == 1.0 and non_strict[0] == -1.0
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("formula", [
-    ast.Always(iv(0, 37), X_POS), ast.Eventually(iv(5, 60), X_POS),
-    ast.Until(iv(0, 45), X_POS, Y_POS), ast.Until(iv(3, 50), X_POS, Y_POS),
-    ast.Release(iv(0, INF), X_POS, Y_POS), ast.Since(iv(2, 40), X_POS, Y_POS),
-    ast.Until(iv(0, 63), X_POS, Y_POS), ast.Until(iv(0, 64), X_POS, Y_POS),
-], ids=lambda f: type(f).__name__ + (str(f.interval.hi) if getattr(f, "interval", None) else ""))
+    Always(iv(0, 37), X_POS), Eventually(iv(5, 60), X_POS),
+    Until(iv(0, 45), X_POS, Y_POS), Until(iv(3, 50), X_POS, Y_POS),
+    Release(iv(0, INF), X_POS, Y_POS), Since(iv(2, 40), X_POS, Y_POS),
+    Until(iv(0, 63), X_POS, Y_POS), Until(iv(0, 64), X_POS, Y_POS),
+], ids=lambda f: node_name(f) + (str(f.interval.hi) if getattr(f, "interval", None) else ""))
 def test_long_windows_match_reference(formula: ast.Node, backend: str) -> None:
     k = stlc.compile(Spec("t", formula, SCHEMA), backend)  # type: ignore[arg-type]
     for steps in (1, 2, 7, 64, 150):  # one kernel for every length: numba compiles once
@@ -107,17 +118,17 @@ NUM = ast.Num
 
 @pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("formula", [
-    ast.Eventually(None, ast.Always(None, X_POS)),
-    ast.Always(None, ast.Eventually(None, X_POS)),
-    ast.Always(None, ast.Compare("<", ast.Call("abs", (ast.Name("x"),)), NUM(0.5))),
-    ast.Always(iv(0, 2), ast.Compare("<", ast.Name("x"), ast.Name("y"))),
-    ast.Eventually(iv(0, 3), ast.Not(ast.Compare("<", NUM(1.0), ast.Name("x")))),
-    ast.Always(None, ast.And(ast.Compare(">", ast.BinOp("+", ast.Name("x"), NUM(2.0)),
+    Eventually(None, Always(None, X_POS)),
+    Always(None, Eventually(None, X_POS)),
+    Always(None, ast.Compare("<", ast.Call("abs", (ast.Name("x"),)), NUM(0.5))),
+    Always(iv(0, 2), ast.Compare("<", ast.Name("x"), ast.Name("y"))),
+    Eventually(iv(0, 3), ast.Not(ast.Compare("<", NUM(1.0), ast.Name("x")))),
+    Always(None, ast.And(ast.Compare(">", ast.BinOp("+", ast.Name("x"), NUM(2.0)),
                                          NUM(1.0)),
                              ast.Compare("<", ast.BinOp("+", NUM(3.0), ast.Name("y")),
                                          NUM(0.0)))),
-    ast.Eventually(None, ast.Always(None, ast.Or(X_POS, Y_POS))),
-    ast.Always(iv(0, 1), ast.Always(iv(0, 2), X_POS)),
+    Eventually(None, Always(None, ast.Or(X_POS, Y_POS))),
+    Always(iv(0, 1), Always(iv(0, 2), X_POS)),
 ], ids=str)
 def test_value_at_zero_rewrites_are_exact(formula: ast.Node, backend: str) -> None:
     """The t = 0 plan (reductions pushed through min/max, +-c, -, and `F G x` read as
@@ -138,14 +149,14 @@ def test_value_at_zero_rewrites_are_exact(formula: ast.Node, backend: str) -> No
 
 
 def test_shared_subformulas_are_one_node() -> None:
-    g = ast.Always(iv(0, 5), X_POS)
-    root = lower(ast.And(g, ast.Or(g, ast.Eventually(None, g))), SCHEMA)
+    g = Always(iv(0, 5), X_POS)
+    root = lower(ast.And(g, ast.Or(g, Eventually(None, g))), SCHEMA)
     assert sum(n.kind == "winmin" for n in ir.nodes(root)) == 1
     assert lower(ast.Not(ast.Not(X_POS)), SCHEMA) is lower(X_POS, SCHEMA)
 
 
 def test_shapes_dtypes_and_mappings() -> None:
-    kernel = stlc.compile(Spec("t", ast.Always(iv(0, 2), X_POS), SCHEMA))
+    kernel = stlc.compile(Spec("t", Always(iv(0, 2), X_POS), SCHEMA))
     batch = np.zeros((4, 2, 6, 3), dtype=np.float32)
     assert kernel(batch).shape == (4, 2) and kernel(batch).dtype == np.float32
     assert kernel.signal(batch).shape == (4, 2, 6)
@@ -156,7 +167,7 @@ def test_shapes_dtypes_and_mappings() -> None:
     assert out.tolist() == [0.0, 1.0, 2.0, 3.0]
     assert kernel({"x": [[1.0, 2.0], [3.0, 0.5]]}).tolist() == [1.0, 0.5]
     # A formula that reads no signal still has the batch shape.
-    const = stlc.compile(Spec("c", ast.Always(None, ast.BoolConst(True)), SCHEMA))
+    const = stlc.compile(Spec("c", Always(None, ast.BoolConst(True)), SCHEMA))
     assert const(batch).shape == (4, 2) and np.isinf(const(batch)).all()
 
 
@@ -168,7 +179,7 @@ def test_shapes_dtypes_and_mappings() -> None:
     ({"x": np.zeros(3), "y": np.zeros(4)}, "differ in shape"),
 ])
 def test_bad_traces_are_clear_errors(trace: object, message: str) -> None:
-    kernel = stlc.compile(Spec("t", ast.Until(None, X_POS, Y_POS), SCHEMA))
+    kernel = stlc.compile(Spec("t", Until(None, X_POS, Y_POS), SCHEMA))
     with pytest.raises(ValueError, match=message):
         kernel(trace)
 
@@ -183,7 +194,7 @@ def test_bad_options() -> None:
 
 
 def test_torch_keeps_dtype_device_and_gives_subgradients() -> None:
-    kernel = stlc.compile(Spec("t", ast.Always(None, X_POS), SCHEMA), "torch")
+    kernel = stlc.compile(Spec("t", Always(None, X_POS), SCHEMA), "torch")
     trace = torch.tensor([[[1.0, 0, 0], [0.5, 0, 0], [0.5, 0, 0], [2.0, 0, 0]]],
                          dtype=torch.float32, requires_grad=True)
     rob = kernel(trace)
@@ -200,7 +211,7 @@ def test_torch_keeps_dtype_device_and_gives_subgradients() -> None:
 def test_smooth_is_an_upper_or_lower_approximation() -> None:
     rng = np.random.default_rng(1)
     trace = rng.normal(size=(50, 3))
-    f = ast.Eventually(iv(0, 9), X_POS)
+    f = Eventually(iv(0, 9), X_POS)
     exact = stlc.compile(Spec("t", f, SCHEMA)).signal(trace)
     soft = stlc.compile(Spec("t", f, SCHEMA), smooth=0.1).signal(trace)
     # A soft max over n <= 10 values lies in [max, max + tau log n].
@@ -209,8 +220,8 @@ def test_smooth_is_an_upper_or_lower_approximation() -> None:
 
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA")
 def test_cuda_runs_on_device_without_host_syncs() -> None:
-    spec = Spec("t", ast.And(ast.Until(iv(0, 20), X_POS, Y_POS),
-                             ast.Always(None, ast.Eventually(iv(0, 5), X_POS))), SCHEMA)
+    spec = Spec("t", ast.And(Until(iv(0, 20), X_POS, Y_POS),
+                             Always(None, Eventually(iv(0, 5), X_POS))), SCHEMA)
     kernel = stlc.compile(spec, "torch")
     trace = torch.randn(64, 500, 3, device="cuda", requires_grad=True)
     torch.cuda.synchronize()
@@ -244,8 +255,8 @@ def test_every_shipped_spec_compiles_and_matches_reference(path: object, backend
 
 def test_smooth_gradients_stay_finite_next_to_infinities() -> None:
     # Empty windows (+-inf) and `true` inside soft min/max must not turn gradients into NaN.
-    f = ast.And(ast.Eventually(iv(2, 4), X_POS),
-                ast.Or(ast.Next(Y_POS), ast.Historically(iv(1, 2), ast.BoolConst(False))))
+    f = ast.And(Eventually(iv(2, 4), X_POS),
+                ast.Or(Next(Y_POS), Historically(iv(1, 2), ast.BoolConst(False))))
     kernel = stlc.compile(Spec("t", f, SCHEMA), "torch", smooth=0.5)
     trace = torch.randn(4, 8, 3, dtype=torch.float64, requires_grad=True)
     out = kernel.signal(trace)

@@ -17,6 +17,17 @@ import pytest
 from formula_strategies import SCHEMA, expressions, traces
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from temporal_nodes import (
+    Always,
+    Eventually,
+    Historically,
+    Next,
+    Once,
+    Release,
+    Since,
+    Until,
+    node_name,
+)
 
 import stlc
 from stlc import ast
@@ -81,16 +92,16 @@ def supported_formulas(*, past_only: bool = False,
 
     def extend(f: st.SearchStrategy[ast.Node]) -> st.SearchStrategy[ast.Node]:
         temporal = [
-            st.builds(ast.Historically, any_intervals, f),
-            st.builds(ast.Once, any_intervals, f),
-            st.builds(ast.Since, any_intervals, f, f),
+            st.builds(Historically, any_intervals, f),
+            st.builds(Once, any_intervals, f),
+            st.builds(Since, any_intervals, f, f),
         ]
         if not past_only:
-            temporal += [st.builds(ast.Always, future, f),
-                         st.builds(ast.Eventually, future, f),
-                         st.builds(ast.Until, future, f, f),
-                         st.builds(ast.Release, future, f, f),
-                         st.builds(ast.Next, f)]
+            temporal += [st.builds(Always, future, f),
+                         st.builds(Eventually, future, f),
+                         st.builds(Until, future, f, f),
+                         st.builds(Release, future, f, f),
+                         st.builds(Next, f)]
         return st.one_of(st.builds(ast.Not, f), st.builds(ast.And, f, f),
                          st.builds(ast.Or, f, f), st.builds(ast.Implies, f, f),
                          st.builds(ast.Iff, f, f), *temporal, *temporal)
@@ -160,9 +171,9 @@ def test_one_sample_at_a_time_each_value_after_the_delay(formula: ast.Node,
 
 def test_a_past_shift_absorbs_the_delay_it_shifts() -> None:
     # once[3, 5] (eventually[0, 2] x > 0) at t reads x up to t - 3 + 2: final at t.
-    inner = ast.Eventually(ast.Interval(0, 2), ast.Compare(">", ast.Name("x"), ast.Num(0.0)))
-    assert Monitor(spec_of(ast.Once(ast.Interval(3, 5), inner))).delay == 0
-    assert Monitor(spec_of(ast.Once(ast.Interval(1, 5), inner))).delay == 1
+    inner = Eventually(ast.Interval(0, 2), ast.Compare(">", ast.Name("x"), ast.Num(0.0)))
+    assert Monitor(spec_of(Once(ast.Interval(3, 5), inner))).delay == 0
+    assert Monitor(spec_of(Once(ast.Interval(1, 5), inner))).delay == 1
 
 
 @pytest.mark.parametrize("engine", ENGINES)
@@ -195,13 +206,13 @@ def test_every_clipped_window_reads_its_edge_alike() -> None:
     # (x > -1) since b on two steps, x(0) NaN: both windows are clipped at step 0, and both
     # the offline kernel and the monitor read f(0) there (the extra NaN docs/semantics.md
     # allows), also at the last step, where the window is the whole trace.
-    spec = spec_of(ast.Since(None, ast.Compare(">", ast.Name("x"), ast.Num(-1.0)),
+    spec = spec_of(Since(None, ast.Compare(">", ast.Name("x"), ast.Num(-1.0)),
                              ast.Name("b")))
     trace = np.array([[math.nan, 0.0, 1.0], [0.5, 0.0, 0.0]])
     np.testing.assert_array_equal(stlc.compile(spec).signal(trace), [math.nan, math.nan])
     np.testing.assert_array_equal(streamed(Monitor(spec), trace, [1]), [math.nan, math.nan])
     # The same for until at the end of the trace: f(T - 1) is read by every clipped window.
-    spec = spec_of(ast.Until(ast.Interval(0, 5), ast.Compare(">", ast.Name("x"),
+    spec = spec_of(Until(ast.Interval(0, 5), ast.Compare(">", ast.Name("x"),
                                                              ast.Num(-1.0)), ast.Name("b")))
     trace = np.array([[0.5, 0.0, 1.0], [math.nan, 0.0, 0.0]])
     np.testing.assert_array_equal(stlc.compile(spec).signal(trace), [math.nan, math.nan])
@@ -209,7 +220,7 @@ def test_every_clipped_window_reads_its_edge_alike() -> None:
 
 
 def test_samples_by_name() -> None:
-    spec = spec_of(ast.Always(ast.Interval(0, 2), ast.Compare("<", ast.Name("x"),
+    spec = spec_of(Always(ast.Interval(0, 2), ast.Compare("<", ast.Name("x"),
                                                               ast.Name("y"))))
     trace = np.array([[0.0, 1.0, 0.0], [2.0, 1.0, 1.0], [0.0, 3.0, 0.0], [1.0, 1.5, 1.0]])
     mon = Monitor(spec)
@@ -221,7 +232,7 @@ def test_samples_by_name() -> None:
 
 
 def test_misuse_is_an_error() -> None:
-    mon = Monitor(spec_of(ast.Historically(None, ast.Name("b"))))
+    mon = Monitor(spec_of(Historically(None, ast.Name("b"))))
     with pytest.raises(ValueError, match="at least one sample"):
         mon.close()
     with pytest.raises(ValueError, match="shape"):
@@ -236,9 +247,9 @@ def test_misuse_is_an_error() -> None:
 def test_a_long_stream_keeps_the_state_bounded(engine: str) -> None:
     x, y = ast.Name("x"), ast.Name("y")
     formula = ast.And(
-        ast.Always(ast.Interval(3, 100), ast.Compare("<", x, ast.Num(0.5))),
-        ast.Or(ast.Historically(ast.Interval(0, 50), ast.Compare(">", y, ast.Num(-1.0))),
-               ast.Eventually(ast.Interval(0, 7), ast.Next(ast.Compare(">", x, y)))))
+        Always(ast.Interval(3, 100), ast.Compare("<", x, ast.Num(0.5))),
+        ast.Or(Historically(ast.Interval(0, 50), ast.Compare(">", y, ast.Num(-1.0))),
+               Eventually(ast.Interval(0, 7), Next(ast.Compare(">", x, y)))))
     spec = spec_of(formula)
     rng = np.random.default_rng(1)
     steps, chunk = 1_000_000, 10_000
@@ -315,20 +326,20 @@ def test_provisional_is_the_prefix_and_bounds_hold(formula: ast.Node, trace: np.
 
 def test_bounds_of_always_and_eventually_are_one_sided() -> None:
     x = ast.Name("x")
-    always = spec_of(ast.Always(None, ast.Compare("<", x, ast.Num(1.0))))
+    always = spec_of(Always(None, ast.Compare("<", x, ast.Num(1.0))))
     mon = Monitor(always, first_only=True)
     mon.push(np.array([[0.5, 0.0, 0.0], [0.25, 0.0, 0.0]]))
     lower, upper = mon.bounds()
     np.testing.assert_array_equal(upper, [0.5])  # min(1 - 0.5, 1 - 0.25): it can only fall
     np.testing.assert_array_equal(lower, [-math.inf])
-    eventually = spec_of(ast.Eventually(None, ast.Compare(">", x, ast.Num(1.0))))
+    eventually = spec_of(Eventually(None, ast.Compare(">", x, ast.Num(1.0))))
     mon = Monitor(eventually)
     mon.push(np.array([[0.5, 0.0, 0.0], [0.25, 0.0, 0.0]]))
     lower, upper = mon.bounds()
     np.testing.assert_array_equal(lower, [-0.5, -0.75])  # each step's best so far
     np.testing.assert_array_equal(upper, [math.inf, math.inf])
     # Mixed directions bound nothing rather than something wrong.
-    mixed = spec_of(ast.And(ast.Always(None, ast.Name("b")), ast.Eventually(None, ast.Name("b"))))
+    mixed = spec_of(ast.And(Always(None, ast.Name("b")), Eventually(None, ast.Name("b"))))
     mon = Monitor(mixed, first_only=True)
     mon.push(np.zeros((3, 3)))
     assert mon.bounds() == (np.array([-math.inf]), np.array([math.inf]))
@@ -336,8 +347,8 @@ def test_bounds_of_always_and_eventually_are_one_sided() -> None:
 
 def test_unbounded_future_values_come_at_close_and_first_only_keeps_o1_state() -> None:
     x, y = ast.Name("x"), ast.Name("y")
-    formula = ast.And(ast.Always(None, ast.Compare("<", x, ast.Num(3.0))),
-                      ast.Until(ast.Interval(2, math.inf), ast.Compare(">", y, ast.Num(-3.0)),
+    formula = ast.And(Always(None, ast.Compare("<", x, ast.Num(3.0))),
+                      Until(ast.Interval(2, math.inf), ast.Compare(">", y, ast.Num(-3.0)),
                                 ast.Compare(">", x, ast.Num(2.5))))
     spec = spec_of(formula)
     trace = np.random.default_rng(3).normal(size=(5000, 3))
@@ -362,11 +373,11 @@ def test_ten_million_samples_in_constant_memory() -> None:
 
     x, y = ast.Name("x"), ast.Name("y")
     formula = ast.And(
-        ast.Historically(ast.Interval(0, 50), ast.Compare("<", x, ast.Num(2.5))),
-        ast.Or(ast.Until(ast.Interval(0, 20), ast.Compare(">", y, ast.Num(-1.0)),
+        Historically(ast.Interval(0, 50), ast.Compare("<", x, ast.Num(2.5))),
+        ast.Or(Until(ast.Interval(0, 20), ast.Compare(">", y, ast.Num(-1.0)),
                          ast.Compare(">", x, y)),
-               ast.Since(ast.Interval(1, 30), ast.Compare(">", x, ast.Num(-1.0)),
-                         ast.Eventually(ast.Interval(0, 9), ast.Compare("<", y, x)))))
+               Since(ast.Interval(1, 30), ast.Compare(">", x, ast.Num(-1.0)),
+                         Eventually(ast.Interval(0, 9), ast.Compare("<", y, x)))))
     spec = spec_of(formula)
     mon = OneStream(spec)  # the vectorised engine: big chunks of one stream
     assert mon.delay == 20
@@ -398,7 +409,7 @@ def test_ten_million_samples_in_constant_memory() -> None:
 
 
 def test_the_per_sample_engine_runs_float64_streams() -> None:
-    spec = spec_of(ast.Always(ast.Interval(0, 2), ast.Name("b")))
+    spec = spec_of(Always(ast.Interval(0, 2), ast.Name("b")))
     trace = np.zeros((4, 3))
     for samples, scalar in ((trace, True), (trace.astype(np.float32), False),
                             (trace.astype(np.int64), True)):
@@ -417,10 +428,10 @@ def test_the_per_sample_engine_runs_float64_streams() -> None:
 def test_a_long_one_sample_stream_on_the_per_sample_engine() -> None:
     """10^5 one-sample pushes: the state stays flat and the values are the kernel's."""
     x, y = ast.Name("x"), ast.Name("y")
-    formula = ast.Or(ast.Until(ast.Interval(2, 30), ast.Compare(">", x, ast.Num(-1.0)),
+    formula = ast.Or(Until(ast.Interval(2, 30), ast.Compare(">", x, ast.Num(-1.0)),
                                ast.Compare(">", y, x)),
-                     ast.Since(ast.Interval(1, 40), ast.Compare("<", y, ast.Num(1.5)),
-                               ast.Next(ast.Compare(">", x, ast.Num(0.5)))))
+                     Since(ast.Interval(1, 40), ast.Compare("<", y, ast.Num(1.5)),
+                               Next(ast.Compare(">", x, ast.Num(0.5)))))
     spec = spec_of(formula)
     trace = np.random.default_rng(5).normal(size=(100_000, 3))
     trace[::997, 1] = math.nan
@@ -464,21 +475,21 @@ def test_the_two_engines_agree_push_by_push(formula: ast.Node, data: st.DataObje
 _x, _y = ast.Name("x"), ast.Name("y")
 _f, _g = ast.Compare(">", _x, ast.Num(-0.5)), ast.Compare("<", _y, ast.Num(0.3))
 EVERY_OPERATOR = [
-    ast.Always(ast.Interval(0, 3), _f), ast.Always(ast.Interval(2, 7), _f),
-    ast.Always(None, _f), ast.Eventually(ast.Interval(1, 4), _g),
-    ast.Eventually(ast.Interval(3, math.inf), _g),
-    ast.Until(ast.Interval(0, 4), _f, _g), ast.Until(ast.Interval(2, 6), _f, _g),
-    ast.Until(None, _f, _g), ast.Release(ast.Interval(1, 5), _f, _g),
-    ast.Historically(ast.Interval(0, 3), _f), ast.Historically(ast.Interval(2, 6), _f),
-    ast.Historically(None, _f), ast.Once(ast.Interval(1, 5), _g),
-    ast.Since(ast.Interval(0, 3), _f, _g), ast.Since(ast.Interval(2, 6), _f, _g),
-    ast.Since(None, _f, _g), ast.Since(ast.Interval(1, math.inf), _f, _g),
-    ast.Next(_g), ast.Once(ast.Interval(2, 4), ast.Eventually(ast.Interval(0, 3), _g)),
-    ast.And(ast.Eventually(ast.Interval(0, 6), _f), ast.Next(ast.Historically(None, _g))),
+    Always(ast.Interval(0, 3), _f), Always(ast.Interval(2, 7), _f),
+    Always(None, _f), Eventually(ast.Interval(1, 4), _g),
+    Eventually(ast.Interval(3, math.inf), _g),
+    Until(ast.Interval(0, 4), _f, _g), Until(ast.Interval(2, 6), _f, _g),
+    Until(None, _f, _g), Release(ast.Interval(1, 5), _f, _g),
+    Historically(ast.Interval(0, 3), _f), Historically(ast.Interval(2, 6), _f),
+    Historically(None, _f), Once(ast.Interval(1, 5), _g),
+    Since(ast.Interval(0, 3), _f, _g), Since(ast.Interval(2, 6), _f, _g),
+    Since(None, _f, _g), Since(ast.Interval(1, math.inf), _f, _g),
+    Next(_g), Once(ast.Interval(2, 4), Eventually(ast.Interval(0, 3), _g)),
+    ast.And(Eventually(ast.Interval(0, 6), _f), Next(Historically(None, _g))),
 ]
 
 
-@pytest.mark.parametrize("formula", EVERY_OPERATOR, ids=lambda f: type(f).__name__)
+@pytest.mark.parametrize("formula", EVERY_OPERATOR, ids=lambda f: node_name(f))
 def test_every_operator_on_long_traces(formula: ast.Node) -> None:
     """Each operator alone, on traces that roll a window's blocks over many times, with NaN
     and +-inf: one-sample pushes, random chunks and first_only give the offline values."""
@@ -509,8 +520,8 @@ def test_a_copied_monitor_goes_on_alone(engine: str) -> None:
     import copy
     import pickle
 
-    spec = spec_of(ast.And(ast.Historically(ast.Interval(0, 4), ast.Compare("<", _x, _y)),
-                           ast.Eventually(ast.Interval(1, 6), _g)))
+    spec = spec_of(ast.And(Historically(ast.Interval(0, 4), ast.Compare("<", _x, _y)),
+                           Eventually(ast.Interval(1, 6), _g)))
     rng = np.random.default_rng(11)
     head, tails = rng.normal(size=(9, 3)), rng.normal(size=(3, 17, 3))
     mon = open_monitor(spec, engine)

@@ -55,9 +55,10 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
+from temporal_nodes import Always, Eventually, Historically, Next, Once, Release, Since, Until
 
 import stlc
-from stlc import ast
+from stlc import ast, operators
 from stlc.program import Spec
 from stlc.schema import Schema
 
@@ -98,16 +99,16 @@ def _connectives(f: st.SearchStrategy[ast.Node]) -> list[st.SearchStrategy[ast.N
 
 past_formulas = st.recursive(predicates, lambda f: st.one_of(
     *_connectives(f),
-    st.builds(ast.Historically, past_intervals, f), st.builds(ast.Once, past_intervals, f),
-    st.builds(ast.Since, past_intervals, f, f),
+    st.builds(Historically, past_intervals, f), st.builds(Once, past_intervals, f),
+    st.builds(Since, past_intervals, f, f),
 ), max_leaves=5)
 
 
 def _future(f: st.SearchStrategy[ast.Node]) -> st.SearchStrategy[ast.Node]:
-    ops = [st.builds(ast.Always, future_intervals, f),
-           st.builds(ast.Eventually, future_intervals, f),
-           st.builds(ast.Until, future_intervals, f, f),
-           st.builds(ast.Release, future_intervals, f, f)]
+    ops = [st.builds(Always, future_intervals, f),
+           st.builds(Eventually, future_intervals, f),
+           st.builds(Until, future_intervals, f, f),
+           st.builds(Release, future_intervals, f, f)]
     return st.one_of(*_connectives(f), *ops, *ops)
 
 
@@ -126,30 +127,30 @@ def rtamt_safe(node: ast.Node, remaining: int | None = None) -> ast.Node:
     own = rtamt_horizon(node)
     remaining = own if remaining is None else remaining
     match node:
-        case ast.Compare() | ast.Historically() if remaining > own:
-            return ast.Once(ast.Interval(0, 0), rtamt_safe(node, own))
-        case ast.Always(interval=i, operand=o):
+        case ast.Compare() | ast.Temporal(op=operators.HISTORICALLY) if remaining > own:
+            return Once(ast.Interval(0, 0), rtamt_safe(node, own))
+        case ast.Temporal(op=operators.ALWAYS, interval=i, operand=o):
             assert i is not None
-            return ast.Always(i, rtamt_safe(o, remaining - int(i.hi)))
-        case ast.Eventually(interval=i, operand=o):
+            return Always(i, rtamt_safe(o, remaining - int(i.hi)))
+        case ast.Temporal(op=operators.EVENTUALLY, interval=i, operand=o):
             assert i is not None
-            return ast.Eventually(i, rtamt_safe(o, remaining - int(i.hi)))
-        case ast.Until(interval=i, left=a, right=b):
-            assert i is not None
-            inner = remaining - int(i.hi)
-            return ast.Until(i, rtamt_safe(a, inner), rtamt_safe(b, inner))
-        case ast.Release(interval=i, left=a, right=b):
+            return Eventually(i, rtamt_safe(o, remaining - int(i.hi)))
+        case ast.BinaryTemporal(op=operators.UNTIL, interval=i, left=a, right=b):
             assert i is not None
             inner = remaining - int(i.hi)
-            return ast.Release(i, rtamt_safe(a, inner), rtamt_safe(b, inner))
+            return Until(i, rtamt_safe(a, inner), rtamt_safe(b, inner))
+        case ast.BinaryTemporal(op=operators.RELEASE, interval=i, left=a, right=b):
+            assert i is not None
+            inner = remaining - int(i.hi)
+            return Release(i, rtamt_safe(a, inner), rtamt_safe(b, inner))
         case ast.Not(operand=o):
             return ast.Not(rtamt_safe(o, own))
-        case ast.Historically(interval=i, operand=o):
-            return ast.Historically(i, rtamt_safe(o, own))
-        case ast.Once(interval=i, operand=o):
-            return ast.Once(i, rtamt_safe(o, own))
-        case ast.Since(interval=i, left=a, right=b):
-            return ast.Since(i, rtamt_safe(a, own), rtamt_safe(b, own))
+        case ast.Temporal(op=operators.HISTORICALLY, interval=i, operand=o):
+            return Historically(i, rtamt_safe(o, own))
+        case ast.Temporal(op=operators.ONCE, interval=i, operand=o):
+            return Once(i, rtamt_safe(o, own))
+        case ast.BinaryTemporal(op=operators.SINCE, interval=i, left=a, right=b):
+            return Since(i, rtamt_safe(a, own), rtamt_safe(b, own))
         case ast.And(left=a, right=b):
             return ast.And(rtamt_safe(a, own), rtamt_safe(b, own))
         case ast.Or(left=a, right=b):
@@ -287,7 +288,7 @@ def test_rtamt_online_known_bugs() -> None:
 
     falling, zeros = [-float(t) for t in range(8)], [0.0] * 8
     rising = [float(t) for t in range(8)]
-    once = ast.Once(ast.Interval(0, 2), gt(X, 0.0))
+    once = Once(ast.Interval(0, 2), gt(X, 0.0))
     # 1. a repeated subformula shares one state, updated twice a sample
     twice = ast.Or(once, once)
     ours = _stlc_signal(twice, falling, zeros)
@@ -296,27 +297,27 @@ def test_rtamt_online_known_bugs() -> None:
     assert _run_rtamt(rtamt_online_text(twice), falling, zeros, False) == \
         [0, 0, -1, -2, -3, -4, -5, -6]
     # 2a. a predicate under less look-ahead than its context is delayed twice by pastify
-    spare = ast.And(gt(X, 0.0), ast.Always(ast.Interval(0, 2), lt(Y, 100.0)))
+    spare = ast.And(gt(X, 0.0), Always(ast.Interval(0, 2), lt(Y, 100.0)))
     assert _stlc_signal(spare, rising, zeros) == rising
     theirs = _run_rtamt(rtamt_online_text(spare), rising, zeros, True)
     assert theirs[2:] == [-math.inf, -math.inf, 0, 1, 2, 3]  # steps 0..5: late by 2 more
     assert _run_rtamt(rtamt_online_text(rtamt_safe(spare)), rising, zeros, True)[2:] == \
         rising[:6]
     # 2b. ... and a `historically` there becomes a plain delay of its operand
-    hist = ast.And(ast.Historically(ast.Interval(0, 2), gt(X, 0.0)),
-                   ast.Always(ast.Interval(0, 3), lt(Y, 100.0)))
+    hist = ast.And(Historically(ast.Interval(0, 2), gt(X, 0.0)),
+                   Always(ast.Interval(0, 3), lt(Y, 100.0)))
     assert _stlc_signal(hist, rising, zeros) == [0, 0, 0, 1, 2, 3, 4, 5]
     theirs = _run_rtamt(rtamt_online_text(hist), rising, zeros, True)
     assert theirs[3:] == [0, 1, 2, 3, 4]  # x itself
     assert _run_rtamt(rtamt_online_text(rtamt_safe(hist)), rising, zeros, True)[3:] == \
         [0, 0, 0, 1, 2]
     # 3. a past operator over a future one reads partial windows before step 0
-    nested = ast.Once(ast.Interval(0, 2), ast.Always(ast.Interval(0, 1), gt(X, 0.0)))
+    nested = Once(ast.Interval(0, 2), Always(ast.Interval(0, 1), gt(X, 0.0)))
     assert _stlc_signal(nested, falling, zeros)[:3] == [-1, -1, -1]
     theirs = _run_rtamt(rtamt_online_text(nested), falling, zeros, True)
     assert theirs[1:4] == [0, 0, -1]  # steps 0..2: x(0) for steps 0 and 1
     # 4. `next` after pastify reads the sample of its own step, not the next one
-    nxt = ast.Next(gt(X, 0.0))
+    nxt = Next(gt(X, 0.0))
     assert _stlc_signal(nxt, rising, zeros) == [*rising[1:], -math.inf]
     assert rtamt_horizon(nxt) == 0  # as rtamt's pastifier counts it
     assert _run_rtamt("next (x > 0.0)", rising, zeros, True) == rising

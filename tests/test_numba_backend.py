@@ -16,6 +16,7 @@ import pytest
 from formula_strategies import SCHEMA, formulas, reduction_formulas, traces, window_formulas
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from temporal_nodes import Always
 
 import stlc
 from stlc import ast
@@ -151,7 +152,7 @@ def test_shipped_specs_take_the_fused_loops() -> None:
 
 def test_generated_loop_reads_only_plan_numbers() -> None:
     """The loop source holds column indices and template text only; constants travel in `k`."""
-    formula = ast.Always(None, ast.Compare("<", ast.Name("x"), ast.Num(0.123456789)))
+    formula = Always(None, ast.Compare("<", ast.Name("x"), ast.Num(0.123456789)))
     source, consts = numba_backend.fused_source(stlc.compile(spec(formula)).value_plan, 3)
     assert consts == [0.123456789] and "0.123456789" not in source
 

@@ -21,6 +21,7 @@ import pytest
 from formula_strategies import SCHEMA, states, traces
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from temporal_nodes import Always, Eventually, Historically, Next, Once, Release, Since, Until
 
 import stlc
 from stlc import ast
@@ -44,19 +45,19 @@ intervals = st.one_of(
 
 def until_past_formulas() -> st.SearchStrategy[ast.Node]:
     """Formulas over states with at least one until, release, since or past window."""
-    two = [ast.Until, ast.Release, ast.Since]
-    one = [ast.Always, ast.Eventually, ast.Historically, ast.Once]
+    two = [Until, Release, Since]
+    one = [Always, Eventually, Historically, Once]
 
     def extend(f: st.SearchStrategy[ast.Node]) -> st.SearchStrategy[ast.Node]:
         return st.one_of(
             *(st.builds(op, intervals, f, f) for op in two),
             *(st.builds(op, intervals, f) for op in one),
-            st.builds(ast.Next, f), st.builds(ast.Not, f), st.builds(ast.And, f, f),
+            st.builds(Next, f), st.builds(ast.Not, f), st.builds(ast.And, f, f),
             st.builds(ast.Or, f, f))
 
     head = st.one_of(*(st.builds(op, intervals, states(), states()) for op in two),
-                     st.builds(ast.Historically, intervals, states()),
-                     st.builds(ast.Once, intervals, states()))
+                     st.builds(Historically, intervals, states()),
+                     st.builds(Once, intervals, states()))
     return st.recursive(head, extend, max_leaves=3)
 
 
@@ -67,14 +68,12 @@ def spec(formula: ast.Node) -> Spec:
 def unbounded_both_ways(formula: ast.Node) -> bool:
     """Whether the formula has an unbounded future and an unbounded past operator: the plans
     the tiled loop leaves to the staged one (one sweep cannot carry both scans)."""
-    future, past = (ast.Always, ast.Eventually, ast.Until, ast.Release), \
-        (ast.Historically, ast.Once, ast.Since)
     found: set[str] = set()
 
     def walk(node: ast.Node) -> None:
-        interval = getattr(node, "interval", None)
-        if isinstance(node, future + past) and (interval is None or interval.hi == math.inf):
-            found.add("past" if isinstance(node, past) else "future")
+        if isinstance(node, ast.Temporal | ast.BinaryTemporal) and node.op.interval == "window" \
+                and (node.interval is None or node.interval.hi == math.inf):
+            found.add(str(node.op.direction))
         for field in dataclasses.fields(node):  # type: ignore[arg-type]
             child = getattr(node, field.name)
             if isinstance(child, ast.Node):
@@ -127,13 +126,13 @@ def zero_based_until_formulas() -> st.SearchStrategy[ast.Node]:
                      st.builds(lambda w: ast.Interval(0, w), st.integers(20, 70)))
 
     def extend(f: st.SearchStrategy[ast.Node]) -> st.SearchStrategy[ast.Node]:
-        return st.one_of(st.builds(ast.Until, zero, f, f), st.builds(ast.Release, zero, f, f),
-                         st.builds(ast.Always, intervals, f),
-                         st.builds(ast.Eventually, intervals, f), st.builds(ast.Next, f),
+        return st.one_of(st.builds(Until, zero, f, f), st.builds(Release, zero, f, f),
+                         st.builds(Always, intervals, f),
+                         st.builds(Eventually, intervals, f), st.builds(Next, f),
                          st.builds(ast.Not, f), st.builds(ast.And, f, f))
 
-    head = st.one_of(st.builds(ast.Until, zero, states(), states()),
-                     st.builds(ast.Release, zero, states(), states()))
+    head = st.one_of(st.builds(Until, zero, states(), states()),
+                     st.builds(Release, zero, states(), states()))
     return st.recursive(head, extend, max_leaves=3)
 
 

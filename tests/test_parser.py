@@ -12,8 +12,11 @@ import re
 from pathlib import Path
 
 import pytest
+from temporal_nodes import (
+    has_op,
+)
 
-from stlc import ast
+from stlc import ast, operators
 from stlc.checker import check
 from stlc.diagnostics import StlError, render_text
 from stlc.fmt import format_source
@@ -52,7 +55,7 @@ def sx(n: ast.Node) -> str:
             return f"({fn} {' '.join(sx(a) for a in args)})"
         case ast.Not(operand=o):
             return f"(not {sx(o)})"
-        case ast.Next(operand=o):
+        case ast.Temporal(op=operators.NEXT, operand=o):
             return f"(next {sx(o)})"
         case ast.And(left=a, right=b):
             return f"(and {sx(a)} {sx(b)})"
@@ -62,10 +65,10 @@ def sx(n: ast.Node) -> str:
             return f"(implies {sx(a)} {sx(b)})"
         case ast.Iff(left=a, right=b):
             return f"(iff {sx(a)} {sx(b)})"
-        case ast.Always() | ast.Eventually() | ast.Historically() | ast.Once():
-            return f"({type(n).__name__.lower()}{_iv(n.interval)} {sx(n.operand)})"
-        case ast.Until() | ast.Release() | ast.Since():
-            return f"({type(n).__name__.lower()}{_iv(n.interval)} {sx(n.left)} {sx(n.right)})"
+        case ast.Temporal(op=op, interval=i, operand=o):
+            return f"({op.keyword}{_iv(i)} {sx(o)})"
+        case ast.BinaryTemporal(op=op, interval=i, left=a, right=b):
+            return f"({op.keyword}{_iv(i)} {sx(a)} {sx(b)})"
     raise AssertionError(n)
 
 
@@ -221,7 +224,7 @@ def test_declarations_and_spans() -> None:
 def test_spans_cover_exactly_what_was_typed() -> None:
     text = "spec s = always[0, 5] (abs(x) < 1 and -y > 2)"
     always = parse(text).specs[0].formula
-    assert isinstance(always, ast.Always) and always.interval is not None
+    assert has_op(always, operators.ALWAYS) and always.interval is not None
     assert text[always.span.start:always.span.end] == text[9:]
     assert text[always.interval.span.start:always.interval.span.end] == "[0, 5]"
     conj = always.operand

@@ -17,17 +17,16 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from temporal_nodes import Always, Eventually, Historically, Next, Once, Since, Until
 
 import stlc
-from stlc import ast
+from stlc import ast, operators
 from stlc.program import Spec
 from stlc.schema import Schema
 
 rtamt = pytest.importorskip("rtamt")
 
 SCHEMA = Schema.from_signals("r", {"x": "float", "y": "float"})
-UNARY = {ast.Always: "always", ast.Eventually: "eventually", ast.Historically: "historically",
-         ast.Once: "once"}
 BINARY = {ast.And: "and", ast.Or: "or", ast.Implies: "->"}
 
 
@@ -40,11 +39,11 @@ def to_rtamt(node: ast.Node) -> str:
             return f"(not {to_rtamt(o)})"
         case ast.And() | ast.Or() | ast.Implies():
             return f"({to_rtamt(node.left)} {BINARY[type(node)]} {to_rtamt(node.right)})"
-        case ast.Always() | ast.Eventually() | ast.Historically() | ast.Once():
-            return f"({UNARY[type(node)]}{_interval(node.interval)} {to_rtamt(node.operand)})"
-        case ast.Until(interval=i, left=a, right=b):
+        case ast.Temporal(op=op, interval=i, operand=o) if op.interval == "window":
+            return f"({op.keyword}{_interval(i)} {to_rtamt(o)})"
+        case ast.BinaryTemporal(op=operators.UNTIL, interval=i, left=a, right=b):
             return f"({to_rtamt(a)} until{_interval(i)} {to_rtamt(b)})"
-        case ast.Since(interval=i, left=a, right=b):
+        case ast.BinaryTemporal(op=operators.SINCE, interval=i, left=a, right=b):
             return f"({to_rtamt(a)} since{_interval(i)} {to_rtamt(b)})"
     raise AssertionError(f"outside the shared fragment: {node}")
 
@@ -77,8 +76,8 @@ atoms = st.builds(ast.Compare, st.sampled_from(["<", ">"]),
 shared = st.recursive(atoms, lambda f: st.one_of(
     st.builds(ast.Not, f), st.builds(ast.And, f, f), st.builds(ast.Or, f, f),
     st.builds(ast.Implies, f, f),
-    *(st.builds(op, intervals, f) for op in UNARY),
-    st.builds(ast.Until, intervals, f, f), st.builds(ast.Since, intervals, f, f),
+    *(st.builds(op, intervals, f) for op in (Always, Eventually, Historically, Once)),
+    st.builds(Until, intervals, f, f), st.builds(Since, intervals, f, f),
 ), max_leaves=5)
 
 
@@ -99,7 +98,7 @@ def test_known_differences() -> None:
     nxt.spec = "next (x > 0.0)"
     nxt.parse()
     theirs = [v for _, v in nxt.evaluate({"time": [0, 1, 2], "x": trace[:, 0].tolist()})]
-    ours = stlc.compile(Spec("n", ast.Next(x_pos), SCHEMA)).signal(trace).tolist()
+    ours = stlc.compile(Spec("n", Next(x_pos), SCHEMA)).signal(trace).tolist()
     assert ours[:-1] == theirs[:-1] == [3.0, -1.0]
     assert (ours[-1], theirs[-1]) == (-math.inf, math.inf)
     iff = stlc.compile(Spec("i", ast.Iff(x_pos, y_pos), SCHEMA)).signal(trace).tolist()

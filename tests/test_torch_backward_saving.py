@@ -14,6 +14,7 @@ import torch
 from formula_strategies import SCHEMA, reduction_formulas, traces
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from temporal_nodes import Always
 
 import stlc
 from stlc import ast
@@ -70,7 +71,7 @@ def test_compiled_forward_saves_what_the_torch_forward_did(
 
 def box() -> ast.Node:
     """G(|x| < 0.8 and x * y > -1), the shape of the shipped box specs."""
-    return ast.Always(None, ast.And(
+    return Always(None, ast.And(
         ast.Compare("<", ast.Call("abs", (ast.Name("x"),)), ast.Num(0.8)),
         ast.Compare(">", ast.BinOp("*", ast.Name("x"), ast.Name("y")), ast.Num(-1.0))))
 
@@ -109,7 +110,7 @@ def test_a_trace_changed_in_place_after_the_forward_is_refused() -> None:
 
 
 def test_a_division_keeps_the_torch_forward_and_its_gradients() -> None:
-    formula = ast.Always(None, ast.Compare("<", ast.BinOp("/", ast.Num(3.0), ast.Name("x")),
+    formula = Always(None, ast.Compare("<", ast.BinOp("/", ast.Num(3.0), ast.Name("x")),
                                            ast.Num(0.5)))
     rv = reverse_value(formula)
     assert rv is not None and rv._cpu is not None and rv._cpu.saving is None

@@ -12,6 +12,7 @@ import torch
 from formula_strategies import SCHEMA, reduction_formulas, traces
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from temporal_nodes import Always
 
 import stlc
 from stlc import ast
@@ -87,7 +88,7 @@ def test_values_and_gradients_equal_autograd(formula: ast.Node, steps: int, rows
 
 def test_cpu_loop_is_used_when_numba_is_installed() -> None:
     pytest.importorskip("numba")
-    kernel = stlc.compile(spec(ast.Always(None, ast.Compare("<", ast.Name("x"), ast.Num(1.0)))),
+    kernel = stlc.compile(spec(Always(None, ast.Compare("<", ast.Name("x"), ast.Num(1.0)))),
                           "torch")
     assert isinstance(kernel._value, ReverseValue) and kernel._value._cpu is not None
     x = torch.tensor([[[0.5, 0.0, 1.0], [0.25, 0.0, 0.0]]], dtype=torch.float64,
@@ -104,7 +105,7 @@ def test_shipped_box_and_reach_specs_take_the_reverse_pass() -> None:
 
 
 def test_gradcheck_on_a_box_spec() -> None:
-    formula = ast.Always(None, ast.And(
+    formula = Always(None, ast.And(
         ast.Compare("<", ast.Call("abs", (ast.Name("x"),)), ast.Num(0.8)),
         ast.Compare(">", ast.BinOp("*", ast.Name("x"), ast.Name("y")), ast.Num(-1.0))))
     kernel = stlc.compile(spec(formula), "torch")
@@ -133,7 +134,7 @@ def test_cpu_forward_without_a_graph_is_one_fused_loop() -> None:
 
 
 def test_mappings_and_other_inputs_take_the_generic_kernel() -> None:
-    kernel = stlc.compile(spec(ast.Always(None, ast.Compare("<", ast.Name("x"), ast.Num(1.0)))),
+    kernel = stlc.compile(spec(Always(None, ast.Compare("<", ast.Name("x"), ast.Num(1.0)))),
                           "torch")
     trace = torch.tensor([[0.5, 0.0, 1.0], [0.25, 0.0, 0.0]], dtype=torch.float64)
     assert float(kernel({"x": trace[:, 0]})) == float(kernel(trace)) == 0.5

@@ -1,0 +1,158 @@
+"""The operator table: one row per operator of the language, the one home of what each one is.
+
+What goes in: nothing (this module imports nothing from `stlc`, so every layer may read it).
+What comes out: `OPERATORS`, one `Operator` row per temporal operator and boolean connective,
+in the order editors list them: its keyword and short spelling (a letter such as `G`, or a
+symbol such as `&`), arity, interval kind, time direction, lattice, precedence and hover text;
+the other reserved words by kind (`DECLARATIONS`, `CONSTANTS`, `FUNCTIONS`, `UNITS`) and all of
+them as `RESERVED`. The two copies that cannot import Python, the keyword blocks of
+`grammar/stl.lark` and the keyword patterns of the VS Code TextMate grammar, are generated
+from the table by `stlc.keyword_blocks` (`python -m stlc.keyword_blocks --write`).
+
+Everything else derives from the rows and dispatches on their attributes, never on a keyword:
+the AST's generic nodes (`ast.Temporal`, `ast.BinaryTemporal`) carry their row; the parser,
+`fmt`, `syntax.RESERVED`, the syntax-error tables, the Pygments lexer, the language server,
+the checker, `lower`, `explain` and `plot` read it. The table is keyed by keyword, never by an
+AST class (the AST imports this module, so the reverse would be a circle).
+
+Rows compare and hash by keyword alone, and pickle as a reference to their row here.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Literal, TypeAlias
+
+Family: TypeAlias = Literal["temporal", "boolean"]
+IntervalKind: TypeAlias = Literal["window", "none"]
+"""`window`: takes an optional `[a, b]` (unwritten, `[0, inf]`); `none`: takes no interval."""
+Direction: TypeAlias = Literal["future", "past"]
+Lattice: TypeAlias = Literal["min", "max"]
+
+# Precedence levels of the operators, loosest first (`stlc.fmt` continues the ladder with
+# comparisons and arithmetic; grammar/stl.lark has one rule layer per level).
+IMPLIES_LEVEL, OR_LEVEL, AND_LEVEL, BINARY_TEMPORAL_LEVEL, PREFIX_LEVEL = range(1, 6)
+
+
+@dataclass(frozen=True, slots=True, repr=False)
+class Operator:
+    """One operator of the language."""
+
+    keyword: str
+    """The word spelling, e.g. `always`; what `stlc fmt` prints."""
+    short: str = field(compare=False)
+    """The other spelling: a capital letter for a temporal operator (`G`), a symbol for a
+    connective (`&`)."""
+    family: Family = field(compare=False)
+    arity: Literal[1, 2] = field(compare=False)
+    precedence: int = field(compare=False)
+    """The level of the precedence ladder the operator stands at (`*_LEVEL` above)."""
+    hover: str = field(compare=False)
+    """What the language server shows for the keyword."""
+    interval: IntervalKind = field(default="none", compare=False)
+    direction: Direction | None = field(default=None, compare=False)
+    """Which way in time a temporal operator looks; None for a connective."""
+    lattice: Lattice | None = field(default=None, compare=False)
+    """The reduction that sets the robustness: `min` for the universal operators (and the
+    outer min of release), `max` for the existential ones; None where it is neither."""
+    glyphs: tuple[str, ...] = field(default=(), compare=False)
+    """Characters other notations write for the operator; a syntax error names the keyword."""
+
+    @property
+    def token(self) -> str:
+        """The grammar's terminal, e.g. `_ALWAYS`."""
+        return "_" + self.keyword.upper()
+
+    @property
+    def rule(self) -> str:
+        """The grammar alias of the operator's rule, i.e. the parser callback's name."""
+        return self.keyword if self.family == "temporal" else self.keyword + "_"
+
+    @property
+    def spellings(self) -> tuple[str, str]:
+        return self.keyword, self.short
+
+    def __repr__(self) -> str:
+        return f"Operator({self.keyword!r})"
+
+    def __reduce__(self) -> tuple[Any, tuple[str]]:
+        return by_keyword, (self.keyword,)
+
+
+def _temporal(keyword: str, letter: str, arity: Literal[1, 2], direction: Direction,
+              lattice: Lattice | None, hover: str, *, interval: IntervalKind = "window",
+              glyphs: tuple[str, ...] = ()) -> Operator:
+    level = PREFIX_LEVEL if arity == 1 else BINARY_TEMPORAL_LEVEL
+    return Operator(keyword, letter, "temporal", arity, level, hover, interval, direction,
+                    lattice, glyphs)
+
+
+def _boolean(keyword: str, symbol: str, arity: Literal[1, 2], level: int, hover: str,
+             lattice: Lattice | None, glyphs: tuple[str, ...]) -> Operator:
+    return Operator(keyword, symbol, "boolean", arity, level, hover, "none", None, lattice,
+                    glyphs)
+
+
+ALWAYS = _temporal("always", "G", 1, "future", "min",
+                   "`always[a, b] f` (`G`): f holds at every step of the window", glyphs=("□",))
+EVENTUALLY = _temporal("eventually", "F", 1, "future", "max",
+                       "`eventually[a, b] f` (`F`): f holds at some step of the window",
+                       glyphs=("◇", "◊"))
+HISTORICALLY = _temporal("historically", "H", 1, "past", "min",
+                         "`historically[a, b] f` (`H`): f held at every step of the past window")
+ONCE = _temporal("once", "O", 1, "past", "max",
+                 "`once[a, b] f` (`O`): f held at some step of the past window")
+NEXT = _temporal("next", "X", 1, "future", None, "`next f` (`X`): f one step later",
+                 interval="none")
+UNTIL = _temporal("until", "U", 2, "future", "max", "`f until[a, b] g` (`U`)")
+RELEASE = _temporal("release", "R", 2, "future", "min",
+                    "`f release[a, b] g` (`R`), the dual of until")
+SINCE = _temporal("since", "S", 2, "past", "max", "`f since[a, b] g` (`S`), past-time until")
+AND = _boolean("and", "&", 2, AND_LEVEL, "conjunction (`&`)", "min", ("∧",))
+OR = _boolean("or", "|", 2, OR_LEVEL, "disjunction (`|`)", "max", ("∨",))
+NOT = _boolean("not", "!", 1, PREFIX_LEVEL, "negation (`!`)", None, ("¬",))
+IMPLIES = _boolean("implies", "->", 2, IMPLIES_LEVEL, "implication (`->`)", None, ("→", "⇒"))
+IFF = _boolean("iff", "<->", 2, IMPLIES_LEVEL, "equivalence (`<->`)", None, ("↔", "⇔"))
+
+OPERATORS: tuple[Operator, ...] = (ALWAYS, EVENTUALLY, HISTORICALLY, ONCE, NEXT, UNTIL, RELEASE,
+                                   SINCE, AND, OR, NOT, IMPLIES, IFF)
+"""Every operator, temporal ones first, in the order editors list them."""
+
+TEMPORAL = tuple(op for op in OPERATORS if op.family == "temporal")
+BOOLEAN = tuple(op for op in OPERATORS if op.family == "boolean")
+PAST = tuple(op for op in TEMPORAL if op.direction == "past")
+
+DECLARATIONS = ("schema", "signal", "const", "let", "spec")
+CONSTANTS = ("true", "false", "inf")
+FUNCTIONS = ("abs", "min", "max")
+UNITS = ("deg", "rad")
+
+GRAMMAR_ORDER = tuple(sorted(OPERATORS, key=lambda op: (op.family == "temporal", op.precedence)))
+"""The operators as the grammar lists them: connectives, then temporal operators, each loosest
+first."""
+
+RESERVED_WORDS: tuple[str, ...] = (
+    *DECLARATIONS, *CONSTANTS, *(op.keyword for op in GRAMMAR_ORDER),
+    *(op.short for op in GRAMMAR_ORDER if op.family == "temporal"), *FUNCTIONS, *UNITS)
+"""The words that cannot be names, in the grammar's order: declarations, constants, the
+operators' keywords, the temporal operators' letters, functions and units."""
+RESERVED = frozenset(RESERVED_WORDS)
+
+_BY_KEYWORD = {op.keyword: op for op in OPERATORS}
+
+
+def by_keyword(keyword: str) -> Operator:
+    """The row of `keyword` (`KeyError` for a word that is no operator's)."""
+    return _BY_KEYWORD[keyword]
+
+
+def by_rule(rule: str) -> Operator | None:
+    """The row whose grammar alias is `rule`, or None."""
+    return next((op for op in OPERATORS if op.rule == rule), None)
+
+
+def listing(ops: tuple[Operator, ...], conjunction: str = "and") -> str:
+    """`` `a`, `b` and `c` ``: the keywords of `ops` for a message."""
+    words = [f"`{op.keyword}`" for op in ops]
+    return ", ".join(words[:-1]) + f" {conjunction} " + words[-1] if len(words) > 1 \
+        else "".join(words)
