@@ -60,7 +60,7 @@ if __package__ in (None, ""):  # run as a script: make `benchmarks.peers` import
 
 import stlc  # noqa: E402
 from benchmarks import peers  # noqa: E402
-from stlc import ast  # noqa: E402
+from stlc import ast, operators  # noqa: E402
 from stlc.kernel import Backend  # noqa: E402
 from stlc.program import Spec  # noqa: E402
 from stlc.schema import shipped_specs_dir  # noqa: E402
@@ -247,15 +247,14 @@ def nonstrict_until(node: ast.Node) -> ast.Node:
     `f` and `f and g`, so a peer with non-strict until is compared with stlc on this formula.
     """
     match node:
-        case ast.Until(interval=iv, left=f, right=g):
+        case ast.BinaryTemporal(op=operators.UNTIL, interval=iv, left=f, right=g):
             f2, g2 = nonstrict_until(f), nonstrict_until(g)
-            return ast.Until(iv, f2, ast.And(f2, g2))
+            return ast.BinaryTemporal(operators.UNTIL, iv, f2, ast.And(f2, g2))
         case ast.Not(operand=o):
             return ast.Not(nonstrict_until(o))
-        case ast.Always(interval=iv, operand=o):
-            return ast.Always(iv, nonstrict_until(o))
-        case ast.Eventually(interval=iv, operand=o):
-            return ast.Eventually(iv, nonstrict_until(o))
+        case ast.Temporal(op=operators.ALWAYS | operators.EVENTUALLY as op, interval=iv,
+                          operand=o):
+            return ast.Temporal(op, iv, nonstrict_until(o))
         case ast.And(left=a, right=b):
             return ast.And(nonstrict_until(a), nonstrict_until(b))
         case ast.Or(left=a, right=b):
@@ -271,12 +270,12 @@ def drop_upper_bounds(node: ast.Node) -> ast.Node:
         return None if iv is None else ast.Interval(iv.lo, math.inf)
 
     match node:
-        case ast.Until(interval=iv, left=f, right=g):
-            return ast.Until(widen(iv), drop_upper_bounds(f), drop_upper_bounds(g))
-        case ast.Always(interval=iv, operand=o):
-            return ast.Always(widen(iv), drop_upper_bounds(o))
-        case ast.Eventually(interval=iv, operand=o):
-            return ast.Eventually(widen(iv), drop_upper_bounds(o))
+        case ast.BinaryTemporal(op=operators.UNTIL, interval=iv, left=f, right=g):
+            return ast.BinaryTemporal(operators.UNTIL, widen(iv), drop_upper_bounds(f),
+                                      drop_upper_bounds(g))
+        case ast.Temporal(op=operators.ALWAYS | operators.EVENTUALLY as op, interval=iv,
+                          operand=o):
+            return ast.Temporal(op, widen(iv), drop_upper_bounds(o))
         case ast.Not(operand=o):
             return ast.Not(drop_upper_bounds(o))
         case ast.And(left=a, right=b):
@@ -291,8 +290,9 @@ def drop_upper_bounds(node: ast.Node) -> ast.Node:
 def bounded_horizon(node: ast.Node) -> int:
     """Steps past t that the formula's bounded windows reach (0 when none is bounded)."""
     own = 0
-    if (isinstance(node, ast.Always | ast.Eventually | ast.Until) and node.interval is not None
-            and not math.isinf(node.interval.hi)):
+    if (isinstance(node, ast.Temporal | ast.BinaryTemporal)
+            and node.op in (operators.ALWAYS, operators.EVENTUALLY, operators.UNTIL)
+            and node.interval is not None and not math.isinf(node.interval.hi)):
         own = int(node.interval.hi)
     return own + max((bounded_horizon(c) for c in ast.children(node)), default=0)
 

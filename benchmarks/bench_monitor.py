@@ -59,7 +59,7 @@ if __package__ in (None, ""):  # run as a script: make `benchmarks.*` importable
 import stlc  # noqa: E402
 from benchmarks import peers  # noqa: E402
 from benchmarks.bench_kernels import inline_spec, stlc_revision  # noqa: E402
-from stlc import ast  # noqa: E402
+from stlc import ast, operators  # noqa: E402
 from stlc.program import Spec  # noqa: E402
 
 SEED = 20261217
@@ -75,7 +75,7 @@ def _window(interval: ast.Interval | None, node: ast.Node) -> str:
         return ""
     if math.isinf(interval.hi):
         raise peers.Unsupported(f"rtamt's online monitor has no `[{int(interval.lo)}, inf]` "
-                                f"interval (`{type(node).__name__}`)")
+                                f"interval (`{peers.kind(node)}`)")
     return f"[{int(interval.lo)}:{int(interval.hi)}]"
 
 
@@ -100,39 +100,39 @@ def rtamt_online_text(node: ast.Node) -> str:
             return f"({rtamt_online_text(a)} or {rtamt_online_text(b)})"
         case ast.Implies(left=a, right=b):
             return f"({rtamt_online_text(a)} implies {rtamt_online_text(b)})"
-        case ast.Historically(interval=i, operand=o) | ast.Once(interval=i, operand=o):
-            keyword = "historically" if isinstance(node, ast.Historically) else "once"
-            return f"({keyword}{_window(i, node)} {rtamt_online_text(o)})"
-        case ast.Since(interval=i, left=a, right=b):
+        case ast.Temporal(op=op, interval=i, operand=o) if op.direction == "past":
+            return f"({op.keyword}{_window(i, node)} {rtamt_online_text(o)})"
+        case ast.BinaryTemporal(op=operators.SINCE, interval=i, left=a, right=b):
             return f"({rtamt_online_text(a)} since{_window(i, node)} {rtamt_online_text(b)})"
-        case ast.Always(interval=i, operand=o) | ast.Eventually(interval=i, operand=o):
+        case ast.Temporal(op=operators.ALWAYS | operators.EVENTUALLY as op, interval=i,
+                          operand=o):
             _future_window(i, node)
-            keyword = "always" if isinstance(node, ast.Always) else "eventually"
-            return f"({keyword}{_window(i, node)} {rtamt_online_text(o)})"
-        case ast.Until(interval=i, left=a, right=b):
+            return f"({op.keyword}{_window(i, node)} {rtamt_online_text(o)})"
+        case ast.BinaryTemporal(op=operators.UNTIL, interval=i, left=a, right=b):
             _future_window(i, node)
             return f"({rtamt_online_text(a)} until{_window(i, node)} {rtamt_online_text(b)})"
-        case ast.Release(interval=i, left=a, right=b):
+        case ast.BinaryTemporal(op=operators.RELEASE, interval=i, left=a, right=b):
             _future_window(i, node)
             return (f"(not ((not {rtamt_online_text(a)}) until{_window(i, node)} "
                     f"(not {rtamt_online_text(b)})))")
-    raise peers.Unsupported(f"rtamt's online monitor has no `{type(node).__name__}`")
+    raise peers.Unsupported(f"rtamt's online monitor has no `{peers.kind(node)}`")
 
 
 def _future_window(interval: ast.Interval | None, node: ast.Node) -> None:
     if interval is None or math.isinf(interval.hi):
         raise peers.Unsupported(f"rtamt's online monitor cannot pastify an unbounded "
-                                f"`{type(node).__name__}`")
+                                f"`{peers.kind(node)}`")
 
 
 def rtamt_horizon(node: ast.Node) -> int:
     """rtamt's pastification horizon: the steps between a sample and the value it completes
     (future upper bounds add up along a path; past operators add nothing)."""
     match node:
-        case ast.Always(interval=i, operand=o) | ast.Eventually(interval=i, operand=o):
+        case ast.Temporal(op=operators.ALWAYS | operators.EVENTUALLY, interval=i, operand=o):
             assert i is not None
             return int(i.hi) + rtamt_horizon(o)
-        case ast.Until(interval=i, left=a, right=b) | ast.Release(interval=i, left=a, right=b):
+        case ast.BinaryTemporal(op=operators.UNTIL | operators.RELEASE, interval=i, left=a,
+                                right=b):
             assert i is not None
             return int(i.hi) + max(rtamt_horizon(a), rtamt_horizon(b))
     return max((rtamt_horizon(c) for c in ast.children(node)), default=0)

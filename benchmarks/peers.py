@@ -37,7 +37,23 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from stlc import ast
+from stlc import ast, operators
+
+Window = ast.Temporal | ast.BinaryTemporal
+"""The nodes the peers translate: `always`, `eventually` and `until` (`is_window_op`)."""
+WINDOW_OPS = (operators.ALWAYS, operators.EVENTUALLY, operators.UNTIL)
+
+
+def is_window_op(node: ast.Node) -> bool:
+    """Whether `node` is one of the temporal operators every peer has (`WINDOW_OPS`)."""
+    return isinstance(node, ast.Temporal | ast.BinaryTemporal) and node.op in WINDOW_OPS
+
+
+def kind(node: ast.Node) -> str:
+    """A node's kind for a message: its operator's name (`Next`), else its class's."""
+    if isinstance(node, ast.Temporal | ast.BinaryTemporal):
+        return node.op.keyword.capitalize()
+    return type(node).__name__
 
 
 class Unsupported(Exception):
@@ -78,7 +94,7 @@ class Peer(Protocol):
         """Translate `formula`, convert `trace` `(B, T, S)`; may raise Unsupported/NotRunnable."""
 
 
-def _interval(node: ast.Always | ast.Eventually | ast.Until) -> tuple[int, float]:
+def _interval(node: Window) -> tuple[int, float]:
     iv = node.interval if node.interval is not None else ast.UNBOUNDED
     return int(iv.lo), (math.inf if math.isinf(iv.hi) else int(iv.hi))
 
@@ -111,16 +127,15 @@ def rtamt_text(node: ast.Node) -> str:
             return f"({rtamt_text(a)} or {rtamt_text(b)})"
         case ast.Implies(left=a, right=b):
             return f"({rtamt_text(a)} implies {rtamt_text(b)})"
-        case ast.Always() | ast.Eventually() | ast.Until():
+        case ast.Temporal() | ast.BinaryTemporal() if is_window_op(node):
             lo, hi = _interval(node)
             if math.isinf(hi) and lo != 0:
                 raise Unsupported(f"rtamt has no `[{lo}, inf]` interval")
             window = "" if math.isinf(hi) else f"[{lo}:{hi}]"
-            if isinstance(node, ast.Until):
+            if isinstance(node, ast.BinaryTemporal):
                 return f"({rtamt_text(node.left)} until{window} {rtamt_text(node.right)})"
-            keyword = "always" if isinstance(node, ast.Always) else "eventually"
-            return f"({keyword}{window}{rtamt_text(node.operand)})"
-    raise Unsupported(f"rtamt adapter does not translate `{type(node).__name__}`")
+            return f"({node.op.keyword}{window}{rtamt_text(node.operand)})"
+    raise Unsupported(f"rtamt adapter does not translate `{kind(node)}`")
 
 
 def _signal_names(node: ast.Node) -> set[str]:
@@ -203,16 +218,16 @@ def argus_expr(node: ast.Node) -> Any:
             return argus.Or([argus_expr(a), argus_expr(b)])
         case ast.Implies(left=a, right=b):
             return argus.Or([argus.Not(argus_expr(a)), argus_expr(b)])
-        case ast.Always() | ast.Eventually() | ast.Until():
+        case ast.Temporal() | ast.BinaryTemporal() if is_window_op(node):
             lo, hi = _interval(node)
             window = (None if lo == 0 else lo, None if math.isinf(hi) else hi)
-            if isinstance(node, ast.Until):
+            if isinstance(node, ast.BinaryTemporal):
                 return argus.Until(argus_expr(node.left), argus_expr(node.right),
                                    interval=window)
-            if isinstance(node, ast.Always):
+            if node.op == operators.ALWAYS:
                 return argus.Always(argus_expr(node.operand), interval=window)
             return argus.Eventually(argus_expr(node.operand), interval=window)
-    raise Unsupported(f"argus adapter does not translate `{type(node).__name__}`")
+    raise Unsupported(f"argus adapter does not translate `{kind(node)}`")
 
 
 @dataclass
@@ -304,7 +319,7 @@ def stlcg_formula(node: ast.Node, names: Sequence[str]) -> Any:
     import torch
     from stlcgpp import formula as sg
 
-    def window(n: ast.Always | ast.Eventually | ast.Until) -> list[float] | None:
+    def window(n: Window) -> list[float] | None:
         lo, hi = _interval(n)
         return None if (lo, hi) == (0, math.inf) else [lo, torch.inf if math.isinf(hi) else hi]
 
@@ -326,14 +341,14 @@ def stlcg_formula(node: ast.Node, names: Sequence[str]) -> Any:
             return sg.Or(stlcg_formula(a, names), stlcg_formula(b, names))
         case ast.Implies(left=a, right=b):
             return sg.Implies(stlcg_formula(a, names), stlcg_formula(b, names))
-        case ast.Always(operand=o):
+        case ast.Temporal(op=operators.ALWAYS, operand=o):
             return sg.Always(stlcg_formula(o, names), interval=window(node))
-        case ast.Eventually(operand=o):
+        case ast.Temporal(op=operators.EVENTUALLY, operand=o):
             return sg.Eventually(stlcg_formula(o, names), interval=window(node))
-        case ast.Until(left=a, right=b):
+        case ast.BinaryTemporal(op=operators.UNTIL, left=a, right=b):
             return sg.Until(stlcg_formula(a, names), stlcg_formula(b, names),
                             interval=window(node))
-    raise Unsupported(f"stlcg++ adapter does not translate `{type(node).__name__}`")
+    raise Unsupported(f"stlcg++ adapter does not translate `{kind(node)}`")
 
 
 def stlcg_mask_bytes(node: ast.Node, batch: int, steps: int) -> float:
@@ -344,11 +359,11 @@ def stlcg_mask_bytes(node: ast.Node, batch: int, steps: int) -> float:
     true peak is a few times this.
     """
     own = 0.0
-    if isinstance(node, ast.Always | ast.Eventually | ast.Until):
+    if isinstance(node, ast.Temporal | ast.BinaryTemporal) and is_window_op(node):
         lo, hi = _interval(node)
         width = steps - 1 if math.isinf(hi) else hi
         own = float(batch) * (steps + width + 1) * steps * 4
-        if isinstance(node, ast.Until):
+        if isinstance(node, ast.BinaryTemporal):
             own *= width - lo + 1
     return max([own, *(stlcg_mask_bytes(c, batch, steps) for c in ast.children(node))])
 
