@@ -33,7 +33,7 @@ from typing import Literal, assert_never
 from stlc import ast, ir
 from stlc.ast import NO_SPAN, Span
 from stlc.diagnostics import Diagnostic, Source, StlError
-from stlc.operators import PAST
+from stlc.operators import PAST, quoted
 from stlc.program import Program, Spec
 from stlc.schema import IDENTIFIER, Schema, Signal, available_schemas, find_schema
 from stlc.syntax import MAX_DEPTH, RESERVED
@@ -735,7 +735,7 @@ class _Checker:
             self.error("E0302", f"interval `{written}` has a negative bound",
                        lo_span if lo < 0 else hi_span,
                        label="bounds count steps from now and cannot be negative",
-                       help=f"use `{fixed}`; past-time operators ({_PAST}) look backwards "
+                       help=f"use `{fixed}`; past-time operators ({quoted(PAST)}) look backwards "
                             "with non-negative bounds")
             return interval
         if lo > hi:
@@ -897,10 +897,6 @@ def _scale(a: _Dim | None, b: _Dim | None) -> _Dim | None:
         return a or b
     return None
 
-
-_PAST = ", ".join(f"`{op.keyword}`" for op in sorted(PAST, key=lambda op: (op.arity,
-                                                                          op.lattice == "min")))
-"""The past-time operators for E0302's help, as it has always named them."""
 
 _ARITH: dict[str, ir.Kind] = {"+": "add", "-": "sub", "*": "mul", "/": "div"}
 

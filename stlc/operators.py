@@ -120,7 +120,10 @@ OPERATORS: tuple[Operator, ...] = (ALWAYS, EVENTUALLY, HISTORICALLY, ONCE, NEXT,
 
 TEMPORAL = tuple(op for op in OPERATORS if op.family == "temporal")
 BOOLEAN = tuple(op for op in OPERATORS if op.family == "boolean")
-PAST = tuple(op for op in TEMPORAL if op.direction == "past")
+PAST = tuple(sorted((op for op in TEMPORAL if op.direction == "past"),
+                    key=lambda op: (op.arity, op.lattice == "min")))
+"""The past-time operators, in the order messages name them: unary before binary, the
+existential (max) before the universal (min)."""
 
 DECLARATIONS = ("schema", "signal", "const", "let", "spec")
 CONSTANTS = ("true", "false", "inf")
@@ -151,8 +154,6 @@ def by_rule(rule: str) -> Operator | None:
     return next((op for op in OPERATORS if op.rule == rule), None)
 
 
-def listing(ops: tuple[Operator, ...], conjunction: str = "and") -> str:
-    """`` `a`, `b` and `c` ``: the keywords of `ops` for a message."""
-    words = [f"`{op.keyword}`" for op in ops]
-    return ", ".join(words[:-1]) + f" {conjunction} " + words[-1] if len(words) > 1 \
-        else "".join(words)
+def quoted(ops: tuple[Operator, ...]) -> str:
+    """`` `a`, `b`, `c` ``: the keywords of `ops` for a message."""
+    return ", ".join(f"`{op.keyword}`" for op in ops)
