@@ -50,6 +50,7 @@ class Operator:
     hover: str = field(compare=False)
     """What the language server shows for the keyword."""
     interval: IntervalKind = field(default="none", compare=False)
+    """Whether the operator takes an interval (`window`) or none."""
     direction: Direction | None = field(default=None, compare=False)
     """Which way in time a temporal operator looks; None for a connective."""
     lattice: Lattice | None = field(default=None, compare=False)
@@ -79,40 +80,49 @@ class Operator:
         return by_keyword, (self.keyword,)
 
 
-def _temporal(keyword: str, letter: str, arity: Literal[1, 2], direction: Direction,
-              lattice: Lattice | None, hover: str, *, interval: IntervalKind = "window",
+def _temporal(keyword: str, letter: str, *, arity: Literal[1, 2], direction: Direction,
+              lattice: Lattice | None, hover: str, interval: IntervalKind = "window",
               glyphs: tuple[str, ...] = ()) -> Operator:
     level = PREFIX_LEVEL if arity == 1 else BINARY_TEMPORAL_LEVEL
     return Operator(keyword, letter, "temporal", arity, level, hover, interval, direction,
                     lattice, glyphs)
 
 
-def _boolean(keyword: str, symbol: str, arity: Literal[1, 2], level: int, hover: str,
-             lattice: Lattice | None, glyphs: tuple[str, ...]) -> Operator:
+def _boolean(keyword: str, symbol: str, *, arity: Literal[1, 2], level: int,
+             lattice: Lattice | None, hover: str, glyphs: tuple[str, ...]) -> Operator:
     return Operator(keyword, symbol, "boolean", arity, level, hover, "none", None, lattice,
                     glyphs)
 
 
-ALWAYS = _temporal("always", "G", 1, "future", "min",
-                   "`always[a, b] f` (`G`): f holds at every step of the window", glyphs=("□",))
-EVENTUALLY = _temporal("eventually", "F", 1, "future", "max",
-                       "`eventually[a, b] f` (`F`): f holds at some step of the window",
-                       glyphs=("◇", "◊"))
-HISTORICALLY = _temporal("historically", "H", 1, "past", "min",
-                         "`historically[a, b] f` (`H`): f held at every step of the past window")
-ONCE = _temporal("once", "O", 1, "past", "max",
-                 "`once[a, b] f` (`O`): f held at some step of the past window")
-NEXT = _temporal("next", "X", 1, "future", None, "`next f` (`X`): f one step later",
-                 interval="none")
-UNTIL = _temporal("until", "U", 2, "future", "max", "`f until[a, b] g` (`U`)")
-RELEASE = _temporal("release", "R", 2, "future", "min",
-                    "`f release[a, b] g` (`R`), the dual of until")
-SINCE = _temporal("since", "S", 2, "past", "max", "`f since[a, b] g` (`S`), past-time until")
-AND = _boolean("and", "&", 2, AND_LEVEL, "conjunction (`&`)", "min", ("∧",))
-OR = _boolean("or", "|", 2, OR_LEVEL, "disjunction (`|`)", "max", ("∨",))
-NOT = _boolean("not", "!", 1, PREFIX_LEVEL, "negation (`!`)", None, ("¬",))
-IMPLIES = _boolean("implies", "->", 2, IMPLIES_LEVEL, "implication (`->`)", None, ("→", "⇒"))
-IFF = _boolean("iff", "<->", 2, IMPLIES_LEVEL, "equivalence (`<->`)", None, ("↔", "⇔"))
+# The rows. The hover text is what the language server shows; `next` takes no interval.
+ALWAYS = _temporal("always", "G", arity=1, direction="future", lattice="min", glyphs=("□",),
+                   hover="`always[a, b] f` (`G`): f holds at every step of the window")
+EVENTUALLY = _temporal("eventually", "F", arity=1, direction="future", lattice="max",
+                       glyphs=("◇", "◊"),
+                       hover="`eventually[a, b] f` (`F`): f holds at some step of the window")
+HISTORICALLY = _temporal(
+    "historically", "H", arity=1, direction="past", lattice="min",
+    hover="`historically[a, b] f` (`H`): f held at every step of the past window")
+ONCE = _temporal("once", "O", arity=1, direction="past", lattice="max",
+                 hover="`once[a, b] f` (`O`): f held at some step of the past window")
+NEXT = _temporal("next", "X", arity=1, direction="future", lattice=None, interval="none",
+                 hover="`next f` (`X`): f one step later")
+UNTIL = _temporal("until", "U", arity=2, direction="future", lattice="max",
+                  hover="`f until[a, b] g` (`U`)")
+RELEASE = _temporal("release", "R", arity=2, direction="future", lattice="min",
+                    hover="`f release[a, b] g` (`R`), the dual of until")
+SINCE = _temporal("since", "S", arity=2, direction="past", lattice="max",
+                  hover="`f since[a, b] g` (`S`), past-time until")
+AND = _boolean("and", "&", arity=2, level=AND_LEVEL, lattice="min", glyphs=("∧",),
+               hover="conjunction (`&`)")
+OR = _boolean("or", "|", arity=2, level=OR_LEVEL, lattice="max", glyphs=("∨",),
+              hover="disjunction (`|`)")
+NOT = _boolean("not", "!", arity=1, level=PREFIX_LEVEL, lattice=None, glyphs=("¬",),
+               hover="negation (`!`)")
+IMPLIES = _boolean("implies", "->", arity=2, level=IMPLIES_LEVEL, lattice=None,
+                   glyphs=("→", "⇒"), hover="implication (`->`)")
+IFF = _boolean("iff", "<->", arity=2, level=IMPLIES_LEVEL, lattice=None, glyphs=("↔", "⇔"),
+               hover="equivalence (`<->`)")
 
 OPERATORS: tuple[Operator, ...] = (ALWAYS, EVENTUALLY, HISTORICALLY, ONCE, NEXT, UNTIL, RELEASE,
                                    SINCE, AND, OR, NOT, IMPLIES, IFF)
@@ -142,6 +152,7 @@ operators' keywords, the temporal operators' letters, functions and units."""
 RESERVED = frozenset(RESERVED_WORDS)
 
 _BY_KEYWORD = {op.keyword: op for op in OPERATORS}
+_BY_RULE = {op.rule: op for op in OPERATORS}
 
 
 def by_keyword(keyword: str) -> Operator:
@@ -151,7 +162,7 @@ def by_keyword(keyword: str) -> Operator:
 
 def by_rule(rule: str) -> Operator | None:
     """The row whose grammar alias is `rule`, or None."""
-    return next((op for op in OPERATORS if op.rule == rule), None)
+    return _BY_RULE.get(rule)
 
 
 def quoted(ops: tuple[Operator, ...]) -> str:
