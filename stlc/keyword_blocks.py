@@ -132,11 +132,11 @@ def textmate_entries() -> dict[str, Any]:
 def generate_textmate(text: str) -> str:
     """`text` (the TextMate grammar's JSON) with the entries of `TEXTMATE_KEYS` rewritten."""
     grammar = json.loads(text)
-    repository = grammar["repository"]
-    for key, value in textmate_entries().items():
+    repository, entries = grammar["repository"], textmate_entries()
+    for key in TEXTMATE_KEYS:
         if key not in repository:
             raise ValueError(f"the TextMate grammar has no repository entry `{key}`")
-        repository[key] = value
+        repository[key] = entries[key]
     return json.dumps(grammar, indent=2, ensure_ascii=False) + "\n"
 
 
