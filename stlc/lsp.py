@@ -683,7 +683,6 @@ def build_server() -> StlLanguageServer:
 
 def _register_document_sync(server: StlLanguageServer) -> None:
     """What keeps the diagnostics current: the documents' and schemas' life cycle."""
-
     @server.feature(lsp.INITIALIZED)
     @_guarded
     async def initialized(ls: StlLanguageServer, params: lsp.InitializedParams) -> None:
