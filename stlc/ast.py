@@ -210,6 +210,10 @@ class Temporal:
     operand: Node
     span: Span = _span()
 
+    def __post_init__(self) -> None:
+        if self.op.family != "temporal" or self.op.arity != 1:
+            raise TypeError(f"`{self.op.keyword}` is not a unary temporal operator")
+
 
 @dataclass(frozen=True, slots=True)
 class BinaryTemporal:
@@ -220,6 +224,10 @@ class BinaryTemporal:
     left: Node
     right: Node
     span: Span = _span()
+
+    def __post_init__(self) -> None:
+        if self.op.family != "temporal" or self.op.arity != 2:
+            raise TypeError(f"`{self.op.keyword}` is not a binary temporal operator")
 
 
 Node: TypeAlias = (

@@ -136,3 +136,10 @@ def test_rows_compare_hash_and_pickle_by_keyword() -> None:
     assert node == parse_formula("  H[0,3]   x>0   S   y >1")  # spans differ, nodes do not
     assert hash(node) == hash(parse_formula("H[0,3] x>0 S y>1"))
     assert repr(operators.ALWAYS) == "Operator('always')"
+
+
+def test_a_node_refuses_a_row_of_the_other_arity() -> None:
+    with pytest.raises(TypeError, match="`until` is not a unary temporal operator"):
+        ast.Temporal(operators.UNTIL, None, ast.BoolConst(True))
+    with pytest.raises(TypeError, match="`and` is not a binary temporal operator"):
+        ast.BinaryTemporal(operators.AND, None, ast.BoolConst(True), ast.BoolConst(True))
