@@ -20,6 +20,7 @@ from stlc.ast import Span
 from stlc.checker_report import Report
 from stlc.checker_report import as_written as _num
 from stlc.checker_schema import SettledSchema
+from stlc.operators import PAST, quoted
 
 MAX_STEPS = 2**53
 """Largest finite interval bound, in steps: every count up to it is exact as a float (the IR's
@@ -57,8 +58,8 @@ class Intervals:
             self.error("E0302", f"interval `{written}` has a negative bound",
                        lo_span if lo < 0 else hi_span,
                        label="bounds count steps from now and cannot be negative",
-                       help=f"use `{fixed}`; past-time operators (`once`, `historically`, "
-                            "`since`) look backwards with non-negative bounds")
+                       help=f"use `{fixed}`; past-time operators ({quoted(PAST)}) look backwards "
+                            "with non-negative bounds")
             return interval
         if lo > hi:
             self.error("E0301", f"interval `{written}` is inverted: {_num(lo)} > {_num(hi)}",

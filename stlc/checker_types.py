@@ -255,22 +255,18 @@ class _Typer:
             case ast.Not(operand=operand):
                 a = self.formula(operand, "the operand of `not`")
                 return _built(formula, ast.Not(a.node, node.span), a)
-            case ast.Next(operand=operand):
-                a = self.formula(operand, "the operand of `next`")
-                return _built(formula, ast.Next(a.node, node.span), a)
             case ast.And() | ast.Or() | ast.Implies() | ast.Iff():
                 word = {ast.And: "and", ast.Or: "or", ast.Implies: "implies",
                         ast.Iff: "iff"}[type(node)]
                 a = self.formula(node.left, f"each side of `{word}`")
                 b = self.formula(node.right, f"each side of `{word}`")
                 return _built(formula, replace(node, left=a.node, right=b.node), a, b)
-            case ast.Always() | ast.Eventually() | ast.Historically() | ast.Once():
-                word = type(node).__name__.lower()
-                interval = self.interval(node.interval)
-                a = self.formula(node.operand, f"the operand of `{word}`")
+            case ast.Temporal(op=op):
+                interval = self.interval(node.interval) if op.interval == "window" else None
+                a = self.formula(node.operand, f"the operand of `{op.keyword}`")
                 return _built(formula, replace(node, interval=interval, operand=a.node), a)
-            case ast.Until() | ast.Release() | ast.Since():
-                word = type(node).__name__.lower()
+            case ast.BinaryTemporal(op=op):
+                word = op.keyword
                 interval = self.interval(node.interval)
                 a = self.formula(node.left, f"each side of `{word}`")
                 b = self.formula(node.right, f"each side of `{word}`")
