@@ -15,7 +15,12 @@ Rules:
   package root `stlc` (whose `__init__` imports the parser and checker): they see IR only.
 - `backends-import-the-plan-not-the-renderer`: nor `stlc.codegen` (the renderer) or
   `stlc.kernel`, which sit above them: backends take `stlc.plan`'s plans.
-- `optimiser-knows-no-model`: `mbrl/optim.py` never imports the dynamics model, the planner,
+- `operator-table-is-the-ground-floor`: `stlc/operators.py` imports nothing from `stlc`, so
+  every pass that names an operator (the AST, the grammar's generator, the parser, fmt, the
+  error table, the editors' support, lower, explain, plot) can read it without a circle.
+- `op-table-imports-no-array-library`: `stlc/ir.py` (the IR and its op table, `ROWS`) imports
+  no numpy, torch or numba: each backend's column lives in the backend's own module.
+- `optimiser-knows-no-model`: `mbrl/optim/` never imports the dynamics model, the planner,
   the environment adapters or an environment library (mbrl-lib's `Optimizer.optimize(obj_fun,
   x0)` seam).
 - `mbrl-uses-stlc-public-api`: `mbrl` imports from `stlc` only the package root (its
@@ -160,6 +165,8 @@ FORBIDDEN: dict[str, tuple[tuple[str, ...], tuple[str, ...], bool]] = {
          "importlib"),
         True,
     ),
+    "operator-table-is-the-ground-floor": (("stlc.operators",), ("stlc",), True),
+    "op-table-imports-no-array-library": (("stlc.ir",), ("numpy", "torch", "numba"), False),
     "optimiser-knows-no-model": (
         ("mbrl.optim",),
         ("mbrl.model", "mbrl.planner", "mbrl.envs", "gymnasium", "gymnasium_robotics",
