@@ -4,8 +4,9 @@ What goes in: a `SpecFile` from `stlc.parser`; optionally a `Schema` (what `--sc
 the `Source` the file was parsed from (so diagnostics can quote it) and folders to search for
 the file's `schema NAME` before the shipped specs.
 What comes out: a `stlc.program.Program` whose specs are resolved as `stlc.program` documents
-(`let`s inlined, `const`s folded to base-unit `Num`s, intervals in integer steps, every `Name`
-a signal of the schema), or one `StlError` carrying every diagnostic found in the file.
+(`let`s inlined, `const`s folded to base-unit `Num`s, intervals in integer steps, or in
+seconds with `dense=True`, every `Name` a signal of the schema), or one `StlError` carrying
+every diagnostic found in the file.
 
 This module is the entry point; each pass is its own module, run in this order, each adding
 its diagnostics to one `Report` (`stlc.checker_report`) and none raising:
@@ -47,6 +48,7 @@ def check(
     *,
     source: Source | None = None,
     search: Sequence[Path] = (),
+    dense: bool = False,
 ) -> Program:
     """Check `file` and resolve its specs; raise `StlError` with every problem found.
 
@@ -54,16 +56,25 @@ def check(
     the file names one too, the names must match. `search` is where `schema NAME` looks for
     `NAME.schema.toml` before the shipped specs.
 
+    `dense=True` resolves the specs for dense time (timestamped traces, `stlc.dense`): every
+    interval is `Interval(lo_s, hi_s, seconds=True)` in seconds, bounds written in seconds as
+    they are (no `dt` needed) and bounds in steps times the schema's `dt` (E0309 without
+    one); `next` is E0308. Such a spec is for `stlc.dense` only: the discrete kernels
+    (`stlc.compile`) refuse it.
+
     >>> from stlc import parse
     >>> program = check(parse("signal x: float\\nspec s = always[0, 5] (x < 1)"))
     >>> program.spec("s").formula.interval
     Interval(lo=0, hi=5, seconds=False)
+    >>> dense = check(parse("signal x: float\nspec s = always[0s, 2.5s] (x < 1)"), dense=True)
+    >>> dense.spec("s").formula.interval
+    Interval(lo=0.0, hi=2.5, seconds=True)
     """
     report = Report(source)
     settled = settle_schema(file, schema, SchemaSearch.of(search), report)  # (1)
     scope = bind_names(file, settled, report)  # (2)
     order, cyclic = dependency_order(scope, report)  # (3)
-    resolved = check_bodies(file, settled, scope, order, cyclic, report)  # (4)
+    resolved = check_bodies(file, settled, scope, order, cyclic, report, dense=dense)  # (4)
     if not file.specs:
         report.error("E0104", "no spec in this file", label="",
                      help="add one, e.g. `spec safe = always (x < 1)`; `let` and `const` "

@@ -7,6 +7,9 @@ What comes out: `Interval(lo: int, hi: int | math.inf, seconds=False)`, an unwri
 being `[0, inf]`; or the interval as written, with E0301-E0307 reported, when it starts at
 infinity, has a negative, inverted, fractional or too large bound, or is in seconds with no
 `dt` (or not a whole number of steps of it).
+In dense time (`dense=True`, `stlc.check(..., dense=True)`) it is
+`Interval(lo_s: float, hi_s: float | math.inf, seconds=True)` instead: seconds as written, with
+no `dt` needed, and steps times `dt` (E0309 when there is no `dt`).
 """
 
 from __future__ import annotations
@@ -31,7 +34,9 @@ windows. About 2.9 million years at 100 Hz; anything longer is written `inf`."""
 class Intervals:
     """Turns one file's intervals into steps, reporting what cannot be."""
 
-    def __init__(self, settled: SettledSchema, report: Report) -> None:
+    def __init__(self, settled: SettledSchema, report: Report, *, dense: bool = False) -> None:
+        self.dense = dense
+        """Resolve to seconds (`Interval(lo_s, hi_s, seconds=True)`) for dense time."""
         self.error = report.error
         self.snippet = report.snippet
         self.source = report.source
@@ -40,9 +45,10 @@ class Intervals:
         self.schema_failed = settled.failed
 
     def interval(self, interval: ast.Interval | None) -> ast.Interval:
-        """The interval in integer steps; an unwritten interval is `[0, inf]`."""
+        """The interval in integer steps (in dense time, in seconds); an unwritten interval
+        is `[0, inf]`."""
         if interval is None:
-            return ast.UNBOUNDED
+            return ast.Interval(0.0, math.inf, True) if self.dense else ast.UNBOUNDED
         # float(): trees built by code may hold ints (`ast.UNBOUNDED` is `Interval(0, inf)`).
         lo, hi, span = float(interval.lo), float(interval.hi), interval.span
         lo_span, hi_span = self.bound_spans(interval)
@@ -67,6 +73,8 @@ class Intervals:
                        help=f"write the smaller bound first: `[{_num(hi)}{s}, {_num(lo)}{s}]`")
             return interval
         if interval.seconds:
+            if self.dense:  # used as written: no `dt` needed
+                return ast.Interval(lo, hi, True, span)
             return self.seconds(interval, written, (lo_span, hi_span))
         bad = [(b, where) for b, where in ((lo, lo_span), (hi, hi_span))
                if math.isfinite(b) and not b.is_integer()]
@@ -83,7 +91,32 @@ class Intervals:
             self.too_many_steps(f"`{self.snippet(where) or _num(b)}`", where, None)
         if huge:
             return interval
+        if self.dense:
+            return self.steps_to_seconds(interval, written, lo, hi)
         return ast.Interval(int(lo), int(hi) if math.isfinite(hi) else math.inf, False, span)
+
+    def steps_to_seconds(self, interval: ast.Interval, written: str, lo: float,
+                         hi: float) -> ast.Interval:
+        """Dense time: a bound in steps is `steps * dt` seconds; E0309 without `dt` (a bound
+        of 0 or `inf` means the same in both, so `[0, inf]` needs none)."""
+        dt = self.schema.dt
+        if dt is not None:
+            return ast.Interval(lo * dt, hi * dt if math.isfinite(hi) else math.inf, True,
+                                interval.span)
+        if lo == 0 and hi in (0, math.inf):
+            return ast.Interval(0.0, hi, True, interval.span)
+        if not self.schema_failed:
+            named = self.named is not None
+            self.error("E0309", f"interval `{written}` counts steps, but "
+                       + (f"schema `{self.schema.name}` gives no sampling period `dt`"
+                          if named else "no sampling period `dt` is known")
+                       + " to turn them into seconds", interval.span,
+                       label="steps need `dt` in dense time",
+                       help="write the interval in seconds, which need no `dt` (such as "
+                            "`[0s, 2.5s]`)" + (
+                           f", or add `dt = ...` (seconds per step) to schema "
+                           f"`{self.schema.name}`" if named else ""))
+        return interval
 
     def too_many_steps(self, bound: str, where: Span, steps: Fraction | None) -> None:
         label = ("more than 2**53 steps" if steps is None

@@ -18,6 +18,7 @@ from __future__ import annotations
 import difflib
 import enum
 import math
+import re
 from dataclasses import dataclass, replace
 from typing import assert_never
 
@@ -38,11 +39,15 @@ each other twice per level double in size, and the kernels walk the whole tree."
 
 
 def check_bodies(file: ast.SpecFile, settled: SettledSchema, scope: Scope, order: list[str],
-                 cyclic: set[str], report: Report) -> list[tuple[ast.SpecDecl, ast.Node]]:
+                 cyclic: set[str], report: Report,
+                 *, dense: bool = False) -> list[tuple[ast.SpecDecl, ast.Node]]:
     """Check every body once: consts and lets in dependency order, then second definitions
     (not used, but still checked), then the specs; return each spec that its name means,
-    in source order, with its resolved formula."""
-    bodies = _Typer(settled, scope, cyclic, report)
+    in source order, with its resolved formula.
+
+    `dense`: resolve for dense time (intervals in seconds, an operator without a window such
+    as `next` refused with E0308), see `stlc.checker.check`."""
+    bodies = _Typer(settled, scope, cyclic, report, dense=dense)
     for name in order:
         binding = scope.bindings[name]
         if isinstance(binding, ConstBinding):
@@ -105,7 +110,7 @@ def _error(node: ast.Node) -> _Typed:
 
 class _Typer:
     def __init__(self, settled: SettledSchema, scope: Scope, cyclic: set[str],
-                 report: Report) -> None:
+                 report: Report, *, dense: bool = False) -> None:
         self.report = report
         self.error = report.error  # the shorthands every message below is written with
         self.snippet = report.snippet
@@ -117,7 +122,8 @@ class _Typer:
         self.contested = scope.contested
         self.owns = scope.owns
         self.cyclic = cyclic
-        self.intervals = Intervals(settled, report)
+        self.intervals = Intervals(settled, report, dense=dense)
+        self.dense = dense
         self.resolved: dict[str, _Typed] = {}
         """Checked `const` and `let` bodies, by name; a missing entry means "in error"."""
         self.in_const = False
@@ -262,6 +268,8 @@ class _Typer:
                 b = self.formula(node.right, f"each side of `{word}`")
                 return _built(formula, replace(node, left=a.node, right=b.node), a, b)
             case ast.Temporal(op=op):
+                if op.interval == "none" and self.dense:
+                    self.stepwise_in_dense_time(node)
                 interval = self.interval(node.interval) if op.interval == "window" else None
                 a = self.formula(node.operand, f"the operand of `{op.keyword}`")
                 return _built(formula, replace(node, interval=interval, operand=a.node), a)
@@ -370,5 +378,21 @@ class _Typer:
         return mix(self.report, self.schema.name, a, b, op)
 
     def interval(self, interval: ast.Interval | None) -> ast.Interval:
-        """The interval in integer steps (`stlc.checker_intervals`)."""
+        """The interval in integer steps, or in seconds in dense time
+        (`stlc.checker_intervals`)."""
         return self.intervals.interval(interval)
+
+    def stepwise_in_dense_time(self, node: ast.Temporal) -> None:
+        """E0308: an operator that takes no window counts one sample (`next f`), which dense
+        time, where samples fall anywhere, has no meaning for; located at its keyword."""
+        op, span, source = node.op, node.span, self.report.source
+        text = source.text[span.start : span.end] if source and span.line else ""
+        word = re.match(r"\w+", text)
+        if word:
+            width = len(word[0])
+            span = Span(span.start, span.start + width, span.line, span.column, span.line,
+                        span.column + width)
+        self.error("E0308", f"`{op.keyword}` has no meaning in dense time", span,
+                   label="one sample later: samples are not evenly spaced",
+                   help="say how far ahead in seconds, e.g. `eventually[0.1s, 0.1s] f` for "
+                        "`f` 0.1 s later; or evaluate without `--interpolation`")

@@ -25,19 +25,21 @@ from stlc.schema import Schema
 from stlc.source import decode, read_source
 
 
-def load(path: str | Path, schema: Schema | None = None) -> Program:
+def load(path: str | Path, schema: Schema | None = None, *, dense: bool = False) -> Program:
     """Read, parse and check a `.stl` file; `schema NAME` is looked up beside it first.
 
     Every problem with the file's content is raised as one `StlError` whose `sources` hold
-    the text; a file that cannot be read at all raises `OSError`.
+    the text; a file that cannot be read at all raises `OSError`. `dense=True` checks it for
+    dense time (`stlc.check`'s `dense`).
     """
-    return load_bytes(read_source(path), str(path), schema, search=(Path(path).parent,))
+    return load_bytes(read_source(path), str(path), schema, search=(Path(path).parent,),
+                      dense=dense)
 
 
 def load_bytes(data: bytes, path: str, schema: Schema | None = None, *,
-               search: Sequence[Path] = ()) -> Program:
+               search: Sequence[Path] = (), dense: bool = False) -> Program:
     """Parse and check a file's bytes read elsewhere (`stlc check -` reads standard input),
     reported as `path`; `schema NAME` is looked up in `search`, then the shipped specs."""
     text = decode(data, path)
     source = Source(path, text)
-    return check(parse(text, path), schema, source=source, search=search)
+    return check(parse(text, path), schema, source=source, search=search, dense=dense)

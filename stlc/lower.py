@@ -42,6 +42,11 @@ class LoweringError(AssertionError):
     """The formula is not in resolved form: a bug in whoever built the `Spec`, not user input."""
 
 
+class DenseSpecError(ValueError):
+    """The spec was checked for dense time (`dense=True`: intervals in seconds), which the
+    discrete kernels do not evaluate: a caller's mix-up, said plainly rather than asserted."""
+
+
 # --------------------------------------------------------------------------------------------
 # Node constructors with exact simplifications
 # --------------------------------------------------------------------------------------------
@@ -167,6 +172,11 @@ class _Lowerer:
         if interval is None:
             return 0, INF
         lo, hi = interval.lo, interval.hi
+        if interval.seconds:
+            raise DenseSpecError(
+                f"interval `[{lo:g}, {hi:g}]` is in seconds: this spec was checked for dense time "
+                "(`stlc.check(..., dense=True)`); evaluate it with `stlc.dense` (timestamps), "
+                "or check it without `dense` for the discrete kernels")
         if interval.seconds or lo != int(lo) or lo < 0 or not (hi == INF or hi == int(hi)) \
                 or hi < lo:
             raise LoweringError(f"interval [{lo}, {hi}] is not resolved to integer steps")

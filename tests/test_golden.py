@@ -2,7 +2,7 @@
 
 Each bad input `tests/golden/<CODE>-<slug>.stl` sits beside `<CODE>-<slug>.out`, the exact
 stderr of `stlc check tests/golden/<CODE>-<slug>.stl` run from the repository root with
-`NO_COLOR=1`. The CLI runs in-process (`stlc.cli.main` with `StringIO` streams).
+`NO_COLOR=1` (with `--dense` when the file's first line is `# stlc check --dense`). The CLI runs in-process (`stlc.cli.main` with `StringIO` streams).
 
 Regenerate after an intended change of wording, then review the diff:
 
@@ -48,7 +48,8 @@ def test_golden_output(case: Path, at_root: None) -> None:
     m = NAME.match(case.name)
     assert m, f"{case.name}: golden inputs are named <CODE>-<slug>.stl (lowercase slug)"
     relative = case.relative_to(ROOT).as_posix()
-    status, out, err = run_cli("check", relative)
+    status, out, err = run_cli("check", *_options(case.read_bytes().decode("utf-8", "replace")),
+                                 relative)
     expected = case.with_suffix(".out")
     if UPDATE:
         expected.write_text(err, encoding="utf-8")
@@ -57,6 +58,14 @@ def test_golden_output(case: Path, at_root: None) -> None:
     assert status == 1, f"`stlc check {relative}` should find errors (exit 1), got {status}"
     assert out == "", "a file with errors prints no `ok` line"
     assert m["code"] in EMITTED.findall(err), f"{case.name} does not emit {m['code']}"
+
+
+def _options(text: str) -> list[str]:
+    """A first line `# stlc check --dense` runs the golden (or checks a page's example) with
+    those options: the dense-time codes (E0308, E0309) exist only in dense mode."""
+    first = text.split("\n", 1)[0]
+    return first.removeprefix("# stlc check ").split() if first.startswith("# stlc check ") \
+        else []
 
 
 def test_every_output_has_an_input() -> None:
@@ -130,7 +139,8 @@ def _section(text: str, heading: str) -> tuple[str, str] | None:
 
 def _codes_of(text: str) -> list[str]:
     try:
-        check(parse(text, "example.stl"), search=(ROOT / "specs",))
+        check(parse(text, "example.stl"), search=(ROOT / "specs",),
+              dense="--dense" in _options(text))
     except StlError as exc:
         return [d.code for d in exc.diagnostics]
     return []

@@ -1,8 +1,11 @@
-"""`stlc check FILE... [--schema NAME|PATH] [--format text|json|github] [--stdin-filename NAME]`.
+"""`stlc check FILE... [--schema NAME|PATH] [--format text|json|github] [--dense]
+[--stdin-filename NAME]`.
 
 What goes in: `.stl` paths (`-` reads standard input, reported as `--stdin-filename NAME`, or
 `<stdin>`; its `schema NAME` is looked up beside NAME, or in the working folder), optionally a
-schema to check them against (a shipped name such as `cartpole`, or a `.schema.toml` path).
+schema to check them against (a shipped name such as `cartpole`, or a `.schema.toml` path);
+`--dense` checks them for dense time (`stlc.check(..., dense=True)`), as `stlc eval
+--interpolation` loads them.
 What comes out: on stdout, one `path: ok (...)` line per clean file (text), one JSON list of
 every diagnostic of the run (`--format json`, see `stlc.diagnostics.to_json`), or one GitHub
 Actions annotation per diagnostic (`--format github`, `stlc.diagnostics.render_github`); on
@@ -38,6 +41,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--format", choices=("text", "json", "github"), default="text",
                         help="`json` prints every diagnostic as one JSON list on stdout; "
                              "`github` prints GitHub Actions annotations (`::error ...`)")
+    parser.add_argument("--dense", action="store_true",
+                        help="check for dense time, as `stlc eval --interpolation` does: "
+                             "intervals in seconds need no `dt`, steps do, `next` is refused")
     parser.add_argument("--stdin-filename", metavar="NAME",
                         help="the name to report standard input (`-`) under; its "
                              "`schema NAME` is looked up beside it")
@@ -82,7 +88,7 @@ def run(args: argparse.Namespace, io: IOStreams) -> int:
         try:
             data, name = read_input(path, args.stdin_filename, io)
             search = (Path(name).parent if path != "-" or args.stdin_filename else Path("."),)
-            program = load_bytes(data, name, schema, search=search)
+            program = load_bytes(data, name, schema, search=search, dense=args.dense)
         except OSError as exc:
             status = max(status, cannot_read(io, given, exc))
             continue
