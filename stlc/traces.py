@@ -26,6 +26,13 @@ Formats (docs/traces.md says the same for users):
   and all the arrays together may hold at most `MAX_NPZ_BYTES`, so no archive can make the
   reader allocate more than that (a zip bomb is refused from its directory).
 
+Dense time (`dense=True`, what `stlc eval --interpolation` reads): the `time` column, or a
+`time` array in a `.npz`, holds each sample's time in seconds, any start, irregular gaps
+allowed, but strictly increasing (E0510 at the first row that is not after the one before);
+an index column beside it is not read (a frame after `dropna()` keeps gaps in it). Without a
+`time` column the samples are `k * dt` apart, and without a `dt` either the trace is E0501.
+`Trace.time` holds the times. Discrete reading (the default) is unchanged.
+
 Every signal a spec reads must be present (E0501), every column must be a schema signal
 (E0502), and every value must be a finite number (E0504, E0506): a NaN or inf in a recorded
 trace is almost always a logging bug, and robustness computed from it would not mean much.
@@ -83,13 +90,22 @@ class Trace:
     path: str
     columns: dict[str, np.ndarray]
     steps: int
+    time: np.ndarray | None = None
+    """Read with `dense=True`: the sample times in seconds, float64 `(steps,)`, finite and
+    strictly increasing (the `time` column or array; `k * dt` when there is none). None in
+    discrete time."""
 
 
-def read_trace(path: str | Path, schema: Schema, needed: Collection[str] = ()) -> Trace:
+def read_trace(path: str | Path, schema: Schema, needed: Collection[str] = (), *,
+               dense: bool = False) -> Trace:
     """Read a CSV or `.npz` trace over `schema`; `needed` signals must be present.
 
     The file is opened once; anything but a regular file is refused with `OSError` before a
     byte is read, so a FIFO cannot block and a device cannot stream forever.
+
+    `dense=True` (`stlc eval --interpolation`) reads timestamped samples: the `time` column
+    (CSV) or array (`.npz`) may be irregular, but must increase strictly (E0510); without one
+    the times are `k * dt` (E0501 when the schema has no `dt` either). `Trace.time` holds them.
     """
     p = Path(path)
     suffix = p.suffix.lower()
@@ -100,15 +116,16 @@ def read_trace(path: str | Path, schema: Schema, needed: Collection[str] = ()) -
                  "file (one 1-D array per signal)")])
     with open_regular(p) as f:
         if suffix == ".npz":
-            return _read_npz(f, str(p), schema, needed)
-        return read_csv(f, str(p), schema, needed)
+            return _read_npz(f, str(p), schema, needed, dense)
+        return read_csv(f, str(p), schema, needed, dense=dense)
 
 
 def read_csv(stream: BinaryIO, name: str, schema: Schema,
-             needed: Collection[str] = ()) -> Trace:
+             needed: Collection[str] = (), *, dense: bool = False) -> Trace:
     """Read a CSV trace from an open binary stream (`name` is what diagnostics call it).
 
     Reads at most `MAX_CSV_BYTES` + 1 bytes, so an endless stream is refused, not exhausted.
+    `dense`: as `read_trace`'s.
     """
     data = _read_at_most(stream, MAX_CSV_BYTES + 1)
     if len(data) > MAX_CSV_BYTES:
@@ -126,7 +143,7 @@ def read_csv(stream: BinaryIO, name: str, schema: Schema,
         raise StlError([Diagnostic(
             "E0509", f"trace is not UTF-8 text (byte {exc.start})", path=name,
             help="save the CSV as UTF-8")]) from None
-    return _read_csv_text(name, text, schema, needed)
+    return _read_csv_text(name, text, schema, needed, dense)
 
 
 # --------------------------------------------------------------------------------------------
@@ -364,7 +381,8 @@ def _no_header(errors: _Errors) -> None:
                "a CSV trace is a header of signal names, then one row of numbers per step")
 
 
-def _read_csv_text(path: str, text: str, schema: Schema, needed: Collection[str]) -> Trace:
+def _read_csv_text(path: str, text: str, schema: Schema, needed: Collection[str],
+                   dense: bool = False) -> Trace:
     errors = _Errors(path)
     text = normalize_newlines(text)
     source = (Source(path, text),)  # the renderer escapes what it quotes of it
@@ -377,19 +395,40 @@ def _read_csv_text(path: str, text: str, schema: Schema, needed: Collection[str]
     if not rows:
         _no_rows(errors, header.line)
         errors.raise_any(source)
-    values = _rows_values(errors, rows, header, schema)
+    if dense and header.time_col is None:
+        _no_times(errors, schema, header.line.span, "column")
+        errors.raise_any(source)
+    values = _rows_values(errors, rows, header, schema, dense=dense)
     errors.raise_any(source)
     assert values is not None
+    time = None if not dense else _uniform_times(schema, len(rows)) if header.time_col is None \
+        else values[:, header.time_col].copy()
     return Trace(path, {header.names[c]: values[:, c].copy() for c in header.signal_cols},
-                 len(rows))
+                 len(rows), time)
+
+
+def _no_times(errors: _Errors, schema: Schema, span: Span | None, what: str) -> None:
+    """Dense time without a `time` column (array): E0501, unless `dt` gives the times."""
+    if schema.dt is None:
+        errors.add("E0501", f"the trace has no `{TIME_COLUMN}` {what}, and schema "
+                   f"`{schema.name}` gives no `dt`", span, "no sample times",
+                   f"dense time (`--interpolation`) needs each sample's time: add a "
+                   f"`{TIME_COLUMN}` {what} in seconds, or give the schema a `dt`")
+
+
+def _uniform_times(schema: Schema, steps: int) -> np.ndarray:
+    assert schema.dt is not None  # `_no_times` refused the trace otherwise
+    return np.arange(steps, dtype=np.float64) * schema.dt
 
 
 def _rows_values(errors: _Errors, rows: list[_Line], header: _Header, schema: Schema,
-                 before: int = 0, first: tuple[float, float] | None = None) -> np.ndarray | None:
+                 before: int = 0, first: tuple[float, float] | None = None, *,
+                 dense: bool = False) -> np.ndarray | None:
     """The values of `rows`, `(len(rows), columns)`, or None with `errors` saying why.
 
     `before` rows came earlier in the trace (diagnostics count rows from there), and `first`
     holds their first row's index and `time` values (the start the steps are counted from).
+    `dense`: `time` must increase strictly, and an index column beside it is not checked.
     """
     names = header.names
     records = _records(errors, rows, len(names), before)
@@ -418,7 +457,19 @@ def _rows_values(errors: _Errors, rows: list[_Line], header: _Header, schema: Sc
             break
     if errors.items:
         return None
+    _check_columns(errors, values, rows, header, schema, before, first, dense)
+    return None if errors.items else values
+
+
+def _check_columns(errors: _Errors, values: np.ndarray, rows: list[_Line], header: _Header,
+                   schema: Schema, before: int, first: tuple[float, float] | None,
+                   dense: bool) -> None:
+    """The index column counts steps and `time` advances by `dt` (in dense time, `time`
+    increases strictly and the index, which `dropna()` leaves with gaps, is not read)."""
     index_col, time_col = header.index_col, header.time_col
+    if dense and time_col is not None:
+        _check_increasing(errors, values[:, time_col], rows, time_col)
+        return
     if index_col is not None:
         _check_steps(errors, values[:, index_col], rows, index_col, "the index column",
                      "stlc eval reads every row as one step: write the frame with "
@@ -430,11 +481,12 @@ def _rows_values(errors: _Errors, rows: list[_Line], header: _Header, schema: Sc
         if schema.dt is None:
             _check_steps(errors, values[:, time_col], rows, time_col, "`time`",
                          f"schema `{schema.name}` has no `dt`, so `time` counts steps; give "
-                         "the schema a `dt` to read `time` in seconds, or drop the column",
+                         "the schema a `dt` to read `time` in seconds, drop the column, or "
+                         "read irregular times in seconds with `stlc eval --interpolation "
+                         "constant|linear`",
                          start, before)
         else:
             _check_times(errors, values[:, time_col], rows, time_col, schema.dt, start, before)
-    return None if errors.items else values
 
 
 def _records(errors: _Errors, rows: list[_Line], width: int,
@@ -561,8 +613,24 @@ def _check_times(errors: _Errors, column: np.ndarray, rows: list[_Line], col: in
                    f"dt = {dt:g} s from {first:.12g} put this row at {expected[k]:.12g}",
                    rows[k].field_span(col), f"expected {expected[k]:.12g}",
                    "rows must be evenly spaced by the schema's `dt` (a step is missing, "
-                   "repeated or out of order, or the trace was logged at another rate); drop "
-                   "the `time` column to evaluate the rows as they are")
+                   "repeated or out of order, or the trace was logged at another rate); "
+                   "evaluate the timestamps as they are with `stlc eval --interpolation "
+                   "constant|linear`, or drop the `time` column to evaluate the rows as steps")
+
+
+def _check_increasing(errors: _Errors, column: np.ndarray, rows: list[_Line],
+                      col: int) -> None:
+    """Dense time: `time` must increase strictly from row to row (E0510 at the first row
+    that does not); finite it already is (E0506)."""
+    off = np.flatnonzero(~(column[1:] > column[:-1]))
+    if off.size:
+        k = int(off[0]) + 1
+        errors.add("E0510", f"row {k + 1}: `time` is {column[k]:.12g}, not after "
+                   f"{column[k - 1]:.12g} on row {k}", rows[k].field_span(col),
+                   f"not after {column[k - 1]:.12g}",
+                   "sample times must increase strictly (one row per moment, in order); sort "
+                   "the rows by `time` and drop repeated times, e.g. "
+                   "`df.sort_values(\"time\").drop_duplicates(\"time\")`")
 
 
 # --------------------------------------------------------------------------------------------
@@ -781,15 +849,21 @@ _MALFORMED = (zipfile.BadZipFile, zipfile.LargeZipFile, zlib.error, EOFError, Va
               KeyError)
 
 
-def _read_npz(f: BinaryIO, path: str, schema: Schema, needed: Collection[str]) -> Trace:
+def _read_npz(f: BinaryIO, path: str, schema: Schema, needed: Collection[str],
+              dense: bool = False) -> Trace:
     errors = _Errors(path)
     archive, members = _members(f, path)
     names = [info.filename[:-len(_NPY)] for info in members]
-    _check_names(errors, names, [None] * len(names), schema, needed, None, "array")
+    timed = dense and TIME_COLUMN in names and TIME_COLUMN not in schema
+    _check_names(errors, names, [None] * len(names), schema, needed, None, "array",
+                 extra=(TIME_COLUMN,) if timed else ())
+    if dense and not timed:
+        _no_times(errors, schema, None, "array")
     errors.raise_any()
     columns: dict[str, np.ndarray] = {}
     for name, info in zip(names, members, strict=True):
-        values = _read_member(errors, archive, info, printable(name), schema[name].type)
+        kind = "float" if timed and name == TIME_COLUMN else schema[name].type
+        values = _read_member(errors, archive, info, printable(name), kind)
         if values is not None:
             columns[name] = values
     errors.raise_any()
@@ -802,7 +876,18 @@ def _read_npz(f: BinaryIO, path: str, schema: Schema, needed: Collection[str]) -
         errors.add("E0505", "the trace is empty: no steps",
                    help="save at least one step per signal")
     errors.raise_any()
-    return Trace(path, columns, next(iter(lengths.values())))
+    steps = next(iter(lengths.values()))
+    if not dense:
+        return Trace(path, columns, steps)
+    time = columns.pop(TIME_COLUMN) if timed else _uniform_times(schema, steps)
+    off = np.flatnonzero(~(time[1:] > time[:-1]))
+    if off.size:
+        k = int(off[0]) + 1
+        errors.add("E0510", f"array `{TIME_COLUMN}` is {float(time[k])!r} at step {k}, not after "
+                   f"{float(time[k - 1])!r} at step {k - 1}",
+                   help="sample times must increase strictly (one sample per moment, in order)")
+    errors.raise_any()
+    return Trace(path, columns, steps, time)
 
 
 def _members(f: BinaryIO, path: str) -> tuple[zipfile.ZipFile, list[zipfile.ZipInfo]]:

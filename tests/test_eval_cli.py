@@ -2,7 +2,8 @@
 
 Each bad trace `tests/golden_eval/<CODE>-<slug>.<ext>` is evaluated against
 `tests/golden_eval/spec.stl`; `<CODE>-<slug>.out` beside it is the exact stderr, run from the
-repository root with `NO_COLOR=1`. Regenerate after an intended change of wording, then
+repository root with `NO_COLOR=1` (and `--interpolation constant` when the slug ends in
+`-dense`). Regenerate after an intended change of wording, then
 review the diff:
 
     STLC_UPDATE_GOLDEN=1 .venv/bin/python -m pytest -q -p no:xdist tests/test_eval_cli.py
@@ -33,7 +34,9 @@ UPDATE = os.environ.get("STLC_UPDATE_GOLDEN") == "1"
 @pytest.mark.parametrize("case", CASES, ids=lambda p: p.name)
 def test_golden_trace_errors(case: Path, at_root: None) -> None:
     relative = case.relative_to(ROOT).as_posix()
-    code, out, err = run_cli("eval", "tests/golden_eval/spec.stl", "--trace", relative)
+    # a case named `...-dense.<ext>` is read in dense time (timestamps as they are)
+    dense = ["--interpolation", "constant"] if case.stem.endswith("-dense") else []
+    code, out, err = run_cli("eval", "tests/golden_eval/spec.stl", "--trace", relative, *dense)
     expected = case.with_name(case.stem + ".out")
     if UPDATE:
         expected.write_text(err, encoding="utf-8")

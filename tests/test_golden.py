@@ -2,7 +2,8 @@
 
 Each bad input `tests/golden/<CODE>-<slug>.stl` sits beside `<CODE>-<slug>.out`, the exact
 stderr of `stlc check tests/golden/<CODE>-<slug>.stl` run from the repository root with
-`NO_COLOR=1` (with `--dense` when the file's first line is `# stlc check --dense`). The CLI runs in-process (`stlc.cli.main` with `StringIO` streams).
+`NO_COLOR=1` (with `--dense` when the file's first line is `# stlc check --dense`). The CLI
+runs in-process (`stlc.cli.main` with `StringIO` streams).
 
 Regenerate after an intended change of wording, then review the diff:
 

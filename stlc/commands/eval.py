@@ -16,6 +16,10 @@ What comes out, on stdout:
   When the spec file or the trace has errors, stdout is instead the JSON list of their
   diagnostics, the same objects `stlc check --format json` prints (`stlc.diagnostics.to_json`).
 * github: results as text; diagnostics as GitHub Actions annotations on stdout.
+* `--interpolation constant|linear`: dense time (`stlc.commands.eval_dense`): the trace's
+  `time` column (`.npz`: `time` array) gives each sample's time in seconds, irregular
+  allowed; the spec is checked with `dense=True` and evaluated by `stlc.dense`. The outputs
+  are the ones above with the times in them (docs/cli.md).
 * `--explain`: why each spec has its robustness at step 0 (`--at T`: at step T), the chain of
   operators down to the predicate and the step that set it (`Kernel.explain`,
   `stlc.explain`): in text, instead of the `NAME: ROBUSTNESS` lines, one block per spec with
@@ -33,7 +37,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 from typing import Any
 
 import numpy as np
@@ -45,6 +48,8 @@ from stlc.commands.common import (
     pick_specs,
     report_errors,
 )
+from stlc.commands.eval_dense import INTERPOLATIONS, run_dense
+from stlc.commands.eval_dense import value_text as _text
 from stlc.diagnostics import StlError, printable, render_github, render_json
 from stlc.exitcodes import EXIT_ERRORS, EXIT_OK, EXIT_USAGE
 from stlc.explain import json_value, render_text_explanation, to_json
@@ -71,10 +76,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "step that set each spec's robustness")
     parser.add_argument("--at", type=int, metavar="T",
                         help="with --explain: explain the robustness at step T, not at 0")
-
-
-def _text(value: float) -> str:
-    return ("+inf" if value > 0 else "-inf") if math.isinf(value) else repr(value)
+    parser.add_argument("--interpolation", choices=INTERPOLATIONS,
+                        help="dense time: read the `time` column (seconds, irregular "
+                             "allowed) and evaluate between samples, each value held until "
+                             "the next sample (`constant`) or samples joined by straight "
+                             "lines (`linear`); see docs/traces.md")
 
 
 def run(args: argparse.Namespace, io: IOStreams) -> int:
@@ -98,7 +104,7 @@ def run(args: argparse.Namespace, io: IOStreams) -> int:
                      "drop one, or use --format json\n")
         return EXIT_USAGE
     try:
-        program = load(args.file)
+        program = load(args.file, dense=args.interpolation is not None)
     except OSError as exc:
         return cannot_read(io, args.file, exc)
     except StlError as exc:
@@ -106,6 +112,8 @@ def run(args: argparse.Namespace, io: IOStreams) -> int:
     specs = pick_specs(program, args.spec, args.file, io, all_when_several=True)
     if isinstance(specs, int):
         return specs
+    if args.interpolation is not None:
+        return run_dense(args, specs, io, report)
     kernels = [Kernel(spec) for spec in specs]
     try:
         trace = _read(args.trace, specs, {name for k in kernels for _, name in k.reads}, io)

@@ -20,7 +20,8 @@ A bad row stops the run: its located diagnostic goes to stderr (then `NAME: 1 er
 status 1; every value printed before it stays valid (it was final), and no value is printed
 for the steps left open. Exit status: 0 the trace ended and every value was printed, 1 the
 spec file or the trace has errors, 2 usage or I/O (a file that cannot be read, an unknown
-`--spec`, a spec with an operator the monitor does not support yet).
+`--spec`, a spec with an operator the monitor does not support yet, `--interpolation`: there
+is no online dense-time monitor yet, and `stlc eval --interpolation` is the offline one).
 """
 
 from __future__ import annotations
@@ -46,6 +47,7 @@ from stlc.commands.common import (
     pick_specs,
     report_errors,
 )
+from stlc.commands.eval_dense import INTERPOLATIONS
 from stlc.diagnostics import StlError, printable
 from stlc.exitcodes import EXIT_ERRORS, EXIT_OK, EXIT_USAGE
 from stlc.lower import lower_spec
@@ -76,10 +78,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "SIGINT/SIGTERM or --idle-timeout, then end the trace there")
     parser.add_argument("--idle-timeout", type=float, metavar="SECONDS",
                         help="with --follow: end the trace after this long without new data")
+    parser.add_argument("--interpolation", choices=INTERPOLATIONS,
+                        help="dense time (timestamped rows): not supported online yet, and "
+                             "refused; `stlc eval --interpolation` evaluates a recorded trace")
 
 
 def run(args: argparse.Namespace, io: IOStreams) -> int:
     from_stdin = args.trace in (None, "-")
+    if args.interpolation is not None:
+        # No online dense-time monitor exists yet; refused rather than faked by resampling.
+        io.err.write("error: `stlc monitor --interpolation` is not supported: there is no "
+                     "online dense-time monitor yet; evaluate a recorded timestamped trace "
+                     f"with `stlc eval {printable(args.file)} --trace TRACE --interpolation "
+                     f"{args.interpolation} --signal`\n")
+        return EXIT_USAGE
     if args.follow and from_stdin:
         io.err.write("error: --follow needs --trace PATH (standard input is read to its end "
                      "anyway)\n")
