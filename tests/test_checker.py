@@ -477,3 +477,98 @@ def test_well_typed_trees_check_and_resolve(formula: ast.Node) -> None:
     # Resolution changes only intervals: without any, the tree comes back as it went in.
     if not any(isinstance(n, ast.Temporal | ast.BinaryTemporal) for n in walk(formula)):
         assert program.spec().formula == formula
+
+
+# --------------------------------------------------------------------------------------------
+# Dense time (`dense=True`, issue 23): intervals in seconds, `next` refused
+# --------------------------------------------------------------------------------------------
+
+
+def _dense(text: str, schema: Schema | None = None) -> Program:
+    return check(parse(text, "d.stl"), schema, source=Source("d.stl", text),
+                 search=(SPECS_DIR,), dense=True)
+
+
+def _dense_codes(text: str) -> list[str]:
+    try:
+        _dense(text)
+    except StlError as exc:
+        return [d.code for d in exc.diagnostics]
+    return []
+
+
+def test_dense_seconds_are_used_as_written_without_dt() -> None:
+    program = _dense("signal x: float\nspec s = always[0.25s, 1.5s] (x < 1) "
+                     "and (x > 0) until[2s, inf] (x > 1) and eventually (x > 0)")
+    intervals = [n.interval for n in walk(program.spec("s").formula)
+                 if isinstance(n, ast.Temporal | ast.BinaryTemporal)]
+    assert sorted(intervals, key=lambda i: (i.lo, i.hi)) == [
+        ast.Interval(0.0, math.inf, True), ast.Interval(0.25, 1.5, True),
+        ast.Interval(2.0, math.inf, True)]
+    assert all(isinstance(i.lo, float) for i in intervals if i is not None)
+
+
+def test_dense_steps_are_times_dt_and_seconds_need_not_be_whole_steps() -> None:
+    # cartpole has dt = 0.02: 5 steps are 0.1 s, and 0.03 s (1.5 steps, E0305 in discrete
+    # time) is fine in dense time
+    f = _dense("schema cartpole\nspec s = always[0, 5] (abs(x) < 1) and "
+               "eventually[0s, 0.03s] (x > 0)").spec("s").formula
+    assert isinstance(f, ast.And)
+    assert isinstance(f.left, ast.Temporal) and isinstance(f.right, ast.Temporal)
+    assert f.left.interval == ast.Interval(0.0, 5 * 0.02, True)
+    assert f.right.interval == ast.Interval(0.0, 0.03, True)
+    assert codes("schema cartpole\nspec s = eventually[0s, 0.03s] (x > 0)") == ["E0305"]
+
+
+def test_dense_steps_without_dt_are_e0309_at_the_interval() -> None:
+    text = "signal x: float\nspec s = always[0, 5] (x < 1)"
+    with pytest.raises(StlError) as info:
+        _dense(text)
+    (d,) = info.value.diagnostics
+    assert d.code == "E0309" and text[d.span.start:d.span.end] == "[0, 5]"
+    assert "`[0s, 2.5s]`" in d.help
+    # bounds of 0 and inf mean the same in steps and in seconds
+    assert _dense_codes("signal x: float\nspec s = always[0, inf] (x < 1) and "
+                        "historically[0, 0] (x < 1)") == []
+
+
+def test_next_in_dense_time_is_e0308_at_its_keyword_everywhere() -> None:
+    text = ("signal x: float\nlet up = next (x > 0)\nspec a = always (x < 0 -> up)\n"
+            "spec b = X x > 1\nspec c = always[0s, 1s] (X (x > 0))")
+    with pytest.raises(StlError) as info:
+        _dense(text)
+    found = [(d.code, text[d.span.start:d.span.end]) for d in info.value.diagnostics]
+    assert found == [("E0308", "next"), ("E0308", "X"), ("E0308", "X")]
+    assert check(parse("signal x: float\nspec b = X x > 1")).spec("b")  # discrete keeps it
+
+
+def test_dense_mode_keeps_the_other_interval_errors() -> None:
+    assert _dense_codes("signal x: float\nspec s = always[2s, 1s] (x < 1)") == ["E0301"]
+    assert _dense_codes("signal x: float\nspec s = always[-1s, 1s] (x < 1)") == ["E0302"]
+    assert _dense_codes("signal x: float\nspec s = always[inf, inf] (x < 1)") == ["E0306"]
+
+
+def test_discrete_checking_is_unchanged_by_the_dense_option() -> None:
+    text = "signal x: float\nspec s = always[0s, 1s] (x < 1)"
+    assert codes(text) == ["E0304"]
+    assert check(parse("schema cartpole\nspec s = always[0s, 0.1s] (x < 1)"),
+                 search=(SPECS_DIR,), dense=False).spec("s").formula.interval == \
+        ast.Interval(0, 5, False)
+
+
+def test_load_takes_dense(tmp_path: Path) -> None:
+    path = tmp_path / "a.stl"
+    path.write_text("signal x: float\nspec s = always[0s, 1s] (x < 1)\n", encoding="utf-8")
+    assert load(path, dense=True).spec("s").formula.interval == ast.Interval(0.0, 1.0, True)
+    with pytest.raises(StlError):
+        load(path)
+
+
+def test_a_dense_spec_is_refused_by_the_discrete_kernels() -> None:
+    import stlc
+    from stlc.lower import DenseSpecError
+
+    spec = _dense("signal x: float\nspec s = always[0s, 1s] (x < 1)").spec("s")
+    with pytest.raises(DenseSpecError, match="checked for dense time"):
+        stlc.compile(spec)
+    assert issubclass(DenseSpecError, ValueError)

@@ -80,10 +80,16 @@ def run_dense(args: argparse.Namespace, specs: list[Spec], io: IOStreams,
     assert trace.time is not None  # read with dense=True
     # the dense evaluator, imported by name only here: discrete `stlc eval` never loads it
     dense = importlib.import_module("stlc.dense")
-    with np.errstate(all="ignore"):  # 0 / 0 in a spec is NaN, as documented, not a warning
-        signals = {spec.name: np.asarray(dense.signal(spec, trace.columns, trace.time,
-                                                      args.interpolation), dtype=np.float64)
-                   for spec in specs}
+    try:
+        with np.errstate(all="ignore"):  # 0 / 0 in a spec is NaN, as documented, no warning
+            signals = {spec.name: np.asarray(dense.signal(spec, trace.columns, trace.time,
+                                                          args.interpolation),
+                                             dtype=np.float64)
+                       for spec in specs}
+    except NotImplementedError as exc:  # a part of dense time the evaluator lacks: say so
+        io.err.write(f"error: `--interpolation {args.interpolation}` cannot evaluate this "
+                     f"spec yet: {printable(str(exc))}\n")
+        return EXIT_USAGE
     at = 0 if args.at is None else args.at
     if not 0 <= at < trace.steps:
         io.err.write(f"error: --at {at} is not a sample of `{printable(args.trace)}` (it has "
