@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import csv
+import re
+import shlex
 import subprocess
 import sys
 from pathlib import Path
@@ -92,3 +94,41 @@ def test_scoring_a_folder_of_traces(tmp_path: Path) -> None:
     again = run_example("score_traces.py", str(spec_file), str(logs), "--out", str(out_csv),
                         expect=2)
     assert "already exists" in again.stderr
+
+
+DENSE_LOG = EXAMPLES / "dense_log"
+
+
+def test_the_dense_log_is_what_its_script_writes(tmp_path: Path) -> None:
+    run_example("dense_log/make_log.py", str(tmp_path / "log.csv"))
+    assert (tmp_path / "log.csv").read_bytes() == (DENSE_LOG / "log.csv").read_bytes()
+
+
+def _console_commands(readme: str) -> list[tuple[str, str]]:
+    """Each `$ stlc ...` line of the README's console blocks, with the output under it."""
+    found: list[tuple[str, str]] = []
+    for block in re.findall(r"^```console\n(.*?)^```", readme, re.MULTILINE | re.DOTALL):
+        for command in re.split(r"^(?=\$ )", block, flags=re.MULTILINE):
+            if command:
+                line, _, output = command.partition("\n")
+                found.append((line.removeprefix("$ "), output))
+    return found
+
+
+def test_the_dense_log_readme_shows_real_output(monkeypatch: pytest.MonkeyPatch) -> None:
+    pytest.importorskip("stlc.dense")
+    from cli_run import run_cli
+
+    readme = (DENSE_LOG / "README.md").read_text(encoding="utf-8")
+    spec = (DENSE_LOG / "braking.stl").read_text(encoding="utf-8")
+    shown = re.search(r"^```stl\n(.*?)^```", readme, re.MULTILINE | re.DOTALL)
+    assert shown is not None and shown[1] in spec  # the spec shown is the file's
+    monkeypatch.chdir(DENSE_LOG)
+    commands = _console_commands(readme)
+    assert len(commands) >= 5
+    for command, output in commands:
+        argv = shlex.split(command)
+        assert argv[0] == "stlc"
+        code, out, err = run_cli(*argv[1:])
+        assert (code, err) == (0, ""), command
+        assert out == output, command
