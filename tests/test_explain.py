@@ -30,7 +30,8 @@ from stlc.traces import read_trace
 
 ROOT = Path(__file__).resolve().parents[1]
 SPEC_FILES = sorted((ROOT / "specs").glob("*.stl")) + sorted(
-    (ROOT / "examples").glob("**/*.stl"))
+    p for p in (ROOT / "examples").glob("**/*.stl")  # dense-time examples are not discrete:
+    if not p.read_text(encoding="utf-8").startswith("# stlc check --dense"))
 DEMO = ROOT / "specs" / "traces" / "cartpole_demo.csv"
 
 SETTINGS = settings(max_examples=300, deadline=None,

@@ -20,7 +20,8 @@ from stlc.plot import thresholds, top_level_parts
 
 ROOT = Path(__file__).resolve().parents[1]
 SPEC_FILES = sorted((ROOT / "specs").glob("*.stl")) + sorted(
-    (ROOT / "examples").glob("**/*.stl"))
+    p for p in (ROOT / "examples").glob("**/*.stl")  # dense-time examples are not discrete:
+    if not p.read_text(encoding="utf-8").startswith("# stlc check --dense"))
 DEMO = str(ROOT / "specs" / "traces" / "cartpole_demo.csv")
 CARTPOLE = str(ROOT / "specs" / "cartpole.stl")
 
