@@ -1,4 +1,6 @@
-"""Fixtures shared by the test modules."""
+"""Fixtures shared by the test modules. Helper functions they share (`load_benchmark`,
+`predict_in_threads`) live beside this file in shared_helpers.py: pytest puts this folder on
+`sys.path` when it loads this conftest, so every test under tests/ imports them by name."""
 
 from __future__ import annotations
 

@@ -4,14 +4,11 @@ every engine's values must equal the offline kernel's (rtamt's to 1e-12). No tim
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import pytest
+from shared_helpers import load_benchmark
 
 pytest.importorskip("rtamt")
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from benchmarks import bench_monitor_scalar
+bench_monitor_scalar = load_benchmark("bench_monitor_scalar")
 
 
 @pytest.mark.parametrize("w", [10, 100])

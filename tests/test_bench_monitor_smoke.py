@@ -6,16 +6,15 @@ to rtamt's (one stream) and to the offline kernel (every way of pushing). No tim
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
 import pytest
+from shared_helpers import load_benchmark
 
 from stlc.parser import parse_formula
 
 pytest.importorskip("rtamt")
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from benchmarks import bench_monitor, peers
+bench_monitor, peers = load_benchmark("bench_monitor"), load_benchmark("peers")
 
 
 def test_workloads_translate_to_rtamt_online_syntax() -> None:

@@ -5,23 +5,15 @@ for until and the past operators alike)."""
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import pytest
+from shared_helpers import load_benchmark
 
 pytest.importorskip("numba")
 
-SCRIPT = Path(__file__).resolve().parent.parent / "benchmarks" / "bench_numba_operators.py"
 
 
 def test_bench_numba_operators_prints_the_rows_asked(capsys: pytest.CaptureFixture[str]) -> None:
-    spec = importlib.util.spec_from_file_location("bench_numba_operators", SCRIPT)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
+    module = load_benchmark("bench_numba_operators")
     asked = ["W3 until[0,20]", "since[0,20]", "once"]
     argv = ["--steps", "3000"] + [arg for row in asked for arg in ("--only", row)]
     assert module.main(argv) == 0

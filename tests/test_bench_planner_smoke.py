@@ -4,15 +4,14 @@ its tables promise (the floor and every row's ratio, the op costs, the fixed-see
 from __future__ import annotations
 
 import json
-import sys
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 import torch
+from shared_helpers import load_benchmark
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from benchmarks import bench_planner
+bench_planner = load_benchmark("bench_planner")
 
 TINY = "4x2x40@8x8"
 

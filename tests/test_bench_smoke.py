@@ -10,16 +10,15 @@ from __future__ import annotations
 
 import importlib.util
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from shared_helpers import load_benchmark
 
 from stlc.parser import parse_formula
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from benchmarks import bench_kernels, peers
+bench_kernels, peers = load_benchmark("bench_kernels"), load_benchmark("peers")
 
 PEERS = {p.name: p for p in peers.PEERS}
 MODULES = {"rtamt": "rtamt", "argus": "argus", "stlcg++": "stlcgpp"}

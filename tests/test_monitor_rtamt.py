@@ -47,14 +47,13 @@ refuses them); tests/test_monitor.py checks those against the offline kernel.
 from __future__ import annotations
 
 import math
-import sys
 from collections.abc import Iterator
-from pathlib import Path
 
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
+from shared_helpers import load_benchmark
 
 import stlc
 from stlc import ast
@@ -62,12 +61,10 @@ from stlc.program import Spec
 from stlc.schema import Schema
 
 rtamt = pytest.importorskip("rtamt")
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from benchmarks.bench_monitor import (  # noqa: E402
-    rtamt_horizon,
-    rtamt_online_spec,
-    rtamt_online_text,
-)
+bench_monitor = load_benchmark("bench_monitor")
+rtamt_horizon = bench_monitor.rtamt_horizon
+rtamt_online_spec = bench_monitor.rtamt_online_spec
+rtamt_online_text = bench_monitor.rtamt_online_text
 
 SCHEMA = Schema.from_signals("r", {"x": "float", "y": "float"})
 X, Y = ast.Name("x"), ast.Name("y")

@@ -7,16 +7,14 @@ report more than a trajectory it simulated.
 
 from __future__ import annotations
 
-import sys
 import warnings
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import pytest
+from shared_helpers import load_benchmark
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
-from benchmarks import cartpole_feasibility as feas
+feas = load_benchmark("cartpole_feasibility")
 
 
 @pytest.fixture(scope="module")

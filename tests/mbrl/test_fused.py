@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-import threading
-
 import pytest
 import torch
+from shared_helpers import predict_in_threads
 
 from mbrl import fused
 from mbrl.model import DynamicsModel, fused_default
@@ -100,16 +99,6 @@ def test_fused_predict_from_several_threads_at_once() -> None:
     inputs = [(torch.randn(500, 4), torch.randn(500, 2)) for _ in range(4)]
     with torch.inference_mode():
         expected = [model.predict(s, a) for s, a in inputs]
-    got: dict[int, list[torch.Tensor]] = {}
-
-    def work(i: int) -> None:
-        with torch.inference_mode():
-            got[i] = [model.predict(*inputs[i]) for _ in range(20)]
-
-    threads = [threading.Thread(target=work, args=(i,)) for i in range(4)]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
+    got = predict_in_threads(model, inputs, repeats=20)
     for i in range(4):
         assert all(torch.equal(value, expected[i]) for value in got[i])

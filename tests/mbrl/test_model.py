@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 import torch
 from mbrl_cli import run_mbrl
+from shared_helpers import predict_in_threads
 
 from mbrl.data import Dataset
 from mbrl.model import (
@@ -284,22 +285,10 @@ def test_with_autograd_on_predict_is_differentiable_in_weights_and_actions() -> 
 
 
 def test_predict_from_several_threads_at_once() -> None:
-    import threading
-
     model = scrambled_model(hidden=(64, 64))
     inputs = [(torch.randn(500, 4), torch.randn(500, 2)) for _ in range(4)]
     expected = [model.unfolded_predict(s, a).detach() for s, a in inputs]
-    got: dict[int, list[torch.Tensor]] = {}
-
-    def work(i: int) -> None:
-        with torch.inference_mode():
-            got[i] = [model.predict(*inputs[i]) for _ in range(30)]
-
-    threads = [threading.Thread(target=work, args=(i,)) for i in range(4)]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
+    got = predict_in_threads(model, inputs, repeats=30)
     for i in range(4):
         for value in got[i]:
             torch.testing.assert_close(value, expected[i], rtol=1e-5, atol=1e-4)

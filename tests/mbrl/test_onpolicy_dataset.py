@@ -4,26 +4,18 @@ new episodes `--repeat` times, and refuses to overwrite its output."""
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from shared_helpers import load_benchmark
 
 from mbrl.data import Dataset, load_dataset, save_dataset
 
-SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "onpolicy_dataset.py"
-
 
 def script() -> Any:
-    spec = importlib.util.spec_from_file_location("onpolicy_dataset", SCRIPT)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    return module
+    return load_benchmark("onpolicy_dataset")
 
 
 def test_closed_loop_episodes_are_appended(tmp_path: Path,

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 import pytest
 import torch
+from shared_helpers import load_benchmark
 
 import stlc
 from mbrl.planner import MPCPlanner
@@ -215,17 +216,7 @@ def test_bad_quality_options_are_rejected(bad: dict[str, object]) -> None:
 
 
 def plan_quality_script() -> object:
-    import importlib.util
-    import sys
-    from pathlib import Path
-
-    path = Path(__file__).resolve().parents[2] / "benchmarks" / "cartpole_plan_quality.py"
-    spec = importlib.util.spec_from_file_location("cartpole_plan_quality", path)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    return module
+    return load_benchmark("cartpole_plan_quality")
 
 
 def test_the_screens_sign_flip_search_flips_one_to_k_signs() -> None:
