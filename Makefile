@@ -1,6 +1,8 @@
 # Two entry points, each doing its own set-up in .venv:
 #   make demo   -- the main job
 #   make test   -- the test suite (what CI runs), then the install check (tests/install/)
+#   make test-fast -- what a contributor runs while working: every test but the slow tier
+#                     (tests/slow_tier.py), under 3 minutes on two cores
 #
 # Every install takes the exact versions of constraints.txt. torch is pinned there to 2.13.0,
 # and pip takes whatever 2.13.0 build its index offers: the CPU build where one lies in pip's
@@ -13,7 +15,7 @@ STAMP := $(VENV)/.installed
 PIP := $(BIN)/pip install -q -c constraints.txt
 TORCH_INDEX ?=
 
-.PHONY: demo test install-check lint constraints clean
+.PHONY: demo test test-fast install-check lint constraints clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PY) -m venv $(VENV)
@@ -32,6 +34,9 @@ test: $(STAMP)
 	$(BIN)/mypy
 	$(BIN)/python -m pytest -n 2 -q
 	$(MAKE) --no-print-directory install-check
+
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest -n 2 -q -m "not slow"
 
 # What a stranger gets from `pip install`: the wheel in a clean virtualenv, used from a folder
 # outside the checkout (tests/install/check_wheel.py says what it checks).
