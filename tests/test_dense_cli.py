@@ -9,6 +9,7 @@ the robustness worked out by hand in each test.
 
 from __future__ import annotations
 
+import io
 import json
 import sys
 import types
@@ -19,6 +20,7 @@ import numpy as np
 import pytest
 from cli_run import run_cli
 
+from stlc.cli import IOStreams, main
 from stlc.program import Spec
 
 SPEC = """\
@@ -153,6 +155,27 @@ def test_what_the_evaluator_lacks_is_a_usage_error(files: tuple[str, str],
     assert (code, out) == (2, "")
     assert err == ("error: `--interpolation linear` cannot evaluate this spec yet: linear "
                    "`until` is not implemented\n")
+
+
+def test_stdin_and_npz_traces(tmp_path: Path, files: tuple[str, str],
+                              fake: list[dict[str, Any]]) -> None:
+    spec, _ = files
+    out, err = io.StringIO(), io.StringIO()
+    stdin = io.BytesIO(b"time,x,ok\n1.5,0.1,1\n1.75,0.2,0\n")
+    code = main(["eval", spec, "--trace", "-", "--interpolation", "linear", "--signal",
+                 "--spec", "low"], IOStreams(out, err, stdin))
+    assert (code, err.getvalue()) == (0, "")
+    assert out.getvalue() == "time,low\n1.5,16.0\n1.75,18.5\n"
+    npz = tmp_path / "log.npz"
+    np.savez(npz, time=np.array([0.0, 0.125]), x=np.array([0.1, 0.2]), ok=np.array([1, 1]))
+    code, text, _ = run_cli("eval", spec, "--trace", str(npz), "--interpolation", "constant",
+                            "--signal", "--spec", "low")
+    assert (code, text) == (0, "time,low\n0.0,0.0\n0.125,1.25\n")
+    bad = io.BytesIO(b"time,x,ok\n1.5,0.1,1\n1.5,0.2,0\n")
+    err = io.StringIO()
+    code = main(["eval", spec, "--trace", "-", "--interpolation", "linear", "--format",
+                 "json"], IOStreams(io.StringIO(), err, bad))
+    assert code == 1
 
 
 def test_an_unknown_interpolation_is_a_usage_error(files: tuple[str, str]) -> None:
