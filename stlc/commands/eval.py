@@ -1,5 +1,5 @@
 """`stlc eval FILE --trace TRACE [--spec NAME] [--signal] [--explain [--at T]]
-[--format text|json|github]`.
+[--format text|json|github] [--interpolation constant|linear]`.
 
 What goes in: a `.stl` file and a recorded trace (CSV or `.npz`, see `stlc.traces` and
 docs/traces.md); `--trace -` reads a CSV trace from standard input. Without `--spec`, every

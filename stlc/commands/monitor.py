@@ -1,4 +1,5 @@
-"""`stlc monitor FILE [--spec NAME] [--format csv|jsonl] [--trace PATH [--follow]]`.
+"""`stlc monitor FILE [--spec NAME] [--format csv|jsonl] [--trace PATH [--follow]]`
+(`--interpolation` is refused: no online dense-time monitor yet).
 
 What goes in: a `.stl` file, and a CSV trace arriving row by row on standard input (or from
 `--trace PATH`; with `--follow`, as that file is appended to, until SIGINT, SIGTERM or
