@@ -30,8 +30,9 @@ next. The operations and why they are exact:
 * past operators and `since` are their future twins on the time-reversed signal, `release`
   the dual of `until`, exactly as `stlc.lower` builds them.
 
-Times t + a that fall on a sample time (t_k + a == tau in floating point) are snapped to it,
-so that a window's edge and its jumps land on the samples the definition names.
+Times t + a that fall on a sample time (t_k + a == tau to within `stlc.dense_constant`'s
+tolerance) are snapped to it, so that a window's edge and its jumps land on the samples the
+definition names, as in the constant engine.
 """
 
 from __future__ import annotations
@@ -71,9 +72,11 @@ class Signal:
 
 @dataclass(frozen=True)
 class Domain:
-    """The sample times in the current orientation (negated and reversed for the past)."""
+    """The sample times in the current orientation (negated and reversed for the past), and
+    the tolerance within which a computed instant t_k + a counts as a breakpoint tau."""
 
     grid: Array
+    tol: float
 
     @property
     def t0(self) -> float:
@@ -84,7 +87,16 @@ class Domain:
         return float(self.grid[-1])
 
     def reversed(self) -> Domain:
-        return Domain(-self.grid[::-1])
+        return Domain(-self.grid[::-1], self.tol)
+
+    @staticmethod
+    def of(time: Array) -> Domain:
+        """The domain of the sample times `time`, with `stlc.dense_constant`'s tolerance:
+        2^-42 of the largest |t|, at most a quarter of the smallest gap."""
+        tol = 2.0 ** -42 * max(abs(float(time[0])), abs(float(time[-1])))
+        if len(time) > 1:
+            tol = min(tol, float(np.min(np.diff(time))) / 4)
+        return Domain(time, tol)
 
 
 # --------------------------------------------------------------------------------------------
@@ -215,15 +227,16 @@ def concat(first: Signal, then: Signal) -> Signal:
 
 
 def moved_times(dom: Domain, t: Array, offset: float) -> Array:
-    """`t - offset`, each snapped to the sample time s with s + offset == t where there is
-    one (so that t_k + a == tau puts tau's jump at t_k, as the definition reads it)."""
+    """`t - offset`, each snapped to the sample time s with s + offset == t (to within the
+    domain's tolerance) where there is one, so that a uniform grid t_k = t_0 + k dt with
+    bounds k dt lands on its samples although the float sums round."""
     if offset == 0:
         return t
     s = t - offset
     grid = dom.grid
     k = np.searchsorted(grid, s)
     for cand in (np.clip(k - 1, 0, len(grid) - 1), np.clip(k, 0, len(grid) - 1)):
-        s = np.where(grid[cand] + offset == t, grid[cand], s)
+        s = np.where(np.abs(grid[cand] + offset - t) <= dom.tol, grid[cand], s)
     return s if np.all(np.diff(s) > 0) else t - offset
 
 
@@ -498,5 +511,5 @@ def evaluate(formula: ast.Node, columns: Mapping[str, np.ndarray],
              bounds: Callable[[ast.Interval], tuple[float, float]]) -> np.ndarray:
     """rho(formula, t_k) at every sample time of one trace, linear interpolation."""
     grid = np.asarray(time, dtype=np.float64)
-    signal = _Walk(columns, kinds, bounds, Domain(grid)).formula(formula)
+    signal = _Walk(columns, kinds, bounds, Domain.of(grid)).formula(formula)
     return at(signal, grid)[0]
