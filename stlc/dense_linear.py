@@ -213,6 +213,20 @@ def clip(sig: Signal, lo: float, hi: float) -> Signal:
     return Signal(np.concatenate(ends), val, left, right)
 
 
+def pruned(sig: Signal) -> Signal:
+    """`sig` without the breakpoints inside a stretch where it is constant (the same signal;
+    only for robustness, never for an arithmetic operand, whose breakpoints a product reads)."""
+    if len(sig.t) < 3:
+        return sig
+    with np.errstate(invalid="ignore"):
+        flat = ((sig.val[1:-1] == sig.left[1:-1]) & (sig.val[1:-1] == sig.right[1:-1])
+                & (sig.right[:-2] == sig.val[1:-1]) & (sig.left[2:] == sig.val[1:-1]))
+    if not flat.any():
+        return sig
+    keep = np.concatenate([[True], ~flat, [True]])
+    return Signal(sig.t[keep], sig.val[keep], sig.left[keep], sig.right[keep])
+
+
 def concat(first: Signal, then: Signal) -> Signal:
     """`first` up to and at the time `then` starts, `then` after it."""
     return Signal(np.concatenate([first.t, then.t[1:]]),
@@ -405,8 +419,8 @@ def unary_temporal(dom: Domain, f: Signal, a: float, b: float, universal: bool,
     if past:
         return reverse(unary_temporal(dom.reversed(), reverse(f), a, b, universal, False))
     if universal:
-        return inf_window(dom, f, a, b, closed=True)
-    return negate(inf_window(dom, negate(f), a, b, closed=True))
+        return pruned(inf_window(dom, f, a, b, closed=True))
+    return negate(pruned(inf_window(dom, negate(f), a, b, closed=True)))
 
 
 def binary_temporal(dom: Domain, f: Signal, g: Signal, a: float, b: float, dual: bool,
@@ -415,8 +429,8 @@ def binary_temporal(dom: Domain, f: Signal, g: Signal, a: float, b: float, dual:
         return reverse(binary_temporal(dom.reversed(), reverse(f), reverse(g), a, b, dual,
                                        False))
     if dual:
-        return negate(until(dom, negate(f), negate(g), a, b))
-    return until(dom, f, g, a, b)
+        return negate(pruned(until(dom, negate(f), negate(g), a, b)))
+    return pruned(until(dom, f, g, a, b))
 
 
 # --------------------------------------------------------------------------------------------
