@@ -16,8 +16,8 @@ next. The operations and why they are exact:
   (and a constant factor) that is the signal itself, for a product or quotient of two
   non-constant signals it is, by definition (docs/semantics.md, "Dense time"), the
   piecewise-linear interpolant through the exact values at those breakpoints;
-* `min`, `max` (and `and`, `or`, `implies`, `iff`) add the points where the operands cross
-  inside a piece, `abs` those where its operand crosses zero; `min(a, b, c)` folds left;
+* `min`, `max` (and `and`, `or`, `implies`, `iff`) add the points where two operands cross
+  inside a piece (every pair of `min(a, b, c)`'s), `abs` those where its operand crosses zero;
 * the inf of a piecewise-linear signal over [t + a, t + b] is attained (or approached) at the
   window's ends or at breakpoints inside it, so as a function of t it is the min of the signal
   moved by a, the signal moved by b, and a step function: the min over the breakpoints inside
@@ -184,6 +184,30 @@ def highest(*signals: Signal) -> Signal:
     out = signals[0]
     for sig in signals[1:]:
         out = combine(out, sig, np.maximum, cross=True)
+    return out
+
+
+def extreme(signals: list[Signal], op: Binary) -> Signal:
+    """min or max (`op`) of n signals, with every point where two of them cross inside a
+    piece added first (all pairs, as docs/semantics.md says: a product of the result samples
+    there too)."""
+    grid = signals[0].t
+    for sig in signals[1:]:
+        grid = np.union1d(grid, sig.t)
+    on = [resample(sig, grid) for sig in signals]
+    extra = [grid]
+    if len(grid) > 1:
+        for i, f in enumerate(on):
+            for g in on[i + 1:]:
+                with np.errstate(all="ignore"):
+                    extra.append(crossings(grid, f.right[:-1] - g.right[:-1],
+                                           f.left[1:] - g.left[1:]))
+    grid = np.unique(np.concatenate(extra))
+    on = [resample(sig, grid) for sig in signals]
+    out = on[0]
+    for sig in on[1:]:
+        out = Signal(grid, op(out.val, sig.val), op(out.left, sig.left),
+                     op(out.right, sig.right))
     return out
 
 
@@ -480,7 +504,7 @@ class _Walk:
                 return absolute(self.expr(a))
             case ast.Call(func="min" | "max" as func, args=args) if args:
                 values = [self.expr(a) for a in args]
-                return lowest(*values) if func == "min" else highest(*values)
+                return extreme(values, np.minimum if func == "min" else np.maximum)
         raise ValueError(f"{type(node).__name__} is not an arithmetic expression")
 
     def formula(self, node: ast.Node) -> Signal:

@@ -117,6 +117,16 @@ def test_a_product_of_two_signals_is_the_interpolant_through_its_breakpoints() -
     assert rho(h, [0.0, 1.0], x=[0.0, 2.0]) == [2.0, INF]
 
 
+def test_a_product_samples_every_pairwise_crossing_of_a_min() -> None:
+    # x = 2t, y = 2 - 2t, z = -1 - x on [0, 1]: min(x, y, z) is z throughout, but x and y
+    # cross at t = 0.5, a breakpoint min carries (docs/semantics.md: every pair's crossing).
+    # min(x, y, z) * x is then sampled at 0, 0.5, 1: 0, -2 * 1, -3 * 2, so at t = 0.5 it is
+    # -2 (the line from 0 to -6 alone would say -3).
+    low = ast.Call("min", (X, Y, ast.BinOp("-", ast.Num(-1.0), X)))
+    f = Always(s(0.5, 0.5), ast.Compare(">", ast.BinOp("*", low, X), ast.Num(-10.0)))
+    assert rho(f, [0.0, 1.0], x=[0.0, 2.0], y=[2.0, 0.0]) == [8.0, INF]
+
+
 def test_arithmetic_follows_ieee_at_every_sample() -> None:
     f = ast.Compare(">", ast.BinOp("/", X, Y), ast.Num(0.0))
     got = rho(f, [0.0, 1.0, 2.0], x=[1.0, 0.0, -3.0], y=[0.0, 0.0, 2.0])
