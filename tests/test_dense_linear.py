@@ -11,6 +11,7 @@ can check with a pencil.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -26,6 +27,8 @@ from temporal_nodes import (
 )
 
 from stlc import ast, dense_linear
+from stlc.program import Spec
+from stlc.schema import Schema
 
 INF = math.inf
 X = ast.Name("x")
@@ -314,3 +317,56 @@ def test_any_start_time_and_negative_times() -> None:
     f = Until(s(0.1, 0.8), Always(s(0, 0.25), pos(X)), Eventually(s(0, 0.4), pos(Y)))
     shifted = [t - 100.0 for t in time]
     assert close(rho(f, shifted, x=x, y=y), rho(f, time, x=x, y=y))
+
+
+# --------------------------------------------------------------------------------------------
+# Through the public API (stlc.dense), once it is there
+# --------------------------------------------------------------------------------------------
+
+
+def _dense() -> Any:
+    return pytest.importorskip("stlc.dense")
+
+
+SCHEMA = Schema.from_signals("lin", {"x": "float", "y": "float", "b": "bool", "c": "bool"})
+
+
+def test_dense_signal_linear_is_this_engine_per_trace() -> None:
+    dense = _dense()
+    f = Until(s(0.1, 0.6), Always(s(0, 0.25), pos(X)), ast.Or(pos(Y), B))
+    rng = np.random.default_rng(7)
+    time = np.array([0.0, 0.1, 0.35, 0.5, 0.9, 1.0, 1.6])
+    trace = rng.normal(size=(3, len(time), 4))
+    trace[..., 2:] = trace[..., 2:] > 0
+    got = dense.signal(Spec("lin", f, SCHEMA), trace, time, interpolation="linear")
+    assert got.shape == (3, len(time))
+    for row in range(3):
+        cols = {name: trace[row, :, k] for k, name in enumerate(SCHEMA.names)}
+        assert np.array_equal(got[row], dense_linear.evaluate(f, cols, KINDS, time, seconds))
+    # the worked spike example through the API: F[0.25s, 0.75s] x at t_0
+    spike = Spec("lin", Eventually(s(0.25, 0.75), pos(X)), SCHEMA)
+    zeros = np.zeros(3)
+    value = dense.value(spike, {"x": np.array([0.0, 4.0, 0.0]), "y": zeros, "b": zeros,
+                                "c": zeros}, np.array([0.0, 1.0, 3.0]), interpolation="linear")
+    assert float(value) == 3.0
+
+
+def test_bool_only_formulas_agree_with_constant_interpolation() -> None:
+    # a bool signal is held whatever the interpolation, so on formulas of bools alone the two
+    # engines compute the same signal, between the samples too (nested windows read there)
+    constant = pytest.importorskip("stlc.dense_constant")
+    time = np.array([0.0, 0.1, 0.2, 0.3, 0.45, 0.5, 0.8])  # 0.1 steps that round in binary
+    b = np.array([1.0, 0.0, 1.0, 1.0, 0.0, 1.0, 1.0])
+    c = np.array([0.0, 0.0, 1.0, 0.0, 1.0, 1.0, 0.0])
+    formulas = [
+        Eventually(s(0.1, 0.2), Always(s(0, 0.1), B)),
+        Until(s(0, 0.3), B, Historically(s(0.1, 0.1), C)),
+        Release(s(0.1, INF), Once(s(0, 0.2), C), B),
+        Since(s(0.1, 0.4), Eventually(s(0.1, 0.1), B), ast.Iff(B, C)),
+        Historically(s(0, 0.3), Until(s(0.1, 0.2), C, B)),
+    ]
+    cols = {"b": b, "c": c}
+    kinds = {"b": "bool", "c": "bool"}
+    for f in formulas:
+        assert np.array_equal(dense_linear.evaluate(f, cols, kinds, time, seconds),
+                              constant.evaluate(f, cols, kinds, time, seconds)), f
