@@ -124,6 +124,7 @@ def held(dom: Domain, x: Array) -> Signal:
 def at(sig: Signal, x: Array) -> tuple[Array, Array, Array]:
     """Value, left and right limit of `sig` at the times `x` (inside its domain)."""
     last = len(sig.t) - 1
+    x = np.clip(x, sig.t[0], sig.t[-1])  # a snapped end may lie a rounding outside
     i = np.clip(np.searchsorted(sig.t, x, side="right") - 1, 0, last)
     exact = sig.t[i] == x
     j = np.minimum(i + 1, last)
@@ -270,12 +271,21 @@ def moved_times(dom: Domain, t: Array, offset: float) -> Array:
     bounds k dt lands on its samples although the float sums round."""
     if offset == 0:
         return t
-    s = t - offset
+    plain = t - offset
     grid = dom.grid
-    k = np.searchsorted(grid, s)
+    k = np.searchsorted(grid, plain)
+    s = plain
     for cand in (np.clip(k - 1, 0, len(grid) - 1), np.clip(k, 0, len(grid) - 1)):
         s = np.where(np.abs(grid[cand] + offset - t) <= dom.tol, grid[cand], s)
-    return s if np.all(np.diff(s) > 0) else t - offset
+    # two breakpoints within the tolerance of one sample: only the nearer keeps it
+    clash = np.diff(s) <= 0
+    if clash.any():
+        near = np.abs(s - plain)
+        first_wins = near[:-1] <= near[1:]
+        s = s.copy()
+        s[1:][clash & first_wins] = plain[1:][clash & first_wins]
+        s[:-1][clash & ~first_wins] = plain[:-1][clash & ~first_wins]
+    return s if np.all(np.diff(s) > 0) else plain
 
 
 def cut_time(dom: Domain, offset: float) -> float:
