@@ -138,7 +138,7 @@ def at(sig: Signal, x: Array) -> tuple[Array, Array, Array]:
 
 def resample(sig: Signal, grid: Array) -> Signal:
     """`sig` with breakpoints `grid` (a superset of its own inside its domain)."""
-    if grid is sig.t:
+    if grid is sig.t or len(grid) == len(sig.t):  # a superset of the same size is the same
         return sig
     return Signal(grid, *at(sig, grid))
 
