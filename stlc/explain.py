@@ -515,6 +515,8 @@ def _span_json(span: ast.Span) -> dict[str, int] | None:
 
 
 def _operator(node: ast.Node) -> str:
+    if isinstance(node, ast.Temporal | ast.BinaryTemporal):
+        return node.op.keyword
     names = {ast.Compare: "predicate", ast.Name: "signal", ast.BoolConst: "constant"}
     return names.get(type(node), type(node).__name__.lower())
 
