@@ -38,6 +38,8 @@ SLOW: tuple[str, ...] = (
     "tests/test_input_forms.py::test_compiled_paths_take_every_form",
     "tests/test_kernel_properties.py::*[torch]",
     "tests/test_kernel_properties.py::*[numba]",
+    # the numpy kernels against the naive reference over 150 drawn formulas: 77 s at load 4
+    "tests/test_kernel_properties.py::test_backends_and_reference_agree[numpy]",
     "tests/test_kernels.py::test_every_shipped_spec_compiles_and_matches_reference[*-torch]",
     "tests/test_kernels.py::test_value_at_zero_rewrites_are_exact[*-torch]",
     "tests/test_torch_reverse.py::test_values_and_gradients_equal_autograd",
