@@ -2,7 +2,8 @@
 
 What goes in: a checked `Spec`, a backend name, and optionally a soft min/max temperature.
 What comes out: a `Kernel`. `kernel(trace)` is the robustness at t = 0, shape `(...)`;
-`kernel.signal(trace)` the robustness at every step, shape `(..., T)`. A trace is an array
+`kernel.signal(trace)` the robustness at every step, shape `(..., T)`; with `time=ts` (sample
+times in seconds) both evaluate the trace in dense time (`stlc.dense`). A trace is an array
 `(..., T, S)` with its columns in `spec.schema` order, or a mapping `name -> (..., T)` (names
 the spec does not read are ignored). float32 and float64 are kept; other dtypes become float64
 (numpy) or torch's default dtype. torch kernels run on the input's device and are
@@ -35,7 +36,7 @@ import builtins
 import math
 from typing import TYPE_CHECKING, Any, TypeAlias
 
-from stlc import backends
+from stlc import ast, backends, dense
 from stlc.backends import make_ops, window
 from stlc.codegen import kernel_functions
 from stlc.lower import lower_spec
@@ -62,6 +63,11 @@ class Kernel:
         self.backend = backend
         self.smooth = smooth
         self.ops = make_ops(backend, smooth)
+        if _in_seconds(spec.formula):
+            # Checked for dense time (`dense=True`): the discrete kernels cannot place its
+            # bounds, so only the dense calls (`time=`) evaluate it.
+            self._value = self._signal = _needs_time
+            return
         self.ir = lower_spec(spec)
         self.names = spec.schema.names
         self.reads = reads(self.ir)
@@ -89,9 +95,18 @@ class Kernel:
         smooth = "" if self.smooth is None else f", smooth={self.smooth}"
         return f"Kernel({self.spec.name!r}, backend={self.backend!r}{smooth})"
 
-    def signal(self, trace: Any) -> Any:
-        """Robustness at every step, shape `(..., T)`."""
-        return self._signal(trace)
+    def signal(self, trace: Any, time: Any = None, interpolation: str = "constant") -> Any:
+        """Robustness at every step, shape `(..., T)`.
+
+        With `time` (`(T,)` shared by the batch, or `(..., T)`: the sample times in seconds,
+        strictly increasing), the trace is timestamped and evaluated in dense time with
+        `interpolation` "constant" or "linear" (`stlc.dense.signal`): rho at every sample
+        time, float64. The dense engines run on numpy: a torch kernel converts its input and
+        returns a float64 tensor on the input's device, **not differentiable** yet."""
+        if time is None:
+            _discrete_only(interpolation)
+            return self._signal(trace)
+        return self._dense(trace, time, interpolation, first=False)
 
     def monitor(self, *, batch: int | None = None, first_only: bool = False) -> Any:
         """A streaming monitor of this kernel's spec (`stlc.monitor.Monitor`, numpy): pushed
@@ -101,9 +116,32 @@ class Kernel:
 
         return Monitor(self.spec, batch=batch, first_only=first_only)
 
-    def __call__(self, trace: Any) -> Any:
-        """Robustness at t = 0, shape `(...)`."""
-        return self._value(trace)
+    def __call__(self, trace: Any, time: Any = None, interpolation: str = "constant") -> Any:
+        """Robustness at t = 0, shape `(...)`; with `time`, at the first sample time in dense
+        time (see `signal`)."""
+        if time is None:
+            _discrete_only(interpolation)
+            return self._value(trace)
+        return self._dense(trace, time, interpolation, first=True)
+
+    def _dense(self, trace: Any, time: Any, interpolation: str, *, first: bool) -> Any:
+        """`stlc.dense` on numpy arrays; a torch input goes there and back."""
+        if self.backend != "torch":
+            out = dense.signal(self.spec, trace, time, interpolation)
+            return out[..., 0] if first else out
+        import torch
+
+        tensors = [x for x in (*(trace.values() if hasattr(trace, "keys") else (trace,)), time)
+                   if isinstance(x, torch.Tensor)]
+        device = tensors[0].device if tensors else None
+
+        def host(x: Any) -> Any:
+            return x.detach().cpu().numpy() if isinstance(x, torch.Tensor) else x
+
+        arrays = ({name: host(x) for name, x in trace.items()} if hasattr(trace, "keys")
+                  else host(trace))
+        out = dense.signal(self.spec, arrays, host(time), interpolation)
+        return torch.as_tensor(out[..., 0] if first else out, device=device)
 
     def explain(self, trace: Any, at: int = 0) -> Explanation:
         """Why the robustness of one trace (`(T, S)` or `name -> (T,)`) at step `at` is what
@@ -113,6 +151,25 @@ class Kernel:
 
         return explain(self.spec, trace, at,
                        compile_signal=lambda spec: Kernel(spec, "numpy").signal)
+
+
+def _in_seconds(node: ast.Node) -> bool:
+    """Whether a resolved formula has an interval in seconds (a spec checked for dense time)."""
+    if isinstance(node, ast.Temporal | ast.BinaryTemporal) and node.interval is not None \
+            and node.interval.seconds:
+        return True
+    return any(_in_seconds(child) for child in ast.children(node))
+
+
+def _needs_time(trace: Any) -> Any:
+    raise ValueError("this spec was checked for dense time (its bounds are in seconds): "
+                     "give the sample times, `kernel(trace, time=ts)`")
+
+
+def _discrete_only(interpolation: str) -> None:
+    if interpolation != "constant":
+        raise ValueError(f"interpolation {interpolation!r} needs `time=`: without sample "
+                         "times the trace is in steps (discrete time)")
 
 
 def compile(spec: Spec, backend: Backend = "numpy", *, smooth: float | None = None) -> Kernel:

@@ -1,0 +1,176 @@
+"""Dense time: robustness of timestamped, irregularly sampled traces (issue 23).
+
+What goes in: a checked `Spec` (with `dense=True` its intervals are in seconds; a discrete
+spec's step bounds are taken times the schema's `dt`), a trace, its sample times and an
+interpolation. A trace is an array `(..., T, S)` with its columns in `spec.schema` order, or a
+mapping `name -> (..., T)` (names the spec does not read are ignored); `time` is `(T,)`,
+shared by the batch, or `(..., T)`, one row per trace, finite and strictly increasing.
+What comes out: float64 arrays. `signal` is rho(spec, t_k) at every sample time `(..., T)`,
+`value` rho(spec, t_0) `(...)`. Semantics: the "Dense time" section of docs/semantics.md.
+
+    >>> import numpy as np
+    >>> from stlc.ast import Compare, Interval, Name, Num, Temporal
+    >>> from stlc.operators import EVENTUALLY
+    >>> from stlc.program import Spec
+    >>> from stlc.schema import Schema
+    >>> spec = Spec("soon", Temporal(EVENTUALLY, Interval(0.5, 1.0, seconds=True),
+    ...                              Compare(">", Name("x"), Num(0.0))),
+    ...             Schema.from_signals("s", {"x": "float"}))
+    >>> signal(spec, {"x": [-1.0, 2.0, -3.0]}, [0.0, 0.75, 1.0])
+    array([  2., -inf, -inf])
+
+Each trace is evaluated on its own by the engine of its interpolation, one function with one
+signature (`stlc.dense_constant.evaluate`, `stlc.dense_linear.evaluate`): `constant` is
+sample-and-hold, `linear` joins the samples by straight lines (a bool signal is always held).
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+from collections.abc import Callable, Mapping
+from typing import Any
+
+import numpy as np
+
+from stlc import ast, dense_constant
+from stlc.backends.numpy_backend import NumpyOps
+from stlc.backends.window import trace_columns
+from stlc.program import Spec
+from stlc.schema import Schema
+
+__all__ = ["INTERPOLATIONS", "seconds", "signal", "value"]
+
+INTERPOLATIONS = ("constant", "linear")
+
+Engine = Callable[[ast.Node, Mapping[str, np.ndarray], Mapping[str, str], np.ndarray,
+                   Callable[[ast.Interval], tuple[float, float]]], np.ndarray]
+
+
+def signal(spec: Spec, trace: Any, time: Any, interpolation: str = "constant") -> np.ndarray:
+    """rho(spec, t_k) at every sample time, shape `(..., T)`, float64."""
+    engine = _engine(interpolation)
+    _check_formula(spec.formula, spec.schema)
+    names = _reads(spec.formula, spec.schema)
+    columns, ref = trace_columns(NumpyOps(), trace, spec.schema.names,
+                                 tuple((spec.schema.index(n), n) for n in names))
+    arrays = {n: np.asarray(columns(spec.schema.index(n), n), dtype=np.float64) for n in names}
+    shape = tuple(ref.shape)
+    times = _times(time, shape)
+    kinds = {n: spec.schema[n].type for n in names}
+    out = np.empty(shape, dtype=np.float64)
+    for index in np.ndindex(*shape[:-1]):
+        row_time = times if times.ndim == 1 else times[index]
+        out[index] = engine(spec.formula, {n: a[index] for n, a in arrays.items()}, kinds,
+                            row_time, lambda interval: seconds(interval, spec.schema))
+    return out
+
+
+def value(spec: Spec, trace: Any, time: Any, interpolation: str = "constant") -> Any:
+    """rho(spec, t_0), shape `(...)`, float64."""
+    return signal(spec, trace, time, interpolation)[..., 0]
+
+
+def seconds(interval: ast.Interval | None, schema: Schema) -> tuple[float, float]:
+    """An interval's bounds in seconds: as written when in seconds, steps times `schema.dt`
+    (a `ValueError` without one); no interval is [0, inf]."""
+    if interval is None:
+        return 0.0, math.inf
+    lo, hi = float(interval.lo), float(interval.hi)
+    if not interval.seconds and any(bound not in (0.0, math.inf) for bound in (lo, hi)):
+        # 0 and inf are the same in steps and seconds: `[0, inf]` needs no `dt`.
+        if schema.dt is None:
+            raise ValueError(f"bounds in steps need `dt`: schema `{schema.name}` has none; "
+                             f"write seconds: `[{_shown(lo)}, {_shown(hi)}]`")
+        lo, hi = lo * schema.dt, hi * schema.dt
+    if not (0 <= lo <= hi) or math.isinf(lo):
+        raise ValueError(f"interval `[{_shown(lo)}, {_shown(hi)}]` needs 0 <= lo <= hi "
+                         "with lo finite")
+    return lo, hi
+
+
+def _shown(bound: float) -> str:
+    return "inf" if math.isinf(bound) else f"{bound:g}s"
+
+
+# --------------------------------------------------------------------------------------------
+# Checking what goes in
+# --------------------------------------------------------------------------------------------
+
+
+def _engine(interpolation: str) -> Engine:
+    if interpolation == "constant":
+        return dense_constant.evaluate
+    if interpolation == "linear":
+        try:  # written beside this module by issue 23's linear engine
+            module = importlib.import_module("stlc.dense_linear")
+        except ImportError:
+            raise ValueError("linear interpolation is not available") from None
+        evaluate: Engine = module.evaluate
+        return evaluate
+    raise ValueError(f"unknown interpolation {interpolation!r}: choose "
+                     + " or ".join(f"`{name}`" for name in INTERPOLATIONS))
+
+
+def _check_formula(node: ast.Node, schema: Schema) -> None:
+    """What dense time refuses before any trace is read: `next`, bounds it cannot place."""
+    match node:
+        case ast.Temporal(op=op) if op.interval == "none":
+            raise ValueError(f"`{op.keyword}` has no meaning in dense time: write "
+                             "`eventually[dt s, dt s]` for the value one sample period later")
+        case ast.Temporal(interval=i) | ast.BinaryTemporal(interval=i):
+            seconds(i, schema)
+    for child in ast.children(node):
+        _check_formula(child, schema)
+
+
+def _reads(node: ast.Node, schema: Schema) -> tuple[str, ...]:
+    """The signals `node` reads, in schema order."""
+    found: set[str] = set()
+
+    def walk(n: ast.Node) -> None:
+        if isinstance(n, ast.Name):
+            found.add(n.id)
+        for child in ast.children(n):
+            walk(child)
+
+    walk(node)
+    return tuple(name for name in schema.names if name in found)
+
+
+def _times(time: Any, shape: tuple[int, ...]) -> np.ndarray:
+    """`time` as float64 `(T,)` or `(..., T)` matching the trace's `shape`, checked: finite,
+    strictly increasing along the last axis; each error names the first bad index."""
+    raw = np.asarray(time)
+    if raw.dtype.kind not in "biuf":
+        raise ValueError(f"time needs real numbers, not dtype {raw.dtype}")
+    times = raw.astype(np.float64)
+    steps = shape[-1]
+    if times.ndim == 0 or (times.ndim != 1 and times.shape[:-1] != shape[:-1]):
+        raise ValueError(f"time needs shape ({steps},), shared by the batch, or {shape}, one "
+                         f"row per trace, not {times.shape}")
+    if times.shape[-1] != steps:
+        raise ValueError(f"time has {times.shape[-1]} samples but the trace has {steps}")
+    bad = ~np.isfinite(times)
+    if bad.any():
+        at = _first(bad)
+        raise ValueError(f"time{_index(at)} = {float(times[at])!r} is not finite: times must be "
+                         "finite seconds")
+    steady = np.diff(times, axis=-1) > 0
+    if not steady.all():
+        at = _first(~steady)
+        before = (*at[:-1], at[-1])
+        after = (*at[:-1], at[-1] + 1)
+        raise ValueError(f"time{_index(after)} = {float(times[after])!r} is not after "
+                         f"time{_index(before)} = {float(times[before])!r}: times must increase "
+                         "strictly")
+    return times
+
+
+def _first(mask: np.ndarray) -> tuple[int, ...]:
+    """The first index (row-major) where `mask` holds."""
+    return tuple(int(i) for i in np.unravel_index(int(np.argmax(mask)), mask.shape))
+
+
+def _index(at: tuple[int, ...]) -> str:
+    return "[" + ", ".join(str(i) for i in at) + "]"
