@@ -25,9 +25,10 @@ time-reversed signals (reversal maps [t, t') to (t', t], so `since` comes out ex
 contract defines it); release is the dual of until, as in `stlc.lower`.
 
 Time arithmetic: an instant t + a is compared with the breakpoints to within `tol` =
-min(2^-42 * max(|t_0|, |t_end|), smallest sample gap / 4), so that a uniform grid
-t_k = t_0 + k dt with bounds k dt lands on its samples although the float sums round. Two
-computed breakpoints within `tol` are one.
+min(2^-45 * max(|t_0|, |t_end|), smallest sample gap / 4) (about a hundred units in the last
+place of the trace's times), so that a uniform grid t_k = t_0 + k dt with bounds k dt lands on
+its samples although the float sums round, nested operators included. Two computed
+breakpoints within `tol` are one.
 """
 
 from __future__ import annotations
@@ -72,7 +73,7 @@ def evaluate(formula: ast.Node, columns: Mapping[str, np.ndarray], kinds: Mappin
 
 def tolerance(time: np.ndarray) -> float:
     """The width within which two instants are one (see the module docstring)."""
-    tol = 2.0 ** -42 * max(abs(float(time[0])), abs(float(time[-1])))
+    tol = 2.0 ** -45 * max(abs(float(time[0])), abs(float(time[-1])))
     if len(time) > 1:
         tol = min(tol, float(np.min(np.diff(time))) / 4)
     return tol
@@ -163,13 +164,17 @@ def _reduce_ranges(values: np.ndarray, lo: np.ndarray, hi: np.ndarray, kind: str
     if len(lo) and bool(np.all(hi[length > 0] == n - 1)):
         suffix = op.accumulate(values[::-1])[::-1]  # every range runs to the last element
         return np.where(length > 0, suffix[lo], out)
-    single = length == 1
-    out[single] = values[lo[single]]
-    level, span, longest = values, 1, int(length.max(initial=0))
-    while 2 * span <= longest:
-        level = op(level[:-span], level[span:])
-        span *= 2
-        chosen = (length >= span) & (length < 2 * span)
+    # The queries grouped by k = floor(log2(length)) (a stable argsort of small integers is a
+    # radix sort: O(queries)); level k holds op over the 2^k elements from each index.
+    k = np.where(length > 0, np.frexp(np.maximum(length, 1))[1] - 1, -1).astype(np.int8)
+    order = np.argsort(k, kind="stable")
+    starts = np.searchsorted(k[order], np.arange(-1, int(k.max(initial=-1)) + 2))
+    level, span = values, 1
+    for level_k in range(len(starts) - 2):
+        if level_k:
+            level = op(level[:-span], level[span:])
+            span *= 2
+        chosen = order[starts[level_k + 1]: starts[level_k + 2]]
         out[chosen] = op(level[lo[chosen]], level[hi[chosen] - span + 1])
     return out
 
