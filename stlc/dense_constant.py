@@ -190,11 +190,11 @@ def _compose_ranges(f: np.ndarray, g: np.ndarray, lo: np.ndarray, hi: np.ndarray
     pos = lo.copy()
     level_f, level_g, span, longest = f, g, 1, int(length.max(initial=0))
     while span <= longest:
-        chosen = (length & span) != 0
-        at = pos[chosen]
-        acc_g[chosen] = np.maximum(acc_g[chosen], np.minimum(acc_f[chosen], level_g[at]))
-        acc_f[chosen] = np.minimum(acc_f[chosen], level_f[at])
-        pos[chosen] += span
+        chosen = np.flatnonzero(length & span)
+        at, before = pos[chosen], acc_f[chosen]
+        acc_g[chosen] = np.maximum(acc_g[chosen], np.minimum(before, level_g[at]))
+        acc_f[chosen] = np.minimum(before, level_f[at])
+        pos[chosen] = at + span
         if 2 * span > longest:
             break
         level_g = np.maximum(level_g[:-span], np.minimum(level_f[:-span], level_g[span:]))
