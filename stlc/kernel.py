@@ -126,6 +126,9 @@ class Kernel:
 
     def _dense(self, trace: Any, time: Any, interpolation: str, *, first: bool) -> Any:
         """`stlc.dense` on numpy arrays; a torch input goes there and back."""
+        if self.smooth is not None:
+            raise ValueError("a `smooth` kernel has no dense-time evaluation: dense time "
+                             "computes the exact robustness, compile without `smooth`")
         if self.backend != "torch":
             out = dense.signal(self.spec, trace, time, interpolation)
             return out[..., 0] if first else out

@@ -155,6 +155,8 @@ def test_kernels_delegate_with_time_and_are_unchanged_without() -> None:
     np.testing.assert_array_equal(kernel.signal(trace), discrete)
     with pytest.raises(ValueError, match="interpolation 'linear' needs `time=`"):
         kernel.signal(trace, interpolation="linear")
+    with pytest.raises(ValueError, match="a `smooth` kernel has no dense-time evaluation"):
+        stlc.compile(spec, smooth=0.1).signal(trace, time=time)
 
 
 def test_a_dense_spec_compiles_and_needs_time() -> None:
