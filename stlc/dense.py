@@ -26,14 +26,13 @@ sample-and-hold, `linear` joins the samples by straight lines (a bool signal is 
 
 from __future__ import annotations
 
-import importlib
 import math
 from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
 
-from stlc import ast, dense_constant
+from stlc import ast, dense_constant, dense_linear
 from stlc.backends.numpy_backend import NumpyOps
 from stlc.backends.window import trace_columns
 from stlc.program import Spec
@@ -102,12 +101,7 @@ def _engine(interpolation: str) -> Engine:
     if interpolation == "constant":
         return dense_constant.evaluate
     if interpolation == "linear":
-        try:  # written beside this module by issue 23's linear engine
-            module = importlib.import_module("stlc.dense_linear")
-        except ImportError:
-            raise ValueError("linear interpolation is not available") from None
-        evaluate: Engine = module.evaluate
-        return evaluate
+        return dense_linear.evaluate
     raise ValueError(f"unknown interpolation {interpolation!r}: choose "
                      + " or ".join(f"`{name}`" for name in INTERPOLATIONS))
 

@@ -14,7 +14,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import math
 import re
 
@@ -107,11 +106,9 @@ def test_bad_interpolation_next_and_steps_without_dt() -> None:
     assert dense.seconds(None, XY) == (0.0, INF)
 
 
-@pytest.mark.skipif(importlib.util.find_spec("stlc.dense_linear") is not None,
-                    reason="the linear engine is here")
-def test_linear_without_its_engine_is_a_clear_error() -> None:
-    with pytest.raises(ValueError, match="linear interpolation is not available"):
-        dense.signal(spec_of(X_POS), TRACE, [0, 1, 2, 3], "linear")
+def test_an_unknown_interpolation_names_both() -> None:
+    with pytest.raises(ValueError, match="`constant` or `linear`"):
+        dense.signal(spec_of(X_POS), TRACE, [0, 1, 2, 3], "cubic")
 
 
 # --------------------------------------------------------------------------------------------
