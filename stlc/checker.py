@@ -59,8 +59,8 @@ def check(
     `dense=True` resolves the specs for dense time (timestamped traces, `stlc.dense`): every
     interval is `Interval(lo_s, hi_s, seconds=True)` in seconds, bounds written in seconds as
     they are (no `dt` needed) and bounds in steps times the schema's `dt` (E0309 without
-    one); `next` is E0308. Such a spec is for `stlc.dense` only: the discrete kernels
-    (`stlc.compile`) refuse it.
+    one); `next` is E0308. Such a spec is evaluated with sample times only (`stlc.dense`,
+    `kernel(trace, time=ts)`): the discrete kernels refuse it.
 
     >>> from stlc import parse
     >>> program = check(parse("signal x: float\\nspec s = always[0, 5] (x < 1)"))

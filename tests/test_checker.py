@@ -565,10 +565,17 @@ def test_load_takes_dense(tmp_path: Path) -> None:
 
 
 def test_a_dense_spec_is_refused_by_the_discrete_kernels() -> None:
+    import numpy as np
+
     import stlc
-    from stlc.lower import DenseSpecError
+    from stlc.lower import DenseSpecError, lower_spec
 
     spec = _dense("signal x: float\nspec s = always[0s, 1s] (x < 1)").spec("s")
     with pytest.raises(DenseSpecError, match="checked for dense time"):
-        stlc.compile(spec)
+        lower_spec(spec)
     assert issubclass(DenseSpecError, ValueError)
+    kernel = stlc.compile(spec)  # evaluates it with sample times only
+    trace = {"x": np.array([0.5, 2.0])}
+    with pytest.raises(ValueError, match="dense time"):
+        kernel(trace)
+    assert kernel(trace, time=np.array([0.0, 1.5])) == 0.5

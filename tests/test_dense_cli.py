@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 from cli_run import run_cli
 
+import stlc
 from stlc.cli import IOStreams, main
 from stlc.program import Spec
 
@@ -56,6 +57,7 @@ def fake(monkeypatch: pytest.MonkeyPatch) -> list[dict[str, Any]]:
     module = types.ModuleType("stlc.dense")
     module.signal = signal  # type: ignore[attr-defined]
     monkeypatch.setitem(sys.modules, "stlc.dense", module)
+    monkeypatch.setattr(stlc, "dense", module, raising=False)
     return calls
 
 
@@ -150,6 +152,7 @@ def test_what_the_evaluator_lacks_is_a_usage_error(files: tuple[str, str],
     module = types.ModuleType("stlc.dense")
     module.signal = signal  # type: ignore[attr-defined]
     monkeypatch.setitem(sys.modules, "stlc.dense", module)
+    monkeypatch.setattr(stlc, "dense", module, raising=False)
     spec, trace = files
     code, out, err = run_cli("eval", spec, "--trace", trace, "--interpolation", "linear")
     assert (code, out) == (2, "")

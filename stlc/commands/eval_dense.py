@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import importlib
 import json
 import math
 from collections.abc import Callable, Iterator
@@ -78,8 +77,8 @@ def run_dense(args: argparse.Namespace, specs: list[Spec], io: IOStreams,
     except StlError as exc:
         return report(exc, STDIN_NAME if args.trace == "-" else args.trace)
     assert trace.time is not None  # read with dense=True
-    # the dense evaluator, imported by name only here: discrete `stlc eval` never loads it
-    dense = importlib.import_module("stlc.dense")
+    from stlc import dense  # the dense evaluator: discrete `stlc eval` never loads it
+
     try:
         with np.errstate(all="ignore"):  # 0 / 0 in a spec is NaN, as documented, no warning
             signals = {spec.name: np.asarray(dense.signal(spec, trace.columns, trace.time,
