@@ -229,3 +229,19 @@ def test_values_by_hand(files: tuple[str, str]) -> None:
     name, value = out.split(": ")
     assert name == "low"
     assert float(value) == pytest.approx(1 - (0.2 + 0.25 / 0.45 * 0.1), abs=1e-12)
+
+
+@pytest.mark.parametrize(("rows", "code"), [
+    ("nan,1,1\n", "E0506"), ("inf,1,1\n", "E0506"), ("1e999,1,1\n", "E0506"),
+    (",1,1\n", "E0504"), ("0x10,1,1\n", "E0504"), ("1_000,1,1\n", "E0504"),
+    ("0,1,1\n-0.0,1,1\n", "E0510"), ("3,1,1\n2,1,1\n", "E0510"), ("0,1\n", "E0503")])
+def test_hostile_time_columns_are_located_diagnostics(tmp_path: Path, files: tuple[str, str],
+                                                      rows: str, code: str) -> None:
+    spec, _ = files
+    trace = tmp_path / "bad.csv"
+    trace.write_text("time,x,ok\n" + rows, encoding="utf-8")
+    for interpolation in ("constant", "linear"):
+        status, out, err = run_cli("eval", spec, "--trace", str(trace), "--interpolation",
+                                   interpolation)
+        assert (status, out) == (1, "")
+        assert f"error[{code}]" in err and f"--> {trace}:" in err and "Traceback" not in err
