@@ -1,5 +1,5 @@
-"""The `cma-vec` optimiser alone (no model), the checkout's `mbrl/optim.py` against the same
-file at other git revisions, loaded side by side in one process and timed in turns.
+"""The `cma-vec` optimiser alone (no model), the checkout's `mbrl.optim` against the one-file
+`mbrl/optim.py` of other git revisions, loaded side by side in one process and timed in turns.
 
 One control step is what the planner does per step: a fresh optimiser at x0 = 0, sigma 0.5,
 the [-1, 1] box, `iterations` generations of `samples` candidates on a cheap cost of the
@@ -20,6 +20,7 @@ for _name in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
     os.environ.setdefault(_name, "1")  # before numpy and torch load, as the planner runs
 
 import argparse  # noqa: E402
+import importlib  # noqa: E402
 import statistics  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
@@ -37,16 +38,21 @@ CLOCKS: dict[str, Callable[[], float]] = {"wall": time.perf_counter, "cpu": time
 
 
 def optim_at(rev: str | None) -> types.ModuleType:
-    """`mbrl/optim.py` of the checkout (`rev` None) or of git revision `rev`, as a module of
-    its own (the file imports nothing of mbrl, so any revision's loads beside the others)."""
+    """The optimisers of the checkout (`rev` None: the package `mbrl.optim`) or of git
+    revision `rev`, whose one-file `mbrl/optim.py` (before issue 24 made it a package) is
+    loaded as a module of its own: the file imports nothing of mbrl, so any such revision's
+    loads beside the others. A revision that already has the package is compared with
+    `benchmarks/at_revision.sh` instead (its files import each other as `mbrl.optim.*`)."""
     if rev is None:
-        source = (ROOT / "mbrl" / "optim.py").read_text()
-    else:
-        source = subprocess.run(["git", "-C", str(ROOT), "show", f"{rev}:mbrl/optim.py"],
-                                check=True, capture_output=True, text=True).stdout
-    module = types.ModuleType(f"optim_{rev or 'checkout'}")
+        return importlib.import_module("mbrl.optim")
+    shown = subprocess.run(["git", "-C", str(ROOT), "show", f"{rev}:mbrl/optim.py"],
+                           capture_output=True, text=True)
+    if shown.returncode != 0:
+        raise SystemExit(f"optim_revisions: {rev} has no one-file mbrl/optim.py (the package "
+                         "came with issue 24): compare it with benchmarks/at_revision.sh")
+    module = types.ModuleType(f"optim_{rev}")
     sys.modules[module.__name__] = module  # dataclasses look their module up by name
-    exec(compile(source, f"{rev or 'checkout'}:mbrl/optim.py", "exec"), module.__dict__)
+    exec(compile(shown.stdout, f"{rev}:mbrl/optim.py", "exec"), module.__dict__)
     return module
 
 
