@@ -92,19 +92,27 @@ def probe_indices(n: int) -> np.ndarray:
     return np.unique(np.linspace(0, n - 1, PROBES).round().astype(np.int64))
 
 
-def stlc_spec(key: str) -> Any:
-    """The spec checked in dense mode (intervals resolved to seconds)."""
+def dense_spec(text: str, signals: Sequence[str] = SIGNALS) -> Any:
+    """`spec s = text` over float `signals`, checked in dense mode (intervals in seconds).
+    Before the checker has `dense=`, the parsed formula in a `Spec` of its own (what
+    `stlc.dense` takes; the specs here need no name resolution)."""
     import stlc
+    from stlc.program import Spec
+    from stlc.schema import Schema
 
-    source = "".join(f"signal {s}: float\n" for s in SIGNALS) + f"spec s = {SPECS[key]}\n"
-    return stlc.check(stlc.parse(source, f"<{key}>"), dense=True).spec("s")  # type: ignore[call-arg]
+    source = "".join(f"signal {s}: float\n" for s in signals) + f"spec s = {text}\n"
+    try:
+        return stlc.check(stlc.parse(source, "<dense>"), dense=True).spec("s")  # type: ignore[call-arg]
+    except TypeError:
+        schema = Schema.from_signals("s", dict.fromkeys(signals, "float"))
+        return Spec("s", parse_formula(text), schema)  # type: ignore[call-arg]
 
 
 def stlc_call(key: str, interpolation: str) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
     """`stlc.dense.signal` on one trace `(T, 2)` with times `(T,)`: rho at every t_k."""
     from stlc import dense  # type: ignore[attr-defined]
 
-    spec = stlc_spec(key)
+    spec = dense_spec(SPECS[key])
 
     def call(trace: np.ndarray, times: np.ndarray) -> np.ndarray:
         data = {s: trace[:, i] for i, s in enumerate(SIGNALS)}
@@ -190,16 +198,19 @@ def agreement(cell: Cell, ref: Cell) -> str:
     return f"differs at {int((~same).sum())}/{same.size} (max |Δ| {worst:.3g})"
 
 
-def run(sizes: Sequence[int], budget_s: float, progress: bool) -> list[Cell]:
+def run(sizes: Sequence[int], budget_s: float, progress: bool,
+        libraries: Sequence[str] = LIBRARIES, specs: Sequence[str] = tuple(SPECS)) -> list[Cell]:
     cells = []
-    for key in SPECS:
+    for key in specs:
         for interpolation in dense_peers.INTERPOLATIONS:
             over: dict[str, int] = {}
             for n in sizes:
-                ref = run_cell("stlc", key, interpolation, n, budget_s)
+                ref = (run_cell("stlc", key, interpolation, n, budget_s) if "stlc" in libraries
+                       else Cell(key, interpolation, n, "stlc", note="not run (--libraries)"))
                 cells.append(ref)
                 for peer in dense_peers.DENSE_PEERS:
-                    if interpolation not in peer.semantics.interpolations:
+                    if (interpolation not in peer.semantics.interpolations
+                            or peer.name not in libraries):
                         continue
                     if dense_peers.import_error(peer.module) is not None:
                         c = Cell(key, interpolation, n, peer.name,
@@ -262,6 +273,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="n = 1e3 only, 20 s budget per cell (a smoke test)")
     parser.add_argument("--sizes", metavar="N,N", help="comma-separated trace lengths")
     parser.add_argument("--budget", type=float, help="wall-clock seconds per cell (default 60)")
+    parser.add_argument("--libraries", metavar="A,B",
+                        help="comma-separated subset of " + ", ".join(LIBRARIES))
+    parser.add_argument("--specs", metavar="A,B", help="comma-separated subset of "
+                        + ", ".join(SPECS))
     parser.add_argument("--json", type=Path, help="write every cell to this JSON file")
     parser.add_argument("--progress", action="store_true", help="print progress to stderr")
     parser.add_argument("--cell", metavar="JSON", help=argparse.SUPPRESS)
@@ -274,7 +289,12 @@ def main(argv: Sequence[str] | None = None) -> int:
              else QUICK_SIZES if args.quick else SIZES)
     budget_s = args.budget if args.budget is not None else 20.0 if args.quick else 60.0
     load_before = os.getloadavg()
-    cells = run(sizes, budget_s, args.progress)
+    libraries = LIBRARIES if args.libraries is None else tuple(args.libraries.split(","))
+    specs = tuple(SPECS) if args.specs is None else tuple(args.specs.split(","))
+    unknown = sorted((set(libraries) - set(LIBRARIES)) | (set(specs) - set(SPECS)))
+    if unknown:
+        parser.error(f"unknown {', '.join(unknown)}")
+    cells = run(sizes, budget_s, args.progress, libraries, specs)
     load_after = os.getloadavg()
     command = "bench_dense.py " + " ".join(sys.argv[1:] if argv is None else argv)
     print(f"# Dense-time benchmark (stlc {stlc_revision()})\n\n"

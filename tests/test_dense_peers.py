@@ -36,7 +36,7 @@ from stlc import ast, operators
 from stlc.parser import parse_formula
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from benchmarks import dense_peers
+from benchmarks import bench_dense, dense_peers
 
 PEERS = {p.name: p for p in dense_peers.DENSE_PEERS}
 TOL = 1e-12
@@ -166,11 +166,9 @@ def peer_signal(peer: str, text: str, values: np.ndarray, times: np.ndarray,
 
 def stlc_signal(text: str, values: np.ndarray, times: np.ndarray,
                 interpolation: str = "constant") -> np.ndarray:
-    import stlc
     from stlc import dense  # type: ignore[attr-defined]
 
-    source = f"signal x: float\nsignal y: float\nspec s = {text}\n"
-    spec = stlc.check(stlc.parse(source, "<t>"), dense=True).spec("s")  # type: ignore[call-arg]
+    spec = bench_dense.dense_spec(text)
     data = {"x": values[:, 0], "y": values[:, 1]}
     return np.asarray(dense.signal(spec, data, times, interpolation=interpolation))
 
@@ -185,6 +183,11 @@ SHARED = [  # what rtamt and stlc define alike (constant interpolation)
 ]
 UNTIL = ["(x > 0) until[0s, 1s] (y > 0)", "(x > 0) until[0.25s, 1s] (y > 0)",
          "(x > 0) until (y > 0)"]
+NONSTRICT = {  # each until in UNTIL as stlc writes the non-strict one
+    UNTIL[0]: "(x > 0) until[0s, 1s] ((x > 0) and (y > 0))",
+    UNTIL[1]: "(x > 0) until[0.25s, 1s] ((x > 0) and (y > 0))",
+    UNTIL[2]: "(x > 0) until ((x > 0) and (y > 0))",
+}
 UNBOUNDED = ["G(x > 0)", "F(x > 0.5)", "G(F(x > 0) and y < 1)", "F(x > 0 or not (y > 0))"]
 SEEDS = range(8)
 
@@ -386,8 +389,9 @@ def test_stlc_dense_equals_rtamt(text: str) -> None:
         values, times = dyadic_trace(seed)
         if seed >= 100:  # non-dyadic times too: no edge ties, still equal
             times = np.cumsum(np.random.default_rng(seed).uniform(0.05, 0.4, times.size))
-        np.testing.assert_allclose(stlc_signal(text, values, times),
-                                   peer_signal("rtamt", text, values, times), atol=TOL)
+        keep = inside(text, times)  # rtamt holds the last value past the end
+        np.testing.assert_allclose(stlc_signal(text, values, times)[keep],
+                                   peer_signal("rtamt", text, values, times)[keep], atol=TOL)
 
 
 @needs_dense
@@ -395,13 +399,12 @@ def test_stlc_dense_equals_rtamt(text: str) -> None:
 @pytest.mark.parametrize("text", UNTIL)
 def test_stlc_nonstrict_until_equals_rtamt(text: str) -> None:
     """rtamt's until is the non-strict one: stlc's `f U (f and g)` is that until."""
-    left, rest = text.split(" until")
-    window, right = rest.split(" ", 1)
-    rewritten = f"{left} until{window} ({left} and {right})"
+    rewritten = NONSTRICT[text]
     for seed in SEEDS:
         values, times = dyadic_trace(seed)
-        np.testing.assert_allclose(stlc_signal(rewritten, values, times),
-                                   peer_signal("rtamt", text, values, times), atol=TOL)
+        keep = inside(text, times)
+        np.testing.assert_allclose(stlc_signal(rewritten, values, times)[keep],
+                                   peer_signal("rtamt", text, values, times)[keep], atol=TOL)
 
 
 @needs_dense
@@ -412,8 +415,29 @@ def test_stlc_dense_equals_argus(text: str, interpolation: str) -> None:
     """Unbounded operators (argus ignores upper bounds); argus's non-strict `x U y` is
     stlc's `x U (x and y)`, so argus gets `x U y` and stlc the rewritten formula."""
     peer_text = "(x > 0) until (y > 0)" if "until" in text else text
+    if interpolation == "linear" and "until" in text:
+        pytest.skip("argus's linear until is below a bound every until meets: "
+                    "test_argus_linear_until_below_its_own_witness")
     for seed in SEEDS:
         values, times = dyadic_trace(seed)
         got = stlc_signal(text, values, times, interpolation)
         want = peer_signal("argus", peer_text, values, times, interpolation)
         np.testing.assert_allclose(got, want, atol=1e-9, err_msg=f"seed {seed}")
+
+
+@needs("argus")
+def test_argus_linear_until_below_its_own_witness() -> None:
+    """A bug in argus 0.1.4's linear until: any until at t is at least min(y(t), x(t)) (take
+    the witness t' = t; with the strict inner range it is at least y(t)). Seed 0, sample 5
+    (t = 2.25): x = 1.25, y = 0.75, so `x > 0 U y > 0` >= 0.75; stlc's `x U (x and y)` gives
+    0.75 (checked by test_stlc_dense_equals_argus for constant; here by the bound alone);
+    argus linear answers 17/36 = 0.4722. Its constant until is right on the same trace."""
+    values, times = dyadic_trace(0)
+    text = "(x > 0) until (y > 0)"
+    got = peer_signal("argus", text, values, times, "linear")
+    floor = np.minimum(values[:, 0], values[:, 1])
+    assert times[5] == 2.25 and floor[5] == 0.75
+    assert got[5] == pytest.approx(17 / 36)
+    assert (got < floor - 1e-9).any()
+    if HAVE_DENSE:
+        assert stlc_signal(NONSTRICT[text], values, times, "linear")[5] == 0.75
