@@ -74,6 +74,10 @@ SPECS: dict[str, str] = {
     "U": "(x > 0) until[0.2s, 1s] (y > 0)",
 }
 """The issue's three specs, in stlc syntax (bounds in seconds; the mean gap is 10 ms)."""
+NONSTRICT = {"U": "(x > 0) until[0.2s, 1s] ((x > 0) and (y > 0))"}
+"""The non-strict until (f on [t, t'], rtamt's and argus's) in stlc: f U (f and g). A peer
+with a non-strict until is checked against stlc on this spec (timed as its own row)."""
+NONSTRICT_LIBRARY = "stlc, f U (f and g)"
 SIGNALS = ("x", "y")
 LIBRARIES = ("stlc", *(p.name for p in dense_peers.DENSE_PEERS))
 
@@ -108,11 +112,11 @@ def dense_spec(text: str, signals: Sequence[str] = SIGNALS) -> Any:
         return Spec("s", parse_formula(text), schema)  # type: ignore[call-arg]
 
 
-def stlc_call(key: str, interpolation: str) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+def stlc_call(text: str, interpolation: str) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
     """`stlc.dense.signal` on one trace `(T, 2)` with times `(T,)`: rho at every t_k."""
     from stlc import dense  # type: ignore[attr-defined]
 
-    spec = dense_spec(SPECS[key])
+    spec = dense_spec(text)
 
     def call(trace: np.ndarray, times: np.ndarray) -> np.ndarray:
         data = {s: trace[:, i] for i, s in enumerate(SIGNALS)}
@@ -125,8 +129,8 @@ def cell(library: str, key: str, interpolation: str, n: int) -> dict[str, Any]:
     """One library on one row, meant to run in a fresh process (`--cell`)."""
     trace, times = make_trace(n)
     small, small_t = make_trace(1_000)
-    if library == "stlc":
-        call = stlc_call(key, interpolation)
+    if library in ("stlc", NONSTRICT_LIBRARY):
+        call = stlc_call(SPECS[key] if library == "stlc" else NONSTRICT[key], interpolation)
         call(small, small_t)  # first-use costs
         run: Callable[[], Any] = lambda: call(trace, times)  # noqa: E731
         read: Callable[[Any], np.ndarray] = np.asarray
@@ -146,7 +150,9 @@ def cell(library: str, key: str, interpolation: str, n: int) -> dict[str, Any]:
         runs.append(now() - start)
     seconds, values = float(np.median(runs)), read(result)
     probes = probe_indices(n)
-    return {"seconds": seconds, "probes": [float(v) for v in np.asarray(values)[probes]]}
+    inside = times[probes] + dense_peers.reach(parse_formula(SPECS[key])) <= times[-1]
+    return {"seconds": seconds, "probes": [float(v) for v in np.asarray(values)[probes]],
+            "inside": [bool(v) for v in inside]}
 
 
 @dataclass
@@ -162,6 +168,8 @@ class Cell:
     values: str = ""
     note: str = ""
     probes: list[float] | None = None
+    inside: list[bool] | None = None
+    """Per probe: every window of the spec meets the trace (the value check uses these)."""
 
 
 def run_cell(library: str, key: str, interpolation: str, n: int, budget_s: float) -> Cell:
@@ -182,20 +190,28 @@ def run_cell(library: str, key: str, interpolation: str, n: int, budget_s: float
         return out
     out.seconds = got["seconds"]
     out.ns_per_sample = got["seconds"] / n * 1e9
-    out.probes = got["probes"]
+    out.probes, out.inside = got["probes"], got["inside"]
     return out
 
 
 def agreement(cell: Cell, ref: Cell) -> str:
-    """Whether `cell`'s probe values equal stlc's (`ref`), relative tolerance 1e-9."""
+    """Whether `cell`'s probe values equal `ref`'s (stlc's on the semantics the peer shares),
+    |Δ| <= 1e-9 (relative above 1), at the probes whose windows all meet the trace."""
     if cell.probes is None or ref.probes is None:
         return ""
-    got, want = np.asarray(cell.probes), np.asarray(ref.probes)
+    keep = np.asarray(ref.inside, dtype=bool)
+    got, want = np.asarray(cell.probes)[keep], np.asarray(ref.probes)[keep]
     same = np.isclose(got, want, rtol=1e-9, atol=1e-9) | (got == want)
     if same.all():
-        return "= stlc"
-    worst = float(np.nanmax(np.abs(np.where(same, 0.0, got - want))))
-    return f"differs at {int((~same).sum())}/{same.size} (max |Δ| {worst:.3g})"
+        return f"= {ref.library} ({keep.sum()} probes)"
+    worst = float(np.max(np.abs(got - want)[~same]))
+    return f"≠ {ref.library} at {int((~same).sum())}/{same.size} (max |Δ| {worst:.3g})"
+
+
+CAUSES = {
+    "argus": "argus 0.1.4 reads a bounded window [a, b] as [a, inf]",
+}
+"""Why a peer's values differ, where the tests (tests/test_dense_peers.py) pinned it."""
 
 
 def run(sizes: Sequence[int], budget_s: float, progress: bool,
@@ -208,6 +224,10 @@ def run(sizes: Sequence[int], budget_s: float, progress: bool,
                 ref = (run_cell("stlc", key, interpolation, n, budget_s) if "stlc" in libraries
                        else Cell(key, interpolation, n, "stlc", note="not run (--libraries)"))
                 cells.append(ref)
+                nonstrict = ref
+                if key in NONSTRICT and "stlc" in libraries:
+                    nonstrict = run_cell(NONSTRICT_LIBRARY, key, interpolation, n, budget_s)
+                    cells.append(nonstrict)
                 for peer in dense_peers.DENSE_PEERS:
                     if (interpolation not in peer.semantics.interpolations
                             or peer.name not in libraries):
@@ -224,7 +244,10 @@ def run(sizes: Sequence[int], budget_s: float, progress: bool,
                             over[peer.name] = n
                     if c.seconds is not None and ref.seconds:
                         c.ratio = c.seconds / ref.seconds
-                    c.values = agreement(c, ref)
+                    c.values = agreement(c, ref if peer.semantics.strict_until else nonstrict)
+                    cause = CAUSES.get(f"{peer.name}-{key}", CAUSES.get(peer.name))
+                    if c.values.startswith("≠") and cause:
+                        c.values += f": {cause}"
                     cells.append(c)
                 if progress:
                     print(f"{key} {interpolation} n={n:,} done", file=sys.stderr, flush=True)

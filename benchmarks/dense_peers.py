@@ -83,6 +83,14 @@ def seconds(node: peers.Window) -> tuple[float, float]:
     return float(iv.lo), float(iv.hi)
 
 
+def reach(node: ast.Node) -> float:
+    """The largest sum of lower bounds along a path of the formula: from `t_end - reach` on,
+    some window lies wholly after the trace (empty: +-inf by stlc's definition, where rtamt
+    holds the last value), so a value check leaves those samples out."""
+    own = seconds(node)[0] if isinstance(node, ast.Temporal | ast.BinaryTemporal) else 0.0
+    return own + max((reach(c) for c in ast.children(node)), default=0.0)
+
+
 def _signal_names(node: ast.Node) -> list[str]:
     if isinstance(node, ast.Name):
         return [node.id]
