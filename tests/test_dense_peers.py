@@ -1,6 +1,6 @@
 """Dense-time agreement with each peer (issue 23): rtamt's dense-time offline monitor and
 argus, on small random irregular traces, against `stlc.dense` and against a small exact
-evaluator written here for constant interpolation (`Held`, transcribing /work DENSE.md's
+evaluator written here for constant interpolation (`Held`, transcribing the issue's
 definitions; docs/semantics.md "Dense time").
 
 Equal (|difference| <= 1e-12, the traces hold values and times on a dyadic grid so that
