@@ -205,7 +205,7 @@ def agreement(cell: Cell, ref: Cell) -> str:
     if same.all():
         return f"= {ref.library} ({keep.sum()} probes)"
     worst = float(np.max(np.abs(got - want)[~same]))
-    return f"≠ {ref.library} at {int((~same).sum())}/{same.size} (max |Δ| {worst:.3g})"
+    return f"≠ {ref.library} at {int((~same).sum())}/{same.size} (max abs Δ {worst:.3g})"
 
 
 CAUSES = {
