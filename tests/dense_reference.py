@@ -30,6 +30,7 @@ import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
+from itertools import pairwise
 from typing import Literal, TypeAlias
 
 import numpy as np
@@ -135,7 +136,7 @@ class Pieces:
 def refine(f: Pieces, times: Sequence[Time]) -> Pieces:
     """The same function over more breakpoints (`times` sorted, a superset of f.times)."""
     return Pieces(tuple(times), tuple(f(s) for s in times),
-                  tuple(f.on(c, d) for c, d in zip(times, times[1:], strict=False)))
+                  tuple(f.on(c, d) for c, d in pairwise(times)))
 
 
 def lift(op: Callable[..., Value], operands: Sequence[Pieces], *, kinks: bool = False) -> Pieces:
@@ -149,7 +150,7 @@ def lift(op: Callable[..., Value], operands: Sequence[Pieces], *, kinks: bool = 
     fs = [refine(f, times) for f in operands]
     if kinks:
         extra: set[Time] = set()
-        for i, (c, d) in enumerate(zip(times, times[1:], strict=False)):
+        for i, (c, d) in enumerate(pairwise(times)):
             pairs = [(f.gaps[i], (0, 0)) for f in fs] if len(fs) == 1 else \
                 [(f.gaps[i], g.gaps[i]) for j, f in enumerate(fs) for g in fs[j + 1:]]
             for (l1, r1), (l2, r2) in pairs:
@@ -169,7 +170,7 @@ def _tabulate(times: Sequence[Time], rho_at: Callable[[Time], Value]) -> Pieces:
     at each breakpoint, and on each gap the affine function through its values at a quarter,
     half and three quarters of the gap (checked collinear), extended to the gap's ends."""
     gaps = []
-    for c, d in zip(times, times[1:], strict=False):
+    for c, d in pairwise(times):
         q = (d - c) / 4
         v1, v2, v3 = rho_at(c + q), rho_at(c + 2 * q), rho_at(c + 3 * q)
         if isnan(v1) or isnan(v2) or isnan(v3):
@@ -296,7 +297,7 @@ def _temporal(operands: Sequence[Pieces], shifts: Sequence[Value],
     constants = sorted({v for f in operands for v in (*f.at, *(x for g in f.gaps for x in g))
                         if finite(v)} | _crossing_values(operands))
     extra: set[Time] = set()
-    for c, d in zip(cuts, cuts[1:], strict=False):
+    for c, d in pairwise(cuts):
         terms = [f.on(c + s, d + s) for f in operands for s in moves
                  if c + s >= t0 and d + s <= end]
         terms = [(vc, vd) for vc, vd in terms if vc != vd and finite(vc) and finite(vd)]
@@ -352,8 +353,7 @@ class _Evaluator:
         self.columns, self.kinds, self.bounds = columns, kinds, bounds
         self.linear = interpolation == "linear"
         self.times = tuple(Fraction(float(t)) for t in time)
-        assert self.times and all(a < b for a, b in zip(self.times, self.times[1:],
-                                                        strict=False))
+        assert self.times and all(a < b for a, b in pairwise(self.times))
 
     def number(self, v: float) -> Value:
         """A value as this interpolation's arithmetic holds it."""
@@ -373,7 +373,7 @@ class _Evaluator:
             xs = [x if isnan(x) else (INF if x != 0 else -INF) for x in xs]
             return Pieces(self.times, tuple(xs), tuple((x, x) for x in xs[:-1]))
         if self.linear:
-            return Pieces(self.times, tuple(xs), tuple(zip(xs, xs[1:], strict=False)))
+            return Pieces(self.times, tuple(xs), tuple(pairwise(xs)))
         return Pieces(self.times, tuple(xs), tuple((x, x) for x in xs[:-1]))
 
     def arith(self, node: ast.Node) -> Pieces:
