@@ -250,3 +250,74 @@ def test_dense_since_is_at_most_discrete(interval: ast.Interval | None, f: ast.N
     want = stlc.compile(Spec("p", formula, SCHEMA)).signal(trace)
     got = evaluate(formula, as_mapping(trace), KINDS_SCHEMA, time, step_bounds(0.5), "constant")
     assert np.all(got <= want)
+
+
+def _no_product_no_bool(node: ast.Node) -> bool:
+    if (isinstance(node, ast.BinOp) and node.op == "*") or has_op(node, operators.NEXT) or (
+            isinstance(node, ast.Name) and node.id == "b"):
+        return False
+    return all(_no_product_no_bool(c) for c in ast.children(node))
+
+
+def _lipschitz(node: ast.Node, slope: dict[str, float]) -> float:
+    """A Lipschitz constant in t of node's signal (linear interpolation, no bool, no product):
+    sums for + and -, scaled for / c, the largest operand's for everything else (a window's
+    inf or sup of an L-Lipschitz signal is L-Lipschitz in t)."""
+    match node:
+        case ast.Num():
+            return 0.0
+        case ast.Name(id=name):
+            return slope[name]
+        case ast.BinOp(op="+" | "-", left=a, right=c) | ast.Compare(left=a, right=c):
+            return _lipschitz(a, slope) + _lipschitz(c, slope)
+        case ast.BinOp(op="/", left=a, right=ast.Num(value=v)):
+            return _lipschitz(a, slope) / abs(v)
+    return max((_lipschitz(c, slope) for c in ast.children(node)), default=0.0)
+
+
+def _count(node: ast.Node) -> int:
+    return 1 + sum(_count(c) for c in ast.children(node))
+
+
+def _rescaled(node: ast.Node, k: int) -> ast.Node:
+    """node with every (step) interval multiplied by k."""
+    match node:
+        case ast.Temporal(op=op, interval=i, operand=o):
+            return ast.Temporal(op, None if i is None else ast.Interval(i.lo * k, i.hi * k),
+                                _rescaled(o, k))
+        case ast.BinaryTemporal(op=op, interval=i, left=a, right=c):
+            return ast.BinaryTemporal(op, None if i is None else ast.Interval(i.lo * k, i.hi * k),
+                                      _rescaled(a, k), _rescaled(c, k))
+        case ast.Not(operand=o):
+            return ast.Not(_rescaled(o, k))
+        case ast.And(left=a, right=c) | ast.Or(left=a, right=c) | ast.Implies(left=a, right=c) \
+                | ast.Iff(left=a, right=c):
+            return type(node)(_rescaled(a, k), _rescaled(c, k))
+    return node
+
+
+@settings(FAST, max_examples=60)
+@given(formulas(bools=False, max_leaves=4).filter(_no_product_no_bool), st.integers(2, 7),
+       st.data())
+def test_linear_is_the_limit_of_fine_resampling(formula: ast.Node, steps: int,
+                                                data: st.DataObject) -> None:
+    """An independent check of the reference's linear interpolation: resample the linear
+    trace every h = 1/512 s and evaluate in discrete time (bounds in steps of h); the two
+    differ by at most a few Lipschitz constants times h (a window end, a crossing point, the
+    inner range's strict end each move by less than h), so they agree as h -> 0."""
+    trace = data.draw(traces(steps))
+    ticks = np.cumsum([0, *data.draw(st.lists(st.integers(1, 8), min_size=steps - 1,
+                                              max_size=steps - 1))])  # eighths of a second
+    time = ticks / 8.0
+    want = evaluate(formula, as_mapping(trace), KINDS_SCHEMA, time.tolist(), step_bounds(0.125),
+                    "linear")
+    m = 64
+    grid = np.arange(ticks[-1] * m + 1) / (8.0 * m)
+    fine = np.stack([np.interp(grid, time, trace[:, i]) for i in range(3)], axis=1)
+    got = stlc.compile(Spec("p", _rescaled(formula, m), SCHEMA)).signal(fine)[ticks * m]
+    slope = {name: float(np.max(np.abs(np.diff(trace[:, i]) / np.diff(time))))
+             for i, name in enumerate(("x", "y"))}
+    tol = 2 * _count(formula) * _lipschitz(formula, slope) / (8.0 * m) + 1e-9
+    finite_ = ~np.isinf(want)
+    assert np.array_equal(got[~finite_], want[~finite_]) and np.all(np.isfinite(got[finite_]))
+    assert np.all(np.abs(got[finite_] - want[finite_]) <= tol), (got, want, tol)
