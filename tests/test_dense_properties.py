@@ -26,10 +26,10 @@ from typing import Any
 import numpy as np
 import pytest
 from dense_reference import evaluate, seconds_bounds, step_bounds
-from formula_strategies import SCHEMA, as_mapping, formulas, traces
+from formula_strategies import SCHEMA, as_mapping, expressions, formulas, intervals, traces
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from temporal_nodes import has_op
+from temporal_nodes import Always, Eventually, Release, Since, Until, has_op
 
 import stlc
 from stlc import ast, operators
@@ -158,6 +158,41 @@ def test_kernel_signal_with_time_equals_the_reference(interpolation: str) -> Non
                            for tr in batch])
         agree(np.asarray(dense.signal(spec, batch, times[0], interpolation)), shared,
               interpolation)
+
+    check()
+
+
+names = st.sampled_from([ast.Name("x"), ast.Name("y")])
+shifted = st.one_of(names, st.builds(lambda n, c: ast.BinOp("-", n, ast.Num(c)), names,
+                                     st.sampled_from([0.25, -0.5, 1.0])))
+kinked = st.one_of(  # a crossing point or a product's interpolant between samples
+    st.builds(lambda f, a, b: ast.Call(f, (a, b)), st.sampled_from(["min", "max"]), names,
+              shifted),
+    st.builds(lambda a: ast.Call("abs", (a,)), shifted),
+    st.builds(lambda a, b: ast.BinOp("*", a, b), names, shifted))
+compare = st.builds(ast.Compare, st.sampled_from(["<", ">"]), st.one_of(kinked, expressions()),
+                    st.builds(ast.Num, st.sampled_from([-0.5, 0.0, 0.25, 1.0])))
+windowed = st.one_of(
+    st.builds(Always, intervals, compare), st.builds(Eventually, intervals, compare),
+    st.builds(Until, intervals, compare, compare), st.builds(Release, intervals, compare, compare),
+    st.builds(Since, intervals, compare, compare))
+
+
+@st.composite
+def arithmetic_cases(draw: st.DrawFn) -> tuple[Spec, np.ndarray, np.ndarray, Any]:
+    """One temporal operator over predicates on arithmetic (abs, min, max, products): where a
+    crossing point or a product's interpolant decides the value."""
+    steps = draw(st.integers(2, 8))
+    return (Spec("prop", draw(windowed), STEPS_SCHEMA), draw(traces(steps)),
+            draw(timestamps(steps)), step_bounds(DT))
+
+
+@pytest.mark.parametrize("interpolation", ["constant", "linear"])
+def test_arithmetic_under_one_operator_equals_the_reference(interpolation: str) -> None:
+    @FAST
+    @given(arithmetic_cases())
+    def check(case: tuple[Spec, np.ndarray, np.ndarray, Any]) -> None:
+        check_case(case, interpolation)
 
     check()
 
