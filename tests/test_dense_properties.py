@@ -32,11 +32,9 @@ from hypothesis import strategies as st
 from temporal_nodes import Always, Eventually, Release, Since, Until, has_op
 
 import stlc
-from stlc import ast, operators
+from stlc import ast, dense, operators
 from stlc.program import Spec
 from stlc.schema import Schema
-
-dense: Any = pytest.importorskip("stlc.dense")
 
 DT = 0.25
 STEPS_SCHEMA = Schema.from_signals("props", {"x": "float", "y": "float", "b": "bool"}, dt=DT)

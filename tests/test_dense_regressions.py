@@ -21,7 +21,7 @@ import pytest
 from dense_reference import evaluate, seconds_bounds
 from temporal_nodes import Always, Until
 
-from stlc import ast
+from stlc import ast, dense
 from stlc.program import Spec
 from stlc.schema import Schema
 
@@ -42,7 +42,6 @@ def both(formula: ast.Node, signals: dict[str, str], time: list[float],
 
 
 def api(spec_trace_time: Any, interpolation: str) -> list[float]:
-    dense: Any = pytest.importorskip("stlc.dense")
     spec, trace, time = spec_trace_time
     return [float(v) for v in dense.signal(spec, trace, time, interpolation)]
 
