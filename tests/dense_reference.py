@@ -287,15 +287,18 @@ def _temporal(operands: Sequence[Pieces], shifts: Sequence[Value],
     moving point stays inside one gap of each operand, so which pieces the definition reads
     is fixed; (2) inside such a gap, the value is a max/min of the operands' affine functions
     at the moving points ("terms", affine in t) and of constants (the operands' values and
-    limits, and their values where two operands cross), or switches between such expressions
+    limits at every breakpoint of any operand, and their values where two operands cross),
+    or switches between such expressions
     exactly where a term meets a constant; so it is affine between the points where two terms,
     or a term and a constant, are equal. Those are added too; `_tabulate` checks the result."""
     t0, end = operands[0].times[0], operands[0].times[-1]
     moves = [Fraction(s) for s in shifts if finite(s)]
     cuts = sorted({p - s for f in operands for p in f.times for s in moves
                    if t0 <= p - s <= end} | {t0, end})
-    constants = sorted({v for f in operands for v in (*f.at, *(x for g in f.gaps for x in g))
-                        if finite(v)} | _crossing_values(operands))
+    common = sorted(set().union(*(f.times for f in operands)))
+    refined = [refine(f, common) for f in operands]
+    constants = sorted({v for f in refined for v in (*f.at, *(x for g in f.gaps for x in g))
+                        if finite(v)} | _crossing_values(refined))
     extra: set[Time] = set()
     for c, d in pairwise(cuts):
         terms = [f.on(c + s, d + s) for f in operands for s in moves
@@ -314,11 +317,11 @@ def _temporal(operands: Sequence[Pieces], shifts: Sequence[Value],
 
 
 def _crossing_values(operands: Sequence[Pieces]) -> set[Value]:
-    """The values where two operands' affine pieces cross inside a common gap."""
+    """The values where two operands' affine pieces cross inside a common gap (the operands
+    over the same breakpoints)."""
     if len(operands) < 2:
         return set()
-    times = sorted(set().union(*(f.times for f in operands)))
-    a, b = (refine(f, times) for f in operands)
+    a, b = operands
     out: set[Value] = set()
     for (l1, r1), (l2, r2) in zip(a.gaps, b.gaps, strict=True):
         if finite(l1) and finite(r1) and finite(l2) and finite(r2):

@@ -4,9 +4,14 @@ reference `tests/dense_reference.py` (docs/semantics.md, "Dense time", as brute 
 
 How they are compared:
 - `constant`: **exactly** (bit for bit). Nothing is interpolated: every value is a sample value
-  through min/max and the same IEEE arithmetic, and windows compare times; the timestamps and
-  bounds drawn are either dyadic (so t + a is exact in binary and ties such as t_j = t_k + b
-  really happen) or random reals (so near-ties within a rounding are vanishingly rare).
+  through min/max and the same IEEE arithmetic, and windows compare times. Every timestamp and
+  bound drawn is a multiple of 2^-20 s (coarse ones of 1/8 s, so ties such as t_j = t_k + b
+  really happen; fine ones at random, so they rarely do), so every sum and difference of
+  times is exact in float64 and the engines' tolerance for near-ties (docs/semantics.md,
+  "Times in floating point") never meets a pair of instants that differ without being equal:
+  exact real comparison, which the reference does, and the engines' agree. (Random floats
+  such as 0.99999 and 1.49999 = fl(0.99999 + 0.5) are 2^-53 short of a tie: the engines call
+  that a tie and the literal definition does not.)
 - `linear`: within 1e-9 (relative, and absolute near 0). The reference is exact rational
   arithmetic; an engine computes crossing points and interpolated values in float64, so a
   value read at a crossing point or between samples is rounded there, and a predicate's
@@ -72,17 +77,19 @@ def _scaled(interval: ast.Interval | None, scale: float) -> ast.Interval | None:
 
 dense_formulas = formulas().filter(lambda f: not _uses_next(f))
 dyadic_gaps = st.sampled_from([0.125, 0.25, 0.375, 0.5, 1.0, 2.0])
-real_gaps = st.floats(0.01, 2.0, allow_nan=False, allow_infinity=False)
+FINE = 2.0 ** -20
+real_gaps = st.integers(round(0.01 / FINE), round(2.0 / FINE)).map(lambda k: k * FINE)
 
 
 @st.composite
 def timestamps(draw: st.DrawFn, steps: int) -> np.ndarray:
-    """Strictly increasing times: random start (negative too), random gaps, dyadic or real."""
+    """Strictly increasing times: random start (negative too), random gaps, on a grid of
+    1/8 s or of 2^-20 s (see the module docstring)."""
     if draw(st.booleans()):
         start = draw(st.integers(-32, 32)) * 0.125
         gaps = draw(st.lists(dyadic_gaps, min_size=steps - 1, max_size=steps - 1))
     else:
-        start = draw(st.floats(-10.0, 10.0, allow_nan=False))
+        start = draw(st.integers(round(-10 / FINE), round(10 / FINE))) * FINE
         gaps = draw(st.lists(real_gaps, min_size=steps - 1, max_size=steps - 1))
     time = np.cumsum([start, *gaps])
     assert np.all(np.diff(time) > 0)
@@ -99,7 +106,7 @@ def cases(draw: st.DrawFn) -> tuple[Spec, np.ndarray, np.ndarray, Any]:
     time = draw(timestamps(steps))
     if draw(st.booleans()):
         return Spec("prop", formula, STEPS_SCHEMA), trace, time, step_bounds(DT)
-    scale = draw(st.sampled_from([0.125, 0.25, 0.5, 1.0, 0.3, 0.7]))
+    scale = draw(st.sampled_from([0.125, 0.25, 0.5, 1.0, 0.375, 0.625]))
     return Spec("prop", in_seconds(formula, scale), SCHEMA), trace, time, seconds_bounds
 
 
