@@ -14,6 +14,10 @@ from __future__ import annotations
 import re
 
 SLOW: tuple[str, ...] = (
+    # dense time: the differential run over 2500 formulas an interpolation (18 s and 34 s),
+    # and the dense benchmark end to end against its peers (13 s)
+    "tests/test_dense_properties.py::test_thousands_of_formulas",
+    "tests/test_bench_dense_smoke.py",
     # numba: each drawn or listed formula compiles its own kernels (seconds each)
     "tests/test_numba_backend.py::test_fused_value_equals_numpy",
     "tests/test_numba_backend.py::test_tiled_signal_equals_numpy",

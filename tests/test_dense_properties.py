@@ -20,7 +20,7 @@ How they are compared:
 Formulas: `formula_strategies.formulas()` over its SCHEMA without `next` (no dense meaning),
 with the intervals either in steps (schema `dt` = 0.25 s) or rescaled into seconds. Traces:
 `traces()`, values on a quarter grid (ties) or Gaussian. The run over thousands of formulas
-is `test_thousands_of_formulas`, marked slow.
+is `test_thousands_of_formulas`, in the slow tier (tests/slow_tier.py).
 """
 
 from __future__ import annotations
@@ -202,7 +202,6 @@ def test_arithmetic_under_one_operator_equals_the_reference(interpolation: str) 
     check()
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("interpolation", ["constant", "linear"])
 def test_thousands_of_formulas(interpolation: str) -> None:
     """The same property as `test_dense_signal_equals_the_reference`, 2500 formulas each."""
