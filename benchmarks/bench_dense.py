@@ -18,8 +18,10 @@ w/2 = 0.5 s, until [a, b] = [0.2 s, 1 s] (20 to 100 mean gaps):
 - U   `(x > 0) until[0.2s, 1s] (y > 0)`
 
 Libraries, each on the interpolations it implements: stlc (`stlc.dense.signal`, numpy),
-rtamt's dense-time offline monitor (constant only), argus (constant and linear); reelay and
-metric-temporal-logic are reported as not installed (benchmarks/dense_peers.py).
+rtamt's dense-time offline monitor (constant only), argus (constant and linear), reelay's
+dense-timed robustness monitor (constant only; past time: G and GF are monitored with delay
+as H/O, U is reported unsupported); metric-temporal-logic is not compared
+(benchmarks/dense_peers.py says why).
 
 Every cell runs in a fresh process with a wall-clock budget (`--budget`, default 60 s,
 covering the trace build, the peer's input conversion and one evaluation); a cell over it
@@ -137,7 +139,10 @@ def cell(library: str, key: str, interpolation: str, n: int) -> dict[str, Any]:
     else:
         (peer,) = [p for p in dense_peers.DENSE_PEERS if p.name == library]
         formula = parse_formula(SPECS[key])
-        warm = peer.prepare(formula, SIGNALS, small, small_t, interpolation)
+        try:
+            warm = peer.prepare(formula, SIGNALS, small, small_t, interpolation)
+        except dense_peers.Unsupported as exc:
+            return {"unsupported": str(exc)}
         warm.run()
         prepared = peer.prepare(formula, SIGNALS, trace, times, interpolation)
         run, read = prepared.run, prepared.values
@@ -151,6 +156,8 @@ def cell(library: str, key: str, interpolation: str, n: int) -> dict[str, Any]:
     seconds, values = float(np.median(runs)), read(result)
     probes = probe_indices(n)
     inside = times[probes] + dense_peers.reach(parse_formula(SPECS[key])) <= times[-1]
+    if library not in ("stlc", NONSTRICT_LIBRARY) and peer.semantics.delayed:
+        inside &= times[probes] + dense_peers.horizon(parse_formula(SPECS[key])) <= times[-1]
     return {"seconds": seconds, "probes": [float(v) for v in np.asarray(values)[probes]],
             "inside": [bool(v) for v in inside]}
 
@@ -188,6 +195,9 @@ def run_cell(library: str, key: str, interpolation: str, n: int, budget_s: float
         tail = (done.stderr.strip().splitlines() or ["no output"])[-1]
         out.note = f"failed: {tail[:120]}"
         return out
+    if "unsupported" in got:
+        out.note = f"unsupported: {got['unsupported']}"
+        return out
     out.seconds = got["seconds"]
     out.ns_per_sample = got["seconds"] / n * 1e9
     out.probes, out.inside = got["probes"], got["inside"]
@@ -200,6 +210,8 @@ def agreement(cell: Cell, ref: Cell) -> str:
     if cell.probes is None or ref.probes is None:
         return ""
     keep = np.asarray(ref.inside, dtype=bool)
+    if cell.inside is not None:  # a delayed peer gives no value where its delay passes t_end
+        keep &= np.asarray(cell.inside, dtype=bool)
     got, want = np.asarray(cell.probes)[keep], np.asarray(ref.probes)[keep]
     same = np.isclose(got, want, rtol=1e-9, atol=1e-9) | (got == want)
     if same.all():

@@ -26,9 +26,21 @@ measured result; `DenseSemantics` records it):
 - argus 0.1.4 (`argus-temporal-logic`, Rust): constant and linear interpolation; `until` is
   the non-strict one. In 0.1.4 a bounded `always`/`eventually`/`until` ignores its upper
   bound (it computes the unbounded operator): a bug, measured and reported, not modelled.
-- reelay (dense-timed monitors) is past-time only and `metric-temporal-logic` is not
-  installed in this project's environment; `import_error` says so and the benchmark and tests
-  skip them (no adapter is shipped that could not be run here).
+- reelay 25.0.0, `dense_timed_monitor(..., semantics="robustness")` (C++ via pybind11):
+  robustness for piecewise-constant signals only (an update `{time: t_k, x: x_k}` holds x_k
+  from t_k on; linear is refused for robustness), past-time operators only (`historically`,
+  `once`, `since`, bounds `[a:b]` in seconds), atoms `{x > c}` comparing one signal with a
+  constant. It is an online monitor: it reports each change point of the output once the
+  next update has arrived, and only changes from an implicit initial 0 (a first piece equal
+  to 0 is not reported), so the adapter sends one extra update after t_end and reads the
+  step signal back, 0 until the first reported change. Bounded future G/F are monitored
+  with delay, as a past-time monitor does: rho(G[a,b] f, t) = rho(H[0,b-a] f', t + b +
+  d(f)) (F: O), and `and`/`or` of unequal delays pad the earlier side with `once[d:d]`.
+  The value at t_k is read at t_k + delay, NaN where that is after t_end (`horizon`).
+  Past operators take past-only operands; an `until` (no past form by a shift) and future
+  windows to infinity raise Unsupported.
+- `metric-temporal-logic` 0.4.1 is not compared: it pins `attrs < 23`, which would
+  downgrade the language server's dependencies in the shared environment.
 """
 
 from __future__ import annotations
@@ -57,6 +69,8 @@ class DenseSemantics:
     """True: `f U[a,b] g` needs `f` on [t, t') (stlc's); False: on [t, t']."""
     bounded_windows: bool
     """False: the peer ignores the upper bound of a bounded window (a bug)."""
+    delayed: bool = False
+    """True: the peer gives rho(t) only once t + `horizon(formula)` <= t_end (NaN after)."""
 
 
 class DensePrepared(Protocol):
@@ -89,6 +103,15 @@ def reach(node: ast.Node) -> float:
     holds the last value), so a value check leaves those samples out."""
     own = seconds(node)[0] if isinstance(node, ast.Temporal | ast.BinaryTemporal) else 0.0
     return own + max((reach(c) for c in ast.children(node)), default=0.0)
+
+
+def horizon(node: ast.Node) -> float:
+    """The largest sum of future upper bounds along a path of the formula (inf for a future
+    window to the end): how far past t a future formula's value at t looks."""
+    own = 0.0
+    if isinstance(node, ast.Temporal | ast.BinaryTemporal) and node.op.direction == "future":
+        own = seconds(node)[1]
+    return own + max((horizon(c) for c in ast.children(node)), default=0.0)
 
 
 def _signal_names(node: ast.Node) -> list[str]:
@@ -246,12 +269,135 @@ class ArgusDense:
         return _ArgusRun(expr, argus.Trace(signals), interpolation, at)
 
 
-DENSE_PEERS: tuple[DensePeer, ...] = (RtamtDense(), ArgusDense())
+# --------------------------------------------------------------------------------------------
+# reelay: dense-timed robustness monitor (past time), one dict per update, change points out
+# --------------------------------------------------------------------------------------------
+
+_FLIP = {"<": ">", "<=": ">=", ">": "<", ">=": "<="}
+
+
+def _reelay_num(v: float) -> str:
+    text = repr(float(v))
+    if "e" in text or "n" in text:  # reelay's grammar has plain decimals only
+        raise Unsupported(f"reelay adapter does not write the constant {text}")
+    return text
+
+
+def _const(node: ast.Node) -> float | None:
+    if isinstance(node, ast.Num):
+        return float(node.value)
+    if isinstance(node, ast.Neg) and isinstance(node.operand, ast.Num):
+        return -float(node.operand.value)
+    return None
+
+
+def reelay_text(node: ast.Node) -> tuple[str, float]:
+    """The formula in reelay's syntax, fully parenthesised, and its delay d: reelay's value at
+    t + d is the formula's at t (d = 0 for a past-only formula)."""
+    match node:
+        case ast.Compare(op=op, left=a, right=b):
+            if isinstance(a, ast.Name) and _const(b) is not None:
+                return f"{{{a.id} {op} {_reelay_num(_const(b) or 0.0)}}}", 0.0
+            if isinstance(b, ast.Name) and _const(a) is not None:
+                return f"{{{b.id} {_FLIP[op]} {_reelay_num(_const(a) or 0.0)}}}", 0.0
+            raise Unsupported("reelay's atoms compare one signal with a constant")
+        case ast.Not(operand=o):
+            text, d = reelay_text(o)
+            return f"(not {text})", d
+        case ast.And(left=a, right=b) | ast.Or(left=a, right=b):
+            (ta, da), (tb, db) = reelay_text(a), reelay_text(b)
+            d = max(da, db)
+            if da < d:
+                ta = f"(once[{_reelay_num(d - da)}:{_reelay_num(d - da)}]{ta})"
+            if db < d:
+                tb = f"(once[{_reelay_num(d - db)}:{_reelay_num(d - db)}]{tb})"
+            word = "and" if isinstance(node, ast.And) else "or"
+            return f"({ta} {word} {tb})", d
+        case ast.BinaryTemporal(op=op) if op.direction == "future":
+            raise Unsupported(f"reelay has past-time operators only and `{op.keyword}` has no "
+                              "past-time form by a time shift")
+        case ast.Temporal(op=op, operand=o) if op.interval == "window" and op.lattice:
+            lo, hi = seconds(node)
+            text, d = reelay_text(o)
+            if op.direction == "future":
+                if math.isinf(hi):
+                    raise Unsupported("a future window to the end of the trace has no finite "
+                                      "delay for reelay's past-time monitor")
+                word = "historically" if op.lattice == "min" else "once"
+                return f"({word}[0.0:{_reelay_num(hi - lo)}]{text})", d + hi
+            if d != 0:
+                raise Unsupported("reelay adapter delays future operands of past operators "
+                                  "only at the top")
+            upper = "" if math.isinf(hi) else _reelay_num(hi)
+            return f"({op.keyword}[{_reelay_num(lo)}:{upper}]{text})", 0.0
+        case ast.BinaryTemporal(op=op, left=a, right=b) if op.keyword == "since":
+            lo, hi = seconds(node)
+            (ta, da), (tb, db) = reelay_text(a), reelay_text(b)
+            if da or db:
+                raise Unsupported("reelay adapter delays future operands of past operators "
+                                  "only at the top")
+            upper = "" if math.isinf(hi) else _reelay_num(hi)
+            return f"({ta} since[{_reelay_num(lo)}:{upper}] {tb})", 0.0
+    raise Unsupported(f"reelay adapter does not translate `{peers.kind(node)}`")
+
+
+@dataclass
+class _ReelayRun:
+    text: str
+    updates: list[dict[str, float]]
+    at: np.ndarray
+    """The reading times: the shifted sample times plus the formula's delay."""
+    end: float
+
+    def run(self) -> list[dict[str, float]]:
+        import reelay
+
+        monitor = reelay.dense_timed_monitor(self.text, semantics="robustness")
+        out: list[dict[str, float]] = []
+        for update in self.updates:
+            out += monitor.update(update)
+        return out
+
+    def values(self, result: list[dict[str, float]]) -> np.ndarray:
+        # reelay reports changes only, from an implicit 0: a first piece whose value is 0 is
+        # not reported (tests/test_dense_peers.py pins it), so the output starts with 0
+        times = np.array([0.0] + [r["time"] for r in result], dtype=np.float64)
+        vals = np.array([0.0] + [r["value"] for r in result], dtype=np.float64)
+        if times.size > 1 and times[1] == 0.0:
+            times, vals = times[1:], vals[1:]
+        got = step_lookup(times, vals, self.at)
+        return np.where(self.at <= self.end, got, np.nan)
+
+
+class ReelayDense:
+    name = "reelay"
+    module = "reelay"
+    semantics = DenseSemantics(("constant",), strict_until=True, bounded_windows=True,
+                               delayed=True)
+
+    def prepare(self, formula: ast.Node, names: Sequence[str], trace: np.ndarray,
+                time: np.ndarray, interpolation: str) -> DensePrepared:
+        if interpolation not in self.semantics.interpolations:
+            raise Unsupported("reelay's robustness monitor is piecewise constant only")
+        text, delay = reelay_text(formula)
+        used = _signal_names(formula)
+        at = np.asarray(time, dtype=np.float64) - float(time[0])
+        columns = [trace[:, names.index(n)].tolist() for n in used]
+        updates = [{"time": t, **dict(zip(used, row, strict=True))}
+                   for t, *row in zip(at.tolist(), *columns, strict=True)]
+        # one more update after t_end: reelay reports a change point when the next update
+        # arrives, so without it the output piece holding at t_end would be missing
+        updates.append({**updates[-1], "time": float(at[-1]) + 1.0})
+        return _ReelayRun(text, updates, at + delay, float(at[-1]))
+
+
+DENSE_PEERS: tuple[DensePeer, ...] = (RtamtDense(), ArgusDense(), ReelayDense())
 """Every dense-time peer with an adapter, in table order."""
 
 NOT_INSTALLED = {
-    "reelay": "reelay (dense-timed monitors; past-time operators only)",
-    "mtl": "metric-temporal-logic (piecewise constant)",
+    "mtl": "metric-temporal-logic 0.4.1 (piecewise constant): not compared, it pins "
+           "`attrs < 23`, which would downgrade the language server's dependencies in the "
+           "shared environment",
 }
 """Peers the issue names that this project's environment does not have."""
 

@@ -50,12 +50,17 @@ def test_quick_run(tmp_path: Path) -> None:
         assert c["seconds"] is not None or c["note"], c
         peer = {p.name: p for p in dense_peers.DENSE_PEERS}.get(c["library"])
         if peer is not None and dense_peers.import_error(peer.module) is None:
-            assert c["seconds"] is not None, c  # every installed peer runs at n = 1e3
+            # every installed peer runs at n = 1e3, or says why it cannot express the spec
+            assert c["seconds"] is not None or c["note"].startswith("unsupported"), c
     if importlib.util.find_spec("stlc.dense") is not None:
         assert all(c["seconds"] is not None for c in cells if c["library"].startswith("stlc"))
         # rtamt's G and F share stlc's semantics: its values must equal stlc's
         assert all(c["values"].startswith("=") for c in cells
                    if c["library"] == "rtamt" and c["seconds"] is not None), cells
+        # reelay's past-time rewrite of G and GF equals stlc at every probe it answers
+        assert all(c["values"].startswith("=") for c in cells
+                   if c["library"] == "reelay" and c["seconds"] is not None), cells
+        assert any(c["library"] == "reelay" and c["seconds"] is not None for c in cells)
     assert "| spec | interp. | n | library |" in done.stdout
     for name in dense_peers.NOT_INSTALLED:
         if dense_peers.import_error(name) is not None:
