@@ -38,7 +38,8 @@ measured result; `DenseSemantics` records it):
   d(f)) (F: O), and `and`/`or` of unequal delays pad the earlier side with `once[d:d]`.
   The value at t_k is read at t_k + delay, NaN where that is after t_end (`horizon`).
   Past operators take past-only operands; an `until` (no past form by a shift) and future
-  windows to infinity raise Unsupported.
+  windows to infinity raise Unsupported. reelay reads a `[0:0]` window as `[0:]` (a bug,
+  pinned in the tests): the adapter writes a window of length 0 as its operand, delayed.
 - `metric-temporal-logic` 0.4.1 is not compared: it pins `attrs < 23`, which would
   downgrade the language server's dependencies in the shared environment.
 """
@@ -320,6 +321,8 @@ def reelay_text(node: ast.Node) -> tuple[str, float]:
             lo, hi = seconds(node)
             text, d = reelay_text(o)
             if op.direction == "future":
+                if hi == lo:  # f at t + a; reelay reads a `[0:0]` window as `[0:]`
+                    return text, d + hi
                 if math.isinf(hi):
                     raise Unsupported("a future window to the end of the trace has no finite "
                                       "delay for reelay's past-time monitor")
@@ -328,6 +331,8 @@ def reelay_text(node: ast.Node) -> tuple[str, float]:
             if d != 0:
                 raise Unsupported("reelay adapter delays future operands of past operators "
                                   "only at the top")
+            if hi == 0:  # H[0,0] f = f; reelay reads a `[0:0]` window as `[0:]`
+                return text, 0.0
             upper = "" if math.isinf(hi) else _reelay_num(hi)
             return f"({op.keyword}[{_reelay_num(lo)}:{upper}]{text})", 0.0
         case ast.BinaryTemporal(op=op, left=a, right=b) if op.keyword == "since":
@@ -336,6 +341,8 @@ def reelay_text(node: ast.Node) -> tuple[str, float]:
             if da or db:
                 raise Unsupported("reelay adapter delays future operands of past operators "
                                   "only at the top")
+            if hi == 0:  # f S[0,0] g = g; reelay reads a `[0:0]` window as `[0:]`
+                return tb, 0.0
             upper = "" if math.isinf(hi) else _reelay_num(hi)
             return f"({ta} since[{_reelay_num(lo)}:{upper}] {tb})", 0.0
     raise Unsupported(f"reelay adapter does not translate `{peers.kind(node)}`")
@@ -350,7 +357,7 @@ class _ReelayRun:
     end: float
 
     def run(self) -> list[dict[str, float]]:
-        import reelay
+        import reelay  # type: ignore[import-untyped]
 
         monitor = reelay.dense_timed_monitor(self.text, semantics="robustness")
         out: list[dict[str, float]] = []

@@ -1,5 +1,5 @@
-"""Dense-time agreement with each peer (issue 23): rtamt's dense-time offline monitor and
-argus, on small random irregular traces, against `stlc.dense` and against a small exact
+"""Dense-time agreement with each peer (issue 23): rtamt's dense-time offline monitor, argus
+and reelay, on small random irregular traces, against `stlc.dense` and against a small exact
 evaluator written here for constant interpolation (`Held`, transcribing the issue's
 definitions; docs/semantics.md "Dense time").
 
@@ -16,8 +16,17 @@ disagreement is a test of its own that pins what the peer computes instead, with
 - argus 0.1.4: a bounded `always`/`eventually`/`until` ignores its upper bound (it computes
   `[a, inf]`; a bug, no issue filed upstream that we found); its `until` is the non-strict
   one. Unbounded operators equal, both interpolations.
-- reelay and metric-temporal-logic are not installed here: skipped (mtl's known dense bugs,
-  mvcisback/py-metric-temporal-logic#215, #217 and #107, cannot be checked here).
+- reelay 25.0.0 (constant only, past time; the adapter monitors bounded future G/F with
+  delay as H/O): its historically/once and the delayed G/F, nested and with the boolean
+  connectives, equal the definition and stlc.dense at every sample it answers (t + delay <=
+  t_end). Differences: its `since` asks phi only from the change after the witness piece
+  (unbounded, the discrete since over the samples; >= the dense since); it reports output
+  changes only from an implicit 0, one update late (the adapter compensates); a `[0:0]`
+  window is read as `[0:]` (a bug; the adapter avoids writing one). `until` and future
+  windows to infinity are refused (Unsupported), and so is linear interpolation.
+- metric-temporal-logic 0.4.1 is not compared: it pins `attrs < 23`, which would downgrade
+  the language server's dependencies in the shared environment (its known dense bugs,
+  mvcisback/py-metric-temporal-logic#215, #217 and #107, are not checked here).
 """
 
 from __future__ import annotations
@@ -441,3 +450,171 @@ def test_argus_linear_until_below_its_own_witness() -> None:
     assert (got < floor - 1e-9).any()
     if HAVE_DENSE:
         assert stlc_signal(NONSTRICT[text], values, times, "linear")[5] == 0.75
+
+
+# --------------------------------------------------------------------------------------------
+# reelay (dense-timed robustness monitor: constant, past time; future G/F with delay)
+# --------------------------------------------------------------------------------------------
+
+REELAY_FUTURE = [*SHARED[:4], "G[0s, 1s](x > 0) and F[0s, 0.5s](y < 0)"]
+"""Bounded future formulas: the adapter monitors them with delay as past ones."""
+REELAY_PAST = ["H[0s, 1s](x > 0)", "O[0.25s, 1s](x > 0.5)", "H(x > -1 or y < 0)", "O(x > 1)",
+               "H[0s, 0.75s](O[0s, 0.375s](x > 0) and not (y > 0.25))"]
+REELAY_SINCE = ["(x > 0) since (y > 0)", "(x > 0) since[0s, 1s] (y > 0)",
+                "(x > 0) since[0.25s, 1s] (y > 0)"]
+
+
+def some_times(seed: int, size: int) -> np.ndarray:
+    """Dyadic times for seeds < 100, else non-dyadic ones (no edge ties)."""
+    if seed < 100:
+        return dyadic_trace(seed)[1]
+    return np.cumsum(np.random.default_rng(seed).uniform(0.05, 0.4, size))
+
+
+def answered(text: str, times: np.ndarray) -> np.ndarray:
+    """The samples reelay answers: t + horizon <= t_end (a delayed monitor's output)."""
+    return np.asarray(times + dense_peers.horizon(parse_formula(text)) <= times[-1])
+
+
+@needs("reelay")
+@pytest.mark.parametrize("text", REELAY_FUTURE)
+def test_reelay_future_equals_the_definition(text: str) -> None:
+    """G[a,b] f at t is reelay's H[0,b-a] f' at t + b + d(f): equal to the definition at every
+    sample whose delayed time is within the trace, and no value (NaN) after."""
+    for seed in [*SEEDS, 100, 101]:
+        values, _ = dyadic_trace(seed)
+        times = some_times(seed, values.shape[0])
+        got = peer_signal("reelay", text, values, times)
+        keep = answered(text, times)
+        assert keep[:3].all() and np.isnan(got[~keep]).all() and not np.isnan(got[keep]).any()
+        np.testing.assert_allclose(got[keep], held(values, times).signal(parse_formula(text))[keep],
+                                   atol=TOL, err_msg=f"seed {seed}")
+
+
+@needs_dense
+@needs("reelay")
+@pytest.mark.parametrize("text", REELAY_FUTURE + REELAY_PAST)
+def test_stlc_dense_equals_reelay(text: str) -> None:
+    """Past operators (windows clipped at t_0, empty ones +-inf: reelay's too) and the delayed
+    future ones equal stlc.dense at every sample reelay answers."""
+    for seed in [*SEEDS, 100, 101]:
+        values, _ = dyadic_trace(seed)
+        times = some_times(seed, values.shape[0])
+        keep = answered(text, times)
+        np.testing.assert_allclose(peer_signal("reelay", text, values, times)[keep],
+                                   stlc_signal(text, values, times)[keep], atol=TOL,
+                                   err_msg=f"seed {seed}")
+
+
+def discrete_since(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """max over j <= k of min(y_j, x_{j+1..k}): the discrete `x > 0 since y > 0`."""
+    return np.array([max(min([y[j], *x[j + 1:k + 1]]) for j in range(k + 1))
+                     for k in range(x.size)])
+
+
+@needs("reelay")
+@pytest.mark.parametrize("text", REELAY_SINCE)
+def test_reelay_since_is_the_sample_since(text: str) -> None:
+    """A definition that differs: reelay's since takes a witness piece of psi and asks phi
+    only from the next change on, so the rest of the witness's piece (where phi = x_j, which
+    the dense inner range (t', t] contains) is left out. Unbounded, that is the discrete
+    since over the samples; bounded, it is >= stlc's dense since (docs/semantics.md: the
+    dense value is <= the discrete one), and the two differ on these traces."""
+    differs = False
+    for seed in [*SEEDS, 100, 101]:
+        values, _ = dyadic_trace(seed)
+        times = some_times(seed, values.shape[0])
+        got = peer_signal("reelay", text, values, times)
+        if "[" not in text:
+            np.testing.assert_allclose(got, discrete_since(values[:, 0], values[:, 1]),
+                                       atol=TOL)
+        if HAVE_DENSE:
+            want = stlc_signal(text, values, times)
+            assert (got >= want - TOL).all()
+            differs |= not np.allclose(got, want, atol=TOL)
+    assert differs or not HAVE_DENSE
+
+
+@needs("reelay")
+def test_reelay_since_worked_example() -> None:
+    """x = -1 then 1 at t = 1, y = 1 then -1: `x > 0 since y > 0` at t = 1 is -1 by the
+    definition (a witness t' < 1 has x = -1 on (t', 1)); reelay answers 1 = min(y_0, x_1)."""
+    times, values = np.array([0.0, 1.0]), np.array([[-1.0, 1.0], [1.0, -1.0]])
+    got = peer_signal("reelay", "(x > 0) since (y > 0)", values, times)
+    assert got.tolist() == [1.0, 1.0]
+    if HAVE_DENSE:
+        assert stlc_signal("(x > 0) since (y > 0)", values, times).tolist() == [1.0, -1.0]
+
+
+@needs("reelay")
+def test_reelay_reports_changes_from_zero() -> None:
+    """Not a value difference: reelay reports an output change point only once the next update
+    arrives, and only changes from an implicit 0, so a first piece equal to 0 is never
+    reported and the piece holding at the last update is not reported until one more comes.
+    The adapter reads 0 before the first report and sends one update after t_end."""
+    import reelay
+
+    monitor = reelay.dense_timed_monitor("{x > 0}", semantics="robustness")
+    out = [monitor.update({"time": float(t), "x": x}) for t, x in enumerate([0.0, 0.0, 1.0])]
+    assert out == [[], [], []]  # x > 0 is 0 on [0, 2): nothing; the change at 2: not yet
+    assert monitor.update({"time": 3.0, "x": 1.0}) == [{"time": 2.0, "value": 1.0}]
+    values = np.array([[0.0, 0.0], [0.0, 0.0], [1.0, 0.0]])
+    got = peer_signal("reelay", "F[0.5s, 1s](x > 0)", values, np.array([0.0, 1.0, 2.0]))
+    assert got.tolist()[:2] == [0.0, 1.0]  # 0 at t = 0 is read, not reported
+
+
+@needs("reelay")
+def test_reelay_zero_length_window_is_unbounded() -> None:
+    """A bug in reelay 25.0.0 (no upstream issue found): `historically[0:0]` and `once[0:0]`
+    compute the unbounded operator (H[0,0] f must be f). On x = 0, 0, 1, 1, -1, -1 at
+    t = 0..5: `{x > 0}` changes at 2 and 4, `historically[0:0]` only at 4 (to -1: the running
+    minimum), `once[0:0]` only at 2 (the running maximum). The adapter writes a window of
+    length 0 as its operand, delayed (G[a,a] f at t is f at t + a)."""
+    import reelay
+
+    def run(pattern: str) -> list[dict[str, float]]:
+        monitor = reelay.dense_timed_monitor(pattern, semantics="robustness")
+        out: list[dict[str, float]] = []
+        for t, x in enumerate([0.0, 0.0, 1.0, 1.0, -1.0, -1.0]):
+            out += monitor.update({"time": float(t), "x": x})
+        return out
+
+    assert run("{x > 0.0}") == [{"time": 2.0, "value": 1.0}, {"time": 4.0, "value": -1.0}]
+    assert run("historically[0.0:0.0]{x > 0.0}") == [{"time": 4.0, "value": -1.0}]
+    assert run("once[0.0:0.0]{x > 0.0}") == [{"time": 2.0, "value": 1.0}]
+    assert run("historically[0.0:inf]{x > 0.0}") == [{"time": 4.0, "value": -1.0}]
+    for seed in SEEDS:
+        values, times = dyadic_trace(seed)
+        for text in ("H[0s, 0s](x > 0)", "G[0.25s, 0.25s](x > 0)", "(y > 0) since[0s, 0s] (x > 0)"):
+            keep = answered(text, times)
+            want = held(values, times).signal(parse_formula("G[0.25s, 0.25s](x > 0)"
+                                                            if "G" in text else "x > 0"))
+            np.testing.assert_allclose(peer_signal("reelay", text, values, times)[keep],
+                                       want[keep], atol=TOL)
+
+
+@needs("reelay")
+@pytest.mark.parametrize(("text", "why"), [
+    (UNTIL[0], "`until` has no past-time form"),
+    (UNTIL[2], "`until` has no past-time form"),
+    ("G(x > 0)", "no finite delay"),
+    ("F(x > 0.5)", "no finite delay"),
+    ("G[0s, 1s](x > y)", "one signal with a constant"),
+    ("H[0s, 1s](F[0s, 0.5s](x > 0))", "past operators only at the top"),
+])
+def test_reelay_unsupported(text: str, why: str) -> None:
+    values, times = dyadic_trace(0)
+    with pytest.raises(dense_peers.Unsupported, match=why):
+        peer_signal("reelay", text, values, times)
+
+
+@needs("reelay")
+def test_reelay_is_constant_only() -> None:
+    """reelay refuses robustness with linear interpolation (its own AttributeError)."""
+    import reelay
+
+    values, times = dyadic_trace(0)
+    with pytest.raises(dense_peers.Unsupported, match="piecewise constant"):
+        peer_signal("reelay", SHARED[0], values, times, "linear")
+    with pytest.raises(AttributeError, match=r"piecewise\s+linear"):
+        reelay.dense_timed_monitor("{x > 0}", semantics="robustness", piecewise="linear")
