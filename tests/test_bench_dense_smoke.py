@@ -60,7 +60,8 @@ def test_quick_run(tmp_path: Path) -> None:
         # reelay's past-time rewrite of G and GF equals stlc at every probe it answers
         assert all(c["values"].startswith("=") for c in cells
                    if c["library"] == "reelay" and c["seconds"] is not None), cells
-        assert any(c["library"] == "reelay" and c["seconds"] is not None for c in cells)
+        if dense_peers.import_error("reelay") is None:
+            assert any(c["library"] == "reelay" and c["seconds"] is not None for c in cells)
     assert "| spec | interp. | n | library |" in done.stdout
     for name in dense_peers.NOT_INSTALLED:
         if dense_peers.import_error(name) is not None:
