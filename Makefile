@@ -21,7 +21,7 @@ $(STAMP): pyproject.toml constraints.txt
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
 	$(if $(TORCH_INDEX),$(PIP) torch --index-url $(TORCH_INDEX))
-	$(PIP) -e '.[mbrl,envs,test,dev,bench,examples]'
+	$(PIP) -e '.[mbrl,envs,test,dev,bench,examples,docs]'
 	touch $(STAMP)
 
 demo: $(STAMP)
