@@ -133,7 +133,11 @@ def stack_at(text: str, offset: int) -> tuple[str, ...]:
 # --- package.json and the language configuration ---------------------------------------------
 
 def test_package_json_points_at_files_that_exist() -> None:
-    assert (EXT / PACKAGE["main"]).is_file()
+    # `main` is the esbuild bundle of extension.js, built before packaging (not committed)
+    bundle = PACKAGE["scripts"]["bundle"].split()
+    assert bundle[:2] == ["esbuild", "extension.js"] and (EXT / bundle[1]).is_file()
+    assert f"--outfile={PACKAGE['main'].removeprefix('./')}" in bundle
+    assert PACKAGE["scripts"]["vscode:prepublish"] == "npm run bundle"
     [language] = PACKAGE["contributes"]["languages"]
     [grammar] = PACKAGE["contributes"]["grammars"]
     assert (EXT / language["configuration"]).resolve() == EXT / "language-configuration.json"

@@ -38,8 +38,10 @@ async function start() {
   } catch (error) {
     client = undefined;
     const shown = [command, ...args].join(" ");
+    // `error` is whatever was thrown (`unknown`): an Error from a failed spawn, or anything
+    const reason = error instanceof Error ? error.message : String(error);
     vscode.window.showErrorMessage(
-      `Cannot start the STL language server \`${shown}\`: ${error && error.message ? error.message : error}. ` +
+      `Cannot start the STL language server \`${shown}\`: ${reason}. ` +
         "Install stlc with its `lsp` extra (pip install 'stlc[lsp]'), or set `stlc.server.path` " +
         "to the stlc inside your virtual environment."
     );
