@@ -9,7 +9,10 @@ What comes out: those files with their generated parts rewritten:
 - `editors/vscode/syntaxes/stl.tmLanguage.json`: the repository entries named in
   `TEXTMATE_KEYS` (the declarations, whose name patterns refuse the reserved words, and the
   temporal and boolean keyword patterns). JSON has no comments, so the grammar's own
-  `comment` says which entries are generated; the file is written as `json.dumps(indent=2)`.
+  `comment` says which entries are generated; the file is written as `json.dumps(indent=2)`;
+- `editors/vim/syntax/stl.vim` and `editors/vim/indent/stl.vim`: each block between
+  `" operators: begin generated NAME` and `" operators: end generated NAME` (the syntax
+  file's keyword groups and declared-name patterns, the indent file's declaration pattern).
 
 After editing the table, rewrite both with
 
@@ -24,10 +27,20 @@ from __future__ import annotations
 import json
 import re
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from stlc.operators import DECLARATIONS, GRAMMAR_ORDER, RANGE_WORDS, RESERVED_WORDS, Operator
+from stlc.operators import (
+    CONSTANTS,
+    DECLARATIONS,
+    FUNCTIONS,
+    GRAMMAR_ORDER,
+    RANGE_WORDS,
+    RESERVED_WORDS,
+    UNITS,
+    Operator,
+)
 
 _GRAMMAR_TEMPORAL = tuple(op for op in GRAMMAR_ORDER if op.family == "temporal")
 _GRAMMAR_BOOLEAN = tuple(op for op in GRAMMAR_ORDER if op.family == "boolean")
@@ -35,11 +48,21 @@ _GRAMMAR_BOOLEAN = tuple(op for op in GRAMMAR_ORDER if op.family == "boolean")
 ROOT = Path(__file__).resolve().parent.parent
 GRAMMAR = ROOT / "grammar" / "stl.lark"
 TEXTMATE = ROOT / "editors" / "vscode" / "syntaxes" / "stl.tmLanguage.json"
+VIM_SYNTAX = ROOT / "editors" / "vim" / "syntax" / "stl.vim"
+VIM_INDENT = ROOT / "editors" / "vim" / "indent" / "stl.vim"
 WORD_END = "(?![A-Za-z0-9_])"
 """Every keyword ends with this lookahead: `Gx` is a name, `G x` is always x."""
 
-_BLOCK = re.compile(r"(// operators: begin generated (?P<name>[a-z]+)[^\n]*\n)(?P<body>.*?)"
-                    r"(// operators: end generated (?P=name)\n)", re.DOTALL)
+
+
+def _block_pattern(leader: str) -> re.Pattern[str]:
+    """The generated blocks of a file whose comments start with `leader`."""
+    return re.compile(rf"({leader} operators: begin generated (?P<name>[a-z]+)[^\n]*\n)"
+                      rf"(?P<body>.*?)({leader} operators: end generated (?P=name)\n)", re.DOTALL)
+
+
+_BLOCK = _block_pattern("//")
+_VIM_BLOCK = _block_pattern('"')
 
 
 def _rule_alternatives(arity: int, column: int) -> str:
@@ -72,14 +95,66 @@ def grammar_blocks() -> dict[str, str]:
     }
 
 
+def _rewrite_blocks(text: str, blocks: dict[str, str], pattern: re.Pattern[str],
+                    where: str) -> str:
+    found = [m["name"] for m in pattern.finditer(text)]
+    if sorted(found) != sorted(blocks):
+        raise ValueError(f"{where} has generated blocks {found}, expected {sorted(blocks)}")
+    return pattern.sub(lambda m: m[1] + blocks[m["name"]] + m[4], text)
+
+
 def generate_grammar(text: str) -> str:
     """`text` (the grammar) with each generated block rewritten from the table."""
-    blocks = grammar_blocks()
-    found = [m["name"] for m in _BLOCK.finditer(text)]
-    if sorted(found) != sorted(blocks):
-        raise ValueError(f"grammar/stl.lark has generated blocks {found}, expected "
-                         f"{sorted(blocks)}")
-    return _BLOCK.sub(lambda m: m[1] + blocks[m["name"]] + m[4], text)
+    return _rewrite_blocks(text, grammar_blocks(), _BLOCK, "grammar/stl.lark")
+
+
+_VIM_NAMES = {"schema": "stlSchemaName", "signal": "stlSignalName", "const": "stlConstName",
+              "let": "stlLetName", "spec": "stlSpecName", "param": "stlParamName"}
+"""The Vim syntax group of the name each declaration keyword declares."""
+
+
+def _vim_words(words: tuple[str, ...]) -> str:
+    """A Vim regex (magic) matching any of `words` as a whole word."""
+    return r"\<\%(" + r"\|".join(words) + r"\)\>"
+
+
+def vim_syntax_blocks() -> dict[str, str]:
+    """The generated blocks of editors/vim/syntax/stl.vim: each reserved word's group, the
+    boolean symbols, and the name after each declaration keyword (never a reserved word)."""
+    name = r"\%(" + _vim_words(RESERVED_WORDS) + r"\)\@!\h\w*"
+    temporal = [op.keyword for op in _GRAMMAR_TEMPORAL] + [op.short for op in _GRAMMAR_TEMPORAL]
+    shorts = [op.short for op in _GRAMMAR_BOOLEAN]
+    longer = sorted((s for s in shorts if len(s) > 1), key=len, reverse=True)
+    single = "".join(re.escape(s) if s in "]\\^-" else s for s in shorts if len(s) == 1)
+    symbols = r"\|".join([*longer, f"[{single}]"])  # a literal `|` in a Vim regex is itself
+    lines = [f"syn keyword stlTemporal {' '.join(temporal)}",
+             f"syn keyword stlBoolean {' '.join(op.keyword for op in _GRAMMAR_BOOLEAN)}",
+             f"syn match stlBooleanSymbol /{symbols}/",
+             f"syn keyword stlConstant {' '.join(CONSTANTS)}",
+             f"syn keyword stlFunction {' '.join(FUNCTIONS)}",
+             f"syn keyword stlUnit {' '.join(UNITS)}",
+             f"syn keyword stlDeclaration {' '.join(RANGE_WORDS)}"]
+    for word in DECLARATIONS:
+        group = _VIM_NAMES[word]
+        after = " nextgroup=stlTypeSep skipwhite" if word == "signal" else ""
+        lines.append(f"syn keyword stlDeclaration {word} nextgroup={group} skipwhite skipnl")
+        lines.append(f"syn match {group} /{name}/ contained{after}")
+    return {"keywords": "".join(line + "\n" for line in lines)}
+
+
+def vim_indent_blocks() -> dict[str, str]:
+    """The generated block of editors/vim/indent/stl.vim: what starts a declaration."""
+    return {"declaration": f"let s:declaration = '^\\s*{_vim_words(DECLARATIONS)}'\n"}
+
+
+def generate_vim_syntax(text: str) -> str:
+    """`text` (editors/vim/syntax/stl.vim) with its generated block rewritten."""
+    return _rewrite_blocks(text, vim_syntax_blocks(), _VIM_BLOCK, "editors/vim/syntax/stl.vim")
+
+
+def generate_vim_indent(text: str) -> str:
+    """`text` (editors/vim/indent/stl.vim) with its generated block rewritten."""
+    return _rewrite_blocks(text, vim_indent_blocks(), _VIM_BLOCK, "editors/vim/indent/stl.vim")
 
 
 TEXTMATE_KEYS = ("declaration", "temporal", "boolean")
@@ -149,10 +224,16 @@ def generate_textmate(text: str) -> str:
     return json.dumps(grammar, indent=2, ensure_ascii=False) + "\n"
 
 
+GENERATED: tuple[tuple[Path, Callable[[str], str]], ...] = (
+    (GRAMMAR, generate_grammar), (TEXTMATE, generate_textmate),
+    (VIM_SYNTAX, generate_vim_syntax), (VIM_INDENT, generate_vim_indent))
+"""Each file holding a copy of the table, with what rewrites it."""
+
+
 def stale() -> list[Path]:
     """The generated files that differ from what the table says."""
     found = []
-    for path, generate in ((GRAMMAR, generate_grammar), (TEXTMATE, generate_textmate)):
+    for path, generate in GENERATED:
         text = path.read_text(encoding="utf-8")
         if generate(text) != text:
             found.append(path)
@@ -169,7 +250,7 @@ def main(argv: list[str]) -> int:
         for path in paths:
             print(f"{path.relative_to(ROOT)} is stale: run python -m stlc.keyword_blocks --write")
         return 1 if paths else 0
-    for path, generate in ((GRAMMAR, generate_grammar), (TEXTMATE, generate_textmate)):
+    for path, generate in GENERATED:
         if path in paths:
             path.write_text(generate(path.read_text(encoding="utf-8")), encoding="utf-8")
             print(f"wrote {path.relative_to(ROOT)}")

@@ -99,6 +99,13 @@ SLOW: tuple[str, ...] = (
     "tests/mbrl/test_falsify.py::test_the_learned_mpc_of_a_run_folder_as_the_fixed_controller",
     # mbrl mine on the transmission (numba's compilation and 3001-row traces: 7 s at load 5)
     "tests/mbrl/test_mine_system.py::test_on_the_transmission",
+    # real editor clients that install from a registry: pre-commit's own environment for the
+    # hooks (51 s: a virtualenv and pip install of stlc), `npm ci` + tsc + vsce for the VS Code
+    # package (41 s), vscode-textmate and vscode-oniguruma from npm (5 s when the registry is
+    # quick; skipped without it)
+    "tests/test_editor_clients.py::test_precommit_runs_the_hooks_of_this_repository",
+    "tests/test_editor_clients.py::test_npm_ci_check_and_package_give_a_bundled_vsix_with_a_license",
+    "tests/test_editor_clients.py::test_textmate_scopes_under_oniguruma_match_the_lexer",
 )
 
 

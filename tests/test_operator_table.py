@@ -1,12 +1,13 @@
 """The operator table (`stlc/operators.py`) is the one home of the operators.
 
 - The copies that cannot import Python are generated from it and do not drift: the blocks of
-  `grammar/stl.lark` and the TextMate grammar's entries (`stlc.keyword_blocks`).
+  `grammar/stl.lark`, the TextMate grammar's entries and the blocks of the Vim syntax and
+  indent files (`stlc.keyword_blocks`).
 - Every row is reachable: each keyword and short spelling parses to a node carrying that row,
   and `stlc fmt` prints it back so that it parses to the same tree.
 - Rows compare, hash and pickle as the AST needs; `parse(fmt(f)) == f` holds with spans
   excluded from equality.
-- Outside the table and the two files generated from it, no hand-written file (tests, docs,
+- Outside the table and the files generated from it, no hand-written file (tests, docs,
   benchmarks and golden files aside) spells an operator's name (counted with `historically`,
   the one name no other word contains).
 """
@@ -28,9 +29,11 @@ from stlc.syntax import RESERVED
 
 ROOT = Path(__file__).resolve().parent.parent
 
-ALLOWED = {"stlc/operators.py", "grammar/stl.lark", "editors/vscode/syntaxes/stl.tmLanguage.json"}
-"""The files that may spell an operator's name: the table and the two it generates."""
-MAX_SPELLING_FILES = 3
+ALLOWED = {"stlc/operators.py", "grammar/stl.lark", "editors/vscode/syntaxes/stl.tmLanguage.json",
+           "editors/vim/syntax/stl.vim"}
+"""The files that may spell an operator's name: the table and the files it generates (the Vim
+indent file is generated too, but holds only the declaration words)."""
+MAX_SPELLING_FILES = 4
 
 
 def test_generated_copies_are_current() -> None:
