@@ -5,10 +5,13 @@
   `stl` buffer whose syntax groups agree with the Pygments lexer token by token; the
   ftplugin's `commentstring` makes `gcc` toggle a `#` comment; the indent file indents a
   declaration's continuation lines by its open brackets; `:make` (compiler/stlc.vim) lists
-  `stlc check`'s errors in the quickfix list. As the server's client, configured the way
-  docs/editing.md says (`vim.lsp.config` + `vim.lsp.enable`): it reads the diagnostics that
-  `stlc check` reports, gets an answer to every request the server advertises, applies a
-  quick fix (codeAction) and a rename.
+  `stlc check`'s errors in the quickfix list. As the server's client, with docs/editing.md's
+  0.11 snippet itself as `init.lua` (`vim.lsp.config` + `vim.lsp.enable`): it reads the
+  diagnostics that `stlc check` reports, gets an answer to every request the server
+  advertises, colours with its semantic tokens where it has them, applies a quick fix
+  (codeAction) and a rename. The docs' snippets for older Neovims attach and read the
+  diagnostics too (run on 0.11).
+- **Helix and Zed** cannot run here: their files are checked against the grammar and the CLI.
 - **vscode-textmate with the real Oniguruma engine** (npm packages installed into a
   temporary folder; skipped without node or the registry): every shipped spec tokenised with
   the VS Code grammar, each token's scope the Pygments lexer's class.
@@ -31,14 +34,17 @@ import shutil
 import stat
 import subprocess
 import sys
+import tomllib
 import zipfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
+from grammar_spellings import line_comment_marker, rule_literals
 from test_vscode_extension import spec_files
 
+from stlc.cli import COMMANDS
 from stlc.fmt import format_source
 from stlc.source import decode
 
@@ -94,13 +100,15 @@ def isolated_env(tmp: Path) -> dict[str, str]:
     return env
 
 
+RUNTIMEPATH_LINE = f"vim.opt.runtimepath:prepend({json.dumps(str(VIM_RUNTIME))})\n"
+
+
 def run_nvim(tmp: Path, script: Path, env: dict[str, str], cwd: Path | None = None,
-             ) -> dict[str, Any]:
-    """Run `script` in a headless Neovim with editors/vim first on the runtimepath (as
-    docs/editing.md sets it up) and return the JSON report it writes."""
+             init_text: str = RUNTIMEPATH_LINE) -> dict[str, Any]:
+    """Run `script` in a headless Neovim whose init.lua is `init_text` (by default one line
+    putting editors/vim first on the runtimepath) and return the JSON report it writes."""
     init = tmp / "init.lua"
-    init.write_text(f"vim.opt.runtimepath:prepend({json.dumps(str(VIM_RUNTIME))})\n",
-                    encoding="utf-8")
+    init.write_text(init_text, encoding="utf-8")
     report = tmp / "report.json"
     report.unlink(missing_ok=True)
     env = {**env, "STLC_REPORT": str(report)}
@@ -280,24 +288,44 @@ BASELINE_CAPABILITIES = {"hoverProvider", "definitionProvider", "completionProvi
 """What the server answered before issue 29; the test also asks whatever else it advertises."""
 
 
-@pytest.fixture(scope="module")
-def nvim_session(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
-    """One Neovim session against `stlc lsp` (its report, step by step): the server takes
-    seconds to start, so the tests below share it."""
-    tmp = tmp_path_factory.mktemp("nvim_lsp")
+DOCS_RUNTIMEPATH = "/path/to/stlc/editors/vim"
+"""Where docs/editing.md's Neovim snippets put the checkout's editors/vim."""
+
+
+def neovim_snippets() -> list[str]:
+    """The `init.lua` snippets of docs/editing.md's Neovim section, newest Neovim first, with
+    this checkout's editors/vim for the placeholder path."""
+    text = (ROOT / "docs" / "editing.md").read_text(encoding="utf-8")
+    section = text[text.index("\n### Neovim\n"):]
+    section = section[: section.index("\n### ", 1)]
+    found = re.findall(r"```lua\n(.*?)```", section, re.DOTALL)
+    assert len(found) == 3 and all(DOCS_RUNTIMEPATH in snippet for snippet in found)
+    return [snippet.replace(DOCS_RUNTIMEPATH, str(VIM_RUNTIME)) for snippet in found]
+
+
+def lsp_session(tmp: Path, init_text: str, steps: str | None = None) -> dict[str, Any]:
+    """A Neovim session against `stlc lsp`, configured by `init_text`: its report."""
     project = tmp / "project"
-    (project / ".git").mkdir(parents=True)  # the root marker of the documented setup
+    (project / ".git").mkdir(parents=True)  # the root marker of the documented setups
     spec = project / "balance.stl"
     spec.write_text(LSP_SPEC, encoding="utf-8")
     env = isolated_env(tmp) | {
-        "STLC_SERVER": str(tmp / "bin" / "stlc"), "STLC_SPEC": str(spec),
-        "STLC_HOVER_WORD": "near", "STLC_KEYWORD": "always", "STLC_FIX_WORD": "theta",
-        "STLC_RENAME_FROM": "near", "STLC_RENAME_CONTEXT": "spec held",
+        "STLC_SPEC": str(spec), "STLC_HOVER_WORD": "near", "STLC_KEYWORD": "always",
+        "STLC_FIX_WORD": "theta", "STLC_RENAME_FROM": "near", "STLC_RENAME_CONTEXT": "spec held",
         "STLC_RENAME_TO": "centred", "STLC_TIMEOUT_MS": "30000",
     }
-    report = run_nvim(tmp, DRIVERS / "nvim_lsp.lua", env, cwd=project)
+    if steps is not None:
+        env["STLC_STEPS"] = steps
+    report = run_nvim(tmp, DRIVERS / "nvim_lsp.lua", env, cwd=project, init_text=init_text)
     report["spec_path"] = str(spec)
     return report
+
+
+@pytest.fixture(scope="module")
+def nvim_session(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    """One Neovim 0.11 session with docs/editing.md's first snippet as init.lua (its report,
+    step by step): the server takes seconds to start, so the tests below share it."""
+    return lsp_session(tmp_path_factory.mktemp("nvim_lsp"), neovim_snippets()[0])
 
 
 def step(report: dict[str, Any], name: str) -> Any:
@@ -321,6 +349,18 @@ def test_neovim_reads_the_diagnostics_stlc_check_reports(nvim_session: dict[str,
         (e["code"], e["span"]["line"], e["span"]["column"]) for e in expected]
     assert [d["code"] for d in seen] == ["E0101"]
     assert "did you mean `theta`?" in seen[0]["message"]
+
+
+@pytest.mark.parametrize("setup", ["0.11 without editors/vim", "0.8 to 0.10", "0.7"])
+def test_the_other_documented_neovim_setups_attach(setup: str, tmp_path: Path) -> None:
+    snippets = neovim_snippets()
+    without_runtime = "".join(line for line in snippets[0].splitlines(keepends=True)
+                              if "runtimepath" not in line)
+    init = {"0.11 without editors/vim": without_runtime, "0.8 to 0.10": snippets[1],
+            "0.7": snippets[2]}[setup]
+    report = lsp_session(tmp_path, init, steps="diagnostics")
+    assert (report["filetype"], report["commentstring"]) == ("stl", "# %s")
+    assert [d["code"] for d in step(report, "diagnostics")] == ["E0101"]
 
 
 def test_neovim_gets_an_answer_to_every_advertised_request(
@@ -351,6 +391,39 @@ def test_neovim_renames_a_let_everywhere(nvim_session: dict[str, Any]) -> None:
     assert renamed["text"] + "\n" == LSP_SPEC.replace("thta", "theta").replace(
         "near", "centred")
     assert renamed["keyword_refused"] in (None, True)  # prepareRename refuses `always`
+
+
+# --- Helix and Zed: their files, checked without the editors -----------------------------------
+
+def test_helix_languages_toml_starts_stlc_lsp_for_stl_files() -> None:
+    config = tomllib.loads((ROOT / "editors" / "helix" / "languages.toml").read_text("utf-8"))
+    assert config["language-server"]["stlc"] == {"command": "stlc", "args": ["lsp"]}
+    assert "lsp" in dict(COMMANDS)
+    [language] = config["language"]
+    assert (language["name"], language["file-types"]) == ("stl", ["stl"])
+    assert language["comment-tokens"] == [line_comment_marker()]
+    assert language["language-servers"] == ["stlc"]
+    assert "grammar" not in language  # there is none to name (docs/editing.md says why)
+
+
+def test_zed_extension_declares_the_language_and_the_server() -> None:
+    zed = ROOT / "editors" / "zed"
+    extension = tomllib.loads((zed / "extension.toml").read_text(encoding="utf-8"))
+    language = tomllib.loads((zed / "languages" / "stl" / "config.toml").read_text("utf-8"))
+    assert extension["language_servers"] == {"stlc": {"name": "stlc",
+                                                      "languages": [language["name"]]}}
+    assert "grammars" not in extension and "grammar" not in language
+    assert language["path_suffixes"] == ["stl"]
+    assert language["line_comments"] == [line_comment_marker() + " "]
+    pairs = [[b["start"], b["end"]] for b in language["brackets"]]
+    assert pairs == [[o, c] for o, c in (("(", ")"), ("[", "]")) if {o, c} <= rule_literals()]
+    source = (zed / "src" / "lib.rs").read_text(encoding="utf-8")
+    assert 'LspSettings::for_worktree("stlc", worktree)' in source
+    assert 'vec!["lsp".to_string()]' in source and 'worktree.which("stlc")' in source
+    assert "zed::register_extension!(StlcExtension);" in source
+    cargo = tomllib.loads((zed / "Cargo.toml").read_text(encoding="utf-8"))
+    assert cargo["lib"]["crate-type"] == ["cdylib"]
+    assert cargo["package"]["version"] == extension["version"]
 
 
 # --- vscode-textmate with Oniguruma ----------------------------------------------------------

@@ -1,14 +1,18 @@
--- Driven by tests/test_editor_clients.py: Neovim (0.11+) as the language server's client.
--- It configures `stlc lsp` the way docs/editing.md says, opens the spec named by
--- $STLC_SPEC, and writes what it saw to $STLC_REPORT (JSON): the diagnostics, the answer to
--- every request the server advertises, a quick fix applied, a rename applied. Each step is
--- recorded as {ok = true, value = ...} or {ok = false, error = "..."}, so one failing step
--- does not hide the others.
+-- Driven by tests/test_editor_clients.py: Neovim as the language server's client. The init
+-- file is a Neovim snippet of docs/editing.md, which configures `stlc lsp`; this opens the
+-- spec named by $STLC_SPEC and writes what it saw to $STLC_REPORT (JSON): the diagnostics,
+-- the answer to every request the server advertises, a quick fix applied, a rename applied
+-- ($STLC_STEPS, when set, names the steps to take). Each step is recorded as
+-- {ok = true, value = ...} or {ok = false, error = "..."}, so one failing step does not hide
+-- the others.
 
 local T = tonumber(os.getenv("STLC_TIMEOUT_MS")) or 30000
 local report = {}
 
+local only = os.getenv("STLC_STEPS")
+
 local function step(name, fn)
+  if only and not vim.tbl_contains(vim.split(only, ","), name) then return end
   local ok, value = pcall(fn)
   report[name] = ok and { ok = true, value = value } or { ok = false, error = tostring(value) }
 end
@@ -18,12 +22,6 @@ local function finish()
   vim.cmd("qa!")
 end
 
-vim.lsp.config("stlc", {
-  cmd = { os.getenv("STLC_SERVER"), "lsp" },
-  filetypes = { "stl" },
-  root_markers = { ".git" },
-})
-vim.lsp.enable("stlc")
 vim.cmd.edit(vim.fn.fnameescape(os.getenv("STLC_SPEC")))
 local bufnr = vim.api.nvim_get_current_buf()
 report.filetype = vim.bo[bufnr].filetype
