@@ -170,8 +170,8 @@ def line_starts(text: str) -> list[int]:
 def test_vim_syntax_groups_match_the_lexer_on_every_shipped_spec(tmp_path: Path) -> None:
     table = allowed_groups()
     # Vim reads a file of lone carriage returns as one line (as its 'fileformats' say), so the
-    # golden input about them is left out
-    paths = [p for p in spec_files() if b"\r" not in p.read_bytes()]
+    # golden input about them is left out; CRLF files are read as the lexer reads them
+    paths = [p for p in spec_files() if not re.search(rb"\r(?!\n)", p.read_bytes())]
     listing = tmp_path / "files.txt"
     listing.write_text("".join(f"{p}\n" for p in paths), encoding="utf-8")
     env = isolated_env(tmp_path) | {"STLC_FILES": str(listing)}
