@@ -5,7 +5,8 @@
   `stl` buffer whose syntax groups agree with the Pygments lexer token by token; the
   ftplugin's `commentstring` makes `gcc` toggle a `#` comment; the indent file indents a
   declaration's continuation lines by its open brackets; `:make` (compiler/stlc.vim) lists
-  `stlc check`'s errors in the quickfix list. As the server's client, with docs/editing.md's
+  `stlc check`'s errors in the quickfix list. Vim itself (8.0+, where installed) gets the
+  same checks but `gcc`. As the server's client, with docs/editing.md's
   0.11 snippet itself as `init.lua` (`vim.lsp.config` + `vim.lsp.enable`): it reads the
   diagnostics that `stlc check` reports, gets an answer to every request the server
   advertises, colours with its semantic tokens where it has them, applies a quick fix
@@ -167,33 +168,43 @@ def line_starts(text: str) -> list[int]:
     return [0] + [i + 1 for i, c in enumerate(text) if c == "\n"]
 
 
-def test_vim_syntax_groups_match_the_lexer_on_every_shipped_spec(tmp_path: Path) -> None:
-    table = allowed_groups()
-    # Vim reads a file of lone carriage returns as one line (as its 'fileformats' say), so the
-    # golden input about them is left out; CRLF files are read as the lexer reads them
-    paths = [p for p in spec_files() if not re.search(rb"\r(?!\n)", p.read_bytes())]
-    listing = tmp_path / "files.txt"
-    listing.write_text("".join(f"{p}\n" for p in paths), encoding="utf-8")
-    env = isolated_env(tmp_path) | {"STLC_FILES": str(listing)}
-    report = run_nvim(tmp_path, DRIVERS / "nvim_syntax.lua", env)
+def vim_specs() -> list[Path]:
+    """The shipped specs to open in Vim and Neovim. Vim reads a file of lone carriage returns
+    as one line (as its 'fileformats' say), so the golden input about them is left out; CRLF
+    files are read as the lexer reads them."""
+    return [p for p in spec_files() if not re.search(rb"\r(?!\n)", p.read_bytes())]
 
+
+def misgrouped(paths: list[Path], seen: dict[str, Any]) -> tuple[list[str], int]:
+    """The tokens of `paths` whose Vim syntax groups (`seen`, by path: the filetype and each
+    line's group at every byte) are not their Pygments class's, and how many were checked."""
+    table = allowed_groups()
     wrong: list[str] = []
     checked = 0
     for path in paths:
-        seen = report[str(path)]
-        assert seen["filetype"] == "stl", path
+        assert seen[str(path)]["filetype"] == "stl", path
+        lines = seen[str(path)]["lines"]
         text = decode(path.read_bytes(), str(path))
         starts = line_starts(text)
         for offset, ttype, value in lexer_tokens(text):
             line = max(i for i, s in enumerate(starts) if s <= offset)
-            before = text[starts[line]:offset]
-            first = len(before.encode("utf-8"))
-            groups = seen["lines"][line][first: first + len(value.encode("utf-8"))]
-            want = table[class_of(ttype, table)]
+            first = len(text[starts[line]:offset].encode("utf-8"))
+            groups = lines[line][first: first + len(value.encode("utf-8"))]
             checked += 1
-            if not set(groups) <= want:
+            if not set(groups) <= table[class_of(ttype, table)]:
                 wrong.append(f"{path.name}:{line + 1}: `{value}` is {ttype}, Vim says "
                              f"{sorted(set(groups))}")
+    return wrong, checked
+
+
+def test_vim_syntax_groups_match_the_lexer_on_every_shipped_spec(tmp_path: Path) -> None:
+    allowed_groups()  # skips without Pygments before Neovim starts
+    paths = vim_specs()
+    listing = tmp_path / "files.txt"
+    listing.write_text("".join(f"{p}\n" for p in paths), encoding="utf-8")
+    env = isolated_env(tmp_path) | {"STLC_FILES": str(listing)}
+    report = run_nvim(tmp_path, DRIVERS / "nvim_syntax.lua", env)
+    wrong, checked = misgrouped(paths, report)
     assert not wrong, f"{len(wrong)} of {checked} tokens mis-grouped: {wrong[:10]}"
     assert checked > 1000
 
@@ -247,14 +258,18 @@ spec b = x > 0
 """
 
 
+BROKEN = "schema cartpole\nspec a = always abs(thta) < 1\nspec b = eventually  xx > 0\n"
+BROKEN_ERRORS = [("broken.stl", 2, 21, "E", "unknown name `thta`"),
+                 ("broken.stl", 3, 22, "E", "unknown name `xx`")]
+"""What `:make` lists for BROKEN: (file, line, column, type, message) of each error."""
+
+
 def test_vim_comments_indent_filetype_and_make(tmp_path: Path) -> None:
     (tmp_path / "spec.stl").write_text(
         "schema cartpole\nspec balance = always abs(x) < 0.1\n", encoding="utf-8")
     (tmp_path / "unindented.stl").write_text(UNINDENTED, encoding="utf-8")
     (tmp_path / "model.stl").write_text("solid cube\n  facet normal 0 0 1\n", encoding="utf-8")
-    (tmp_path / "broken.stl").write_text(
-        "schema cartpole\nspec a = always abs(thta) < 1\nspec b = eventually  xx > 0\n",
-        encoding="utf-8")
+    (tmp_path / "broken.stl").write_text(BROKEN, encoding="utf-8")
     script = tmp_path / "ftplugin.lua"
     script.write_text(FTPLUGIN_SCRIPT, encoding="utf-8")
     report = run_nvim(tmp_path, script, isolated_env(tmp_path))
@@ -267,10 +282,43 @@ def test_vim_comments_indent_filetype_and_make(tmp_path: Path) -> None:
     assert report["model_filetype"] != "stl"  # an ASCII STL 3D model keeps its own type
     errors = [(e["file"], e["lnum"], e["col"], e["type"], e["text"])
               for e in report["quickfix"] if e["valid"] == 1]
-    assert errors == [
-        ("broken.stl", 2, 21, "E", "unknown name `thta`"),
-        ("broken.stl", 3, 22, "E", "unknown name `xx`"),
-    ]
+    assert errors == BROKEN_ERRORS
+
+
+def test_vim_itself_reads_the_runtime_files(tmp_path: Path) -> None:
+    vim = find_tool("vim")
+    if vim is None:
+        pytest.skip("Vim is not installed")
+    version = subprocess.run([vim, "--version"], capture_output=True, text=True, timeout=60,
+                             check=False).stdout
+    m = re.match(r"VIM - Vi IMproved (\d+)\.(\d+)", version)
+    if m is None or int(m[1]) < 8 or "+syntax" not in version or "+eval" not in version:
+        pytest.skip(f"needs Vim 8.0 or later with +syntax and +eval: {version[:40]!r}")
+    allowed_groups()
+    paths = vim_specs()
+    (tmp_path / "files.txt").write_text("".join(f"{p}\n" for p in paths), encoding="utf-8")
+    (tmp_path / "unindented.stl").write_text(UNINDENTED, encoding="utf-8")
+    (tmp_path / "broken.stl").write_text(BROKEN, encoding="utf-8")
+    (tmp_path / "init.vim").write_text(
+        f"set runtimepath^={str(VIM_RUNTIME).replace(' ', chr(92) + ' ')}\n", encoding="utf-8")
+    report_path = tmp_path / "report.json"
+    env = isolated_env(tmp_path) | {
+        "STLC_FILES": str(tmp_path / "files.txt"), "STLC_INDENT": "unindented.stl",
+        "STLC_BROKEN": "broken.stl", "STLC_REPORT": str(report_path)}
+    done = subprocess.run(
+        [vim, "-N", "-u", str(tmp_path / "init.vim"), "-i", "NONE", "-n", "-es",
+         "-S", str(DRIVERS / "vim_runtime.vim")], cwd=tmp_path, env=env, capture_output=True,
+        text=True, timeout=TIMEOUT_S, check=False, stdin=subprocess.DEVNULL)
+    assert report_path.is_file(), f"Vim wrote no report (exit {done.returncode}): {done.stdout}"
+    report = json.loads(report_path.read_text(encoding="utf-8"))
+
+    wrong, checked = misgrouped(paths, report["files"])
+    assert not wrong, f"{len(wrong)} of {checked} tokens mis-grouped: {wrong[:10]}"
+    assert checked > 1000
+    assert report["commentstring"] == "# %s"
+    assert "\n".join(report["indented"]) + "\n" == INDENTED
+    assert [(e["file"], e["lnum"], e["col"], e["type"], e["text"])
+            for e in report["quickfix"] if e["valid"] == 1] == BROKEN_ERRORS
 
 
 # --- Neovim: the language server's client ---------------------------------------------------
