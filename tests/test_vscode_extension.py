@@ -145,6 +145,14 @@ def test_package_json_points_at_files_that_exist() -> None:
     assert (EXT / "README.md").is_file()
 
 
+def test_the_license_is_the_repositorys() -> None:
+    text = (EXT / "LICENSE").read_text(encoding="utf-8")
+    assert PACKAGE["license"] == "MIT" and text.startswith("MIT License\n")
+    root = ROOT / "LICENSE"
+    if root.is_file():  # vsce packs the folder's own LICENSE: a copy of the repository's
+        assert text == root.read_text(encoding="utf-8")
+
+
 def test_the_language_is_stl_everywhere() -> None:
     [language] = PACKAGE["contributes"]["languages"]
     [grammar] = PACKAGE["contributes"]["grammars"]
