@@ -6,10 +6,10 @@
   ftplugin's `commentstring` makes `gcc` toggle a `#` comment; the indent file indents a
   declaration's continuation lines by its open brackets; `:make` (compiler/stlc.vim) lists
   `stlc check`'s errors in the quickfix list. Vim itself (8.0+, where installed) gets the
-  same checks but `gcc`. As the server's client, with docs/editing.md's
-  0.11 snippet itself as `init.lua` (`vim.lsp.config` + `vim.lsp.enable`): it reads the
-  diagnostics that `stlc check` reports, gets an answer to every request the server
-  advertises, colours with its semantic tokens where it has them, applies a quick fix
+  same checks but `gcc`. As the server's client (skipped without pygls), with
+  docs/editing.md's 0.11 snippet itself as `init.lua` (`vim.lsp.config` + `vim.lsp.enable`):
+  it reads the diagnostics that `stlc check` reports, gets an answer to every request the
+  server advertises, colours with its semantic tokens where it has them, applies a quick fix
   (codeAction) and a rename. The docs' snippets for older Neovims attach and read the
   diagnostics too (run on 0.11).
 - **Helix and Zed** cannot run here: their files are checked against the grammar and the CLI.
@@ -353,6 +353,7 @@ def neovim_snippets() -> list[str]:
 
 def lsp_session(tmp: Path, init_text: str, steps: str | None = None) -> dict[str, Any]:
     """A Neovim session against `stlc lsp`, configured by `init_text`: its report."""
+    pytest.importorskip("pygls")  # the server's one dependency (the `lsp` extra)
     project = tmp / "project"
     (project / ".git").mkdir(parents=True)  # the root marker of the documented setups
     spec = project / "balance.stl"
