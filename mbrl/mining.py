@@ -22,11 +22,11 @@ add the counterexample to the traces and repeat, until a falsification finds non
 are then the system's, as far as the budget can tell: `converged`) or `--rounds` rounds.
 Only real simulations count: the initial ones plus each round's.
 
-How it uses `mbrl.falsify` (not changed): `build_system` is a thin adapter doing what
-`mbrl.falsify.command.build_problem` does (the search space over the env's actions and
-declared parameters, the batch simulator or the step loop; with `--controller`, a fixed
-controller in the loop and the parameters alone), without compiling the spec, which is
-parametric here; each round makes a `Problem` with the bound spec's kernel.
+How it uses `mbrl.falsify` (not changed): `build_system` is
+`mbrl.falsify.command.build_search`, which `mbrl falsify` builds on too (the search space over
+the env's actions and declared parameters, the batch simulator or the step loop; with
+`--controller`, a fixed controller in the loop and the parameters alone); it compiles no spec,
+as the spec is parametric here; each round makes a `Problem` with the bound spec's kernel.
 
 Exit status: 0 done (converged or not), 1 when no value of the ranges is met by the traces
 (`mined.json` says which), 2 bad input (a spec without parameters, a bad budget, a folder that
@@ -104,59 +104,20 @@ class System:
         return [np.asarray(self.adapter.signals(s), dtype=np.float64) for s in states]
 
 
-def _check_numbers(args: argparse.Namespace) -> None:
-    from mbrl.falsify.search import SEARCHERS
-
-    for flag, value, least in (("--budget", args.budget, 1), ("--rounds", args.rounds, 1),
-                               ("--initial", args.initial, 1)):
-        if value < least:
-            raise UsageError(f"{flag} must be at least {least}, got {value}")
-    if args.batch is not None and args.batch < 2:
-        raise UsageError(f"--batch must be at least 2, got {args.batch}")
-    if args.optimizer not in SEARCHERS:
-        raise UsageError(f"unknown --optimizer `{args.optimizer}` (known: "
-                         f"{', '.join(SEARCHERS)})")
-    if args.horizon is not None and not (args.horizon > 0 and np.isfinite(args.horizon)):
-        raise UsageError(f"--horizon must be a positive number, got {args.horizon}")
-
-
-def build_system(args: argparse.Namespace) -> System:
-    """The adapter, the parametric spec, the search space and the loop (see the docstring)."""
-    from mbrl.envs import get_adapter
-    from mbrl.falsify.command import load_controller, simulation_steps
-    from mbrl.falsify.search import default_batch
-    from mbrl.falsify.space import InputShape, SearchSpace, parameter_box
-    from mbrl.falsify.system import BatchLoop, StepLoop, batch_simulator, free_parameters
-    from mbrl.spec import load_spec
-
-    _check_numbers(args)
-    try:
-        inputs = InputShape.parse(args.inputs)
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
-    adapter = get_adapter(args.task)  # unknown tasks, bad schemas and specs fail here
-    spec = load_spec(adapter, args.spec)
+def _needs_params(spec: Any) -> None:
     if not spec.params:
         raise UsageError(f"spec `{spec.name}` has no parameters to mine: declare one with "
                          "`param NAME in [LO, HI]` and use it in the spec (docs/language.md "
                          "\"Parameters\"); `mbrl falsify` tests a spec without them")
-    try:
-        parameters = parameter_box(free_parameters(adapter),
-                                   f"`{adapter.env_id}`'s falsify_parameters")
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
-    controller = load_controller(args.controller, args.spec) if args.controller else None
-    shape: InputShape | None = None if controller is not None else inputs
-    simulate = batch_simulator(adapter) if controller is None else None
-    steps = simulation_steps(adapter, args.horizon, simulate is not None)
-    space = SearchSpace(steps, adapter.action_low, adapter.action_high, shape, parameters)
-    if space.dim == 0:
-        chooser = "the controller chooses its actions" if controller else "it has no actions"
-        raise UsageError(f"nothing to search: {chooser} and `{adapter.env_id}` declares no "
-                         "free parameters (`falsify_parameters`, docs/falsification.md)")
-    loop = (BatchLoop(simulate) if simulate is not None
-            else StepLoop(adapter, steps, controller))
-    return System(adapter, spec, space, loop, args.batch or default_batch(space.dim))
+
+
+def build_system(args: argparse.Namespace) -> System:
+    """The adapter, the parametric spec, the search space and the loop (see the docstring)."""
+    from mbrl.falsify.command import build_search, check_search_options
+
+    check_search_options(args, ("budget", "rounds", "initial"))
+    search = build_search(args, _needs_params)
+    return System(search.adapter, search.spec, search.space, search.loop, search.batch)
 
 
 # -- the loop --------------------------------------------------------------------------------

@@ -28,6 +28,8 @@ import hashlib
 import importlib
 import json
 import statistics
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
@@ -89,10 +91,14 @@ def add_falsify_parser(sub: Any) -> None:
 
 
 # -- what is asked ---------------------------------------------------------------------------
-def _check_numbers(args: argparse.Namespace) -> None:
-    for flag, value in (("--runs", args.runs), ("--budget", args.budget)):
+def check_search_options(args: argparse.Namespace, counts: tuple[str, ...]) -> None:
+    """The options `mbrl falsify` and `mbrl mine` share: each of `counts` (attribute names of
+    flags that count something) at least 1, `--batch` at least 2, a known `--optimizer`, a
+    positive `--horizon`."""
+    for name in counts:
+        value = getattr(args, name)
         if value < 1:
-            raise UsageError(f"{flag} must be at least 1, got {value}")
+            raise UsageError(f"--{name} must be at least 1, got {value}")
     if args.batch is not None and args.batch < 2:
         raise UsageError(f"--batch must be at least 2, got {args.batch}")
     if args.optimizer not in SEARCHERS:
@@ -172,18 +178,39 @@ def _mpc_controller(folder: Path) -> Controller:
     return _MpcController(task.planner(load_checkpoint(model)[0]))
 
 
-def build_problem(args: argparse.Namespace) -> tuple[Problem, dict[str, Any]]:
-    """The problem every run shares, and the settings that define it (`settings.json`)."""
-    from mbrl.envs import get_adapter
-    from mbrl.spec import compile_spec, load_spec
+@dataclass
+class Search:
+    """What a search over an env is made of, before any spec is compiled (`mbrl falsify` and
+    `mbrl mine` build it the same way): the adapter, the spec (not compiled: it may be
+    parametric), the input shape (None with a controller), the env's free parameters, the
+    steps a simulation runs, the search space, the system under test and the batch size."""
 
-    _check_numbers(args)
+    adapter: Any
+    spec: Any
+    inputs: InputShape | None
+    parameters: tuple[tuple[str, float, float], ...]
+    steps: int
+    space: SearchSpace
+    loop: BatchLoop | StepLoop
+    batch: int
+
+
+def build_search(args: argparse.Namespace,
+                 check_spec: Callable[[Any], None] | None = None) -> Search:
+    """The search `args` ask for (`--inputs`, `--controller`, `--horizon`, `--batch` over the
+    task's env); `check_spec` refuses a spec the command cannot use, right after loading it.
+    Every problem is a `UsageError`."""
+    from mbrl.envs import get_adapter
+    from mbrl.spec import load_spec
+
     try:
         inputs: InputShape | None = InputShape.parse(args.inputs)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     adapter = get_adapter(args.task)  # unknown tasks, bad schemas and specs fail here
     spec = load_spec(adapter, args.spec)
+    if check_spec is not None:
+        check_spec(spec)
     try:
         parameters = parameter_box(free_parameters(adapter),
                                    f"`{adapter.env_id}`'s falsify_parameters")
@@ -196,21 +223,32 @@ def build_problem(args: argparse.Namespace) -> tuple[Problem, dict[str, Any]]:
     steps = simulation_steps(adapter, args.horizon, simulate is not None)
     space = SearchSpace(steps, adapter.action_low, adapter.action_high, inputs, parameters)
     if space.dim == 0:
-        raise UsageError(f"nothing to search: the controller chooses `{adapter.env_id}`'s "
-                         "actions and the env declares no free parameters "
-                         "(`falsify_parameters`, docs/falsification.md)")
-    system = BatchLoop(simulate) if simulate is not None else StepLoop(adapter, steps, controller)
-    batch = args.batch or default_batch(space.dim)
+        chooser = "the controller chooses its actions" if controller else "it has no actions"
+        raise UsageError(f"nothing to search: {chooser} and `{adapter.env_id}` declares no "
+                         "free parameters (`falsify_parameters`, docs/falsification.md)")
+    loop = BatchLoop(simulate) if simulate is not None else StepLoop(adapter, steps, controller)
+    return Search(adapter, spec, inputs, parameters, steps, space, loop,
+                  args.batch or default_batch(space.dim))
+
+
+def build_problem(args: argparse.Namespace) -> tuple[Problem, dict[str, Any]]:
+    """The problem every run shares, and the settings that define it (`settings.json`)."""
+    from mbrl.spec import compile_spec
+
+    check_search_options(args, ("runs", "budget"))
+    search = build_search(args)
+    adapter, spec = search.adapter, search.spec
     text = Path(spec.source.path).read_bytes() if spec.source and spec.source.path else b""
     settings = {"spec_file": str(Path(spec.source.path).resolve() if spec.source and
                                  spec.source.path else args.task),
                 "spec": spec.name, "spec_sha256": hashlib.sha256(text).hexdigest(),
                 "task": adapter.name, "env": adapter.env_id, "optimizer": args.optimizer,
-                "inputs": str(inputs) if inputs else None, "controller": args.controller,
-                "steps": steps, "dt": adapter.dt, "parameters": [list(p) for p in parameters],
-                "budget": args.budget, "batch": batch, "runs": args.runs, "seed": args.seed,
-                "batched": system.batched}
-    problem = Problem(adapter, compile_spec(spec, "numpy"), space, system)
+                "inputs": str(search.inputs) if search.inputs else None,
+                "controller": args.controller, "steps": search.steps, "dt": adapter.dt,
+                "parameters": [list(p) for p in search.parameters], "budget": args.budget,
+                "batch": search.batch, "runs": args.runs, "seed": args.seed,
+                "batched": search.loop.batched}
+    problem = Problem(adapter, compile_spec(spec, "numpy"), search.space, search.loop)
     return problem, settings
 
 
@@ -364,5 +402,5 @@ def falsify_command(args: argparse.Namespace, io: IO[str]) -> int:
     return 0
 
 
-__all__ = ["add_falsify_parser", "build_problem", "falsify_command", "summary",
-           "write_trace_csv"]
+__all__ = ["Search", "add_falsify_parser", "build_problem", "build_search",
+           "check_search_options", "falsify_command", "summary", "write_trace_csv"]
