@@ -134,39 +134,6 @@ def step_lookup(times: np.ndarray, vals: np.ndarray, at: np.ndarray) -> np.ndarr
 # --------------------------------------------------------------------------------------------
 
 
-def rtamt_dense_text(node: ast.Node) -> str:
-    """The formula in rtamt's STL syntax with bounds in seconds, fully parenthesised."""
-    match node:
-        case ast.Num(value=v):
-            return repr(float(v))
-        case ast.Name(id=name):
-            return name
-        case ast.Neg(operand=o):
-            return f"(-{rtamt_dense_text(o)})"
-        case ast.BinOp(op=op, left=a, right=b):
-            return f"({rtamt_dense_text(a)} {op} {rtamt_dense_text(b)})"
-        case ast.Call(func="abs", args=(a,)):
-            return f"abs({rtamt_dense_text(a)})"
-        case ast.Compare(op=op, left=a, right=b):
-            return f"({rtamt_dense_text(a)} {op} {rtamt_dense_text(b)})"
-        case ast.Not(operand=o):
-            return f"(not {rtamt_dense_text(o)})"
-        case ast.And(left=a, right=b):
-            return f"({rtamt_dense_text(a)} and {rtamt_dense_text(b)})"
-        case ast.Or(left=a, right=b):
-            return f"({rtamt_dense_text(a)} or {rtamt_dense_text(b)})"
-        case ast.Temporal() | ast.BinaryTemporal() if peers.is_window_op(node):
-            lo, hi = seconds(node)
-            if math.isinf(hi) and lo != 0:
-                raise Unsupported(f"rtamt has no `[{lo}, inf]` interval")
-            window = "" if math.isinf(hi) else f"[{lo!r}:{hi!r}]"
-            if isinstance(node, ast.BinaryTemporal):
-                return (f"({rtamt_dense_text(node.left)} until{window} "
-                        f"{rtamt_dense_text(node.right)})")
-            return f"({node.op.keyword}{window}{rtamt_dense_text(node.operand)})"
-    raise Unsupported(f"rtamt adapter does not translate `{peers.kind(node)}`")
-
-
 @dataclass
 class _RtamtRun:
     spec: Any
@@ -195,7 +162,7 @@ class RtamtDense:
 
         if interpolation not in self.semantics.interpolations:
             raise Unsupported("rtamt's dense-time monitor is piecewise constant only")
-        text = rtamt_dense_text(formula)
+        text = peers.rtamt_text(formula, seconds)
         spec = rtamt.StlDenseTimeOfflineSpecification()
         used = _signal_names(formula)
         for name in used:

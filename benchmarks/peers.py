@@ -104,37 +104,42 @@ def _interval(node: Window) -> tuple[int, float]:
 # --------------------------------------------------------------------------------------------
 
 
-def rtamt_text(node: ast.Node) -> str:
-    """The formula in rtamt's STL syntax, fully parenthesised."""
+def rtamt_text(node: ast.Node,
+               bounds: Callable[[Window], tuple[float, float]] = _interval) -> str:
+    """The formula in rtamt's STL syntax, fully parenthesised; `bounds` gives a window's
+    `(lo, hi)`: steps here, seconds for rtamt's dense-time monitor (benchmarks/dense_peers.py)."""
+    def text(child: ast.Node) -> str:
+        return rtamt_text(child, bounds)
+
     match node:
         case ast.Num(value=v):
             return repr(float(v))
         case ast.Name(id=name):
             return name
         case ast.Neg(operand=o):
-            return f"(-{rtamt_text(o)})"
+            return f"(-{text(o)})"
         case ast.BinOp(op=op, left=a, right=b):
-            return f"({rtamt_text(a)} {op} {rtamt_text(b)})"
+            return f"({text(a)} {op} {text(b)})"
         case ast.Call(func="abs", args=(a,)):
-            return f"abs({rtamt_text(a)})"
+            return f"abs({text(a)})"
         case ast.Compare(op=op, left=a, right=b):
-            return f"({rtamt_text(a)} {op} {rtamt_text(b)})"
+            return f"({text(a)} {op} {text(b)})"
         case ast.Not(operand=o):
-            return f"(not {rtamt_text(o)})"
+            return f"(not {text(o)})"
         case ast.And(left=a, right=b):
-            return f"({rtamt_text(a)} and {rtamt_text(b)})"
+            return f"({text(a)} and {text(b)})"
         case ast.Or(left=a, right=b):
-            return f"({rtamt_text(a)} or {rtamt_text(b)})"
+            return f"({text(a)} or {text(b)})"
         case ast.Implies(left=a, right=b):
-            return f"({rtamt_text(a)} implies {rtamt_text(b)})"
+            return f"({text(a)} implies {text(b)})"
         case ast.Temporal() | ast.BinaryTemporal() if is_window_op(node):
-            lo, hi = _interval(node)
+            lo, hi = bounds(node)
             if math.isinf(hi) and lo != 0:
                 raise Unsupported(f"rtamt has no `[{lo}, inf]` interval")
-            window = "" if math.isinf(hi) else f"[{lo}:{hi}]"
+            window = "" if math.isinf(hi) else f"[{lo!r}:{hi!r}]"
             if isinstance(node, ast.BinaryTemporal):
-                return f"({rtamt_text(node.left)} until{window} {rtamt_text(node.right)})"
-            return f"({node.op.keyword}{window}{rtamt_text(node.operand)})"
+                return f"({text(node.left)} until{window} {text(node.right)})"
+            return f"({node.op.keyword}{window}{text(node.operand)})"
     raise Unsupported(f"rtamt adapter does not translate `{kind(node)}`")
 
 
