@@ -66,6 +66,11 @@ class TrainConfig:
     """upper bound on passes over the training split"""
     patience: int = 10
     """stop after this many epochs without a better validation loss"""
+    min_epochs: int = 0
+    """never stop early before this many epochs (a model still learning slowly)"""
+    normalise: str = "std"
+    """how inputs and deltas are scaled: `std` (mean, standard deviation) or `robust` (median,
+    1.4826 x median absolute deviation: a few outlier transitions do not squash the rest)"""
     val_fraction: float = 0.1
     """share of the transitions held out for validation"""
     train_seed: int = 0
@@ -400,10 +405,13 @@ def apply_overrides(config: RunConfig, overrides: dict[str, Any]) -> RunConfig:
 
 _POSITIVE = ("n_traj", "action_repeat", "batch_size", "max_epochs", "horizon", "iterations",
              "episodes", "workers", "refine_generations")
-_NON_NEGATIVE = ("max_steps", "patience", "episode_steps", "weight_decay", "smooth",
+_NON_NEGATIVE = ("max_steps", "patience", "min_epochs", "episode_steps", "weight_decay", "smooth",
                  "collect_seed", "train_seed", "plan_seed", "eval_seed", "refine_std",
                  "gradient_steps")
 
+
+NORMALISERS = ("std", "robust")
+"""`train.normalise`'s choices (`mbrl.model.DynamicsModel.set_normalisers`)"""
 
 MAX_WIDTH = 65536
 """the widest hidden layer accepted: two such layers already hold 4 * 2^32 bytes of weights"""
@@ -435,6 +443,9 @@ def validate(config: RunConfig) -> RunConfig:
             problems.append(f"`plan.{key}` must be positive")
     if any(not 1 <= h <= MAX_WIDTH for h in config.train.hidden):
         problems.append(f"`train.hidden` widths must be between 1 and {MAX_WIDTH}")
+    if config.train.normalise not in NORMALISERS:
+        problems.append(f"`train.normalise` must be one of {', '.join(NORMALISERS)}, not "
+                        f"`{config.train.normalise}`")
     if config.train.activation not in ACTIVATIONS:
         close = difflib.get_close_matches(config.train.activation, ACTIVATIONS, n=1)
         problems.append(f"`train.activation`: unknown activation `{config.train.activation}` "

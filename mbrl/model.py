@@ -302,11 +302,33 @@ class DynamicsModel(nn.Module):
             activation=_IN_PLACE[self.activation],
             fused=self.fused and self.activation == "relu" and fused_kernels.available())
 
-    def set_normalisers(self, inputs: torch.Tensor, deltas: torch.Tensor) -> None:
-        self.in_mean.copy_(inputs.mean(0))
-        self.in_std.copy_(inputs.std(0).clamp_min(_STD_FLOOR))
-        self.out_mean.copy_(deltas.mean(0))
-        self.out_std.copy_(deltas.std(0).clamp_min(_STD_FLOOR))
+    def set_normalisers(self, inputs: torch.Tensor, deltas: torch.Tensor,
+                        robust: bool = False) -> None:
+        """Centre and scale from the training split: mean and standard deviation, or with
+        `robust` the median and 1.4826 x the median absolute deviation (the standard
+        deviation for normal data), which a few outlier transitions cannot inflate; an entry
+        with no spread by that measure (mostly constant) falls back to its standard
+        deviation."""
+        for data, mean, std in ((inputs, self.in_mean, self.in_std),
+                                (deltas, self.out_mean, self.out_std)):
+            if not robust:
+                mean.copy_(data.mean(0))
+                std.copy_(data.std(0).clamp_min(_STD_FLOOR))
+                continue
+            centre = data.median(0).values
+            spread = 1.4826 * (data - centre).abs().median(0).values
+            spread = torch.where(spread > _STD_FLOOR, spread, data.std(0))
+            mean.copy_(centre)
+            std.copy_(spread.clamp_min(_STD_FLOOR))
+
+    def hold_entries(self, held: torch.Tensor) -> None:
+        """Predict no change for the state entries `held` marks: their output rows and
+        offsets become exact zeros, so `predict` keeps them at their current value."""
+        last = [m for m in self.net if isinstance(m, nn.Linear)][-1]
+        with torch.no_grad():
+            last.weight[held] = 0.0
+            last.bias[held] = 0.0
+            self.out_mean[held] = 0.0
 
 
 @dataclass
@@ -328,10 +350,14 @@ class TrainResult:
 def train_model(dataset: Dataset, config: TrainConfig, *,
                 model_action: Callable[[np.ndarray], np.ndarray] = lambda a: a,
                 model_inputs: Sequence[bool] | None = None,
+                model_targets: Sequence[bool] | None = None,
                 progress: bool = True) -> TrainResult:
     """Fit a `DynamicsModel` to `dataset` (Adam on the MSE of normalised deltas).
 
-    Raises `TrainingError` when no epoch reaches a finite validation loss.
+    `model_targets` (one flag per state entry; default all) says which deltas the loss
+    covers; the others are held (`DynamicsModel.hold_entries`): the model predicts no change
+    there, and their outliers cannot pull the fit. Raises `TrainingError` when no epoch
+    reaches a finite validation loss.
     """
     if len(dataset) < 2:
         raise ValueError("the dataset needs at least two transitions")
@@ -348,10 +374,17 @@ def train_model(dataset: Dataset, config: TrainConfig, *,
     order = torch.randperm(len(states), generator=generator)
     n_val = min(len(states) - 1, max(1, math.ceil(config.val_fraction * len(states))))
     val_idx, train_idx = order[:n_val], order[n_val:]
-    model.set_normalisers(raw_in[train_idx], deltas[train_idx])
+    model.set_normalisers(raw_in[train_idx], deltas[train_idx], config.normalise == "robust")
     x = (raw_in - model.in_mean) / model.in_std
     y = (deltas - model.out_mean) / model.out_std
+    targets = _target_columns(model_targets, states.shape[1])
+    if targets is not None:  # the loss sees only the predicted entries
+        y = y[:, targets]
     x_train, y_train, x_val, y_val = x[train_idx], y[train_idx], x[val_idx], y[val_idx]
+
+    def output(batch: torch.Tensor) -> torch.Tensor:
+        out: torch.Tensor = model(batch)
+        return out if targets is None else out[:, targets]
 
     optimiser = torch.optim.Adam(model.parameters(), lr=config.lr,
                                  weight_decay=config.weight_decay)
@@ -365,20 +398,20 @@ def train_model(dataset: Dataset, config: TrainConfig, *,
         total = 0.0
         for start in range(0, len(perm), config.batch_size):
             batch = perm[start:start + config.batch_size]
-            loss = torch.mean((model(x_train[batch]) - y_train[batch]) ** 2)
+            loss = torch.mean((output(x_train[batch]) - y_train[batch]) ** 2)
             optimiser.zero_grad(set_to_none=True)
             loss.backward()  # type: ignore[no-untyped-call]
             optimiser.step()
             total += loss.item() * len(batch)
         model.eval()
         with torch.no_grad():
-            val = float(torch.mean((model(x_val) - y_val) ** 2))
+            val = float(torch.mean((output(x_val) - y_val) ** 2))
         train_curve.append(total / len(x_train))
         val_curve.append(val)
         epochs.set_postfix(train=f"{train_curve[-1]:.2e}", val=f"{val:.2e}")
         if val < best:
             best, best_epoch, best_state = val, epoch, copy.deepcopy(model.state_dict())
-        elif epoch - best_epoch >= config.patience:
+        elif epoch - best_epoch >= config.patience and epoch + 1 >= config.min_epochs:
             break
     epochs.close()
     if best_epoch < 0:
@@ -387,6 +420,8 @@ def train_model(dataset: Dataset, config: TrainConfig, *,
             f"(last: {val_curve[-1]:g}); lower `train.lr` (now {config.lr:g}) or check that "
             "the data are finite")
     model.load_state_dict(best_state)
+    if targets is not None:
+        model.hold_entries(~torch.as_tensor(list(model_targets or []), dtype=torch.bool))
     model.eval()
     with torch.no_grad():
         pred = model.predict(states[val_idx], actions[val_idx])
@@ -394,6 +429,21 @@ def train_model(dataset: Dataset, config: TrainConfig, *,
         rmse = torch.sqrt(torch.mean((pred - truth) ** 2, dim=0))
     return TrainResult(model, train_curve, val_curve, best_epoch,
                        time.perf_counter() - started, [float(r) for r in rmse])
+
+
+def _target_columns(model_targets: Sequence[bool] | None, state_dim: int) -> torch.Tensor | None:
+    """The predicted entries' indices, or None when every entry is predicted (the loss is then
+    computed exactly as without the option)."""
+    if model_targets is None or all(model_targets):
+        if model_targets is not None and len(model_targets) != state_dim:
+            raise ValueError("model_targets must have one entry per state dimension")
+        return None
+    mask = torch.as_tensor(list(model_targets), dtype=torch.bool)
+    if mask.shape != (state_dim,):
+        raise ValueError("model_targets must have one entry per state dimension")
+    if not bool(mask.any()):
+        raise ValueError("model_targets leaves no state entry to predict")
+    return torch.nonzero(mask).reshape(-1)
 
 
 def checkpoint_writer(model: DynamicsModel,

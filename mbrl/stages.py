@@ -82,7 +82,8 @@ def do_train(task: Task, data: Path, out: Path, *, overwrite: bool, progress: bo
     dataset = load_dataset(data, adapter)
     try:
         result = train_model(dataset, config.train, model_action=adapter.model_action,
-                             model_inputs=list(adapter.model_inputs), progress=progress)
+                             model_inputs=list(adapter.model_inputs),
+                             model_targets=list(adapter.model_targets), progress=progress)
     except TrainingError as exc:
         raise TrainingError(f"`{data}`: {exc}") from None
     history = result.history()

@@ -122,7 +122,8 @@ class Task:
         from mbrl.model import train_model
 
         result = train_model(dataset, self.config.train, model_action=self.adapter.model_action,
-                             model_inputs=list(self.adapter.model_inputs), progress=progress)
+                             model_inputs=list(self.adapter.model_inputs),
+                             model_targets=list(self.adapter.model_targets), progress=progress)
         return result.model
 
     def planner(self, model: Any, *, seed: int = 0) -> Any:

@@ -59,7 +59,8 @@ MAX_SCHEMA_BYTES = 1 << 20
 second). The shipped schemas are under 2 KiB."""
 
 _SCHEMA_KEYS = {"name", "env", "dt", "description", "signals", "max_episode_steps",
-                "env_kwargs", "observation_keys", "interpolation"}
+                "env_kwargs", "observation_keys", "interpolation", "not_model_inputs",
+                "not_model_targets"}
 _SIGNAL_KEYS = {"name", "type", "unit", "bounds", "source", "description", "interpolation"}
 INTERPOLATIONS = ("constant", "linear")
 """How a timestamped signal runs between two samples (docs/semantics.md, "Dense time")."""
@@ -103,6 +104,10 @@ class Schema:
     """Dense time: the interpolation of the float signals without their own, when an
     evaluation names none; a schema with one is a timestamped schema (checked for dense
     time)."""
+    not_model_inputs: tuple[str, ...] = ()
+    """`mbrl`: state entries (named like sources, `obs[8]`) the dynamics model does not read"""
+    not_model_targets: tuple[str, ...] = ()
+    """`mbrl`: state entries the dynamics model does not predict (held at their last value)"""
     _by_name: dict[str, int] = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -152,6 +157,9 @@ class Schema:
         env_kwargs = _env_kwargs(data.get("env_kwargs", {}), errors)
         keys = _observation_keys(data.get("observation_keys", []), errors)
         interpolation = _interpolation(data.get("interpolation"), "", errors)
+        not_inputs = _state_entries(data.get("not_model_inputs", []), "not_model_inputs", errors)
+        not_targets = _state_entries(data.get("not_model_targets", []), "not_model_targets",
+                                     errors)
         if errors:
             raise StlError([
                 Diagnostic("E0401", f"invalid schema: {e}", path=path,
@@ -160,7 +168,7 @@ class Schema:
             ])
         return cls(name, tuple(signals), dt, _text(data.get("env")),
                    _text(data.get("description")), path, limit, env_kwargs, keys,
-                   interpolation)
+                   interpolation, not_inputs, not_targets)
 
     @classmethod
     def load(cls, path: str | Path) -> Schema:
@@ -307,6 +315,15 @@ def _observation_keys(keys: object, errors: list[str]) -> tuple[str, ...]:
                       "such as `[\"observation\", \"desired_goal\"]`")
         return ()
     return tuple(keys)
+
+
+def _state_entries(entries: object, key: str, errors: list[str]) -> tuple[str, ...]:
+    if not isinstance(entries, list) or not all(isinstance(e, str) and e for e in entries) \
+            or len(set(entries)) != len(entries):
+        errors.append(f"`{key}` must be a list of distinct state entries named like sources, "
+                      "such as `[\"obs[8]\"]`")
+        return ()
+    return tuple(entries)
 
 
 def _text(value: object) -> str:

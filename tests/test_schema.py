@@ -17,7 +17,8 @@ GOOD: dict[str, Any] = {"name": "s", "signals": [{"name": "x"}]}
 BAD: list[tuple[dict[str, Any], list[str]]] = [
     ({"nmae": "s"}, ["unknown key `nmae` (expected one of `description`, `dt`, `env`, "
                      "`env_kwargs`, `interpolation`, `max_episode_steps`, `name`, "
-                     "`observation_keys`, `signals`)"]),
+                     "`not_model_inputs`, `not_model_targets`, `observation_keys`, "
+                     "`signals`)"]),
     ({"name": "1s"}, ["`name` must be an identifier such as `cartpole`"]),
     ({"dt": 0}, ["`dt` must be a positive number of seconds, not 0"]),
     ({"dt": True}, ["`dt` must be a positive number of seconds, not True"]),
@@ -61,7 +62,8 @@ BAD: list[tuple[dict[str, Any], list[str]]] = [
     ({"name": 3, "dt": -1, "signals": [{"name": "x", "type": "int", "bounds": 1}],
       "max_episode_steps": 1.5, "extra": 1},
      ["unknown key `extra` (expected one of `description`, `dt`, `env`, `env_kwargs`, "
-      "`interpolation`, `max_episode_steps`, `name`, `observation_keys`, `signals`)",
+      "`interpolation`, `max_episode_steps`, `name`, `not_model_inputs`, "
+      "`not_model_targets`, `observation_keys`, `signals`)",
       "`name` must be an identifier such as `cartpole`",
       "`dt` must be a positive number of seconds, not -1",
       "signal `x`: `type` must be \"float\" or \"bool\", not 'int'",

@@ -130,16 +130,24 @@ class TaskAdapter:
                                f'"{sig.source}"'))
             else:
                 indices.append(where[sig.source])
-        for label in self.not_model_inputs:
-            if label not in where:
-                errors.append((f"`not_model_inputs` names `{label}`, which is not in the state "
-                               f"({self._layout()})", ""))
+        # the class's entries (a shipped task's) and the schema's own
+        self.not_model_inputs = tuple(dict.fromkeys(
+            (*self.not_model_inputs, *self.schema.not_model_inputs)))
+        self.not_model_targets: tuple[str, ...] = self.schema.not_model_targets
+        for key, labels in (("not_model_inputs", self.not_model_inputs),
+                            ("not_model_targets", self.not_model_targets)):
+            for label in labels:
+                if label not in where:
+                    errors.append((f"`{key}` names `{label}`, which is not in the state "
+                                   f"({self._layout()})", f'"{label}"'))
         if errors:
             raise StlError([self._diagnostic(message, needle) for message, needle in errors],
                            self._sources())
         self.signal_index: np.ndarray = np.asarray(indices, dtype=np.int64)
         self.model_inputs: np.ndarray = np.array(
             [label not in self.not_model_inputs for label in self.state_labels])
+        self.model_targets: np.ndarray = np.array(
+            [label not in self.not_model_targets for label in self.state_labels])
 
     @classmethod
     def from_schema(cls, schema_path: str | Path,
