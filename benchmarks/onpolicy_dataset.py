@@ -18,9 +18,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-import numpy as np
-
-from mbrl.data import Dataset, DatasetError, load_dataset, save_dataset
+from mbrl.data import DatasetError, add_episodes, load_dataset, save_dataset
 from stlc.files import OutputError
 
 
@@ -41,28 +39,16 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def extend(base_path: Path, out: Path, runs: Sequence[Path], repeat: int) -> int:
     base = load_dataset(base_path)
-    parts = [(base.states, base.actions, base.next_states, base.episode)]
-    episode = base.n_episodes
-    added = 0
-    for folder in runs:
-        with np.load(folder / "trajectories.npz") as archive:
-            names = sorted(k for k in archive.files if k.endswith("_states"))
-            for name in names:
-                states = archive[name].astype(base.states.dtype)
-                actions = archive[name.replace("_states", "_actions")].astype(base.actions.dtype)
-                for _ in range(repeat):
-                    ids = np.full(len(actions), episode, dtype=base.episode.dtype)
-                    parts.append((states[:-1], actions, states[1:], ids))
-                    episode += 1
-                    added += len(actions)
-    merged = Dataset(*(np.concatenate(column) for column in zip(*parts, strict=True)),
-                     metadata={**base.metadata, "on_policy_transitions": added,
-                               "on_policy_runs": [str(f) for f in runs],
-                               "on_policy_repeat": repeat,
-                               "transitions": len(base) + added})
+    merged = base
+    for folder in runs:  # what `mbrl run --rounds` does for each round (mbrl.data.add_episodes)
+        merged = add_episodes(merged, folder / "trajectories.npz", repeat)
+    added = len(merged) - len(base)
+    merged.metadata.update({"on_policy_transitions": added,
+                            "on_policy_runs": [str(f) for f in runs],
+                            "on_policy_repeat": repeat})
     save_dataset(merged, out)
     print(f"{out}: {len(base)} random + {added} closed-loop transitions "
-          f"({episode - base.n_episodes} episodes added)")
+          f"({merged.n_episodes - base.n_episodes} episodes added)")
     return 0
 
 

@@ -37,7 +37,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import IO, TYPE_CHECKING
 
-from mbrl.config import ConfigError, config_sources, flag_fields
+from mbrl.config import RUN_ONLY, ConfigError, config_sources, flag_fields
 from mbrl.stages import UsageError, do_collect, do_evaluate, do_run, do_train
 from stlc.exitcodes import EXIT_BUG, EXIT_ERRORS, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE
 
@@ -53,12 +53,14 @@ COMMANDS: dict[str, tuple[str, tuple[str, ...]]] = {
 }
 
 
-def _add_config_flags(parser: argparse.ArgumentParser, sections: Sequence[str]) -> None:
+def _add_config_flags(parser: argparse.ArgumentParser, sections: Sequence[str],
+                      run: bool = False) -> None:
+    """A flag per config field of `sections`; `RUN_ONLY` fields only for `mbrl run` (`run`)."""
     groups = {section: parser.add_argument_group(
         f"[{section}] settings", "defaults: mbrl/configs/TASK.toml, then --config")
         for section in sections}
     for section, name, kind, doc in flag_fields():
-        if section not in sections:
+        if section not in sections or (name in RUN_ONLY and not run):
             continue
         group = groups[section]
         flag = "--" + name.replace("_", "-")
@@ -99,7 +101,7 @@ def build_parser() -> argparse.ArgumentParser:
             p.add_argument("--out", type=Path, help="results folder [runs/TASK/eval]")
         if command == "run":
             p.add_argument("--run-dir", type=Path, help="output folder [runs/TASK]")
-        _add_config_flags(p, sections)
+        _add_config_flags(p, sections, run=command == "run")
     p = sub.add_parser(
         "init", help="write a schema and a spec to start from for a Gymnasium env",
         description="Write DIR/NAME.schema.toml (the env, its dt, one signal per observation "
@@ -145,7 +147,8 @@ def resolve_config(args: argparse.Namespace, io: IO[str] | None = None) -> Task:
                  + (f", then {' '.join(flags)}" if flags else "") + "\n"
                  f"  n_traj={c.collect.n_traj} hidden={c.train.hidden} horizon={c.plan.horizon} "
                  f"iterations={c.plan.iterations} samples={c.plan.samples} "
-                 f"episodes={c.evaluate.episodes} spec={c.plan.spec or '(the only one)'}\n")
+                 f"episodes={c.evaluate.episodes} spec={c.plan.spec or '(the only one)'}"
+                 + (f" rounds={c.collect.rounds}" if c.collect.rounds > 1 else "") + "\n")
     return task
 
 

@@ -89,6 +89,14 @@ class CollectConfig:
     """hold each uniform random action for this many steps (1 = the paper's controller)"""
     max_steps: int = 0
     """cut each trajectory after this many steps (0 = the env's own time limit)"""
+    rounds: int = 1
+    """`mbrl run` only: on-policy rounds. Round 1 trains on the random data; each later round
+    runs `onpolicy_episodes` MPC episodes with the last round's model (seeds of their own, never
+    the evaluation's), adds their transitions to the data and trains again (1 = the paper)"""
+    onpolicy_episodes: int = 10
+    """MPC episodes each on-policy round adds (`rounds` > 1)"""
+    onpolicy_repeat: int = 1
+    """copies of each on-policy episode in the data (the random data can dwarf them)"""
 
 
 @dataclass
@@ -404,7 +412,12 @@ def apply_overrides(config: RunConfig, overrides: dict[str, Any]) -> RunConfig:
 
 
 _POSITIVE = ("n_traj", "action_repeat", "batch_size", "max_epochs", "horizon", "iterations",
-             "episodes", "workers", "refine_generations")
+             "episodes", "workers", "refine_generations", "rounds", "onpolicy_episodes",
+             "onpolicy_repeat")
+
+RUN_ONLY = ("rounds", "onpolicy_episodes", "onpolicy_repeat")
+"""settings only `mbrl run` acts on (no flag on the other commands; `mbrl reproduce` refuses
+`rounds` other than 1)"""
 _NON_NEGATIVE = ("max_steps", "patience", "min_epochs", "episode_steps", "weight_decay", "smooth",
                  "collect_seed", "train_seed", "plan_seed", "eval_seed", "refine_std",
                  "gradient_steps")

@@ -284,3 +284,38 @@ def load_dataset(path: str | Path, adapter: TaskAdapter | None = None) -> Datase
     if episode.min() < 0:
         raise DatasetError(f"{where}: `episode` numbers must not be negative")
     return Dataset(states, actions, next_states, episode.astype(np.int64), meta)
+
+
+def add_episodes(base: Dataset, trajectories: str | Path, repeat: int = 1) -> Dataset:
+    """`base` and the executed episodes of an `mbrl evaluate` folder (its `trajectories.npz`:
+    `ep<k>_states` `(T + 1, S)` and `ep<k>_actions` `(T, A)`, in `mbrl collect`'s units), each
+    `repeat` times, as new episodes after `base`'s (so the episode-wise validation split keeps
+    working): the data of an on-policy round (`mbrl run` with `collect.rounds` > 1)."""
+    path = Path(trajectories)
+    where = f"`{path}`"
+    parts = [(base.states, base.actions, base.next_states, base.episode)]
+    episode = int(base.episode.max()) + 1 if len(base.episode) else 0
+    added = 0
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            count = sum(1 for name in archive.files if name.endswith("_states"))
+            for k in range(count):
+                states = np.asarray(archive[f"ep{k}_states"], dtype=base.states.dtype)
+                actions = np.asarray(archive[f"ep{k}_actions"], dtype=base.actions.dtype)
+                if states.ndim != 2 or states.shape[1] != base.states.shape[1] \
+                        or actions.ndim != 2 or actions.shape[1] != base.actions.shape[1] \
+                        or len(states) != len(actions) + 1:
+                    raise DatasetError(f"{where}: episode {k} does not match the dataset "
+                                       f"(states {states.shape}, actions {actions.shape})")
+                for _ in range(repeat):
+                    ids = np.full(len(actions), episode, dtype=base.episode.dtype)
+                    parts.append((states[:-1], actions, states[1:], ids))
+                    episode += 1
+                    added += len(actions)
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile, zlib.error) as exc:
+        raise DatasetError(f"cannot read the episodes of {where}: {exc}") from None
+    states, actions, next_states, episodes = (np.concatenate(c) for c in zip(*parts, strict=True))
+    metadata = {**base.metadata, "transitions": len(states),
+                "on_policy_transitions": int(base.metadata.get("on_policy_transitions", 0))
+                + added}
+    return Dataset(states, actions, next_states, episodes, metadata)

@@ -155,7 +155,31 @@ def do_evaluate(task: Task, model: Path, out: Path, *, overwrite: bool, progress
 
 
 RUN_MARKERS = ("eval/results.json", "model.pt", "dataset.npz")
-"""the stage markers of a run directory, last stage first (the order they are retired in)"""
+"""the stage markers of a run directory of one round, last stage first (the order they are
+retired in)"""
+
+ONPOLICY_SEED_OFFSET = 1_000_000
+"""round r's on-policy episodes are reset with eval_seed + ONPOLICY_SEED_OFFSET * (r - 1) + k:
+never an evaluation episode's seed"""
+
+
+def run_plan(config: Any) -> list[tuple[str, str]]:
+    """`(stage, marker)` of a run directory, in order (markers relative to it).
+
+    One round (the paper): collect -> `dataset.npz`, train -> `model.pt`, evaluate ->
+    `eval/results.json`. With `collect.rounds` = K > 1, round 1's model is
+    `round_1/model.pt`, and each round r >= 2 adds `rollout r` (the MPC of round r - 1's model
+    on `onpolicy_episodes` episodes: `round_r/episodes/`), `extend r` (the data so far plus
+    those transitions: `round_r/dataset.npz`) and `train r` (round K's is `model.pt`)."""
+    rounds = config.collect.rounds
+    plan = [("collect", "dataset.npz")]
+    for r in range(1, rounds + 1):
+        if r >= 2:
+            plan += [(f"rollout {r}", f"round_{r}/episodes/results.json"),
+                     (f"extend {r}", f"round_{r}/dataset.npz")]
+        name = "train" if rounds == 1 else f"train {r}"
+        plan.append((name, "model.pt" if r == rounds else f"round_{r}/model.pt"))
+    return [*plan, ("evaluate", "eval/results.json")]
 
 
 def _run_stages(run_dir: Path, task: Task, overwrite: bool) -> list[str]:
@@ -163,10 +187,12 @@ def _run_stages(run_dir: Path, task: Task, overwrite: bool) -> list[str]:
     --overwrite; in the folder of an unfinished run with the same settings, those whose marker
     is missing (a killed run is resumed). Anything else is refused before any work."""
     config_file = run_dir / "config.toml"
+    plan = run_plan(task.config)
+    stages = [stage for stage, _ in plan]
     if run_dir.exists() and not run_dir.is_dir():
         raise UsageError(f"run directory `{run_dir}` is not a folder")
     if overwrite or not run_dir.exists() or not any(run_dir.iterdir()):
-        return ["collect", "train", "evaluate"]
+        return stages
     hint = "pass another --run-dir, or --overwrite to redo it"
     if (run_dir / "eval" / "results.json").exists():
         raise UsageError(f"run directory `{run_dir}` is not empty: it holds a finished run; "
@@ -179,8 +205,7 @@ def _run_stages(run_dir: Path, task: Task, overwrite: bool) -> list[str]:
     if not same:
         raise UsageError(f"run directory `{run_dir}` is not empty: it holds an unfinished run "
                          f"with other settings (`{config_file}`); {hint}")
-    stages = ["collect", "train", "evaluate"]
-    markers = [run_dir / name for name in reversed(RUN_MARKERS)]
+    markers = [run_dir / marker for _, marker in plan]
     first = next(i for i, marker in enumerate(markers) if not marker.exists())
     later = [m for m in markers[first + 1:] if m.exists()]
     if later:  # markers are written in stage order: someone removed an earlier one
@@ -189,28 +214,67 @@ def _run_stages(run_dir: Path, task: Task, overwrite: bool) -> list[str]:
     return stages[first:]
 
 
+def _onpolicy_task(task: Task, r: int) -> Task:
+    """The task whose evaluation is round r's on-policy episodes."""
+    from dataclasses import replace
+
+    from mbrl.task import Task as TaskClass
+
+    config = task.config
+    episodes = replace(config.evaluate, episodes=config.collect.onpolicy_episodes,
+                       eval_seed=config.evaluate.eval_seed + ONPOLICY_SEED_OFFSET * (r - 1))
+    return TaskClass(task.adapter, replace(config, evaluate=episodes), task.spec)
+
+
+def _do_stage(task: Task, run_dir: Path, plan: dict[str, Path], stage: str, *,
+              overwrite: bool, progress: bool, io: IO[str]) -> None:
+    """One stage of `run_plan` (not `evaluate`)."""
+    from mbrl.data import add_episodes, load_dataset, save_dataset
+
+    kind, _, number = stage.partition(" ")
+    r = int(number or 1)
+    data = plan["collect"] if r == 1 else plan[f"extend {r}"]
+    if kind == "collect":
+        do_collect(task, data, overwrite=overwrite, progress=progress, io=io)
+    elif kind == "train":
+        do_train(task, data, plan[stage], overwrite=overwrite, progress=progress, io=io)
+    elif kind == "rollout":
+        previous = plan["train 1" if r == 2 else f"train {r - 1}"]
+        io.write(f"round {r}: {task.config.collect.onpolicy_episodes} on-policy episodes with "
+                 f"`{previous}`\n")
+        do_evaluate(_onpolicy_task(task, r), previous, plan[stage].parent,
+                    overwrite=overwrite, progress=progress, io=io)
+    else:  # extend
+        before = load_dataset(plan["collect"] if r == 2 else plan[f"extend {r - 1}"],
+                              task.adapter)
+        grown = add_episodes(before, plan[f"rollout {r}"].with_name("trajectories.npz"),
+                             task.config.collect.onpolicy_repeat)
+        save_dataset(grown, data, overwrite=overwrite)
+        io.write(f"round {r}: {len(before)} + {len(grown) - len(before)} on-policy "
+                 f"transitions -> {data}\n")
+
+
 def do_run(task: Task, run_dir: Path, *, overwrite: bool, progress: bool,
            io: IO[str]) -> None:
     from stlc import publish_text, refuse_special
 
     todo = _run_stages(run_dir, task, overwrite)
+    plan = {stage: run_dir / marker for stage, marker in run_plan(task.config)}
     if overwrite:  # later stages first: no marker may outlive what it was made from
-        markers = [run_dir / name for name in RUN_MARKERS]
+        markers = list(reversed(plan.values()))
         for marker in markers:
             refuse_special(marker)  # --overwrite replaces regular files only: check them all
         for marker in markers:
             marker.unlink(missing_ok=True)
     publish_text(run_dir / "config.toml", task.config.to_toml(), overwrite=True)
-    data, model = run_dir / "dataset.npz", run_dir / "model.pt"
-    for stage in ("collect", "train"):
-        if stage not in todo:
-            io.write(f"{stage}: done before with these settings, kept "
-                     f"{data if stage == 'collect' else model}\n")
-    if "collect" in todo:
-        do_collect(task, data, overwrite=overwrite, progress=progress, io=io)
-    if "train" in todo:
-        do_train(task, data, model, overwrite=overwrite, progress=progress, io=io)
-    do_evaluate(task, model, run_dir / "eval", overwrite=overwrite, progress=progress, io=io)
+    for stage in [s for s in plan if s != "evaluate" and s not in todo]:
+        io.write(f"{stage}: done before with these settings, kept {plan[stage]}\n")
+    for stage in [s for s in todo if s != "evaluate"]:
+        _do_stage(task, run_dir, plan, stage, overwrite=overwrite, progress=progress, io=io)
+    do_evaluate(task, run_dir / "model.pt", run_dir / "eval", overwrite=overwrite,
+                progress=progress, io=io)
     io.write(f"results in {run_dir}/\n")
 
-__all__ = ["RUN_MARKERS", "UsageError", "do_collect", "do_evaluate", "do_run", "do_train"]
+
+__all__ = ["ONPOLICY_SEED_OFFSET", "RUN_MARKERS", "UsageError", "do_collect", "do_evaluate",
+           "do_run", "do_train", "run_plan"]

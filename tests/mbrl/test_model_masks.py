@@ -118,7 +118,7 @@ def test_min_epochs_outlasts_patience() -> None:
 def test_unknown_normaliser_is_a_config_error() -> None:
     config = RunConfig(task="cartpole")
     config.train.normalise = "minmax"
-    with pytest.raises(ConfigError, match="train.normalise"):
+    with pytest.raises(ConfigError, match=r"train\.normalise"):
         validate(config)
 
 
