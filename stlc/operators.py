@@ -59,6 +59,11 @@ class Operator:
     outer min of release), `max` for the existential ones; None where it is neither."""
     glyphs: tuple[str, ...] = field(default=(), compare=False)
     """Characters other notations write for the operator; a syntax error names the keyword."""
+    robustness: str = field(default="", compare=False)
+    """`rho(., t)` as docs/semantics.md's tables define it (the language server's hover shows
+    it; tests/test_lsp_tokens.py holds it equal to the page)."""
+    empty_window: str | None = field(default=None, compare=False)
+    """A temporal operator's value on an empty window, as docs/semantics.md gives it."""
 
     @property
     def token(self) -> str:
@@ -82,48 +87,63 @@ class Operator:
 
 
 def _temporal(keyword: str, letter: str, *, arity: Literal[1, 2], direction: Direction,
-              lattice: Lattice | None, hover: str, interval: IntervalKind = "window",
-              glyphs: tuple[str, ...] = ()) -> Operator:
+              lattice: Lattice | None, hover: str, robustness: str, empty_window: str,
+              interval: IntervalKind = "window", glyphs: tuple[str, ...] = ()) -> Operator:
     level = PREFIX_LEVEL if arity == 1 else BINARY_TEMPORAL_LEVEL
     return Operator(keyword, letter, "temporal", arity, level, hover, interval, direction,
-                    lattice, glyphs)
+                    lattice, glyphs, robustness, empty_window)
 
 
 def _boolean(keyword: str, symbol: str, *, arity: Literal[1, 2], level: int,
-             lattice: Lattice | None, hover: str, glyphs: tuple[str, ...]) -> Operator:
+             lattice: Lattice | None, hover: str, robustness: str,
+             glyphs: tuple[str, ...]) -> Operator:
     return Operator(keyword, symbol, "boolean", arity, level, hover, "none", None, lattice,
-                    glyphs)
+                    glyphs, robustness)
 
 
-# The rows. The hover text is what the language server shows; `next` takes no interval.
+# The rows. The hover text is what the language server shows; `next` takes no interval. The
+# robustness is docs/semantics.md's definition, word for word.
 ALWAYS = _temporal("always", "G", arity=1, direction="future", lattice="min", glyphs=("□",),
-                   hover="`always[a, b] f` (`G`): f holds at every step of the window")
+                   hover="`always[a, b] f` (`G`): f holds at every step of the window",
+                   robustness="min over t' in [t+a, t+b] of rho(f, t')", empty_window="+inf")
 EVENTUALLY = _temporal("eventually", "F", arity=1, direction="future", lattice="max",
                        glyphs=("◇", "◊"),
-                       hover="`eventually[a, b] f` (`F`): f holds at some step of the window")
+                       hover="`eventually[a, b] f` (`F`): f holds at some step of the window",
+                       robustness="max over t' in [t+a, t+b] of rho(f, t')", empty_window="-inf")
 HISTORICALLY = _temporal(
     "historically", "H", arity=1, direction="past", lattice="min",
-    hover="`historically[a, b] f` (`H`): f held at every step of the past window")
+    hover="`historically[a, b] f` (`H`): f held at every step of the past window",
+    robustness="min over t' in [t-b, t-a] of rho(f, t')", empty_window="+inf")
 ONCE = _temporal("once", "O", arity=1, direction="past", lattice="max",
-                 hover="`once[a, b] f` (`O`): f held at some step of the past window")
+                 hover="`once[a, b] f` (`O`): f held at some step of the past window",
+                 robustness="max over t' in [t-b, t-a] of rho(f, t')", empty_window="-inf")
 NEXT = _temporal("next", "X", arity=1, direction="future", lattice=None, interval="none",
-                 hover="`next f` (`X`): f one step later")
+                 hover="`next f` (`X`): f one step later",
+                 robustness="rho(f, t+1) for t < T-1", empty_window="-inf at t = T-1")
 UNTIL = _temporal("until", "U", arity=2, direction="future", lattice="max",
-                  hover="`f until[a, b] g` (`U`)")
+                  hover="`f until[a, b] g` (`U`)",
+                  robustness="max over t' in [t+a, t+b] of min(rho(g, t'), min over t'' in "
+                             "[t, t'-1] of rho(f, t''))", empty_window="-inf")
 RELEASE = _temporal("release", "R", arity=2, direction="future", lattice="min",
-                    hover="`f release[a, b] g` (`R`), the dual of until")
+                    hover="`f release[a, b] g` (`R`), the dual of until",
+                    robustness="min over t' in [t+a, t+b] of max(rho(g, t'), max over t'' in "
+                               "[t, t'-1] of rho(f, t''))", empty_window="+inf")
 SINCE = _temporal("since", "S", arity=2, direction="past", lattice="max",
-                  hover="`f since[a, b] g` (`S`), past-time until")
+                  hover="`f since[a, b] g` (`S`), past-time until",
+                  robustness="max over t' in [t-b, t-a] of min(rho(g, t'), min over t'' in "
+                             "[t'+1, t] of rho(f, t''))", empty_window="-inf")
 AND = _boolean("and", "&", arity=2, level=AND_LEVEL, lattice="min", glyphs=("∧",),
-               hover="conjunction (`&`)")
+               hover="conjunction (`&`)", robustness="min of rho(f, t), rho(g, t)")
 OR = _boolean("or", "|", arity=2, level=OR_LEVEL, lattice="max", glyphs=("∨",),
-              hover="disjunction (`|`)")
+              hover="disjunction (`|`)", robustness="max of rho(f, t), rho(g, t)")
 NOT = _boolean("not", "!", arity=1, level=PREFIX_LEVEL, lattice=None, glyphs=("¬",),
-               hover="negation (`!`)")
+               hover="negation (`!`)", robustness="-rho(f, t)")
 IMPLIES = _boolean("implies", "->", arity=2, level=IMPLIES_LEVEL, lattice=None,
-                   glyphs=("→", "⇒"), hover="implication (`->`)")
+                   glyphs=("→", "⇒"), hover="implication (`->`)",
+                   robustness="max(-rho(f, t), rho(g, t))")
 IFF = _boolean("iff", "<->", arity=2, level=IMPLIES_LEVEL, lattice=None, glyphs=("↔", "⇔"),
-               hover="equivalence (`<->`)")
+               hover="equivalence (`<->`)",
+               robustness="min(max(-rho(f, t), rho(g, t)), max(-rho(g, t), rho(f, t)))")
 
 OPERATORS: tuple[Operator, ...] = (ALWAYS, EVENTUALLY, HISTORICALLY, ONCE, NEXT, UNTIL, RELEASE,
                                    SINCE, AND, OR, NOT, IMPLIES, IFF)
