@@ -48,6 +48,8 @@ from typing import Any, ParamSpec, TypeVar
 
 from lsprotocol import types as lsp
 from pygls.lsp.server import LanguageServer
+from pygls.protocol import LanguageServerProtocol
+from pygls.protocol.language_server import lsp_method
 from pygls.uris import from_fs_path, to_fs_path
 
 from stlc import __version__, ast, ir
@@ -549,12 +551,26 @@ P = ParamSpec("P")
 R = TypeVar("R")
 
 
+class _Protocol(LanguageServerProtocol):
+    """pygls's protocol, with the capabilities it builds put right."""
+
+    @lsp_method(lsp.INITIALIZE)
+    def lsp_initialize(self, params: lsp.InitializeParams) -> Any:
+        result = yield from super().lsp_initialize(params)
+        options = self.fm.feature_options.get(lsp.TEXT_DOCUMENT_SIGNATURE_HELP)
+        if isinstance(options, lsp.SignatureHelpOptions):  # pygls 3.0 files it under
+            result.capabilities.signature_help_provider = options  # typeHierarchyProvider
+            result.capabilities.type_hierarchy_provider = None
+        return result
+
+
 class StlLanguageServer(LanguageServer):
     """The server and what it holds per open document."""
 
     def __init__(self) -> None:
         super().__init__("stlc", __version__,
-                         text_document_sync_kind=lsp.TextDocumentSyncKind.Full)
+                         text_document_sync_kind=lsp.TextDocumentSyncKind.Full,
+                         protocol_cls=_Protocol)
         self.analyses: dict[str, Analysis] = {}
         self.last_parsed: dict[str, Analysis] = {}
         """Per document, the last analysis whose text parsed (names for completion)."""
@@ -652,16 +668,32 @@ class StlLanguageServer(LanguageServer):
             if self.pending.get(uri) is asyncio.current_task():
                 del self.pending[uri]
 
+    @property
+    def pulls_diagnostics(self) -> bool:
+        """The client asks for diagnostics (`textDocument/diagnostic`), so none are pushed:
+        a client given both shows each twice."""
+        try:
+            caps = self.client_capabilities.text_document
+        except Exception:  # before initialize
+            return False
+        return caps is not None and caps.diagnostic is not None
+
     def publish(self, uri: str, diagnostics: list[lsp.Diagnostic], version: int | None) -> None:
-        self.text_document_publish_diagnostics(
-            lsp.PublishDiagnosticsParams(uri, diagnostics, version))
+        if not self.pulls_diagnostics:
+            self.text_document_publish_diagnostics(
+                lsp.PublishDiagnosticsParams(uri, diagnostics, version))
 
     def recheck_all(self) -> None:
-        """Check every open `.stl` document again (a schema file changed)."""
+        """Check every open `.stl` document again (a schema file changed); a client that
+        pulls diagnostics is asked to pull them again."""
         for uri in list(self.workspace.text_documents):
             if not uri.endswith(SCHEMA_SUFFIX):
                 self.analyses.pop(uri, None)
                 self.schedule(uri, 0)
+        caps = self.client_capabilities.workspace
+        refresh = caps.diagnostics if caps is not None else None
+        if self.pulls_diagnostics and refresh is not None and refresh.refresh_support:
+            self.workspace_diagnostic_refresh(None)
 
 
 def _guarded(handler: Callable[P, Awaitable[R]]) -> Callable[P, Awaitable[R | None]]:
@@ -750,6 +782,7 @@ def _register_document_sync(server: StlLanguageServer) -> None:
 
 def _register_language_features(server: StlLanguageServer) -> None:
     """What the editor asks for: hover, definition, completion, formatting, symbols."""
+    from stlc.lsp_tokens import word_hover  # it imports this module
     @server.feature(lsp.TEXT_DOCUMENT_HOVER)
     @_guarded
     async def hover(ls: StlLanguageServer, params: lsp.HoverParams) -> lsp.Hover | None:
@@ -757,7 +790,8 @@ def _register_language_features(server: StlLanguageServer) -> None:
         analysis = await ls.current(uri)
         if analysis is None:
             return None
-        return hover_at(analysis, ls.last_parsed.get(uri), params.position, ls.encoding)
+        found = hover_at(analysis, ls.last_parsed.get(uri), params.position, ls.encoding)
+        return found or word_hover(analysis, params.position, ls.encoding)
 
     @server.feature(lsp.TEXT_DOCUMENT_DEFINITION)
     @_guarded
@@ -796,6 +830,73 @@ def _register_language_features(server: StlLanguageServer) -> None:
         if analysis is None or analysis.file is None:
             return None
         return document_symbols(analysis, _Lines.of(analysis.source, ls.encoding, analysis.bom))
+
+    _register_editor_aids(server)
+
+
+def _register_editor_aids(server: StlLanguageServer) -> None:
+    """Colour, hints and folding (`stlc.lsp_tokens`, `stlc.lsp_hints`), and diagnostics
+    for clients that ask for them."""
+    from stlc import lsp_hints, lsp_tokens  # they import this module
+    history = lsp_tokens.TokenHistory()
+
+    @server.feature(lsp.TEXT_DOCUMENT_SEMANTIC_TOKENS_FULL, lsp_tokens.LEGEND)
+    @_guarded
+    async def tokens(ls: StlLanguageServer,
+                     params: lsp.SemanticTokensParams) -> lsp.SemanticTokens | None:
+        uri = params.text_document.uri
+        analysis = await ls.current(uri)
+        data = [] if analysis is None else lsp_tokens.semantic_tokens(analysis, ls.encoding)
+        return history.full(uri, data)
+
+    @server.feature(lsp.TEXT_DOCUMENT_SEMANTIC_TOKENS_FULL_DELTA, lsp_tokens.LEGEND)
+    @_guarded
+    async def tokens_delta(ls: StlLanguageServer, params: lsp.SemanticTokensDeltaParams,
+                           ) -> lsp.SemanticTokens | lsp.SemanticTokensDelta | None:
+        uri = params.text_document.uri
+        analysis = await ls.current(uri)
+        data = [] if analysis is None else lsp_tokens.semantic_tokens(analysis, ls.encoding)
+        return history.delta(uri, params.previous_result_id, data)
+
+    @server.feature(lsp.TEXT_DOCUMENT_INLAY_HINT)
+    @_guarded
+    async def inlay_hints(ls: StlLanguageServer,
+                          params: lsp.InlayHintParams) -> list[lsp.InlayHint] | None:
+        analysis = await ls.current(params.text_document.uri)
+        return None if analysis is None else lsp_hints.inlay_hints(analysis, params.range,
+                                                                   ls.encoding)
+
+    @server.feature(lsp.TEXT_DOCUMENT_SIGNATURE_HELP,
+                    lsp.SignatureHelpOptions(trigger_characters=["(", ","],
+                                             retrigger_characters=[")"]))
+    @_guarded
+    async def signature_help(ls: StlLanguageServer,
+                             params: lsp.SignatureHelpParams) -> lsp.SignatureHelp | None:
+        analysis = await ls.current(params.text_document.uri)
+        return None if analysis is None else lsp_hints.signature_help(
+            analysis, params.position, ls.encoding)
+
+    @server.feature(lsp.TEXT_DOCUMENT_FOLDING_RANGE)
+    @_guarded
+    async def folding(ls: StlLanguageServer,
+                      params: lsp.FoldingRangeParams) -> list[lsp.FoldingRange] | None:
+        analysis = await ls.current(params.text_document.uri)
+        return None if analysis is None else lsp_hints.folding_ranges(analysis)
+
+    @server.feature(lsp.TEXT_DOCUMENT_DIAGNOSTIC, lsp.DiagnosticOptions(
+        identifier="stlc", inter_file_dependencies=True, workspace_diagnostics=False))
+    @_guarded
+    async def pull_diagnostics(ls: StlLanguageServer, params: lsp.DocumentDiagnosticParams,
+                               ) -> lsp.RelatedFullDocumentDiagnosticReport | None:
+        uri = params.text_document.uri
+        path = to_fs_path(uri)
+        if uri.endswith(SCHEMA_SUFFIX) and path:
+            items = await asyncio.get_running_loop().run_in_executor(
+                ls.checker_thread, schema_diagnostics, path, ls.encoding)
+            return lsp.RelatedFullDocumentDiagnosticReport(items)
+        analysis = await ls.current(uri)
+        return lsp.RelatedFullDocumentDiagnosticReport(
+            [] if analysis is None else to_lsp_diagnostics(analysis, uri, ls.encoding))
 
 
 def _offset_span(source: str, start: int, length: int) -> ast.Span:

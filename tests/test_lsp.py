@@ -333,9 +333,8 @@ async def test_hover(client: LanguageClient, tmp_path: Path) -> None:
     assert "2 signals: `angle`, `speed`" in schema and "dt = 0.1 s" in schema
     let = await hover(client, uri, position_of(CLEAN, "calm", 1))
     assert "let calm = speed < 0.5" in let
-    nothing = await client.text_document_hover_async(lsp.HoverParams(
-        lsp.TextDocumentIdentifier(uri), position_of(CLEAN, "always")))
-    assert nothing is None
+    # a keyword is stlc.lsp_tokens.word_hover's (tests/test_lsp_tokens.py)
+    assert "f holds at every step" in await hover(client, uri, position_of(CLEAN, "always"))
     # an unsaved new file names a shipped schema
     untitled, text = "untitled:Untitled-1", "schema cartpole\nspec s = always (abs(x) < 1)\n"
     assert await open_and_wait(client, untitled, text) == []
