@@ -56,7 +56,12 @@ from stlc import __version__, ast, ir
 from stlc.checker import check
 from stlc.diagnostics import Diagnostic, Source, StlError
 from stlc.fmt import format_number, format_source
-from stlc.operators import OPERATORS
+from stlc.lsp_hints import folding_ranges, inlay_hints, signature_help
+from stlc.lsp_positions import unit_counter as _unit_counter
+from stlc.lsp_tokens import LEGEND, TokenHistory, semantic_tokens, word_hover
+from stlc.operators import CONSTANTS, DECLARATIONS, OPERATORS, WORD_DOCS
+from stlc.operators import FUNCTIONS as FUNCTION_WORDS
+from stlc.operators import UNITS as UNIT_WORDS
 from stlc.parser import parse
 from stlc.program import Program
 from stlc.schema import Schema, Signal, available_schemas, find_schema
@@ -74,24 +79,13 @@ _WORD = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 _SCHEMA_LINE = re.compile(r"(?m)^[ \t]*schema[ \t]+([A-Za-z_][A-Za-z0-9_]*)")
 
 KEYWORDS: tuple[tuple[str, str], ...] = (
-    ("schema", "the file's signal schema: `schema cartpole`"),
-    ("signal", "an inline signal: `signal x: float`"),
-    ("const", "a named number: `const limit = 0.1`"),
-    ("let", "a named expression or formula, inlined where used"),
-    ("spec", "a named formula, the unit that is compiled"),
-    ("param", "a parameter that `stlc mine` finds the tightest value of: `param p in [0, 10]`"),
+    *((word, WORD_DOCS[word]) for word in DECLARATIONS),
     *((op.keyword, op.hover) for op in OPERATORS),
-    ("true", "the formula that always holds"),
-    ("false", "the formula that never holds"),
-    ("inf", "an unbounded interval end: `[0, inf]`"),
+    *((word, WORD_DOCS[word]) for word in CONSTANTS),
 )
-FUNCTIONS: tuple[tuple[str, str], ...] = (
-    ("abs", "`abs(e)`: absolute value"),
-    ("min", "`min(a, b, ...)`: the smallest argument"),
-    ("max", "`max(a, b, ...)`: the largest argument"),
-)
-UNITS: tuple[tuple[str, str], ...] = (
-    ("deg", "degrees: `12 deg` is 12 * pi / 180 rad"), ("rad", "radians"))
+"""The keywords completion offers, with their text (`stlc.operators` holds every word's)."""
+FUNCTIONS: tuple[tuple[str, str], ...] = tuple((f, WORD_DOCS[f]) for f in FUNCTION_WORDS)
+UNITS: tuple[tuple[str, str], ...] = tuple((u, WORD_DOCS[u]) for u in UNIT_WORDS)
 
 
 # --------------------------------------------------------------------------------------------
@@ -208,14 +202,6 @@ class _Lines:
         last = len(self.lines) - 1
         extra = self.units("\ufeff") if self.bom and last == 0 else 0
         return lsp.Position(last, self.units(self.lines[last]) + extra)
-
-
-def _unit_counter(encoding: str | None) -> Callable[[str], int]:
-    if encoding == lsp.PositionEncodingKind.Utf8:
-        return lambda s: len(s.encode("utf-8", "surrogatepass"))
-    if encoding == lsp.PositionEncodingKind.Utf32:
-        return len
-    return lambda s: len(s.encode("utf-16-le", "surrogatepass")) // 2
 
 
 def _editor_lines(text: str) -> list[str]:
@@ -782,7 +768,6 @@ def _register_document_sync(server: StlLanguageServer) -> None:
 
 def _register_language_features(server: StlLanguageServer) -> None:
     """What the editor asks for: hover, definition, completion, formatting, symbols."""
-    from stlc.lsp_tokens import word_hover  # it imports this module
     @server.feature(lsp.TEXT_DOCUMENT_HOVER)
     @_guarded
     async def hover(ls: StlLanguageServer, params: lsp.HoverParams) -> lsp.Hover | None:
@@ -837,43 +822,41 @@ def _register_language_features(server: StlLanguageServer) -> None:
 def _register_editor_aids(server: StlLanguageServer) -> None:
     """Colour, hints and folding (`stlc.lsp_tokens`, `stlc.lsp_hints`), and diagnostics
     for clients that ask for them."""
-    from stlc import lsp_hints, lsp_tokens  # they import this module
-    history = lsp_tokens.TokenHistory()
+    history = TokenHistory()
 
-    @server.feature(lsp.TEXT_DOCUMENT_SEMANTIC_TOKENS_FULL, lsp_tokens.LEGEND)
+    @server.feature(lsp.TEXT_DOCUMENT_SEMANTIC_TOKENS_FULL, LEGEND)
     @_guarded
     async def tokens(ls: StlLanguageServer,
                      params: lsp.SemanticTokensParams) -> lsp.SemanticTokens | None:
         uri = params.text_document.uri
         analysis = await ls.current(uri)
-        data = [] if analysis is None else lsp_tokens.semantic_tokens(analysis, ls.encoding)
+        data = [] if analysis is None else semantic_tokens(analysis, ls.encoding)
         return history.full(uri, data)
 
-    @server.feature(lsp.TEXT_DOCUMENT_SEMANTIC_TOKENS_FULL_DELTA, lsp_tokens.LEGEND)
+    @server.feature(lsp.TEXT_DOCUMENT_SEMANTIC_TOKENS_FULL_DELTA, LEGEND)
     @_guarded
     async def tokens_delta(ls: StlLanguageServer, params: lsp.SemanticTokensDeltaParams,
                            ) -> lsp.SemanticTokens | lsp.SemanticTokensDelta | None:
         uri = params.text_document.uri
         analysis = await ls.current(uri)
-        data = [] if analysis is None else lsp_tokens.semantic_tokens(analysis, ls.encoding)
+        data = [] if analysis is None else semantic_tokens(analysis, ls.encoding)
         return history.delta(uri, params.previous_result_id, data)
 
     @server.feature(lsp.TEXT_DOCUMENT_INLAY_HINT)
     @_guarded
-    async def inlay_hints(ls: StlLanguageServer,
-                          params: lsp.InlayHintParams) -> list[lsp.InlayHint] | None:
+    async def hints(ls: StlLanguageServer,
+                    params: lsp.InlayHintParams) -> list[lsp.InlayHint] | None:
         analysis = await ls.current(params.text_document.uri)
-        return None if analysis is None else lsp_hints.inlay_hints(analysis, params.range,
-                                                                   ls.encoding)
+        return None if analysis is None else inlay_hints(analysis, params.range, ls.encoding)
 
     @server.feature(lsp.TEXT_DOCUMENT_SIGNATURE_HELP,
                     lsp.SignatureHelpOptions(trigger_characters=["(", ","],
                                              retrigger_characters=[")"]))
     @_guarded
-    async def signature_help(ls: StlLanguageServer,
-                             params: lsp.SignatureHelpParams) -> lsp.SignatureHelp | None:
+    async def signatures(ls: StlLanguageServer,
+                         params: lsp.SignatureHelpParams) -> lsp.SignatureHelp | None:
         analysis = await ls.current(params.text_document.uri)
-        return None if analysis is None else lsp_hints.signature_help(
+        return None if analysis is None else signature_help(
             analysis, params.position, ls.encoding)
 
     @server.feature(lsp.TEXT_DOCUMENT_FOLDING_RANGE)
@@ -881,7 +864,7 @@ def _register_editor_aids(server: StlLanguageServer) -> None:
     async def folding(ls: StlLanguageServer,
                       params: lsp.FoldingRangeParams) -> list[lsp.FoldingRange] | None:
         analysis = await ls.current(params.text_document.uri)
-        return None if analysis is None else lsp_hints.folding_ranges(analysis)
+        return None if analysis is None else folding_ranges(analysis)
 
     @server.feature(lsp.TEXT_DOCUMENT_DIAGNOSTIC, lsp.DiagnosticOptions(
         identifier="stlc", inter_file_dependencies=True, workspace_diagnostics=False))

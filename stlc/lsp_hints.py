@@ -1,6 +1,6 @@
 """Inlay hints, signature help and folding ranges, for the language server.
 
-What goes in: an `Analysis` of one document (`stlc.lsp.analyse`), the position encoding the
+What goes in: an analysis of one document (`stlc.lsp.analyse`), the position encoding the
 client negotiated, and the request's range or position.
 What comes out: lsprotocol values, made by pure functions the server's handlers call:
 
@@ -9,7 +9,7 @@ What comes out: lsprotocol values, made by pure functions the server's handlers 
   the checker converts it; nothing without a `dt`, in dense time, where seconds stay
   seconds, or for a bound that is no whole number of steps, which the checker reports);
 - `signature_help`: inside `abs(`, `min(` or `max(`, the function's signature (from the
-  completion table, `stlc.lsp.FUNCTIONS`) with the argument under the cursor;
+  word table, `stlc.operators.WORD_DOCS`) with the argument under the cursor;
 - `folding_ranges`: each declaration written over several lines, and each block of two or
   more comment lines.
 
@@ -25,9 +25,9 @@ from dataclasses import dataclass
 
 from lsprotocol import types as lsp
 
-from stlc.lsp import FUNCTIONS, Analysis, _Lines
-from stlc.lsp_tokens import Lexeme, _Walker, discrete_dt, lexemes, seconds_to_steps
-from stlc.operators import DECLARATIONS
+from stlc.lsp_positions import Walker, offset_at
+from stlc.lsp_tokens import Document, Lexeme, discrete_dt, lexemes, seconds_to_steps
+from stlc.operators import DECLARATIONS, FUNCTIONS, WORD_DOCS
 
 __all__ = ["folding_ranges", "inlay_hints", "signature_help"]
 
@@ -38,12 +38,12 @@ def _radians(number: str) -> str:
     return f"= {math.radians(float(number)):.4g} rad"
 
 
-def inlay_hints(analysis: Analysis, where: lsp.Range, encoding: str | None) -> list[lsp.InlayHint]:
+def inlay_hints(analysis: Document, where: lsp.Range, encoding: str | None) -> list[lsp.InlayHint]:
     """The hints of the tokens that end inside `where`."""
     if not analysis.source:
         return []
     dt = discrete_dt(analysis)
-    walker = _Walker(analysis.source, encoding, analysis.bom)
+    walker = Walker(analysis.source, encoding, analysis.bom)
     hints: list[lsp.InlayHint] = []
     before: Lexeme | None = None
     for word in lexemes(analysis.source):
@@ -59,8 +59,7 @@ def inlay_hints(analysis: Analysis, where: lsp.Range, encoding: str | None) -> l
             before = word
         if label is None:
             continue
-        line, character = walker.at(word.end)
-        position = lsp.Position(line, character)
+        position = walker.at(word.end)
         if _inside(position, where):
             hints.append(lsp.InlayHint(position, label, padding_left=True))
     return hints
@@ -89,7 +88,8 @@ class _Signature:
 def _signatures() -> dict[str, _Signature]:
     """Each built-in function's signature, read from its completion text (`abs(e)`)."""
     found = {}
-    for name, doc in FUNCTIONS:
+    for name in FUNCTIONS:
+        doc = WORD_DOCS[name]
         m = _SIGNATURE.search(doc)
         if m is not None and m[1] == name:
             found[name] = _Signature(f"{name}({m[2]})",
@@ -100,12 +100,12 @@ def _signatures() -> dict[str, _Signature]:
 SIGNATURES = _signatures()
 
 
-def signature_help(analysis: Analysis, position: lsp.Position,
+def signature_help(analysis: Document, position: lsp.Position,
                    encoding: str | None) -> lsp.SignatureHelp | None:
     """The signature of the call of a built-in function the cursor is in, or None."""
     if not analysis.source:
         return None
-    offset = _Lines.of(analysis.source, encoding, analysis.bom).offset(position)
+    offset = offset_at(analysis.source, position, encoding, analysis.bom)
     # the brackets open before the cursor: the function each calls (None for a bracket that
     # calls none), and the commas seen inside it
     frames: list[tuple[str | None, int]] = []
@@ -137,7 +137,7 @@ def signature_help(analysis: Analysis, position: lsp.Position,
 # --------------------------------------------------------------------------------------------
 
 
-def folding_ranges(analysis: Analysis) -> list[lsp.FoldingRange]:
+def folding_ranges(analysis: Document) -> list[lsp.FoldingRange]:
     """Declarations over several lines (to their last token, not the comments after it), and
     blocks of two or more lines holding only a comment; lines are 0-based."""
     source = analysis.source

@@ -1,6 +1,6 @@
 """Semantic tokens and hover on the language's own words, for the language server.
 
-What goes in: an `Analysis` of one document (`stlc.lsp.analyse`), the position encoding the
+What goes in: an `Document` of one document (`stlc.lsp.analyse`), the position encoding the
 client negotiated and, for hover, a position.
 What comes out: lsprotocol values, made by pure functions the server's handlers call:
 
@@ -25,22 +25,47 @@ from __future__ import annotations
 import math
 import re
 from collections import OrderedDict
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
+from typing import Protocol
 
 from lark.exceptions import UnexpectedCharacters
 from lark.utils import TextSlice
 from lsprotocol import types as lsp
 
-from stlc.ast import Span
-from stlc.lsp import FUNCTIONS, KEYWORDS, UNITS, Analysis, _Lines, _unit_counter
-from stlc.operators import CONSTANTS, DECLARATIONS, OPERATORS, RANGE_WORDS, Operator
+from stlc.lsp_positions import Walker, offset_at
+from stlc.operators import (
+    CONSTANTS,
+    DECLARATIONS,
+    OPERATORS,
+    RANGE_WORDS,
+    SECONDS_DOC,
+    WORD_DOCS,
+    Operator,
+)
+from stlc.program import Program
+from stlc.schema import Schema
 from stlc.source import dense_pragma
 from stlc.syntax import lark_parser
 
-__all__ = ["LEGEND", "Lexeme", "SemanticToken", "TokenHistory", "classified", "lexemes",
-           "seconds_to_steps", "semantic_tokens", "tokens_delta", "word_hover"]
+__all__ = ["LEGEND", "Document", "Lexeme", "SemanticToken", "TokenHistory", "classified",
+           "discrete_dt", "lexemes", "seconds_to_steps", "semantic_tokens", "tokens_delta",
+           "word_hover"]
+
+
+class Document(Protocol):
+    """What these functions read of an analysed document (`stlc.lsp.Document` is one)."""
+
+    @property
+    def source(self) -> str:
+        """The text stlc's spans index; "" when undecodable."""
+    @property
+    def bom(self) -> bool: ...
+    @property
+    def schema(self) -> Schema | None: ...
+    @property
+    def program(self) -> Program | None: ...
 
 TOKEN_TYPES = ("keyword", "operator", "namespace", "property", "variable", "function",
                "parameter", "type", "number", "comment")
@@ -76,8 +101,6 @@ FIXED: dict[str, Kind] = {
 (`SECONDS` is a number and a unit; a `NAME` is what it names; punctuation is no token)."""
 PUNCTUATION = frozenset({"LPAR", "RPAR", "LSQB", "RSQB", "COMMA", "COLON"})
 
-_S_UNIT = "seconds: a bound such as `2.5s` is converted to steps with the schema's `dt`"
-_IN = "the range of a parameter: `param p in [0, 10]`"
 
 
 @dataclass(frozen=True, slots=True)
@@ -135,7 +158,7 @@ def _signal_kind(type_name: str | None) -> Kind:
     return "property", ((type_name,) if type_name in ("float", "bool") else ())
 
 
-def _names(code: Sequence[Lexeme], analysis: Analysis) -> dict[str, Kind]:
+def _names(code: Sequence[Lexeme], analysis: Document) -> dict[str, Kind]:
     """What each name means: a declaration of the file (the first, as the checker binds),
     else a signal of the schema, else an inline signal."""
     declared: dict[str, Kind] = {}
@@ -155,7 +178,7 @@ def _names(code: Sequence[Lexeme], analysis: Analysis) -> dict[str, Kind]:
     return {**inline, **declared}
 
 
-def classified(analysis: Analysis) -> list[SemanticToken]:
+def classified(analysis: Document) -> list[SemanticToken]:
     """The document's semantic tokens in source order, as character ranges."""
     words = lexemes(analysis.source)
     code = _significant(words)
@@ -195,39 +218,17 @@ def _name_kind(word: Lexeme, previous: dict[int, Lexeme | None], code: Sequence[
     return names.get(word.text)
 
 
-class _Walker:
-    """The client's positions of increasing offsets into a text, each found from the last
-    (so a document's tokens cost one pass over it, however long its lines)."""
-
-    def __init__(self, source: str, encoding: str | None, bom: bool) -> None:
-        self.source = source
-        self.units: Callable[[str], int] = _unit_counter(encoding)
-        self.offset, self.line, self.line_start = 0, 0, 0
-        self.character = self.units("\ufeff") if bom else 0
-
-    def at(self, offset: int) -> tuple[int, int]:
-        source = self.source
-        newlines = source.count("\n", self.offset, offset)
-        if newlines:
-            self.line += newlines
-            self.line_start = source.rfind("\n", self.offset, offset) + 1
-            self.character = self.units(source[self.line_start:offset])
-        else:
-            self.character += self.units(source[self.offset:offset])
-        self.offset = offset
-        return self.line, self.character
-
-
-def semantic_tokens(analysis: Analysis, encoding: str | None) -> list[int]:
+def semantic_tokens(analysis: Document, encoding: str | None) -> list[int]:
     """The document's tokens as LSP encodes them: five integers a token (line and start
     relative to the previous token's, length, type, modifier bits), in `encoding`'s units."""
     if not analysis.source:
         return []
-    walker = _Walker(analysis.source, encoding, analysis.bom)
+    walker = Walker(analysis.source, encoding, analysis.bom)
     data: list[int] = []
     last_line, last_start = 0, 0
     for token in classified(analysis):
-        line, start = walker.at(token.start)
+        where = walker.at(token.start)
+        line, start = where.line, where.character
         length = walker.units(analysis.source[token.start:token.end])
         bits = sum(1 << TOKEN_MODIFIERS.index(m) for m in token.modifiers)
         data += [line - last_line, start - (last_start if line == last_line else 0), length,
@@ -288,7 +289,6 @@ class TokenHistory:
 # --------------------------------------------------------------------------------------------
 
 _BY_TOKEN: dict[str, Operator] = {op.token: op for op in OPERATORS}
-_WORDS = dict(KEYWORDS + FUNCTIONS + UNITS)
 
 
 def _operator_text(op: Operator) -> str:
@@ -312,7 +312,7 @@ def seconds_to_steps(text: str, dt: float) -> int | None:
     return int(steps) if steps.denominator == 1 and steps <= 2**53 else None
 
 
-def discrete_dt(analysis: Analysis) -> float | None:
+def discrete_dt(analysis: Document) -> float | None:
     """The schema's `dt` when bounds in seconds become steps of it: None without one, or in
     dense time (a `# stlc: dense` file, a timestamped schema), where seconds stay seconds."""
     schema = analysis.schema
@@ -323,19 +323,17 @@ def discrete_dt(analysis: Analysis) -> float | None:
     return schema.dt
 
 
-def _word_text(word: Lexeme, before: Lexeme | None, analysis: Analysis) -> str | None:
+def _word_text(word: Lexeme, before: Lexeme | None, analysis: Document) -> str | None:
     op = _BY_TOKEN.get(word.kind)
     if op is not None:
         return _operator_text(op)
     if word.kind == "SECONDS":
         dt = discrete_dt(analysis)
         steps = seconds_to_steps(word.text, dt) if dt is not None else None
-        return _S_UNIT + (f"\n\n`{word.text}` is {steps} step{'s' * (steps != 1)} of "
+        return SECONDS_DOC + (f"\n\n`{word.text}` is {steps} step{'s' * (steps != 1)} of "
                           f"`dt = {dt:g}s`" if steps is not None else "")
-    if word.kind == "_IN":
-        return _IN
-    text = _WORDS.get(word.text)
-    if text is None:
+    text = WORD_DOCS.get(word.text)
+    if text is None or word.kind == "NAME":
         return None
     if word.kind == "UNIT" and word.text == "deg" and before is not None \
             and before.kind == "NUMBER" and before.end <= word.start:
@@ -344,7 +342,7 @@ def _word_text(word: Lexeme, before: Lexeme | None, analysis: Analysis) -> str |
     return text
 
 
-def _words_at(analysis: Analysis, offset: int) -> Iterator[tuple[Lexeme, Lexeme | None]]:
+def _words_at(analysis: Document, offset: int) -> Iterator[tuple[Lexeme, Lexeme | None]]:
     line_start = analysis.source.rfind("\n", 0, offset) + 1
     line_end = analysis.source.find("\n", offset)
     line = analysis.source[line_start: len(analysis.source) if line_end < 0 else line_end]
@@ -355,25 +353,18 @@ def _words_at(analysis: Analysis, offset: int) -> Iterator[tuple[Lexeme, Lexeme 
         before = shifted
 
 
-def word_hover(analysis: Analysis, position: lsp.Position,
+def word_hover(analysis: Document, position: lsp.Position,
                encoding: str | None) -> lsp.Hover | None:
     """What the keyword, operator, function or unit at `position` means; None elsewhere
     (names are `stlc.lsp.hover_at`'s)."""
     if not analysis.source:
         return None
-    lines = _Lines.of(analysis.source, encoding, analysis.bom)
-    offset = lines.offset(position)
+    offset = offset_at(analysis.source, position, encoding, analysis.bom)
     for word, before in _words_at(analysis, offset):
         if word.start <= offset <= word.end and word.kind not in PUNCTUATION:
             text = _word_text(word, before, analysis)
             if text is None:
                 return None
-            span = _span(analysis.source, word.start, word.end)
-            return lsp.Hover(lsp.MarkupContent(lsp.MarkupKind.Markdown, text), lines.range(span))
+            where = Walker(analysis.source, encoding, analysis.bom).range(word.start, word.end)
+            return lsp.Hover(lsp.MarkupContent(lsp.MarkupKind.Markdown, text), where)
     return None
-
-
-def _span(source: str, start: int, end: int) -> Span:
-    line = source.count("\n", 0, start) + 1
-    column = start - (source.rfind("\n", 0, start) + 1) + 1
-    return Span(start, end, line, column, line, column + end - start)

@@ -163,6 +163,28 @@ CONSTANTS = ("true", "false", "inf")
 FUNCTIONS = ("abs", "min", "max")
 UNITS = ("deg", "rad")
 
+WORD_DOCS: dict[str, str] = {
+    "schema": "the file's signal schema: `schema cartpole`",
+    "signal": "an inline signal: `signal x: float`",
+    "const": "a named number: `const limit = 0.1`",
+    "let": "a named expression or formula, inlined where used",
+    "spec": "a named formula, the unit that is compiled",
+    "param": "a parameter that `stlc mine` finds the tightest value of: `param p in [0, 10]`",
+    "in": "the range of a parameter: `param p in [0, 10]`",
+    "true": "the formula that always holds",
+    "false": "the formula that never holds",
+    "inf": "an unbounded interval end: `[0, inf]`",
+    "abs": "`abs(e)`: absolute value",
+    "min": "`min(a, b, ...)`: the smallest argument",
+    "max": "`max(a, b, ...)`: the largest argument",
+    "deg": "degrees: `12 deg` is 12 * pi / 180 rad",
+    "rad": "radians",
+}
+"""What each reserved word that is no operator means, for completion and hover (an
+operator's text is its row's `hover`); a function's text starts with its signature."""
+SECONDS_DOC = "seconds: a bound such as `2.5s` is converted to steps with the schema's `dt`"
+"""What the `s` of a bound in seconds means (one token with its number in the grammar)."""
+
 GRAMMAR_ORDER = tuple(sorted(OPERATORS, key=lambda op: (op.family == "temporal", op.precedence)))
 """The operators as the grammar lists them: connectives, then temporal operators, each loosest
 first."""

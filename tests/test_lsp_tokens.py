@@ -370,3 +370,144 @@ PIECES = ["schema", "arm", "spec", "let", "const", "signal", "param", "in", "=",
 @given(st.lists(st.sampled_from(PIECES), max_size=40).map("".join))
 def test_garbage_is_answered(tmp_path: Path, text: str) -> None:
     every_answer(text, tmp_path)
+
+
+# --------------------------------------------------------------------------------------------
+# Through the real server, over stdio
+# --------------------------------------------------------------------------------------------
+
+in_session = pytest.mark.asyncio(loop_scope="module")
+SERVER = ClientServerConfig(server_command=[sys.executable, "-m", "stlc.cli", "lsp"])
+
+
+async def _session(client: LanguageClient, flavour: str) -> AsyncIterator[None]:
+    published: list[lsp.PublishDiagnosticsParams] = []
+    client.published = published  # type: ignore[attr-defined]
+    features = client.protocol.fm.features
+    keep = features[lsp.TEXT_DOCUMENT_PUBLISH_DIAGNOSTICS]
+
+    def record(params: lsp.PublishDiagnosticsParams) -> None:
+        keep(params)
+        published.append(params)
+
+    features[lsp.TEXT_DOCUMENT_PUBLISH_DIAGNOSTICS] = record
+
+    @client.feature(lsp.CLIENT_REGISTER_CAPABILITY)
+    def register(ls: LanguageClient, params: lsp.RegistrationParams) -> None:
+        pass
+    result = await client.initialize_session(lsp.InitializeParams(
+        capabilities=client_capabilities(flavour)))
+    client.capabilities = result.capabilities  # type: ignore[attr-defined]
+    yield
+    await client.shutdown_session()
+
+
+@pytest_lsp.fixture(scope="module", config=SERVER)
+async def pusher(lsp_client: LanguageClient) -> AsyncIterator[None]:
+    """A client that takes pushed diagnostics (VS Code's capabilities, as pytest-lsp has them)."""
+    async for _ in _session(lsp_client, "visual-studio-code"):
+        yield
+
+
+@pytest_lsp.fixture(scope="module", config=SERVER)
+async def puller(lsp_client: LanguageClient) -> AsyncIterator[None]:
+    """A client that pulls diagnostics (Neovim's capabilities)."""
+    async for _ in _session(lsp_client, "neovim"):
+        yield
+
+
+def opened(client: LanguageClient, folder: Path, text: str, name: str = "doc.stl") -> str:
+    (folder / "arm.schema.toml").write_text(SCHEMA, encoding="utf-8")
+    path = folder / name
+    path.write_text(text, encoding="utf-8")
+    uri = from_fs_path(str(path))
+    assert uri is not None
+    client.text_document_did_open(lsp.DidOpenTextDocumentParams(
+        lsp.TextDocumentItem(uri=uri, language_id="stl", version=1, text=text)))
+    return uri
+
+
+@in_session
+async def test_the_capabilities_are_advertised(pusher: LanguageClient) -> None:
+    caps: lsp.ServerCapabilities = pusher.capabilities  # type: ignore[attr-defined]
+    tokens = caps.semantic_tokens_provider
+    assert isinstance(tokens, lsp.SemanticTokensOptions)
+    assert list(tokens.legend.token_types) == list(TOKEN_TYPES)
+    assert list(tokens.legend.token_modifiers) == list(TOKEN_MODIFIERS)
+    assert tokens.full == lsp.SemanticTokensFullDelta(delta=True)
+    assert isinstance(caps.signature_help_provider, lsp.SignatureHelpOptions)
+    assert list(caps.signature_help_provider.trigger_characters or ()) == ["(", ","]
+    assert caps.type_hierarchy_provider is None  # pygls 3.0 files signature help there
+    assert caps.inlay_hint_provider and caps.folding_range_provider
+    assert isinstance(caps.diagnostic_provider, lsp.DiagnosticOptions)
+    assert caps.diagnostic_provider.inter_file_dependencies
+
+
+@in_session
+async def test_tokens_full_then_a_delta_after_an_edit(pusher: LanguageClient,
+                                                      tmp_path: Path) -> None:
+    uri = opened(pusher, tmp_path, SPEC)
+    ident = lsp.TextDocumentIdentifier(uri)
+    full = await pusher.text_document_semantic_tokens_full_async(lsp.SemanticTokensParams(ident))
+    assert isinstance(full, lsp.SemanticTokens) and full.result_id
+    assert list(full.data) == semantic_tokens(analysed(SPEC, tmp_path), None)
+    edited = SPEC.replace("let calm = not stopped", "let calm = not stopped or angle > 1 deg")
+    pusher.text_document_did_change(lsp.DidChangeTextDocumentParams(
+        lsp.VersionedTextDocumentIdentifier(uri=uri, version=2),
+        [lsp.TextDocumentContentChangeWholeDocument(text=edited)]))
+    delta = await pusher.text_document_semantic_tokens_full_delta_async(
+        lsp.SemanticTokensDeltaParams(ident, full.result_id))
+    assert isinstance(delta, lsp.SemanticTokensDelta) and delta.result_id != full.result_id
+    assert apply(full.data, delta.edits) == semantic_tokens(analysed(edited, tmp_path), None)
+    # an id the server does not know: the full tokens again
+    again = await pusher.text_document_semantic_tokens_full_delta_async(
+        lsp.SemanticTokensDeltaParams(ident, "no such id"))
+    assert isinstance(again, lsp.SemanticTokens)
+    assert list(again.data) == semantic_tokens(analysed(edited, tmp_path), None)
+
+
+@in_session
+async def test_hover_hints_signatures_and_folding(pusher: LanguageClient,
+                                                  tmp_path: Path) -> None:
+    uri = opened(pusher, tmp_path, SPEC)
+    ident = lsp.TextDocumentIdentifier(uri)
+    hover = await pusher.text_document_hover_async(lsp.HoverParams(
+        ident, position_of(SPEC, "always")))
+    assert hover is not None and isinstance(hover.contents, lsp.MarkupContent)
+    assert "min over t' in [t+a, t+b] of rho(f, t')" in hover.contents.value
+    signal = await pusher.text_document_hover_async(lsp.HoverParams(
+        ident, position_of(SPEC, "angle")))  # a name: what it was
+    assert signal is not None and isinstance(signal.contents, lsp.MarkupContent)
+    assert "signal angle: float" in signal.contents.value
+    found = await pusher.text_document_inlay_hint_async(lsp.InlayHintParams(ident, EVERYWHERE))
+    assert [h.label for h in found or []] == ["= 0.5236 rad", "= 125 steps", "= 50 steps"]
+    inside = position_of(SPEC, "angle, -1")
+    help_ = await pusher.text_document_signature_help_async(lsp.SignatureHelpParams(
+        ident, lsp.Position(inside.line, inside.character + len("angle, "))))
+    assert help_ is not None and help_.signatures[0].label == "max(a, b, ...)"
+    assert help_.active_parameter == 1
+    folds = await pusher.text_document_folding_range_async(lsp.FoldingRangeParams(ident))
+    assert [(f.start_line, f.end_line) for f in folds or []] == [(0, 1), (5, 6)]
+
+
+@in_session
+async def test_a_client_that_pulls_diagnostics_gets_them_once(puller: LanguageClient,
+                                                              tmp_path: Path) -> None:
+    broken = SPEC.replace("not stopped", "not stoped") + "spec safe = F angle > 0\n"
+    uri = opened(puller, tmp_path, broken)
+    report = await puller.text_document_diagnostic_async(lsp.DocumentDiagnosticParams(
+        lsp.TextDocumentIdentifier(uri)))
+    assert isinstance(report, lsp.RelatedFullDocumentDiagnosticReport)
+    expected = to_lsp_diagnostics(analysed(broken, tmp_path), uri, None)
+    assert [(d.code, d.range) for d in report.items] == [(d.code, d.range) for d in expected]
+    assert {d.code for d in expected} == {"E0101", "E0102", "E0305"}
+    # the check that answered the pull pushed nothing (a push would have come first)
+    published: list[lsp.PublishDiagnosticsParams] = puller.published  # type: ignore[attr-defined]
+    assert [p for p in published if p.uri == uri] == []
+    schema = from_fs_path(str(tmp_path / "arm.schema.toml"))
+    assert schema is not None
+    puller.text_document_did_open(lsp.DidOpenTextDocumentParams(lsp.TextDocumentItem(
+        uri=schema, language_id="toml", version=1, text=SCHEMA)))
+    clean = await puller.text_document_diagnostic_async(lsp.DocumentDiagnosticParams(
+        lsp.TextDocumentIdentifier(schema)))
+    assert isinstance(clean, lsp.RelatedFullDocumentDiagnosticReport) and not clean.items
