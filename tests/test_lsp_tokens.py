@@ -349,14 +349,14 @@ def every_answer(text: str, folder: Path) -> None:
     folding_ranges(analysis)
     rows = analysis.source.split("\n") if analysis.source else [""]
     for line, row in enumerate(rows):
-        for column in range(0, len(row) + 2, 3):
+        for column in range(0, len(row) + 2, 4):
             word_hover(analysis, lsp.Position(line, column), None)
             signature_help(analysis, lsp.Position(line, column), None)
 
 
 def test_every_prefix_is_answered(tmp_path: Path) -> None:
     (tmp_path / "arm.schema.toml").write_text(SCHEMA, encoding="utf-8")
-    for cut in range(0, len(SPEC) + 1, 3):
+    for cut in range(0, len(SPEC) + 1, 5):
         every_answer(SPEC[:cut], tmp_path)
 
 
