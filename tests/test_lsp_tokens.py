@@ -397,7 +397,7 @@ async def _session(client: LanguageClient, flavour: str) -> AsyncIterator[None]:
         pass
     result = await client.initialize_session(lsp.InitializeParams(
         capabilities=client_capabilities(flavour)))
-    client.capabilities = result.capabilities  # type: ignore[attr-defined]
+    client.server_caps = result.capabilities  # type: ignore[attr-defined]
     yield
     await client.shutdown_session()
 
@@ -429,7 +429,7 @@ def opened(client: LanguageClient, folder: Path, text: str, name: str = "doc.stl
 
 @in_session
 async def test_the_capabilities_are_advertised(pusher: LanguageClient) -> None:
-    caps: lsp.ServerCapabilities = pusher.capabilities  # type: ignore[attr-defined]
+    caps: lsp.ServerCapabilities = pusher.server_caps  # type: ignore[attr-defined]
     tokens = caps.semantic_tokens_provider
     assert isinstance(tokens, lsp.SemanticTokensOptions)
     assert list(tokens.legend.token_types) == list(TOKEN_TYPES)
