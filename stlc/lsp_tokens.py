@@ -1,7 +1,7 @@
 """Semantic tokens and hover on the language's own words, for the language server.
 
-What goes in: an `Document` of one document (`stlc.lsp.analyse`), the position encoding the
-client negotiated and, for hover, a position.
+What goes in: the analysis of one document (`stlc.lsp.analyse`, read as a `Document`), the
+position encoding the client negotiated and, for hover, a position.
 What comes out: lsprotocol values, made by pure functions the server's handlers call:
 
 - `semantic_tokens`: the `textDocument/semanticTokens/full` data of the document, in the
@@ -55,7 +55,7 @@ __all__ = ["LEGEND", "Document", "Lexeme", "SemanticToken", "TokenHistory", "cla
 
 
 class Document(Protocol):
-    """What these functions read of an analysed document (`stlc.lsp.Document` is one)."""
+    """What these functions read of an analysed document (`stlc.lsp.Analysis` is one)."""
 
     @property
     def source(self) -> str:
@@ -66,6 +66,7 @@ class Document(Protocol):
     def schema(self) -> Schema | None: ...
     @property
     def program(self) -> Program | None: ...
+
 
 TOKEN_TYPES = ("keyword", "operator", "namespace", "property", "variable", "function",
                "parameter", "type", "number", "comment")
@@ -183,7 +184,7 @@ def classified(analysis: Document) -> list[SemanticToken]:
     words = lexemes(analysis.source)
     code = _significant(words)
     names = _names(code, analysis)
-    previous = {id(w): code[i - 1] if i else None for i, w in enumerate(code)}
+    index = {w.start: i for i, w in enumerate(code)}
     out: list[SemanticToken] = []
     for word in words:
         kind: Kind | None = FIXED.get(word.kind)
@@ -191,30 +192,28 @@ def classified(analysis: Document) -> list[SemanticToken]:
             out.append(SemanticToken(word.start, word.end - 1, "number"))
             kind, word = ("type", ("unit",)), Lexeme("UNIT", "s", word.end - 1, word.end)
         elif word.kind == "NAME":
-            kind = _name_kind(word, previous, code, names)
+            kind = _name_kind(code, index[word.start], names)
         if kind is not None:
             out.append(SemanticToken(word.start, word.end, *kind))
     return out
 
 
-def _name_kind(word: Lexeme, previous: dict[int, Lexeme | None], code: Sequence[Lexeme],
-               names: dict[str, Kind]) -> Kind | None:
-    before = previous[id(word)]
-    if before is not None and before.kind in _DECLARING:
-        if before.kind == "_SCHEMA":
-            return "namespace", ()
-        if before.kind == "_SIGNAL":  # its type as `_names` found it
-            known = names.get(word.text)
-            typed = known[1] if known is not None and known[0] == "property" else ()
-            return "property", ("declaration", *typed)
-        kind, modifiers = _DECLARING[before.kind]
+def _name_kind(code: Sequence[Lexeme], i: int, names: dict[str, Kind]) -> Kind | None:
+    """What the name `code[i]` is: declared there, a signal's type, or what it names."""
+    word = code[i]
+    kinds = [w.kind for w in code[max(0, i - 3):i]]  # the tokens before it
+    before = kinds[-1] if kinds else None
+    if before == "_SCHEMA":
+        return "namespace", ()
+    if before == "_SIGNAL":  # with its type as `_names` found it
+        known = names.get(word.text)
+        return "property", ("declaration", *(known[1] if known and known[0] == "property"
+                                             else ()))
+    if before in _DECLARING:
+        kind, modifiers = _DECLARING[str(before)]
         return kind, ("declaration", *modifiers)
-    if before is not None and before.kind == "COLON":
-        colon = previous[id(before)]
-        declared = previous[id(colon)] if colon is not None else None
-        if colon is not None and colon.kind == "NAME" and declared is not None \
-                and declared.kind == "_SIGNAL":
-            return "type", ("defaultLibrary",)  # `signal x: float`
+    if kinds == ["_SIGNAL", "NAME", "COLON"]:
+        return "type", ("defaultLibrary",)  # `signal x: float`
     return names.get(word.text)
 
 
