@@ -821,8 +821,12 @@ def _register_language_features(server: StlLanguageServer) -> None:
 
 def _register_editor_aids(server: StlLanguageServer) -> None:
     """Colour, hints and folding (`stlc.lsp_tokens`, `stlc.lsp_hints`), and diagnostics
-    for clients that ask for them."""
+    for clients that ask for them. What lexes the whole document runs in the checking
+    thread, as checks do, so the server stays responsive while a large file is lexed."""
     history = TokenHistory()
+
+    async def in_thread(ls: StlLanguageServer, work: Callable[..., R], *args: Any) -> R:
+        return await asyncio.get_running_loop().run_in_executor(ls.checker_thread, work, *args)
 
     @server.feature(lsp.TEXT_DOCUMENT_SEMANTIC_TOKENS_FULL, LEGEND)
     @_guarded
@@ -830,7 +834,8 @@ def _register_editor_aids(server: StlLanguageServer) -> None:
                      params: lsp.SemanticTokensParams) -> lsp.SemanticTokens | None:
         uri = params.text_document.uri
         analysis = await ls.current(uri)
-        data = [] if analysis is None else semantic_tokens(analysis, ls.encoding)
+        data = [] if analysis is None else await in_thread(ls, semantic_tokens, analysis,
+                                                           ls.encoding)
         return history.full(uri, data)
 
     @server.feature(lsp.TEXT_DOCUMENT_SEMANTIC_TOKENS_FULL_DELTA, LEGEND)
@@ -839,7 +844,8 @@ def _register_editor_aids(server: StlLanguageServer) -> None:
                            ) -> lsp.SemanticTokens | lsp.SemanticTokensDelta | None:
         uri = params.text_document.uri
         analysis = await ls.current(uri)
-        data = [] if analysis is None else semantic_tokens(analysis, ls.encoding)
+        data = [] if analysis is None else await in_thread(ls, semantic_tokens, analysis,
+                                                           ls.encoding)
         return history.delta(uri, params.previous_result_id, data)
 
     @server.feature(lsp.TEXT_DOCUMENT_INLAY_HINT)
@@ -847,7 +853,8 @@ def _register_editor_aids(server: StlLanguageServer) -> None:
     async def hints(ls: StlLanguageServer,
                     params: lsp.InlayHintParams) -> list[lsp.InlayHint] | None:
         analysis = await ls.current(params.text_document.uri)
-        return None if analysis is None else inlay_hints(analysis, params.range, ls.encoding)
+        return None if analysis is None else await in_thread(ls, inlay_hints, analysis,
+                                                             params.range, ls.encoding)
 
     @server.feature(lsp.TEXT_DOCUMENT_SIGNATURE_HELP,
                     lsp.SignatureHelpOptions(trigger_characters=["(", ","],
@@ -864,7 +871,7 @@ def _register_editor_aids(server: StlLanguageServer) -> None:
     async def folding(ls: StlLanguageServer,
                       params: lsp.FoldingRangeParams) -> list[lsp.FoldingRange] | None:
         analysis = await ls.current(params.text_document.uri)
-        return None if analysis is None else folding_ranges(analysis)
+        return None if analysis is None else await in_thread(ls, folding_ranges, analysis)
 
     @server.feature(lsp.TEXT_DOCUMENT_DIAGNOSTIC, lsp.DiagnosticOptions(
         identifier="stlc", inter_file_dependencies=True, workspace_diagnostics=False))
@@ -874,8 +881,7 @@ def _register_editor_aids(server: StlLanguageServer) -> None:
         uri = params.text_document.uri
         path = to_fs_path(uri)
         if uri.endswith(SCHEMA_SUFFIX) and path:
-            items = await asyncio.get_running_loop().run_in_executor(
-                ls.checker_thread, schema_diagnostics, path, ls.encoding)
+            items = await in_thread(ls, schema_diagnostics, path, ls.encoding)
             return lsp.RelatedFullDocumentDiagnosticReport(items)
         analysis = await ls.current(uri)
         return lsp.RelatedFullDocumentDiagnosticReport(
