@@ -21,6 +21,11 @@ What comes out: LSP messages on standard output:
 - formatting: `stlc fmt`'s output as one edit of the whole document (no edit when the file
   does not parse);
 - document symbols: the specs, lets, consts, signals and the schema line.
+- semantic tokens (full and delta), hover on keywords, operators, functions and units,
+  inlay hints, signature help and folding ranges: `stlc.lsp_tokens` and `stlc.lsp_hints`,
+  registered here;
+- diagnostics pulled (`textDocument/diagnostic`) by a client that declares it pulls them;
+  such a client is sent none unasked (a client given both shows each twice).
 
 Positions: stlc's spans have 1-based lines and columns counting characters (code points) in
 the text with its line endings normalised (`stlc.source`); LSP positions are 0-based with
