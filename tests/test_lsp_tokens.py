@@ -9,21 +9,19 @@ import re
 import sys
 from collections.abc import AsyncIterator, Sequence
 from pathlib import Path
+from typing import Any
 
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 pytest.importorskip("pygls")
-pytest.importorskip("pygments", reason="the cross-check lexer needs pygments (the `test` extra)")
 pytest_lsp = pytest.importorskip("pytest_lsp")
 
 from lsprotocol import types as lsp  # noqa: E402
 from pygls.uris import from_fs_path  # noqa: E402
-from pygments.token import Comment, Keyword, Name, Number, Operator  # noqa: E402
 from pytest_lsp import ClientServerConfig, LanguageClient, client_capabilities  # noqa: E402
 
-from stlc.highlight import StlLexer  # noqa: E402
 from stlc.lsp import Analysis, _unit_counter, analyse, to_lsp_diagnostics  # noqa: E402
 from stlc.lsp_hints import folding_ranges, inlay_hints, signature_help  # noqa: E402
 from stlc.lsp_tokens import (  # noqa: E402
@@ -112,16 +110,19 @@ def test_every_terminal_of_the_grammar_has_a_kind() -> None:
     assert LEGEND.token_types == list(TOKEN_TYPES)
 
 
-PYGMENTS_KINDS = {
-    Keyword: {"keyword"}, Keyword.Declaration: {"keyword"}, Keyword.Constant: {"keyword"},
-    Operator: {"operator"}, Operator.Word: {"operator"}, Number.Integer: {"number"},
-    Number.Float: {"number"}, Comment.Single: {"comment"}, Keyword.Type: {"type"},
-    Name.Namespace: {"namespace"}, Name.Function: {"function"}, Name.Constant: {"variable"},
-    Name.Variable: {"property", "variable", "parameter"}, Name.Builtin: {"function", "type"},
-    Name: {"property", "variable", "parameter", "function"},
-}
-"""What the Pygments lexer's classes may be as semantic tokens (a plain `Name` is what it
-names, which the lexer does not know)."""
+def pygments_kinds() -> dict[Any, set[str]]:
+    """What the Pygments lexer's classes may be as semantic tokens (a plain `Name` is what it
+    names, which the lexer does not know)."""
+    token = pytest.importorskip("pygments.token", reason="the cross-check needs pygments")
+    Keyword, Operator, Number, Name = token.Keyword, token.Operator, token.Number, token.Name
+    return {
+        Keyword: {"keyword"}, Keyword.Declaration: {"keyword"}, Keyword.Constant: {"keyword"},
+        Operator: {"operator"}, Operator.Word: {"operator"}, Number.Integer: {"number"},
+        Number.Float: {"number"}, token.Comment.Single: {"comment"}, Keyword.Type: {"type"},
+        Name.Namespace: {"namespace"}, Name.Function: {"function"}, Name.Constant: {"variable"},
+        Name.Variable: {"property", "variable", "parameter"},
+        Name.Builtin: {"function", "type"}, Name: {"property", "variable", "parameter", "function"},
+    }
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda p: str(p.relative_to(ROOT)))
@@ -133,12 +134,14 @@ def test_shipped_specs_round_trip_and_agree_with_the_pygments_lexer(path: Path) 
     spans = classified(analysis)
     assert [t[0] for t in tokens] == [analysis.source[t.start:t.end] for t in spans]
     # token for token where the Pygments lexer colours, of a kind its class allows
+    kinds = pygments_kinds()
+    from stlc.highlight import StlLexer  # imports pygments
     by_start = {t.start: (value, kind) for t, (value, kind, _) in zip(spans, tokens, strict=True)}
     offset, coloured = 0, 0
     for kind, value in StlLexer().get_tokens(text):
-        if kind in PYGMENTS_KINDS and value.strip():
+        if kind in kinds and value.strip():
             assert by_start[offset][0] == value
-            assert by_start[offset][1] in PYGMENTS_KINDS[kind], (value, kind)
+            assert by_start[offset][1] in kinds[kind], (value, kind)
             coloured += 1
         offset += len(value)
     assert coloured == len(tokens)  # and nothing coloured that the lexer does not colour
