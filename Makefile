@@ -1,6 +1,7 @@
 # Two entry points, each doing its own set-up in .venv:
 #   make demo   -- the main job
 #   make test   -- the test suite (what CI runs), then the install check (tests/install/)
+#   make docs   -- the documentation site into site/ (mkdocs.yml), strict: a broken link fails
 #   make test-fast -- what a contributor runs while working: every test but the slow tier
 #                     (tests/slow_tier.py), under 3 minutes on two cores
 #
@@ -15,7 +16,7 @@ STAMP := $(VENV)/.installed
 PIP := $(BIN)/pip install -q -c constraints.txt
 TORCH_INDEX ?=
 
-.PHONY: demo test test-fast install-check lint constraints clean
+.PHONY: demo test test-fast docs install-check lint constraints clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PY) -m venv $(VENV)
@@ -34,9 +35,16 @@ test: $(STAMP)
 	$(BIN)/mypy
 	$(BIN)/python -m pytest -n 2 -q
 	$(MAKE) --no-print-directory install-check
+	$(MAKE) --no-print-directory docs
 
 test-fast: $(STAMP)
 	$(BIN)/python -m pytest -n 2 -q -m "not slow"
+
+# The site (mkdocs.yml; docs/site_hooks.py generates the index, the API and CLI references and
+# the gallery): --strict fails on a broken link or anchor, a page missing from the nav, a bad
+# cross-reference. NO_MKDOCS_2_WARNING: mkdocs-material's banner about its successor.
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --quiet --site-dir site
 
 # What a stranger gets from `pip install`: the wheel in a clean virtualenv, used from a folder
 # outside the checkout (tests/install/check_wheel.py says what it checks).
@@ -49,4 +57,4 @@ constraints: $(STAMP)
 	mv constraints.txt.new constraints.txt
 
 clean:
-	rm -rf $(VENV) build *.egg-info
+	rm -rf $(VENV) build site *.egg-info
