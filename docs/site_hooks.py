@@ -102,7 +102,7 @@ def docstring(dotted: str) -> str | None:
     attribute docstring."""
     module, _, name = dotted.rpartition(".")
     obj = getattr(importlib.import_module(module), name)
-    if isinstance(obj, type) or callable(obj) and hasattr(obj, "__code__"):
+    if isinstance(obj, type) or (callable(obj) and hasattr(obj, "__code__")):
         doc = obj.__dict__.get("__doc__") if isinstance(obj, type) else obj.__doc__
         if isinstance(obj, type) and doc and re.fullmatch(rf"{obj.__name__}\(.*\)", doc):
             return None  # the signature a dataclass without a docstring gets
@@ -258,10 +258,8 @@ _LINK = re.compile(r"(?<!!)\[([^\]]+)\]\(((?:\.\./)+[^)#\s]+)(#[^)\s]*)?\)")
 
 
 def on_page_markdown(markdown: str, page: Any, config: Any, files: Any) -> str:
-    if page.file.src_uri == "index.md":
-        base = ROOT  # README.md's links are relative to the repository root
-    else:
-        base = (DOCS / page.file.src_uri).parent
+    # README.md (the index) links relative to the repository root, a guide to its folder
+    base = ROOT if page.file.src_uri == "index.md" else (DOCS / page.file.src_uri).parent
 
     def outside(match: re.Match[str]) -> str:
         target = (base / match.group(2)).resolve()

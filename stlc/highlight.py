@@ -84,7 +84,6 @@ class StlLexer(RegexLexer):  # type: ignore[misc]  # Pygments is untyped
     aliases: ClassVar[list[str]] = ["stl"]
     filenames: ClassVar[list[str]] = ["*.stl"]
     mimetypes: ClassVar[list[str]] = ["text/x-stl"]
-    url = "https://github.com/stlc-dev/stlc/blob/main/docs/language.md"
 
     tokens: ClassVar[dict[str, list[Any]]] = {
         "space": [

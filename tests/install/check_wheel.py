@@ -15,6 +15,8 @@ and from a temporary folder outside the checkout runs what a new user runs first
    from the same file the checkout's venv used, so this costs an unpack, not a download):
    `mbrl collect cartpole --n-traj 2` writes a dataset of two episodes.
 
+Before installing, the wheel and the sdist are checked to hold LICENSE (`license-files`).
+
 Prints one line per check and exits 1 at the first failure, with what the command printed.
 """
 
@@ -27,8 +29,10 @@ import os
 import shutil
 import subprocess
 import sys
+import tarfile
 import tempfile
 import time
+import zipfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -94,6 +98,25 @@ def main() -> int:
     return 0
 
 
+def check_license(wheel: Path, dist: Path) -> None:
+    """LICENSE ships in the wheel (`*.dist-info/licenses/`, PEP 639) and at the sdist's top."""
+    license_text = (ROOT / "LICENSE").read_text(encoding="utf-8")
+    with zipfile.ZipFile(wheel) as archive:
+        inside = [n for n in archive.namelist() if n.endswith(".dist-info/licenses/LICENSE")]
+        check("the wheel holds LICENSE", len(inside) == 1
+              and archive.read(inside[0]).decode() == license_text, str(archive.namelist()))
+        metadata = next(n for n in archive.namelist() if n.endswith(".dist-info/METADATA"))
+        check("its metadata says License-Expression: MIT",
+              "License-Expression: MIT" in archive.read(metadata).decode())
+    run([sys.executable, "-c", "import sys; from setuptools import build_meta; "
+         "build_meta.build_sdist(sys.argv[1])", str(dist)], ROOT)
+    (sdist,) = dist.glob("stlc-*.tar.gz")
+    with tarfile.open(sdist) as archive:
+        member = archive.extractfile(f"{sdist.name.removesuffix('.tar.gz')}/LICENSE")
+        check(f"{sdist.name} holds LICENSE",
+              member is not None and member.read().decode() == license_text)
+
+
 def checks(tmp: Path) -> None:
     dist, venv, work = tmp / "dist", tmp / "venv", tmp / "work"
     work.mkdir()
@@ -103,6 +126,7 @@ def checks(tmp: Path) -> None:
          "-w", str(dist), str(ROOT)], ROOT)
     (wheel,) = dist.glob("stlc-*.whl")
     check(f"built {wheel.name}", wheel.stat().st_size > 0)
+    check_license(wheel, dist)
 
     run([sys.executable, "-m", "venv", str(venv)], tmp)
     py, bin_ = venv / "bin" / "python", venv / "bin"
