@@ -22,6 +22,7 @@ import argparse
 import ast
 import functools
 import importlib
+import inspect
 import logging
 import re
 import sys
@@ -102,11 +103,13 @@ def docstring(dotted: str) -> str | None:
     attribute docstring."""
     module, _, name = dotted.rpartition(".")
     obj = getattr(importlib.import_module(module), name)
-    if isinstance(obj, type) or (callable(obj) and hasattr(obj, "__code__")):
-        doc = obj.__dict__.get("__doc__") if isinstance(obj, type) else obj.__doc__
-        if isinstance(obj, type) and doc and re.fullmatch(rf"{obj.__name__}\(.*\)", doc):
+    if isinstance(obj, type):
+        doc = obj.__dict__.get("__doc__")
+        if doc and re.fullmatch(rf"{obj.__name__}\(.*\)", doc):
             return None  # the signature a dataclass without a docstring gets
         return doc if isinstance(doc, str) else None
+    if inspect.isroutine(obj) or hasattr(obj, "__wrapped__"):  # functions, `@cache`d ones
+        return obj.__doc__ if isinstance(obj.__doc__, str) else None
     return attribute_docstring(module, name)
 
 

@@ -22,7 +22,14 @@ from stlc.operators import Operator
 
 @dataclass(frozen=True, slots=True)
 class Span:
-    """A half-open range of characters in one source text, with 1-based line/column."""
+    """A half-open range of characters in one source text, with 1-based line/column.
+
+    Examples:
+        >>> import stlc
+        >>> file = stlc.parse("signal x: float\\nspec s = always (x > 0)")
+        >>> file.decls[1].span
+        Span(start=16, end=39, line=2, column=1, end_line=2, end_column=24)
+    """
 
     start: int
     end: int
@@ -39,7 +46,13 @@ class Span:
 
 
 NO_SPAN = Span(0, 0, 0, 0, 0, 0)
-"""Span of nodes built by code rather than parsed from text."""
+"""Span of nodes built by code rather than parsed from text.
+
+Examples:
+    >>> import stlc
+    >>> stlc.NO_SPAN.line, stlc.NO_SPAN.start == stlc.NO_SPAN.end
+    (0, True)
+"""
 
 
 def _span() -> Span:
@@ -334,7 +347,14 @@ Decl: TypeAlias = SchemaRef | SignalDecl | ConstDecl | LetDecl | SpecDecl | Para
 
 @dataclass(frozen=True, slots=True)
 class SpecFile:
-    """A parsed `.stl` file: its declarations in source order."""
+    """A parsed `.stl` file: its declarations in source order.
+
+    Examples:
+        >>> import stlc
+        >>> file = stlc.parse("signal x: float\\nspec s = always (x > 0)")
+        >>> [type(decl).__name__ for decl in file.decls]
+        ['SignalDecl', 'SpecDecl']
+    """
 
     decls: tuple[Decl, ...]
     span: Span = _span()

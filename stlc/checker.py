@@ -73,7 +73,7 @@ def check(
     >>> program = check(parse("signal x: float\\nspec s = always[0, 5] (x < 1)"))
     >>> program.spec("s").formula.interval
     Interval(lo=0, hi=5, seconds=False)
-    >>> dense = check(parse("signal x: float\nspec s = always[0s, 2.5s] (x < 1)"), dense=True)
+    >>> dense = check(parse("signal x: float\\nspec s = always[0s, 2.5s] (x < 1)"), dense=True)
     >>> dense.spec("s").formula.interval
     Interval(lo=0.0, hi=2.5, seconds=True)
     """

@@ -74,7 +74,20 @@ def _shown_line(line: str) -> str:
 
 @dataclass(frozen=True, slots=True)
 class Source:
-    """A text that diagnostics point into, with the name to show for it."""
+    """A text that diagnostics point into, with the name to show for it.
+
+    Examples:
+        >>> import stlc
+        >>> source = stlc.Source("a.stl", "spec s = x > 0\\n")
+        >>> error = stlc.Diagnostic("E0101", "unknown signal `x`", stlc.Span(9, 10, 1, 10, 1, 11),
+        ...                         label="not declared", path="a.stl")
+        >>> print(stlc.render_text([error], [source]), end="")
+        error[E0101]: unknown signal `x`
+         --> a.stl:1:10
+          |
+        1 | spec s = x > 0
+          |          ^ not declared
+    """
 
     path: str
     text: str
@@ -91,7 +104,17 @@ class Source:
 
 @dataclass(frozen=True, slots=True)
 class Diagnostic:
-    """A located problem in the user's input."""
+    """A located problem in the user's input.
+
+    Examples:
+        >>> import stlc
+        >>> try:
+        ...     stlc.parse("spec s = x >", "a.stl")
+        ... except stlc.StlError as error:
+        ...     (diagnostic,) = error.diagnostics
+        >>> diagnostic.code, diagnostic.span.line, diagnostic.path
+        ('E0004', 1, 'a.stl')
+    """
 
     code: str
     message: str
@@ -112,7 +135,16 @@ class Diagnostic:
 
 
 class StlError(Exception):
-    """Raised with every diagnostic of a failed pass; the CLI renders them and exits 1."""
+    """Raised with every diagnostic of a failed pass; the CLI renders them and exits 1.
+
+    Examples:
+        >>> import stlc
+        >>> try:
+        ...     stlc.check(stlc.parse("signal x: float\\nspec s = always (y > 0 and z > 0)"))
+        ... except stlc.StlError as error:
+        ...     print([d.code for d in error.diagnostics])
+        ['E0101', 'E0101']
+    """
 
     def __init__(self, diagnostics: Sequence[Diagnostic], sources: Sequence[Source] = ()):
         self.diagnostics = tuple(diagnostics)
@@ -143,6 +175,11 @@ def use_colour(stream: IO[str], choice: ColourChoice = "auto") -> bool:
     `always` and `never` win. With `auto`: on when `FORCE_COLOR` is set to anything but the
     empty string (https://force-color.org), else off when `NO_COLOR` is (https://no-color.org),
     else on exactly when `stream` is a terminal.
+
+    Examples:
+        >>> import io, stlc
+        >>> stlc.use_colour(io.StringIO(), "always"), stlc.use_colour(io.StringIO(), "never")
+        (True, False)
     """
     if choice != "auto":
         return choice == "always"
@@ -160,7 +197,17 @@ def use_colour(stream: IO[str], choice: ColourChoice = "auto") -> bool:
 def render_text(
     diagnostics: Iterable[Diagnostic], sources: Iterable[Source] = (), *, colour: bool = False
 ) -> str:
-    """Render diagnostics as a compiler would print them."""
+    """Render diagnostics as a compiler would print them.
+
+    Examples:
+        >>> import stlc
+        >>> try:
+        ...     stlc.parse("spec s = always (x > 0 && y > 0)", "a.stl")
+        ... except stlc.StlError as error:
+        ...     text = stlc.render_text(error.diagnostics, error.sources)
+        >>> print(text.splitlines()[0])
+        error[E0002]: `&&` is not an STL operator
+    """
     by_path = {s.path: s for s in sources}
     style = _Style(colour)
     out: list[str] = []

@@ -34,7 +34,19 @@ _PART = ".part"
 
 
 class OutputError(Exception):
-    """An output could not be published; the message names the file and the reason."""
+    """An output could not be published; the message names the file and the reason.
+
+    Examples:
+        >>> import pathlib, tempfile, stlc
+        >>> folder = pathlib.Path(tempfile.mkdtemp())
+        >>> _ = stlc.publish_text(folder / "k.py", "x = 1\\n")
+        >>> try:
+        ...     stlc.publish_text(folder / "k.py", "x = 2\\n")
+        ... except stlc.OutputError as error:
+        ...     print(str(error).replace(str(folder), "DIR"))
+        `DIR/k.py` already exists; pass --overwrite to replace it
+        >>> import shutil; shutil.rmtree(folder)
+    """
 
 
 def publish(path: str | Path, write: Callable[[Path], object], *,
@@ -43,6 +55,14 @@ def publish(path: str | Path, write: Callable[[Path], object], *,
 
     `hint` is appended when `path` exists and `overwrite` is false (each CLI names its own
     flag). Errors of `write` itself propagate unchanged after the temporary file is removed.
+
+    Examples:
+        >>> import pathlib, tempfile, stlc
+        >>> folder = pathlib.Path(tempfile.mkdtemp())
+        >>> path = stlc.publish(folder / "data.bin", lambda tmp: tmp.write_bytes(b"\\x00\\x01"))
+        >>> path.read_bytes(), [p.name for p in folder.iterdir()]
+        (b'\\x00\\x01', ['data.bin'])
+        >>> import shutil; shutil.rmtree(folder)
     """
     path = Path(path)
     refuse_special(path)
@@ -78,7 +98,17 @@ def publish(path: str | Path, write: Callable[[Path], object], *,
 
 def publish_text(path: str | Path, text: str, *, overwrite: bool = False,
                  hint: str = "pass --overwrite to replace it") -> Path:
-    """`publish` for text, written as UTF-8 with `\\n` line endings."""
+    """`publish` for text, written as UTF-8 with `\\n` line endings.
+
+    Examples:
+        >>> import pathlib, tempfile, stlc
+        >>> folder = pathlib.Path(tempfile.mkdtemp())
+        >>> stlc.publish_text(folder / "a.txt", "one\\n").read_text()
+        'one\\n'
+        >>> stlc.publish_text(folder / "a.txt", "two\\n", overwrite=True).read_text()
+        'two\\n'
+        >>> import shutil; shutil.rmtree(folder)
+    """
     def write(tmp: Path) -> None:
         with open(tmp, "w", encoding="utf-8", newline="\n") as fh:
             fh.write(text)
@@ -87,7 +117,19 @@ def publish_text(path: str | Path, text: str, *, overwrite: bool = False,
 
 
 def refuse_special(path: Path) -> None:
-    """Raise `OutputError` when `path` exists and is not a regular file (links not followed)."""
+    """Raise `OutputError` when `path` exists and is not a regular file (links not followed).
+
+    Examples:
+        >>> import pathlib, tempfile, stlc
+        >>> folder = pathlib.Path(tempfile.mkdtemp())
+        >>> stlc.refuse_special(folder / "new.txt")      # nothing there yet: fine
+        >>> try:
+        ...     stlc.refuse_special(folder)
+        ... except stlc.OutputError as error:
+        ...     print("refused")
+        refused
+        >>> folder.rmdir()
+    """
     try:
         st = os.lstat(path)
     except FileNotFoundError:
@@ -150,7 +192,13 @@ def _fsync(path: Path) -> None:
 
 def process_alive(pid: int) -> bool:
     """Whether process `pid` still runs on this machine (ours, or another user's): a writer
-    whose temporary file or claim may not be taken over yet."""
+    whose temporary file or claim may not be taken over yet.
+
+    Examples:
+        >>> import os, stlc
+        >>> stlc.process_alive(os.getpid())
+        True
+    """
     if pid == os.getpid():
         return True
     try:

@@ -57,7 +57,17 @@ BACKENDS: tuple[str, ...] = backends.NAMES
 
 
 class Kernel:
-    """A spec's robustness, compiled for one backend. See the module docstring."""
+    """A spec's robustness, compiled for one backend. See the module docstring.
+
+    Examples:
+        >>> import numpy as np, stlc
+        >>> program = stlc.check(stlc.parse("signal x: float\\nspec s = eventually (x > 0.5)"))
+        >>> kernel = stlc.compile(program.spec("s"))
+        >>> kernel.names, kernel.backend
+        (('x',), 'numpy')
+        >>> kernel(np.array([[[0.1], [0.7], [0.2]]]))
+        array([0.2])
+    """
 
     def __init__(self, spec: Spec, backend: Backend = "numpy", *,
                  smooth: float | None = None) -> None:
@@ -186,6 +196,17 @@ def compile(spec: Spec, backend: Backend = "numpy", *, smooth: float | None = No
     spec's own kernel; or 1-D arrays of P values, a `stlc.params.BatchedKernel` whose
     `kernel(trace)` is `(P, ...)` (`stlc.params`). Without it a parametric spec is a
     `stlc.params.ParamError` naming its parameters.
+
+    Examples:
+        >>> import numpy as np, stlc
+        >>> program = stlc.check(stlc.parse("signal x: float\\nspec s = always (x < 1)"))
+        >>> stlc.compile(program.spec("s"))(np.array([[[0.25], [0.5]]]))
+        array([0.5])
+        >>> import torch
+        >>> trace = torch.tensor([[[0.25], [0.5]]], requires_grad=True)
+        >>> rho = stlc.compile(program.spec("s"), "torch")(trace)
+        >>> rho.sum().backward(); trace.grad.squeeze()
+        tensor([ 0., -1.])
     """
     if params is None:
         return Kernel(spec, backend, smooth=smooth)

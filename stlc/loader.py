@@ -32,6 +32,12 @@ def load(path: str | Path, schema: Schema | None = None, *, dense: bool = False)
     the text; a file that cannot be read at all raises `OSError`. `dense=True` checks it for
     dense time (`stlc.check`'s `dense`), as does a `# stlc: dense` line among the comments
     that open the file (`stlc.source.dense_pragma`) or a schema with an `interpolation`.
+
+    Examples:
+        >>> import stlc
+        >>> program = stlc.load(stlc.shipped_specs_dir() / "cartpole.stl")
+        >>> program.schema.name, list(program.specs)
+        ('cartpole', ['balance'])
     """
     return load_bytes(read_source(path), str(path), schema, search=(Path(path).parent,),
                       dense=dense)

@@ -49,7 +49,18 @@ FRONT_POINTS = 11
 
 
 class NoValue(ValueError):
-    """No value of the parameters' ranges makes every trace satisfy the spec."""
+    """No value of the parameters' ranges makes every trace satisfy the spec.
+
+    Examples:
+        >>> import numpy as np, stlc
+        >>> program = stlc.check(stlc.parse(
+        ...     "signal x: float\\nparam p in [0, 1]\\nspec low = always (x < p)"))
+        >>> try:
+        ...     stlc.mine(program.spec("low"), [np.array([[0.5], [2.5]])])
+        ... except stlc.NoValue as error:
+        ...     print(error.param.name, error.value, error.robustness)
+        p 1.0 -1.5
+    """
 
     def __init__(self, message: str, trace: int, param: Param, value: float,
                  robustness: float) -> None:
@@ -65,7 +76,16 @@ class NoValue(ValueError):
 
 @dataclass(frozen=True, slots=True)
 class Mined:
-    """What `mine` found (see the module docstring)."""
+    """What `mine` found (see the module docstring).
+
+    Examples:
+        >>> import numpy as np, stlc
+        >>> program = stlc.check(stlc.parse(
+        ...     "signal x: float\\nparam p in [0, 10]\\nspec low = always (x < p)"))
+        >>> mined = stlc.mine(program.spec("low"), [np.array([[0.5], [2.5]])])
+        >>> mined.values, mined.robustness
+        ({'p': 2.5}, 0.0)
+    """
 
     spec: Spec
     values: dict[str, float]

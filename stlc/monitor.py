@@ -352,6 +352,14 @@ class Monitor:
 
 def monitor(spec: Spec, *, batch: int | None = None, first_only: bool = False,
             interpolation: str | None = None, tolerance: float | None = None) -> Monitor:
-    """A streaming monitor of `spec` (numpy); see `Monitor`."""
+    """A streaming monitor of `spec` (numpy); see `Monitor`.
+
+    Examples:
+        >>> import numpy as np, stlc
+        >>> program = stlc.check(stlc.parse("signal x: float\\nspec s = always[0, 1] (x < 1)"))
+        >>> mon = stlc.monitor(program.spec("s"))
+        >>> mon.push(np.array([[0.5], [0.25], [0.75]]))
+        array([0.5 , 0.25])
+    """
     return Monitor(spec, batch=batch, first_only=first_only, interpolation=interpolation,
                    tolerance=tolerance)

@@ -33,7 +33,18 @@ __all__ = ["BatchedKernel", "ParamError", "as_signals", "bind", "missing_params"
 
 class ParamError(ValueError):
     """Values that do not fit a parametric spec: a parameter without one, a name the spec does
-    not use, a value outside the range or not a whole number of steps."""
+    not use, a value outside the range or not a whole number of steps.
+
+    Examples:
+        >>> import stlc
+        >>> program = stlc.check(stlc.parse(
+        ...     "signal x: float\\nparam p in [0, 10]\\nspec low = always (x < p)"))
+        >>> try:
+        ...     stlc.compile(program.spec("low"), params={"p": 12.0})
+        ... except stlc.ParamError as error:
+        ...     print("refused")
+        refused
+    """
 
 
 def missing_params(spec: Spec) -> ParamError:

@@ -352,10 +352,23 @@ def parse(text: Text, path: str = "<input>") -> ast.SpecFile:
     `text` is a `str` or the file's bytes (`bytes`, `bytearray`, `memoryview`: UTF-8, an
     optional BOM). An empty file parses to `SpecFile(())`; that it holds no spec is the
     checker's error.
+
+    Examples:
+        >>> import stlc
+        >>> file = stlc.parse("signal x: float\\nspec s = always (x > 0)", "a.stl")
+        >>> file.decls[1].name
+        's'
     """
     return cast(ast.SpecFile, _run(source_text(text, path), path, "start"))
 
 
 def parse_formula(text: Text, path: str = "<input>") -> ast.Node:
-    """Parse a single formula or expression, e.g. `always (x < 1)`."""
+    """Parse a single formula or expression, e.g. `always (x < 1)`.
+
+    Examples:
+        >>> import stlc
+        >>> formula = stlc.parse_formula("always (x < 1)")
+        >>> formula.op, formula.operand
+        (Operator('always'), Compare(op='<', left=Name(id='x'), right=Num(value=1.0, unit=None)))
+    """
     return cast(ast.Node, _run(source_text(text, path), path, "formula"))

@@ -31,7 +31,16 @@ class Param:
     are its range: base units for a value (radians for angles), integer steps for a time in
     discrete time, seconds in dense time. `polarity` says which way the robustness moves as
     the parameter rises: +1 it never falls (`x < p`, `eventually[0, tau]`), -1 it never rises
-    (`x > p`, `always[0, tau]`), from the formula's structure (`stlc.checker_params`)."""
+    (`x > p`, `always[0, tau]`), from the formula's structure (`stlc.checker_params`).
+
+    Examples:
+        >>> import stlc
+        >>> program = stlc.check(stlc.parse(
+        ...     "signal x: float\\nparam p in [0, 10]\\nspec low = always (x < p)"))
+        >>> (param,) = program.spec("low").params
+        >>> param.name, param.kind, param.lo, param.hi, param.polarity
+        ('p', 'value', 0.0, 10.0, 1)
+    """
 
     name: str
     kind: Literal["value", "time"]
@@ -51,7 +60,14 @@ class Param:
 
 @dataclass(frozen=True, slots=True)
 class Spec:
-    """One checked, resolved specification."""
+    """One checked, resolved specification.
+
+    Examples:
+        >>> import stlc
+        >>> spec = stlc.load(stlc.shipped_specs_dir() / "cartpole.stl").spec("balance")
+        >>> spec.name, spec.schema.name, spec.params
+        ('balance', 'cartpole', ())
+    """
 
     name: str
     formula: Node
@@ -66,7 +82,15 @@ class Spec:
 
 @dataclass(frozen=True, slots=True)
 class Program:
-    """A checked `.stl` file: its resolved schema and its specs, in source order."""
+    """A checked `.stl` file: its resolved schema and its specs, in source order.
+
+    Examples:
+        >>> import stlc
+        >>> program = stlc.check(stlc.parse(
+        ...     "signal x: float\\nspec a = always (x < 1)\\nspec b = eventually (x > 0)"))
+        >>> list(program.specs), program.spec("b").name, program.dense
+        (['a', 'b'], 'b', False)
+    """
 
     schema: Schema
     specs: dict[str, Spec]

@@ -88,7 +88,16 @@ class Signal:
 
 @dataclass(frozen=True, slots=True)
 class Schema:
-    """An environment's signals, in order; `index(name)` is the trace column of a signal."""
+    """An environment's signals, in order; `index(name)` is the trace column of a signal.
+
+    Examples:
+        >>> import stlc
+        >>> schema = stlc.Schema.load(stlc.find_schema("cartpole"))
+        >>> schema.names, schema.index("theta"), schema.dt
+        (('x', 'x_dot', 'theta', 'theta_dot'), 2, 0.02)
+        >>> stlc.Schema.from_signals("mine", {"x": "float", "on": "bool"}).names
+        ('x', 'on')
+    """
 
     name: str
     signals: tuple[Signal, ...]
@@ -338,6 +347,12 @@ def shipped_specs_dir() -> Path:
 
     `stlc.specs` is a regular package (it has an `__init__.py`), so `importlib.resources`
     gives its one folder on disk in a wheel install, an editable install and a checkout alike.
+
+    Examples:
+        >>> import stlc
+        >>> folder = stlc.shipped_specs_dir()
+        >>> (folder / "cartpole.stl").is_file(), (folder / "cartpole.schema.toml").is_file()
+        (True, True)
     """
     root = resources.files("stlc.specs")
     if isinstance(root, Path) and root.is_dir():
@@ -347,7 +362,15 @@ def shipped_specs_dir() -> Path:
 
 
 def find_schema(name: str, search: Iterable[Path] = ()) -> Path | None:
-    """Where `schema <name>` points: `<dir>/<name>.schema.toml` in `search`, then the shipped."""
+    """Where `schema <name>` points: `<dir>/<name>.schema.toml` in `search`, then the shipped.
+
+    Examples:
+        >>> import stlc
+        >>> stlc.find_schema("cartpole").name
+        'cartpole.schema.toml'
+        >>> stlc.find_schema("no-such-schema") is None
+        True
+    """
     for folder in (*search, shipped_specs_dir()):
         candidate = Path(folder) / f"{name}.schema.toml"
         if candidate.is_file():
