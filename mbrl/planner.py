@@ -47,7 +47,19 @@ Objective = Callable[[Tensor], Tensor]
 
 @dataclass(frozen=True)
 class PlanInfo:
-    """Diagnostics of the last `act` call."""
+    """Diagnostics of the last `act` call.
+
+    Examples:
+        >>> import numpy as np
+        >>> from mbrl.config import PlanConfig
+        >>> from mbrl.planner import MPCPlanner
+        >>> planner = MPCPlanner(lambda s, a: s + 0.1 * a, lambda trace: trace[:, -1, 0], -1.0, 1.0,
+        ...                      PlanConfig(horizon=4, iterations=2, samples=16, optimizer="cem"))
+        >>> _ = planner.act(np.zeros(1))
+        >>> info = planner.last_plan
+        >>> info.actions.shape, info.trajectory.shape, len(info.best_per_generation)
+        ((4, 1), (5, 1), 2)
+    """
 
     actions: np.ndarray
     """(H, A) the best plan, in env action units; `actions[0]` was returned."""
@@ -84,6 +96,17 @@ class MPCPlanner:
     clipped); `gradient_steps` Adam steps of
     size `gradient_lr` (normalised box) on the best plan follow the generations, through
     `action_map` and `dynamics`, and replace it only where the robustness rises.
+
+    Examples:
+        >>> import numpy as np
+        >>> from mbrl.config import PlanConfig
+        >>> from mbrl.planner import MPCPlanner
+        >>> # a 1-D integrator x' = x + 0.1 a; the objective: where x ends after the horizon
+        >>> planner = MPCPlanner(lambda s, a: s + 0.1 * a, lambda trace: trace[:, -1, 0], -1.0, 1.0,
+        ...                      PlanConfig(horizon=5, iterations=3, samples=32, optimizer="cem"))
+        >>> action = planner.act(np.zeros(1))
+        >>> action.shape, planner.last_plan.robustness > 0    # better than standing still
+        ((1,), True)
     """
 
     def __init__(

@@ -29,8 +29,32 @@ from dataclasses import dataclass, field
 from typing import Any
 
 ACC_ID = "stlc/ACC-v0"
+"""The adaptive cruise control env (`acc`: highway-env's road, `mbrl/envs/acc.py`).
+
+Examples:
+    >>> import gymnasium, mbrl          # `import mbrl` registers the ids
+    >>> from mbrl.registration import ACC_ID
+    >>> gymnasium.spec(ACC_ID).max_episode_steps
+    200
+"""
 PARKING_ID = "stlc/Parking-v0"
+"""highway-env's parking at the paper's settings (`parking`: 100 steps, no walls).
+
+Examples:
+    >>> import gymnasium, mbrl
+    >>> from mbrl.registration import PARKING_ID
+    >>> gymnasium.spec(PARKING_ID).max_episode_steps, gymnasium.spec(PARKING_ID).kwargs
+    (100, {'config': {'duration': 20, 'add_walls': False}})
+"""
 AUTOTRANS_ID = "stlc/AutoTrans-v0"
+"""ARCH-COMP's automatic transmission, an env without a task (`mbrl falsify`'s benchmark).
+
+Examples:
+    >>> import gymnasium, mbrl
+    >>> from mbrl.registration import AUTOTRANS_ID
+    >>> gymnasium.spec(AUTOTRANS_ID).entry_point
+    'mbrl.envs.autotrans:AutoTransEnv'
+"""
 
 # The paper ran highway-env's parking for 100 steps without walls; since highway-env 1.6
 # `duration` counts seconds (0.2 s a step), so 20 s (mbrl/envs/parking.py says more).
@@ -172,7 +196,15 @@ def envs() -> tuple[EnvEntry, ...]:
 
 
 def register_envs() -> None:
-    """Register every record's Gymnasium id; idempotent, imports no env module."""
+    """Register every record's Gymnasium id; idempotent, imports no env module.
+
+    Examples:
+        >>> import gymnasium, mbrl                  # `import mbrl` has called it already
+        >>> from mbrl.registration import register_envs
+        >>> register_envs()                         # a second call changes nothing
+        >>> sorted(i for i in gymnasium.registry if i.startswith("stlc/"))
+        ['stlc/ACC-v0', 'stlc/AutoTrans-v0', 'stlc/Parking-v0']
+    """
     import gymnasium as gym
 
     for entry in envs():

@@ -40,6 +40,14 @@ class Task:
 
     The spec is read and checked once (`from_spec`), then compiled once for scoring (`kernel`)
     and once for planning (the torch objective every planner of this task shares).
+
+    Examples:
+        >>> import mbrl
+        >>> task = mbrl.Task.from_spec("cartpole", n_traj=2)  # or "my_task/pendulum.stl"
+        >>> task.name, task.spec.name, task.config.collect.n_traj
+        ('cartpole', 'balance', 2)
+        >>> task.adapter.schema.names
+        ('x', 'x_dot', 'theta', 'theta_dot')
     """
 
     adapter: TaskAdapter

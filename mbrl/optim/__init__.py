@@ -63,11 +63,29 @@ OPTIMIZERS: dict[str, str] = {
     "cma-vec": "mbrl.optim.cma_vec:VectorisedCMA",
     "cem": "mbrl.optim.cem:CEM",
 }
-"""name -> `"module:Class"` of every optimiser; a new one is its file and one line here"""
+"""name -> `"module:Class"` of every optimiser; a new one is its file and one line here
+
+Examples:
+    >>> from mbrl.optim import OPTIMIZERS
+    >>> list(OPTIMIZERS)
+    ['cma', 'cma-vec', 'cem']
+    >>> OPTIMIZERS["cem"]
+    'mbrl.optim.cem:CEM'
+"""
 
 
 def check_optimizer_name(name: str) -> None:
-    """Raise `ValueError` (with a close match) unless `name` is in `OPTIMIZERS`."""
+    """Raise `ValueError` (with a close match) unless `name` is in `OPTIMIZERS`.
+
+    Examples:
+        >>> from mbrl.optim import check_optimizer_name
+        >>> check_optimizer_name("cem")
+        >>> try:
+        ...     check_optimizer_name("cma_vec")
+        ... except ValueError as error:
+        ...     print(error)
+        unknown optimizer `cma_vec` (known: cma, cma-vec, cem); did you mean `cma-vec`?
+    """
     if name not in OPTIMIZERS:
         close = difflib.get_close_matches(name, OPTIMIZERS, n=1)
         hint = f"; did you mean `{close[0]}`?" if close else ""
@@ -76,7 +94,13 @@ def check_optimizer_name(name: str) -> None:
 
 @cache
 def optimizer_class(name: str) -> type[BoxOptimizer]:
-    """The class registered as `name` (its module imported now)."""
+    """The class registered as `name` (its module imported now).
+
+    Examples:
+        >>> from mbrl.optim import optimizer_class
+        >>> optimizer_class("cem").__name__, optimizer_class("cma-vec").__name__
+        ('CEM', 'VectorisedCMA')
+    """
     check_optimizer_name(name)
     module, attr = OPTIMIZERS[name].split(":")
     cls: type[BoxOptimizer] = getattr(importlib.import_module(module), attr)
@@ -84,7 +108,13 @@ def optimizer_class(name: str) -> type[BoxOptimizer]:
 
 
 def option_types(name: str) -> dict[str, Any]:
-    """The options optimiser `name` declares (its `Options` dataclass): option -> type."""
+    """The options optimiser `name` declares (its `Options` dataclass): option -> type.
+
+    Examples:
+        >>> from mbrl.optim import option_types
+        >>> option_types("cem")
+        {'elite_fraction': <class 'float'>, 'alpha': <class 'float'>}
+    """
     options = optimizer_class(name).Options
     hints = typing.get_type_hints(options)
     return {f.name: hints[f.name] for f in fields(options)}
@@ -107,7 +137,18 @@ def _fits(value: Any, kind: Any) -> bool:
 
 def check_optimizer(name: str, options: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """`options` checked against what optimiser `name` declares, ints widened where a float is
-    declared; `ValueError` names an unknown option (with a close match) or a wrong type."""
+    declared; `ValueError` names an unknown option (with a close match) or a wrong type.
+
+    Examples:
+        >>> from mbrl.optim import check_optimizer
+        >>> check_optimizer("cem", {"alpha": 1})           # an int where a float is declared
+        {'alpha': 1.0}
+        >>> try:
+        ...     check_optimizer("cem", {"alhpa": 0.5})
+        ... except ValueError as error:
+        ...     print(str(error).split("; ")[-1])
+        did you mean `alpha`?
+    """
     check_optimizer_name(name)
     types = option_types(name)
     checked: dict[str, Any] = {}
@@ -142,7 +183,17 @@ def make_optimizer(
     options: Mapping[str, Any] | None = None,
 ) -> BoxOptimizer:
     """Build the backend called `name`; `options` are its declared options (`check_optimizer`),
-    passed to its constructor by name."""
+    passed to its constructor by name.
+
+    Examples:
+        >>> import numpy as np
+        >>> from mbrl.optim import make_optimizer
+        >>> opt = make_optimizer("cem", np.zeros(3), 0.5, 8, lower=-1.0, upper=1.0,
+        ...                      options={"elite_fraction": 0.25})
+        >>> x = opt.ask()
+        >>> tuple(x.shape), bool((x.abs() <= 1).all())
+        ((8, 3), True)
+    """
     kwargs = check_optimizer(name, options)
     return optimizer_class(name)(x0, sigma0, popsize, lower=lower, upper=upper, seed=seed,
                                  **kwargs)
@@ -151,7 +202,16 @@ def make_optimizer(
 def minimize(
     fun: Callable[[Tensor], Tensor | np.ndarray], optimizer: BoxOptimizer, iterations: int
 ) -> tuple[np.ndarray, float]:
-    """Run `iterations` generations of `fun` (a batch (N, D) -> costs (N,)); best seen (x, f)."""
+    """Run `iterations` generations of `fun` (a batch (N, D) -> costs (N,)); best seen (x, f).
+
+    Examples:
+        >>> import numpy as np
+        >>> from mbrl.optim import make_optimizer, minimize
+        >>> opt = make_optimizer("cma-vec", np.zeros(2), 0.5, 16, lower=-1.0, upper=1.0, seed=0)
+        >>> x, f = minimize(lambda x: ((x - 0.3) ** 2).sum(dim=1), opt, iterations=30)
+        >>> np.round(x, 2), f < 1e-4
+        (array([0.3, 0.3]), True)
+    """
     best_x, best_f = optimizer.mean, math.inf
     for _ in range(iterations):
         x = optimizer.ask()

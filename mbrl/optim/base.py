@@ -18,12 +18,39 @@ import torch
 from torch import Tensor
 
 Vector = np.ndarray | Tensor | list[float]
+"""A point of R^D as the optimisers take it (`x0`, `lower`, `upper`): any of these, (D,).
+
+Examples:
+    >>> import numpy as np, torch
+    >>> from mbrl.optim import make_optimizer
+    >>> for x0 in (np.zeros(2), torch.zeros(2), [0.0, 0.0]):
+    ...     print(make_optimizer("cem", x0, 0.5, 4).mean)
+    [0. 0.]
+    [0. 0.]
+    [0. 0.]
+"""
 Costs = Tensor | np.ndarray | list[float]
+"""One cost per candidate of the last `ask` (lower is better), as `tell` takes them.
+
+Examples:
+    >>> import numpy as np
+    >>> from mbrl.optim import make_optimizer
+    >>> opt = make_optimizer("cem", np.zeros(1), 0.5, 4, seed=0)
+    >>> x = opt.ask()
+    >>> opt.tell(x, x[:, 0].abs())                    # a tensor; a list or an array work too
+"""
 
 
 @dataclass(frozen=True)
 class NoOptions:
-    """An optimiser with no options of its own."""
+    """An optimiser with no options of its own.
+
+    Examples:
+        >>> from dataclasses import fields
+        >>> from mbrl.optim import BoxOptimizer, NoOptions
+        >>> BoxOptimizer.Options is NoOptions, fields(NoOptions)
+        (True, ())
+    """
 
 
 class BoxOptimizer:
@@ -34,6 +61,18 @@ class BoxOptimizer:
     float64 up to date; all three are numpy arrays. A subclass with options declares them as
     its `Options` dataclass, one field per keyword of its constructor with a docstring under
     it: `[plan.options]` reaches them by name (`mbrl.optim.check_optimizer`).
+
+    Examples:
+        >>> import numpy as np
+        >>> from mbrl.optim import BoxOptimizer, make_optimizer
+        >>> opt = make_optimizer("cem", np.zeros(2), 0.5, 16, lower=-1.0, upper=1.0, seed=0)
+        >>> isinstance(opt, BoxOptimizer)
+        True
+        >>> for _ in range(20):
+        ...     x = opt.ask()                                  # (16, 2) float64, inside the box
+        ...     opt.tell(x, ((x - 0.3) ** 2).sum(dim=1))       # lower is better
+        >>> np.round(opt.mean, 1)
+        array([0.3, 0.3])
     """
 
     Options: type[Any] = NoOptions

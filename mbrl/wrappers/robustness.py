@@ -43,7 +43,22 @@ ObsType = TypeVar("ObsType")
 ActType = TypeVar("ActType")
 
 RewardMode = Literal["env", "robustness", "delta"]
+"""What `RobustnessWrapper` returns as the reward (the module docstring says each).
+
+Examples:
+    >>> import typing
+    >>> from mbrl.wrappers import RewardMode
+    >>> typing.get_args(RewardMode)
+    ('env', 'robustness', 'delta')
+"""
 REWARD_MODES: tuple[str, ...] = get_args(RewardMode)
+"""The reward modes by name, for a command line's `choices` or a config check.
+
+Examples:
+    >>> from mbrl.wrappers import REWARD_MODES
+    >>> REWARD_MODES
+    ('env', 'robustness', 'delta')
+"""
 
 
 class RobustnessWrapper(gym.Wrapper[ObsType, ActType, ObsType, ActType],
@@ -57,6 +72,16 @@ class RobustnessWrapper(gym.Wrapper[ObsType, ActType, ObsType, ActType],
             the robustness at t = 0 (called on the whole prefix every step).
         signals: observation -> the `(S,)` signal row in the spec's schema order.
         reward: `"env"`, `"robustness"` or `"delta"` (see the module docstring).
+
+    Examples:
+        >>> from mbrl.wrappers import RobustnessWrapper
+        >>> env = RobustnessWrapper.for_task("cartpole", reward="delta")  # its shipped spec
+        >>> obs, info = env.reset(seed=0)
+        >>> round(info["robustness"], 4)
+        0.0863
+        >>> obs, reward, terminated, truncated, info = env.step(0)
+        >>> sorted(info)
+        ['env_reward', 'robustness']
     """
 
     def __init__(self, env: gym.Env[ObsType, ActType], kernel: Callable[[np.ndarray], Any],
