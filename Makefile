@@ -42,9 +42,10 @@ test-fast: $(STAMP)
 
 # The site (mkdocs.yml; docs/site_hooks.py generates the index, the API and CLI references and
 # the gallery): --strict fails on a broken link or anchor, a page missing from the nav, a bad
-# cross-reference. NO_MKDOCS_2_WARNING: mkdocs-material's banner about its successor.
+# cross-reference. Never --quiet: mkdocs 1.6 then stops counting warnings and --strict passes
+# anything (tests/test_docs_site.py). NO_MKDOCS_2_WARNING: mkdocs-material's banner.
 docs: $(STAMP)
-	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --quiet --site-dir site
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --site-dir site
 
 # What a stranger gets from `pip install`: the wheel in a clean virtualenv, used from a folder
 # outside the checkout (tests/install/check_wheel.py says what it checks).

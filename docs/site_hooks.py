@@ -152,7 +152,7 @@ def reference_target(dotted: str) -> str:
 
 
 def _md(text: str) -> str:
-    return " ".join(text.split()).replace("|", "\\|").replace("<", "&lt;")
+    return " ".join(text.split()).replace("<", "&lt;")
 
 
 def _subparsers(parser: argparse.ArgumentParser) -> Iterator[tuple[str, argparse.ArgumentParser]]:
@@ -161,33 +161,40 @@ def _subparsers(parser: argparse.ArgumentParser) -> Iterator[tuple[str, argparse
             yield from action.choices.items()
 
 
-def _option_row(parser: argparse.ArgumentParser, action: argparse.Action) -> str:
+def _option_line(parser: argparse.ArgumentParser, action: argparse.Action) -> str:
+    """One argument as a list item: its flags and value, then its help as `--help` says it."""
     formatter = parser._get_formatter()
-    name = ", ".join(action.option_strings) or (action.metavar or action.dest)
-    shown = f"`{name}`"
+    shown = " / ".join(f"`{flag}`" for flag in action.option_strings) or \
+        f"`{action.metavar or action.dest}`"
     if action.option_strings and action.nargs != 0:
         shown += f" `{formatter._format_args(action, action.dest.upper())}`"
-    help_text = formatter._expand_help(action) if action.help else ""
-    if action.choices is not None and not isinstance(action, argparse._SubParsersAction):
-        help_text += f" (one of {', '.join(f'`{c}`' for c in action.choices)})"
+    extra = []
+    if action.choices is not None and action.metavar is not None:
+        extra.append("one of " + ", ".join(f"`{c}`" for c in action.choices))
     if action.required and action.option_strings:
-        help_text += " (required)"
-    return f"| {shown} | {_md(help_text)} |"
+        extra.append("required")
+    if (action.option_strings and action.nargs != 0
+            and action.default not in (None, False, "", argparse.SUPPRESS)):
+        extra.append(f"default `{action.default}`")
+    help_text = formatter._expand_help(action) if action.help else ""
+    return f"- {shown}: {_md(help_text)}" + (f" ({'; '.join(extra)})" if extra else "")
 
 
 def command_reference(prog: str, parser: argparse.ArgumentParser, depth: int = 2) -> list[str]:
     """One section per command: its description, usage and every argument and option."""
-    parser.formatter_class = functools.partial(parser.formatter_class, width=88)  # type: ignore[assignment]
+    width = functools.partial(parser.formatter_class, width=88)
+    parser.formatter_class = width  # type: ignore[assignment]
     lines = [f"{'#' * depth} `{prog}`", ""]
     if parser.description:
         lines += [_md(parser.description), ""]
     lines += ["```text", parser.format_usage().strip(), "```", ""]
     actions = [a for a in parser._actions
                if a.help is not argparse.SUPPRESS and not isinstance(a, argparse._SubParsersAction)]
-    if actions:
-        lines += ["| argument | meaning |", "|---|---|"]
-        lines += [_option_row(parser, a) for a in actions] + [""]
-    for name, child in _subparsers(parser):
+    lines += [_option_line(parser, a) for a in actions] + [""]
+    commands = list(_subparsers(parser))
+    if commands:
+        lines += ["Commands: " + ", ".join(f"`{name}`" for name, _ in commands) + ".", ""]
+    for name, child in commands:
         lines += command_reference(f"{prog} {name}", child, depth + 1)
     return lines
 

@@ -99,6 +99,12 @@ SLOW: tuple[str, ...] = (
     "tests/mbrl/test_falsify.py::test_the_learned_mpc_of_a_run_folder_as_the_fixed_controller",
     # mbrl mine on the transmission (numba's compilation and 3001-row traces: 7 s at load 5)
     "tests/mbrl/test_mine_system.py::test_on_the_transmission",
+    # the documentation site: one strict mkdocs build (15-20 s wall at load 6-8), then headless
+    # Chromium rendering three pages and a search (about 15 s)
+    "tests/test_docs_site.py::test_the_site_builds_strict_with_every_page",
+    "tests/test_docs_site.py::test_the_index_renders_in_a_browser",
+    "tests/test_docs_site.py::test_an_api_page_renders_in_a_browser",
+    "tests/test_docs_site.py::test_the_search_index_loads_and_answers_in_a_browser",
 )
 
 
