@@ -18,6 +18,7 @@ import http.server
 import importlib
 import importlib.util
 import json
+import logging
 import os
 import select
 import shutil
@@ -27,7 +28,7 @@ import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
-from types import ModuleType
+from types import ModuleType, SimpleNamespace
 from typing import Any
 
 import pytest
@@ -91,6 +92,27 @@ def test_the_gallery_shows_every_figure() -> None:
     assert len(figures) > 40
     for figure in figures:
         assert f"]({figure.relative_to(ROOT / 'docs').as_posix()})" in page
+
+
+def test_a_link_out_of_docs_is_kept_as_text_and_a_missing_one_is_a_warning(
+        caplog: pytest.LogCaptureFixture) -> None:
+    page = SimpleNamespace(file=SimpleNamespace(src_uri="traces.md"))
+    text = ("see [the benchmarks](../benchmarks/README.md), [a lost file](../no/such.md) "
+            "and [the CLI](cli.md#exit-codes)")
+    with caplog.at_level(logging.WARNING):
+        out = HOOKS.on_page_markdown(text, page, None, None)
+    assert out == "see the benchmarks, a lost file and [the CLI](cli.md#exit-codes)"
+    assert "traces.md links to ../no/such.md, which does not exist" in caplog.text
+    assert "benchmarks" not in caplog.text  # strict mode fails on the warning, not on this
+
+
+def test_the_index_is_the_readme_with_site_links() -> None:
+    index = HOOKS.index_page()
+    assert index.startswith("# stlc\n")
+    assert "](results.md)" in index and "](docs/" not in index
+    page = SimpleNamespace(file=SimpleNamespace(src_uri="index.md"))
+    out = HOOKS.on_page_markdown(index, page, None, None)
+    assert "[constraints.txt](constraints.txt)" not in out and "constraints.txt" in out
 
 
 # ---- the built site, in a browser ---------------------------------------------------------
