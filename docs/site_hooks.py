@@ -123,7 +123,12 @@ def api_page(page: str) -> str:
         if module != current and page != "stlc":
             lines += [f"## `{module}`", ""]
             current = module
-        lines += [f"::: {reference_target(dotted)}", ""]
+        target = reference_target(dotted)
+        lines += [f"::: {target}"]
+        if target != dotted:  # shown under its public name
+            lines += ["    options:", f'      heading: "{dotted}"',
+                      f'      toc_label: "{dotted.rpartition(".")[2]}"']
+        lines += [""]
     return "\n".join(lines)
 
 
@@ -143,9 +148,11 @@ def _bound_names(module: str) -> set[str]:
 
 def reference_target(dotted: str) -> str:
     """What mkdocstrings is asked for: the public path, or where the object is defined when
-    the module only hands it out lazily (`mbrl.Task`, by the module's `__getattr__`)."""
+    the module only hands it out lazily (`mbrl.Task`, by the module's `__getattr__`) or when a
+    submodule has the name too (`stlc.mine`, the function, not the module `stlc/mine.py`)."""
     module, _, name = dotted.rpartition(".")
-    if name in _bound_names(module):
+    base = ROOT.joinpath(*module.split("."), name)
+    if name in _bound_names(module) and not (base.is_dir() or base.with_suffix(".py").is_file()):
         return dotted
     obj = getattr(importlib.import_module(module), name)
     return f"{obj.__module__}.{obj.__qualname__}"

@@ -241,7 +241,9 @@ def test_the_site_builds_strict_with_every_page(built_site: Path) -> None:
     import stlc
 
     for name in stlc.__all__:
-        assert f'id="stlc.{name}"' in stlc_page, name
+        assert f'id="stlc.{name}"' in stlc_page or f'id="stlc.{name}.{name}"' in stlc_page, name
+    # `stlc.mine` and `stlc.monitor` are the functions, not the modules of the same name
+    assert "doc-module-name" not in stlc_page
     assert "--n-traj" in (built_site / "reference" / "cli.html").read_text(encoding="utf-8")
 
 
