@@ -45,6 +45,7 @@ API: dict[str, tuple[tuple[str, tuple[str, ...] | None], ...]] = {
         ("mbrl.wrappers", None),
         ("mbrl.optim", None),
         ("mbrl.planner", ("MPCPlanner", "PlanInfo")),
+        ("mbrl.config", ("PlanConfig",)),
     ),
 }
 API_TITLES = {

@@ -88,7 +88,14 @@ class CollectConfig:
 
 @dataclass
 class PlanConfig:
-    """Algorithm 2: receding-horizon MPC over the learned model."""
+    """Algorithm 2: receding-horizon MPC over the learned model.
+
+    Examples:
+        >>> from mbrl.config import PlanConfig
+        >>> plan = PlanConfig(horizon=30, optimizer="cma-vec", options={"sampler": "numpy"})
+        >>> plan.horizon, plan.iterations, plan.samples           # the rest are the defaults
+        (30, 5, 1000)
+    """
 
     horizon: int = 10
     """planning horizon H in steps (Table I: H)"""
