@@ -26,12 +26,14 @@ KNOWN_HOSTS = {
     "docs.github.com": "GitHub Actions' workflow commands",
     "raw.githubusercontent.com": "the tmLanguage JSON schema (editors/vscode)",
     "github.com": "issues of the libraries we benchmark against",
+    "127.0.0.1": "a test's own local server (tests/test_docs_site.py)",
 }
 KNOWN_GITHUB_OWNERS = {"mvcisback", "nickovic", "martinring"}
 REFUSED = ("stlc-dev/",)
 # Another helper's area in session 10 (issue 28's VS Code part): its `repository` URL goes
 # with that work; drop this entry when it lands.
 PENDING = {"editors/vscode/package.json"}
+SELF = "tests/test_no_invented_urls.py"  # its examples of what the rule refuses
 URL = re.compile(r"https?://([A-Za-z0-9.-]+)(/[^\s)\"'`>\]]*)?")
 
 
@@ -66,7 +68,7 @@ def invented_urls(texts: dict[str, str]) -> list[str]:
 
 
 def test_no_tracked_file_holds_an_invented_url() -> None:
-    texts = {n: t for n, t in tracked_text_files().items() if n not in PENDING}
+    texts = {n: t for n, t in tracked_text_files().items() if n not in PENDING | {SELF}}
     assert invented_urls(texts) == []
 
 
