@@ -296,6 +296,8 @@ def served(built_site: Path) -> Iterator[str]:
 def browser(tmp_path_factory: pytest.TempPathFactory) -> Iterator[DevTools]:
     if not (CHROMIUM.is_file() and shutil.which(str(CHROMIUM))):
         pytest.skip("no /usr/bin/chromium (Debian's chromium package)")
+    if not shutil.which("bash"):
+        pytest.skip("no bash to hand the DevTools pipe to the browser")
     tools = DevTools(tmp_path_factory.mktemp("chromium-profile"))
     try:
         tools.open_page()
