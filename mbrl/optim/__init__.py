@@ -26,6 +26,9 @@ is a `ValueError` with close matches):
   `VectorisedCMA`).
 - ``"cem"`` (`cem.py`, options: `elite_fraction`, `alpha`): the cross-entropy method with a
   diagonal Gaussian (elite fraction, smoothed update), a cheap baseline.
+- ``"mppi"`` (`mppi.py`, options: `temperature`, `std_decay`): MPPI's path-integral update,
+  the mean as the exp(-cost / lambda)-weighted average of the samples, lambda relative to the
+  generation's cost spread (pytorch-mppi's algorithm inside our planner).
 
 The arithmetic is numpy float64 on the CPU (D and the population are small; cma-vec's torch32
 sampler aside); keep numpy's BLAS at one thread (`OPENBLAS_NUM_THREADS=1`) so it never competes
@@ -62,13 +65,14 @@ OPTIMIZERS: dict[str, str] = {
     "cma": "mbrl.optim.pycma:PyCMA",
     "cma-vec": "mbrl.optim.cma_vec:VectorisedCMA",
     "cem": "mbrl.optim.cem:CEM",
+    "mppi": "mbrl.optim.mppi:MPPI",
 }
 """name -> `"module:Class"` of every optimiser; a new one is its file and one line here
 
 Examples:
     >>> from mbrl.optim import OPTIMIZERS
     >>> list(OPTIMIZERS)
-    ['cma', 'cma-vec', 'cem']
+    ['cma', 'cma-vec', 'cem', 'mppi']
     >>> OPTIMIZERS["cem"]
     'mbrl.optim.cem:CEM'
 """
@@ -84,7 +88,7 @@ def check_optimizer_name(name: str) -> None:
         ...     check_optimizer_name("cma_vec")
         ... except ValueError as error:
         ...     print(error)
-        unknown optimizer `cma_vec` (known: cma, cma-vec, cem); did you mean `cma-vec`?
+        unknown optimizer `cma_vec` (known: cma, cma-vec, cem, mppi); did you mean `cma-vec`?
     """
     if name not in OPTIMIZERS:
         close = difflib.get_close_matches(name, OPTIMIZERS, n=1)

@@ -289,3 +289,40 @@ def test_a_new_optimiser_is_one_file_and_one_line(tmp_path: Path,
     mpc = MPCPlanner(lambda s, a: s + 0.1 * a, lambda t: -(t[..., 0] - 1).abs().mean(-1),
                      -1.0, 1.0, config.plan)
     assert mpc.act(np.zeros(1))[0] > 0
+
+
+# -- mppi --------------------------------------------------------------------------------------
+def test_mppi_with_fixed_noise_settles_near_the_minimum() -> None:
+    opt = make_optimizer("mppi", np.ones(4), 0.2, 200, seed=3,
+                         options={"std_decay": 1.0, "temperature": 0.5})
+    for _ in range(60):
+        x = opt.ask()
+        opt.tell(x, sphere(x - 0.25))
+    np.testing.assert_allclose(opt.mean, 0.25, atol=0.05)  # fixed noise: near, not exactly
+
+
+def test_mppi_weights_follow_the_temperature() -> None:
+    x = np.array([[0.0], [1.0], [2.0], [3.0]])
+    costs = np.array([0.0, 1.0, 2.0, np.nan])
+
+    def mean(temperature: float) -> float:
+        opt = make_optimizer("mppi", np.zeros(1), 0.5, 4, seed=0,
+                             options={"temperature": temperature})
+        opt._update(x, np.where(np.isnan(costs), np.inf, costs))
+        return float(opt._mean[0])
+
+    spread = float(np.std(costs[:3]))
+    expected = np.exp(-costs[:3] / (1.0 * spread))
+    assert mean(1.0) == pytest.approx(float(expected @ x[:3, 0] / expected.sum()))
+    assert mean(1e-3) == pytest.approx(0.0, abs=1e-9)  # cold: the best sample
+    assert mean(1e3) == pytest.approx(1.0, abs=1e-2)   # hot: the finite ones' average
+
+
+def test_mppi_std_decay_shrinks_the_noise() -> None:
+    opt = make_optimizer("mppi", np.zeros(2), 0.5, 8, seed=0, options={"std_decay": 0.5})
+    for _ in range(3):
+        x = opt.ask()
+        opt.tell(x, sphere(x))
+    assert opt.std == pytest.approx(0.0625)
+    with pytest.raises(ValueError, match="std_decay"):
+        make_optimizer("mppi", np.zeros(2), 0.5, 8, options={"std_decay": 1.5})
