@@ -106,6 +106,12 @@ SLOW: tuple[str, ...] = (
     "tests/test_editor_clients.py::test_precommit_runs_the_hooks_of_this_repository",
     "tests/test_editor_clients.py::test_npm_ci_check_and_package_give_a_bundled_vsix_with_a_license",
     "tests/test_editor_clients.py::test_textmate_scopes_under_oniguruma_match_the_lexer",
+    # the documentation site: one strict mkdocs build (15-20 s wall at load 6-8), then headless
+    # Chromium rendering three pages and a search (about 15 s)
+    "tests/test_docs_site.py::test_the_site_builds_strict_with_every_page",
+    "tests/test_docs_site.py::test_the_index_renders_in_a_browser",
+    "tests/test_docs_site.py::test_an_api_page_renders_in_a_browser",
+    "tests/test_docs_site.py::test_the_search_index_loads_and_answers_in_a_browser",
 )
 
 
