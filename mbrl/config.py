@@ -68,6 +68,8 @@ class TrainConfig:
     """stop after this many epochs without a better validation loss"""
     min_epochs: int = 0
     """never stop early before this many epochs (a model still learning slowly)"""
+    ensemble: int = 1
+    """members of a probabilistic ensemble (PETS, `mbrl.ensemble`; 1 = the deterministic MLP)"""
     normalise: str = "std"
     """how inputs and deltas are scaled: `std` (mean, standard deviation) or `robust` (median,
     1.4826 x median absolute deviation: a few outlier transitions do not squash the rest)"""
@@ -146,6 +148,9 @@ class PlanConfig:
     through the model; kept only where the robustness rises (0 = none)"""
     gradient_lr: float = 0.05
     """Adam's learning rate for `gradient_steps`, in the normalised action box [-1, 1]"""
+    particles: int = 0
+    """rollouts per candidate, whose robustness is averaged (PETS' trajectory sampling: with an
+    ensemble each particle follows one member; 0 = the model's member count, 1 for the MLP)"""
     options: dict[str, Any] = field(default_factory=dict)
     """the optimiser's own options by name (`[plan.options]`; each optimiser declares its own,
     docs/mbrl.md); no flag: set them in a config file"""
@@ -420,12 +425,14 @@ def apply_overrides(config: RunConfig, overrides: dict[str, Any]) -> RunConfig:
 
 _POSITIVE = ("n_traj", "action_repeat", "batch_size", "max_epochs", "horizon", "iterations",
              "episodes", "workers", "refine_generations", "rounds", "onpolicy_episodes",
+             "ensemble",
              "onpolicy_repeat")
 
 RUN_ONLY = ("rounds", "onpolicy_episodes", "onpolicy_repeat")
-"""settings only `mbrl run` acts on (no flag on the other commands; `mbrl reproduce` refuses
-`rounds` other than 1)"""
-_NON_NEGATIVE = ("max_steps", "patience", "min_epochs", "episode_steps", "weight_decay", "smooth",
+"""settings only `mbrl run` acts on (no flag on the other commands; `mbrl reproduce`, whose
+configs are the shipped ones, runs one round)"""
+_NON_NEGATIVE = ("max_steps", "patience", "min_epochs", "particles", "episode_steps",
+                 "weight_decay", "smooth",
                  "collect_seed", "train_seed", "plan_seed", "eval_seed", "refine_std",
                  "gradient_steps")
 

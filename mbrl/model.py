@@ -58,6 +58,7 @@ from torch import nn
 from mbrl import fused as fused_kernels
 from mbrl.config import ACTIVATIONS, TrainConfig
 from mbrl.data import Dataset
+from mbrl.ensemble import EnsembleModel, from_checkpoint, train_ensemble
 from mbrl.errors import CheckpointError, TrainingError
 from mbrl.progress import bar
 from stlc import publish
@@ -333,7 +334,7 @@ class DynamicsModel(nn.Module):
 
 @dataclass
 class TrainResult:
-    model: DynamicsModel
+    model: DynamicsModel | EnsembleModel
     train_loss: list[float]
     val_loss: list[float]
     best_epoch: int
@@ -361,6 +362,10 @@ def train_model(dataset: Dataset, config: TrainConfig, *,
     """
     if len(dataset) < 2:
         raise ValueError("the dataset needs at least two transitions")
+    if config.ensemble > 1:  # a probabilistic ensemble (PETS), `mbrl.ensemble`
+        return TrainResult(*train_ensemble(dataset, config, model_action=model_action,
+                                           model_inputs=model_inputs,
+                                           model_targets=model_targets, progress=progress))
     started = time.perf_counter()
     generator = torch.Generator().manual_seed(config.train_seed)
     torch.manual_seed(config.train_seed)
@@ -446,22 +451,25 @@ def _target_columns(model_targets: Sequence[bool] | None, state_dim: int) -> tor
     return torch.nonzero(mask).reshape(-1)
 
 
-def checkpoint_writer(model: DynamicsModel,
+def checkpoint_writer(model: DynamicsModel | EnsembleModel,
                       metadata: dict[str, Any]) -> Callable[[Path], None]:
     """`write(path)` saving weights + normalisers (buffers) + the architecture, in plain types
     for weights_only (for `stlc.files.publish` and `mbrl.outputs.publish_stage`)."""
+    architecture = model.architecture() if isinstance(model, EnsembleModel) else {
+        "state_dim": model.state_dim, "action_dim": model.action_dim,
+        "hidden": list(model.hidden), "activation": model.activation}
     payload = {
         "version": CHECKPOINT_VERSION,
         "state_dict": model.state_dict(),
-        "architecture": {"state_dim": model.state_dim, "action_dim": model.action_dim,
-                         "hidden": list(model.hidden), "activation": model.activation},
+        "architecture": architecture,
         # JSON keeps the metadata to types `weights_only` accepts, whatever the caller put in
         "metadata": json.dumps(metadata),
     }
     return lambda path: torch.save(payload, path)
 
 
-def save_checkpoint(model: DynamicsModel, path: str | Path, *, metadata: dict[str, Any],
+def save_checkpoint(model: DynamicsModel | EnsembleModel, path: str | Path, *,
+                    metadata: dict[str, Any],
                     overwrite: bool = False) -> Path:
     """Write the checkpoint atomically (`stlc.files.publish`): without `overwrite` an existing
     file is never replaced (`OutputError`), and of two concurrent writers exactly one wins."""
@@ -533,10 +541,11 @@ def _is_count(value: Any) -> bool:
 
 
 def _check_payload(payload: Any, where: str) -> tuple[dict[str, Any], dict[str, torch.Tensor],
-                                                      list[bool], dict[str, Any]]:
-    """(architecture, state_dict, model_inputs mask, metadata), or `CheckpointError`."""
-    def bad(why: str) -> CheckpointError:
-        return CheckpointError(f"{where}: not a dynamics model checkpoint: {why}")
+                                                      list[bool] | None, dict[str, Any]]:
+    """(architecture, state_dict, model_inputs mask, metadata), or `CheckpointError`; the
+    mask is None for an ensemble's payload, whose state `mbrl.ensemble.from_checkpoint`
+    checks."""
+    bad = _bad(where)
 
     if not isinstance(payload, dict):
         raise bad(f"it holds a {type(payload).__name__}, not a table")
@@ -559,6 +568,8 @@ def _check_payload(payload: Any, where: str) -> tuple[dict[str, Any], dict[str, 
     if arch.get("activation") not in ACTIVATIONS:
         raise bad(f"unknown activation `{arch.get('activation')}` (known: "
                   f"{', '.join(ACTIVATIONS)})")
+    if "members" in arch:  # a probabilistic ensemble (`mbrl.ensemble`)
+        return arch, state, None, _metadata(payload, bad)
     index = state.get("input_index")
     if index is None or index.ndim != 1 or index.dtype != torch.int64:
         raise bad("`input_index` must be a 1-D integer tensor")
@@ -580,24 +591,38 @@ def _check_payload(payload: Any, where: str) -> tuple[dict[str, Any], dict[str, 
             raise bad(f"`{key}` holds values that are not finite numbers")
     if not (bool((state["in_std"] > 0).all()) and bool((state["out_std"] > 0).all())):
         raise bad("the normalisers' standard deviations must be positive")
+    metadata = _metadata(payload, bad)
+    mask = [i in set(selected) for i in range(arch["state_dim"])]
+    return arch, state, mask, metadata
+
+
+def _bad(where: str) -> Callable[[str], CheckpointError]:
+    def bad(why: str) -> CheckpointError:
+        return CheckpointError(f"{where}: not a dynamics model checkpoint: {why}")
+    return bad
+
+
+def _metadata(payload: dict[str, Any], bad: Callable[[str], CheckpointError]) -> dict[str, Any]:
     try:
         metadata = json.loads(payload["metadata"])
     except (TypeError, ValueError):
         raise bad("`metadata` is not a JSON string") from None
     if not isinstance(metadata, dict):
         raise bad("`metadata` is not a JSON object")
-    mask = [i in set(selected) for i in range(arch["state_dim"])]
-    return arch, state, mask, metadata
+    return metadata
 
 
-def load_checkpoint(path: str | Path) -> tuple[DynamicsModel, dict[str, Any]]:
-    """The model (in eval mode) and the metadata saved with it.
+def load_checkpoint(path: str | Path) -> tuple[DynamicsModel | EnsembleModel, dict[str, Any]]:
+    """The model (in eval mode) and the metadata saved with it: a `DynamicsModel`, or an
+    `mbrl.ensemble.EnsembleModel` for a checkpoint whose architecture has `members`.
 
     Read with `torch.load(weights_only=True)` only; a file that is not a checkpoint written by
     `save_checkpoint` (or one that carries code) raises `CheckpointError`.
     """
     path = Path(path)
     arch, state, mask, metadata = _check_payload(_read_payload(path), f"`{path}`")
+    if mask is None:
+        return from_checkpoint(arch, state, _bad(f"`{path}`")), metadata
     model = DynamicsModel(arch["state_dim"], arch["action_dim"], arch["hidden"],
                           arch["activation"], mask)
     model.load_state_dict(state)

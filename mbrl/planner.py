@@ -160,6 +160,9 @@ class MPCPlanner:
         self.elitism, self.refine_std = config.elitism, float(refine_std)
         self.refine_generations = int(refine_generations)
         self.gradient_steps, self.gradient_lr = int(gradient_steps), float(gradient_lr)
+        if config.particles < 0:
+            raise ValueError(f"particles must be non-negative, got {config.particles}")
+        self.particles = max(1, int(config.particles))  # 0 (the model's choice) means 1 here
         self._scale = torch.as_tensor((high - low) / 2, dtype=dtype, device=self.device)
         self._centre = torch.as_tensor((high + low) / 2, dtype=dtype, device=self.device)
         check_optimizer(config.optimizer, config.options)  # fail now, not at the first step
@@ -191,7 +194,8 @@ class MPCPlanner:
         best_score, best_u, best_trace = -np.inf, np.zeros(H * A), None
         per_generation = []
         K = 0 if prefix is None else prefix.shape[0]
-        trace = self._buffer("trace", (N, K + H + 1, s0.numel()))
+        P = self.particles
+        trace = self._buffer("trace", (P * N, K + H + 1, s0.numel()))
         actions = self._buffer("actions", (H, N, A))
         for generation in range(self.iterations):
             u = opt.ask()
@@ -204,14 +208,20 @@ class MPCPlanner:
             self._to_actions(u.to(self.device, self.dtype).view(N, H, A).transpose(0, 1),
                              out=actions)
             fed = actions if self.action_map is None else self.action_map(actions)
+            if P > 1:  # particle-major: row p * N + n is candidate n's particle p
+                fed = fed.repeat(1, P, 1)
             self._rollout(s0, fed, prefix, trace)
             score = self.objective(trace)
-            if score.shape != (N,):
-                raise ValueError(f"objective returned shape {tuple(score.shape)}, expected ({N},)")
+            if score.shape != (P * N,):
+                raise ValueError(f"objective returned shape {tuple(score.shape)}, expected "
+                                 f"({P * N},)")
             # A diverging rollout (NaN) must lose; +-inf are real robustness values (a satisfied
             # or violated bool spec) and keep their order.
             score = score.to(torch.float64)
             score = torch.where(torch.isnan(score), -math.inf, score)
+            if P > 1:  # the mean over a candidate's particles (+inf and -inf: it loses)
+                score = score.view(P, N).mean(0)
+                score = torch.where(torch.isnan(score), -math.inf, score)
             i = int(torch.argmax(score))
             per_generation.append(float(score[i]))
             # the first generation always sets a plan, even when every score is -inf (a

@@ -49,6 +49,10 @@ def make_planner(adapter: TaskAdapter, model: Any, plan: PlanConfig, seed: int,
 
     # The applied action (clipped, or a Discrete action's point) is elementwise, so it is
     # mapped once a generation (`action_map`) rather than once a step of the rollout.
+    if plan.particles == 0:  # as many as the model's members (an ensemble), else one
+        from dataclasses import replace
+
+        plan = replace(plan, particles=int(getattr(model, "members", 1)))
     planner: Planner = MPCPlanner(model.predict, objective, adapter.action_low,
                                   adapter.action_high, plan, seed=plan.plan_seed + seed,
                                   action_map=adapter.model_action)
