@@ -213,7 +213,7 @@ def main(argv: Sequence[str] | None = None, out: IO[str] | None = None,
          err: IO[str] | None = None) -> int:
     from mbrl.data import DatasetError
     from mbrl.envs import UnknownTaskError
-    from mbrl.errors import CheckpointError, TrainingError
+    from mbrl.errors import CheckpointError, EnvError, TrainingError
     from mbrl.extras import missing_extra
     from mbrl.scaffold import ScaffoldError
     from mbrl.spec import SpecNotFoundError
@@ -235,7 +235,7 @@ def main(argv: Sequence[str] | None = None, out: IO[str] | None = None,
         err.write(render_text(exc.diagnostics, exc.sources, colour=use_colour(err)))
         return EXIT_ERRORS
     except (UsageError, ConfigError, DatasetError, CheckpointError, TrainingError, OutputError,
-            UnknownTaskError, SpecNotFoundError, ScaffoldError) as exc:
+            UnknownTaskError, SpecNotFoundError, ScaffoldError, EnvError) as exc:
         err.write(f"mbrl: error: {exc}\n")
         return EXIT_USAGE
     except KeyboardInterrupt:

@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from mbrl.envs.base import TaskAdapter
+from mbrl.envs.base import TaskAdapter, env_code
 from mbrl.progress import bar
 from stlc import publish
 
@@ -104,14 +104,17 @@ def collect(
     try:
         for i in bar(range(n_traj), desc=f"collect {adapter.name}", unit="traj",
                      enabled=progress):
-            obs, _ = env.reset(seed=seed + i)
+            with env_code(adapter.env_id, "reset"):
+                obs, _ = env.reset(seed=seed + i)
             state = adapter.state_from_obs(obs)
             step = 0
             action = adapter.action_low
             while max_steps is None or step < max_steps:
                 if step % action_repeat == 0:
                     action = adapter.random_action(rng)
-                obs, _, terminated, truncated, _ = env.step(adapter.env_action(action))
+                env_action = adapter.env_action(action)
+                with env_code(adapter.env_id, "step"):
+                    obs, _, terminated, truncated, _ = env.step(env_action)
                 nxt = adapter.state_from_obs(obs)
                 states.append(state)
                 actions.append(action)

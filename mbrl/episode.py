@@ -18,6 +18,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from mbrl.envs import TaskAdapter
+from mbrl.envs.base import env_code
 from mbrl.spec import Kernel
 
 
@@ -62,7 +63,8 @@ def run_episode(adapter: TaskAdapter, planner: Planner, kernel: Kernel, seed: in
     env = adapter.make_env(seed)
     started, cpu_started = time.perf_counter(), time.process_time()
     try:
-        obs, info = env.reset(seed=seed)
+        with env_code(adapter.env_id, "reset"):
+            obs, info = env.reset(seed=seed)
         planner.reset()
         states = [adapter.state_from_obs(obs)]
         actions: list[np.ndarray] = []
@@ -70,7 +72,9 @@ def run_episode(adapter: TaskAdapter, planner: Planner, kernel: Kernel, seed: in
         while not max_steps or len(actions) < max_steps:
             past = np.stack(states[:-1]) if history and len(states) > 1 else None
             action = np.asarray(planner.act(states[-1], past), dtype=np.float32)
-            obs, r, terminated, truncated, info = env.step(adapter.env_action(action))
+            env_action = adapter.env_action(action)
+            with env_code(adapter.env_id, "step"):
+                obs, r, terminated, truncated, info = env.step(env_action)
             reward += float(r)
             states.append(adapter.state_from_obs(obs))
             actions.append(action)

@@ -21,7 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from mbrl.envs.spaces import UnsupportedSpaceError, state_layout
+from mbrl.envs.base import raised_at
+from mbrl.envs.spaces import ActionMap, UnsupportedSpaceError, state_layout
 from stlc import publish_text
 
 
@@ -85,6 +86,7 @@ def describe(env_id: str, env: Any, name: str, env_kwargs: dict[str, Any]) -> Sc
     """The two files' text for an env that is already made."""
     try:
         layout = state_layout(env.observation_space)
+        ActionMap.of(env.action_space)  # what `collect` would refuse, refused here
     except UnsupportedSpaceError as exc:
         raise ScaffoldError(f"`{env_id}`: {exc}") from None
     dt = env_dt(env)
@@ -164,6 +166,11 @@ def make_env(env_id: str, env_kwargs: dict[str, Any]) -> Any:
     except TypeError as exc:
         raise ScaffoldError(f"cannot make `{env_id}` with these keyword arguments: {exc}") \
             from None
+    except MemoryError:
+        raise
+    except Exception as exc:  # the user's env module or constructor raised
+        raise ScaffoldError(f"cannot make `{env_id}`: its code raised {type(exc).__name__}"
+                            f"{raised_at(exc)}: {exc}") from None
 
 
 def init(env_id: str, out: Path, *, name: str | None = None,

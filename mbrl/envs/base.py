@@ -22,9 +22,11 @@ What comes out: a `TaskAdapter` that the whole MBRL pipeline talks to:
 - `success(info, states)` -> the env's own notion of success for one finished episode
   (`info["is_success"]` when the env reports it), or None.
 
-A schema that cannot drive its env (no `env`, an id Gymnasium does not know, an action or
-observation space the planner cannot search, a `source` that is not in the observation) is an
-E0401 located at the line that says so, raised before anything is collected.
+A schema that cannot drive its env (no `env`, an id Gymnasium does not know, a module that
+cannot be imported or raises, a constructor that raises, an action or observation space the
+planner cannot search, a `source` that is not in the observation) is an E0401 located at the
+line that says so, raised before anything is collected. An env whose `reset` or `step` raises
+later is an `mbrl.errors.EnvError` (`env_code`), naming the env, the call and the line.
 
 State entries are named like schema sources (`obs[3]`, `observation[0]`), so a subclass marks a
 non-input entry by the same string the schema would use.
@@ -32,6 +34,8 @@ non-input entry by the same string the schema would use.
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
 from typing import Any, NoReturn
@@ -39,6 +43,8 @@ from typing import Any, NoReturn
 import numpy as np
 
 from mbrl.envs.spaces import ActionMap, UnsupportedSpaceError, flatten_observation, state_layout
+from mbrl.errors import EnvError
+from mbrl.extras import missing_extra
 from mbrl.registration import TASKS
 from stlc import (
     NO_SPAN,
@@ -50,6 +56,27 @@ from stlc import (
     find_schema,
     shipped_specs_dir,
 )
+
+
+def raised_at(exc: BaseException) -> str:
+    """` at FILE:LINE`, the innermost frame that raised `exc` (the user's code), or ``."""
+    import traceback
+
+    frames = traceback.extract_tb(exc.__traceback__)
+    return f" at {Path(frames[-1].filename).name}:{frames[-1].lineno}" if frames else ""
+
+
+@contextlib.contextmanager
+def env_code(env_id: str, call: str) -> Iterator[None]:
+    """Run one call into the env (`reset`, `step`): whatever the env's code raises becomes
+    `EnvError` naming the env, the call and where it raised (exit 2, not a traceback)."""
+    try:
+        yield
+    except (MemoryError, EnvError):
+        raise
+    except Exception as exc:
+        raise EnvError(f"the env `{env_id}` raised {type(exc).__name__} in `{call}`"
+                       f"{raised_at(exc)}: {exc}") from exc
 
 
 class TaskAdapter:
@@ -220,6 +247,17 @@ class TaskAdapter:
         except TypeError as exc:  # keyword arguments the env does not take
             self._fail([f"cannot make `{self.env_id}` with `env_kwargs` "
                         f"{dict(self.schema.env_kwargs)}: {exc}"], "env")
+        except MemoryError:
+            raise
+        except ModuleNotFoundError as exc:  # an extra of ours (pip line), or the user's module
+            missing = missing_extra(exc, by=f"`{self.env_id}`")
+            if missing is not None:
+                raise missing from None
+            self._fail([f"cannot make `{self.env_id}`: {exc} (is the package that registers "
+                        "it installed?)"], "env")
+        except Exception as exc:  # the user's env module or constructor raised
+            self._fail([f"cannot make `{self.env_id}`: its code raised "
+                        f"{type(exc).__name__}{raised_at(exc)}: {exc}"], "env")
 
     def make_env(self, seed: int | None = None) -> Any:
         """A fresh env with its action space seeded; reset it with `env.reset(seed=...)`."""

@@ -36,6 +36,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from mbrl.envs import TaskAdapter
+from mbrl.envs.base import env_code
 
 BATCH_SIMULATORS: dict[str, str] = {
     "stlc/AutoTrans-v0": "mbrl.falsify.simulators:autotrans",
@@ -129,7 +130,8 @@ class StepLoop:
             self._env = adapter.make_env(seed)
         env = self._env
         options = {"falsify": parameters} if parameters else None
-        obs, _ = env.reset(seed=seed, options=options)
+        with env_code(adapter.env_id, "reset"):
+            obs, _ = env.reset(seed=seed, options=options)
         states = [adapter.state_from_obs(obs)]
         if self.controller is not None:
             self.controller.reset()
@@ -139,8 +141,9 @@ class StepLoop:
             else:
                 assert self.controller is not None
                 action = np.asarray(self.controller.act(states[-1]), dtype=np.float64)
-            obs, _, terminated, truncated, _ = env.step(adapter.env_action(
-                np.asarray(action, dtype=np.float32)))
+            env_action = adapter.env_action(np.asarray(action, dtype=np.float32))
+            with env_code(adapter.env_id, "step"):
+                obs, _, terminated, truncated, _ = env.step(env_action)
             states.append(adapter.state_from_obs(obs))
             if terminated or truncated:
                 break
