@@ -1,0 +1,141 @@
+"""Races and kills around mbrl's outputs (issue 30, items 7 and 8).
+
+- Several writers that find the same stale claim (a killed writer's `.NAME.lock`) take it over
+  at once: exactly one may hold it at any time. Every file-system call of `mbrl.outputs` is
+  slowed by a random jitter, so the writers interleave at every step of the takeover, and each
+  holder publishes slowly (a slowed hold), counting how many are inside at once.
+- A kill between the two steps of the no-hard-link publication must not leave a 0-byte file
+  that the rerun refuses.
+
+`STLC_REPEAT=100 pytest tests/mbrl/test_hostile_outputs.py` runs each race and kill 100 times
+(the issue's bar: 100 passes in a row).
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import sys
+import threading
+import time
+import types
+from pathlib import Path
+
+import pytest
+
+import mbrl.outputs
+from mbrl.outputs import claim, publish_stage
+from stlc.files import OutputError
+
+REPEAT = range(int(os.environ.get("STLC_REPEAT", "1")))
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def dead_pid() -> int:
+    proc = subprocess.Popen(["true"])
+    proc.wait()
+    return proc.pid
+
+
+def jittered_os(monkeypatch: pytest.MonkeyPatch, seed: int) -> None:
+    """`mbrl.outputs` sees an `os` whose every call first sleeps 0-3 ms (seeded)."""
+    rng = random.Random(seed)
+    lock = threading.Lock()
+
+    def slowed(function):  # type: ignore[no-untyped-def]
+        def call(*args, **kwargs):  # type: ignore[no-untyped-def]
+            with lock:
+                pause = rng.random() * 0.003
+            time.sleep(pause)
+            return function(*args, **kwargs)
+        return call
+
+    fake = types.SimpleNamespace(**{name: getattr(os, name) for name in dir(os)
+                                    if not name.startswith("__")})
+    for name in ("open", "unlink", "rename", "link", "lstat", "stat", "fstat", "close",
+                 "write", "ftruncate", "replace"):
+        setattr(fake, name, slowed(getattr(os, name)))
+    monkeypatch.setattr(mbrl.outputs, "os", fake)
+
+
+@pytest.mark.parametrize("trial", REPEAT)
+def test_writers_that_find_one_stale_claim_take_it_one_at_a_time(
+        trial: int, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    jittered_os(monkeypatch, trial)
+    marker = tmp_path / "model.pt"
+    (tmp_path / ".model.pt.lock").write_text(f"{dead_pid()}\n")  # a killed writer's claim
+    writers = 6
+    barrier = threading.Barrier(writers)
+    inside, most, published = [0], [0], []
+    count = threading.Lock()
+
+    def slow_hold(k: int):  # type: ignore[no-untyped-def]
+        def write(tmp: Path) -> None:
+            with count:
+                inside[0] += 1
+                most[0] = max(most[0], inside[0])
+            time.sleep(0.02)
+            Path(tmp).write_text(f"w{k}")
+            with count:
+                inside[0] -= 1
+        return write
+
+    def writer(k: int) -> None:
+        barrier.wait()
+        try:
+            publish_stage(marker, slow_hold(k), [(tmp_path / "model_losses.json",
+                                                  slow_hold(k))])
+            published.append(f"w{k}")
+        except OutputError as exc:
+            assert "is being written by another process" in str(exc) \
+                or "already exists" in str(exc), exc
+
+    threads = [threading.Thread(target=writer, args=(k,)) for k in range(writers)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert most[0] == 1, f"{most[0]} writers held the claim at once"
+    assert len(published) == 1, published
+    assert marker.read_text() == (tmp_path / "model_losses.json").read_text() == published[0]
+    assert not (tmp_path / ".model.pt.lock").exists()
+
+
+HOLD = """
+import sys, time
+from pathlib import Path
+from mbrl.outputs import claim
+with claim(Path(sys.argv[1])):
+    print("held", flush=True)
+    time.sleep(60)
+"""
+
+
+@pytest.mark.parametrize("trial", REPEAT)
+def test_a_killed_holders_claim_is_free_and_a_live_one_is_not(trial: int,
+                                                              tmp_path: Path) -> None:
+    marker = tmp_path / "results.json"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.Popen([sys.executable, "-c", HOLD, str(marker)], env=env,
+                            stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout is not None and proc.stdout.readline() == "held\n"
+        with pytest.raises(OutputError, match=rf"being written by another process \(pid "
+                                              rf"{proc.pid}\)"):
+            publish_stage(marker, lambda tmp: Path(tmp).write_text("x"))
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    assert (tmp_path / ".results.json.lock").exists()  # the killed writer's claim, left behind
+    publish_stage(marker, lambda tmp: Path(tmp).write_text("x"))
+    assert marker.read_text() == "x" and not (tmp_path / ".results.json.lock").exists()
+
+
+def test_a_claim_that_is_a_symlink_is_refused(tmp_path: Path) -> None:
+    target = tmp_path / "elsewhere"
+    (tmp_path / ".m.lock").symlink_to(target)
+    with pytest.raises(OutputError, match="cannot write"), claim(tmp_path / "m"):
+        pass
+    assert not target.exists()
