@@ -26,7 +26,7 @@ import os
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
-from stlc import OutputError, publish, refuse_special
+from stlc import OutputError, clear_dead_reservation, publish, refuse_special
 
 Writer = Callable[[Path], object]
 
@@ -39,6 +39,7 @@ def publish_stage(marker: Path, write_marker: Writer,
     for path in (marker, *(p for p, _ in siblings)):
         refuse_special(Path(path))
     with claim(marker):
+        clear_dead_reservation(marker)
         if os.path.lexists(marker):
             if not overwrite:
                 raise OutputError(f"`{marker}` already exists; {hint}")

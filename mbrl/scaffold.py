@@ -23,7 +23,7 @@ import numpy as np
 
 from mbrl.envs.base import raised_at
 from mbrl.envs.spaces import ActionMap, UnsupportedSpaceError, state_layout
-from stlc import publish_text
+from stlc import clear_dead_reservation, publish_text
 
 
 class ScaffoldError(ValueError):
@@ -185,6 +185,7 @@ def init(env_id: str, out: Path, *, name: str | None = None,
         env.close()
     schema_path, spec_path = out / f"{name}.schema.toml", out / f"{name}.stl"
     for path in (schema_path, spec_path):  # both checked first: never one file of the pair
+        clear_dead_reservation(path)
         if path.exists() or path.is_symlink():
             raise ScaffoldError(f"`{path}` already exists; choose another --out or --name")
     hint = "choose another --out or --name"

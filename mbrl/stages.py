@@ -42,9 +42,10 @@ class UsageError(Exception):
 def _refuse_existing(marker: Path, overwrite: bool, hint: str = "pass --overwrite to replace "
                      "it") -> None:
     """Fail before any work when the marker exists (and at publication, in a race)."""
-    from stlc import refuse_special
+    from stlc import clear_dead_reservation, refuse_special
 
     refuse_special(marker)
+    clear_dead_reservation(marker)
     if marker.exists() and not overwrite:
         raise UsageError(f"`{marker}` already exists; {hint}")
 
@@ -161,12 +162,16 @@ def _run_stages(run_dir: Path, task: Task, overwrite: bool) -> list[str]:
     """The stages `mbrl run` does in `run_dir`: all of them in a new (or empty) folder or with
     --overwrite; in the folder of an unfinished run with the same settings, those whose marker
     is missing (a killed run is resumed). Anything else is refused before any work."""
+    from stlc import clear_dead_reservation
+
     config_file = run_dir / "config.toml"
     if run_dir.exists() and not run_dir.is_dir():
         raise UsageError(f"run directory `{run_dir}` is not a folder")
     if overwrite or not run_dir.exists() or not any(run_dir.iterdir()):
         return ["collect", "train", "evaluate"]
     hint = "pass another --run-dir, or --overwrite to redo it"
+    for name in RUN_MARKERS:  # a killed writer's empty reservation is no marker
+        clear_dead_reservation(run_dir / name)
     if (run_dir / "eval" / "results.json").exists():
         raise UsageError(f"run directory `{run_dir}` is not empty: it holds a finished run; "
                          + hint)

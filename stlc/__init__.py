@@ -39,7 +39,8 @@ For tools built on stlc (what `mbrl` needs, to be imported from `stlc` itself):
   `render_text(diagnostics, sources, colour=use_colour(stream))`;
 - output files published atomically and never over what the user did not offer
   (`stlc.files`): `publish(path, write)`, `publish_text(path, text)`, `refuse_special(path)`,
-  failing with `OutputError`; `process_alive(pid)` tells whether a writer still runs.
+  failing with `OutputError`; `process_alive(pid)` tells whether a writer still runs;
+  `clear_dead_reservation(path)` before checking whether an output exists.
 
 Parametric specs (`param p in [LO, HI]`, docs/language.md): `compile(spec, params={"p": 3.0})`
 evaluates one at chosen values (arrays of values: one batch over values and traces), and
@@ -64,7 +65,14 @@ stay importable, but only the names here are the API; exit codes of the command 
 from stlc.ast import NO_SPAN, Span, SpecFile
 from stlc.checker import check
 from stlc.diagnostics import Diagnostic, Source, StlError, render_text, use_colour
-from stlc.files import OutputError, process_alive, publish, publish_text, refuse_special
+from stlc.files import (
+    OutputError,
+    clear_dead_reservation,
+    process_alive,
+    publish,
+    publish_text,
+    refuse_special,
+)
 from stlc.kernel import Kernel, compile
 from stlc.loader import load
 from stlc.mine import Mined, NoValue, mine
@@ -77,7 +85,7 @@ from stlc.schema import Schema, find_schema, shipped_specs_dir
 __all__ = [
     "NO_SPAN", "Diagnostic", "Kernel", "Mined", "Monitor", "NoValue", "OutputError", "Param",
     "ParamError", "Program", "Schema", "Source", "Span", "Spec", "SpecFile", "StlError", "check",
-    "compile", "find_schema", "load", "mine", "monitor", "parse",
+    "clear_dead_reservation", "compile", "find_schema", "load", "mine", "monitor", "parse",
     "parse_formula", "process_alive", "publish", "publish_text", "refuse_special",
     "render_text", "shipped_specs_dir", "use_colour",
 ]

@@ -11,7 +11,8 @@ that says why nothing was written. The guarantees, for every file stlc and mbrl 
   operating system refuses when the name exists: of two writers racing for one name exactly
   one wins and the other gets `OutputError`; nothing that exists is replaced, a dangling
   symbolic link included. (On a file system without hard links an `O_EXCL` reservation is
-  used instead.)
+  used instead; a kill between the reservation and the move leaves an empty file that the
+  next publish recognises as a dead writer's and replaces, never one the user made.)
 - **Regular files only.** A target that exists and is not a regular file (a device, a FIFO,
   a socket, a folder, a symbolic link) is refused even with `overwrite`: `--force` must never
   turn `/dev/null` into a file.
@@ -46,6 +47,8 @@ def publish(path: str | Path, write: Callable[[Path], object], *,
     """
     path = Path(path)
     refuse_special(path)
+    if not overwrite:
+        clear_dead_reservation(path)
     if not overwrite and os.path.lexists(path):
         raise OutputError(f"`{path}` already exists; {hint}")
     folder = path.parent
@@ -132,12 +135,70 @@ def _link_new(tmp: Path, path: Path, hint: str) -> None:
         if exc.errno not in (errno.EPERM, errno.EOPNOTSUPP, errno.ENOTSUP, errno.EXDEV,
                              errno.EMLINK):
             raise
-    # no hard links here: reserve the name exclusively, then move the content onto it
+    # No hard links here: reserve the name exclusively (an empty file), then move the content
+    # onto it. The content is first renamed `.NAME.PID.RAND.reserved.part`: a kill between the
+    # two steps leaves that beside the empty reservation, and the rerun recognises the pair as
+    # a dead writer's and removes both (`clear_dead_reservation`), where an empty file alone (the
+    # user's, or a kill before the reservation) is refused like any other existing file.
+    reserved = tmp.with_name(tmp.name.removesuffix(_PART) + _RESERVED)
+    os.rename(tmp, reserved)
     try:
-        os.close(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
-    except FileExistsError:
-        raise OutputError(f"`{path}` already exists; {hint}") from None
-    os.replace(tmp, path)
+        try:
+            os.close(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+        except FileExistsError:
+            raise OutputError(f"`{path}` already exists; {hint}") from None
+        os.replace(reserved, path)
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(reserved)
+
+
+_RESERVED = ".reserved" + _PART
+
+
+def clear_dead_reservation(path: str | Path) -> None:
+    """Remove an empty `path` that a killed writer reserved (`_link_new`'s fallback) and the
+    `.NAME.PID.RAND.reserved.part` it left beside it. `publish` calls it; so does any command
+    that checks whether its output exists before it starts the work.
+
+    Only the reclaimer that renames the dead writer's `.reserved.part` away (a rename succeeds
+    for one of several racing reclaimers) removes the empty file, so two reruns never remove
+    each other's fresh reservation; the file is removed only while it is still empty. Nothing
+    else is touched: a writer that publishes without `overwrite` never replaces an existing
+    name, so between the check and the removal only a writer with `overwrite` could put
+    content there, and that writer asked to replace whatever is there.
+    """
+    path = Path(path)
+    try:
+        st = os.lstat(path)
+    except OSError:
+        return
+    if not stat.S_ISREG(st.st_mode) or st.st_size != 0:
+        return
+    prefix = f".{path.name}."
+    try:
+        entries = [e.name for e in os.scandir(path.parent)
+                   if e.name.startswith(prefix) and e.name.endswith(_RESERVED)]
+    except OSError:
+        return
+    for name in entries:
+        pid_text = name[len(prefix):].split(".", 1)[0]
+        if not pid_text.isdigit() or process_alive(int(pid_text)):
+            continue
+        mine = path.parent / f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}{_PART}"
+        try:
+            os.rename(path.parent / name, mine)
+        except OSError:  # another rerun took it first, or it is gone
+            continue
+        try:
+            if os.lstat(path).st_size == 0:
+                os.unlink(path)
+        except OSError:
+            pass
+        finally:
+            with contextlib.suppress(OSError):
+                os.unlink(mine)
+        return
 
 
 def _fsync(path: Path) -> None:

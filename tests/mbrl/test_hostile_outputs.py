@@ -13,6 +13,7 @@
 
 from __future__ import annotations
 
+import errno
 import os
 import random
 import signal
@@ -25,9 +26,11 @@ from pathlib import Path
 
 import pytest
 
+import mbrl.data
 import mbrl.outputs
 from mbrl.outputs import claim, publish_stage
-from stlc.files import OutputError
+from stlc.files import OutputError, publish_text
+from tests.mbrl.mbrl_cli import run_mbrl
 
 REPEAT = range(int(os.environ.get("STLC_REPEAT", "1")))
 ROOT = Path(__file__).resolve().parents[2]
@@ -139,3 +142,108 @@ def test_a_claim_that_is_a_symlink_is_refused(tmp_path: Path) -> None:
     with pytest.raises(OutputError, match="cannot write"), claim(tmp_path / "m"):
         pass
     assert not target.exists()
+
+
+# -- the no-hard-link fallback of stlc.files.publish, killed between its two steps -------------
+KILLED_AT_THE_MOVE = """
+import errno, os, signal, sys
+from pathlib import Path
+
+def no_links(*args, **kwargs):
+    raise OSError(errno.EPERM, "Operation not permitted")
+
+real_replace = os.replace
+
+def killed(src, dst, *args, **kwargs):  # the reservation exists; the content is not moved yet
+    if Path(dst).name == Path(sys.argv[1]).name:
+        os.kill(os.getpid(), signal.SIGKILL)
+    return real_replace(src, dst, *args, **kwargs)
+
+os.link, os.replace = no_links, killed
+if sys.argv[2] == "publish":
+    from stlc import publish_text
+    publish_text(sys.argv[1], "first")
+else:
+    from mbrl.cli import main
+    main(["collect", "cartpole", "--out", sys.argv[1], "--n-traj", "2", "--quiet"])
+"""
+
+
+def no_hard_links(monkeypatch: pytest.MonkeyPatch) -> None:
+    def refuse(*args: object, **kwargs: object) -> None:
+        raise OSError(errno.EPERM, "Operation not permitted")
+
+    monkeypatch.setattr(os, "link", refuse)
+
+
+def killed_at_the_move(target: Path, how: str) -> None:
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.run([sys.executable, "-c", KILLED_AT_THE_MOVE, str(target), how],
+                          env=env, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == -signal.SIGKILL, proc.stderr
+    assert target.stat().st_size == 0  # the reservation the issue found refused by the rerun
+    assert [p.name for p in target.parent.glob(".*.reserved.part")]
+
+
+@pytest.mark.parametrize("trial", REPEAT)
+def test_a_kill_between_reservation_and_move_does_not_block_the_rerun(
+        trial: int, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    target = tmp_path / "results.json"
+    killed_at_the_move(target, "publish")
+    no_hard_links(monkeypatch)
+    publish_text(target, "second")
+    assert target.read_text() == "second"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["results.json"]  # no litter
+
+
+def test_a_killed_collect_without_hard_links_reruns(tmp_path: Path,
+                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+    out = tmp_path / "dataset.npz"
+    killed_at_the_move(out, "collect")
+    no_hard_links(monkeypatch)
+    code, _, err = run_mbrl("collect", "cartpole", "--out", str(out), "--n-traj", "2",
+                            "--quiet")
+    assert code == 0, err
+    assert mbrl.data.load_dataset(out).metadata["n_traj"] == 2
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["dataset.npz"]
+
+
+def test_an_empty_file_that_is_no_dead_reservation_is_refused(tmp_path: Path,
+                                                              monkeypatch: pytest.MonkeyPatch
+                                                              ) -> None:
+    no_hard_links(monkeypatch)
+    target = tmp_path / "a.json"
+    target.write_bytes(b"")  # the user's own empty file
+    with pytest.raises(OutputError, match="already exists"):
+        publish_text(target, "x")
+    # beside a dead writer's plain temporary (killed before it reserved): still the user's
+    (tmp_path / f".a.json.{dead_pid()}.0000.part").write_text("half")
+    with pytest.raises(OutputError, match="already exists"):
+        publish_text(target, "x")
+    # beside a live writer's reservation: that writer's, not ours to remove
+    (tmp_path / f".a.json.{os.getpid()}.0000.reserved.part").write_text("whole")
+    with pytest.raises(OutputError, match="already exists"):
+        publish_text(target, "x")
+    assert target.read_bytes() == b""
+
+
+def test_racing_writers_without_hard_links_one_wins(tmp_path: Path,
+                                                    monkeypatch: pytest.MonkeyPatch) -> None:
+    no_hard_links(monkeypatch)
+    barrier = threading.Barrier(4)
+    won: list[str] = []
+
+    def writer(k: int) -> None:
+        barrier.wait()
+        try:
+            publish_text(tmp_path / "a", f"w{k}")
+            won.append(f"w{k}")
+        except OutputError:
+            pass
+
+    threads = [threading.Thread(target=writer, args=(k,)) for k in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert len(won) == 1 and (tmp_path / "a").read_text() == won[0]
