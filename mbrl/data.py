@@ -172,8 +172,29 @@ _BOMB_RATIO, _BOMB_FLOOR = 1000, 64 << 20
 """a member inflating more than 1000:1 to over 64 MiB is a zip bomb, not recorded states"""
 
 
-def _read_member(archive: zipfile.ZipFile, name: str, where: str) -> np.ndarray:
-    """One `.npy` member, its header checked against its size before anything is allocated."""
+@dataclass(frozen=True)
+class _Member:
+    """One `.npy` member as its headers declare it (zip's central directory, then the `.npy`
+    header): what every check before reading needs, and where its data starts."""
+
+    name: str
+    info: zipfile.ZipInfo
+    shape: tuple[int, ...]
+    dtype: np.dtype[Any]
+    fortran: bool
+    offset: int
+
+    @property
+    def ndim(self) -> int:
+        return len(self.shape)
+
+    @property
+    def nbytes(self) -> int:
+        return int(np.prod(self.shape, dtype=object)) * self.dtype.itemsize
+
+
+def _member(archive: zipfile.ZipFile, name: str, where: str) -> _Member:
+    """One `.npy` member's declared shape and type, checked against its size; no data read."""
     try:
         info = archive.getinfo(f"{name}.npy")
     except KeyError:
@@ -191,43 +212,70 @@ def _read_member(archive: zipfile.ZipFile, name: str, where: str) -> np.ndarray:
             shape, fortran, dtype = np.lib.format.read_array_header_2_0(fh)
         else:
             raise DatasetError(f"{where}: `{name}` has an unknown `.npy` version {version}")
-        if dtype.hasobject:
-            raise DatasetError(f"{where}: `{name}` holds Python objects, not numbers")
-        count = int(np.prod(shape, dtype=object))
-        if count * dtype.itemsize > info.file_size - fh.tell():
-            raise DatasetError(f"{where}: `{name}` is truncated (its header promises more "
-                               "data than the member holds)")
-        data = fh.read(count * dtype.itemsize)
-    if len(data) != count * dtype.itemsize:
-        raise DatasetError(f"{where}: `{name}` is truncated")
-    array = np.frombuffer(data, dtype=dtype, count=count)
-    return array.reshape(shape, order="F" if fortran else "C").copy()
+        offset = fh.tell()
+    member = _Member(name, info, tuple(shape), dtype, bool(fortran), offset)
+    if dtype.hasobject:
+        raise DatasetError(f"{where}: `{name}` holds Python objects, not numbers")
+    if member.nbytes > info.file_size - offset:
+        raise DatasetError(f"{where}: `{name}` is truncated (its header promises more "
+                           "data than the member holds)")
+    return member
 
 
-def _real_matrix(arrays: dict[str, np.ndarray], name: str, width: int | None, what: str,
-                 where: str) -> np.ndarray:
-    a = arrays[name]
-    if a.ndim != 2:
-        raise DatasetError(f"{where}: `{name}` must be 2-D (rows x {what}), not "
-                           f"{a.ndim}-D {a.shape}")
-    if not (np.issubdtype(a.dtype, np.floating) or np.issubdtype(a.dtype, np.integer)) \
-            or a.dtype == np.bool_:
-        raise DatasetError(f"{where}: `{name}` must hold real numbers, not {a.dtype}")
-    if width is not None and a.shape[1] != width:
-        raise DatasetError(f"{where}: `{name}` has {a.shape[1]} columns, but the task has "
+_CHUNK = 1 << 20
+
+
+def _read_member(archive: zipfile.ZipFile, member: _Member, where: str) -> np.ndarray:
+    """The member's data, read in chunks into one array of its declared size (no copies)."""
+    array = np.empty(int(np.prod(member.shape, dtype=object)), dtype=member.dtype)
+    if array.nbytes:
+        raw = array.view(np.uint8)
+        with archive.open(member.info) as fh:
+            fh.seek(member.offset)
+            done = 0
+            while done < raw.size:
+                chunk = fh.read(min(_CHUNK, raw.size - done))
+                if not chunk:
+                    raise DatasetError(f"{where}: `{member.name}` is truncated")
+                raw[done:done + len(chunk)] = np.frombuffer(chunk, dtype=np.uint8)
+                done += len(chunk)
+    return array.reshape(member.shape, order="F" if member.fortran else "C")
+
+
+def _check_matrix(m: _Member, width: int | None, what: str, where: str) -> None:
+    """The checks of a 2-D real array that its header answers (before reading it)."""
+    if m.ndim != 2:
+        raise DatasetError(f"{where}: `{m.name}` must be 2-D (rows x {what}), not "
+                           f"{m.ndim}-D {m.shape}")
+    if not (np.issubdtype(m.dtype, np.floating) or np.issubdtype(m.dtype, np.integer)) \
+            or m.dtype == np.bool_:
+        raise DatasetError(f"{where}: `{m.name}` must hold real numbers, not {m.dtype}")
+    if width is not None and m.shape[1] != width:
+        raise DatasetError(f"{where}: `{m.name}` has {m.shape[1]} columns, but the task has "
                            f"{width} {what}")
-    with np.errstate(all="ignore"):
-        finite = np.isfinite(a)
+
+
+def _finite_float32(a: np.ndarray, name: str, where: str) -> np.ndarray:
+    """`a` as float32, refused when an entry is not finite there (NaN, inf, or beyond float32's
+    range: a float64 1e300 or a float128 would become inf)."""
+    with np.errstate(all="ignore"):  # the overflow of a cast is refused below, not warned
+        b = a.astype(np.float32, copy=False)
+        finite = np.isfinite(b)
     if not finite.all():
         row, col = (int(i) for i in np.argwhere(~finite)[0])
         raise DatasetError(f"{where}: `{name}` holds {a[row, col]} at row {row}, column {col}; "
                            "a dataset must be finite")
-    return a.astype(np.float32)
+    return b
 
 
 def load_dataset(path: str | Path, adapter: TaskAdapter | None = None) -> Dataset:
     """Read a dataset written by `save_dataset`, checking its arrays agree with each other
-    and, given `adapter`, with the task (`DatasetError` otherwise)."""
+    and, given `adapter`, with the task (`DatasetError` otherwise).
+
+    Everything the headers answer (every member's shape, type and size, the widths, the
+    lengths) is checked before any array is read, and each array is then read once into an
+    array of its declared size: the memory taken is the declared size of the five arrays, plus
+    a float32 copy of an array stored in another type."""
     path = Path(path)
     where = f"`{path}`"
     if not path.exists():
@@ -241,7 +289,10 @@ def load_dataset(path: str | Path, adapter: TaskAdapter | None = None) -> Datase
             if missing:
                 raise DatasetError(f"{where} is not an mbrl dataset: missing "
                                    + ", ".join(f"`{k}`" for k in missing))
-            arrays = {k: _read_member(archive, k, where) for k in (*_ARRAYS, "metadata")}
+            members = {k: _member(archive, k, where) for k in (*_ARRAYS, "metadata")}
+            meta = _metadata(archive, members["metadata"], adapter, where)
+            _check_members(members, adapter, where)
+            arrays = {k: _read_member(archive, members[k], where) for k in _ARRAYS}
     except DatasetError:
         raise
     except zipfile.BadZipFile:
@@ -253,10 +304,23 @@ def load_dataset(path: str | Path, adapter: TaskAdapter | None = None) -> Datase
         # numpy's header parser and zipfile's decompressors on a damaged member
         why = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise DatasetError(f"{where} is damaged: {why}") from None
-    meta_array = arrays["metadata"]
-    if meta_array.shape != () or meta_array.dtype.kind != "U" \
-            or len(str(meta_array)) > MAX_METADATA_CHARS:
+    states = _finite_float32(arrays["states"], "states", where)
+    actions = _finite_float32(arrays["actions"], "actions", where)
+    next_states = _finite_float32(arrays["next_states"], "next_states", where)
+    episode = arrays["episode"]
+    if episode.min() < 0:
+        raise DatasetError(f"{where}: `episode` numbers must not be negative")
+    return Dataset(states, actions, next_states, episode.astype(np.int64, copy=False), meta)
+
+
+def _metadata(archive: zipfile.ZipFile, member: _Member, adapter: TaskAdapter | None,
+              where: str) -> dict[str, Any]:
+    """The metadata member (one JSON string of at most `MAX_METADATA_CHARS`), read and checked
+    against the task."""
+    if member.shape != () or member.dtype.kind != "U" \
+            or member.dtype.itemsize > 4 * MAX_METADATA_CHARS:
         raise DatasetError(f"{where}: `metadata` must be one JSON string")
+    meta_array = _read_member(archive, member, where)
     try:
         meta = json.loads(str(meta_array))
     except ValueError:
@@ -268,22 +332,26 @@ def load_dataset(path: str | Path, adapter: TaskAdapter | None = None) -> Datase
         raise DatasetError(f"{where}: its metadata names no task; not made by `mbrl collect`")
     if task is not None and meta["task"] != task:
         raise DatasetError(f"{where} holds data for task `{meta['task']}`, not `{task}`")
+    return meta
+
+
+def _check_members(members: dict[str, _Member], adapter: TaskAdapter | None,
+                   where: str) -> None:
+    """Every check the headers answer: shapes, types, widths, lengths, at least two rows."""
     state_dim = adapter.state_dim if adapter is not None else None
     action_dim = adapter.action_dim if adapter is not None else None
-    states = _real_matrix(arrays, "states", state_dim, "state entries", where)
-    actions = _real_matrix(arrays, "actions", action_dim, "action entries", where)
-    next_states = _real_matrix(arrays, "next_states", states.shape[1], "state entries", where)
-    episode = arrays["episode"]
+    states, actions = members["states"], members["actions"]
+    next_states, episode = members["next_states"], members["episode"]
+    _check_matrix(states, state_dim, "state entries", where)
+    _check_matrix(actions, action_dim, "action entries", where)
+    _check_matrix(next_states, states.shape[1], "state entries", where)
     if episode.ndim != 1 or not np.issubdtype(episode.dtype, np.integer):
         raise DatasetError(f"{where}: `episode` must be a 1-D array of integers")
-    n = len(states)
-    if any(len(a) != n for a in (actions, next_states, episode)):
+    n = states.shape[0]
+    if any(m.shape[0] != n for m in (actions, next_states, episode)):
         raise DatasetError(f"{where}: arrays disagree in length (states {n}, actions "
-                           f"{len(actions)}, next_states {len(next_states)}, episode "
-                           f"{len(episode)})")
+                           f"{actions.shape[0]}, next_states {next_states.shape[0]}, episode "
+                           f"{episode.shape[0]})")
     if n < 2:
         raise DatasetError(f"{where} holds {n} transition{'s' if n != 1 else ''}; training "
                            "needs at least 2 (one to fit, one to validate)")
-    if episode.min() < 0:
-        raise DatasetError(f"{where}: `episode` numbers must not be negative")
-    return Dataset(states, actions, next_states, episode.astype(np.int64), meta)

@@ -46,6 +46,7 @@ import pickle
 import threading
 import time
 import warnings
+import zipfile
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -439,14 +440,51 @@ def _raw_pickle_has_code(path: Path, limit: int = 1 << 24) -> bool:
         return False
 
 
+MAX_CHECKPOINT_BYTES = 1 << 30
+"""what a checkpoint's records may declare in all (1 GiB: a model of eight 4096-wide hidden
+layers is half of it); more is refused before `torch.load` reads anything"""
+MAX_PICKLE_BYTES = 16 << 20
+"""its pickle (the tables and the metadata, not the tensors: a few KiB) and a file that is no
+zip at all (`save_checkpoint` writes only zips)"""
+
+
+def _check_declared_size(path: Path) -> bool:
+    """Refuse a checkpoint whose headers declare more than a model of ours holds, before
+    anything is read or inflated: the file's size, then its zip's central directory (every
+    record's size and the pickle's). Returns whether it is a zip (one torch can map)."""
+    def refuse(declared: int, cap: int, what: str) -> CheckpointError:
+        return CheckpointError(f"`{path}`: not a model checkpoint: {what} {declared} bytes, "
+                               f"more than a dynamics model of mbrl holds ({cap})")
+
+    size = path.stat().st_size
+    if size > MAX_CHECKPOINT_BYTES:
+        raise refuse(size, MAX_CHECKPOINT_BYTES, "the file is")
+    if not zipfile.is_zipfile(path):
+        if size > MAX_PICKLE_BYTES:
+            raise refuse(size, MAX_PICKLE_BYTES, "the file is no zip and is")
+        return False
+    with zipfile.ZipFile(path) as archive:
+        infos = archive.infolist()
+    declared = sum(info.file_size for info in infos)
+    if declared > MAX_CHECKPOINT_BYTES:
+        raise refuse(declared, MAX_CHECKPOINT_BYTES, "its records declare")
+    pickled = max((i.file_size for i in infos if i.filename.endswith(".pkl")), default=0)
+    if pickled > MAX_PICKLE_BYTES:
+        raise refuse(pickled, MAX_PICKLE_BYTES, "its pickle declares")
+    return True
+
+
 def _read_payload(path: Path) -> Any:
     try:
         if not path.is_file():
             raise CheckpointError(f"no model at `{path}`" if not path.exists()
                                   else f"`{path}` is not a regular file")
+        mappable = _check_declared_size(path)
         with warnings.catch_warnings():  # torch warns about pickle protocols of odd files
             warnings.simplefilter("ignore")
-            return torch.load(path, map_location="cpu", weights_only=True)
+            # mapped, not read: a tensor the checks below refuse (one too many, or too large)
+            # never takes memory
+            return torch.load(path, map_location="cpu", weights_only=True, mmap=mappable)
     except CheckpointError:
         raise
     except pickle.UnpicklingError as exc:
