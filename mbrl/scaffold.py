@@ -46,6 +46,29 @@ def schema_name(env_id: str) -> str:
     return name if not name[0].isdigit() else f"env_{name}"
 
 
+def is_schema_name(name: str) -> bool:
+    """Whether `name` can follow `schema` in a spec file (stlc's grammar decides: letters,
+    digits and `_`, not starting with a digit, not a reserved word): then it is also a file
+    name of one part, with nothing TOML must escape."""
+    import stlc
+
+    try:
+        decls = stlc.parse(f"schema {name}\n").decls
+    except stlc.StlError:
+        return False
+    return len(decls) == 1 and getattr(decls[0], "name", None) == name
+
+
+def check_name(name: str) -> str:
+    """`name` if `is_schema_name`, else `ScaffoldError` showing it escaped (a newline as `\\n`)."""
+    if is_schema_name(name):
+        return name
+    shown = name.encode("unicode_escape").decode("ascii").replace("`", "\\`")
+    raise ScaffoldError(f"--name `{shown}` is not a name a spec can use after `schema`: "
+                        "letters, digits and `_`, not starting with a digit, not a reserved "
+                        "word such as `always` (it also names the two files)")
+
+
 def env_dt(env: Any) -> float | None:
     """Seconds per step when the env says (`dt`, MuJoCo's and most classic control's; `tau`)."""
     unwrapped = getattr(env, "unwrapped", env)
@@ -177,7 +200,12 @@ def init(env_id: str, out: Path, *, name: str | None = None,
          env_kwargs: dict[str, Any] | None = None) -> tuple[Path, Path]:
     """Write `out/NAME.schema.toml` and `out/NAME.stl` for `env_id`; never replaces a file."""
     kwargs = dict(env_kwargs or {})
-    name = name or schema_name(env_id)
+    if name:
+        check_name(name)
+    else:
+        name = schema_name(env_id)
+        if not is_schema_name(name):  # a reserved word, say `Always-v0`
+            name = f"{name}_task"
     env = make_env(env_id, kwargs)
     try:
         scaffold = describe(env_id, env, name, kwargs)

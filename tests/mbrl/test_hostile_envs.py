@@ -79,6 +79,7 @@ class MultiDisc(Good):
 
 for _cls in (Good, Raises, NanBox, NanBounds, NanAction, ResetRaises, StepRaises, MultiDisc):
     gym.register(f"{__name__}/{_cls.__name__}-v0", entry_point=_cls, max_episode_steps=5)
+gym.register(f"{__name__}/Always-v0", entry_point=Good)  # its default name is a reserved word
 """
 
 
@@ -210,3 +211,39 @@ def test_nan_observation_bounds_are_left_out(envs: str, tmp_path: Path) -> None:
     code, _, err = run_mbrl("collect", str(tmp_path / "out" / "nan_bounds.stl"), "--n-traj",
                             "2", "--quiet")
     assert code == 0, err
+
+
+# -- `mbrl init --name` ---------------------------------------------------------------------------
+@pytest.mark.parametrize(("name", "shown"), [
+    ("../escaped", "../escaped"),   # a path out of --out
+    ('a"b', 'a"b'),                 # a quote that broke the TOML
+    ("123", "123"),                 # a spec that failed E0011
+    ("a\nb", "a\\nb"),             # file names with a newline; shown escaped
+    ("always", "always"),           # a reserved word
+    ("x\x1b[2J", "x\\x1b[2J"),      # a terminal escape is never printed raw
+    ("a b", "a b"),
+])
+def test_init_refuses_a_name_a_spec_cannot_use(name: str, shown: str, envs: str,
+                                               tmp_path: Path) -> None:
+    code, _, err = run_mbrl("init", f"{envs}:{envs}/Good-v0", "--out", "out", "--name", name)
+    one_line_error(code, err)
+    assert err.startswith(f"mbrl: error: --name `{shown}` is not a name a spec can use after "
+                          "`schema`")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["site"]  # nothing written anywhere
+
+
+def test_a_default_name_that_is_a_reserved_word_gets_a_suffix(envs: str, tmp_path: Path) -> None:
+    code, _, err = run_mbrl("init", f"{envs}:{envs}/Always-v0", "--out", "out")
+    assert code == 0, err
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == [
+        "always_task.schema.toml", "always_task.stl"]
+    code, _, err = run_mbrl("collect", "out/always_task.stl", "--n-traj", "2", "--quiet")
+    assert code == 0, err
+
+
+def test_a_valid_name_is_used_for_both_files_and_the_schema_line(envs: str,
+                                                                  tmp_path: Path) -> None:
+    code, _, err = run_mbrl("init", f"{envs}:{envs}/Good-v0", "--out", "out", "--name", "_Mine2")
+    assert code == 0, err
+    assert (tmp_path / "out" / "_Mine2.stl").read_text().count("\nschema _Mine2\n") == 1
+    assert 'name = "_Mine2"' in (tmp_path / "out" / "_Mine2.schema.toml").read_text()

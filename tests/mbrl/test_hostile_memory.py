@@ -4,8 +4,8 @@ headers declare, never a multiple.
 
 Each load runs in a child whose address space is capped (`resource.setrlimit(RLIMIT_AS)`) at
 what it already maps plus a budget, or, for a checkpoint (which torch maps rather than reads),
-whose peak resident size (`VmHWM`, reset before the load) is measured. The files are made in the test's temporary folder,
-mostly zeros deflated about 500:1 (under the 1000:1 bomb check).
+whose peak resident size (`VmHWM`, reset before the load) is measured. The files are made in
+the test's temporary folder, mostly zeros deflated about 500:1 (under the 1000:1 bomb check).
 """
 
 from __future__ import annotations
