@@ -12,8 +12,10 @@ publish several files together (`mbrl.outputs.publish_stage`).
 
 from __future__ import annotations
 
+import contextlib
 import sys
-from collections.abc import Sequence
+import warnings
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -31,10 +33,20 @@ def _pyplot() -> Any:
     return plt
 
 
+@contextlib.contextmanager
+def _user_text() -> Iterator[None]:
+    """Laying out text a user wrote (a schema's units): a glyph the font lacks is drawn as a
+    box, not warned about on standard error with matplotlib's paths."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=r"Glyph \d+ .*missing from", category=UserWarning)
+        yield
+
+
 def write_png(fig: Any, path: str | Path) -> None:
     """Write `fig` as PNG to exactly `path` (no suffix added), then free it."""
     try:
-        fig.savefig(path, format="png")
+        with _user_text():
+            fig.savefig(path, format="png")
     finally:
         _pyplot().close(fig)
 
@@ -104,14 +116,16 @@ def draw_episodes(adapter: Any, kernel: Any, episodes: Sequence[np.ndarray], tit
         axes[-1].plot(t, robustness_so_far(kernel, sig), color=f"C{k}", lw=1)
     for ax, name in zip(axes[:-1], shown, strict=False):
         unit = adapter.schema[name].unit
-        ax.set_ylabel(f"{name}" + (f" [{unit}]" if unit else ""), fontsize=8)
+        # a unit is the user's text: `$` in it is a dollar, not matplotlib's maths
+        ax.set_ylabel(f"{name}" + (f" [{unit}]" if unit else ""), fontsize=8, parse_math=False)
         ax.grid(alpha=0.3)
     axes[-1].axhline(0, color="k", lw=0.8)
     axes[-1].set_ylabel("ρ so far", fontsize=8)
     axes[-1].set_xlabel("time [s]" if adapter.dt else "step")
     axes[-1].grid(alpha=0.3)
     fig.suptitle(title or f"{adapter.name}: closed-loop episodes", fontsize=10)
-    fig.tight_layout()
+    with _user_text():
+        fig.tight_layout()
     return fig
 
 

@@ -247,3 +247,26 @@ def test_a_valid_name_is_used_for_both_files_and_the_schema_line(envs: str,
     assert code == 0, err
     assert (tmp_path / "out" / "_Mine2.stl").read_text().count("\nschema _Mine2\n") == 1
     assert 'name = "_Mine2"' in (tmp_path / "out" / "_Mine2.schema.toml").read_text()
+
+
+# -- warnings of mbrl's own code paths never reach standard error ----------------------------------
+def test_a_unit_with_maths_and_glyphs_the_font_lacks_plots_quietly(envs: str,
+                                                                   tmp_path: Path) -> None:
+    import warnings
+
+    import numpy as np
+
+    import stlc
+    from mbrl.envs import TaskAdapter
+    from mbrl.plots import draw_episodes, write_png
+
+    spec = schema_for(envs, "Good", tmp_path / "task")
+    schema = spec.with_name("t.schema.toml")
+    schema.write_text(schema.read_text() + 'unit = "$\\\\frac$ \\u8c61 \\U0001f600"\n')
+    adapter = TaskAdapter.from_schema(schema, spec)
+    kernel = stlc.compile(stlc.load(spec).spec(None))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        write_png(draw_episodes(adapter, kernel, [np.zeros((5, 2))]), tmp_path / "e.png")
+    assert [str(w.message) for w in caught] == []
+    assert (tmp_path / "e.png").read_bytes().startswith(b"\x89PNG")
