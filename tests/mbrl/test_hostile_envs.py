@@ -71,13 +71,24 @@ class StepRaises(Good):
         raise ZeroDivisionError("step boom")
 
 
+class WrongObs(Good):
+    def step(self, action):
+        return np.zeros(3, np.float32), 0.0, False, True, {}
+
+
+class CloseRaises(Good):
+    def close(self):
+        raise OSError("close boom")
+
+
 class MultiDisc(Good):
     def __init__(self):
         super().__init__()
         self.action_space = spaces.MultiDiscrete([3, 2])
 
 
-for _cls in (Good, Raises, NanBox, NanBounds, NanAction, ResetRaises, StepRaises, MultiDisc):
+for _cls in (Good, Raises, NanBox, NanBounds, NanAction, ResetRaises, StepRaises, MultiDisc,
+             WrongObs, CloseRaises):
     gym.register(f"{__name__}/{_cls.__name__}-v0", entry_point=_cls, max_episode_steps=5)
 gym.register(f"{__name__}/Always-v0", entry_point=Good)  # its default name is a reserved word
 """
@@ -187,6 +198,20 @@ def test_an_env_that_raises_in_collect(cls: str, call: str, kind: str, message: 
     assert err.startswith(f"mbrl: error: the env `{envs}:{envs}/{cls}-v0` raised {kind} in "
                           f"`{call}` at {envs}.py:")
     assert err.rstrip().endswith(message)
+    assert not (tmp_path / "d.npz").exists()
+
+
+@pytest.mark.parametrize(("cls", "message"), [
+    ("WrongObs", "returned an observation of 3 entries; its observation space has 2 (obs[0..1])"),
+    ("CloseRaises", "raised OSError in `close` at "),
+])
+def test_an_env_that_breaks_its_own_contract_in_collect(cls: str, message: str, envs: str,
+                                                        tmp_path: Path) -> None:
+    spec = schema_for(envs, cls, tmp_path / "task")
+    code, _, err = run_mbrl("collect", str(spec), "--n-traj", "2", "--quiet",
+                            "--out", str(tmp_path / "d.npz"))
+    one_line_error(code, err)
+    assert err.startswith(f"mbrl: error: the env `{envs}:{envs}/{cls}-v0` {message}"), err
     assert not (tmp_path / "d.npz").exists()
 
 
