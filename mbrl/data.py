@@ -125,7 +125,8 @@ def collect(
                 if terminated or truncated:
                     break
     finally:
-        env.close()
+        with env_code(adapter.env_id, "close"):
+            env.close()
     meta = {
         "format_version": FORMAT_VERSION,
         **adapter.metadata(),

@@ -83,7 +83,8 @@ def run_episode(adapter: TaskAdapter, planner: Planner, kernel: Kernel, seed: in
             if terminated or truncated:
                 break
     finally:
-        env.close()
+        with env_code(adapter.env_id, "close"):
+            env.close()
     seconds, cpu_seconds = time.perf_counter() - started, time.process_time() - cpu_started
     trajectory = np.stack(states)
     rho = float(kernel(adapter.signals(trajectory.astype(np.float64))))

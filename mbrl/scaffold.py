@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from mbrl.envs.base import raised_at
+from mbrl.envs.base import env_code, raised_at
 from mbrl.envs.spaces import ActionMap, UnsupportedSpaceError, state_layout
 from stlc import clear_dead_reservation, publish_text
 
@@ -210,7 +210,8 @@ def init(env_id: str, out: Path, *, name: str | None = None,
     try:
         scaffold = describe(env_id, env, name, kwargs)
     finally:
-        env.close()
+        with env_code(env_id, "close"):
+            env.close()
     schema_path, spec_path = out / f"{name}.schema.toml", out / f"{name}.stl"
     for path in (schema_path, spec_path):  # both checked first: never one file of the pair
         clear_dead_reservation(path)

@@ -140,7 +140,8 @@ class TaskAdapter:
             self.action_high: np.ndarray = np.asarray(high, dtype=np.float32)
             self.actions = replace(self.actions, low=self.action_low, high=self.action_high)
         finally:
-            probe.close()
+            with env_code(self.env_id, "close"):
+                probe.close()
 
         self.state_labels: tuple[str, ...] = tuple(
             f"{key}[{i}]" for key, size in self.blocks for i in range(size))
@@ -276,7 +277,19 @@ class TaskAdapter:
 
     # -- observations, signals, actions ----------------------------------------------------------
     def state_from_obs(self, obs: Any) -> np.ndarray:
-        return flatten_observation(obs, self.blocks)
+        """The flat state of one observation; `EnvError` when the env returned one that does
+        not fit its own observation space (a missing key, another size, not numbers)."""
+        try:
+            state = flatten_observation(obs, self.blocks)
+        except (KeyError, IndexError, TypeError, ValueError) as exc:
+            raise EnvError(f"the env `{self.env_id}` returned an observation that does not fit "
+                           f"its observation space ({self._layout()}): "
+                           f"{type(exc).__name__}: {exc}") from exc
+        if state.size != self.state_dim:
+            raise EnvError(f"the env `{self.env_id}` returned an observation of {state.size} "
+                           f"entries; its observation space has {self.state_dim} "
+                           f"({self._layout()})")
+        return state
 
     def signals(self, states: Any) -> Any:
         """`(..., S_state)` -> `(..., S_signals)` in schema order; numpy or torch (autograd)."""

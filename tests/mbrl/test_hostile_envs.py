@@ -213,6 +213,10 @@ def test_an_env_that_breaks_its_own_contract_in_collect(cls: str, message: str, 
     one_line_error(code, err)
     assert err.startswith(f"mbrl: error: the env `{envs}:{envs}/{cls}-v0` {message}"), err
     assert not (tmp_path / "d.npz").exists()
+    if cls == "CloseRaises":  # `mbrl init` closes the env it made too
+        code, _, err = run_mbrl("init", f"{envs}:{envs}/{cls}-v0", "--out", "out")
+        assert one_line_error(code, err).startswith(f"mbrl: error: the env `{envs}:{envs}/"
+                                                    f"{cls}-v0` {message}")
 
 
 # -- spaces `init` must not accept when `collect` refuses them ---------------------------------
