@@ -70,6 +70,10 @@ SLOW: tuple[str, ...] = (
     "tests/mbrl/test_outputs.py::test_collect_killed_mid_write_leaves_no_file_and_the_rerun_cleans_up",
     "tests/mbrl/test_outputs.py::test_a_kill_at_every_write_of_a_run",
     "tests/mbrl/test_outputs.py::test_run_refuses_a_marker_whose_predecessor_is_gone",
+    # a killed `mbrl collect` child and its rerun (6 s at load 6); a child importing torch
+    # and loading a checkpoint with a 128 MiB extra tensor (7 s at load 6)
+    "tests/mbrl/test_hostile_outputs.py::test_a_killed_collect_without_hard_links_reruns",
+    "tests/mbrl/test_hostile_memory.py::test_a_checkpoint_with_an_extra_tensor_never_reads_it",
     "tests/mbrl/test_cli.py::test_evaluation_is_seeded",
     "tests/mbrl/test_own_task.py::test_stages_one_by_one_and_a_shipped_name_still_works",
     "tests/mbrl/test_extras.py::test_tasks_without_the_envs_extra",
