@@ -33,6 +33,7 @@ from typing import IO, Any
 
 import numpy as np
 
+from mbrl.envs.base import raised_at
 from mbrl.falsify.run import Problem, RunResult, falsify_run
 from mbrl.falsify.search import SEARCHERS, default_batch
 from mbrl.falsify.space import InputShape, SearchSpace, parameter_box
@@ -137,10 +138,15 @@ def load_controller(text: str, spec: str) -> Controller:
         function = getattr(importlib.import_module(module), attr)
     except (ImportError, AttributeError) as exc:
         raise UsageError(f"--controller `{text}`: {exc}") from None
+    except MemoryError:
+        raise
+    except Exception as exc:  # the user's module raised on import
+        raise UsageError(f"--controller `{text}`: importing `{module}` raised "
+                         f"{type(exc).__name__}{raised_at(exc)}: {exc}") from None
     if not callable(function):
         raise UsageError(f"--controller `{text}` is not a function")
     del spec
-    return FunctionController(function)
+    return FunctionController(function, text)
 
 
 class _MpcController:

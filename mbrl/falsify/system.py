@@ -36,7 +36,8 @@ from typing import Any, Protocol
 import numpy as np
 
 from mbrl.envs import TaskAdapter
-from mbrl.envs.base import env_code
+from mbrl.envs.base import env_code, raised_at
+from mbrl.errors import EnvError
 
 BATCH_SIMULATORS: dict[str, str] = {
     "stlc/AutoTrans-v0": "mbrl.falsify.simulators:autotrans",
@@ -158,14 +159,23 @@ class StepLoop:
 class FunctionController:
     """`module:function` as a controller: `function(state) -> action`, stateless."""
 
-    def __init__(self, function: Callable[[np.ndarray], Any]) -> None:
+    def __init__(self, function: Callable[[np.ndarray], Any], name: str = "") -> None:
         self._function = function
+        self._name = name or getattr(function, "__qualname__", "the controller")
 
     def reset(self) -> None:
         pass
 
     def act(self, state: np.ndarray) -> np.ndarray:
-        return np.asarray(self._function(state), dtype=np.float64)
+        """The function's action; whatever it raises (or returns that is not numbers) is
+        `EnvError` naming it and the line that raised (exit 2)."""
+        try:
+            return np.asarray(self._function(state), dtype=np.float64)
+        except (MemoryError, EnvError):
+            raise
+        except Exception as exc:
+            raise EnvError(f"--controller `{self._name}` raised {type(exc).__name__}"
+                           f"{raised_at(exc)}: {exc}") from exc
 
 
 __all__ = ["BATCH_SIMULATORS", "BatchLoop", "Controller", "FunctionController", "StepLoop",

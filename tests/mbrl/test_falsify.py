@@ -283,6 +283,31 @@ def test_a_fixed_controller_searches_the_parameters_only(tmp_path: Path) -> None
     assert code == 0 and not results(tmp_path / "o2")["runs"][0]["falsified"]
 
 
+def crash(state: np.ndarray) -> np.ndarray:
+    """A `module:function` controller with a bug of its own."""
+    raise ZeroDivisionError("controller boom")
+
+
+@pytest.mark.parametrize(("where", "message"), [
+    ("call", "--controller `test_falsify:crash` raised ZeroDivisionError at test_falsify.py:"),
+    ("import", "--controller `falsify_import_boom:f`: importing `falsify_import_boom` raised "
+               "RuntimeError at falsify_import_boom.py:1: import boom"),
+])
+def test_a_controller_that_raises_is_one_line_and_exit_2(where: str, message: str,
+                                                         tmp_path: Path,
+                                                         monkeypatch: pytest.MonkeyPatch) -> None:
+    spec = make_task(tmp_path / "task", specs="schema point\nspec s = always x < 0.4\n")
+    controller = "test_falsify:crash"
+    if where == "import":
+        (tmp_path / "falsify_import_boom.py").write_text("raise RuntimeError('import boom')\n")
+        monkeypatch.syspath_prepend(str(tmp_path))
+        controller = "falsify_import_boom:f"
+    code, _, err = falsify(spec, tmp_path / "out", "--budget", "20", "--controller", controller,
+                           "--quiet")
+    assert code == 2 and err.startswith(f"mbrl: error: {message}"), err
+    assert err.count("\n") == 1 and "Traceback" not in err
+
+
 BAD = [
     (("--budget", "0"), "--budget must be at least 1, got 0"),
     (("--runs", "0"), "--runs must be at least 1"),
