@@ -23,8 +23,9 @@ checks every array against the others and against the task adapter (2-D real
 `states`/`actions`/`next_states` with the adapter's widths, at least two rows, a JSON-object
 `metadata` of that task) from the headers alone, before reading any array; then it reads each
 array once into its declared size and checks the values are finite in float32. Any failure
-is one `DatasetError` naming the file and what is wrong. `save_dataset` publishes with `stlc.files.publish`: atomic, and never
-over an existing file unless asked (of two concurrent writers exactly one wins).
+is one `DatasetError` naming the file and what is wrong. `save_dataset` publishes with
+`stlc.files.publish`: atomic, and never over an existing file unless asked (of two concurrent
+writers exactly one wins).
 """
 
 from __future__ import annotations
