@@ -11,8 +11,8 @@ that says why nothing was written. The guarantees, for every file stlc and mbrl 
   operating system refuses when the name exists: of two writers racing for one name exactly
   one wins and the other gets `OutputError`; nothing that exists is replaced, a dangling
   symbolic link included. (On a file system without hard links an `O_EXCL` reservation is
-  used instead; a kill between the reservation and the move leaves an empty file that the
-  next publish recognises as a dead writer's and replaces, never one the user made.)
+  used instead: an empty mode-000 file, which a kill before the move may leave and the next
+  publish recognises as a dead writer's and replaces; never a file the user made.)
 - **Regular files only.** A target that exists and is not a regular file (a device, a FIFO,
   a socket, a folder, a symbolic link) is refused even with `overwrite`: `--force` must never
   turn `/dev/null` into a file.
@@ -135,70 +135,65 @@ def _link_new(tmp: Path, path: Path, hint: str) -> None:
         if exc.errno not in (errno.EPERM, errno.EOPNOTSUPP, errno.ENOTSUP, errno.EXDEV,
                              errno.EMLINK):
             raise
-    # No hard links here: reserve the name exclusively (an empty file), then move the content
-    # onto it. The content is first renamed `.NAME.PID.RAND.reserved.part`: a kill between the
-    # two steps leaves that beside the empty reservation, and the rerun recognises the pair as
-    # a dead writer's and removes both (`clear_dead_reservation`), where an empty file alone (the
-    # user's, or a kill before the reservation) is refused like any other existing file.
-    reserved = tmp.with_name(tmp.name.removesuffix(_PART) + _RESERVED)
-    os.rename(tmp, reserved)
+    # No hard links here: reserve the name exclusively, then move the content onto it. The
+    # reservation is an empty file of mode 000, set as it is created (so no kill leaves one
+    # unmarked, and no file a user makes looks like one): a kill before the move leaves it, and
+    # the rerun recognises it as a dead writer's (`clear_dead_reservation`).
     try:
-        try:
-            os.close(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
-        except FileExistsError:
-            raise OutputError(f"`{path}` already exists; {hint}") from None
-        os.replace(reserved, path)
-    finally:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(reserved)
-
-
-_RESERVED = ".reserved" + _PART
+        os.close(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0))
+    except FileExistsError:
+        raise OutputError(f"`{path}` already exists; {hint}") from None
+    os.replace(tmp, path)
 
 
 def clear_dead_reservation(path: str | Path) -> None:
-    """Remove an empty `path` that a killed writer reserved (`_link_new`'s fallback) and the
-    `.NAME.PID.RAND.reserved.part` it left beside it. `publish` calls it; so does any command
-    that checks whether its output exists before it starts the work.
+    """Remove `path` when it is a killed writer's reservation (`_link_new`'s fallback): an
+    empty file of mode 000 beside a temporary `.NAME.PID.*.part` of a writer that no longer
+    runs, and none of one that runs. `publish` calls it; so does any command that checks
+    whether its output exists before it starts the work.
 
-    Only the reclaimer that renames the dead writer's `.reserved.part` away (a rename succeeds
-    for one of several racing reclaimers) removes the empty file, so two reruns never remove
-    each other's fresh reservation; the file is removed only while it is still empty. Nothing
-    else is touched: a writer that publishes without `overwrite` never replaces an existing
-    name, so between the check and the removal only a writer with `overwrite` could put
-    content there, and that writer asked to replace whatever is there.
+    Why it never removes what it must not:
+    - A writer that runs keeps a temporary of its own beside the name from before it reserves
+      the name until the move that ends its reservation (its content), so while one runs,
+      nothing is removed; with none running, an empty mode-000 file beside a dead writer's
+      temporary is that writer's reservation (a user's empty file has the mode `open()` gave
+      it, and is refused as any existing file).
+    - Of several reruns, the one whose rename moves the reservation off the name removes it;
+      it checks that what it moved is the file it judged (device and inode) and gives back
+      anything else (a fresh reservation made after another rerun removed the dead one).
+    - A writer that publishes without `overwrite` never replaces an existing name, so the
+      reservation stays what it was between the check and the rename.
     """
     path = Path(path)
     try:
         st = os.lstat(path)
     except OSError:
         return
-    if not stat.S_ISREG(st.st_mode) or st.st_size != 0:
+    if not stat.S_ISREG(st.st_mode) or st.st_size != 0 or stat.S_IMODE(st.st_mode) != 0:
         return
     prefix = f".{path.name}."
     try:
-        entries = [e.name for e in os.scandir(path.parent)
-                   if e.name.startswith(prefix) and e.name.endswith(_RESERVED)]
+        pids = [e.name[len(prefix):].split(".", 1)[0] for e in os.scandir(path.parent)
+                if e.name.startswith(prefix) and e.name.endswith(_PART)]
     except OSError:
         return
-    for name in entries:
-        pid_text = name[len(prefix):].split(".", 1)[0]
-        if not pid_text.isdigit() or process_alive(int(pid_text)):
-            continue
-        mine = path.parent / f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}{_PART}"
-        try:
-            os.rename(path.parent / name, mine)
-        except OSError:  # another rerun took it first, or it is gone
-            continue
-        try:
-            if os.lstat(path).st_size == 0:
-                os.unlink(path)
-        except OSError:
-            pass
-        finally:
-            with contextlib.suppress(OSError):
-                os.unlink(mine)
+    if not pids or any(not p.isdigit() or process_alive(int(p)) for p in pids):
         return
+    mine = path.parent / f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}{_PART}"
+    try:
+        os.rename(path, mine)
+    except OSError:  # another rerun moved it first
+        return
+    try:
+        moved = os.lstat(mine)
+        if (moved.st_dev, moved.st_ino) != (st.st_dev, st.st_ino) \
+                and not os.path.lexists(path):
+            os.rename(mine, path)  # not the one we judged: give it back
+    except OSError:
+        pass
+    finally:
+        with contextlib.suppress(OSError):
+            os.unlink(mine)
 
 
 def _fsync(path: Path) -> None:

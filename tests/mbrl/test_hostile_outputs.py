@@ -17,6 +17,7 @@ import errno
 import os
 import random
 import signal
+import stat
 import subprocess
 import sys
 import threading
@@ -181,8 +182,9 @@ def killed_at_the_move(target: Path, how: str) -> None:
     proc = subprocess.run([sys.executable, "-c", KILLED_AT_THE_MOVE, str(target), how],
                           env=env, capture_output=True, text=True, timeout=120)
     assert proc.returncode == -signal.SIGKILL, proc.stderr
-    assert target.stat().st_size == 0  # the reservation the issue found refused by the rerun
-    assert [p.name for p in target.parent.glob(".*.reserved.part")]
+    st = target.stat()  # the reservation the issue found refused by the rerun
+    assert st.st_size == 0 and stat.S_IMODE(st.st_mode) == 0
+    assert [p.name for p in target.parent.glob(f".{target.name}.*.part")]  # the dead one's
 
 
 @pytest.mark.parametrize("trial", REPEAT)
@@ -216,15 +218,30 @@ def test_an_empty_file_that_is_no_dead_reservation_is_refused(tmp_path: Path,
     target.write_bytes(b"")  # the user's own empty file
     with pytest.raises(OutputError, match="already exists"):
         publish_text(target, "x")
-    # beside a dead writer's plain temporary (killed before it reserved): still the user's
+    # beside a dead writer's temporary (killed before it reserved): still the user's
     (tmp_path / f".a.json.{dead_pid()}.0000.part").write_text("half")
     with pytest.raises(OutputError, match="already exists"):
         publish_text(target, "x")
-    # beside a live writer's reservation: that writer's, not ours to remove
-    (tmp_path / f".a.json.{os.getpid()}.0000.reserved.part").write_text("whole")
-    with pytest.raises(OutputError, match="already exists"):
-        publish_text(target, "x")
     assert target.read_bytes() == b""
+    # a reservation (empty, mode 000) while a writer still runs: that writer's, not ours
+    reserved = tmp_path / "b.json"
+    reserved.touch(mode=0)
+    os.chmod(reserved, 0)
+    (tmp_path / f".b.json.{dead_pid()}.0000.part").write_text("half")
+    (tmp_path / f".b.json.{os.getppid()}.0000.part").write_text("still writing")
+    with pytest.raises(OutputError, match="already exists"):
+        publish_text(reserved, "x")
+    assert reserved.exists()
+    # with no writer running, it is a dead writer's reservation, and the rerun replaces it
+    (tmp_path / f".b.json.{os.getppid()}.0000.part").unlink()
+    publish_text(reserved, "x")
+    assert reserved.read_text() == "x"
+    # the same empty mode-000 file with no dead writer's temporary beside it is not taken
+    alone = tmp_path / "c.json"
+    alone.touch()
+    os.chmod(alone, 0)
+    with pytest.raises(OutputError, match="already exists"):
+        publish_text(alone, "x")
 
 
 def test_racing_writers_without_hard_links_one_wins(tmp_path: Path,
