@@ -74,6 +74,8 @@ SLOW: tuple[str, ...] = (
     # and loading a checkpoint with a 128 MiB extra tensor (7 s at load 6)
     "tests/mbrl/test_hostile_outputs.py::test_a_killed_collect_without_hard_links_reruns",
     "tests/mbrl/test_hostile_memory.py::test_a_checkpoint_with_an_extra_tensor_never_reads_it",
+    # collect, train and evaluate on a user's env whose step raises (10 s at load 6)
+    "tests/mbrl/test_hostile_envs.py::test_an_env_that_raises_in_evaluate",
     "tests/mbrl/test_cli.py::test_evaluation_is_seeded",
     "tests/mbrl/test_own_task.py::test_stages_one_by_one_and_a_shipped_name_still_works",
     "tests/mbrl/test_extras.py::test_tasks_without_the_envs_extra",

@@ -299,3 +299,20 @@ def test_a_unit_with_maths_and_glyphs_the_font_lacks_plots_quietly(envs: str,
         write_png(draw_episodes(adapter, kernel, [np.zeros((5, 2))]), tmp_path / "e.png")
     assert [str(w.message) for w in caught] == []
     assert (tmp_path / "e.png").read_bytes().startswith(b"\x89PNG")
+
+
+def test_an_env_that_raises_in_evaluate(envs: str, tmp_path: Path) -> None:
+    spec = schema_for(envs, "Good", tmp_path / "task")
+    assert run_mbrl("collect", str(spec), "--n-traj", "3", "--quiet", "--out", "d.npz")[0] == 0
+    code, _, err = run_mbrl("train", str(spec), "--data", "d.npz", "--out", "m.pt",
+                            "--hidden", "4", "--max-epochs", "1", "--quiet")
+    assert code == 0, err
+    schema = spec.with_name("t.schema.toml")  # the same task, now on an env whose step raises
+    schema.write_text(schema.read_text().replace("/Good-v0", "/StepRaises-v0"))
+    code, _, err = run_mbrl("evaluate", str(spec), "--model", "m.pt", "--out", "eval",
+                            "--episodes", "1", "--horizon", "2", "--samples", "4",
+                            "--iterations", "1", "--quiet")
+    one_line_error(code, err)
+    assert err.startswith(f"mbrl: error: the env `{envs}:{envs}/StepRaises-v0` raised "
+                          f"ZeroDivisionError in `step` at {envs}.py:"), err
+    assert not (tmp_path / "eval" / "results.json").exists()
