@@ -21,8 +21,9 @@ from typing import Any
 
 import numpy as np
 
-from mbrl.envs.spaces import UnsupportedSpaceError, state_layout
-from stlc import publish_text
+from mbrl.envs.base import env_code, raised_at
+from mbrl.envs.spaces import ActionMap, UnsupportedSpaceError, state_layout
+from stlc import clear_dead_reservation, publish_text
 
 
 class ScaffoldError(ValueError):
@@ -43,6 +44,29 @@ def schema_name(env_id: str) -> str:
     name = re.sub(r"[^A-Za-z0-9_]", "_", re.sub(r"(?<=[a-z0-9])(?=[A-Z])", "_", base)).lower()
     name = re.sub(r"_+", "_", name).strip("_") or "task"
     return name if not name[0].isdigit() else f"env_{name}"
+
+
+def is_schema_name(name: str) -> bool:
+    """Whether `name` can follow `schema` in a spec file (stlc's grammar decides: letters,
+    digits and `_`, not starting with a digit, not a reserved word): then it is also a file
+    name of one part, with nothing TOML must escape."""
+    import stlc
+
+    try:
+        decls = stlc.parse(f"schema {name}\n").decls
+    except stlc.StlError:
+        return False
+    return len(decls) == 1 and getattr(decls[0], "name", None) == name
+
+
+def check_name(name: str) -> str:
+    """`name` if `is_schema_name`, else `ScaffoldError` showing it escaped (a newline as `\\n`)."""
+    if is_schema_name(name):
+        return name
+    shown = name.encode("unicode_escape").decode("ascii").replace("`", "\\`")
+    raise ScaffoldError(f"--name `{shown}` is not a name a spec can use after `schema`: "
+                        "letters, digits and `_`, not starting with a digit, not a reserved "
+                        "word such as `always` (it also names the two files)")
 
 
 def env_dt(env: Any) -> float | None:
@@ -85,6 +109,7 @@ def describe(env_id: str, env: Any, name: str, env_kwargs: dict[str, Any]) -> Sc
     """The two files' text for an env that is already made."""
     try:
         layout = state_layout(env.observation_space)
+        ActionMap.of(env.action_space)  # what `collect` would refuse, refused here
     except UnsupportedSpaceError as exc:
         raise ScaffoldError(f"`{env_id}`: {exc}") from None
     dt = env_dt(env)
@@ -164,20 +189,32 @@ def make_env(env_id: str, env_kwargs: dict[str, Any]) -> Any:
     except TypeError as exc:
         raise ScaffoldError(f"cannot make `{env_id}` with these keyword arguments: {exc}") \
             from None
+    except MemoryError:
+        raise
+    except Exception as exc:  # the user's env module or constructor raised
+        raise ScaffoldError(f"cannot make `{env_id}`: its code raised {type(exc).__name__}"
+                            f"{raised_at(exc)}: {exc}") from None
 
 
 def init(env_id: str, out: Path, *, name: str | None = None,
          env_kwargs: dict[str, Any] | None = None) -> tuple[Path, Path]:
     """Write `out/NAME.schema.toml` and `out/NAME.stl` for `env_id`; never replaces a file."""
     kwargs = dict(env_kwargs or {})
-    name = name or schema_name(env_id)
+    if name:
+        check_name(name)
+    else:
+        name = schema_name(env_id)
+        if not is_schema_name(name):  # a reserved word, say `Always-v0`
+            name = f"{name}_task"
     env = make_env(env_id, kwargs)
     try:
         scaffold = describe(env_id, env, name, kwargs)
     finally:
-        env.close()
+        with env_code(env_id, "close"):
+            env.close()
     schema_path, spec_path = out / f"{name}.schema.toml", out / f"{name}.stl"
     for path in (schema_path, spec_path):  # both checked first: never one file of the pair
+        clear_dead_reservation(path)
         if path.exists() or path.is_symlink():
             raise ScaffoldError(f"`{path}` already exists; choose another --out or --name")
     hint = "choose another --out or --name"
