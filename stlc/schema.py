@@ -39,6 +39,7 @@ other malformed schema.
 
 from __future__ import annotations
 
+import difflib
 import math
 import re
 import tomllib
@@ -48,7 +49,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from stlc.ast import Span
+from stlc.ast import NO_SPAN, Span
 from stlc.diagnostics import Diagnostic, Source, StlError, normalize_newlines
 
 IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
@@ -132,11 +133,15 @@ class Schema:
                               "signals": [{"name": n, "type": t} for n, t in items]})
 
     @classmethod
-    def from_data(cls, data: Mapping[str, Any], path: str = "") -> Schema:
-        """Validate plain data (as read from TOML) into a schema; all problems in one error."""
-        errors: list[str] = []
+    def from_data(cls, data: Mapping[str, Any], path: str = "",
+                  text: str | None = None) -> Schema:
+        """Validate plain data (as read from TOML) into a schema; all problems in one error.
+
+        With `text`, the file's TOML, an unknown key is located at its line with a caret."""
+        errors = _Problems()
         for key in sorted(set(data) - _SCHEMA_KEYS):
-            errors.append(f"unknown key `{key}` (expected one of {_keys(_SCHEMA_KEYS)})")
+            errors.unknown_key(f"unknown key `{key}` (expected one of {_keys(_SCHEMA_KEYS)})",
+                               key, _SCHEMA_KEYS, None)
         name = data.get("name")
         if not isinstance(name, str) or not IDENTIFIER.match(name):
             errors.append("`name` must be an identifier such as `cartpole`")
@@ -153,11 +158,13 @@ class Schema:
         keys = _observation_keys(data.get("observation_keys", []), errors)
         interpolation = _interpolation(data.get("interpolation"), "", errors)
         if errors:
+            located = [errors.located(i, text) for i in range(len(errors))]
             raise StlError([
-                Diagnostic("E0401", f"invalid schema: {e}", path=path,
+                Diagnostic("E0401", f"invalid schema: {e}", span, label, path=path,
                            help="see docs/schemas.md for the schema format")
-                for e in errors
-            ])
+                for e, (span, label) in zip(errors, located, strict=True)
+            ], [Source(path, text)] if text is not None and any(
+                span is not NO_SPAN for span, _ in located) else [])
         return cls(name, tuple(signals), dt, _text(data.get("env")),
                    _text(data.get("description")), path, limit, env_kwargs, keys,
                    interpolation)
@@ -193,7 +200,7 @@ class Schema:
                             span, path=str(p), help="the schema must be valid TOML")],
                 [Source(str(p), text)],
             ) from None
-        return cls.from_data(data, str(p))
+        return cls.from_data(data, str(p), text)
 
 
 # --------------------------------------------------------------------------------------------
@@ -212,27 +219,77 @@ def _dt(dt: object, errors: list[str]) -> float | None:
     return float(dt)
 
 
-def _signals(raw_signals: object, errors: list[str]) -> list[Signal]:
+class _Problems(list[str]):
+    """The problems of one schema, in order; an unknown key also keeps what locates it."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.keys: dict[int, tuple[str, frozenset[str], int | None]] = {}
+
+    def unknown_key(self, message: str, key: str, known: set[str], signal: int | None) -> None:
+        """`key` (not one of `known`) of the top level (`signal` None) or of a signal table."""
+        self.keys[len(self)] = (key, frozenset(known), signal)
+        self.append(message)
+
+    def located(self, i: int, text: str | None) -> tuple[Span, str]:
+        """Problem `i`'s span in `text` and its caret label ("did you mean ..."), when known."""
+        if i not in self.keys or text is None:
+            return NO_SPAN, ""
+        key, known, signal = self.keys[i]
+        span = _key_span(text, key, signal)
+        if span is NO_SPAN:
+            return NO_SPAN, ""
+        close = difflib.get_close_matches(key, sorted(known), n=1)
+        return span, f"did you mean `{close[0]}`?" if close else "not a schema key"
+
+
+_TABLE_HEADER = re.compile(r"\s*\[")
+_SIGNALS_HEADER = re.compile(r"\s*\[\[\s*signals\s*\]\]")
+
+
+def _key_span(text: str, key: str, signal: int | None) -> Span:
+    """Where `key = ...` is written: at the top level (`signal` None) or in the `signal`-th
+    (0-based) `[[signals]]` table; NO_SPAN when it is written another way (an inline table,
+    a dotted or quoted key)."""
+    assignment = re.compile(rf"\s*({re.escape(key)})\s*=")
+    table: int | None = None  # the signal table a line is in; None: the top level
+    tables = offset = 0
+    for number, line in enumerate(text.split("\n"), start=1):
+        if _SIGNALS_HEADER.match(line):
+            table, tables = tables, tables + 1
+        elif _TABLE_HEADER.match(line):
+            table = -1  # another table: neither the top level nor a signal
+        else:
+            m = assignment.match(line)
+            if m and table == signal:
+                start, end = m.span(1)
+                return Span(offset + start, offset + end, number, start + 1, number, end + 1)
+        offset += len(line) + 1
+    return NO_SPAN
+
+
+def _signals(raw_signals: object, errors: _Problems) -> list[Signal]:
     if not isinstance(raw_signals, list):
         errors.append("`signals` must be an array of tables (`[[signals]]`)")
         return []
     signals: list[Signal] = []
     seen: set[str] = set()
     for i, raw in enumerate(raw_signals):
-        signal = _signal(raw, f"signal {i + 1}", seen, errors)
+        signal = _signal(raw, i, seen, errors)
         if signal is not None:
             signals.append(signal)
     return signals
 
 
-def _signal(raw: object, where: str, seen: set[str], errors: list[str]) -> Signal | None:
-    """One `[[signals]]` table; None when it is not a table or has no valid name."""
+def _signal(raw: object, index: int, seen: set[str], errors: _Problems) -> Signal | None:
+    """The `index`-th `[[signals]]` table; None when it is not a table or has no valid name."""
+    where = f"signal {index + 1}"
     if not isinstance(raw, dict):
         errors.append(f"{where}: must be a table")
         return None
     for key in sorted(set(raw) - _SIGNAL_KEYS):
-        errors.append(f"{where}: unknown key `{key}` (expected one of "
-                      f"{_keys(_SIGNAL_KEYS)})")
+        message = f"{where}: unknown key `{key}` (expected one of {_keys(_SIGNAL_KEYS)})"
+        errors.unknown_key(message, key, _SIGNAL_KEYS, index)
     sname = raw.get("name")
     if not isinstance(sname, str) or not IDENTIFIER.match(sname):
         errors.append(f"{where}: `name` must be an identifier, not {_shown(sname)}")

@@ -115,3 +115,29 @@ def test_search_raises_a_broken_files_diagnostics(tmp_path: Path) -> None:
     with pytest.raises(StlError) as info:
         SchemaSearch.of([tmp_path]).load("bad")
     assert [d.code for d in info.value.diagnostics] == ["E0401"]
+
+
+def test_an_unknown_key_is_located_with_a_caret_and_a_close_match(tmp_path: Path) -> None:
+    from stlc import render_text
+
+    path = tmp_path / "t.schema.toml"
+    path.write_text('name = "t"\ncolour = 3\n\n[[signals]]\nname = "x"\n\n[[signals]]\n'
+                    'name = "y"\n  units = "m"\n', encoding="utf-8")
+    with pytest.raises(StlError) as info:
+        Schema.load(path)
+    top, signal = info.value.diagnostics
+    assert (top.span.line, top.span.column, top.label) == (2, 1, "not a schema key")
+    assert (signal.span.line, signal.span.column, signal.span.end_column) == (9, 3, 8)
+    assert signal.label == "did you mean `unit`?"
+    text = render_text(info.value.diagnostics, info.value.sources)
+    assert f"--> {path}:9:3\n" in text and "9 |   units = \"m\"\n" in text
+    assert "  |   ^^^^^ did you mean `unit`?" in text
+
+
+def test_a_key_written_another_way_is_still_reported_unlocated(tmp_path: Path) -> None:
+    path = tmp_path / "t.schema.toml"
+    path.write_text('name = "t"\nsignals = [{ name = "x", units = "m" }]\n', encoding="utf-8")
+    with pytest.raises(StlError) as info:
+        Schema.load(path)
+    (diagnostic,) = info.value.diagnostics
+    assert "unknown key `units`" in diagnostic.message and diagnostic.span.line == 0
