@@ -113,3 +113,28 @@ def test_usage_errors(tmp_path: Path) -> None:
     assert code == 2 and "no spec `nope`" in err
     code, _, err = run_cli("eval", str(ROOT / "specs/cartpole.stl"))
     assert code == 2
+
+
+@pytest.mark.parametrize("dense", [False, True], ids=["discrete", "dense"])
+def test_fail_on_violation_exits_1_naming_each_violated_spec(tmp_path: Path,
+                                                             dense: bool) -> None:
+    spec = tmp_path / "s.stl"
+    spec.write_text("signal x: float\nspec low = always (x < 0.5)\n"
+                    "spec high = eventually (x > 0.7)\n", encoding="utf-8")
+    trace = tmp_path / "t.csv"
+    trace.write_text("time,x\n0,0.1\n1,0.2\n2,0.3\n", encoding="utf-8")
+    flags = ["--interpolation", "linear"] if dense else []
+    code, out, err = run_cli("eval", str(spec), "--trace", str(trace), *flags)
+    assert code == 0 and err == ""  # without the flag a violation is only a value
+    code, out2, err = run_cli("eval", str(spec), "--trace", str(trace), *flags,
+                              "--fail-on-violation")
+    assert code == 1 and out2 == out  # the same results on stdout
+    assert err.startswith("error: spec `high` is violated: robustness -0.")
+    assert err.endswith(" at the first step (--fail-on-violation)\n") and err.count("\n") == 1
+    trace.write_text("time,x\n0,0.1\n1,0.8\n2,0.3\n", encoding="utf-8")
+    code, _, err = run_cli("eval", str(spec), "--trace", str(trace), "--spec", "low", *flags,
+                           "--fail-on-violation")
+    assert code == 1 and "`low` is violated" in err
+    code, _, err = run_cli("eval", str(spec), "--trace", str(trace), *flags,
+                           "--fail-on-violation", "--spec", "high")
+    assert (code, err) == (0, "")

@@ -31,8 +31,10 @@ What comes out, on stdout:
 
 Diagnostics go to stderr as text (with `--format text`). Floating-point warnings of the
 kernels (division by zero in the spec) are not printed: the values say what happened.
-Exit status: 0 evaluated, 1 the spec file or the trace has errors, 2 usage or I/O (a file
-cannot be read or is not a regular file, an unknown `--spec`).
+Exit status: 0 evaluated, 1 the spec file or the trace has errors (or, with
+`--fail-on-violation`, a spec's robustness at the first step is negative or NaN: each such
+spec is named on stderr, after the usual output), 2 usage or I/O (a file cannot be read or is
+not a regular file, an unknown `--spec`).
 """
 
 from __future__ import annotations
@@ -50,7 +52,7 @@ from stlc.commands.common import (
     pick_specs,
     report_errors,
 )
-from stlc.commands.eval_dense import INTERPOLATIONS, run_dense
+from stlc.commands.eval_dense import INTERPOLATIONS, run_dense, violations
 from stlc.commands.eval_dense import value_text as _text
 from stlc.diagnostics import StlError, printable, render_github, render_json
 from stlc.exitcodes import EXIT_ERRORS, EXIT_OK, EXIT_USAGE
@@ -83,6 +85,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "allowed) and evaluate between samples, each value held until "
                              "the next sample (`constant`) or samples joined by straight "
                              "lines (`linear`); see docs/traces.md")
+    parser.add_argument("--fail-on-violation", action="store_true",
+                        help="exit 1 when a spec's robustness at the first step is negative "
+                             "(or NaN), for CI; each such spec is named on stderr")
 
 
 def run(args: argparse.Namespace, io: IOStreams) -> int:
@@ -162,7 +167,7 @@ def run(args: argparse.Namespace, io: IOStreams) -> int:
     else:
         for name, sig in signals.items():
             io.out.write(f"{name}: {_text(float(sig[0]))}\n")
-    return EXIT_OK
+    return violations(args, signals, io, EXIT_OK)
 
 
 def _read(path: str, specs: list[Spec], needed: set[str], io: IOStreams) -> Trace:

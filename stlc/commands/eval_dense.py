@@ -33,7 +33,7 @@ import numpy as np
 from stlc import ast
 from stlc.commands.common import STDIN_NAME, IOStreams, cannot_read
 from stlc.diagnostics import StlError, printable
-from stlc.exitcodes import EXIT_OK, EXIT_USAGE
+from stlc.exitcodes import EXIT_ERRORS, EXIT_OK, EXIT_USAGE
 from stlc.explain import json_value
 from stlc.program import Spec
 from stlc.traces import Trace, read_csv, read_trace
@@ -50,6 +50,22 @@ Report = Callable[[StlError, "str | None"], int]
 def value_text(value: float) -> str:
     """A robustness as `stlc eval` prints it: `repr`, infinities as `+inf` and `-inf`."""
     return ("+inf" if value > 0 else "-inf") if math.isinf(value) else repr(value)
+
+
+def violations(args: argparse.Namespace, signals: dict[str, np.ndarray], io: IOStreams,
+               code: int) -> int:
+    """With `--fail-on-violation`: one line on stderr per spec whose robustness at the first
+    step is negative (or NaN, which is no verdict), and `EXIT_ERRORS` when there is one;
+    otherwise `code` unchanged."""
+    if not args.fail_on_violation or code != EXIT_OK:
+        return code
+    failed = [(name, float(sig[0])) for name, sig in signals.items()
+              if not float(sig[0]) >= 0.0]
+    for name, value in failed:
+        why = "is violated" if value < 0 else "has no verdict (NaN)"
+        io.err.write(f"error: spec `{printable(name)}` {why}: robustness "
+                     f"{value_text(value)} at the first step (--fail-on-violation)\n")
+    return EXIT_ERRORS if failed else code
 
 
 def signals_read(node: object) -> Iterator[str]:
@@ -109,7 +125,7 @@ def run_dense(args: argparse.Namespace, specs: list[Spec], io: IOStreams,
     else:
         for name, sig in signals.items():
             io.out.write(f"{name}: {value_text(float(sig[0]))}\n")
-    return EXIT_OK
+    return violations(args, signals, io, EXIT_OK)
 
 
 def _explanation(sig: np.ndarray, trace: Trace, at: int) -> dict[str, Any]:
