@@ -39,6 +39,7 @@ from typing import IO, TYPE_CHECKING
 
 from mbrl.config import ConfigError, config_sources, flag_fields
 from mbrl.stages import UsageError, do_collect, do_evaluate, do_run, do_train
+from stlc.cli_parser import HintingParser
 from stlc.exitcodes import EXIT_BUG, EXIT_ERRORS, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE
 
 if TYPE_CHECKING:  # an annotation only; the adapters load with the first command that needs one
@@ -53,15 +54,30 @@ COMMANDS: dict[str, tuple[str, tuple[str, ...]]] = {
 }
 
 
+def _default_shown(value: object) -> str:
+    """A setting of `default.toml` as `--help` shows it: `[default: 20]`, `[default: on]`."""
+    if isinstance(value, bool):
+        return " [default: on]" if value else " [default: off]"
+    if isinstance(value, list | tuple):
+        value = " ".join(map(str, value))
+    return f" [default: {value}]" if value not in (None, "") else ""
+
+
 def _add_config_flags(parser: argparse.ArgumentParser, sections: Sequence[str]) -> None:
+    from mbrl.config import DEFAULT_CONFIG, load_config
+
+    defaults = load_config(DEFAULT_CONFIG)
     groups = {section: parser.add_argument_group(
-        f"[{section}] settings", "defaults: mbrl/configs/TASK.toml, then --config")
+        f"[{section}] settings", "defaults: mbrl/configs/TASK.toml, then --config; "
+        "[default: X] is the value of a task without its own config (default.toml)")
         for section in sections}
     for section, name, kind, doc in flag_fields():
         if section not in sections:
             continue
         group = groups[section]
         flag = "--" + name.replace("_", "-")
+        doc = (doc + _default_shown(getattr(getattr(defaults, section), name))).replace(
+            "%", "%%")
         if kind is bool:
             group.add_argument(flag, dest=name, action=argparse.BooleanOptionalAction,
                                 default=None, help=doc)
@@ -75,7 +91,7 @@ def _add_config_flags(parser: argparse.ArgumentParser, sections: Sequence[str]) 
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = HintingParser(
         prog="mbrl", description="Model-based RL from STL specs: learned dynamics + MPC.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for command, (help_text, sections) in COMMANDS.items():

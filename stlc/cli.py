@@ -9,18 +9,19 @@ traceback), 130 interrupted.
 Conventions shared by every subcommand (docs/cli.md): `-V`/`--version`; `--color
 auto|always|never` before or after the subcommand (the choice lands in `IOStreams.color`;
 `auto` follows `FORCE_COLOR`, then `NO_COLOR`, then whether stderr is a terminal); a file
-argument `-` reads standard input (`IOStreams.stdin`).
+argument `-` reads standard input (`IOStreams.stdin`); a mistyped option or subcommand gets
+the closest real one, and `--help` shows defaults (`stlc.cli_parser.HintingParser`).
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
-import sys
 import traceback
 from collections.abc import Sequence
 
 from stlc import __version__
+from stlc.cli_parser import HintingParser
 from stlc.commands.common import IOStreams
 from stlc.exitcodes import EXIT_BUG, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE
 
@@ -39,13 +40,6 @@ COMMANDS: tuple[tuple[str, str], ...] = (
 )
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # type: ignore[override]
-        self.print_usage(sys.stderr)
-        sys.stderr.write(f"{self.prog}: error: {message}\n")
-        raise SystemExit(EXIT_USAGE)
-
-
 def _global_options(parser: argparse.ArgumentParser, *, top: bool) -> None:
     # Given before the subcommand the top parser sets the default; a subparser's copy has
     # no default of its own (SUPPRESS), so `stlc --color never check` is not undone.
@@ -57,11 +51,11 @@ def _global_options(parser: argparse.ArgumentParser, *, top: bool) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="stlc", description="Signal Temporal Logic specs: check, format, "
+    parser = HintingParser(prog="stlc", description="Signal Temporal Logic specs: check, format, "
                      "compile and evaluate.")
     parser.add_argument("-V", "--version", action="version", version=f"stlc {__version__}")
     _global_options(parser, top=True)
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=HintingParser)
     for name, help_text in COMMANDS:
         try:
             module = importlib.import_module(f"stlc.commands.{name}")

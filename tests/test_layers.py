@@ -24,8 +24,9 @@ Rules:
   the environment adapters or an environment library (mbrl-lib's `Optimizer.optimize(obj_fun,
   x0)` seam).
 - `mbrl-uses-stlc-public-api`: `mbrl` imports from `stlc` only the package root (its
-  `__all__`: `import stlc`, `from stlc import Schema`) and `stlc.exitcodes` (the exit codes both
-  command lines share); never `stlc.schema`, `stlc.diagnostics`, `stlc.files`, ...
+  `__all__`: `import stlc`, `from stlc import Schema`), `stlc.exitcodes` and `stlc.cli_parser`
+  (the exit codes and the argument parser both command lines share); never `stlc.schema`,
+  `stlc.diagnostics`, `stlc.files`, ...
 - `checker-imports-no-parser-or-reader`: the checker's modules (`stlc/checker.py` and its
   passes, `stlc/checker_*.py`) never import the parser, the source reader, the loader, the
   CLI, the language server or a file or TOML reader, nor the package root: the checker sees a
@@ -177,8 +178,9 @@ FORBIDDEN: dict[str, tuple[tuple[str, ...], tuple[str, ...], bool]] = {
 }
 
 
-STLC_PUBLIC = ("stlc", "stlc.exitcodes")
-"""the modules of `stlc` that `mbrl` may import (`stlc/__init__.py`'s docstring)"""
+STLC_PUBLIC = ("stlc", "stlc.exitcodes", "stlc.cli_parser")
+"""the modules of `stlc` that `mbrl` may import (`stlc/__init__.py`'s docstring): the API, and
+what both command lines share (exit codes, the parser with its hints)"""
 
 
 def _broken(rule: str) -> list[Edge]:

@@ -119,3 +119,24 @@ def test_report_table_and_figures(tiny_run: Path, tmp_path: Path,
     assert "| tiny run | 8 | 2 | 8 | 3 |" in table and "paper (Table I" in table
     assert (tmp_path / "episodes_tiny_run.png").is_file()
     assert (tmp_path / "losses.png").is_file()
+
+
+def test_a_mistyped_flag_or_command_gets_a_close_match(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    code, _, _ = run("run", "cartpole", "--horizn", "3")
+    assert code == 2
+    assert capsys.readouterr().err.endswith(
+        "mbrl: error: unrecognized arguments: --horizn 3; did you mean `--horizon`?\n")
+    code, _, _ = run("evalute", "cartpole")
+    assert code == 2 and capsys.readouterr().err.endswith("did you mean `evaluate`?\n")
+
+
+def test_help_shows_the_defaults_of_a_task_without_its_own_config() -> None:
+    parser = build_parser()
+    sub = parser._subparsers._group_actions[0].choices["run"]  # type: ignore[union-attr]
+    text = " ".join(sub.format_help().split())
+    assert "[default: X] is the value of a task without its own config" in text
+    assert "--horizon INT planning horizon H in steps" in text
+    assert "--n-traj INT" in text and "[default: 200]" in text
+    assert "--history, --no-history" in text and "[default: on]" in text
+    assert "[default: 200 200]" in text  # hidden widths, as the flag takes them
