@@ -4,7 +4,8 @@ What goes in: nothing (optionally `--run-dir`, `--episodes`).
 What comes out: a fresh run directory `runs/demo-<UTC time>/` holding the random-controller
 dataset, the trained model with its loss curve (`model_losses.png`), and the evaluation
 (`eval/results.json`, `eval/results.md`, `eval/episodes.png`: the signals and the robustness of
-each episode so far); the result row, beside the paper's, is printed.
+each episode so far); a line is printed as each episode ends (its seed, robustness, steps and
+time: an episode takes about a minute of CPU), then the result row, beside the paper's.
 
 It is `mbrl run cartpole` with smaller budgets than the paper's Table I (see `DEMO_FLAGS` and
 docs/results.md for why the horizon is 60 steps, not the paper's 10).

@@ -19,6 +19,7 @@ This module re-exports their names (`from mbrl.evaluate import make_planner` kee
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -40,7 +41,9 @@ from mbrl.workers import EpisodeContext, EpisodeJob, EpisodeMapper, run_job, run
 def evaluate(task: str, checkpoint: str | Path, plan: PlanConfig, *, episodes: int,
              eval_seed: int, workers: int = 1, max_steps: int = 0,
              progress: bool = True, mapper: EpisodeMapper | None = None,
-             spec: Any = None, adapter: TaskAdapter | None = None) -> list[EpisodeResult]:
+             spec: Any = None, adapter: TaskAdapter | None = None,
+             on_episode: Callable[[int, EpisodeResult], None] | None = None,
+             ) -> list[EpisodeResult]:
     """K episodes (sequential, or in a `spawn` process pool when `workers > 1`; `mapper`,
     e.g. `mbrl.reproduce`'s Ray runner, replaces both and must yield results in job order).
 
@@ -51,6 +54,8 @@ def evaluate(task: str, checkpoint: str | Path, plan: PlanConfig, *, episodes: i
 
     The progress bar counts control steps (an episode of CartPole is 200 plans): in this
     process it ticks after every step, from a pool or a mapper by whole episodes.
+    `on_episode(k, result)` is called as each episode finishes, in order (a log line per
+    episode, where no bar is drawn).
     """
     from mbrl.progress import bar
 
@@ -83,6 +88,8 @@ def evaluate(task: str, checkpoint: str | Path, plan: PlanConfig, *, episodes: i
                 steps.refresh()
             steps.set_postfix(episodes=f"{len(results)}/{episodes}",
                               last=f"rho={result.robustness:.3g}")
+            if on_episode is not None:
+                on_episode(len(results) - 1, result)
     finally:
         steps.close()
     return results

@@ -8,7 +8,7 @@ files, its marker published last (`mbrl.outputs`), and one line on `io` saying w
     do_collect(task, out)                -> dataset.npz   (random controller, Algorithm 1)
     do_train(task, data, out)            -> model.pt      (+ model_losses.json, .png)
     do_evaluate(task, model, out)        -> results.json  (+ results.md, trajectories.npz,
-                                                           episodes.png)
+                                                           episodes.png; a line per episode)
     do_run(task, run_dir)                -> the three, resuming an unfinished run
 
 Both command lines over them call these same functions: `mbrl collect|train|evaluate|run`
@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # an annotation only: the task (and its adapter) is made by the caller
+    from mbrl.episode import EpisodeResult
     from mbrl.task import Task
 
 
@@ -128,10 +129,14 @@ def do_evaluate(task: Task, model: Path, out: Path, *, overwrite: bool, progress
                               f"{dynamics.action_dim} action entries, but task `{config.task}` "
                               f"has {adapter.state_dim} and {adapter.action_dim}")
     e = config.evaluate
+    io.write(f"evaluating {e.episodes} episode{'s' if e.episodes != 1 else ''} of MPC "
+             f"(a line as each one ends)\n")
+    io.flush()
     started = time.perf_counter()
     results = evaluate(config.task, model, config.plan, episodes=e.episodes,
                        eval_seed=e.eval_seed, workers=e.workers, max_steps=e.episode_steps,
-                       progress=progress, mapper=mapper, spec=task.spec, adapter=adapter)
+                       progress=progress, mapper=mapper, spec=task.spec, adapter=adapter,
+                       on_episode=episode_logger(e.episodes, io))
     report = results_json(config.task, config.to_dict(), results)
     report["model"] = {"path": str(model), "n_traj": meta.get("n_traj"),
                        "action_repeat": meta.get("action_repeat"),
@@ -151,6 +156,25 @@ def do_evaluate(task: Task, model: Path, out: Path, *, overwrite: bool, progress
         overwrite=overwrite, hint="pass --overwrite or another --out")
     io.write(table)
     return report
+
+
+def episode_line(k: int, episodes: int, result: EpisodeResult) -> str:
+    """What `mbrl evaluate` prints as episode `k` (0-based) of `episodes` finishes."""
+    verdict = "satisfied" if result.satisfied else "violated"
+    success = "" if result.success is None else \
+        f", success {'yes' if result.success else 'no'}"
+    return (f"episode {k + 1}/{episodes} (seed {result.seed}): ρ = {result.robustness:.4g} "
+            f"({verdict}), {result.steps} steps{success}, {result.seconds:.1f} s\n")
+
+
+def episode_logger(episodes: int, io: IO[str]) -> Callable[[int, EpisodeResult], None]:
+    """An `on_episode` for `mbrl.evaluate.evaluate`: one line on `io` per finished episode,
+    flushed at once, so a long evaluation shows it is alive where no bar is drawn."""
+    def log(k: int, result: EpisodeResult) -> None:
+        io.write(episode_line(k, episodes, result))
+        io.flush()
+
+    return log
 
 
 RUN_MARKERS = ("eval/results.json", "model.pt", "dataset.npz")

@@ -28,6 +28,9 @@ def tiny_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     code, out, err = run("run", "cartpole", "--run-dir", str(run_dir), *TINY)
     assert code == 0, err
     assert "| ours | 8 | 2 | 8 | 3 |" in out
+    # a line per episode as it ends, before the table
+    assert out.index("evaluating 2 episodes") < out.index("episode 1/2 (seed 1000): ρ = ") \
+        < out.index("episode 2/2 (seed 1001): ρ = ") < out.index("| ours |")
     return run_dir
 
 
