@@ -3,8 +3,10 @@
 What goes in: a training history (`TrainResult.history()` / `losses.json`), or evaluation
 episodes with the task adapter and its numpy kernel.
 What comes out: PNG files. `plot_losses` is the paper's loss figure (train and validation MSE
-per epoch, log scale, one or more runs); `plot_episodes` draws every schema signal over time and
-the robustness of the executed trajectory so far (kernel at t = 0 on each prefix). Each file is
+per epoch, log scale, one or more runs); `plot_episodes` draws every schema signal over time,
+with the thresholds the spec's predicates compare it with (`stlc.signal_thresholds`, as
+`stlc plot` draws them) and a legend naming each episode, and the robustness of the executed
+trajectory so far (kernel at t = 0 on each prefix). Each file is
 published atomically (`stlc.files.publish`): a kill never leaves half a PNG. `draw_losses` /
 `draw_episodes` return the figure and `write_png` writes one to an exact path, for callers that
 publish several files together (`mbrl.outputs.publish_stage`).
@@ -19,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from stlc import publish
+from stlc import publish, signal_thresholds
 
 
 def _pyplot() -> Any:
@@ -81,15 +83,19 @@ def robustness_so_far(kernel: Any, signals: np.ndarray) -> np.ndarray:
 
 
 def plot_episodes(adapter: Any, kernel: Any, episodes: Sequence[np.ndarray], path: str | Path,
-                  title: str = "", max_episodes: int = 5, *, overwrite: bool = True) -> Path:
+                  title: str = "", max_episodes: int = 5, *, overwrite: bool = True,
+                  labels: Sequence[str] | None = None) -> Path:
     """Signals over time and robustness so far for the first `max_episodes` trajectories."""
-    return _publish_png(draw_episodes(adapter, kernel, episodes, title, max_episodes), path,
-                        overwrite)
+    return _publish_png(draw_episodes(adapter, kernel, episodes, title, max_episodes, labels),
+                        path, overwrite)
 
 
 def draw_episodes(adapter: Any, kernel: Any, episodes: Sequence[np.ndarray], title: str = "",
-                  max_episodes: int = 5) -> Any:
-    """The episode figure of `plot_episodes` (a matplotlib Figure)."""
+                  max_episodes: int = 5, labels: Sequence[str] | None = None) -> Any:
+    """The episode figure of `plot_episodes` (a matplotlib Figure): each signal's panel with
+    the thresholds the spec's predicates compare it with (`stlc.signal_thresholds`: dotted
+    lines, the band of `abs(x) < c` shaded, each predicate written beside its level), and a
+    legend naming each episode (`labels[k]`, e.g. its seed; else `episode k + 1`)."""
     plt = _pyplot()
     names = list(adapter.schema.names)
     shown = names[:6]
@@ -99,20 +105,41 @@ def draw_episodes(adapter: Any, kernel: Any, episodes: Sequence[np.ndarray], tit
     for k, states in enumerate(episodes[:max_episodes]):
         sig = adapter.signals(np.asarray(states, dtype=np.float64))
         t = np.arange(len(sig)) * dt
+        label = labels[k] if labels is not None and k < len(labels) else f"episode {k + 1}"
         for ax, name in zip(axes[:-1], shown, strict=False):
-            ax.plot(t, sig[:, names.index(name)], color=f"C{k}", lw=1)
-        axes[-1].plot(t, robustness_so_far(kernel, sig), color=f"C{k}", lw=1)
+            ax.plot(t, sig[:, names.index(name)], color=f"C{k}", lw=1, label=label)
+        axes[-1].plot(t, robustness_so_far(kernel, sig), color=f"C{k}", lw=1, label=label)
+    spec = getattr(kernel, "spec", None)  # the checked spec the kernel scores
+    levels = signal_thresholds(spec) if spec is not None else {}
     for ax, name in zip(axes[:-1], shown, strict=False):
         unit = adapter.schema[name].unit
         ax.set_ylabel(f"{name}" + (f" [{unit}]" if unit else ""), fontsize=8)
         ax.grid(alpha=0.3)
+        _draw_thresholds(ax, levels.get(name, []))
     axes[-1].axhline(0, color="k", lw=0.8)
     axes[-1].set_ylabel("ρ so far", fontsize=8)
     axes[-1].set_xlabel("time [s]" if adapter.dt else "step")
     axes[-1].grid(alpha=0.3)
+    if episodes:
+        axes[0].legend(fontsize=7, loc="best", framealpha=0.8)
     fig.suptitle(title or f"{adapter.name}: closed-loop episodes", fontsize=10)
     fig.tight_layout()
     return fig
+
+
+def _draw_thresholds(ax: Any, levels: Sequence[tuple[float, str]]) -> None:
+    """Each level a dotted line; a predicate with two levels (`abs(x) < c`) its band shaded;
+    each predicate written once, inside the axis below its highest level."""
+    by_predicate: dict[str, list[float]] = {}
+    for level, predicate in levels:
+        ax.axhline(level, color="0.35", ls=":", lw=1.0)
+        by_predicate.setdefault(predicate, []).append(level)
+    for predicate, values in by_predicate.items():
+        if len(values) == 2:
+            ax.axhspan(min(values), max(values), color="0.5", alpha=0.08, lw=0)
+        ax.annotate(predicate, (1.0, max(values)), xycoords=("axes fraction", "data"),
+                    xytext=(-4, -2), textcoords="offset points", ha="right", va="top",
+                    fontsize=7, color="0.25")
 
 
 def report(task: str, runs: Sequence[tuple[str, Sequence[Path]]], out: Path) -> str:
@@ -159,15 +186,17 @@ def report(task: str, runs: Sequence[tuple[str, Sequence[Path]]], out: Path) -> 
                 name += ", " + "×".join(str(h) for h in meta["train"]["hidden"])
             histories[str(losses)] = (name, json.loads(losses.read_text()))
         episodes = []
+        seeds = []
         for folder, part in zip(folders, parts, strict=True):
             with np.load(folder / "trajectories.npz") as tr:
                 episodes += [tr[f"ep{k}_states"] for k in range(part["summary"]["episodes"])]
+            seeds += [f"seed {e['seed']}" for e in part["episodes"]]
         slug = "".join(c if c.isascii() and c.isalnum() else "_" for c in label).strip("_")
         spec = str(data["config"]["plan"].get("spec", ""))
         if spec not in kernels:
             kernels[spec] = compile_kernel(adapter, spec)
         plot_episodes(adapter, kernels[spec], episodes, out / f"episodes_{slug}.png",
-                      title=f"{task}: {label}")
+                      title=f"{task}: {label}", labels=seeds)
     if histories:
         plot_losses(list(histories.values()), out / "losses.png",
                     title=f"{task}: dynamics model loss")

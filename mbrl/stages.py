@@ -151,8 +151,8 @@ def do_evaluate(task: Task, model: Path, out: Path, *, overwrite: bool, progress
         [(out / "results.md", lambda tmp: tmp.write_text(markdown, encoding="utf-8")),
          (out / "trajectories.npz", lambda tmp: write_trajectories(results, tmp)),
          (out / "episodes.png",
-          lambda tmp: write_png(draw_episodes(adapter, kernel, [r.states for r in results]),
-                                tmp))],
+          lambda tmp: write_png(draw_episodes(adapter, kernel, [r.states for r in results],
+                                              labels=[f"seed {r.seed}" for r in results]), tmp))],
         overwrite=overwrite, hint="pass --overwrite or another --out")
     io.write(table)
     return report

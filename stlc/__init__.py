@@ -37,6 +37,8 @@ For tools built on stlc (what `mbrl` needs, to be imported from `stlc` itself):
 - diagnostics of your own about user files: `Diagnostic`, `Span` and `NO_SPAN` (where it
   points), `Source` (the text it points into), raised as `StlError`, rendered with
   `render_text(diagnostics, sources, colour=use_colour(stream))`;
+- figures of a trace: `signal_thresholds(spec)`, the levels each signal's predicates compare
+  it with (`abs(x) < 0.1`: -0.1 and 0.1), as `stlc plot` draws them;
 - output files published atomically and never over what the user did not offer
   (`stlc.files`): `publish(path, write)`, `publish_text(path, text)`, `refuse_special(path)`,
   failing with `OutputError`; `process_alive(pid)` tells whether a writer still runs.
@@ -66,6 +68,7 @@ from stlc.checker import check
 from stlc.diagnostics import Diagnostic, Source, StlError, render_text, use_colour
 from stlc.files import OutputError, process_alive, publish, publish_text, refuse_special
 from stlc.kernel import Kernel, compile
+from stlc.levels import signal_thresholds
 from stlc.loader import load
 from stlc.mine import Mined, NoValue, mine
 from stlc.monitor import Monitor, monitor
@@ -79,6 +82,6 @@ __all__ = [
     "ParamError", "Program", "Schema", "Source", "Span", "Spec", "SpecFile", "StlError", "check",
     "compile", "find_schema", "load", "mine", "monitor", "parse",
     "parse_formula", "process_alive", "publish", "publish_text", "refuse_special",
-    "render_text", "shipped_specs_dir", "use_colour",
+    "render_text", "shipped_specs_dir", "signal_thresholds", "use_colour",
 ]
 __version__ = "0.1.0"

@@ -7,8 +7,9 @@ What comes out: a matplotlib `Figure` on the Agg canvas (no display, no pyplot s
 
 * one axis per signal the spec reads (grouped by unit when it reads more than
   `MAX_SIGNAL_AXES`), each predicate's threshold drawn as a dotted line on the axis of the
-  signal it compares (`x < c`, `abs(x) < c`, `-x < c`, either side; thresholds on arithmetic
-  of several signals are not drawn, as no axis shows that arithmetic);
+  signal it compares (`stlc.levels`: `x < c`, `abs(x) < c`, `-x < c`, either side;
+  thresholds on arithmetic of several signals are not drawn, as no axis shows that
+  arithmetic);
 * below them the spec's robustness over time (`Kernel.signal`) and each top-level
   sub-formula's (`top_level_parts`), with 0 marked; infinite values are left out of the line;
 * the steps where the spec's robustness is negative shaded on every axis;
@@ -34,6 +35,7 @@ from stlc import ast
 from stlc.explain import Explanation, formula_text, signal_names
 from stlc.files import publish
 from stlc.kernel import Kernel
+from stlc.levels import signal_thresholds, thresholds
 from stlc.program import Spec
 
 __all__ = ["FORMATS", "MAX_SIGNAL_AXES", "figure", "save", "thresholds", "top_level_parts"]
@@ -66,36 +68,6 @@ def top_level_parts(formula: ast.Node) -> tuple[ast.Node, ...]:
     if isinstance(node, ast.Implies | ast.Iff | ast.BinaryTemporal):
         return (node.left, node.right)
     return () if node is formula else (node,)
-
-
-def thresholds(formula: ast.Node) -> dict[str, list[tuple[float, ast.Compare]]]:
-    """signal name -> the levels its predicates compare it with, and each predicate:
-    `x < c` and `c < x` give c, `abs(x) < c` gives -c and c, `-x < c` gives -c."""
-    found: dict[str, list[tuple[float, ast.Compare]]] = {}
-
-    def levels(side: ast.Node, c: float) -> tuple[str, list[float]] | None:
-        match side:
-            case ast.Name(id=name):
-                return name, [c]
-            case ast.Neg(operand=ast.Name(id=name)):
-                return name, [-c]
-            case ast.Call(func="abs", args=(ast.Name(id=name),)):
-                return name, [-c, c] if c > 0 else [c] if c == 0 else []
-        return None
-
-    def walk(node: ast.Node) -> None:
-        if isinstance(node, ast.Compare):
-            for side, other in ((node.left, node.right), (node.right, node.left)):
-                if isinstance(other, ast.Num) and math.isfinite(other.value):
-                    hit = levels(side, other.value)
-                    if hit is not None:
-                        found.setdefault(hit[0], []).extend((v, node) for v in hit[1])
-            return
-        for child in ast.children(node):
-            walk(child)
-
-    walk(formula)
-    return found
 
 
 def _signal_axes(spec: Spec) -> list[list[str]]:
@@ -141,7 +113,7 @@ def figure(spec: Spec, columns: Mapping[str, np.ndarray]) -> Figure:
     steps = robustness.shape[-1]
     t = np.arange(steps)
     groups = _signal_axes(spec)
-    levels = thresholds(spec.formula)
+    levels = signal_thresholds(spec)
 
     fig = Figure(figsize=(9.0, 1.9 * len(groups) + 3.0), layout="constrained")
     FigureCanvasAgg(fig)
@@ -163,7 +135,7 @@ def figure(spec: Spec, columns: Mapping[str, np.ndarray]) -> Figure:
                 # the label inside the band the levels bound: below the top line, above
                 # the bottom one, so neither leaves the axis
                 lowest = len(mine) > 1 and level == min(v for v, _ in mine)
-                ax.annotate(formula_text(spec, predicate, 40), (1.0, level),
+                ax.annotate(predicate, (1.0, level),
                             xycoords=("axes fraction", "data"),
                             xytext=(-4, 2 if lowest else -2), textcoords="offset points",
                             ha="right", va="bottom" if lowest else "top", fontsize=7,
