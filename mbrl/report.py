@@ -3,7 +3,8 @@
 What goes in: `EpisodeResult`s (`mbrl.episode`) or their rows (`EpisodeResult.row()`, also
 `results.json`'s `episodes`). What comes out: the summary (mean ± std of robustness, reward and
 wall time; satisfaction and success counts), `results.json`'s record, the markdown table with
-the paper's Table I row beside ours, and `trajectories.npz`.
+the paper's Table I row beside ours, `trajectories.npz`, and each episode as a trace file
+`stlc eval` reads (`trace_csv`: the signals, not the raw states).
 
 One number formatter (`number`) and one way to write a Table I row (`result_cells`,
 `paper_cells`) serve both tables: `mbrl evaluate`'s `results.md` (`markdown_table`) and
@@ -130,6 +131,33 @@ def write_trajectories(results: Sequence[EpisodeResult], path: Path) -> None:
         np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]
 
 
+TRACES = "traces"
+"""the folder of `mbrl evaluate`'s output holding one trace file per episode"""
+
+
+def trace_name(k: int) -> str:
+    """Episode `k`'s trace file in `TRACES`: `episode_<k>.csv`."""
+    return f"episode_{k}.csv"
+
+
+def trace_csv(adapter: Any, result: EpisodeResult, k: int, path: Path, spec: Any = None) -> str:
+    """Episode `k` as a trace `stlc eval`, `stlc plot` and `--explain` read (docs/traces.md):
+    a comment saying where it came from, a header of the schema's signals, a row per executed
+    state (the initial one first) with every value written to round-trip (`repr`), so
+    `stlc eval` on it gives exactly the episode's robustness. `path` is where it is written,
+    for the `stlc eval` line of its comment."""
+    signals = adapter.signals(np.asarray(result.states, dtype=np.float64))
+    where = getattr(getattr(spec, "source", None), "path", "") or str(adapter.spec_path)
+    name = getattr(spec, "name", "")
+    lines = [f"# {adapter.name}: episode {k} of `mbrl evaluate` (seed {result.seed}, "
+             f"{result.steps} steps, robustness {result.robustness!r})",
+             f"# stlc eval {where}" + (f" --spec {name}" if name else "")
+             + f" --trace {path}",
+             ",".join(adapter.schema.names)]
+    lines += [",".join(repr(float(v)) for v in row) for row in signals]
+    return "\n".join(lines) + "\n"
+
+
 def save_trajectories(results: Sequence[EpisodeResult], path: Path, *,
                       overwrite: bool = True) -> Path:
     """`write_trajectories` published atomically at `path` (for plots)."""
@@ -138,5 +166,6 @@ def save_trajectories(results: Sequence[EpisodeResult], path: Path, *,
     return publish(path, lambda tmp: write_trajectories(results, tmp), overwrite=overwrite)
 
 
-__all__ = ["markdown_table", "number", "paper_cells", "paper_row", "result_cells", "results_json",
-           "summarise", "summarise_rows", "write_trajectories"]
+__all__ = ["TRACES", "markdown_table", "number", "paper_cells", "paper_row", "result_cells",
+           "results_json", "summarise", "summarise_rows", "trace_csv", "trace_name",
+           "write_trajectories"]

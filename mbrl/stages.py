@@ -8,7 +8,8 @@ files, its marker published last (`mbrl.outputs`), and one line on `io` saying w
     do_collect(task, out)                -> dataset.npz   (random controller, Algorithm 1)
     do_train(task, data, out)            -> model.pt      (+ model_losses.json, .png)
     do_evaluate(task, model, out)        -> results.json  (+ results.md, trajectories.npz,
-                                                           episodes.png; a line per episode)
+                                                           episodes.png, traces/episode_K.csv
+                                                           for `stlc eval`; a line per episode)
     do_run(task, run_dir)                -> the three, resuming an unfinished run
 
 Both command lines over them call these same functions: `mbrl collect|train|evaluate|run`
@@ -66,7 +67,10 @@ def do_collect(task: Task, out: Path, *, overwrite: bool, progress: bool,
 
 
 def _json_writer(data: Any) -> Callable[[Path], object]:
-    text = json.dumps(data, indent=1)
+    return _text_writer(json.dumps(data, indent=1))
+
+
+def _text_writer(text: str) -> Callable[[Path], object]:
     return lambda tmp: tmp.write_text(text, encoding="utf-8")
 
 
@@ -112,7 +116,14 @@ def do_evaluate(task: Task, model: Path, out: Path, *, overwrite: bool, progress
     from mbrl.model import load_checkpoint
     from mbrl.outputs import publish_stage
     from mbrl.plots import draw_episodes, write_png
-    from mbrl.report import markdown_table, results_json, write_trajectories
+    from mbrl.report import (
+        TRACES,
+        markdown_table,
+        results_json,
+        trace_csv,
+        trace_name,
+        write_trajectories,
+    )
 
     results_path = out / "results.json"
     _refuse_existing(results_path, overwrite, "pass --overwrite or another --out")
@@ -146,9 +157,14 @@ def do_evaluate(task: Task, model: Path, out: Path, *, overwrite: bool, progress
            "samples": config.plan.samples, "horizon": config.plan.horizon}
     table = markdown_table([("ours", cfg, report["summary"])], config.task)
     markdown = f"# {config.task}\n\n{table}"
+    traces = [(out / TRACES / trace_name(k), r) for k, r in enumerate(results)]
+    traces_out = [(path, _text_writer(trace_csv(adapter, r, k, path, task.spec)))
+                  for k, (path, r) in enumerate(traces)]
+    _remove_stale_traces(out / TRACES, len(results))
     publish_stage(
         results_path, _json_writer(report),
-        [(out / "results.md", lambda tmp: tmp.write_text(markdown, encoding="utf-8")),
+        [*traces_out,
+         (out / "results.md", lambda tmp: tmp.write_text(markdown, encoding="utf-8")),
          (out / "trajectories.npz", lambda tmp: write_trajectories(results, tmp)),
          (out / "episodes.png",
           lambda tmp: write_png(draw_episodes(adapter, kernel, [r.states for r in results],
@@ -175,6 +191,19 @@ def episode_logger(episodes: int, io: IO[str]) -> Callable[[int, EpisodeResult],
         io.flush()
 
     return log
+
+
+def _remove_stale_traces(folder: Path, episodes: int) -> None:
+    """Episode trace files of an earlier evaluation with more episodes: never beside the new
+    ones (only our own `episode_<k>.csv` names, k >= `episodes`, are removed)."""
+    import re
+
+    if not folder.is_dir():
+        return
+    for path in folder.iterdir():
+        m = re.fullmatch(r"episode_(\d+)\.csv", path.name)
+        if m and int(m[1]) >= episodes and path.is_file() and not path.is_symlink():
+            path.unlink()
 
 
 RUN_MARKERS = ("eval/results.json", "model.pt", "dataset.npz")

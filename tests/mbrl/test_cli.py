@@ -47,6 +47,32 @@ def test_run_writes_every_artefact(tiny_run: Path) -> None:
     assert "horizon = 3" in (tiny_run / "config.toml").read_text()
 
 
+def test_each_episode_is_a_trace_stlc_eval_plot_and_explain_read(
+        tiny_run: Path, tmp_path: Path) -> None:
+    from stlc.cli import main as stlc_main
+    from stlc.commands.common import IOStreams
+
+    def stlc(*argv: str) -> tuple[int, str, str]:
+        out, err = io.StringIO(), io.StringIO()
+        return stlc_main(list(argv), IOStreams(out, err)), out.getvalue(), err.getvalue()
+
+    report = json.loads((tiny_run / "eval/results.json").read_text())
+    for k, episode in enumerate(report["episodes"]):
+        trace = tiny_run / "eval" / "traces" / f"episode_{k}.csv"
+        comment = trace.read_text().splitlines()[1]
+        assert comment.startswith("# stlc eval ") and comment.endswith(f"--trace {trace}")
+        spec = comment.split(" ")[3]  # the task's own spec file, as the comment says
+        code, out, err = stlc("eval", spec, "--trace", str(trace), "--format", "json")
+        assert code == 0, err
+        data = json.loads(out)
+        assert data["steps"] == episode["steps"] + 1  # the initial state, then one per step
+        assert data["specs"]["balance"]["robustness"] == episode["robustness"]  # exactly
+    code, out, err = stlc("eval", spec, "--trace", str(trace), "--explain")
+    assert code == 0 and "balance" in out, err
+    code, _, err = stlc("plot", spec, "--trace", str(trace), "-o", str(tmp_path / "e.png"))
+    assert code == 0 and (tmp_path / "e.png").is_file(), err
+
+
 def test_run_refuses_a_used_directory(tiny_run: Path) -> None:
     before = (tiny_run / "dataset.npz").stat().st_mtime_ns
     code, _, err = run("run", "cartpole", "--run-dir", str(tiny_run), *TINY)
@@ -143,3 +169,13 @@ def test_help_shows_the_defaults_of_a_task_without_its_own_config() -> None:
     assert "--n-traj INT" in text and "[default: 200]" in text
     assert "--history, --no-history" in text and "[default: on]" in text
     assert "[default: 200 200]" in text  # hidden widths, as the flag takes them
+
+
+def test_stale_episode_traces_of_a_longer_evaluation_are_removed(tmp_path: Path) -> None:
+    from mbrl.stages import _remove_stale_traces
+
+    for name in ("episode_0.csv", "episode_1.csv", "episode_2.csv", "mine.csv"):
+        (tmp_path / name).write_text("x\n1\n")
+    _remove_stale_traces(tmp_path, 2)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["episode_0.csv", "episode_1.csv",
+                                                          "mine.csv"]
