@@ -2,7 +2,7 @@
 
     mbrl collect  TASK [--out runs/TASK/dataset.npz]
     mbrl train    TASK [--data runs/TASK/dataset.npz] [--out runs/TASK/model.pt]
-    mbrl evaluate TASK [--model runs/TASK/model.pt] [--out runs/TASK/eval]
+    mbrl evaluate TASK [--model runs/TASK/model.pt] [--out runs/TASK/eval] [--policy random]
     mbrl run      TASK [--run-dir runs/TASK]
     mbrl reproduce [--tasks T,...] [--settings paper|cheap|both] [--out runs/reproduce]
     mbrl init     ENV_ID --out DIR      (a schema and a spec to start your own task from)
@@ -38,6 +38,7 @@ from pathlib import Path
 from typing import IO, TYPE_CHECKING
 
 from mbrl.config import ConfigError, config_sources, flag_fields
+from mbrl.planning import POLICIES
 from mbrl.stages import UsageError, do_collect, do_evaluate, do_run, do_train
 from stlc.cli_parser import HintingParser
 from stlc.exitcodes import EXIT_BUG, EXIT_ERRORS, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE
@@ -112,7 +113,12 @@ def build_parser() -> argparse.ArgumentParser:
             p.add_argument("--out", type=Path, help="checkpoint [runs/TASK/model.pt]")
         if command == "evaluate":
             p.add_argument("--model", type=Path, help="checkpoint [runs/TASK/model.pt]")
-            p.add_argument("--out", type=Path, help="results folder [runs/TASK/eval]")
+            p.add_argument("--out", type=Path, help="results folder [runs/TASK/eval; "
+                           "runs/TASK/eval_random with --policy random]")
+            p.add_argument("--policy", choices=POLICIES, default="mpc",
+                           help="what drives the episodes: `mpc`, the planner over --model, "
+                                "or `random`, uniform random actions on the same seeds (a "
+                                "baseline; needs no model)")
         if command == "run":
             p.add_argument("--run-dir", type=Path, help="output folder [runs/TASK]")
         _add_config_flags(p, sections)
@@ -217,8 +223,9 @@ def dispatch(args: argparse.Namespace, io: IO[str]) -> int:
         do_train(task, args.data or task_dir / "dataset.npz", args.out or task_dir / "model.pt",
                  overwrite=args.overwrite, progress=progress, io=io)
     elif args.command == "evaluate":
-        do_evaluate(task, args.model or task_dir / "model.pt", args.out or task_dir / "eval",
-                    overwrite=args.overwrite, progress=progress, io=io)
+        default_out = task_dir / ("eval_random" if args.policy == "random" else "eval")
+        do_evaluate(task, args.model or task_dir / "model.pt", args.out or default_out,
+                    overwrite=args.overwrite, progress=progress, io=io, policy=args.policy)
     else:
         do_run(task, args.run_dir or task_dir, overwrite=args.overwrite, progress=progress,
                io=io)

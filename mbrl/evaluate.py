@@ -43,7 +43,7 @@ def evaluate(task: str, checkpoint: str | Path, plan: PlanConfig, *, episodes: i
              progress: bool = True, mapper: EpisodeMapper | None = None,
              spec: Any = None, adapter: TaskAdapter | None = None,
              on_episode: Callable[[int, EpisodeResult], None] | None = None,
-             ) -> list[EpisodeResult]:
+             policy: str = "mpc") -> list[EpisodeResult]:
     """K episodes (sequential, or in a `spawn` process pool when `workers > 1`; `mapper`,
     e.g. `mbrl.reproduce`'s Ray runner, replaces both and must yield results in job order).
 
@@ -55,7 +55,8 @@ def evaluate(task: str, checkpoint: str | Path, plan: PlanConfig, *, episodes: i
     The progress bar counts control steps (an episode of CartPole is 200 plans): in this
     process it ticks after every step, from a pool or a mapper by whole episodes.
     `on_episode(k, result)` is called as each episode finishes, in order (a log line per
-    episode, where no bar is drawn).
+    episode, where no bar is drawn). `policy="random"` drives the same seeded episodes with
+    the uniform random baseline (`mbrl.planning.RandomPlanner`; `checkpoint` unused).
     """
     from mbrl.progress import bar
 
@@ -63,7 +64,7 @@ def evaluate(task: str, checkpoint: str | Path, plan: PlanConfig, *, episodes: i
         adapter = get_adapter(task)
     if spec is None:
         spec = load_spec(adapter, plan.spec)
-    context = EpisodeContext(adapter, str(checkpoint), plan, spec, max_steps)
+    context = EpisodeContext(adapter, str(checkpoint), plan, spec, max_steps, policy)
     jobs = [EpisodeJob(context, eval_seed + k, k) for k in range(episodes)]
     limit = None  # steps per episode, when known: the bar's total
     if progress:

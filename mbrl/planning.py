@@ -6,13 +6,16 @@ What goes in: a task adapter, a trained dynamics model (`predict(state, action)`
 What comes out: `make_planner(...)` -> an `mbrl.planner.MPCPlanner` built from the one config
 object, fed the applied action (`adapter.model_action`, mapped once a generation), scored by
 the objective; `plan_objective(adapter, spec)` -> the spec compiled for torch over the
-predicted trace's signals (`adapter.signals`).
+predicted trace's signals (`adapter.signals`); `RandomPlanner`, the uniform random baseline
+of `mbrl evaluate --policy random`, which needs no model.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from typing import Any
+
+import numpy as np
 
 from mbrl.config import PlanConfig
 from mbrl.envs import TaskAdapter
@@ -55,4 +58,27 @@ def make_planner(adapter: TaskAdapter, model: Any, plan: PlanConfig, seed: int,
     return planner
 
 
-__all__ = ["make_planner", "plan_objective"]
+class RandomPlanner:
+    """The built-in baseline (`mbrl evaluate --policy random`): a uniform sample of the
+    planner's action box at every step (`adapter.random_action`, Algorithm 1's random
+    controller), its generator reseeded with `seed` at each `reset`, so an episode depends only
+    on its seeds, as an MPC episode does."""
+
+    def __init__(self, adapter: TaskAdapter, seed: int) -> None:
+        self.adapter, self.seed = adapter, seed
+        self.rng = np.random.default_rng(seed)
+
+    def reset(self) -> None:
+        self.rng = np.random.default_rng(self.seed)
+
+    def act(self, state: np.ndarray, history: np.ndarray | None = None) -> np.ndarray:
+        del state, history
+        return self.adapter.random_action(self.rng)
+
+
+POLICIES = ("mpc", "random")
+"""what drives an evaluation's episodes: the planner over the trained model, or the uniform
+random baseline (no model)"""
+
+
+__all__ = ["POLICIES", "RandomPlanner", "make_planner", "plan_objective"]

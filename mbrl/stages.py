@@ -110,10 +110,10 @@ def do_train(task: Task, data: Path, out: Path, *, overwrite: bool, progress: bo
 
 
 def do_evaluate(task: Task, model: Path, out: Path, *, overwrite: bool, progress: bool,
-                io: IO[str], mapper: Any = None) -> dict[str, Any]:
-    from mbrl.errors import CheckpointError
+                io: IO[str], mapper: Any = None, policy: str = "mpc") -> dict[str, Any]:
+    """Evaluate the MPC planner over `model` (`policy="mpc"`), or the uniform random
+    baseline on the same seeds (`policy="random"`: no model read), into `out`."""
     from mbrl.evaluate import evaluate
-    from mbrl.model import load_checkpoint
     from mbrl.outputs import publish_stage
     from mbrl.plots import draw_episodes, write_png
     from mbrl.report import (
@@ -129,33 +129,29 @@ def do_evaluate(task: Task, model: Path, out: Path, *, overwrite: bool, progress
     _refuse_existing(results_path, overwrite, "pass --overwrite or another --out")
     config, adapter = task.config, task.adapter
     kernel = task.kernel  # for the figure
-    if not model.exists():
-        raise UsageError(f"no model at `{model}`; run `mbrl train {config.task}` first")
-    dynamics, meta = load_checkpoint(model)
-    if meta.get("task") != adapter.name:
-        raise UsageError(f"`{model}` is a model of task `{meta.get('task')}`, "
-                         f"not `{adapter.name}`")
-    if (dynamics.state_dim, dynamics.action_dim) != (adapter.state_dim, adapter.action_dim):
-        raise CheckpointError(f"`{model}`: a model of {dynamics.state_dim} state and "
-                              f"{dynamics.action_dim} action entries, but task `{config.task}` "
-                              f"has {adapter.state_dim} and {adapter.action_dim}")
+    meta = {} if policy == "random" else _checked_model(task, model)
     e = config.evaluate
-    io.write(f"evaluating {e.episodes} episode{'s' if e.episodes != 1 else ''} of MPC "
+    io.write(f"evaluating {e.episodes} episode{'s' if e.episodes != 1 else ''} of "
+             f"{'the random policy' if policy == 'random' else 'MPC'} "
              f"(a line as each one ends)\n")
     io.flush()
     started = time.perf_counter()
     results = evaluate(config.task, model, config.plan, episodes=e.episodes,
                        eval_seed=e.eval_seed, workers=e.workers, max_steps=e.episode_steps,
                        progress=progress, mapper=mapper, spec=task.spec, adapter=adapter,
-                       on_episode=episode_logger(e.episodes, io))
+                       on_episode=episode_logger(e.episodes, io), policy=policy)
     report = results_json(config.task, config.to_dict(), results)
-    report["model"] = {"path": str(model), "n_traj": meta.get("n_traj"),
-                       "action_repeat": meta.get("action_repeat"),
-                       "val_rmse": meta.get("val_rmse")}
+    report["policy"] = policy
+    report["model"] = None if policy == "random" else {
+        "path": str(model), "n_traj": meta.get("n_traj"),
+        "action_repeat": meta.get("action_repeat"), "val_rmse": meta.get("val_rmse")}
     report["wall_seconds"] = round(time.perf_counter() - started, 2)
-    cfg = {"n_traj": meta.get("n_traj"), "iterations": config.plan.iterations,
-           "samples": config.plan.samples, "horizon": config.plan.horizon}
-    table = markdown_table([("ours", cfg, report["summary"])], config.task)
+    cfg: dict[str, Any] = {"n_traj": meta.get("n_traj"), "iterations": config.plan.iterations,
+                           "samples": config.plan.samples, "horizon": config.plan.horizon}
+    if policy == "random":  # no model, no search
+        cfg = dict.fromkeys(cfg, "–")
+    label = "random" if policy == "random" else "ours"
+    table = markdown_table([(label, cfg, report["summary"])], config.task)
     markdown = f"# {config.task}\n\n{table}"
     traces = [(out / TRACES / trace_name(k), r) for k, r in enumerate(results)]
     traces_out = [(path, _text_writer(trace_csv(adapter, r, k, path, task.spec)))
@@ -204,6 +200,25 @@ def _remove_stale_traces(folder: Path, episodes: int) -> None:
         m = re.fullmatch(r"episode_(\d+)\.csv", path.name)
         if m and int(m[1]) >= episodes and path.is_file() and not path.is_symlink():
             path.unlink()
+
+
+def _checked_model(task: Task, model: Path) -> dict[str, Any]:
+    """The checkpoint's metadata, after checking it is a model of this task's sizes."""
+    from mbrl.errors import CheckpointError
+    from mbrl.model import load_checkpoint
+
+    config, adapter = task.config, task.adapter
+    if not model.exists():
+        raise UsageError(f"no model at `{model}`; run `mbrl train {config.task}` first")
+    dynamics, meta = load_checkpoint(model)
+    if meta.get("task") != adapter.name:
+        raise UsageError(f"`{model}` is a model of task `{meta.get('task')}`, "
+                         f"not `{adapter.name}`")
+    if (dynamics.state_dim, dynamics.action_dim) != (adapter.state_dim, adapter.action_dim):
+        raise CheckpointError(f"`{model}`: a model of {dynamics.state_dim} state and "
+                              f"{dynamics.action_dim} action entries, but task `{config.task}` "
+                              f"has {adapter.state_dim} and {adapter.action_dim}")
+    return dict(meta)
 
 
 RUN_MARKERS = ("eval/results.json", "model.pt", "dataset.npz")

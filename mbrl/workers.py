@@ -27,7 +27,7 @@ from typing import Any
 from mbrl.config import PlanConfig
 from mbrl.envs import TaskAdapter
 from mbrl.episode import EpisodeResult, run_episode
-from mbrl.planning import make_planner, plan_objective
+from mbrl.planning import RandomPlanner, make_planner, plan_objective
 from mbrl.spec import Kernel, compile_spec
 
 
@@ -43,6 +43,9 @@ class EpisodeContext:
     spec: Any
     """the checked `stlc` spec (`mbrl.spec.load_spec`): a worker only compiles it"""
     max_steps: int = 0
+    policy: str = "mpc"
+    """`mpc` (the planner over the checkpoint's model) or `random` (`RandomPlanner`: no
+    model, `checkpoint` unused)"""
     token: str = field(default_factory=lambda: uuid.uuid4().hex)
     """one per evaluation: a process's state (`worker_state`) is built once per token"""
 
@@ -63,8 +66,9 @@ class WorkerState:
     model: Any
     kernel: Kernel
     """the numpy kernel: the exact robustness that scores an episode"""
-    objective: Callable[[Any], Any]
-    """the planner's torch objective, shared by every episode's planner"""
+    objective: Callable[[Any], Any] | None
+    """the planner's torch objective, shared by every episode's planner (None for the random
+    policy, which has no model and no objective)"""
 
 
 _STATE: tuple[str, WorkerState] | None = None
@@ -74,6 +78,9 @@ def worker_state(context: EpisodeContext) -> WorkerState:
     """This process's state for `context`, made on its first job (only the latest is kept)."""
     global _STATE
     if _STATE is None or _STATE[0] != context.token:
+        if context.policy == "random":
+            _STATE = (context.token, WorkerState(None, compile_spec(context.spec, "numpy"), None))
+            return _STATE[1]
         from mbrl.model import load_checkpoint
 
         model, _ = load_checkpoint(context.checkpoint)
@@ -88,8 +95,10 @@ def worker_state(context: EpisodeContext) -> WorkerState:
 def run_job(job: EpisodeJob, on_step: Callable[[], None] | None = None) -> EpisodeResult:
     context = job.context
     state = worker_state(context)
-    planner = make_planner(context.adapter, state.model, context.plan, job.offset,
-                           state.objective)
+    planner = (RandomPlanner(context.adapter, context.plan.plan_seed + job.offset)
+               if context.policy == "random" else
+               make_planner(context.adapter, state.model, context.plan, job.offset,
+                            state.objective))
     return run_episode(context.adapter, planner, state.kernel, job.seed,
                        max_steps=context.max_steps, history=context.plan.history,
                        on_step=on_step)

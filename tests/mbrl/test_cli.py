@@ -179,3 +179,21 @@ def test_stale_episode_traces_of_a_longer_evaluation_are_removed(tmp_path: Path)
     _remove_stale_traces(tmp_path, 2)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["episode_0.csv", "episode_1.csv",
                                                           "mine.csv"]
+
+
+def test_evaluate_the_random_baseline_on_the_same_seeds(tiny_run: Path, tmp_path: Path) -> None:
+    argv = ["evaluate", "cartpole", "--policy", "random", "--episodes", "2",
+            "--episode-steps", "6", "--quiet"]
+    code, out, err = run(*argv, "--out", str(tmp_path / "a"), "--model", str(tmp_path / "none"))
+    assert code == 0, err  # no model is read
+    assert "evaluating 2 episodes of the random policy" in out and "| random | – | – |" in out
+    report = json.loads((tmp_path / "a/results.json").read_text())
+    ours = json.loads((tiny_run / "eval/results.json").read_text())
+    assert report["policy"] == "random" and report["model"] is None
+    assert [e["seed"] for e in report["episodes"]] == [e["seed"] for e in ours["episodes"]]
+    assert (tmp_path / "a/traces/episode_1.csv").is_file()
+    code, _, err = run(*argv, "--out", str(tmp_path / "b"))
+    assert code == 0, err
+    again = json.loads((tmp_path / "b/results.json").read_text())
+    assert [e["robustness"] for e in again["episodes"]] == \
+        [e["robustness"] for e in report["episodes"]]  # an episode depends only on its seeds
