@@ -3,9 +3,11 @@
 What goes in: a task adapter, a planner (`reset()`, `act(state, history) -> action`), the numpy
 kernel that scores the executed trajectory, and the episode's seed (`env.reset(seed=seed)`).
 What comes out: one `EpisodeResult`: the executed states and actions, the vanilla reward, the
-kernel's robustness of the executed trajectory at t = 0, the env's own success, wall time and
-CPU time. Nothing here knows how the planner was built (`mbrl.planning`) or where the episode
-runs (`mbrl.workers`).
+kernel's robustness of the executed trajectory at t = 0 (on the steps that ran, the terminal
+state included: nothing is invented after an early end), the env's own success (the schema's
+`success` key, else the adapter's), whether the env ended it early, wall time and CPU time.
+Nothing here knows how the planner was built (`mbrl.planning`) or where the episode runs
+(`mbrl.workers`).
 """
 
 from __future__ import annotations
@@ -41,15 +43,27 @@ class EpisodeResult:
     cpu_seconds: float = 0.0
     """the CPU time of the process that ran the episode (`time.process_time`): with one torch
     thread, the time on one core, which a loaded box does not inflate as it does `seconds`"""
+    terminated: bool = False
+    """the env ended the episode (`terminated`) before its time limit and the step cap"""
+    claims_every_step: bool = False
+    """the spec demands something of every step (a top-level `always`, alone or in an `and`)"""
+
+    @property
+    def failed_early(self) -> bool:
+        """The env ended the episode early, and its own success says that was a failure."""
+        return self.terminated and self.success is False
 
     @property
     def satisfied(self) -> bool:
-        return self.robustness > 0
+        """ρ > 0; but not for a spec that demands every step (`always ...`) when the env ended
+        the episode early as a failure: the steps it demands never ran (docs/own-task.md)."""
+        return self.robustness > 0 and not (self.claims_every_step and self.failed_early)
 
     def row(self) -> dict[str, Any]:
         return {"seed": self.seed, "steps": self.steps, "reward": self.reward,
                 "robustness": self.robustness, "satisfied": self.satisfied,
-                "success": self.success, "seconds": round(self.seconds, 3),
+                "success": self.success, "terminated": self.terminated,
+                "seconds": round(self.seconds, 3),
                 "seconds_per_step": round(self.seconds / max(self.steps, 1), 4),
                 "cpu_seconds": round(self.cpu_seconds, 3),
                 "cpu_seconds_per_step": round(self.cpu_seconds / max(self.steps, 1), 5)}
@@ -67,6 +81,7 @@ def run_episode(adapter: TaskAdapter, planner: Planner, kernel: Kernel, seed: in
         states = [adapter.state_from_obs(obs)]
         actions: list[np.ndarray] = []
         reward = 0.0
+        terminated = False
         while not max_steps or len(actions) < max_steps:
             past = np.stack(states[:-1]) if history and len(states) > 1 else None
             action = np.asarray(planner.act(states[-1], past), dtype=np.float32)
@@ -77,15 +92,33 @@ def run_episode(adapter: TaskAdapter, planner: Planner, kernel: Kernel, seed: in
             if on_step is not None:
                 on_step()
             if terminated or truncated:
+                terminated = bool(terminated)  # truncated alone: the time limit, not an end
                 break
     finally:
         env.close()
     seconds, cpu_seconds = time.perf_counter() - started, time.process_time() - cpu_started
     trajectory = np.stack(states)
     rho = float(kernel(adapter.signals(trajectory.astype(np.float64))))
-    return EpisodeResult(seed, len(actions), reward, rho, adapter.success(info, trajectory),
-                         seconds, trajectory, np.stack(actions).reshape(len(actions), -1),
-                         cpu_seconds)
+    return EpisodeResult(seed, len(actions), reward, rho,
+                         adapter.episode_success(info, trajectory), seconds, trajectory,
+                         np.stack(actions).reshape(len(actions), -1), cpu_seconds,
+                         bool(terminated), claims_every_step(getattr(kernel, "spec", None)))
 
 
-__all__ = ["EpisodeResult", "Planner", "run_episode"]
+def claims_every_step(spec: Any) -> bool:
+    """Whether `spec` demands something of every step of an episode: its formula is an
+    `always` without an upper bound, alone or as a conjunct of top-level `and`s. Read off
+    the checked spec's formula (`stlc.Spec.formula`) by the operator's keyword."""
+    todo: list[Any] = [getattr(spec, "formula", None)]
+    while todo:
+        node = todo.pop()
+        if type(node).__name__ == "And":
+            todo += [node.left, node.right]
+        elif type(node).__name__ == "Temporal" and node.op.keyword == "always":
+            interval = node.interval
+            if interval is None or interval.hi == float("inf"):
+                return True
+    return False
+
+
+__all__ = ["EpisodeResult", "Planner", "claims_every_step", "run_episode"]

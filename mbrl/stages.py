@@ -173,10 +173,13 @@ def do_evaluate(task: Task, model: Path, out: Path, *, overwrite: bool, progress
 def episode_line(k: int, episodes: int, result: EpisodeResult) -> str:
     """What `mbrl evaluate` prints as episode `k` (0-based) of `episodes` finishes."""
     verdict = "satisfied" if result.satisfied else "violated"
+    if result.robustness > 0 and not result.satisfied:
+        verdict = "violated: the env ended it early as a failure"
     success = "" if result.success is None else \
         f", success {'yes' if result.success else 'no'}"
+    early = " (ended early)" if result.terminated else ""
     return (f"episode {k + 1}/{episodes} (seed {result.seed}): ρ = {result.robustness:.4g} "
-            f"({verdict}), {result.steps} steps{success}, {result.seconds:.1f} s\n")
+            f"({verdict}), {result.steps} steps{early}{success}, {result.seconds:.1f} s\n")
 
 
 def episode_logger(episodes: int, io: IO[str]) -> Callable[[int, EpisodeResult], None]:

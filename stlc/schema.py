@@ -19,6 +19,8 @@ File format (every key but `name` and the signals' `name` is optional)::
     interpolation = "linear"   # timestamped traces (dense time): how the float signals run
                                # between samples, "constant" or "linear"; the schema is then
                                # checked and evaluated in dense time by default
+    success = "info.is_success"  # `mbrl`: the env's own success of an episode, a key of the
+                               # last step's `info` ("not info.crashed": its negation)
 
     [[signals]]                # one table per signal, in schema (= trace column) order
     name = "x"
@@ -60,7 +62,10 @@ MAX_SCHEMA_BYTES = 1 << 20
 second). The shipped schemas are under 2 KiB."""
 
 _SCHEMA_KEYS = {"name", "env", "dt", "description", "signals", "max_episode_steps",
-                "env_kwargs", "observation_keys", "interpolation"}
+                "env_kwargs", "observation_keys", "interpolation", "success"}
+SUCCESS = re.compile(r"(?P<negated>not\s+)?info\.(?P<key>[A-Za-z_][A-Za-z0-9_]*)\Z")
+"""`success = "info.is_success"` / `"not info.crashed"`: the env's own success of an episode,
+read from the `info` of its last step (for `mbrl`)."""
 _SIGNAL_KEYS = {"name", "type", "unit", "bounds", "source", "description", "interpolation"}
 INTERPOLATIONS = ("constant", "linear")
 """How a timestamped signal runs between two samples (docs/semantics.md, "Dense time")."""
@@ -104,6 +109,9 @@ class Schema:
     """Dense time: the interpolation of the float signals without their own, when an
     evaluation names none; a schema with one is a timestamped schema (checked for dense
     time)."""
+    success: str = ""
+    """`mbrl`: what the env's own success of an episode is, `info.KEY` or `not info.KEY` of
+    its last step's `info` (`SUCCESS`); empty: the adapter's own notion (or none)."""
     _by_name: dict[str, int] = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -157,6 +165,7 @@ class Schema:
         env_kwargs = _env_kwargs(data.get("env_kwargs", {}), errors)
         keys = _observation_keys(data.get("observation_keys", []), errors)
         interpolation = _interpolation(data.get("interpolation"), "", errors)
+        success = _success(data.get("success"), errors)
         if errors:
             located = [errors.located(i, text) for i in range(len(errors))]
             raise StlError([
@@ -167,7 +176,7 @@ class Schema:
                 span is not NO_SPAN for span, _ in located) else [])
         return cls(name, tuple(signals), dt, _text(data.get("env")),
                    _text(data.get("description")), path, limit, env_kwargs, keys,
-                   interpolation)
+                   interpolation, success)
 
     @classmethod
     def load(cls, path: str | Path) -> Schema:
@@ -209,8 +218,13 @@ class Schema:
 # --------------------------------------------------------------------------------------------
 
 
-def _dt(dt: object, errors: list[str]) -> float | None:
+def _dt(dt: object, errors: _Problems) -> float | None:
     if dt is None:
+        return None
+    if isinstance(dt, str):  # a placeholder such as the one `mbrl init` writes
+        errors.at_key(f"`dt` is not set ({_shown(dt)}): write the env's seconds per step "
+                      "(`dt = 0.05`, from its documentation), or delete the line to count "
+                      "time in steps", "dt", "a placeholder to fill in")
         return None
     if isinstance(dt, bool) or not isinstance(dt, int | float) or not dt > 0 \
             or not math.isfinite(dt):
@@ -225,6 +239,12 @@ class _Problems(list[str]):
     def __init__(self) -> None:
         super().__init__()
         self.keys: dict[int, tuple[str, frozenset[str], int | None]] = {}
+        self.labels: dict[int, tuple[str, str]] = {}
+
+    def at_key(self, message: str, key: str, label: str) -> None:
+        """A problem with the value of top-level `key`, located at its line with `label`."""
+        self.labels[len(self)] = (key, label)
+        self.append(message)
 
     def unknown_key(self, message: str, key: str, known: set[str], signal: int | None) -> None:
         """`key` (not one of `known`) of the top level (`signal` None) or of a signal table."""
@@ -233,6 +253,10 @@ class _Problems(list[str]):
 
     def located(self, i: int, text: str | None) -> tuple[Span, str]:
         """Problem `i`'s span in `text` and its caret label ("did you mean ..."), when known."""
+        if i in self.labels and text is not None:
+            key, label = self.labels[i]
+            span = _key_span(text, key, None)
+            return (span, label) if span is not NO_SPAN else (NO_SPAN, "")
         if i not in self.keys or text is None:
             return NO_SPAN, ""
         key, known, signal = self.keys[i]
@@ -266,6 +290,17 @@ def _key_span(text: str, key: str, signal: int | None) -> Span:
                 return Span(offset + start, offset + end, number, start + 1, number, end + 1)
         offset += len(line) + 1
     return NO_SPAN
+
+
+def _success(success: object, errors: _Problems) -> str:
+    if success is None:
+        return ""
+    if not isinstance(success, str) or not SUCCESS.match(success.strip()):
+        errors.at_key(f"`success` must name a key of the env's `info`, as "
+                      f"`\"info.is_success\"` or `\"not info.crashed\"`, not "
+                      f"{_shown(success)}", "success", "`info.KEY` or `not info.KEY`")
+        return ""
+    return " ".join(success.split())
 
 
 def _signals(raw_signals: object, errors: _Problems) -> list[Signal]:

@@ -17,7 +17,14 @@ GOOD: dict[str, Any] = {"name": "s", "signals": [{"name": "x"}]}
 BAD: list[tuple[dict[str, Any], list[str]]] = [
     ({"nmae": "s"}, ["unknown key `nmae` (expected one of `description`, `dt`, `env`, "
                      "`env_kwargs`, `interpolation`, `max_episode_steps`, `name`, "
-                     "`observation_keys`, `signals`)"]),
+                     "`observation_keys`, `signals`, `success`)"]),
+    ({"success": "info.crashed or x"},
+     ["`success` must name a key of the env's `info`, as `\"info.is_success\"` or "
+      "`\"not info.crashed\"`, not 'info.crashed or x'"]),
+    ({"success": 1}, ["`success` must name a key of the env's `info`, as "
+                      "`\"info.is_success\"` or `\"not info.crashed\"`, not 1"]),
+    ({"dt": "?"}, ["`dt` is not set ('?'): write the env's seconds per step (`dt = 0.05`, "
+                   "from its documentation), or delete the line to count time in steps"]),
     ({"name": "1s"}, ["`name` must be an identifier such as `cartpole`"]),
     ({"dt": 0}, ["`dt` must be a positive number of seconds, not 0"]),
     ({"dt": True}, ["`dt` must be a positive number of seconds, not True"]),
@@ -61,7 +68,8 @@ BAD: list[tuple[dict[str, Any], list[str]]] = [
     ({"name": 3, "dt": -1, "signals": [{"name": "x", "type": "int", "bounds": 1}],
       "max_episode_steps": 1.5, "extra": 1},
      ["unknown key `extra` (expected one of `description`, `dt`, `env`, `env_kwargs`, "
-      "`interpolation`, `max_episode_steps`, `name`, `observation_keys`, `signals`)",
+      "`interpolation`, `max_episode_steps`, `name`, `observation_keys`, `signals`, "
+      "`success`)",
       "`name` must be an identifier such as `cartpole`",
       "`dt` must be a positive number of seconds, not -1",
       "signal `x`: `type` must be \"float\" or \"bool\", not 'int'",
@@ -141,3 +149,21 @@ def test_a_key_written_another_way_is_still_reported_unlocated(tmp_path: Path) -
         Schema.load(path)
     (diagnostic,) = info.value.diagnostics
     assert "unknown key `units`" in diagnostic.message and diagnostic.span.line == 0
+
+
+def test_success_is_kept_normalised() -> None:
+    schema = Schema.from_data({**GOOD, "success": "not   info.crashed"})
+    assert schema.success == "not info.crashed"
+    assert Schema.from_data(GOOD).success == ""
+
+
+def test_a_dt_placeholder_is_located(tmp_path: Path) -> None:
+    path = tmp_path / "t.schema.toml"
+    path.write_text('name = "t"\ndt = "fill in: seconds per step"\n\n[[signals]]\nname = "x"\n',
+                    encoding="utf-8")
+    with pytest.raises(StlError) as info:
+        Schema.load(path)
+    (diagnostic,) = info.value.diagnostics
+    assert (diagnostic.span.line, diagnostic.span.column) == (2, 1)
+    assert diagnostic.label == "a placeholder to fill in"
+    assert diagnostic.message.startswith("invalid schema: `dt` is not set")

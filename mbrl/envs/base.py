@@ -20,7 +20,8 @@ What comes out: a `TaskAdapter` that the whole MBRL pipeline talks to:
 - `model_inputs`: a boolean mask over the state, False for entries the model must not see as
   inputs (an ever-growing position, say); it still predicts their deltas;
 - `success(info, states)` -> the env's own notion of success for one finished episode
-  (`info["is_success"]` when the env reports it), or None.
+  (`info["is_success"]` when the env reports it), or None; `episode_success` is what an
+  episode reports: the schema's `success` key (`"not info.crashed"`) when it has one, else that.
 
 A schema that cannot drive its env (no `env`, an id Gymnasium does not know, an action or
 observation space the planner cannot search, a `source` that is not in the observation) is an
@@ -269,6 +270,19 @@ class TaskAdapter:
         if "is_success" not in info:
             return None
         return bool(np.asarray(info["is_success"]).reshape(-1)[0] > 0.5)
+
+    def episode_success(self, info: dict[str, Any], states: np.ndarray) -> bool | None:
+        """The episode's success as reported: the schema's `success` key when it has one
+        (`info.KEY` or `not info.KEY` of the last step's `info`; None when that `info` lacks
+        the key), else `success` (the env's `is_success`, or a shipped task's own notion)."""
+        if not self.schema.success:
+            return self.success(info, states)
+        negated, _, key = self.schema.success.rpartition(" ")
+        key = key.removeprefix("info.")
+        if key not in info:
+            return None
+        value = bool(np.asarray(info[key]).reshape(-1)[0])
+        return not value if negated else value
 
     def metadata(self) -> dict[str, Any]:
         """What a dataset or result records about the task it came from."""
