@@ -34,6 +34,37 @@ EXTRAS: dict[str, str] = {
 }
 """optional top-level module -> the extra of `stlc` (pyproject.toml) that installs it"""
 
+ENV_MODULES: dict[str, tuple[str, ...]] = {
+    "highway_env": ("highway", "merge", "roundabout", "parking", "intersection", "racetrack",
+                    "exit", "two-way", "u-turn", "lane-keeping"),
+    "gymnasium_robotics": ("Fetch", "Hand", "PointMaze", "AntMaze", "Adroit", "FrankaKitchen"),
+}
+"""module -> the prefixes of the env ids it registers when imported (and only then)"""
+
+
+def make_error_text(env_id: str, error: BaseException) -> str:
+    """Gymnasium's message for an id it cannot make, with `env_module_hint` when one fits."""
+    hint = env_module_hint(env_id)
+    return f"{str(error).rstrip('.')}{hint}" if hint else str(error)
+
+
+def env_module_hint(env_id: str) -> str:
+    """For an id Gymnasium does not know that a known package registers on import
+    (`highway-v0`): `; ... write `highway_env:highway-v0`` (and its pip line when the
+    package is missing); else the empty string."""
+    if ":" in env_id:
+        return ""
+    name = env_id.split("/")[-1].lower()
+    for module, prefixes in ENV_MODULES.items():
+        if any(name.startswith(p.lower()) for p in prefixes):
+            import importlib.util
+
+            installed = importlib.util.find_spec(module) is not None
+            missing = "" if installed else f" (pip install 'stlc[{EXTRAS[module]}]')"
+            return (f"; `{env_id}` is registered by `{module}` when it is imported: write "
+                    f"`{module}:{env_id}`{missing}")
+    return ""
+
 MBRL_MODULES = ("torch", "gymnasium", "tqdm", "matplotlib", "cma")
 """what every `mbrl` command needs: the `mbrl` extra (cma last: it warns without matplotlib)"""
 

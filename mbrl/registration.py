@@ -31,6 +31,7 @@ from typing import Any
 ACC_ID = "stlc/ACC-v0"
 PARKING_ID = "stlc/Parking-v0"
 AUTOTRANS_ID = "stlc/AutoTrans-v0"
+ONE_HOT_ID = "stlc/OneHot-v0"
 
 # The paper ran highway-env's parking for 100 steps without walls; since highway-env 1.6
 # `duration` counts seconds (0.2 s a step), so 20 s (mbrl/envs/parking.py says more).
@@ -48,7 +49,7 @@ AUTOTRANS_MAX_EPISODE_STEPS = 5000
 class EnvEntry:
     id: str
     entry_point: str
-    max_episode_steps: int
+    max_episode_steps: int | None
     kwargs: dict[str, Any] = field(default_factory=dict)
     extra: str = "envs"  # the pip extra that `make` needs
 
@@ -154,6 +155,9 @@ BENCHMARK_ENVS: tuple[EnvEntry, ...] = (
     # task, so it has no TaskRecord; its schema and specs are specs/autotrans.*
     EnvEntry(AUTOTRANS_ID, "mbrl.envs.autotrans:AutoTransEnv", AUTOTRANS_MAX_EPISODE_STEPS,
              extra="mbrl"),
+    # a Discrete(n) observation as n indicators (`env_kwargs = { env_id = "FrozenLake-v1" }`):
+    # what `mbrl init` offers for such an env; the wrapped env keeps its own time limit
+    EnvEntry(ONE_HOT_ID, "mbrl.wrappers.one_hot:make_one_hot", None, extra="mbrl"),
 )
 """the Gymnasium ids of envs that no shipped task drives"""
 

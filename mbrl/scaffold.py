@@ -2,12 +2,16 @@
 
 What goes in: a Gymnasium id (any registered id, or `module:Id`), optional keyword arguments
 for `gymnasium.make`, and a folder.
-What comes out: `DIR/NAME.schema.toml` (the env, `dt` when the env says it, one signal per
-observation entry with its source and, where the space gives them, its bounds) and
+What comes out: `DIR/NAME.schema.toml` (the env; `dt` where the env says it, with where it was
+read, else a placeholder `stlc check` refuses until it is filled in; one signal per observation
+entry with its source and, where the space gives them, its bounds at the space's own precision;
+a multi-dimensional Box explained as flattened row-major, named by the env's features where it
+has them) and
 `DIR/NAME.stl` (a spec over the first signal that checks as written, with commented examples
 of the other operators), both new files: nothing that exists is replaced. The signal names are
 placeholders (`obs_0`, `observation_3`) to rename into what each entry means; the space does
-not say.
+not say. A Discrete observation is refused with the command that observes it one-hot
+(`stlc/OneHot-v0`).
 """
 
 from __future__ import annotations
@@ -45,17 +49,64 @@ def schema_name(env_id: str) -> str:
     return name if not name[0].isdigit() else f"env_{name}"
 
 
+DT_PLACEHOLDER = "fill in: seconds per step"
+"""What `mbrl init` writes as `dt` when the env does not say its step: a string, which
+`stlc check` refuses (located) until the user writes the number or deletes the line."""
+
+
+def _positive(value: object) -> float | None:
+    if isinstance(value, int | float) and not isinstance(value, bool) \
+            and math.isfinite(value) and value > 0:
+        return float(value)
+    return None
+
+
 def env_dt(env: Any) -> float | None:
-    """Seconds per step when the env says (`dt`, MuJoCo's and most classic control's; `tau`)."""
+    """Seconds per step when the env says (`env_step`); None when it does not."""
+    found = env_step(env)
+    return None if found is None else found[0]
+
+
+def env_step(env: Any) -> tuple[float, str] | None:
+    """Seconds per step and where the env says it, in this order: its `dt` (MuJoCo's: the
+    timestep times the frame skip; Pendulum's, Acrobot's), `tau` (CartPole's), highway-env's
+    `1 / config["policy_frequency"]`, then `1 / metadata["render_fps"]` (the rate it is meant
+    to be watched at, which a Box2D env steps at); None when it says none of these."""
     unwrapped = getattr(env, "unwrapped", env)
     for attr in ("dt", "tau"):
         try:
-            value = getattr(unwrapped, attr, None)
+            value = _positive(getattr(unwrapped, attr, None))
         except Exception:  # a property that needs a reset first
             value = None
-        if isinstance(value, int | float) and not isinstance(value, bool) \
-                and math.isfinite(value) and value > 0:
-            return float(value)
+        if value is not None:
+            return value, f"the env's `{attr}`"
+    config = getattr(unwrapped, "config", None)
+    if isinstance(config, dict) and _positive(config.get("policy_frequency")) is not None:
+        return 1.0 / float(config["policy_frequency"]), "1 / the env's `policy_frequency`"
+    metadata = getattr(env, "metadata", None) or getattr(unwrapped, "metadata", None)
+    fps = _positive(metadata.get("render_fps")) if isinstance(metadata, dict) else None
+    if fps is not None:
+        return 1.0 / fps, "1 / the env's `metadata[\"render_fps\"]`: check it is its step"
+    return None
+
+
+def _number(value: float, dtype: Any) -> float:
+    """`value` as the shortest decimal its own precision gives (a float32 bound 0.07 is
+    0.07, not 0.07000000029802322)."""
+    if np.dtype(dtype) == np.float32:
+        return float(str(np.float32(value)))
+    return float(value)
+
+
+def feature_names(env: Any, shape: tuple[int, ...]) -> list[str] | None:
+    """The names of the last axis of a 2-D observation when the env has them (highway-env's
+    `observation_type.features`: presence, x, y, vx, vy), else None."""
+    unwrapped = getattr(env, "unwrapped", env)
+    features = getattr(getattr(unwrapped, "observation_type", None), "features", None)
+    if len(shape) == 2 and isinstance(features, list | tuple) and len(features) == shape[1] \
+            and all(isinstance(f, str) and re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", f)
+                    for f in features):
+        return list(features)
     return None
 
 
@@ -83,11 +134,12 @@ def _bounds(space: Any, key: str) -> list[tuple[float, float] | None]:
 
 def describe(env_id: str, env: Any, name: str, env_kwargs: dict[str, Any]) -> Scaffold:
     """The two files' text for an env that is already made."""
+    _offer_one_hot(env_id, env.observation_space, env_kwargs)
     try:
         layout = state_layout(env.observation_space)
     except UnsupportedSpaceError as exc:
         raise ScaffoldError(f"`{env_id}`: {exc}") from None
-    dt = env_dt(env)
+    step = env_step(env)
     spec = getattr(env, "spec", None)
     limit = getattr(spec, "max_episode_steps", None)
     lines = [
@@ -98,8 +150,9 @@ def describe(env_id: str, env: Any, name: str, env_kwargs: dict[str, Any]) -> Sc
         "# say), and keep each `source`: it is where the adapter reads the signal.",
         f'name = "{name}"',
         f"env = {_toml_value(env_id)}",
-        f"dt = {dt!r}" if dt is not None
-        else "# dt = 0.05      # seconds per step: the env does not say; set it to use `0.5s`",
+        f"dt = {step[0]!r}     # seconds per step, from {step[1]}" if step is not None
+        else f'dt = "{DT_PLACEHOLDER}"   # the env does not say: write the number (its '
+             "documentation has it), or delete this line to count time in steps only",
         f"max_episode_steps = {limit}     # the env's own limit; lower it for shorter episodes"
         if isinstance(limit, int) else "# max_episode_steps = 200",
     ]
@@ -110,13 +163,18 @@ def describe(env_id: str, env: Any, name: str, env_kwargs: dict[str, Any]) -> Sc
     first: tuple[str, tuple[float, float] | None] | None = None
     for key, size in layout:
         bounds = _bounds(env.observation_space, key)
+        sub = env.observation_space if key == "obs" else env.observation_space.spaces[key]
+        shape = tuple(int(n) for n in sub.shape)
+        features = feature_names(env, shape)
+        lines += _flattened_note(key, shape, features)
         for i in range(size):
-            signal = f"{key}_{i}"
+            signal, description = _entry(key, i, shape, features)
             lines += ["", "[[signals]]", f'name = "{signal}"', f'source = "{key}[{i}]"']
             bound = bounds[i]
             if bound is not None:
+                bound = (_number(bound[0], sub.dtype), _number(bound[1], sub.dtype))
                 lines.append(f"bounds = [{bound[0]!r}, {bound[1]!r}]")
-            lines.append(f'description = "{key} entry {i}"')
+            lines.append(f'description = "{description}"')
             if first is None:
                 first = (signal, bound)
     if first is None:
@@ -142,6 +200,50 @@ def describe(env_id: str, env: Any, name: str, env_kwargs: dict[str, Any]) -> Sc
     return Scaffold(name, "\n".join(lines) + "\n", "\n".join(spec_lines) + "\n")
 
 
+def _offer_one_hot(env_id: str, space: Any, env_kwargs: dict[str, Any]) -> None:
+    """A Discrete(n) observation (one state of n, FrozenLake's) is refused with the command
+    that observes it one-hot (`stlc/OneHot-v0`, `mbrl.wrappers.one_hot`): n indicators a
+    model can learn, where the state's number means nothing to it."""
+    from gymnasium import spaces
+
+    if not isinstance(space, spaces.Discrete) or env_id.endswith("OneHot-v0"):
+        return
+    kwargs = _toml_value({"env_id": env_id, **env_kwargs})
+    raise ScaffoldError(
+        f"`{env_id}` observes {space}: a state number, which a dynamics model cannot learn "
+        f"as a quantity; observe it one-hot ({int(space.n)} entries, 1 at the state), as "
+        f"`mbrl init stlc/OneHot-v0 --env-kwargs '{kwargs}' --name {schema_name(env_id)}` "
+        "does")
+
+
+def _flattened_note(key: str, shape: tuple[int, ...], features: list[str] | None) -> list[str]:
+    """The schema comment that says how a multi-dimensional Box became flat sources."""
+    if len(shape) < 2:
+        return []
+    last = shape[-1]
+    text = (f"`{key}` is a {' x '.join(map(str, shape))} array, flattened row-major (C order, "
+            f"numpy's reshape(-1)): {key}[k] is " + (
+                f"row k // {last}, column k % {last}" if len(shape) == 2
+                else "index numpy.unravel_index(k, shape)") + ".")
+    if features:
+        text += (f" The columns are the env's features ({', '.join(features)}), so each "
+                 "signal is named FEATURE_ROW.")
+    return ["", *textwrap.wrap(text, 96, initial_indent="# ", subsequent_indent="# ")]
+
+
+def _entry(key: str, i: int, shape: tuple[int, ...],
+           features: list[str] | None) -> tuple[str, str]:
+    """The placeholder name and the description of flat entry `i` of `key`."""
+    if len(shape) < 2:
+        return f"{key}_{i}", f"{key} entry {i}"
+    index = tuple(int(n) for n in np.unravel_index(i, shape))
+    where = f"{key} entry {i}: [{', '.join(map(str, index))}] of the {shape} array"
+    if features is not None:
+        row, column = index
+        return f"{features[column]}_{row}", f"{where}, feature {features[column]} of row {row}"
+    return f"{key}_{i}", where
+
+
 def _round_up(x: float) -> float:
     """A readable bound just above `x` (the space's own bound holds trivially)."""
     if x <= 0:
@@ -157,7 +259,9 @@ def make_env(env_id: str, env_kwargs: dict[str, Any]) -> Any:
     try:
         return gym.make(env_id, **env_kwargs)
     except gym.error.Error as exc:
-        raise ScaffoldError(f"cannot make `{env_id}`: {exc}") from None
+        from mbrl.extras import make_error_text
+
+        raise ScaffoldError(f"cannot make `{env_id}`: {make_error_text(env_id, exc)}") from None
     except ModuleNotFoundError as exc:
         raise ScaffoldError(f"cannot make `{env_id}`: {exc} (is the package that registers "
                             "it installed?)") from None

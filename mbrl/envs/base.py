@@ -217,7 +217,10 @@ class TaskAdapter:
         try:
             return gym.make(self.env_id, **kwargs)
         except gym.error.Error as exc:  # unknown ids, with Gymnasium's close matches
-            self._fail([f"cannot make `{self.env_id}`: {exc}"], "env")
+            from mbrl.extras import make_error_text
+
+            self._fail([f"cannot make `{self.env_id}`: {make_error_text(self.env_id, exc)}"],
+                       "env")
         except TypeError as exc:  # keyword arguments the env does not take
             self._fail([f"cannot make `{self.env_id}` with `env_kwargs` "
                         f"{dict(self.schema.env_kwargs)}: {exc}"], "env")

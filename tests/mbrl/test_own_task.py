@@ -141,7 +141,8 @@ def test_init_writes_files_that_check_and_run(tmp_path: Path,
     schema = (tmp_path / "mine" / "acrobot.schema.toml").read_text()
     assert 'env = "Acrobot-v1"' in schema and "dt = 0.2" in schema
     assert "max_episode_steps = 500" in schema and 'source = "obs[5]"' in schema
-    assert "bounds = [-12.566370964050293, 12.566370964050293]" in schema
+    assert "bounds = [-12.566371, 12.566371]" in schema  # float32's 4 pi, without its noise
+    assert "dt = 0.2     # seconds per step, from the env's `dt`" in schema
     assert stlc_main(["check", "mine/acrobot.stl"]) == 0
     assert run_mbrl("run", "mine/acrobot.stl", *TINY)[0] == 0
     # never over a file that exists

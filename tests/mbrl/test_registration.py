@@ -61,7 +61,8 @@ def test_import_registers_without_importing_heavy_modules() -> None:
         " 'mbrl.envs.parking', 'mbrl.envs.autotrans')"
         " if m in sys.modules])\n")
     registered, heavy = out.strip().splitlines()
-    assert registered == "['stlc/ACC-v0', 'stlc/AutoTrans-v0', 'stlc/Parking-v0']"
+    assert registered == ("['stlc/ACC-v0', 'stlc/AutoTrans-v0', 'stlc/OneHot-v0', "
+                          "'stlc/Parking-v0']")
     assert heavy == "[]"
 
 
