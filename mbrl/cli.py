@@ -37,7 +37,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import IO, TYPE_CHECKING
 
-from mbrl.config import ConfigError, config_sources, flag_fields
+from mbrl.config import RUN_ONLY, ConfigError, config_sources, flag_fields
 from mbrl.planning import POLICIES
 from mbrl.stages import UsageError, do_collect, do_evaluate, do_run, do_train
 from stlc.cli_parser import HintingParser
@@ -64,7 +64,10 @@ def _default_shown(value: object) -> str:
     return f" [default: {value}]" if value not in (None, "") else ""
 
 
-def _add_config_flags(parser: argparse.ArgumentParser, sections: Sequence[str]) -> None:
+def _add_config_flags(parser: argparse.ArgumentParser, sections: Sequence[str],
+                      run: bool = False) -> None:
+    """A flag per config field of `sections`; `RUN_ONLY` fields only for `mbrl run` (`run`).
+    Each help ends with the value of a task without its own config (`default.toml`)."""
     from mbrl.config import DEFAULT_CONFIG, load_config
 
     defaults = load_config(DEFAULT_CONFIG)
@@ -73,7 +76,7 @@ def _add_config_flags(parser: argparse.ArgumentParser, sections: Sequence[str]) 
         "[default: X] is the value of a task without its own config (default.toml)")
         for section in sections}
     for section, name, kind, doc in flag_fields():
-        if section not in sections:
+        if section not in sections or (name in RUN_ONLY and not run):
             continue
         group = groups[section]
         flag = "--" + name.replace("_", "-")
@@ -121,7 +124,7 @@ def build_parser() -> argparse.ArgumentParser:
                                 "baseline; needs no model)")
         if command == "run":
             p.add_argument("--run-dir", type=Path, help="output folder [runs/TASK]")
-        _add_config_flags(p, sections)
+        _add_config_flags(p, sections, run=command == "run")
     p = sub.add_parser(
         "init", help="write a schema and a spec to start from for a Gymnasium env",
         description="Write DIR/NAME.schema.toml (the env, its dt, one signal per observation "
@@ -167,7 +170,8 @@ def resolve_config(args: argparse.Namespace, io: IO[str] | None = None) -> Task:
                  + (f", then {' '.join(flags)}" if flags else "") + "\n"
                  f"  n_traj={c.collect.n_traj} hidden={c.train.hidden} horizon={c.plan.horizon} "
                  f"iterations={c.plan.iterations} samples={c.plan.samples} "
-                 f"episodes={c.evaluate.episodes} spec={c.plan.spec or '(the only one)'}\n")
+                 f"episodes={c.evaluate.episodes} spec={c.plan.spec or '(the only one)'}"
+                 + (f" rounds={c.collect.rounds}" if c.collect.rounds > 1 else "") + "\n")
     return task
 
 

@@ -66,6 +66,11 @@ class TrainConfig:
     """upper bound on passes over the training split"""
     patience: int = 10
     """stop after this many epochs without a better validation loss"""
+    min_epochs: int = 0
+    """never stop early before this many epochs (a model still learning slowly)"""
+    normalise: str = "std"
+    """how inputs and deltas are scaled: `std` (mean, standard deviation) or `robust` (median,
+    1.4826 x median absolute deviation: a few outlier transitions do not squash the rest)"""
     val_fraction: float = 0.1
     """share of the transitions held out for validation"""
     train_seed: int = 0
@@ -84,11 +89,26 @@ class CollectConfig:
     """hold each uniform random action for this many steps (1 = the paper's controller)"""
     max_steps: int = 0
     """cut each trajectory after this many steps (0 = the env's own time limit)"""
+    rounds: int = 1
+    """`mbrl run` only: on-policy rounds. Round 1 trains on the random data; each later round
+    runs `onpolicy_episodes` MPC episodes with the last round's model (seeds of their own, never
+    the evaluation's), adds their transitions to the data and trains again (1 = the paper)"""
+    onpolicy_episodes: int = 10
+    """MPC episodes each on-policy round adds (`rounds` > 1)"""
+    onpolicy_repeat: int = 1
+    """copies of each on-policy episode in the data (the random data can dwarf them)"""
 
 
 @dataclass
 class PlanConfig:
-    """Algorithm 2: receding-horizon MPC over the learned model."""
+    """Algorithm 2: receding-horizon MPC over the learned model.
+
+    Examples:
+        >>> from mbrl.config import PlanConfig
+        >>> plan = PlanConfig(horizon=30, optimizer="cma-vec", options={"sampler": "numpy"})
+        >>> plan.horizon, plan.iterations, plan.samples           # the rest are the defaults
+        (30, 5, 1000)
+    """
 
     horizon: int = 10
     """planning horizon H in steps (Table I: H)"""
@@ -399,11 +419,19 @@ def apply_overrides(config: RunConfig, overrides: dict[str, Any]) -> RunConfig:
 
 
 _POSITIVE = ("n_traj", "action_repeat", "batch_size", "max_epochs", "horizon", "iterations",
-             "episodes", "workers", "refine_generations")
-_NON_NEGATIVE = ("max_steps", "patience", "episode_steps", "weight_decay", "smooth",
+             "episodes", "workers", "refine_generations", "rounds", "onpolicy_episodes",
+             "onpolicy_repeat")
+
+RUN_ONLY = ("rounds", "onpolicy_episodes", "onpolicy_repeat")
+"""settings only `mbrl run` acts on (no flag on the other commands; `mbrl reproduce` refuses
+`rounds` other than 1)"""
+_NON_NEGATIVE = ("max_steps", "patience", "min_epochs", "episode_steps", "weight_decay", "smooth",
                  "collect_seed", "train_seed", "plan_seed", "eval_seed", "refine_std",
                  "gradient_steps")
 
+
+NORMALISERS = ("std", "robust")
+"""`train.normalise`'s choices (`mbrl.model.DynamicsModel.set_normalisers`)"""
 
 MAX_WIDTH = 65536
 """the widest hidden layer accepted: two such layers already hold 4 * 2^32 bytes of weights"""
@@ -435,6 +463,9 @@ def validate(config: RunConfig) -> RunConfig:
             problems.append(f"`plan.{key}` must be positive")
     if any(not 1 <= h <= MAX_WIDTH for h in config.train.hidden):
         problems.append(f"`train.hidden` widths must be between 1 and {MAX_WIDTH}")
+    if config.train.normalise not in NORMALISERS:
+        problems.append(f"`train.normalise` must be one of {', '.join(NORMALISERS)}, not "
+                        f"`{config.train.normalise}`")
     if config.train.activation not in ACTIVATIONS:
         close = difflib.get_close_matches(config.train.activation, ACTIVATIONS, n=1)
         problems.append(f"`train.activation`: unknown activation `{config.train.activation}` "

@@ -40,6 +40,14 @@ class Task:
 
     The spec is read and checked once (`from_spec`), then compiled once for scoring (`kernel`)
     and once for planning (the torch objective every planner of this task shares).
+
+    Examples:
+        >>> import mbrl
+        >>> task = mbrl.Task.from_spec("cartpole", n_traj=2)  # or "my_task/pendulum.stl"
+        >>> task.name, task.spec.name, task.config.collect.n_traj
+        ('cartpole', 'balance', 2)
+        >>> task.adapter.schema.names
+        ('x', 'x_dot', 'theta', 'theta_dot')
     """
 
     adapter: TaskAdapter
@@ -122,7 +130,8 @@ class Task:
         from mbrl.model import train_model
 
         result = train_model(dataset, self.config.train, model_action=self.adapter.model_action,
-                             model_inputs=list(self.adapter.model_inputs), progress=progress)
+                             model_inputs=list(self.adapter.model_inputs),
+                             model_targets=list(self.adapter.model_targets), progress=progress)
         return result.model
 
     def planner(self, model: Any, *, seed: int = 0) -> Any:

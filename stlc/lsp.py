@@ -21,6 +21,11 @@ What comes out: LSP messages on standard output:
 - formatting: `stlc fmt`'s output as one edit of the whole document (no edit when the file
   does not parse);
 - document symbols: the specs, lets, consts, signals and the schema line.
+- semantic tokens (full and delta), hover on keywords, operators, functions and units,
+  inlay hints, signature help and folding ranges: `stlc.lsp_tokens` and `stlc.lsp_hints`,
+  registered here;
+- diagnostics pulled (`textDocument/diagnostic`) by a client that declares it pulls them;
+  such a client is sent none unasked (a client given both shows each twice).
 
 Positions: stlc's spans have 1-based lines and columns counting characters (code points) in
 the text with its line endings normalised (`stlc.source`); LSP positions are 0-based with
@@ -48,13 +53,20 @@ from typing import Any, ParamSpec, TypeVar
 
 from lsprotocol import types as lsp
 from pygls.lsp.server import LanguageServer
+from pygls.protocol import LanguageServerProtocol
+from pygls.protocol.language_server import lsp_method
 from pygls.uris import from_fs_path, to_fs_path
 
 from stlc import __version__, ast, ir
 from stlc.checker import check
 from stlc.diagnostics import Diagnostic, Source, StlError
 from stlc.fmt import format_number, format_source
-from stlc.operators import OPERATORS
+from stlc.lsp_hints import folding_ranges, inlay_hints, signature_help
+from stlc.lsp_positions import unit_counter as _unit_counter
+from stlc.lsp_tokens import LEGEND, TokenHistory, semantic_tokens, word_hover
+from stlc.operators import CONSTANTS, DECLARATIONS, OPERATORS, WORD_DOCS
+from stlc.operators import FUNCTIONS as FUNCTION_WORDS
+from stlc.operators import UNITS as UNIT_WORDS
 from stlc.parser import parse
 from stlc.program import Program
 from stlc.schema import Schema, Signal, available_schemas, find_schema
@@ -72,24 +84,13 @@ _WORD = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 _SCHEMA_LINE = re.compile(r"(?m)^[ \t]*schema[ \t]+([A-Za-z_][A-Za-z0-9_]*)")
 
 KEYWORDS: tuple[tuple[str, str], ...] = (
-    ("schema", "the file's signal schema: `schema cartpole`"),
-    ("signal", "an inline signal: `signal x: float`"),
-    ("const", "a named number: `const limit = 0.1`"),
-    ("let", "a named expression or formula, inlined where used"),
-    ("spec", "a named formula, the unit that is compiled"),
-    ("param", "a parameter that `stlc mine` finds the tightest value of: `param p in [0, 10]`"),
+    *((word, WORD_DOCS[word]) for word in DECLARATIONS),
     *((op.keyword, op.hover) for op in OPERATORS),
-    ("true", "the formula that always holds"),
-    ("false", "the formula that never holds"),
-    ("inf", "an unbounded interval end: `[0, inf]`"),
+    *((word, WORD_DOCS[word]) for word in CONSTANTS),
 )
-FUNCTIONS: tuple[tuple[str, str], ...] = (
-    ("abs", "`abs(e)`: absolute value"),
-    ("min", "`min(a, b, ...)`: the smallest argument"),
-    ("max", "`max(a, b, ...)`: the largest argument"),
-)
-UNITS: tuple[tuple[str, str], ...] = (
-    ("deg", "degrees: `12 deg` is 12 * pi / 180 rad"), ("rad", "radians"))
+"""The keywords completion offers, with their text (`stlc.operators` holds every word's)."""
+FUNCTIONS: tuple[tuple[str, str], ...] = tuple((f, WORD_DOCS[f]) for f in FUNCTION_WORDS)
+UNITS: tuple[tuple[str, str], ...] = tuple((u, WORD_DOCS[u]) for u in UNIT_WORDS)
 
 
 # --------------------------------------------------------------------------------------------
@@ -206,14 +207,6 @@ class _Lines:
         last = len(self.lines) - 1
         extra = self.units("\ufeff") if self.bom and last == 0 else 0
         return lsp.Position(last, self.units(self.lines[last]) + extra)
-
-
-def _unit_counter(encoding: str | None) -> Callable[[str], int]:
-    if encoding == lsp.PositionEncodingKind.Utf8:
-        return lambda s: len(s.encode("utf-8", "surrogatepass"))
-    if encoding == lsp.PositionEncodingKind.Utf32:
-        return len
-    return lambda s: len(s.encode("utf-16-le", "surrogatepass")) // 2
 
 
 def _editor_lines(text: str) -> list[str]:
@@ -549,12 +542,26 @@ P = ParamSpec("P")
 R = TypeVar("R")
 
 
+class _Protocol(LanguageServerProtocol):
+    """pygls's protocol, with the capabilities it builds put right."""
+
+    @lsp_method(lsp.INITIALIZE)
+    def lsp_initialize(self, params: lsp.InitializeParams) -> Any:
+        result = yield from super().lsp_initialize(params)
+        options = self.fm.feature_options.get(lsp.TEXT_DOCUMENT_SIGNATURE_HELP)
+        if isinstance(options, lsp.SignatureHelpOptions):  # pygls 3.0 files it under
+            result.capabilities.signature_help_provider = options  # typeHierarchyProvider
+            result.capabilities.type_hierarchy_provider = None
+        return result
+
+
 class StlLanguageServer(LanguageServer):
     """The server and what it holds per open document."""
 
     def __init__(self) -> None:
         super().__init__("stlc", __version__,
-                         text_document_sync_kind=lsp.TextDocumentSyncKind.Full)
+                         text_document_sync_kind=lsp.TextDocumentSyncKind.Full,
+                         protocol_cls=_Protocol)
         self.analyses: dict[str, Analysis] = {}
         self.last_parsed: dict[str, Analysis] = {}
         """Per document, the last analysis whose text parsed (names for completion)."""
@@ -652,16 +659,32 @@ class StlLanguageServer(LanguageServer):
             if self.pending.get(uri) is asyncio.current_task():
                 del self.pending[uri]
 
+    @property
+    def pulls_diagnostics(self) -> bool:
+        """The client asks for diagnostics (`textDocument/diagnostic`), so none are pushed:
+        a client given both shows each twice."""
+        try:
+            caps = self.client_capabilities.text_document
+        except Exception:  # before initialize
+            return False
+        return caps is not None and caps.diagnostic is not None
+
     def publish(self, uri: str, diagnostics: list[lsp.Diagnostic], version: int | None) -> None:
-        self.text_document_publish_diagnostics(
-            lsp.PublishDiagnosticsParams(uri, diagnostics, version))
+        if not self.pulls_diagnostics:
+            self.text_document_publish_diagnostics(
+                lsp.PublishDiagnosticsParams(uri, diagnostics, version))
 
     def recheck_all(self) -> None:
-        """Check every open `.stl` document again (a schema file changed)."""
+        """Check every open `.stl` document again (a schema file changed); a client that
+        pulls diagnostics is asked to pull them again."""
         for uri in list(self.workspace.text_documents):
             if not uri.endswith(SCHEMA_SUFFIX):
                 self.analyses.pop(uri, None)
                 self.schedule(uri, 0)
+        caps = self.client_capabilities.workspace
+        refresh = caps.diagnostics if caps is not None else None
+        if self.pulls_diagnostics and refresh is not None and refresh.refresh_support:
+            self.workspace_diagnostic_refresh(None)
 
 
 def _guarded(handler: Callable[P, Awaitable[R]]) -> Callable[P, Awaitable[R | None]]:
@@ -757,7 +780,8 @@ def _register_language_features(server: StlLanguageServer) -> None:
         analysis = await ls.current(uri)
         if analysis is None:
             return None
-        return hover_at(analysis, ls.last_parsed.get(uri), params.position, ls.encoding)
+        found = hover_at(analysis, ls.last_parsed.get(uri), params.position, ls.encoding)
+        return found or word_hover(analysis, params.position, ls.encoding)
 
     @server.feature(lsp.TEXT_DOCUMENT_DEFINITION)
     @_guarded
@@ -796,6 +820,77 @@ def _register_language_features(server: StlLanguageServer) -> None:
         if analysis is None or analysis.file is None:
             return None
         return document_symbols(analysis, _Lines.of(analysis.source, ls.encoding, analysis.bom))
+
+    _register_editor_aids(server)
+
+
+def _register_editor_aids(server: StlLanguageServer) -> None:
+    """Colour, hints and folding (`stlc.lsp_tokens`, `stlc.lsp_hints`), and diagnostics
+    for clients that ask for them. What lexes the whole document runs in the checking
+    thread, as checks do, so the server stays responsive while a large file is lexed."""
+    history = TokenHistory()
+
+    async def in_thread(ls: StlLanguageServer, work: Callable[..., R], *args: Any) -> R:
+        return await asyncio.get_running_loop().run_in_executor(ls.checker_thread, work, *args)
+
+    @server.feature(lsp.TEXT_DOCUMENT_SEMANTIC_TOKENS_FULL, LEGEND)
+    @_guarded
+    async def tokens(ls: StlLanguageServer,
+                     params: lsp.SemanticTokensParams) -> lsp.SemanticTokens | None:
+        uri = params.text_document.uri
+        analysis = await ls.current(uri)
+        data = [] if analysis is None else await in_thread(ls, semantic_tokens, analysis,
+                                                           ls.encoding)
+        return history.full(uri, data)
+
+    @server.feature(lsp.TEXT_DOCUMENT_SEMANTIC_TOKENS_FULL_DELTA, LEGEND)
+    @_guarded
+    async def tokens_delta(ls: StlLanguageServer, params: lsp.SemanticTokensDeltaParams,
+                           ) -> lsp.SemanticTokens | lsp.SemanticTokensDelta | None:
+        uri = params.text_document.uri
+        analysis = await ls.current(uri)
+        data = [] if analysis is None else await in_thread(ls, semantic_tokens, analysis,
+                                                           ls.encoding)
+        return history.delta(uri, params.previous_result_id, data)
+
+    @server.feature(lsp.TEXT_DOCUMENT_INLAY_HINT)
+    @_guarded
+    async def hints(ls: StlLanguageServer,
+                    params: lsp.InlayHintParams) -> list[lsp.InlayHint] | None:
+        analysis = await ls.current(params.text_document.uri)
+        return None if analysis is None else await in_thread(ls, inlay_hints, analysis,
+                                                             params.range, ls.encoding)
+
+    @server.feature(lsp.TEXT_DOCUMENT_SIGNATURE_HELP,
+                    lsp.SignatureHelpOptions(trigger_characters=["(", ","],
+                                             retrigger_characters=[")"]))
+    @_guarded
+    async def signatures(ls: StlLanguageServer,
+                         params: lsp.SignatureHelpParams) -> lsp.SignatureHelp | None:
+        analysis = await ls.current(params.text_document.uri)
+        return None if analysis is None else signature_help(
+            analysis, params.position, ls.encoding)
+
+    @server.feature(lsp.TEXT_DOCUMENT_FOLDING_RANGE)
+    @_guarded
+    async def folding(ls: StlLanguageServer,
+                      params: lsp.FoldingRangeParams) -> list[lsp.FoldingRange] | None:
+        analysis = await ls.current(params.text_document.uri)
+        return None if analysis is None else await in_thread(ls, folding_ranges, analysis)
+
+    @server.feature(lsp.TEXT_DOCUMENT_DIAGNOSTIC, lsp.DiagnosticOptions(
+        identifier="stlc", inter_file_dependencies=True, workspace_diagnostics=False))
+    @_guarded
+    async def pull_diagnostics(ls: StlLanguageServer, params: lsp.DocumentDiagnosticParams,
+                               ) -> lsp.RelatedFullDocumentDiagnosticReport | None:
+        uri = params.text_document.uri
+        path = to_fs_path(uri)
+        if uri.endswith(SCHEMA_SUFFIX) and path:
+            items = await in_thread(ls, schema_diagnostics, path, ls.encoding)
+            return lsp.RelatedFullDocumentDiagnosticReport(items)
+        analysis = await ls.current(uri)
+        return lsp.RelatedFullDocumentDiagnosticReport(
+            [] if analysis is None else to_lsp_diagnostics(analysis, uri, ls.encoding))
 
 
 def _offset_span(source: str, start: int, length: int) -> ast.Span:

@@ -62,7 +62,8 @@ MAX_SCHEMA_BYTES = 1 << 20
 second). The shipped schemas are under 2 KiB."""
 
 _SCHEMA_KEYS = {"name", "env", "dt", "description", "signals", "max_episode_steps",
-                "env_kwargs", "observation_keys", "interpolation", "success"}
+                "env_kwargs", "observation_keys", "interpolation", "not_model_inputs",
+                "not_model_targets", "success"}
 SUCCESS = re.compile(r"(?P<negated>not\s+)?info\.(?P<key>[A-Za-z_][A-Za-z0-9_]*)\Z")
 """`success = "info.is_success"` / `"not info.crashed"`: the env's own success of an episode,
 read from the `info` of its last step (for `mbrl`)."""
@@ -94,7 +95,16 @@ class Signal:
 
 @dataclass(frozen=True, slots=True)
 class Schema:
-    """An environment's signals, in order; `index(name)` is the trace column of a signal."""
+    """An environment's signals, in order; `index(name)` is the trace column of a signal.
+
+    Examples:
+        >>> import stlc
+        >>> schema = stlc.Schema.load(stlc.find_schema("cartpole"))
+        >>> schema.names, schema.index("theta"), schema.dt
+        (('x', 'x_dot', 'theta', 'theta_dot'), 2, 0.02)
+        >>> stlc.Schema.from_signals("mine", {"x": "float", "on": "bool"}).names
+        ('x', 'on')
+    """
 
     name: str
     signals: tuple[Signal, ...]
@@ -109,6 +119,10 @@ class Schema:
     """Dense time: the interpolation of the float signals without their own, when an
     evaluation names none; a schema with one is a timestamped schema (checked for dense
     time)."""
+    not_model_inputs: tuple[str, ...] = ()
+    """`mbrl`: state entries (named like sources, `obs[8]`) the dynamics model does not read"""
+    not_model_targets: tuple[str, ...] = ()
+    """`mbrl`: state entries the dynamics model does not predict (held at their last value)"""
     success: str = ""
     """`mbrl`: what the env's own success of an episode is, `info.KEY` or `not info.KEY` of
     its last step's `info` (`SUCCESS`); empty: the adapter's own notion (or none)."""
@@ -165,6 +179,9 @@ class Schema:
         env_kwargs = _env_kwargs(data.get("env_kwargs", {}), errors)
         keys = _observation_keys(data.get("observation_keys", []), errors)
         interpolation = _interpolation(data.get("interpolation"), "", errors)
+        not_inputs = _state_entries(data.get("not_model_inputs", []), "not_model_inputs", errors)
+        not_targets = _state_entries(data.get("not_model_targets", []), "not_model_targets",
+                                     errors)
         success = _success(data.get("success"), errors)
         if errors:
             located = [errors.located(i, text) for i in range(len(errors))]
@@ -176,7 +193,7 @@ class Schema:
                 span is not NO_SPAN for span, _ in located) else [])
         return cls(name, tuple(signals), dt, _text(data.get("env")),
                    _text(data.get("description")), path, limit, env_kwargs, keys,
-                   interpolation, success)
+                   interpolation, not_inputs, not_targets, success)
 
     @classmethod
     def load(cls, path: str | Path) -> Schema:
@@ -401,6 +418,15 @@ def _observation_keys(keys: object, errors: list[str]) -> tuple[str, ...]:
     return tuple(keys)
 
 
+def _state_entries(entries: object, key: str, errors: list[str]) -> tuple[str, ...]:
+    if not isinstance(entries, list) or not all(isinstance(e, str) and e for e in entries) \
+            or len(set(entries)) != len(entries):
+        errors.append(f"`{key}` must be a list of distinct state entries named like sources, "
+                      "such as `[\"obs[8]\"]`")
+        return ()
+    return tuple(entries)
+
+
 def _text(value: object) -> str:
     return value if isinstance(value, str) else ""
 
@@ -430,6 +456,12 @@ def shipped_specs_dir() -> Path:
 
     `stlc.specs` is a regular package (it has an `__init__.py`), so `importlib.resources`
     gives its one folder on disk in a wheel install, an editable install and a checkout alike.
+
+    Examples:
+        >>> import stlc
+        >>> folder = stlc.shipped_specs_dir()
+        >>> (folder / "cartpole.stl").is_file(), (folder / "cartpole.schema.toml").is_file()
+        (True, True)
     """
     root = resources.files("stlc.specs")
     if isinstance(root, Path) and root.is_dir():
@@ -439,7 +471,15 @@ def shipped_specs_dir() -> Path:
 
 
 def find_schema(name: str, search: Iterable[Path] = ()) -> Path | None:
-    """Where `schema <name>` points: `<dir>/<name>.schema.toml` in `search`, then the shipped."""
+    """Where `schema <name>` points: `<dir>/<name>.schema.toml` in `search`, then the shipped.
+
+    Examples:
+        >>> import stlc
+        >>> stlc.find_schema("cartpole").name
+        'cartpole.schema.toml'
+        >>> stlc.find_schema("no-such-schema") is None
+        True
+    """
     for folder in (*search, shipped_specs_dir()):
         candidate = Path(folder) / f"{name}.schema.toml"
         if candidate.is_file():

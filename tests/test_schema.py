@@ -17,7 +17,8 @@ GOOD: dict[str, Any] = {"name": "s", "signals": [{"name": "x"}]}
 BAD: list[tuple[dict[str, Any], list[str]]] = [
     ({"nmae": "s"}, ["unknown key `nmae` (expected one of `description`, `dt`, `env`, "
                      "`env_kwargs`, `interpolation`, `max_episode_steps`, `name`, "
-                     "`observation_keys`, `signals`, `success`)"]),
+                     "`not_model_inputs`, `not_model_targets`, `observation_keys`, "
+                     "`signals`, `success`)"]),
     ({"success": "info.crashed or x"},
      ["`success` must name a key of the env's `info`, as `\"info.is_success\"` or "
       "`\"not info.crashed\"`, not 'info.crashed or x'"]),
@@ -68,8 +69,8 @@ BAD: list[tuple[dict[str, Any], list[str]]] = [
     ({"name": 3, "dt": -1, "signals": [{"name": "x", "type": "int", "bounds": 1}],
       "max_episode_steps": 1.5, "extra": 1},
      ["unknown key `extra` (expected one of `description`, `dt`, `env`, `env_kwargs`, "
-      "`interpolation`, `max_episode_steps`, `name`, `observation_keys`, `signals`, "
-      "`success`)",
+      "`interpolation`, `max_episode_steps`, `name`, `not_model_inputs`, "
+      "`not_model_targets`, `observation_keys`, `signals`, `success`)",
       "`name` must be an identifier such as `cartpole`",
       "`dt` must be a positive number of seconds, not -1",
       "signal `x`: `type` must be \"float\" or \"bool\", not 'int'",
