@@ -56,12 +56,12 @@ COMMANDS: dict[str, tuple[str, tuple[str, ...]]] = {
 
 
 def _default_shown(value: object) -> str:
-    """A setting of `default.toml` as `--help` shows it: `[default: 20]`, `[default: on]`."""
+    """A setting of `default.toml` as `--help` shows it: `(default: 20)`, `(default: on)`."""
     if isinstance(value, bool):
-        return " [default: on]" if value else " [default: off]"
+        return " (default: on)" if value else " (default: off)"
     if isinstance(value, list | tuple):
         value = " ".join(map(str, value))
-    return f" [default: {value}]" if value not in (None, "") else ""
+    return f" (default: {value})" if value not in (None, "") else ""
 
 
 def _add_config_flags(parser: argparse.ArgumentParser, sections: Sequence[str],
@@ -73,7 +73,7 @@ def _add_config_flags(parser: argparse.ArgumentParser, sections: Sequence[str],
     defaults = load_config(DEFAULT_CONFIG)
     groups = {section: parser.add_argument_group(
         f"[{section}] settings", "defaults: mbrl/configs/TASK.toml, then --config; "
-        "[default: X] is the value of a task without its own config (default.toml)")
+        "(default: X) is the value of a task without its own config (default.toml)")
         for section in sections}
     for section, name, kind, doc in flag_fields():
         if section not in sections or (name in RUN_ONLY and not run):

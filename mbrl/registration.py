@@ -202,7 +202,7 @@ def paper_tasks() -> tuple[str, ...]:
 
 def envs() -> tuple[EnvEntry, ...]:
     """The Gymnasium ids of the records and of `BENCHMARK_ENVS`, in the order Gymnasium gets
-    them (ACC, AutoTrans, Parking)."""
+    them (ACC, AutoTrans, OneHot, Parking)."""
     entries = [r.env for r in TASKS.values() if r.env is not None] + list(BENCHMARK_ENVS)
     return tuple(sorted(entries, key=lambda e: e.id))
 
@@ -215,7 +215,7 @@ def register_envs() -> None:
         >>> from mbrl.registration import register_envs
         >>> register_envs()                         # a second call changes nothing
         >>> sorted(i for i in gymnasium.registry if i.startswith("stlc/"))
-        ['stlc/ACC-v0', 'stlc/AutoTrans-v0', 'stlc/Parking-v0']
+        ['stlc/ACC-v0', 'stlc/AutoTrans-v0', 'stlc/OneHot-v0', 'stlc/Parking-v0']
     """
     import gymnasium as gym
 

@@ -8,7 +8,7 @@ What comes out, beside argparse's own behaviour:
   `invalid choice: 'evalute' (choose from ...); did you mean `evaluate`?`. An unknown option
   is matched against the options of the subcommand it was given to (and the top level's);
   Python 3.14's `suggest_on_error` does this, 3.11's argparse does not;
-* `--help` shows each option's default after its help, `[default: X]`, where it has one worth
+* `--help` shows each option's default after its help, `(default: X)`, where it has one worth
   showing (not None, False or an empty string) and its help does not already say it (help
   ending in `]`, as `[runs/TASK/model.pt]`, or naming a `default`) (`DefaultsFormatter`);
 * an error prints the usage and `PROG: error: MESSAGE` on stderr and exits 2
@@ -42,7 +42,7 @@ def close_match(word: str, candidates: Iterable[str]) -> str | None:
 
 
 class DefaultsFormatter(argparse.HelpFormatter):
-    """argparse's formatter, with `[default: X]` after the help of an option that has one."""
+    """argparse's formatter, with `(default: X)` after the help of an option that has one."""
 
     def _get_help_string(self, action: argparse.Action) -> str | None:
         text = action.help
@@ -54,7 +54,7 @@ class DefaultsFormatter(argparse.HelpFormatter):
                 or default is argparse.SUPPRESS or isinstance(action, argparse._VersionAction):
             return text
         shown = " ".join(map(str, default)) if isinstance(default, list | tuple) else default
-        return f"{text} [default: {str(shown).replace('%', '%%')}]"
+        return f"{text} (default: {str(shown).replace('%', '%%')})"
 
 
 class HintingParser(argparse.ArgumentParser):

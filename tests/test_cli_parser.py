@@ -54,10 +54,10 @@ def test_an_invalid_choice_gets_the_closest_choice(capsys: pytest.CaptureFixture
 def test_help_shows_defaults_worth_showing() -> None:
     sub = _parser()._subparsers._group_actions[0].choices["run"]  # type: ignore[union-attr]
     text = " ".join(sub.format_help().split())
-    assert "steps looked ahead [default: 20]" in text
-    assert "folder [runs/TASK]" in text and "[runs/TASK] [default" not in text
-    assert "no bars" in text and "no bars [default" not in text  # False: not worth it
-    assert "a name [default" not in text  # None: no default
+    assert "steps looked ahead (default: 20)" in text
+    assert "folder [runs/TASK]" in text and "[runs/TASK] (default" not in text
+    assert "no bars" in text and "no bars (default" not in text  # False: not worth it
+    assert "a name (default" not in text  # None: no default
 
 
 def test_stlc_hints_options_and_commands(capsys: pytest.CaptureFixture[str]) -> None:

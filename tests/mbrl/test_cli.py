@@ -164,11 +164,11 @@ def test_help_shows_the_defaults_of_a_task_without_its_own_config() -> None:
     parser = build_parser()
     sub = parser._subparsers._group_actions[0].choices["run"]  # type: ignore[union-attr]
     text = " ".join(sub.format_help().split())
-    assert "[default: X] is the value of a task without its own config" in text
+    assert "(default: X) is the value of a task without its own config" in text
     assert "--horizon INT planning horizon H in steps" in text
-    assert "--n-traj INT" in text and "[default: 200]" in text
-    assert "--history, --no-history" in text and "[default: on]" in text
-    assert "[default: 200 200]" in text  # hidden widths, as the flag takes them
+    assert "--n-traj INT" in text and "(default: 200)" in text
+    assert "--history, --no-history" in text and "(default: on)" in text
+    assert "(default: 200 200)" in text  # hidden widths, as the flag takes them
 
 
 def test_stale_episode_traces_of_a_longer_evaluation_are_removed(tmp_path: Path) -> None:
