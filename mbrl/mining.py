@@ -45,6 +45,7 @@ from typing import IO, Any
 import numpy as np
 
 from mbrl.stages import UsageError
+from stlc.cli_parser import doc_page
 
 MINED = "mined.json"
 
@@ -55,8 +56,8 @@ def add_mine_parser(sub: Any) -> None:
 
     help_text = ("mine the tightest parameter values a system meets: mine on the traces, "
                  "falsify on the system, add the counterexample, repeat")
-    p = sub.add_parser("mine", help=help_text, description=help_text + "; docs/"
-                       "mining.md. Exit 0 done, 1 no "
+    p = sub.add_parser("mine", help=help_text, description=help_text + "; "
+                       f"{doc_page('mining')}. Exit 0 done, 1 no "
                        "value of the ranges holds, 2 bad input.")
     p.add_argument("task", metavar="SPEC",
                    help="a spec file with parameters (its `schema` line names the env)")
@@ -107,8 +108,9 @@ class System:
 def _needs_params(spec: Any) -> None:
     if not spec.params:
         raise UsageError(f"spec `{spec.name}` has no parameters to mine: declare one with "
-                         "`param NAME in [LO, HI]` and use it in the spec (docs/language.md "
-                         "\"Parameters\"); `mbrl falsify` tests a spec without them")
+                         f"`param NAME in [LO, HI]` and use it in the spec "
+                         f"({doc_page('language')} \"Parameters\"); `mbrl falsify` tests a spec "
+                         "without them")
 
 
 def build_system(args: argparse.Namespace) -> System:

@@ -59,6 +59,7 @@ from mbrl.stages import UsageError, do_collect, do_evaluate, do_train
 from mbrl.task import Task
 from mbrl.workers import EpisodeJob, EpisodeMapper
 from stlc import publish_text
+from stlc.cli_parser import doc_page
 
 TASKS: tuple[str, ...] = paper_tasks()  # the paper's order: cartpole ... parking
 
@@ -86,7 +87,7 @@ def add_reproduce_parser(sub: Any, add_config_flags: Callable[..., None]) -> Non
                    help=f"comma-separated tasks [{','.join(TASKS)}]")
     p.add_argument("--settings", choices=("paper", "cheap", "both"), default="paper",
                    help="paper = Table I (mbrl/configs/TASK.toml); cheap = the cheapest "
-                   "settings measured (docs/results.md); both [paper]")
+                   f"settings measured ({doc_page('results')}); both [paper]")
     p.add_argument("--traj-scale", default="1.0", metavar="S[,S...]",
                    help="multiply every N_traj by S (0.1 = 10x fewer training trajectories); "
                    "several scales give one row each [1.0]")

@@ -27,6 +27,7 @@ import numpy as np
 
 from mbrl.envs.spaces import UnsupportedSpaceError, state_layout
 from stlc import publish_text
+from stlc.cli_parser import doc_page
 
 
 class ScaffoldError(ValueError):
@@ -184,7 +185,8 @@ def describe(env_id: str, env: Any, name: str, env_kwargs: dict[str, Any]) -> Sc
                    if first_bound else 1.0)
     spec_lines = [
         f"# A spec for {env_id}; `stlc check {name}.stl` checks it, `mbrl run {name}.stl` plans",
-        "# a controller for it. The language: docs/language.md. Some shapes to start from:",
+        f"# a controller for it. The language: {doc_page('language')}. Some shapes to start "
+        "from:",
         "#",
         f"#   always ({signal} < 1)                        stay below a threshold",
         f"#   eventually[0, 50] ({signal} > 0.5)           reach within 50 steps",

@@ -19,6 +19,7 @@ from stlc import ast
 from stlc.ast import Span
 from stlc.checker_report import Report
 from stlc.checker_schema import SettledSchema
+from stlc.docs_links import doc_page
 from stlc.schema import Signal
 from stlc.syntax import RESERVED
 
@@ -134,7 +135,7 @@ def _bind(scope: Scope, report: Report, name: str, span: Span, binding: Binding)
         report.error("E0010", f"`{name}` is a reserved word", span,
                      label="cannot be used as a name",
                      help=f"choose another name, e.g. `{name}_`; reserved words are listed "
-                          "in docs/language.md")
+                          f"in {doc_page('language')}")
     prior = scope.bindings.get(name)
     if prior is None:
         scope.bindings[name] = binding

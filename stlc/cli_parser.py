@@ -14,7 +14,9 @@ What comes out, beside argparse's own behaviour:
 * an error prints the usage and `PROG: error: MESSAGE` on stderr and exits 2
   (`stlc.exitcodes.EXIT_USAGE`), as argparse does.
 
-`mbrl` imports it as it imports `stlc.exitcodes`: what both command lines share.
+`mbrl` imports it as it imports `stlc.exitcodes`: what both command lines share, with
+`doc_page` (`stlc.docs_links`), how a help line names a page of the documentation (a repository
+path in a checkout, never in an installed wheel).
 """
 
 from __future__ import annotations
@@ -26,9 +28,10 @@ import sys
 from collections.abc import Iterable, Sequence
 from typing import Any, NoReturn
 
+from stlc.docs_links import doc_page
 from stlc.exitcodes import EXIT_USAGE
 
-__all__ = ["DefaultsFormatter", "HintingParser", "close_match"]
+__all__ = ["DefaultsFormatter", "HintingParser", "close_match", "doc_page"]
 
 _UNRECOGNIZED = "unrecognized arguments: "
 _INVALID_CHOICE = re.compile(

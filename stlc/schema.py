@@ -53,6 +53,7 @@ from typing import Any
 
 from stlc.ast import NO_SPAN, Span
 from stlc.diagnostics import Diagnostic, Source, StlError, normalize_newlines
+from stlc.docs_links import doc_page
 
 IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 SOURCE = re.compile(r"(?P<key>[A-Za-z_][A-Za-z0-9_]*)\[(?P<index>\d+)\]\Z")
@@ -187,7 +188,7 @@ class Schema:
             located = [errors.located(i, text) for i in range(len(errors))]
             raise StlError([
                 Diagnostic("E0401", f"invalid schema: {e}", span, label, path=path,
-                           help="see docs/schemas.md for the schema format")
+                           help=f"see {doc_page('schemas')} for the schema format")
                 for e, (span, label) in zip(errors, located, strict=True)
             ], [Source(path, text)] if text is not None and any(
                 span is not NO_SPAN for span, _ in located) else [])

@@ -28,6 +28,7 @@ from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput
 
 from stlc.ast import Span
 from stlc.diagnostics import Diagnostic
+from stlc.docs_links import doc_page
 from stlc.operators import OPERATORS
 from stlc.source import span_at
 from stlc.syntax import RESERVED, token_span, tokens
@@ -176,7 +177,7 @@ def _bad_character(text: str, pos: int) -> Diagnostic:
     span = span_at(text, pos)
     if pos >= len(text):  # pragma: no cover - the lexer fails only on a character
         return Diagnostic("E0001", "unexpected end of file", span, label="here",
-                          help="see docs/language.md for the grammar")
+                          help=f"see {doc_page('language')} for the grammar")
     ch = text[pos]
     if ch in _OTHER_LANGUAGES:
         return Diagnostic("E0002", f"`{ch}` is not an STL operator", span,
@@ -200,7 +201,7 @@ def _bad_character(text: str, pos: int) -> Diagnostic:
                           help="names use ASCII letters, digits and `_` (write `theta`, not `θ`)")
     return Diagnostic("E0001", f"unexpected character `{ch}`", span,
                       label="not part of the language",
-                      help="see docs/language.md for the symbols a spec may use")
+                      help=f"see {doc_page('language')} for the symbols a spec may use")
 
 
 # Each rule looks at a failure and either explains it or passes (returns None); the first
@@ -249,7 +250,7 @@ def _declaration(f: _Failure) -> Diagnostic | None:
             return _diag("E0010", f"`{tok}` is a reserved word", token_span(tok),
                          "cannot be used as a name",
                          f"choose another name, e.g. {_alternatives(str(tok))}; reserved "
-                         "words are listed in docs/language.md")
+                         f"words are listed in {doc_page('language')}")
         example = _EXAMPLES.get(keyword, "spec name = formula")
         if tok is None or tok.type in _DECL:
             where = _after(f.text, prev) if prev is not None else f.span()
@@ -530,4 +531,4 @@ def _misplaced_token(f: _Failure) -> Diagnostic | None:
 def _generic(f: _Failure) -> Diagnostic:
     what = "end of file" if f.tok is None else _show(f.tok)
     return _diag("E0001", f"unexpected {what}", f.span(),
-                 f"expected {_describe(f.expected)}", "see docs/language.md for the grammar")
+                 f"expected {_describe(f.expected)}", f"see {doc_page('language')} for the grammar")

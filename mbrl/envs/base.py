@@ -51,6 +51,7 @@ from stlc import (
     find_schema,
     shipped_specs_dir,
 )
+from stlc.cli_parser import doc_page
 
 
 class TaskAdapter:
@@ -192,7 +193,8 @@ class TaskAdapter:
                 column = at - (text.rfind("\n", 0, at) + 1) + 1
                 span = Span(at, at + len(needle), line, column, line, column + len(needle))
         return Diagnostic("E0401", f"invalid schema: {message}", span, path=str(self.schema_path),
-                          help="see docs/own-task.md for what a schema needs to drive an env")
+                          help=f"see {doc_page('own-task')} for what a schema needs to drive "
+                               "an env")
 
     def _fail(self, messages: list[str], key: str) -> NoReturn:
         needle = {"env": "env =", "name": "name =", "observation_keys": "observation_keys ="}[key]

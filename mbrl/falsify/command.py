@@ -47,6 +47,7 @@ from mbrl.falsify.system import (
     free_parameters,
 )
 from mbrl.stages import UsageError
+from stlc.cli_parser import doc_page
 
 SETTINGS = "settings.json"
 RESULTS = "results.json"
@@ -56,8 +57,9 @@ _LOCK = f".{RESULTS}.lock"  # `mbrl.outputs.claim`'s, held while a command works
 def add_falsify_parser(sub: Any) -> None:
     """Register `mbrl falsify` on the `mbrl` subparsers (called by `mbrl.cli.build_parser`)."""
     help_text = "search inputs that violate a spec (falsification) on the real simulated env"
-    p = sub.add_parser("falsify", help=help_text, description=help_text + "; docs/"
-                       "falsification.md. Exit 0 when every run ended, falsified or not.")
+    p = sub.add_parser("falsify", help=help_text, description=help_text + "; "
+                       f"{doc_page('falsification')}. Exit 0 when every run ended, falsified "
+                       "or not.")
     p.add_argument("task", metavar="SPEC",
                    help="your spec file (its `schema` line finds the schema, which names the "
                         "env) or a shipped task (cartpole, mountaincar, acc, ...)")
@@ -225,7 +227,7 @@ def build_search(args: argparse.Namespace,
     if space.dim == 0:
         chooser = "the controller chooses its actions" if controller else "it has no actions"
         raise UsageError(f"nothing to search: {chooser} and `{adapter.env_id}` declares no "
-                         "free parameters (`falsify_parameters`, docs/falsification.md)")
+                         f"free parameters (`falsify_parameters`, {doc_page('falsification')})")
     loop = BatchLoop(simulate) if simulate is not None else StepLoop(adapter, steps, controller)
     return Search(adapter, spec, inputs, parameters, steps, space, loop,
                   args.batch or default_batch(space.dim))

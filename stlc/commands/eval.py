@@ -55,6 +55,7 @@ from stlc.commands.common import (
 from stlc.commands.eval_dense import INTERPOLATIONS, run_dense, violations
 from stlc.commands.eval_dense import value_text as _text
 from stlc.diagnostics import StlError, printable, render_github, render_json
+from stlc.docs_links import doc_page
 from stlc.exitcodes import EXIT_ERRORS, EXIT_OK, EXIT_USAGE
 from stlc.explain import json_value, render_text_explanation, to_json
 from stlc.kernel import Kernel
@@ -84,7 +85,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="dense time: read the `time` column (seconds, irregular "
                              "allowed) and evaluate between samples, each value held until "
                              "the next sample (`constant`) or samples joined by straight "
-                             "lines (`linear`); see docs/traces.md")
+                             f"lines (`linear`); see {doc_page('traces')}")
     parser.add_argument("--fail-on-violation", action="store_true",
                         help="exit 1 when a spec's robustness at the first step is negative "
                              "(or NaN), for CI; each such spec is named on stderr")

@@ -16,6 +16,7 @@ from pathlib import Path
 
 from stlc.commands.common import IOStreams
 from stlc.diagnostics import printable
+from stlc.docs_links import doc_page
 from stlc.exitcodes import EXIT_OK, EXIT_USAGE
 
 CODE = re.compile(r"E\d{4}\Z")
@@ -38,8 +39,9 @@ def run(args: argparse.Namespace, io: IOStreams) -> int:
         if close:
             io.err.write(f"help: did you mean {' or '.join(f'`{c}`' for c in close)}?\n")
         else:
-            io.err.write(f"help: codes run from {codes[0]} to {codes[-1]}; see docs/errors.md\n"
-                         if codes else "help: no error pages are installed\n")
+            io.err.write(f"help: codes run from {codes[0]} to {codes[-1]}; see "
+                         f"{doc_page('errors')}\n" if codes
+                         else "help: no error pages are installed\n")
         return EXIT_USAGE
     io.out.write(page if page.endswith("\n") else page + "\n")
     return EXIT_OK
