@@ -7,12 +7,15 @@ from pathlib import Path
 
 import pytest
 
+from mbrl.config import flag_fields
+from stlc import check, parse
 from stlc.cli import main as stlc_main
 from tests.mbrl.mbrl_cli import run_mbrl
 
 ROOT = Path(__file__).resolve().parents[2]
 PAGE = (ROOT / "docs" / "own-task.md").read_text(encoding="utf-8")
 EXAMPLE = ROOT / "examples" / "own_tasks" / "pendulum"
+FIELDS = {name for _, name, _, _ in flag_fields()}
 
 
 def blocks(language: str) -> list[str]:
@@ -70,3 +73,14 @@ def test_the_error_the_page_shows(tmp_path: Path, monkeypatch: pytest.MonkeyPatc
     shown = re.search(r"```text\n(error\[E0401\].*?)```", PAGE, flags=re.S)
     assert shown is not None
     assert err.startswith(shown.group(1))
+
+
+def test_the_guide_for_a_short_horizon_planner_checks() -> None:
+    section = PAGE.split("## Writing specs for a short-horizon planner")[1].split("\n## ")[0]
+    specs = re.findall(r"```stl\n(.*?)```", section, flags=re.S)
+    assert specs, "the guide shows a spec"
+    for spec in specs:
+        program = check(parse("\n".join(line.strip() for line in spec.splitlines())))
+        assert program.specs
+    for flag in re.findall(r"`(--[a-z-]+)", section):  # every flag it names exists
+        assert flag.removeprefix("--").replace("-", "_") in FIELDS, flag
