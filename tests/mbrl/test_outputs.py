@@ -321,8 +321,8 @@ def test_plots_of_a_folder_that_is_no_evaluation(tmp_path: Path,
 
 
 SIBLINGS = {"dataset.npz": (), "model.pt": ("model_losses.json", "model_losses.png"),
-            "eval/results.json": ("eval/results.md", "eval/trajectories.npz",
-                                  "eval/episodes.png")}
+            "eval/results.json": ("eval/traces/episode_0.csv", "eval/results.md",
+                                  "eval/trajectories.npz", "eval/episodes.png")}
 
 
 def _publish_sites(monkeypatch: pytest.MonkeyPatch, wrap):  # type: ignore[no-untyped-def]
@@ -336,7 +336,7 @@ def _publish_sites(monkeypatch: pytest.MonkeyPatch, wrap):  # type: ignore[no-un
         monkeypatch.setattr(module, "publish", wrapped)
 
 
-def test_a_run_publishes_nine_files(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_run_publishes_ten_files(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     published: list[str] = []
 
     def wrap(real):  # type: ignore[no-untyped-def]
@@ -348,11 +348,11 @@ def test_a_run_publishes_nine_files(tmp_path: Path, monkeypatch: pytest.MonkeyPa
     _publish_sites(monkeypatch, wrap)
     assert run_mbrl("run", "cartpole", "--run-dir", str(tmp_path / "r"), *RUN)[0] == 0
     assert published == ["config.toml", "dataset.npz", "model_losses.json", "model_losses.png",
-                         "model.pt", "results.md", "trajectories.npz", "episodes.png",
-                         "results.json"]
+                         "model.pt", "episode_0.csv", "results.md", "trajectories.npz",
+                         "episodes.png", "results.json"]
 
 
-@pytest.mark.parametrize("k", range(9))
+@pytest.mark.parametrize("k", range(10))
 def test_a_kill_at_every_write_of_a_run(k: int, tmp_path: Path,
                                         monkeypatch: pytest.MonkeyPatch) -> None:
     """Killed after the k-th file's content is written but before it is published: no

@@ -55,6 +55,7 @@ def test_the_views_derive_from_the_records() -> None:
                                      "horizon": 10, "robustness": "0.069 ± 8e-3",
                                      "reward": "200.0 ± 0"}
     assert paper_row("pendulum/pendulum.stl") is None
-    assert [e.id for e in envs()] == ["stlc/ACC-v0", "stlc/AutoTrans-v0", "stlc/Parking-v0"]
+    assert [e.id for e in envs()] == ["stlc/ACC-v0", "stlc/AutoTrans-v0", "stlc/OneHot-v0",
+                                      "stlc/Parking-v0"]
     assert [n for n, r in TASKS.items() if r.crash] == ["acc"]
     assert [n for n, r in TASKS.items() if r.bound] == ["cartpole"]
