@@ -15,7 +15,7 @@ from pathlib import Path
 __all__ = ["CHECKOUT", "DOCS_URL", "doc_page"]
 
 DOCS_URL: str | None = None
-"""The published documentation's root (`https://.../`), once the project has a public home;
+"""The published documentation's root URL, once the project has a public home;
 None until then (issue 28: no invented URL), when an installed wheel names the page only."""
 
 _DOCS = Path(__file__).resolve().parent.parent / "docs"

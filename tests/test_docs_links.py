@@ -28,8 +28,8 @@ def test_an_installed_wheel_names_the_documentation(monkeypatch: pytest.MonkeyPa
         Schema.load(path)
     assert info.value.diagnostics[0].help == (
         "see the stlc documentation's `schemas` page for the schema format")
-    monkeypatch.setattr(stlc.docs_links, "DOCS_URL", "https://example.org/stlc/")
-    assert doc_page("schemas") == "https://example.org/stlc/schemas/"
+    monkeypatch.setattr(stlc.docs_links, "DOCS_URL", "file:///srv/stlc-site/")  # a built site
+    assert doc_page("schemas") == "file:///srv/stlc-site/schemas/"
     monkeypatch.setattr(stlc.docs_links, "DOCS_URL", None)
     from mbrl.cli import build_parser as mbrl_parser
 
