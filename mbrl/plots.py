@@ -165,17 +165,22 @@ def report(task: str, runs: Sequence[tuple[str, Sequence[Path]]], out: Path) -> 
         data = parts[0]
         plan = data["config"]["plan"]
         cfg = {"n_traj": data["model"]["n_traj"], "iterations": plan["iterations"],
-               "samples": plan["samples"], "horizon": plan["horizon"]}
+               "samples": plan["samples"], "horizon": plan["horizon"]} \
+            if data.get("model") is not None else dict.fromkeys(
+                ("n_traj", "iterations", "samples", "horizon"), "–")  # --policy random
         for other in parts[1:]:
             o_plan = other["config"]["plan"]
-            if ({k: o_plan[k] for k in ("iterations", "samples", "horizon")}
-                    != {k: cfg[k] for k in ("iterations", "samples", "horizon")}
-                    or other["model"]["path"] != data["model"]["path"]):
+            if (other.get("policy", "mpc") != data.get("policy", "mpc")
+                    or (data.get("model") is not None
+                        and ({k: o_plan[k] for k in ("iterations", "samples", "horizon")}
+                             != {k: cfg[k] for k in ("iterations", "samples", "horizon")}
+                             or other["model"]["path"] != data["model"]["path"]))):
                 raise ValueError(f"`{label}`: pooled folders differ in model or plan settings")
         rows.append((label, cfg, summarise_rows([e for p in parts for e in p["episodes"]])))
-        model = Path(data["model"]["path"])
-        losses = model.with_name(model.stem + "_losses.json")
-        if losses.is_file() and str(losses) not in histories:
+        model = Path(data["model"]["path"]) if data.get("model") else None  # None: random
+        losses = model.with_name(model.stem + "_losses.json") if model is not None else None
+        if model is not None and losses is not None and losses.is_file() \
+                and str(losses) not in histories:
             from mbrl.model import load_checkpoint
 
             meta = load_checkpoint(model)[1] if model.is_file() else {}

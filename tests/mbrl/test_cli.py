@@ -197,3 +197,10 @@ def test_evaluate_the_random_baseline_on_the_same_seeds(tiny_run: Path, tmp_path
     again = json.loads((tmp_path / "b/results.json").read_text())
     assert [e["robustness"] for e in again["episodes"]] == \
         [e["robustness"] for e in report["episodes"]]  # an episode depends only on its seeds
+    from mbrl.plots import report as plots_report  # the baseline's row beside ours
+
+    table = plots_report("cartpole", [("ours", [tiny_run / "eval"]),
+                                      ("random", [tmp_path / "a", tmp_path / "b"])],
+                         tmp_path / "figures")
+    assert "| ours | 8 | 2 | 8 | 3 |" in table and "| random | – | – | – | – | " in table
+    assert (tmp_path / "figures" / "episodes_random.png").is_file()
