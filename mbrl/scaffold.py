@@ -161,6 +161,8 @@ def describe(env_id: str, env: Any, name: str, env_kwargs: dict[str, Any]) -> Sc
         lines.append(f"env_kwargs = {_toml_value(env_kwargs)}")
     else:
         lines.append("# env_kwargs = { }   # keyword arguments for gymnasium.make")
+    lines.append('# success = "info.is_success"   # the env\'s own success: a key of the last '
+                 'step\'s info ("not info.crashed")')
     first: tuple[str, tuple[float, float] | None] | None = None
     for key, size in layout:
         bounds = _bounds(env.observation_space, key)
