@@ -8,7 +8,8 @@ and from a temporary folder outside the checkout runs what a new user runs first
    package data) and `stlc check --schema cartpole` on one that declares nothing;
 2. `stlc eval` of that file on a CSV trace, its value equal to the checkout's own evaluation;
 3. `stlc compile --backend numpy -o k.py`, then `import k` in that numpy-only interpreter,
-   its value equal again; `stlc explain E0101` (the error pages are package data too);
+   its value equal again; `stlc explain E0101` (the error pages are package data too); a
+   schema error's help line and `stlc eval --help` name the documentation, not `docs/` paths;
 4. `mbrl --help` without torch or gymnasium (help imports neither), and `mbrl collect` without
    the `mbrl` extra: exit 2 and the exact pip line;
 5. then the `mbrl` extra, installed into the same virtualenv with constraints.txt (torch comes
@@ -165,6 +166,13 @@ def checks(tmp: Path) -> None:
           abs(got_k - want) <= 1e-12 * max(1, abs(want)))
     page = run([stlc, "explain", "E0101"], work).stdout
     check("stlc explain E0101 (error pages as package data)", "E0101" in page, page[:200])
+    (work / "bad.schema.toml").write_text('name = "bad"\nunits = 1\n[[signals]]\nname = "x"\n')
+    (work / "bad.stl").write_text("schema bad\nspec s = always (x > 0)\n")
+    bad = run([stlc, "check", "bad.stl"], work, expect=1).stderr
+    eval_help = run([stlc, "eval", "--help"], work).stdout
+    check("help lines name the documentation, not the checkout's docs/ paths",
+          "the stlc documentation's `schemas` page" in bad and "docs/" not in bad + eval_help,
+          bad + eval_help)
 
     streamed = subprocess.run([stlc, "monitor", "task.stl"], cwd=work, input=trace.read_bytes(),
                               capture_output=True, timeout=120)
