@@ -2,7 +2,7 @@
 
     mbrl collect  TASK [--out runs/TASK/dataset.npz]
     mbrl train    TASK [--data runs/TASK/dataset.npz] [--out runs/TASK/model.pt]
-    mbrl evaluate TASK [--model runs/TASK/model.pt] [--out runs/TASK/eval]
+    mbrl evaluate TASK [--model runs/TASK/model.pt] [--out runs/TASK/eval] [--policy random]
     mbrl run      TASK [--run-dir runs/TASK]
     mbrl reproduce [--tasks T,...] [--settings paper|cheap|both] [--out runs/reproduce]
     mbrl init     ENV_ID --out DIR      (a schema and a spec to start your own task from)
@@ -38,7 +38,9 @@ from pathlib import Path
 from typing import IO, TYPE_CHECKING
 
 from mbrl.config import RUN_ONLY, ConfigError, config_sources, flag_fields
+from mbrl.planning import POLICIES
 from mbrl.stages import UsageError, do_collect, do_evaluate, do_run, do_train
+from stlc.cli_parser import HintingParser
 from stlc.exitcodes import EXIT_BUG, EXIT_ERRORS, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE
 
 if TYPE_CHECKING:  # an annotation only; the adapters load with the first command that needs one
@@ -53,17 +55,33 @@ COMMANDS: dict[str, tuple[str, tuple[str, ...]]] = {
 }
 
 
+def _default_shown(value: object) -> str:
+    """A setting of `default.toml` as `--help` shows it: `(default: 20)`, `(default: on)`."""
+    if isinstance(value, bool):
+        return " (default: on)" if value else " (default: off)"
+    if isinstance(value, list | tuple):
+        value = " ".join(map(str, value))
+    return f" (default: {value})" if value not in (None, "") else ""
+
+
 def _add_config_flags(parser: argparse.ArgumentParser, sections: Sequence[str],
                       run: bool = False) -> None:
-    """A flag per config field of `sections`; `RUN_ONLY` fields only for `mbrl run` (`run`)."""
+    """A flag per config field of `sections`; `RUN_ONLY` fields only for `mbrl run` (`run`).
+    Each help ends with the value of a task without its own config (`default.toml`)."""
+    from mbrl.config import DEFAULT_CONFIG, load_config
+
+    defaults = load_config(DEFAULT_CONFIG)
     groups = {section: parser.add_argument_group(
-        f"[{section}] settings", "defaults: mbrl/configs/TASK.toml, then --config")
+        f"[{section}] settings", "defaults: mbrl/configs/TASK.toml, then --config; "
+        "(default: X) is the value of a task without its own config (default.toml)")
         for section in sections}
     for section, name, kind, doc in flag_fields():
         if section not in sections or (name in RUN_ONLY and not run):
             continue
         group = groups[section]
         flag = "--" + name.replace("_", "-")
+        doc = (doc + _default_shown(getattr(getattr(defaults, section), name))).replace(
+            "%", "%%")
         if kind is bool:
             group.add_argument(flag, dest=name, action=argparse.BooleanOptionalAction,
                                 default=None, help=doc)
@@ -77,7 +95,7 @@ def _add_config_flags(parser: argparse.ArgumentParser, sections: Sequence[str],
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = HintingParser(
         prog="mbrl", description="Model-based RL from STL specs: learned dynamics + MPC.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for command, (help_text, sections) in COMMANDS.items():
@@ -98,7 +116,12 @@ def build_parser() -> argparse.ArgumentParser:
             p.add_argument("--out", type=Path, help="checkpoint [runs/TASK/model.pt]")
         if command == "evaluate":
             p.add_argument("--model", type=Path, help="checkpoint [runs/TASK/model.pt]")
-            p.add_argument("--out", type=Path, help="results folder [runs/TASK/eval]")
+            p.add_argument("--out", type=Path, help="results folder [runs/TASK/eval; "
+                           "runs/TASK/eval_random with --policy random]")
+            p.add_argument("--policy", choices=POLICIES, default="mpc",
+                           help="what drives the episodes: `mpc`, the planner over --model, "
+                                "or `random`, uniform random actions on the same seeds (a "
+                                "baseline; needs no model)")
         if command == "run":
             p.add_argument("--run-dir", type=Path, help="output folder [runs/TASK]")
         _add_config_flags(p, sections, run=command == "run")
@@ -204,8 +227,9 @@ def dispatch(args: argparse.Namespace, io: IO[str]) -> int:
         do_train(task, args.data or task_dir / "dataset.npz", args.out or task_dir / "model.pt",
                  overwrite=args.overwrite, progress=progress, io=io)
     elif args.command == "evaluate":
-        do_evaluate(task, args.model or task_dir / "model.pt", args.out or task_dir / "eval",
-                    overwrite=args.overwrite, progress=progress, io=io)
+        default_out = task_dir / ("eval_random" if args.policy == "random" else "eval")
+        do_evaluate(task, args.model or task_dir / "model.pt", args.out or default_out,
+                    overwrite=args.overwrite, progress=progress, io=io, policy=args.policy)
     else:
         do_run(task, args.run_dir or task_dir, overwrite=args.overwrite, progress=progress,
                io=io)

@@ -55,6 +55,15 @@ Examples:
     >>> gymnasium.spec(AUTOTRANS_ID).entry_point
     'mbrl.envs.autotrans:AutoTransEnv'
 """
+ONE_HOT_ID = "stlc/OneHot-v0"
+"""Any env with a Discrete(n) observation, observed one-hot (`mbrl.wrappers.one_hot`).
+
+Examples:
+    >>> import gymnasium, mbrl
+    >>> from mbrl.registration import ONE_HOT_ID
+    >>> gymnasium.make(ONE_HOT_ID, env_id="FrozenLake-v1").observation_space
+    Box(0.0, 1.0, (16,), float32)
+"""
 
 # The paper ran highway-env's parking for 100 steps without walls; since highway-env 1.6
 # `duration` counts seconds (0.2 s a step), so 20 s (mbrl/envs/parking.py says more).
@@ -72,7 +81,7 @@ AUTOTRANS_MAX_EPISODE_STEPS = 5000
 class EnvEntry:
     id: str
     entry_point: str
-    max_episode_steps: int
+    max_episode_steps: int | None
     kwargs: dict[str, Any] = field(default_factory=dict)
     extra: str = "envs"  # the pip extra that `make` needs
 
@@ -178,6 +187,9 @@ BENCHMARK_ENVS: tuple[EnvEntry, ...] = (
     # task, so it has no TaskRecord; its schema and specs are specs/autotrans.*
     EnvEntry(AUTOTRANS_ID, "mbrl.envs.autotrans:AutoTransEnv", AUTOTRANS_MAX_EPISODE_STEPS,
              extra="mbrl"),
+    # a Discrete(n) observation as n indicators (`env_kwargs = { env_id = "FrozenLake-v1" }`):
+    # what `mbrl init` offers for such an env; the wrapped env keeps its own time limit
+    EnvEntry(ONE_HOT_ID, "mbrl.wrappers.one_hot:make_one_hot", None, extra="mbrl"),
 )
 """the Gymnasium ids of envs that no shipped task drives"""
 
@@ -190,7 +202,7 @@ def paper_tasks() -> tuple[str, ...]:
 
 def envs() -> tuple[EnvEntry, ...]:
     """The Gymnasium ids of the records and of `BENCHMARK_ENVS`, in the order Gymnasium gets
-    them (ACC, AutoTrans, Parking)."""
+    them (ACC, AutoTrans, OneHot, Parking)."""
     entries = [r.env for r in TASKS.values() if r.env is not None] + list(BENCHMARK_ENVS)
     return tuple(sorted(entries, key=lambda e: e.id))
 
@@ -203,7 +215,7 @@ def register_envs() -> None:
         >>> from mbrl.registration import register_envs
         >>> register_envs()                         # a second call changes nothing
         >>> sorted(i for i in gymnasium.registry if i.startswith("stlc/"))
-        ['stlc/ACC-v0', 'stlc/AutoTrans-v0', 'stlc/Parking-v0']
+        ['stlc/ACC-v0', 'stlc/AutoTrans-v0', 'stlc/OneHot-v0', 'stlc/Parking-v0']
     """
     import gymnasium as gym
 

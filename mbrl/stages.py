@@ -8,7 +8,8 @@ files, its marker published last (`mbrl.outputs`), and one line on `io` saying w
     do_collect(task, out)                -> dataset.npz   (random controller, Algorithm 1)
     do_train(task, data, out)            -> model.pt      (+ model_losses.json, .png)
     do_evaluate(task, model, out)        -> results.json  (+ results.md, trajectories.npz,
-                                                           episodes.png)
+                                                           episodes.png, traces/episode_K.csv
+                                                           for `stlc eval`; a line per episode)
     do_run(task, run_dir)                -> the three, resuming an unfinished run
 
 Both command lines over them call these same functions: `mbrl collect|train|evaluate|run`
@@ -28,6 +29,7 @@ from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # an annotation only: the task (and its adapter) is made by the caller
+    from mbrl.episode import EpisodeResult
     from mbrl.task import Task
 
 
@@ -66,7 +68,10 @@ def do_collect(task: Task, out: Path, *, overwrite: bool, progress: bool,
 
 
 def _json_writer(data: Any) -> Callable[[Path], object]:
-    text = json.dumps(data, indent=1)
+    return _text_writer(json.dumps(data, indent=1))
+
+
+def _text_writer(text: str) -> Callable[[Path], object]:
     return lambda tmp: tmp.write_text(text, encoding="utf-8")
 
 
@@ -107,18 +112,107 @@ def do_train(task: Task, data: Path, out: Path, *, overwrite: bool, progress: bo
 
 
 def do_evaluate(task: Task, model: Path, out: Path, *, overwrite: bool, progress: bool,
-                io: IO[str], mapper: Any = None) -> dict[str, Any]:
-    from mbrl.errors import CheckpointError
+                io: IO[str], mapper: Any = None, policy: str = "mpc") -> dict[str, Any]:
+    """Evaluate the MPC planner over `model` (`policy="mpc"`), or the uniform random
+    baseline on the same seeds (`policy="random"`: no model read), into `out`."""
     from mbrl.evaluate import evaluate
-    from mbrl.model import load_checkpoint
     from mbrl.outputs import publish_stage
     from mbrl.plots import draw_episodes, write_png
-    from mbrl.report import markdown_table, results_json, write_trajectories
+    from mbrl.report import (
+        TRACES,
+        markdown_table,
+        results_json,
+        trace_csv,
+        trace_name,
+        write_trajectories,
+    )
 
     results_path = out / "results.json"
     _refuse_existing(results_path, overwrite, "pass --overwrite or another --out")
     config, adapter = task.config, task.adapter
     kernel = task.kernel  # for the figure
+    meta = {} if policy == "random" else _checked_model(task, model)
+    e = config.evaluate
+    io.write(f"evaluating {e.episodes} episode{'s' if e.episodes != 1 else ''} of "
+             f"{'the random policy' if policy == 'random' else 'MPC'} "
+             f"(a line as each one ends)\n")
+    io.flush()
+    started = time.perf_counter()
+    results = evaluate(config.task, model, config.plan, episodes=e.episodes,
+                       eval_seed=e.eval_seed, workers=e.workers, max_steps=e.episode_steps,
+                       progress=progress, mapper=mapper, spec=task.spec, adapter=adapter,
+                       on_episode=episode_logger(e.episodes, io), policy=policy)
+    report = results_json(config.task, config.to_dict(), results)
+    report["policy"] = policy
+    report["model"] = None if policy == "random" else {
+        "path": str(model), "n_traj": meta.get("n_traj"),
+        "action_repeat": meta.get("action_repeat"), "val_rmse": meta.get("val_rmse")}
+    report["wall_seconds"] = round(time.perf_counter() - started, 2)
+    cfg: dict[str, Any] = {"n_traj": meta.get("n_traj"), "iterations": config.plan.iterations,
+                           "samples": config.plan.samples, "horizon": config.plan.horizon}
+    if policy == "random":  # no model, no search
+        cfg = dict.fromkeys(cfg, "–")
+    label = "random" if policy == "random" else "ours"
+    table = markdown_table([(label, cfg, report["summary"])], config.task)
+    markdown = f"# {config.task}\n\n{table}"
+    traces = [(out / TRACES / trace_name(k), r) for k, r in enumerate(results)]
+    traces_out = [(path, _text_writer(trace_csv(adapter, r, k, path, task.spec)))
+                  for k, (path, r) in enumerate(traces)]
+    _remove_stale_traces(out / TRACES, len(results))
+    publish_stage(
+        results_path, _json_writer(report),
+        [*traces_out,
+         (out / "results.md", lambda tmp: tmp.write_text(markdown, encoding="utf-8")),
+         (out / "trajectories.npz", lambda tmp: write_trajectories(results, tmp)),
+         (out / "episodes.png",
+          lambda tmp: write_png(draw_episodes(adapter, kernel, [r.states for r in results],
+                                              labels=[f"seed {r.seed}" for r in results]), tmp))],
+        overwrite=overwrite, hint="pass --overwrite or another --out")
+    io.write(table)
+    return report
+
+
+def episode_line(k: int, episodes: int, result: EpisodeResult) -> str:
+    """What `mbrl evaluate` prints as episode `k` (0-based) of `episodes` finishes."""
+    verdict = "satisfied" if result.satisfied else "violated"
+    if result.robustness > 0 and not result.satisfied:
+        verdict = "violated: the env ended it early as a failure"
+    success = "" if result.success is None else \
+        f", success {'yes' if result.success else 'no'}"
+    early = " (ended early)" if result.terminated else ""
+    return (f"episode {k + 1}/{episodes} (seed {result.seed}): ρ = {result.robustness:.4g} "
+            f"({verdict}), {result.steps} steps{early}{success}, {result.seconds:.1f} s\n")
+
+
+def episode_logger(episodes: int, io: IO[str]) -> Callable[[int, EpisodeResult], None]:
+    """An `on_episode` for `mbrl.evaluate.evaluate`: one line on `io` per finished episode,
+    flushed at once, so a long evaluation shows it is alive where no bar is drawn."""
+    def log(k: int, result: EpisodeResult) -> None:
+        io.write(episode_line(k, episodes, result))
+        io.flush()
+
+    return log
+
+
+def _remove_stale_traces(folder: Path, episodes: int) -> None:
+    """Episode trace files of an earlier evaluation with more episodes: never beside the new
+    ones (only our own `episode_<k>.csv` names, k >= `episodes`, are removed)."""
+    import re
+
+    if not folder.is_dir():
+        return
+    for path in folder.iterdir():
+        m = re.fullmatch(r"episode_(\d+)\.csv", path.name)
+        if m and int(m[1]) >= episodes and path.is_file() and not path.is_symlink():
+            path.unlink()
+
+
+def _checked_model(task: Task, model: Path) -> dict[str, Any]:
+    """The checkpoint's metadata, after checking it is a model of this task's sizes."""
+    from mbrl.errors import CheckpointError
+    from mbrl.model import load_checkpoint
+
+    config, adapter = task.config, task.adapter
     if not model.exists():
         raise UsageError(f"no model at `{model}`; run `mbrl train {config.task}` first")
     dynamics, meta = load_checkpoint(model)
@@ -129,30 +223,7 @@ def do_evaluate(task: Task, model: Path, out: Path, *, overwrite: bool, progress
         raise CheckpointError(f"`{model}`: a model of {dynamics.state_dim} state and "
                               f"{dynamics.action_dim} action entries, but task `{config.task}` "
                               f"has {adapter.state_dim} and {adapter.action_dim}")
-    e = config.evaluate
-    started = time.perf_counter()
-    results = evaluate(config.task, model, config.plan, episodes=e.episodes,
-                       eval_seed=e.eval_seed, workers=e.workers, max_steps=e.episode_steps,
-                       progress=progress, mapper=mapper, spec=task.spec, adapter=adapter)
-    report = results_json(config.task, config.to_dict(), results)
-    report["model"] = {"path": str(model), "n_traj": meta.get("n_traj"),
-                       "action_repeat": meta.get("action_repeat"),
-                       "val_rmse": meta.get("val_rmse")}
-    report["wall_seconds"] = round(time.perf_counter() - started, 2)
-    cfg = {"n_traj": meta.get("n_traj"), "iterations": config.plan.iterations,
-           "samples": config.plan.samples, "horizon": config.plan.horizon}
-    table = markdown_table([("ours", cfg, report["summary"])], config.task)
-    markdown = f"# {config.task}\n\n{table}"
-    publish_stage(
-        results_path, _json_writer(report),
-        [(out / "results.md", lambda tmp: tmp.write_text(markdown, encoding="utf-8")),
-         (out / "trajectories.npz", lambda tmp: write_trajectories(results, tmp)),
-         (out / "episodes.png",
-          lambda tmp: write_png(draw_episodes(adapter, kernel, [r.states for r in results]),
-                                tmp))],
-        overwrite=overwrite, hint="pass --overwrite or another --out")
-    io.write(table)
-    return report
+    return dict(meta)
 
 
 RUN_MARKERS = ("eval/results.json", "model.pt", "dataset.npz")

@@ -20,7 +20,8 @@ What comes out: a `TaskAdapter` that the whole MBRL pipeline talks to:
 - `model_inputs`: a boolean mask over the state, False for entries the model must not see as
   inputs (an ever-growing position, say); it still predicts their deltas;
 - `success(info, states)` -> the env's own notion of success for one finished episode
-  (`info["is_success"]` when the env reports it), or None.
+  (`info["is_success"]` when the env reports it), or None; `episode_success` is what an
+  episode reports: the schema's `success` key (`"not info.crashed"`) when it has one, else that.
 
 A schema that cannot drive its env (no `env`, an id Gymnasium does not know, a module that
 cannot be imported or raises, a constructor that raises, an action or observation space the
@@ -56,6 +57,7 @@ from stlc import (
     find_schema,
     shipped_specs_dir,
 )
+from stlc.cli_parser import doc_page
 
 
 def raised_at(exc: BaseException) -> str:
@@ -219,7 +221,8 @@ class TaskAdapter:
                 column = at - (text.rfind("\n", 0, at) + 1) + 1
                 span = Span(at, at + len(needle), line, column, line, column + len(needle))
         return Diagnostic("E0401", f"invalid schema: {message}", span, path=str(self.schema_path),
-                          help="see docs/own-task.md for what a schema needs to drive an env")
+                          help=f"see {doc_page('own-task')} for what a schema needs to drive "
+                               "an env")
 
     def _fail(self, messages: list[str], key: str) -> NoReturn:
         needle = {"env": "env =", "name": "name =", "observation_keys": "observation_keys ="}[key]
@@ -252,7 +255,10 @@ class TaskAdapter:
         try:
             return gym.make(self.env_id, **kwargs)
         except gym.error.Error as exc:  # unknown ids, with Gymnasium's close matches
-            self._fail([f"cannot make `{self.env_id}`: {exc}"], "env")
+            from mbrl.extras import make_error_text
+
+            self._fail([f"cannot make `{self.env_id}`: {make_error_text(self.env_id, exc)}"],
+                       "env")
         except TypeError as exc:  # keyword arguments the env does not take
             self._fail([f"cannot make `{self.env_id}` with `env_kwargs` "
                         f"{dict(self.schema.env_kwargs)}: {exc}"], "env")
@@ -328,6 +334,19 @@ class TaskAdapter:
         if "is_success" not in info:
             return None
         return bool(np.asarray(info["is_success"]).reshape(-1)[0] > 0.5)
+
+    def episode_success(self, info: dict[str, Any], states: np.ndarray) -> bool | None:
+        """The episode's success as reported: the schema's `success` key when it has one
+        (`info.KEY` or `not info.KEY` of the last step's `info`; None when that `info` lacks
+        the key), else `success` (the env's `is_success`, or a shipped task's own notion)."""
+        if not self.schema.success:
+            return self.success(info, states)
+        negated, _, key = self.schema.success.rpartition(" ")
+        key = key.removeprefix("info.")
+        if key not in info:
+            return None
+        value = bool(np.asarray(info[key]).reshape(-1)[0])
+        return not value if negated else value
 
     def metadata(self) -> dict[str, Any]:
         """What a dataset or result records about the task it came from."""
