@@ -205,6 +205,17 @@ def clear_dead_reservation(path: str | Path) -> None:
       anything else (a fresh reservation made after another rerun removed the dead one).
     - A writer that publishes without `overwrite` never replaces an existing name, so the
       reservation stays what it was between the check and the rename.
+
+    Examples:
+        >>> import pathlib, shutil, tempfile
+        >>> from stlc import clear_dead_reservation
+        >>> folder = pathlib.Path(tempfile.mkdtemp())
+        >>> (folder / "out.csv").write_text("kept")
+        4
+        >>> clear_dead_reservation(folder / "out.csv")   # a file with content: never removed
+        >>> (folder / "out.csv").read_text()
+        'kept'
+        >>> shutil.rmtree(folder)
     """
     path = Path(path)
     try:

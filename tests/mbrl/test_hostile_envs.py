@@ -237,9 +237,17 @@ def test_nan_observation_bounds_are_left_out(envs: str, tmp_path: Path) -> None:
     schema = (tmp_path / "out" / "nan_bounds.schema.toml").read_text()
     assert [line for line in schema.splitlines() if line.startswith("bounds")] \
         == ["bounds = [-1.0, 1.0]"]  # obs[0] (low NaN) has none; obs[1] keeps its own
+    fill_in_dt(tmp_path / "out" / "nan_bounds.schema.toml")
     code, _, err = run_mbrl("collect", str(tmp_path / "out" / "nan_bounds.stl"), "--n-traj",
                             "2", "--quiet")
     assert code == 0, err
+
+
+def fill_in_dt(schema: Path) -> None:
+    """What the user does after `mbrl init` on an env that does not say its step: write it."""
+    lines = schema.read_text().splitlines(keepends=True)
+    schema.write_text("".join("dt = 0.05\n" if line.startswith("dt = \"fill in") else line
+                              for line in lines))
 
 
 # -- `mbrl init --name` ---------------------------------------------------------------------------
@@ -266,6 +274,7 @@ def test_a_default_name_that_is_a_reserved_word_gets_a_suffix(envs: str, tmp_pat
     assert code == 0, err
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == [
         "always_task.schema.toml", "always_task.stl"]
+    fill_in_dt(tmp_path / "out" / "always_task.schema.toml")
     code, _, err = run_mbrl("collect", "out/always_task.stl", "--n-traj", "2", "--quiet")
     assert code == 0, err
 
