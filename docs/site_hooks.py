@@ -181,10 +181,11 @@ def _option_line(parser: argparse.ArgumentParser, action: argparse.Action) -> st
         extra.append("one of " + ", ".join(f"`{c}`" for c in action.choices))
     if action.required and action.option_strings:
         extra.append("required")
-    if (action.option_strings and action.nargs != 0
-            and action.default not in (None, False, "", argparse.SUPPRESS)):
-        extra.append(f"default `{action.default}`")
     help_text = formatter._expand_help(action) if action.help else ""
+    if (action.option_strings and action.nargs != 0
+            and action.default not in (None, False, "", argparse.SUPPRESS)
+            and "(default: " not in help_text):  # the parser's formatter may say it already
+        extra.append(f"default `{action.default}`")
     return f"- {shown}: {_md(help_text)}" + (f" ({'; '.join(extra)})" if extra else "")
 
 
