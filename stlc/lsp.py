@@ -28,8 +28,12 @@ columns in the code units the client negotiated (UTF-16 unless it offers UTF-8 o
 Both count lines at `\\n`, `\\r\\n` and a lone `\\r` only, so only columns need converting
 (`_Lines`). A byte order mark, which `stlc check` drops, shifts the first line by one.
 
-Nothing here can stop the server: every handler logs an internal error to the client
-(`window/logMessage`) and answers as if it had found nothing.
+Nothing here can stop the server. Its wire is `stlc.lsp_transport`: bounded framing that
+resynchronises after any framing error, and an answer to every request (invalid params
+-32602, an unknown method -32601, an exception in a handler -32603 with its message, its
+traceback in the client's log). Workspace files (schemas) are read only when they are regular
+files, and no further than `MAX_SCHEMA_BYTES`, so a FIFO or a link to a device cannot hang or
+flood the server.
 """
 
 from __future__ import annotations
@@ -37,7 +41,9 @@ from __future__ import annotations
 import asyncio
 import functools
 import math
+import os
 import re
+import stat
 import sys
 import traceback
 from collections.abc import Awaitable, Callable, Sequence
@@ -47,6 +53,7 @@ from pathlib import Path
 from typing import Any, ParamSpec, TypeVar
 
 from lsprotocol import types as lsp
+from pygls.exceptions import JsonRpcException
 from pygls.lsp.server import LanguageServer
 from pygls.uris import from_fs_path, to_fs_path
 
@@ -54,10 +61,11 @@ from stlc import __version__, ast, ir
 from stlc.checker import check
 from stlc.diagnostics import Diagnostic, Source, StlError
 from stlc.fmt import format_number, format_source
+from stlc.lsp_transport import StlProtocol, run_stdio
 from stlc.operators import OPERATORS
 from stlc.parser import parse
 from stlc.program import Program
-from stlc.schema import Schema, Signal, available_schemas, find_schema
+from stlc.schema import MAX_SCHEMA_BYTES, Schema, Signal, available_schemas, find_schema
 from stlc.source import decode, dense_pragma
 
 __all__ = ["Analysis", "analyse", "build_server", "serve"]
@@ -262,7 +270,14 @@ def _file_range(path: str, span: ast.Span, encoding: str | None) -> lsp.Range:
 
 
 def schema_diagnostics(path: str, encoding: str | None) -> list[lsp.Diagnostic]:
-    """What is wrong with a schema file on disk, for its own document."""
+    """What is wrong with a schema file on disk, for its own document (a FIFO or a device is
+    refused unopened, as E0402)."""
+    special = _not_regular(path)
+    if special is not None:
+        return [lsp.Diagnostic(
+            range=lsp.Range(lsp.Position(0, 0), lsp.Position(0, 0)),
+            message=f"cannot read schema: it is {special}, not a regular file",
+            severity=lsp.DiagnosticSeverity.Error, code="E0402", source="stlc")]
     try:
         Schema.load(path)
     except StlError as exc:
@@ -535,10 +550,39 @@ def formatting_edits(analysis: Analysis, encoding: str | None) -> list[lsp.TextE
 
 
 def _read_text(path: str) -> str:
+    """A workspace file's text for positions in it: "" unless it is a regular file (checked
+    before it is opened, and again once open without blocking, so a FIFO without a writer
+    cannot hang the server), and no more than its first `MAX_SCHEMA_BYTES` (the most
+    `Schema.load` reads)."""
+    if _not_regular(path) is not None:
+        return ""
     try:
-        return Path(path).read_text(encoding="utf-8", errors="replace")
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
     except OSError:
         return ""
+    try:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            return ""
+        with os.fdopen(fd, "rb", closefd=False) as f:
+            data = f.read(MAX_SCHEMA_BYTES)
+    except OSError:
+        return ""
+    finally:
+        os.close(fd)
+    return data.decode("utf-8", errors="replace")
+
+
+def _not_regular(path: str) -> str | None:
+    """What `path` is when it exists and is not a regular file (links followed), else None."""
+    try:
+        mode = os.stat(path).st_mode
+    except (OSError, ValueError):
+        return None
+    if stat.S_ISREG(mode):
+        return None
+    return ("a folder" if stat.S_ISDIR(mode) else "a FIFO" if stat.S_ISFIFO(mode) else
+            "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode) else
+            "a socket" if stat.S_ISSOCK(mode) else "not a regular file")
 
 
 # --------------------------------------------------------------------------------------------
@@ -554,7 +598,8 @@ class StlLanguageServer(LanguageServer):
 
     def __init__(self) -> None:
         super().__init__("stlc", __version__,
-                         text_document_sync_kind=lsp.TextDocumentSyncKind.Full)
+                         text_document_sync_kind=lsp.TextDocumentSyncKind.Full,
+                         protocol_cls=StlProtocol)
         self.analyses: dict[str, Analysis] = {}
         self.last_parsed: dict[str, Analysis] = {}
         """Per document, the last analysis whose text parsed (names for completion)."""
@@ -587,9 +632,17 @@ class StlLanguageServer(LanguageServer):
             sys.stderr.write(message + "\n")
 
     def report_server_error(self, error: Exception, source: Any) -> None:
-        """pygls's own errors (a message it cannot read, a document it does not hold): to the
-        log, not a pop-up."""
-        self.log(f"stlc: {type(error).__name__}: {error}")
+        """pygls's own errors (a document it does not hold, an unknown method) and every
+        exception in a handler (answered -32603 when it was a request): to the log with the
+        traceback, not a pop-up."""
+        text = f"stlc: {type(error).__name__}: {error}"
+        if isinstance(error, JsonRpcException):
+            tb = error.data.get("traceback") if isinstance(error.data, dict) else None
+            if error.code == -32603:
+                text = f"stlc: internal error: {error.message}"
+            if tb:
+                text += "\nTraceback (most recent call last):\n" + "".join(tb)
+        self.log(text)
 
     # analysis --------------------------------------------------------------------------------
     async def current(self, uri: str) -> Analysis | None:
@@ -665,20 +718,14 @@ class StlLanguageServer(LanguageServer):
 
 
 def _guarded(handler: Callable[P, Awaitable[R]]) -> Callable[P, Awaitable[R | None]]:
-    """The handler, answering None after logging an internal error to the client."""
+    """A handler, as every handler here is registered. What it raises is the protocol's to
+    handle (`stlc.lsp_transport`, pygls): a request is answered with a JSON-RPC internal
+    error (-32603) carrying the exception's message, and `report_server_error` writes the
+    traceback to the client's log; a notification's is logged the same way."""
 
     @functools.wraps(handler)
     async def guarded(*args: P.args, **kwargs: P.kwargs) -> R | None:
-        try:
-            return await handler(*args, **kwargs)
-        except Exception:
-            message = f"stlc: internal error in {handler.__name__}:\n{traceback.format_exc()}"
-            server = args[0] if args else None
-            if isinstance(server, StlLanguageServer):
-                server.log(message)
-            else:  # pragma: no cover - handlers always get the server first
-                sys.stderr.write(message + "\n")
-            return None
+        return await handler(*args, **kwargs)
     return guarded
 
 
@@ -876,4 +923,4 @@ def completion_items(analysis: Analysis, last_parsed: Analysis | None, before: s
 def serve(stdin: Any = None, stdout: Any = None) -> None:
     """Run the server on standard input and output until the client says exit."""
     server = build_server()
-    server.start_io(stdin, stdout)
+    run_stdio(server, stdin or sys.stdin.buffer, stdout or sys.stdout.buffer)
