@@ -253,14 +253,18 @@ class StlProtocol(LanguageServerProtocol):
         """Answer a request (id null when its id is unknown) with `error`; report it."""
         if code is not None:
             self.report(code, error.message)
-        if msg_id is not None or not isinstance(error, JsonRpcInvalidParams):
-            self._send_response(msg_id, error=error.to_response_error())  # type: ignore[arg-type]
+        if msg_id is not None:
+            self._send_response(msg_id, error=error.to_response_error())
+        elif not isinstance(error, JsonRpcInvalidParams):  # a notification's is only reported
+            self._send_data({"jsonrpc": "2.0", "id": None,  # pygls would leave `id` out
+                             "error": {"code": error.code, "message": error.message}})
 
 
 def _envelope_problem(data: Any) -> str | None:
     """Why `data` is not a JSON-RPC 2.0 message, or None."""
     if not isinstance(data, dict):
-        return f"the message is a JSON {type(data).__name__}, not an object"
+        kind = {list: "an array", str: "a string", bool: "a boolean", type(None): "null"}
+        return f"the message is {kind.get(type(data), 'a number')}, not a JSON object"
     if data.get("jsonrpc") != "2.0":
         return 'the message lacks `"jsonrpc": "2.0"`'
     if "method" in data and not isinstance(data["method"], str):
