@@ -33,6 +33,7 @@ import asyncio
 import contextlib
 import json
 import logging
+import os
 import re
 import sys
 import threading
@@ -342,7 +343,7 @@ async def _serve(protocol: StlProtocol, stdin: BinaryIO, stop: threading.Event,
                  report: Callable[[str, str], None]) -> None:
     loop = asyncio.get_running_loop()
     chunks: asyncio.Queue[bytes] = asyncio.Queue(maxsize=4)
-    read = getattr(stdin, "read1", stdin.read)
+    read = _chunk_reader(stdin)
 
     def reader() -> None:
         while True:
@@ -390,6 +391,17 @@ async def _settle(protocol: StlProtocol, timeout: float = 1.0) -> None:
     running: list[asyncio.Future[Any]] = [f for f in futures if isinstance(f, asyncio.Future)]
     if running:
         await asyncio.wait(running, timeout=timeout)
+
+
+def _chunk_reader(stdin: BinaryIO) -> Callable[[int], bytes]:
+    """What reads at most n bytes, as soon as any are there. A real file is read with
+    `os.read` on its descriptor: a thread blocked in a buffered reader holds its lock, and
+    the interpreter, ending after `exit`, would abort on that lock."""
+    try:
+        fd = stdin.fileno()
+    except (OSError, AttributeError, ValueError):  # an in-memory stream
+        return getattr(stdin, "read1", stdin.read)
+    return lambda n: os.read(fd, n)
 
 
 def _answer_cut(protocol: StlProtocol, body: bytes) -> None:

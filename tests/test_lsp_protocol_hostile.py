@@ -125,12 +125,16 @@ class Client:
         return answers(self.replies)[message["id"]]
 
     def close(self) -> tuple[int, str]:
+        """shutdown, then exit with standard input still open: the server must end itself
+        (and cleanly: a thread blocked reading stdin once made the interpreter abort)."""
         assert "result" in self.request(SHUTDOWN)
         self.send(frame(EXIT))
         assert self.proc.stdin is not None and self.proc.stderr is not None
-        self.proc.stdin.close()
         status = self.proc.wait(60)
-        return status, self.proc.stderr.read().decode("utf-8", "replace")
+        self.proc.stdin.close()
+        err = self.proc.stderr.read().decode("utf-8", "replace")
+        assert "Fatal Python error" not in err
+        return status, err
 
 
 def answers(replies: Sequence[dict[str, Any]]) -> dict[object, dict[str, Any]]:
