@@ -65,14 +65,17 @@ from stlc.lsp_transport import StlProtocol, run_stdio
 from stlc.operators import OPERATORS
 from stlc.parser import parse
 from stlc.program import Program
+from stlc.reparse import Reparser
 from stlc.schema import MAX_SCHEMA_BYTES, Schema, Signal, available_schemas, find_schema
 from stlc.source import decode, dense_pragma
 
 __all__ = ["Analysis", "analyse", "build_server", "serve"]
 
 SCHEMA_SUFFIX = ".schema.toml"
-TYPING_PAUSE_S = 0.15
-"""How long after the last change a document is checked (a change in between restarts it)."""
+TYPING_PAUSE_S = 0.05
+"""How long after the last change a document is checked (a change in between restarts it):
+enough to take a burst of changes (a paste, several cursors) as one. A request that needs the
+new text (hover, completion, ...) does not wait for it."""
 MAX_HOVER_CHARS = 2000
 """Longest definition text shown in a hover; longer ones are cut."""
 
@@ -127,9 +130,12 @@ class Analysis:
     schema_ref: ast.SchemaRef | None = None
 
 
-def analyse(text: str, path: str, search: Sequence[Path]) -> Analysis:
+def analyse(text: str, path: str, search: Sequence[Path],
+            reparser: Reparser | None = None) -> Analysis:
     """Check `text` (the document at `path`) as `stlc check` would: `schema NAME` is looked
-    up in `search`, then the shipped schemas. Never raises `StlError`."""
+    up in `search`, then the shipped schemas. Never raises `StlError`. With the document's
+    `reparser`, only the declarations changed since its last parse are parsed again (the
+    same tree, spans and errors as `parse` gives)."""
     data = text.encode("utf-8", "surrogatepass")
     bom = text.startswith("\ufeff")
     try:
@@ -141,7 +147,7 @@ def analyse(text: str, path: str, search: Sequence[Path]) -> Analysis:
     diagnostics: tuple[Diagnostic, ...] = ()
     # The passes of `stlc.loader.load_bytes`, run one by one to keep the tree for hover.
     try:
-        file = parse(source_text, path)
+        file = reparser.parse(source_text, path) if reparser else parse(source_text, path)
         program = check(file, None, source=Source(path, source_text), search=search,
                         dense=dense_pragma(source_text))
     except StlError as exc:
@@ -604,6 +610,10 @@ class StlLanguageServer(LanguageServer):
         self.last_parsed: dict[str, Analysis] = {}
         """Per document, the last analysis whose text parsed (names for completion)."""
         self.pending: dict[str, asyncio.Task[None]] = {}
+        self.pausing: set[str] = set()
+        """The documents whose pending check still waits for the typing pause."""
+        self.reparsers: dict[str, Reparser] = {}
+        """Per open document, its last parse's declarations, reused by the next parse."""
         self.checker_thread = ThreadPoolExecutor(max_workers=1, thread_name_prefix="stlc-check")
 
     # positions and paths ---------------------------------------------------------------------
@@ -652,6 +662,8 @@ class StlLanguageServer(LanguageServer):
         if not self.is_open(uri) or uri.endswith(SCHEMA_SUFFIX):
             return None
         text = self.workspace.get_text_document(uri).source
+        if uri in self.pausing:  # a check waits for typing to pause: start it now
+            self.schedule(uri, 0)
         pending = self.pending.get(uri)
         if pending is not None and not pending.done():
             await asyncio.wait([pending])  # returns when it is done or cancelled
@@ -660,8 +672,11 @@ class StlLanguageServer(LanguageServer):
             return known
         path, search = self.search_for(uri)
         analysis = await asyncio.get_running_loop().run_in_executor(
-            self.checker_thread, analyse, text, path, search)
+            self.checker_thread, analyse, text, path, search, self.reparser(uri))
         return self.remember(uri, analysis)
+
+    def reparser(self, uri: str) -> Reparser:
+        return self.reparsers.setdefault(uri, Reparser())
 
     def remember(self, uri: str, analysis: Analysis) -> Analysis:
         self.analyses[uri] = analysis
@@ -678,7 +693,10 @@ class StlLanguageServer(LanguageServer):
 
     async def check_later(self, uri: str, delay: float) -> None:
         try:
-            await asyncio.sleep(delay)
+            if delay:
+                self.pausing.add(uri)
+                await asyncio.sleep(delay)
+            self.pausing.discard(uri)
             if not self.is_open(uri):
                 return
             doc = self.workspace.get_text_document(uri)
@@ -692,7 +710,7 @@ class StlLanguageServer(LanguageServer):
                 return
             path, search = self.search_for(uri)
             analysis = await asyncio.get_running_loop().run_in_executor(
-                self.checker_thread, analyse, text, path, search)
+                self.checker_thread, analyse, text, path, search, self.reparser(uri))
             if not self.is_open(uri) or self.workspace.get_text_document(uri).source != text:
                 return  # changed meanwhile: the newer check publishes
             self.remember(uri, analysis)
@@ -704,6 +722,7 @@ class StlLanguageServer(LanguageServer):
         finally:
             if self.pending.get(uri) is asyncio.current_task():
                 del self.pending[uri]
+                self.pausing.discard(uri)
 
     def publish(self, uri: str, diagnostics: list[lsp.Diagnostic], version: int | None) -> None:
         self.text_document_publish_diagnostics(
@@ -785,6 +804,8 @@ def _register_document_sync(server: StlLanguageServer) -> None:
             task.cancel()
         ls.analyses.pop(uri, None)
         ls.last_parsed.pop(uri, None)
+        ls.reparsers.pop(uri, None)
+        ls.pausing.discard(uri)
         ls.publish(uri, [], None)
 
     @server.feature(lsp.WORKSPACE_DID_CHANGE_WATCHED_FILES)

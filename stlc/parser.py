@@ -323,18 +323,19 @@ def _without_params() -> Lark:
                 start=["start", "formula"], propagate_positions=True, maybe_placeholders=False)
 
 
-def _parser_for(text: str) -> Lark:
+def _parser_for(text: str, params: bool | None = None) -> Lark:
     """The parser with parameter bounds when `text` declares a parameter, else the one
-    without (a `param` token, not the word in a comment)."""
-    if "param" in text and any(tok.type == "_PARAM" for tok in tokens(text)):
-        return _lark()
-    return _without_params()
+    without (a `param` token, not the word in a comment); `params` decides when given."""
+    if params is None:
+        params = "param" in text and any(tok.type == "_PARAM" for tok in tokens(text))
+    return _lark() if params else _without_params()
 
 
-def _run(text: str, path: str, start: Literal["start", "formula"]) -> Any:
+def _run(text: str, path: str, start: Literal["start", "formula"],
+         params: bool | None = None) -> Any:
     source = Source(path, text)
     try:
-        tree = _parser_for(text).parse(text, start=start)
+        tree = _parser_for(text, params).parse(text, start=start)
     except UnexpectedInput as exc:
         raise StlError([explain_syntax_error(exc, text).at(path)], [source]) from None
     try:
@@ -354,6 +355,13 @@ def parse(text: Text, path: str = "<input>") -> ast.SpecFile:
     checker's error.
     """
     return cast(ast.SpecFile, _run(source_text(text, path), path, "start"))
+
+
+def parse_source(text: str, path: str, *, params: bool) -> ast.SpecFile:
+    """`parse` of text already read as `stlc.source` reads it, with the grammar of a file
+    that does (`params=True`) or does not declare a `param`: how the language server parses
+    a document one piece at a time (`stlc.reparse`), each with the whole file's grammar."""
+    return cast(ast.SpecFile, _run(text, path, "start", params))
 
 
 def parse_formula(text: Text, path: str = "<input>") -> ast.Node:
