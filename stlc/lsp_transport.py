@@ -317,7 +317,9 @@ def run_stdio(server: LanguageServer, stdin: BinaryIO, stdout: BinaryIO) -> None
     """Serve `server` (whose protocol is a `StlProtocol`) until `exit` or the end of `stdin`."""
     protocol = server.protocol
     assert isinstance(protocol, StlProtocol)
-    logging.getLogger("pygls").addHandler(logging.NullHandler())  # stderr is for our reports
+    pygls_log = logging.getLogger("pygls")
+    if not pygls_log.handlers:  # stderr is for our reports, not pygls's tracebacks
+        pygls_log.addHandler(logging.NullHandler())
     server._stop_event = threading.Event()  # pygls's shutdown() sets it
     protocol.set_writer(StdoutWriter(stdout))
 

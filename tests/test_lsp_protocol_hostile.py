@@ -227,6 +227,8 @@ def test_the_limit_is_documented_where_the_codes_are() -> None:
 
 
 def test_every_framing_error_is_survived_within_256_mb() -> None:
+    """Before the fix a 10 GB `Content-Length` was a MemoryError (exit 101) and a body cut
+    short glued the next header to it, so nothing, `shutdown` included, was answered again."""
     uri = "file:///nowhere/a.stl"
     oversized = b" " * (MAX_MESSAGE_BYTES + 1)  # an honest message, over the limit
     status, replies, err = serve(session(
@@ -255,18 +257,11 @@ def test_every_framing_error_is_survived_within_256_mb() -> None:
     assert "Traceback" not in err and "MemoryError" not in err
 
 
-def test_shutdown_and_exit_after_a_framing_error_are_obeyed() -> None:
-    """Before this fix a body cut short glued the next header to it: nothing was answered."""
-    status, replies, err = serve(session(b"Content-Length: 3\r\n\r\n" + json.dumps(
-        hover(1, at("file:///a.stl"))).encode()))
-    assert status == 0
-    assert answers(replies)["shutdown"]["result"] is None
-    assert "error[E0712]" in err and "error[E0710]" in err
-
-
 def test_requests_with_bad_params_get_invalid_params() -> None:
+    """Before the fix these got no answer at all: the client waited forever."""
     uri = "file:///nowhere/a.stl"
-    status, replies, err = serve(session(*map(frame, [
+    status, replies, err = serve(b"".join(map(frame, [
+        INIT, INITIALIZED,
         hover(1, at(uri, 0, -5)),
         hover(2, "oops"),
         hover(3, {}),
@@ -280,9 +275,12 @@ def test_requests_with_bad_params_get_invalid_params() -> None:
         {"jsonrpc": "2.0", "id": {"an": "object"}, "method": "shutdown"},
         {"jsonrpc": "2.0", "method": "textDocument/didOpen", "params": "oops"},
         hover(10, at(uri)),
+        SHUTDOWN, hover(11, at(uri)), EXIT,
     ])))
     assert status == 0
     answered = answers(replies)
+    refused = answered[11]["error"]  # after shutdown
+    assert refused["code"] == -32600 and "shutdown" in refused["message"]
     for msg_id in range(1, 8):
         error = answered[msg_id]["error"]
         assert error["code"] == -32602 and "invalid params" in error["message"], msg_id
@@ -291,14 +289,6 @@ def test_requests_with_bad_params_get_invalid_params() -> None:
     assert answered[10]["result"] is None
     assert [r["error"]["code"] for r in replies if r.get("id", 0) is None] == [-32600]
     assert err.count("error[E0714]") == 8  # seven requests and the notification
-
-
-def test_requests_after_shutdown_are_refused_and_exit_is_obeyed() -> None:
-    status, replies, _ = serve(b"".join(map(frame, [
-        INIT, INITIALIZED, SHUTDOWN, hover(1, at("file:///a.stl")), EXIT])))
-    assert status == 0
-    refused = answers(replies)[1]["error"]
-    assert refused["code"] == -32600 and "shutdown" in refused["message"]
 
 
 def test_an_exception_in_a_handler_is_an_internal_error(monkeypatch: pytest.MonkeyPatch,
@@ -359,8 +349,10 @@ def _published(replies: Sequence[dict[str, Any]], uri: str) -> list[dict[str, An
 
 
 @pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="needs FIFOs")
-def test_schema_documents_that_are_devices_fifos_or_huge_are_bounded(tmp_path: Path) -> None:
-    """The issue's case: a schema linked to /dev/zero, then didSave (12.5 GB before)."""
+def test_workspace_files_that_are_devices_fifos_or_huge_are_bounded(tmp_path: Path) -> None:
+    """The issue's case: a schema linked to /dev/zero, then didSave (12.5 GB before); a FIFO
+    without a writer (a hang); a sparse 4 GiB file. As schema documents: E0402 unopened, or
+    E0401 after 1 MiB; as what a spec's `schema NAME` names: not a schema file (E0403)."""
     zero = tmp_path / "zero.schema.toml"
     zero.symlink_to("/dev/zero")
     fifo = tmp_path / "fifo.schema.toml"
@@ -377,16 +369,7 @@ def test_schema_documents_that_are_devices_fifos_or_huge_are_bounded(tmp_path: P
         assert found and found[0]["code"] == code, (path.name, found)
         assert "not a regular file" in found[0]["message"] or code == "E0401"
         assert client.request(hover(path.name, at(uri)))["result"] is None
-    status, err = client.close()
-    assert status == 0 and "Traceback" not in err
-
-
-@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="needs FIFOs")
-def test_a_spec_naming_a_fifo_schema_is_checked_without_hanging(tmp_path: Path) -> None:
-    os.mkfifo(tmp_path / "pipe.schema.toml")
-    (tmp_path / "zero.schema.toml").symlink_to("/dev/zero")
-    client = Client()
-    for name in ("pipe", "zero"):
+    for name in ("fifo", "zero"):
         spec = tmp_path / f"{name}.stl"
         text = f"schema {name}\nspec s = always (x < 1)\n"
         spec.write_text(text, encoding="utf-8")
@@ -396,10 +379,12 @@ def test_a_spec_naming_a_fifo_schema_is_checked_without_hanging(tmp_path: Path) 
                            "params": {"textDocument": doc}}))
         replies = client.wait_for(lambda r, uri=uri: _published(r, uri))  # type: ignore[misc]
         assert "E0403" in [d["code"] for d in _published(replies, uri) or ()]
-        assert "result" in client.request(hover(1, at(uri, 0, 8)))
-        assert "result" in client.request({"jsonrpc": "2.0", "id": 2, "method":
-                                           "textDocument/definition", "params": at(uri, 1, 17)})
-    assert client.close()[0] == 0
+        assert "result" in client.request(hover(f"{name}-hover", at(uri, 0, 8)))
+        assert "result" in client.request({"jsonrpc": "2.0", "id": f"{name}-definition",
+                                           "method": "textDocument/definition",
+                                           "params": at(uri, 1, 17)})
+    status, err = client.close()
+    assert status == 0 and "Traceback" not in err
 
 
 @pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="needs FIFOs")
@@ -431,11 +416,17 @@ def test_read_text_refuses_what_is_not_a_regular_file(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize("case", sorted(GOLDEN.glob("*.in")), ids=lambda p: p.stem)
-def test_golden_stderr(case: Path) -> None:
+def test_golden_stderr(case: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """`tests/golden_lsp/<CODE>-<slug>.in` holds the raw bytes between initialize and
-    shutdown; `.out` the server's exact stderr. Regenerate with STLC_UPDATE_GOLDEN=1."""
-    status, replies, err = serve(session(case.read_bytes()), limit=False)
-    assert status == 0 and "result" in answers(replies)["shutdown"]
+    shutdown; `.out` the server's exact stderr. Regenerate with STLC_UPDATE_GOLDEN=1.
+    In-process (`stlc.lsp.serve` on in-memory streams), as the server runs them."""
+    from stlc.lsp import serve as serve_in_process
+
+    out = _Unclosed()
+    capsys.readouterr()
+    serve_in_process(io.BytesIO(session(case.read_bytes())), out)
+    err = capsys.readouterr().err
+    assert "result" in answers(replies_of(out.getvalue()))["shutdown"]
     expected = case.with_suffix(".out")
     if os.environ.get("STLC_UPDATE_GOLDEN") == "1":
         expected.write_text(err, encoding="utf-8")
