@@ -56,8 +56,8 @@ from pygls.protocol import LanguageServerProtocol
 from stlc.diagnostics import printable
 from stlc.schema import MAX_SCHEMA_BYTES
 
-__all__ = ["CHUNK_BYTES", "MAX_HEADER_BYTES", "MAX_MESSAGE_BYTES", "Framer", "FramingError",
-           "StlProtocol", "run_stdio"]
+__all__ = ["CHUNK_BYTES", "MAX_HEADER_BYTES", "MAX_JSON_COMMAS", "MAX_MESSAGE_BYTES", "Framer",
+           "FramingError", "StlProtocol", "run_stdio"]
 
 MAX_MESSAGE_BYTES = (16 << 20) + MAX_SCHEMA_BYTES
 """Largest message body accepted (17 MiB): 16 MiB more than the largest file the server
@@ -65,6 +65,11 @@ reads (a 1 MiB schema; a `.stl` document is at most 64 KiB), room for a document
 with every character escaped. A header announcing more is E0711 and its body is skipped."""
 MAX_HEADER_BYTES = 8192
 """Longest header block (the lines before the blank line); past it, E0710."""
+MAX_JSON_COMMAS = 1 << 18
+"""Most commas a body may hold (about that many JSON values): a body of the largest size made
+of `{},{},...` would take some 400 MB as Python objects. Past it, E0712 (-32600), and so is a
+body that does not fit in memory as JSON all the same. A spec document is at most 64 KiB (so
+at most 65,536 commas); no message the server uses comes near."""
 CHUNK_BYTES = 1 << 16
 """Most bytes one read of standard input asks for."""
 STALL_S = 5.0
@@ -223,11 +228,19 @@ class StlProtocol(LanguageServerProtocol):
         """Where framing and message errors go (`run_stdio` sets it): the code and text."""
 
     def handle_body(self, body: bytes) -> None:
+        if body.count(b",") > MAX_JSON_COMMAS:
+            self.refuse(None, JsonRpcInvalidRequest(
+                f"the message holds more than {MAX_JSON_COMMAS:,} JSON values"), "E0712")
+            return
         try:
             data = json.loads(body)
         except (ValueError, RecursionError) as exc:  # UnicodeDecodeError is a ValueError
             reason = str(exc).split(":")[0] if isinstance(exc, ValueError) else "nested too deeply"
             self.refuse(None, JsonRpcParseError(f"the message is not JSON ({reason})"), "E0712")
+            return
+        except MemoryError:  # what is left of the half-read message is freed by now
+            self.refuse(None, JsonRpcInvalidRequest(
+                f"the message ({len(body):,} bytes) does not fit in memory as JSON"), "E0712")
             return
         problem = _envelope_problem(data)
         msg_id = _request_id(data)
@@ -383,7 +396,10 @@ async def _serve(protocol: StlProtocol, stdin: BinaryIO, stop: threading.Event,
                 continue
             if protocol._shutdown:  # `exit` may follow: answer what is still running first
                 await _settle(protocol)
-            protocol.handle_body(found)
+            try:
+                protocol.handle_body(found)
+            except MemoryError:  # in pygls, reading params: the message is dropped, freed
+                report("E0712", f"the message ({len(found):,} bytes) does not fit in memory")
             await asyncio.sleep(0)  # let the handlers started run before the next message
 
 

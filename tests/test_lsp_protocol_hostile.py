@@ -28,7 +28,7 @@ pytest.importorskip("pygls")
 
 from pygls.uris import from_fs_path
 
-from stlc.lsp_transport import MAX_MESSAGE_BYTES, Framer, FramingError
+from stlc.lsp_transport import MAX_JSON_COMMAS, MAX_MESSAGE_BYTES, Framer, FramingError
 
 resource = pytest.importorskip("resource")
 
@@ -243,15 +243,19 @@ def test_every_framing_error_is_survived_within_256_mb() -> None:
         frame(b"\xff\xfe not utf-8"), frame(b"[" * 100_000), frame(b"[1, 2]"),
         frame(b'{"id": 9, "method": "textDocument/hover"}'), frame(hover(10, at(uri))),
         b"this is not a header at all", frame(hover(11, at(uri))),
+        frame(b"[" + b"{}," * MAX_JSON_COMMAS + b"{}]"), frame(hover(12, at(uri))),
+        frame(b'{"jsonrpc": "2.0", "method": "x", "params": [' + b'"abcdefgh",' * (
+            MAX_JSON_COMMAS - 1) + b"0]}"), frame(hover(13, at(uri))),
     ))
     assert status == 0, err
     answered = answers(replies)
-    for msg_id in (1, 2, 3, 4, 6, 8, 10, 11, "init", "shutdown"):
+    for msg_id in (1, 2, 3, 4, 6, 8, 10, 11, 12, 13, "init", "shutdown"):
         assert "result" in answered[msg_id], msg_id
     assert answered[7]["error"]["code"] == -32600  # cut short, but its id could be read
     assert answered[9]["error"]["code"] == -32600  # no "jsonrpc": "2.0"
     null_id = [r["error"]["code"] for r in replies if r.get("id", 0) is None]
-    assert null_id.count(-32700) == 3 and null_id.count(-32600) == 1
+    # -32600: `[1, 2]`, too many values, and (if it does not fit in 256 MB) the last notification
+    assert null_id.count(-32700) == 3 and null_id.count(-32600) in (2, 3)
     for code in ("E0710", "E0711", "E0712", "E0713"):
         assert f"error[{code}]" in err
     assert "Traceback" not in err and "MemoryError" not in err
