@@ -162,10 +162,18 @@ FORBIDDEN: dict[str, tuple[tuple[str, ...], tuple[str, ...], bool]] = {
     "checker-imports-no-parser-or-reader": (
         CHECKER,
         ("stlc.parser", "stlc.syntax_errors", "stlc.source", "stlc.loader", "stlc.lsp",
-         "stlc.cli", "stlc.commands", "lark", "tomllib", "os", "io", "shutil", "glob",
-         "importlib"),
+         "stlc.lsp_transport", "stlc.reparse", "stlc.cli", "stlc.commands", "lark", "tomllib",
+         "os", "io", "shutil", "glob", "importlib"),
         True,
     ),
+    "lsp-wire-knows-no-language": (
+        ("stlc.lsp_transport",),
+        ("stlc.parser", "stlc.syntax", "stlc.reparse", *CHECKER, "stlc.loader", "stlc.lsp",
+         "stlc.cli", "stlc.commands"),
+        True,
+    ),
+    "reparse-knows-no-server": (
+        ("stlc.reparse",), ("pygls", "lsprotocol", "stlc.lsp", "stlc.lsp_transport"), True),
     "operator-table-is-the-ground-floor": (("stlc.operators",), ("stlc",), True),
     "op-table-imports-no-array-library": (("stlc.ir",), ("numpy", "torch", "numba"), False),
     "optimiser-knows-no-model": (
