@@ -73,9 +73,10 @@ __all__ = ["Analysis", "analyse", "build_server", "serve"]
 
 SCHEMA_SUFFIX = ".schema.toml"
 TYPING_PAUSE_S = 0.05
-"""How long after the last change a document is checked (a change in between restarts it):
-enough to take a burst of changes (a paste, several cursors) as one. A request that needs the
-new text (hover, completion, ...) does not wait for it."""
+"""How long after the last change a document is checked while changes keep coming (a change
+in between restarts it): a burst of changes (typing, a paste, several cursors) is checked
+once. A change after a quiet spell is checked at once, and a request that needs the new text
+(hover, completion, ...) never waits for the pause."""
 MAX_HOVER_CHARS = 2000
 """Longest definition text shown in a hover; longer ones are cut."""
 
@@ -610,6 +611,8 @@ class StlLanguageServer(LanguageServer):
         self.last_parsed: dict[str, Analysis] = {}
         """Per document, the last analysis whose text parsed (names for completion)."""
         self.pending: dict[str, asyncio.Task[None]] = {}
+        self.last_change: dict[str, float] = {}
+        """Per document, when (event loop time) its last edit came."""
         self.pausing: set[str] = set()
         """The documents whose pending check still waits for the typing pause."""
         self.reparsers: dict[str, Reparser] = {}
@@ -683,6 +686,15 @@ class StlLanguageServer(LanguageServer):
         if analysis.file is not None:
             self.last_parsed[uri] = analysis
         return analysis
+
+    def changed(self, uri: str) -> None:
+        """An edit: checked at once when it comes after a pause in typing (nothing waiting
+        and no edit for `TYPING_PAUSE_S`), else after the pause, with the edits to come."""
+        now = asyncio.get_running_loop().time()
+        last = self.last_change.get(uri)
+        self.last_change[uri] = now
+        quiet = (last is None or now - last >= TYPING_PAUSE_S) and uri not in self.pending
+        self.schedule(uri, 0 if quiet else TYPING_PAUSE_S)
 
     def schedule(self, uri: str, delay: float) -> None:
         """Check `uri` after `delay` seconds, replacing a check already waiting."""
@@ -785,7 +797,7 @@ def _register_document_sync(server: StlLanguageServer) -> None:
     async def did_change(ls: StlLanguageServer,
                          params: lsp.DidChangeTextDocumentParams) -> None:
         if not params.text_document.uri.endswith(SCHEMA_SUFFIX):  # schemas are read on save
-            ls.schedule(params.text_document.uri, TYPING_PAUSE_S)
+            ls.changed(params.text_document.uri)
 
     @server.feature(lsp.TEXT_DOCUMENT_DID_SAVE)
     @_guarded
@@ -805,6 +817,7 @@ def _register_document_sync(server: StlLanguageServer) -> None:
         ls.analyses.pop(uri, None)
         ls.last_parsed.pop(uri, None)
         ls.reparsers.pop(uri, None)
+        ls.last_change.pop(uri, None)
         ls.pausing.discard(uri)
         ls.publish(uri, [], None)
 
