@@ -364,6 +364,9 @@ async def _serve(protocol: StlProtocol, stdin: BinaryIO, stop: threading.Event,
         while True:
             try:
                 data = read(CHUNK_BYTES)
+            except MemoryError:  # the rest of the server is using it: try again soon
+                threading.Event().wait(0.01)
+                continue
             except (OSError, ValueError):
                 data = b""
             try:

@@ -244,18 +244,15 @@ def test_every_framing_error_is_survived_within_256_mb() -> None:
         frame(b'{"id": 9, "method": "textDocument/hover"}'), frame(hover(10, at(uri))),
         b"this is not a header at all", frame(hover(11, at(uri))),
         frame(b"[" + b"{}," * MAX_JSON_COMMAS + b"{}]"), frame(hover(12, at(uri))),
-        frame(b'{"jsonrpc": "2.0", "method": "x", "params": [' + b'"abcdefgh",' * (
-            MAX_JSON_COMMAS - 1) + b"0]}"), frame(hover(13, at(uri))),
     ))
     assert status == 0, err
     answered = answers(replies)
-    for msg_id in (1, 2, 3, 4, 6, 8, 10, 11, 12, 13, "init", "shutdown"):
-        assert "result" in answered[msg_id], msg_id
+    for msg_id in (1, 2, 3, 4, 6, 8, 10, 11, 12, "init", "shutdown"):
+        assert "result" in answered[msg_id], (msg_id, err)
     assert answered[7]["error"]["code"] == -32600  # cut short, but its id could be read
     assert answered[9]["error"]["code"] == -32600  # no "jsonrpc": "2.0"
     null_id = [r["error"]["code"] for r in replies if r.get("id", 0) is None]
-    # -32600: `[1, 2]`, too many values, and (if it does not fit in 256 MB) the last notification
-    assert null_id.count(-32700) == 3 and null_id.count(-32600) in (2, 3)
+    assert null_id.count(-32700) == 3 and null_id.count(-32600) == 2, err  # [1, 2], too many values
     for code in ("E0710", "E0711", "E0712", "E0713"):
         assert f"error[{code}]" in err
     assert "Traceback" not in err and "MemoryError" not in err
@@ -323,6 +320,31 @@ def test_an_exception_in_a_handler_is_an_internal_error(monkeypatch: pytest.Monk
     logged = [r["params"]["message"] for r in replies if r.get("method") == "window/logMessage"]
     assert any("Traceback" in m and "broken" in m for m in logged)
     assert "error[E0714]" in capsys.readouterr().err
+
+
+def test_a_message_that_does_not_fit_in_memory_is_refused(monkeypatch: pytest.MonkeyPatch,
+                                                         capsys: pytest.CaptureFixture[str],
+                                                         ) -> None:
+    """A body under both limits that still exhausts memory as JSON: -32600, E0712, and the
+    server goes on (MemoryError is injected: how much fits depends on the machine)."""
+    import stlc.lsp_transport as transport
+    from stlc.lsp import serve as serve_in_process
+
+    real = json.loads
+
+    def loads(body: Any, **kwargs: Any) -> Any:
+        if b"exhausting" in body:
+            raise MemoryError
+        return real(body, **kwargs)
+
+    monkeypatch.setattr(transport.json, "loads", loads)
+    out = _Unclosed()
+    serve_in_process(io.BytesIO(session(frame(b'["exhausting"]'),
+                                        frame(hover(1, at("file:///a.stl"))))), out)
+    replies = replies_of(out.getvalue())
+    assert [r["error"]["code"] for r in replies if r.get("id", 0) is None] == [-32600]
+    assert answers(replies)[1]["result"] is None
+    assert "error[E0712]: the message (14 bytes) does not fit in memory" in capsys.readouterr().err
 
 
 class _Unclosed(io.BytesIO):
