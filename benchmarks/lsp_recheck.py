@@ -107,10 +107,14 @@ def main() -> None:
     ap.add_argument("--edits", type=int, default=20, help="edits measured (after 3 to warm up)")
     ap.add_argument("--size", type=int, default=65536, help="bytes of spec")
     args = ap.parse_args()
-    text = spec_text(args.size)
-    folder = Path(tempfile.mkdtemp())
-    path = folder / "big.stl"
-    path.write_text(text, encoding="utf-8")
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "big.stl"
+        text = spec_text(args.size)
+        path.write_text(text, encoding="utf-8")
+        measure(path, text, args.edits)
+
+
+def measure(path: Path, text: str, edits: int) -> None:
     uri = path.as_uri()
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs; "
           f"spec {len(text.encode()):,} bytes, {text.count(chr(10))} lines")
@@ -124,7 +128,7 @@ def main() -> None:
     server.wait(_published(uri, 1))
     middle = text.index("spec s", len(text) // 2)
     publish, hover, cpu = [], [], []
-    for n in range(args.edits + 3):
+    for n in range(edits + 3):
         version = 2 + 2 * n
         edited = text[:middle] + text[middle:].replace("< 1.", f"< {n % 9 + 1}.", 1)
         before = server.cpu_seconds()
