@@ -7,8 +7,8 @@ the `ast.SpecFile`, or the same `StlError`. The language server (`stlc.lsp`) par
 so an edit of a 64 KiB file costs the parse of the declaration edited, not of the file.
 
 How: the text is cut into pieces at each line whose first word is a declaration keyword
-(`schema`, `signal`, `const`, `let`, `spec`, `param`, reserved words that cannot go on an
-expression). Tokens never cross such a cut, so the file parses exactly when each piece parses
+(`stlc.operators.DECLARATIONS`: `schema`, `signal`, ..., reserved words that cannot be part
+of an expression). Tokens never cross such a cut, so the file parses exactly when each piece parses
 on its own (the grammar is `decl*`, and LALR parses a string one way only), and its tree is
 the pieces' declarations in order. A piece is parsed once, padded with whitespace to where it
 starts so its spans are the file's; when an edit above it moves it, its tree is copied with
@@ -30,12 +30,14 @@ from lark.exceptions import UnexpectedCharacters
 
 from stlc import ast
 from stlc.diagnostics import Source, StlError
+from stlc.operators import DECLARATIONS
 from stlc.parser import parse_source
 from stlc.syntax import lark_parser
 
 __all__ = ["Reparser"]
 
-_DECL_START = re.compile(r"(?m)^[ \t\f]*(?:schema|signal|const|let|spec|param)(?![A-Za-z0-9_])")
+_DECL_START = re.compile(r"(?m)^[ \t\f]*(?:" + "|".join(DECLARATIONS) + r")(?![A-Za-z0-9_])")
+"""Where a piece starts: a line whose first word is a declaration keyword (the table's)."""
 _NODES: dict[type, tuple[str, ...]] = {
     cls: tuple(f.name for f in dataclasses.fields(cls))
     for cls in vars(ast).values()
