@@ -83,6 +83,7 @@ _NEXT_HEADER = re.compile(rb"(?i)content-length[ \t]*:[ \t]*[0-9]+[ \t]*\r?\n")
 _KEEP = 64
 """Bytes kept at the end of skipped input: the start of a header line cut by a read."""
 _LEADING_SPACE = b" \t\r\n"
+_BLANK = re.compile(rb"[ \t\r\n]+")
 
 
 @dataclass(frozen=True, slots=True)
@@ -133,8 +134,9 @@ class Framer:
 
     # the two states -----------------------------------------------------------------------
     def _headers(self) -> bytes | FramingError | None:
-        start = len(self.buffer) - len(self.buffer.lstrip(_LEADING_SPACE))
-        del self.buffer[:start]  # blank lines between messages are harmless
+        blank = _BLANK.match(self.buffer)
+        if blank is not None and blank.end():
+            del self.buffer[:blank.end()]  # blank lines between messages are harmless
         if not self.buffer:
             return None
         end = _HEADERS_END.search(self.buffer, 0, MAX_HEADER_BYTES + 4)
