@@ -16,10 +16,11 @@ its input.
   header, or by the end of the input, is E0713. After each, it resynchronises: a valid JSON
   body never holds a raw `Content-Length: N` line (a JSON string cannot hold a raw line end,
   and outside strings the words are not JSON), so the next such line starts the next message.
-- `StlProtocol.handle_body` answers what pygls would drop: a body that is not JSON (-32700,
-  id null) or not a JSON-RPC message (-32600), params of the wrong shape (-32602), a request
-  after `shutdown` (-32600), each reported as E0712 or E0714; unknown methods stay -32601 and
-  an exception in a handler is pygls's -32603 with its message.
+- `StlProtocol.handle_body` answers what pygls would drop or fail on: a body that is not
+  JSON (-32700, id null) or not a JSON-RPC message (-32600), both E0712; params of the wrong
+  shape (-32602, E0714); a request after `shutdown` (-32600) or before `initialize` (-32002,
+  as LSP says). Unknown methods stay pygls's -32601, and an exception in a handler its
+  -32603 with the exception's message.
 - `run_stdio` runs a server on two byte streams: a daemon thread reads chunks of at most
   `CHUNK_BYTES` (never the length a header announces), the event loop frames and dispatches.
 
@@ -48,6 +49,7 @@ from pygls.exceptions import (
     JsonRpcInvalidParams,
     JsonRpcInvalidRequest,
     JsonRpcParseError,
+    JsonRpcServerNotInitialized,
 )
 from pygls.io_ import StdoutWriter
 from pygls.lsp.server import LanguageServer
@@ -228,6 +230,7 @@ class StlProtocol(LanguageServerProtocol):
         super().__init__(*args, **kwargs)
         self.report: Callable[[str, str], None] = lambda code, message: None
         """Where framing and message errors go (`run_stdio` sets it): the code and text."""
+        self.initialize_seen = False
 
     def handle_body(self, body: bytes) -> None:
         if body.count(b",") > MAX_JSON_COMMAS:
@@ -253,6 +256,13 @@ class StlProtocol(LanguageServerProtocol):
         if method is not None and "id" in data and self._shutdown and method != lsp.EXIT:
             self.refuse(msg_id, JsonRpcInvalidRequest(
                 f"`{method}` after `shutdown`: only `exit` is accepted now"), None)
+            return
+        if method == lsp.INITIALIZE:
+            self.initialize_seen = True
+        elif method is not None and method != lsp.EXIT and not self.initialize_seen:
+            if "id" in data:  # LSP: -32002 until `initialize`; notifications are dropped
+                self.refuse(msg_id, JsonRpcServerNotInitialized(
+                    f"`{method}` before `initialize`"), None)
             return
         if method is not None and self.get_message_type(method) is None:
             data.setdefault("params", None)  # pygls's generic message needs the key

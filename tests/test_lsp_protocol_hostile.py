@@ -322,6 +322,24 @@ def test_an_exception_in_a_handler_is_an_internal_error(monkeypatch: pytest.Monk
     assert "error[E0714]" in capsys.readouterr().err
 
 
+def test_requests_before_initialize_are_refused() -> None:
+    """LSP's -32002 (pygls answered -32603, a RuntimeError, and logged a traceback)."""
+    from stlc.lsp import serve as serve_in_process
+
+    out = _Unclosed()
+    open_doc = {"jsonrpc": "2.0", "method": "textDocument/didOpen", "params": {"textDocument": {
+        "uri": "file:///a.stl", "languageId": "stl", "version": 1, "text": "spec s = true"}}}
+    serve_in_process(io.BytesIO(b"".join(map(frame, [
+        hover(1, at("file:///a.stl")), open_doc, INIT, INITIALIZED, hover(2, at("file:///a.stl")),
+        SHUTDOWN, EXIT]))), out)
+    replies = replies_of(out.getvalue())
+    answered = answers(replies)
+    refused = answered[1]["error"]
+    assert refused["code"] == -32002 and "initialize" in refused["message"]
+    assert answered[2]["result"] is None and "result" in answered["shutdown"]
+    assert not [r for r in replies if r.get("method") == "window/logMessage"]
+
+
 def test_a_message_that_does_not_fit_in_memory_is_refused(monkeypatch: pytest.MonkeyPatch,
                                                          capsys: pytest.CaptureFixture[str],
                                                          ) -> None:
