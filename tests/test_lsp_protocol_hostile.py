@@ -340,6 +340,35 @@ def test_requests_before_initialize_are_refused() -> None:
     assert not [r for r in replies if r.get("method") == "window/logMessage"]
 
 
+def test_a_body_that_stops_coming_is_reported_not_waited_on_silently(
+        monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    """A `Content-Length` larger than what the client sent, then silence: stderr says what the
+    server waits for; the next message (here, the rest) is then served."""
+    import stlc.lsp_transport as transport
+    from stlc.lsp import serve as serve_in_process
+
+    monkeypatch.setattr(transport, "STALL_S", 0.05)
+    read_end, write_end = os.pipe()
+    body = json.dumps(hover(1, at("file:///a.stl"))).encode()
+    whole = session(frame(body))
+    cut = whole.index(body) + 10
+
+    def client() -> None:
+        os.write(write_end, whole[:cut])
+        threading.Event().wait(0.5)
+        os.write(write_end, whole[cut:])
+        os.close(write_end)
+
+    writer = threading.Thread(target=client, daemon=True)
+    writer.start()
+    out = _Unclosed()
+    with os.fdopen(read_end, "rb") as stdin:
+        serve_in_process(stdin, out)
+    writer.join(10)
+    assert answers(replies_of(out.getvalue()))[1]["result"] is None
+    assert f"waiting for {len(body) - 10:,} more bytes" in capsys.readouterr().err
+
+
 def test_a_message_that_does_not_fit_in_memory_is_refused(monkeypatch: pytest.MonkeyPatch,
                                                          capsys: pytest.CaptureFixture[str],
                                                          ) -> None:
