@@ -46,6 +46,7 @@ import pickle
 import threading
 import time
 import warnings
+import zipfile
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -58,6 +59,7 @@ from torch import nn
 from mbrl import fused as fused_kernels
 from mbrl.config import ACTIVATIONS, TrainConfig
 from mbrl.data import Dataset
+from mbrl.ensemble import EnsembleModel, from_checkpoint, train_ensemble
 from mbrl.errors import CheckpointError, TrainingError
 from mbrl.progress import bar
 from stlc import publish
@@ -333,7 +335,7 @@ class DynamicsModel(nn.Module):
 
 @dataclass
 class TrainResult:
-    model: DynamicsModel
+    model: DynamicsModel | EnsembleModel
     train_loss: list[float]
     val_loss: list[float]
     best_epoch: int
@@ -361,6 +363,10 @@ def train_model(dataset: Dataset, config: TrainConfig, *,
     """
     if len(dataset) < 2:
         raise ValueError("the dataset needs at least two transitions")
+    if config.ensemble > 1:  # a probabilistic ensemble (PETS), `mbrl.ensemble`
+        return TrainResult(*train_ensemble(dataset, config, model_action=model_action,
+                                           model_inputs=model_inputs,
+                                           model_targets=model_targets, progress=progress))
     started = time.perf_counter()
     generator = torch.Generator().manual_seed(config.train_seed)
     torch.manual_seed(config.train_seed)
@@ -446,22 +452,25 @@ def _target_columns(model_targets: Sequence[bool] | None, state_dim: int) -> tor
     return torch.nonzero(mask).reshape(-1)
 
 
-def checkpoint_writer(model: DynamicsModel,
+def checkpoint_writer(model: DynamicsModel | EnsembleModel,
                       metadata: dict[str, Any]) -> Callable[[Path], None]:
     """`write(path)` saving weights + normalisers (buffers) + the architecture, in plain types
     for weights_only (for `stlc.files.publish` and `mbrl.outputs.publish_stage`)."""
+    architecture = model.architecture() if isinstance(model, EnsembleModel) else {
+        "state_dim": model.state_dim, "action_dim": model.action_dim,
+        "hidden": list(model.hidden), "activation": model.activation}
     payload = {
         "version": CHECKPOINT_VERSION,
         "state_dict": model.state_dict(),
-        "architecture": {"state_dim": model.state_dim, "action_dim": model.action_dim,
-                         "hidden": list(model.hidden), "activation": model.activation},
+        "architecture": architecture,
         # JSON keeps the metadata to types `weights_only` accepts, whatever the caller put in
         "metadata": json.dumps(metadata),
     }
     return lambda path: torch.save(payload, path)
 
 
-def save_checkpoint(model: DynamicsModel, path: str | Path, *, metadata: dict[str, Any],
+def save_checkpoint(model: DynamicsModel | EnsembleModel, path: str | Path, *,
+                    metadata: dict[str, Any],
                     overwrite: bool = False) -> Path:
     """Write the checkpoint atomically (`stlc.files.publish`): without `overwrite` an existing
     file is never replaced (`OutputError`), and of two concurrent writers exactly one wins."""
@@ -489,14 +498,51 @@ def _raw_pickle_has_code(path: Path, limit: int = 1 << 24) -> bool:
         return False
 
 
+MAX_CHECKPOINT_BYTES = 1 << 30
+"""what a checkpoint's records may declare in all (1 GiB: a model of eight 4096-wide hidden
+layers is half of it); more is refused before `torch.load` reads anything"""
+MAX_PICKLE_BYTES = 16 << 20
+"""its pickle (the tables and the metadata, not the tensors: a few KiB) and a file that is no
+zip at all (`save_checkpoint` writes only zips)"""
+
+
+def _check_declared_size(path: Path) -> bool:
+    """Refuse a checkpoint whose headers declare more than a model of ours holds, before
+    anything is read or inflated: the file's size, then its zip's central directory (every
+    record's size and the pickle's). Returns whether it is a zip (one torch can map)."""
+    def refuse(declared: int, cap: int, what: str) -> CheckpointError:
+        return CheckpointError(f"`{path}`: not a model checkpoint: {what} {declared} bytes, "
+                               f"more than a dynamics model of mbrl holds ({cap})")
+
+    size = path.stat().st_size
+    if size > MAX_CHECKPOINT_BYTES:
+        raise refuse(size, MAX_CHECKPOINT_BYTES, "the file is")
+    if not zipfile.is_zipfile(path):
+        if size > MAX_PICKLE_BYTES:
+            raise refuse(size, MAX_PICKLE_BYTES, "the file is no zip and is")
+        return False
+    with zipfile.ZipFile(path) as archive:
+        infos = archive.infolist()
+    declared = sum(info.file_size for info in infos)
+    if declared > MAX_CHECKPOINT_BYTES:
+        raise refuse(declared, MAX_CHECKPOINT_BYTES, "its records declare")
+    pickled = max((i.file_size for i in infos if i.filename.endswith(".pkl")), default=0)
+    if pickled > MAX_PICKLE_BYTES:
+        raise refuse(pickled, MAX_PICKLE_BYTES, "its pickle declares")
+    return True
+
+
 def _read_payload(path: Path) -> Any:
     try:
         if not path.is_file():
             raise CheckpointError(f"no model at `{path}`" if not path.exists()
                                   else f"`{path}` is not a regular file")
+        mappable = _check_declared_size(path)
         with warnings.catch_warnings():  # torch warns about pickle protocols of odd files
             warnings.simplefilter("ignore")
-            return torch.load(path, map_location="cpu", weights_only=True)
+            # mapped, not read: a tensor the checks below refuse (one too many, or too large)
+            # never takes memory
+            return torch.load(path, map_location="cpu", weights_only=True, mmap=mappable)
     except CheckpointError:
         raise
     except pickle.UnpicklingError as exc:
@@ -533,10 +579,11 @@ def _is_count(value: Any) -> bool:
 
 
 def _check_payload(payload: Any, where: str) -> tuple[dict[str, Any], dict[str, torch.Tensor],
-                                                      list[bool], dict[str, Any]]:
-    """(architecture, state_dict, model_inputs mask, metadata), or `CheckpointError`."""
-    def bad(why: str) -> CheckpointError:
-        return CheckpointError(f"{where}: not a dynamics model checkpoint: {why}")
+                                                      list[bool] | None, dict[str, Any]]:
+    """(architecture, state_dict, model_inputs mask, metadata), or `CheckpointError`; the
+    mask is None for an ensemble's payload, whose state `mbrl.ensemble.from_checkpoint`
+    checks."""
+    bad = _bad(where)
 
     if not isinstance(payload, dict):
         raise bad(f"it holds a {type(payload).__name__}, not a table")
@@ -559,6 +606,8 @@ def _check_payload(payload: Any, where: str) -> tuple[dict[str, Any], dict[str, 
     if arch.get("activation") not in ACTIVATIONS:
         raise bad(f"unknown activation `{arch.get('activation')}` (known: "
                   f"{', '.join(ACTIVATIONS)})")
+    if "members" in arch:  # a probabilistic ensemble (`mbrl.ensemble`)
+        return arch, state, None, _metadata(payload, bad)
     index = state.get("input_index")
     if index is None or index.ndim != 1 or index.dtype != torch.int64:
         raise bad("`input_index` must be a 1-D integer tensor")
@@ -580,24 +629,38 @@ def _check_payload(payload: Any, where: str) -> tuple[dict[str, Any], dict[str, 
             raise bad(f"`{key}` holds values that are not finite numbers")
     if not (bool((state["in_std"] > 0).all()) and bool((state["out_std"] > 0).all())):
         raise bad("the normalisers' standard deviations must be positive")
+    metadata = _metadata(payload, bad)
+    mask = [i in set(selected) for i in range(arch["state_dim"])]
+    return arch, state, mask, metadata
+
+
+def _bad(where: str) -> Callable[[str], CheckpointError]:
+    def bad(why: str) -> CheckpointError:
+        return CheckpointError(f"{where}: not a dynamics model checkpoint: {why}")
+    return bad
+
+
+def _metadata(payload: dict[str, Any], bad: Callable[[str], CheckpointError]) -> dict[str, Any]:
     try:
         metadata = json.loads(payload["metadata"])
     except (TypeError, ValueError):
         raise bad("`metadata` is not a JSON string") from None
     if not isinstance(metadata, dict):
         raise bad("`metadata` is not a JSON object")
-    mask = [i in set(selected) for i in range(arch["state_dim"])]
-    return arch, state, mask, metadata
+    return metadata
 
 
-def load_checkpoint(path: str | Path) -> tuple[DynamicsModel, dict[str, Any]]:
-    """The model (in eval mode) and the metadata saved with it.
+def load_checkpoint(path: str | Path) -> tuple[DynamicsModel | EnsembleModel, dict[str, Any]]:
+    """The model (in eval mode) and the metadata saved with it: a `DynamicsModel`, or an
+    `mbrl.ensemble.EnsembleModel` for a checkpoint whose architecture has `members`.
 
     Read with `torch.load(weights_only=True)` only; a file that is not a checkpoint written by
     `save_checkpoint` (or one that carries code) raises `CheckpointError`.
     """
     path = Path(path)
     arch, state, mask, metadata = _check_payload(_read_payload(path), f"`{path}`")
+    if mask is None:
+        return from_checkpoint(arch, state, _bad(f"`{path}`")), metadata
     model = DynamicsModel(arch["state_dim"], arch["action_dim"], arch["hidden"],
                           arch["activation"], mask)
     model.load_state_dict(state)

@@ -18,7 +18,14 @@ BAD: list[tuple[dict[str, Any], list[str]]] = [
     ({"nmae": "s"}, ["unknown key `nmae` (expected one of `description`, `dt`, `env`, "
                      "`env_kwargs`, `interpolation`, `max_episode_steps`, `name`, "
                      "`not_model_inputs`, `not_model_targets`, `observation_keys`, "
-                     "`signals`)"]),
+                     "`signals`, `success`)"]),
+    ({"success": "info.crashed or x"},
+     ["`success` must name a key of the env's `info`, as `\"info.is_success\"` or "
+      "`\"not info.crashed\"`, not 'info.crashed or x'"]),
+    ({"success": 1}, ["`success` must name a key of the env's `info`, as "
+                      "`\"info.is_success\"` or `\"not info.crashed\"`, not 1"]),
+    ({"dt": "?"}, ["`dt` is not set ('?'): write the env's seconds per step (`dt = 0.05`, "
+                   "from its documentation), or delete the line to count time in steps"]),
     ({"name": "1s"}, ["`name` must be an identifier such as `cartpole`"]),
     ({"dt": 0}, ["`dt` must be a positive number of seconds, not 0"]),
     ({"dt": True}, ["`dt` must be a positive number of seconds, not True"]),
@@ -63,7 +70,7 @@ BAD: list[tuple[dict[str, Any], list[str]]] = [
       "max_episode_steps": 1.5, "extra": 1},
      ["unknown key `extra` (expected one of `description`, `dt`, `env`, `env_kwargs`, "
       "`interpolation`, `max_episode_steps`, `name`, `not_model_inputs`, "
-      "`not_model_targets`, `observation_keys`, `signals`)",
+      "`not_model_targets`, `observation_keys`, `signals`, `success`)",
       "`name` must be an identifier such as `cartpole`",
       "`dt` must be a positive number of seconds, not -1",
       "signal `x`: `type` must be \"float\" or \"bool\", not 'int'",
@@ -117,3 +124,47 @@ def test_search_raises_a_broken_files_diagnostics(tmp_path: Path) -> None:
     with pytest.raises(StlError) as info:
         SchemaSearch.of([tmp_path]).load("bad")
     assert [d.code for d in info.value.diagnostics] == ["E0401"]
+
+
+def test_an_unknown_key_is_located_with_a_caret_and_a_close_match(tmp_path: Path) -> None:
+    from stlc import render_text
+
+    path = tmp_path / "t.schema.toml"
+    path.write_text('name = "t"\ncolour = 3\n\n[[signals]]\nname = "x"\n\n[[signals]]\n'
+                    'name = "y"\n  units = "m"\n', encoding="utf-8")
+    with pytest.raises(StlError) as info:
+        Schema.load(path)
+    top, signal = info.value.diagnostics
+    assert (top.span.line, top.span.column, top.label) == (2, 1, "not a schema key")
+    assert (signal.span.line, signal.span.column, signal.span.end_column) == (9, 3, 8)
+    assert signal.label == "did you mean `unit`?"
+    text = render_text(info.value.diagnostics, info.value.sources)
+    assert f"--> {path}:9:3\n" in text and "9 |   units = \"m\"\n" in text
+    assert "  |   ^^^^^ did you mean `unit`?" in text
+
+
+def test_a_key_written_another_way_is_still_reported_unlocated(tmp_path: Path) -> None:
+    path = tmp_path / "t.schema.toml"
+    path.write_text('name = "t"\nsignals = [{ name = "x", units = "m" }]\n', encoding="utf-8")
+    with pytest.raises(StlError) as info:
+        Schema.load(path)
+    (diagnostic,) = info.value.diagnostics
+    assert "unknown key `units`" in diagnostic.message and diagnostic.span.line == 0
+
+
+def test_success_is_kept_normalised() -> None:
+    schema = Schema.from_data({**GOOD, "success": "not   info.crashed"})
+    assert schema.success == "not info.crashed"
+    assert Schema.from_data(GOOD).success == ""
+
+
+def test_a_dt_placeholder_is_located(tmp_path: Path) -> None:
+    path = tmp_path / "t.schema.toml"
+    path.write_text('name = "t"\ndt = "fill in: seconds per step"\n\n[[signals]]\nname = "x"\n',
+                    encoding="utf-8")
+    with pytest.raises(StlError) as info:
+        Schema.load(path)
+    (diagnostic,) = info.value.diagnostics
+    assert (diagnostic.span.line, diagnostic.span.column) == (2, 1)
+    assert diagnostic.label == "a placeholder to fill in"
+    assert diagnostic.message.startswith("invalid schema: `dt` is not set")

@@ -36,6 +36,8 @@ from typing import Any, Protocol
 import numpy as np
 
 from mbrl.envs import TaskAdapter
+from mbrl.envs.base import env_code, raised_at
+from mbrl.errors import EnvError
 
 BATCH_SIMULATORS: dict[str, str] = {
     "stlc/AutoTrans-v0": "mbrl.falsify.simulators:autotrans",
@@ -129,7 +131,8 @@ class StepLoop:
             self._env = adapter.make_env(seed)
         env = self._env
         options = {"falsify": parameters} if parameters else None
-        obs, _ = env.reset(seed=seed, options=options)
+        with env_code(adapter.env_id, "reset"):
+            obs, _ = env.reset(seed=seed, options=options)
         states = [adapter.state_from_obs(obs)]
         if self.controller is not None:
             self.controller.reset()
@@ -139,8 +142,9 @@ class StepLoop:
             else:
                 assert self.controller is not None
                 action = np.asarray(self.controller.act(states[-1]), dtype=np.float64)
-            obs, _, terminated, truncated, _ = env.step(adapter.env_action(
-                np.asarray(action, dtype=np.float32)))
+            env_action = adapter.env_action(np.asarray(action, dtype=np.float32))
+            with env_code(adapter.env_id, "step"):
+                obs, _, terminated, truncated, _ = env.step(env_action)
             states.append(adapter.state_from_obs(obs))
             if terminated or truncated:
                 break
@@ -155,14 +159,23 @@ class StepLoop:
 class FunctionController:
     """`module:function` as a controller: `function(state) -> action`, stateless."""
 
-    def __init__(self, function: Callable[[np.ndarray], Any]) -> None:
+    def __init__(self, function: Callable[[np.ndarray], Any], name: str = "") -> None:
         self._function = function
+        self._name = name or getattr(function, "__qualname__", "the controller")
 
     def reset(self) -> None:
         pass
 
     def act(self, state: np.ndarray) -> np.ndarray:
-        return np.asarray(self._function(state), dtype=np.float64)
+        """The function's action; whatever it raises (or returns that is not numbers) is
+        `EnvError` naming it and the line that raised (exit 2)."""
+        try:
+            return np.asarray(self._function(state), dtype=np.float64)
+        except (MemoryError, EnvError):
+            raise
+        except Exception as exc:
+            raise EnvError(f"--controller `{self._name}` raised {type(exc).__name__}"
+                           f"{raised_at(exc)}: {exc}") from exc
 
 
 __all__ = ["BATCH_SIMULATORS", "BatchLoop", "Controller", "FunctionController", "StepLoop",

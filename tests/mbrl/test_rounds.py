@@ -128,5 +128,5 @@ def test_add_episodes_appends_new_episode_numbers(tmp_path: Path) -> None:
     np.testing.assert_array_equal(grown.next_states[6:10], states[1:])
     np.testing.assert_array_equal(grown.states[10:], states[:-1])
     np.savez(path, ep0_states=states, ep0_actions=actions[:2])
-    with pytest.raises(DatasetError, match="episode 0 does not match"):
+    with pytest.raises(DatasetError, match="episode 0 has 5 states for 2 actions"):
         add_episodes(base, path)
