@@ -37,6 +37,7 @@ class Intervals:
     def __init__(self, settled: SettledSchema, report: Report, *, dense: bool = False) -> None:
         self.dense = dense
         """Resolve to seconds (`Interval(lo_s, hi_s, seconds=True)`) for dense time."""
+        self.report = report
         self.error = report.error
         self.snippet = report.snippet
         self.source = report.source
@@ -57,7 +58,8 @@ class Intervals:
         if math.isinf(lo):
             self.error("E0306", f"interval `{written}` starts at infinity", lo_span,
                        label="lower bound is `inf`",
-                       help=f"the lower bound must be a finite number: e.g. `[0, {_num(hi)}]`")
+                       help=f"the lower bound must be a finite number: e.g. `[0, {_num(hi)}]`",
+                       fixes=self.report.replace(span, f"[0, {_num(hi)}]"))
             return interval
         if lo < 0 or hi < 0:
             fixed = f"[{_num(max(lo, 0))}{s}, {_num(max(hi, 0))}{s if math.isfinite(hi) else ''}]"
@@ -65,12 +67,13 @@ class Intervals:
                        lo_span if lo < 0 else hi_span,
                        label="bounds count steps from now and cannot be negative",
                        help=f"use `{fixed}`; past-time operators ({quoted(PAST)}) look backwards "
-                            "with non-negative bounds")
+                            "with non-negative bounds", fixes=self.report.replace(span, fixed))
             return interval
         if lo > hi:
             self.error("E0301", f"interval `{written}` is inverted: {_num(lo)} > {_num(hi)}",
                        span, label="lower bound is above the upper bound",
-                       help=f"write the smaller bound first: `[{_num(hi)}{s}, {_num(lo)}{s}]`")
+                       help=f"write the smaller bound first: `[{_num(hi)}{s}, {_num(lo)}{s}]`",
+                       fixes=self.report.swapped(span))
             return interval
         if interval.seconds:
             if self.dense:  # used as written: no `dt` needed
@@ -82,7 +85,10 @@ class Intervals:
             self.error("E0303", f"interval bound `{_num(b)}` is not a whole number of steps",
                        where, label="steps must be integers",
                        help=f"use `{math.floor(b)}` or `{math.ceil(b)}`, or write seconds "
-                            f"(`{_num(b)}s`) when the schema gives `dt`")
+                            f"(`{_num(b)}s`) when the schema gives `dt`",
+                       fixes=[*self.report.replace(where, str(math.floor(b))),
+                              *self.report.replace(where, str(math.ceil(b)))]
+                       if where != span else [])
         if bad:
             return interval
         huge = [(b, where) for b, where in ((lo, lo_span), (hi, hi_span))
@@ -180,7 +186,10 @@ class Intervals:
                     f"`dt = {_num(dt)}s`", where,
                     label=f"{_num(b)}s is {_decimal(steps)} steps",
                     help=f"use `{_decimal(below * step)}s` ({_steps(below)}) or "
-                         f"`{_decimal(above * step)}s` ({_steps(above)})")
+                         f"`{_decimal(above * step)}s` ({_steps(above)})",
+                    fixes=[*self.report.replace(where, f"{_decimal(below * step)}s"),
+                           *self.report.replace(where, f"{_decimal(above * step)}s")]
+                    if where != interval.span else [])
                 bounds.append(math.nan)
                 continue
             bounds.append(int(steps))

@@ -132,12 +132,14 @@ class ParamRanges:
         decl = self.decls[name]
         lo, hi = decl.lo.si, decl.hi.si
         if lo > hi:
+            where = _range_span(self.report, decl)
             self.report.error(
                 "E0606", f"the range of parameter `{name}` is inverted: "
-                f"{_num(decl.lo.value)} > {_num(decl.hi.value)}", _range_span(self.report, decl),
+                f"{_num(decl.lo.value)} > {_num(decl.hi.value)}", where,
                 label="lower bound is above the upper bound",
                 help=f"write the smaller bound first: `param {name} in "
-                     f"[{_bound_text(decl.hi, False)}, {_bound_text(decl.lo, False)}]`")
+                     f"[{_bound_text(decl.hi, False)}, {_bound_text(decl.lo, False)}]`",
+                fixes=self.report.swapped(where) if where != decl.span else [])
             return None
         return _Resolved(lo, hi)
 

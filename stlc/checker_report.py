@@ -15,7 +15,7 @@ import math
 from collections.abc import Sequence
 
 from stlc.ast import NO_SPAN, Span
-from stlc.diagnostics import Diagnostic, Source, StlError
+from stlc.diagnostics import Diagnostic, Fix, Source, StlError
 
 
 class Report:
@@ -29,11 +29,10 @@ class Report:
 
     def error(
         self, code: str, message: str, span: Span = NO_SPAN, label: str = "", help: str = "",
-        notes: Sequence[str] = (),
+        notes: Sequence[str] = (), fixes: Sequence[Fix] = (),
     ) -> None:
-        self.diagnostics.append(
-            Diagnostic(code, message, span, label, help, tuple(notes), path=self.path)
-        )
+        self.diagnostics.append(Diagnostic(code, message, span, label, help, tuple(notes),
+                                           path=self.path, fixes=tuple(fixes)))
 
     def extend(self, exc: StlError) -> None:
         """Take another file's diagnostics (a schema's), with the text they quote."""
@@ -48,6 +47,18 @@ class Report:
         if "\n" in text or len(text) > limit:
             return None
         return text
+
+    def replace(self, span: Span, text: str) -> list[Fix]:
+        """The fix that writes `text` over `span`, when the span is in the source."""
+        return [Fix(span, text)] if self.source is not None and span.line else []
+
+    def swapped(self, span: Span) -> list[Fix]:
+        """The fix that swaps the two bounds of the `[a, b]` under `span`, as written."""
+        text = self.snippet(span, limit=200)
+        if text is None or text.count(",") != 1 or (text[:1], text[-1:]) != ("[", "]"):
+            return []
+        lo, hi = (part.strip() for part in text[1:-1].split(","))
+        return [Fix(span, f"[{hi}, {lo}]")]
 
     def raise_if_any(self) -> None:
         if self.diagnostics:

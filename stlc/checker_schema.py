@@ -80,7 +80,8 @@ def _load_named(ref: ast.SchemaRef, search: SchemaSearch, report: Report) -> Sch
             [*(f"`{p}`" for p in search.folders), "the shipped specs"])
         report.error("E0403", f"unknown schema `{ref.name}`", span,
                      label=f"no `{ref.name}.schema.toml` found",
-                     notes=[f"looked in {where}"], help=help)
+                     notes=[f"looked in {where}"], help=help,
+                     fixes=report.replace(span, close[0]) if close else [])
     return found
 
 
@@ -99,7 +100,8 @@ def _check_inline_signals(file: ast.SpecFile, named: Schema | None,
             report.error("E0206", f"unknown signal type `{decl.type}`", type_span,
                          label="not a signal type",
                          help=(f"did you mean `{close[0]}`? " if close else "")
-                         + "a signal is `float` (a real number) or `bool`")
+                         + "a signal is `float` (a real number) or `bool`",
+                         fixes=report.replace(type_span, close[0]) if close else [])
         if decl.name in seen:
             continue  # reported as a duplicate by `checker_names.bind_names`
         seen[decl.name] = decl
@@ -109,14 +111,16 @@ def _check_inline_signals(file: ast.SpecFile, named: Schema | None,
                 report.error("E0404", f"signal `{decl.name}` is not in schema `{named.name}`",
                              decl.name_span, label="not in the schema",
                              help=(f"did you mean `{close[0]}`? " if close else "")
-                             + f"schema `{named.name}` has {listing(named.names)}")
+                             + f"schema `{named.name}` has {listing(named.names)}",
+                             fixes=report.replace(decl.name_span, close[0]) if close else [])
             elif valid and named[decl.name].type != decl.type:
                 theirs = named[decl.name].type
                 report.error("E0405", f"signal `{decl.name}` is `{decl.type}` here but "
                              f"`{theirs}` in schema `{named.name}`", type_span,
                              label=f"schema `{named.name}` says `{theirs}`",
                              help=f"write `signal {decl.name}: {theirs}`, or drop the line: "
-                                  "the schema already declares it")
+                                  "the schema already declares it",
+                             fixes=report.replace(type_span, theirs))
         elif valid:
             signals.append(Signal(decl.name, decl.type))
     return signals

@@ -148,9 +148,13 @@ class _Typer:
         if not typed.clean or decl.name in self.cyclic:
             return
         if typed.kind is _Kind.FORMULA:
+            keyword = Span(decl.span.start, decl.span.start + 5, decl.span.line,
+                           decl.span.column, decl.span.line, decl.span.column + 5)
             self.error("E0205", f"const `{decl.name}` must be a number, not a formula",
                        decl.value.span, label="this is a formula",
-                       help=f"name a formula with `let {decl.name} = ...` instead")
+                       help=f"name a formula with `let {decl.name} = ...` instead",
+                       fixes=self.report.replace(keyword, "let")
+                       if self.report.snippet(keyword) == "const" else [])
             return
         value = _fold(typed.node)
         if not math.isfinite(value):
@@ -383,6 +387,7 @@ class _Typer:
             candidates = [n for n in candidates
                           if isinstance(self.bindings[n], ConstBinding)]
         close = difflib.get_close_matches(node.id, candidates, n=1)
+        fixes = self.report.replace(node.span, close[0]) if close else []
         if close:
             help = f"did you mean `{close[0]}`?"
         elif node.id in RESERVED:
@@ -396,7 +401,7 @@ class _Typer:
             help = f"declare it with `signal {node.id}: float`"
         self.error("E0101", f"unknown name `{node.id}`", node.span,
                    label="not a signal, const or let" if not self.in_const else "not a const",
-                   help=help)
+                   help=help, fixes=fixes)
 
     def mix(self, a: Dim | None, b: Dim | None, op: str) -> Dim | None:
         """The unit of `a op b` (`stlc.checker_units.mix`); E0204 on an angle mismatch."""

@@ -10,11 +10,13 @@ compared with each other.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from typing import Literal
 
 from stlc.ast import NO_SPAN, Span
 from stlc.checker_report import Report
+from stlc.diagnostics import Fix
 from stlc.schema import Signal
 
 _ANGLE_UNITS = {"rad": "rad", "radian": "rad", "radians": "rad",
@@ -67,14 +69,21 @@ def mix(report: Report, schema: str, a: Dim | None, b: Dim | None, op: str) -> D
     if b.kind in ("angle", "rad"):
         return b
     # `a` is an angle literal; `b` a signal measured in degrees or in a non-angle unit.
+    fixes = _without_unit(report, a.span)
     if b.kind == "deg":
         report.error("E0204", f"{a.who} is converted to radians, but {b.who} is measured in "
                      "degrees", a.span, label="an angle, converted to radians",
                      help=f"write the number of degrees without a unit (compare {b.who} "
-                          "with a plain number)")
+                          "with a plain number)", fixes=fixes)
     else:
         report.error("E0204", f"{a.who} is an angle, but {b.who} is measured in `{b.unit}`",
                      a.span, label=f"an angle, used with `{op}`",
                      notes=[f"{b.who} has unit `{b.unit}` in schema `{schema}`"],
-                     help=f"write the bound in `{b.unit}`, without `deg` or `rad`")
+                     help=f"write the bound in `{b.unit}`, without `deg` or `rad`", fixes=fixes)
     return None
+
+
+def _without_unit(report: Report, span: Span) -> list[Fix]:
+    """The fix that drops the unit of the literal under `span` (`12 deg` -> `12`)."""
+    m = re.fullmatch(r"(.*?)\s*(?:deg|rad)", report.snippet(span) or "")
+    return report.replace(span, m[1]) if m else []

@@ -90,6 +90,17 @@ class Source:
 
 
 @dataclass(frozen=True, slots=True)
+class Fix:
+    """A concrete replacement that a diagnostic's `help` suggests, for tools (the language
+    server's quick fixes): the text under `span`, in the diagnostic's own file, becomes
+    `text` (`""` deletes it; an empty span inserts). Renderers never show it: the `help`
+    says the same in words."""
+
+    span: Span
+    text: str
+
+
+@dataclass(frozen=True, slots=True)
 class Diagnostic:
     """A located problem in the user's input."""
 
@@ -102,12 +113,15 @@ class Diagnostic:
     severity: Severity = "error"
     path: str = ""
     """The file the span points into; filled in by whoever knows it (usually the loader)."""
+    fixes: tuple[Fix, ...] = field(default=(), compare=False)
+    """The replacements `help` suggests, each one alternative (most often one); not part of
+    equality, nor of the text, JSON or GitHub output."""
 
     def at(self, path: str) -> Diagnostic:
         """This diagnostic, located in `path`."""
         return Diagnostic(
             self.code, self.message, self.span, self.label, self.help, self.notes,
-            self.severity, path,
+            self.severity, path, self.fixes,
         )
 
 

@@ -18,6 +18,7 @@ later recursive passes safe.
 from __future__ import annotations
 
 import math
+import re
 from functools import cache
 from typing import Any, Literal, TypeVar, cast
 
@@ -26,7 +27,7 @@ from lark.exceptions import UnexpectedInput, VisitError
 
 from stlc import ast
 from stlc.ast import Span
-from stlc.diagnostics import Diagnostic, Source, StlError
+from stlc.diagnostics import Diagnostic, Fix, Source, StlError
 from stlc.operators import by_rule
 from stlc.source import MAX_SOURCE_BYTES as MAX_SOURCE_BYTES
 from stlc.source import Text, source_text, span_at
@@ -64,11 +65,19 @@ class _TooDeep(_Located):
 
 
 class _Chained(_Located):
+    def __init__(self, span: Span, middle: Span):
+        super().__init__(span)
+        self.middle = middle
+        """The operand the two comparisons share (`b` in `a < b < c`)."""
+
     def diagnostic(self, text: str, path: str) -> Diagnostic:
+        middle = text[self.middle.start:self.middle.end]
+        fixes = (Fix(span_at(text, self.middle.end, 0), f" and {middle}"),) if (
+            self.middle.line and "\n" not in middle) else ()
         return Diagnostic(
             "E0006", "comparisons cannot be chained", self.span,
             label="a second comparison", path=path,
-            help="write `a < b < c` as `a < b and b < c`",
+            help="write `a < b < c` as `a < b and b < c`", fixes=fixes,
         )
 
 
@@ -88,7 +97,32 @@ class _MixedUnits(_Located):
             "E0012", "interval mixes steps and seconds", self.span,
             label="one bound in seconds, one in steps", path=path,
             help="give both bounds in seconds (`[1s, 2s]`) or both in steps (`[1, 2]`)",
+            fixes=_unit_fixes(text, self.span),
         )
+
+
+_BOUND = re.compile(r"\s*(-?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)(s?)\s*")
+
+
+def _unit_fixes(text: str, span: Span) -> tuple[Fix, ...]:
+    """For `[1s, 2]` (an interval or a parameter's range): the `s` the bound in steps is
+    missing, then the `s` of the bound in seconds removed (the two ways the help gives)."""
+    written = text[span.start:span.end]
+    at = written.rfind("[")
+    if at < 0 or not written.endswith("]") or written.count(",", at) != 1:
+        return ()
+    comma = written.index(",", at)
+    fixes: dict[bool, Fix] = {}
+    for start, end in ((at + 1, comma), (comma + 1, len(written) - 1)):
+        m = _BOUND.fullmatch(written, start, end)
+        if m is None:
+            return ()
+        number_end = span.start + m.end(1)
+        if m[2]:
+            fixes[False] = Fix(span_at(text, number_end, 1), "")
+        elif float(m[1]) != 0.0:
+            fixes[True] = Fix(span_at(text, number_end, 0), "s")
+    return tuple(fixes[k] for k in (True, False) if k in fixes and True in fixes)
 
 
 def _first_token(text: str, span: Span) -> Span:
@@ -258,7 +292,7 @@ class _Builder(Transformer_NonRecursive[Token, Any]):
 
     def chained_compare(self, meta: Any, *args: Any) -> ast.Node:
         # The grammar accepts chains only to say what is wrong with them.
-        raise _Chained(token_span(args[3]))
+        raise _Chained(token_span(args[3]), args[2].span)
 
     def _binop(self, op: str, meta: Any, a: ast.Node, b: ast.Node) -> ast.Node:
         return self._node(ast.BinOp(cast(ast.ArithOp, op), a, b, _meta_span(meta)), a, b)

@@ -27,7 +27,7 @@ from lark import Token
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
 from stlc.ast import Span
-from stlc.diagnostics import Diagnostic
+from stlc.diagnostics import Diagnostic, Fix
 from stlc.operators import OPERATORS
 from stlc.source import span_at
 from stlc.syntax import RESERVED, token_span, tokens
@@ -41,20 +41,23 @@ _TEMPORAL = frozenset(op.token for op in OPERATORS if op.interval == "window")
 """The operators that take an interval."""
 _DECL = frozenset({"_SCHEMA", "_SIGNAL", "_CONST", "_LET", "_SPEC", "_PARAM"})
 _UNIT_LIKE = frozenset({"degree", "degrees", "degs", "radian", "radians", "rads"})
+"""Words written for a unit; each stands for the unit it starts with (`degrees`: `deg`)."""
 
-_OTHER_LANGUAGES = {
-    # character: the help that says what to write instead
-    "^": "there is no power operator: write `x * x`",
-    "%": "there is no remainder operator",
-    "~": "negation is written `not` (or `!`)",
-    "≤": "write `<=`",
-    "≥": "write `>=`",
-    "≠": "there is no inequality operator: write `not (abs(a - b) <= eps)`",
-    "−": "minus is the ASCII `-`",
-    "×": "write `*`",
-    "÷": "write `/`",
-    "∞": "write `inf`",
-} | {glyph: f"write `{op.keyword}` (or `{op.short}`)" for op in OPERATORS for glyph in op.glyphs}
+_OTHER_LANGUAGES: dict[str, tuple[str, str | None]] = {
+    # character: the help that says what to write instead, and what it stands for (the quick
+    # fix's text) when that is one thing
+    "^": ("there is no power operator: write `x * x`", None),
+    "%": ("there is no remainder operator", None),
+    "~": ("negation is written `not` (or `!`)", "not"),
+    "≤": ("write `<=`", "<="),
+    "≥": ("write `>=`", ">="),
+    "≠": ("there is no inequality operator: write `not (abs(a - b) <= eps)`", None),
+    "−": ("minus is the ASCII `-`", "-"),
+    "×": ("write `*`", "*"),
+    "÷": ("write `/`", "/"),
+    "∞": ("write `inf`", "inf"),
+} | {glyph: (f"write `{op.keyword}` (or `{op.short}`)", op.keyword)
+     for op in OPERATORS for glyph in op.glyphs}
 
 _WORDS = {
     "NAME": "a name", "NUMBER": "a number", "SECONDS": "a time in seconds",
@@ -179,11 +182,14 @@ def _bad_character(text: str, pos: int) -> Diagnostic:
                           help="see docs/language.md for the grammar")
     ch = text[pos]
     if ch in _OTHER_LANGUAGES:
+        help, meant = _OTHER_LANGUAGES[ch]
         return Diagnostic("E0002", f"`{ch}` is not an STL operator", span,
-                          label="not part of the language", help=_OTHER_LANGUAGES[ch])
+                          label="not part of the language", help=help,
+                          fixes=_spaced(text, span, meant) if meant is not None else ())
     if ch == ";":
         return Diagnostic("E0001", "unexpected `;`", span, label="not needed",
-                          help="declarations need no separator; remove the `;`")
+                          help="declarations need no separator; remove the `;`",
+                          fixes=(Fix(span, ""),))
     if ch in "\"'":
         return Diagnostic("E0001", "STL has no strings", span, label="unexpected quote",
                           help="names are written without quotes: `spec reach = ...`")
@@ -193,7 +199,7 @@ def _bad_character(text: str, pos: int) -> Diagnostic:
     if not ch.isprintable() or unicodedata.category(ch).startswith("Z"):
         return Diagnostic("E0001", f"unexpected character U+{ord(ch):04X}", span,
                           label="invisible character",
-                          help="remove it; spec files are plain text")
+                          help="remove it; spec files are plain text", fixes=(Fix(span, ""),))
     if ch.isalpha() or ch.isdigit():
         return Diagnostic("E0001", f"`{ch}` cannot be part of a name", span,
                           label="not ASCII",
@@ -219,8 +225,21 @@ def _rule(fn: _Rule) -> _Rule:
     return fn
 
 
-def _diag(code: str, message: str, span: Span, label: str, help: str) -> Diagnostic:
-    return Diagnostic(code, message, span, label=label, help=help)
+def _diag(code: str, message: str, span: Span, label: str, help: str,
+          *fixes: Fix) -> Diagnostic:
+    return Diagnostic(code, message, span, label=label, help=help, fixes=fixes)
+
+
+def _spaced(text: str, span: Span, word: str) -> tuple[Fix]:
+    """The fix that writes `word` over `span`, with a space where it would touch a name
+    (`x∧y` becomes `x and y`)."""
+    def touches(at: int) -> bool:
+        return 0 <= at < len(text) and (text[at].isalnum() or text[at] == "_")
+
+    wordy = word[:1].isalpha()
+    before = " " if wordy and touches(span.start - 1) else ""
+    after = " " if wordy and touches(span.end) else ""
+    return (Fix(span, before + word + after),)
 
 
 @_rule
@@ -231,11 +250,15 @@ def _declaration(f: _Failure) -> Diagnostic | None:
             and f.after is not None and f.after.type in ("EQUAL", "COLON")):
         if f.after.type == "COLON":
             fix = f"write `signal {tok}: float` (or `bool`)"
+            keywords: tuple[str, ...] = ("signal",)
         else:
             fix = (f"write `spec {tok} = ...` for a spec, `let {tok} = ...` for a named "
                    f"formula, or `const {tok} = ...` for a number")
+            keywords = ("spec", "let", "const")
+        at = span_at(f.text, cast(int, tok.start_pos), 0)
         return _diag("E0011", f"`{tok}` is missing a declaration keyword", token_span(tok),
-                     "expected `spec`, `let`, `const` or `signal` before this", fix)
+                     "expected `spec`, `let`, `const` or `signal` before this", fix,
+                     *(Fix(at, f"{k} ") for k in keywords))
     if f.expected == {"NAME"}:
         if prev is not None and prev.type == "COLON":
             label = "expected `float` or `bool`"
@@ -249,7 +272,8 @@ def _declaration(f: _Failure) -> Diagnostic | None:
             return _diag("E0010", f"`{tok}` is a reserved word", token_span(tok),
                          "cannot be used as a name",
                          f"choose another name, e.g. {_alternatives(str(tok))}; reserved "
-                         "words are listed in docs/language.md")
+                         "words are listed in docs/language.md",
+                         *(Fix(token_span(tok), name) for name in _alternative_names(str(tok))))
         example = _EXAMPLES.get(keyword, "spec name = formula")
         if tok is None or tok.type in _DECL:
             where = _after(f.text, prev) if prev is not None else f.span()
@@ -265,9 +289,9 @@ def _declaration(f: _Failure) -> Diagnostic | None:
         example = "signal x: float" if sign == ":" else "spec name = formula"
         if (tok is not None and tok.type == "COLON" and sign == "=" and f.after is not None
                 and f.after.type == "EQUAL" and f.adjacent(tok, f.after)):
-            return _diag("E0011", "declarations use `=`, not `:=`",
-                         token_span(tok).cover(token_span(f.after)), "write `=`",
-                         f"write `{example}`")
+            walrus = token_span(tok).cover(token_span(f.after))
+            return _diag("E0011", "declarations use `=`, not `:=`", walrus, "write `=`",
+                         f"write `{example}`", Fix(walrus, "="))
         if tok is not None and tok.type == "EQUAL" and sign == ":":
             return _diag("E0011", "a signal declaration takes `:` and a type", token_span(tok),
                          "expected `:`", "write `signal x: float`; signals have no value")
@@ -302,7 +326,8 @@ def _doubled_operator(f: _Failure) -> Diagnostic | None:
                          "there is no power operator: write `x * x`")
         single, word = ("&", "and") if back == "&&" else ("|", "or")
         return _diag("E0002", f"`{back}` is not an STL operator", span,
-                     f"use `{word}` or `{single}`", f"write `a {word} b` or `a {single} b`")
+                     f"use `{word}` or `{single}`", f"write `a {word} b` or `a {single} b`",
+                     *_spaced(f.text, span, word), Fix(span, single))
     if tok.type == "EQUAL" and "EQUAL" not in f.expected and "COLON" not in f.expected:
         if back == "==" and prev is not None:
             return _equality(token_span(prev).cover(token_span(tok)))
@@ -310,9 +335,9 @@ def _doubled_operator(f: _Failure) -> Diagnostic | None:
             return _equality(token_span(tok).cover(token_span(nxt)))
         if pair in ("=>", "=<") and nxt is not None:
             right = "`->` (or `implies`)" if pair == "=>" else "`<=`"
-            return _diag("E0002", f"`{pair}` is not an STL operator",
-                         token_span(tok).cover(token_span(nxt)), "not an operator",
-                         f"write {right}")
+            arrow = token_span(tok).cover(token_span(nxt))
+            return _diag("E0002", f"`{pair}` is not an STL operator", arrow, "not an operator",
+                         f"write {right}", Fix(arrow, "->" if pair == "=>" else "<="))
         return _diag("E0002", "`=` is not a comparison", token_span(tok), "not allowed here",
                      "`=` only names things in declarations; compare with `<=`, `>=`, `<` "
                      "or `>`")
@@ -324,10 +349,15 @@ def _doubled_operator(f: _Failure) -> Diagnostic | None:
 
 
 def _alternatives(word: str) -> str:
+    first, second = _alternative_names(word)
+    return f"`{first}` or `{second}`"
+
+
+def _alternative_names(word: str) -> tuple[str, str]:
     lower = word.lower()
     if lower != word and lower not in RESERVED:
-        return f"`{lower}` or `{word}_`"
-    return f"`{word}_` or `my_{word}`"
+        return lower, f"{word}_"
+    return f"{word}_", f"my_{word}"
 
 
 def _equality(span: Span) -> Diagnostic:
@@ -366,7 +396,8 @@ def _interval(f: _Failure) -> Diagnostic | None:
             return _unclosed_interval(f, opener, example)
         if tok.type == "RPAR":
             return _diag("E0005", "an interval must end with `]`", token_span(tok),
-                         "expected `]`", "intervals are closed on both ends: write `[0, 5]`")
+                         "expected `]`", "intervals are closed on both ends: write `[0, 5]`",
+                         Fix(token_span(tok), "]"))
         if commas == 0 and tok.type == "RSQB":
             return _diag("E0005", "an interval needs two bounds", token_span(tok),
                          "expected `, hi` before this", example)
@@ -386,7 +417,7 @@ def _interval(f: _Failure) -> Diagnostic | None:
     if (tok is not None and tok.type == "COMMA" and len(b) >= 3 and b[-3].type in _TEMPORAL
             and b[-2].type == "LPAR" and f.unclosed() is b[-2]):
         return _diag("E0005", "intervals are written with square brackets",
-                     token_span(b[-2]), "expected `[`", example)
+                     token_span(b[-2]), "expected `[`", example, Fix(token_span(b[-2]), "["))
     return None
 
 
@@ -408,7 +439,7 @@ def _parenthesis(f: _Failure) -> Diagnostic | None:
             return _missing_right(f, prev)
         if f.unclosed() is None:
             return _diag("E0003", "unmatched `)`", token_span(tok), "no `(` to close",
-                         "remove it, or add the `(` it closes")
+                         "remove it, or add the `(` it closes", Fix(token_span(tok), ""))
     if (tok is None or tok.type in _DECL) and "RPAR" in f.expected:
         opener = f.unclosed()
         if opener is not None:
@@ -511,14 +542,16 @@ def _misplaced_token(f: _Failure) -> Diagnostic | None:
     if (prev is not None and prev.type == "NUMBER" and tok.type == "NAME"
             and str(tok) in _UNIT_LIKE):
         return _diag("E0001", f"`{tok}` is not a unit", token_span(tok), "unknown unit",
-                     "the units are `deg` and `rad`: write `12 deg`")
+                     "the units are `deg` and `rad`: write `12 deg`",
+                     Fix(token_span(tok), str(tok)[:3]))
     for word in (tok, prev):
         # `x > 1 AND y`, `Always x`: a keyword in the wrong case reads as a name.
         if (word is not None and word.type == "NAME" and str(word) not in RESERVED
                 and str(word).lower() in RESERVED and len(str(word)) > 1
                 and ("_AND" in f.expected or "RPAR" in f.expected)):
             return _diag("E0001", f"`{word}` is not a keyword", token_span(word),
-                         "keywords are lowercase", f"write `{str(word).lower()}`")
+                         "keywords are lowercase", f"write `{str(word).lower()}`",
+                         Fix(token_span(word), str(word).lower()))
     if tok.type in _OPERAND_START and ("_AND" in f.expected or "RPAR" in f.expected):
         return _diag("E0001", f"unexpected `{tok}` after a complete formula",
                      token_span(tok), "expected an operator before this",
