@@ -39,6 +39,7 @@ from stlc.checker_report import Report, listing
 from stlc.checker_report import as_written as _num
 from stlc.checker_schema import SettledSchema
 from stlc.checker_units import Dim, mix, scale, signal_dim
+from stlc.diagnostics import Fix
 from stlc.syntax import MAX_DEPTH, RESERVED
 
 MAX_NODES = 100_000
@@ -138,9 +139,15 @@ class _Typer:
         self.resolved: dict[str, _Typed] = {}
         """Checked `const` and `let` bodies, by name; a missing entry means "in error"."""
         self.in_const = False
+        self.let_instead: list[Fix] = []
+        """While a const is checked: the fix that declares it with `let` instead."""
 
     def check_const(self, decl: ast.ConstDecl) -> None:
         self.in_const = True
+        keyword = Span(decl.span.start, decl.span.start + 5, decl.span.line, decl.span.column,
+                       decl.span.line, decl.span.column + 5)
+        self.let_instead = self.report.replace(keyword, "let") \
+            if self.report.snippet(keyword) == "const" else []
         try:
             typed = self.expr(decl.value)
         finally:
@@ -148,13 +155,10 @@ class _Typer:
         if not typed.clean or decl.name in self.cyclic:
             return
         if typed.kind is _Kind.FORMULA:
-            keyword = Span(decl.span.start, decl.span.start + 5, decl.span.line,
-                           decl.span.column, decl.span.line, decl.span.column + 5)
             self.error("E0205", f"const `{decl.name}` must be a number, not a formula",
                        decl.value.span, label="this is a formula",
                        help=f"name a formula with `let {decl.name} = ...` instead",
-                       fixes=self.report.replace(keyword, "let")
-                       if self.report.snippet(keyword) == "const" else [])
+                       fixes=self.let_instead)
             return
         value = _fold(typed.node)
         if not math.isfinite(value):
@@ -332,7 +336,7 @@ class _Typer:
                     self.error("E0205", f"a const cannot use signal `{node.id}`", node.span,
                                label="a signal, not a number",
                                help="a const is a fixed number; use `let` for an expression "
-                                    "over signals")
+                                    "over signals", fixes=self.let_instead)
                     return _error(node)
                 if signal.type == "bool":
                     return _Typed(_Kind.FORMULA, node)

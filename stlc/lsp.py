@@ -47,6 +47,7 @@ from pathlib import Path
 from typing import Any, ParamSpec, TypeVar
 
 from lsprotocol import types as lsp
+from pygls.exceptions import JsonRpcException
 from pygls.lsp.server import LanguageServer
 from pygls.uris import from_fs_path, to_fs_path
 
@@ -54,6 +55,22 @@ from stlc import __version__, ast, ir
 from stlc.checker import check
 from stlc.diagnostics import Diagnostic, Source, StlError
 from stlc.fmt import format_number, format_source
+from stlc.lsp_edits import (
+    SOURCE_FORMAT,
+    Checked,
+    EditStyle,
+    Positions,
+    Refusal,
+    code_actions,
+    code_description,
+    highlights,
+    parse_file,
+    prepare_rename,
+    references,
+    rename,
+    spec_files,
+    workspace_symbols,
+)
 from stlc.operators import OPERATORS
 from stlc.parser import parse
 from stlc.program import Program
@@ -253,7 +270,8 @@ def to_lsp_diagnostics(analysis: Analysis, uri: str, encoding: str | None) -> li
                 d.label or f"in {Path(d.path).name}"))
         out.append(lsp.Diagnostic(
             range=where, message=message, severity=_SEVERITY.get(d.severity),
-            code=d.code, source="stlc", related_information=related or None))
+            code=d.code, code_description=code_description(d.code), source="stlc",
+            related_information=related or None))
     return out
 
 
@@ -682,11 +700,26 @@ def _guarded(handler: Callable[P, Awaitable[R]]) -> Callable[P, Awaitable[R | No
     return guarded
 
 
+def _refusing(handler: Callable[P, Awaitable[R | Refusal]]) -> Callable[P, Awaitable[R | None]]:
+    """The guarded handler, answering a `Refusal` as an error response with its message
+    (RequestFailed), which clients show the user."""
+    guarded = _guarded(handler)
+
+    @functools.wraps(handler)
+    async def refusing(*args: P.args, **kwargs: P.kwargs) -> R | None:
+        result = await guarded(*args, **kwargs)
+        if isinstance(result, Refusal):
+            raise JsonRpcException(result.message, code=lsp.LSPErrorCodes.RequestFailed)
+        return result
+    return refusing
+
+
 def build_server() -> StlLanguageServer:
     """The server with every feature registered."""
     server = StlLanguageServer()
     _register_document_sync(server)
     _register_language_features(server)
+    _register_edit_features(server)
     return server
 
 
@@ -796,6 +829,101 @@ def _register_language_features(server: StlLanguageServer) -> None:
         if analysis is None or analysis.file is None:
             return None
         return document_symbols(analysis, _Lines.of(analysis.source, ls.encoding, analysis.bom))
+
+
+def _edit_style(ls: StlLanguageServer, uri: str) -> EditStyle:
+    """`documentChanges` with the document's version when the client takes them."""
+    workspace = ls.client_capabilities.workspace
+    edit = workspace.workspace_edit if workspace is not None else None
+    version = ls.workspace.get_text_document(uri).version if ls.is_open(uri) else None
+    return EditStyle(bool(edit is not None and edit.document_changes), version)
+
+
+def _schema_location(schema: Schema, name: str, encoding: str | None) -> lsp.Location | None:
+    """A schema signal's `name = "..."` in its schema file."""
+    where = signal_definition(schema.path, name)
+    if where is None:
+        return None
+    row, start, end = where
+    toml = _Lines.of("\n".join(_editor_lines(_read_text(schema.path))), encoding)
+    return lsp.Location(from_fs_path(schema.path) or schema.path, lsp.Range(
+        toml.position(row + 1, start + 1), toml.position(row + 1, end + 1)))
+
+
+def _register_edit_features(server: StlLanguageServer) -> None:
+    """Quick fixes and the format action, rename, references, highlights, workspace symbols
+    (`stlc.lsp_edits`)."""
+    @server.feature(lsp.TEXT_DOCUMENT_CODE_ACTION, lsp.CodeActionOptions(
+        code_action_kinds=[lsp.CodeActionKind.QuickFix, SOURCE_FORMAT]))
+    @_guarded
+    async def code_action(ls: StlLanguageServer,
+                          params: lsp.CodeActionParams) -> list[lsp.CodeAction] | None:
+        uri = params.text_document.uri
+        analysis = await ls.current(uri)
+        if analysis is None:
+            return None
+        return code_actions(analysis, _Lines.of(analysis.source, ls.encoding, analysis.bom),
+                            uri, params.range, params.context, _edit_style(ls, uri),
+                            lambda: formatting_edits(analysis, ls.encoding))
+
+    @server.feature(lsp.TEXT_DOCUMENT_PREPARE_RENAME)
+    @_refusing
+    async def prepare_rename_(ls: StlLanguageServer,
+                              params: lsp.PrepareRenameParams) -> lsp.Range | Refusal | None:
+        analysis = await ls.current(params.text_document.uri)
+        if analysis is None:
+            return None
+        return prepare_rename(analysis, _Lines.of(analysis.source, ls.encoding, analysis.bom),
+                              params.position)
+
+    @server.feature(lsp.TEXT_DOCUMENT_RENAME)
+    @_refusing
+    async def rename_(ls: StlLanguageServer,
+                      params: lsp.RenameParams) -> lsp.WorkspaceEdit | Refusal | None:
+        uri = params.text_document.uri
+        analysis = await ls.current(uri)
+        if analysis is None:
+            return None
+        return rename(analysis, _Lines.of(analysis.source, ls.encoding, analysis.bom), uri,
+                      params.position, params.new_name, _edit_style(ls, uri))
+
+    @server.feature(lsp.TEXT_DOCUMENT_REFERENCES)
+    @_guarded
+    async def references_(ls: StlLanguageServer,
+                          params: lsp.ReferenceParams) -> list[lsp.Location] | None:
+        uri = params.text_document.uri
+        analysis = await ls.current(uri)
+        if analysis is None:
+            return None
+        return references(analysis, _Lines.of(analysis.source, ls.encoding, analysis.bom), uri,
+                          params.position, params.context.include_declaration,
+                          lambda schema, name: _schema_location(schema, name, ls.encoding))
+
+    @server.feature(lsp.TEXT_DOCUMENT_DOCUMENT_HIGHLIGHT)
+    @_guarded
+    async def highlight(ls: StlLanguageServer, params: lsp.DocumentHighlightParams,
+                        ) -> list[lsp.DocumentHighlight] | None:
+        analysis = await ls.current(params.text_document.uri)
+        if analysis is None:
+            return None
+        return highlights(analysis, _Lines.of(analysis.source, ls.encoding, analysis.bom),
+                          params.position)
+
+    @server.feature(lsp.WORKSPACE_SYMBOL)
+    @_guarded
+    async def symbols_everywhere(ls: StlLanguageServer, params: lsp.WorkspaceSymbolParams,
+                                 ) -> list[lsp.WorkspaceSymbol] | None:
+        def find() -> list[lsp.WorkspaceSymbol]:
+            docs: list[tuple[str, Checked, Positions]] = [
+                (uri, a, _Lines.of(a.source, ls.encoding, a.bom))
+                for uri, a in list(ls.analyses.items())]
+            roots = [to_fs_path(f.uri) for f in ls.workspace.folders.values()]
+            for uri, path in spec_files([r for r in roots if r], ls.analyses):
+                parsed = parse_file(path)
+                docs.append((uri, parsed, _Lines.of(parsed.source, ls.encoding, parsed.bom)))
+            return workspace_symbols(docs, params.query)
+
+        return await asyncio.get_running_loop().run_in_executor(ls.checker_thread, find)
 
 
 def _offset_span(source: str, start: int, length: int) -> ast.Span:
