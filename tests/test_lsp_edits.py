@@ -388,3 +388,34 @@ def test_the_fix_type_is_plain_data() -> None:
 
     fix = Fix(Span(0, 1, 1, 1, 1, 2), "x")
     assert fix == Fix(Span(0, 1, 1, 1, 1, 2), "x") and hash(fix) == hash(Fix(fix.span, "x"))
+
+
+# --------------------------------------------------------------------------------------------
+# Every request at many points of every prefix of a file: answered, never raising
+# --------------------------------------------------------------------------------------------
+
+
+def every_answer(folder: Path, text: str, encoding: str | None = None) -> None:
+    analysis = checked(folder, text)
+    positions = lines(analysis, encoding) if analysis.source else _Lines.of("", encoding)
+    rows = text.split("\n")
+    points = [lsp.Position(row, col) for row, line in enumerate(rows)
+              for col in (*range(0, len(line) + 2, 3), len(line))]
+    for style in (EditStyle(), EditStyle(True, 1)):
+        code_actions(analysis, positions, "u", lsp.Range(lsp.Position(0, 0),
+                                                         lsp.Position(len(rows), 0)),
+                     lsp.CodeActionContext([]), style, lambda: formatting_edits(analysis, None))
+    for point in [*points, lsp.Position(len(rows) + 2, 0), lsp.Position(0, 10**6)]:
+        prepare_rename(analysis, positions, point)
+        rename(analysis, positions, "u", point, "fresh", EditStyle())
+        references(analysis, positions, "u", point, True, lambda s, n: None)
+        highlights(analysis, positions, point)
+    workspace_symbols([("u", analysis, positions)], "a")
+
+
+def test_every_prefix_is_answered(folder: Path) -> None:
+    broken = DOC.replace("speed < 0.5", "speeed < 0.5 && x").replace("[5, 10]", "[10, 5]")
+    for text in (DOC, broken):
+        for cut in range(0, len(text) + 1, 5):
+            every_answer(folder, text[:cut])
+    every_answer(folder, "\ufeff" + DOC.replace("\n", "\r\n") + "# 😀 é\r", "utf-8")
