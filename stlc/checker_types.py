@@ -302,17 +302,31 @@ class _Typer:
             case _:
                 assert_never(node)
 
+    def distance(self, args: tuple[ast.Node, ...]) -> list[Fix]:
+        """For `abs(a, b)`: the fix that writes `abs(a - b)` (the comma becomes ` - `)."""
+        if len(args) != 2:
+            return []
+        a, b = args[0].span, args[1].span
+        gap = Span(a.end, b.start, a.end_line, a.end_column, b.line, b.column)
+        between = self.report.snippet(gap) if a.line and b.line else None
+        return self.report.replace(gap, " - ") if between and between.strip() == "," else []
+
     def call(self, node: ast.Call, func: ast.Func, args: tuple[ast.Node, ...]) -> _Typed:
         typed = [self.number(arg, f"an argument of `{func}`") for arg in args]
         if func == "abs" and len(args) != 1:
             self.error("E0207", f"`abs` takes 1 argument, found {len(args)}", node.span,
                        label="wrong number of arguments",
-                       help="write `abs(a - b)` for the distance between `a` and `b`")
+                       help="write `abs(a - b)` for the distance between `a` and `b`",
+                       fixes=self.distance(args))
             return _error(node)
         if func != "abs" and len(args) < 2:
+            alone = self.report.snippet(args[0].span, limit=200) if args else None
+            if alone and not isinstance(args[0], ast.Name | ast.Num | ast.Call):
+                alone = f"({alone})"  # in place of a call: keep it one operand
             self.error("E0207", f"`{func}` takes 2 or more arguments, found {len(args)}",
                        node.span, label="wrong number of arguments",
-                       help=f"write `{func}(a, b)`; `{func}` of one value is the value itself")
+                       help=f"write `{func}(a, b)`; `{func}` of one value is the value itself",
+                       fixes=self.report.replace(node.span, alone) if alone else [])
             return _error(node)
         dim = typed[0].dim
         for t in typed[1:]:
