@@ -917,7 +917,8 @@ def _register_edit_features(server: StlLanguageServer) -> None:
             docs: list[tuple[str, Checked, Positions]] = [
                 (uri, a, _Lines.of(a.source, ls.encoding, a.bom))
                 for uri, a in list(ls.analyses.items())]
-            roots = [to_fs_path(f.uri) for f in ls.workspace.folders.values()]
+            roots = [to_fs_path(f.uri) for f in ls.workspace.folders.values()] or [
+                ls.workspace.root_path]
             for uri, path in spec_files([r for r in roots if r], ls.analyses):
                 parsed = parse_file(path)
                 docs.append((uri, parsed, _Lines.of(parsed.source, ls.encoding, parsed.bom)))

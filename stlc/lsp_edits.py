@@ -27,6 +27,7 @@ circle: what it needs of a document and of positions is the two protocols.
 
 from __future__ import annotations
 
+import os
 import re
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
@@ -452,20 +453,25 @@ def parse_file(path: Path) -> Parsed:
         return Parsed("", str(path), "", None)
 
 
-def spec_files(folders: Iterable[str], skip: Iterable[str],
-               limit: int = 200) -> Iterator[tuple[str, Path]]:
-    """The `.stl` files under `folders` (at most `limit`, hidden folders and `node_modules`
-    left out), as (uri, path), except the uris in `skip`."""
-    skipped, seen = set(skip), 0
+def spec_files(folders: Iterable[str], skip: Iterable[str], limit: int = 200,
+               max_folders: int = 2000) -> Iterator[tuple[str, Path]]:
+    """The `.stl` files under `folders` as (uri, path), except the uris in `skip`: at most
+    `limit` files from at most `max_folders` folders (hidden ones, `node_modules` and
+    `__pycache__` left out), so a workspace that is a home folder answers quickly."""
+    skipped, found, walked = set(skip), 0, 0
     for folder in folders:
-        for path in sorted(Path(folder).rglob("*.stl")):
-            parts = path.relative_to(folder).parts
-            if any(p.startswith(".") or p == "node_modules" for p in parts[:-1]):
-                continue
-            uri = from_fs_path(str(path)) or str(path)
-            if uri in skipped or not path.is_file():
-                continue
-            yield uri, path
-            seen += 1
-            if seen >= limit:
+        for where, subfolders, names in os.walk(folder):
+            walked += 1
+            if walked > max_folders:
                 return
+            subfolders[:] = sorted(d for d in subfolders if not d.startswith(".")
+                                   and d not in ("node_modules", "__pycache__"))
+            for name in sorted(n for n in names if n.endswith(".stl")):
+                path = Path(where, name)
+                uri = from_fs_path(str(path)) or str(path)
+                if uri in skipped or not path.is_file():
+                    continue
+                yield uri, path
+                found += 1
+                if found >= limit:
+                    return

@@ -374,6 +374,11 @@ def test_workspace_symbols(folder: Path) -> None:
     symbols = workspace_symbols([(uri, p, _Lines.of(p.source, None, p.bom)) for uri, p in on_disk],
                                 "zz")
     assert [s.name for s in symbols] == ["zz_top"]
+    (folder / "deeper").mkdir()
+    (folder / "deeper" / "d.stl").write_text(X + "spec deep = x > 0\n", encoding="utf-8")
+    assert [p.name for _, p in spec_files([str(folder)], [], max_folders=1)] == \
+        ["bad.stl", "other.stl"]
+    assert [p.name for _, p in spec_files([str(folder)], [], limit=1)] == ["bad.stl"]
 
 
 def test_every_error_page_is_linked() -> None:
