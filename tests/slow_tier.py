@@ -70,6 +70,12 @@ SLOW: tuple[str, ...] = (
     "tests/mbrl/test_outputs.py::test_collect_killed_mid_write_leaves_no_file_and_the_rerun_cleans_up",
     "tests/mbrl/test_outputs.py::test_a_kill_at_every_write_of_a_run",
     "tests/mbrl/test_outputs.py::test_run_refuses_a_marker_whose_predecessor_is_gone",
+    # a killed `mbrl collect` child and its rerun (6 s at load 6); a child importing torch
+    # and loading a checkpoint with a 128 MiB extra tensor (7 s at load 6)
+    "tests/mbrl/test_hostile_outputs.py::test_a_killed_collect_without_hard_links_reruns",
+    "tests/mbrl/test_hostile_memory.py::test_a_checkpoint_with_an_extra_tensor_never_reads_it",
+    # collect, train and evaluate on a user's env whose step raises (10 s at load 6)
+    "tests/mbrl/test_hostile_envs.py::test_an_env_that_raises_in_evaluate",
     "tests/mbrl/test_cli.py::test_evaluation_is_seeded",
     "tests/mbrl/test_own_task.py::test_stages_one_by_one_and_a_shipped_name_still_works",
     "tests/mbrl/test_extras.py::test_tasks_without_the_envs_extra",
@@ -99,6 +105,12 @@ SLOW: tuple[str, ...] = (
     "tests/mbrl/test_falsify.py::test_the_learned_mpc_of_a_run_folder_as_the_fixed_controller",
     # mbrl mine on the transmission (numba's compilation and 3001-row traces: 7 s at load 5)
     "tests/mbrl/test_mine_system.py::test_on_the_transmission",
+    # the documentation site: one strict mkdocs build (15-20 s wall at load 6-8), then headless
+    # Chromium rendering three pages and a search (about 15 s)
+    "tests/test_docs_site.py::test_the_site_builds_strict_with_every_page",
+    "tests/test_docs_site.py::test_the_index_renders_in_a_browser",
+    "tests/test_docs_site.py::test_an_api_page_renders_in_a_browser",
+    "tests/test_docs_site.py::test_the_search_index_loads_and_answers_in_a_browser",
 )
 
 
