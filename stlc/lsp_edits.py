@@ -43,7 +43,7 @@ from pygls.uris import from_fs_path
 
 from stlc import ast
 from stlc.diagnostics import Diagnostic, Fix, StlError
-from stlc.operators import CONSTANTS, DECLARATIONS, FUNCTIONS, RESERVED
+from stlc.operators import FUNCTIONS, RESERVED, UNITS
 from stlc.parser import parse
 from stlc.schema import Schema
 from stlc.source import decode, span_at
@@ -56,7 +56,6 @@ __all__ = ["Checked", "EditStyle", "Occurrence", "Positions", "Refusal", "code_a
 SOURCE_FORMAT = "source.format"
 """The code action kind of "format document" (a `source` action, as clients list them)."""
 _IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
-_UNITS = ("deg", "rad")
 _PAGE = re.compile(r"E\d{4}\.md")
 
 
@@ -293,11 +292,11 @@ def _name_at(doc: Checked, positions: Positions,
 
 
 def _what(word: str, kind: str) -> str:
-    if word in _UNITS or kind == "UNIT":
+    if word in UNITS or kind == "UNIT":
         return f"`{word}` is a unit and cannot be renamed"
     if word in FUNCTIONS:
         return f"`{word}` is a built-in function and cannot be renamed"
-    if word in DECLARATIONS or word in RESERVED or word in CONSTANTS or word == "in":
+    if word in RESERVED:
         return f"`{word}` is a keyword and cannot be renamed"
     if kind in ("NUMBER", "SECONDS"):
         return f"`{word}` is a number, not a name"
@@ -352,9 +351,9 @@ def _bad_name(doc: Checked, new: str, old: str) -> str | None:
     if not _IDENTIFIER.match(new):
         return (f"`{new}` is not a name: names start with a letter or `_` and continue with "
                 "letters, digits and `_`")
-    if new in FUNCTIONS or new in _UNITS:
+    if new in FUNCTIONS or new in UNITS:
         return f"`{new}` is a built-in {'function' if new in FUNCTIONS else 'unit'}"
-    if new in RESERVED or new in DECLARATIONS or new in CONSTANTS or new == "in":
+    if new in RESERVED:
         return f"`{new}` is a reserved word"
     if new == old:
         return None

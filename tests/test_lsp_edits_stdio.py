@@ -1,9 +1,10 @@
 """Quick fixes, rename, references, highlights, workspace symbols and the error-page links
 through the real server (`stlc lsp` over stdio, driven by pytest-lsp), as a Neovim 0.11 client
-declares itself: edits come back as `changes` (it does not offer `documentChanges`; the
-unit tests, tests/test_lsp_edits.py, cover those).
+declares itself: it pulls diagnostics (`textDocument/diagnostic`), and edits come back as
+`changes` (it does not offer `documentChanges`; the unit tests, tests/test_lsp_edits.py,
+cover those).
 
-The helpers (files in tmp_path, waiting for diagnostics) are tests/test_lsp.py's.
+The helpers (files in tmp_path, positions) are tests/test_lsp.py's.
 """
 
 from __future__ import annotations
@@ -21,14 +22,7 @@ from lsprotocol import types as lsp  # noqa: E402
 from pygls.exceptions import JsonRpcException  # noqa: E402
 from pytest_lsp import ClientServerConfig, LanguageClient, client_capabilities  # noqa: E402
 
-from tests.test_lsp import (  # noqa: E402
-    SCHEMA,
-    in_session,
-    next_diagnostics,
-    open_and_wait,
-    position_of,
-    write,
-)
+from tests.test_lsp import SCHEMA, in_session, position_of, write  # noqa: E402
 
 BROKEN = """\
 schema arm
@@ -48,21 +42,25 @@ spec settles = eventually[0, 20] always calm
 @pytest_lsp.fixture(scope="module", config=ClientServerConfig(server_command=[
     sys.executable, "-m", "stlc.cli", "lsp", "--stdio"]))
 async def client(lsp_client: LanguageClient) -> AsyncIterator[None]:
-    published: list[lsp.PublishDiagnosticsParams] = []
-    lsp_client.published = published  # type: ignore[attr-defined]
-    features = lsp_client.protocol.fm.features
-    keep = features[lsp.TEXT_DOCUMENT_PUBLISH_DIAGNOSTICS]
-
-    def record(params: lsp.PublishDiagnosticsParams) -> None:
-        keep(params)
-        published.append(params)
-
-    features[lsp.TEXT_DOCUMENT_PUBLISH_DIAGNOSTICS] = record
     result = await lsp_client.initialize_session(lsp.InitializeParams(
         capabilities=client_capabilities("neovim@v0.11.0")))
     lsp_client.server_said = result  # type: ignore[attr-defined]
     yield
     await lsp_client.shutdown_session()
+
+
+async def pulled(client: LanguageClient, uri: str) -> list[lsp.Diagnostic]:
+    report = await client.text_document_diagnostic_async(lsp.DocumentDiagnosticParams(
+        lsp.TextDocumentIdentifier(uri)))
+    assert isinstance(report, lsp.RelatedFullDocumentDiagnosticReport)
+    return list(report.items)
+
+
+async def open_and_wait(client: LanguageClient, uri: str, text: str) -> list[lsp.Diagnostic]:
+    """Open `uri` holding `text`, and pull its diagnostics as Neovim does."""
+    client.text_document_did_open(lsp.DidOpenTextDocumentParams(
+        lsp.TextDocumentItem(uri=uri, language_id="stl", version=1, text=text)))
+    return await pulled(client, uri)
 
 
 def applied(text: str, edits: list[lsp.TextEdit]) -> str:
@@ -108,11 +106,10 @@ async def test_a_quick_fix_repairs_the_file(client: LanguageClient, tmp_path: Pa
     assert list(action.diagnostics or ()) == [diagnostic]
     assert action.edit is not None and action.edit.changes is not None
     fixed = applied(BROKEN, action.edit.changes[uri])
-    waiting = next_diagnostics(client, uri)
     client.text_document_did_change(lsp.DidChangeTextDocumentParams(
         lsp.VersionedTextDocumentIdentifier(version=2, uri=uri),
         [lsp.TextDocumentContentChangeWholeDocument(fixed)]))
-    assert await waiting == []
+    assert await pulled(client, uri) == []
 
 
 @in_session
