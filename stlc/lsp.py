@@ -280,7 +280,8 @@ def schema_diagnostics(path: str, encoding: str | None) -> list[lsp.Diagnostic]:
         return [lsp.Diagnostic(
             range=_file_range(path, d.span, encoding),
             message=d.message + (f"\nhelp: {d.help}" if d.help else ""),
-            severity=_SEVERITY.get(d.severity), code=d.code, source="stlc")
+            severity=_SEVERITY.get(d.severity), code=d.code,
+            code_description=code_description(d.code), source="stlc")
             for d in exc.diagnostics]
     return []
 

@@ -428,3 +428,15 @@ def test_every_prefix_is_answered(folder: Path) -> None:
         for cut in range(0, len(text) + 1, 5):
             every_answer(folder, text[:cut])
     every_answer(folder, "\ufeff" + DOC.replace("\n", "\r\n") + "# 😀 é\r", "utf-8")
+
+
+def test_diagnostics_carry_their_links(folder: Path) -> None:
+    from stlc.lsp import schema_diagnostics, to_lsp_diagnostics
+
+    analysis = checked(folder, ARM + "spec a = always (speeed < 1)\n")
+    [shown] = to_lsp_diagnostics(analysis, "u", None)
+    assert shown.code_description == code_description("E0101")
+    (folder / "bad.schema.toml").write_text("name = \n", encoding="utf-8")
+    [broken] = schema_diagnostics(str(folder / "bad.schema.toml"), None)
+    assert broken.code_description == code_description(str(broken.code))
+    assert broken.code_description is not None
