@@ -65,20 +65,36 @@ class _TooDeep(_Located):
 
 
 class _Chained(_Located):
-    def __init__(self, span: Span, middle: Span):
+    def __init__(self, span: Span, operands: tuple[Span, ...], ops: tuple[str, ...]):
         super().__init__(span)
-        self.middle = middle
-        """The operand the two comparisons share (`b` in `a < b < c`)."""
+        self.operands = operands
+        """The compared operands' spans (`a`, `b`, `c` in `a < b < c`), and `ops` the
+        comparisons between them."""
+        self.ops = ops
 
     def diagnostic(self, text: str, path: str) -> Diagnostic:
-        middle = text[self.middle.start:self.middle.end]
-        fixes = (Fix(span_at(text, self.middle.end, 0), f" and {middle}"),) if (
-            self.middle.line and "\n" not in middle) else ()
         return Diagnostic(
             "E0006", "comparisons cannot be chained", self.span,
             label="a second comparison", path=path,
-            help="write `a < b < c` as `a < b and b < c`", fixes=fixes,
+            help="write `a < b < c` as `a < b and b < c`", fixes=self.fixes(text),
         )
+
+    def fixes(self, text: str) -> tuple[Fix, ...]:
+        """`a < b < c` written `a < b and b < c`, in parentheses unless the chain already
+        stands alone (inside its own parentheses, or as a whole definition)."""
+        if not all(s.line for s in self.operands):
+            return ()
+        words = [text[s.start:s.end] for s in self.operands]
+        if any("\n" in w for w in words):
+            return ()
+        pairs = " and ".join(f"{a} {op} {b}"
+                             for a, op, b in zip(words, self.ops, words[1:], strict=False))
+        start, end = self.operands[0].start, self.operands[-1].end
+        before = text[:start].rstrip()
+        after = re.sub(r"#[^\n]*", "", text[end:]).lstrip(" \t")
+        alone = (before.endswith("(") and after.startswith(")")) or (
+            before.endswith("=") and (not after or after.startswith("\n")))
+        return (Fix(span_at(text, start, end - start), pairs if alone else f"({pairs})"),)
 
 
 class _HugeNumber(_Located):
@@ -292,7 +308,8 @@ class _Builder(Transformer_NonRecursive[Token, Any]):
 
     def chained_compare(self, meta: Any, *args: Any) -> ast.Node:
         # The grammar accepts chains only to say what is wrong with them.
-        raise _Chained(token_span(args[3]), args[2].span)
+        raise _Chained(token_span(args[3]), tuple(a.span for a in args[::2]),
+                       tuple(str(op) for op in args[1::2]))
 
     def _binop(self, op: str, meta: Any, a: ast.Node, b: ast.Node) -> ast.Node:
         return self._node(ast.BinOp(cast(ast.ArithOp, op), a, b, _meta_span(meta)), a, b)
