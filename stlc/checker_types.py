@@ -39,6 +39,7 @@ from stlc.checker_report import Report, listing
 from stlc.checker_report import as_written as _num
 from stlc.checker_schema import SettledSchema
 from stlc.checker_units import Dim, mix, scale, signal_dim
+from stlc.diagnostics import Fix
 from stlc.syntax import MAX_DEPTH, RESERVED
 
 MAX_NODES = 100_000
@@ -138,9 +139,15 @@ class _Typer:
         self.resolved: dict[str, _Typed] = {}
         """Checked `const` and `let` bodies, by name; a missing entry means "in error"."""
         self.in_const = False
+        self.let_instead: list[Fix] = []
+        """While a const is checked: the fix that declares it with `let` instead."""
 
     def check_const(self, decl: ast.ConstDecl) -> None:
         self.in_const = True
+        keyword = Span(decl.span.start, decl.span.start + 5, decl.span.line, decl.span.column,
+                       decl.span.line, decl.span.column + 5)
+        self.let_instead = self.report.replace(keyword, "let") \
+            if self.report.snippet(keyword) == "const" else []
         try:
             typed = self.expr(decl.value)
         finally:
@@ -150,7 +157,8 @@ class _Typer:
         if typed.kind is _Kind.FORMULA:
             self.error("E0205", f"const `{decl.name}` must be a number, not a formula",
                        decl.value.span, label="this is a formula",
-                       help=f"name a formula with `let {decl.name} = ...` instead")
+                       help=f"name a formula with `let {decl.name} = ...` instead",
+                       fixes=self.let_instead)
             return
         value = _fold(typed.node)
         if not math.isfinite(value):
@@ -294,17 +302,31 @@ class _Typer:
             case _:
                 assert_never(node)
 
+    def distance(self, args: tuple[ast.Node, ...]) -> list[Fix]:
+        """For `abs(a, b)`: the fix that writes `abs(a - b)` (the comma becomes ` - `)."""
+        if len(args) != 2:
+            return []
+        a, b = args[0].span, args[1].span
+        gap = Span(a.end, b.start, a.end_line, a.end_column, b.line, b.column)
+        between = self.report.snippet(gap) if a.line and b.line else None
+        return self.report.replace(gap, " - ") if between and between.strip() == "," else []
+
     def call(self, node: ast.Call, func: ast.Func, args: tuple[ast.Node, ...]) -> _Typed:
         typed = [self.number(arg, f"an argument of `{func}`") for arg in args]
         if func == "abs" and len(args) != 1:
             self.error("E0207", f"`abs` takes 1 argument, found {len(args)}", node.span,
                        label="wrong number of arguments",
-                       help="write `abs(a - b)` for the distance between `a` and `b`")
+                       help="write `abs(a - b)` for the distance between `a` and `b`",
+                       fixes=self.distance(args))
             return _error(node)
         if func != "abs" and len(args) < 2:
+            alone = self.report.snippet(args[0].span, limit=200) if args else None
+            if alone and not isinstance(args[0], ast.Name | ast.Num | ast.Call):
+                alone = f"({alone})"  # in place of a call: keep it one operand
             self.error("E0207", f"`{func}` takes 2 or more arguments, found {len(args)}",
                        node.span, label="wrong number of arguments",
-                       help=f"write `{func}(a, b)`; `{func}` of one value is the value itself")
+                       help=f"write `{func}(a, b)`; `{func}` of one value is the value itself",
+                       fixes=self.report.replace(node.span, alone) if alone else [])
             return _error(node)
         dim = typed[0].dim
         for t in typed[1:]:
@@ -328,7 +350,7 @@ class _Typer:
                     self.error("E0205", f"a const cannot use signal `{node.id}`", node.span,
                                label="a signal, not a number",
                                help="a const is a fixed number; use `let` for an expression "
-                                    "over signals")
+                                    "over signals", fixes=self.let_instead)
                     return _error(node)
                 if signal.type == "bool":
                     return _Typed(_Kind.FORMULA, node)
@@ -383,6 +405,7 @@ class _Typer:
             candidates = [n for n in candidates
                           if isinstance(self.bindings[n], ConstBinding)]
         close = difflib.get_close_matches(node.id, candidates, n=1)
+        fixes = self.report.replace(node.span, close[0]) if close else []
         if close:
             help = f"did you mean `{close[0]}`?"
         elif node.id in RESERVED:
@@ -396,7 +419,7 @@ class _Typer:
             help = f"declare it with `signal {node.id}: float`"
         self.error("E0101", f"unknown name `{node.id}`", node.span,
                    label="not a signal, const or let" if not self.in_const else "not a const",
-                   help=help)
+                   help=help, fixes=fixes)
 
     def mix(self, a: Dim | None, b: Dim | None, op: str) -> Dim | None:
         """The unit of `a op b` (`stlc.checker_units.mix`); E0204 on an angle mismatch."""
