@@ -15,13 +15,15 @@ argument `-` reads standard input (`IOStreams.stdin`).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
+import os
 import sys
 import traceback
 from collections.abc import Sequence
 
 from stlc import __version__
-from stlc.commands.common import IOStreams
+from stlc.commands.common import IOStreams, StdoutError
 from stlc.exitcodes import EXIT_BUG, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE
 
 __all__ = ["COMMANDS", "IOStreams", "build_parser", "entry", "main"]
@@ -94,6 +96,8 @@ def main(argv: Sequence[str] | None = None, io: IOStreams | None = None) -> int:
         return EXIT_INTERRUPTED
     except BrokenPipeError:
         return EXIT_OK
+    except StdoutError as exc:
+        return _cannot_write_stdout(io, exc.reason)
     except Exception:
         io.err.write(
             "error: internal error in stlc (this is a bug, not a problem with your input)\n"
@@ -103,8 +107,30 @@ def main(argv: Sequence[str] | None = None, io: IOStreams | None = None) -> int:
         return EXIT_BUG
 
 
+def _cannot_write_stdout(io: IOStreams, reason: str) -> int:
+    io.err.write(f"error: cannot write standard output: {reason}\n")
+    return EXIT_USAGE
+
+
 def entry() -> None:
-    raise SystemExit(main())
+    """The `stlc` program: `main`, then standard output flushed here, where an error writing
+    it (a full disk, a closed pipe) is still reported, rather than at the interpreter's exit
+    (where it would print a traceback and exit 120)."""
+    status = main()
+    try:
+        if sys.stdout is not None:
+            sys.stdout.flush()
+    except BrokenPipeError:
+        pass
+    except OSError as exc:
+        status = max(status, _cannot_write_stdout(IOStreams(), exc.strerror or str(exc)))
+    else:
+        raise SystemExit(status)
+    # what is left in the buffer can never be written: send it nowhere, so the exit is quiet
+    with contextlib.suppress(OSError, ValueError):  # a stream without a descriptor
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    raise SystemExit(status)
 
 
 if __name__ == "__main__":

@@ -457,7 +457,7 @@ def _reading_text(r: Reading, spec: Spec, node: ast.Node) -> str:
     if r.type == "bool":
         truth = "NaN" if math.isnan(r.value) else "true" if r.value != 0 else "false"
         return f"{r.name} = {truth}"
-    text = f"{r.name} = {_number(r.value)}" + (f" {r.unit}" if r.unit else "")
+    text = f"{r.name} = {_number(r.value)}" + (f" {printable(r.unit)}" if r.unit else "")
     written = formula_text(spec, node, limit=10**6)
     if r.unit == "rad" and " deg" in written and math.isfinite(r.value):
         text += f" = {math.degrees(r.value):.4g} deg"

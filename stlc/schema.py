@@ -50,6 +50,7 @@ from typing import Any
 
 from stlc.ast import Span
 from stlc.diagnostics import Diagnostic, Source, StlError, normalize_newlines
+from stlc.source import open_source
 
 IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 SOURCE = re.compile(r"(?P<key>[A-Za-z_][A-Za-z0-9_]*)\[(?P<index>\d+)\]\Z")
@@ -167,7 +168,7 @@ class Schema:
         """Read a schema file, reporting TOML and content errors as diagnostics."""
         p = Path(path)
         try:
-            with open(p, "rb") as f:
+            with open_source(p) as f:  # a FIFO without a writer is refused, not waited on
                 raw = f.read(MAX_SCHEMA_BYTES + 1)
             text = normalize_newlines(raw.decode("utf-8"))
         except (OSError, UnicodeDecodeError) as exc:

@@ -13,10 +13,13 @@ that open the file, as `# mypy: ...` lines configure mypy.
 
 from __future__ import annotations
 
+import errno
+import io
 import os
 import re
+import stat
 from pathlib import Path
-from typing import BinaryIO
+from typing import Any, BinaryIO, cast
 
 from stlc.ast import Span
 from stlc.diagnostics import Diagnostic, Source, StlError, normalize_newlines
@@ -41,8 +44,70 @@ def read_source(path: str | Path) -> bytes:
     Reads at most one byte past the limit, so `/dev/zero` or a huge file cannot hang or
     exhaust memory. Raises `OSError` when the file cannot be read.
     """
-    with open(path, "rb") as f:
+    with open_source(path) as f:
         return read_stream(f, str(path))
+
+
+def open_source(path: str | Path) -> BinaryIO:
+    """`path` opened for binary reading, never waiting for a FIFO's writer.
+
+    A FIFO is opened without blocking and read only when a writer holds it open (then it is
+    read to its end, as `<(command)` is); with no writer it raises `OSError` at once, where a
+    plain `open` would wait for one forever. Other files open as `open(path, "rb")` does."""
+    nonblock = getattr(os, "O_NONBLOCK", 0)
+    fd = os.open(path, os.O_RDONLY | nonblock | getattr(os, "O_BINARY", 0))
+    try:
+        if nonblock and stat.S_ISFIFO(os.fstat(fd).st_mode):
+            first = _first_bytes(fd)
+            os.set_blocking(fd, True)
+            return cast(BinaryIO, io.BufferedReader(_FifoReader(fd, first)))
+        if nonblock:
+            os.set_blocking(fd, True)
+        return os.fdopen(fd, "rb")
+    except BaseException:
+        os.close(fd)
+        raise
+
+
+def _first_bytes(fd: int) -> bytes:
+    """What a FIFO opened without blocking holds now: b"" when a writer holds it open but has
+    written nothing yet; `OSError` when no writer has it open (a read returns end of file)."""
+    try:
+        first = os.read(fd, 1 << 16)
+    except BlockingIOError:
+        return b""  # a writer is there, and will write
+    if not first:
+        raise OSError(errno.EPIPE, "it is a FIFO (named pipe) that no program is writing to")
+    return first
+
+
+class _FifoReader(io.RawIOBase):
+    """A FIFO's reads, after the first bytes (`head`, read to learn whether it had a writer)."""
+
+    def __init__(self, fd: int, head: bytes) -> None:
+        super().__init__()
+        self.fd, self.head = fd, head
+
+    def readable(self) -> bool:
+        return True
+
+    def readinto(self, buffer: Any) -> int:
+        view = memoryview(buffer).cast("B")
+        if self.head:
+            n = min(len(view), len(self.head))
+            view[:n], self.head = self.head[:n], self.head[n:]
+            return n
+        data = os.read(self.fd, len(view))
+        view[:len(data)] = data
+        return len(data)
+
+    def fileno(self) -> int:
+        return self.fd
+
+    def close(self) -> None:
+        if not self.closed:
+            os.close(self.fd)
+        super().close()
 
 
 def read_stream(stream: BinaryIO, name: str) -> bytes:

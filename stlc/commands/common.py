@@ -12,7 +12,10 @@ import this module, never `stlc.cli` nor each other.
 
 from __future__ import annotations
 
+import contextlib
+import os
 import sys
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import IO, BinaryIO, cast
 
@@ -20,7 +23,7 @@ from stlc.diagnostics import ColourChoice, StlError, printable, render_text, use
 from stlc.exitcodes import EXIT_ERRORS, EXIT_USAGE
 from stlc.loader import load
 from stlc.program import Program, Spec
-from stlc.source import read_stream
+from stlc.source import open_source, read_stream
 
 STDIN_NAME = "<stdin>"
 """What standard input (`-`) is reported as without `--stdin-filename`."""
@@ -45,11 +48,54 @@ class _ProcessStdin:
         return getattr(self._stream(), name)
 
 
+class StdoutError(Exception):
+    """Standard output cannot be written: it is closed, or the OS refused a write (a full
+    disk, an I/O error). `stlc.cli.main` reports it as an I/O error, exit 2; a closed pipe
+    (`| head`) stays a `BrokenPipeError`, a quiet exit 0."""
+
+    def __init__(self, reason: str) -> None:
+        super().__init__(reason)
+        self.reason = reason
+
+
+class _ProcessStdout:
+    """`sys.stdout`, found when first written, whose write errors become `StdoutError`."""
+
+    def _stream(self) -> IO[str]:
+        if sys.stdout is None:  # the process was started with its stdout closed
+            raise StdoutError("it is closed")
+        return sys.stdout
+
+    def write(self, text: str) -> int:
+        with _refused_writes():
+            return self._stream().write(text)
+
+    def flush(self) -> None:
+        with _refused_writes():
+            self._stream().flush()
+
+    def __getattr__(self, name: str) -> object:
+        return getattr(self._stream(), name)
+
+
+@contextlib.contextmanager
+def _refused_writes() -> Iterator[None]:
+    try:
+        yield
+    except BrokenPipeError:
+        raise
+    except (OSError, ValueError) as exc:  # ValueError: the stream was closed in-process
+        raise StdoutError(exc.strerror if isinstance(exc, OSError) and exc.strerror
+                          else str(exc)) from None
+
+
 @dataclass
 class IOStreams:
     """Where a command reads and writes; tests pass `io.StringIO`s (and an `io.BytesIO`)."""
 
-    out: IO[str] = field(default_factory=lambda: sys.stdout)
+    out: IO[str] = field(default_factory=lambda: cast(IO[str], _ProcessStdout()))
+    """Where results go: by default the process's standard output, looked up when written
+    (its write errors are `StdoutError`)."""
     err: IO[str] = field(default_factory=lambda: sys.stderr)
     stdin: BinaryIO = field(default_factory=lambda: cast(BinaryIO, _ProcessStdin()))
     """What a file argument `-` reads: by default the process's standard input, looked up
@@ -74,6 +120,18 @@ def report_errors(io: IOStreams, error: StlError) -> int:
     return EXIT_ERRORS
 
 
+def folder_missing(io: IOStreams, path: str) -> bool:
+    """Whether the folder `path` would be written into does not exist, said on `io.err`:
+    an output is written into a folder the user made, never into one made silently for a
+    mistyped path."""
+    folder = os.path.dirname(path) or "."
+    if os.path.isdir(folder):
+        return False
+    io.err.write(f"error: cannot write `{printable(path)}`: there is no folder "
+                 f"`{printable(folder)}` (create it first)\n")
+    return True
+
+
 def cannot_read(io: IOStreams, name: str, exc: OSError) -> int:
     """Say on `io.err` that `name` cannot be read, with the OS's reason; `EXIT_USAGE`."""
     io.err.write(f"error: cannot read `{printable(name)}`: {exc.strerror or exc}\n")
@@ -92,7 +150,7 @@ def read_input(path: str, stdin_name: str | None, io: IOStreams) -> tuple[bytes,
     if path == "-":
         name = stdin_name or STDIN_NAME
         return read_stream(io.stdin, name), name
-    with open(path, "rb") as f:
+    with open_source(path) as f:
         return read_stream(f, path), path
 
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 import argparse
 
 from stlc.codegen import BACKENDS, generate
-from stlc.commands.common import IOStreams, load_specs
+from stlc.commands.common import IOStreams, folder_missing, load_specs
 from stlc.diagnostics import printable
 from stlc.exitcodes import EXIT_OK, EXIT_USAGE
 from stlc.files import OutputError, publish_text
@@ -48,6 +48,8 @@ def run(args: argparse.Namespace, io: IOStreams) -> int:
     if args.output is None:
         io.out.write(text)
         return EXIT_OK
+    if folder_missing(io, args.output):
+        return EXIT_USAGE
     try:
         out = publish_text(args.output, text, overwrite=args.force,
                            hint="pass --force to overwrite it")

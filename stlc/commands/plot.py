@@ -17,7 +17,14 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from stlc.commands.common import STDIN_NAME, IOStreams, cannot_read, load_specs, report_errors
+from stlc.commands.common import (
+    STDIN_NAME,
+    IOStreams,
+    cannot_read,
+    folder_missing,
+    load_specs,
+    report_errors,
+)
 from stlc.diagnostics import StlError, printable
 from stlc.exitcodes import EXIT_OK, EXIT_USAGE
 from stlc.explain import signal_names
@@ -51,6 +58,8 @@ def run(args: argparse.Namespace, io: IOStreams) -> int:
     if Path(args.output).suffix.lower() not in plot.FORMATS:
         io.err.write(f"error: `{printable(args.output)}`: `stlc plot` writes .png, .svg or "
                      ".pdf, chosen by the suffix\n")
+        return EXIT_USAGE
+    if folder_missing(io, args.output):
         return EXIT_USAGE
     specs = load_specs(args.file, args.spec, io, all_when_several=False,
                        command="plot")
