@@ -119,7 +119,8 @@ def run(args: argparse.Namespace, io: IOStreams) -> int:
         if not from_stdin:
             stack.enter_context(stream)
         stop = stack.enter_context(_Stop()) if args.follow else None
-        chunks = _chunks(stream, stop, args.idle_timeout)
+        chunks = _chunks(stream, stop, args.idle_timeout,
+                         None if from_stdin else Path(args.trace))
         output = _output(args.format, specs, io.out, timed=args.interpolation is not None)
         return _stream(monitors, chunks, name, output, io)
 
@@ -234,25 +235,28 @@ class _Stop:
         self.requested = True
 
 
-def _chunks(stream: BinaryIO, stop: _Stop | None,
-            idle_timeout: float | None) -> Iterator[bytes]:
+def _chunks(stream: BinaryIO, stop: _Stop | None, idle_timeout: float | None,
+            path: Path | None = None) -> Iterator[bytes]:
     """The stream's bytes as they come: each read returns what is there (at most
     `CHUNK_BYTES`), waiting only when nothing is. Without `stop` the end of the stream ends
     it; with `stop` (`--follow`) the end is waited at, polling, until a signal or
-    `idle_timeout` seconds without new data."""
+    `idle_timeout` seconds without new data; `path`, the followed file's name, is watched
+    for rotation and truncation (`_Watch`), each an `OSError`."""
     read = getattr(stream, "read1", None) or stream.read
+    watch = _Watch(stream, path) if stop is not None else None
     idle_since = time.monotonic()
     while True:
         chunk = read(CHUNK_BYTES)
         if chunk:
+            if watch is not None:
+                watch.read(chunk)
             yield chunk
             idle_since = time.monotonic()
             continue
         if stop is None or stop.requested:
             return
-        if os.fstat(stream.fileno()).st_size < stream.tell():
-            raise OSError(None, "it was truncated while it was followed (start again to "
-                          "monitor the new content)")
+        assert watch is not None
+        watch.at_end()
         wait = POLL_SECONDS
         if idle_timeout is not None:
             left = idle_timeout - (time.monotonic() - idle_since)
@@ -262,6 +266,60 @@ def _chunks(stream: BinaryIO, stop: _Stop | None,
         time.sleep(wait)
         if stop.requested:
             return
+
+
+TAIL_BYTES = 1024
+"""How many of the last bytes read `--follow` keeps, to see that they are still in the file
+where they were read (a file truncated and written again keeps its name, inode and, when the
+new content is longer, a size that only grew)."""
+
+
+class _Watch:
+    """A followed file's identity, watched between reads: the bytes just before the offset
+    read so far must still be there (`read`, `at_end`), the file must not be shorter than that
+    offset, and at the end of the file `path` must still name it (`at_end`). Each failure is
+    an `OSError` whose `strerror` says what happened: the run ends with exit 2, and what was
+    printed stays valid (it came from the file as it was)."""
+
+    def __init__(self, stream: BinaryIO, path: Path | None) -> None:
+        self.stream, self.path = stream, path
+        self.fd = stream.fileno()
+        self.tail = b""
+        self.offset = stream.tell()  # the end of `tail` in the file
+
+    def read(self, chunk: bytes) -> None:
+        """`chunk` was read at `offset`: the bytes before it must be the ones read before
+        it (a copytruncate that rewrote the file larger within one poll changed them)."""
+        self._same_tail()
+        self.tail = (self.tail + chunk)[-TAIL_BYTES:]
+        self.offset += len(chunk)
+
+    def at_end(self) -> None:
+        if os.fstat(self.fd).st_size < self.offset:
+            raise OSError(None, "it was truncated while it was followed (start again to "
+                          "monitor the new content)")
+        self._same_tail()
+        if self.path is None:
+            return
+        try:
+            now = os.stat(self.path)
+        except FileNotFoundError:
+            now = None
+        here = os.fstat(self.fd)
+        if now is None or (now.st_dev, now.st_ino) != (here.st_dev, here.st_ino):
+            gone = "was removed or renamed" if now is None else "names another file"
+            raise OSError(None, f"it was rotated while it was followed (the path {gone}; "
+                          "start again to monitor the new content)")
+
+    def _same_tail(self) -> None:
+        pread = getattr(os, "pread", None)
+        if not self.tail or pread is None:
+            return
+        start = self.offset - len(self.tail)
+        if pread(self.fd, len(self.tail), start) != self.tail:
+            raise OSError(None, "it was rewritten while it was followed (the bytes already "
+                          "read changed, as when a log is truncated and written again; start "
+                          "again to monitor the new content)")
 
 
 # --------------------------------------------------------------------------------------------

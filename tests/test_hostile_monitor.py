@@ -1,0 +1,151 @@
+"""`stlc monitor` under hostile conditions (issue 30, round three).
+
+`--follow` and log rotation, by fault injection at the poll (the rotation happens while the
+monitor waits at the end of the file, within one poll, deterministically): a copytruncate
+that rewrites the file larger than the offset read so far, one that rewrites it to the same
+length, `mv f f.1` then a new `f`, and `rm f` all end with exit 2 and a line saying what
+happened, and what was printed before stays what the old file said (docs/cli.md). Windows far
+longer than any trace are held in memory as the trace grows, never allocated up front.
+Every file lives in `tmp_path`.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import resource
+import subprocess
+import sys
+import time
+import types
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+
+import stlc.commands.monitor as monitor_command
+from stlc.cli import IOStreams, main
+
+ROOT = Path(__file__).resolve().parents[1]
+SPEC = "signal x: float\nspec s = x < 1\n"
+
+
+def _follow(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, first: str,
+            rotate: Callable[[Path], None]) -> tuple[int, str, str]:
+    """Follow a file holding `first`; at the first poll at its end, `rotate(path)`."""
+    spec = tmp_path / "s.stl"
+    spec.write_text(SPEC, encoding="utf-8")
+    trace = tmp_path / "log.csv"
+    trace.write_text(first, encoding="utf-8")
+    done: list[bool] = []
+
+    def sleep(seconds: float) -> None:
+        if not done:
+            done.append(True)
+            rotate(trace)
+        time.sleep(min(seconds, 0.01))
+
+    fake = types.SimpleNamespace(monotonic=time.monotonic, sleep=sleep)
+    monkeypatch.setattr(monitor_command, "time", fake)
+    out, err = io.StringIO(), io.StringIO()
+    status = main(["monitor", str(spec), "--trace", str(trace), "--follow", "--idle-timeout",
+                   "2"], IOStreams(out, err, io.BytesIO()))
+    assert done, "the monitor never waited at the end of the file"
+    return status, out.getvalue(), err.getvalue()
+
+
+def _message(trace: Path, what: str) -> str:
+    return f"error: cannot read `{trace}`: {what}\n"
+
+
+REWRITTEN = ("it was rewritten while it was followed (the bytes already read changed, as when "
+             "a log is truncated and written again; start again to monitor the new content)")
+
+
+def test_copytruncate_rewriting_larger_within_one_poll(tmp_path: Path,
+                                                       monkeypatch: pytest.MonkeyPatch) -> None:
+    def copytruncate(path: Path) -> None:
+        with path.open("r+", encoding="utf-8") as f:  # truncate in place, then write more
+            f.truncate(0)
+            f.write("x\n0.25,\n0.305\n0.5\n0.75\n")
+    status, out, err = _follow(tmp_path, monkeypatch, "x\n0.5\n", copytruncate)
+    assert (status, out) == (2, "step,s\n0,0.5\n")
+    assert err == _message(tmp_path / "log.csv", REWRITTEN)
+
+
+def test_copytruncate_rewriting_the_same_length(tmp_path: Path,
+                                                monkeypatch: pytest.MonkeyPatch) -> None:
+    def same_length(path: Path) -> None:
+        with path.open("r+", encoding="utf-8") as f:
+            f.truncate(0)
+            f.write("x\n0.7\n")
+    status, out, err = _follow(tmp_path, monkeypatch, "x\n0.5\n", same_length)
+    assert (status, out) == (2, "step,s\n0,0.5\n")
+    assert err == _message(tmp_path / "log.csv", REWRITTEN)
+
+
+def test_rotation_by_rename_then_a_new_file(tmp_path: Path,
+                                            monkeypatch: pytest.MonkeyPatch) -> None:
+    def rename(path: Path) -> None:
+        path.rename(path.with_name("log.csv.1"))
+        path.write_text("x\n0.9\n", encoding="utf-8")
+    status, out, err = _follow(tmp_path, monkeypatch, "x\n0.5\n", rename)
+    assert (status, out) == (2, "step,s\n0,0.5\n")
+    assert err == _message(tmp_path / "log.csv", "it was rotated while it was followed (the "
+                           "path names another file; start again to monitor the new content)")
+
+
+def test_rotation_by_rename_with_rows_left_in_the_old_file(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    def rename(path: Path) -> None:  # the writer's last rows went to the old file
+        with path.open("a", encoding="utf-8") as f:
+            f.write("0.25\n")
+        path.rename(path.with_name("log.csv.1"))
+    status, out, err = _follow(tmp_path, monkeypatch, "x\n0.5\n", rename)
+    assert (status, out) == (2, "step,s\n0,0.5\n1,0.75\n")  # read to its end first
+    assert err == _message(tmp_path / "log.csv", "it was rotated while it was followed (the "
+                           "path was removed or renamed; start again to monitor the new "
+                           "content)")
+
+
+def test_plain_truncation_keeps_its_message(tmp_path: Path,
+                                            monkeypatch: pytest.MonkeyPatch) -> None:
+    status, out, err = _follow(tmp_path, monkeypatch, "x\n0.5\n0.25\n",
+                               lambda path: path.write_text("x\n", encoding="utf-8"))
+    assert (status, out) == (2, "step,s\n0,0.5\n1,0.75\n")
+    assert err == _message(tmp_path / "log.csv", "it was truncated while it was followed "
+                           "(start again to monitor the new content)")
+
+
+def test_appending_is_still_followed(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    def append(path: Path) -> None:
+        with path.open("a", encoding="utf-8") as f:
+            f.write("0.25\n" * 3000)  # more than one read, more than the kept tail
+    status, out, err = _follow(tmp_path, monkeypatch, "x\n0.5\n", append)
+    assert (status, err) == (0, "")
+    assert out.splitlines()[1:] == ["0,0.5"] + [f"{k},0.75" for k in range(1, 3001)]
+
+
+# --------------------------------------------------------------------------------------------
+# Memory: a window far longer than the trace
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.mark.skipif(sys.platform != "linux", reason="RLIMIT_AS is enforced on Linux")
+@pytest.mark.parametrize("formula", ["always[0, 1e12] (x < 1)", "eventually[0, 2e8] (x < 1)",
+                                     "historically[0, 1e12] (x < 1)",
+                                     "(x < 1) until[0, 1e12] (x > 2)"])
+def test_a_huge_window_is_not_allocated_up_front(tmp_path: Path, formula: str) -> None:
+    spec = tmp_path / "s.stl"
+    spec.write_text(f"signal x: float\nspec s = {formula}\n", encoding="utf-8")
+    limit = 1 << 30  # 1 GiB of address space: numpy, the checker and a few rows fit
+
+    def cap() -> None:
+        resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+
+    done = subprocess.run(
+        [sys.executable, "-m", "stlc", "monitor", str(spec)], input=b"x\n0.5\n0.25\n2\n",
+        capture_output=True, timeout=120, check=False, preexec_fn=cap,
+        env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert done.returncode in (0, 2), done.stderr.decode()
+    assert b"Traceback" not in done.stderr and b"internal error" not in done.stderr
