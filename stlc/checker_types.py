@@ -45,6 +45,25 @@ MAX_NODES = 100_000
 """Largest resolved spec accepted (nodes, counting each inlined `let` copy): `let`s that use
 each other twice per level double in size, and the kernels walk the whole tree."""
 
+MAX_ARGUMENTS = 100
+"""Most arguments of one `min` or `max` (E0702): lowered, a `min` of n arguments is a chain of
+n - 1 two-argument minimums, n - 1 levels deep, that every backend walks."""
+
+MAX_LOWERED_DEPTH = 300
+"""Deepest a spec (or `let`) may be once lowered to the kernels' operations, as counted by
+`_lowered` (E0703): the plan, the code generator, the explainer and the monitor walk that
+tree, and at this depth each of them runs with Python's default recursion limit and 150
+frames of a caller's stack to spare (`tests/test_hostile_limits.py`)."""
+
+_LOWERED_COST: dict[type, int] = {
+    ast.Neg: 1, ast.BinOp: 1, ast.Call: 1, ast.Compare: 1, ast.Not: 1, ast.And: 1, ast.Or: 1,
+    ast.Implies: 2, ast.Iff: 3, ast.BinaryTemporal: 10,
+}
+"""How many levels of lowered operations a node adds above its deepest operand, at most
+(`stlc.lower`): `implies` is max(-a, b), `iff` min(max(-a, b), max(-b, a)); `until` and
+`since` as much as 10 (negations and reversals for the dual and the past, then a shift, a
+min, and a reversed window over the left side); unary temporal operators in `_lowered`."""
+
 
 def check_bodies(file: ast.SpecFile, settled: SettledSchema, scope: Scope, order: list[str],
                  cyclic: set[str], report: Report, *, dense: bool = False,
@@ -100,12 +119,31 @@ class _Typed:
     size: int = 1
     clean: bool = True
     """No error was reported inside it."""
+    lowered: int = 2
+    """How deep it is once lowered, at most (`_lowered`; a leaf: a signal's `truth(signal)`)."""
 
 
 def _built(kind: _Kind, node: ast.Node, *parts: _Typed, dim: Dim | None = None) -> _Typed:
     depth = 1 + max((p.depth for p in parts), default=0)
     size = 1 + sum(p.size for p in parts)
-    return _Typed(kind, node, dim, depth, size, all(p.clean for p in parts))
+    return _Typed(kind, node, dim, depth, size, all(p.clean for p in parts),
+                  _lowered(node, parts))
+
+
+def _lowered(node: ast.Node, parts: tuple[_Typed, ...]) -> int:
+    """An upper bound on the depth of `node` once lowered (`stlc.lower`), from its parts'.
+
+    A `min` or `max` of n arguments is a left-leaning chain of n - 1 two-argument ones (the
+    first two arguments n - 1 levels down, the last one level); a unary temporal operator is
+    a window under a shift (2), a past one under two time reversals too (4); `next` a shift."""
+    if isinstance(node, ast.Call) and node.func in ("min", "max"):
+        n = len(parts)
+        return max(p.lowered + n - max(i, 1) for i, p in enumerate(parts))
+    if isinstance(node, ast.Temporal):
+        cost = 1 if node.op.interval == "none" else 4 if node.op.direction == "past" else 2
+    else:
+        cost = _LOWERED_COST.get(type(node), 1)
+    return cost + max((p.lowered for p in parts), default=0)
 
 
 def _error(node: ast.Node) -> _Typed:
@@ -194,6 +232,15 @@ class _Typer:
                        f"({typed.size:,} nodes)", span, label="too large",
                        help=f"at most {MAX_NODES:,} nodes are supported; a `let` used twice "
                             "inside another `let` doubles in size at each level")
+            return False
+        if typed.lowered > MAX_LOWERED_DEPTH:
+            self.error("E0703", f"{what} `{name}` nests its operators too deeply for the "
+                       f"kernels (up to {typed.lowered} levels once lowered)", span,
+                       label="too deep once lowered",
+                       help=f"at most {MAX_LOWERED_DEPTH} levels are supported once operators "
+                            "are taken apart: a past operator counts 4, `until`, `release` and "
+                            "`since` 10, a `min` or `max` of n arguments n - 1; nest fewer of them "
+                            "(a long `min` as a balanced tree, `min(min(a, b), min(c, d))`)")
             return False
         return True
 
@@ -300,6 +347,12 @@ class _Typer:
             self.error("E0207", f"`abs` takes 1 argument, found {len(args)}", node.span,
                        label="wrong number of arguments",
                        help="write `abs(a - b)` for the distance between `a` and `b`")
+            return _error(node)
+        if func != "abs" and len(args) > MAX_ARGUMENTS:
+            self.error("E0702", f"`{func}` takes at most {MAX_ARGUMENTS} arguments, found "
+                       f"{len(args):,}", node.span, label="too many arguments",
+                       help=f"split it: `{func}({func}(a, b, ...), {func}(c, d, ...))` means "
+                            "the same, each part with fewer arguments")
             return _error(node)
         if func != "abs" and len(args) < 2:
             self.error("E0207", f"`{func}` takes 2 or more arguments, found {len(args)}",

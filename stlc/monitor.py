@@ -47,7 +47,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from stlc import ast, ir
 from stlc.backends.numpy_backend import NumpyOps
+from stlc.diagnostics import Diagnostic, StlError
+from stlc.ir import Op
 from stlc.lower import lower_spec
 from stlc.program import Spec
 from stlc.stream import (
@@ -68,7 +71,15 @@ if TYPE_CHECKING:
     from stlc.monitor_dense import DenseStream
     from stlc.monitor_scalar import ScalarEngine
 
-__all__ = ["Monitor", "monitor"]
+__all__ = ["MAX_MONITOR_WINDOW", "Monitor", "monitor"]
+
+MAX_MONITOR_WINDOW = 1 << 20
+"""Most steps one window (or past delay line) of a discrete monitor may span: 1,048,576. A
+window of w steps holds two blocks of w values from the start (`_Sliding`, 16 MiB a stream
+at this limit, twice that for `until`), and `once[a, b]` a line of a values, so a longer one
+is refused (E0701) before anything is allocated; `stlc eval` evaluates such a spec on a
+recorded trace, clipping the window there. Dense-time monitors hold samples, not steps, and
+have no such limit."""
 
 _FLOAT64 = np.dtype(np.float64)
 _empty, _ndarray = np.empty, np.ndarray  # a global lookup less in the one-sample push
@@ -132,6 +143,7 @@ class Monitor:
         self._width = len(self.names)
         self._row = (1, self._width)  # the shape of a one-sample push
         _check_supported(self.ir)
+        _check_windows(spec, self.ir)
         self._nodes: list[_Node] | None = None
         self.delay = _delay(self.ir)
 
@@ -355,3 +367,55 @@ def monitor(spec: Spec, *, batch: int | None = None, first_only: bool = False,
     """A streaming monitor of `spec` (numpy); see `Monitor`."""
     return Monitor(spec, batch=batch, first_only=first_only, interpolation=interpolation,
                    tolerance=tolerance)
+
+
+def _held_steps(root: Op) -> float:
+    """The most steps a stream node of `root` allocates for one window: w + 1 for a finite
+    window or until (forwards or under a `rev`), k for a shift under a `rev` (a delay line
+    that starts full); future shifts and unbounded windows hold what arrives."""
+    most = 0.0
+    seen: set[tuple[int, bool]] = set()
+    stack = [(root, False)]
+    while stack:
+        node, reversed_ = stack.pop()
+        if (id(node), reversed_) in seen:
+            continue
+        seen.add((id(node), reversed_))
+        if node.kind in ("winmin", "winmax", "until") and float(node.arg[0]) != INF:
+            most = max(most, float(node.arg[0]) + 1)
+        elif node.kind == "shift" and reversed_:
+            most = max(most, float(node.arg[0]))
+        inner = reversed_ != ir.ROWS[node.kind].reverses_time
+        stack.extend((a, inner) for a in node.args)
+    return most
+
+
+def _widest(formula: ast.Node) -> ast.Interval | None:
+    """The written interval that spans the most steps (what a diagnostic points at)."""
+    best: tuple[float, ast.Interval] | None = None
+    stack = [formula]
+    while stack:
+        node = stack.pop()
+        interval = getattr(node, "interval", None)
+        if isinstance(interval, ast.Interval):
+            width = max(interval.hi - interval.lo if interval.hi != INF else 0, interval.lo)
+            if best is None or width > best[0]:
+                best = (width, interval)
+        stack.extend(reversed(ast.children(node)))
+    return None if best is None else best[1]
+
+
+def _check_windows(spec: Spec, root: Op) -> None:
+    """Raise E0701 when a window of `root` spans more than `MAX_MONITOR_WINDOW` steps."""
+    steps = _held_steps(root)
+    if steps <= MAX_MONITOR_WINDOW:
+        return
+    interval = _widest(spec.formula)
+    span = interval.span if interval is not None else spec.formula.span
+    source = spec.source
+    raise StlError([Diagnostic(
+        "E0701", f"spec `{spec.name}` cannot be monitored: a window spans {steps:,.0f} steps",
+        span, label=f"{steps:,.0f} steps", path=source.path if source is not None else "",
+        help=f"the streaming monitor holds each window in memory, at most "
+             f"{MAX_MONITOR_WINDOW:,} steps; `stlc eval` evaluates the spec on a recorded "
+             "trace, where windows are clipped at its end")], [source] if source else [])

@@ -580,39 +580,48 @@ class _Alias(_Node):
         return inputs[0]
 
 
+def _postorder(root: Op) -> list[tuple[Op, bool]]:
+    """Every (node, under a `rev`) pair reachable from `root` once, arguments before their
+    users, walked without recursion (a deep spec must not overflow Python's stack here)."""
+    order: list[tuple[Op, bool]] = []
+    seen: set[tuple[int, bool]] = set()
+    stack: list[tuple[Op, bool, bool]] = [(root, False, False)]
+    while stack:
+        node, reversed_, expanded = stack.pop()
+        key = (id(node), reversed_)
+        if expanded:
+            order.append((node, reversed_))
+            continue
+        if key in seen:
+            continue
+        seen.add(key)
+        stack.append((node, reversed_, True))
+        inner = reversed_ != ir.ROWS[node.kind].reverses_time
+        stack.extend((a, inner, False) for a in reversed(node.args))
+    return order
+
+
 def _check_supported(root: Op) -> None:
     """Refuse, naming the problem, what the monitor cannot compute exactly."""
-    def walk(node: Op, reversed_: bool, seen: set[tuple[int, bool]]) -> None:
-        if (id(node), reversed_) in seen:
-            return
-        seen.add((id(node), reversed_))
+    for node, reversed_ in _postorder(root):
         if node.kind == "signal" and reversed_:
             raise NotImplementedError("the streaming monitor cannot reverse a whole signal")
-        for a in node.args:
-            walk(a, reversed_ != ir.ROWS[node.kind].reverses_time, seen)
-
-    walk(root, False, set())
 
 
 def _delay(root: Op) -> float:
     """Steps between a sample and the value of its step: the future horizon of `root` (inf
     with an unbounded future window or until)."""
     memo: dict[tuple[int, bool], float] = {}
-
-    def delay(node: Op, reversed_: bool) -> float:
-        key = (id(node), reversed_)
-        if key not in memo:
-            row = ir.ROWS[node.kind]
-            inner = reversed_ != row.reverses_time
-            d = max((delay(a, inner) for a in node.args), default=0)
-            if not reversed_ and row.horizon:
-                d += float(node.arg[0])  # a window's width, or a shift's steps
-            elif reversed_ and node.kind == "shift":
-                d = max(0, d - int(node.arg[0]))  # see `_PastShift`
-            memo[key] = d if d == INF else int(d)
-        return memo[key]
-
-    return delay(root, False)
+    for node, reversed_ in _postorder(root):
+        row = ir.ROWS[node.kind]
+        inner = reversed_ != row.reverses_time
+        d = max((memo[(id(a), inner)] for a in node.args), default=0)
+        if not reversed_ and row.horizon:
+            d += float(node.arg[0])  # a window's width, or a shift's steps
+        elif reversed_ and node.kind == "shift":
+            d = max(0, d - int(node.arg[0]))  # see `_PastShift`
+        memo[(id(node), reversed_)] = d if d == INF else int(d)
+    return memo[(id(root), False)]
 
 
 class _Builder:
@@ -625,6 +634,9 @@ class _Builder:
         self.index: dict[tuple[int, bool], int] = {}
 
     def build(self, root: Op) -> list[_Node]:
+        for node, reversed_ in _postorder(root):  # arguments first: `stream` never recurses
+            if node.kind != "const" or node is root:
+                self.stream(node, reversed_)
         self.stream(root, False)
         return self.nodes
 

@@ -43,6 +43,11 @@ SLOW: tuple[str, ...] = (
     "tests/test_numba_backend.py::test_tiled_signal_keeps_small_tile_buffers_only",
     "tests/test_numba_until_past.py::test_until_kernel_equals_window_until",
     "tests/test_hostile_language.py::test_numba_backend_folds_the_same",
+    # the deepest specs the checker accepts, through every backend with 150 frames spent
+    # first (issue 30: 4 to 6 s each for `always`, `iff` and `min`, 20 s in all)
+    "tests/test_hostile_limits.py::test_every_entry_point_runs_at_the_limit",
+    # a child under a 1 GiB address-space limit per huge window (seven, ~1 s each)
+    "tests/test_hostile_monitor.py::test_a_huge_window_is_refused_before_it_is_allocated",
     "tests/test_kernels.py::*-numba]",
     "tests/test_bench_numba_operators_smoke.py",
     # every input form or dtype through the compiled torch and numba paths

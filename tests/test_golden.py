@@ -85,9 +85,11 @@ def _page_codes() -> dict[str, set[str]]:
 
 def _golden_emitted() -> dict[str, set[str]]:
     """Code -> the golden outputs that emit it (trace codes: tests/golden_eval, run by
-    tests/test_eval_cli.py)."""
+    tests/test_eval_cli.py; monitor codes: tests/golden_monitor, run by
+    tests/test_hostile_monitor.py)."""
     found: dict[str, set[str]] = {}
-    for out in sorted([*GOLDEN.glob("*.out"), *(ROOT / "tests" / "golden_eval").glob("*.out")]):
+    for out in sorted([*GOLDEN.glob("*.out"), *(ROOT / "tests" / "golden_eval").glob("*.out"),
+                       *(ROOT / "tests" / "golden_monitor").glob("*.out")]):
         for code in EMITTED.findall(out.read_text(encoding="utf-8")):
             found.setdefault(code, set()).add(out.name)
     return found

@@ -5,7 +5,8 @@ monitor waits at the end of the file, within one poll, deterministically): a cop
 that rewrites the file larger than the offset read so far, one that rewrites it to the same
 length, `mv f f.1` then a new `f`, and `rm f` all end with exit 2 and a line saying what
 happened, and what was printed before stays what the old file said (docs/cli.md). Windows far
-longer than any trace are held in memory as the trace grows, never allocated up front.
+longer than the monitor holds (`MAX_MONITOR_WINDOW` steps) are refused with a located E0701
+before anything is allocated, under a 1 GiB address-space limit, by the CLI and the API alike.
 Every file lives in `tmp_path`.
 """
 
@@ -21,17 +22,20 @@ import types
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
 import pytest
 
+import stlc
 import stlc.commands.monitor as monitor_command
 from stlc.cli import IOStreams, main
+from stlc.monitor import MAX_MONITOR_WINDOW, Monitor
 
 ROOT = Path(__file__).resolve().parents[1]
 SPEC = "signal x: float\nspec s = x < 1\n"
 
 
 def _follow(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, first: str,
-            rotate: Callable[[Path], None]) -> tuple[int, str, str]:
+            rotate: Callable[[Path], object]) -> tuple[int, str, str]:
     """Follow a file holding `first`; at the first poll at its end, `rotate(path)`."""
     spec = tmp_path / "s.stl"
     spec.write_text(SPEC, encoding="utf-8")
@@ -49,7 +53,7 @@ def _follow(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, first: str,
     monkeypatch.setattr(monitor_command, "time", fake)
     out, err = io.StringIO(), io.StringIO()
     status = main(["monitor", str(spec), "--trace", str(trace), "--follow", "--idle-timeout",
-                   "2"], IOStreams(out, err, io.BytesIO()))
+                   "0.3"], IOStreams(out, err, io.BytesIO()))
     assert done, "the monitor never waited at the end of the file"
     return status, out.getvalue(), err.getvalue()
 
@@ -131,11 +135,14 @@ def test_appending_is_still_followed(tmp_path: Path, monkeypatch: pytest.MonkeyP
 # --------------------------------------------------------------------------------------------
 
 
+HUGE = ["always[0, 1e12] (x < 1)", "eventually[0, 2e8] (x < 1)", "historically[0, 1e12] (x < 1)",
+        "(x < 1) until[0, 1e12] (x > 2)", "once[3000000, 3000001] (x < 1)",
+        "(x < 1) since[2000000, 2000002] (x > 2)", "always[0, 600000] always[0, 600000] (x < 1)"]
+
+
 @pytest.mark.skipif(sys.platform != "linux", reason="RLIMIT_AS is enforced on Linux")
-@pytest.mark.parametrize("formula", ["always[0, 1e12] (x < 1)", "eventually[0, 2e8] (x < 1)",
-                                     "historically[0, 1e12] (x < 1)",
-                                     "(x < 1) until[0, 1e12] (x > 2)"])
-def test_a_huge_window_is_not_allocated_up_front(tmp_path: Path, formula: str) -> None:
+@pytest.mark.parametrize("formula", HUGE)
+def test_a_huge_window_is_refused_before_it_is_allocated(tmp_path: Path, formula: str) -> None:
     spec = tmp_path / "s.stl"
     spec.write_text(f"signal x: float\nspec s = {formula}\n", encoding="utf-8")
     limit = 1 << 30  # 1 GiB of address space: numpy, the checker and a few rows fit
@@ -146,6 +153,54 @@ def test_a_huge_window_is_not_allocated_up_front(tmp_path: Path, formula: str) -
     done = subprocess.run(
         [sys.executable, "-m", "stlc", "monitor", str(spec)], input=b"x\n0.5\n0.25\n2\n",
         capture_output=True, timeout=120, check=False, preexec_fn=cap,
-        env={**os.environ, "PYTHONPATH": str(ROOT)})
-    assert done.returncode in (0, 2), done.stderr.decode()
-    assert b"Traceback" not in done.stderr and b"internal error" not in done.stderr
+        env={**os.environ, "PYTHONPATH": str(ROOT), "NO_COLOR": "1"})
+    err = done.stderr.decode()
+    assert (done.returncode, done.stdout) == (1, b""), err
+    assert err.startswith("error[E0701]: spec `s` cannot be monitored: a window spans ")
+    assert f" --> {spec}:2:" in err and err.endswith(f"{spec}: 1 error\n")
+
+
+@pytest.mark.parametrize("formula", HUGE)
+def test_the_api_refuses_the_same_windows(formula: str) -> None:
+    spec = stlc.check(stlc.parse(f"signal x: float\nspec s = {formula}")).spec("s")
+    with pytest.raises(stlc.StlError) as info:
+        Monitor(spec)
+    assert [d.code for d in info.value.diagnostics] == ["E0701"]
+    assert stlc.compile(spec)(np.array([[0.5], [2.0]])) is not None  # eval clips it
+
+
+@pytest.mark.parametrize("formula", [f"always[0, {MAX_MONITOR_WINDOW - 1}] (x < 1)",
+                                     f"once[{MAX_MONITOR_WINDOW}, {MAX_MONITOR_WINDOW}] (x < 1)",
+                                     "always[1e12, 1e12] (x < 1)", "always (x < 1)"])
+def test_windows_up_to_the_limit_are_monitored(formula: str) -> None:
+    spec = stlc.check(stlc.parse(f"signal x: float\nspec s = {formula}")).spec("s")
+    monitor = Monitor(spec)
+    pushed = monitor.push(np.array([[0.5], [0.25]]))
+    np.testing.assert_array_equal(np.concatenate([pushed, monitor.close()]),
+                                  stlc.compile(spec).signal(np.array([[0.5], [0.25]])))
+
+
+# --------------------------------------------------------------------------------------------
+# Golden outputs of the monitor's own codes
+# --------------------------------------------------------------------------------------------
+
+GOLDEN = ROOT / "tests" / "golden_monitor"
+
+
+@pytest.mark.parametrize("case", sorted(GOLDEN.glob("*.stl")), ids=lambda p: p.stem)
+def test_golden_monitor_errors(case: Path, at_root: None,
+                               monkeypatch: pytest.MonkeyPatch) -> None:
+    """`tests/golden_monitor/<CODE>-<slug>.out` is the exact stderr of `stlc monitor` on the
+    `.stl` beside it and an empty trace, from the repository root with `NO_COLOR=1`
+    (regenerate with `STLC_UPDATE_GOLDEN=1`, then review the diff)."""
+    monkeypatch.delenv("FORCE_COLOR", raising=False)
+    monkeypatch.setenv("NO_COLOR", "1")
+    relative = case.relative_to(ROOT).as_posix()
+    out, err = io.StringIO(), io.StringIO()
+    status = main(["monitor", relative], IOStreams(out, err, io.BytesIO()))
+    expected = case.with_suffix(".out")
+    if os.environ.get("STLC_UPDATE_GOLDEN") == "1":
+        expected.write_text(err.getvalue(), encoding="utf-8")
+    assert (status, out.getvalue()) == (1, "")
+    assert err.getvalue() == expected.read_text(encoding="utf-8")
+    assert err.getvalue().startswith(f"error[{case.name[:5]}]")

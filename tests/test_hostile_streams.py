@@ -17,6 +17,7 @@ import subprocess
 import sys
 import threading
 from pathlib import Path
+from typing import BinaryIO, cast
 
 import pytest
 
@@ -58,7 +59,8 @@ class _FullDisk(io.RawIOBase):
 
 def test_stdout_full_is_an_io_error_for_every_command(
         files: dict[str, str], monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(sys, "stdout", io.TextIOWrapper(_FullDisk(), write_through=True))
+    full = io.TextIOWrapper(cast(BinaryIO, _FullDisk()), write_through=True)
+    monkeypatch.setattr(sys, "stdout", full)
     for argv in commands(files):
         err = io.StringIO()
         status = main(argv, IOStreams(err=err))

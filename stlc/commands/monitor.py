@@ -153,6 +153,10 @@ def _monitors(specs: list[Spec], path: str, interpolation: str | None,
     for spec in specs:
         try:
             monitors.append(Monitor(spec, interpolation=interpolation))
+        except StlError as exc:  # a window longer than the monitor holds (E0701)
+            report_errors(io, exc)
+            io.err.write(f"{printable(path)}: 1 error\n")
+            return EXIT_ERRORS
         except (NotImplementedError, ValueError) as exc:
             io.err.write(f"error: spec `{printable(spec.name)}` cannot be monitored: {exc}; "
                          f"`stlc eval {printable(path)} --trace TRACE --signal` evaluates it "

@@ -1,0 +1,197 @@
+"""Limits that keep user input from becoming stlc's own bug (issue 30, round three).
+
+`min`/`max` take at most `MAX_ARGUMENTS` arguments (E0702) and a spec is at most
+`MAX_LOWERED_DEPTH` levels deep once lowered (E0703): the checker refuses what would overflow
+Python's stack later, so `check` reports it with a caret and every other entry point (`eval`,
+`eval --explain`, `compile`, `plot`, `monitor`, `stlc.compile`) refuses the same spec the same
+way. At the limits every entry point runs, with 150 frames of a caller's stack spent first.
+`plot` draws finite values whose range overflows a float, and a `time` column past 2**53
+cannot hide repeated times (E0511).
+"""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+import stlc
+from stlc.checker_types import MAX_ARGUMENTS, MAX_LOWERED_DEPTH
+from stlc.cli import IOStreams, main
+from stlc.codegen import generate
+from stlc.monitor import Monitor
+
+SIGNALS = "signal x: float\nsignal y: float\n"
+
+
+def _cli(*argv: str) -> tuple[int, str, str]:
+    out, err = io.StringIO(), io.StringIO()
+    status = main(list(argv), IOStreams(out, err, io.BytesIO()))
+    assert "Traceback" not in err.getvalue() and "internal error" not in err.getvalue()
+    return status, out.getvalue(), err.getvalue()
+
+
+def _codes(text: str) -> list[str]:
+    try:
+        stlc.check(stlc.parse(text))
+    except stlc.StlError as exc:
+        return [d.code for d in exc.diagnostics]
+    return []
+
+
+def _min_of(n: int) -> str:
+    return "min(" + ", ".join("x" if i % 2 else "y" for i in range(n)) + ")"
+
+
+# --------------------------------------------------------------------------------------------
+# E0702, E0703 at every entry point
+# --------------------------------------------------------------------------------------------
+
+TOO_MANY = SIGNALS + f"spec wide = {_min_of(600)} > 0\n"
+TOO_DEEP = SIGNALS + "spec deep = " + "(x > 0) since[1, 2] (" * 40 + "y > 0" + ")" * 40 + "\n"
+
+
+@pytest.fixture
+def trace(tmp_path: Path) -> str:
+    path = tmp_path / "t.csv"
+    path.write_text("x,y\n0.5,0.25\n0.25,2\n", encoding="utf-8")
+    return str(path)
+
+
+def _entry_points(spec: str, trace: str, tmp_path: Path) -> Iterator[list[str]]:
+    yield ["check", spec]
+    yield ["compile", spec]
+    yield ["eval", spec, "--trace", trace]
+    yield ["eval", spec, "--trace", trace, "--explain"]
+    yield ["eval", spec, "--trace", trace, "--signal"]
+    yield ["monitor", spec, "--trace", trace]
+    yield ["plot", spec, "--trace", trace, "-o", str(tmp_path / "p.png")]
+
+
+@pytest.mark.parametrize(("text", "code", "where"), [(TOO_MANY, "E0702", ":3:13"),
+                                                     (TOO_DEEP, "E0703", ":3:6")])
+def test_every_entry_point_refuses_the_same_spec(tmp_path: Path, trace: str, text: str,
+                                                 code: str, where: str) -> None:
+    spec = tmp_path / "s.stl"
+    spec.write_text(text, encoding="utf-8")
+    for argv in _entry_points(str(spec), trace, tmp_path):
+        if argv[0] == "plot":
+            pytest.importorskip("matplotlib")
+        status, _, err = _cli(*argv)
+        assert status == 1 and f"error[{code}]" in err, (argv, err)
+        assert f" --> {spec}{where}" in err and "^" in err
+    assert _codes(text) == [code]  # stlc.check, so stlc.compile and stlc.Monitor never see it
+
+
+def test_too_many_arguments_message() -> None:
+    with pytest.raises(stlc.StlError) as info:
+        stlc.check(stlc.parse(SIGNALS + f"spec wide = {_min_of(MAX_ARGUMENTS + 1)} > 0"))
+    (d,) = info.value.diagnostics
+    assert d.message == f"`min` takes at most {MAX_ARGUMENTS} arguments, found " \
+                        f"{MAX_ARGUMENTS + 1}"
+    assert d.span.column == 13 and d.label == "too many arguments"
+    assert _codes(SIGNALS + f"spec wide = max({', '.join(['x'] * MAX_ARGUMENTS)}) > 0") == []
+
+
+def test_a_let_chain_adds_up() -> None:
+    lets = "".join(f"let p{i} = always[1, 2] p{i - 1}\n" for i in range(1, 200))
+    text = SIGNALS + "let p0 = x > 0\n" + lets + "spec deep = p199\n"
+    assert _codes(text) == ["E0703"]
+
+
+# --------------------------------------------------------------------------------------------
+# At the limits, everything runs
+# --------------------------------------------------------------------------------------------
+
+
+def _shapes() -> Iterator[tuple[str, Callable[[int], str]]]:
+    yield "always", lambda k: "always[1, 2] (" * k + "x > 0" + ")" * k
+    yield "once", lambda k: "once[1, 2] (" * k + "x > 0" + ")" * k
+    yield "until", lambda k: "(y > 0) until[1, 2] (" * k + "x > 0" + ")" * k
+    yield "since", lambda k: "(y > 0) since[1, 2] (" * k + "x > 0" + ")" * k
+    yield "iff", lambda k: "((y > 0) iff (" * k + "x > 0" + "))" * k
+    yield "min", lambda k: "always[0, 1] (" * k + f"{_min_of(MAX_ARGUMENTS)} > 0" + ")" * k
+
+
+def _deepest(body: Callable[[int], str]) -> str:
+    """The spec of the largest nesting `k` the checker accepts."""
+    low, high = 0, MAX_LOWERED_DEPTH  # accepted at `low`, refused past `high`
+    while low < high:
+        mid = (low + high + 1) // 2
+        low, high = (mid, high) if not _codes(SIGNALS + f"spec s = {body(mid)}\n") \
+            else (low, mid - 1)
+    k = low
+    assert _codes(SIGNALS + f"spec s = {body(k + 1)}\n") == ["E0703"]
+    return SIGNALS + f"spec s = {body(k)}\n"
+
+
+def _with_stack_spent(frames: int, f: Callable[[], Any]) -> Any:
+    return f() if frames == 0 else _with_stack_spent(frames - 1, f)
+
+
+@pytest.mark.parametrize(("name", "body"), list(_shapes()), ids=[n for n, _ in _shapes()])
+def test_every_entry_point_runs_at_the_limit(name: str, body: Callable[[int], str]) -> None:
+    spec = stlc.check(stlc.parse(_deepest(body))).spec("s")
+    trace = np.random.default_rng(0).normal(size=(7, 2))
+
+    def monitor() -> Any:
+        m = Monitor(spec)
+        return np.concatenate([m.push(trace), m.close()])
+
+    runs: dict[str, Callable[[], Any]] = {
+        "numpy": lambda: stlc.compile(spec)(trace[None]),
+        "signal": lambda: stlc.compile(spec).signal(trace),
+        "explain": lambda: stlc.compile(spec).explain(trace),
+        "codegen": lambda: compile(generate(spec, "numpy"), "<kernel>", "exec"),
+        "monitor": monitor,
+    }
+    if name in ("always", "min"):
+        pytest.importorskip("torch")
+        runs["torch"] = lambda: stlc.compile(spec, "torch")(trace[None])
+    for what, run in runs.items():
+        with np.errstate(all="ignore"):
+            _with_stack_spent(150, run)  # no RecursionError
+        assert what
+
+
+def test_the_cost_table_bounds_the_lowered_depth() -> None:
+    """The checker's count is an upper bound on the lowered tree's depth (so the limit
+    means what it says)."""
+    from stlc import ir
+    from stlc.lower import lower_spec
+
+    def depth(root: ir.Op) -> int:
+        d: dict[int, int] = {}
+        for n in ir.nodes(root):
+            d[id(n)] = 1 + max((d[id(a)] for a in n.args), default=0)
+        return d[id(root)]
+
+    bodies = [b(k) for _, b in _shapes() for k in (1, 3, 7)] + [
+        "(x > 0) release[2, 5] (y > 0 -> historically[0, 3] x < 1)",
+        "next next (x > 0 iff (y > 0 or not x < 2))", f"abs({_min_of(9)} - max(x, 2)) < 1",
+        "eventually (x > 0 until (always[3, 9] (y > 0)))"]
+    for body in bodies:
+        text = SIGNALS + f"spec s = {body}\n"
+        limit = _lowered_of(text)
+        assert depth(lower_spec(stlc.check(stlc.parse(text)).spec("s"))) <= limit, body
+
+
+def _lowered_of(text: str) -> int:
+    """The checker's count for spec `s`: the largest depth limit it is refused under."""
+    import stlc.checker_types as checker_types
+
+    low, high = 0, MAX_LOWERED_DEPTH
+    while low < high:  # the smallest limit under which it checks
+        mid = (low + high) // 2
+        old = checker_types.MAX_LOWERED_DEPTH
+        checker_types.MAX_LOWERED_DEPTH = mid
+        try:
+            ok = not _codes(text)
+        finally:
+            checker_types.MAX_LOWERED_DEPTH = old
+        low, high = (low, mid) if ok else (mid + 1, high)
+    return low
