@@ -10,7 +10,9 @@ What comes out: a matplotlib `Figure` on the Agg canvas (no display, no pyplot s
   signal it compares (`x < c`, `abs(x) < c`, `-x < c`, either side; thresholds on arithmetic
   of several signals are not drawn, as no axis shows that arithmetic);
 * below them the spec's robustness over time (`Kernel.signal`) and each top-level
-  sub-formula's (`top_level_parts`), with 0 marked; infinite values are left out of the line;
+  sub-formula's (`top_level_parts`), with 0 marked; infinite values are left out of the line
+  (and finite ones beyond +-`LARGEST_DRAWN` drawn at it, so an axis never spans more than a
+  float holds);
 * the steps where the spec's robustness is negative shaded on every axis;
 * the critical step, the step `Kernel.explain` names for the robustness at t = 0, marked on
   every axis, with the predicate and its value written beside it.
@@ -22,6 +24,7 @@ PDF, by `path`'s suffix.
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -31,6 +34,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from stlc import ast
+from stlc.diagnostics import printable
 from stlc.explain import Explanation, formula_text, signal_names
 from stlc.files import publish
 from stlc.kernel import Kernel
@@ -110,11 +114,22 @@ def _signal_axes(spec: Spec) -> list[list[str]]:
     return list(by_unit.values())
 
 
+LARGEST_DRAWN = 1e307
+"""Finite values beyond +-this are drawn at it: an axis spanning -1.7e308 to 1.7e308 has a
+range that overflows a float, and matplotlib's transforms cannot invert it."""
+
+
 def _finite(values: np.ndarray) -> np.ndarray:
-    """The values with +-inf left out of the line (NaN breaks it)."""
+    """The values with +-inf left out of the line (NaN breaks it), and finite ones kept
+    within +-`LARGEST_DRAWN`."""
     out = np.asarray(values, dtype=np.float64).copy()
     out[np.isinf(out)] = np.nan
-    return out
+    return np.clip(out, -LARGEST_DRAWN, LARGEST_DRAWN)
+
+
+def _drawn(value: float) -> float:
+    """A finite value where `_finite` draws it."""
+    return min(max(value, -LARGEST_DRAWN), LARGEST_DRAWN)
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -156,20 +171,21 @@ def figure(spec: Spec, columns: Mapping[str, np.ndarray]) -> Figure:
             colour = colours[i % len(colours)]
             unit = spec.schema[name].unit
             ax.plot(t, _finite(columns[name]), color=colour, lw=1.4,
-                    label=name + (f" [{unit}]" if unit else ""))
+                    label=name + (f" [{printable(unit)}]" if unit else ""))
             mine = levels.get(name, [])
-            for level, predicate in mine:
+            for written, predicate in mine:
+                level = _drawn(written)
                 ax.axhline(level, color=colour, ls=":", lw=1.1)
                 # the label inside the band the levels bound: below the top line, above
                 # the bottom one, so neither leaves the axis
-                lowest = len(mine) > 1 and level == min(v for v, _ in mine)
+                lowest = len(mine) > 1 and written == min(v for v, _ in mine)
                 ax.annotate(formula_text(spec, predicate, 40), (1.0, level),
                             xycoords=("axes fraction", "data"),
                             xytext=(-4, 2 if lowest else -2), textcoords="offset points",
                             ha="right", va="bottom" if lowest else "top", fontsize=7,
                             color=colour)
         units = {spec.schema[n].unit for n in names}
-        ax.set_ylabel(units.pop() if len(units) == 1 else "", fontsize=8)
+        ax.set_ylabel(printable(units.pop()) if len(units) == 1 else "", fontsize=8)
         ax.legend(loc="best", fontsize=8, framealpha=0.8)
 
     ax_rho = axes[-1]
@@ -206,11 +222,12 @@ def _mark_critical(e: Explanation, axes: np.ndarray, groups: list[list[str]],
     for ax, names in zip(axes, groups, strict=False):
         for name in names:
             if any(r.name == name for r in e.readings):
-                ax.plot([step], [float(columns[name][step])], "o", color=_CRITICAL, ms=5)
+                ax.plot([step], _finite(columns[name][step: step + 1]), "o", color=_CRITICAL,
+                        ms=5)
     value = e.robustness
     ax_rho = axes[-1]
     if math.isfinite(value):
-        ax_rho.plot([0], [value], "o", color="black", ms=4)
+        ax_rho.plot([0], [_drawn(value)], "o", color="black", ms=4)
     text = f"step {step}: {formula_text(e.spec, e.leaf.node, 40)}" + (
         f" = {_number(e.leaf.value)}" if e.complete else f" ({e.reason})")
     right_half = step > e.steps / 2  # the text on the side with room, inside the axis
@@ -229,5 +246,9 @@ def save(fig: Figure, path: str | Path, *, overwrite: bool = False,
     if fmt is None:
         raise ValueError(f"`{path}`: a plot is written as " + ", ".join(
             s.lstrip(".").upper() for s in FORMATS) + ", chosen by the suffix")
-    return publish(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=120), overwrite=overwrite,
-                   hint=hint)
+    def write(tmp: Path) -> None:
+        with warnings.catch_warnings():  # a character the font lacks is drawn as a box
+            warnings.filterwarnings("ignore", r"Glyph \d+ .*missing from", UserWarning)
+            fig.savefig(tmp, format=fmt, dpi=120)
+
+    return publish(path, write, overwrite=overwrite, hint=hint)

@@ -1045,7 +1045,8 @@ def _read_member(errors: _Errors, archive: zipfile.ZipFile, info: zipfile.ZipInf
     if dtype.kind == "b":
         values = (np.frombuffer(raw, dtype=np.uint8) != 0).astype(np.float64)
     else:
-        values = np.frombuffer(raw, dtype=dtype).astype(np.float64)
+        with np.errstate(over="ignore"):  # float128 past float64's range: inf (E0506)
+            values = np.frombuffer(raw, dtype=dtype).astype(np.float64)
     if kind == "bool" and not np.isin(values, (0.0, 1.0)).all():
         step = int(np.flatnonzero(~np.isin(values, (0.0, 1.0)))[0])
         errors.add("E0504", f"array `{name}` is a bool signal but holds "

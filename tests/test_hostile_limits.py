@@ -12,6 +12,8 @@ cannot hide repeated times (E0511).
 from __future__ import annotations
 
 import io
+import math
+import warnings
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -195,3 +197,79 @@ def _lowered_of(text: str) -> int:
             checker_types.MAX_LOWERED_DEPTH = old
         low, high = (low, mid) if ok else (mid + 1, high)
     return low
+
+
+# --------------------------------------------------------------------------------------------
+# plot: values whose range overflows; characters the font lacks
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("values", [[-1.7e308, 1.7e308, 0.0], [0.0, 1.7e308, 1.7e308],
+                                    [-1.7e308] * 3, [5e-324, 1e-323, 0.0]])
+def test_plot_draws_finite_values_whose_range_overflows(tmp_path: Path,
+                                                        values: list[float]) -> None:
+    pytest.importorskip("matplotlib")
+    spec = tmp_path / "s.stl"
+    spec.write_text(SIGNALS + "spec s = always (x < 1e308 and x > -1e308 and y < 1)\n",
+                    encoding="utf-8")
+    trace = tmp_path / "t.csv"
+    trace.write_text("x,y\n" + "".join(f"{v!r},{v!r}\n" for v in values), encoding="utf-8")
+    out = tmp_path / "p.png"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        status, _, err = _cli("plot", str(spec), "--trace", str(trace), "-o", str(out))
+    assert (status, err) == (0, f"wrote {out} (spec `s`, 3 steps)\n")
+    assert out.read_bytes().startswith(b"\x89PNG")
+
+
+def test_plot_escapes_units_and_keeps_glyph_warnings_off_stderr(tmp_path: Path) -> None:
+    pytest.importorskip("matplotlib")
+    (tmp_path / "m.schema.toml").write_text(
+        'name = "m"\n[[signals]]\nname = "x"\nunit = "\\U0001F600\\u0007 \\u4e2d"\n',
+        encoding="utf-8")
+    spec = tmp_path / "a.stl"
+    spec.write_text("schema m\nspec s = always (x < 1)\n", encoding="utf-8")
+    trace = tmp_path / "t.csv"
+    trace.write_text("x\n0.5\n2\n", encoding="utf-8")
+    out = tmp_path / "p.png"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a glyph warning would be an error here
+        status, _, err = _cli("plot", str(spec), "--trace", str(trace), "-o", str(out))
+    assert (status, err) == (0, f"wrote {out} (spec `s`, 2 steps)\n")
+
+
+# --------------------------------------------------------------------------------------------
+# RuntimeWarnings from inside stlc never reach the user
+# --------------------------------------------------------------------------------------------
+
+
+def test_a_float128_npz_beyond_float64_is_e0506_without_a_warning(tmp_path: Path) -> None:
+    values = np.array([1.0, 2.0, 3.0], dtype=np.longdouble)
+    if np.finfo(np.longdouble).max <= np.finfo(np.float64).max:
+        pytest.skip("long double is float64 here")
+    values[1] = np.longdouble(np.finfo(np.float64).max) * 4
+    trace = tmp_path / "t.npz"
+    np.savez(trace, x=values)
+    spec = tmp_path / "s.stl"
+    spec.write_text(SIGNALS.split("\n")[0] + "\nspec s = always (x < 1)\n", encoding="utf-8")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        status, _, err = _cli("eval", str(spec), "--trace", str(trace))
+    assert status == 1 and "error[E0506]: array `x` is inf at step 1" in err
+    kernel = stlc.compile(stlc.check(stlc.parse(SIGNALS + "spec s = always (x < 1)")).spec("s"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert kernel(values.reshape(3, 1).repeat(2, axis=1)) == -math.inf
+
+
+@pytest.mark.parametrize("backend", ["numba", "torch"])
+def test_float32_constants_beyond_range_cast_quietly(backend: str) -> None:
+    pytest.importorskip(backend)
+    spec = stlc.check(stlc.parse(SIGNALS + "spec s = always (x < 1e300 and y < 1e39)")).spec("s")
+    trace = np.array([[0.5, 0.25], [2.0, 1.0]], dtype=np.float32)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        kernel = stlc.compile(spec, backend)
+        value = kernel(trace)
+    assert float(value) == math.inf  # 1e300 and 1e39 are +inf in float32
+

@@ -27,6 +27,7 @@ copied whole, unread columns included (issue 17).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import Any, NamedTuple
 
@@ -90,4 +91,13 @@ def loop_input(trace: Any, asarray: Callable[..., np.ndarray], n_signals: int,
     return LoopInput(lead, steps, dtype, None, tuple(flat[..., c] for c, _ in reads))
 
 
-__all__ = ["FLOATS", "NATIVE", "LoopInput", "loop_input"]
+def constant_tables(consts: list[float] | tuple[float, ...]) -> dict[Any, np.ndarray]:
+    """inf, -inf, NaN, then `consts`, as a float32 and a float64 array (what the compiled
+    loops read their constants from). A constant beyond float32's range is +-inf in the
+    float32 table, as float32 arithmetic makes it, without a RuntimeWarning."""
+    with np.errstate(over="ignore"):
+        return {dt: np.array([math.inf, -math.inf, math.nan, *consts], dtype=dt)
+                for dt in FLOATS}
+
+
+__all__ = ["FLOATS", "NATIVE", "LoopInput", "constant_tables", "loop_input"]

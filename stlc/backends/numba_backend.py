@@ -48,7 +48,7 @@ from typing import Any
 import numpy as np
 
 from stlc import ir
-from stlc.backends.loop_input import FLOATS, loop_input
+from stlc.backends.loop_input import FLOATS, constant_tables, loop_input
 from stlc.backends.numba_signal import FusedSignal, signal_source
 from stlc.backends.numba_staged import StagedSignal, staged_source
 from stlc.backends.numba_template import HEAD, block, constants, lanes, render, source
@@ -232,8 +232,7 @@ class FusedValue:
         self.by_column_source = by_column
         self._fn = self._compile(nb, source)
         self._by_column: Any = None if by_column is None else self._compile(nb, by_column)
-        self._k = {dt: np.array([math.inf, -math.inf, math.nan, *consts], dtype=dt)
-                   for dt in (np.float32, np.float64)}
+        self._k = constant_tables(consts)
         self._entry: dict[Any, tuple[Any, np.ndarray]] = {}  # the planner's call: `__call__`
         self._s = n_signals
         self._reads = reads

@@ -93,7 +93,7 @@ from typing import Any
 import numpy as np
 
 from stlc import ir
-from stlc.backends.loop_input import loop_input
+from stlc.backends.loop_input import constant_tables, loop_input
 from stlc.backends.numba_template import (
     HEAD,
     ROWS,
@@ -682,8 +682,7 @@ class CompiledSignal:
         self.by_column_source = None if by_column is None else by_column.source
         self._fn = self._compile(nb, loop.source)
         self._by_column: Any = None if by_column is None else self._compile(nb, by_column.source)
-        self._k = {dt: np.array([math.inf, -math.inf, math.nan, *loop.consts], dtype=dt)
-                   for dt in (np.float32, np.float64)}
+        self._k = constant_tables(loop.consts)
         self._s = n_signals
         self._reads = reads
         self._generic = generic

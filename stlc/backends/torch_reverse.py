@@ -37,6 +37,7 @@ import numpy as np
 import torch
 
 from stlc import ir
+from stlc.backends.loop_input import constant_tables
 from stlc.backends.scalar import JIT, column_index, helpers, literal, numba_module, template
 from stlc.backends.torch_backend import TorchOps
 from stlc.backends.window import CODE_FOR_OP
@@ -496,8 +497,7 @@ class _CpuPass:
                  namespace)
             self.saving = nb.njit(**JIT)(namespace["forward"])
             consts = [rv._consts[i.dest] for i in rv.plan.instrs if i.kind == "const"]
-            self._k = {dt: np.array([math.inf, -math.inf, math.nan, *consts], dtype=dt)
-                       for dt in (np.float32, np.float64)}
+            self._k = constant_tables(consts)
 
     @staticmethod
     def build(rv: ReverseValue) -> _CpuPass | None:
