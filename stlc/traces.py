@@ -3,7 +3,7 @@
 What goes in: a path (or, for CSV, an open binary stream such as standard input) and the
 `Schema` the trace should follow, plus the signals the specs to evaluate read.
 What comes out: a `Trace` (`columns: dict[str, np.ndarray]`, each float64 of shape `(T,)`,
-T >= 1), or `StlError` with one located diagnostic per problem (E0501-E0510, at most
+T >= 1), or `StlError` with one located diagnostic per problem (E0501-E0511, at most
 `MAX_ERRORS` of them); a file that cannot be read at all raises `OSError` with the operating
 system's reason (a folder, a FIFO or a device is refused as such, without reading from it).
 A CSV stream that has no end yet (`stlc monitor`) goes through `CsvRowReader` instead: bytes
@@ -576,10 +576,32 @@ def _number_help(field: str) -> str:
     return "values are decimal numbers such as `0.25` or `-1e-3`"
 
 
+def _too_coarse(errors: _Errors, column: np.ndarray, rows: list[_Line], col: int,
+                shown: str, spacing: float, apart: str, before: int) -> bool:
+    """E0511 at the first row whose value is so large that a float cannot tell it from its
+    neighbour `spacing` away (`apart` says what those are): beyond it two rows could carry
+    the same value and pass the checks of consecutive steps or times unseen."""
+    with np.errstate(all="ignore"):
+        ulp = np.spacing(np.abs(column))
+    coarse = np.flatnonzero(ulp > 1) if spacing == 1 else np.flatnonzero(16 * ulp > spacing)
+    if not coarse.size:
+        return False
+    k = int(coarse[0])
+    written = _written(rows[k], col)
+    errors.add("E0511", f"row {before + k + 1}: {shown} is {printable(written)}, too large for "
+               f"a float to tell {apart} apart", rows[k].field_span(col),
+               "too large to tell apart",
+               "beyond this size consecutive values may read as one number, so repeated or "
+               "missing rows would go unseen; count from the start of the run (subtract the "
+               "first value), or log at a coarser rate")
+    return True
+
+
 def _check_steps(errors: _Errors, column: np.ndarray, rows: list[_Line], col: int,
                  shown: str, help: str, start: float | None = None, before: int = 0) -> None:
     """`column` must count steps: consecutive integers from its first value (or, when
-    `before` rows came earlier, from `start`, the value of the trace's first row)."""
+    `before` rows came earlier, from `start`, the value of the trace's first row); when they
+    do, each small enough to be told from the next (E0511)."""
     first = column[0] if start is None else start
     with np.errstate(all="ignore"):  # near the largest double, `expected` may overflow
         expected = first + (before + np.arange(column.size))
@@ -597,12 +619,15 @@ def _check_steps(errors: _Errors, column: np.ndarray, rows: list[_Line], col: in
         errors.add("E0510", f"row {before + k + 1}: {message}", rows[k].field_span(col), label,
                    "rows must be consecutive steps (none missing, repeated or out of order); "
                    + help)
+        return
+    _too_coarse(errors, column, rows, col, shown, 1, "consecutive steps", before)
 
 
 def _check_times(errors: _Errors, column: np.ndarray, rows: list[_Line], col: int,
                  dt: float, start: float | None = None, before: int = 0) -> None:
     """`column` must be `column[0] + k * dt` within `DT_TOLERANCE * dt` (or, when `before`
-    rows came earlier, `start + (before + k) * dt`)."""
+    rows came earlier, `start + (before + k) * dt`); when they are, each small enough to be
+    told from a time `dt` away (E0511)."""
     first = column[0] if start is None else start
     with np.errstate(all="ignore"):  # near the largest double, `expected` may overflow
         expected = first + dt * (before + np.arange(column.size))
@@ -617,6 +642,14 @@ def _check_times(errors: _Errors, column: np.ndarray, rows: list[_Line], col: in
                    "repeated or out of order, or the trace was logged at another rate); "
                    "evaluate the timestamps as they are with `stlc eval --interpolation "
                    "constant|linear`, or drop the `time` column to evaluate the rows as steps")
+        return
+    _too_coarse(errors, column, rows, col, "`time`", dt, f"times dt = {dt:g} s", before)
+
+
+def _written(row: _Line, col: int) -> str:
+    """Field `col` of `row` as the file spells it (blanks around it left out)."""
+    span = row.field_span(col)
+    return row.text[span.column - 1: span.end_column - 1]
 
 
 def _check_increasing(errors: _Errors, column: np.ndarray, rows: list[_Line],
@@ -629,6 +662,16 @@ def _check_increasing(errors: _Errors, column: np.ndarray, rows: list[_Line],
     if off.size:
         k = int(off[0]) + (previous is None)  # the bad row's index in `column`
         last = float(times[off[0]])
+        if k > 0 and column[k] == column[k - 1] and np.spacing(abs(column[k])) > 1 \
+                and _written(rows[k], col) != _written(rows[k - 1], col):
+            errors.add("E0511", f"row {before + k + 1}: `time` {printable(_written(rows[k], col))} "
+                       f"reads as {float(column[k])!r}, the same float as row {before + k}'s "
+                       f"{printable(_written(rows[k - 1], col))}",
+                       rows[k].field_span(col), "too large to tell apart",
+                       "a float holds about 16 significant digits: beyond that two times "
+                       "read as one; write times from the start of the run (subtract the "
+                       "first time)")
+            return
         errors.add("E0510", f"row {before + k + 1}: `time` is {column[k]:.12g}, not after "
                    f"{last:.12g} on row {before + k}", rows[k].field_span(col),
                    f"not after {last:.12g}",

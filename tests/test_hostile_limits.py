@@ -273,3 +273,48 @@ def test_float32_constants_beyond_range_cast_quietly(backend: str) -> None:
         value = kernel(trace)
     assert float(value) == math.inf  # 1e300 and 1e39 are +inf in float32
 
+
+
+# --------------------------------------------------------------------------------------------
+# E0511: times a float cannot tell apart
+# --------------------------------------------------------------------------------------------
+
+REPEATED_PAST_2_53 = "time,x\n9007199254740992,0.1\n9007199254740992,0.2\n9007199254740994,0.3\n"
+
+
+@pytest.mark.parametrize("command", ["eval", "monitor"])
+@pytest.mark.parametrize(("schema", "rows", "row"), [
+    ("", REPEATED_PAST_2_53, 1),  # `time` counts steps: 2**53 and 2**53 + 1 are one float
+    ("", "time,x\n1e20,0.1\n1e20,0.2\n", 1),
+    ("", "time,x\n9007199254740990,0.1\n9007199254740991,0.2\n9007199254740992,0.3\n", 3),
+    ("dt = 1e-300\n", "time,x\n1,0.1\n1,0.2\n1,0.3\n", 1),  # 1 s and 1 s + dt are one float
+    ("dt = 1.0\n", "time,x\n1e17,0.1\n1e17,0.2\n", 1),
+])
+def test_repeated_times_past_a_floats_resolution_are_e0511(
+        tmp_path: Path, command: str, schema: str, rows: str, row: int) -> None:
+    (tmp_path / "d.schema.toml").write_text(f'name = "d"\n{schema}[[signals]]\nname = "x"\n',
+                                            encoding="utf-8")
+    spec = tmp_path / "s.stl"
+    spec.write_text("schema d\nspec s = always (x < 1)\n", encoding="utf-8")
+    trace = tmp_path / "t.csv"
+    trace.write_text(rows, encoding="utf-8")
+    status, out, err = _cli(command, str(spec), "--trace", str(trace))
+    assert status == 1 and out in ("", "step,s\n"), err
+    assert err.startswith(f"error[E0511]: row {row}: `time` is ")
+    assert f" --> {trace}:{row + 1}:1" in err
+
+
+def test_dense_times_written_apart_but_read_as_one_are_e0511(tmp_path: Path) -> None:
+    spec = tmp_path / "s.stl"
+    spec.write_text(SIGNALS + "spec s = always (x < 1)\n", encoding="utf-8")
+    trace = tmp_path / "t.csv"
+    trace.write_text("time,x,y\n9007199254740992,0.1,0\n9007199254740993,0.2,0\n",
+                     encoding="utf-8")
+    status, _, err = _cli("eval", str(spec), "--trace", str(trace), "--interpolation",
+                          "constant")
+    assert status == 1
+    assert err.startswith("error[E0511]: row 2: `time` 9007199254740993 reads as "
+                          "9007199254740992.0, the same float as row 1's 9007199254740992\n")
+    trace.write_text("time,x,y\n0,0.1,0\n-0.0,0.2,0\n", encoding="utf-8")  # a true repeat
+    assert "error[E0510]" in _cli("eval", str(spec), "--trace", str(trace), "--interpolation",
+                                  "constant")[2]
