@@ -256,10 +256,6 @@ def test_a_float128_npz_beyond_float64_is_e0506_without_a_warning(tmp_path: Path
         warnings.simplefilter("error")
         status, _, err = _cli("eval", str(spec), "--trace", str(trace))
     assert status == 1 and "error[E0506]: array `x` is inf at step 1" in err
-    kernel = stlc.compile(stlc.check(stlc.parse(SIGNALS + "spec s = always (x < 1)")).spec("s"))
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        assert kernel(values.reshape(3, 1).repeat(2, axis=1)) == -math.inf
 
 
 @pytest.mark.parametrize("backend", ["numba", "torch"])

@@ -35,8 +35,7 @@ class NumpyOps:
             return a
         if a.dtype.kind not in "biufO":  # complex, text, dates: no silent conversion
             raise ValueError(f"{what} needs real numbers, not dtype {a.dtype}")
-        with np.errstate(over="ignore"):  # float128 beyond float64's range is +-inf there
-            return a.astype(np.float64)
+        return a.astype(np.float64)
 
     def full(self, ref: Any, value: float, n: int | None = None) -> Any:
         shape = ref.shape if n is None else (*ref.shape[:-1], n)
