@@ -124,6 +124,8 @@ def entry() -> None:
         pass
     except OSError as exc:
         status = max(status, _cannot_write_stdout(IOStreams(), exc.strerror or str(exc)))
+    except ValueError:  # closed by the command itself (`stlc lsp` at `exit`): nothing is left
+        raise SystemExit(status) from None
     else:
         raise SystemExit(status)
     # what is left in the buffer can never be written: send it nowhere, so the exit is quiet
