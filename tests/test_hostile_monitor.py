@@ -204,3 +204,21 @@ def test_golden_monitor_errors(case: Path, at_root: None,
     assert (status, out.getvalue()) == (1, "")
     assert err.getvalue() == expected.read_text(encoding="utf-8")
     assert err.getvalue().startswith(f"error[{case.name[:5]}]")
+
+
+def test_a_window_at_the_limit_holds_what_docs_say() -> None:
+    """docs/errors/E0701.md: a window of `MAX_MONITOR_WINDOW` steps holds 16 MiB a stream
+    (two blocks of float64 values), an `until` twice that."""
+    import tracemalloc
+
+    for formula, mib in ((f"always[0, {MAX_MONITOR_WINDOW - 1}] (x < 1)", 16),
+                         (f"(x < 1) until[0, {MAX_MONITOR_WINDOW - 1}] (x > 2)", 32)):
+        spec = stlc.check(stlc.parse(f"signal x: float\nspec s = {formula}")).spec("s")
+        tracemalloc.start()
+        try:
+            monitor = Monitor(spec, batch=1)
+            monitor.push(np.zeros((1, 3, 1)))
+            peak = tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+        assert mib * 2**20 <= peak < (mib + 2) * 2**20 * 1.5, (formula, peak / 2**20)
