@@ -46,6 +46,7 @@ import pickle
 import threading
 import time
 import warnings
+import zipfile
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -58,6 +59,7 @@ from torch import nn
 from mbrl import fused as fused_kernels
 from mbrl.config import ACTIVATIONS, TrainConfig
 from mbrl.data import Dataset
+from mbrl.ensemble import EnsembleModel, from_checkpoint, train_ensemble
 from mbrl.errors import CheckpointError, TrainingError
 from mbrl.progress import bar
 from stlc import publish
@@ -302,16 +304,38 @@ class DynamicsModel(nn.Module):
             activation=_IN_PLACE[self.activation],
             fused=self.fused and self.activation == "relu" and fused_kernels.available())
 
-    def set_normalisers(self, inputs: torch.Tensor, deltas: torch.Tensor) -> None:
-        self.in_mean.copy_(inputs.mean(0))
-        self.in_std.copy_(inputs.std(0).clamp_min(_STD_FLOOR))
-        self.out_mean.copy_(deltas.mean(0))
-        self.out_std.copy_(deltas.std(0).clamp_min(_STD_FLOOR))
+    def set_normalisers(self, inputs: torch.Tensor, deltas: torch.Tensor,
+                        robust: bool = False) -> None:
+        """Centre and scale from the training split: mean and standard deviation, or with
+        `robust` the median and 1.4826 x the median absolute deviation (the standard
+        deviation for normal data), which a few outlier transitions cannot inflate; an entry
+        with no spread by that measure (mostly constant) falls back to its standard
+        deviation."""
+        for data, mean, std in ((inputs, self.in_mean, self.in_std),
+                                (deltas, self.out_mean, self.out_std)):
+            if not robust:
+                mean.copy_(data.mean(0))
+                std.copy_(data.std(0).clamp_min(_STD_FLOOR))
+                continue
+            centre = data.median(0).values
+            spread = 1.4826 * (data - centre).abs().median(0).values
+            spread = torch.where(spread > _STD_FLOOR, spread, data.std(0))
+            mean.copy_(centre)
+            std.copy_(spread.clamp_min(_STD_FLOOR))
+
+    def hold_entries(self, held: torch.Tensor) -> None:
+        """Predict no change for the state entries `held` marks: their output rows and
+        offsets become exact zeros, so `predict` keeps them at their current value."""
+        last = [m for m in self.net if isinstance(m, nn.Linear)][-1]
+        with torch.no_grad():
+            last.weight[held] = 0.0
+            last.bias[held] = 0.0
+            self.out_mean[held] = 0.0
 
 
 @dataclass
 class TrainResult:
-    model: DynamicsModel
+    model: DynamicsModel | EnsembleModel
     train_loss: list[float]
     val_loss: list[float]
     best_epoch: int
@@ -328,13 +352,21 @@ class TrainResult:
 def train_model(dataset: Dataset, config: TrainConfig, *,
                 model_action: Callable[[np.ndarray], np.ndarray] = lambda a: a,
                 model_inputs: Sequence[bool] | None = None,
+                model_targets: Sequence[bool] | None = None,
                 progress: bool = True) -> TrainResult:
     """Fit a `DynamicsModel` to `dataset` (Adam on the MSE of normalised deltas).
 
-    Raises `TrainingError` when no epoch reaches a finite validation loss.
+    `model_targets` (one flag per state entry; default all) says which deltas the loss
+    covers; the others are held (`DynamicsModel.hold_entries`): the model predicts no change
+    there, and their outliers cannot pull the fit. Raises `TrainingError` when no epoch
+    reaches a finite validation loss.
     """
     if len(dataset) < 2:
         raise ValueError("the dataset needs at least two transitions")
+    if config.ensemble > 1:  # a probabilistic ensemble (PETS), `mbrl.ensemble`
+        return TrainResult(*train_ensemble(dataset, config, model_action=model_action,
+                                           model_inputs=model_inputs,
+                                           model_targets=model_targets, progress=progress))
     started = time.perf_counter()
     generator = torch.Generator().manual_seed(config.train_seed)
     torch.manual_seed(config.train_seed)
@@ -348,10 +380,17 @@ def train_model(dataset: Dataset, config: TrainConfig, *,
     order = torch.randperm(len(states), generator=generator)
     n_val = min(len(states) - 1, max(1, math.ceil(config.val_fraction * len(states))))
     val_idx, train_idx = order[:n_val], order[n_val:]
-    model.set_normalisers(raw_in[train_idx], deltas[train_idx])
+    model.set_normalisers(raw_in[train_idx], deltas[train_idx], config.normalise == "robust")
     x = (raw_in - model.in_mean) / model.in_std
     y = (deltas - model.out_mean) / model.out_std
+    targets = _target_columns(model_targets, states.shape[1])
+    if targets is not None:  # the loss sees only the predicted entries
+        y = y[:, targets]
     x_train, y_train, x_val, y_val = x[train_idx], y[train_idx], x[val_idx], y[val_idx]
+
+    def output(batch: torch.Tensor) -> torch.Tensor:
+        out: torch.Tensor = model(batch)
+        return out if targets is None else out[:, targets]
 
     optimiser = torch.optim.Adam(model.parameters(), lr=config.lr,
                                  weight_decay=config.weight_decay)
@@ -365,20 +404,20 @@ def train_model(dataset: Dataset, config: TrainConfig, *,
         total = 0.0
         for start in range(0, len(perm), config.batch_size):
             batch = perm[start:start + config.batch_size]
-            loss = torch.mean((model(x_train[batch]) - y_train[batch]) ** 2)
+            loss = torch.mean((output(x_train[batch]) - y_train[batch]) ** 2)
             optimiser.zero_grad(set_to_none=True)
             loss.backward()  # type: ignore[no-untyped-call]
             optimiser.step()
             total += loss.item() * len(batch)
         model.eval()
         with torch.no_grad():
-            val = float(torch.mean((model(x_val) - y_val) ** 2))
+            val = float(torch.mean((output(x_val) - y_val) ** 2))
         train_curve.append(total / len(x_train))
         val_curve.append(val)
         epochs.set_postfix(train=f"{train_curve[-1]:.2e}", val=f"{val:.2e}")
         if val < best:
             best, best_epoch, best_state = val, epoch, copy.deepcopy(model.state_dict())
-        elif epoch - best_epoch >= config.patience:
+        elif epoch - best_epoch >= config.patience and epoch + 1 >= config.min_epochs:
             break
     epochs.close()
     if best_epoch < 0:
@@ -387,6 +426,8 @@ def train_model(dataset: Dataset, config: TrainConfig, *,
             f"(last: {val_curve[-1]:g}); lower `train.lr` (now {config.lr:g}) or check that "
             "the data are finite")
     model.load_state_dict(best_state)
+    if targets is not None:
+        model.hold_entries(~torch.as_tensor(list(model_targets or []), dtype=torch.bool))
     model.eval()
     with torch.no_grad():
         pred = model.predict(states[val_idx], actions[val_idx])
@@ -396,22 +437,40 @@ def train_model(dataset: Dataset, config: TrainConfig, *,
                        time.perf_counter() - started, [float(r) for r in rmse])
 
 
-def checkpoint_writer(model: DynamicsModel,
+def _target_columns(model_targets: Sequence[bool] | None, state_dim: int) -> torch.Tensor | None:
+    """The predicted entries' indices, or None when every entry is predicted (the loss is then
+    computed exactly as without the option)."""
+    if model_targets is None or all(model_targets):
+        if model_targets is not None and len(model_targets) != state_dim:
+            raise ValueError("model_targets must have one entry per state dimension")
+        return None
+    mask = torch.as_tensor(list(model_targets), dtype=torch.bool)
+    if mask.shape != (state_dim,):
+        raise ValueError("model_targets must have one entry per state dimension")
+    if not bool(mask.any()):
+        raise ValueError("model_targets leaves no state entry to predict")
+    return torch.nonzero(mask).reshape(-1)
+
+
+def checkpoint_writer(model: DynamicsModel | EnsembleModel,
                       metadata: dict[str, Any]) -> Callable[[Path], None]:
     """`write(path)` saving weights + normalisers (buffers) + the architecture, in plain types
     for weights_only (for `stlc.files.publish` and `mbrl.outputs.publish_stage`)."""
+    architecture = model.architecture() if isinstance(model, EnsembleModel) else {
+        "state_dim": model.state_dim, "action_dim": model.action_dim,
+        "hidden": list(model.hidden), "activation": model.activation}
     payload = {
         "version": CHECKPOINT_VERSION,
         "state_dict": model.state_dict(),
-        "architecture": {"state_dim": model.state_dim, "action_dim": model.action_dim,
-                         "hidden": list(model.hidden), "activation": model.activation},
+        "architecture": architecture,
         # JSON keeps the metadata to types `weights_only` accepts, whatever the caller put in
         "metadata": json.dumps(metadata),
     }
     return lambda path: torch.save(payload, path)
 
 
-def save_checkpoint(model: DynamicsModel, path: str | Path, *, metadata: dict[str, Any],
+def save_checkpoint(model: DynamicsModel | EnsembleModel, path: str | Path, *,
+                    metadata: dict[str, Any],
                     overwrite: bool = False) -> Path:
     """Write the checkpoint atomically (`stlc.files.publish`): without `overwrite` an existing
     file is never replaced (`OutputError`), and of two concurrent writers exactly one wins."""
@@ -439,14 +498,51 @@ def _raw_pickle_has_code(path: Path, limit: int = 1 << 24) -> bool:
         return False
 
 
+MAX_CHECKPOINT_BYTES = 1 << 30
+"""what a checkpoint's records may declare in all (1 GiB: a model of eight 4096-wide hidden
+layers is half of it); more is refused before `torch.load` reads anything"""
+MAX_PICKLE_BYTES = 16 << 20
+"""its pickle (the tables and the metadata, not the tensors: a few KiB) and a file that is no
+zip at all (`save_checkpoint` writes only zips)"""
+
+
+def _check_declared_size(path: Path) -> bool:
+    """Refuse a checkpoint whose headers declare more than a model of ours holds, before
+    anything is read or inflated: the file's size, then its zip's central directory (every
+    record's size and the pickle's). Returns whether it is a zip (one torch can map)."""
+    def refuse(declared: int, cap: int, what: str) -> CheckpointError:
+        return CheckpointError(f"`{path}`: not a model checkpoint: {what} {declared} bytes, "
+                               f"more than a dynamics model of mbrl holds ({cap})")
+
+    size = path.stat().st_size
+    if size > MAX_CHECKPOINT_BYTES:
+        raise refuse(size, MAX_CHECKPOINT_BYTES, "the file is")
+    if not zipfile.is_zipfile(path):
+        if size > MAX_PICKLE_BYTES:
+            raise refuse(size, MAX_PICKLE_BYTES, "the file is no zip and is")
+        return False
+    with zipfile.ZipFile(path) as archive:
+        infos = archive.infolist()
+    declared = sum(info.file_size for info in infos)
+    if declared > MAX_CHECKPOINT_BYTES:
+        raise refuse(declared, MAX_CHECKPOINT_BYTES, "its records declare")
+    pickled = max((i.file_size for i in infos if i.filename.endswith(".pkl")), default=0)
+    if pickled > MAX_PICKLE_BYTES:
+        raise refuse(pickled, MAX_PICKLE_BYTES, "its pickle declares")
+    return True
+
+
 def _read_payload(path: Path) -> Any:
     try:
         if not path.is_file():
             raise CheckpointError(f"no model at `{path}`" if not path.exists()
                                   else f"`{path}` is not a regular file")
+        mappable = _check_declared_size(path)
         with warnings.catch_warnings():  # torch warns about pickle protocols of odd files
             warnings.simplefilter("ignore")
-            return torch.load(path, map_location="cpu", weights_only=True)
+            # mapped, not read: a tensor the checks below refuse (one too many, or too large)
+            # never takes memory
+            return torch.load(path, map_location="cpu", weights_only=True, mmap=mappable)
     except CheckpointError:
         raise
     except pickle.UnpicklingError as exc:
@@ -483,10 +579,11 @@ def _is_count(value: Any) -> bool:
 
 
 def _check_payload(payload: Any, where: str) -> tuple[dict[str, Any], dict[str, torch.Tensor],
-                                                      list[bool], dict[str, Any]]:
-    """(architecture, state_dict, model_inputs mask, metadata), or `CheckpointError`."""
-    def bad(why: str) -> CheckpointError:
-        return CheckpointError(f"{where}: not a dynamics model checkpoint: {why}")
+                                                      list[bool] | None, dict[str, Any]]:
+    """(architecture, state_dict, model_inputs mask, metadata), or `CheckpointError`; the
+    mask is None for an ensemble's payload, whose state `mbrl.ensemble.from_checkpoint`
+    checks."""
+    bad = _bad(where)
 
     if not isinstance(payload, dict):
         raise bad(f"it holds a {type(payload).__name__}, not a table")
@@ -509,6 +606,8 @@ def _check_payload(payload: Any, where: str) -> tuple[dict[str, Any], dict[str, 
     if arch.get("activation") not in ACTIVATIONS:
         raise bad(f"unknown activation `{arch.get('activation')}` (known: "
                   f"{', '.join(ACTIVATIONS)})")
+    if "members" in arch:  # a probabilistic ensemble (`mbrl.ensemble`)
+        return arch, state, None, _metadata(payload, bad)
     index = state.get("input_index")
     if index is None or index.ndim != 1 or index.dtype != torch.int64:
         raise bad("`input_index` must be a 1-D integer tensor")
@@ -530,24 +629,38 @@ def _check_payload(payload: Any, where: str) -> tuple[dict[str, Any], dict[str, 
             raise bad(f"`{key}` holds values that are not finite numbers")
     if not (bool((state["in_std"] > 0).all()) and bool((state["out_std"] > 0).all())):
         raise bad("the normalisers' standard deviations must be positive")
+    metadata = _metadata(payload, bad)
+    mask = [i in set(selected) for i in range(arch["state_dim"])]
+    return arch, state, mask, metadata
+
+
+def _bad(where: str) -> Callable[[str], CheckpointError]:
+    def bad(why: str) -> CheckpointError:
+        return CheckpointError(f"{where}: not a dynamics model checkpoint: {why}")
+    return bad
+
+
+def _metadata(payload: dict[str, Any], bad: Callable[[str], CheckpointError]) -> dict[str, Any]:
     try:
         metadata = json.loads(payload["metadata"])
     except (TypeError, ValueError):
         raise bad("`metadata` is not a JSON string") from None
     if not isinstance(metadata, dict):
         raise bad("`metadata` is not a JSON object")
-    mask = [i in set(selected) for i in range(arch["state_dim"])]
-    return arch, state, mask, metadata
+    return metadata
 
 
-def load_checkpoint(path: str | Path) -> tuple[DynamicsModel, dict[str, Any]]:
-    """The model (in eval mode) and the metadata saved with it.
+def load_checkpoint(path: str | Path) -> tuple[DynamicsModel | EnsembleModel, dict[str, Any]]:
+    """The model (in eval mode) and the metadata saved with it: a `DynamicsModel`, or an
+    `mbrl.ensemble.EnsembleModel` for a checkpoint whose architecture has `members`.
 
     Read with `torch.load(weights_only=True)` only; a file that is not a checkpoint written by
     `save_checkpoint` (or one that carries code) raises `CheckpointError`.
     """
     path = Path(path)
     arch, state, mask, metadata = _check_payload(_read_payload(path), f"`{path}`")
+    if mask is None:
+        return from_checkpoint(arch, state, _bad(f"`{path}`")), metadata
     model = DynamicsModel(arch["state_dim"], arch["action_dim"], arch["hidden"],
                           arch["activation"], mask)
     model.load_state_dict(state)

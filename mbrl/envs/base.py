@@ -20,11 +20,14 @@ What comes out: a `TaskAdapter` that the whole MBRL pipeline talks to:
 - `model_inputs`: a boolean mask over the state, False for entries the model must not see as
   inputs (an ever-growing position, say); it still predicts their deltas;
 - `success(info, states)` -> the env's own notion of success for one finished episode
-  (`info["is_success"]` when the env reports it), or None.
+  (`info["is_success"]` when the env reports it), or None; `episode_success` is what an
+  episode reports: the schema's `success` key (`"not info.crashed"`) when it has one, else that.
 
-A schema that cannot drive its env (no `env`, an id Gymnasium does not know, an action or
-observation space the planner cannot search, a `source` that is not in the observation) is an
-E0401 located at the line that says so, raised before anything is collected.
+A schema that cannot drive its env (no `env`, an id Gymnasium does not know, a module that
+cannot be imported or raises, a constructor that raises, an action or observation space the
+planner cannot search, a `source` that is not in the observation) is an E0401 located at the
+line that says so, raised before anything is collected. An env whose `reset` or `step` raises
+later is an `mbrl.errors.EnvError` (`env_code`), naming the env, the call and the line.
 
 State entries are named like schema sources (`obs[3]`, `observation[0]`), so a subclass marks a
 non-input entry by the same string the schema would use.
@@ -32,6 +35,8 @@ non-input entry by the same string the schema would use.
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
 from typing import Any, NoReturn
@@ -39,6 +44,8 @@ from typing import Any, NoReturn
 import numpy as np
 
 from mbrl.envs.spaces import ActionMap, UnsupportedSpaceError, flatten_observation, state_layout
+from mbrl.errors import EnvError
+from mbrl.extras import missing_extra
 from mbrl.registration import TASKS
 from stlc import (
     NO_SPAN,
@@ -50,6 +57,28 @@ from stlc import (
     find_schema,
     shipped_specs_dir,
 )
+from stlc.cli_parser import doc_page
+
+
+def raised_at(exc: BaseException) -> str:
+    """` at FILE:LINE`, the innermost frame that raised `exc` (the user's code), or ``."""
+    import traceback
+
+    frames = traceback.extract_tb(exc.__traceback__)
+    return f" at {Path(frames[-1].filename).name}:{frames[-1].lineno}" if frames else ""
+
+
+@contextlib.contextmanager
+def env_code(env_id: str, call: str) -> Iterator[None]:
+    """Run one call into the env (`reset`, `step`): whatever the env's code raises becomes
+    `EnvError` naming the env, the call and where it raised (exit 2, not a traceback)."""
+    try:
+        yield
+    except (MemoryError, EnvError):
+        raise
+    except Exception as exc:
+        raise EnvError(f"the env `{env_id}` raised {type(exc).__name__} in `{call}`"
+                       f"{raised_at(exc)}: {exc}") from exc
 
 
 class TaskAdapter:
@@ -113,7 +142,8 @@ class TaskAdapter:
             self.action_high: np.ndarray = np.asarray(high, dtype=np.float32)
             self.actions = replace(self.actions, low=self.action_low, high=self.action_high)
         finally:
-            probe.close()
+            with env_code(self.env_id, "close"):
+                probe.close()
 
         self.state_labels: tuple[str, ...] = tuple(
             f"{key}[{i}]" for key, size in self.blocks for i in range(size))
@@ -130,16 +160,24 @@ class TaskAdapter:
                                f'"{sig.source}"'))
             else:
                 indices.append(where[sig.source])
-        for label in self.not_model_inputs:
-            if label not in where:
-                errors.append((f"`not_model_inputs` names `{label}`, which is not in the state "
-                               f"({self._layout()})", ""))
+        # the class's entries (a shipped task's) and the schema's own
+        self.not_model_inputs = tuple(dict.fromkeys(
+            (*self.not_model_inputs, *self.schema.not_model_inputs)))
+        self.not_model_targets: tuple[str, ...] = self.schema.not_model_targets
+        for key, labels in (("not_model_inputs", self.not_model_inputs),
+                            ("not_model_targets", self.not_model_targets)):
+            for label in labels:
+                if label not in where:
+                    errors.append((f"`{key}` names `{label}`, which is not in the state "
+                                   f"({self._layout()})", f'"{label}"'))
         if errors:
             raise StlError([self._diagnostic(message, needle) for message, needle in errors],
                            self._sources())
         self.signal_index: np.ndarray = np.asarray(indices, dtype=np.int64)
         self.model_inputs: np.ndarray = np.array(
             [label not in self.not_model_inputs for label in self.state_labels])
+        self.model_targets: np.ndarray = np.array(
+            [label not in self.not_model_targets for label in self.state_labels])
 
     @classmethod
     def from_schema(cls, schema_path: str | Path,
@@ -183,7 +221,8 @@ class TaskAdapter:
                 column = at - (text.rfind("\n", 0, at) + 1) + 1
                 span = Span(at, at + len(needle), line, column, line, column + len(needle))
         return Diagnostic("E0401", f"invalid schema: {message}", span, path=str(self.schema_path),
-                          help="see docs/own-task.md for what a schema needs to drive an env")
+                          help=f"see {doc_page('own-task')} for what a schema needs to drive "
+                               "an env")
 
     def _fail(self, messages: list[str], key: str) -> NoReturn:
         needle = {"env": "env =", "name": "name =", "observation_keys": "observation_keys ="}[key]
@@ -216,10 +255,24 @@ class TaskAdapter:
         try:
             return gym.make(self.env_id, **kwargs)
         except gym.error.Error as exc:  # unknown ids, with Gymnasium's close matches
-            self._fail([f"cannot make `{self.env_id}`: {exc}"], "env")
+            from mbrl.extras import make_error_text
+
+            self._fail([f"cannot make `{self.env_id}`: {make_error_text(self.env_id, exc)}"],
+                       "env")
         except TypeError as exc:  # keyword arguments the env does not take
             self._fail([f"cannot make `{self.env_id}` with `env_kwargs` "
                         f"{dict(self.schema.env_kwargs)}: {exc}"], "env")
+        except MemoryError:
+            raise
+        except ModuleNotFoundError as exc:  # an extra of ours (pip line), or the user's module
+            missing = missing_extra(exc, by=f"`{self.env_id}`")
+            if missing is not None:
+                raise missing from None
+            self._fail([f"cannot make `{self.env_id}`: {exc} (is the package that registers "
+                        "it installed?)"], "env")
+        except Exception as exc:  # the user's env module or constructor raised
+            self._fail([f"cannot make `{self.env_id}`: its code raised "
+                        f"{type(exc).__name__}{raised_at(exc)}: {exc}"], "env")
 
     def make_env(self, seed: int | None = None) -> Any:
         """A fresh env with its action space seeded; reset it with `env.reset(seed=...)`."""
@@ -238,7 +291,19 @@ class TaskAdapter:
 
     # -- observations, signals, actions ----------------------------------------------------------
     def state_from_obs(self, obs: Any) -> np.ndarray:
-        return flatten_observation(obs, self.blocks)
+        """The flat state of one observation; `EnvError` when the env returned one that does
+        not fit its own observation space (a missing key, another size, not numbers)."""
+        try:
+            state = flatten_observation(obs, self.blocks)
+        except (KeyError, IndexError, TypeError, ValueError) as exc:
+            raise EnvError(f"the env `{self.env_id}` returned an observation that does not fit "
+                           f"its observation space ({self._layout()}): "
+                           f"{type(exc).__name__}: {exc}") from exc
+        if state.size != self.state_dim:
+            raise EnvError(f"the env `{self.env_id}` returned an observation of {state.size} "
+                           f"entries; its observation space has {self.state_dim} "
+                           f"({self._layout()})")
+        return state
 
     def signals(self, states: Any) -> Any:
         """`(..., S_state)` -> `(..., S_signals)` in schema order; numpy or torch (autograd)."""
@@ -269,6 +334,19 @@ class TaskAdapter:
         if "is_success" not in info:
             return None
         return bool(np.asarray(info["is_success"]).reshape(-1)[0] > 0.5)
+
+    def episode_success(self, info: dict[str, Any], states: np.ndarray) -> bool | None:
+        """The episode's success as reported: the schema's `success` key when it has one
+        (`info.KEY` or `not info.KEY` of the last step's `info`; None when that `info` lacks
+        the key), else `success` (the env's `is_success`, or a shipped task's own notion)."""
+        if not self.schema.success:
+            return self.success(info, states)
+        negated, _, key = self.schema.success.rpartition(" ")
+        key = key.removeprefix("info.")
+        if key not in info:
+            return None
+        value = bool(np.asarray(info[key]).reshape(-1)[0])
+        return not value if negated else value
 
     def metadata(self) -> dict[str, Any]:
         """What a dataset or result records about the task it came from."""

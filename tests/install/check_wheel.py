@@ -8,12 +8,15 @@ and from a temporary folder outside the checkout runs what a new user runs first
    package data) and `stlc check --schema cartpole` on one that declares nothing;
 2. `stlc eval` of that file on a CSV trace, its value equal to the checkout's own evaluation;
 3. `stlc compile --backend numpy -o k.py`, then `import k` in that numpy-only interpreter,
-   its value equal again; `stlc explain E0101` (the error pages are package data too);
+   its value equal again; `stlc explain E0101` (the error pages are package data too); a
+   schema error's help line and `stlc eval --help` name the documentation, not `docs/` paths;
 4. `mbrl --help` without torch or gymnasium (help imports neither), and `mbrl collect` without
    the `mbrl` extra: exit 2 and the exact pip line;
 5. then the `mbrl` extra, installed into the same virtualenv with constraints.txt (torch comes
    from the same file the checkout's venv used, so this costs an unpack, not a download):
    `mbrl collect cartpole --n-traj 2` writes a dataset of two episodes.
+
+Before installing, the wheel and the sdist are checked to hold LICENSE (`license-files`).
 
 Prints one line per check and exits 1 at the first failure, with what the command printed.
 """
@@ -27,8 +30,10 @@ import os
 import shutil
 import subprocess
 import sys
+import tarfile
 import tempfile
 import time
+import zipfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -94,6 +99,25 @@ def main() -> int:
     return 0
 
 
+def check_license(wheel: Path, dist: Path) -> None:
+    """LICENSE ships in the wheel (`*.dist-info/licenses/`, PEP 639) and at the sdist's top."""
+    license_text = (ROOT / "LICENSE").read_text(encoding="utf-8")
+    with zipfile.ZipFile(wheel) as archive:
+        inside = [n for n in archive.namelist() if n.endswith(".dist-info/licenses/LICENSE")]
+        check("the wheel holds LICENSE", len(inside) == 1
+              and archive.read(inside[0]).decode() == license_text, str(archive.namelist()))
+        metadata = next(n for n in archive.namelist() if n.endswith(".dist-info/METADATA"))
+        check("its metadata says License-Expression: MIT",
+              "License-Expression: MIT" in archive.read(metadata).decode())
+    run([sys.executable, "-c", "import sys; from setuptools import build_meta; "
+         "build_meta.build_sdist(sys.argv[1])", str(dist)], ROOT)
+    (sdist,) = dist.glob("stlc-*.tar.gz")
+    with tarfile.open(sdist) as archive:
+        member = archive.extractfile(f"{sdist.name.removesuffix('.tar.gz')}/LICENSE")
+        check(f"{sdist.name} holds LICENSE",
+              member is not None and member.read().decode() == license_text)
+
+
 def checks(tmp: Path) -> None:
     dist, venv, work = tmp / "dist", tmp / "venv", tmp / "work"
     work.mkdir()
@@ -103,6 +127,7 @@ def checks(tmp: Path) -> None:
          "-w", str(dist), str(ROOT)], ROOT)
     (wheel,) = dist.glob("stlc-*.whl")
     check(f"built {wheel.name}", wheel.stat().st_size > 0)
+    check_license(wheel, dist)
 
     run([sys.executable, "-m", "venv", str(venv)], tmp)
     py, bin_ = venv / "bin" / "python", venv / "bin"
@@ -141,6 +166,13 @@ def checks(tmp: Path) -> None:
           abs(got_k - want) <= 1e-12 * max(1, abs(want)))
     page = run([stlc, "explain", "E0101"], work).stdout
     check("stlc explain E0101 (error pages as package data)", "E0101" in page, page[:200])
+    (work / "bad.schema.toml").write_text('name = "bad"\nunits = 1\n[[signals]]\nname = "x"\n')
+    (work / "bad.stl").write_text("schema bad\nspec s = always (x > 0)\n")
+    bad = run([stlc, "check", "bad.stl"], work, expect=1).stderr
+    eval_help = run([stlc, "eval", "--help"], work).stdout
+    check("help lines name the documentation, not the checkout's docs/ paths",
+          "the stlc documentation's `schemas` page" in bad and "docs/" not in bad + eval_help,
+          bad + eval_help)
 
     streamed = subprocess.run([stlc, "monitor", "task.stl"], cwd=work, input=trace.read_bytes(),
                               capture_output=True, timeout=120)

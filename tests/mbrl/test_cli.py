@@ -28,6 +28,9 @@ def tiny_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     code, out, err = run("run", "cartpole", "--run-dir", str(run_dir), *TINY)
     assert code == 0, err
     assert "| ours | 8 | 2 | 8 | 3 |" in out
+    # a line per episode as it ends, before the table
+    assert out.index("evaluating 2 episodes") < out.index("episode 1/2 (seed 1000): ρ = ") \
+        < out.index("episode 2/2 (seed 1001): ρ = ") < out.index("| ours |")
     return run_dir
 
 
@@ -42,6 +45,32 @@ def test_run_writes_every_artefact(tiny_run: Path) -> None:
     assert all(1 <= e["steps"] <= 6 for e in report["episodes"])
     assert report["config"]["plan"]["horizon"] == 3
     assert "horizon = 3" in (tiny_run / "config.toml").read_text()
+
+
+def test_each_episode_is_a_trace_stlc_eval_plot_and_explain_read(
+        tiny_run: Path, tmp_path: Path) -> None:
+    from stlc.cli import main as stlc_main
+    from stlc.commands.common import IOStreams
+
+    def stlc(*argv: str) -> tuple[int, str, str]:
+        out, err = io.StringIO(), io.StringIO()
+        return stlc_main(list(argv), IOStreams(out, err)), out.getvalue(), err.getvalue()
+
+    report = json.loads((tiny_run / "eval/results.json").read_text())
+    for k, episode in enumerate(report["episodes"]):
+        trace = tiny_run / "eval" / "traces" / f"episode_{k}.csv"
+        comment = trace.read_text().splitlines()[1]
+        assert comment.startswith("# stlc eval ") and comment.endswith(f"--trace {trace}")
+        spec = comment.split(" ")[3]  # the task's own spec file, as the comment says
+        code, out, err = stlc("eval", spec, "--trace", str(trace), "--format", "json")
+        assert code == 0, err
+        data = json.loads(out)
+        assert data["steps"] == episode["steps"] + 1  # the initial state, then one per step
+        assert data["specs"]["balance"]["robustness"] == episode["robustness"]  # exactly
+    code, out, err = stlc("eval", spec, "--trace", str(trace), "--explain")
+    assert code == 0 and "balance" in out, err
+    code, _, err = stlc("plot", spec, "--trace", str(trace), "-o", str(tmp_path / "e.png"))
+    assert code == 0 and (tmp_path / "e.png").is_file(), err
 
 
 def test_run_refuses_a_used_directory(tiny_run: Path) -> None:
@@ -119,3 +148,59 @@ def test_report_table_and_figures(tiny_run: Path, tmp_path: Path,
     assert "| tiny run | 8 | 2 | 8 | 3 |" in table and "paper (Table I" in table
     assert (tmp_path / "episodes_tiny_run.png").is_file()
     assert (tmp_path / "losses.png").is_file()
+
+
+def test_a_mistyped_flag_or_command_gets_a_close_match(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    code, _, _ = run("run", "cartpole", "--horizn", "3")
+    assert code == 2
+    assert capsys.readouterr().err.endswith(
+        "mbrl: error: unrecognized arguments: --horizn 3; did you mean `--horizon`?\n")
+    code, _, _ = run("evalute", "cartpole")
+    assert code == 2 and capsys.readouterr().err.endswith("did you mean `evaluate`?\n")
+
+
+def test_help_shows_the_defaults_of_a_task_without_its_own_config() -> None:
+    parser = build_parser()
+    sub = parser._subparsers._group_actions[0].choices["run"]  # type: ignore[union-attr]
+    text = " ".join(sub.format_help().split())
+    assert "(default: X) is the value of a task without its own config" in text
+    assert "--horizon INT planning horizon H in steps" in text
+    assert "--n-traj INT" in text and "(default: 200)" in text
+    assert "--history, --no-history" in text and "(default: on)" in text
+    assert "(default: 200 200)" in text  # hidden widths, as the flag takes them
+
+
+def test_stale_episode_traces_of_a_longer_evaluation_are_removed(tmp_path: Path) -> None:
+    from mbrl.stages import _remove_stale_traces
+
+    for name in ("episode_0.csv", "episode_1.csv", "episode_2.csv", "mine.csv"):
+        (tmp_path / name).write_text("x\n1\n")
+    _remove_stale_traces(tmp_path, 2)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["episode_0.csv", "episode_1.csv",
+                                                          "mine.csv"]
+
+
+def test_evaluate_the_random_baseline_on_the_same_seeds(tiny_run: Path, tmp_path: Path) -> None:
+    argv = ["evaluate", "cartpole", "--policy", "random", "--episodes", "2",
+            "--episode-steps", "6", "--quiet"]
+    code, out, err = run(*argv, "--out", str(tmp_path / "a"), "--model", str(tmp_path / "none"))
+    assert code == 0, err  # no model is read
+    assert "evaluating 2 episodes of the random policy" in out and "| random | – | – |" in out
+    report = json.loads((tmp_path / "a/results.json").read_text())
+    ours = json.loads((tiny_run / "eval/results.json").read_text())
+    assert report["policy"] == "random" and report["model"] is None
+    assert [e["seed"] for e in report["episodes"]] == [e["seed"] for e in ours["episodes"]]
+    assert (tmp_path / "a/traces/episode_1.csv").is_file()
+    code, _, err = run(*argv, "--out", str(tmp_path / "b"))
+    assert code == 0, err
+    again = json.loads((tmp_path / "b/results.json").read_text())
+    assert [e["robustness"] for e in again["episodes"]] == \
+        [e["robustness"] for e in report["episodes"]]  # an episode depends only on its seeds
+    from mbrl.plots import report as plots_report  # the baseline's row beside ours
+
+    table = plots_report("cartpole", [("ours", [tiny_run / "eval"]),
+                                      ("random", [tmp_path / "a", tmp_path / "b"])],
+                         tmp_path / "figures")
+    assert "| ours | 8 | 2 | 8 | 3 |" in table and "| random | – | – | – | – | " in table
+    assert (tmp_path / "figures" / "episodes_random.png").is_file()
