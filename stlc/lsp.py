@@ -33,8 +33,12 @@ columns in the code units the client negotiated (UTF-16 unless it offers UTF-8 o
 Both count lines at `\\n`, `\\r\\n` and a lone `\\r` only, so only columns need converting
 (`_Lines`). A byte order mark, which `stlc check` drops, shifts the first line by one.
 
-Nothing here can stop the server: every handler logs an internal error to the client
-(`window/logMessage`) and answers as if it had found nothing.
+Nothing here can stop the server. Its wire is `stlc.lsp_transport`: bounded framing that
+resynchronises after any framing error, and an answer to every request (invalid params
+-32602, an unknown method -32601, an exception in a handler -32603 with its message, its
+traceback in the client's log). Workspace files (schemas) are read only when they are regular
+files, and no further than `MAX_SCHEMA_BYTES`, so a FIFO or a link to a device cannot hang or
+flood the server.
 """
 
 from __future__ import annotations
@@ -42,7 +46,9 @@ from __future__ import annotations
 import asyncio
 import functools
 import math
+import os
 import re
+import stat
 import sys
 import traceback
 from collections.abc import Awaitable, Callable, Sequence
@@ -52,8 +58,8 @@ from pathlib import Path
 from typing import Any, ParamSpec, TypeVar
 
 from lsprotocol import types as lsp
+from pygls.exceptions import JsonRpcException
 from pygls.lsp.server import LanguageServer
-from pygls.protocol import LanguageServerProtocol
 from pygls.protocol.language_server import lsp_method
 from pygls.uris import from_fs_path, to_fs_path
 
@@ -64,19 +70,24 @@ from stlc.fmt import format_number, format_source
 from stlc.lsp_hints import folding_ranges, inlay_hints, signature_help
 from stlc.lsp_positions import unit_counter as _unit_counter
 from stlc.lsp_tokens import LEGEND, TokenHistory, semantic_tokens, word_hover
+from stlc.lsp_transport import StlProtocol, run_stdio
 from stlc.operators import CONSTANTS, DECLARATIONS, OPERATORS, WORD_DOCS
 from stlc.operators import FUNCTIONS as FUNCTION_WORDS
 from stlc.operators import UNITS as UNIT_WORDS
 from stlc.parser import parse
 from stlc.program import Program
-from stlc.schema import Schema, Signal, available_schemas, find_schema
+from stlc.reparse import Reparser
+from stlc.schema import MAX_SCHEMA_BYTES, Schema, Signal, available_schemas, find_schema
 from stlc.source import decode, dense_pragma
 
 __all__ = ["Analysis", "analyse", "build_server", "serve"]
 
 SCHEMA_SUFFIX = ".schema.toml"
-TYPING_PAUSE_S = 0.15
-"""How long after the last change a document is checked (a change in between restarts it)."""
+TYPING_PAUSE_S = 0.05
+"""How long after the last change a document is checked while changes keep coming (a change
+in between restarts it): a burst of changes (typing, a paste, several cursors) is checked
+once. A change after a quiet spell is checked at once, and a request that needs the new text
+(hover, completion, ...) never waits for the pause."""
 MAX_HOVER_CHARS = 2000
 """Longest definition text shown in a hover; longer ones are cut."""
 
@@ -120,9 +131,12 @@ class Analysis:
     schema_ref: ast.SchemaRef | None = None
 
 
-def analyse(text: str, path: str, search: Sequence[Path]) -> Analysis:
+def analyse(text: str, path: str, search: Sequence[Path],
+            reparser: Reparser | None = None) -> Analysis:
     """Check `text` (the document at `path`) as `stlc check` would: `schema NAME` is looked
-    up in `search`, then the shipped schemas. Never raises `StlError`."""
+    up in `search`, then the shipped schemas. Never raises `StlError`. With the document's
+    `reparser`, only the declarations changed since its last parse are parsed again (the
+    same tree, spans and errors as `parse` gives)."""
     data = text.encode("utf-8", "surrogatepass")
     bom = text.startswith("\ufeff")
     try:
@@ -134,7 +148,7 @@ def analyse(text: str, path: str, search: Sequence[Path]) -> Analysis:
     diagnostics: tuple[Diagnostic, ...] = ()
     # The passes of `stlc.loader.load_bytes`, run one by one to keep the tree for hover.
     try:
-        file = parse(source_text, path)
+        file = reparser.parse(source_text, path) if reparser else parse(source_text, path)
         program = check(file, None, source=Source(path, source_text), search=search,
                         dense=dense_pragma(source_text))
     except StlError as exc:
@@ -255,7 +269,14 @@ def _file_range(path: str, span: ast.Span, encoding: str | None) -> lsp.Range:
 
 
 def schema_diagnostics(path: str, encoding: str | None) -> list[lsp.Diagnostic]:
-    """What is wrong with a schema file on disk, for its own document."""
+    """What is wrong with a schema file on disk, for its own document (a FIFO or a device is
+    refused unopened, as E0402)."""
+    special = _not_regular(path)
+    if special is not None:
+        return [lsp.Diagnostic(
+            range=lsp.Range(lsp.Position(0, 0), lsp.Position(0, 0)),
+            message=f"cannot read schema: it is {special}, not a regular file",
+            severity=lsp.DiagnosticSeverity.Error, code="E0402", source="stlc")]
     try:
         Schema.load(path)
     except StlError as exc:
@@ -528,10 +549,39 @@ def formatting_edits(analysis: Analysis, encoding: str | None) -> list[lsp.TextE
 
 
 def _read_text(path: str) -> str:
+    """A workspace file's text for positions in it: "" unless it is a regular file (checked
+    before it is opened, and again once open without blocking, so a FIFO without a writer
+    cannot hang the server), and no more than its first `MAX_SCHEMA_BYTES` (the most
+    `Schema.load` reads)."""
+    if _not_regular(path) is not None:
+        return ""
     try:
-        return Path(path).read_text(encoding="utf-8", errors="replace")
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
     except OSError:
         return ""
+    try:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            return ""
+        with os.fdopen(fd, "rb", closefd=False) as f:
+            data = f.read(MAX_SCHEMA_BYTES)
+    except OSError:
+        return ""
+    finally:
+        os.close(fd)
+    return data.decode("utf-8", errors="replace")
+
+
+def _not_regular(path: str) -> str | None:
+    """What `path` is when it exists and is not a regular file (links followed), else None."""
+    try:
+        mode = os.stat(path).st_mode
+    except (OSError, ValueError):
+        return None
+    if stat.S_ISREG(mode):
+        return None
+    return ("a folder" if stat.S_ISDIR(mode) else "a FIFO" if stat.S_ISFIFO(mode) else
+            "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode) else
+            "a socket" if stat.S_ISSOCK(mode) else "not a regular file")
 
 
 # --------------------------------------------------------------------------------------------
@@ -542,8 +592,9 @@ P = ParamSpec("P")
 R = TypeVar("R")
 
 
-class _Protocol(LanguageServerProtocol):
-    """pygls's protocol, with the capabilities it builds put right."""
+class _Protocol(StlProtocol):
+    """pygls's protocol (with `stlc.lsp_transport`'s checks), with the capabilities it builds
+    put right."""
 
     @lsp_method(lsp.INITIALIZE)
     def lsp_initialize(self, params: lsp.InitializeParams) -> Any:
@@ -566,6 +617,12 @@ class StlLanguageServer(LanguageServer):
         self.last_parsed: dict[str, Analysis] = {}
         """Per document, the last analysis whose text parsed (names for completion)."""
         self.pending: dict[str, asyncio.Task[None]] = {}
+        self.last_change: dict[str, float] = {}
+        """Per document, when (event loop time) its last edit came."""
+        self.pausing: set[str] = set()
+        """The documents whose pending check still waits for the typing pause."""
+        self.reparsers: dict[str, Reparser] = {}
+        """Per open document, its last parse's declarations, reused by the next parse."""
         self.checker_thread = ThreadPoolExecutor(max_workers=1, thread_name_prefix="stlc-check")
 
     # positions and paths ---------------------------------------------------------------------
@@ -594,9 +651,17 @@ class StlLanguageServer(LanguageServer):
             sys.stderr.write(message + "\n")
 
     def report_server_error(self, error: Exception, source: Any) -> None:
-        """pygls's own errors (a message it cannot read, a document it does not hold): to the
-        log, not a pop-up."""
-        self.log(f"stlc: {type(error).__name__}: {error}")
+        """pygls's own errors (a document it does not hold, an unknown method) and every
+        exception in a handler (answered -32603 when it was a request): to the log with the
+        traceback, not a pop-up."""
+        text = f"stlc: {type(error).__name__}: {error}"
+        if isinstance(error, JsonRpcException):
+            tb = error.data.get("traceback") if isinstance(error.data, dict) else None
+            if error.code == -32603:
+                text = f"stlc: internal error: {error.message}"
+            if tb:
+                text += "\nTraceback (most recent call last):\n" + "".join(tb)
+        self.log(text)
 
     # analysis --------------------------------------------------------------------------------
     async def current(self, uri: str) -> Analysis | None:
@@ -606,6 +671,8 @@ class StlLanguageServer(LanguageServer):
         if not self.is_open(uri) or uri.endswith(SCHEMA_SUFFIX):
             return None
         text = self.workspace.get_text_document(uri).source
+        if uri in self.pausing:  # a check waits for typing to pause: start it now
+            self.schedule(uri, 0)
         pending = self.pending.get(uri)
         if pending is not None and not pending.done():
             await asyncio.wait([pending])  # returns when it is done or cancelled
@@ -614,14 +681,26 @@ class StlLanguageServer(LanguageServer):
             return known
         path, search = self.search_for(uri)
         analysis = await asyncio.get_running_loop().run_in_executor(
-            self.checker_thread, analyse, text, path, search)
+            self.checker_thread, analyse, text, path, search, self.reparser(uri))
         return self.remember(uri, analysis)
+
+    def reparser(self, uri: str) -> Reparser:
+        return self.reparsers.setdefault(uri, Reparser())
 
     def remember(self, uri: str, analysis: Analysis) -> Analysis:
         self.analyses[uri] = analysis
         if analysis.file is not None:
             self.last_parsed[uri] = analysis
         return analysis
+
+    def changed(self, uri: str) -> None:
+        """An edit: checked at once when it comes after a pause in typing (nothing waiting
+        and no edit for `TYPING_PAUSE_S`), else after the pause, with the edits to come."""
+        now = asyncio.get_running_loop().time()
+        last = self.last_change.get(uri)
+        self.last_change[uri] = now
+        quiet = (last is None or now - last >= TYPING_PAUSE_S) and uri not in self.pending
+        self.schedule(uri, 0 if quiet else TYPING_PAUSE_S)
 
     def schedule(self, uri: str, delay: float) -> None:
         """Check `uri` after `delay` seconds, replacing a check already waiting."""
@@ -632,7 +711,10 @@ class StlLanguageServer(LanguageServer):
 
     async def check_later(self, uri: str, delay: float) -> None:
         try:
-            await asyncio.sleep(delay)
+            if delay:
+                self.pausing.add(uri)
+                await asyncio.sleep(delay)
+            self.pausing.discard(uri)
             if not self.is_open(uri):
                 return
             doc = self.workspace.get_text_document(uri)
@@ -646,7 +728,7 @@ class StlLanguageServer(LanguageServer):
                 return
             path, search = self.search_for(uri)
             analysis = await asyncio.get_running_loop().run_in_executor(
-                self.checker_thread, analyse, text, path, search)
+                self.checker_thread, analyse, text, path, search, self.reparser(uri))
             if not self.is_open(uri) or self.workspace.get_text_document(uri).source != text:
                 return  # changed meanwhile: the newer check publishes
             self.remember(uri, analysis)
@@ -658,6 +740,7 @@ class StlLanguageServer(LanguageServer):
         finally:
             if self.pending.get(uri) is asyncio.current_task():
                 del self.pending[uri]
+                self.pausing.discard(uri)
 
     @property
     def pulls_diagnostics(self) -> bool:
@@ -688,20 +771,14 @@ class StlLanguageServer(LanguageServer):
 
 
 def _guarded(handler: Callable[P, Awaitable[R]]) -> Callable[P, Awaitable[R | None]]:
-    """The handler, answering None after logging an internal error to the client."""
+    """A handler, as every handler here is registered. What it raises is the protocol's to
+    handle (`stlc.lsp_transport`, pygls): a request is answered with a JSON-RPC internal
+    error (-32603) carrying the exception's message, and `report_server_error` writes the
+    traceback to the client's log; a notification's is logged the same way."""
 
     @functools.wraps(handler)
     async def guarded(*args: P.args, **kwargs: P.kwargs) -> R | None:
-        try:
-            return await handler(*args, **kwargs)
-        except Exception:
-            message = f"stlc: internal error in {handler.__name__}:\n{traceback.format_exc()}"
-            server = args[0] if args else None
-            if isinstance(server, StlLanguageServer):
-                server.log(message)
-            else:  # pragma: no cover - handlers always get the server first
-                sys.stderr.write(message + "\n")
-            return None
+        return await handler(*args, **kwargs)
     return guarded
 
 
@@ -742,7 +819,7 @@ def _register_document_sync(server: StlLanguageServer) -> None:
     async def did_change(ls: StlLanguageServer,
                          params: lsp.DidChangeTextDocumentParams) -> None:
         if not params.text_document.uri.endswith(SCHEMA_SUFFIX):  # schemas are read on save
-            ls.schedule(params.text_document.uri, TYPING_PAUSE_S)
+            ls.changed(params.text_document.uri)
 
     @server.feature(lsp.TEXT_DOCUMENT_DID_SAVE)
     @_guarded
@@ -761,6 +838,9 @@ def _register_document_sync(server: StlLanguageServer) -> None:
             task.cancel()
         ls.analyses.pop(uri, None)
         ls.last_parsed.pop(uri, None)
+        ls.reparsers.pop(uri, None)
+        ls.last_change.pop(uri, None)
+        ls.pausing.discard(uri)
         ls.publish(uri, [], None)
 
     @server.feature(lsp.WORKSPACE_DID_CHANGE_WATCHED_FILES)
@@ -971,4 +1051,4 @@ def completion_items(analysis: Analysis, last_parsed: Analysis | None, before: s
 def serve(stdin: Any = None, stdout: Any = None) -> None:
     """Run the server on standard input and output until the client says exit."""
     server = build_server()
-    server.start_io(stdin, stdout)
+    run_stdio(server, stdin or sys.stdin.buffer, stdout or sys.stdout.buffer)
