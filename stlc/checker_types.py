@@ -39,11 +39,31 @@ from stlc.checker_report import Report, listing
 from stlc.checker_report import as_written as _num
 from stlc.checker_schema import SettledSchema
 from stlc.checker_units import Dim, mix, scale, signal_dim
+from stlc.diagnostics import Fix
 from stlc.syntax import MAX_DEPTH, RESERVED
 
 MAX_NODES = 100_000
 """Largest resolved spec accepted (nodes, counting each inlined `let` copy): `let`s that use
 each other twice per level double in size, and the kernels walk the whole tree."""
+
+MAX_ARGUMENTS = 100
+"""Most arguments of one `min` or `max` (E0702): lowered, a `min` of n arguments is a chain of
+n - 1 two-argument minimums, n - 1 levels deep, that every backend walks."""
+
+MAX_LOWERED_DEPTH = 300
+"""Deepest a spec (or `let`) may be once lowered to the kernels' operations, as counted by
+`_lowered` (E0703): the plan, the code generator, the explainer and the monitor walk that
+tree, and at this depth each of them runs with Python's default recursion limit and 150
+frames of a caller's stack to spare (`tests/test_hostile_limits.py`)."""
+
+_LOWERED_COST: dict[type, int] = {
+    ast.Neg: 1, ast.BinOp: 1, ast.Call: 1, ast.Compare: 1, ast.Not: 1, ast.And: 1, ast.Or: 1,
+    ast.Implies: 2, ast.Iff: 3, ast.BinaryTemporal: 10,
+}
+"""How many levels of lowered operations a node adds above its deepest operand, at most
+(`stlc.lower`): `implies` is max(-a, b), `iff` min(max(-a, b), max(-b, a)); `until` and
+`since` as much as 10 (negations and reversals for the dual and the past, then a shift, a
+min, and a reversed window over the left side); unary temporal operators in `_lowered`."""
 
 
 def check_bodies(file: ast.SpecFile, settled: SettledSchema, scope: Scope, order: list[str],
@@ -100,12 +120,31 @@ class _Typed:
     size: int = 1
     clean: bool = True
     """No error was reported inside it."""
+    lowered: int = 2
+    """How deep it is once lowered, at most (`_lowered`; a leaf: a signal's `truth(signal)`)."""
 
 
 def _built(kind: _Kind, node: ast.Node, *parts: _Typed, dim: Dim | None = None) -> _Typed:
     depth = 1 + max((p.depth for p in parts), default=0)
     size = 1 + sum(p.size for p in parts)
-    return _Typed(kind, node, dim, depth, size, all(p.clean for p in parts))
+    return _Typed(kind, node, dim, depth, size, all(p.clean for p in parts),
+                  _lowered(node, parts))
+
+
+def _lowered(node: ast.Node, parts: tuple[_Typed, ...]) -> int:
+    """An upper bound on the depth of `node` once lowered (`stlc.lower`), from its parts'.
+
+    A `min` or `max` of n arguments is a left-leaning chain of n - 1 two-argument ones (the
+    first two arguments n - 1 levels down, the last one level); a unary temporal operator is
+    a window under a shift (2), a past one under two time reversals too (4); `next` a shift."""
+    if isinstance(node, ast.Call) and node.func in ("min", "max"):
+        n = len(parts)
+        return max(p.lowered + n - max(i, 1) for i, p in enumerate(parts))
+    if isinstance(node, ast.Temporal):
+        cost = 1 if node.op.interval == "none" else 4 if node.op.direction == "past" else 2
+    else:
+        cost = _LOWERED_COST.get(type(node), 1)
+    return cost + max((p.lowered for p in parts), default=0)
 
 
 def _error(node: ast.Node) -> _Typed:
@@ -138,9 +177,15 @@ class _Typer:
         self.resolved: dict[str, _Typed] = {}
         """Checked `const` and `let` bodies, by name; a missing entry means "in error"."""
         self.in_const = False
+        self.let_instead: list[Fix] = []
+        """While a const is checked: the fix that declares it with `let` instead."""
 
     def check_const(self, decl: ast.ConstDecl) -> None:
         self.in_const = True
+        keyword = Span(decl.span.start, decl.span.start + 5, decl.span.line, decl.span.column,
+                       decl.span.line, decl.span.column + 5)
+        self.let_instead = self.report.replace(keyword, "let") \
+            if self.report.snippet(keyword) == "const" else []
         try:
             typed = self.expr(decl.value)
         finally:
@@ -150,7 +195,8 @@ class _Typer:
         if typed.kind is _Kind.FORMULA:
             self.error("E0205", f"const `{decl.name}` must be a number, not a formula",
                        decl.value.span, label="this is a formula",
-                       help=f"name a formula with `let {decl.name} = ...` instead")
+                       help=f"name a formula with `let {decl.name} = ...` instead",
+                       fixes=self.let_instead)
             return
         value = _fold(typed.node)
         if not math.isfinite(value):
@@ -194,6 +240,15 @@ class _Typer:
                        f"({typed.size:,} nodes)", span, label="too large",
                        help=f"at most {MAX_NODES:,} nodes are supported; a `let` used twice "
                             "inside another `let` doubles in size at each level")
+            return False
+        if typed.lowered > MAX_LOWERED_DEPTH:
+            self.error("E0703", f"{what} `{name}` nests its operators too deeply for the "
+                       f"kernels (up to {typed.lowered} levels once lowered)", span,
+                       label="too deep once lowered",
+                       help=f"at most {MAX_LOWERED_DEPTH} levels are supported once operators "
+                            "are taken apart: a past operator counts 4, `until`, `release` and "
+                            "`since` 10, a `min` or `max` of n arguments n - 1; nest fewer of them "
+                            "(a long `min` as a balanced tree, `min(min(a, b), min(c, d))`)")
             return False
         return True
 
@@ -294,17 +349,37 @@ class _Typer:
             case _:
                 assert_never(node)
 
+    def distance(self, args: tuple[ast.Node, ...]) -> list[Fix]:
+        """For `abs(a, b)`: the fix that writes `abs(a - b)` (the comma becomes ` - `)."""
+        if len(args) != 2:
+            return []
+        a, b = args[0].span, args[1].span
+        gap = Span(a.end, b.start, a.end_line, a.end_column, b.line, b.column)
+        between = self.report.snippet(gap) if a.line and b.line else None
+        return self.report.replace(gap, " - ") if between and between.strip() == "," else []
+
     def call(self, node: ast.Call, func: ast.Func, args: tuple[ast.Node, ...]) -> _Typed:
         typed = [self.number(arg, f"an argument of `{func}`") for arg in args]
         if func == "abs" and len(args) != 1:
             self.error("E0207", f"`abs` takes 1 argument, found {len(args)}", node.span,
                        label="wrong number of arguments",
-                       help="write `abs(a - b)` for the distance between `a` and `b`")
+                       help="write `abs(a - b)` for the distance between `a` and `b`",
+                       fixes=self.distance(args))
+            return _error(node)
+        if func != "abs" and len(args) > MAX_ARGUMENTS:
+            self.error("E0702", f"`{func}` takes at most {MAX_ARGUMENTS} arguments, found "
+                       f"{len(args):,}", node.span, label="too many arguments",
+                       help=f"split it: `{func}({func}(a, b, ...), {func}(c, d, ...))` means "
+                            "the same, each part with fewer arguments")
             return _error(node)
         if func != "abs" and len(args) < 2:
+            alone = self.report.snippet(args[0].span, limit=200) if args else None
+            if alone and not isinstance(args[0], ast.Name | ast.Num | ast.Call):
+                alone = f"({alone})"  # in place of a call: keep it one operand
             self.error("E0207", f"`{func}` takes 2 or more arguments, found {len(args)}",
                        node.span, label="wrong number of arguments",
-                       help=f"write `{func}(a, b)`; `{func}` of one value is the value itself")
+                       help=f"write `{func}(a, b)`; `{func}` of one value is the value itself",
+                       fixes=self.report.replace(node.span, alone) if alone else [])
             return _error(node)
         dim = typed[0].dim
         for t in typed[1:]:
@@ -328,7 +403,7 @@ class _Typer:
                     self.error("E0205", f"a const cannot use signal `{node.id}`", node.span,
                                label="a signal, not a number",
                                help="a const is a fixed number; use `let` for an expression "
-                                    "over signals")
+                                    "over signals", fixes=self.let_instead)
                     return _error(node)
                 if signal.type == "bool":
                     return _Typed(_Kind.FORMULA, node)
@@ -383,6 +458,7 @@ class _Typer:
             candidates = [n for n in candidates
                           if isinstance(self.bindings[n], ConstBinding)]
         close = difflib.get_close_matches(node.id, candidates, n=1)
+        fixes = self.report.replace(node.span, close[0]) if close else []
         if close:
             help = f"did you mean `{close[0]}`?"
         elif node.id in RESERVED:
@@ -396,7 +472,7 @@ class _Typer:
             help = f"declare it with `signal {node.id}: float`"
         self.error("E0101", f"unknown name `{node.id}`", node.span,
                    label="not a signal, const or let" if not self.in_const else "not a const",
-                   help=help)
+                   help=help, fixes=fixes)
 
     def mix(self, a: Dim | None, b: Dim | None, op: str) -> Dim | None:
         """The unit of `a op b` (`stlc.checker_units.mix`); E0204 on an angle mismatch."""
