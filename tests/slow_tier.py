@@ -111,9 +111,9 @@ SLOW: tuple[str, ...] = (
     # mbrl mine on the transmission (numba's compilation and 3001-row traces: 7 s at load 5)
     "tests/mbrl/test_mine_system.py::test_on_the_transmission",
     # real editor clients that install from a registry: pre-commit's own environment for the
-    # hooks (51 s: a virtualenv and pip install of stlc), `npm ci` + tsc + vsce for the VS Code
-    # package (41 s), vscode-textmate and vscode-oniguruma from npm (5 s when the registry is
-    # quick; skipped without it)
+    # hooks (a virtualenv and pip install of stlc: 51 s at load, 14 s quiet), `npm ci` + tsc +
+    # vsce for the VS Code package (41 s / 15 s), vscode-textmate and vscode-oniguruma from
+    # npm (5 s / 1.4 s; skipped without the registry)
     "tests/test_editor_clients.py::test_precommit_runs_the_hooks_of_this_repository",
     "tests/test_editor_clients.py::test_npm_ci_check_and_package_give_a_bundled_vsix_with_a_license",
     "tests/test_editor_clients.py::test_textmate_scopes_under_oniguruma_match_the_lexer",
