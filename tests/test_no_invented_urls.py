@@ -30,9 +30,7 @@ KNOWN_HOSTS = {
 }
 KNOWN_GITHUB_OWNERS = {"mvcisback", "nickovic", "martinring"}
 REFUSED = ("stlc-dev/",)
-# Another helper's area in session 10 (issue 28's VS Code part): its `repository` URL goes
-# with that work; drop this entry when it lands.
-PENDING = {"editors/vscode/package.json"}
+PENDING: set[str] = set()  # files whose invented URL is known and being removed (none now)
 SELF = "tests/test_no_invented_urls.py"  # its examples of what the rule refuses
 URL = re.compile(r"https?://([A-Za-z0-9.-]+)(/[^\s)\"'`>\]]*)?")
 
@@ -54,15 +52,22 @@ def tracked_text_files() -> dict[str, str]:
     return texts
 
 
+LOCK_FILES = ("package-lock.json",)
+"""npm writes these: the registry's tarball URLs and each package's own funding links are the
+packages' real addresses, so only `REFUSED` applies to them"""
+
+
 def invented_urls(texts: dict[str, str]) -> list[str]:
     found = []
     for name, text in sorted(texts.items()):
+        third_party = name.rsplit("/", 1)[-1] in LOCK_FILES
         for line_no, line in enumerate(text.splitlines(), 1):
             for match in URL.finditer(line):
                 host, path = match.group(1), match.group(2) or ""
                 owner = path.strip("/").split("/")[0]
-                if (host not in KNOWN_HOSTS or any(r in path for r in REFUSED)
-                        or (host == "github.com" and owner not in KNOWN_GITHUB_OWNERS)):
+                if any(r in path for r in REFUSED) or (not third_party and (
+                        host not in KNOWN_HOSTS
+                        or (host == "github.com" and owner not in KNOWN_GITHUB_OWNERS))):
                     found.append(f"{name}:{line_no}: {match.group(0)}")
     return found
 
@@ -75,10 +80,13 @@ def test_no_tracked_file_holds_an_invented_url() -> None:
 def test_the_rule_sees_an_invented_url() -> None:
     texts = {"README.md": "see [docs](https://github.com/stlc-dev/stlc/blob/main/docs/x.md)\n",
              "a.py": 'url = "https://stlc.example.org/x"\n',
-             "b.md": "[rtamt](https://github.com/nickovic/rtamt/issues/210)\n"}
+             "b.md": "[rtamt](https://github.com/nickovic/rtamt/issues/210)\n",
+             "x/package-lock.json": '"funding": "https://github.com/chalk/chalk"\n'
+                                    '"url": "https://github.com/stlc-dev/stlc"\n'}
     assert invented_urls(texts) == [
         "README.md:1: https://github.com/stlc-dev/stlc/blob/main/docs/x.md",
         "a.py:1: https://stlc.example.org/x",
+        "x/package-lock.json:2: https://github.com/stlc-dev/stlc",
     ]
 
 
