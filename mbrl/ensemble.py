@@ -29,7 +29,6 @@ stopping watches is the MSE of the members' average mean, comparable with the pl
 
 from __future__ import annotations
 
-import copy
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -42,10 +41,9 @@ from torch.nn import functional
 
 from mbrl.config import TrainConfig
 from mbrl.data import Dataset
-from mbrl.errors import CheckpointError, TrainingError
-from mbrl.progress import bar
+from mbrl.errors import CheckpointError
+from mbrl.fitting import centre_and_scale, fit_epochs, split
 
-_STD_FLOOR = 1e-6  # as `mbrl.model`'s: a constant entry must not divide by zero
 _ACTIVATIONS: dict[str, Callable[[], nn.Module]] = {"relu": nn.ReLU, "tanh": nn.Tanh,
                                                     "silu": nn.SiLU}
 LOGVAR_PENALTY = 0.01
@@ -204,10 +202,12 @@ def train_ensemble(dataset: Dataset, config: TrainConfig, *,
     if columns.numel() == 0:
         raise ValueError("model_targets leaves no state entry to predict")
     raw_in = model.inputs(states, actions)
-    order = torch.randperm(len(states), generator=generator)
-    n_val = min(len(states) - 1, max(1, math.ceil(config.val_fraction * len(states))))
-    val_idx, train_idx = order[:n_val], order[n_val:]
-    _set_normalisers(model, raw_in[train_idx], deltas[train_idx], config.normalise == "robust")
+    val_idx, train_idx = split(len(states), config, generator)
+    for data, mean, std in ((raw_in[train_idx], model.in_mean, model.in_std),
+                            (deltas[train_idx], model.out_mean, model.out_std)):
+        centre, scale = centre_and_scale(data, config.normalise == "robust")
+        mean.copy_(centre)
+        std.copy_(scale)
     x = (raw_in - model.in_mean) / model.in_std
     y = (deltas - model.out_mean) / model.out_std
     x_train, y_train, x_val, y_val = x[train_idx], y[train_idx], x[val_idx], y[val_idx]
@@ -217,12 +217,8 @@ def train_ensemble(dataset: Dataset, config: TrainConfig, *,
 
     optimiser = torch.optim.Adam(model.parameters(), lr=config.lr,
                                  weight_decay=config.weight_decay)
-    train_curve: list[float] = []
-    val_curve: list[float] = []
-    best, best_epoch, best_state = math.inf, -1, copy.deepcopy(model.state_dict())
-    epochs = bar(range(config.max_epochs), desc="train", unit="epoch", enabled=progress)
-    for epoch in epochs:
-        model.train()
+
+    def train_epoch() -> float:
         perm = torch.randperm(n_train, generator=generator)
         total = 0.0
         for start in range(0, n_train, config.batch_size):
@@ -234,45 +230,19 @@ def train_ensemble(dataset: Dataset, config: TrainConfig, *,
             loss.backward()  # type: ignore[no-untyped-call]
             optimiser.step()
             total += loss.item() * rows.shape[1]
-        model.eval()
-        with torch.no_grad():
-            mean, _ = model.heads(x_val.expand(members, -1, -1))
-            val = float(torch.mean((mean.mean(0) - y_val).index_select(-1, columns) ** 2))
-        train_curve.append(total / n_train)
-        val_curve.append(val)
-        epochs.set_postfix(train=f"{train_curve[-1]:.2e}", val=f"{val:.2e}")
-        if val < best:
-            best, best_epoch, best_state = val, epoch, copy.deepcopy(model.state_dict())
-        elif epoch - best_epoch >= config.patience and epoch + 1 >= config.min_epochs:
-            break
-    epochs.close()
-    if best_epoch < 0:
-        raise TrainingError(
-            f"training diverged: no epoch of {len(val_curve)} reached a finite validation loss "
-            f"(last: {val_curve[-1]:g}); lower `train.lr` (now {config.lr:g}) or check that "
-            "the data are finite")
-    model.load_state_dict(best_state)
-    model.eval()
+        return total / n_train
+
+    def validate() -> float:
+        mean, _ = model.heads(x_val.expand(members, -1, -1))
+        return float(torch.mean((mean.mean(0) - y_val).index_select(-1, columns) ** 2))
+
+    train_curve, val_curve, best_epoch = fit_epochs(model, config, train_epoch, validate,
+                                                    progress)
     with torch.no_grad():
         pred = model.average_predict(states[val_idx], actions[val_idx])
         rmse = torch.sqrt(torch.mean((pred - states[val_idx] - deltas[val_idx]) ** 2, dim=0))
     return (model, train_curve, val_curve, best_epoch, time.perf_counter() - started,
             [float(r) for r in rmse])
-
-
-def _set_normalisers(model: EnsembleModel, inputs: torch.Tensor, deltas: torch.Tensor,
-                     robust: bool) -> None:
-    """`mbrl.model.DynamicsModel.set_normalisers`' rule (mean/std, or median/1.4826 MAD)."""
-    for data, mean, std in ((inputs, model.in_mean, model.in_std),
-                            (deltas, model.out_mean, model.out_std)):
-        if robust:
-            centre = data.median(0).values
-            spread = 1.4826 * (data - centre).abs().median(0).values
-            spread = torch.where(spread > _STD_FLOOR, spread, data.std(0))
-        else:
-            centre, spread = data.mean(0), data.std(0)
-        mean.copy_(centre)
-        std.copy_(spread.clamp_min(_STD_FLOOR))
 
 
 # -- checkpoints --------------------------------------------------------------------------------

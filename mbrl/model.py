@@ -38,9 +38,7 @@ runs the unfolded network, whose gradients reach the weights.
 
 from __future__ import annotations
 
-import copy
 import json
-import math
 import os
 import pickle
 import threading
@@ -61,11 +59,10 @@ from mbrl.config import ACTIVATIONS, TrainConfig
 from mbrl.data import Dataset
 from mbrl.ensemble import EnsembleModel, from_checkpoint, train_ensemble
 from mbrl.errors import CheckpointError, TrainingError
-from mbrl.progress import bar
+from mbrl.fitting import centre_and_scale, fit_epochs, split
 from stlc import publish
 
 CHECKPOINT_VERSION = 1
-_STD_FLOOR = 1e-6  # a constant input (a goal that never moves) must not divide by zero
 
 
 _ACTIVATIONS: dict[str, Callable[[], nn.Module]] = {
@@ -306,22 +303,13 @@ class DynamicsModel(nn.Module):
 
     def set_normalisers(self, inputs: torch.Tensor, deltas: torch.Tensor,
                         robust: bool = False) -> None:
-        """Centre and scale from the training split: mean and standard deviation, or with
-        `robust` the median and 1.4826 x the median absolute deviation (the standard
-        deviation for normal data), which a few outlier transitions cannot inflate; an entry
-        with no spread by that measure (mostly constant) falls back to its standard
-        deviation."""
+        """Centre and scale from the training split (`mbrl.fitting.centre_and_scale`: mean
+        and standard deviation, or with `robust` median and 1.4826 x MAD)."""
         for data, mean, std in ((inputs, self.in_mean, self.in_std),
                                 (deltas, self.out_mean, self.out_std)):
-            if not robust:
-                mean.copy_(data.mean(0))
-                std.copy_(data.std(0).clamp_min(_STD_FLOOR))
-                continue
-            centre = data.median(0).values
-            spread = 1.4826 * (data - centre).abs().median(0).values
-            spread = torch.where(spread > _STD_FLOOR, spread, data.std(0))
+            centre, scale = centre_and_scale(data, robust)
             mean.copy_(centre)
-            std.copy_(spread.clamp_min(_STD_FLOOR))
+            std.copy_(scale)
 
     def hold_entries(self, held: torch.Tensor) -> None:
         """Predict no change for the state entries `held` marks: their output rows and
@@ -377,9 +365,7 @@ def train_model(dataset: Dataset, config: TrainConfig, *,
     model = DynamicsModel(states.shape[1], actions.shape[1], config.hidden, config.activation,
                           model_inputs)
     raw_in = model.inputs(states, actions)
-    order = torch.randperm(len(states), generator=generator)
-    n_val = min(len(states) - 1, max(1, math.ceil(config.val_fraction * len(states))))
-    val_idx, train_idx = order[:n_val], order[n_val:]
+    val_idx, train_idx = split(len(states), config, generator)
     model.set_normalisers(raw_in[train_idx], deltas[train_idx], config.normalise == "robust")
     x = (raw_in - model.in_mean) / model.in_std
     y = (deltas - model.out_mean) / model.out_std
@@ -394,12 +380,8 @@ def train_model(dataset: Dataset, config: TrainConfig, *,
 
     optimiser = torch.optim.Adam(model.parameters(), lr=config.lr,
                                  weight_decay=config.weight_decay)
-    train_curve: list[float] = []
-    val_curve: list[float] = []
-    best, best_epoch, best_state = math.inf, -1, copy.deepcopy(model.state_dict())
-    epochs = bar(range(config.max_epochs), desc="train", unit="epoch", enabled=progress)
-    for epoch in epochs:
-        model.train()
+
+    def train_epoch() -> float:
         perm = torch.randperm(len(x_train), generator=generator)
         total = 0.0
         for start in range(0, len(perm), config.batch_size):
@@ -409,23 +391,13 @@ def train_model(dataset: Dataset, config: TrainConfig, *,
             loss.backward()  # type: ignore[no-untyped-call]
             optimiser.step()
             total += loss.item() * len(batch)
-        model.eval()
-        with torch.no_grad():
-            val = float(torch.mean((output(x_val) - y_val) ** 2))
-        train_curve.append(total / len(x_train))
-        val_curve.append(val)
-        epochs.set_postfix(train=f"{train_curve[-1]:.2e}", val=f"{val:.2e}")
-        if val < best:
-            best, best_epoch, best_state = val, epoch, copy.deepcopy(model.state_dict())
-        elif epoch - best_epoch >= config.patience and epoch + 1 >= config.min_epochs:
-            break
-    epochs.close()
-    if best_epoch < 0:
-        raise TrainingError(
-            f"training diverged: no epoch of {len(val_curve)} reached a finite validation loss "
-            f"(last: {val_curve[-1]:g}); lower `train.lr` (now {config.lr:g}) or check that "
-            "the data are finite")
-    model.load_state_dict(best_state)
+        return total / len(x_train)
+
+    def validate() -> float:
+        return float(torch.mean((output(x_val) - y_val) ** 2))
+
+    train_curve, val_curve, best_epoch = fit_epochs(model, config, train_epoch, validate,
+                                                    progress)
     if targets is not None:
         model.hold_entries(~torch.as_tensor(list(model_targets or []), dtype=torch.bool))
     model.eval()
