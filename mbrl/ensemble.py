@@ -262,24 +262,23 @@ def expected_shapes(arch: dict[str, Any], n_selected: int) -> dict[str, tuple[in
     return shapes
 
 
-def from_checkpoint(arch: dict[str, Any], state: dict[str, torch.Tensor],
-                    bad: Callable[[str], CheckpointError]) -> EnsembleModel:
-    """The model of a checked ensemble payload (`mbrl.model.load_checkpoint` has checked the
-    common fields); `bad(why)` is the error for anything else wrong."""
-    members = arch.get("members")
-    if not (isinstance(members, int) and not isinstance(members, bool) and members >= 2):
-        raise bad("`architecture.members` must be a whole number of at least 2")
-    index, held = state.get("input_index"), state.get("held")
+def check_input_index(state: dict[str, torch.Tensor], state_dim: int,
+                      bad: Callable[[str], CheckpointError]) -> list[int]:
+    """The state entries a checkpoint's `input_index` selects (distinct, in order), or
+    `bad(why)`; for both kinds of model (`mbrl.model.load_checkpoint`)."""
+    index = state.get("input_index")
     if index is None or index.ndim != 1 or index.dtype != torch.int64:
         raise bad("`input_index` must be a 1-D integer tensor")
-    selected = index.tolist()
-    if selected != sorted(set(selected)) or not all(0 <= i < arch["state_dim"]
-                                                    for i in selected):
-        raise bad(f"`input_index` must list distinct state entries 0..{arch['state_dim'] - 1} "
-                  "in order")
-    if held is None or held.dtype != torch.bool:
-        raise bad("`held` must be a boolean tensor")
-    expected = expected_shapes(arch, len(selected))
+    selected: list[int] = sorted(set(index.tolist()))
+    if selected != index.tolist() or not all(0 <= i < state_dim for i in selected):
+        raise bad(f"`input_index` must list distinct state entries 0..{state_dim - 1} in order")
+    return selected
+
+
+def check_state(state: dict[str, torch.Tensor], expected: dict[str, tuple[int, ...]],
+                bad: Callable[[str], CheckpointError], not_weights: tuple[str, ...]) -> None:
+    """The state_dict holds exactly the `expected` keys and shapes, and every tensor but
+    `not_weights` finite floats; else `bad(why)`. For both kinds of model."""
     if set(state) != set(expected):
         gone, extra = sorted(set(expected) - set(state)), sorted(set(state) - set(expected))
         raise bad("; ".join(([f"missing {', '.join(gone)}"] if gone else [])
@@ -288,9 +287,23 @@ def from_checkpoint(arch: dict[str, Any], state: dict[str, torch.Tensor],
         if tuple(state[key].shape) != shape:
             raise bad(f"`{key}` has shape {tuple(state[key].shape)}, the architecture needs "
                       f"{shape}")
-        if key not in ("input_index", "held") and not (
-                state[key].is_floating_point() and bool(torch.isfinite(state[key]).all())):
+        if key not in not_weights and not (state[key].is_floating_point()
+                                           and bool(torch.isfinite(state[key]).all())):
             raise bad(f"`{key}` holds values that are not finite numbers")
+
+
+def from_checkpoint(arch: dict[str, Any], state: dict[str, torch.Tensor],
+                    bad: Callable[[str], CheckpointError]) -> EnsembleModel:
+    """The model of a checked ensemble payload (`mbrl.model.load_checkpoint` has checked the
+    common fields); `bad(why)` is the error for anything else wrong."""
+    members = arch.get("members")
+    if not (isinstance(members, int) and not isinstance(members, bool) and members >= 2):
+        raise bad("`architecture.members` must be a whole number of at least 2")
+    held = state.get("held")
+    selected = check_input_index(state, arch["state_dim"], bad)
+    if held is None or held.dtype != torch.bool:
+        raise bad("`held` must be a boolean tensor")
+    check_state(state, expected_shapes(arch, len(selected)), bad, ("input_index", "held"))
     if bool(held.all()):
         raise bad("`held` leaves no state entry predicted")
     if not (bool((state["in_std"] > 0).all()) and bool((state["out_std"] > 0).all())):
@@ -304,5 +317,6 @@ def from_checkpoint(arch: dict[str, Any], state: dict[str, torch.Tensor],
     return model
 
 
-__all__ = ["LOGVAR_PENALTY", "EnsembleLinear", "EnsembleModel", "expected_shapes",
+__all__ = ["LOGVAR_PENALTY", "EnsembleLinear", "EnsembleModel", "check_input_index", "check_state",
+           "expected_shapes",
            "from_checkpoint", "train_ensemble"]

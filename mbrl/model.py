@@ -57,7 +57,13 @@ from torch import nn
 from mbrl import fused as fused_kernels
 from mbrl.config import ACTIVATIONS, TrainConfig
 from mbrl.data import Dataset
-from mbrl.ensemble import EnsembleModel, from_checkpoint, train_ensemble
+from mbrl.ensemble import (
+    EnsembleModel,
+    check_input_index,
+    check_state,
+    from_checkpoint,
+    train_ensemble,
+)
 from mbrl.errors import CheckpointError, TrainingError
 from mbrl.fitting import centre_and_scale, fit_epochs, split
 from stlc import publish
@@ -580,25 +586,8 @@ def _check_payload(payload: Any, where: str) -> tuple[dict[str, Any], dict[str, 
                   f"{', '.join(ACTIVATIONS)})")
     if "members" in arch:  # a probabilistic ensemble (`mbrl.ensemble`)
         return arch, state, None, _metadata(payload, bad)
-    index = state.get("input_index")
-    if index is None or index.ndim != 1 or index.dtype != torch.int64:
-        raise bad("`input_index` must be a 1-D integer tensor")
-    selected = sorted(set(index.tolist()))
-    if selected != index.tolist() or not all(0 <= i < arch["state_dim"] for i in selected):
-        raise bad(f"`input_index` must list distinct state entries 0..{arch['state_dim'] - 1} "
-                  "in order")
-    expected = _expected_shapes(arch, len(selected))
-    if set(state) != set(expected):
-        gone, extra = sorted(set(expected) - set(state)), sorted(set(state) - set(expected))
-        raise bad("; ".join(([f"missing {', '.join(gone)}"] if gone else [])
-                            + ([f"unexpected {', '.join(extra)}"] if extra else [])))
-    for key, shape in expected.items():
-        if tuple(state[key].shape) != shape:
-            raise bad(f"`{key}` has shape {tuple(state[key].shape)}, the architecture needs "
-                      f"{shape}")
-        if key != "input_index" and not (state[key].is_floating_point()
-                                         and bool(torch.isfinite(state[key]).all())):
-            raise bad(f"`{key}` holds values that are not finite numbers")
+    selected = check_input_index(state, arch["state_dim"], bad)
+    check_state(state, _expected_shapes(arch, len(selected)), bad, ("input_index",))
     if not (bool((state["in_std"] > 0).all()) and bool((state["out_std"] > 0).all())):
         raise bad("the normalisers' standard deviations must be positive")
     metadata = _metadata(payload, bad)
