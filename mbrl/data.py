@@ -360,38 +360,54 @@ def _check_members(members: dict[str, _Member], adapter: TaskAdapter | None,
                            "needs at least 2 (one to fit, one to validate)")
 
 
-def add_episodes(base: Dataset, trajectories: str | Path, repeat: int = 1) -> Dataset:
-    """`base` and the executed episodes of an `mbrl evaluate` folder (its `trajectories.npz`:
-    `ep<k>_states` `(T + 1, S)` and `ep<k>_actions` `(T, A)`, in `mbrl collect`'s units), each
-    `repeat` times, as new episodes after `base`'s (so the episode-wise validation split keeps
-    working): the data of an on-policy round (`mbrl run` with `collect.rounds` > 1)."""
-    path = Path(trajectories)
+def read_episodes(path: str | Path, state_dim: int | None = None,
+                  action_dim: int | None = None) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The `(states (T + 1, S), actions (T, A))` of every episode in an `mbrl evaluate`
+    folder's `trajectories.npz`, float32, in order; each member's header is checked (size,
+    shape, type, the widths given, one more state than actions) before any data is read, and
+    the data is read in chunks into arrays of the declared size (`DatasetError` otherwise)."""
+    path = Path(path)
     where = f"`{path}`"
-    parts = [(base.states, base.actions, base.next_states, base.episode)]
-    episode = int(base.episode.max()) + 1 if len(base.episode) else 0
-    added = 0
+    episodes = []
     try:
         with zipfile.ZipFile(path) as archive:
             count = sum(1 for name in archive.namelist() if name.endswith("_states.npy"))
-            for k in range(count):  # headers checked before any data is read (`_member`)
+            members = []
+            for k in range(count):  # every header first: nothing read before all are checked
                 s_m = _member(archive, f"ep{k}_states", where)
                 a_m = _member(archive, f"ep{k}_actions", where)
-                _check_matrix(s_m, base.states.shape[1], "state entries", where)
-                _check_matrix(a_m, base.actions.shape[1], "action entries", where)
+                _check_matrix(s_m, state_dim, "state entries", where)
+                _check_matrix(a_m, action_dim, "action entries", where)
                 if s_m.shape[0] != a_m.shape[0] + 1:
                     raise DatasetError(f"{where}: episode {k} has {s_m.shape[0]} states for "
                                        f"{a_m.shape[0]} actions (needs one more state)")
-                states = _finite_float32(_read_member(archive, s_m, where), s_m.name, where)
-                actions = _finite_float32(_read_member(archive, a_m, where), a_m.name, where)
-                for _ in range(repeat):
-                    ids = np.full(len(actions), episode, dtype=base.episode.dtype)
-                    parts.append((states[:-1], actions, states[1:], ids))
-                    episode += 1
-                    added += len(actions)
+                members.append((s_m, a_m))
+            for s_m, a_m in members:
+                episodes.append(
+                    (_finite_float32(_read_member(archive, s_m, where), s_m.name, where),
+                     _finite_float32(_read_member(archive, a_m, where), a_m.name, where)))
     except DatasetError:
         raise
     except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
         raise DatasetError(f"cannot read the episodes of {where}: {exc}") from None
+    return episodes
+
+
+def add_episodes(base: Dataset, trajectories: str | Path, repeat: int = 1) -> Dataset:
+    """`base` and the executed episodes of an `mbrl evaluate` folder (its `trajectories.npz`,
+    `read_episodes`), each `repeat` times, as new episodes after `base`'s (so the episode-wise
+    validation split keeps working): the data of an on-policy round (`mbrl run` with
+    `collect.rounds` > 1)."""
+    parts = [(base.states, base.actions, base.next_states, base.episode)]
+    episode = int(base.episode.max()) + 1 if len(base.episode) else 0
+    added = 0
+    for states, actions in read_episodes(trajectories, base.states.shape[1],
+                                         base.actions.shape[1]):
+        for _ in range(repeat):
+            ids = np.full(len(actions), episode, dtype=base.episode.dtype)
+            parts.append((states[:-1], actions, states[1:], ids))
+            episode += 1
+            added += len(actions)
     states, actions, next_states, episodes = (np.concatenate(c) for c in zip(*parts, strict=True))
     metadata = {**base.metadata, "transitions": len(states),
                 "on_policy_transitions": int(base.metadata.get("on_policy_transitions", 0))

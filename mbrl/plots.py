@@ -164,6 +164,7 @@ def report(task: str, runs: Sequence[tuple[str, Sequence[Path]]], out: Path) -> 
     """
     import json
 
+    from mbrl.data import read_episodes
     from mbrl.envs import get_adapter
     from mbrl.evaluate import compile_kernel
     from mbrl.report import markdown_table, summarise_rows
@@ -207,8 +208,11 @@ def report(task: str, runs: Sequence[tuple[str, Sequence[Path]]], out: Path) -> 
         episodes = []
         seeds = []
         for folder, part in zip(folders, parts, strict=True):
-            with np.load(folder / "trajectories.npz") as tr:
-                episodes += [tr[f"ep{k}_states"] for k in range(part["summary"]["episodes"])]
+            stored = read_episodes(folder / "trajectories.npz", adapter.state_dim)
+            if len(stored) != part["summary"]["episodes"]:
+                raise ValueError(f"`{folder / 'trajectories.npz'}` holds {len(stored)} "
+                                 f"episodes, `results.json` {part['summary']['episodes']}")
+            episodes += [states for states, _ in stored]
             seeds += [f"seed {e['seed']}" for e in part["episodes"]]
         slug = "".join(c if c.isascii() and c.isalnum() else "_" for c in label).strip("_")
         spec = str(data["config"]["plan"].get("spec", ""))
@@ -239,6 +243,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not sep:
             parser.error(f"expected LABEL=EVAL_DIR, not {item!r}")
         pairs.append((label, [Path(f) for f in folder.split(",")]))
+    from mbrl.data import DatasetError
     from mbrl.envs import UnknownTaskError
     from mbrl.errors import CheckpointError
     from mbrl.extras import missing_extra, require
@@ -248,7 +253,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         require("matplotlib", extra="mbrl", by="`python -m mbrl.plots`")  # before any work
         print(report(args.task, pairs, args.out), end="")
     except (OSError, ValueError, KeyError, TypeError, UnknownTaskError, CheckpointError,
-            OutputError) as exc:  # a folder that is not what `mbrl evaluate` wrote
+            OutputError, DatasetError) as exc:  # a folder that is not what `mbrl evaluate` wrote
         why = f"missing {exc}" if isinstance(exc, KeyError) else str(exc)
         print(f"mbrl.plots: error: {why}", file=sys.stderr)
         return 2

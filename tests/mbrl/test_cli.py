@@ -150,6 +150,31 @@ def test_report_table_and_figures(tiny_run: Path, tmp_path: Path,
     assert (tmp_path / "losses.png").is_file()
 
 
+def test_report_reads_trajectories_by_their_headers(tiny_run: Path, tmp_path: Path,
+                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    import shutil
+    import zipfile
+
+    from mbrl.plots import main as plots_main
+
+    folder = tmp_path / "eval"
+    shutil.copytree(tiny_run / "eval", folder)
+    # ep0's states header promises 10^12 rows over a few bytes: refused before any read
+    header = np.lib.format.header_data_from_array_1_0(np.zeros((1, 4), np.float32))
+    header["shape"] = (10**12, 4)
+    with zipfile.ZipFile(tiny_run / "eval" / "trajectories.npz") as original, \
+            zipfile.ZipFile(folder / "trajectories.npz", "w") as archive:
+        for name in original.namelist():
+            if name != "ep0_states.npy":
+                archive.writestr(name, original.read(name))
+        with archive.open("ep0_states.npy", "w") as member:
+            np.lib.format.write_array_header_1_0(member, header)
+            member.write(b"\0" * 16)
+    assert plots_main(["cartpole", f"x={folder}", "--out", str(tmp_path / "fig")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("mbrl.plots: error: ") and "`ep0_states` is truncated" in err
+
+
 def test_a_mistyped_flag_or_command_gets_a_close_match(
         capsys: pytest.CaptureFixture[str]) -> None:
     code, _, _ = run("run", "cartpole", "--horizn", "3")
