@@ -12,6 +12,7 @@ import this module, never `stlc.cli` nor each other.
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import os
 import sys
@@ -152,6 +153,21 @@ def read_input(path: str, stdin_name: str | None, io: IOStreams) -> tuple[bytes,
         return read_stream(io.stdin, name), name
     with open_source(path) as f:
         return read_stream(f, path), path
+
+
+def settle_interpolation(program: Program, args: argparse.Namespace,
+                         io: IOStreams) -> int | None:
+    """`args.interpolation` for a program written for dense time that was given none: a
+    timestamped schema's own (set on `args`), or, for a `# stlc: dense` file, `EXIT_USAGE`
+    after saying that it needs `--interpolation`. None when the evaluation can go on."""
+    if program.dense and args.interpolation is None:
+        if program.schema.interpolation is None:  # `# stlc: dense` in the file
+            io.err.write(f"error: `{printable(args.file)}` is written for dense time "
+                         "(`# stlc: dense`): say how its signals run between samples, "
+                         "`--interpolation constant` or `--interpolation linear`\n")
+            return EXIT_USAGE
+        args.interpolation = program.schema.interpolation  # a timestamped schema's own
+    return None
 
 
 def load_program(path: str, io: IOStreams, *, command: str | None = None) -> Program | int:

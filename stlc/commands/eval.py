@@ -51,6 +51,7 @@ from stlc.commands.common import (
     cannot_read,
     pick_specs,
     report_errors,
+    settle_interpolation,
 )
 from stlc.commands.eval_dense import INTERPOLATIONS, run_dense, violations
 from stlc.commands.eval_dense import value_text as _text
@@ -120,13 +121,9 @@ def run(args: argparse.Namespace, io: IOStreams) -> int:
     specs = pick_specs(program, args.spec, args.file, io, all_when_several=True)
     if isinstance(specs, int):
         return specs
-    if program.dense and args.interpolation is None:
-        if program.schema.interpolation is None:  # `# stlc: dense` in the file
-            io.err.write(f"error: `{printable(args.file)}` is written for dense time "
-                         "(`# stlc: dense`): say how its signals run between samples, "
-                         "`--interpolation constant` or `--interpolation linear`\n")
-            return EXIT_USAGE
-        args.interpolation = program.schema.interpolation  # a timestamped schema's own
+    refused = settle_interpolation(program, args, io)
+    if refused is not None:
+        return refused
     if args.interpolation is not None:
         return run_dense(args, specs, io, report)
     kernels = [Kernel(spec) for spec in specs]

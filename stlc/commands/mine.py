@@ -26,7 +26,13 @@ import argparse
 import json
 from typing import Any
 
-from stlc.commands.common import STDIN_NAME, IOStreams, cannot_read, report_errors
+from stlc.commands.common import (
+    STDIN_NAME,
+    IOStreams,
+    cannot_read,
+    report_errors,
+    settle_interpolation,
+)
 from stlc.commands.eval_dense import INTERPOLATIONS, signals_read
 from stlc.diagnostics import StlError, printable, render_json
 from stlc.exitcodes import EXIT_ERRORS, EXIT_OK, EXIT_USAGE
@@ -82,13 +88,9 @@ def run(args: argparse.Namespace, io: IOStreams) -> int:
     spec = _pick(program, args, io)
     if isinstance(spec, int):
         return spec
-    if program.dense and args.interpolation is None:
-        if program.schema.interpolation is None:
-            io.err.write(f"error: `{printable(args.file)}` is written for dense time "
-                         "(`# stlc: dense`): say how its signals run between samples, "
-                         "`--interpolation constant` or `--interpolation linear`\n")
-            return EXIT_USAGE
-        args.interpolation = program.schema.interpolation
+    refused = settle_interpolation(program, args, io)
+    if refused is not None:
+        return refused
     dense = args.interpolation is not None
     needed = set(signals_read(spec.formula)) & set(spec.schema.names)
     traces: list[Trace] = []

@@ -52,6 +52,7 @@ from stlc.commands.common import (
     cannot_read,
     pick_specs,
     report_errors,
+    settle_interpolation,
 )
 from stlc.commands.eval_dense import INTERPOLATIONS, signals_read
 from stlc.diagnostics import StlError, printable
@@ -136,13 +137,9 @@ def _load(args: argparse.Namespace, io: IOStreams) -> Program | int:
         return cannot_read(io, args.file, exc)
     except StlError as exc:
         return report_errors(io, exc)
-    if program.dense and args.interpolation is None:
-        if program.schema.interpolation is None:  # `# stlc: dense` in the file
-            io.err.write(f"error: `{printable(args.file)}` is written for dense time "
-                         "(`# stlc: dense`): say how its signals run between samples, "
-                         "`--interpolation constant` or `--interpolation linear`\n")
-            return EXIT_USAGE
-        args.interpolation = program.schema.interpolation  # a timestamped schema's own
+    refused = settle_interpolation(program, args, io)
+    if refused is not None:
+        return refused
     return program
 
 
