@@ -42,7 +42,7 @@ from torch.nn import functional
 from mbrl.config import TrainConfig
 from mbrl.data import Dataset
 from mbrl.errors import CheckpointError
-from mbrl.fitting import centre_and_scale, fit_epochs, split
+from mbrl.fitting import centre_and_scale, fit_epochs, seeded_tensors, split
 
 _ACTIVATIONS: dict[str, Callable[[], nn.Module]] = {"relu": nn.ReLU, "tanh": nn.Tanh,
                                                     "silu": nn.SiLU}
@@ -190,11 +190,7 @@ def train_ensemble(dataset: Dataset, config: TrainConfig, *,
     if len(dataset) < 2:
         raise ValueError("the dataset needs at least two transitions")
     started = time.perf_counter()
-    generator = torch.Generator().manual_seed(config.train_seed)
-    torch.manual_seed(config.train_seed)
-    states = torch.as_tensor(dataset.states, dtype=torch.float32)
-    actions = torch.as_tensor(np.asarray(model_action(dataset.actions)), dtype=torch.float32)
-    deltas = torch.as_tensor(dataset.next_states, dtype=torch.float32) - states
+    generator, states, actions, deltas = seeded_tensors(dataset, config, model_action)
     model = EnsembleModel(states.shape[1], actions.shape[1], config.hidden, config.activation,
                           members=config.ensemble, model_inputs=model_inputs,
                           model_targets=model_targets)

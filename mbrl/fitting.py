@@ -14,16 +14,32 @@ import copy
 import math
 from collections.abc import Callable
 
+import numpy as np
 import torch
 from torch import nn
 
 from mbrl.config import TrainConfig
+from mbrl.data import Dataset
 from mbrl.errors import TrainingError
 from mbrl.progress import bar
 
 STD_FLOOR = 1e-6
 """the least scale of a normaliser: a constant input (a goal that never moves) must not divide
 by zero"""
+
+
+def seeded_tensors(dataset: Dataset, config: TrainConfig,
+                   model_action: Callable[[np.ndarray], np.ndarray]) \
+        -> tuple[torch.Generator, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Seed torch with `train_seed` (initial weights) and return the generator of the split
+    and the batch order, then the dataset as float32 tensors: states, model actions
+    (`model_action` of the stored ones) and deltas `s' - s`."""
+    generator = torch.Generator().manual_seed(config.train_seed)
+    torch.manual_seed(config.train_seed)
+    states = torch.as_tensor(dataset.states, dtype=torch.float32)
+    actions = torch.as_tensor(np.asarray(model_action(dataset.actions)), dtype=torch.float32)
+    deltas = torch.as_tensor(dataset.next_states, dtype=torch.float32) - states
+    return generator, states, actions, deltas
 
 
 def split(n: int, config: TrainConfig,
@@ -83,4 +99,4 @@ def fit_epochs(model: nn.Module, config: TrainConfig, train_epoch: Callable[[], 
     return train_curve, val_curve, best_epoch
 
 
-__all__ = ["STD_FLOOR", "centre_and_scale", "fit_epochs", "split"]
+__all__ = ["STD_FLOOR", "centre_and_scale", "fit_epochs", "seeded_tensors", "split"]

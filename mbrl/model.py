@@ -65,7 +65,7 @@ from mbrl.ensemble import (
     train_ensemble,
 )
 from mbrl.errors import CheckpointError, TrainingError
-from mbrl.fitting import centre_and_scale, fit_epochs, split
+from mbrl.fitting import centre_and_scale, fit_epochs, seeded_tensors, split
 from stlc import publish
 
 CHECKPOINT_VERSION = 1
@@ -362,11 +362,7 @@ def train_model(dataset: Dataset, config: TrainConfig, *,
                                            model_inputs=model_inputs,
                                            model_targets=model_targets, progress=progress))
     started = time.perf_counter()
-    generator = torch.Generator().manual_seed(config.train_seed)
-    torch.manual_seed(config.train_seed)
-    states = torch.as_tensor(dataset.states, dtype=torch.float32)
-    actions = torch.as_tensor(np.asarray(model_action(dataset.actions)), dtype=torch.float32)
-    deltas = torch.as_tensor(dataset.next_states, dtype=torch.float32) - states
+    generator, states, actions, deltas = seeded_tensors(dataset, config, model_action)
 
     model = DynamicsModel(states.shape[1], actions.shape[1], config.hidden, config.activation,
                           model_inputs)
